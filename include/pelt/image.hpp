@@ -1,0 +1,56 @@
+// In-memory images: planar-free, interleaved float pixels in linear light.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace pelt {
+
+// An interleaved float image. Colour images are RGBA (4 channels), linear light, with
+// premultiplied (associated) alpha; data planes (depth, matte, luminance) have 1 channel.
+class Image {
+public:
+    Image() = default;
+    // Throws UsageError for negative sizes or a channel count outside 1..4.
+    Image(int width, int height, int channels, float fill = 0.0f);
+
+    int width() const noexcept { return width_; }
+    int height() const noexcept { return height_; }
+    int channels() const noexcept { return channels_; }
+    bool empty() const noexcept { return width_ == 0 || height_ == 0; }
+    std::size_t pixel_count() const noexcept { return std::size_t(width_) * std::size_t(height_); }
+    std::size_t value_count() const noexcept { return pixel_count() * std::size_t(channels_); }
+
+    float* data() noexcept { return values_.data(); }
+    const float* data() const noexcept { return values_.data(); }
+    float* row(int y) noexcept { return values_.data() + std::size_t(y) * std::size_t(width_) * channels_; }
+    const float* row(int y) const noexcept {
+        return values_.data() + std::size_t(y) * std::size_t(width_) * channels_;
+    }
+    float& at(int x, int y, int c = 0) noexcept { return row(y)[std::size_t(x) * channels_ + c]; }
+    float at(int x, int y, int c = 0) const noexcept { return row(y)[std::size_t(x) * channels_ + c]; }
+
+    bool same_size(const Image& o) const noexcept { return width_ == o.width_ && height_ == o.height_; }
+    // One channel of this image as a new 1-channel image.
+    Image channel(int c) const;
+
+    friend bool operator==(const Image&, const Image&) = default;
+
+private:
+    int width_ = 0;
+    int height_ = 0;
+    int channels_ = 0;
+    std::vector<float> values_;
+};
+
+// sRGB transfer functions (IEC 61966-2-1), per value.
+float srgb_to_linear(float v) noexcept;
+float linear_to_srgb(float v) noexcept;
+
+// Rec. 709 / sRGB primaries luminance of linear RGB.
+inline float luminance_of(float r, float g, float b) noexcept {
+    return 0.2126f * r + 0.7152f * g + 0.0722f * b;
+}
+
+}  // namespace pelt

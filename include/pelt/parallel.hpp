@@ -1,0 +1,55 @@
+// Deterministic parallel loops. Work is cut into chunks whose boundaries depend only on
+// the problem size, never on the thread count, so reductions combined in chunk order give
+// bit-identical results with 1 or N threads.
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <functional>
+#include <memory>
+
+namespace pelt {
+
+// Limits the threads pelt_core uses while this object lives. n <= 0 means all cores.
+class ThreadLimit {
+public:
+    explicit ThreadLimit(int n);
+    ~ThreadLimit();
+    ThreadLimit(const ThreadLimit&) = delete;
+    ThreadLimit& operator=(const ThreadLimit&) = delete;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+// Number of worker threads pelt_core will use now.
+int thread_count();
+
+// Calls body(chunk) for chunk in [0, chunks), in parallel, each exactly once.
+void for_each_chunk(std::size_t chunks, const std::function<void(std::size_t)>& body);
+
+// Splits [0, n) into ceil(n / grain) chunks of `grain` items (the last may be shorter) and
+// calls body(begin, end, chunk) for each in parallel.
+void parallel_ranges(std::size_t n, std::size_t grain,
+                     const std::function<void(std::size_t, std::size_t, std::size_t)>& body);
+
+// Cooperative cancellation and progress for long work (depth, groom, render).
+class TaskControl {
+public:
+    void cancel() noexcept { cancelled_.store(true, std::memory_order_relaxed); }
+    bool cancelled() const noexcept { return cancelled_.load(std::memory_order_relaxed); }
+    // Called with a fraction in [0, 1]; may be called from worker threads.
+    std::function<void(float)> on_progress;
+    void report(float fraction) const {
+        if (on_progress) on_progress(fraction);
+    }
+
+private:
+    std::atomic<bool> cancelled_{false};
+};
+
+// Throws CancelledError if control is non-null and cancelled.
+void check_cancelled(const TaskControl* control);
+
+}  // namespace pelt

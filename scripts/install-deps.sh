@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Installs Pelt's build, test and run dependencies from Debian 12 packages.
+# Idempotent: when everything is already present it prints one line and exits.
+# Usage: scripts/install-deps.sh        (as root, or with sudo available)
+set -euo pipefail
+
+PACKAGES=(
+  # toolchain
+  build-essential cmake ninja-build pkg-config git
+  # core libraries
+  libopenimageio-dev openimageio-tools libopenexr-dev libimath-dev
+  libopencv-dev libembree-dev libglm-dev libtbb-dev
+  nlohmann-json3-dev libzip-dev libcli11-dev
+  # Qt 6 application
+  qt6-base-dev qt6-base-dev-tools libqt6opengl6-dev libqt6openglwidgets6 libgl-dev
+  # tests and benchmarks
+  catch2 libbenchmark-dev
+  # headless GUI / OpenGL tests (Xvfb + Mesa llvmpipe)
+  xvfb xauth libgl1-mesa-dri libglx-mesa0 mesa-utils
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "pelt: all ${#PACKAGES[@]} dependency packages already installed"
+  exit 0
+fi
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then
+  if command -v sudo >/dev/null 2>&1; then SUDO="sudo"; else
+    echo "pelt: need root (or sudo) to install: ${missing[*]}" >&2; exit 1
+  fi
+fi
+
+echo "pelt: installing ${#missing[@]} package(s): ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+echo "pelt: dependencies installed"

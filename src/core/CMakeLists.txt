@@ -1,0 +1,20 @@
+# pelt_core: the engine. No Qt anywhere below include/ or src/core (checked by a test).
+add_library(pelt_core
+  error.cpp
+  image.cpp
+  image_io.cpp
+  parallel.cpp
+  bilateral.cpp
+  highlights.cpp
+  depth.cpp
+  depth_view.cpp
+)
+add_library(pelt::core ALIAS pelt_core)
+target_include_directories(pelt_core PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(pelt_core
+  PUBLIC Threads::Threads
+  PRIVATE OpenImageIO::OpenImageIO TBB::tbb ${OpenCV_LIBS})
+target_compile_definitions(pelt_core PUBLIC PELT_VERSION="${PROJECT_VERSION}")
+set_target_properties(pelt_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

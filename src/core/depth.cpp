@@ -1,0 +1,344 @@
+// Depth from luminance (reference: Khan et al. 2006 as used by the fur paper, section 2.1).
+// See pelt/depth.hpp for the steps and their definitions.
+#include "pelt/depth.hpp"
+
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "fastmath.hpp"
+#include "pelt/bilateral.hpp"
+#include "pelt/error.hpp"
+
+namespace pelt {
+namespace {
+
+constexpr std::size_t kRowsPerChunk = 16;  // fixed chunking: results do not depend on thread count
+constexpr float kLogEps = 1e-4f;
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+void require(bool ok, const std::string& what) {
+    if (!ok) throw UsageError("depth settings: " + what);
+}
+
+}  // namespace
+
+void DepthSettings::validate() const {
+    require(std::isfinite(sigmoid_n) && sigmoid_n > 0.05f && sigmoid_n <= 10.0f,
+            "sigmoid n must be in (0.05, 10], got " + std::to_string(sigmoid_n));
+    require(std::isfinite(sigma_spatial_pct) && sigma_spatial_pct > 0.0f && sigma_spatial_pct <= 100.0f,
+            "spatial sigma must be in (0, 100] percent of width, got " + std::to_string(sigma_spatial_pct));
+    require(std::isfinite(sigma_intensity_pct) && sigma_intensity_pct >= 0.5f && sigma_intensity_pct <= 1000.0f,
+            "intensity sigma must be in [0.5, 1000] percent, got " + std::to_string(sigma_intensity_pct));
+    require(std::isfinite(multiplier) && multiplier >= 0.0f && multiplier <= 100.0f,
+            "depth multiplier must be in [0, 100], got " + std::to_string(multiplier));
+    require(reshape >= 0 && reshape <= 32, "reshape count must be in [0, 32], got " + std::to_string(reshape));
+    require(std::isfinite(boundary_pct) && boundary_pct >= 0.0f && boundary_pct <= 100.0f,
+            "boundary fall-off must be in [0, 100] percent of width, got " + std::to_string(boundary_pct));
+    require(std::isfinite(highlights.scale_pct) && highlights.scale_pct > 0.0f && highlights.scale_pct <= 100.0f,
+            "highlight scale must be in (0, 100] percent");
+    require(std::isfinite(highlights.ratio_start) && std::isfinite(highlights.ratio_full) &&
+                highlights.ratio_start > 0.0f && highlights.ratio_full > highlights.ratio_start,
+            "highlight ratios must satisfy 0 < start < full");
+    require(std::isfinite(highlights.grow_pct) && highlights.grow_pct >= 0.0f && highlights.grow_pct <= 10.0f,
+            "highlight growth must be in [0, 10] percent");
+}
+
+Image luminance(const Image& rgba) {
+    const int C = rgba.channels();
+    if (C != 1 && C < 3) throw UsageError("luminance needs a grey or RGB(A) image");
+    Image lum(rgba.width(), rgba.height(), 1);
+    parallel_ranges(std::size_t(rgba.height()), kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t) {
+        for (std::size_t y = yb; y < ye; ++y) {
+            const float* p = rgba.row(int(y));
+            float* o = lum.row(int(y));
+            const int w = rgba.width();
+            if (C == 1) {
+                for (int x = 0; x < w; ++x) o[x] = p[x];
+            } else {
+                for (int x = 0; x < w; ++x) {
+                    const float* q = p + std::size_t(x) * C;
+                    o[x] = luminance_of(q[0], q[1], q[2]);
+                }
+            }
+        }
+    });
+    return lum;
+}
+
+float semi_saturation(const Image& lum, const Image* weights) {
+    if (weights && !weights->same_size(lum)) throw UsageError("semi-saturation: weights size differs");
+    const std::size_t H = std::size_t(lum.height());
+    const std::size_t chunks = (H + kRowsPerChunk - 1) / kRowsPerChunk;
+    std::vector<double> sum(chunks, 0.0), wsum(chunks, 0.0);
+    parallel_ranges(H, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t c) {
+        double s = 0, ws = 0;
+        const int w = lum.width();
+        for (std::size_t y = yb; y < ye; ++y) {
+            const float* l = lum.row(int(y));
+            const float* m = weights ? weights->row(int(y)) : nullptr;
+            float rs = 0, rw = 0;  // per row in float, rows summed in double
+            for (int x = 0; x < w; ++x) {
+                const float wt = m ? m[x] : 1.0f;
+                const float v = std::isfinite(l[x]) ? std::max(l[x], 0.0f) : 0.0f;
+                rs += wt * fastmath::log(v + kLogEps);
+                rw += wt;
+            }
+            s += rs;
+            ws += rw;
+        }
+        sum[c] = s;
+        wsum[c] = ws;
+    });
+    double s = 0, ws = 0;
+    for (std::size_t c = 0; c < chunks; ++c) {
+        s += sum[c];
+        ws += wsum[c];
+    }
+    if (!(ws > 0)) return 0.5f;
+    return float(std::exp(s / ws));
+}
+
+void apply_sigmoid(Image& lum, float sigma, float n) {
+    if (!(sigma > 0.0f) || !(n > 0.0f)) throw UsageError("sigmoid: sigma and n must be positive");
+    // Ls = L^n / (L^n + sigma^n) = 1 / (1 + exp(n (ln sigma - ln L))).
+    const float nls = n * std::log(sigma);
+    parallel_ranges(std::size_t(lum.height()), kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t) {
+        const int w = lum.width();
+        for (std::size_t y = yb; y < ye; ++y) {
+            float* l = lum.row(int(y));
+            for (int x = 0; x < w; ++x) {
+                const float v = std::isfinite(l[x]) ? std::max(l[x], 0.0f) : 0.0f;
+                const float t = nls - n * fastmath::log(v + 1e-30f);
+                l[x] = 1.0f / (1.0f + fastmath::exp(t));
+            }
+        }
+    });
+}
+
+void apply_inverse_sigmoid(Image& ls, float sigma, float n) {
+    if (!(sigma > 0.0f) || !(n > 0.0f)) throw UsageError("inverse sigmoid: sigma and n must be positive");
+    const float inv_n = 1.0f / n;
+    parallel_ranges(std::size_t(ls.height()), kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t) {
+        const int w = ls.width();
+        for (std::size_t y = yb; y < ye; ++y) {
+            float* l = ls.row(int(y));
+            for (int x = 0; x < w; ++x) {
+                const float s = std::clamp(std::isfinite(l[x]) ? l[x] : 0.0f, 1e-12f, 1.0f - 1e-6f);
+                l[x] = sigma * fastmath::exp(inv_n * (fastmath::log(s) - fastmath::log(1.0f - s)));
+            }
+        }
+    });
+}
+
+void apply_reshape(Image& d, int k) {
+    if (k < 0) throw UsageError("reshape count must not be negative");
+    if (k == 0) return;
+    parallel_ranges(d.value_count(), 1 << 16, [&](std::size_t b, std::size_t e, std::size_t) {
+        float* p = d.data();
+        for (std::size_t i = b; i < e; ++i) {
+            float x = std::clamp(p[i], 0.0f, 1.0f);
+            for (int j = 0; j < k; ++j) x = reshape_curve(x);
+            p[i] = x;
+        }
+    });
+}
+
+Image boundary_falloff(const Image& matte, float width_px) {
+    const int W = matte.width(), H = matte.height();
+    Image out(W, H, 1, 0.0f);
+    if (matte.empty()) return out;
+    cv::Mat inside(H, W, CV_8U);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) inside.at<unsigned char>(y, x) = matte.at(x, y) >= 0.5f ? 255 : 0;
+    if (!(width_px > 0.0f)) {
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) out.at(x, y) = inside.at<unsigned char>(y, x) ? 1.0f : 0.0f;
+        return out;
+    }
+    cv::Mat dist;
+    // Image borders count as inside: the fall-off follows the matte's own edge, not the frame.
+    cv::Mat padded;
+    cv::copyMakeBorder(inside, padded, 1, 1, 1, 1, cv::BORDER_REPLICATE);
+    cv::distanceTransform(padded, dist, cv::DIST_L2, cv::DIST_MASK_5);
+    const float inv = 1.0f / width_px;
+    parallel_ranges(std::size_t(H), kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t) {
+        for (int y = int(yb); y < int(ye); ++y) {
+            const float* d = dist.ptr<float>(y + 1) + 1;
+            float* o = out.row(y);
+            for (int x = 0; x < W; ++x) {
+                const float t = std::min(d[x] * inv, 1.0f);
+                const float u = 1.0f - t;
+                o[x] = std::sqrt(std::max(0.0f, 1.0f - u * u));
+            }
+        }
+    });
+    return out;
+}
+
+DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSettings& s, const TaskControl* control) {
+    s.validate();
+    if (photo.empty()) throw UsageError("depth: the photo is empty");
+    if (matte && (!matte->same_size(photo) || matte->channels() != 1))
+        throw UsageError("depth: the matte must be a 1-channel image of the photo's size");
+    const int W = photo.width(), H = photo.height();
+    const auto t_start = Clock::now();
+    DepthResult result;
+
+    // 1. Luminance.
+    auto t0 = Clock::now();
+    Image work = luminance(photo);
+    result.timings.luminance = since(t0);
+    check_cancelled(control);
+    if (control) control->report(0.1f);
+
+    // Weights for the statistics and the filter: the matte, times the highlight confidence.
+    t0 = Clock::now();
+    Image weight_store;
+    const Image* weights = matte;
+    if (s.suppress_highlights) {
+        result.confidence = highlight_confidence(work, matte, s.highlights);
+        weight_store = result.confidence;
+        if (matte)
+            for (std::size_t i = 0; i < weight_store.pixel_count(); ++i) weight_store.data()[i] *= matte->data()[i];
+        weights = &weight_store;
+    }
+    result.timings.highlights = since(t0);
+    check_cancelled(control);
+
+    // 2-3. Semi-saturation and sigmoid.
+    t0 = Clock::now();
+    const float sigma = std::max(semi_saturation(work, weights), 1e-6f);
+    result.semi_saturation = sigma;
+    apply_sigmoid(work, sigma, s.sigmoid_n);
+    result.timings.sigmoid = since(t0);
+    check_cancelled(control);
+    if (control) control->report(0.25f);
+
+    // 4. Bilateral filter in sigmoid space.
+    t0 = Clock::now();
+    BilateralParams bp;
+    bp.sigma_spatial = s.sigma_spatial_pct * 0.01f * float(W);
+    bp.sigma_range = s.sigma_intensity_pct * 0.01f;
+    bp.range_min = 0.0f;
+    bp.range_max = 1.0f;
+    Image filtered = bilateral_filter(work, weights, bp, s.suppress_highlights ? &result.confidence : nullptr, control);
+    work = Image();
+    result.timings.bilateral = since(t0);
+    check_cancelled(control);
+    if (control) control->report(0.8f);
+
+    // 5. Inverse sigmoid.
+    t0 = Clock::now();
+    apply_inverse_sigmoid(filtered, sigma, s.sigmoid_n);
+
+    // Region, its extent, and the depth reference (99.5th percentile of D inside the region).
+    const std::size_t H_ = std::size_t(H);
+    const std::size_t chunks = (H_ + kRowsPerChunk - 1) / kRowsPerChunk;
+    struct ChunkStats {
+        float max = 0;
+        int x0 = 1 << 30, y0 = 1 << 30, x1 = -1, y1 = -1;
+    };
+    std::vector<ChunkStats> stats(chunks);
+    parallel_ranges(H_, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t c) {
+        ChunkStats st;
+        for (int y = int(yb); y < int(ye); ++y) {
+            const float* d = filtered.row(y);
+            const float* m = matte ? matte->row(y) : nullptr;
+            for (int x = 0; x < W; ++x) {
+                if (m && !(m[x] >= 0.5f)) continue;
+                st.max = std::max(st.max, d[x]);
+                st.x0 = std::min(st.x0, x);
+                st.x1 = std::max(st.x1, x);
+                st.y0 = std::min(st.y0, y);
+                st.y1 = std::max(st.y1, y);
+            }
+        }
+        stats[c] = st;
+    });
+    ChunkStats all;
+    for (const ChunkStats& st : stats) {
+        all.max = std::max(all.max, st.max);
+        all.x0 = std::min(all.x0, st.x0);
+        all.y0 = std::min(all.y0, st.y0);
+        all.x1 = std::max(all.x1, st.x1);
+        all.y1 = std::max(all.y1, st.y1);
+    }
+    result.depth = Image(W, H, 1, 0.0f);
+    if (all.x1 < 0 || !(all.max > 0.0f)) {  // empty region or black: flat zero depth
+        result.timings.finish = since(t0);
+        result.timings.total = since(t_start);
+        return result;
+    }
+    result.extent = float(std::max(all.x1 - all.x0 + 1, all.y1 - all.y0 + 1));
+
+    constexpr int kBins = 4096;
+    std::vector<std::array<std::uint32_t, kBins>> hist(chunks);
+    const float to_bin = float(kBins) / all.max;
+    parallel_ranges(H_, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t c) {
+        auto& h = hist[c];
+        h.fill(0);
+        for (int y = int(yb); y < int(ye); ++y) {
+            const float* d = filtered.row(y);
+            const float* m = matte ? matte->row(y) : nullptr;
+            for (int x = 0; x < W; ++x) {
+                if (m && !(m[x] >= 0.5f)) continue;
+                h[std::size_t(std::clamp(int(d[x] * to_bin), 0, kBins - 1))]++;
+            }
+        }
+    });
+    std::vector<std::uint64_t> total(kBins, 0);
+    std::uint64_t count = 0;
+    for (const auto& h : hist)
+        for (int b = 0; b < kBins; ++b) {
+            total[std::size_t(b)] += h[std::size_t(b)];
+            count += h[std::size_t(b)];
+        }
+    const double target = 0.995 * double(count);
+    double acc = 0;
+    float reference = all.max;
+    for (int b = 0; b < kBins; ++b) {
+        const double next = acc + double(total[std::size_t(b)]);
+        if (next >= target) {
+            const double frac = total[std::size_t(b)] ? (target - acc) / double(total[std::size_t(b)]) : 1.0;
+            reference = float((double(b) + frac) / to_bin);
+            break;
+        }
+        acc = next;
+    }
+    reference = std::max(reference, all.max * 1e-6f);
+    result.reference = reference;
+
+    // 6-7. Normalise, reshape, scale, fall off at the boundary.
+    Image falloff;
+    if (matte) falloff = boundary_falloff(*matte, s.boundary_pct * 0.01f * float(W));
+    const float scale = s.multiplier * result.extent;
+    const float inv_ref = 1.0f / reference;
+    parallel_ranges(H_, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t) {
+        for (int y = int(yb); y < int(ye); ++y) {
+            const float* d = filtered.row(y);
+            const float* f = matte ? falloff.row(y) : nullptr;
+            float* o = result.depth.row(y);
+            for (int x = 0; x < W; ++x) {
+                float v = std::clamp(d[x] * inv_ref, 0.0f, 1.0f);
+                for (int k = 0; k < s.reshape; ++k) v = reshape_curve(v);
+                v *= scale;
+                if (f) v *= f[x];
+                o[x] = v;
+            }
+        }
+    });
+    result.timings.finish = since(t0);
+    result.timings.total = since(t_start);
+    if (control) control->report(1.0f);
+    return result;
+}
+
+}  // namespace pelt

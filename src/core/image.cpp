@@ -1,0 +1,39 @@
+#include "pelt/image.hpp"
+
+#include <cmath>
+#include <string>
+
+#include "pelt/error.hpp"
+
+namespace pelt {
+
+Image::Image(int width, int height, int channels, float fill) {
+    if (width < 0 || height < 0)
+        throw UsageError("image size must not be negative (got " + std::to_string(width) + "x" +
+                         std::to_string(height) + ")");
+    if (channels < 1 || channels > 4)
+        throw UsageError("an image has 1 to 4 channels (got " + std::to_string(channels) + ")");
+    width_ = width;
+    height_ = height;
+    channels_ = channels;
+    values_.assign(std::size_t(width) * std::size_t(height) * std::size_t(channels), fill);
+}
+
+Image Image::channel(int c) const {
+    Image out(width_, height_, 1);
+    const std::size_t n = pixel_count();
+    for (std::size_t i = 0; i < n; ++i) out.values_[i] = values_[i * channels_ + c];
+    return out;
+}
+
+float srgb_to_linear(float v) noexcept {
+    if (v <= 0.04045f) return v / 12.92f;
+    return std::pow((v + 0.055f) / 1.055f, 2.4f);
+}
+
+float linear_to_srgb(float v) noexcept {
+    if (v <= 0.0031308f) return 12.92f * v;
+    return 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
+}
+
+}  // namespace pelt

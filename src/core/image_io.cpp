@@ -1,0 +1,579 @@
+// Image input and output through OpenImageIO. See pelt/image_io.hpp for the contract.
+#include "pelt/image_io.hpp"
+
+#include <OpenImageIO/imageio.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <memory>
+
+#include "pelt/error.hpp"
+#include "pelt/parallel.hpp"
+
+namespace fs = std::filesystem;
+OIIO_NAMESPACE_USING
+
+namespace pelt {
+namespace {
+
+constexpr int kStripRows = 64;
+
+std::string lower(std::string s) {
+    for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
+    return s;
+}
+
+// OpenImageIO's messages can span lines and repeat the file name; keep them short and readable.
+std::string tidy(std::string msg) {
+    for (char& c : msg)
+        if (c == '\n' || c == '\r') c = ' ';
+    while (!msg.empty() && msg.back() == ' ') msg.pop_back();
+    if (msg.size() > 400) msg = msg.substr(0, 400) + "...";
+    return msg;
+}
+
+// Checks that `path` names a readable, non-empty regular file; throws InputError otherwise.
+void check_readable_file(const std::string& path) {
+    std::error_code ec;
+    const fs::file_status st = fs::status(path, ec);
+    if (ec || !fs::exists(st)) throw InputError(path, "file not found");
+    if (fs::is_directory(st)) throw InputError(path, "is a folder, not an image file");
+    if (!fs::is_regular_file(st)) throw InputError(path, "is not a regular file");
+    const auto size = fs::file_size(path, ec);
+    if (ec) throw InputError(path, "cannot read the file size: " + ec.message());
+    if (size == 0) throw InputError(path, "file is empty (0 bytes)");
+    std::ifstream probe(path, std::ios::binary);
+    if (!probe) throw InputError(path, std::string("cannot be opened for reading: ") + std::strerror(errno));
+}
+
+struct OpenedImage {
+    std::unique_ptr<ImageInput> input;
+    ImageSpec spec;
+};
+
+OpenedImage open_image(const std::string& path, const ReadOptions& options) {
+    check_readable_file(path);
+    ImageSpec config;
+    // Ask for alpha as stored (unassociated for PNG/TIFF) so colour can be decoded before
+    // premultiplying; OpenEXR data stays associated as the format defines.
+    config.attribute("oiio:UnassociatedAlpha", 1);
+    auto in = ImageInput::open(path, &config);
+    if (!in) {
+        std::string detail = tidy(OIIO::geterror());
+        const std::string l = lower(detail);
+        if (l.find("format") != std::string::npos && (l.find("not") != std::string::npos ||
+                                                      l.find("unknown") != std::string::npos))
+            throw InputError(path, "not a supported image format (" + detail + ")");
+        throw InputError(path, "cannot be read as an image: " + (detail.empty() ? "unknown error" : detail));
+    }
+    ImageSpec spec = in->spec();
+    if (spec.deep) throw InputError(path, "deep images are not supported");
+    if (spec.depth > 1) throw InputError(path, "volume images are not supported");
+    if (spec.width <= 0 || spec.height <= 0 || spec.full_width <= 0 || spec.full_height <= 0)
+        throw InputError(path, "image has zero size (" + std::to_string(spec.width) + "x" +
+                                   std::to_string(spec.height) + ")");
+    if (spec.nchannels <= 0) throw InputError(path, "image has no channels");
+    if (spec.nchannels > 1024)
+        throw InputError(path, "image has " + std::to_string(spec.nchannels) + " channels (at most 1024)");
+    const std::uint64_t data_px = std::uint64_t(spec.width) * std::uint64_t(spec.height);
+    const std::uint64_t full_px = std::uint64_t(spec.full_width) * std::uint64_t(spec.full_height);
+    const std::uint64_t px = std::max(data_px, full_px);
+    if (px > options.max_pixels) {
+        char buf[256];
+        std::snprintf(buf, sizeof buf, "image is %dx%d (%.1f megapixels), over the limit of %.1f megapixels",
+                      std::max(spec.width, spec.full_width), std::max(spec.height, spec.full_height),
+                      double(px) / 1e6, double(options.max_pixels) / 1e6);
+        throw InputError(path, buf);
+    }
+    return {std::move(in), std::move(spec)};
+}
+
+int find_channel(const ImageSpec& spec, std::initializer_list<const char*> names) {
+    for (const char* n : names)
+        for (int c = 0; c < spec.nchannels; ++c)
+            if (lower(spec.channel_name(c)) == lower(n)) return c;
+    return -1;
+}
+
+// Which file channels become R, G, B and A (-1: none).
+struct ChannelMap {
+    int r = -1, g = -1, b = -1, a = -1;
+    int begin() const { return std::min({r, g, b, a < 0 ? r : a}); }
+    int end() const { return std::max({r, g, b, a}) + 1; }
+};
+
+ChannelMap map_colour_channels(const ImageSpec& spec) {
+    ChannelMap m;
+    m.a = spec.alpha_channel >= 0 ? spec.alpha_channel : find_channel(spec, {"A", "alpha"});
+    m.r = find_channel(spec, {"R", "red"});
+    m.g = find_channel(spec, {"G", "green"});
+    m.b = find_channel(spec, {"B", "blue"});
+    if (m.r >= 0 && m.g >= 0 && m.b >= 0) return m;
+    int y = find_channel(spec, {"Y", "L", "gray", "grey", "luminance"});
+    if (y >= 0) {
+        m.r = m.g = m.b = y;
+        return m;
+    }
+    // Unnamed channels: the first three non-alpha channels are colour, one alone is grey.
+    std::vector<int> colour;
+    for (int c = 0; c < spec.nchannels; ++c)
+        if (c != m.a) colour.push_back(c);
+    if (spec.nchannels == 2 && m.a < 0) {
+        m.a = 1;  // grey + alpha
+        colour = {0};
+    }
+    if (colour.size() >= 3) {
+        m.r = colour[0];
+        m.g = colour[1];
+        m.b = colour[2];
+    } else if (!colour.empty()) {
+        m.r = m.g = m.b = colour[0];
+    } else {
+        m.r = m.g = m.b = m.a;  // alpha only: use it as grey
+        m.a = -1;
+    }
+    return m;
+}
+
+// Native sample type used for reading: integer data keeps its bits (decoded through a LUT),
+// everything else is read as float.
+TypeDesc read_type_for(const ImageSpec& spec) {
+    if (spec.format == TypeDesc::UINT8) return TypeDesc::UINT8;
+    if (spec.format == TypeDesc::UINT16) return TypeDesc::UINT16;
+    return TypeDesc::FLOAT;
+}
+
+enum class Transfer { Linear, Srgb, Gamma };
+
+Transfer transfer_for(const ImageSpec& spec, TypeDesc read_type, float& gamma) {
+    const std::string cs = lower(spec.get_string_attribute("oiio:ColorSpace"));
+    gamma = spec.get_float_attribute("oiio:Gamma", 0.0f);
+    if (read_type == TypeDesc::FLOAT) {
+        // EXR, HDR, PFM and float TIFF are linear unless they say sRGB outright.
+        return cs == "srgb" ? Transfer::Srgb : Transfer::Linear;
+    }
+    if (cs.find("linear") != std::string::npos) return Transfer::Linear;
+    if ((cs.rfind("gamma", 0) == 0) && gamma > 0.0f && std::isfinite(gamma) && gamma < 10.0f) return Transfer::Gamma;
+    return Transfer::Srgb;  // 8/16-bit without metadata are sRGB
+}
+
+std::string transfer_name(Transfer t, float gamma) {
+    switch (t) {
+        case Transfer::Linear: return "linear";
+        case Transfer::Srgb: return "srgb";
+        case Transfer::Gamma: return "gamma " + std::to_string(gamma);
+    }
+    return "linear";
+}
+
+float decode(Transfer t, float gamma, float v) {
+    switch (t) {
+        case Transfer::Linear: return v;
+        case Transfer::Srgb: return srgb_to_linear(v);
+        case Transfer::Gamma: return std::pow(std::max(v, 0.0f), gamma);
+    }
+    return v;
+}
+
+// Maps a pixel of the stored image to the displayed one for EXIF orientation 1..8.
+struct Orient {
+    int o, w, h;  // stored size
+    int out_w() const { return o >= 5 ? h : w; }
+    int out_h() const { return o >= 5 ? w : h; }
+    void map(int x, int y, int& X, int& Y) const {
+        switch (o) {
+            default:
+            case 1: X = x; Y = y; break;
+            case 2: X = w - 1 - x; Y = y; break;
+            case 3: X = w - 1 - x; Y = h - 1 - y; break;
+            case 4: X = x; Y = h - 1 - y; break;
+            case 5: X = y; Y = x; break;
+            case 6: X = h - 1 - y; Y = x; break;
+            case 7: X = h - 1 - y; Y = w - 1 - x; break;
+            case 8: X = y; Y = w - 1 - x; break;
+        }
+    }
+};
+
+// Reads the data window strip by strip (bounded temporary memory) and hands every pixel's selected
+// channels, normalised to float, to `emit(x, y, values)` in full-image (display window) coordinates.
+template <class Emit>
+void read_strips(const std::string& path, ImageInput& in, const ImageSpec& spec, int chbegin, int chend,
+                 TypeDesc type, Emit&& emit) {
+    const int nch = chend - chbegin;
+    const std::size_t sample = type.size();
+    std::vector<unsigned char> buf(std::size_t(kStripRows) * std::size_t(spec.width) * std::size_t(nch) * sample);
+    std::vector<float> px(static_cast<std::size_t>(nch));
+    for (int y0 = 0; y0 < spec.height; y0 += kStripRows) {
+        const int y1 = std::min(spec.height, y0 + kStripRows);
+        if (!in.read_scanlines(0, 0, spec.y + y0, spec.y + y1, spec.z, chbegin, chend, type, buf.data())) {
+            std::string detail = tidy(in.geterror());
+            throw InputError(path, "corrupt or truncated image data" + (detail.empty() ? "" : ": " + detail));
+        }
+        const std::size_t row_values = std::size_t(spec.width) * nch;
+        for (int y = y0; y < y1; ++y) {
+            const unsigned char* row = buf.data() + std::size_t(y - y0) * row_values * sample;
+            for (int x = 0; x < spec.width; ++x) {
+                const std::size_t base = std::size_t(x) * nch;
+                for (int c = 0; c < nch; ++c) {
+                    const std::size_t i = base + c;
+                    if (type == TypeDesc::UINT8) px[c] = float(row[i]);
+                    else if (type == TypeDesc::UINT16) px[c] = float(reinterpret_cast<const std::uint16_t*>(row)[i]);
+                    else px[c] = reinterpret_cast<const float*>(row)[i];
+                }
+                emit(x + spec.x - spec.full_x, y + spec.y - spec.full_y, px.data());
+            }
+        }
+    }
+    if (in.has_error()) {
+        std::string detail = tidy(in.geterror());
+        throw InputError(path, "corrupt or truncated image data" + (detail.empty() ? "" : ": " + detail));
+    }
+}
+
+std::string type_name(const ImageSpec& spec) { return spec.format.c_str(); }
+
+ImageInfo info_of(const std::string& path, const ImageInput& in, const ImageSpec& spec) {
+    ImageInfo info;
+    const int o = std::clamp(spec.get_int_attribute("Orientation", 1), 1, 8);
+    Orient orient{o, spec.full_width, spec.full_height};
+    info.width = orient.out_w();
+    info.height = orient.out_h();
+    info.file_channels = spec.nchannels;
+    info.format = in.format_name();
+    info.pixel_type = type_name(spec);
+    info.has_alpha = map_colour_channels(spec).a >= 0;
+    info.orientation = o;
+    return info;
+}
+
+}  // namespace
+
+ImageInfo read_info(const std::string& path, const ReadOptions& options) {
+    OpenedImage img = open_image(path, options);
+    ImageInfo info = info_of(path, *img.input, img.spec);
+    float gamma = 0;
+    info.transfer = transfer_name(transfer_for(img.spec, read_type_for(img.spec), gamma), gamma);
+    return info;
+}
+
+Image read_image(const std::string& path, const ReadOptions& options, ImageInfo* info_out) {
+    OpenedImage img = open_image(path, options);
+    const ImageSpec& spec = img.spec;
+    const ChannelMap map = map_colour_channels(spec);
+    const TypeDesc type = read_type_for(spec);
+    float gamma = 0;
+    const Transfer transfer = transfer_for(spec, type, gamma);
+    const bool unassociated = spec.get_int_attribute("oiio:UnassociatedAlpha", 0) != 0;
+    const int o = std::clamp(spec.get_int_attribute("Orientation", 1), 1, 8);
+    const Orient orient{o, spec.full_width, spec.full_height};
+
+    // Integer data: decode through a table (exact, and far faster than pow per sample).
+    const float scale = type == TypeDesc::UINT8 ? 1.0f / 255.0f : type == TypeDesc::UINT16 ? 1.0f / 65535.0f : 1.0f;
+    std::vector<float> lut;
+    if (type != TypeDesc::FLOAT) {
+        lut.resize(type == TypeDesc::UINT8 ? 256 : 65536);
+        for (std::size_t i = 0; i < lut.size(); ++i) lut[i] = decode(transfer, gamma, float(i) * scale);
+    }
+
+    Image out(orient.out_w(), orient.out_h(), 4, 0.0f);
+    const int b = map.begin();
+    const int e = map.end();
+    const int ri = map.r - b, gi = map.g - b, bi = map.b - b, ai = map.a >= 0 ? map.a - b : -1;
+    read_strips(path, *img.input, spec, b, e, type, [&](int x, int y, const float* v) {
+        if (x < 0 || y < 0 || x >= spec.full_width || y >= spec.full_height) return;  // outside display window
+        float rgb[3] = {v[ri], v[gi], v[bi]};
+        float a = ai >= 0 ? v[ai] * scale : 1.0f;
+        for (float& c : rgb) {
+            if (!lut.empty()) c = lut[std::size_t(c)];
+            else c = decode(transfer, gamma, c);
+            if (!std::isfinite(c)) c = 0.0f;
+        }
+        if (!std::isfinite(a)) a = 0.0f;
+        if (ai >= 0 && unassociated)
+            for (float& c : rgb) c *= a;
+        int X, Y;
+        orient.map(x, y, X, Y);
+        float* p = &out.at(X, Y, 0);
+        p[0] = rgb[0];
+        p[1] = rgb[1];
+        p[2] = rgb[2];
+        p[3] = a;
+    });
+    if (info_out) {
+        *info_out = info_of(path, *img.input, spec);
+        info_out->transfer = transfer_name(transfer, gamma);
+    }
+    return out;
+}
+
+namespace {
+
+// Reads channel `ch` (raw, normalised to [0, 1] for integer data) into a 1-channel image.
+Image read_raw_channel(const std::string& path, OpenedImage& img, int ch) {
+    const ImageSpec& spec = img.spec;
+    const TypeDesc type = read_type_for(spec);
+    const float scale = type == TypeDesc::UINT8 ? 1.0f / 255.0f : type == TypeDesc::UINT16 ? 1.0f / 65535.0f : 1.0f;
+    const int o = std::clamp(spec.get_int_attribute("Orientation", 1), 1, 8);
+    const Orient orient{o, spec.full_width, spec.full_height};
+    Image out(orient.out_w(), orient.out_h(), 1, 0.0f);
+    read_strips(path, *img.input, spec, ch, ch + 1, type, [&](int x, int y, const float* v) {
+        if (x < 0 || y < 0 || x >= spec.full_width || y >= spec.full_height) return;
+        int X, Y;
+        orient.map(x, y, X, Y);
+        out.at(X, Y) = v[0] * scale;
+    });
+    return out;
+}
+
+}  // namespace
+
+Image read_matte(const std::string& path, int width, int height, const ReadOptions& options) {
+    OpenedImage img = open_image(path, options);
+    ImageInfo info = info_of(path, *img.input, img.spec);
+    if (info.width != width || info.height != height)
+        throw InputError(path, "matte is " + std::to_string(info.width) + "x" + std::to_string(info.height) +
+                                   " but the photo is " + std::to_string(width) + "x" + std::to_string(height) +
+                                   " (a matte must have the photo's size)");
+    const ChannelMap map = map_colour_channels(img.spec);
+    Image matte;
+    bool use_alpha = false;
+    if (map.a >= 0) {
+        matte = read_raw_channel(path, img, map.a);
+        const float* d = matte.data();
+        use_alpha = std::any_of(d, d + matte.pixel_count(), [](float v) { return v < 0.999f; });
+        if (!use_alpha) img = open_image(path, options);  // re-open to read the grey values
+    }
+    if (!use_alpha) {
+        if (map.r != map.g || map.r != map.b) {
+            // A colour image used as a matte: its luminance as stored.
+            Image r = read_raw_channel(path, img, map.r);
+            img = open_image(path, options);
+            Image g = read_raw_channel(path, img, map.g);
+            img = open_image(path, options);
+            Image bl = read_raw_channel(path, img, map.b);
+            matte = Image(r.width(), r.height(), 1);
+            for (std::size_t i = 0; i < matte.pixel_count(); ++i)
+                matte.data()[i] = luminance_of(r.data()[i], g.data()[i], bl.data()[i]);
+        } else {
+            matte = read_raw_channel(path, img, map.r);
+        }
+    }
+    float* d = matte.data();
+    for (std::size_t i = 0; i < matte.pixel_count(); ++i) d[i] = std::isfinite(d[i]) ? std::clamp(d[i], 0.0f, 1.0f) : 0.0f;
+    return matte;
+}
+
+Image read_channel(const std::string& path, const std::string& name, const ReadOptions& options, ImageInfo* info) {
+    OpenedImage img = open_image(path, options);
+    int ch = find_channel(img.spec, {name.c_str()});
+    if (ch < 0) {
+        // Also accept "layer.name" (e.g. depth.Z) when asked for "name".
+        for (int c = 0; c < img.spec.nchannels && ch < 0; ++c) {
+            const std::string n = lower(img.spec.channel_name(c));
+            const std::string want = "." + lower(name);
+            if (n.size() > want.size() && n.compare(n.size() - want.size(), want.size(), want) == 0) ch = c;
+        }
+    }
+    if (ch < 0) ch = 0;
+    if (info) *info = info_of(path, *img.input, img.spec);
+    return read_raw_channel(path, img, ch);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Output
+
+namespace {
+
+std::string temp_path_for(const fs::path& target) {
+    static std::atomic<unsigned> counter{0};
+    fs::path dir = target.parent_path();
+    std::string name = "." + target.stem().string() + ".pelt-tmp-" + std::to_string(::getpid()) + "-" +
+                       std::to_string(counter.fetch_add(1)) + target.extension().string();
+    return (dir / name).string();
+}
+
+[[noreturn]] void write_failed(const std::string& path, const std::string& why) {
+    throw ProcessingError(path + ": cannot write: " + why);
+}
+
+void check_output_folder(const std::string& path) {
+    fs::path p(path);
+    fs::path dir = p.parent_path();
+    std::error_code ec;
+    if (!dir.empty() && !fs::is_directory(dir, ec)) write_failed(path, "folder '" + dir.string() + "' does not exist");
+    if (fs::is_directory(p, ec)) write_failed(path, "is a folder");
+}
+
+// Writes through OpenImageIO to a temporary file beside `path`, then renames it into place.
+// `fill(y0, y1, buf)` fills rows [y0, y1) of interleaved samples of type `type`.
+template <class Fill>
+void write_atomic(const std::string& path, const char* format, const ImageSpec& spec, TypeDesc type, Fill&& fill) {
+    check_output_folder(path);
+    const std::string tmp = temp_path_for(path);
+    auto out = ImageOutput::create(format);
+    if (!out) write_failed(path, "no " + std::string(format) + " writer: " + tidy(OIIO::geterror()));
+    try {
+        if (!out->open(tmp, spec)) write_failed(path, tidy(out->geterror()));
+        const std::size_t row_bytes = std::size_t(spec.width) * spec.nchannels * type.size();
+        std::vector<unsigned char> buf(row_bytes * kStripRows);
+        for (int y0 = 0; y0 < spec.height; y0 += kStripRows) {
+            const int y1 = std::min(spec.height, y0 + kStripRows);
+            fill(y0, y1, buf.data());
+            if (!out->write_scanlines(y0, y1, 0, type, buf.data())) write_failed(path, tidy(out->geterror()));
+        }
+        if (!out->close()) write_failed(path, tidy(out->geterror()));
+        out.reset();
+        std::error_code ec;
+        fs::rename(tmp, path, ec);
+        if (ec) write_failed(path, ec.message());
+    } catch (...) {
+        out.reset();
+        std::error_code ec;
+        fs::remove(tmp, ec);
+        throw;
+    }
+}
+
+inline float hash01(std::uint32_t x, std::uint32_t y, std::uint32_t c) {
+    std::uint32_t h = x * 0x8da6b343u ^ y * 0xd8163841u ^ (c + 1u) * 0xcb1ab31fu;
+    h ^= h >> 16;
+    h *= 0x7feb352du;
+    h ^= h >> 15;
+    h *= 0x846ca68bu;
+    h ^= h >> 16;
+    return float(h >> 8) * (1.0f / 16777216.0f);
+}
+
+}  // namespace
+
+void write_exr(const std::string& path, const std::vector<ExrChannel>& channels, const ExrWriteOptions& options) {
+    if (channels.empty()) throw UsageError(path + ": no channels to write");
+    static const std::array<const char*, 5> lossless = {"none", "rle", "zips", "zip", "piz"};
+    if (std::find(lossless.begin(), lossless.end(), options.compression) == lossless.end())
+        throw UsageError("EXR compression '" + options.compression +
+                         "' is not one of the lossless kinds: none, rle, zips, zip, piz");
+    const Image* first = channels.front().image;
+    for (const ExrChannel& c : channels) {
+        if (!c.image || c.image->empty()) throw UsageError(path + ": channel '" + c.name + "' has no image");
+        if (!c.image->same_size(*first)) throw UsageError(path + ": channel '" + c.name + "' has another size");
+        if (c.channel < 0 || c.channel >= c.image->channels())
+            throw UsageError(path + ": channel '" + c.name + "' selects a channel the image lacks");
+    }
+    const int n = int(channels.size());
+    ImageSpec spec(first->width(), first->height(), n, TypeDesc::FLOAT);
+    spec.channelnames.clear();
+    spec.channelformats.clear();
+    spec.alpha_channel = -1;
+    spec.z_channel = -1;
+    for (int i = 0; i < n; ++i) {
+        spec.channelnames.push_back(channels[i].name);
+        spec.channelformats.push_back(channels[i].type == SampleType::Half ? TypeDesc::HALF : TypeDesc::FLOAT);
+        if (channels[i].name == "A") spec.alpha_channel = i;
+        if (channels[i].name == "Z") spec.z_channel = i;
+    }
+    spec.format = channels.front().type == SampleType::Half ? TypeDesc::HALF : TypeDesc::FLOAT;
+    spec.attribute("compression", options.compression);
+    spec.attribute("oiio:ColorSpace", "Linear");
+    spec.attribute("Software", "Pelt " PELT_VERSION);
+    const int w = first->width();
+    write_atomic(path, "openexr", spec, TypeDesc::FLOAT, [&](int y0, int y1, unsigned char* raw) {
+        float* buf = reinterpret_cast<float*>(raw);
+        for (int y = y0; y < y1; ++y)
+            for (int x = 0; x < w; ++x)
+                for (int i = 0; i < n; ++i)
+                    *buf++ = channels[i].image->at(x, y, channels[i].channel);
+    });
+}
+
+void write_exr_rgba(const std::string& path, const Image& image, const ExrWriteOptions& options) {
+    std::vector<ExrChannel> ch;
+    if (image.channels() == 1) {
+        ch.push_back({"Y", &image, 0, SampleType::Half});
+    } else {
+        static const char* names[4] = {"R", "G", "B", "A"};
+        for (int c = 0; c < image.channels(); ++c) ch.push_back({names[c], &image, c, SampleType::Half});
+    }
+    write_exr(path, ch, options);
+}
+
+void write_exr_plane(const std::string& path, const Image& plane, const std::string& name,
+                     const ExrWriteOptions& options) {
+    write_exr(path, {{name, &plane, 0, SampleType::Float}}, options);
+}
+
+void write_png(const std::string& path, const Image& image, const PngWriteOptions& options) {
+    if (options.bits != 8 && options.bits != 16) throw UsageError("PNG bit depth must be 8 or 16");
+    if (image.empty()) throw UsageError(path + ": empty image");
+    const int inch = image.channels();
+    if (inch != 1 && inch != 4) throw UsageError(path + ": PNG output needs a 1- or 4-channel image");
+    const bool alpha = inch == 4 && options.alpha;
+    const int onch = inch == 1 ? 1 : (alpha ? 4 : 3);
+    const TypeDesc type = options.bits == 8 ? TypeDesc::UINT8 : TypeDesc::UINT16;
+    ImageSpec spec(image.width(), image.height(), onch, type);
+    if (alpha) spec.alpha_channel = 3;
+    spec.attribute("oiio:ColorSpace", "sRGB");
+    spec.attribute("oiio:UnassociatedAlpha", 1);  // we un-premultiply ourselves
+    spec.attribute("Software", "Pelt " PELT_VERSION);
+    const float maxv = options.bits == 8 ? 255.0f : 65535.0f;
+    const bool dither = options.dither && options.bits == 8;
+    const int w = image.width();
+    write_atomic(path, "png", spec, type, [&](int y0, int y1, unsigned char* raw) {
+        parallel_ranges(std::size_t(y1 - y0), 8, [&](std::size_t rb, std::size_t re, std::size_t) {
+            for (int y = y0 + int(rb); y < y0 + int(re); ++y) {
+                const float* src = image.row(y);
+                const std::size_t out_row = std::size_t(y - y0) * w * onch;
+                for (int x = 0; x < w; ++x) {
+                    float v[4];
+                    const float* p = src + std::size_t(x) * inch;
+                    if (inch == 1) {
+                        v[0] = linear_to_srgb(std::clamp(std::isfinite(p[0]) ? p[0] : 0.0f, 0.0f, 1.0f));
+                    } else {
+                        const float a = std::clamp(std::isfinite(p[3]) ? p[3] : 0.0f, 0.0f, 1.0f);
+                        for (int c = 0; c < 3; ++c) {
+                            float lin = std::isfinite(p[c]) ? p[c] : 0.0f;
+                            if (alpha) lin = a > 0.0f ? lin / a : 0.0f;
+                            v[c] = linear_to_srgb(std::clamp(lin, 0.0f, 1.0f));
+                        }
+                        v[3] = a;
+                    }
+                    for (int c = 0; c < onch; ++c) {
+                        const float s = v[c] * maxv;
+                        float q;
+                        const float nearest = std::nearbyint(s);
+                        // Values that are already (almost) exact codes stay put, so re-saving an
+                        // 8-bit photo changes nothing; everything else gets a mean-preserving dither.
+                        if (!dither || std::fabs(s - nearest) < 1e-3f) q = nearest;
+                        else q = std::floor(s + hash01(std::uint32_t(x), std::uint32_t(y), std::uint32_t(c)));
+                        q = std::clamp(q, 0.0f, maxv);
+                        const std::size_t i = out_row + std::size_t(x) * onch + c;
+                        if (options.bits == 8) raw[i] = static_cast<unsigned char>(q);
+                        else reinterpret_cast<std::uint16_t*>(raw)[i] = static_cast<std::uint16_t>(q);
+                    }
+                }
+            }
+        });
+    });
+}
+
+void write_image(const std::string& path, const Image& image) {
+    const std::string ext = lower(fs::path(path).extension().string());
+    if (ext == ".exr") {
+        if (image.channels() == 1) write_exr_plane(path, image, "Y");
+        else write_exr_rgba(path, image);
+    } else if (ext == ".png") {
+        write_png(path, image);
+    } else {
+        throw UsageError(path + ": unknown output type '" + ext + "' (use .exr or .png)");
+    }
+}
+
+}  // namespace pelt
