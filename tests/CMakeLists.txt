@@ -1,1 +1,36 @@
-# placeholder, replaced below
+find_package(Catch2 2.13 REQUIRED)
+include(Catch)
+
+# One shared Catch2 main keeps each test file quick to compile.
+add_library(pelt_test_main STATIC support/test_main.cpp support/test_support.cpp)
+target_include_directories(pelt_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(pelt_test_main PUBLIC Catch2::Catch2 pelt_core)
+target_compile_definitions(pelt_test_main PUBLIC
+  PELT_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  PELT_EXAMPLES="${PROJECT_SOURCE_DIR}/examples")
+
+add_executable(pelt_core_tests
+  core/test_image_io.cpp
+  core/test_bilateral.cpp
+  core/test_depth.cpp
+  core/test_depth_view.cpp
+  core/test_parallel.cpp
+)
+target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO)
+catch_discover_tests(pelt_core_tests TEST_PREFIX "core: ")
+
+# The engine must stay free of Qt: fails if any file under include/ or src/core names a Qt header.
+add_test(NAME "core has no Qt headers"
+         COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_no_qt.cmake)
+
+# pelt-cli end to end: exit codes, outputs, --json, --help.
+add_test(NAME "cli: depth end to end"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_depth.sh $<TARGET_FILE:pelt-cli>
+                 ${PROJECT_SOURCE_DIR}/examples ${CMAKE_CURRENT_SOURCE_DIR}/data)
+
+if(PELT_BUILD_APP)
+  add_subdirectory(app)
+endif()
+if(PELT_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

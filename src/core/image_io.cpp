@@ -72,6 +72,8 @@ OpenedImage open_image(const std::string& path, const ReadOptions& options) {
         if (l.find("format") != std::string::npos && (l.find("not") != std::string::npos ||
                                                       l.find("unknown") != std::string::npos))
             throw InputError(path, "not a supported image format (" + detail + ")");
+        for (const char* sign : {"end of file", "truncat", "premature", "corrupt", "crc", "out of place", "unexpected end"})
+            if (l.find(sign) != std::string::npos) throw InputError(path, "corrupt or truncated image: " + detail);
         throw InputError(path, "cannot be read as an image: " + (detail.empty() ? "unknown error" : detail));
     }
     ImageSpec spec = in->spec();
@@ -88,7 +90,7 @@ OpenedImage open_image(const std::string& path, const ReadOptions& options) {
     const std::uint64_t px = std::max(data_px, full_px);
     if (px > options.max_pixels) {
         char buf[256];
-        std::snprintf(buf, sizeof buf, "image is %dx%d (%.1f megapixels), over the limit of %.1f megapixels",
+        std::snprintf(buf, sizeof buf, "image is %dx%d (%.4g megapixels), over the limit of %.4g megapixels",
                       std::max(spec.width, spec.full_width), std::max(spec.height, spec.full_height),
                       double(px) / 1e6, double(options.max_pixels) / 1e6);
         throw InputError(path, buf);

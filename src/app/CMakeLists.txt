@@ -1,0 +1,16 @@
+# pelt: the Qt 6 desktop app. The windows live in pelt_app_lib so tests/app can drive them.
+add_library(pelt_app_lib STATIC
+  qt_image.cpp
+  image_view.cpp
+  depth_panel.cpp
+  depth_runner.cpp
+  main_window.cpp
+)
+target_include_directories(pelt_app_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pelt_app_lib PUBLIC pelt_core Qt6::Widgets Qt6::Concurrent)
+set_target_properties(pelt_app_lib PROPERTIES AUTOMOC ON)
+
+add_executable(pelt main.cpp)
+target_link_libraries(pelt PRIVATE pelt_app_lib)
+set_target_properties(pelt PROPERTIES AUTOMOC ON)
+install(TARGETS pelt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,47 @@
+// The dock panel with the depth-from-luminance parameters. Every edit emits settingsChanged at
+// once (slider drags included), so the window can recompute the depth live.
+#pragma once
+
+#include <vector>
+
+#include <QWidget>
+
+#include "pelt/depth.hpp"
+
+class QCheckBox;
+class QDoubleSpinBox;
+class QGridLayout;
+class QSlider;
+
+namespace pelt::app {
+
+class DepthPanel : public QWidget {
+    Q_OBJECT
+public:
+    explicit DepthPanel(QWidget* parent = nullptr);
+
+    // The panel's values over the defaults for everything it does not show.
+    pelt::DepthSettings settings() const;
+    // Shows `s`; emits settingsChanged once if anything changed.
+    void setSettings(const pelt::DepthSettings& s);
+
+signals:
+    void settingsChanged();
+
+private:
+    // A slider and a spin box showing one value; the slider holds value * factor as an integer.
+    struct Param {
+        QSlider* slider = nullptr;
+        QDoubleSpinBox* spin = nullptr;
+        double factor = 1.0;
+    };
+    Param addParam(QGridLayout* grid, const QString& name, const QString& label, const QString& tip,
+                   double min, double max, int decimals, const QString& suffix);
+    static void showValue(const Param& p, double value);
+
+    Param spatial_, intensity_, multiplier_, reshape_;
+    QCheckBox* highlights_ = nullptr;
+    bool quiet_ = false;  // set while setSettings fills the widgets, so it can emit only once
+};
+
+}  // namespace pelt::app

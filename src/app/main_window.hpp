@@ -1,0 +1,85 @@
+// Pelt's main window: open a photo, see it with its depth views, tune the depth live, export.
+#pragma once
+
+#include <memory>
+
+#include <QMainWindow>
+#include <QString>
+
+#include "pelt/image.hpp"
+
+class QAction;
+class QDockWidget;
+class QLabel;
+class QTabWidget;
+
+namespace pelt::app {
+
+class DepthPanel;
+class DepthRunner;
+class ImageView;
+struct DepthOutput;
+
+class MainWindow : public QMainWindow {
+    Q_OBJECT
+public:
+    explicit MainWindow(QWidget* parent = nullptr);
+    ~MainWindow() override;
+
+    // Opens a photo, as File > Open and a dropped file do, and starts its depth. On failure the
+    // error is reported and the current photo stays. Returns whether the photo was opened.
+    bool openFile(const QString& path);
+    // Write the depth shown now (EXR, one float channel Z) or its shaded view (PNG).
+    bool exportDepthExr(const QString& path);
+    bool exportShadedPng(const QString& path);
+
+    // Errors are always emitted as errorOccurred; with dialogs on (the default) they are also
+    // shown in a message box. Tests turn dialogs off so nothing waits for a click.
+    void setErrorDialogsEnabled(bool enabled) { errorDialogs_ = enabled; }
+
+    ImageView* photoView() const { return photoView_; }
+    ImageView* shadedView() const { return shadedView_; }
+    ImageView* skewedView() const { return skewedView_; }
+    DepthPanel* depthPanel() const { return panel_; }
+    QTabWidget* viewTabs() const { return tabs_; }
+    // The depth now shown (pixels, 1 channel); empty until the first result for this photo.
+    const pelt::Image& depth() const { return depth_; }
+    bool depthBusy() const;
+
+signals:
+    void depthUpdated();
+    void errorOccurred(const QString& message);
+
+protected:
+    void dragEnterEvent(QDragEnterEvent* event) override;
+    void dropEvent(QDropEvent* event) override;
+
+private:
+    void buildMenus(QDockWidget* dock);
+    void chooseAndOpen();
+    void chooseAndExport(bool depth);
+    void recompute();
+    void showDepth(const DepthOutput& out);
+    void reportError(const QString& message);
+    void updateActions();
+
+    ImageView* photoView_ = nullptr;
+    ImageView* shadedView_ = nullptr;
+    ImageView* skewedView_ = nullptr;
+    QTabWidget* tabs_ = nullptr;
+    DepthPanel* panel_ = nullptr;
+    DepthRunner* runner_ = nullptr;
+    QLabel* sizeLabel_ = nullptr;
+    QLabel* depthLabel_ = nullptr;
+    QAction* exportDepthAction_ = nullptr;
+    QAction* exportShadedAction_ = nullptr;
+
+    std::shared_ptr<const pelt::Image> photo_;  // shared with the depth worker
+    QString photoPath_;
+    pelt::Image depth_;
+    pelt::Image shaded_;  // linear, what Export shaded PNG writes
+    QString lastDir_;     // where the file dialogs start
+    bool errorDialogs_ = true;
+};
+
+}  // namespace pelt::app

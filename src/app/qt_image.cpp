@@ -1,0 +1,57 @@
+#include "qt_image.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+namespace pelt::app {
+
+namespace {
+float clamp01(float v) { return std::isfinite(v) ? std::clamp(v, 0.0f, 1.0f) : 0.0f; }
+
+// A table from linear [0, 1] to 8-bit sRGB: std::pow per channel would dominate the conversion
+// of a large photo. 65536 steps keep the error under a twentieth of a code even in the darks,
+// where the curve is steepest (slope 12.92).
+struct SrgbTable {
+    static constexpr int size = 65536;
+    std::array<unsigned char, size + 1> codes{};
+    SrgbTable() {
+        for (int i = 0; i <= size; ++i)
+            codes[i] = static_cast<unsigned char>(std::lround(pelt::linear_to_srgb(float(i) / size) * 255.0f));
+    }
+    unsigned char operator()(float linear01) const { return codes[std::size_t(std::lround(linear01 * size))]; }
+};
+}  // namespace
+
+QImage to_qimage(const pelt::Image& image) {
+    if (image.empty()) return {};
+    static const SrgbTable srgb;
+    const int w = image.width(), h = image.height(), ch = image.channels();
+    QImage out(w, h, QImage::Format_RGBA8888);
+    for (int y = 0; y < h; ++y) {
+        const float* src = image.row(y);
+        uchar* dst = out.scanLine(y);
+        for (int x = 0; x < w; ++x, src += ch, dst += 4) {
+            float rgb[3];
+            float a = 1.0f;
+            if (ch <= 2) {
+                rgb[0] = rgb[1] = rgb[2] = src[0];
+                if (ch == 2) a = clamp01(src[1]);
+            } else {
+                for (int c = 0; c < 3; ++c) rgb[c] = src[c];
+                if (ch == 4) a = clamp01(src[3]);
+            }
+            // Premultiplication happened in linear light, so it is undone there, before encoding.
+            const bool premultiplied = ch == 2 || ch == 4;
+            for (int c = 0; c < 3; ++c) {
+                float v = std::isfinite(rgb[c]) ? rgb[c] : 0.0f;
+                if (premultiplied) v = a > 0.0f ? v / a : 0.0f;
+                dst[c] = srgb(clamp01(v));
+            }
+            dst[3] = static_cast<uchar>(std::lround(a * 255.0f));
+        }
+    }
+    return out;
+}
+
+}  // namespace pelt::app

@@ -1,0 +1,218 @@
+// The main window driven as a user would, offscreen: open a photo, wait for its depth, move a
+// slider, open a file that does not exist, export, drop a file. Any Qt warning fails the test.
+#include <cmath>
+#include <mutex>
+
+#include <QMimeData>
+#include <QSignalSpy>
+#include <QSlider>
+#include <QTabWidget>
+#include <QTemporaryDir>
+#include <QUrl>
+#include <QtTest>
+
+#include "depth_panel.hpp"
+#include "image_view.hpp"
+#include "main_window.hpp"
+#include "pelt/depth.hpp"
+#include "pelt/image_io.hpp"
+#include "qt_image.hpp"
+
+using pelt::app::MainWindow;
+
+namespace {
+constexpr int kTimeoutMs = 30000;
+constexpr int kW = 96, kH = 64;
+constexpr int kDiskX = 60, kDiskY = 30, kDiskR = 14;
+
+// Warnings and criticals seen since the last check; the handler may run on worker threads.
+std::mutex g_mutex;
+QStringList g_warnings;
+QtMessageHandler g_previous = nullptr;
+
+void recordWarnings(QtMsgType type, const QMessageLogContext& context, const QString& message) {
+    if (type == QtWarningMsg || type == QtCriticalMsg || type == QtFatalMsg) {
+        const std::lock_guard lock(g_mutex);
+        g_warnings << message;
+    }
+    if (g_previous) g_previous(type, context, message);
+}
+
+bool inDisk(int x, int y) { return (x - kDiskX) * (x - kDiskX) + (y - kDiskY) * (y - kDiskY) <= kDiskR * kDiskR; }
+
+// A dim left-to-right gradient with a bright disk: the disk should come out raised.
+pelt::Image syntheticPhoto(int w, int h) {
+    pelt::Image img(w, h, 4, 1.0f);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const float v = inDisk(x, y) ? 0.8f : 0.04f + 0.12f * float(x) / float(w - 1);
+            for (int c = 0; c < 3; ++c) img.at(x, y, c) = v;
+        }
+    return img;
+}
+
+int grey(const QImage& img, int x, int y) { return qGray(img.pixel(x, y)); }
+}  // namespace
+
+class AppWindowTest : public QObject {
+    Q_OBJECT
+
+private slots:
+    void initTestCase() {
+        g_previous = qInstallMessageHandler(recordWarnings);
+        QVERIFY(dir_.isValid());
+        photoPath_ = dir_.filePath("gradient_disk.png");
+        pelt::write_png(photoPath_.toStdString(), syntheticPhoto(kW, kH));
+        window_ = std::make_unique<MainWindow>();
+        window_->setErrorDialogsEnabled(false);  // report through errorOccurred only
+        window_->show();
+        QVERIFY(QTest::qWaitForWindowExposed(window_.get()));
+    }
+
+    // Fails the test function that just ran if Qt warned during it.
+    void cleanup() {
+        const std::lock_guard lock(g_mutex);
+        const QStringList seen = std::exchange(g_warnings, {});
+        if (!seen.isEmpty()) QFAIL(qPrintable("Qt warned: " + seen.join(" | ")));
+    }
+
+    void cleanupTestCase() {
+        window_.reset();
+        qInstallMessageHandler(g_previous);
+        const std::lock_guard lock(g_mutex);
+        if (!g_warnings.isEmpty()) QFAIL(qPrintable("Qt warned: " + g_warnings.join(" | ")));
+    }
+
+    void convertsLinearToSrgb() {
+        pelt::Image rgba(2, 1, 4);
+        float* p = rgba.data();
+        for (int c = 0; c < 3; ++c) p[c] = 0.5f;  // linear 0.5 grey, opaque
+        p[3] = 1.0f;
+        for (int c = 0; c < 3; ++c) p[4 + c] = 0.25f;  // the same grey at half coverage, premultiplied
+        p[7] = 0.5f;
+        const QImage q = pelt::app::to_qimage(rgba);
+        QCOMPARE(q.format(), QImage::Format_RGBA8888);
+        QCOMPARE(q.size(), QSize(2, 1));
+        const uchar* px = q.constScanLine(0);
+        for (int c = 0; c < 3; ++c) {
+            QVERIFY2(std::abs(px[c] - 188) <= 1, qPrintable(QString::number(px[c])));
+            QVERIFY2(std::abs(px[4 + c] - 188) <= 1, qPrintable(QString::number(px[4 + c])));
+        }
+        QCOMPARE(int(px[3]), 255);
+        QVERIFY(std::abs(px[7] - 128) <= 1);
+
+        pelt::Image plane(1, 1, 1, 0.5f);  // a 1-channel plane is grey
+        const QImage g = pelt::app::to_qimage(plane);
+        QVERIFY(std::abs(qRed(g.pixel(0, 0)) - 188) <= 1);
+        QCOMPARE(qAlpha(g.pixel(0, 0)), 255);
+        QVERIFY(pelt::app::to_qimage(pelt::Image()).isNull());
+    }
+
+    void opensPhotoAndComputesDepth() {
+        QSignalSpy depthSpy(window_.get(), &MainWindow::depthUpdated);
+        QVERIFY(window_->openFile(photoPath_));
+        QCOMPARE(window_->photoView()->image().size(), QSize(kW, kH));
+        QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
+
+        const pelt::Image& depth = window_->depth();
+        QCOMPARE(depth.width(), kW);
+        QCOMPARE(depth.height(), kH);
+        QVERIFY(depth.at(kDiskX, kDiskY) > depth.at(10, 10) + 1.0f);  // the bright disk is raised
+
+        const QImage shaded = window_->shadedView()->image();
+        QCOMPARE(shaded.size(), QSize(kW, kH));
+        // The disk's rim is lit on the light's side and shadowed on the other: inside the disk
+        // there are shades the flat background far from it does not have.
+        const int background = grey(shaded, 8, 56);
+        int maxDiff = 0;
+        for (int y = 0; y < kH; ++y)
+            for (int x = 0; x < kW; ++x)
+                if (inDisk(x, y)) maxDiff = std::max(maxDiff, std::abs(grey(shaded, x, y) - background));
+        QVERIFY2(maxDiff > 20, qPrintable(QString("max difference %1").arg(maxDiff)));
+        QVERIFY(!window_->skewedView()->image().isNull());
+    }
+
+    void sliderRecomputesDepth() {
+        QSlider* slider = window_->depthPanel()->findChild<QSlider*>("multiplierSlider");
+        QVERIFY(slider);
+        const QImage before = window_->shadedView()->image();
+        const pelt::Image depthBefore = window_->depth();
+        QSignalSpy depthSpy(window_.get(), &MainWindow::depthUpdated);
+        slider->setValue(slider->value() * 3);
+        QVERIFY(window_->depthBusy());  // the UI thread returned at once; the worker computes
+        QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
+        QVERIFY(window_->depth() != depthBefore);
+        QVERIFY(window_->shadedView()->image() != before);
+    }
+
+    // A burst of changes (a slider drag) cancels the stale work; what is shown in the end is
+    // exactly the depth for the last settings.
+    void showsOnlyTheLatestResult() {
+        QSlider* slider = window_->depthPanel()->findChild<QSlider*>("sigmaSpatialSlider");
+        QVERIFY(slider);
+        QSignalSpy depthSpy(window_.get(), &MainWindow::depthUpdated);
+        for (int v = 5; v <= 40; v += 5) slider->setValue(v);
+        QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
+        QTest::qWait(50);  // nothing stale may arrive after the last result
+        QCOMPARE(depthSpy.count(), 1);
+        const pelt::DepthSettings s = window_->depthPanel()->settings();
+        QCOMPARE(s.sigma_spatial_pct, 4.0f);
+        const pelt::Image expected = pelt::estimate_depth(pelt::read_image(photoPath_.toStdString()), nullptr, s).depth;
+        QVERIFY(window_->depth() == expected);
+    }
+
+    void missingFileKeepsPhotoAndReportsError() {
+        const QImage before = window_->photoView()->image();
+        const pelt::Image depthBefore = window_->depth();
+        QSignalSpy errorSpy(window_.get(), &MainWindow::errorOccurred);
+        const QString missing = dir_.filePath("no_such_photo.png");
+        QVERIFY(!window_->openFile(missing));
+        QCOMPARE(errorSpy.count(), 1);
+        const QString message = errorSpy.at(0).at(0).toString();
+        QVERIFY2(message.contains("no_such_photo.png"), qPrintable(message));
+        QCOMPARE(window_->photoView()->image(), before);
+        QVERIFY(window_->depth() == depthBefore);
+        QVERIFY(!window_->depthBusy());
+    }
+
+    void exportsDepthAndShaded() {
+        const QString exr = dir_.filePath("out_depth.exr"), png = dir_.filePath("out_shaded.png");
+        QVERIFY(window_->exportDepthExr(exr));
+        QVERIFY(window_->exportShadedPng(png));
+        const pelt::Image z = pelt::read_channel(exr.toStdString(), "Z");
+        QVERIFY(z == window_->depth());  // float EXR: exact
+        const pelt::Image shaded = pelt::read_image(png.toStdString());
+        QCOMPARE(shaded.width(), kW);
+        QCOMPARE(shaded.height(), kH);
+
+        QSignalSpy errorSpy(window_.get(), &MainWindow::errorOccurred);
+        QVERIFY(!window_->exportDepthExr(dir_.filePath("no_such_dir/depth.exr")));
+        QCOMPARE(errorSpy.count(), 1);
+    }
+
+    void droppedFileOpens() {
+        const QString other = dir_.filePath("dropped.png");
+        pelt::write_png(other.toStdString(), syntheticPhoto(80, 40));
+        QMimeData mime;
+        mime.setUrls({QUrl::fromLocalFile(other)});
+        const QPointF at(window_->width() / 2.0, window_->height() / 2.0);
+        QDragEnterEvent enter(at.toPoint(), Qt::CopyAction, &mime, Qt::LeftButton, Qt::NoModifier);
+        QApplication::sendEvent(window_.get(), &enter);
+        QVERIFY(enter.isAccepted());
+        QSignalSpy depthSpy(window_.get(), &MainWindow::depthUpdated);
+        QDropEvent drop(at, Qt::CopyAction, &mime, Qt::LeftButton, Qt::NoModifier);
+        QApplication::sendEvent(window_.get(), &drop);
+        QCOMPARE(window_->photoView()->image().size(), QSize(80, 40));
+        QVERIFY(window_->depth().empty());  // the old photo's depth is gone at once
+        QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
+        QCOMPARE(window_->shadedView()->image().size(), QSize(80, 40));
+    }
+
+private:
+    QTemporaryDir dir_;
+    QString photoPath_;
+    std::unique_ptr<MainWindow> window_;
+};
+
+QTEST_MAIN(AppWindowTest)
+#include "test_app_window.moc"
