@@ -36,7 +36,7 @@ void apply_sigmoid(Image& lum, float sigma, float n);
 
 // Step 4 is the masked bilateral filter of pelt/bilateral.hpp, in sigmoid space.
 
-// Step 5: the inverse sigmoid D = sigma (Ls / (1 - Ls))^(1/n), in place (Ls clamped below 1).
+// Step 5: the inverse sigmoid D = sigma (Ls / (1 - Ls))^(1/n), in place (capped at 1e30 as Ls -> 1).
 void apply_inverse_sigmoid(Image& ls, float sigma, float n);
 
 // Step 6: the reshaping curve f(x) = 4x^3 - 6x^2 + 3x on [0, 1]: f(0) = 0, f(1/2) = 1/2, f(1) = 1,

@@ -7,6 +7,26 @@
 
 namespace pelt {
 
+namespace detail {
+// Pixel memory. Large buffers are 2 MB aligned and asked to be backed by transparent huge pages:
+// a fresh 48 MB plane then costs a few dozen page faults instead of twelve thousand (on the
+// machines measured, faulting in 4 KB pages took longer than the depth stage's arithmetic).
+void* allocate_pixels(std::size_t bytes);
+void free_pixels(void* p, std::size_t bytes) noexcept;
+
+template <class T>
+struct PixelAllocator {
+    using value_type = T;
+    PixelAllocator() = default;
+    template <class U>
+    PixelAllocator(const PixelAllocator<U>&) noexcept {}
+    T* allocate(std::size_t n) { return static_cast<T*>(allocate_pixels(n * sizeof(T))); }
+    void deallocate(T* p, std::size_t n) noexcept { free_pixels(p, n * sizeof(T)); }
+    template <class U>
+    bool operator==(const PixelAllocator<U>&) const noexcept { return true; }
+};
+}  // namespace detail
+
 // An interleaved float image. Colour images are RGBA (4 channels), linear light, with
 // premultiplied (associated) alpha; data planes (depth, matte, luminance) have 1 channel.
 class Image {
@@ -41,7 +61,7 @@ private:
     int width_ = 0;
     int height_ = 0;
     int channels_ = 0;
-    std::vector<float> values_;
+    std::vector<float, detail::PixelAllocator<float>> values_;
 };
 
 // sRGB transfer functions (IEC 61966-2-1), per value.

@@ -5,6 +5,7 @@ add_library(pelt_app_lib STATIC
   depth_panel.cpp
   depth_runner.cpp
   main_window.cpp
+  theme.cpp
 )
 target_include_directories(pelt_app_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pelt_app_lib PUBLIC pelt_core Qt6::Widgets Qt6::Concurrent)

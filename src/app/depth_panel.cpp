@@ -14,6 +14,10 @@
 
 namespace pelt::app {
 
+namespace {
+constexpr int kLogSteps = 400;  // slider positions on a log scale
+}  // namespace
+
 DepthPanel::DepthPanel(QWidget* parent) : QWidget(parent) {
     auto* box = new QGroupBox(tr("Depth from luminance"), this);
     auto* grid = new QGridLayout(box);
@@ -21,15 +25,15 @@ DepthPanel::DepthPanel(QWidget* parent) : QWidget(parent) {
     // Ranges are those an artist would use; pelt-cli accepts wider ones for experiments.
     spatial_ = addParam(grid, "sigmaSpatial", tr("Spatial sigma"),
                         tr("Bilateral spatial sigma, percent of the image width: larger smooths away more detail"),
-                        0.1, 10.0, 1, tr(" %"));
+                        0.1, 10.0, 1, tr(" %"), Scale::Log);
     intensity_ = addParam(grid, "sigmaIntensity", tr("Intensity sigma"),
                           tr("Bilateral intensity sigma, percent of the sigmoid range: larger blurs across edges"),
-                          1.0, 100.0, 1, tr(" %"));
+                          1.0, 100.0, 1, tr(" %"), Scale::Log);
     multiplier_ = addParam(grid, "multiplier", tr("Relief"),
-                           tr("Depth multiplier: relief as a fraction of the object's size"), 0.0, 2.0, 2, {});
+                           tr("Depth multiplier: relief as a fraction of the object's size"), 0.0, 2.0, 2, {}, Scale::Linear);
     reshape_ = addParam(grid, "reshape", tr("Reshape"),
                         tr("Times the reshaping curve f(x) = 4x\u00b3 - 6x\u00b2 + 3x is applied: a rounder, cushion-like shape"),
-                        0.0, 8.0, 0, {});
+                        0.0, 8.0, 0, {}, Scale::Linear);
     highlights_ = new QCheckBox(tr("Suppress highlights"), box);
     highlights_->setObjectName("suppressHighlights");
     highlights_->setToolTip(tr("Detect specular highlights and give them no weight, so they do not bulge"));
@@ -54,13 +58,16 @@ DepthPanel::DepthPanel(QWidget* parent) : QWidget(parent) {
 
 DepthPanel::Param DepthPanel::addParam(QGridLayout* grid, const QString& name, const QString& label,
                                        const QString& tip, double min, double max, int decimals,
-                                       const QString& suffix) {
+                                       const QString& suffix, Scale scale) {
     Param p;
     p.factor = std::pow(10.0, decimals);
+    p.log = scale == Scale::Log;
+    p.min = min;
+    p.max = max;
     QWidget* parent = grid->parentWidget();
     p.slider = new QSlider(Qt::Horizontal, parent);
     p.slider->setObjectName(name + "Slider");
-    p.slider->setRange(int(std::lround(min * p.factor)), int(std::lround(max * p.factor)));
+    p.slider->setRange(p.toSlider(min), p.toSlider(max));
     p.spin = new QDoubleSpinBox(parent);
     p.spin->setObjectName(name + "Spin");
     p.spin->setRange(min, max);
@@ -80,12 +87,14 @@ DepthPanel::Param DepthPanel::addParam(QGridLayout* grid, const QString& name, c
     // Each widget updates the other without echoing back, then the panel reports one change.
     connect(p.slider, &QSlider::valueChanged, this, [this, p](int v) {
         const QSignalBlocker block(p.spin);
-        p.spin->setValue(v / p.factor);
-        if (!quiet_) emit settingsChanged();
+        const double before = p.spin->value();
+        p.spin->setValue(p.fromSlider(v));
+        // Neighbouring log-scale positions can round to the same value: nothing to recompute.
+        if (!quiet_ && p.spin->value() != before) emit settingsChanged();
     });
     connect(p.spin, &QDoubleSpinBox::valueChanged, this, [this, p](double v) {
         const QSignalBlocker block(p.slider);
-        p.slider->setValue(int(std::lround(v * p.factor)));
+        p.slider->setValue(p.toSlider(v));
         if (!quiet_) emit settingsChanged();
     });
     return p;
@@ -94,7 +103,17 @@ DepthPanel::Param DepthPanel::addParam(QGridLayout* grid, const QString& name, c
 void DepthPanel::showValue(const Param& p, double value) {
     const QSignalBlocker b1(p.slider), b2(p.spin);
     p.spin->setValue(value);  // clamps to the range and rounds to the decimals
-    p.slider->setValue(int(std::lround(p.spin->value() * p.factor)));
+    p.slider->setValue(p.toSlider(p.spin->value()));
+}
+
+int DepthPanel::Param::toSlider(double value) const {
+    if (!log) return int(std::lround(value * factor));
+    return int(std::lround(kLogSteps * std::log(value / min) / std::log(max / min)));
+}
+
+double DepthPanel::Param::fromSlider(int position) const {
+    if (!log) return position / factor;
+    return min * std::pow(max / min, double(position) / kLogSteps);
 }
 
 pelt::DepthSettings DepthPanel::settings() const {

@@ -29,14 +29,21 @@ signals:
     void settingsChanged();
 
 private:
-    // A slider and a spin box showing one value; the slider holds value * factor as an integer.
+    // A slider and a spin box showing one value. The spin box holds the value; the slider holds
+    // value * factor as an integer, or on a log scale, where equal moves multiply the value
+    // alike (for the sigmas, whose useful values span two decades).
     struct Param {
         QSlider* slider = nullptr;
         QDoubleSpinBox* spin = nullptr;
         double factor = 1.0;
+        bool log = false;
+        double min = 0, max = 1;
+        int toSlider(double value) const;
+        double fromSlider(int position) const;
     };
+    enum class Scale { Linear, Log };
     Param addParam(QGridLayout* grid, const QString& name, const QString& label, const QString& tip,
-                   double min, double max, int decimals, const QString& suffix);
+                   double min, double max, int decimals, const QString& suffix, Scale scale);
     static void showValue(const Param& p, double value);
 
     Param spatial_, intensity_, multiplier_, reshape_;

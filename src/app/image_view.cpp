@@ -7,11 +7,18 @@
 #include <QPainter>
 #include <QWheelEvent>
 
+#include "pelt/depth_view.hpp"
+
 namespace pelt::app {
 
 namespace {
-const QColor kBackground(0x2a, 0x2a, 0x2c);
+// The depth views' own background (linear 0.02 grey), so their renders blend into the widget.
+const QColor kBackground = [] {
+    const int v = int(std::lround(pelt::linear_to_srgb(pelt::ShadedViewSettings{}.background) * 255.0f));
+    return QColor(v, v, v);
+}();
 constexpr double kMinScale = 1.0 / 64, kMaxScale = 32.0;
+constexpr int kMargin = 10;  // fitted images keep clear of the widget's edges
 }  // namespace
 
 ImageView::ImageView(QWidget* parent) : QWidget(parent) {
@@ -41,7 +48,8 @@ void ImageView::fitToWindow() {
 double ImageView::displayScale() const {
     if (display_.isNull()) return 1.0;
     if (!fit_) return scale_;
-    return std::min(double(width()) / display_.width(), double(height()) / display_.height());
+    const double w = std::max(1, width() - 2 * kMargin), h = std::max(1, height() - 2 * kMargin);
+    return std::min(w / display_.width(), h / display_.height());
 }
 
 QRectF ImageView::imageRect() const {

@@ -87,7 +87,8 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     connect(runner_, &DepthRunner::finished, this, &MainWindow::showDepth);
     connect(runner_, &DepthRunner::failed, this, [this](const QString& message) {
         depthLabel_->setText(tr("Depth failed"));
-        reportError(message);
+        for (ImageView* v : {shadedView_, skewedView_}) v->setPlaceholderText(tr("The depth could not be computed"));
+        reportError(message, tr("The depth could not be computed."));
     });
     connect(panel_, &DepthPanel::settingsChanged, this, &MainWindow::recompute);
 
@@ -143,7 +144,8 @@ bool MainWindow::openFile(const QString& path) {
         const WaitCursor wait;
         image = pelt::read_image(native(path));
     } catch (const std::exception& e) {
-        reportError(QString::fromStdString(e.what()));  // names the file; the old photo stays
+        // pelt's message names the file; the photo shown before stays.
+        reportError(QString::fromStdString(e.what()), tr("The photo could not be opened."));
         return false;
     }
     photo_ = std::make_shared<const pelt::Image>(std::move(image));
@@ -188,7 +190,7 @@ bool MainWindow::exportDepthExr(const QString& path) {
     try {
         pelt::write_exr_plane(native(path), depth_, "Z");
     } catch (const std::exception& e) {
-        reportError(QString::fromStdString(e.what()));
+        reportError(QString::fromStdString(e.what()), tr("The depth could not be exported."));
         return false;
     }
     statusBar()->showMessage(tr("Exported %1").arg(QDir::toNativeSeparators(path)), 5000);
@@ -200,7 +202,7 @@ bool MainWindow::exportShadedPng(const QString& path) {
     try {
         pelt::write_png(native(path), shaded_);
     } catch (const std::exception& e) {
-        reportError(QString::fromStdString(e.what()));
+        reportError(QString::fromStdString(e.what()), tr("The shaded depth could not be exported."));
         return false;
     }
     statusBar()->showMessage(tr("Exported %1").arg(QDir::toNativeSeparators(path)), 5000);
@@ -226,12 +228,13 @@ void MainWindow::chooseAndExport(bool depth) {
     else exportShadedPng(path);
 }
 
-void MainWindow::reportError(const QString& message) {
+void MainWindow::reportError(const QString& message, const QString& headline) {
     statusBar()->showMessage(message, 8000);
     emit errorOccurred(message);
     if (!errorDialogs_) return;
     // Window-modal and non-blocking: a drop event or a worker's report must not wait in exec().
-    auto* box = new QMessageBox(QMessageBox::Warning, tr("Pelt"), message, QMessageBox::Ok, this);
+    auto* box = new QMessageBox(QMessageBox::Warning, tr("Pelt"), headline, QMessageBox::Ok, this);
+    box->setInformativeText(message);
     box->setAttribute(Qt::WA_DeleteOnClose);
     box->open();
 }

@@ -60,7 +60,8 @@ private:
     void chooseAndExport(bool depth);
     void recompute();
     void showDepth(const DepthOutput& out);
-    void reportError(const QString& message);
+    // `message` says what went wrong (and with which file); `headline` what could not be done.
+    void reportError(const QString& message, const QString& headline);
     void updateActions();
 
     ImageView* photoView_ = nullptr;

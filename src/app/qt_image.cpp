@@ -4,6 +4,8 @@
 #include <array>
 #include <cmath>
 
+#include "pelt/parallel.hpp"
+
 namespace pelt::app {
 
 namespace {
@@ -19,7 +21,7 @@ struct SrgbTable {
         for (int i = 0; i <= size; ++i)
             codes[i] = static_cast<unsigned char>(std::lround(pelt::linear_to_srgb(float(i) / size) * 255.0f));
     }
-    unsigned char operator()(float linear01) const { return codes[std::size_t(std::lround(linear01 * size))]; }
+    unsigned char operator()(float linear01) const { return codes[std::size_t(linear01 * size + 0.5f)]; }
 };
 }  // namespace
 
@@ -27,10 +29,14 @@ QImage to_qimage(const pelt::Image& image) {
     if (image.empty()) return {};
     static const SrgbTable srgb;
     const int w = image.width(), h = image.height(), ch = image.channels();
+    // Premultiplication happened in linear light, so it is undone there, before encoding.
+    const bool premultiplied = ch == 2 || ch == 4;
     QImage out(w, h, QImage::Format_RGBA8888);
-    for (int y = 0; y < h; ++y) {
+    uchar* const bits = out.bits();  // detach once here, not per row inside the parallel loop
+    const qsizetype stride = out.bytesPerLine();
+    auto convert_row = [&](int y) {
         const float* src = image.row(y);
-        uchar* dst = out.scanLine(y);
+        uchar* dst = bits + y * stride;
         for (int x = 0; x < w; ++x, src += ch, dst += 4) {
             float rgb[3];
             float a = 1.0f;
@@ -41,16 +47,18 @@ QImage to_qimage(const pelt::Image& image) {
                 for (int c = 0; c < 3; ++c) rgb[c] = src[c];
                 if (ch == 4) a = clamp01(src[3]);
             }
-            // Premultiplication happened in linear light, so it is undone there, before encoding.
-            const bool premultiplied = ch == 2 || ch == 4;
             for (int c = 0; c < 3; ++c) {
                 float v = std::isfinite(rgb[c]) ? rgb[c] : 0.0f;
                 if (premultiplied) v = a > 0.0f ? v / a : 0.0f;
                 dst[c] = srgb(clamp01(v));
             }
-            dst[3] = static_cast<uchar>(std::lround(a * 255.0f));
+            dst[3] = static_cast<uchar>(a * 255.0f + 0.5f);
         }
-    }
+    };
+    // Rows in parallel: a large photo is converted while the user waits to see it.
+    pelt::parallel_ranges(std::size_t(h), 16, [&](std::size_t y0, std::size_t y1, std::size_t) {
+        for (std::size_t y = y0; y < y1; ++y) convert_row(int(y));
+    });
     return out;
 }
 

@@ -7,6 +7,7 @@
 #include <limits>
 #include <vector>
 
+#include "fastmath.hpp"
 #include "pelt/error.hpp"
 
 namespace pelt {
@@ -19,7 +20,9 @@ namespace {
 constexpr float kCellsPerSigma = 2.0f;
 constexpr float kBlurSigma = 1.9148542f;  // sqrt(k^2 - 1/3) for k = 2
 constexpr int kBlurRadius = 6;            // ceil(3 kBlurSigma)
-constexpr int kPad = kBlurRadius;         // padding nodes: the blur reads this far past the data
+// No padding nodes: the blur treats nodes past the grid as zero, and a separable blur never carries
+// what it spread past the edge back in, so stored padding would only cost time.
+constexpr int kPad = 0;
 
 void check_inputs(const Image& values, const Image* weights, const BilateralParams& p, const Image* confidence) {
     if (values.channels() != 1) throw UsageError("bilateral filter: values must have 1 channel");
@@ -125,32 +128,51 @@ ColumnMap map_columns(int width, float inv_cs) {
     return m;
 }
 
-inline float range_coord(const Grid& g, float v) {
-    v = std::isfinite(v) ? std::clamp(v, g.rmin, g.rmax) : g.rmin;
-    return (v - g.rmin) * g.inv_cr + float(kPad);
+// Range-axis coordinates of one row of values: node index and fraction. A separate loop so the
+// compiler vectorises it; the splat and slice loops that use it are gathers and scatters.
+void range_coords(const Grid& g, const float* v, int w, float* clamped, int* iz, float* fz) {
+    for (int x = 0; x < w; ++x) {
+        const float c = fastmath::clamp(fastmath::finite_or_zero(v[x]), g.rmin, g.rmax);
+        const float gz = (c - g.rmin) * g.inv_cr + float(kPad);
+        const int i = int(gz);
+        clamped[x] = c;
+        iz[x] = i;
+        fz[x] = gz - float(i);
+    }
 }
+
+// Scratch rows for splatting and slicing, reused across the rows of a band.
+struct RowScratch {
+    std::vector<float> clamped, fz, buf;
+    std::vector<int> iz;
+    explicit RowScratch(int w) : clamped(std::size_t(w)), fz(std::size_t(w)), iz(std::size_t(w)) {}
+};
+
+// Consecutive pixels usually land in the same grid cells; adding them into one buffer would chain
+// every pixel's read-modify-write on the previous one's. Pixel x adds into buffer x % kLanes.
+constexpr int kLanes = 4;
 
 // Splats one band's rows into grid rows j and j + 1.
 void splat_band(Grid& g, const Band& band, const Image& values, const Image* weights, const ColumnMap& cols,
-                std::vector<float>& rowbuf) {
+                RowScratch& s) {
     const int w = values.width();
     const std::size_t plane = g.plane();
+    const std::size_t zstride = std::size_t(g.nz) * 2;
     float* lower = g.row(band.j);
     float* upper = g.row(band.j + 1);
     for (int y = band.y0; y < band.y1; ++y) {
-        rowbuf.assign(plane, 0.0f);
-        const float* v = values.row(y);
+        s.buf.assign(plane * kLanes, 0.0f);
         const float* m = weights ? weights->row(y) : nullptr;
+        range_coords(g, values.row(y), w, s.clamped.data(), s.iz.data(), s.fz.data());
         for (int x = 0; x < w; ++x) {
             const float wt = m ? m[x] : 1.0f;
             if (!(wt > 0.0f)) continue;
-            const float gz = range_coord(g, v[x]);
-            const int iz = int(gz);
-            const float fz = gz - float(iz);
-            const float val = std::clamp(v[x], g.rmin, g.rmax) * wt;
+            const float fz = s.fz[std::size_t(x)];
+            const float val = s.clamped[std::size_t(x)] * wt;
             const float fx = cols.fx[std::size_t(x)];
-            float* c0 = &rowbuf[(std::size_t(cols.ix[std::size_t(x)]) * g.nz + iz) * 2];
-            float* c1 = c0 + std::size_t(g.nz) * 2;
+            float* c0 = s.buf.data() + plane * std::size_t(x & (kLanes - 1)) +
+                        std::size_t(cols.ix[std::size_t(x)]) * zstride + std::size_t(s.iz[std::size_t(x)]) * 2;
+            float* c1 = c0 + zstride;
             const float w00 = (1.0f - fx) * (1.0f - fz), w01 = (1.0f - fx) * fz;
             const float w10 = fx * (1.0f - fz), w11 = fx * fz;
             c0[0] += w00 * val; c0[1] += w00 * wt;
@@ -160,9 +182,14 @@ void splat_band(Grid& g, const Band& band, const Image& values, const Image* wei
         }
         const float fy = float(y) * g.inv_cs + float(kPad) - float(band.j);
         const float a = 1.0f - fy;
+        const float* b0 = s.buf.data();
+        const float* b1 = b0 + plane;
+        const float* b2 = b1 + plane;
+        const float* b3 = b2 + plane;
         for (std::size_t i = 0; i < plane; ++i) {
-            lower[i] += a * rowbuf[i];
-            upper[i] += fy * rowbuf[i];
+            const float sum = (b0[i] + b1[i]) + (b2[i] + b3[i]);
+            lower[i] += a * sum;
+            upper[i] += fy * sum;
         }
     }
 }
@@ -219,7 +246,7 @@ Image bilateral_grid(const Image& values, const Image* weights, const BilateralP
     g.inv_cr = 1.0f / cr;
     g.rmin = params.range_min;
     g.rmax = params.range_max;
-    g.nx = int(std::floor(float(W - 1) * g.inv_cs)) + 2 * kPad + 2;
+    g.nx = int(std::floor(float(W - 1) * g.inv_cs)) + 2 * kPad + 2;  // +2: the node after the last cell
     g.ny = int(std::floor(float(H - 1) * g.inv_cs)) + 2 * kPad + 2;
     g.nz = int(std::floor((g.rmax - g.rmin) * g.inv_cr)) + 2 * kPad + 2;
     const double nodes = double(g.nx) * g.ny * g.nz;
@@ -240,8 +267,8 @@ Image bilateral_grid(const Image& values, const Image* weights, const BilateralP
         for (std::size_t b = 0; b < bands.size(); ++b)
             if ((bands[b].j & 1) == phase) mine.push_back(b);
         for_each_chunk(mine.size(), [&](std::size_t c) {
-            std::vector<float> rowbuf;
-            splat_band(g, bands[mine[c]], values, weights, cols, rowbuf);
+            RowScratch scratch(W);
+            splat_band(g, bands[mine[c]], values, weights, cols, scratch);
         });
     }
     check_cancelled(control);
@@ -273,18 +300,18 @@ Image bilateral_grid(const Image& values, const Image* weights, const BilateralP
         const Band& band = bands[b];
         const std::size_t plane = g.plane();
         std::vector<float> p(plane);
+        RowScratch rs(W);
         const float* r0 = g.row(band.j);
         const float* r1 = g.row(band.j + 1);
         for (int y = band.y0; y < band.y1; ++y) {
             const float fy = float(y) * g.inv_cs + float(kPad) - float(band.j);
             for (std::size_t i = 0; i < plane; ++i) p[i] = r0[i] + fy * (r1[i] - r0[i]);
-            const float* v = values.row(y);
             const float* conf = confidence ? confidence->row(y) : nullptr;
             float* o = out.row(y);
+            range_coords(g, values.row(y), W, rs.clamped.data(), rs.iz.data(), rs.fz.data());
             for (int x = 0; x < W; ++x) {
-                const float gz = range_coord(g, v[x]);
-                const int iz = int(gz);
-                const float fz = gz - float(iz);
+                const int iz = rs.iz[std::size_t(x)];
+                const float fz = rs.fz[std::size_t(x)];
                 const float fx = cols.fx[std::size_t(x)];
                 const int ix = cols.ix[std::size_t(x)];
                 const float* c0 = &p[(std::size_t(ix) * g.nz + iz) * 2];
@@ -294,7 +321,7 @@ Image bilateral_grid(const Image& values, const Image* weights, const BilateralP
                 const float num = w00 * c0[0] + w01 * c0[2] + w10 * c1[0] + w11 * c1[2];
                 const float den = w00 * c0[1] + w01 * c0[3] + w10 * c1[1] + w11 * c1[3];
                 if (!conf) {
-                    o[x] = den > eps ? num / den : std::clamp(v[x], g.rmin, g.rmax);
+                    o[x] = den > eps ? num / den : rs.clamped[std::size_t(x)];
                     continue;
                 }
                 const float* f0 = &fill[std::size_t(band.j) * g.nx + ix];

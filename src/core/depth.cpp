@@ -84,15 +84,29 @@ float semi_saturation(const Image& lum, const Image* weights) {
         for (std::size_t y = yb; y < ye; ++y) {
             const float* l = lum.row(int(y));
             const float* m = weights ? weights->row(int(y)) : nullptr;
-            float rs = 0, rw = 0;  // per row in float, rows summed in double
-            for (int x = 0; x < w; ++x) {
-                const float wt = m ? m[x] : 1.0f;
-                const float v = std::isfinite(l[x]) ? std::max(l[x], 0.0f) : 0.0f;
-                rs += wt * fastmath::log(v + kLogEps);
-                rw += wt;
+            // Eight running sums per row (so the loop vectorises), rows summed in double; the
+            // order is fixed, so the result does not depend on the thread count.
+            float rs[8] = {}, rw[8] = {};
+            auto add = [&](int k, float v, float wt) {
+                v = fastmath::finite_or_zero(v);
+                v = 0.5f * (v + std::fabs(v));  // max(v, 0) without a select
+                rs[k] += wt * fastmath::log(v + kLogEps);
+                rw[k] += wt;
+            };
+            int x = 0;
+            if (m) {
+                for (; x + 8 <= w; x += 8)
+                    for (int k = 0; k < 8; ++k) add(k, l[x + k], m[x + k]);
+                for (; x < w; ++x) add(0, l[x], m[x]);
+            } else {
+                for (; x + 8 <= w; x += 8)
+                    for (int k = 0; k < 8; ++k) add(k, l[x + k], 1.0f);
+                for (; x < w; ++x) add(0, l[x], 1.0f);
             }
-            s += rs;
-            ws += rw;
+            for (int k = 0; k < 8; ++k) {
+                s += rs[k];
+                ws += rw[k];
+            }
         }
         sum[c] = s;
         wsum[c] = ws;
@@ -115,8 +129,8 @@ void apply_sigmoid(Image& lum, float sigma, float n) {
         for (std::size_t y = yb; y < ye; ++y) {
             float* l = lum.row(int(y));
             for (int x = 0; x < w; ++x) {
-                const float v = std::isfinite(l[x]) ? std::max(l[x], 0.0f) : 0.0f;
-                const float t = nls - n * fastmath::log(v + 1e-30f);
+                const float v = fastmath::finite_or_zero(l[x]);
+                const float t = nls - n * fastmath::log(v);  // log clamps at 1e-30: Ls ~ 0
                 l[x] = 1.0f / (1.0f + fastmath::exp(t));
             }
         }
@@ -131,8 +145,11 @@ void apply_inverse_sigmoid(Image& ls, float sigma, float n) {
         for (std::size_t y = yb; y < ye; ++y) {
             float* l = ls.row(int(y));
             for (int x = 0; x < w; ++x) {
-                const float s = std::clamp(std::isfinite(l[x]) ? l[x] : 0.0f, 1e-12f, 1.0f - 1e-6f);
-                l[x] = sigma * fastmath::exp(inv_n * (fastmath::log(s) - fastmath::log(1.0f - s)));
+                // No clamp of Ls: log(|x| + 1e-30) keeps Ls = 0 and Ls = 1 finite, exp saturates,
+                // and the result is capped (a cap on the result cannot be folded into a branch).
+                const float s = fastmath::finite_or_zero(l[x]);
+                const float d = sigma * fastmath::exp(inv_n * (fastmath::log(s) - fastmath::log(1.0f - s)));
+                l[x] = d < 1e30f ? d : 1e30f;
             }
         }
     });
@@ -239,49 +256,58 @@ DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSe
     t0 = Clock::now();
     apply_inverse_sigmoid(filtered, sigma, s.sigmoid_n);
 
-    // Region, its extent, and the depth reference (99.5th percentile of D inside the region).
+    // The region: its bounding box (the object's extent) and the maximum of D inside it.
     const std::size_t H_ = std::size_t(H);
+    int x0 = W, y0 = H, x1 = -1, y1 = -1;
+    if (matte) {
+        for (int y = 0; y < H; ++y) {
+            const float* m = matte->row(y);
+            int first = 0, last = W - 1;
+            while (first < W && !(m[first] >= 0.5f)) ++first;
+            if (first == W) continue;
+            while (!(m[last] >= 0.5f)) --last;
+            x0 = std::min(x0, first);
+            x1 = std::max(x1, last);
+            y0 = std::min(y0, y);
+            y1 = y;
+        }
+    } else {
+        x0 = y0 = 0;
+        x1 = W - 1;
+        y1 = H - 1;
+    }
     const std::size_t chunks = (H_ + kRowsPerChunk - 1) / kRowsPerChunk;
-    struct ChunkStats {
-        float max = 0;
-        int x0 = 1 << 30, y0 = 1 << 30, x1 = -1, y1 = -1;
-    };
-    std::vector<ChunkStats> stats(chunks);
+    std::vector<float> chunk_max(chunks, 0.0f);
     parallel_ranges(H_, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t c) {
-        ChunkStats st;
+        float lane[8] = {};
         for (int y = int(yb); y < int(ye); ++y) {
             const float* d = filtered.row(y);
             const float* m = matte ? matte->row(y) : nullptr;
-            for (int x = 0; x < W; ++x) {
-                if (m && !(m[x] >= 0.5f)) continue;
-                st.max = std::max(st.max, d[x]);
-                st.x0 = std::min(st.x0, x);
-                st.x1 = std::max(st.x1, x);
-                st.y0 = std::min(st.y0, y);
-                st.y1 = std::max(st.y1, y);
-            }
+            int x = 0;
+            for (; x + 8 <= W; x += 8)
+                for (int k = 0; k < 8; ++k) {
+                    const float v = (!m || m[x + k] >= 0.5f) ? d[x + k] : 0.0f;
+                    lane[k] = lane[k] > v ? lane[k] : v;
+                }
+            for (; x < W; ++x)
+                if (!m || m[x] >= 0.5f) lane[0] = std::max(lane[0], d[x]);
         }
-        stats[c] = st;
+        chunk_max[c] = *std::max_element(lane, lane + 8);
     });
-    ChunkStats all;
-    for (const ChunkStats& st : stats) {
-        all.max = std::max(all.max, st.max);
-        all.x0 = std::min(all.x0, st.x0);
-        all.y0 = std::min(all.y0, st.y0);
-        all.x1 = std::max(all.x1, st.x1);
-        all.y1 = std::max(all.y1, st.y1);
-    }
-    result.depth = Image(W, H, 1, 0.0f);
-    if (all.x1 < 0 || !(all.max > 0.0f)) {  // empty region or black: flat zero depth
+    const float dmax = *std::max_element(chunk_max.begin(), chunk_max.end());
+    if (x1 < 0 || !(dmax > 0.0f)) {  // empty region or black: flat zero depth
+        result.depth = Image(W, H, 1, 0.0f);
         result.timings.finish = since(t0);
         result.timings.total = since(t_start);
         return result;
     }
-    result.extent = float(std::max(all.x1 - all.x0 + 1, all.y1 - all.y0 + 1));
+    result.extent = float(std::max(x1 - x0 + 1, y1 - y0 + 1));
 
+    // The reference depth: the 99.5th percentile of D inside the region, from a histogram
+    // (integer counts: exact and order-independent).
     constexpr int kBins = 4096;
     std::vector<std::array<std::uint32_t, kBins>> hist(chunks);
-    const float to_bin = float(kBins) / all.max;
+    const float to_bin = float(kBins) / dmax;
     parallel_ranges(H_, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t c) {
         auto& h = hist[c];
         h.fill(0);
@@ -290,7 +316,7 @@ DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSe
             const float* m = matte ? matte->row(y) : nullptr;
             for (int x = 0; x < W; ++x) {
                 if (m && !(m[x] >= 0.5f)) continue;
-                h[std::size_t(std::clamp(int(d[x] * to_bin), 0, kBins - 1))]++;
+                h[std::size_t(std::min(int(d[x] * to_bin), kBins - 1))]++;
             }
         }
     });
@@ -303,7 +329,7 @@ DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSe
         }
     const double target = 0.995 * double(count);
     double acc = 0;
-    float reference = all.max;
+    float reference = dmax;
     for (int b = 0; b < kBins; ++b) {
         const double next = acc + double(total[std::size_t(b)]);
         if (next >= target) {
@@ -313,28 +339,28 @@ DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSe
         }
         acc = next;
     }
-    reference = std::max(reference, all.max * 1e-6f);
+    reference = std::max(reference, dmax * 1e-6f);
     result.reference = reference;
 
-    // 6-7. Normalise, reshape, scale, fall off at the boundary.
+    // 6-7. Normalise, reshape, scale, fall off at the boundary; in place, then hand over.
     Image falloff;
     if (matte) falloff = boundary_falloff(*matte, s.boundary_pct * 0.01f * float(W));
     const float scale = s.multiplier * result.extent;
     const float inv_ref = 1.0f / reference;
+    const int reshapes = s.reshape;
     parallel_ranges(H_, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t) {
         for (int y = int(yb); y < int(ye); ++y) {
-            const float* d = filtered.row(y);
+            float* d = filtered.row(y);
             const float* f = matte ? falloff.row(y) : nullptr;
-            float* o = result.depth.row(y);
             for (int x = 0; x < W; ++x) {
-                float v = std::clamp(d[x] * inv_ref, 0.0f, 1.0f);
-                for (int k = 0; k < s.reshape; ++k) v = reshape_curve(v);
-                v *= scale;
-                if (f) v *= f[x];
-                o[x] = v;
+                float v = d[x] * inv_ref;              // >= 0
+                v = 0.5f * (v + 1.0f - std::fabs(v - 1.0f));  // min(v, 1) without a select
+                for (int k = 0; k < reshapes; ++k) v = reshape_curve(v);
+                d[x] = f ? v * scale * f[x] : v * scale;
             }
         }
     });
+    result.depth = std::move(filtered);
     result.timings.finish = since(t0);
     result.timings.total = since(t_start);
     if (control) control->report(1.0f);

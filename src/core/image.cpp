@@ -1,11 +1,40 @@
 #include "pelt/image.hpp"
 
 #include <cmath>
+#include <cstdlib>
+#include <new>
 #include <string>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #include "pelt/error.hpp"
 
 namespace pelt {
+
+namespace detail {
+namespace {
+constexpr std::size_t kHugePage = std::size_t(2) << 20;
+constexpr std::size_t kLarge = std::size_t(4) << 20;  // buffers from 4 MB on use huge pages
+}  // namespace
+
+void* allocate_pixels(std::size_t bytes) {
+    if (bytes < kLarge) return ::operator new(bytes);
+    const std::size_t size = (bytes + kHugePage - 1) / kHugePage * kHugePage;
+    void* p = std::aligned_alloc(kHugePage, size);
+    if (!p) throw std::bad_alloc();
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    ::madvise(p, size, MADV_HUGEPAGE);  // advice only: failure is harmless
+#endif
+    return p;
+}
+
+void free_pixels(void* p, std::size_t bytes) noexcept {
+    if (bytes < kLarge) ::operator delete(p);
+    else std::free(p);
+}
+}  // namespace detail
 
 Image::Image(int width, int height, int channels, float fill) {
     if (width < 0 || height < 0)

@@ -1,13 +1,20 @@
 # The desktop app's window, driven offscreen through QTest (no display, no GL).
 find_package(Qt6 REQUIRED COMPONENTS Test)
 
+# Qt warns at start-up when there is no login session's runtime directory (CI, containers);
+# a private one keeps the test's console free of warnings that are not the app's.
+set(PELT_APP_TEST_RUNTIME_DIR ${CMAKE_CURRENT_BINARY_DIR}/xdg-runtime)
+file(MAKE_DIRECTORY ${PELT_APP_TEST_RUNTIME_DIR})
+file(CHMOD ${PELT_APP_TEST_RUNTIME_DIR} DIRECTORY_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE)
+set(PELT_APP_TEST_ENV "QT_QPA_PLATFORM=offscreen;XDG_RUNTIME_DIR=${PELT_APP_TEST_RUNTIME_DIR}")
+
 add_executable(test_app_window test_app_window.cpp)
 target_link_libraries(test_app_window PRIVATE pelt_app_lib Qt6::Test)
 set_target_properties(test_app_window PROPERTIES AUTOMOC ON)
 add_test(NAME app_window COMMAND test_app_window)
-set_tests_properties(app_window PROPERTIES ENVIRONMENT "QT_QPA_PLATFORM=offscreen" TIMEOUT 120)
+set_tests_properties(app_window PROPERTIES ENVIRONMENT "${PELT_APP_TEST_ENV}" TIMEOUT 120)
 
 # The executable itself starts and parses its command line.
 add_test(NAME app_version COMMAND pelt --version)
-set_tests_properties(app_version PROPERTIES ENVIRONMENT "QT_QPA_PLATFORM=offscreen"
-                     PASS_REGULAR_EXPRESSION "Pelt ${PROJECT_VERSION}")
+set_tests_properties(app_version PROPERTIES ENVIRONMENT "${PELT_APP_TEST_ENV}"
+                     PASS_REGULAR_EXPRESSION "^Pelt ${PROJECT_VERSION}")

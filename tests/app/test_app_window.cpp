@@ -30,7 +30,15 @@ std::mutex g_mutex;
 QStringList g_warnings;
 QtMessageHandler g_previous = nullptr;
 
+// The offscreen platform plugin (Qt 6.4) has no window manager to pass size limits to and says
+// so whenever a window's minimum size is set: a limit of the test platform, not of the window.
+bool platformLimitation(const QString& message) {
+    return QGuiApplication::platformName() == QLatin1String("offscreen") &&
+           message == QLatin1String("This plugin does not support propagateSizeHints()");
+}
+
 void recordWarnings(QtMsgType type, const QMessageLogContext& context, const QString& message) {
+    if (platformLimitation(message)) return;
     if (type == QtWarningMsg || type == QtCriticalMsg || type == QtFatalMsg) {
         const std::lock_guard lock(g_mutex);
         g_warnings << message;
@@ -52,6 +60,13 @@ pelt::Image syntheticPhoto(int w, int h) {
 }
 
 int grey(const QImage& img, int x, int y) { return qGray(img.pixel(x, y)); }
+
+// Fails the current test function if Qt warned since the last call.
+void failOnWarnings() {
+    const std::lock_guard lock(g_mutex);
+    const QStringList seen = std::exchange(g_warnings, {});
+    if (!seen.isEmpty()) QFAIL(qPrintable("Qt warned: " + seen.join(" | ")));
+}
 }  // namespace
 
 class AppWindowTest : public QObject {
@@ -67,20 +82,15 @@ private slots:
         window_->setErrorDialogsEnabled(false);  // report through errorOccurred only
         window_->show();
         QVERIFY(QTest::qWaitForWindowExposed(window_.get()));
+        failOnWarnings();
     }
 
-    // Fails the test function that just ran if Qt warned during it.
-    void cleanup() {
-        const std::lock_guard lock(g_mutex);
-        const QStringList seen = std::exchange(g_warnings, {});
-        if (!seen.isEmpty()) QFAIL(qPrintable("Qt warned: " + seen.join(" | ")));
-    }
+    void cleanup() { failOnWarnings(); }
 
     void cleanupTestCase() {
         window_.reset();
+        failOnWarnings();
         qInstallMessageHandler(g_previous);
-        const std::lock_guard lock(g_mutex);
-        if (!g_warnings.isEmpty()) QFAIL(qPrintable("Qt warned: " + g_warnings.join(" | ")));
     }
 
     void convertsLinearToSrgb() {
@@ -151,12 +161,12 @@ private slots:
         QSlider* slider = window_->depthPanel()->findChild<QSlider*>("sigmaSpatialSlider");
         QVERIFY(slider);
         QSignalSpy depthSpy(window_.get(), &MainWindow::depthUpdated);
-        for (int v = 5; v <= 40; v += 5) slider->setValue(v);
+        for (int v = slider->value() + 10; v <= slider->maximum(); v += 10) slider->setValue(v);
         QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
         QTest::qWait(50);  // nothing stale may arrive after the last result
         QCOMPARE(depthSpy.count(), 1);
         const pelt::DepthSettings s = window_->depthPanel()->settings();
-        QCOMPARE(s.sigma_spatial_pct, 4.0f);
+        QVERIFY(s.sigma_spatial_pct > pelt::DepthSettings{}.sigma_spatial_pct);
         const pelt::Image expected = pelt::estimate_depth(pelt::read_image(photoPath_.toStdString()), nullptr, s).depth;
         QVERIFY(window_->depth() == expected);
     }

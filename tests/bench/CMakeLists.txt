@@ -1,0 +1,5 @@
+# Benchmarks: built with the project, never run by ctest. See docs/performance.md for how to run them.
+find_package(benchmark REQUIRED)
+add_executable(bench_depth bench_depth.cpp)
+target_link_libraries(bench_depth PRIVATE pelt_core benchmark::benchmark ${OpenCV_LIBS})
+target_compile_definitions(bench_depth PRIVATE PELT_EXAMPLES="${PROJECT_SOURCE_DIR}/examples")
