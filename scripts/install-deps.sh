@@ -14,7 +14,7 @@ PACKAGES=(
   # Qt 6 application
   qt6-base-dev qt6-base-dev-tools libqt6opengl6-dev libqt6openglwidgets6 libgl-dev
   # tests and benchmarks
-  catch2 libbenchmark-dev
+  catch2 libbenchmark-dev python3
   # headless GUI / OpenGL tests (Xvfb + Mesa llvmpipe)
   xvfb xauth libgl1-mesa-dri libglx-mesa0 mesa-utils
 )
@@ -39,7 +39,13 @@ if [ "$(id -u)" -ne 0 ]; then
 fi
 
 echo "pelt: installing ${#missing[@]} package(s): ${missing[*]}"
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
 export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+if ! { $SUDO apt-get update -q && \
+       $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "${missing[@]}"; } >"$log" 2>&1; then
+  cat "$log" >&2
+  echo "pelt: installing dependencies failed (apt's output above)" >&2
+  exit 1
+fi
 echo "pelt: dependencies installed"

@@ -17,7 +17,8 @@ add_executable(pelt_core_tests
   core/test_parallel.cpp
 )
 target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO)
-catch_discover_tests(pelt_core_tests TEST_PREFIX "core: ")
+# -w NoTests: a test name that matches nothing (Catch reads ',' in a name as "or") fails loudly.
+catch_discover_tests(pelt_core_tests TEST_PREFIX "core: " EXTRA_ARGS -w NoTests)
 
 # The engine must stay free of Qt: fails if any file under include/ or src/core names a Qt header.
 add_test(NAME "core has no Qt headers"

@@ -41,6 +41,10 @@ Image bilateral_exact(const Image& values, const Image* weights, const Bilateral
 Image bilateral_filter(const Image& values, const Image* weights, const BilateralParams& params,
                        const Image* confidence = nullptr, const TaskControl* control = nullptr);
 
+// The same, in place: `values` becomes the filtered image (the grid needs no second plane).
+void bilateral_filter_in_place(Image& values, const Image* weights, const BilateralParams& params,
+                               const Image* confidence = nullptr, const TaskControl* control = nullptr);
+
 // Peak signal-to-noise ratio in dB of `test` against `reference`, for a peak of `peak`, over the
 // pixels where `mask` (optional) is >= 0.5. Returns +infinity for identical images.
 double psnr(const Image& reference, const Image& test, float peak = 1.0f, const Image* mask = nullptr);

@@ -60,7 +60,7 @@ struct DepthResult {
     float semi_saturation = 0;   // sigma of step 2
     float reference = 0;         // D that maps to depth 1 before the multiplier (99.5th percentile)
     float extent = 0;            // object size in pixels (larger side of the matte's bounding box)
-    Image confidence;            // highlight confidence when suppression was on, else empty
+    Image confidence;            // highlight confidence (times the matte) when suppression was on, else empty
     DepthTimings timings;
 };
 

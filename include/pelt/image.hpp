@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <new>
 #include <vector>
 
 namespace pelt {
@@ -21,6 +22,16 @@ struct PixelAllocator {
     template <class U>
     PixelAllocator(const PixelAllocator<U>&) noexcept {}
     T* allocate(std::size_t n) { return static_cast<T*>(allocate_pixels(n * sizeof(T))); }
+    // Default-initialise (leave floats unset) when no value is given: fresh pages are zero
+    // already, and planes that are overwritten whole need no second pass.
+    template <class U>
+    void construct(U* p) noexcept {
+        ::new (static_cast<void*>(p)) U;
+    }
+    template <class U, class... Args>
+    void construct(U* p, Args&&... args) {
+        ::new (static_cast<void*>(p)) U(static_cast<Args&&>(args)...);
+    }
     void deallocate(T* p, std::size_t n) noexcept { free_pixels(p, n * sizeof(T)); }
     template <class U>
     bool operator==(const PixelAllocator<U>&) const noexcept { return true; }
@@ -34,6 +45,8 @@ public:
     Image() = default;
     // Throws UsageError for negative sizes or a channel count outside 1..4.
     Image(int width, int height, int channels, float fill = 0.0f);
+    // An image whose values are unspecified, for planes that are about to be overwritten whole.
+    static Image uninitialized(int width, int height, int channels);
 
     int width() const noexcept { return width_; }
     int height() const noexcept { return height_; }

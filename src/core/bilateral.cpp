@@ -232,12 +232,14 @@ std::vector<float> push_pull(std::vector<float> num, std::vector<float> den, int
 
 }  // namespace
 
-Image bilateral_grid(const Image& values, const Image* weights, const BilateralParams& params,
-                     const Image* confidence, const TaskControl* control) {
-    check_inputs(values, weights, params, confidence);
+namespace {
+
+// The grid filter proper. `out` (values' size, 1 channel) may be `values` itself: the slice reads
+// each row's values before writing that row, and the splat is finished by then.
+void grid_filter(const Image& values, const Image* weights, const BilateralParams& params,
+                 const Image* confidence, const TaskControl* control, Image& out) {
     const int W = values.width(), H = values.height();
-    Image out(W, H, 1);
-    if (values.empty()) return out;
+    if (values.empty()) return;
 
     const float cs = params.sigma_spatial / kCellsPerSigma;
     const float cr = params.sigma_range / kCellsPerSigma;
@@ -333,6 +335,15 @@ Image bilateral_grid(const Image& values, const Image* weights, const BilateralP
             }
         }
     });
+}
+
+}  // namespace
+
+Image bilateral_grid(const Image& values, const Image* weights, const BilateralParams& params,
+                     const Image* confidence, const TaskControl* control) {
+    check_inputs(values, weights, params, confidence);
+    Image out = Image::uninitialized(values.width(), values.height(), 1);
+    grid_filter(values, weights, params, confidence, control, out);
     return out;
 }
 
@@ -385,6 +396,16 @@ Image bilateral_filter(const Image& values, const Image* weights, const Bilatera
     check_inputs(values, weights, params, confidence);
     if (params.sigma_spatial < 1.5f) return bilateral_exact(values, weights, params, confidence);
     return bilateral_grid(values, weights, params, confidence, control);
+}
+
+void bilateral_filter_in_place(Image& values, const Image* weights, const BilateralParams& params,
+                               const Image* confidence, const TaskControl* control) {
+    check_inputs(values, weights, params, confidence);
+    if (params.sigma_spatial < 1.5f) {
+        values = bilateral_exact(values, weights, params, confidence);
+        return;
+    }
+    grid_filter(values, weights, params, confidence, control, values);
 }
 
 double psnr(const Image& reference, const Image& test, float peak, const Image* mask) {

@@ -2,12 +2,11 @@
 // See pelt/depth.hpp for the steps and their definitions.
 #include "pelt/depth.hpp"
 
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -54,7 +53,7 @@ void DepthSettings::validate() const {
 Image luminance(const Image& rgba) {
     const int C = rgba.channels();
     if (C != 1 && C < 3) throw UsageError("luminance needs a grey or RGB(A) image");
-    Image lum(rgba.width(), rgba.height(), 1);
+    Image lum = Image::uninitialized(rgba.width(), rgba.height(), 1);
     parallel_ranges(std::size_t(rgba.height()), kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t) {
         for (std::size_t y = yb; y < ye; ++y) {
             const float* p = rgba.row(int(y));
@@ -168,30 +167,92 @@ void apply_reshape(Image& d, int k) {
     });
 }
 
+namespace {
+
+// Squared Euclidean distance from every pixel to the nearest pixel outside the matte (matte < 0.5),
+// exactly, by the separable lower-envelope-of-parabolas transform (Felzenszwalb and Huttenlocher,
+// "Distance transforms of sampled functions", 2012). Pixels beyond the image are not outside: the
+// frame is no boundary. With no outside pixel at all every value is kFar.
+constexpr double kFar = 1e12;  // far beyond any squared distance in an image
+
+void squared_distance_to_outside(const Image& matte, Image& d2) {
+    const int W = matte.width(), H = matte.height();
+    // Along rows: the squared distance to the nearest outside pixel of the same row (two sweeps).
+    parallel_ranges(std::size_t(H), kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t) {
+        for (int y = int(yb); y < int(ye); ++y) {
+            const float* m = matte.row(y);
+            float* o = d2.row(y);
+            double last = -kFar;
+            for (int x = 0; x < W; ++x) {
+                if (!(m[x] >= 0.5f)) last = x;
+                o[x] = float(x - last);
+            }
+            last = kFar;
+            for (int x = W - 1; x >= 0; --x) {
+                if (!(m[x] >= 0.5f)) last = x;
+                const double d = std::min(double(o[x]), last - x);
+                o[x] = d >= 1e9 ? float(kFar) : float(d * d);
+            }
+        }
+    });
+    // Along columns: the lower envelope of parabolas (q - p)^2 + f(p), blocks of 16 columns so the
+    // strided reads share cache lines.
+    constexpr int kBlock = 16;
+    parallel_ranges(std::size_t(W), kBlock, [&](std::size_t xb, std::size_t xe, std::size_t) {
+        const std::size_t n = static_cast<std::size_t>(H);
+        std::vector<double> f(n), z(n + 1);
+        std::vector<int> v(n);
+        std::vector<float> col(n * kBlock);
+        const int nb = int(xe - xb);
+        for (int y = 0; y < H; ++y)
+            for (int i = 0; i < nb; ++i) col[std::size_t(i) * n + std::size_t(y)] = d2.at(int(xb) + i, y);
+        auto meet = [&](int q, int p) {  // where parabolas rooted at q and p intersect
+            return ((f[std::size_t(q)] + double(q) * q) - (f[std::size_t(p)] + double(p) * p)) / (2.0 * (q - p));
+        };
+        for (int i = 0; i < nb; ++i) {
+            float* c = &col[std::size_t(i) * n];
+            for (std::size_t y = 0; y < n; ++y) f[y] = c[y];
+            std::size_t k = 0;
+            v[0] = 0;
+            z[0] = -std::numeric_limits<double>::infinity();
+            z[1] = std::numeric_limits<double>::infinity();
+            for (int q = 1; q < H; ++q) {
+                double sq = meet(q, v[k]);
+                while (sq <= z[k]) sq = meet(q, v[--k]);  // z[0] = -inf ends the loop
+                ++k;
+                v[k] = q;
+                z[k] = sq;
+                z[k + 1] = std::numeric_limits<double>::infinity();
+            }
+            k = 0;
+            for (int q = 0; q < H; ++q) {
+                while (z[k + 1] < q) ++k;
+                const int p = v[k];
+                c[q] = float(std::min(kFar, double(q - p) * (q - p) + f[std::size_t(p)]));
+            }
+        }
+        for (int y = 0; y < H; ++y)
+            for (int i = 0; i < nb; ++i) d2.at(int(xb) + i, y) = col[std::size_t(i) * n + std::size_t(y)];
+    });
+}
+
+}  // namespace
+
 Image boundary_falloff(const Image& matte, float width_px) {
     const int W = matte.width(), H = matte.height();
-    Image out(W, H, 1, 0.0f);
+    Image out = Image::uninitialized(W, H, 1);
     if (matte.empty()) return out;
-    cv::Mat inside(H, W, CV_8U);
-    for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) inside.at<unsigned char>(y, x) = matte.at(x, y) >= 0.5f ? 255 : 0;
     if (!(width_px > 0.0f)) {
-        for (int y = 0; y < H; ++y)
-            for (int x = 0; x < W; ++x) out.at(x, y) = inside.at<unsigned char>(y, x) ? 1.0f : 0.0f;
+        for (std::size_t i = 0; i < out.pixel_count(); ++i) out.data()[i] = matte.data()[i] >= 0.5f ? 1.0f : 0.0f;
         return out;
     }
-    cv::Mat dist;
-    // Image borders count as inside: the fall-off follows the matte's own edge, not the frame.
-    cv::Mat padded;
-    cv::copyMakeBorder(inside, padded, 1, 1, 1, 1, cv::BORDER_REPLICATE);
-    cv::distanceTransform(padded, dist, cv::DIST_L2, cv::DIST_MASK_5);
+    squared_distance_to_outside(matte, out);
     const float inv = 1.0f / width_px;
     parallel_ranges(std::size_t(H), kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t) {
         for (int y = int(yb); y < int(ye); ++y) {
-            const float* d = dist.ptr<float>(y + 1) + 1;
             float* o = out.row(y);
             for (int x = 0; x < W; ++x) {
-                const float t = std::min(d[x] * inv, 1.0f);
+                const float t = std::min(std::sqrt(o[x]) * inv, 1.0f);
                 const float u = 1.0f - t;
                 o[x] = std::sqrt(std::max(0.0f, 1.0f - u * u));
             }
@@ -216,16 +277,16 @@ DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSe
     check_cancelled(control);
     if (control) control->report(0.1f);
 
-    // Weights for the statistics and the filter: the matte, times the highlight confidence.
+    // Weights for the statistics and the filter: the matte, or with highlight suppression the
+    // highlight confidence times the matte (one plane serves as weights and as confidence).
     t0 = Clock::now();
-    Image weight_store;
     const Image* weights = matte;
     if (s.suppress_highlights) {
         result.confidence = highlight_confidence(work, matte, s.highlights);
-        weight_store = result.confidence;
         if (matte)
-            for (std::size_t i = 0; i < weight_store.pixel_count(); ++i) weight_store.data()[i] *= matte->data()[i];
-        weights = &weight_store;
+            for (std::size_t i = 0; i < result.confidence.pixel_count(); ++i)
+                result.confidence.data()[i] *= matte->data()[i];
+        weights = &result.confidence;
     }
     result.timings.highlights = since(t0);
     check_cancelled(control);
@@ -246,8 +307,8 @@ DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSe
     bp.sigma_range = s.sigma_intensity_pct * 0.01f;
     bp.range_min = 0.0f;
     bp.range_max = 1.0f;
-    Image filtered = bilateral_filter(work, weights, bp, s.suppress_highlights ? &result.confidence : nullptr, control);
-    work = Image();
+    bilateral_filter_in_place(work, weights, bp, s.suppress_highlights ? &result.confidence : nullptr, control);
+    Image& filtered = work;
     result.timings.bilateral = since(t0);
     check_cancelled(control);
     if (control) control->report(0.8f);

@@ -36,12 +36,28 @@ void free_pixels(void* p, std::size_t bytes) noexcept {
 }
 }  // namespace detail
 
-Image::Image(int width, int height, int channels, float fill) {
+namespace {
+void check_shape(int width, int height, int channels) {
     if (width < 0 || height < 0)
         throw UsageError("image size must not be negative (got " + std::to_string(width) + "x" +
                          std::to_string(height) + ")");
     if (channels < 1 || channels > 4)
         throw UsageError("an image has 1 to 4 channels (got " + std::to_string(channels) + ")");
+}
+}  // namespace
+
+Image Image::uninitialized(int width, int height, int channels) {
+    check_shape(width, height, channels);
+    Image img;
+    img.width_ = width;
+    img.height_ = height;
+    img.channels_ = channels;
+    img.values_.resize(std::size_t(width) * std::size_t(height) * std::size_t(channels));
+    return img;
+}
+
+Image::Image(int width, int height, int channels, float fill) {
+    check_shape(width, height, channels);
     width_ = width;
     height_ = height;
     channels_ = channels;

@@ -71,7 +71,7 @@ TEST_CASE("Bilateral grid is within 45 dB PSNR of the exact filter", "[bilateral
             }
 }
 
-TEST_CASE("Masked bilateral filter: normalised convolution, nothing bleeds in from outside", "[bilateral]") {
+TEST_CASE("Masked bilateral filter: normalised convolution - nothing bleeds in from outside", "[bilateral]") {
     const Image values = cat_sigmoid(100, 40, 140, 110);
     const Image mask = disk_mask(140, 110, 70, 55, 45);
     BilateralParams p;
@@ -100,7 +100,7 @@ TEST_CASE("Masked bilateral filter: normalised convolution, nothing bleeds in fr
     CHECK(worst < 1e-5);
 }
 
-TEST_CASE("Zero-confidence pixels are filled from their surroundings, even wide holes", "[bilateral]") {
+TEST_CASE("Zero-confidence pixels are filled from their surroundings - even wide holes", "[bilateral]") {
     const int w = 200, h = 160;
     Image v(w, h, 1), conf(w, h, 1, 1.0f);
     for (int y = 0; y < h; ++y)
@@ -157,4 +157,18 @@ TEST_CASE("Bilateral parameters are checked", "[bilateral][errors]") {
     Image wrong(4, 4, 1);
     p.sigma_range = 0.1f;
     CHECK_THROWS_WITH(bilateral_grid(v, &wrong, p), Catch::Contains("weights"));
+}
+
+// Not run by ctest (hidden tag): the PSNR table of docs/depth.md.
+TEST_CASE("Report: bilateral grid PSNR against the exact filter", "[.report]") {
+    const Image cat = cat_sigmoid(0, 0, 451, 300);
+    const Image synth = synthetic(256, 192, 7);
+    for (float ss : {2.0f, 5.4f, 12.0f})
+        for (float sr : {0.08f, 0.168f, 0.35f}) {
+            BilateralParams p;
+            p.sigma_spatial = ss;
+            p.sigma_range = sr;
+            std::printf("| %.1f | %.3f | %.1f | %.1f |\n", ss, sr, psnr(bilateral_exact(cat, nullptr, p), bilateral_grid(cat, nullptr, p)),
+                        psnr(bilateral_exact(synth, nullptr, p), bilateral_grid(synth, nullptr, p)));
+        }
 }

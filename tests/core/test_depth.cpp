@@ -101,7 +101,7 @@ TEST_CASE("Steps 3 and 5: the sigmoid maps sigma to 1/2 and its inverse undoes i
     for (std::size_t i = 0; i < ls.size(); ++i) CHECK(img.data()[i] == Approx(ls[i]).epsilon(2e-4));
 }
 
-TEST_CASE("Step 6: the reshaping curve keeps 0, 1/2, 1 and steepens the ends", "[depth]") {
+TEST_CASE("Step 6: the reshaping curve keeps 0 - 1/2 - 1 and steepens the ends", "[depth]") {
     CHECK(reshape_curve(0.0f) == 0.0f);
     CHECK(reshape_curve(0.5f) == Approx(0.5f));
     CHECK(reshape_curve(1.0f) == Approx(1.0f));
@@ -126,6 +126,26 @@ TEST_CASE("Step 7: the boundary fall-off is a circular arc from the matte edge",
     // 10 px in: t = 1/2, sqrt(1 - 1/4)
     CHECK(f.at(100 + 70, 100) == Approx(std::sqrt(0.75)).margin(0.05));
     for (int x = 100; x < 180; ++x) CHECK(f.at(x + 1, 100) <= f.at(x, 100) + 1e-6f);
+}
+
+TEST_CASE("The fall-off follows the exact Euclidean distance to the matte's edge", "[depth]") {
+    pelt::test::Rng rng(3);
+    const int w = 61, h = 47;
+    Image m(w, h, 1, 1.0f);
+    for (int i = 0; i < 25; ++i) m.at(int(rng.uniform() * w), int(rng.uniform() * h)) = 0.0f;  // holes
+    const float width = 30.0f;
+    Image f = boundary_falloff(m, width);
+    double worst = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            double best = 1e30;
+            for (int j = 0; j < h; ++j)
+                for (int i = 0; i < w; ++i)
+                    if (m.at(i, j) < 0.5f) best = std::min(best, double(i - x) * (i - x) + double(j - y) * (j - y));
+            const double t = std::min(std::sqrt(best) / width, 1.0), u = 1.0 - t;
+            worst = std::max(worst, std::fabs(f.at(x, y) - std::sqrt(1.0 - u * u)));
+        }
+    CHECK(worst < 1e-5);
 }
 
 TEST_CASE("A Lambertian sphere lit from the view gives depth correlated >= 0.98 with the sphere", "[depth][quality]") {
@@ -231,3 +251,62 @@ TEST_CASE("Depth stage honours cancellation", "[depth]") {
     control.cancel();
     CHECK_THROWS_AS(estimate_depth(photo, nullptr, {}, &control), CancelledError);
 }
+
+namespace {
+struct ClaySphere {
+    Image photo, matte, truth, inner;
+    ClaySphere() {
+        photo = read_image(pelt::test::data_path("matcap_sphere_clay.exr"));
+        const int w = photo.width(), h = photo.height();
+        const double R = w / 2.0;
+        matte = disk(w, h, w / 2.0, h / 2.0, R - 1);
+        truth = sphere_height(w, h, w / 2.0, h / 2.0, R);
+        inner = disk(w, h, w / 2.0, h / 2.0, 0.9 * R);
+    }
+    double correlation(const DepthSettings& s) const {
+        return pelt::test::pearson(estimate_depth(photo, &matte, s).depth, truth, &inner);
+    }
+};
+}  // namespace
+
+TEST_CASE("Clay matcap sphere (real render - lit from the upper left): correlation with the sphere",
+          "[depth][quality]") {
+    // Reported in docs/depth.md. Dark-is-deep only partly holds for a sphere lit from one side:
+    // the depth leans toward the light. The bounds guard the measured values (0.18 with the
+    // defaults, 0.34 with a wide boundary fall-off, whose circular arc adds a round prior).
+    const ClaySphere clay;
+    DepthSettings s;
+    const double rho_default = clay.correlation(s);
+    s.boundary_pct = 25.0f;
+    const double rho_wide = clay.correlation(s);
+    WARN("clay sphere: Pearson r = " << rho_default << " (defaults), " << rho_wide << " (boundary 25 %)");
+    CHECK(rho_default >= 0.15);
+    CHECK(rho_wide >= 0.30);
+}
+
+// Not run by ctest (hidden tag): prints the table of docs/depth.md.
+TEST_CASE("Report: clay sphere correlation for several settings", "[.report]") {
+    const ClaySphere clay;
+    struct Row {
+        const char* name;
+        DepthSettings s;
+    };
+    std::vector<Row> rows;
+    rows.push_back({"defaults (1.2 %, 16.8 %, boundary 3 %)", {}});
+    auto with = [](auto f) {
+        DepthSettings s;
+        f(s);
+        return s;
+    };
+    rows.push_back({"paper's best Lambertian (1.3 %, 12.5 %)", with([](DepthSettings& s) { s.sigma_spatial_pct = 1.3f; s.sigma_intensity_pct = 12.5f; })});
+    rows.push_back({"spatial sigma 4 %", with([](DepthSettings& s) { s.sigma_spatial_pct = 4.0f; })});
+    rows.push_back({"intensity sigma 60 %", with([](DepthSettings& s) { s.sigma_intensity_pct = 60.0f; })});
+    rows.push_back({"reshape 1", with([](DepthSettings& s) { s.reshape = 1; })});
+    rows.push_back({"reshape 3", with([](DepthSettings& s) { s.reshape = 3; })});
+    rows.push_back({"boundary 10 %", with([](DepthSettings& s) { s.boundary_pct = 10.0f; })});
+    rows.push_back({"boundary 25 %", with([](DepthSettings& s) { s.boundary_pct = 25.0f; })});
+    rows.push_back({"boundary 50 %", with([](DepthSettings& s) { s.boundary_pct = 50.0f; })});
+    rows.push_back({"highlight suppression", with([](DepthSettings& s) { s.suppress_highlights = true; })});
+    for (const Row& r : rows) std::printf("| %s | %.3f |\n", r.name, clay.correlation(r.s));
+}
+

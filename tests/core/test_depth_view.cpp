@@ -37,7 +37,7 @@ TEST_CASE("Shaded depth: the side facing the light is brighter", "[depth_view]")
     CHECK(n.at(64 + 40, 64, 0) > 0.5f);  // right flank faces right
 }
 
-TEST_CASE("Skewed view draws only the matte's surface, deterministically", "[depth_view]") {
+TEST_CASE("Skewed view draws only the matte's surface - deterministically", "[depth_view]") {
     Image z = dome(160, 120, 50);
     Image matte(160, 120, 1);
     for (std::size_t i = 0; i < z.pixel_count(); ++i) matte.data()[i] = z.data()[i] > 0 ? 1.0f : 0.0f;

@@ -23,6 +23,7 @@ void write_raw(const std::string& path, int w, int h, int nch, TypeDesc type, co
                const std::vector<std::pair<std::string, std::string>>& string_attrs = {},
                const std::vector<std::pair<std::string, int>>& int_attrs = {}, const char* names = nullptr) {
     ImageSpec spec(w, h, nch, type);
+    spec.attribute("oiio:UnassociatedAlpha", 1);  // the values given are straight colour
     for (auto& [k, v] : string_attrs) spec.attribute(k, v);
     for (auto& [k, v] : int_attrs) spec.attribute(k, v);
     if (names) {
@@ -36,7 +37,18 @@ void write_raw(const std::string& path, int w, int h, int nch, TypeDesc type, co
             pos = comma + 1;
         }
     }
+    if (path.size() > 4 && path.compare(path.size() - 4, 4, ".pfm") == 0) {
+        // OpenImageIO 2.4 reads PFM but has no writer for it: write it by hand (little endian,
+        // rows bottom to top as the format defines).
+        std::ofstream f(path, std::ios::binary);
+        f << (nch == 1 ? "Pf" : "PF") << "\n" << w << " " << h << "\n-1.0\n";
+        REQUIRE((nch == 1 || nch == 3));
+        for (int y = h - 1; y >= 0; --y)
+            f.write(reinterpret_cast<const char*>(&values[std::size_t(y) * w * nch]), std::streamsize(sizeof(float) * w * nch));
+        return;
+    }
     auto out = ImageOutput::create(path);
+    INFO(OIIO::geterror());
     REQUIRE(out);
     REQUIRE(out->open(path, spec));
     REQUIRE(out->write_image(TypeDesc::FLOAT, values.data()));
@@ -98,7 +110,7 @@ void write_png_header_only(const std::string& path, std::uint32_t w, std::uint32
 
 }  // namespace
 
-TEST_CASE("8 and 16-bit files without metadata are decoded from sRGB; float files are linear", "[image_io]") {
+TEST_CASE("8 and 16-bit files without metadata are decoded from sRGB - float files are linear", "[image_io]") {
     TempDir tmp;
     // sRGB code 188/255 is linear 0.5 (to 0.3 %).
     std::vector<float> v(4 * 3, 188.0f / 255.0f);
@@ -120,12 +132,16 @@ TEST_CASE("8 and 16-bit files without metadata are decoded from sRGB; float file
         CHECK(info.transfer == "linear");
         CHECK(img.at(0, 1, 2) == Approx(188.0f / 255.0f).epsilon(0.01));  // RGBE is 1 % precise
     }
-    // An explicit colour space wins over the default.
-    write_raw(tmp.path("lin.tif"), 2, 2, 3, TypeDesc::UINT16, v, {{"oiio:ColorSpace", "Linear"}});
-    CHECK(read_image(tmp.path("lin.tif")).at(0, 0, 0) == Approx(188.0f / 255.0f).epsilon(1e-4));
+    // An explicit colour space in the file (PNG gAMA / sRGB chunks) wins over the default.
+    write_raw(tmp.path("lin.png"), 2, 2, 3, TypeDesc::UINT16, v, {{"oiio:ColorSpace", "Linear"}});
+    ImageInfo lin;
+    CHECK(read_image(tmp.path("lin.png"), {}, &lin).at(0, 0, 0) == Approx(188.0f / 255.0f).epsilon(1e-4));
+    CHECK(lin.transfer == "linear");
+    write_raw(tmp.path("g18.png"), 2, 2, 3, TypeDesc::UINT16, v, {{"oiio:ColorSpace", "Gamma1.8"}});
+    CHECK(read_image(tmp.path("g18.png")).at(1, 0, 0) == Approx(std::pow(188.0 / 255.0, 1.8)).epsilon(1e-3));
 }
 
-TEST_CASE("OpenEXR in every compression, half and float, reads back", "[image_io]") {
+TEST_CASE("OpenEXR in every compression - half and float - reads back", "[image_io]") {
     TempDir tmp;
     const int w = 37, h = 23;
     std::vector<float> v = ramp_values(w, h, 4);
@@ -151,7 +167,7 @@ TEST_CASE("OpenEXR in every compression, half and float, reads back", "[image_io
     }
 }
 
-TEST_CASE("1 to 4 channels become RGBA; alpha is premultiplied", "[image_io]") {
+TEST_CASE("1 to 4 channels become RGBA - alpha is premultiplied", "[image_io]") {
     TempDir tmp;
     // grey
     write_raw(tmp.path("g.png"), 1, 1, 1, TypeDesc::UINT8, {188.0f / 255.0f});
@@ -205,7 +221,7 @@ TEST_CASE("EXIF orientation is honoured for all eight values", "[image_io]") {
     }
 }
 
-TEST_CASE("PNG output: sRGB encoded, 8 and 16-bit, alpha un-premultiplied", "[image_io]") {
+TEST_CASE("PNG output: sRGB encoded - 8 and 16-bit - alpha un-premultiplied", "[image_io]") {
     TempDir tmp;
     Image img(4, 1, 4);
     const float lin[4] = {0.0f, 0.05f, 0.5f, 1.0f};
@@ -233,7 +249,7 @@ TEST_CASE("PNG output: sRGB encoded, 8 and 16-bit, alpha un-premultiplied", "[im
     for (int x = 0; x < 4; ++x) CHECK(back.at(x, 0, 0) == Approx(lin[x] * 0.5f).margin(1e-4));
 }
 
-TEST_CASE("8-bit PNG: re-saving a photo changes no code; dither keeps gradients' means", "[image_io]") {
+TEST_CASE("8-bit PNG: re-saving a photo changes no code - dither keeps gradients' means", "[image_io]") {
     TempDir tmp;
     Image photo = read_image(pelt::test::example_path("cat_chelsea.png"));
     write_png(tmp.path("again.png"), photo);  // dithered 8-bit, the default
@@ -269,7 +285,7 @@ TEST_CASE("8-bit PNG: re-saving a photo changes no code; dither keeps gradients'
     CHECK(worst < 0.15);  // codes; plain rounding would be off by up to 0.5
 }
 
-TEST_CASE("EXR output: named channels, half colour, float data, lossless compression", "[image_io]") {
+TEST_CASE("EXR output: named channels - half colour - float data - lossless compression", "[image_io]") {
     TempDir tmp;
     Image rgba = pelt::test::solid(5, 3, 0.25f, 1.5f, 3.0f, 1.0f);
     Image z(5, 3, 1);
@@ -312,7 +328,7 @@ TEST_CASE("Outputs appear atomically and failed writes leave no partial file", "
     }
 }
 
-TEST_CASE("Mattes: grey values as stored, alpha when transparent, size must match", "[image_io]") {
+TEST_CASE("Mattes: grey values as stored - alpha when transparent - size must match", "[image_io]") {
     TempDir tmp;
     write_raw(tmp.path("m.png"), 2, 1, 1, TypeDesc::UINT8, {128.0f / 255.0f, 1.0f});
     Image m = read_matte(tmp.path("m.png"), 2, 1);
