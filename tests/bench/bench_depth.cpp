@@ -176,6 +176,12 @@ int main(int argc, char** argv) {
     if (argc >= 3 && std::string(argv[1]) == "--memory") return memory_report(std::atof(argv[2]), argc >= 4);
     benchmark::Initialize(&argc, argv);
     if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+    {
+        // Warm up the thread pool and the allocator so the first benchmark is not charged for them.
+        auto [w, h] = size_for(1);
+        DepthResult r = estimate_depth(photo_of(w, h), nullptr);
+        benchmark::DoNotOptimize(r.depth.data());
+    }
     benchmark::RunSpecifiedBenchmarks();
     benchmark::Shutdown();
     return 0;

@@ -157,7 +157,7 @@ TEST_CASE("A Lambertian sphere lit from the view gives depth correlated >= 0.98 
     Image truth = sphere_height(w, h, cx, cy, R);
     Image inner = disk(w, h, cx, cy, 0.9 * R);
     const double rho = pelt::test::pearson(r.depth, truth, &inner);
-    CAPTURE(rho);
+    WARN("Lambertian sphere: Pearson r = " << rho);
     CHECK(rho >= 0.98);
     // Zero outside the matte and at its edge; relief = multiplier x object size at the top.
     CHECK(r.depth.at(5, 5) == 0.0f);
