@@ -15,6 +15,8 @@ add_executable(pelt_core_tests
   core/test_depth.cpp
   core/test_depth_view.cpp
   core/test_parallel.cpp
+  core/test_document.cpp
+  core/test_groom.cpp
 )
 target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO)
 # -w NoTests: a test name that matches nothing (Catch reads ',' in a name as "or") fails loudly.
@@ -27,6 +29,10 @@ add_test(NAME "core has no Qt headers"
 # pelt-cli end to end: exit codes, outputs, --json, --help.
 add_test(NAME "cli: depth end to end"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_depth.sh $<TARGET_FILE:pelt-cli>
+                 ${PROJECT_SOURCE_DIR}/examples ${CMAKE_CURRENT_SOURCE_DIR}/data)
+
+add_test(NAME "cli: groom end to end"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_groom.sh $<TARGET_FILE:pelt-cli>
                  ${PROJECT_SOURCE_DIR}/examples ${CMAKE_CURRENT_SOURCE_DIR}/data)
 
 if(PELT_BUILD_APP)

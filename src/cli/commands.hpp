@@ -9,5 +9,6 @@ namespace pelt::cli {
 using Runner = std::function<int()>;
 
 Runner add_depth_command(CLI::App& app);
+Runner add_groom_command(CLI::App& app);
 
 }  // namespace pelt::cli

@@ -8,13 +8,20 @@ add_library(pelt_core
   highlights.cpp
   depth.cpp
   depth_view.cpp
+  document.cpp
+  document_json.cpp
+  bezier.cpp
+  groom.cpp
+  hair_export.cpp
+  atomic_file.cpp
+  pipeline.cpp
 )
 add_library(pelt::core ALIAS pelt_core)
 target_include_directories(pelt_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(pelt_core
-  PUBLIC Threads::Threads
+  PUBLIC Threads::Threads nlohmann_json::nlohmann_json
   PRIVATE OpenImageIO::OpenImageIO TBB::tbb ${OpenCV_LIBS})
 target_compile_definitions(pelt_core PUBLIC PELT_VERSION="${PROJECT_VERSION}")
 set_target_properties(pelt_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

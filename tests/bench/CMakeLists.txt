@@ -3,3 +3,7 @@ find_package(benchmark REQUIRED)
 add_executable(bench_depth bench_depth.cpp)
 target_link_libraries(bench_depth PRIVATE pelt_core benchmark::benchmark ${OpenCV_LIBS})
 target_compile_definitions(bench_depth PRIVATE PELT_EXAMPLES="${PROJECT_SOURCE_DIR}/examples")
+
+add_executable(bench_groom bench_groom.cpp)
+target_link_libraries(bench_groom PRIVATE pelt_core benchmark::benchmark ${OpenCV_LIBS})
+target_compile_definitions(bench_groom PRIVATE PELT_EXAMPLES="${PROJECT_SOURCE_DIR}/examples")

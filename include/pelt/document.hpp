@@ -1,0 +1,152 @@
+// The document: everything an artist's work consists of, in one Qt-free data model shared by
+// the CLI, the renderer and the app. Serialised as JSON (pelt/document_json.hpp, docs/file-format.md).
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "pelt/depth.hpp"
+
+namespace pelt {
+
+// Linear-light RGB.
+struct Rgb {
+    float r = 0, g = 0, b = 0;
+    friend bool operator==(const Rgb&, const Rgb&) = default;
+};
+
+struct Vec3 {
+    float x = 0, y = 0, z = 0;
+    friend bool operator==(const Vec3&, const Vec3&) = default;
+};
+
+// What stylus pressure scales.
+enum class PressureMapping { None, Density, Length, Both };
+
+// The parameters of one kind of hair. Lengths and widths in pixels of the photo.
+struct HairParams {
+    float length = 14.0f;               // hair length, px
+    float density = 1.0f;               // hairs per square pixel of (3D) surface
+    Rgb root_colour{0.030f, 0.020f, 0.012f};
+    Rgb tip_colour{0.30f, 0.20f, 0.11f};
+    float flatness = 0.6f;              // 0: stands along the surface normal; 1: lies in the tangent plane
+    float thickness = 0.7f;             // width at the root, px
+    float taper = 0.85f;                // fraction of the width lost by the tip (tip = thickness (1 - taper))
+    float randomness = 0.1f;            // |r| of the paper's Eq. 2: random perturbation of the direction
+    float length_variation = 0.25f;     // relative: length varies uniformly in l (1 +- v / 2)
+    float luminance_variation = 0.2f;   // relative: colour brightness varies in (1 +- v / 2)
+    float gravity = 1.0f;               // |g| of Eq. 2 (fill: along the layer's gravity; strokes: along the stroke)
+    float clumping = 0.0f;              // 0..1: tips drawn toward the shared guide of their clump
+    float clump_size = 6.0f;            // px: spacing of clump guides
+    float curl = 0.0f;                  // turns of curl along the hair (0: straight)
+    float curl_radius = 0.08f;          // radius of the curl as a fraction of the length
+    PressureMapping pressure = PressureMapping::Density;
+    friend bool operator==(const HairParams&, const HairParams&) = default;
+};
+
+enum class Tool { Grow, Comb, Erase };
+
+// One input sample of a stroke: image pixels, pressure in [0, 1], optional tilt (degrees) and
+// time (seconds since the stroke began).
+struct StrokePoint {
+    float x = 0, y = 0;
+    float pressure = 1.0f;
+    float tilt_x = 0.0f, tilt_y = 0.0f;
+    float time = 0.0f;
+    friend bool operator==(const StrokePoint&, const StrokePoint&) = default;
+};
+
+struct Stroke {
+    Tool tool = Tool::Grow;
+    std::vector<StrokePoint> points;
+    float radius = 20.0f;               // brush radius, px
+    float smoothing = 0.5f;             // 0..1: how much the points are smoothed before use
+    HairParams params;                  // snapshot of the hair parameters when the stroke was made
+    std::uint64_t seed = 1;             // all randomness of this stroke comes from here
+    nlohmann::json extra = nlohmann::json::object();  // unknown fields, kept on re-save
+    friend bool operator==(const Stroke&, const Stroke&) = default;
+};
+
+enum class LayerMode { Fill, Strokes };
+
+// A greyscale map that scales a hair parameter per pixel (the paper's Fig. 11).
+struct ModulationMaps {
+    std::string length;   // image path (relative to the document), empty: none
+    std::string density;
+    friend bool operator==(const ModulationMaps&, const ModulationMaps&) = default;
+};
+
+struct Layer {
+    std::string name = "Fur";
+    bool visible = true;
+    LayerMode mode = LayerMode::Strokes;
+    std::string matte;                  // image path, empty: no matte (the whole photo)
+    ModulationMaps modulation;
+    HairParams defaults;                // fill mode grows these; new strokes start from them
+    Vec3 gravity{0.0f, 1.0f, 0.0f};     // fill mode: direction of gravity (image y points down)
+    std::uint64_t seed = 1;             // randomness of the fill
+    std::string shading_model = "kajiya-kay";  // kajiya-kay | marschner | chiang (render issue)
+    bool undercoat = false;
+    std::vector<Stroke> strokes;        // applied in order, after the fill
+    nlohmann::json extra = nlohmann::json::object();
+    friend bool operator==(const Layer&, const Layer&) = default;
+};
+
+struct DirectionalLight {
+    Vec3 direction{-0.4f, -0.6f, 0.7f}; // toward the light, image space (x right, y down, z to viewer)
+    Rgb colour{1.0f, 1.0f, 1.0f};
+    float intensity = 1.0f;
+    friend bool operator==(const DirectionalLight&, const DirectionalLight&) = default;
+};
+
+enum class LightMode { Auto, Manual, Both };
+
+struct LightSettings {
+    LightMode mode = LightMode::Auto;
+    int auto_count = 8;                 // lights estimated from the background
+    float auto_gain = 1.0f;             // for clipped LDR photos
+    float ambient = 1.0f;               // scale of the ambient term
+    std::string background_matte;       // optional image path: where the background is
+    std::vector<DirectionalLight> manual;
+    friend bool operator==(const LightSettings&, const LightSettings&) = default;
+};
+
+struct RenderSettings {
+    int samples_per_pixel = 16;
+    std::string model = "kajiya-kay";
+    std::uint64_t seed = 1;
+    float min_width = 0.5f;             // px: thinner hairs are widened and made more transparent
+    bool shadows = true;
+    bool shadow_on_photo = true;        // darken the photo under the fur by the fur's shadow
+    friend bool operator==(const RenderSettings&, const RenderSettings&) = default;
+};
+
+struct Document {
+    std::string photo;                  // image path (relative to the document)
+    DepthSettings depth;
+    std::vector<Layer> layers;
+    LightSettings lights;
+    RenderSettings render;
+    nlohmann::json extra = nlohmann::json::object();
+    // Where relative paths are resolved (the folder of the JSON file); not serialised.
+    std::filesystem::path base_dir;
+
+    // `path` resolved against base_dir (absolute paths stay as they are).
+    std::string resolve(const std::string& path) const;
+};
+
+bool operator==(const DepthSettings& a, const DepthSettings& b);
+
+const char* to_string(Tool t);
+const char* to_string(LayerMode m);
+const char* to_string(PressureMapping p);
+const char* to_string(LightMode m);
+
+// Two documents are equal when everything that is serialised is equal (extra included); base_dir
+// is not compared.
+bool operator==(const Document& a, const Document& b);
+
+}  // namespace pelt

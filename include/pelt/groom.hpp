@@ -1,0 +1,128 @@
+// Growing hair: the paper's algorithm (section 2.2-2.3) over the depth surface, then beyond it
+// (strokes that comb and erase, clumping, curl, modulation maps, pressure).
+//
+// Space: x right and y down in photo pixels (pixel centres at i + 0.5), z toward the viewer in
+// pixels (the depth). The depth surface is the triangle mesh with a vertex at every pixel centre
+// and two triangles per 2x2 block of depth values.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "pelt/bezier.hpp"
+#include "pelt/document.hpp"
+#include "pelt/image.hpp"
+#include "pelt/parallel.hpp"
+
+namespace pelt {
+
+// A control point of a hair: position and radius (half the width), laid out as the FLOAT4
+// vertices Embree's curves read.
+struct HairPoint {
+    float x, y, z, radius;
+    friend bool operator==(const HairPoint&, const HairPoint&) = default;
+};
+
+// All hairs, as a structure of arrays. Hair h is a chain of segments[h] cubic Bezier segments
+// whose control points are points[first[h] .. first[h] + 3 segments[h]] (consecutive segments
+// share their end point). About 90 bytes per single-segment hair.
+// Arrays of a groom: large, so on huge pages and not zero-filled when resized (pelt/image.hpp).
+template <class T>
+using HairArray = std::vector<T, detail::PixelAllocator<T>>;
+
+struct Groom {
+    HairArray<HairPoint> points;
+    HairArray<std::uint32_t> first;        // index of the hair's root point
+    HairArray<std::uint8_t> segments;      // cubic segments
+    HairArray<std::uint32_t> normal;       // root surface normal, octahedral 2 x 16 bit
+    HairArray<std::uint32_t> root_colour;  // linear colour as packed sRGB 8-bit (R | G << 8 | B << 16)
+    HairArray<std::uint32_t> tip_colour;
+    HairArray<std::uint32_t> seed;         // the hair's own random stream; random() derives from it
+    HairArray<std::uint16_t> layer;        // index of the document layer
+    HairArray<std::uint32_t> source;       // index of the stroke in its layer, kFill for the fill
+
+    static constexpr std::uint32_t kFill = 0xffffffffu;
+
+    std::size_t size() const { return first.size(); }
+    std::size_t segment_count() const;
+    std::size_t bytes() const;               // memory held by the arrays
+    P3 root(std::size_t h) const { const HairPoint& p = points[first[h]]; return {p.x, p.y, p.z}; }
+    P3 root_normal(std::size_t h) const;
+    float random(std::size_t h) const { return float(seed[h] >> 8) * (1.0f / 16777216.0f); }
+    Rgb root_rgb(std::size_t h) const;
+    Rgb tip_rgb(std::size_t h) const;
+    float length(std::size_t h) const;       // arc length
+    Cubic segment(std::size_t h, int s) const;
+    void clear();
+    void append(const Groom& other);
+    // Keeps the hairs whose keep[h] is non-zero, in order.
+    void filter(const std::vector<std::uint8_t>& keep);
+    friend bool operator==(const Groom&, const Groom&) = default;
+};
+
+// Octahedral encoding of unit vectors in 2 x 16 bits (error below 1e-4).
+std::uint32_t encode_normal(P3 n);
+P3 decode_normal(std::uint32_t e);
+std::uint32_t pack_colour(Rgb c);
+Rgb unpack_colour(std::uint32_t c);
+
+// The surface hairs grow on: the depth map (1 channel, pixels) as a triangle mesh.
+class Surface {
+public:
+    explicit Surface(const Image& depth);
+    int width() const { return w_; }
+    int height() const { return h_; }
+    float z(int i, int j) const { return depth_->at(i, j); }
+    P3 vertex(int i, int j) const { return {float(i) + 0.5f, float(j) + 0.5f, z(i, j)}; }
+    // Vertex normal by central differences of the depth (the average of the adjacent faces').
+    P3 vertex_normal(int i, int j) const;
+    // The mesh's height at image point (x, y) (the triangle it falls in), clamped to the mesh.
+    float height_at(float x, float y) const;
+    // Unit tangent direction at a point with normal n whose projection on the image is (dx, dy).
+    static P3 lift(P3 n, float dx, float dy);
+
+private:
+    const Image* depth_;
+    int w_, h_;
+};
+
+// Per-layer images the groom samples: the matte and the modulation maps (optional, photo size).
+struct LayerMaps {
+    const Image* matte = nullptr;
+    const Image* length = nullptr;
+    const Image* density = nullptr;
+};
+
+struct GroomOptions {
+    float step = 0.02f;                 // Euler step of the particle model (the paper's default)
+    float fit_tolerance = 0.05f;        // px: largest distance from the model's curve to its Beziers
+    int max_segments = 16;
+    std::uint64_t max_hairs = 50'000'000;  // refuse documents that would need more
+    const TaskControl* control = nullptr;
+};
+
+// Grows the layer's fill (hairs wherever the matte allows, bent by the layer's gravity) into
+// `groom`. Throws ProcessingError before allocating if the hair budget or memory would be exceeded.
+void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const Surface& surface,
+               const LayerMaps& maps, const GroomOptions& options = {});
+
+// Applies one stroke: grow adds hairs in the brush footprint, comb redirects the hairs of this
+// layer already there, erase removes them. Cost follows the stroke's footprint, not the image.
+void apply_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index, const Layer& layer,
+                  std::uint16_t layer_id, const Surface& surface, const LayerMaps& maps,
+                  const GroomOptions& options = {});
+
+// Expected number of hairs a stroke's growth adds (for budgets and the app's previews).
+double estimate_stroke_hairs(const Stroke& stroke, const Surface& surface, const LayerMaps& maps);
+
+// The stroke's points as used: smoothed by its smoothing amount and resampled to a spacing of
+// a quarter of the radius (at least 1 px).
+std::vector<StrokePoint> prepare_stroke_points(const Stroke& stroke);
+
+// Every visible layer of the document: its fill (fill mode) and then its strokes in order.
+// `maps` holds one entry per document layer.
+Groom groom_layers(const Document& doc, const Surface& surface, const std::vector<LayerMaps>& maps,
+                   const GroomOptions& options = {});
+
+}  // namespace pelt

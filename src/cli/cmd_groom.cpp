@@ -1,0 +1,91 @@
+// pelt-cli groom: grow every visible layer of a document and export the hairs.
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+#include "cli_common.hpp"
+#include "commands.hpp"
+#include "pelt/error.hpp"
+#include "pelt/hair_export.hpp"
+#include "pelt/parallel.hpp"
+#include "pelt/pipeline.hpp"
+
+namespace pelt::cli {
+
+namespace {
+struct GroomArgs {
+    std::string doc, output, format;
+    int samples = 8;
+    std::uint64_t max_hairs = 50'000'000;
+    CommonOptions common;
+};
+}  // namespace
+
+Runner add_groom_command(CLI::App& app) {
+    auto a = std::make_shared<GroomArgs>();
+    CLI::App* cmd = app.add_subcommand("groom", "Grow the hairs of a document and export them");
+    cmd->add_option("DOC", a->doc, "Document (JSON)")->required();
+    cmd->add_option("-o,--output", a->output, "Output file: .hair (Cem Yuksel's HAIR) or .pbrt (pbrt-v4 curves)")->required();
+    cmd->add_option("--format", a->format, "hair or pbrt (default: from the output's extension)")
+        ->check(CLI::IsMember({"hair", "pbrt"}));
+    cmd->add_option("--hair-samples", a->samples, "HAIR only: line pieces per cubic segment")
+        ->default_val(8)->check(CLI::Range(1, 64));
+    cmd->add_option("--max-hairs", a->max_hairs, "Refuse documents that would grow more hairs")
+        ->default_val(std::uint64_t(50'000'000))->check(CLI::Range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
+    add_common_options(*cmd, a->common);
+
+    return [a]() -> int {
+        std::string format = a->format;
+        std::string ext = std::filesystem::path(a->output).extension().string();
+        for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+        if (format.empty()) {
+            if (ext == ".hair") format = "hair";
+            else if (ext == ".pbrt") format = "pbrt";
+            else throw UsageError("--output must end in .hair or .pbrt, or --format must say which (got '" + a->output + "')");
+        }
+        ThreadLimit limit(a->common.threads);
+        ReadOptions ro;
+        ro.max_pixels = std::uint64_t(a->common.max_megapixels * 1e6);
+        const auto t0 = std::chrono::steady_clock::now();
+        Scene scene = load_scene(a->doc, ro);
+        const auto t1 = std::chrono::steady_clock::now();
+        GroomOptions go;
+        go.max_hairs = a->max_hairs;
+        Groom groom = grow_scene(scene, go);
+        const auto t2 = std::chrono::steady_clock::now();
+        if (format == "hair") {
+            HairExportOptions ho;
+            ho.samples_per_segment = a->samples;
+            write_hair_file(a->output, groom, ho);
+        } else {
+            write_pbrt_file(a->output, groom, scene.photo.width(), scene.photo.height());
+        }
+        const auto t3 = std::chrono::steady_clock::now();
+        auto secs = [](auto d) { return std::chrono::duration<double>(d).count(); };
+        if (a->common.json) {
+            nlohmann::json j;
+            j["command"] = "groom";
+            j["document"] = a->doc;
+            j["width"] = scene.photo.width();
+            j["height"] = scene.photo.height();
+            j["hairs"] = groom.size();
+            j["segments"] = groom.segment_count();
+            j["control_points"] = groom.points.size();
+            j["bytes"] = groom.bytes();
+            j["seconds"] = secs(t2 - t1);
+            j["load_and_depth_seconds"] = secs(t1 - t0);
+            j["write_seconds"] = secs(t3 - t2);
+            j["threads"] = thread_count();
+            j["format"] = format;
+            j["output"] = a->output;
+            print_json(j);
+        } else {
+            std::cout << "groom: " << groom.size() << " hairs, " << groom.segment_count() << " segments in " << secs(t2 - t1)
+                      << " s -> " << a->output << "\n";
+        }
+        return 0;
+    };
+}
+
+}  // namespace pelt::cli

@@ -1,0 +1,1240 @@
+// The document as JSON. See pelt/document_json.hpp for the contract and docs/file-format.md for
+// the format itself.
+#include "pelt/document_json.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <utility>
+#include <variant>
+#include <vector>
+
+#include "pelt/error.hpp"
+
+namespace fs = std::filesystem;
+
+namespace pelt {
+namespace {
+
+using json = nlohmann::json;
+using ojson = nlohmann::ordered_json;
+
+constexpr double kMaxExactInteger = 9007199254740992.0;  // 2^53
+
+// ---------------------------------------------------------------------------------------------
+// Numbers and names in messages
+
+std::string fmt(double v);
+
+std::string fmt(float v) {
+    if (std::isnan(v)) return "nan";
+    if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+    if (v == std::floor(v) && std::fabs(v) < 1e15f) return fmt(double(v));
+    char buf[32];
+    const auto r = std::to_chars(buf, buf + sizeof buf, v);
+    return std::string(buf, r.ptr);
+}
+
+std::string fmt(double v) {
+    if (std::isnan(v)) return "nan";
+    if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+    char buf[32];
+    if (v == std::floor(v) && std::fabs(v) < 1e15) {  // whole numbers in full: 100000, not 1e+05
+        const auto r = std::to_chars(buf, buf + sizeof buf, static_cast<long long>(v));
+        return std::string(buf, r.ptr);
+    }
+    const auto r = std::to_chars(buf, buf + sizeof buf, v);
+    return std::string(buf, r.ptr);
+}
+
+// The double whose shortest decimal form is the float's shortest decimal form, so that 0.7f is
+// written as 0.7 (not 0.699999988079071) and still reads back as exactly 0.7f.
+double tidy(float f) {
+    if (!std::isfinite(f)) return double(f);
+    char buf[32];
+    const auto r = std::to_chars(buf, buf + sizeof buf, f);
+    double d = 0;
+    std::from_chars(buf, r.ptr, d);
+    return float(d) == f ? d : double(f);
+}
+
+std::string dump_safe(const json& v) { return v.dump(-1, ' ', false, json::error_handler_t::replace); }
+
+// A short description of a JSON value for "got ..." in messages.
+std::string describe(const json& v) {
+    switch (v.type()) {
+        case json::value_t::null: return "null";
+        case json::value_t::boolean: return v.get<bool>() ? "true" : "false";
+        case json::value_t::number_float: return fmt(v.get<double>());
+        case json::value_t::number_integer:
+        case json::value_t::number_unsigned: return dump_safe(v);
+        case json::value_t::string: {
+            std::string s = dump_safe(v);
+            if (s.size() > 60) s = s.substr(0, 56) + "...\"";
+            return "the string " + s;
+        }
+        case json::value_t::array:
+            return v.empty() ? "an empty array" : "an array of " + std::to_string(v.size());
+        case json::value_t::object: return v.empty() ? "an empty object" : "an object";
+        default: return "a value of type " + std::string(v.type_name());
+    }
+}
+
+bool plain_key(const std::string& k) {
+    if (k.empty()) return false;
+    for (char c : k)
+        if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-')) return false;
+    return true;
+}
+
+std::string child(const std::string& path, const std::string& key) {
+    if (!plain_key(key)) return path + "[" + dump_safe(json(key)) + "]";
+    return path.empty() ? key : path + "." + key;
+}
+
+std::string child(const std::string& path, std::size_t i) { return path + "[" + std::to_string(i) + "]"; }
+
+// Keys a build that does not know them keeps without complaint in objects of fixed shape.
+bool is_extension(const std::string& k) { return k.size() > 2 && k[0] == 'x' && (k[1] == '_' || k[1] == '-'); }
+
+std::size_t edit_distance(const std::string& a, const std::string& b) {
+    std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
+    for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+    for (std::size_t i = 1; i <= a.size(); ++i) {
+        cur[0] = i;
+        for (std::size_t j = 1; j <= b.size(); ++j) {
+            const bool same = std::tolower(static_cast<unsigned char>(a[i - 1])) ==
+                              std::tolower(static_cast<unsigned char>(b[j - 1]));
+            cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (same ? 0 : 1)});
+        }
+        std::swap(prev, cur);
+    }
+    return prev[b.size()];
+}
+
+// Depth of nested arrays and objects in `v` (0 for a scalar), without recursion; stops counting
+// once it exceeds `limit`.
+std::size_t nesting_depth(const json& v, std::size_t limit) {
+    std::size_t deepest = 0;
+    std::vector<std::pair<const json*, std::size_t>> stack{{&v, 1}};
+    while (!stack.empty()) {
+        const auto [p, d] = stack.back();
+        stack.pop_back();
+        if (!p->is_structured()) continue;
+        deepest = std::max(deepest, d);
+        if (deepest > limit) return deepest;
+        for (const json& e : *p) stack.emplace_back(&e, d + 1);
+    }
+    return deepest;
+}
+
+const std::array<const char*, 3> kShadingModels = {"kajiya-kay", "marschner", "chiang"};
+
+bool known_model(const std::string& m) {
+    return std::find_if(kShadingModels.begin(), kShadingModels.end(), [&](const char* k) { return m == k; }) !=
+           kShadingModels.end();
+}
+
+std::string model_list() {
+    std::string s;
+    for (std::size_t i = 0; i < kShadingModels.size(); ++i) s += (i ? ", " : "") + std::string(kShadingModels[i]);
+    return s;
+}
+
+template <class E>
+using EnumNames = std::vector<std::pair<const char*, E>>;
+
+const EnumNames<Tool> kTools = {{"grow", Tool::Grow}, {"comb", Tool::Comb}, {"erase", Tool::Erase}};
+const EnumNames<LayerMode> kLayerModes = {{"fill", LayerMode::Fill}, {"strokes", LayerMode::Strokes}};
+const EnumNames<PressureMapping> kPressures = {{"none", PressureMapping::None},
+                                               {"density", PressureMapping::Density},
+                                               {"length", PressureMapping::Length},
+                                               {"both", PressureMapping::Both}};
+const EnumNames<LightMode> kLightModes = {{"auto", LightMode::Auto}, {"manual", LightMode::Manual}, {"both", LightMode::Both}};
+
+template <class E>
+std::string enum_list(const EnumNames<E>& names) {
+    std::string s;
+    for (std::size_t i = 0; i < names.size(); ++i) s += (i ? ", " : "") + std::string(names[i].first);
+    return s;
+}
+
+template <class E>
+bool enum_valid(E e, const EnumNames<E>& names) {
+    return std::any_of(names.begin(), names.end(), [&](const auto& n) { return n.second == e; });
+}
+
+struct Version {
+    int major = 0, minor = 0;
+};
+
+// "MAJOR.MINOR", both decimal numbers without sign.
+bool parse_version(const std::string& s, Version& v) {
+    const std::size_t dot = s.find('.');
+    if (dot == std::string::npos || dot == 0 || dot + 1 == s.size() || dot > 9 || s.size() - dot - 1 > 9) return false;
+    for (std::size_t i = 0; i < s.size(); ++i)
+        if (i != dot && !std::isdigit(static_cast<unsigned char>(s[i]))) return false;
+    std::from_chars(s.data(), s.data() + dot, v.major);
+    std::from_chars(s.data() + dot + 1, s.data() + s.size(), v.minor);
+    return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reading
+
+struct Ctx {
+    const std::string& source;
+    const DocumentLimits& limits;
+    bool newer_minor = false;
+
+    [[noreturn]] void fail(const std::string& path, const std::string& why) const {
+        throw InputError(source, (path.empty() ? std::string("top level") : path) + ": " + why);
+    }
+};
+
+// Where the unknown fields of an object go: a path below the `extra` of the nearest enclosing
+// Document, Layer or Stroke. Created only when something is kept.
+struct Sink {
+    json* root = nullptr;
+    std::vector<std::variant<std::string, std::size_t>> rel;
+
+    Sink key(const std::string& k) const {
+        Sink s = *this;
+        s.rel.emplace_back(k);
+        return s;
+    }
+    Sink index(std::size_t i) const {
+        Sink s = *this;
+        s.rel.emplace_back(i);
+        return s;
+    }
+    json& get() const {
+        json* j = root;
+        if (!j->is_object()) *j = json::object();
+        for (const auto& seg : rel) {
+            if (const auto* k = std::get_if<std::string>(&seg)) {
+                if (!j->is_object()) *j = json::object();
+                j = &(*j)[*k];
+            } else {
+                const std::size_t i = std::get<std::size_t>(seg);
+                if (!j->is_array()) *j = json::array();
+                while (j->size() <= i) j->push_back(nullptr);
+                j = &(*j)[i];
+            }
+        }
+        if (!j->is_object()) *j = json::object();
+        return *j;
+    }
+};
+
+// One JSON object being read: hands out its known fields and, at the end, keeps or refuses the
+// rest. `open` objects (those with an `extra`) keep every unknown field.
+class Obj {
+public:
+    Obj(const Ctx& c, const json& j, std::string path, Sink sink, bool open)
+        : c_(c), j_(j), path_(std::move(path)), sink_(std::move(sink)), open_(open) {
+        if (!j_.is_object()) c_.fail(path_, "must be an object (got " + describe(j_) + ")");
+    }
+
+    const Ctx& ctx() const { return c_; }
+    const std::string& path() const { return path_; }
+    std::string at(const char* key) const { return child(path_, key); }
+    const Sink& sink() const { return sink_; }
+
+    const json* get(const char* key) {
+        known_.emplace_back(key);
+        const auto it = j_.find(key);
+        return it == j_.end() ? nullptr : &*it;
+    }
+    const json& require(const char* key, const std::string& why) {
+        const json* v = get(key);
+        if (!v) c_.fail(at(key), "missing (" + why + ")");
+        return *v;
+    }
+
+    void finish() {
+        for (auto it = j_.begin(); it != j_.end(); ++it) {
+            const std::string& k = it.key();
+            if (std::find(known_.begin(), known_.end(), k) != known_.end()) continue;
+            const std::string p = child(path_, k);
+            if (!open_ && !is_extension(k) && !c_.newer_minor) {
+                std::string hint;
+                for (const std::string& known : known_)
+                    if (edit_distance(k, known) <= 2 ||
+                        (k.size() >= 4 && (known.rfind(k, 0) == 0 || k.rfind(known, 0) == 0))) {
+                        hint = " (did you mean \"" + known + "\"?)";
+                        break;
+                    }
+                c_.fail(p, "unknown field" + hint + "; fields of your own must start with \"x_\" or \"x-\"");
+            }
+            if (nesting_depth(it.value(), c_.limits.max_nesting) > c_.limits.max_nesting)
+                c_.fail(p, "nested deeper than " + std::to_string(c_.limits.max_nesting) + " levels");
+            sink_.get()[k] = it.value();
+        }
+    }
+
+private:
+    const Ctx& c_;
+    const json& j_;
+    std::string path_;
+    Sink sink_;
+    bool open_;
+    std::vector<std::string> known_;
+};
+
+float to_float(const Ctx& c, const json& v, const std::string& path) {
+    if (!v.is_number()) c.fail(path, "must be a number (got " + describe(v) + ")");
+    const double d = v.get<double>();
+    if (!std::isfinite(d)) c.fail(path, "must be a finite number (got " + fmt(d) + ")");
+    if (std::fabs(d) > double(std::numeric_limits<float>::max()))
+        c.fail(path, "must be a finite number (got " + fmt(d) + ", too large for a 32-bit float)");
+    return float(d);
+}
+
+int to_int(const Ctx& c, const json& v, const std::string& path) {
+    constexpr double lo = std::numeric_limits<int>::min(), hi = std::numeric_limits<int>::max();
+    if (v.is_number_unsigned()) {
+        if (v.get<std::uint64_t>() <= std::uint64_t(hi)) return int(v.get<std::uint64_t>());
+    } else if (v.is_number_integer()) {
+        const std::int64_t i = v.get<std::int64_t>();
+        if (i >= std::int64_t(lo) && i <= std::int64_t(hi)) return int(i);
+    } else if (v.is_number_float()) {
+        const double d = v.get<double>();
+        if (std::isfinite(d) && d == std::floor(d) && d >= lo && d <= hi) return int(d);
+        if (std::isfinite(d) && d != std::floor(d)) c.fail(path, "must be a whole number (got " + fmt(d) + ")");
+    } else {
+        c.fail(path, "must be a whole number (got " + describe(v) + ")");
+    }
+    c.fail(path, "must be a whole number of reasonable size (got " + describe(v) + ")");
+}
+
+std::uint64_t to_seed(const Ctx& c, const json& v, const std::string& path) {
+    const std::string want = "must be a whole number from 0 to 18446744073709551615 (a number, or a decimal string)";
+    if (v.is_number_unsigned()) return v.get<std::uint64_t>();
+    if (v.is_number_integer()) {
+        const std::int64_t i = v.get<std::int64_t>();
+        if (i >= 0) return std::uint64_t(i);
+    } else if (v.is_number_float()) {
+        const double d = v.get<double>();
+        if (std::isfinite(d) && d == std::floor(d) && d >= 0 && d <= kMaxExactInteger) return std::uint64_t(d);
+        if (std::isfinite(d) && d == std::floor(d) && d > kMaxExactInteger)
+            c.fail(path, want + " (got " + fmt(d) + ", which is not exact: write seeds above 2^53 as strings)");
+    } else if (v.is_string()) {
+        const std::string& s = v.get_ref<const std::string&>();
+        std::uint64_t u = 0;
+        const auto r = std::from_chars(s.data(), s.data() + s.size(), u);
+        if (!s.empty() && std::isdigit(static_cast<unsigned char>(s[0])) && r.ec == std::errc() &&
+            r.ptr == s.data() + s.size())
+            return u;
+    }
+    c.fail(path, want + " (got " + describe(v) + ")");
+}
+
+bool to_bool(const Ctx& c, const json& v, const std::string& path) {
+    if (!v.is_boolean()) c.fail(path, "must be true or false (got " + describe(v) + ")");
+    return v.get<bool>();
+}
+
+std::string to_str(const Ctx& c, const json& v, const std::string& path) {
+    if (!v.is_string()) c.fail(path, "must be a string (got " + describe(v) + ")");
+    const std::string& s = v.get_ref<const std::string&>();
+    if (s.find('\0') != std::string::npos) c.fail(path, "must not contain a NUL character");
+    return s;
+}
+
+template <class E>
+E to_enum(const Ctx& c, const json& v, const std::string& path, const char* what, const EnumNames<E>& names) {
+    if (!v.is_string())
+        c.fail(path, "must be a string, one of " + enum_list(names) + " (got " + describe(v) + ")");
+    const std::string& s = v.get_ref<const std::string&>();
+    for (const auto& [name, value] : names)
+        if (s == name) return value;
+    c.fail(path, std::string("unknown ") + what + " " + dump_safe(v) + " (expected one of " + enum_list(names) + ")");
+}
+
+std::array<float, 3> to_triple(const Ctx& c, const json& v, const std::string& path, const char* shape) {
+    if (!v.is_array() || v.size() != 3)
+        c.fail(path, std::string("must be an array ") + shape + " of 3 numbers (got " + describe(v) + ")");
+    return {to_float(c, v[0], child(path, 0)), to_float(c, v[1], child(path, 1)), to_float(c, v[2], child(path, 2))};
+}
+
+void opt(Obj& o, const char* key, float& out) {
+    if (const json* v = o.get(key)) out = to_float(o.ctx(), *v, o.at(key));
+}
+void opt(Obj& o, const char* key, int& out) {
+    if (const json* v = o.get(key)) out = to_int(o.ctx(), *v, o.at(key));
+}
+void opt(Obj& o, const char* key, bool& out) {
+    if (const json* v = o.get(key)) out = to_bool(o.ctx(), *v, o.at(key));
+}
+void opt(Obj& o, const char* key, std::string& out) {
+    if (const json* v = o.get(key)) out = to_str(o.ctx(), *v, o.at(key));
+}
+void opt(Obj& o, const char* key, std::uint64_t& out) {
+    if (const json* v = o.get(key)) out = to_seed(o.ctx(), *v, o.at(key));
+}
+void opt(Obj& o, const char* key, Rgb& out) {
+    if (const json* v = o.get(key)) {
+        const auto t = to_triple(o.ctx(), *v, o.at(key), "[r, g, b]");
+        out = {t[0], t[1], t[2]};
+    }
+}
+void opt(Obj& o, const char* key, Vec3& out) {
+    if (const json* v = o.get(key)) {
+        const auto t = to_triple(o.ctx(), *v, o.at(key), "[x, y, z]");
+        out = {t[0], t[1], t[2]};
+    }
+}
+template <class E>
+void opt(Obj& o, const char* key, E& out, const char* what, const EnumNames<E>& names) {
+    if (const json* v = o.get(key)) out = to_enum(o.ctx(), *v, o.at(key), what, names);
+}
+
+// An array field: checks the type and the size limit.
+const json* opt_array(Obj& o, const char* key, std::size_t limit, const char* what) {
+    const json* v = o.get(key);
+    if (!v) return nullptr;
+    if (!v->is_array()) o.ctx().fail(o.at(key), std::string("must be an array of ") + what + " (got " + describe(*v) + ")");
+    if (v->size() > limit)
+        o.ctx().fail(o.at(key), std::to_string(v->size()) + " " + what + ", over the limit of " + std::to_string(limit));
+    return v;
+}
+
+void read_hair(const Ctx& c, const json& j, const std::string& path, const Sink& sink, HairParams& h) {
+    Obj o(c, j, path, sink, false);
+    opt(o, "length", h.length);
+    opt(o, "density", h.density);
+    opt(o, "root_colour", h.root_colour);
+    opt(o, "tip_colour", h.tip_colour);
+    opt(o, "flatness", h.flatness);
+    opt(o, "thickness", h.thickness);
+    opt(o, "taper", h.taper);
+    opt(o, "randomness", h.randomness);
+    opt(o, "length_variation", h.length_variation);
+    opt(o, "luminance_variation", h.luminance_variation);
+    opt(o, "gravity", h.gravity);
+    opt(o, "clumping", h.clumping);
+    opt(o, "clump_size", h.clump_size);
+    opt(o, "curl", h.curl);
+    opt(o, "curl_radius", h.curl_radius);
+    opt(o, "pressure", h.pressure, "pressure mapping", kPressures);
+    o.finish();
+}
+
+void read_depth(const Ctx& c, const json& j, const std::string& path, const Sink& sink, DepthSettings& d) {
+    Obj o(c, j, path, sink, false);
+    opt(o, "sigmoid_n", d.sigmoid_n);
+    opt(o, "sigma_spatial_pct", d.sigma_spatial_pct);
+    opt(o, "sigma_intensity_pct", d.sigma_intensity_pct);
+    opt(o, "multiplier", d.multiplier);
+    opt(o, "reshape", d.reshape);
+    opt(o, "boundary_pct", d.boundary_pct);
+    opt(o, "suppress_highlights", d.suppress_highlights);
+    if (const json* v = o.get("highlights")) {
+        Obj h(c, *v, o.at("highlights"), sink.key("highlights"), false);
+        opt(h, "ratio_start", d.highlights.ratio_start);
+        opt(h, "ratio_full", d.highlights.ratio_full);
+        opt(h, "scale_pct", d.highlights.scale_pct);
+        opt(h, "grow_pct", d.highlights.grow_pct);
+        opt(h, "min_over_average", d.highlights.min_over_average);
+        h.finish();
+    }
+    o.finish();
+}
+
+StrokePoint read_point(const Ctx& c, const json& v, const std::string& path, const Sink& points_sink, std::size_t i) {
+    StrokePoint p;
+    if (v.is_array()) {
+        if (v.size() != 3 && v.size() != 6)
+            c.fail(path, "a point must be [x, y, pressure] or [x, y, pressure, tilt_x, tilt_y, time] (got " +
+                             std::to_string(v.size()) + " values)");
+        p.x = to_float(c, v[0], child(path, 0));
+        p.y = to_float(c, v[1], child(path, 1));
+        p.pressure = to_float(c, v[2], child(path, 2));
+        if (v.size() == 6) {
+            p.tilt_x = to_float(c, v[3], child(path, 3));
+            p.tilt_y = to_float(c, v[4], child(path, 4));
+            p.time = to_float(c, v[5], child(path, 5));
+        }
+        return p;
+    }
+    if (!v.is_object())
+        c.fail(path, "a point must be [x, y, pressure], [x, y, pressure, tilt_x, tilt_y, time] or an object "
+                     "{\"x\": ..., \"y\": ...} (got " + describe(v) + ")");
+    Obj o(c, v, path, points_sink.index(i), false);
+    p.x = to_float(c, o.require("x", "a point needs x and y"), o.at("x"));
+    p.y = to_float(c, o.require("y", "a point needs x and y"), o.at("y"));
+    opt(o, "pressure", p.pressure);
+    opt(o, "tilt_x", p.tilt_x);
+    opt(o, "tilt_y", p.tilt_y);
+    opt(o, "time", p.time);
+    o.finish();
+    return p;
+}
+
+void read_stroke(const Ctx& c, const json& j, const std::string& path, const HairParams& layer_defaults, Stroke& s) {
+    Obj o(c, j, path, Sink{&s.extra, {}}, true);
+    opt(o, "tool", s.tool, "tool", kTools);
+    opt(o, "radius", s.radius);
+    opt(o, "smoothing", s.smoothing);
+    opt(o, "seed", s.seed);
+    s.params = layer_defaults;
+    if (const json* v = o.get("params")) read_hair(c, *v, o.at("params"), o.sink().key("params"), s.params);
+    const json& pts = o.require("points", "a stroke needs at least one point");
+    const std::string ppath = o.at("points");
+    if (!pts.is_array()) c.fail(ppath, "must be an array of points (got " + describe(pts) + ")");
+    if (pts.empty()) c.fail(ppath, "a stroke needs at least one point (got an empty array)");
+    if (pts.size() > c.limits.max_points_per_stroke)
+        c.fail(ppath, std::to_string(pts.size()) + " points, over the limit of " +
+                          std::to_string(c.limits.max_points_per_stroke));
+    const Sink points_sink = o.sink().key("points");
+    s.points.reserve(pts.size());
+    for (std::size_t i = 0; i < pts.size(); ++i) s.points.push_back(read_point(c, pts[i], child(ppath, i), points_sink, i));
+    o.finish();
+}
+
+void read_layer(const Ctx& c, const json& j, const std::string& path, Layer& l) {
+    Obj o(c, j, path, Sink{&l.extra, {}}, true);
+    opt(o, "name", l.name);
+    opt(o, "visible", l.visible);
+    opt(o, "mode", l.mode, "layer mode", kLayerModes);
+    opt(o, "matte", l.matte);
+    if (const json* v = o.get("modulation")) {
+        Obj m(c, *v, o.at("modulation"), o.sink().key("modulation"), false);
+        opt(m, "length", l.modulation.length);
+        opt(m, "density", l.modulation.density);
+        m.finish();
+    }
+    opt(o, "gravity", l.gravity);
+    opt(o, "seed", l.seed);
+    opt(o, "shading_model", l.shading_model);
+    opt(o, "undercoat", l.undercoat);
+    if (const json* v = o.get("defaults")) read_hair(c, *v, o.at("defaults"), o.sink().key("defaults"), l.defaults);
+    if (const json* v = opt_array(o, "strokes", c.limits.max_strokes_per_layer, "strokes")) {
+        l.strokes.resize(v->size());
+        for (std::size_t i = 0; i < v->size(); ++i)
+            read_stroke(c, (*v)[i], child(o.at("strokes"), i), l.defaults, l.strokes[i]);
+    }
+    o.finish();
+}
+
+void read_lights(const Ctx& c, const json& j, const std::string& path, const Sink& sink, LightSettings& L) {
+    Obj o(c, j, path, sink, false);
+    opt(o, "mode", L.mode, "light mode", kLightModes);
+    opt(o, "auto_count", L.auto_count);
+    opt(o, "auto_gain", L.auto_gain);
+    opt(o, "ambient", L.ambient);
+    opt(o, "background_matte", L.background_matte);
+    if (const json* v = opt_array(o, "manual", c.limits.max_manual_lights, "lights")) {
+        L.manual.resize(v->size());
+        for (std::size_t i = 0; i < v->size(); ++i) {
+            Obj m(c, (*v)[i], child(o.at("manual"), i), sink.key("manual").index(i), false);
+            opt(m, "direction", L.manual[i].direction);
+            opt(m, "colour", L.manual[i].colour);
+            opt(m, "intensity", L.manual[i].intensity);
+            m.finish();
+        }
+    }
+    o.finish();
+}
+
+void read_render(const Ctx& c, const json& j, const std::string& path, const Sink& sink, RenderSettings& r) {
+    Obj o(c, j, path, sink, false);
+    opt(o, "samples_per_pixel", r.samples_per_pixel);
+    opt(o, "model", r.model);
+    opt(o, "seed", r.seed);
+    opt(o, "min_width", r.min_width);
+    opt(o, "shadows", r.shadows);
+    opt(o, "shadow_on_photo", r.shadow_on_photo);
+    o.finish();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Checking values
+
+struct Check {
+    const std::string& source;
+
+    [[noreturn]] void fail(const std::string& path, const std::string& why) const {
+        throw InputError(source, (path.empty() ? std::string("top level") : path) + ": " + why);
+    }
+    void finite(const std::string& path, float v) const {
+        if (!std::isfinite(v)) fail(path, "must be a finite number (got " + fmt(v) + ")");
+    }
+    void range(const std::string& path, float v, float lo, float hi) const {
+        finite(path, v);
+        if (v < lo || v > hi) fail(path, "must be in [" + fmt(lo) + ", " + fmt(hi) + "] (got " + fmt(v) + ")");
+    }
+    void positive(const std::string& path, float v, float hi) const {
+        finite(path, v);
+        if (v <= 0) fail(path, "must be a positive number (got " + fmt(v) + ")");
+        if (v > hi) fail(path, "must be at most " + fmt(hi) + " (got " + fmt(v) + ")");
+    }
+    void irange(const std::string& path, int v, int lo, int hi) const {
+        if (v < lo || v > hi)
+            fail(path, "must be a whole number in [" + std::to_string(lo) + ", " + std::to_string(hi) + "] (got " +
+                           std::to_string(v) + ")");
+    }
+    void colour(const std::string& path, const Rgb& c) const {
+        range(child(path, 0), c.r, 0, 100);
+        range(child(path, 1), c.g, 0, 100);
+        range(child(path, 2), c.b, 0, 100);
+    }
+    void direction(const std::string& path, const Vec3& v, const char* why_nonzero) const {
+        range(child(path, 0), v.x, -1e6f, 1e6f);
+        range(child(path, 1), v.y, -1e6f, 1e6f);
+        range(child(path, 2), v.z, -1e6f, 1e6f);
+        if (double(v.x) * v.x + double(v.y) * v.y + double(v.z) * v.z < 1e-12)
+            fail(path, std::string("must not be the zero vector (") + why_nonzero + ")");
+    }
+    template <class E>
+    void enumeration(const std::string& path, E e, const EnumNames<E>& names) const {
+        if (!enum_valid(e, names)) fail(path, "is not one of " + enum_list(names) + " (value " + std::to_string(int(e)) + ")");
+    }
+    void model(const std::string& path, const std::string& m) const {
+        if (!known_model(m)) fail(path, "unknown shading model " + dump_safe(json(m)) + " (expected one of " + model_list() + ")");
+    }
+};
+
+void check_hair(const Check& k, const std::string& p, const HairParams& h) {
+    k.range(child(p, "length"), h.length, 0, 10000);
+    k.range(child(p, "density"), h.density, 0, 1000);
+    k.colour(child(p, "root_colour"), h.root_colour);
+    k.colour(child(p, "tip_colour"), h.tip_colour);
+    k.range(child(p, "flatness"), h.flatness, 0, 1);
+    k.range(child(p, "thickness"), h.thickness, 0, 1000);
+    k.range(child(p, "taper"), h.taper, 0, 1);
+    k.range(child(p, "randomness"), h.randomness, 0, 10);
+    k.range(child(p, "length_variation"), h.length_variation, 0, 2);
+    k.range(child(p, "luminance_variation"), h.luminance_variation, 0, 2);
+    k.range(child(p, "gravity"), h.gravity, 0, 100);
+    k.range(child(p, "clumping"), h.clumping, 0, 1);
+    k.positive(child(p, "clump_size"), h.clump_size, 10000);
+    k.range(child(p, "curl"), h.curl, 0, 100);
+    k.range(child(p, "curl_radius"), h.curl_radius, 0, 1);
+    k.enumeration(child(p, "pressure"), h.pressure, kPressures);
+}
+
+std::string strip_prefix(std::string m) {
+    const std::string prefix = "depth settings: ";
+    if (m.rfind(prefix, 0) == 0) m.erase(0, prefix.size());
+    return m;
+}
+
+// DepthSettings::validate names the problem but not the field; find the field by validating
+// each one alone on top of the defaults.
+void check_depth(const Check& k, const DepthSettings& d) {
+    k.range("depth.highlights.min_over_average", d.highlights.min_over_average, 0, 100);
+    try {
+        d.validate();
+    } catch (const Error& e) {
+        using Copy = void (*)(DepthSettings&, const DepthSettings&);
+        const std::pair<const char*, Copy> fields[] = {
+            {"sigmoid_n", [](DepthSettings& t, const DepthSettings& s) { t.sigmoid_n = s.sigmoid_n; }},
+            {"sigma_spatial_pct", [](DepthSettings& t, const DepthSettings& s) { t.sigma_spatial_pct = s.sigma_spatial_pct; }},
+            {"sigma_intensity_pct", [](DepthSettings& t, const DepthSettings& s) { t.sigma_intensity_pct = s.sigma_intensity_pct; }},
+            {"multiplier", [](DepthSettings& t, const DepthSettings& s) { t.multiplier = s.multiplier; }},
+            {"reshape", [](DepthSettings& t, const DepthSettings& s) { t.reshape = s.reshape; }},
+            {"boundary_pct", [](DepthSettings& t, const DepthSettings& s) { t.boundary_pct = s.boundary_pct; }},
+            {"highlights.ratio_start", [](DepthSettings& t, const DepthSettings& s) { t.highlights.ratio_start = s.highlights.ratio_start; }},
+            {"highlights.ratio_full", [](DepthSettings& t, const DepthSettings& s) { t.highlights.ratio_full = s.highlights.ratio_full; }},
+            {"highlights.scale_pct", [](DepthSettings& t, const DepthSettings& s) { t.highlights.scale_pct = s.highlights.scale_pct; }},
+            {"highlights.grow_pct", [](DepthSettings& t, const DepthSettings& s) { t.highlights.grow_pct = s.highlights.grow_pct; }},
+        };
+        for (const auto& [name, copy] : fields) {
+            DepthSettings t;
+            copy(t, d);
+            try {
+                t.validate();
+            } catch (const Error& alone) {
+                k.fail(std::string("depth.") + name, strip_prefix(alone.what()));
+            }
+        }
+        k.fail("depth", strip_prefix(e.what()));
+    }
+}
+
+void check_values(const Check& k, const Document& doc) {
+    if (doc.photo.empty()) k.fail("photo", "must name the photo (got an empty string)");
+    check_depth(k, doc.depth);
+    for (std::size_t li = 0; li < doc.layers.size(); ++li) {
+        const Layer& l = doc.layers[li];
+        const std::string lp = child("layers", li);
+        k.enumeration(child(lp, "mode"), l.mode, kLayerModes);
+        k.direction(child(lp, "gravity"), l.gravity, "it is the direction hairs fall in");
+        k.model(child(lp, "shading_model"), l.shading_model);
+        check_hair(k, child(lp, "defaults"), l.defaults);
+        for (std::size_t si = 0; si < l.strokes.size(); ++si) {
+            const Stroke& s = l.strokes[si];
+            const std::string sp = child(child(lp, "strokes"), si);
+            k.enumeration(child(sp, "tool"), s.tool, kTools);
+            k.positive(child(sp, "radius"), s.radius, 100000);
+            k.range(child(sp, "smoothing"), s.smoothing, 0, 1);
+            check_hair(k, child(sp, "params"), s.params);
+            if (s.points.empty()) k.fail(child(sp, "points"), "a stroke needs at least one point (it has none)");
+            for (std::size_t pi = 0; pi < s.points.size(); ++pi) {
+                const StrokePoint& p = s.points[pi];
+                const std::string pp = child(child(sp, "points"), pi);
+                k.range(child(pp, 0), p.x, -1e7f, 1e7f);
+                k.range(child(pp, 1), p.y, -1e7f, 1e7f);
+                k.range(child(pp, 2), p.pressure, 0, 1);
+                k.range(child(pp, 3), p.tilt_x, -90, 90);
+                k.range(child(pp, 4), p.tilt_y, -90, 90);
+                k.range(child(pp, 5), p.time, 0, 1e7f);
+            }
+        }
+    }
+    const LightSettings& L = doc.lights;
+    k.enumeration("lights.mode", L.mode, kLightModes);
+    k.irange("lights.auto_count", L.auto_count, 0, 256);
+    k.range("lights.auto_gain", L.auto_gain, 0, 100);
+    k.range("lights.ambient", L.ambient, 0, 100);
+    for (std::size_t i = 0; i < L.manual.size(); ++i) {
+        const std::string p = child("lights.manual", i);
+        k.direction(child(p, "direction"), L.manual[i].direction, "it points toward the light");
+        k.colour(child(p, "colour"), L.manual[i].colour);
+        k.range(child(p, "intensity"), L.manual[i].intensity, 0, 1000);
+    }
+    k.irange("render.samples_per_pixel", doc.render.samples_per_pixel, 1, 65536);
+    k.model("render.model", doc.render.model);
+    k.range("render.min_width", doc.render.min_width, 0, 100);
+}
+
+// ---------------------------------------------------------------------------------------------
+// JSON text: a SAX handler that builds the value while tracking where it is, so that nesting,
+// duplicate keys and number overflow can be reported with a path.
+
+class Builder {
+public:
+    Builder(json& root, const Ctx& c, std::string_view text) : root_(root), c_(c), text_(text) {}
+
+    bool null() { return value(nullptr); }
+    bool boolean(bool v) { return value(v); }
+    bool number_integer(json::number_integer_t v) { return value(v); }
+    bool number_unsigned(json::number_unsigned_t v) { return value(v); }
+    bool number_float(json::number_float_t v, const std::string&) { return value(v); }
+    bool string(std::string& v) { return value(std::move(v)); }
+    bool binary(json::binary_t& v) { return value(std::move(v)); }
+    bool start_object(std::size_t) { return open(json::object()); }
+    bool start_array(std::size_t) { return open(json::array()); }
+    bool end_object() { return close(); }
+    bool end_array() { return close(); }
+    bool key(std::string& k) {
+        json* obj = stack_.back();
+        keys_.back() = k;
+        if (obj->contains(k)) c_.fail(path(), "duplicate key (each key may appear only once in an object)");
+        slot_ = &(*obj)[k];
+        return true;
+    }
+    bool parse_error(std::size_t position, const std::string& last_token, const nlohmann::json::exception& ex) {
+        // The parser's only range error: a number too large for a double (1e999).
+        if (ex.id == 406)
+            c_.fail(path(), "must be a finite number (got " + last_token + ", which is out of range)");
+        // position counts bytes from 1 up to the offending one.
+        const std::size_t end = std::min(position > 0 ? position - 1 : 0, text_.size());
+        std::size_t line = 1, line_start = 0;
+        for (std::size_t i = 0; i < end; ++i)
+            if (text_[i] == '\n') ++line, line_start = i + 1;
+        std::string detail = ex.what();
+        const std::size_t col = detail.find("column ");
+        if (col != std::string::npos) {
+            const std::size_t colon = detail.find(": ", col);
+            if (colon != std::string::npos) detail = detail.substr(colon + 2);
+        }
+        throw InputError(c_.source, "line " + std::to_string(line) + ", column " + std::to_string(end - line_start + 1) +
+                                        ": not valid JSON: " + detail);
+    }
+
+    // Where the parser is: the path of the value being read. Each open array but the innermost
+    // already holds the open child as its last element.
+    std::string path() const {
+        std::string p;
+        for (std::size_t i = 0; i < stack_.size(); ++i) {
+            const std::size_t n = stack_[i]->size();
+            p = stack_[i]->is_array() ? child(p, i + 1 < stack_.size() ? n - 1 : n) : child(p, keys_[i]);
+        }
+        return p;
+    }
+
+private:
+    template <class V>
+    json* place(V&& v) {
+        if (stack_.empty()) {
+            root_ = json(std::forward<V>(v));
+            return &root_;
+        }
+        json* parent = stack_.back();
+        if (parent->is_array()) {
+            parent->emplace_back(std::forward<V>(v));
+            return &parent->back();
+        }
+        *slot_ = json(std::forward<V>(v));
+        return slot_;
+    }
+    template <class V>
+    bool value(V&& v) {
+        place(std::forward<V>(v));
+        return true;
+    }
+    bool open(json&& empty) {
+        if (stack_.size() >= c_.limits.max_nesting) {
+            std::string p = path();
+            if (p.size() > 80) p = p.substr(0, 80) + "...";
+            c_.fail(p, "arrays and objects nested deeper than " + std::to_string(c_.limits.max_nesting) + " levels");
+        }
+        stack_.push_back(place(std::move(empty)));
+        keys_.emplace_back();
+        return true;
+    }
+    bool close() {
+        stack_.pop_back();
+        keys_.pop_back();
+        return true;
+    }
+
+    json& root_;
+    const Ctx& c_;
+    std::string_view text_;
+    std::vector<json*> stack_;
+    std::vector<std::string> keys_;
+    json* slot_ = nullptr;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Writing
+
+ojson w_num(float v) { return ojson(tidy(v)); }
+ojson w_triple(float a, float b, float c) { return ojson::array({tidy(a), tidy(b), tidy(c)}); }
+ojson w_seed(std::uint64_t s) { return double(s) < kMaxExactInteger ? ojson(s) : ojson(std::to_string(s)); }
+
+// Extras back into the written object: fields the writer did not produce are added, objects and
+// arrays are merged into, and a written field always wins over an extra of the same name.
+void merge(ojson& target, const json& patch) {
+    if (target.is_object() && patch.is_object()) {
+        for (auto it = patch.begin(); it != patch.end(); ++it) {
+            const auto f = target.find(it.key());
+            if (f == target.end())
+                target[it.key()] = ojson(it.value());
+            else
+                merge(*f, it.value());
+        }
+    } else if (target.is_array() && patch.is_array()) {
+        for (std::size_t i = 0; i < std::min(target.size(), patch.size()); ++i)
+            if (!patch[i].is_null()) merge(target[i], patch[i]);
+    }
+}
+
+ojson w_hair(const HairParams& h) {
+    ojson o = ojson::object();
+    o["length"] = w_num(h.length);
+    o["density"] = w_num(h.density);
+    o["root_colour"] = w_triple(h.root_colour.r, h.root_colour.g, h.root_colour.b);
+    o["tip_colour"] = w_triple(h.tip_colour.r, h.tip_colour.g, h.tip_colour.b);
+    o["flatness"] = w_num(h.flatness);
+    o["thickness"] = w_num(h.thickness);
+    o["taper"] = w_num(h.taper);
+    o["randomness"] = w_num(h.randomness);
+    o["length_variation"] = w_num(h.length_variation);
+    o["luminance_variation"] = w_num(h.luminance_variation);
+    o["gravity"] = w_num(h.gravity);
+    o["clumping"] = w_num(h.clumping);
+    o["clump_size"] = w_num(h.clump_size);
+    o["curl"] = w_num(h.curl);
+    o["curl_radius"] = w_num(h.curl_radius);
+    o["pressure"] = to_string(h.pressure);
+    return o;
+}
+
+ojson w_point(const StrokePoint& p, bool as_object) {
+    if (as_object) {
+        ojson o = ojson::object();
+        o["x"] = w_num(p.x);
+        o["y"] = w_num(p.y);
+        o["pressure"] = w_num(p.pressure);
+        o["tilt_x"] = w_num(p.tilt_x);
+        o["tilt_y"] = w_num(p.tilt_y);
+        o["time"] = w_num(p.time);
+        return o;
+    }
+    if (p.tilt_x == 0 && p.tilt_y == 0 && p.time == 0) return ojson::array({tidy(p.x), tidy(p.y), tidy(p.pressure)});
+    return ojson::array({tidy(p.x), tidy(p.y), tidy(p.pressure), tidy(p.tilt_x), tidy(p.tilt_y), tidy(p.time)});
+}
+
+ojson w_stroke(const Stroke& s) {
+    ojson o = ojson::object();
+    o["tool"] = to_string(s.tool);
+    o["radius"] = w_num(s.radius);
+    o["smoothing"] = w_num(s.smoothing);
+    o["seed"] = w_seed(s.seed);
+    o["params"] = w_hair(s.params);
+    // A point with kept unknown fields is written as an object, so they have somewhere to go.
+    const json* kept = s.extra.is_object() && s.extra.contains("points") && s.extra["points"].is_array()
+                           ? &s.extra["points"]
+                           : nullptr;
+    ojson pts = ojson::array();
+    for (std::size_t i = 0; i < s.points.size(); ++i) {
+        const bool as_object = kept && i < kept->size() && (*kept)[i].is_object() && !(*kept)[i].empty();
+        pts.push_back(w_point(s.points[i], as_object));
+    }
+    o["points"] = std::move(pts);
+    merge(o, s.extra);
+    return o;
+}
+
+ojson w_layer(const Layer& l) {
+    ojson o = ojson::object();
+    o["name"] = l.name;
+    o["visible"] = l.visible;
+    o["mode"] = to_string(l.mode);
+    o["matte"] = l.matte;
+    o["modulation"] = ojson{{"length", l.modulation.length}, {"density", l.modulation.density}};
+    o["gravity"] = w_triple(l.gravity.x, l.gravity.y, l.gravity.z);
+    o["seed"] = w_seed(l.seed);
+    o["shading_model"] = l.shading_model;
+    o["undercoat"] = l.undercoat;
+    o["defaults"] = w_hair(l.defaults);
+    ojson strokes = ojson::array();
+    for (const Stroke& s : l.strokes) strokes.push_back(w_stroke(s));
+    o["strokes"] = std::move(strokes);
+    merge(o, l.extra);
+    return o;
+}
+
+ojson w_depth(const DepthSettings& d) {
+    ojson o = ojson::object();
+    o["sigmoid_n"] = w_num(d.sigmoid_n);
+    o["sigma_spatial_pct"] = w_num(d.sigma_spatial_pct);
+    o["sigma_intensity_pct"] = w_num(d.sigma_intensity_pct);
+    o["multiplier"] = w_num(d.multiplier);
+    o["reshape"] = d.reshape;
+    o["boundary_pct"] = w_num(d.boundary_pct);
+    o["suppress_highlights"] = d.suppress_highlights;
+    ojson h = ojson::object();
+    h["ratio_start"] = w_num(d.highlights.ratio_start);
+    h["ratio_full"] = w_num(d.highlights.ratio_full);
+    h["scale_pct"] = w_num(d.highlights.scale_pct);
+    h["grow_pct"] = w_num(d.highlights.grow_pct);
+    h["min_over_average"] = w_num(d.highlights.min_over_average);
+    o["highlights"] = std::move(h);
+    return o;
+}
+
+ojson w_lights(const LightSettings& L) {
+    ojson o = ojson::object();
+    o["mode"] = to_string(L.mode);
+    o["auto_count"] = L.auto_count;
+    o["auto_gain"] = w_num(L.auto_gain);
+    o["ambient"] = w_num(L.ambient);
+    o["background_matte"] = L.background_matte;
+    ojson manual = ojson::array();
+    for (const DirectionalLight& d : L.manual) {
+        ojson m = ojson::object();
+        m["direction"] = w_triple(d.direction.x, d.direction.y, d.direction.z);
+        m["colour"] = w_triple(d.colour.r, d.colour.g, d.colour.b);
+        m["intensity"] = w_num(d.intensity);
+        manual.push_back(std::move(m));
+    }
+    o["manual"] = std::move(manual);
+    return o;
+}
+
+ojson w_render(const RenderSettings& r) {
+    ojson o = ojson::object();
+    o["samples_per_pixel"] = r.samples_per_pixel;
+    o["model"] = r.model;
+    o["seed"] = w_seed(r.seed);
+    o["min_width"] = w_num(r.min_width);
+    o["shadows"] = r.shadows;
+    o["shadow_on_photo"] = r.shadow_on_photo;
+    return o;
+}
+
+ojson to_ordered(const Document& doc) {
+    ojson o = ojson::object();
+    o["format"] = kDocumentFormatName;
+    std::string version = std::to_string(kDocumentVersionMajor) + "." + std::to_string(kDocumentVersionMinor);
+    // A document read from a newer minor version claims that version again (see the header).
+    if (doc.extra.is_object() && doc.extra.contains("version") && doc.extra["version"].is_string()) {
+        Version v;
+        if (parse_version(doc.extra["version"].get<std::string>(), v) && v.major == kDocumentVersionMajor &&
+            v.minor > kDocumentVersionMinor)
+            version = std::to_string(v.major) + "." + std::to_string(v.minor);
+    }
+    o["version"] = version;
+    o["photo"] = doc.photo;
+    o["depth"] = w_depth(doc.depth);
+    o["lights"] = w_lights(doc.lights);
+    o["render"] = w_render(doc.render);
+    ojson layers = ojson::array();
+    for (const Layer& l : doc.layers) layers.push_back(w_layer(l));
+    o["layers"] = std::move(layers);
+    merge(o, doc.extra);
+    return o;
+}
+
+std::string dump_scalar(const ojson& v) { return v.dump(-1, ' ', false, ojson::error_handler_t::replace); }
+
+// Two-space indentation; arrays holding only scalars (points, colours, vectors) on one line.
+void print(std::string& out, const ojson& v, int indent) {
+    if (v.is_object()) {
+        if (v.empty()) {
+            out += "{}";
+            return;
+        }
+        out += "{\n";
+        bool first = true;
+        for (auto it = v.begin(); it != v.end(); ++it) {
+            if (!first) out += ",\n";
+            first = false;
+            out.append(std::size_t(indent + 2), ' ');
+            out += dump_scalar(ojson(it.key()));
+            out += ": ";
+            print(out, it.value(), indent + 2);
+        }
+        out += "\n";
+        out.append(std::size_t(indent), ' ');
+        out += "}";
+    } else if (v.is_array()) {
+        if (v.empty()) {
+            out += "[]";
+            return;
+        }
+        const bool flat = std::none_of(v.begin(), v.end(), [](const ojson& e) { return e.is_structured(); });
+        if (flat) {
+            out += "[";
+            for (std::size_t i = 0; i < v.size(); ++i) {
+                if (i) out += ", ";
+                out += dump_scalar(v[i]);
+            }
+            out += "]";
+            return;
+        }
+        out += "[\n";
+        for (std::size_t i = 0; i < v.size(); ++i) {
+            if (i) out += ",\n";
+            out.append(std::size_t(indent + 2), ' ');
+            print(out, v[i], indent + 2);
+        }
+        out += "\n";
+        out.append(std::size_t(indent), ' ');
+        out += "]";
+    } else {
+        out += dump_scalar(v);
+    }
+}
+
+fs::path absolute_dir(const fs::path& p) {
+    std::error_code ec;
+    fs::path a = p.empty() ? fs::current_path(ec) : fs::absolute(p, ec);
+    if (ec) a = p;
+    a = a.lexically_normal();
+    if (!a.has_filename() && a.has_relative_path()) a = a.parent_path();  // drop a trailing '/'
+    return a;
+}
+
+[[noreturn]] void write_failed(const std::string& path, const std::string& why) {
+    throw ProcessingError(path + ": cannot write: " + why);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+
+Document parse_document(const nlohmann::json& j, const std::string& source_name, const DocumentLimits& limits) {
+    Ctx c{source_name, limits};
+    if (!j.is_object()) c.fail("", "a Pelt document must be a JSON object (got " + describe(j) + ")");
+
+    // Format and version come first: a file of another format or a newer major version gets that
+    // message, not a complaint about some field it was never meant to have.
+    const auto f = j.find("format");
+    if (f == j.end()) c.fail("format", std::string("missing: not a Pelt document (expected \"format\": \"") + kDocumentFormatName + "\")");
+    if (!f->is_string() || f->get_ref<const std::string&>() != kDocumentFormatName)
+        c.fail("format", std::string("expected \"") + kDocumentFormatName + "\" (got " + describe(*f) + ")");
+    const auto vj = j.find("version");
+    if (vj == j.end()) c.fail("version", "missing (expected \"MAJOR.MINOR\", e.g. \"1.0\")");
+    Version v;
+    if (!vj->is_string() || !parse_version(vj->get_ref<const std::string&>(), v))
+        c.fail("version", "must be a string \"MAJOR.MINOR\", e.g. \"1.0\" (got " + describe(*vj) + ")");
+    const std::string reads = std::to_string(kDocumentVersionMajor) + ".x";
+    if (v.major > kDocumentVersionMajor)
+        c.fail("version", "this file needs Pelt document format version " + std::to_string(v.major) +
+                              " (it says " + dump_safe(*vj) + ") and this build reads " + reads +
+                              "; open it with a newer Pelt");
+    if (v.major < kDocumentVersionMajor)
+        c.fail("version", "unknown format version " + dump_safe(*vj) + "; this build reads " + reads);
+    c.newer_minor = v.minor > kDocumentVersionMinor;
+
+    Document d;
+    Obj o(c, j, "", Sink{&d.extra, {}}, true);
+    o.get("format");
+    o.get("version");
+    d.photo = to_str(c, o.require("photo", "the photo the fur is painted into"), "photo");
+    if (const json* x = o.get("depth")) read_depth(c, *x, "depth", Sink{&d.extra, {"depth"}}, d.depth);
+    if (const json* x = o.get("lights")) read_lights(c, *x, "lights", Sink{&d.extra, {"lights"}}, d.lights);
+    if (const json* x = o.get("render")) read_render(c, *x, "render", Sink{&d.extra, {"render"}}, d.render);
+    const json& layers = o.require("layers", "the fur layers; [] for none yet");
+    if (!layers.is_array()) c.fail("layers", "must be an array of layers (got " + describe(layers) + ")");
+    if (layers.size() > limits.max_layers)
+        c.fail("layers", std::to_string(layers.size()) + " layers, over the limit of " + std::to_string(limits.max_layers));
+    d.layers.resize(layers.size());
+    for (std::size_t i = 0; i < layers.size(); ++i) read_layer(c, layers[i], child("layers", i), d.layers[i]);
+    o.finish();
+    if (c.newer_minor) d.extra["version"] = std::to_string(v.major) + "." + std::to_string(v.minor);
+
+    check_document(d, source_name);
+    return d;
+}
+
+Document parse_document_text(std::string_view text, const std::string& source_name, const DocumentLimits& limits) {
+    Ctx c{source_name, limits};
+    if (text.size() > limits.max_file_bytes)
+        c.fail("", "the document is " + std::to_string(text.size()) + " bytes, over the limit of " +
+                       std::to_string(limits.max_file_bytes));
+    json root;
+    Builder b(root, c, text);
+    try {
+        json::sax_parse(text.begin(), text.end(), &b, json::input_format_t::json, true, false);
+    } catch (const nlohmann::json::exception& e) {
+        c.fail(b.path(), std::string("not valid JSON: ") + e.what());
+    }
+    return parse_document(root, source_name, limits);
+}
+
+Document load_document(const std::string& path, const DocumentLimits& limits) {
+    std::error_code ec;
+    const fs::file_status st = fs::status(path, ec);
+    if (ec || !fs::exists(st)) throw InputError(path, "file not found");
+    if (fs::is_directory(st)) throw InputError(path, "is a folder, not a document file");
+    if (!fs::is_regular_file(st)) throw InputError(path, "is not a regular file");
+    const std::uintmax_t size = fs::file_size(path, ec);
+    if (ec) throw InputError(path, "cannot read the file size: " + ec.message());
+    if (size == 0) throw InputError(path, "file is empty (0 bytes)");
+    if (size > limits.max_file_bytes)
+        throw InputError(path, "file is " + std::to_string(size) + " bytes, over the limit of " +
+                                   std::to_string(limits.max_file_bytes) + " bytes for a document");
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, std::string("cannot be opened for reading: ") + std::strerror(errno));
+    std::string text(std::size_t(size), '\0');
+    in.read(text.data(), std::streamsize(size));
+    text.resize(std::size_t(in.gcount()));
+    if (in.bad()) throw InputError(path, "read error");
+    if (text.size() >= 2 && text[0] == 'P' && text[1] == 'K')
+        throw InputError(path, "is a zip archive (a .pelt project?), not a JSON document");
+
+    Document d = parse_document_text(text, path, limits);
+    d.base_dir = absolute_dir(fs::path(path).parent_path());
+    return d;
+}
+
+nlohmann::json to_json(const Document& doc) { return nlohmann::json(to_ordered(doc)); }
+
+std::string to_json_text(const Document& doc) {
+    std::string out;
+    print(out, to_ordered(doc), 0);
+    out += "\n";
+    return out;
+}
+
+Document rebase_document(const Document& doc, const fs::path& new_base_dir) {
+    Document r = doc;
+    const fs::path from = absolute_dir(doc.base_dir), to = absolute_dir(new_base_dir);
+    r.base_dir = to;
+    if (from == to) return r;
+    auto fix = [&](std::string& s) {
+        if (s.empty()) return;
+        const fs::path p(s);
+        if (p.is_absolute()) return;
+        const fs::path a = (from / p).lexically_normal();
+        const fs::path rel = a.lexically_relative(to);
+        s = rel.empty() ? a.generic_string() : rel.generic_string();
+    };
+    fix(r.photo);
+    for (Layer& l : r.layers) {
+        fix(l.matte);
+        fix(l.modulation.length);
+        fix(l.modulation.density);
+    }
+    fix(r.lights.background_matte);
+    return r;
+}
+
+void save_document(const Document& doc, const std::string& path) {
+    const fs::path target = fs::path(path);
+    std::error_code ec;
+    if (target.filename().empty()) write_failed(path, "names a folder, not a file");
+    if (fs::is_directory(target, ec)) write_failed(path, "is a folder");
+    const fs::path dir = absolute_dir(target.parent_path());
+    if (!fs::is_directory(dir, ec)) write_failed(path, "folder '" + dir.string() + "' does not exist");
+
+    const std::string text = to_json_text(rebase_document(doc, dir));
+
+    static std::atomic<unsigned> counter{0};
+    const fs::path tmp = dir / ("." + target.stem().string() + ".pelt-tmp-" + std::to_string(::getpid()) + "-" +
+                                std::to_string(counter.fetch_add(1)) + target.extension().string());
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+    if (fd < 0) write_failed(path, std::strerror(errno));
+    auto fail_and_clean = [&](const std::string& why) {
+        ::close(fd);
+        std::error_code rm;
+        fs::remove(tmp, rm);
+        write_failed(path, why);
+    };
+    std::size_t done = 0;
+    while (done < text.size()) {
+        const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+        if (n < 0) {
+            if (errno == EINTR) continue;
+            fail_and_clean(std::strerror(errno));
+        }
+        done += std::size_t(n);
+    }
+    if (::fsync(fd) != 0) fail_and_clean(std::strerror(errno));
+    if (::close(fd) != 0) {
+        std::error_code rm;
+        fs::remove(tmp, rm);
+        write_failed(path, std::strerror(errno));
+    }
+    fs::rename(tmp, target, ec);
+    if (ec) {
+        std::error_code rm;
+        fs::remove(tmp, rm);
+        write_failed(path, ec.message());
+    }
+}
+
+void check_document(const Document& doc, const std::string& source_name) { check_values(Check{source_name}, doc); }
+
+void validate_document(const Document& doc, int image_width, int image_height, const std::string& source_name) {
+    if (image_width <= 0 || image_height <= 0)
+        throw UsageError("validate_document: the image size must be positive (got " + std::to_string(image_width) +
+                         " x " + std::to_string(image_height) + ")");
+    const Check k{source_name};
+    check_values(k, doc);
+    const double slack = 0.1 * std::max(image_width, image_height);
+    for (std::size_t li = 0; li < doc.layers.size(); ++li)
+        for (std::size_t si = 0; si < doc.layers[li].strokes.size(); ++si) {
+            const Stroke& s = doc.layers[li].strokes[si];
+            const double margin = double(s.radius) + slack;
+            for (std::size_t pi = 0; pi < s.points.size(); ++pi) {
+                const StrokePoint& p = s.points[pi];
+                if (p.x >= -margin && p.x <= image_width + margin && p.y >= -margin && p.y <= image_height + margin)
+                    continue;
+                k.fail(child(child(child(child("layers", li), "strokes"), si), "points") + "[" + std::to_string(pi) + "]",
+                       "point (" + fmt(p.x) + ", " + fmt(p.y) + ") is far outside the " + std::to_string(image_width) +
+                           " x " + std::to_string(image_height) + " photo (a point may lie at most " +
+                           fmt(float(margin)) + " px beyond its edges: the brush radius " + fmt(s.radius) +
+                           " plus 10% of the larger side)");
+            }
+        }
+}
+
+}  // namespace pelt

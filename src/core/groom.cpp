@@ -1,0 +1,956 @@
+// Growing hair over the depth surface. See pelt/groom.hpp.
+//
+// The hair model is the paper's Eq. 2: p'' = g l, p(0) = h, p'(0) = l (d + r) / |d + r|, with d the
+// initial direction (the surface normal blended toward the stroke or gravity direction by the
+// flatness), r a random vector with |r| <= randomness, integrated by explicit Euler with step dt.
+// For constant acceleration the Euler recurrence has a closed form: with t = k dt,
+//   p_k = h + (v0 - A dt / 2) t + (A / 2) t^2,     v0 = l (d + r) / |d + r|,  A = g l,
+// a parabola in t, which a single cubic Bezier represents exactly. Pelt evaluates that closed form
+// (equal to stepping, up to rounding; tested) and rescales the curve about its root so its arc
+// length is the hair's length. Clumping blends the hair toward its clump's guide with a weight
+// linear in t, which keeps the curve a cubic polynomial (still one exact Bezier). Curl adds a helix;
+// that curve is sampled at the Euler steps and fitted by cubics within the fit tolerance.
+#include "pelt/groom.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "pelt/error.hpp"
+
+namespace pelt {
+
+// ------------------------------------------------------------------------------------------------
+// Groom arrays
+
+std::size_t Groom::segment_count() const {
+    std::size_t n = 0;
+    for (std::uint8_t s : segments) n += s;
+    return n;
+}
+
+std::size_t Groom::bytes() const {
+    return points.capacity() * sizeof(HairPoint) + first.capacity() * 4 + segments.capacity() + normal.capacity() * 4 +
+           root_colour.capacity() * 4 + tip_colour.capacity() * 4 + seed.capacity() * 4 + layer.capacity() * 2 +
+           source.capacity() * 4;
+}
+
+P3 Groom::root_normal(std::size_t h) const { return decode_normal(normal[h]); }
+Rgb Groom::root_rgb(std::size_t h) const { return unpack_colour(root_colour[h]); }
+Rgb Groom::tip_rgb(std::size_t h) const { return unpack_colour(tip_colour[h]); }
+
+Cubic Groom::segment(std::size_t h, int s) const {
+    Cubic c;
+    for (int k = 0; k < 4; ++k) {
+        const HairPoint& p = points[first[h] + std::size_t(3 * s + k)];
+        c.b[k] = {p.x, p.y, p.z};
+    }
+    return c;
+}
+
+float Groom::length(std::size_t h) const {
+    float l = 0;
+    for (int s = 0; s < segments[h]; ++s) l += segment(h, s).arc_length();
+    return l;
+}
+
+void Groom::clear() { *this = Groom(); }
+
+void Groom::append(const Groom& o) {
+    const std::uint32_t base = std::uint32_t(points.size());
+    points.insert(points.end(), o.points.begin(), o.points.end());
+    const std::size_t n0 = first.size();
+    first.insert(first.end(), o.first.begin(), o.first.end());
+    for (std::size_t i = n0; i < first.size(); ++i) first[i] += base;
+    segments.insert(segments.end(), o.segments.begin(), o.segments.end());
+    normal.insert(normal.end(), o.normal.begin(), o.normal.end());
+    root_colour.insert(root_colour.end(), o.root_colour.begin(), o.root_colour.end());
+    tip_colour.insert(tip_colour.end(), o.tip_colour.begin(), o.tip_colour.end());
+    seed.insert(seed.end(), o.seed.begin(), o.seed.end());
+    layer.insert(layer.end(), o.layer.begin(), o.layer.end());
+    source.insert(source.end(), o.source.begin(), o.source.end());
+}
+
+void Groom::filter(const std::vector<std::uint8_t>& keep) {
+    Groom out;
+    std::size_t n = 0, np = 0;
+    for (std::size_t h = 0; h < size(); ++h)
+        if (keep[h]) {
+            ++n;
+            np += 3u * segments[h] + 1u;
+        }
+    out.points.reserve(np);
+    for (auto* v : {&out.first, &out.normal, &out.root_colour, &out.tip_colour, &out.seed, &out.source}) v->reserve(n);
+    out.segments.reserve(n);
+    out.layer.reserve(n);
+    for (std::size_t h = 0; h < size(); ++h) {
+        if (!keep[h]) continue;
+        out.first.push_back(std::uint32_t(out.points.size()));
+        out.points.insert(out.points.end(), points.begin() + first[h], points.begin() + first[h] + 3 * segments[h] + 1);
+        out.segments.push_back(segments[h]);
+        out.normal.push_back(normal[h]);
+        out.root_colour.push_back(root_colour[h]);
+        out.tip_colour.push_back(tip_colour[h]);
+        out.seed.push_back(seed[h]);
+        out.layer.push_back(layer[h]);
+        out.source.push_back(source[h]);
+    }
+    *this = std::move(out);
+}
+
+// Octahedral normal encoding (Cigolle et al. 2014, "A survey of efficient representations for
+// independent unit vectors").
+std::uint32_t encode_normal(P3 n) {
+    const float l1 = std::fabs(n.x) + std::fabs(n.y) + std::fabs(n.z);
+    float u = n.x / l1, v = n.y / l1;
+    if (n.z < 0) {
+        const float pu = u, pv = v;
+        u = (1.0f - std::fabs(pv)) * (pu >= 0 ? 1.0f : -1.0f);
+        v = (1.0f - std::fabs(pu)) * (pv >= 0 ? 1.0f : -1.0f);
+    }
+    auto q = [](float x) { return std::uint32_t(std::lround((std::clamp(x, -1.0f, 1.0f) * 0.5f + 0.5f) * 65535.0f)); };
+    return q(u) | (q(v) << 16);
+}
+
+P3 decode_normal(std::uint32_t e) {
+    float u = float(e & 0xffffu) / 65535.0f * 2.0f - 1.0f;
+    float v = float(e >> 16) / 65535.0f * 2.0f - 1.0f;
+    const float z = 1.0f - std::fabs(u) - std::fabs(v);
+    if (z < 0) {
+        const float pu = u, pv = v;
+        u = (1.0f - std::fabs(pv)) * (pu >= 0 ? 1.0f : -1.0f);
+        v = (1.0f - std::fabs(pu)) * (pv >= 0 ? 1.0f : -1.0f);
+    }
+    return normalize({u, v, z});
+}
+
+std::uint32_t pack_colour(Rgb c) {
+    auto q = [](float v) {
+        return std::uint32_t(std::lround(linear_to_srgb(std::clamp(std::isfinite(v) ? v : 0.0f, 0.0f, 1.0f)) * 255.0f));
+    };
+    return q(c.r) | (q(c.g) << 8) | (q(c.b) << 16);
+}
+
+Rgb unpack_colour(std::uint32_t c) {
+    return {srgb_to_linear(float(c & 0xff) / 255.0f), srgb_to_linear(float((c >> 8) & 0xff) / 255.0f),
+            srgb_to_linear(float((c >> 16) & 0xff) / 255.0f)};
+}
+
+// ------------------------------------------------------------------------------------------------
+// Surface
+
+Surface::Surface(const Image& depth) : depth_(&depth), w_(depth.width()), h_(depth.height()) {
+    if (depth.channels() != 1 || depth.width() < 2 || depth.height() < 2)
+        throw UsageError("groom: the depth map must be a 1-channel image of at least 2x2 pixels");
+}
+
+P3 Surface::vertex_normal(int i, int j) const {
+    const int il = std::max(i - 1, 0), ir = std::min(i + 1, w_ - 1);
+    const int ju = std::max(j - 1, 0), jd = std::min(j + 1, h_ - 1);
+    const float dzdx = (z(ir, j) - z(il, j)) / float(ir - il);
+    const float dzdy = (z(i, jd) - z(i, ju)) / float(jd - ju);
+    return normalize({-dzdx, -dzdy, 1.0f});
+}
+
+float Surface::height_at(float x, float y) const {
+    // Pixel centres at i + 0.5: the cell (i, j) spans [i + 0.5, i + 1.5).
+    const float gx = std::clamp(x - 0.5f, 0.0f, float(w_ - 1)), gy = std::clamp(y - 0.5f, 0.0f, float(h_ - 1));
+    const int i = std::min(int(gx), w_ - 2), j = std::min(int(gy), h_ - 2);
+    const float u = gx - float(i), v = gy - float(j);
+    // Triangles (00, 10, 11) below the diagonal (u >= v) and (00, 11, 01) above it.
+    const float z00 = z(i, j), z10 = z(i + 1, j), z01 = z(i, j + 1), z11 = z(i + 1, j + 1);
+    if (u >= v) return z00 + u * (z10 - z00) + v * (z11 - z10);
+    return z00 + v * (z01 - z00) + u * (z11 - z01);
+}
+
+P3 Surface::lift(P3 n, float dx, float dy) {
+    // t = (dx, dy, dz) with t . n = 0.
+    const float nz = std::max(n.z, 0.05f);
+    const P3 t{dx, dy, -(n.x * dx + n.y * dy) / nz};
+    if (length(t) < 1e-9f) {
+        const P3 any = std::fabs(n.x) < 0.9f ? P3{1, 0, 0} : P3{0, 1, 0};
+        return normalize(cross(n, cross(any, n)));
+    }
+    return normalize(t);
+}
+
+namespace {
+
+// ------------------------------------------------------------------------------------------------
+// Random numbers: counter-based, so every triangle and every hair has its own stream whatever the
+// order or thread the work runs in.
+
+inline std::uint64_t mix64(std::uint64_t z) {
+    z += 0x9e3779b97f4a7c15ull;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+struct Rng {
+    std::uint64_t s;
+    explicit Rng(std::uint64_t seed) : s(mix64(seed)) {}
+    std::uint64_t next() {
+        s += 0x9e3779b97f4a7c15ull;
+        return mix64(s);
+    }
+    float uniform() { return float(next() >> 40) * (1.0f / 16777216.0f); }  // [0, 1)
+    std::uint32_t u32() { return std::uint32_t(next() >> 32); }
+};
+
+inline std::uint64_t key(std::uint64_t a, std::uint64_t b) { return mix64(a ^ mix64(b + 0x632be59bd9b4e019ull)); }
+
+// A random vector uniformly inside the ball of radius r.
+P3 random_in_ball(Rng& rng, float r) {
+    const float z = 2.0f * rng.uniform() - 1.0f, phi = 6.2831853f * rng.uniform();
+    const float s = std::sqrt(std::max(0.0f, 1.0f - z * z));
+    const float rad = r * std::cbrt(rng.uniform());
+    return {s * std::cos(phi) * rad, s * std::sin(phi) * rad, z * rad};
+}
+
+inline float smoothstep(float a, float b, float x) {
+    const float t = std::clamp((x - a) / (b - a), 0.0f, 1.0f);
+    return t * t * (3.0f - 2.0f * t);
+}
+
+// ------------------------------------------------------------------------------------------------
+// One hair
+
+struct HairSpec {
+    P3 root, normal;
+    P3 tangent;           // unit, in the tangent plane: where flatness leans the hair
+    P3 accel_dir;         // unit direction of g (strength in params.gravity)
+    float length;         // after variation, modulation and pressure
+    float base_length;    // before the per-hair variation (clump guides use it)
+    float dir_x, dir_y;   // image direction the tangent was lifted from (clump guides lift it too)
+    float width;          // root width, px
+    Rgb root_colour, tip_colour;
+    std::uint32_t seed;
+};
+
+struct Scratch {
+    std::vector<P3> samples, control;
+    std::vector<float> params;
+};
+
+// The parabola of Eq. 2 for a hair with random vector r: returns polynomial coefficients
+// q(t) = h + b t + c t^2 (closed form of Euler stepping with step dt), rescaled to arc length l.
+void parabola(const HairSpec& s, const HairParams& p, P3 r, float dt, P3& b, P3& c) {
+    const float f = std::clamp(p.flatness, 0.0f, 1.0f);
+    const P3 d = normalize(s.normal * (1.0f - f) + s.tangent * f);
+    const P3 v0 = normalize(d + r) * s.length;
+    const P3 A = s.accel_dir * (p.gravity * s.length);
+    b = v0 - A * (0.5f * dt);
+    c = A * 0.5f;
+    const float len = cubic_from_polynomial(s.root, b, c, {0, 0, 0}).arc_length();
+    if (len > 1e-9f) {
+        const float k = s.length / len;
+        b = b * k;
+        c = c * k;
+    }
+}
+
+// The clump guide nearest to (x, y): a jittered point of a grid of spacing `size`.
+P3 clump_guide_root(float x, float y, float size, std::uint64_t clump_key) {
+    const int gx = int(std::floor(x / size)), gy = int(std::floor(y / size));
+    float best = std::numeric_limits<float>::max();
+    P3 out{x, y, 0};
+    for (int j = gy - 1; j <= gy + 1; ++j)
+        for (int i = gx - 1; i <= gx + 1; ++i) {
+            Rng rng(key(clump_key, (std::uint64_t(std::uint32_t(j)) << 32) | std::uint32_t(i)));
+            const float px = (float(i) + rng.uniform()) * size, py = (float(j) + rng.uniform()) * size;
+            const float d = (px - x) * (px - x) + (py - y) * (py - y);
+            if (d < best) {
+                best = d;
+                out = {px, py, 0};
+            }
+        }
+    return out;
+}
+
+// Grows one hair: appends its control points to `out` and returns its segment count.
+int grow_hair(const HairSpec& s, const HairParams& p, const Surface& surface, std::uint64_t clump_key,
+              const GroomOptions& opt, Scratch& scratch, std::vector<HairPoint>& out) {
+    Rng rng(s.seed);
+    const P3 r = random_in_ball(rng, std::max(0.0f, p.randomness));
+    P3 b, c;
+    parabola(s, p, r, opt.step, b, c);
+    P3 a1 = b, a2 = c, a3{0, 0, 0};
+    if (p.clumping > 0.0f) {
+        // Tips are drawn toward the guide's: P = q + k t (G - q), a cubic polynomial.
+        HairSpec g = s;
+        const P3 gr = clump_guide_root(s.root.x, s.root.y, std::max(1.0f, p.clump_size), clump_key);
+        g.root = {gr.x, gr.y, surface.height_at(gr.x, gr.y)};
+        const int gi = std::clamp(int(gr.x), 0, surface.width() - 1), gj = std::clamp(int(gr.y), 0, surface.height() - 1);
+        // The guide depends only on its own place and the clump's direction and length, so every
+        // hair of the clump is drawn to the same tip.
+        g.normal = surface.vertex_normal(gi, gj);
+        g.tangent = Surface::lift(g.normal, s.dir_x, s.dir_y);
+        g.accel_dir = length(s.accel_dir) > 0.0f ? g.tangent : P3{0, 0, 0};
+        g.length = s.base_length;
+        P3 gb, gc;
+        parabola(g, p, {0, 0, 0}, opt.step, gb, gc);
+        const float k = std::clamp(p.clumping, 0.0f, 1.0f);
+        a1 = b + (g.root - s.root) * k;
+        a2 = c + (gb - b) * k;
+        a3 = (gc - c) * k;
+    }
+    const float r0 = 0.5f * s.width, taper = std::clamp(p.taper, 0.0f, 1.0f);
+    auto radius = [&](float t) { return r0 * (1.0f - taper * t); };
+    if (!(p.curl > 0.0f)) {
+        const Cubic cu = cubic_from_polynomial(s.root, a1, a2, a3);
+        for (int k = 0; k < 4; ++k) out.push_back({cu.b[k].x, cu.b[k].y, cu.b[k].z, radius(float(k) / 3.0f)});
+        return 1;
+    }
+    // Curl: a helix around the initial direction, sampled at the Euler steps and fitted.
+    const P3 d0 = normalize(a1);
+    P3 e1 = cross(d0, s.normal);
+    if (length(e1) < 1e-4f) e1 = cross(d0, std::fabs(d0.x) < 0.9f ? P3{1, 0, 0} : P3{0, 1, 0});
+    e1 = normalize(e1);
+    const P3 e2 = cross(d0, e1);
+    const float phase = 6.2831853f * rng.uniform();
+    const float R = std::max(0.0f, p.curl_radius) * s.length;
+    const int n = std::max(2, int(std::lround(1.0f / std::max(opt.step, 1e-3f)))) + 1;
+    scratch.samples.resize(std::size_t(n));
+    for (int k = 0; k < n; ++k) {
+        const float t = float(k) / float(n - 1);
+        const float th = phase + 6.2831853f * p.curl * t;
+        const P3 q = s.root + a1 * t + a2 * (t * t) + a3 * (t * t * t);
+        scratch.samples[std::size_t(k)] =
+            q + e1 * (R * (std::cos(th) - std::cos(phase))) + e2 * (R * (std::sin(th) - std::sin(phase)));
+    }
+    scratch.control = fit_cubics(scratch.samples, opt.fit_tolerance, std::clamp(opt.max_segments, 1, 255), &scratch.params);
+    for (std::size_t k = 0; k < scratch.control.size(); ++k) {
+        const P3& q = scratch.control[k];
+        out.push_back({q.x, q.y, q.z, radius(scratch.params[k])});
+    }
+    return int((scratch.control.size() - 1) / 3);
+}
+
+// Where one chunk's hairs go: when every hair is one segment (4 points) straight into the groom's
+// arrays at a place known from the counts, else into the chunk's own arrays, appended in chunk
+// order afterwards. Either way the order of hairs is the order of the chunks.
+class HairSink {
+public:
+    HairSink(Groom& g, std::size_t hair, std::size_t point, bool direct) : g_(g), h_(hair), p_(point), direct_(direct) {}
+    void emit(const HairSpec& s, const std::vector<HairPoint>& pts, int segs, std::uint16_t layer, std::uint32_t source) {
+        if (direct_) {
+            std::copy(pts.begin(), pts.end(), g_.points.begin() + std::ptrdiff_t(p_));
+            g_.first[h_] = std::uint32_t(p_);
+            g_.segments[h_] = std::uint8_t(segs);
+            g_.normal[h_] = encode_normal(s.normal);
+            g_.root_colour[h_] = pack_colour(s.root_colour);
+            g_.tip_colour[h_] = pack_colour(s.tip_colour);
+            g_.seed[h_] = s.seed;
+            g_.layer[h_] = layer;
+            g_.source[h_] = source;
+            ++h_;
+            p_ += pts.size();
+            return;
+        }
+        g_.first.push_back(std::uint32_t(g_.points.size()));
+        g_.points.insert(g_.points.end(), pts.begin(), pts.end());
+        g_.segments.push_back(std::uint8_t(segs));
+        g_.normal.push_back(encode_normal(s.normal));
+        g_.root_colour.push_back(pack_colour(s.root_colour));
+        g_.tip_colour.push_back(pack_colour(s.tip_colour));
+        g_.seed.push_back(s.seed);
+        g_.layer.push_back(layer);
+        g_.source.push_back(source);
+    }
+
+private:
+    Groom& g_;
+    std::size_t h_, p_;
+    bool direct_;
+};
+
+void resize_groom(Groom& g, std::size_t hairs, std::size_t points) {
+    g.points.resize(points);
+    for (auto* v : {&g.first, &g.normal, &g.root_colour, &g.tip_colour, &g.seed, &g.source}) v->resize(hairs);
+    g.segments.resize(hairs);
+    g.layer.resize(hairs);
+}
+
+// Runs body(chunk, sink) for every chunk, with `counts[c]` hairs each, appending to `groom`.
+template <class Body>
+void generate(Groom& groom, const std::vector<std::uint64_t>& counts, bool single_segment, Body&& body) {
+    std::uint64_t total = 0;
+    std::vector<std::uint64_t> offset(counts.size());
+    for (std::size_t c = 0; c < counts.size(); ++c) {
+        offset[c] = total;
+        total += counts[c];
+    }
+    const std::size_t base_h = groom.size(), base_p = groom.points.size();
+    if (single_segment) {
+        resize_groom(groom, base_h + total, base_p + 4 * total);
+        for_each_chunk(counts.size(), [&](std::size_t c) {
+            HairSink sink(groom, base_h + offset[c], base_p + 4 * offset[c], true);
+            body(c, sink);
+        });
+        return;
+    }
+    std::vector<Groom> parts(counts.size());
+    for_each_chunk(counts.size(), [&](std::size_t c) {
+        Groom& g = parts[c];
+        g.points.reserve(counts[c] * 7);
+        for (auto* v : {&g.first, &g.normal, &g.root_colour, &g.tip_colour, &g.seed, &g.source}) v->reserve(counts[c]);
+        g.segments.reserve(counts[c]);
+        g.layer.reserve(counts[c]);
+        HairSink sink(g, 0, 0, false);
+        body(c, sink);
+    });
+    std::size_t np = 0;
+    for (const Groom& g : parts) np += g.points.size();
+    groom.points.reserve(base_p + np);
+    for (auto* v : {&groom.first, &groom.normal, &groom.root_colour, &groom.tip_colour, &groom.seed, &groom.source})
+        v->reserve(base_h + total);
+    for (const Groom& g : parts) groom.append(g);
+}
+
+// Per-hair variation of length and colour.
+void vary(HairSpec& s, const HairParams& p, Rng& rng) {
+    s.length *= std::max(0.0f, 1.0f + std::clamp(p.length_variation, 0.0f, 2.0f) * (rng.uniform() - 0.5f));
+    const float lum = std::max(0.0f, 1.0f + std::clamp(p.luminance_variation, 0.0f, 2.0f) * (rng.uniform() - 0.5f));
+    s.root_colour = {p.root_colour.r * lum, p.root_colour.g * lum, p.root_colour.b * lum};
+    s.tip_colour = {p.tip_colour.r * lum, p.tip_colour.g * lum, p.tip_colour.b * lum};
+}
+
+// A triangle of cell (i, j): tri 0 = (00, 10, 11), tri 1 = (00, 11, 01).
+struct Tri {
+    int vi[3], vj[3];
+};
+inline Tri cell_triangle(int i, int j, int tri) {
+    if (tri == 0) return {{i, i + 1, i + 1}, {j, j, j + 1}};
+    return {{i, i + 1, i}, {j, j + 1, j + 1}};
+}
+
+inline float map_at(const Image* m, int i, int j) { return m ? std::clamp(m->at(i, j), 0.0f, 1.0f) : 1.0f; }
+
+struct TriSample {
+    P3 p[3], n[3];   // vertices and (after with_normals) their normals
+    float area;      // 3D
+    float matte;     // average of the vertices
+    float length;    // modulation
+    float density;   // modulation
+};
+
+TriSample sample_triangle(const Surface& s, const LayerMaps& maps, int i, int j, int tri) {
+    const Tri t = cell_triangle(i, j, tri);
+    TriSample o;
+    o.matte = o.length = o.density = 0;
+    for (int k = 0; k < 3; ++k) {
+        o.p[k] = s.vertex(t.vi[k], t.vj[k]);
+        o.matte += map_at(maps.matte, t.vi[k], t.vj[k]) / 3.0f;
+        o.length += map_at(maps.length, t.vi[k], t.vj[k]) / 3.0f;
+        o.density += map_at(maps.density, t.vi[k], t.vj[k]) / 3.0f;
+    }
+    o.area = 0.5f * length(cross(o.p[1] - o.p[0], o.p[2] - o.p[0]));
+    return o;
+}
+
+// The 3D area of a cell's triangle times its matte and density modulation, straight from the four
+// depths (the counting passes visit every triangle; only those with hairs need a full sample).
+inline float tri_weight(const Surface& s, const LayerMaps& maps, int i, int j, int tri) {
+    const float z00 = s.z(i, j), z10 = s.z(i + 1, j), z01 = s.z(i, j + 1), z11 = s.z(i + 1, j + 1);
+    float cx, cy;
+    if (tri == 0) {  // (00, 10, 11): cross((1, 0, a), (1, 1, b)) = (-a, a - b, 1)
+        cx = -(z10 - z00);
+        cy = (z10 - z00) - (z11 - z00);
+    } else {  // (00, 11, 01): cross((1, 1, b), (0, 1, c)) = (c - b, -c, 1)
+        cx = (z01 - z00) - (z11 - z00);
+        cy = -(z01 - z00);
+    }
+    float w = 0.5f * std::sqrt(cx * cx + cy * cy + 1.0f);
+    if (maps.matte || maps.density) {
+        const Tri t = cell_triangle(i, j, tri);
+        float m = 0, d = 0;
+        for (int k = 0; k < 3; ++k) {
+            m += map_at(maps.matte, t.vi[k], t.vj[k]);
+            d += map_at(maps.density, t.vi[k], t.vj[k]);
+        }
+        w *= (m / 3.0f) * (d / 3.0f);
+    }
+    return w;
+}
+
+// Number of hairs of a triangle: density x 3D area x matte x modulation, stochastically rounded.
+inline int hair_count(float expected, Rng& rng) {
+    if (!(expected > 0.0f)) return 0;
+    const float fl = std::floor(expected);
+    return int(fl) + (rng.uniform() < expected - fl ? 1 : 0);
+}
+
+void with_normals(TriSample& t, const Surface& s, const Tri& tr) {
+    for (int k = 0; k < 3; ++k) t.n[k] = s.vertex_normal(tr.vi[k], tr.vj[k]);
+}
+
+// Root position and interpolated normal at folded barycentric coordinates (Eq. 1).
+void sample_root(const TriSample& t, Rng& rng, P3& root, P3& normal) {
+    float x1 = rng.uniform(), x2 = rng.uniform();
+    if (x1 + x2 > 1.0f) {
+        x1 = 1.0f - x1;
+        x2 = 1.0f - x2;
+    }
+    const float x3 = 1.0f - x1 - x2;
+    root = t.p[0] * x1 + t.p[1] * x2 + t.p[2] * x3;
+    normal = normalize(t.n[0] * x1 + t.n[1] * x2 + t.n[2] * x3);
+}
+
+void check_params(const HairParams& p, const char* what) {
+    auto bad = [&](const char* field) {
+        throw UsageError(std::string("groom: ") + what + ": hair parameter '" + field + "' is out of range");
+    };
+    if (!(p.length >= 0.0f && p.length <= 1e5f)) bad("length");
+    if (!(p.density >= 0.0f && p.density <= 1000.0f)) bad("density");
+    if (!(p.thickness >= 0.0f && p.thickness <= 1e4f)) bad("thickness");
+    if (!std::isfinite(p.gravity) || !std::isfinite(p.randomness) || !std::isfinite(p.curl) || !std::isfinite(p.clumping))
+        bad("gravity/randomness/curl/clumping");
+}
+
+// Memory a hair needs in the groom (single segment) plus slack for the growth's temporaries.
+constexpr double kBytesPerHair = 4 * sizeof(HairPoint) + 4 + 1 + 4 * 5 + 2;
+
+void check_budget(std::uint64_t existing, std::uint64_t adding, const GroomOptions& opt) {
+    const std::uint64_t total = existing + adding;
+    if (total > opt.max_hairs)
+        throw ProcessingError("groom: the document would grow " + std::to_string(total) + " hairs, over the budget of " +
+                              std::to_string(opt.max_hairs) + " (lower the density or raise the budget)");
+    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+    if (pages > 0 && page > 0) {
+        const double need = double(adding) * kBytesPerHair * 2.0;  // the chunks and the final arrays
+        const double have = double(pages) * double(page);
+        if (need > 0.8 * have)
+            throw ProcessingError("groom: " + std::to_string(adding) + " hairs would need about " +
+                                  std::to_string(std::uint64_t(need / 1e9)) + " GB, more than this machine's memory");
+    }
+}
+
+constexpr int kRowsPerChunk = 8;  // cell rows per work chunk (fixed: results do not depend on threads)
+
+}  // namespace
+
+// ------------------------------------------------------------------------------------------------
+// Fill
+
+void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const Surface& surface, const LayerMaps& maps,
+               const GroomOptions& opt) {
+    const HairParams& p = layer.defaults;
+    check_params(p, "fill");
+    const int cw = surface.width() - 1, ch = surface.height() - 1;
+    const std::uint64_t base = key(layer.seed, 0x66696c6cull + layer_id);  // "fill"
+    const std::uint64_t hair_base = key(base, 0x68616972ull);
+    const std::uint64_t clump_key = key(base, 0x636c756dull);
+    P3 gdir{layer.gravity.x, layer.gravity.y, layer.gravity.z};
+    const bool has_gravity = length(gdir) > 1e-9f;
+    gdir = has_gravity ? normalize(gdir) : P3{0, 1, 0};
+
+    const std::size_t chunks = std::size_t((ch + kRowsPerChunk - 1) / kRowsPerChunk);
+    // Pass 1: exact counts (the same random draws pass 2 makes), so the budget is checked before
+    // any hair memory is allocated.
+    std::vector<std::uint64_t> counts(chunks, 0);
+    for_each_chunk(chunks, [&](std::size_t c) {
+        check_cancelled(opt.control);
+        std::uint64_t n = 0;
+        for (int j = int(c) * kRowsPerChunk; j < std::min(ch, int(c + 1) * kRowsPerChunk); ++j) {
+            Rng row(key(base, std::uint64_t(j)));  // one stream of count draws per row
+            for (int i = 0; i < cw; ++i)
+                for (int tri = 0; tri < 2; ++tri) n += std::uint64_t(hair_count(p.density * tri_weight(surface, maps, i, j, tri), row));
+        }
+        counts[c] = n;
+    });
+    std::uint64_t total = 0;
+    for (std::uint64_t n : counts) total += n;
+    check_budget(groom.size(), total, opt);
+
+    // Pass 2: grow the hairs (the same draws again, then the hairs' own).
+    std::atomic<std::size_t> done{0};
+    generate(groom, counts, !(p.curl > 0.0f), [&](std::size_t c, HairSink& sink) {
+        check_cancelled(opt.control);
+        Scratch scratch;
+        std::vector<HairPoint> pts;
+        for (int j = int(c) * kRowsPerChunk; j < std::min(ch, int(c + 1) * kRowsPerChunk); ++j) {
+            Rng row(key(base, std::uint64_t(j)));
+            for (int i = 0; i < cw; ++i)
+                for (int tri = 0; tri < 2; ++tri) {
+                    const int n = hair_count(p.density * tri_weight(surface, maps, i, j, tri), row);
+                    if (n == 0) continue;
+                    // The triangle's hairs draw from their own stream.
+                    Rng rng(key(hair_base, (std::uint64_t(j) * std::uint64_t(cw) + std::uint64_t(i)) * 2 + std::uint64_t(tri)));
+                    TriSample t = sample_triangle(surface, maps, i, j, tri);
+                    with_normals(t, surface, cell_triangle(i, j, tri));
+                    for (int k = 0; k < n; ++k) {
+                        HairSpec s;
+                        sample_root(t, rng, s.root, s.normal);
+                        // Gravity pulls along the surface, never into it.
+                        const float gn = dot(gdir, s.normal);
+                        s.accel_dir = gdir - s.normal * std::min(0.0f, gn);
+                        const P3 tang = gdir - s.normal * gn;
+                        s.tangent = length(tang) > 1e-4f ? normalize(tang) : Surface::lift(s.normal, 0.0f, 1.0f);
+                        if (!has_gravity) s.accel_dir = {0, 0, 0};
+                        s.dir_x = gdir.x;
+                        s.dir_y = length(P3{gdir.x, gdir.y, 0}) > 1e-6f ? gdir.y : 1.0f;
+                        s.length = s.base_length = p.length * t.length;
+                        s.width = p.thickness;
+                        vary(s, p, rng);
+                        s.seed = rng.u32();
+                        pts.clear();
+                        const int segs = grow_hair(s, p, surface, clump_key, opt, scratch, pts);
+                        sink.emit(s, pts, segs, layer_id, Groom::kFill);
+                    }
+                }
+        }
+        const std::size_t d = done.fetch_add(1) + 1;
+        if (opt.control) opt.control->report(float(d) / float(chunks));
+    });
+}
+
+// ------------------------------------------------------------------------------------------------
+// Strokes
+
+std::vector<StrokePoint> prepare_stroke_points(const Stroke& stroke) {
+    std::vector<StrokePoint> pts = stroke.points;
+    if (pts.size() >= 3 && stroke.smoothing > 0.0f) {
+        // A few passes of [1 2 1] / 4 smoothing, end points fixed.
+        const int passes = int(std::lround(std::clamp(stroke.smoothing, 0.0f, 1.0f) * 8.0f));
+        std::vector<StrokePoint> tmp = pts;
+        for (int k = 0; k < passes; ++k) {
+            for (std::size_t i = 1; i + 1 < pts.size(); ++i) {
+                tmp[i].x = 0.25f * pts[i - 1].x + 0.5f * pts[i].x + 0.25f * pts[i + 1].x;
+                tmp[i].y = 0.25f * pts[i - 1].y + 0.5f * pts[i].y + 0.25f * pts[i + 1].y;
+            }
+            pts.swap(tmp);
+            tmp = pts;
+        }
+    }
+    // Resample at a quarter radius: the footprint's cost then follows its area, however densely the
+    // input device sampled.
+    const float spacing = std::max(1.0f, 0.25f * stroke.radius);
+    std::vector<StrokePoint> out;
+    if (pts.empty()) return out;
+    out.push_back(pts.front());
+    float carry = 0;
+    for (std::size_t i = 1; i < pts.size(); ++i) {
+        const float dx = pts[i].x - pts[i - 1].x, dy = pts[i].y - pts[i - 1].y;
+        const float seg = std::sqrt(dx * dx + dy * dy);
+        float at = spacing - carry;
+        while (at <= seg) {
+            const float f = at / seg;
+            StrokePoint q = pts[i - 1];
+            q.x += dx * f;
+            q.y += dy * f;
+            q.pressure += (pts[i].pressure - pts[i - 1].pressure) * f;
+            q.time += (pts[i].time - pts[i - 1].time) * f;
+            out.push_back(q);
+            at += spacing;
+        }
+        carry = seg - (at - spacing);
+    }
+    const StrokePoint& last = pts.back();
+    if (std::fabs(out.back().x - last.x) + std::fabs(out.back().y - last.y) > 1e-3f) out.push_back(last);
+    return out;
+}
+
+namespace {
+
+// Distance from (x, y) to the stroke polyline with the nearest segment's direction and pressure.
+struct Nearest {
+    float dist = std::numeric_limits<float>::max();
+    float dx = 0, dy = 1, pressure = 1;
+};
+
+struct Footprint {
+    std::vector<StrokePoint> pts;
+    float radius;
+    int y0, y1;                                  // cell rows covered
+    std::vector<std::pair<int, int>> rows;       // per row: x range [first, last] of cells (first > last: none)
+    std::vector<std::vector<int>> row_segments;  // per row: segments whose capsule reaches the row
+
+    Nearest nearest(int row, float x, float y) const {
+        Nearest best;
+        for (int s : row_segments[std::size_t(row - y0)]) {
+            const StrokePoint& a = pts[std::size_t(s)];
+            const StrokePoint& b = pts[std::size_t(s) + (pts.size() > 1 ? 1 : 0)];
+            const float ux = b.x - a.x, uy = b.y - a.y, l2 = ux * ux + uy * uy;
+            float t = l2 > 0 ? ((x - a.x) * ux + (y - a.y) * uy) / l2 : 0.0f;
+            t = std::clamp(t, 0.0f, 1.0f);
+            const float px = a.x + t * ux - x, py = a.y + t * uy - y;
+            const float d = std::sqrt(px * px + py * py);
+            if (d < best.dist) {
+                best.dist = d;
+                const float l = std::sqrt(l2);
+                if (l > 0) {
+                    best.dx = ux / l;
+                    best.dy = uy / l;
+                }
+                best.pressure = a.pressure + t * (b.pressure - a.pressure);
+            }
+        }
+        // A single point: no direction; keep the default (down the picture).
+        return best;
+    }
+};
+
+// The cells (and their rows' segments) within `radius` of the polyline: per segment, the rows its
+// capsule spans and on each row the x range; ranges of one row are merged.
+Footprint make_footprint(std::vector<StrokePoint> pts, float radius, int cw, int ch) {
+    Footprint f;
+    f.pts = std::move(pts);
+    f.radius = radius;
+    float miny = std::numeric_limits<float>::max(), maxy = -miny;
+    for (const StrokePoint& p : f.pts) {
+        miny = std::min(miny, p.y);
+        maxy = std::max(maxy, p.y);
+    }
+    // Cell (i, j) has its centre at (i + 1, j + 1).
+    f.y0 = std::max(0, int(std::floor(miny - radius)) - 1);
+    f.y1 = std::min(ch - 1, int(std::ceil(maxy + radius)));
+    if (f.y1 < f.y0) return f;
+    f.rows.assign(std::size_t(f.y1 - f.y0 + 1), {std::numeric_limits<int>::max(), std::numeric_limits<int>::min()});
+    f.row_segments.resize(f.rows.size());
+    const std::size_t nseg = f.pts.size() > 1 ? f.pts.size() - 1 : 1;
+    for (std::size_t s = 0; s < nseg; ++s) {
+        const StrokePoint& a = f.pts[s];
+        const StrokePoint& b = f.pts[std::min(s + 1, f.pts.size() - 1)];
+        const int r0 = std::max(f.y0, int(std::floor(std::min(a.y, b.y) - radius - 1.0f)));
+        const int r1 = std::min(f.y1, int(std::ceil(std::max(a.y, b.y) + radius)));
+        const int x0 = std::max(0, int(std::floor(std::min(a.x, b.x) - radius - 1.0f)));
+        const int x1 = std::min(cw - 1, int(std::ceil(std::max(a.x, b.x) + radius)));
+        if (x1 < x0) continue;
+        for (int r = r0; r <= r1; ++r) {
+            auto& range = f.rows[std::size_t(r - f.y0)];
+            range.first = std::min(range.first, x0);
+            range.second = std::max(range.second, x1);
+            f.row_segments[std::size_t(r - f.y0)].push_back(int(s));
+        }
+    }
+    return f;
+}
+
+inline float brush_falloff(float d, float radius) { return 1.0f - smoothstep(0.7f * radius, radius, d); }
+
+inline float pressure_density(const HairParams& p, float pressure) {
+    return (p.pressure == PressureMapping::Density || p.pressure == PressureMapping::Both) ? std::clamp(pressure, 0.0f, 1.0f) : 1.0f;
+}
+inline float pressure_length(const HairParams& p, float pressure) {
+    return (p.pressure == PressureMapping::Length || p.pressure == PressureMapping::Both) ? std::clamp(pressure, 0.0f, 1.0f) : 1.0f;
+}
+
+void check_stroke(const Stroke& stroke) {
+    if (stroke.points.empty()) throw UsageError("groom: a stroke has no points");
+    if (!(stroke.radius > 0.0f) || !std::isfinite(stroke.radius)) throw UsageError("groom: a stroke's radius must be positive");
+    for (const StrokePoint& p : stroke.points)
+        if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.pressure))
+            throw UsageError("groom: a stroke point is not a finite number");
+}
+
+void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index, std::uint16_t layer_id,
+                 const Surface& surface, const LayerMaps& maps, const GroomOptions& opt) {
+    const HairParams& p = stroke.params;
+    check_params(p, "stroke");
+    const int cw = surface.width() - 1, ch = surface.height() - 1;
+    const Footprint fp = make_footprint(prepare_stroke_points(stroke), stroke.radius, cw, ch);
+    if (fp.rows.empty()) return;
+    const std::uint64_t base = key(stroke.seed, 0x67726f77ull);  // "grow"
+    const std::uint64_t hair_base = key(base, 0x68616972ull);
+    const std::uint64_t clump_key = key(base, 0x636c756dull);
+    const int nrows = int(fp.rows.size());
+    const int rows_per_chunk = 4;
+    const std::size_t chunks = std::size_t((nrows + rows_per_chunk - 1) / rows_per_chunk);
+
+    auto for_cells = [&](std::size_t c, auto&& body) {
+        for (int r = int(c) * rows_per_chunk; r < std::min(nrows, int(c + 1) * rows_per_chunk); ++r) {
+            const int j = fp.y0 + r;
+            const auto [xa, xb] = fp.rows[std::size_t(r)];
+            Rng row(key(base, std::uint64_t(j)));  // one stream of count draws per row
+            for (int i = xa; i <= xb; ++i) {
+                const Nearest nr = fp.nearest(j, float(i) + 1.0f, float(j) + 1.0f);
+                if (nr.dist > fp.radius) continue;
+                const float fall = brush_falloff(nr.dist, fp.radius) * pressure_density(p, nr.pressure);
+                for (int tri = 0; tri < 2; ++tri)
+                    body(i, j, tri, nr, hair_count(p.density * tri_weight(surface, maps, i, j, tri) * fall, row));
+            }
+        }
+    };
+    std::vector<std::uint64_t> counts(chunks, 0);
+    for_each_chunk(chunks, [&](std::size_t c) {
+        std::uint64_t n = 0;
+        for_cells(c, [&](int, int, int, const Nearest&, int k) { n += std::uint64_t(k); });
+        counts[c] = n;
+    });
+    std::uint64_t total = 0;
+    for (std::uint64_t n : counts) total += n;
+    check_budget(groom.size(), total, opt);
+
+    generate(groom, counts, !(p.curl > 0.0f), [&](std::size_t c, HairSink& sink) {
+        Scratch scratch;
+        std::vector<HairPoint> pts;
+        for_cells(c, [&](int i, int j, int tri, const Nearest& nr, int n) {
+            if (n == 0) return;
+            Rng rng(key(hair_base, (std::uint64_t(j) * std::uint64_t(cw) + std::uint64_t(i)) * 2 + std::uint64_t(tri)));
+            TriSample t = sample_triangle(surface, maps, i, j, tri);
+            with_normals(t, surface, cell_triangle(i, j, tri));
+            for (int k = 0; k < n; ++k) {
+                HairSpec s;
+                sample_root(t, rng, s.root, s.normal);
+                // The stroke direction replaces gravity, lifted into the tangent plane (the paper's d_i).
+                s.tangent = Surface::lift(s.normal, nr.dx, nr.dy);
+                s.accel_dir = s.tangent;
+                s.dir_x = nr.dx;
+                s.dir_y = nr.dy;
+                s.length = s.base_length = p.length * t.length * pressure_length(p, nr.pressure);
+                s.width = p.thickness;
+                vary(s, p, rng);
+                s.seed = rng.u32();
+                pts.clear();
+                const int segs = grow_hair(s, p, surface, clump_key, opt, scratch, pts);
+                sink.emit(s, pts, segs, layer_id, stroke_index);
+            }
+        });
+    });
+}
+
+// The hair parameters a hair was grown with.
+const HairParams& params_of(const Layer& layer, std::uint32_t source) {
+    if (source != Groom::kFill && source < layer.strokes.size()) return layer.strokes[source].params;
+    return layer.defaults;
+}
+
+void comb_or_erase(Groom& groom, const Stroke& stroke, const Layer& layer, std::uint16_t layer_id,
+                   const Surface& surface, const GroomOptions& opt) {
+    const int cw = surface.width() - 1, ch = surface.height() - 1;
+    const Footprint fp = make_footprint(prepare_stroke_points(stroke), stroke.radius, cw, ch);
+    if (fp.rows.empty()) return;
+    const std::size_t n = groom.size();
+    // Which hairs lie under the brush, and how strongly.
+    std::vector<float> weight(n, 0.0f);
+    std::vector<Nearest> near(n);
+    parallel_ranges(n, 1 << 14, [&](std::size_t b, std::size_t e, std::size_t) {
+        for (std::size_t h = b; h < e; ++h) {
+            if (groom.layer[h] != layer_id) continue;
+            const P3 r = groom.root(h);
+            // The cell holding the root: cell (i, j) spans pixel centres i + 0.5 .. i + 1.5.
+            const int j = int(std::floor(r.y - 0.5f));
+            if (j < fp.y0 || j > fp.y1) continue;
+            const auto [xa, xb] = fp.rows[std::size_t(j - fp.y0)];
+            const int i = int(std::floor(r.x - 0.5f));
+            if (i < xa - 1 || i > xb + 1) continue;
+            const Nearest nr = fp.nearest(std::clamp(j, fp.y0, fp.y1), r.x, r.y);
+            if (nr.dist > fp.radius) continue;
+            near[h] = nr;
+            weight[h] = stroke.tool == Tool::Erase ? 1.0f : brush_falloff(nr.dist, fp.radius) * std::clamp(nr.pressure, 0.0f, 1.0f);
+        }
+    });
+    if (stroke.tool == Tool::Erase) {
+        std::vector<std::uint8_t> keep(n);
+        for (std::size_t h = 0; h < n; ++h) keep[h] = weight[h] > 0.0f ? 0 : 1;
+        groom.filter(keep);
+        return;
+    }
+    // Comb: regrow each hair under the brush with its direction turned toward the comb's, keeping
+    // its root, length, width, colours and random stream.
+    std::vector<std::vector<HairPoint>> regrown(n);
+    std::vector<int> regrown_segs(n, 0);
+    parallel_ranges(n, 1 << 12, [&](std::size_t b, std::size_t e, std::size_t) {
+        Scratch scratch;
+        for (std::size_t h = b; h < e; ++h) {
+            if (!(weight[h] > 0.0f)) continue;
+            const HairParams& p = params_of(layer, groom.source[h]);
+            HairSpec s;
+            s.root = groom.root(h);
+            s.normal = groom.root_normal(h);
+            const HairPoint& p0 = groom.points[groom.first[h]];
+            const HairPoint& p1 = groom.points[groom.first[h] + 1];
+            P3 old = {p1.x - p0.x, p1.y - p0.y, p1.z - p0.z};
+            old = old - s.normal * dot(old, s.normal);
+            old = length(old) > 1e-6f ? normalize(old) : Surface::lift(s.normal, 0, 1);
+            const P3 comb = Surface::lift(s.normal, near[h].dx, near[h].dy);
+            P3 dir = old * (1.0f - weight[h]) + comb * weight[h];
+            dir = length(dir) > 1e-6f ? normalize(dir) : comb;
+            s.tangent = dir;
+            s.accel_dir = dir;
+            s.length = s.base_length = groom.length(h);
+            s.dir_x = near[h].dx;
+            s.dir_y = near[h].dy;
+            s.width = 2.0f * p0.radius;
+            s.seed = groom.seed[h];
+            s.root_colour = groom.root_rgb(h);
+            s.tip_colour = groom.tip_rgb(h);
+            HairParams q = p;
+            q.clumping = 0.0f;  // the comb sets the direction; clumps would pull it back
+            regrown_segs[h] = grow_hair(s, q, surface, 0, opt, scratch, regrown[h]);
+        }
+    });
+    Groom out;
+    out.points.reserve(groom.points.size());
+    for (std::size_t h = 0; h < n; ++h) {
+        const std::uint32_t first = std::uint32_t(out.points.size());
+        if (regrown_segs[h] > 0) {
+            out.points.insert(out.points.end(), regrown[h].begin(), regrown[h].end());
+            out.segments.push_back(std::uint8_t(regrown_segs[h]));
+        } else {
+            out.points.insert(out.points.end(), groom.points.begin() + groom.first[h],
+                              groom.points.begin() + groom.first[h] + 3 * groom.segments[h] + 1);
+            out.segments.push_back(groom.segments[h]);
+        }
+        out.first.push_back(first);
+    }
+    out.normal = std::move(groom.normal);
+    out.root_colour = std::move(groom.root_colour);
+    out.tip_colour = std::move(groom.tip_colour);
+    out.seed = std::move(groom.seed);
+    out.layer = std::move(groom.layer);
+    out.source = std::move(groom.source);
+    groom = std::move(out);
+}
+
+}  // namespace
+
+double estimate_stroke_hairs(const Stroke& stroke, const Surface& surface, const LayerMaps& maps) {
+    if (stroke.tool != Tool::Grow || stroke.points.empty()) return 0;
+    const int cw = surface.width() - 1, ch = surface.height() - 1;
+    const Footprint fp = make_footprint(prepare_stroke_points(stroke), stroke.radius, cw, ch);
+    double e = 0;
+    for (int r = 0; r < int(fp.rows.size()); ++r) {
+        const int j = fp.y0 + r;
+        for (int i = fp.rows[std::size_t(r)].first; i <= fp.rows[std::size_t(r)].second; ++i) {
+            const Nearest nr = fp.nearest(j, float(i) + 1.0f, float(j) + 1.0f);
+            if (nr.dist > fp.radius) continue;
+            for (int tri = 0; tri < 2; ++tri) {
+                const TriSample t = sample_triangle(surface, maps, i, j, tri);
+                e += double(stroke.params.density * t.area * t.matte * t.density * brush_falloff(nr.dist, fp.radius) *
+                            pressure_density(stroke.params, nr.pressure));
+            }
+        }
+    }
+    return e;
+}
+
+void apply_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index, const Layer& layer,
+                  std::uint16_t layer_id, const Surface& surface, const LayerMaps& maps, const GroomOptions& opt) {
+    check_stroke(stroke);
+    check_cancelled(opt.control);
+    if (stroke.tool == Tool::Grow) grow_stroke(groom, stroke, stroke_index, layer_id, surface, maps, opt);
+    else comb_or_erase(groom, stroke, layer, layer_id, surface, opt);
+}
+
+Groom groom_layers(const Document& doc, const Surface& surface, const std::vector<LayerMaps>& maps,
+                   const GroomOptions& opt) {
+    if (maps.size() != doc.layers.size()) throw UsageError("groom: one LayerMaps per layer is needed");
+    if (doc.layers.size() > 65535) throw UsageError("groom: at most 65535 layers");
+    Groom g;
+    for (std::size_t l = 0; l < doc.layers.size(); ++l) {
+        const Layer& layer = doc.layers[l];
+        if (!layer.visible) continue;
+        if (layer.mode == LayerMode::Fill) grow_fill(g, layer, std::uint16_t(l), surface, maps[l], opt);
+        for (std::size_t s = 0; s < layer.strokes.size(); ++s)
+            apply_stroke(g, layer.strokes[s], std::uint32_t(s), layer, std::uint16_t(l), surface, maps[l], opt);
+    }
+    return g;
+}
+
+}  // namespace pelt
