@@ -49,8 +49,10 @@ Document parse_document_text(std::string_view text, const std::string& source_na
 Document parse_document(const nlohmann::json& j, const std::string& source_name,
                         const DocumentLimits& limits = {});
 
-// The document as JSON: every field written, extras merged back (a known field wins over an
-// extra of the same name). Paths are written as stored (relative to base_dir).
+// The document as JSON: every field written, except that a stroke's "params" hold only the
+// fields that differ from its layer's defaults (which is what the reader starts from); extras
+// merged back (a known field wins over an extra of the same name). Paths are written as stored
+// (relative to base_dir).
 nlohmann::json to_json(const Document& doc);
 
 // The JSON text save_document writes: two-space indentation, key order as in the spec, arrays of

@@ -8,6 +8,7 @@
 #include "commands.hpp"
 #include "pelt/error.hpp"
 #include "pelt/hair_export.hpp"
+#include "pelt/hair_preview.hpp"
 #include "pelt/parallel.hpp"
 #include "pelt/pipeline.hpp"
 
@@ -15,7 +16,7 @@ namespace pelt::cli {
 
 namespace {
 struct GroomArgs {
-    std::string doc, output, format;
+    std::string doc, output, format, preview;
     int samples = 8;
     std::uint64_t max_hairs = 50'000'000;
     CommonOptions common;
@@ -33,6 +34,7 @@ Runner add_groom_command(CLI::App& app) {
         ->default_val(8)->check(CLI::Range(1, 64));
     cmd->add_option("--max-hairs", a->max_hairs, "Refuse documents that would grow more hairs")
         ->default_val(std::uint64_t(50'000'000))->check(CLI::Range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
+    cmd->add_option("--preview", a->preview, "Also write a quick unlit look at the hairs over the photo (PNG)");
     add_common_options(*cmd, a->common);
 
     return [a]() -> int {
@@ -61,6 +63,7 @@ Runner add_groom_command(CLI::App& app) {
         } else {
             write_pbrt_file(a->output, groom, scene.photo.width(), scene.photo.height());
         }
+        if (!a->preview.empty()) write_png(a->preview, preview_groom(scene.photo, groom));
         const auto t3 = std::chrono::steady_clock::now();
         auto secs = [](auto d) { return std::chrono::duration<double>(d).count(); };
         if (a->common.json) {

@@ -15,6 +15,7 @@ add_library(pelt_core
   hair_export.cpp
   atomic_file.cpp
   pipeline.cpp
+  hair_preview.cpp
 )
 add_library(pelt::core ALIAS pelt_core)
 target_include_directories(pelt_core PUBLIC

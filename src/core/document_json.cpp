@@ -2,6 +2,8 @@
 // the format itself.
 #include "pelt/document_json.hpp"
 
+#include "atomic_file.hpp"
+
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -13,6 +15,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <utility>
 #include <variant>
@@ -264,11 +267,11 @@ public:
     void finish() {
         for (auto it = j_.begin(); it != j_.end(); ++it) {
             const std::string& k = it.key();
-            if (std::find(known_.begin(), known_.end(), k) != known_.end()) continue;
+            if (std::any_of(known_.begin(), known_.end(), [&](const char* n) { return k == n; })) continue;
             const std::string p = child(path_, k);
             if (!open_ && !is_extension(k) && !c_.newer_minor) {
                 std::string hint;
-                for (const std::string& known : known_)
+                for (const std::string known : known_)
                     if (edit_distance(k, known) <= 2 ||
                         (k.size() >= 4 && (known.rfind(k, 0) == 0 || k.rfind(known, 0) == 0))) {
                         hint = " (did you mean \"" + known + "\"?)";
@@ -288,7 +291,7 @@ private:
     std::string path_;
     Sink sink_;
     bool open_;
-    std::vector<std::string> known_;
+    std::vector<const char*> known_;
 };
 
 float to_float(const Ctx& c, const json& v, const std::string& path) {
@@ -367,14 +370,25 @@ std::array<float, 3> to_triple(const Ctx& c, const json& v, const std::string& p
     return {to_float(c, v[0], child(path, 0)), to_float(c, v[1], child(path, 1)), to_float(c, v[2], child(path, 2))};
 }
 
+// A number that needs no message: finite and within float range.
+inline bool plain_number(const json& v, float& out) {
+    if (!v.is_number()) return false;
+    const double d = v.get<double>();
+    if (!(std::fabs(d) <= double(std::numeric_limits<float>::max()))) return false;
+    out = float(d);
+    return true;
+}
+
+// The opt helpers build the field's path only when there is something to report.
 void opt(Obj& o, const char* key, float& out) {
-    if (const json* v = o.get(key)) out = to_float(o.ctx(), *v, o.at(key));
+    if (const json* v = o.get(key))
+        if (!plain_number(*v, out)) out = to_float(o.ctx(), *v, o.at(key));
 }
 void opt(Obj& o, const char* key, int& out) {
     if (const json* v = o.get(key)) out = to_int(o.ctx(), *v, o.at(key));
 }
 void opt(Obj& o, const char* key, bool& out) {
-    if (const json* v = o.get(key)) out = to_bool(o.ctx(), *v, o.at(key));
+    if (const json* v = o.get(key)) out = v->is_boolean() ? v->get<bool>() : to_bool(o.ctx(), *v, o.at(key));
 }
 void opt(Obj& o, const char* key, std::string& out) {
     if (const json* v = o.get(key)) out = to_str(o.ctx(), *v, o.at(key));
@@ -384,12 +398,18 @@ void opt(Obj& o, const char* key, std::uint64_t& out) {
 }
 void opt(Obj& o, const char* key, Rgb& out) {
     if (const json* v = o.get(key)) {
+        if (v->is_array() && v->size() == 3 && plain_number((*v)[0], out.r) && plain_number((*v)[1], out.g) &&
+            plain_number((*v)[2], out.b))
+            return;
         const auto t = to_triple(o.ctx(), *v, o.at(key), "[r, g, b]");
         out = {t[0], t[1], t[2]};
     }
 }
 void opt(Obj& o, const char* key, Vec3& out) {
     if (const json* v = o.get(key)) {
+        if (v->is_array() && v->size() == 3 && plain_number((*v)[0], out.x) && plain_number((*v)[1], out.y) &&
+            plain_number((*v)[2], out.z))
+            return;
         const auto t = to_triple(o.ctx(), *v, o.at(key), "[x, y, z]");
         out = {t[0], t[1], t[2]};
     }
@@ -451,8 +471,19 @@ void read_depth(const Ctx& c, const json& j, const std::string& path, const Sink
     o.finish();
 }
 
-StrokePoint read_point(const Ctx& c, const json& v, const std::string& path, const Sink& points_sink, std::size_t i) {
+StrokePoint read_point(const Ctx& c, const json& v, const std::string& points_path, const Sink& points_sink,
+                       std::size_t i) {
     StrokePoint p;
+    // The common case without building any path string: an array of 3 or 6 plain numbers.
+    if (v.is_array() && v.size() == 3 && plain_number(v[0], p.x) && plain_number(v[1], p.y) &&
+        plain_number(v[2], p.pressure))
+        return p;
+    if (v.is_array() && v.size() == 6 && plain_number(v[0], p.x) && plain_number(v[1], p.y) &&
+        plain_number(v[2], p.pressure) && plain_number(v[3], p.tilt_x) && plain_number(v[4], p.tilt_y) &&
+        plain_number(v[5], p.time))
+        return p;
+    p = StrokePoint{};
+    const std::string path = child(points_path, i);
     if (v.is_array()) {
         if (v.size() != 3 && v.size() != 6)
             c.fail(path, "a point must be [x, y, pressure] or [x, y, pressure, tilt_x, tilt_y, time] (got " +
@@ -498,7 +529,7 @@ void read_stroke(const Ctx& c, const json& j, const std::string& path, const Hai
                           std::to_string(c.limits.max_points_per_stroke));
     const Sink points_sink = o.sink().key("points");
     s.points.reserve(pts.size());
-    for (std::size_t i = 0; i < pts.size(); ++i) s.points.push_back(read_point(c, pts[i], child(ppath, i), points_sink, i));
+    for (std::size_t i = 0; i < pts.size(); ++i) s.points.push_back(read_point(c, pts[i], ppath, points_sink, i));
     o.finish();
 }
 
@@ -681,8 +712,12 @@ void check_values(const Check& k, const Document& doc) {
             k.range(child(sp, "smoothing"), s.smoothing, 0, 1);
             check_hair(k, child(sp, "params"), s.params);
             if (s.points.empty()) k.fail(child(sp, "points"), "a stroke needs at least one point (it has none)");
+            const auto out = [](float v, float lo, float hi) { return !(v >= lo && v <= hi); };  // NaN: out
             for (std::size_t pi = 0; pi < s.points.size(); ++pi) {
                 const StrokePoint& p = s.points[pi];
+                if (!(out(p.x, -1e7f, 1e7f) || out(p.y, -1e7f, 1e7f) || out(p.pressure, 0, 1) ||
+                      out(p.tilt_x, -90, 90) || out(p.tilt_y, -90, 90) || out(p.time, 0, 1e7f)))
+                    continue;
                 const std::string pp = child(child(sp, "points"), pi);
                 k.range(child(pp, 0), p.x, -1e7f, 1e7f);
                 k.range(child(pp, 1), p.y, -1e7f, 1e7f);
@@ -869,13 +904,26 @@ ojson w_point(const StrokePoint& p, bool as_object) {
     return ojson::array({tidy(p.x), tidy(p.y), tidy(p.pressure), tidy(p.tilt_x), tidy(p.tilt_y), tidy(p.time)});
 }
 
-ojson w_stroke(const Stroke& s) {
+// A stroke's hair parameters are written as the fields that differ from its layer's defaults
+// (the reader starts from those), which keeps documents of many strokes small.
+// `shallow`: the points are left out (null), for to_json_text to print them directly.
+ojson w_stroke(const Stroke& s, const ojson& layer_defaults, bool shallow) {
     ojson o = ojson::object();
     o["tool"] = to_string(s.tool);
     o["radius"] = w_num(s.radius);
     o["smoothing"] = w_num(s.smoothing);
     o["seed"] = w_seed(s.seed);
-    o["params"] = w_hair(s.params);
+    ojson params = ojson::object();
+    const ojson all = w_hair(s.params);
+    for (auto it = all.begin(); it != all.end(); ++it)
+        if (const auto f = layer_defaults.find(it.key()); f == layer_defaults.end() || *f != it.value())
+            params[it.key()] = it.value();
+    o["params"] = std::move(params);
+    if (shallow) {
+        o["points"] = nullptr;
+        merge(o, s.extra);
+        return o;
+    }
     // A point with kept unknown fields is written as an object, so they have somewhere to go.
     const json* kept = s.extra.is_object() && s.extra.contains("points") && s.extra["points"].is_array()
                            ? &s.extra["points"]
@@ -890,7 +938,7 @@ ojson w_stroke(const Stroke& s) {
     return o;
 }
 
-ojson w_layer(const Layer& l) {
+ojson w_layer(const Layer& l, bool shallow) {
     ojson o = ojson::object();
     o["name"] = l.name;
     o["visible"] = l.visible;
@@ -902,8 +950,9 @@ ojson w_layer(const Layer& l) {
     o["shading_model"] = l.shading_model;
     o["undercoat"] = l.undercoat;
     o["defaults"] = w_hair(l.defaults);
-    ojson strokes = ojson::array();
-    for (const Stroke& s : l.strokes) strokes.push_back(w_stroke(s));
+    ojson strokes = shallow ? ojson(nullptr) : ojson::array();
+    if (!shallow)
+        for (const Stroke& s : l.strokes) strokes.push_back(w_stroke(s, o["defaults"], false));
     o["strokes"] = std::move(strokes);
     merge(o, l.extra);
     return o;
@@ -958,7 +1007,7 @@ ojson w_render(const RenderSettings& r) {
     return o;
 }
 
-ojson to_ordered(const Document& doc) {
+ojson to_ordered(const Document& doc, bool shallow) {
     ojson o = ojson::object();
     o["format"] = kDocumentFormatName;
     std::string version = std::to_string(kDocumentVersionMajor) + "." + std::to_string(kDocumentVersionMinor);
@@ -974,62 +1023,148 @@ ojson to_ordered(const Document& doc) {
     o["depth"] = w_depth(doc.depth);
     o["lights"] = w_lights(doc.lights);
     o["render"] = w_render(doc.render);
-    ojson layers = ojson::array();
-    for (const Layer& l : doc.layers) layers.push_back(w_layer(l));
+    ojson layers = shallow ? ojson(nullptr) : ojson::array();
+    if (!shallow)
+        for (const Layer& l : doc.layers) layers.push_back(w_layer(l, false));
     o["layers"] = std::move(layers);
     merge(o, doc.extra);
     return o;
 }
 
-std::string dump_scalar(const ojson& v) { return v.dump(-1, ' ', false, ojson::error_handler_t::replace); }
+void append_double(std::string& out, double d) {
+    if (!std::isfinite(d)) {  // JSON has no NaN or infinity; such a file is refused on reading
+        out += "null";
+        return;
+    }
+    char buf[40];
+    if (d == std::floor(d) && std::fabs(d) < 1e15) {
+        const auto r = std::to_chars(buf, buf + sizeof buf, static_cast<long long>(d));
+        out.append(buf, r.ptr);
+        out += ".0";
+        return;
+    }
+    const auto r = std::to_chars(buf, buf + sizeof buf, d);
+    out.append(buf, r.ptr);
+}
+
+// Scalars as JSON text; numbers without going through a serializer each (documents hold millions).
+void print_scalar(std::string& out, const ojson& v) {
+    char buf[40];
+    switch (v.type()) {
+        case ojson::value_t::number_float: append_double(out, v.get<double>()); return;
+        case ojson::value_t::number_integer: {
+            const auto r = std::to_chars(buf, buf + sizeof buf, v.get<std::int64_t>());
+            out.append(buf, r.ptr);
+            return;
+        }
+        case ojson::value_t::number_unsigned: {
+            const auto r = std::to_chars(buf, buf + sizeof buf, v.get<std::uint64_t>());
+            out.append(buf, r.ptr);
+            return;
+        }
+        case ojson::value_t::boolean: out += v.get<bool>() ? "true" : "false"; return;
+        case ojson::value_t::null: out += "null"; return;
+        default: out += v.dump(-1, ' ', false, ojson::error_handler_t::replace); return;
+    }
+}
+
+void print(std::string& out, const ojson& v, int indent);
+
+void indent_to(std::string& out, int indent) { out.append(std::size_t(indent), ' '); }
+
+// An object, two-space indented; the value of `special` (a placeholder) is printed by `print_special`.
+void print_object(std::string& out, const ojson& v, int indent, const char* special = nullptr,
+                  const std::function<void(int)>& print_special = {}) {
+    if (v.empty()) {
+        out += "{}";
+        return;
+    }
+    out += "{\n";
+    bool first = true;
+    for (auto it = v.begin(); it != v.end(); ++it) {
+        if (!first) out += ",\n";
+        first = false;
+        indent_to(out, indent + 2);
+        print_scalar(out, ojson(it.key()));
+        out += ": ";
+        if (special && it.key() == special)
+            print_special(indent + 2);
+        else
+            print(out, it.value(), indent + 2);
+    }
+    out += "\n";
+    indent_to(out, indent);
+    out += "}";
+}
+
+// An array of `n` structured elements, one per line; `element(i, indent)` prints one.
+void print_array(std::string& out, std::size_t n, int indent, const std::function<void(std::size_t, int)>& element) {
+    if (n == 0) {
+        out += "[]";
+        return;
+    }
+    out += "[\n";
+    for (std::size_t i = 0; i < n; ++i) {
+        if (i) out += ",\n";
+        indent_to(out, indent + 2);
+        element(i, indent + 2);
+    }
+    out += "\n";
+    indent_to(out, indent);
+    out += "]";
+}
 
 // Two-space indentation; arrays holding only scalars (points, colours, vectors) on one line.
 void print(std::string& out, const ojson& v, int indent) {
     if (v.is_object()) {
-        if (v.empty()) {
-            out += "{}";
-            return;
-        }
-        out += "{\n";
-        bool first = true;
-        for (auto it = v.begin(); it != v.end(); ++it) {
-            if (!first) out += ",\n";
-            first = false;
-            out.append(std::size_t(indent + 2), ' ');
-            out += dump_scalar(ojson(it.key()));
-            out += ": ";
-            print(out, it.value(), indent + 2);
-        }
-        out += "\n";
-        out.append(std::size_t(indent), ' ');
-        out += "}";
+        print_object(out, v, indent);
     } else if (v.is_array()) {
-        if (v.empty()) {
-            out += "[]";
-            return;
-        }
         const bool flat = std::none_of(v.begin(), v.end(), [](const ojson& e) { return e.is_structured(); });
-        if (flat) {
+        if (flat && !v.empty()) {
             out += "[";
             for (std::size_t i = 0; i < v.size(); ++i) {
                 if (i) out += ", ";
-                out += dump_scalar(v[i]);
+                print_scalar(out, v[i]);
             }
             out += "]";
             return;
         }
-        out += "[\n";
-        for (std::size_t i = 0; i < v.size(); ++i) {
-            if (i) out += ",\n";
-            out.append(std::size_t(indent + 2), ' ');
-            print(out, v[i], indent + 2);
-        }
-        out += "\n";
-        out.append(std::size_t(indent), ' ');
-        out += "]";
+        print_array(out, v.size(), indent, [&](std::size_t i, int in) { print(out, v[i], in); });
     } else {
-        out += dump_scalar(v);
+        print_scalar(out, v);
     }
+}
+
+// A stroke's points as print(w_stroke(...)["points"]) would print them.
+void print_points(std::string& out, const Stroke& s, int indent) {
+    const json* kept = s.extra.is_object() && s.extra.contains("points") && s.extra["points"].is_array()
+                           ? &s.extra["points"]
+                           : nullptr;
+    print_array(out, s.points.size(), indent, [&](std::size_t i, int in) {
+        const StrokePoint& p = s.points[i];
+        if (kept && i < kept->size() && (*kept)[i].is_object() && !(*kept)[i].empty()) {
+            ojson o = w_point(p, true);
+            merge(o, (*kept)[i]);
+            print(out, o, in);
+            return;
+        }
+        const bool six = !(p.tilt_x == 0 && p.tilt_y == 0 && p.time == 0);
+        out += '[';
+        append_double(out, tidy(p.x));
+        out += ", ";
+        append_double(out, tidy(p.y));
+        out += ", ";
+        append_double(out, tidy(p.pressure));
+        if (six) {
+            out += ", ";
+            append_double(out, tidy(p.tilt_x));
+            out += ", ";
+            append_double(out, tidy(p.tilt_y));
+            out += ", ";
+            append_double(out, tidy(p.time));
+        }
+        out += ']';
+    });
 }
 
 fs::path absolute_dir(const fs::path& p) {
@@ -1135,11 +1270,26 @@ Document load_document(const std::string& path, const DocumentLimits& limits) {
     return d;
 }
 
-nlohmann::json to_json(const Document& doc) { return nlohmann::json(to_ordered(doc)); }
+nlohmann::json to_json(const Document& doc) { return nlohmann::json(to_ordered(doc, false)); }
 
 std::string to_json_text(const Document& doc) {
+    // The same text as print(to_ordered(doc)), but strokes and points are printed straight from
+    // the document instead of through one JSON value per point.
     std::string out;
-    print(out, to_ordered(doc), 0);
+    const ojson top = to_ordered(doc, true);
+    print_object(out, top, 0, "layers", [&](int in1) {
+        print_array(out, doc.layers.size(), in1, [&](std::size_t li, int in2) {
+            const Layer& l = doc.layers[li];
+            const ojson lo = w_layer(l, true);
+            print_object(out, lo, in2, "strokes", [&](int in3) {
+                print_array(out, l.strokes.size(), in3, [&](std::size_t si, int in4) {
+                    const Stroke& s = l.strokes[si];
+                    print_object(out, w_stroke(s, lo.at("defaults"), true), in4, "points",
+                                 [&](int in5) { print_points(out, s, in5); });
+                });
+            });
+        });
+    });
     out += "\n";
     return out;
 }
@@ -1177,38 +1327,9 @@ void save_document(const Document& doc, const std::string& path) {
 
     const std::string text = to_json_text(rebase_document(doc, dir));
 
-    static std::atomic<unsigned> counter{0};
-    const fs::path tmp = dir / ("." + target.stem().string() + ".pelt-tmp-" + std::to_string(::getpid()) + "-" +
-                                std::to_string(counter.fetch_add(1)) + target.extension().string());
-    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-    if (fd < 0) write_failed(path, std::strerror(errno));
-    auto fail_and_clean = [&](const std::string& why) {
-        ::close(fd);
-        std::error_code rm;
-        fs::remove(tmp, rm);
-        write_failed(path, why);
-    };
-    std::size_t done = 0;
-    while (done < text.size()) {
-        const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
-        if (n < 0) {
-            if (errno == EINTR) continue;
-            fail_and_clean(std::strerror(errno));
-        }
-        done += std::size_t(n);
-    }
-    if (::fsync(fd) != 0) fail_and_clean(std::strerror(errno));
-    if (::close(fd) != 0) {
-        std::error_code rm;
-        fs::remove(tmp, rm);
-        write_failed(path, std::strerror(errno));
-    }
-    fs::rename(tmp, target, ec);
-    if (ec) {
-        std::error_code rm;
-        fs::remove(tmp, rm);
-        write_failed(path, ec.message());
-    }
+    AtomicFile out(path);  // temporary beside the target, fsync, rename
+    out.write(text);
+    out.commit();
 }
 
 void check_document(const Document& doc, const std::string& source_name) { check_values(Check{source_name}, doc); }

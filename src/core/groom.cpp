@@ -128,12 +128,23 @@ P3 decode_normal(std::uint32_t e) {
     return normalize({u, v, z});
 }
 
-std::uint32_t pack_colour(Rgb c) {
-    auto q = [](float v) {
-        return std::uint32_t(std::lround(linear_to_srgb(std::clamp(std::isfinite(v) ? v : 0.0f, 0.0f, 1.0f)) * 255.0f));
-    };
-    return q(c.r) | (q(c.g) << 8) | (q(c.b) << 16);
+namespace {
+// Linear values at which the rounded 8-bit sRGB code steps up: encoding is a binary search, equal
+// to rounding linear_to_srgb(v) * 255 and without a pow per channel.
+struct SrgbSteps {
+    float t[255];
+    SrgbSteps() {
+        for (int k = 0; k < 255; ++k) t[k] = srgb_to_linear((float(k) + 0.5f) / 255.0f);
+    }
+};
+const SrgbSteps kSrgbSteps;
+inline std::uint32_t srgb8(float v) {
+    if (!(v > 0.0f)) return 0;  // and NaN
+    return std::uint32_t(std::upper_bound(kSrgbSteps.t, kSrgbSteps.t + 255, v) - kSrgbSteps.t);
 }
+}  // namespace
+
+std::uint32_t pack_colour(Rgb c) { return srgb8(c.r) | (srgb8(c.g) << 8) | (srgb8(c.b) << 16); }
 
 Rgb unpack_colour(std::uint32_t c) {
     return {srgb_to_linear(float(c & 0xff) / 255.0f), srgb_to_linear(float((c >> 8) & 0xff) / 255.0f),
@@ -204,12 +215,13 @@ struct Rng {
 
 inline std::uint64_t key(std::uint64_t a, std::uint64_t b) { return mix64(a ^ mix64(b + 0x632be59bd9b4e019ull)); }
 
-// A random vector uniformly inside the ball of radius r.
+// A random vector uniformly inside the ball of radius r (rejection from the cube: 1.9 tries on
+// average, cheaper than the trigonometry of a direct method).
 P3 random_in_ball(Rng& rng, float r) {
-    const float z = 2.0f * rng.uniform() - 1.0f, phi = 6.2831853f * rng.uniform();
-    const float s = std::sqrt(std::max(0.0f, 1.0f - z * z));
-    const float rad = r * std::cbrt(rng.uniform());
-    return {s * std::cos(phi) * rad, s * std::sin(phi) * rad, z * rad};
+    for (;;) {
+        const P3 v{2.0f * rng.uniform() - 1.0f, 2.0f * rng.uniform() - 1.0f, 2.0f * rng.uniform() - 1.0f};
+        if (dot(v, v) <= 1.0f) return v * r;
+    }
 }
 
 inline float smoothstep(float a, float b, float x) {
@@ -669,10 +681,12 @@ struct Footprint {
     int y0, y1;                                  // cell rows covered
     std::vector<std::pair<int, int>> rows;       // per row: x range [first, last] of cells (first > last: none)
     std::vector<std::vector<int>> row_segments;  // per row: segments whose capsule reaches the row
+    std::vector<std::pair<float, float>> seg_x;  // per segment: x range of its capsule
 
     Nearest nearest(int row, float x, float y) const {
         Nearest best;
         for (int s : row_segments[std::size_t(row - y0)]) {
+            if (x < seg_x[std::size_t(s)].first || x > seg_x[std::size_t(s)].second) continue;
             const StrokePoint& a = pts[std::size_t(s)];
             const StrokePoint& b = pts[std::size_t(s) + (pts.size() > 1 ? 1 : 0)];
             const float ux = b.x - a.x, uy = b.y - a.y, l2 = ux * ux + uy * uy;
@@ -713,9 +727,11 @@ Footprint make_footprint(std::vector<StrokePoint> pts, float radius, int cw, int
     f.rows.assign(std::size_t(f.y1 - f.y0 + 1), {std::numeric_limits<int>::max(), std::numeric_limits<int>::min()});
     f.row_segments.resize(f.rows.size());
     const std::size_t nseg = f.pts.size() > 1 ? f.pts.size() - 1 : 1;
+    f.seg_x.resize(nseg);
     for (std::size_t s = 0; s < nseg; ++s) {
         const StrokePoint& a = f.pts[s];
         const StrokePoint& b = f.pts[std::min(s + 1, f.pts.size() - 1)];
+        f.seg_x[s] = {std::min(a.x, b.x) - radius - 1.0f, std::max(a.x, b.x) + radius + 1.0f};
         const int r0 = std::max(f.y0, int(std::floor(std::min(a.y, b.y) - radius - 1.0f)));
         const int r1 = std::min(f.y1, int(std::ceil(std::max(a.y, b.y) + radius)));
         const int x0 = std::max(0, int(std::floor(std::min(a.x, b.x) - radius - 1.0f)));
@@ -762,7 +778,17 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
     const int rows_per_chunk = 4;
     const std::size_t chunks = std::size_t((nrows + rows_per_chunk - 1) / rows_per_chunk);
 
-    auto for_cells = [&](std::size_t c, auto&& body) {
+    // Pass 1: per chunk of rows, the cells with hairs, their nearest segment and counts (the draws
+    // are the same as they would be in one pass; pass 2 grows from this list).
+    struct Cell {
+        int i, j;
+        Nearest nr;
+        int n[2];
+    };
+    std::vector<std::vector<Cell>> cells(chunks);
+    std::vector<std::uint64_t> counts(chunks, 0);
+    for_each_chunk(chunks, [&](std::size_t c) {
+        std::uint64_t total = 0;
         for (int r = int(c) * rows_per_chunk; r < std::min(nrows, int(c + 1) * rows_per_chunk); ++r) {
             const int j = fp.y0 + r;
             const auto [xa, xb] = fp.rows[std::size_t(r)];
@@ -771,16 +797,15 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
                 const Nearest nr = fp.nearest(j, float(i) + 1.0f, float(j) + 1.0f);
                 if (nr.dist > fp.radius) continue;
                 const float fall = brush_falloff(nr.dist, fp.radius) * pressure_density(p, nr.pressure);
+                Cell cell{i, j, nr, {0, 0}};
                 for (int tri = 0; tri < 2; ++tri)
-                    body(i, j, tri, nr, hair_count(p.density * tri_weight(surface, maps, i, j, tri) * fall, row));
+                    cell.n[tri] = hair_count(p.density * tri_weight(surface, maps, i, j, tri) * fall, row);
+                if (cell.n[0] + cell.n[1] == 0) continue;
+                total += std::uint64_t(cell.n[0] + cell.n[1]);
+                cells[c].push_back(cell);
             }
         }
-    };
-    std::vector<std::uint64_t> counts(chunks, 0);
-    for_each_chunk(chunks, [&](std::size_t c) {
-        std::uint64_t n = 0;
-        for_cells(c, [&](int, int, int, const Nearest&, int k) { n += std::uint64_t(k); });
-        counts[c] = n;
+        counts[c] = total;
     });
     std::uint64_t total = 0;
     for (std::uint64_t n : counts) total += n;
@@ -789,8 +814,11 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
     generate(groom, counts, !(p.curl > 0.0f), [&](std::size_t c, HairSink& sink) {
         Scratch scratch;
         std::vector<HairPoint> pts;
-        for_cells(c, [&](int i, int j, int tri, const Nearest& nr, int n) {
-            if (n == 0) return;
+        for (const Cell& cell : cells[c])
+          for (int tri = 0; tri < 2; ++tri) {
+            const int n = cell.n[tri], i = cell.i, j = cell.j;
+            const Nearest& nr = cell.nr;
+            if (n == 0) continue;
             Rng rng(key(hair_base, (std::uint64_t(j) * std::uint64_t(cw) + std::uint64_t(i)) * 2 + std::uint64_t(tri)));
             TriSample t = sample_triangle(surface, maps, i, j, tri);
             with_normals(t, surface, cell_triangle(i, j, tri));
@@ -810,7 +838,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
                 const int segs = grow_hair(s, p, surface, clump_key, opt, scratch, pts);
                 sink.emit(s, pts, segs, layer_id, stroke_index);
             }
-        });
+          }
     });
 }
 

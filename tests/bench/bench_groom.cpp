@@ -69,9 +69,24 @@ void BM_FillOneThread(benchmark::State& state) { fill(state, 1); }
 BENCHMARK(BM_FillAllCores)->Arg(1)->Arg(10)->Arg(40)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_FillOneThread)->Arg(1)->Arg(10)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-// One stroke 300 px long with a 40 px radius at density 2, on the 12 MP surface.
+// A gently curved 12 MP surface (a low dome: 3D area within 1 % of the picture's), for strokes.
+const Image& smooth_12mp() {
+    static Image depth = [] {
+        Image d(4000, 3000, 1);
+        for (int y = 0; y < 3000; ++y)
+            for (int x = 0; x < 4000; ++x) {
+                const float dx = (x - 2000.0f) / 2500.0f, dy = (y - 1500.0f) / 2500.0f;
+                d.at(x, y) = 300.0f * std::max(0.0f, 1.0f - dx * dx - dy * dy);
+            }
+        return d;
+    }();
+    return depth;
+}
+
+// One stroke 300 px long with a 40 px radius at density 2, on a 12 MP surface: the cat's depth
+// (rugged: its 3D area is several times the picture's) or a smooth one.
 void stroke(benchmark::State& state, int threads) {
-    Surface s(depth_12mp());
+    Surface s(state.range(0) ? smooth_12mp() : depth_12mp());
     Stroke st;
     st.radius = 40.0f;
     st.params.density = 2.0f;
@@ -88,8 +103,9 @@ void stroke(benchmark::State& state, int threads) {
 }
 void BM_StrokeAllCores(benchmark::State& state) { stroke(state, 0); }
 void BM_StrokeOneThread(benchmark::State& state) { stroke(state, 1); }
-BENCHMARK(BM_StrokeAllCores)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_StrokeOneThread)->Unit(benchmark::kMillisecond)->UseRealTime();
+// Argument: 0 the cat's depth, 1 the smooth surface.
+BENCHMARK(BM_StrokeAllCores)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_StrokeOneThread)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 

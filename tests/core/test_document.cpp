@@ -162,6 +162,7 @@ TEST_CASE("A document survives to_json and parse_document unchanged", "[document
     CHECK(back.layers[0].strokes[0].extra == d.layers[0].strokes[0].extra);
     CHECK(back.extra == d.extra);
     // and through the text save_document writes
+    CHECK(json::parse(to_json_text(d)) == j);  // the text and the JSON value agree
     const Document again = parse_document_text(to_json_text(d), "memory");
     CHECK(again == d);
     CHECK(to_json_text(again) == to_json_text(d));
@@ -224,6 +225,28 @@ TEST_CASE("A stroke's missing hair parameters come from its layer's defaults", "
     CHECK(p.curl == 2.0f);
     CHECK(p.density == 2.5f);
     CHECK(d.layers[0].strokes[1].params == d.layers[0].defaults);  // no params at all
+}
+
+TEST_CASE("A stroke's params are written as their differences from the layer's defaults", "[document]") {
+    Document d;
+    d.photo = "p.png";
+    Layer l;
+    l.defaults.length = 25.0f;
+    Stroke s;
+    s.points = {{1, 1, 1, 0, 0, 0}};
+    s.params = l.defaults;
+    l.strokes.push_back(s);
+    s.params.curl = 3.0f;
+    s.params.root_colour = {0.5f, 0.5f, 0.5f};
+    l.strokes.push_back(s);
+    d.layers.push_back(l);
+    const json j = to_json(d);
+    CHECK(j["layers"][0]["strokes"][0]["params"] == json::object());
+    CHECK(j["layers"][0]["strokes"][1]["params"] == json::parse(R"({"curl": 3.0, "root_colour": [0.5, 0.5, 0.5]})"));
+    CHECK(json::parse(to_json_text(d)) == j);
+    const Document back = parse_document(j, "memory");
+    CHECK(back == d);
+    CHECK(back.layers[0].strokes[1].params.length == 25.0f);
 }
 
 TEST_CASE("Stroke points are read as short arrays or long arrays or objects", "[document]") {
@@ -339,6 +362,7 @@ TEST_CASE("Unknown fields survive a load and a save", "[document]") {
     CHECK(saved["version"] == "1.0");
     const Document again = load_document(tmp.path("out.json"));
     CHECK(again == d);
+    CHECK(json::parse(to_json_text(d)) == to_json(d));  // the text and the JSON value agree
 }
 
 TEST_CASE("A known field wins over an extra of the same name", "[document]") {
