@@ -501,6 +501,18 @@ void with_normals(TriSample& t, const Surface& s, const Tri& tr) {
     for (int k = 0; k < 3; ++k) t.n[k] = s.vertex_normal(tr.vi[k], tr.vj[k]);
 }
 
+// A triangle about to grow hairs: its full sample and the stream its hairs draw from.
+struct GrowingTriangle {
+    TriSample t;
+    Rng rng;
+};
+GrowingTriangle growing_triangle(const Surface& s, const LayerMaps& maps, int i, int j, int tri, std::uint64_t hair_base) {
+    const std::uint64_t cell = std::uint64_t(j) * std::uint64_t(s.width() - 1) + std::uint64_t(i);
+    GrowingTriangle g{sample_triangle(s, maps, i, j, tri), Rng(key(hair_base, cell * 2 + std::uint64_t(tri)))};
+    with_normals(g.t, s, cell_triangle(i, j, tri));
+    return g;
+}
+
 // Root position and interpolated normal at folded barycentric coordinates (Eq. 1).
 void sample_root(const TriSample& t, Rng& rng, P3& root, P3& normal) {
     float x1 = rng.uniform(), x2 = rng.uniform();
@@ -592,9 +604,9 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
                     const int n = hair_count(p.density * tri_weight(surface, maps, i, j, tri), row);
                     if (n == 0) continue;
                     // The triangle's hairs draw from their own stream.
-                    Rng rng(key(hair_base, (std::uint64_t(j) * std::uint64_t(cw) + std::uint64_t(i)) * 2 + std::uint64_t(tri)));
-                    TriSample t = sample_triangle(surface, maps, i, j, tri);
-                    with_normals(t, surface, cell_triangle(i, j, tri));
+                    GrowingTriangle gt = growing_triangle(surface, maps, i, j, tri, hair_base);
+                    const TriSample& t = gt.t;
+                    Rng& rng = gt.rng;
                     for (int k = 0; k < n; ++k) {
                         HairSpec s;
                         sample_root(t, rng, s.root, s.normal);
@@ -819,9 +831,9 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
             const int n = cell.n[tri], i = cell.i, j = cell.j;
             const Nearest& nr = cell.nr;
             if (n == 0) continue;
-            Rng rng(key(hair_base, (std::uint64_t(j) * std::uint64_t(cw) + std::uint64_t(i)) * 2 + std::uint64_t(tri)));
-            TriSample t = sample_triangle(surface, maps, i, j, tri);
-            with_normals(t, surface, cell_triangle(i, j, tri));
+            GrowingTriangle gt = growing_triangle(surface, maps, i, j, tri, hair_base);
+            const TriSample& t = gt.t;
+            Rng& rng = gt.rng;
             for (int k = 0; k < n; ++k) {
                 HairSpec s;
                 sample_root(t, rng, s.root, s.normal);

@@ -3,15 +3,7 @@
 # Usage: test_cli_depth.sh PELT_CLI EXAMPLES_DIR TEST_DATA_DIR
 set -u
 cli=$1; examples=$2; data=$3
-tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
-fails=0; passes=0
-ok() { passes=$((passes + 1)); }
-bad() { echo "FAIL: $*"; fails=$((fails + 1)); }
-expect_rc() {  # expect_rc WANT DESCRIPTION -- command...
-  local want=$1 what=$2; shift 3
-  "$@" >"$tmp/out" 2>"$tmp/err"; local rc=$?
-  if [ "$rc" -eq "$want" ]; then ok; else bad "$what: exit $rc, wanted $want"; cat "$tmp/err"; fi
-}
+source "$(dirname "$0")/lib.sh"
 
 cat="$examples/cat_chelsea.png"
 expect_rc 0 "depth of the cat" -- "$cli" depth "$cat" -o "$tmp/d.exr" --shaded "$tmp/s.png" --skewed "$tmp/k.png" --json
@@ -54,5 +46,4 @@ for flag in --matte --sigma-spatial --sigma-intensity --multiplier --reshape --s
   grep -q -- "$flag" "$tmp/out" && ok || bad "depth --help lacks $flag"
 done
 grep -q "1.2" "$tmp/out" && grep -q "16.8" "$tmp/out" && grep -q "0.35" "$tmp/out" && ok || bad "depth --help lacks defaults"
-echo "$passes passed, $fails failed"
-[ "$fails" -eq 0 ]
+finish

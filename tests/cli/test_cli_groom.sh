@@ -3,15 +3,7 @@
 # Usage: test_cli_groom.sh PELT_CLI EXAMPLES_DIR TEST_DATA_DIR
 set -u
 cli=$1; examples=$2; data=$3
-tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
-fails=0; passes=0
-ok() { passes=$((passes + 1)); }
-bad() { echo "FAIL: $*"; fails=$((fails + 1)); }
-expect_rc() {  # expect_rc WANT DESCRIPTION -- command...
-  local want=$1 what=$2; shift 3
-  "$@" >"$tmp/out" 2>"$tmp/err"; local rc=$?
-  if [ "$rc" -eq "$want" ]; then ok; else bad "$what: exit $rc, wanted $want"; cat "$tmp/err"; fi
-}
+source "$(dirname "$0")/lib.sh"
 
 # A small document beside a copy of the cat: a fill layer and two strokes (grow, comb).
 cp "$examples/cat_chelsea.png" "$tmp/cat.png"
@@ -63,5 +55,4 @@ expect_rc 2 "unknown output type" -- "$cli" groom "$tmp/doc.json" -o "$tmp/x.obj
 expect_rc 2 "bad format" -- "$cli" groom "$tmp/doc.json" -o "$tmp/x.hair" --format obj
 expect_rc 0 "groom help" -- "$cli" groom --help
 for flag in --output --format --threads --json --max-hairs; do grep -q -- "$flag" "$tmp/out" && ok || bad "groom --help lacks $flag"; done
-echo "$passes passed, $fails failed"
-[ "$fails" -eq 0 ]
+finish
