@@ -17,6 +17,7 @@ add_executable(pelt_core_tests
   core/test_parallel.cpp
   core/test_document.cpp
   core/test_groom.cpp
+  core/test_pipeline.cpp
 )
 target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO)
 # -w NoTests: a test name that matches nothing (Catch reads ',' in a name as "or") fails loudly.

@@ -134,11 +134,21 @@ struct Document {
     // Where relative paths are resolved (the folder of the JSON file); not serialised.
     std::filesystem::path base_dir;
 
-    // `path` resolved against base_dir (absolute paths stay as they are).
+    // `path` resolved against base_dir (absolute paths and embedded images stay as they are).
     std::string resolve(const std::string& path) const;
 };
 
 bool operator==(const DepthSettings& a, const DepthSettings& b);
+
+// An image field may embed the image itself instead of naming a file: an RFC 2397 data URI,
+// "data:image/png;base64,....", with one of the types image/png, image/jpeg, image/tiff,
+// image/x-exr (also image/aces), image/vnd.radiance.
+bool is_embedded_image(const std::string& ref);
+// Decodes an embedded image: its bytes and the file extension its type calls for (".png", ...).
+// Throws UsageError saying what is malformed.
+std::vector<unsigned char> decode_embedded_image(const std::string& ref, std::string* extension = nullptr);
+// The data URI of an image file's bytes (for embedding a photo in a document).
+std::string encode_embedded_image(const std::vector<unsigned char>& bytes, const std::string& extension);
 
 const char* to_string(Tool t);
 const char* to_string(LayerMode m);

@@ -1,12 +1,15 @@
 // The document data model: path resolution, enum names, equality. JSON lives in document_json.cpp.
 #include "pelt/document.hpp"
 
+#include "pelt/error.hpp"
+
 namespace fs = std::filesystem;
 
 namespace pelt {
 
 std::string Document::resolve(const std::string& path) const {
     if (path.empty()) return {};
+    if (is_embedded_image(path)) return path;
     const fs::path p(path);
     if (p.is_absolute() || base_dir.empty()) return p.lexically_normal().string();
     return (base_dir / p).lexically_normal().string();
@@ -61,6 +64,75 @@ bool operator==(const DepthSettings& a, const DepthSettings& b) {
 bool operator==(const Document& a, const Document& b) {
     return a.photo == b.photo && a.depth == b.depth && a.layers == b.layers && a.lights == b.lights &&
            a.render == b.render && a.extra == b.extra;
+}
+
+namespace {
+struct MimeType {
+    const char* mime;
+    const char* ext;
+};
+constexpr MimeType kImageTypes[] = {{"image/png", ".png"},  {"image/jpeg", ".jpg"},       {"image/tiff", ".tif"},
+                                    {"image/x-exr", ".exr"}, {"image/aces", ".exr"},      {"image/vnd.radiance", ".hdr"}};
+constexpr const char* kBase64 = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+}  // namespace
+
+bool is_embedded_image(const std::string& ref) { return ref.rfind("data:", 0) == 0; }
+
+std::vector<unsigned char> decode_embedded_image(const std::string& ref, std::string* extension) {
+    if (!is_embedded_image(ref)) throw UsageError("not an embedded image (a data: URI)");
+    const std::size_t comma = ref.find(',');
+    if (comma == std::string::npos) throw UsageError("embedded image: no ',' before the data");
+    const std::string head = ref.substr(5, comma - 5);  // "image/png;base64"
+    const std::size_t semi = head.find(';');
+    const std::string mime = head.substr(0, semi);
+    if (semi == std::string::npos || head.substr(semi) != ";base64")
+        throw UsageError("embedded image: only base64 data is supported (data:TYPE;base64,...)");
+    const MimeType* type = nullptr;
+    for (const MimeType& t : kImageTypes)
+        if (mime == t.mime) type = &t;
+    if (!type) throw UsageError("embedded image: unsupported type '" + mime + "' (png, jpeg, tiff, x-exr, vnd.radiance)");
+    if (extension) *extension = type->ext;
+    int value[256];
+    for (int& v : value) v = -1;
+    for (int i = 0; i < 64; ++i) value[static_cast<unsigned char>(kBase64[i])] = i;
+    std::vector<unsigned char> out;
+    out.reserve((ref.size() - comma) / 4 * 3);
+    std::uint32_t acc = 0;
+    int bits = 0, pad = 0;
+    for (std::size_t i = comma + 1; i < ref.size(); ++i) {
+        const unsigned char c = static_cast<unsigned char>(ref[i]);
+        if (c == '=') {
+            ++pad;
+            continue;
+        }
+        if (pad || value[c] < 0) throw UsageError("embedded image: invalid base64 at character " + std::to_string(i));
+        acc = (acc << 6) | std::uint32_t(value[c]);
+        bits += 6;
+        if (bits >= 8) {
+            bits -= 8;
+            out.push_back(static_cast<unsigned char>((acc >> bits) & 0xff));
+        }
+    }
+    if (pad > 2 || ((ref.size() - comma - 1) % 4) != 0) throw UsageError("embedded image: base64 length is not a multiple of 4");
+    if (out.empty()) throw UsageError("embedded image: no data");
+    return out;
+}
+
+std::string encode_embedded_image(const std::vector<unsigned char>& bytes, const std::string& extension) {
+    const MimeType* type = nullptr;
+    for (const MimeType& t : kImageTypes)
+        if (extension == t.ext) type = &t;
+    if (!type) throw UsageError("cannot embed a '" + extension + "' image");
+    std::string s = std::string("data:") + type->mime + ";base64,";
+    for (std::size_t i = 0; i < bytes.size(); i += 3) {
+        const std::uint32_t n = (std::uint32_t(bytes[i]) << 16) | (i + 1 < bytes.size() ? std::uint32_t(bytes[i + 1]) << 8 : 0) |
+                                (i + 2 < bytes.size() ? std::uint32_t(bytes[i + 2]) : 0);
+        s += kBase64[(n >> 18) & 63];
+        s += kBase64[(n >> 12) & 63];
+        s += i + 1 < bytes.size() ? kBase64[(n >> 6) & 63] : '=';
+        s += i + 2 < bytes.size() ? kBase64[n & 63] : '=';
+    }
+    return s;
 }
 
 }  // namespace pelt

@@ -696,6 +696,13 @@ void check_depth(const Check& k, const DepthSettings& d) {
 
 void check_values(const Check& k, const Document& doc) {
     if (doc.photo.empty()) k.fail("photo", "must name the photo (got an empty string)");
+    if (is_embedded_image(doc.photo)) {
+        try {
+            decode_embedded_image(doc.photo);
+        } catch (const UsageError& e) {
+            k.fail("photo", e.what());
+        }
+    }
     check_depth(k, doc.depth);
     for (std::size_t li = 0; li < doc.layers.size(); ++li) {
         const Layer& l = doc.layers[li];
@@ -1300,7 +1307,7 @@ Document rebase_document(const Document& doc, const fs::path& new_base_dir) {
     r.base_dir = to;
     if (from == to) return r;
     auto fix = [&](std::string& s) {
-        if (s.empty()) return;
+        if (s.empty() || is_embedded_image(s)) return;
         const fs::path p(s);
         if (p.is_absolute()) return;
         const fs::path a = (from / p).lexically_normal();
