@@ -21,6 +21,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc)
 find_package(TBB CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json CONFIG REQUIRED)
+find_package(embree 3 CONFIG REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-restrict)
 

@@ -18,6 +18,9 @@ add_executable(pelt_core_tests
   core/test_document.cpp
   core/test_groom.cpp
   core/test_pipeline.cpp
+  core/test_render.cpp
+  core/test_shading.cpp
+  core/test_lighting.cpp
 )
 target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO)
 # -w NoTests: a test name that matches nothing (Catch reads ',' in a name as "or") fails loudly.

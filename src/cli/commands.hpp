@@ -10,5 +10,6 @@ using Runner = std::function<int()>;
 
 Runner add_depth_command(CLI::App& app);
 Runner add_groom_command(CLI::App& app);
+Runner add_render_command(CLI::App& app);
 
 }  // namespace pelt::cli

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
     auto add = [&](pelt::cli::Runner r) { runners[app.get_subcommands({}).back()] = std::move(r); };
     add(pelt::cli::add_depth_command(app));
     add(pelt::cli::add_groom_command(app));
+    add(pelt::cli::add_render_command(app));
 
     try {
         app.parse(argc, argv);

@@ -7,3 +7,7 @@ target_compile_definitions(bench_depth PRIVATE PELT_EXAMPLES="${PROJECT_SOURCE_D
 add_executable(bench_groom bench_groom.cpp)
 target_link_libraries(bench_groom PRIVATE pelt_core benchmark::benchmark ${OpenCV_LIBS})
 target_compile_definitions(bench_groom PRIVATE PELT_EXAMPLES="${PROJECT_SOURCE_DIR}/examples")
+
+add_executable(bench_render bench_render.cpp)
+target_link_libraries(bench_render PRIVATE pelt_core ${OpenCV_LIBS})
+target_compile_definitions(bench_render PRIVATE PELT_EXAMPLES="${PROJECT_SOURCE_DIR}/examples")

@@ -1,0 +1,55 @@
+// The final render: hairs as Embree flat Bezier ribbons seen from the photo's own viewpoint, shaded
+// (Kajiya-Kay/Banks, Marschner or Chiang), lit by the lights of the photo's background and manual
+// lights, shadowed through semi-transparent hair, and composited over the photo (paper section 2.4).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "pelt/groom.hpp"
+#include "pelt/image.hpp"
+#include "pelt/lighting.hpp"
+#include "pelt/parallel.hpp"
+
+namespace pelt {
+
+enum class ShadingModel { KajiyaKay, Marschner, Chiang };
+ShadingModel shading_model_from_name(const std::string& name);  // throws UsageError
+
+struct RenderOptions {
+    int samples_per_pixel = 16;   // stratified, tent pixel filter (radius 1 px)
+    std::uint64_t seed = 1;
+    float min_width = 0.5f;       // px: thinner hairs are widened to this and made more transparent
+    bool shadows = true;          // hair onto hair and onto the surface under it
+    bool shadow_on_photo = true;  // darken the photo under the fur by the fur's shadow
+    int max_layers = 24;          // hair hits composited per sample before giving up
+    // One shading model per document layer (index = Groom::layer); missing entries use the first,
+    // an empty list Kajiya-Kay.
+    std::vector<ShadingModel> layer_models;
+    std::vector<std::uint8_t> layer_undercoat;  // per layer: render a diffuse undercoat under its fur
+    const TaskControl* control = nullptr;
+};
+
+struct RenderResult {
+    Image composite;  // RGBA: the fur over the photo (linear, premultiplied)
+    Image fur;        // RGBA: the fur alone (premultiplied)
+    Image shadow;     // 1 channel: the factor applied to the photo (1: no fur shadow)
+    std::uint64_t primary_rays = 0, shadow_rays = 0;
+    double seconds = 0;
+    std::size_t embree_bytes = 0;  // BVH and render buffers, measured by Embree's memory callback
+};
+
+// Renders `groom` grown on `depth` over `photo` (linear premultiplied RGBA, depth's size).
+// Deterministic for a seed whatever the thread count. Throws CancelledError when cancelled.
+RenderResult render(const Image& photo, const Image& depth, const Groom& groom, const LightRig& lights,
+                    const RenderOptions& options = {});
+
+// Raw Embree throughput on the render's own scene: primary rays only (rtcIntersect1, one per pixel
+// sample, no shading), for comparing with the renderer's rays per second.
+struct RayBenchmark {
+    std::uint64_t rays = 0;
+    double seconds = 0;
+};
+RayBenchmark trace_primary_only(const Image& depth, const Groom& groom, const RenderOptions& options = {});
+
+}  // namespace pelt

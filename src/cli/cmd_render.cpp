@@ -1,0 +1,200 @@
+// pelt-cli render: the final image of a document, composited into its photo.
+#include <sys/resource.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <mutex>
+
+#include "cli_common.hpp"
+#include "commands.hpp"
+#include "pelt/error.hpp"
+#include "pelt/image_io.hpp"
+#include "pelt/lighting.hpp"
+#include "pelt/parallel.hpp"
+#include "pelt/pipeline.hpp"
+#include "pelt/render.hpp"
+
+namespace pelt::cli {
+
+namespace {
+
+struct RenderArgs {
+    std::string doc, output, png, model, lights;
+    int spp = 0;
+    std::uint64_t seed = 0;
+    bool seed_given = false, progress = false;
+    CommonOptions common;
+};
+
+// Ctrl-C asks the render to stop; the render checks the flag between rows of each tile.
+std::atomic<TaskControl*> g_control{nullptr};
+extern "C" void on_interrupt(int) {
+    if (TaskControl* c = g_control.load()) c->cancel();
+}
+
+// A progress bar with the time remaining, redrawn at most ten times a second.
+class ProgressBar {
+public:
+    explicit ProgressBar(bool on) : on_(on), start_(std::chrono::steady_clock::now()) {}
+    void update(float f) {
+        if (!on_) return;
+        std::lock_guard<std::mutex> lock(m_);
+        const auto now = std::chrono::steady_clock::now();
+        if (f < 1.0f && now - last_ < std::chrono::milliseconds(100)) return;
+        last_ = now;
+        const double el = std::chrono::duration<double>(now - start_).count();
+        const double eta = f > 0.01f ? el * (1.0 - f) / f : 0.0;
+        const int width = 30, fill = int(f * width + 0.5f);
+        std::fprintf(stderr, "\rrender [%.*s%*s] %5.1f%%  %s%.0f s left ", fill, "##############################", width - fill,
+                     "", 100.0 * f, f > 0.01f ? "" : "~", eta);
+        std::fflush(stderr);
+    }
+    void done() {
+        if (on_) std::fprintf(stderr, "\n");
+    }
+
+private:
+    bool on_;
+    std::chrono::steady_clock::time_point start_, last_{};
+    std::mutex m_;
+};
+
+LightMode light_mode(const std::string& s) {
+    if (s == "auto") return LightMode::Auto;
+    if (s == "manual") return LightMode::Manual;
+    return LightMode::Both;
+}
+
+}  // namespace
+
+Runner add_render_command(CLI::App& app) {
+    auto a = std::make_shared<RenderArgs>();
+    CLI::App* cmd = app.add_subcommand("render", "Render a document's fur into its photo (EXR, optionally PNG)");
+    cmd->add_option("DOC", a->doc, "Document (JSON)")->required();
+    cmd->add_option("-o,--output", a->output, "Output EXR: composite R,G,B,A, fur.R/G/B/A, depth.Z, shadow.Y")->required();
+    cmd->add_option("--png", a->png, "Also write the composite as an sRGB PNG");
+    cmd->add_option("--spp", a->spp, "Samples per pixel (default: the document's, 16)")->check(CLI::Range(1, 4096));
+    cmd->add_option("--model", a->model, "Shading model for every layer (default: each layer's own)")
+        ->check(CLI::IsMember({"kajiya-kay", "marschner", "chiang"}));
+    cmd->add_option("--lights", a->lights, "Lights: auto (from the photo), manual (the document's), both (default: the document's)")
+        ->check(CLI::IsMember({"auto", "manual", "both"}));
+    cmd->add_option("--seed", a->seed, "Random seed (default: the document's)")->each([a](const std::string&) { a->seed_given = true; });
+    cmd->add_flag("--progress", a->progress, "Show a progress bar with the time remaining on stderr");
+    add_common_options(*cmd, a->common);
+
+    return [a]() -> int {
+        auto ext = [](const std::string& p) {
+            std::string e = std::filesystem::path(p).extension().string();
+            for (char& c : e) c = char(std::tolower(static_cast<unsigned char>(c)));
+            return e;
+        };
+        if (ext(a->output) != ".exr") throw UsageError("--output must name a .exr file (got '" + a->output + "')");
+        if (!a->png.empty() && ext(a->png) != ".png") throw UsageError("--png must name a .png file (got '" + a->png + "')");
+        ThreadLimit limit(a->common.threads);
+        ReadOptions ro;
+        ro.max_pixels = std::uint64_t(a->common.max_megapixels * 1e6);
+
+        TaskControl control;
+        ProgressBar bar(a->progress);
+        control.on_progress = [&bar](float f) { bar.update(f); };
+        g_control.store(&control);
+        struct Restore {
+            void (*old)(int);
+            ~Restore() {
+                std::signal(SIGINT, old);
+                g_control.store(nullptr);
+            }
+        } restore{std::signal(SIGINT, on_interrupt)};
+
+        const auto t0 = std::chrono::steady_clock::now();
+        Scene scene = load_scene(a->doc, ro, &control);
+        const Groom groom = grow_scene(scene);
+        const auto t1 = std::chrono::steady_clock::now();
+
+        LightSettings ls = scene.doc.lights;
+        if (!a->lights.empty()) ls.mode = light_mode(a->lights);
+        Image background;
+        if (!ls.background_matte.empty()) {
+            background = read_matte(scene.doc.resolve(ls.background_matte), scene.photo.width(), scene.photo.height(), ro);
+        } else if (!scene.depth_matte.empty()) {
+            background = scene.depth_matte;  // outside every fur matte
+            for (std::size_t i = 0; i < background.pixel_count(); ++i) background.data()[i] = 1.0f - background.data()[i];
+        }
+        const LightRig rig = document_lights(ls, scene.photo, background.empty() ? nullptr : &background);
+
+        RenderOptions opt;
+        const RenderSettings& rsd = scene.doc.render;
+        opt.samples_per_pixel = a->spp > 0 ? a->spp : rsd.samples_per_pixel;
+        opt.seed = a->seed_given ? a->seed : rsd.seed;
+        opt.min_width = rsd.min_width;
+        opt.shadows = rsd.shadows;
+        opt.shadow_on_photo = rsd.shadow_on_photo;
+        for (const Layer& l : scene.doc.layers) {
+            opt.layer_models.push_back(shading_model_from_name(a->model.empty() ? l.shading_model : a->model));
+            opt.layer_undercoat.push_back(l.undercoat ? 1 : 0);
+        }
+        opt.control = &control;
+        RenderResult r;
+        try {
+            r = render(scene.photo, scene.depth.depth, groom, rig, opt);
+        } catch (const CancelledError&) {
+            bar.done();
+            std::cerr << "pelt-cli: render cancelled; nothing written\n";
+            return 1;
+        }
+        bar.done();
+        write_exr(a->output, {{"R", &r.composite, 0, SampleType::Half},
+                              {"G", &r.composite, 1, SampleType::Half},
+                              {"B", &r.composite, 2, SampleType::Half},
+                              {"A", &r.composite, 3, SampleType::Half},
+                              {"fur.R", &r.fur, 0, SampleType::Half},
+                              {"fur.G", &r.fur, 1, SampleType::Half},
+                              {"fur.B", &r.fur, 2, SampleType::Half},
+                              {"fur.A", &r.fur, 3, SampleType::Half},
+                              {"depth.Z", &scene.depth.depth, 0, SampleType::Float},
+                              {"shadow.Y", &r.shadow, 0, SampleType::Float}});
+        if (!a->png.empty()) write_png(a->png, r.composite);
+        const auto t2 = std::chrono::steady_clock::now();
+        auto secs = [](auto d) { return std::chrono::duration<double>(d).count(); };
+        const std::uint64_t rays = r.primary_rays + r.shadow_rays;
+        if (a->common.json) {
+            struct rusage ru {};
+            getrusage(RUSAGE_SELF, &ru);
+            nlohmann::json j;
+            j["command"] = "render";
+            j["document"] = a->doc;
+            j["width"] = scene.photo.width();
+            j["height"] = scene.photo.height();
+            j["spp"] = opt.samples_per_pixel;
+            j["hairs"] = groom.size();
+            j["segments"] = groom.segment_count();
+            j["lights"] = rig.lights.size();
+            j["seconds"] = r.seconds;
+            j["groom_seconds"] = secs(t1 - t0);
+            j["total_seconds"] = secs(t2 - t0);
+            j["rays"] = rays;
+            j["primary_rays"] = r.primary_rays;
+            j["shadow_rays"] = r.shadow_rays;
+            j["rays_per_second"] = r.seconds > 0 ? double(rays) / r.seconds : 0.0;
+            j["peak_memory_bytes"] = std::uint64_t(ru.ru_maxrss) * 1024u;
+            j["render_memory_bytes"] = r.embree_bytes;
+            j["threads"] = thread_count();
+            j["outputs"] = {{"exr", a->output}};
+            if (!a->png.empty()) j["outputs"]["png"] = a->png;
+            print_json(j);
+        } else {
+            std::cout << "render: " << scene.photo.width() << "x" << scene.photo.height() << ", " << groom.size() << " hairs, "
+                      << opt.samples_per_pixel << " spp, " << rig.lights.size() << " lights in " << r.seconds << " s -> " << a->output;
+            if (!a->png.empty()) std::cout << ", " << a->png;
+            std::cout << "\n";
+        }
+        return 0;
+    };
+}
+
+}  // namespace pelt::cli

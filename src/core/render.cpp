@@ -1,0 +1,497 @@
+// The final render with Embree 3. See pelt/render.hpp.
+//
+// Camera: the photo's own viewpoint, an orthographic view along -z: a ray for image point (x, y)
+// starts above everything at (x, y, z_top) and travels along (0, 0, -1), so a hair root at pixel
+// (x, y) appears exactly at (x, y). Because the depth surface is a height field seen straight on,
+// a ray meets it at z = height(x, y): a hair hit below that height is behind the skin, and so is
+// every later hit; primary rays need only the hair geometry.
+#include "pelt/render.hpp"
+
+#include <embree3/rtcore.h>
+#include <xmmintrin.h>
+#include <pmmintrin.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <mutex>
+
+#include "pelt/error.hpp"
+#include "pelt/shading.hpp"
+
+namespace pelt {
+
+ShadingModel shading_model_from_name(const std::string& name) {
+    if (name == "kajiya-kay") return ShadingModel::KajiyaKay;
+    if (name == "marschner") return ShadingModel::Marschner;
+    if (name == "chiang") return ShadingModel::Chiang;
+    throw UsageError("unknown shading model '" + name + "' (kajiya-kay, marschner or chiang)");
+}
+
+namespace {
+
+constexpr unsigned kHairMask = 1u, kSurfaceMask = 2u;
+constexpr int kTile = 16;
+
+inline std::uint64_t mix64(std::uint64_t z) {
+    z += 0x9e3779b97f4a7c15ull;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+struct Rng {
+    std::uint64_t s;
+    explicit Rng(std::uint64_t seed) : s(mix64(seed)) {}
+    float uniform() {
+        s += 0x9e3779b97f4a7c15ull;
+        return float(mix64(s) >> 40) * (1.0f / 16777216.0f);
+    }
+};
+
+// Importance sampling of the tent filter of radius 1: offsets in (-1, 1) with density 1 - |x|.
+inline float tent(float u) { return u < 0.5f ? std::sqrt(2.0f * u) - 1.0f : 1.0f - std::sqrt(2.0f - 2.0f * u); }
+
+inline float luminance(Rgb c) { return luminance_of(c.r, c.g, c.b); }
+inline Rgb operator*(Rgb a, Rgb b) { return {a.r * b.r, a.g * b.g, a.b * b.b}; }
+inline Rgb operator*(Rgb a, float s) { return {a.r * s, a.g * s, a.b * s}; }
+inline Rgb operator+(Rgb a, Rgb b) { return {a.r + b.r, a.g + b.g, a.b + b.b}; }
+
+// 8-bit sRGB code -> linear, for the groom's packed colours.
+struct SrgbTable {
+    float v[256];
+    SrgbTable() {
+        for (int i = 0; i < 256; ++i) v[i] = srgb_to_linear(float(i) / 255.0f);
+    }
+};
+const SrgbTable kSrgb;
+inline Rgb unpack(std::uint32_t c) { return {kSrgb.v[c & 0xff], kSrgb.v[(c >> 8) & 0xff], kSrgb.v[(c >> 16) & 0xff]}; }
+
+// Everything Embree needs, owned here: the device, the scene, and the buffers the geometries read.
+class RayScene {
+public:
+    RayScene(const Image& depth, const Groom& groom, const RenderOptions& opt);
+    ~RayScene() {
+        if (scene_) rtcReleaseScene(scene_);
+        if (device_) rtcReleaseDevice(device_);
+    }
+    RayScene(const RayScene&) = delete;
+    RayScene& operator=(const RayScene&) = delete;
+
+    RTCScene scene() const { return scene_; }
+    float top() const { return top_; }
+    std::size_t bytes() const { return bytes_.load() > 0 ? std::size_t(bytes_.load()) : 0; }
+
+    // Per segment: the hair it belongs to and its index in the hair.
+    std::vector<std::uint32_t> seg_hair;
+    std::vector<std::uint8_t> seg_index;
+    // Render vertices (widened radii) and their opacity.
+    std::vector<HairPoint> verts;
+    std::vector<float> opacity;
+    std::vector<std::uint32_t> index;
+    unsigned hair_geom = RTC_INVALID_GEOMETRY_ID, surface_geom = RTC_INVALID_GEOMETRY_ID;
+
+    float opacity_at(unsigned seg, float u) const {
+        const std::uint32_t v0 = index[seg];
+        return opacity[v0] + (opacity[v0 + 3] - opacity[v0]) * u;
+    }
+
+private:
+    RTCDevice device_ = nullptr;
+    RTCScene scene_ = nullptr;
+    float top_ = 0;
+    std::atomic<long long> bytes_{0};
+    std::vector<float> surf_verts_;
+    std::vector<std::uint32_t> surf_tris_;
+};
+
+void embree_error(void*, RTCError code, const char* str) {
+    // Errors are checked where they matter (rtcGetDeviceError after building); this keeps Embree
+    // from printing to stderr.
+    (void)code;
+    (void)str;
+}
+
+bool embree_memory(void* ptr, ssize_t bytes, bool) {
+    static_cast<std::atomic<long long>*>(ptr)->fetch_add(bytes);
+    return true;
+}
+
+RayScene::RayScene(const Image& depth, const Groom& g, const RenderOptions& opt) {
+    device_ = rtcNewDevice("verbose=0");
+    if (!device_) throw ProcessingError("render: cannot start Embree (rtcNewDevice failed)");
+    rtcSetDeviceErrorFunction(device_, embree_error, nullptr);
+    rtcSetDeviceMemoryMonitorFunction(device_, embree_memory, &bytes_);
+    scene_ = rtcNewScene(device_);
+    rtcSetSceneFlags(scene_, RTCSceneFlags(RTC_SCENE_FLAG_COMPACT | RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION));
+    rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_MEDIUM);
+
+    // Hairs: flat (camera-facing) cubic Bezier ribbons, one primitive per segment. Sub-pixel
+    // hairs are widened to the minimum footprint and made proportionally transparent, so their
+    // coverage stays right and thin hair neither aliases nor vanishes.
+    const std::size_t nseg = g.segment_count();
+    const float rmin = 0.5f * std::max(0.0f, opt.min_width);
+    verts.resize(g.points.size() + 1);  // one more: Embree reads 16 bytes past the last vertex
+    opacity.resize(g.points.size());
+    top_ = 0;
+    for (std::size_t i = 0; i < g.points.size(); ++i) {
+        HairPoint p = g.points[i];
+        const float r = std::max(p.radius, 1e-4f);
+        opacity[i] = r < rmin ? r / rmin : 1.0f;
+        p.radius = std::max(r, rmin);
+        verts[i] = p;
+        top_ = std::max(top_, p.z + p.radius);
+    }
+    verts.back() = verts.empty() ? HairPoint{0, 0, 0, 0} : verts[verts.size() - 2];
+    index.reserve(nseg);
+    seg_hair.reserve(nseg);
+    seg_index.reserve(nseg);
+    for (std::size_t h = 0; h < g.size(); ++h)
+        for (int s = 0; s < g.segments[h]; ++s) {
+            index.push_back(g.first[h] + std::uint32_t(3 * s));
+            seg_hair.push_back(std::uint32_t(h));
+            seg_index.push_back(std::uint8_t(s));
+        }
+    if (nseg > 0) {
+        RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_FLAT_BEZIER_CURVE);
+        rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, verts.data(), 0, sizeof(HairPoint),
+                                   g.points.size());
+        rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT, index.data(), 0, sizeof(std::uint32_t),
+                                   nseg);
+        rtcSetGeometryMask(geom, kHairMask);
+        rtcCommitGeometry(geom);
+        hair_geom = rtcAttachGeometry(scene_, geom);
+        rtcReleaseGeometry(geom);
+    }
+
+    // The depth surface as triangles, for hair shadow rays (the body shadows its own fur). At most
+    // about 4 M triangles: coarser steps on big photos (the shadow of a body needs no pixel detail).
+    const int W = depth.width(), H = depth.height();
+    const int step = std::max(1, int(std::ceil(std::sqrt(double(W) * H / 2.0e6))));
+    const int mw = (W - 1) / step + 1, mh = (H - 1) / step + 1;
+    surf_verts_.resize(std::size_t(mw) * mh * 3 + 1);
+    for (int j = 0; j < mh; ++j)
+        for (int i = 0; i < mw; ++i) {
+            const int x = std::min(i * step, W - 1), y = std::min(j * step, H - 1);
+            float* v = &surf_verts_[(std::size_t(j) * mw + i) * 3];
+            v[0] = float(x) + 0.5f;
+            v[1] = float(y) + 0.5f;
+            v[2] = depth.at(x, y);
+            top_ = std::max(top_, v[2]);
+        }
+    if (mw > 1 && mh > 1) {
+        surf_tris_.reserve(std::size_t(mw - 1) * (mh - 1) * 6);
+        for (int j = 0; j + 1 < mh; ++j)
+            for (int i = 0; i + 1 < mw; ++i) {
+                const std::uint32_t a = std::uint32_t(j * mw + i), b = a + 1, c = a + std::uint32_t(mw), d = c + 1;
+                surf_tris_.insert(surf_tris_.end(), {a, b, d, a, d, c});
+            }
+        RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
+        rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, surf_verts_.data(), 0,
+                                   3 * sizeof(float), std::size_t(mw) * mh);
+        rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, surf_tris_.data(), 0,
+                                   3 * sizeof(std::uint32_t), surf_tris_.size() / 3);
+        rtcSetGeometryMask(geom, kSurfaceMask);
+        rtcCommitGeometry(geom);
+        surface_geom = rtcAttachGeometry(scene_, geom);
+        rtcReleaseGeometry(geom);
+    }
+    rtcCommitScene(scene_);
+    const RTCError err = rtcGetDeviceError(device_);
+    if (err != RTC_ERROR_NONE) throw ProcessingError("render: Embree could not build the scene (error " + std::to_string(int(err)) + ")");
+    top_ += 10.0f;
+}
+
+// Shadow rays through semi-transparent hair: the occlusion filter records each distinct hair
+// segment hit with its opacity and lets the ray go on; transmittance is their product, taken in a
+// fixed order (by segment) so it does not depend on traversal order. Opaque geometry (the surface)
+// stops the ray.
+struct ShadowContext {
+    RTCIntersectContext ctx;  // first: Embree hands this pointer back to the filter
+    const RayScene* scene;
+    static constexpr int kMax = 48;
+    int count;
+    unsigned seg[kMax];
+    float alpha[kMax];
+};
+
+void shadow_filter(const RTCFilterFunctionNArguments* args) {
+    if (!args->valid[0]) return;
+    auto* sc = reinterpret_cast<ShadowContext*>(args->context);
+    if (RTCHitN_geomID(args->hit, args->N, 0) != sc->scene->hair_geom) return;  // the surface: opaque, stop
+    const unsigned seg = RTCHitN_primID(args->hit, args->N, 0);
+    for (int i = 0; i < sc->count; ++i)
+        if (sc->seg[i] == seg) {
+            args->valid[0] = 0;  // seen already: ignore
+            return;
+        }
+    if (sc->count == ShadowContext::kMax) return;  // too many layers: treat as opaque (accept)
+    sc->seg[sc->count] = seg;
+    sc->alpha[sc->count] = sc->scene->opacity_at(seg, RTCHitN_u(args->hit, args->N, 0));
+    ++sc->count;
+    args->valid[0] = 0;  // keep going
+}
+
+// Transmittance from `o` toward direction `d` through the geometry in `mask`.
+float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear) {
+    ShadowContext sc;
+    rtcInitIntersectContext(&sc.ctx);
+    sc.ctx.filter = shadow_filter;
+    sc.scene = &rs;
+    sc.count = 0;
+    RTCRay ray;
+    ray.org_x = o.x;
+    ray.org_y = o.y;
+    ray.org_z = o.z;
+    ray.dir_x = d.x;
+    ray.dir_y = d.y;
+    ray.dir_z = d.z;
+    ray.tnear = tnear;
+    ray.tfar = std::numeric_limits<float>::infinity();
+    ray.time = 0;
+    ray.mask = mask;
+    ray.id = 0;
+    ray.flags = 0;
+    rtcOccluded1(rs.scene(), &sc.ctx, &ray);
+    if (ray.tfar == -std::numeric_limits<float>::infinity()) return 0.0f;  // stopped by something opaque
+    // A fixed order: sort the few hits by segment.
+    for (int i = 1; i < sc.count; ++i)
+        for (int j = i; j > 0 && sc.seg[j - 1] > sc.seg[j]; --j) {
+            std::swap(sc.seg[j - 1], sc.seg[j]);
+            std::swap(sc.alpha[j - 1], sc.alpha[j]);
+        }
+    float t = 1.0f;
+    for (int i = 0; i < sc.count; ++i) t *= 1.0f - sc.alpha[i];
+    return t;
+}
+
+// Reflected radiance toward V per unit of the light's colour (irradiance, pelt/lighting.hpp).
+// Marschner and Chiang are BSDFs (1/sr) with the cosine: they take the light's colour as it is,
+// times Banks' factor for the body's self-shadowing. Kajiya-Kay is empirical: its diffuse term
+// kd sin(T, L) plays the part of a Lambertian albedo x cosine, so it is divided by pi like a
+// Lambertian BRDF, which makes a kd = 1 hair under the photo's lights as bright as a white wall.
+Rgb shade(ShadingModel model, P3 T, P3 L, P3 V, P3 N, float h, Rgb colour) {
+    constexpr float kInvPi = 0.318309886f;
+    switch (model) {
+        case ShadingModel::Marschner:
+            return marschner(T, L, V, h, colour, MarschnerParams{}) * banks_factor(dot(N, L), 0.1f);
+        case ShadingModel::Chiang: {
+            ChiangParams p;
+            p.sigma_a = chiang_sigma_a_from_colour(colour, p.beta_n);
+            return chiang_shade(T, L, V, h, p) * banks_factor(dot(N, L), 0.1f);
+        }
+        case ShadingModel::KajiyaKay:
+        default: return kajiya_kay(T, L, V, N, colour, KajiyaKayParams{}) * kInvPi;
+    }
+}
+
+}  // namespace
+
+RenderResult render(const Image& photo, const Image& depth, const Groom& groom, const LightRig& rig, const RenderOptions& opt) {
+    if (photo.channels() != 4 || depth.channels() != 1 || !photo.same_size(depth) || photo.empty())
+        throw UsageError("render: the photo (RGBA) and the depth (1 channel) must have the same size");
+    if (opt.samples_per_pixel < 1 || opt.samples_per_pixel > 4096) throw UsageError("render: samples per pixel must be in [1, 4096]");
+    const auto t0 = std::chrono::steady_clock::now();
+    const int W = photo.width(), H = photo.height();
+    RayScene rs(depth, groom, opt);
+    const Surface surface(depth);
+
+    RenderResult res;
+    res.fur = Image(W, H, 4, 0.0f);
+    res.shadow = Image(W, H, 1, 1.0f);
+    res.composite = Image(W, H, 4, 0.0f);
+
+    // Lights: their share of the total, for picking one per shadow ray.
+    const std::vector<Light>& lights = rig.lights;
+    const int spp = opt.samples_per_pixel;
+    const int strata = std::max(1, int(std::floor(std::sqrt(double(spp)))));
+    const int tiles_x = (W + kTile - 1) / kTile, tiles_y = (H + kTile - 1) / kTile;
+    const std::size_t tiles = std::size_t(tiles_x) * tiles_y;
+    std::vector<std::uint64_t> tile_primary(tiles, 0), tile_shadow(tiles, 0);
+    std::atomic<std::size_t> done{0};
+    const P3 V{0, 0, 1};
+    const P3 down{0, 0, -1};
+    auto model_of = [&](std::uint16_t layer) {
+        if (opt.layer_models.empty()) return ShadingModel::KajiyaKay;
+        return layer < opt.layer_models.size() ? opt.layer_models[layer] : opt.layer_models.front();
+    };
+
+    for_each_chunk(tiles, [&](std::size_t tile) {
+        _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
+        _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
+        const int tx = int(tile % std::size_t(tiles_x)), ty = int(tile / std::size_t(tiles_x));
+        const int x0 = tx * kTile, y0 = ty * kTile, x1 = std::min(W, x0 + kTile), y1 = std::min(H, y0 + kTile);
+        std::uint64_t nprimary = 0, nshadow = 0;
+        std::vector<float> lw(lights.size());
+        std::vector<Rgb> contrib(lights.size());
+        for (int y = y0; y < y1; ++y) {
+            check_cancelled(opt.control);
+            for (int x = x0; x < x1; ++x) {
+                Rgb fur{0, 0, 0};
+                double trans_sum = 0, visible_sum = 0;  // sum of trans, and of trans x shadow
+                for (int s = 0; s < spp; ++s) {
+                    Rng rng(mix64(opt.seed) ^ mix64((std::uint64_t(y) * std::uint64_t(W) + std::uint64_t(x)) * 4096u + std::uint64_t(s)));
+                    // Stratified in a strata x strata grid (extra samples random), through the tent filter.
+                    float ux = rng.uniform(), uy = rng.uniform();
+                    if (s < strata * strata) {
+                        ux = (float(s % strata) + ux) / float(strata);
+                        uy = (float(s / strata) + uy) / float(strata);
+                    }
+                    const float px = float(x) + 0.5f + tent(ux), py = float(y) + 0.5f + tent(uy);
+                    const float ground = surface.height_at(px, py);
+                    Rgb c{0, 0, 0};
+                    float trans = 1.0f;
+                    float tnear = 0.0f;
+                    for (int layer = 0; layer < opt.max_layers && trans > 0.002f; ++layer) {
+                        RTCRayHit rh;
+                        rh.ray.org_x = px;
+                        rh.ray.org_y = py;
+                        rh.ray.org_z = rs.top();
+                        rh.ray.dir_x = 0;
+                        rh.ray.dir_y = 0;
+                        rh.ray.dir_z = -1;
+                        rh.ray.tnear = tnear;
+                        rh.ray.tfar = rs.top() - ground + 0.05f;  // not below the skin
+                        rh.ray.time = 0;
+                        rh.ray.mask = kHairMask;
+                        rh.ray.id = 0;
+                        rh.ray.flags = 0;
+                        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                        RTCIntersectContext ctx;
+                        rtcInitIntersectContext(&ctx);
+                        rtcIntersect1(rs.scene(), &ctx, &rh);
+                        ++nprimary;
+                        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) break;
+                        const unsigned seg = rh.hit.primID;
+                        const std::uint32_t h = rs.seg_hair[seg];
+                        const float u = rh.hit.u, v = rh.hit.v;
+                        tnear = rh.ray.tfar + 1e-3f;
+                        const float alpha = rs.opacity_at(seg, u);
+                        // Tangent from the segment's control points.
+                        Cubic cu;
+                        for (int k = 0; k < 4; ++k) {
+                            const HairPoint& q = rs.verts[rs.index[seg] + std::uint32_t(k)];
+                            cu.b[k] = {q.x, q.y, q.z};
+                        }
+                        const P3 T = normalize(cu.derivative(u));
+                        const P3 P = cu.eval(u);
+                        const float along = (float(rs.seg_index[seg]) + u) / float(groom.segments[h]);
+                        const Rgb rc = unpack(groom.root_colour[h]), tc = unpack(groom.tip_colour[h]);
+                        const Rgb colour = rc + (tc + rc * -1.0f) * along;
+                        const P3 N = groom.root_normal(h);
+                        const ShadingModel model = model_of(groom.layer[h]);
+                        Rgb radiance = colour * rig.ambient;
+                        if (!lights.empty()) {
+                            // All lights unshadowed; one shadow ray toward a light picked in
+                            // proportion to its contribution, weighted by 1 / p (unbiased).
+                            float total = 0;
+                            for (std::size_t l = 0; l < lights.size(); ++l) {
+                                contrib[l] = shade(model, T, lights[l].direction, V, N, v, colour) * lights[l].colour;
+                                lw[l] = std::max(0.0f, luminance(contrib[l]));
+                                total += lw[l];
+                            }
+                            if (total > 0) {
+                                if (!opt.shadows) {
+                                    for (const Rgb& k : contrib) radiance = radiance + k;
+                                } else {
+                                    float pick = rng.uniform() * total;
+                                    std::size_t l = 0;
+                                    while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
+                                    const float tr = transmittance(rs, P, lights[l].direction, kHairMask | kSurfaceMask, 0.3f);
+                                    ++nshadow;
+                                    radiance = radiance + contrib[l] * (tr * total / lw[l]);
+                                }
+                            }
+                        }
+                        c = c + radiance * (trans * alpha);
+                        trans *= 1.0f - alpha;
+                    }
+                    // The photo under the fur, darkened by the fur's shadow.
+                    float shadow = 1.0f;
+                    if (opt.shadows && opt.shadow_on_photo && trans > 0.0f && !lights.empty() && !groom.points.empty()) {
+                        const int ix = std::clamp(int(px), 0, W - 1), iy = std::clamp(int(py), 0, H - 1);
+                        const P3 n = surface.vertex_normal(ix, iy);
+                        float total = 0;
+                        for (std::size_t l = 0; l < lights.size(); ++l) {
+                            lw[l] = luminance(lights[l].colour) * std::max(0.0f, dot(n, lights[l].direction));
+                            total += lw[l];
+                        }
+                        if (total > 0) {
+                            float pick = rng.uniform() * total;
+                            std::size_t l = 0;
+                            while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
+                            shadow = transmittance(rs, {px, py, ground + 0.01f}, lights[l].direction, kHairMask, 0.0f);
+                            ++nshadow;
+                        }
+                    }
+                    fur = fur + c;
+                    trans_sum += trans;
+                    visible_sum += double(trans) * shadow;
+                }
+                const float inv = 1.0f / float(spp);
+                float* f = &res.fur.at(x, y, 0);
+                f[0] = fur.r * inv;
+                f[1] = fur.g * inv;
+                f[2] = fur.b * inv;
+                f[3] = float(1.0 - trans_sum / spp);
+                const float visible = float(visible_sum / spp);  // exactly 1 with no fur and no shadow
+                res.shadow.at(x, y) = trans_sum > 0 ? float(visible_sum / trans_sum) : 1.0f;
+                const float* p = photo.row(y) + std::size_t(x) * 4;
+                float* o = &res.composite.at(x, y, 0);
+                for (int ch = 0; ch < 3; ++ch) o[ch] = f[ch] + p[ch] * visible;
+                o[3] = f[3] + p[3] * float(trans_sum / spp);
+            }
+        }
+        tile_primary[tile] = nprimary;
+        tile_shadow[tile] = nshadow;
+        const std::size_t d = done.fetch_add(1) + 1;
+        if (opt.control) opt.control->report(float(d) / float(tiles));
+    });
+    for (std::size_t t = 0; t < tiles; ++t) {
+        res.primary_rays += tile_primary[t];
+        res.shadow_rays += tile_shadow[t];
+    }
+    res.embree_bytes = rs.bytes() + rs.verts.capacity() * sizeof(HairPoint) + rs.opacity.capacity() * 4 +
+                       rs.index.capacity() * 4 + rs.seg_hair.capacity() * 4 + rs.seg_index.capacity();
+    res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return res;
+}
+
+RayBenchmark trace_primary_only(const Image& depth, const Groom& groom, const RenderOptions& opt) {
+    RayScene rs(depth, groom, opt);
+    const int W = depth.width(), H = depth.height(), spp = opt.samples_per_pixel;
+    const auto t0 = std::chrono::steady_clock::now();
+    std::atomic<std::uint64_t> rays{0};
+    parallel_ranges(std::size_t(H), 4, [&](std::size_t yb, std::size_t ye, std::size_t) {
+        std::uint64_t n = 0;
+        for (int y = int(yb); y < int(ye); ++y)
+            for (int x = 0; x < W; ++x)
+                for (int s = 0; s < spp; ++s) {
+                    RTCRayHit rh;
+                    rh.ray.org_x = float(x) + (float(s % 4) + 0.5f) / 4.0f;
+                    rh.ray.org_y = float(y) + (float(s / 4 % 4) + 0.5f) / 4.0f;
+                    rh.ray.org_z = rs.top();
+                    rh.ray.dir_x = 0;
+                    rh.ray.dir_y = 0;
+                    rh.ray.dir_z = -1;
+                    rh.ray.tnear = 0;
+                    rh.ray.tfar = std::numeric_limits<float>::infinity();
+                    rh.ray.time = 0;
+                    rh.ray.mask = kHairMask;
+                    rh.ray.id = 0;
+                    rh.ray.flags = 0;
+                    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                    RTCIntersectContext ctx;
+                    rtcInitIntersectContext(&ctx);
+                    rtcIntersect1(rs.scene(), &ctx, &rh);
+                    ++n;
+                }
+        rays += n;
+    });
+    return {rays.load(), std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()};
+}
+
+}  // namespace pelt

@@ -1,0 +1,67 @@
+// Render benchmark: 1 megapixel, 1 million hairs, 16 spp, Kajiya-Kay with 8 lights and shadows,
+// beside raw Embree primary-ray throughput on the same scene (rtcIntersect1, no shading).
+//
+//   build/tests/bench/bench_render [--spp N] [--hairs MILLIONS]
+//
+// Prints one JSON object per measurement.
+#include <opencv2/imgproc.hpp>
+
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "pelt/depth.hpp"
+#include "pelt/groom.hpp"
+#include "pelt/image_io.hpp"
+#include "pelt/lighting.hpp"
+#include "pelt/render.hpp"
+
+using namespace pelt;
+
+int main(int argc, char** argv) {
+    int spp = 16;
+    double millions = 1.0;
+    for (int i = 1; i + 1 < argc; ++i) {
+        if (std::string(argv[i]) == "--spp") spp = std::atoi(argv[i + 1]);
+        if (std::string(argv[i]) == "--hairs") millions = std::atof(argv[i + 1]);
+    }
+    // The cat at 1 MP (1155 x 866).
+    Image src = read_image(std::string(PELT_EXAMPLES) + "/cat_chelsea.png");
+    cv::Mat s(src.height(), src.width(), CV_32FC4, src.data());
+    Image photo(1155, 866, 4);
+    cv::Mat d(866, 1155, CV_32FC4, photo.data());
+    cv::resize(s, d, d.size(), 0, 0, cv::INTER_CUBIC);
+    DepthSettings ds;
+    ds.multiplier = 0.15f;  // a gentle relief, as an artist would set for a face
+    const Image depth = estimate_depth(photo, nullptr, ds).depth;
+    Surface surface(depth);
+    Layer l;
+    l.mode = LayerMode::Fill;
+    l.defaults.density = 0.01f;
+    Groom probe;
+    grow_fill(probe, l, 0, surface, {});
+    l.defaults.density = float(0.01 * millions * 1e6 / double(probe.size()));
+    l.defaults.length = 10.0f;
+    Groom groom;
+    grow_fill(groom, l, 0, surface, {});
+
+    AutoLightOptions lo;
+    lo.count = 8;
+    const LightRig rig = estimate_lights(photo, nullptr, lo);
+
+    RenderOptions opt;
+    opt.samples_per_pixel = spp;
+    const RayBenchmark raw = trace_primary_only(depth, groom, opt);
+    const RenderResult r = render(photo, depth, groom, rig, opt);
+    const double raw_rate = double(raw.rays) / raw.seconds;
+    const double rate = double(r.primary_rays + r.shadow_rays) / r.seconds;
+    std::printf("{\"width\": %d, \"height\": %d, \"hairs\": %zu, \"segments\": %zu, \"spp\": %d, \"lights\": %zu,\n"
+                " \"raw_primary_rays\": %llu, \"raw_seconds\": %.3f, \"raw_rays_per_second\": %.0f,\n"
+                " \"render_seconds\": %.3f, \"primary_rays\": %llu, \"shadow_rays\": %llu, \"render_rays_per_second\": %.0f,\n"
+                " \"ratio\": %.3f, \"render_bytes_per_hair\": %.1f, \"groom_bytes_per_hair\": %.1f}\n",
+                photo.width(), photo.height(), groom.size(), groom.segment_count(), spp, rig.lights.size(),
+                (unsigned long long)raw.rays, raw.seconds, raw_rate, r.seconds, (unsigned long long)r.primary_rays,
+                (unsigned long long)r.shadow_rays, rate, rate / raw_rate, double(r.embree_bytes) / double(groom.size()),
+                double(groom.bytes()) / double(groom.size()));
+    return 0;
+}

@@ -1,0 +1,166 @@
+// The final render: registration, exactness outside the fur, sub-pixel hair, shadows, determinism.
+#include <catch2/catch.hpp>
+#include <cmath>
+
+#include "pelt/error.hpp"
+#include "pelt/groom.hpp"
+#include "pelt/render.hpp"
+#include "test_support.hpp"
+
+using namespace pelt;
+
+namespace {
+
+// A photo with some texture, so "unchanged" is a real check.
+Image textured_photo(int w, int h) {
+    Image p(w, h, 4);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            float* q = &p.at(x, y, 0);
+            q[0] = 0.2f + 0.3f * float((x * 7 + y * 3) % 11) / 11.0f;
+            q[1] = 0.25f + 0.2f * float(y) / float(h);
+            q[2] = 0.3f;
+            q[3] = 1.0f;
+        }
+    return p;
+}
+
+// One straight hair as a single cubic from a to b, with a radius.
+void add_hair(Groom& g, P3 a, P3 b, float radius, Rgb colour = {0.4f, 0.3f, 0.2f}) {
+    g.first.push_back(std::uint32_t(g.points.size()));
+    for (int k = 0; k < 4; ++k) {
+        const P3 p = a + (b - a) * (float(k) / 3.0f);
+        g.points.push_back({p.x, p.y, p.z, radius});
+    }
+    g.segments.push_back(1);
+    g.normal.push_back(encode_normal({0, 0, 1}));
+    g.root_colour.push_back(pack_colour(colour));
+    g.tip_colour.push_back(pack_colour(colour));
+    g.seed.push_back(1);
+    g.layer.push_back(0);
+    g.source.push_back(0);
+}
+
+LightRig one_light(P3 dir) {
+    LightRig r;
+    r.lights.push_back({normalize(dir), {1.0f, 1.0f, 1.0f}});
+    r.ambient = {0.05f, 0.05f, 0.05f};
+    return r;
+}
+
+}  // namespace
+
+TEST_CASE("A hair appears exactly where it grows (orthographic registration)", "[render]") {
+    const int w = 64, h = 48;
+    Image photo = textured_photo(w, h), depth(w, h, 1, 0.0f);
+    Groom g;
+    add_hair(g, {20.5f, 30.5f, 0.5f}, {40.5f, 30.5f, 0.5f}, 0.6f);
+    RenderOptions opt;
+    opt.samples_per_pixel = 16;
+    const RenderResult r = render(photo, depth, g, one_light({0, -1, 1}), opt);
+    for (int x = 22; x <= 38; ++x) CHECK(r.fur.at(x, 30, 3) > 0.5f);  // row 30 holds the hair
+    for (int x = 0; x < w; ++x) CHECK(r.fur.at(x, 34, 3) == 0.0f);      // four rows away: nothing
+    CHECK(r.fur.at(10, 30, 3) == 0.0f);
+    CHECK(r.fur.at(50, 30, 3) == 0.0f);
+    // Its coverage: width 1.2 px over 20 px, spread by the tent filter but conserved.
+    double cov = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) cov += r.fur.at(x, y, 3);
+    CHECK(cov == Approx(1.2 * 20.0).epsilon(0.12));
+}
+
+TEST_CASE("Pixels with no fur and no fur shadow equal the photo exactly", "[render]") {
+    const int w = 80, h = 60;
+    Image photo = textured_photo(w, h), depth(w, h, 1, 2.0f);
+    Groom g;
+    for (int i = 0; i < 30; ++i) add_hair(g, {30.5f + i * 0.3f, 20.5f, 2.0f}, {32.5f + i * 0.3f, 30.5f, 6.0f}, 0.4f);
+    const RenderResult r = render(photo, depth, g, one_light({-1, -1, 1}), RenderOptions{});
+    std::size_t unchanged = 0, furred = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            if (r.fur.at(x, y, 3) == 0.0f && r.shadow.at(x, y) == 1.0f) {
+                for (int c = 0; c < 4; ++c) REQUIRE(r.composite.at(x, y, c) == photo.at(x, y, c));
+                ++unchanged;
+            } else {
+                ++furred;
+            }
+        }
+    CHECK(unchanged > std::size_t(w * h * 3 / 4));
+    CHECK(furred > 20);
+}
+
+TEST_CASE("Thin hair neither vanishes nor aliases: coverage follows its true width", "[render]") {
+    const int w = 64, h = 32;
+    Image photo = textured_photo(w, h), depth(w, h, 1, 0.0f);
+    for (float width : {0.1f, 0.25f, 1.0f}) {
+        Groom g;
+        add_hair(g, {10.3f, 16.37f, 0.5f}, {54.3f, 16.61f, 0.5f}, 0.5f * width);  // not pixel aligned
+        RenderOptions opt;
+        opt.samples_per_pixel = 16;
+        const RenderResult r = render(photo, depth, g, one_light({0, 0, 1}), opt);
+        double cov = 0;
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) cov += r.fur.at(x, y, 3);
+        CAPTURE(width, cov);
+        CHECK(cov == Approx(width * 44.0).epsilon(0.15));
+    }
+}
+
+TEST_CASE("Fur casts its shadow on the photo away from the light", "[render]") {
+    const int w = 96, h = 96;
+    Image photo = textured_photo(w, h), depth(w, h, 1, 0.0f);
+    Groom g;
+    // A dense patch of hairs standing up 12 px in the middle.
+    for (int j = 0; j < 24; ++j)
+        for (int i = 0; i < 24; ++i) {
+            const float x = 36.5f + float(i), y = 36.5f + float(j);
+            add_hair(g, {x, y, 0.0f}, {x + 0.2f, y + 0.1f, 12.0f}, 0.5f);
+        }
+    // Light from the upper left, low: the shadow falls to the lower right.
+    const RenderResult r = render(photo, depth, g, one_light({-1, -1, 0.6f}), RenderOptions{});
+    CHECK(r.shadow.at(70, 70) < 0.5f);   // in the shadow, beside the patch
+    CHECK(r.shadow.at(30, 30) == 1.0f);  // on the lit side
+    CHECK(r.shadow.at(5, 90) == 1.0f);   // far away
+    CHECK(r.composite.at(70, 70, 0) < photo.at(70, 70, 0));
+}
+
+TEST_CASE("The render is identical for 1 and N threads", "[render][determinism]") {
+    const int w = 70, h = 50;
+    Image photo = textured_photo(w, h), depth(w, h, 1, 1.0f);
+    Groom g;
+    for (int i = 0; i < 200; ++i) {
+        const float x = 10.5f + float(i % 20) * 2.5f, y = 10.5f + float(i / 20) * 3.0f;
+        add_hair(g, {x, y, 1.0f}, {x + 4.0f, y + 3.0f, 5.0f}, 0.3f + 0.002f * float(i));
+    }
+    LightRig rig = one_light({-1, -1, 1});
+    rig.lights.push_back({normalize(P3{1, 0, 1}), {0.5f, 0.4f, 0.3f}});
+    RenderResult a, b;
+    {
+        ThreadLimit one(1);
+        a = render(photo, depth, g, rig, RenderOptions{});
+    }
+    {
+        ThreadLimit two(2);
+        b = render(photo, depth, g, rig, RenderOptions{});
+    }
+    CHECK(a.composite == b.composite);
+    CHECK(a.fur == b.fur);
+    CHECK(a.shadow == b.shadow);
+}
+
+TEST_CASE("Rendering reports progress and stops when cancelled", "[render]") {
+    Image photo = textured_photo(64, 64), depth(64, 64, 1, 0.0f);
+    Groom g;
+    add_hair(g, {10.5f, 10.5f, 0}, {50.5f, 50.5f, 3}, 0.5f);
+    TaskControl control;
+    float last = 0;
+    control.on_progress = [&](float f) { last = std::max(last, f); };
+    RenderOptions opt;
+    opt.control = &control;
+    render(photo, depth, g, one_light({0, 0, 1}), opt);
+    CHECK(last == 1.0f);
+    control.cancel();
+    CHECK_THROWS_AS(render(photo, depth, g, one_light({0, 0, 1}), opt), CancelledError);
+    Image wrong(10, 10, 1);
+    CHECK_THROWS_AS(render(photo, wrong, g, one_light({0, 0, 1}), RenderOptions{}), UsageError);
+}
