@@ -62,6 +62,9 @@ public:
         return values_.data() + std::size_t(y) * std::size_t(width_) * channels_;
     }
     float& at(int x, int y, int c = 0) noexcept { return row(y)[std::size_t(x) * channels_ + c]; }
+    // The channels of pixel (x, y).
+    float* pixel(int x, int y) noexcept { return row(y) + std::size_t(x) * channels_; }
+    const float* pixel(int x, int y) const noexcept { return row(y) + std::size_t(x) * channels_; }
     float at(int x, int y, int c = 0) const noexcept { return row(y)[std::size_t(x) * channels_ + c]; }
 
     bool same_size(const Image& o) const noexcept { return width_ == o.width_ && height_ == o.height_; }

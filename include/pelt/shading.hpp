@@ -23,7 +23,7 @@
 namespace pelt {
 
 // ---------------------------------------------------------------------------------------------
-// Kajiya and Kay 1989 ("Rendering fur with three dimensional textures", SIGGRAPH, section 4.3)
+// Kajiya and Kay 1989 ("Rendering fur with three dimensional textures", SIGGRAPH), its lighting model
 // with Banks 1994 ("Illumination in diverse codimensions", SIGGRAPH) self-shadowing.
 
 struct KajiyaKayParams {

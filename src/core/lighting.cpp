@@ -132,6 +132,14 @@ struct Cutter {
         return std::max(0.0, s2 * (pp - p * p / w)) + std::max(0.0, tt - t * t / w);
     }
 
+    // How much splitting g into a and b lowers the variance (x spread scaled at g's middle row).
+    double variance_gain(const Region& g, const Region& a, const Region& b) const {
+        const double mid = kPi * 0.5 * double(g.y0 + g.y1) / H;
+        const double s2 = std::sin(mid) * std::sin(mid);
+        return variance(g.x0, g.y0, g.x1, g.y1, s2) - variance(a.x0, a.y0, a.x1, a.y1, s2) -
+               variance(b.x0, b.y0, b.x1, b.y1, s2);
+    }
+
     // Splits g in two (g must be splittable).
     std::pair<Region, Region> split(const Region& g) const {
         const double total = energy(g);
@@ -432,36 +440,68 @@ LightRig median_cut(const Image& environment, int count, CutRule rule) {
     }
     const Cutter cut(W, H, rule, energy);
 
-    // Level by level: every splittable region is cut while the count allows; in the last, partial
-    // level the most energetic regions go first.
     std::vector<Region> regions{{0, 0, W, H}};
-    while (int(regions.size()) < count) {
-        std::vector<std::size_t> can;
-        for (std::size_t i = 0; i < regions.size(); ++i)
-            if (Cutter::splittable(regions[i])) can.push_back(i);
-        if (can.empty()) break;
-        const std::size_t need = std::size_t(count) - regions.size();
-        std::vector<bool> chosen(regions.size(), false);
-        if (need >= can.size()) {
-            for (std::size_t i : can) chosen[i] = true;
-        } else {
-            std::vector<double> en(regions.size());
-            for (std::size_t i : can) en[i] = cut.energy(regions[i]);
-            std::stable_sort(can.begin(), can.end(), [&](std::size_t a, std::size_t b) { return en[a] > en[b]; });
-            for (std::size_t k = 0; k < need; ++k) chosen[can[k]] = true;
-        }
-        std::vector<Region> next;
-        next.reserve(regions.size() * 2);
-        for (std::size_t i = 0; i < regions.size(); ++i) {
-            if (!chosen[i]) {
-                next.push_back(regions[i]);
-                continue;
+    if (rule == CutRule::Median) {
+        // Level by level: every splittable region is cut while the count allows; in the last,
+        // partial level the most energetic regions go first.
+        while (int(regions.size()) < count) {
+            std::vector<std::size_t> can;
+            for (std::size_t i = 0; i < regions.size(); ++i)
+                if (Cutter::splittable(regions[i])) can.push_back(i);
+            if (can.empty()) break;
+            const std::size_t need = std::size_t(count) - regions.size();
+            std::vector<bool> chosen(regions.size(), false);
+            if (need >= can.size()) {
+                for (std::size_t i : can) chosen[i] = true;
+            } else {
+                std::vector<double> en(regions.size());
+                for (std::size_t i : can) en[i] = cut.energy(regions[i]);
+                std::stable_sort(can.begin(), can.end(), [&](std::size_t a, std::size_t b) { return en[a] > en[b]; });
+                for (std::size_t k = 0; k < need; ++k) chosen[can[k]] = true;
             }
-            const auto [a, b] = cut.split(regions[i]);
-            next.push_back(a);
-            next.push_back(b);
+            std::vector<Region> next;
+            next.reserve(regions.size() * 2);
+            for (std::size_t i = 0; i < regions.size(); ++i) {
+                if (!chosen[i]) {
+                    next.push_back(regions[i]);
+                    continue;
+                }
+                const auto [a, b] = cut.split(regions[i]);
+                next.push_back(a);
+                next.push_back(b);
+            }
+            regions = std::move(next);
         }
-        regions = std::move(next);
+    } else {
+        // Greedy: always split the region whose best cut lowers the summed variance most (the
+        // first such region on ties), one cut at a time.
+        struct Candidate {
+            Region a, b;
+            double gain;
+            bool ok;
+        };
+        auto candidate = [&](const Region& g) {
+            Candidate c{g, g, 0.0, Cutter::splittable(g)};
+            if (c.ok) {
+                const auto [a, b] = cut.split(g);
+                c.a = a;
+                c.b = b;
+                c.gain = cut.variance_gain(g, a, b);
+            }
+            return c;
+        };
+        std::vector<Candidate> cand{candidate(regions.front())};
+        while (int(regions.size()) < count) {
+            std::size_t best = regions.size();
+            for (std::size_t i = 0; i < regions.size(); ++i)
+                if (cand[i].ok && (best == regions.size() || cand[i].gain > cand[best].gain)) best = i;
+            if (best == regions.size()) break;
+            const Region a = cand[best].a, b = cand[best].b;
+            regions[best] = a;
+            cand[best] = candidate(a);
+            regions.insert(regions.begin() + std::ptrdiff_t(best) + 1, b);
+            cand.insert(cand.begin() + std::ptrdiff_t(best) + 1, candidate(b));
+        }
     }
 
     // One light per region: colours summed directly (the regions partition the map, so the colours

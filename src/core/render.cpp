@@ -287,6 +287,72 @@ Rgb shade(ShadingModel model, P3 T, P3 L, P3 V, P3 N, float h, Rgb colour) {
     }
 }
 
+// The undercoat: a mostly diffuse surface in the local fur colour under the fur of the layers that
+// ask for one, so sparse fur still reads as fur. Each hair adds its projected area (width x length)
+// and its mean colour at its root's pixel; both are blurred (three box passes of radius 2 px, about
+// a Gaussian of 2 px); the undercoat covers the surface fully where hair covers a quarter of it
+// (coverage = 4 x blurred hair area per pixel, clamped to 1).
+struct Undercoat {
+    Image colour;    // RGB in 4 channels: linear colour, coverage in alpha
+    bool any = false;
+};
+
+void box_blur(Image& img, int r) {
+    const int W = img.width(), H = img.height(), C = img.channels();
+    Image tmp(W, H, C);
+    for (int pass = 0; pass < 2; ++pass) {
+        const Image& src = pass == 0 ? img : tmp;
+        Image& dst = pass == 0 ? tmp : img;
+        parallel_ranges(std::size_t(pass == 0 ? H : W), 16, [&](std::size_t b, std::size_t e, std::size_t) {
+            for (std::size_t line = b; line < e; ++line) {
+                const int n = pass == 0 ? W : H;
+                for (int i = 0; i < n; ++i)
+                    for (int c = 0; c < C; ++c) {
+                        float sum = 0;
+                        for (int k = std::max(0, i - r); k <= std::min(n - 1, i + r); ++k)
+                            sum += pass == 0 ? src.at(k, int(line), c) : src.at(int(line), k, c);
+                        (pass == 0 ? dst.at(i, int(line), c) : dst.at(int(line), i, c)) = sum / float(2 * r + 1);
+                    }
+            }
+        });
+    }
+}
+
+Undercoat make_undercoat(const Groom& g, int W, int H, const std::vector<std::uint8_t>& wanted) {
+    Undercoat u;
+    for (std::uint8_t w : wanted) u.any = u.any || w;
+    if (!u.any) return u;
+    u.colour = Image(W, H, 4, 0.0f);
+    for (std::size_t h = 0; h < g.size(); ++h) {
+        if (g.layer[h] >= wanted.size() || !wanted[g.layer[h]]) continue;
+        const HairPoint& root = g.points[g.first[h]];
+        const HairPoint& tip = g.points[g.first[h] + 3u * g.segments[h]];
+        const int x = int(std::floor(root.x)), y = int(std::floor(root.y));
+        if (x < 0 || y < 0 || x >= W || y >= H) continue;
+        const float projected = std::hypot(tip.x - root.x, tip.y - root.y);
+        const float area = (root.radius + tip.radius) * std::max(projected, 2.0f * root.radius);
+        const Rgb c = unpack(g.root_colour[h]) + unpack(g.tip_colour[h]);
+        float* p = &u.colour.at(x, y, 0);
+        p[0] += 0.5f * c.r * area;
+        p[1] += 0.5f * c.g * area;
+        p[2] += 0.5f * c.b * area;
+        p[3] += area;
+    }
+    for (int k = 0; k < 3; ++k) box_blur(u.colour, 2);
+    for (std::size_t i = 0; i < u.colour.pixel_count(); ++i) {
+        float* p = u.colour.data() + i * 4;
+        if (p[3] > 1e-6f) {
+            p[0] /= p[3];
+            p[1] /= p[3];
+            p[2] /= p[3];
+        } else {
+            p[0] = p[1] = p[2] = p[3] = 0.0f;  // exactly nothing where no fur is near
+        }
+        p[3] = std::min(1.0f, 4.0f * p[3]);
+    }
+    return u;
+}
+
 }  // namespace
 
 RenderResult render(const Image& photo, const Image& depth, const Groom& groom, const LightRig& rig, const RenderOptions& opt) {
@@ -303,8 +369,8 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     res.shadow = Image(W, H, 1, 1.0f);
     res.composite = Image(W, H, 4, 0.0f);
 
-    // Lights: their share of the total, for picking one per shadow ray.
     const std::vector<Light>& lights = rig.lights;
+    const Undercoat under = make_undercoat(groom, W, H, opt.layer_undercoat);
     const int spp = opt.samples_per_pixel;
     const int strata = std::max(1, int(std::floor(std::sqrt(double(spp)))));
     const int tiles_x = (W + kTile - 1) / kTile, tiles_y = (H + kTile - 1) / kTile;
@@ -439,9 +505,21 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                 f[3] = float(1.0 - trans_sum / spp);
                 const float visible = float(visible_sum / spp);  // exactly 1 with no fur and no shadow
                 res.shadow.at(x, y) = trans_sum > 0 ? float(visible_sum / trans_sum) : 1.0f;
-                const float* p = photo.row(y) + std::size_t(x) * 4;
+                const float* p = photo.pixel(x, y);
                 float* o = &res.composite.at(x, y, 0);
-                for (int ch = 0; ch < 3; ++ch) o[ch] = f[ch] + p[ch] * visible;
+                float base[3] = {p[0], p[1], p[2]};
+                if (under.any) {
+                    // The undercoat, lit diffusely (unshadowed here: the fur's shadow is `visible`).
+                    const float* uc = under.colour.pixel(x, y);
+                    if (uc[3] > 0.0f) {
+                        const P3 n = surface.vertex_normal(x, y);
+                        Rgb e = rig.ambient;
+                        for (const Light& l : lights) e = e + l.colour * (std::max(0.0f, dot(n, l.direction)) * 0.318309886f);
+                        const float lit[3] = {uc[0] * e.r, uc[1] * e.g, uc[2] * e.b};
+                        for (int ch = 0; ch < 3; ++ch) base[ch] += (lit[ch] * p[3] - base[ch]) * uc[3];
+                    }
+                }
+                for (int ch = 0; ch < 3; ++ch) o[ch] = f[ch] + base[ch] * visible;
                 o[3] = f[3] + p[3] * float(trans_sum / spp);
             }
         }

@@ -88,7 +88,7 @@ double logistic(double x, double s) {
 }
 double logistic_cdf(double x, double s) { return 1.0 / (1.0 + std::exp(-x / s)); }
 
-// Exit azimuth of path p (Marschner 2003 section 4.2; Chiang 2016): Phi = 2 p gamma_t - 2 gamma_o + p pi.
+// Exit azimuth of path p (Marschner 2003's azimuthal geometry, as Chiang 2016 uses it): Phi = 2 p gamma_t - 2 gamma_o + p pi.
 double exit_azimuth(int p, double gamma_o, double gamma_t) {
     return 2.0 * p * gamma_t - 2.0 * gamma_o + p * kPi;
 }
@@ -172,7 +172,7 @@ Rgb chiang_sigma_a_from_pigment(float eumelanin, float pheomelanin) {
 
 namespace {
 
-// Fresnel with Bravais' effective indices (Marschner 2003 section 3.2 / 4.2): the perpendicular
+// Fresnel with Bravais' effective indices (Marschner 2003, the reduction to the normal plane): the perpendicular
 // polarisation sees eta_perp (eta'), the parallel one eta_par (eta''); gamma is the angle of
 // incidence in the normal plane.
 double fresnel_bravais(double eta_perp, double eta_par, double gamma) {
@@ -213,7 +213,7 @@ MarschnerLobes marschner_lobes(P3 T, P3 L, P3 V, float h_in, Rgb colour, const M
     L = unit_or(L, {0, 0, 1});
     V = unit_or(V, {0, 0, 1});
     const P3 wi = fr.to_local(L), wo = fr.to_local(V);
-    // Marschner 2003 section 2 (notation): longitudinal angles from the normal plane, positive
+    // Marschner 2003's notation: longitudinal angles from the normal plane, positive
     // toward the tip; half and difference angles theta_h = (theta_i + theta_o) / 2,
     // theta_d = (theta_o - theta_i) / 2; relative azimuth phi = phi_i - phi_o.
     const double sin_i = clampd(wi.x, -1.0, 1.0), sin_o = clampd(wo.x, -1.0, 1.0);
@@ -223,8 +223,8 @@ MarschnerLobes marschner_lobes(P3 T, P3 L, P3 V, float h_in, Rgb colour, const M
     const double phi = std::atan2(double(wi.z), double(wi.y)) - std::atan2(double(wo.z), double(wo.y));
     const double cos_d = std::max(std::cos(th_d), kMinCosThetaD), sin_d = std::sin(th_d);
 
-    // Bravais indices for the projection into the normal plane (section 3.2, evaluated at theta_d
-    // as in section 4.2): eta' = sqrt(eta^2 - sin^2) / cos, eta'' = eta^2 cos / sqrt(eta^2 - sin^2).
+    // Bravais indices for the projection into the normal plane (Marschner 2003, evaluated at
+    // theta_d as its model does): eta' = sqrt(eta^2 - sin^2) / cos, eta'' = eta^2 cos / sqrt(eta^2 - sin^2).
     const double eta = std::max(1.0001, double(p.eta));
     const double root = std::sqrt(eta * eta - sin_d * sin_d);
     const double eta1 = root / cos_d, eta2 = eta * eta * cos_d / root;
@@ -235,13 +235,13 @@ MarschnerLobes marschner_lobes(P3 T, P3 L, P3 V, float h_in, Rgb colour, const M
     const double f_in = fresnel_bravais(eta1, eta2, gamma_i);
     const double f_inner = fresnel_bravais(1.0 / eta1, 1.0 / eta2, gamma_t);
     // Absorption along the chord 2 cos(gamma_t), lengthened by 1 / cos(theta_t) for the inclined
-    // path (Marschner 2003 section 4.2: sigma_a' = sigma_a / cos(theta_t)). sigma_a per unit radius.
+    // path (Marschner 2003: sigma_a' = sigma_a / cos(theta_t)). sigma_a per unit radius.
     const double cos_t = safe_sqrt(1.0 - sq(sin_d / eta));
     const double path = 2.0 * std::cos(gamma_t) / std::max(cos_t, 1e-6);
     const Rgb sa = chiang_sigma_a_from_colour(colour, p.colour_beta_n);
     const double tr[3] = {std::exp(-sa.r * path), std::exp(-sa.g * path), std::exp(-sa.b * path)};
 
-    // Longitudinal lobes (section 4.1, reference.md section 3): unit-area Gaussians in theta_h
+    // Longitudinal lobes M_p (Marschner 2003, reference.md section 3): unit-area Gaussians in theta_h
     // with alpha_TT = -alpha_R / 2, alpha_TRT = -3 alpha_R / 2, beta_TT = beta_R / 2,
     // beta_TRT = 2 beta_R.
     const double a_r = double(p.alpha_r_deg) * kDeg;
@@ -250,7 +250,7 @@ MarschnerLobes marschner_lobes(P3 T, P3 L, P3 V, float h_in, Rgb colour, const M
     const double m_tt = gaussian(th_h + 0.5 * a_r, 0.5 * b_r);
     const double m_trt = gaussian(th_h + 1.5 * a_r, 2.0 * b_r);
 
-    // Azimuthal terms (section 4.2): attenuation A(p, h) = Fresnel and absorption of the path,
+    // Azimuthal terms N_p: attenuation A(p, h) = Fresnel and absorption of the path,
     // spread about the path's exit azimuth Phi(p, h) by azimuthal_width (in place of the far-field
     // integral over h, which the renderer's samples across the ribbon perform).
     const double w = clampd(p.azimuthal_width_deg, 0.5, 90.0) * kDeg;
@@ -258,7 +258,7 @@ MarschnerLobes marschner_lobes(P3 T, P3 L, P3 V, float h_in, Rgb colour, const M
     const double n_tt = wrapped_gaussian(phi - exit_azimuth(1, gamma_i, gamma_t), w);
     const double n_trt = wrapped_gaussian(phi - exit_azimuth(2, gamma_i, gamma_t), w);
 
-    // S = sum_p M_p N_p / cos^2(theta_d) (section 4, the model's main equation), times cos(theta_i).
+    // S = sum_p M_p N_p / cos^2(theta_d) (the model's scattering function), times cos(theta_i).
     const double k = cos_i / (cos_d * cos_d);
     const double r = k * m_r * n_r * f_in * std::max(0.0f, p.r);
     const double tt0 = k * m_tt * n_tt * sq(1.0 - f_in) * std::max(0.0f, p.tt);
@@ -339,7 +339,7 @@ ChiangHair::Geometry ChiangHair::geometry(P3 wo) const {
     g.sin_o = clampd(wo.x, -1.0, 1.0);
     g.cos_o = safe_sqrt(1.0 - g.sin_o * g.sin_o);
     g.phi_o = std::atan2(double(wo.z), double(wo.y));
-    // Refraction into the fibre (Chiang 2016 section 4, after Marschner 2003 section 3.2):
+    // Refraction into the fibre (Chiang 2016, after Marschner 2003):
     // longitudinal sin(theta_t) = sin(theta_o) / eta; azimuthal via Bravais' index
     // eta' = sqrt(eta^2 - sin^2(theta_o)) / cos(theta_o): sin(gamma_t) = h / eta'.
     const double sin_t = g.sin_o / eta_, cos_t = safe_sqrt(1.0 - sin_t * sin_t);
@@ -347,7 +347,7 @@ ChiangHair::Geometry ChiangHair::geometry(P3 wo) const {
     const double sin_gt = h_ / eta1;
     const double cos_gt = safe_sqrt(1.0 - sin_gt * sin_gt);
     g.gamma_t = safe_asin(sin_gt);
-    // Attenuation (Chiang 2016 section 4, A_p of Marschner 2003 with d'Eon 2011's residual):
+    // Attenuation (Chiang 2016, A_p of Marschner 2003 with d'Eon 2011's residual):
     // fresnel f at cos(theta_o) cos(gamma_o); transmittance of one pass T = exp(-sigma_a 2
     // cos(gamma_t) / cos(theta_t)); A_0 = f, A_1 = (1 - f)^2 T, A_2 = A_1 T f and the residual
     // A_3 = A_2 f T / (1 - T f), the geometric sum of all higher orders, so the A_p sum to 1 when
@@ -384,7 +384,7 @@ void ChiangHair::eval(const Geometry& g, P3 wi, double* f_cos, double* pdf) cons
     const double sin_i = clampd(wi.x, -1.0, 1.0);
     const double cos_i = safe_sqrt(1.0 - sin_i * sin_i);
     const double phi = std::atan2(double(wi.z), double(wi.y)) - g.phi_o;
-    // Chiang 2016 section 4: f |cos theta_i| = sum_p M_p(theta_i, theta_o') A_p N_p(phi), the
+    // Chiang 2016's scattering function: f |cos theta_i| = sum_p M_p(theta_i, theta_o') A_p N_p(phi), the
     // residual's azimuth uniform; the pdf is the same sum with A_p replaced by the lobe pdf.
     const double trim = 1.0 / cdf_span_;
     double mn[4];
@@ -438,7 +438,7 @@ ChiangHair::Sample ChiangHair::sample(P3 wo, float u0, float u1, float u2, float
         u -= g.lobe_pdf[p];
         ++p;
     }
-    // Sample d'Eon's lobe exactly (d'Eon 2011 section 4; Chiang 2016 section 5): it is the
+    // Sample d'Eon's lobe exactly (as pbrt-v4 does for Chiang 2016): it is the
     // latitude marginal of a von Mises-Fisher lobe of concentration 1/v about theta = -theta_o'.
     // Draw the vMF's cosine to its axis, cos = 1 + v ln(u1 + (1 - u1) e^(-2/v)), and a uniform
     // angle about the axis, then read off the latitude.

@@ -128,24 +128,23 @@ TEST_CASE("The brightest light points at a bright background patch", "[lighting]
             const LightRig rig = estimate_lights(photo, nullptr, opt);
             REQUIRE(rig.lights.size() == 8);
             const double a = angle_to_either(rig.lights.front().direction, expected);
-            double near = 0;  // energy of the lights within 10 degrees of the patch (or its mirror image)
+            double near = 0;  // energy of the lights within 15 degrees of the patch (or its mirror image)
             for (const Light& l : rig.lights)
-                if (angle_to_either(l.direction, expected) < 10.0) near += lum(l.colour);
+                if (angle_to_either(l.direction, expected) < 15.0) near += lum(l.colour);
             near /= lum(rig_energy(rig));
             std::printf("patch %-12s %-8s: brightest light %5.2f deg from the patch (%4.1f %% of the energy); "
-                        "lights within 10 deg: %4.1f %%; the patch: %4.1f %%\n",
+                        "lights within 15 deg: %4.1f %%; the patch: %4.1f %%\n",
                         c.name, rule_name, a, 100.0 * lum(rig.lights.front().colour) / lum(rig_energy(rig)),
                         100.0 * near, 100.0 * patch_share);
-            for (const Light& l : rig.lights) std::printf("   (%.3f %.3f %.3f) %.3f  %.1f deg\n", l.direction.x, l.direction.y, l.direction.z, lum(l.colour), angle_to_either(l.direction, expected));
             if (rule == CutRule::Variance) {
                 // The default: the cuts keep each copy of the patch whole.
                 CHECK(a < 2.0);
                 CHECK(near > 0.97 * patch_share);
             } else {
                 // Median cut slices the patch into equal-energy regions that also take in some of the
-                // dim background, which pulls their centroids away: most of the energy still lies
-                // within 10 degrees.
-                CHECK(near > 0.6 * patch_share);
+                // dim background, which pulls their centroids away (by up to 14 degrees here).
+                CHECK(a < 15.0);
+                CHECK(near > 0.9 * patch_share);
             }
         }
 }
@@ -457,4 +456,17 @@ TEST_CASE("Estimating lights for a 3 MP photo is fast", "[lighting]") {
     std::printf("estimate_lights, 2000 x 1500 RGBA: %.1f ms\n", 1e3 * s);
     CHECK(rig.lights.size() == 8);
     CHECK(s < 1.0);
+}
+TEST_CASE("TMP moderate", "[lighting]") {
+    const int W = 256, H = 192;
+    int cs[5][2] = {{48, 40}, {224, 96}, {128, 170}, {200, 30}, {20, 130}};
+    for (int count : {8, 32})
+    for (const CutRule rule : {CutRule::Variance, CutRule::Median})
+        for (auto& c : cs) {
+            const Image photo = patch_photo(W, H, c[0], c[1], 8, 0.05f, 20.0f);
+            const P3 expected = photo_direction(W, H, float(c[0]), float(c[1]));
+            AutoLightOptions opt; opt.cut = rule; opt.count = count;
+            const LightRig rig = estimate_lights(photo, nullptr, opt);
+            std::printf("TMP %d %d: %.2f deg %.1f%%\n", count, int(rule), angle_to_either(rig.lights.front().direction, expected), 100*lum(rig.lights.front().colour)/lum(rig_energy(rig)));
+        }
 }

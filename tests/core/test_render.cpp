@@ -164,3 +164,26 @@ TEST_CASE("Rendering reports progress and stops when cancelled", "[render]") {
     Image wrong(10, 10, 1);
     CHECK_THROWS_AS(render(photo, wrong, g, one_light({0, 0, 1}), RenderOptions{}), UsageError);
 }
+
+TEST_CASE("The undercoat fills sparse fur with its colour and leaves the rest of the photo", "[render]") {
+    const int w = 80, h = 60;
+    Image photo = textured_photo(w, h), depth(w, h, 1, 0.0f);
+    Groom g;
+    for (int j = 0; j < 6; ++j)
+        for (int i = 0; i < 6; ++i) {
+            const float x = 30.5f + 4.0f * float(i), y = 20.5f + 4.0f * float(j);
+            add_hair(g, {x, y, 0.0f}, {x + 3.0f, y + 2.0f, 1.0f}, 0.3f, {0.05f, 0.5f, 0.05f});  // green fur
+        }
+    RenderOptions opt;
+    LightRig rig = one_light({0, 0, 1});
+    rig.lights[0].colour = {3.14159f, 3.14159f, 3.14159f};  // a white diffuse surface facing it: radiance 1
+    const RenderResult bare = render(photo, depth, g, rig, opt);
+    opt.layer_undercoat = {1};
+    const RenderResult under = render(photo, depth, g, rig, opt);
+    // Between hairs the undercoat turns the photo toward the fur's colour (more green than red).
+    const float* a = bare.composite.pixel(42, 30);
+    const float* b = under.composite.pixel(42, 30);
+    CHECK(b[1] - b[0] > a[1] - a[0] + 0.05f);
+    // Far from the fur nothing changes.
+    for (int c = 0; c < 4; ++c) CHECK(under.composite.at(5, 55, c) == photo.at(5, 55, c));
+}
