@@ -111,17 +111,18 @@ enum class CutRule {
     // Debevec 2005: split each region across its longest side (its width measured on the sphere,
     // times sin theta at its middle row) where its summed luminance x solid angle halves.
     Median,
-    // Split each region at the cut (either axis, any position) that minimises the summed
-    // luminance-weighted angular variance of the two halves: keeps a compact bright source whole.
+    // Cut at the position (either axis) that minimises the summed luminance-weighted angular
+    // variance of the two halves, always cutting next the region whose cut lowers the variance most:
+    // keeps a compact bright source whole, so its light sits on it.
     Variance,
 };
 
 // Cuts a lat-long environment map (1, 3 or 4 channels; any size, rows covering theta 0..pi, columns
 // phi -pi..pi) into `count` lights (1..4096; throws UsageError otherwise) and no ambient.
-// Regions are split level by level, every region at each level, so a power of two gives Debevec's
-// 2^k equal-energy regions; any other count splits the most energetic regions (luminance) of the
-// last level first. A region of a single pixel is not split, so a map with fewer splittable regions
-// gives fewer lights. Each region becomes one light at its luminance-weighted centroid direction
+// Median: regions are split level by level, every region at each level, so a power of two gives
+// Debevec's 2^k equal-energy regions; any other count splits the most energetic regions (luminance)
+// of the last level first. Variance: one cut at a time, greedily (any count). A region of a single
+// pixel is not split, so a map with fewer splittable regions gives fewer lights. Each region becomes one light at its luminance-weighted centroid direction
 // (the normalised luminance x solid angle weighted mean of its pixels' directions; the lat-long
 // centroid where that mean nearly cancels, the region's middle where it is black) with colour = the
 // region's sum of radiance x solid angle, so the colours sum to environment_integral exactly (up to

@@ -208,11 +208,16 @@ RayScene::RayScene(const Image& depth, const Groom& g, const RenderOptions& opt)
 // segment hit with its opacity and lets the ray go on; transmittance is their product, taken in a
 // fixed order (by segment) so it does not depend on traversal order. Opaque geometry (the surface)
 // stops the ray.
+// Once the hits seen so far let less than kDark through, the whole set does too: the ray stops and
+// the transmittance is 0, whatever the traversal order (so the result stays deterministic).
+constexpr float kDark = 0.01f;
+
 struct ShadowContext {
     RTCIntersectContext ctx;  // first: Embree hands this pointer back to the filter
     const RayScene* scene;
     static constexpr int kMax = 48;
     int count;
+    float product;  // running, only to decide when to stop
     unsigned seg[kMax];
     float alpha[kMax];
 };
@@ -230,8 +235,56 @@ void shadow_filter(const RTCFilterFunctionNArguments* args) {
     if (sc->count == ShadowContext::kMax) return;  // too many layers: treat as opaque (accept)
     sc->seg[sc->count] = seg;
     sc->alpha[sc->count] = sc->scene->opacity_at(seg, RTCHitN_u(args->hit, args->N, 0));
+    sc->product *= 1.0f - sc->alpha[sc->count];
     ++sc->count;
+    if (sc->product < kDark) return;  // dark enough: accept the hit, the ray is occluded
     args->valid[0] = 0;  // keep going
+}
+
+// Primary rays gather the nearest hair hits of one traversal (instead of tracing again after each
+// semi-transparent hit): the filter keeps the K nearest distinct segments sorted by distance and
+// lets the traversal go on.
+struct GatherContext {
+    RTCIntersectContext ctx;  // first, as for ShadowContext
+    static constexpr int K = 12;
+    int n;
+    float t[K], u[K], v[K];
+    unsigned seg[K];
+};
+
+void gather_filter(const RTCFilterFunctionNArguments* args) {
+    if (!args->valid[0]) return;
+    auto* g = reinterpret_cast<GatherContext*>(args->context);
+    const float t = RTCRayN_tfar(args->ray, args->N, 0);
+    const unsigned seg = RTCHitN_primID(args->hit, args->N, 0);
+    args->valid[0] = 0;
+    for (int i = 0; i < g->n; ++i)
+        if (g->seg[i] == seg) {
+            if (t >= g->t[i]) return;  // the same ribbon again, farther: ignore
+            for (int j = i; j + 1 < g->n; ++j) {  // nearer: remove the old entry, insert below
+                g->t[j] = g->t[j + 1];
+                g->u[j] = g->u[j + 1];
+                g->v[j] = g->v[j + 1];
+                g->seg[j] = g->seg[j + 1];
+            }
+            --g->n;
+            break;
+        }
+    if (g->n == GatherContext::K && t >= g->t[GatherContext::K - 1]) return;
+    int at = g->n < GatherContext::K ? g->n : GatherContext::K - 1;
+    if (g->n < GatherContext::K) ++g->n;
+    // Ties by segment, so the order never depends on the traversal.
+    while (at > 0 && (g->t[at - 1] > t || (g->t[at - 1] == t && g->seg[at - 1] > seg))) {
+        g->t[at] = g->t[at - 1];
+        g->u[at] = g->u[at - 1];
+        g->v[at] = g->v[at - 1];
+        g->seg[at] = g->seg[at - 1];
+        --at;
+    }
+    g->t[at] = t;
+    g->u[at] = RTCHitN_u(args->hit, args->N, 0);
+    g->v[at] = RTCHitN_v(args->hit, args->N, 0);
+    g->seg[at] = seg;
 }
 
 // Transmittance from `o` toward direction `d` through the geometry in `mask`.
@@ -241,6 +294,7 @@ float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear) 
     sc.ctx.filter = shadow_filter;
     sc.scene = &rs;
     sc.count = 0;
+    sc.product = 1.0f;
     RTCRay ray;
     ray.org_x = o.x;
     ray.org_y = o.y;
@@ -264,7 +318,7 @@ float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear) 
         }
     float t = 1.0f;
     for (int i = 0; i < sc.count; ++i) t *= 1.0f - sc.alpha[i];
-    return t;
+    return t < kDark ? 0.0f : t;
 }
 
 // Reflected radiance toward V per unit of the light's colour (irradiance, pelt/lighting.hpp).
@@ -410,7 +464,13 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     Rgb c{0, 0, 0};
                     float trans = 1.0f;
                     float tnear = 0.0f;
-                    for (int layer = 0; layer < opt.max_layers && trans > 0.002f; ++layer) {
+                    int layers = 0;
+                    bool more = true;
+                    while (more && layers < opt.max_layers && trans > 0.002f) {
+                        GatherContext gc;
+                        rtcInitIntersectContext(&gc.ctx);
+                        gc.ctx.filter = gather_filter;
+                        gc.n = 0;
                         RTCRayHit rh;
                         rh.ray.org_x = px;
                         rh.ray.org_y = py;
@@ -426,15 +486,15 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                         rh.ray.flags = 0;
                         rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
                         rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-                        RTCIntersectContext ctx;
-                        rtcInitIntersectContext(&ctx);
-                        rtcIntersect1(rs.scene(), &ctx, &rh);
+                        rtcIntersect1(rs.scene(), &gc.ctx, &rh);
                         ++nprimary;
-                        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) break;
-                        const unsigned seg = rh.hit.primID;
+                        more = gc.n == GatherContext::K;  // there may be more beyond the last kept
+                        if (gc.n == 0) break;
+                        tnear = gc.t[gc.n - 1] + 1e-3f;
+                      for (int gi = 0; gi < gc.n && layers < opt.max_layers && trans > 0.002f; ++gi, ++layers) {
+                        const unsigned seg = gc.seg[gi];
                         const std::uint32_t h = rs.seg_hair[seg];
-                        const float u = rh.hit.u, v = rh.hit.v;
-                        tnear = rh.ray.tfar + 1e-3f;
+                        const float u = gc.u[gi], v = gc.v[gi];
                         const float alpha = rs.opacity_at(seg, u);
                         // Tangent from the segment's control points.
                         Cubic cu;
@@ -463,17 +523,24 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                                 if (!opt.shadows) {
                                     for (const Rgb& k : contrib) radiance = radiance + k;
                                 } else {
-                                    float pick = rng.uniform() * total;
-                                    std::size_t l = 0;
-                                    while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
-                                    const float tr = transmittance(rs, P, lights[l].direction, kHairMask | kSurfaceMask, 0.3f);
-                                    ++nshadow;
-                                    radiance = radiance + contrib[l] * (tr * total / lw[l]);
+                                    // Layers that add little (faint, transparent tips far down the
+                                    // stack) cast their shadow ray only sometimes, weighted by 1 / p:
+                                    // unbiased, and the rays go where they matter.
+                                    const float p_ray = std::min(1.0f, 4.0f * trans * alpha);
+                                    if (rng.uniform() < p_ray) {
+                                        float pick = rng.uniform() * total;
+                                        std::size_t l = 0;
+                                        while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
+                                        const float tr = transmittance(rs, P, lights[l].direction, kHairMask | kSurfaceMask, 0.3f);
+                                        ++nshadow;
+                                        radiance = radiance + contrib[l] * (tr * total / (lw[l] * p_ray));
+                                    }
                                 }
                             }
                         }
                         c = c + radiance * (trans * alpha);
                         trans *= 1.0f - alpha;
+                      }
                     }
                     // The photo under the fur, darkened by the fur's shadow.
                     float shadow = 1.0f;

@@ -306,7 +306,7 @@ ChiangHair::ChiangHair(const ChiangParams& p, float h) {
     s_ = std::sqrt(kPi / 8.0) * (0.265 * bn + 1.194 * bn * bn + 5.372 * std::pow(bn, 22));
     cdf_lo_ = logistic_cdf(-kPi, s_);
     cdf_span_ = logistic_cdf(kPi, s_) - cdf_lo_;
-    // Cuticle tilt (Chiang 2016 section 4.1 after Marschner 2003): theta_o is rotated per lobe so
+    // Cuticle tilt (Chiang 2016, after Marschner 2003): theta_o is rotated per lobe so
     // that the lobe's peak, at theta_i = -theta_o', moves by -2 alpha (R, toward the root), +alpha
     // (TT) and +4 alpha (TRT): theta_o' = theta_o + 2 alpha, theta_o - alpha, theta_o - 4 alpha.
     // (pbrt-v4 rotates by the opposite angles in a frame whose x is the curve's dp/du; with x from

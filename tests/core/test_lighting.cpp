@@ -149,7 +149,31 @@ TEST_CASE("The brightest light points at a bright background patch", "[lighting]
         }
 }
 
-TEST_CASE("Median cut conserves the environment's energy", "[lighting]") {
+TEST_CASE("A fainter patch needs more lights to be found exactly", "[lighting]") {
+    // 8 x 8 pixels of 20 on 0.05: about a third of the energy. With 8 lights the region holding the
+    // patch also holds much dim background, whose weight pulls the light off the patch; 32 lights
+    // find it within a few degrees.
+    const int W = 256, H = 192;
+    const int cases[][2] = {{48, 40}, {224, 96}, {128, 170}, {200, 30}, {20, 130}};
+    for (const CutRule rule : {CutRule::Variance, CutRule::Median})
+        for (const int count : {8, 32}) {
+            double worst = 0;
+            for (const auto& c : cases) {
+                const Image photo = patch_photo(W, H, c[0], c[1], 8, 0.05f, 20.0f);
+                AutoLightOptions opt;
+                opt.cut = rule;
+                opt.count = count;
+                const LightRig rig = estimate_lights(photo, nullptr, opt);
+                worst = std::max(worst, angle_to_either(rig.lights.front().direction,
+                                                        photo_direction(W, H, float(c[0]), float(c[1]))));
+            }
+            std::printf("faint patch, %-8s %2d lights: brightest light at most %5.2f deg from the patch\n",
+                        rule == CutRule::Median ? "median" : "variance", count, worst);
+            if (count == 32) CHECK(worst < (rule == CutRule::Variance ? 2.0 : 5.0));
+        }
+}
+
+TEST_CASE("Median cut conserves the energy of the environment", "[lighting]") {
     // A uniform map integrates to 4 pi exactly.
     const Image one(64, 32, 3, 1.0f);
     const Rgb i1 = environment_integral(one);
@@ -202,7 +226,7 @@ TEST_CASE("Median cut of a map with a single pixel source still conserves energy
     }
 }
 
-TEST_CASE("The object's hole is filled from the background", "[lighting]") {
+TEST_CASE("The hole of the object is filled from the background", "[lighting]") {
     const int W = 256, H = 192;
     // Background 0.1, a central ellipse object 50 times brighter.
     const Image matte = ellipse_matte(W, H, 60, 50);
@@ -231,6 +255,20 @@ TEST_CASE("The object's hole is filled from the background", "[lighting]") {
     const LightRig unmasked = estimate_lights(photo, nullptr);
     CHECK(lum(unmasked.lights.front().colour) > 5.0 * lum(rig.lights.front().colour));
     CHECK(angle_to_either(unmasked.lights.front().direction, {0, 0, -1}) < 30.0);
+
+    // Alpha weighs the pixels: transparent ones are holes too, half-transparent ones count half
+    // (their colour is premultiplied).
+    Image rgba = test::solid(W, H, 0.3f, 0.3f, 0.3f);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const float a = x < W / 3 ? 0.0f : (y < H / 2 ? 0.5f : 1.0f);
+            for (int c = 0; c < 3; ++c) rgba.at(x, y, c) = a > 0 ? a * 0.3f : 9.0f;  // junk under alpha 0
+            rgba.at(x, y, 3) = a;
+        }
+    const Image env_a = background_environment(rgba, nullptr, {});
+    float dev = 0;
+    for (std::size_t i = 0; i < env_a.value_count(); ++i) dev = std::max(dev, std::abs(env_a.data()[i] - 0.3f));
+    CHECK(dev < 1e-5f);
 
     // background_from_mattes: outside every matte.
     const Image second = ellipse_matte(W, H, 10, 90);
@@ -456,17 +494,4 @@ TEST_CASE("Estimating lights for a 3 MP photo is fast", "[lighting]") {
     std::printf("estimate_lights, 2000 x 1500 RGBA: %.1f ms\n", 1e3 * s);
     CHECK(rig.lights.size() == 8);
     CHECK(s < 1.0);
-}
-TEST_CASE("TMP moderate", "[lighting]") {
-    const int W = 256, H = 192;
-    int cs[5][2] = {{48, 40}, {224, 96}, {128, 170}, {200, 30}, {20, 130}};
-    for (int count : {8, 32})
-    for (const CutRule rule : {CutRule::Variance, CutRule::Median})
-        for (auto& c : cs) {
-            const Image photo = patch_photo(W, H, c[0], c[1], 8, 0.05f, 20.0f);
-            const P3 expected = photo_direction(W, H, float(c[0]), float(c[1]));
-            AutoLightOptions opt; opt.cut = rule; opt.count = count;
-            const LightRig rig = estimate_lights(photo, nullptr, opt);
-            std::printf("TMP %d %d: %.2f deg %.1f%%\n", count, int(rule), angle_to_either(rig.lights.front().direction, expected), 100*lum(rig.lights.front().colour)/lum(rig_energy(rig)));
-        }
 }
