@@ -56,11 +56,12 @@ Rgb rig_energy(const LightRig& rig);
 // The photo's background as an environment map.
 
 struct EnvironmentOptions {
-    int width = 256;              // lat-long map of width x width / 2; a multiple of 4, at least 8
-    // How much of the front hemisphere the photo covers: its columns span `fov_x_deg` of longitude
-    // around the view direction, its rows `fov_y_deg` of polar angle around the horizon. 180 x 180
-    // (default): the photo is the whole hemisphere, left edge at -x, right edge at +x, top row
-    // straight up, bottom row straight down. Smaller angles leave a border that is filled.
+    int width = 256;              // lat-long map of width x width / 2; a multiple of 4 in 8..8192
+    // How much of the hemisphere the camera sees (behind the object) the photo covers: its columns
+    // span `fov_x_deg` of longitude around the view direction, its rows `fov_y_deg` of polar angle
+    // around the horizon. 180 x 180 (default): the photo is the whole hemisphere, left edge at -x,
+    // right edge at +x, top row straight up, bottom row straight down. Smaller angles leave a
+    // border that is filled.
     float fov_x_deg = 180.0f;     // (0, 180]
     float fov_y_deg = 180.0f;     // (0, 180]
 

@@ -295,6 +295,7 @@ P3 latlong_direction(float u, float v) {
 }
 
 P3 photo_direction(int photo_width, int photo_height, float x, float y, const EnvironmentOptions& options) {
+    options.validate();
     require(photo_width > 0 && photo_height > 0, "photo direction: the photo size must be positive");
     const double phi = (double(x) / photo_width - 0.5) * double(options.fov_x_deg) * kPi / 180.0;
     const double theta = 0.5 * kPi + (double(y) / photo_height - 0.5) * double(options.fov_y_deg) * kPi / 180.0;
@@ -328,10 +329,10 @@ Image background_environment(const Image& photo, const Image* background, const 
                                                   std::to_string(background->height()) + ", the photo " +
                                                   std::to_string(photo.width()) + "x" + std::to_string(photo.height()));
     }
-    const int W = options.width, H = W / 2, Wf = W / 2;  // the front (photo) half: Wf x H
+    const int W = options.width, H = W / 2, Wf = W / 2;  // the half the photo covers: Wf x H
     const int PW = photo.width(), PH = photo.height(), C = photo.channels();
 
-    // Photo column -> front-half column, photo row -> map row (box filter: each photo pixel lands
+    // Photo column -> photo-half column, photo row -> map row (box filter: each photo pixel lands
     // in the map pixel that holds its centre's direction).
     const double fx = double(options.fov_x_deg) * kPi / 180.0, fy = double(options.fov_y_deg) * kPi / 180.0;
     std::vector<int> colmap(static_cast<std::size_t>(PW)), rowmap(static_cast<std::size_t>(PH));
@@ -386,7 +387,7 @@ Image background_environment(const Image& photo, const Image* background, const 
 
     const std::vector<float> front = push_pull(Wf, H, std::move(sum), std::move(weight));
 
-    // The whole map: the front half in the middle, mirrored (z -> -z, phi -> +-pi - phi) at the sides.
+    // The whole map: the photo half in the middle, mirrored (z -> -z, phi -> +-pi - phi) at the sides.
     Image env(W, H, 3);
     const int q = W / 4;
     for (int y = 0; y < H; ++y) {

@@ -466,10 +466,14 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     float tnear = 0.0f;
                     int layers = 0;
                     bool more = true;
+                    bool first = true;
                     while (more && layers < opt.max_layers && trans > 0.002f) {
+                        // The first trace is a plain closest hit (no filter): when that hair is
+                        // opaque, as most are, nothing behind it matters. Otherwise, from there
+                        // on, gather the nearest hits.
                         GatherContext gc;
                         rtcInitIntersectContext(&gc.ctx);
-                        gc.ctx.filter = gather_filter;
+                        gc.ctx.filter = first ? nullptr : gather_filter;
                         gc.n = 0;
                         RTCRayHit rh;
                         rh.ray.org_x = px;
@@ -488,7 +492,19 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                         rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
                         rtcIntersect1(rs.scene(), &gc.ctx, &rh);
                         ++nprimary;
-                        more = gc.n == GatherContext::K;  // there may be more beyond the last kept
+                        if (first) {
+                            first = false;
+                            if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
+                                gc.n = 1;
+                                gc.t[0] = rh.ray.tfar;
+                                gc.u[0] = rh.hit.u;
+                                gc.v[0] = rh.hit.v;
+                                gc.seg[0] = rh.hit.primID;
+                            }
+                            more = gc.n == 1;
+                        } else {
+                            more = gc.n == GatherContext::K;  // there may be more beyond the last kept
+                        }
                         if (gc.n == 0) break;
                         tnear = gc.t[gc.n - 1] + 1e-3f;
                       for (int gi = 0; gi < gc.n && layers < opt.max_layers && trans > 0.002f; ++gi, ++layers) {
@@ -543,8 +559,12 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                       }
                     }
                     // The photo under the fur, darkened by the fur's shadow.
+                    // Seen through dense fur the photo matters little: its shadow ray is cast with
+                    // probability min(1, 4 trans) and weighted by 1 / p (unbiased).
                     float shadow = 1.0f;
-                    if (opt.shadows && opt.shadow_on_photo && trans > 0.0f && !lights.empty() && !groom.points.empty()) {
+                    const float p_photo = std::min(1.0f, 4.0f * trans);
+                    if (opt.shadows && opt.shadow_on_photo && trans > 0.0f && !lights.empty() && !groom.points.empty() &&
+                        (p_photo >= 1.0f || rng.uniform() < p_photo)) {
                         const int ix = std::clamp(int(px), 0, W - 1), iy = std::clamp(int(py), 0, H - 1);
                         const P3 n = surface.vertex_normal(ix, iy);
                         float total = 0;
@@ -558,6 +578,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                             while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
                             shadow = transmittance(rs, {px, py, ground + 0.01f}, lights[l].direction, kHairMask, 0.0f);
                             ++nshadow;
+                            if (p_photo < 1.0f) shadow = 1.0f + (shadow - 1.0f) / p_photo;  // E[shadow] unchanged
                         }
                     }
                     fur = fur + c;
