@@ -39,6 +39,9 @@ add_test(NAME "cli: groom end to end"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_groom.sh $<TARGET_FILE:pelt-cli>
                  ${PROJECT_SOURCE_DIR}/examples ${CMAKE_CURRENT_SOURCE_DIR}/data)
 
+add_test(NAME "cli: render end to end"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_render.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
+
 if(PELT_BUILD_APP)
   add_subdirectory(app)
 endif()

@@ -23,6 +23,10 @@ struct RenderOptions {
     bool shadows = true;          // hair onto hair and onto the surface under it
     bool shadow_on_photo = true;  // darken the photo under the fur by the fur's shadow
     int max_layers = 24;          // hair hits composited per sample before giving up
+    // How much of a hair's opacity blocks light in shadow rays. Below 1 a hair lets some light
+    // through, standing in for the light fur scatters on (multiple scattering, not traced): dense
+    // light fur stays bright inside instead of going black under its top layer.
+    float shadow_opacity = 0.5f;
     // One shading model per document layer (index = Groom::layer); missing entries use the first,
     // an empty list Kajiya-Kay.
     std::vector<ShadingModel> layer_models;

@@ -92,6 +92,7 @@ public:
     std::vector<float> opacity;
     std::vector<std::uint32_t> index;
     unsigned hair_geom = RTC_INVALID_GEOMETRY_ID, surface_geom = RTC_INVALID_GEOMETRY_ID;
+    float shadow_opacity = 1.0f;
 
     float opacity_at(unsigned seg, float u) const {
         const std::uint32_t v0 = index[seg];
@@ -234,7 +235,7 @@ void shadow_filter(const RTCFilterFunctionNArguments* args) {
         }
     if (sc->count == ShadowContext::kMax) return;  // too many layers: treat as opaque (accept)
     sc->seg[sc->count] = seg;
-    sc->alpha[sc->count] = sc->scene->opacity_at(seg, RTCHitN_u(args->hit, args->N, 0));
+    sc->alpha[sc->count] = sc->scene->shadow_opacity * sc->scene->opacity_at(seg, RTCHitN_u(args->hit, args->N, 0));
     sc->product *= 1.0f - sc->alpha[sc->count];
     ++sc->count;
     if (sc->product < kDark) return;  // dark enough: accept the hit, the ray is occluded
@@ -325,7 +326,7 @@ float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear) 
 // Marschner and Chiang are BSDFs (1/sr) with the cosine: they take the light's colour as it is,
 // times Banks' factor for the body's self-shadowing. Kajiya-Kay is empirical: its diffuse term
 // kd sin(T, L) plays the part of a Lambertian albedo x cosine, so it is divided by pi like a
-// Lambertian BRDF, which makes a kd = 1 hair under the photo's lights as bright as a white wall.
+// Lambertian BRDF, which makes a white kd = 1 hair across a light as bright as a white wall.
 Rgb shade(ShadingModel model, P3 T, P3 L, P3 V, P3 N, float h, Rgb colour) {
     constexpr float kInvPi = 0.318309886f;
     switch (model) {
@@ -337,7 +338,13 @@ Rgb shade(ShadingModel model, P3 T, P3 L, P3 V, P3 N, float h, Rgb colour) {
             return chiang_shade(T, L, V, h, p) * banks_factor(dot(N, L), 0.1f);
         }
         case ShadingModel::KajiyaKay:
-        default: return kajiya_kay(T, L, V, N, colour, KajiyaKayParams{}) * kInvPi;
+        default: {
+            // kd = 1: a hair lying across a light reflects like a Lambertian surface of its colour
+            // (no multiple scattering is traced, so a smaller kd only darkens fur further).
+            KajiyaKayParams kk;
+            kk.diffuse = 1.0f;
+            return kajiya_kay(T, L, V, N, colour, kk) * kInvPi;
+        }
     }
 }
 
@@ -416,6 +423,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     const auto t0 = std::chrono::steady_clock::now();
     const int W = photo.width(), H = photo.height();
     RayScene rs(depth, groom, opt);
+    rs.shadow_opacity = std::clamp(opt.shadow_opacity, 0.0f, 1.0f);
     const Surface surface(depth);
 
     RenderResult res;

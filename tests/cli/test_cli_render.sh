@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# pelt-cli render end to end: EXR layers, PNG, --json, Ctrl-C, and exit codes.
+# Usage: test_cli_render.sh PELT_CLI EXAMPLES_DIR
+set -u
+cli=$1; examples=$2
+source "$(dirname "$0")/lib.sh"
+
+cp "$examples/cat_chelsea.png" "$tmp/cat.png"
+cat > "$tmp/doc.json" <<'JSON'
+{
+  "format": "pelt-document", "version": "1.0", "photo": "cat.png",
+  "layers": [{"name": "Painted", "mode": "strokes", "strokes": [
+    {"tool": "grow", "radius": 14, "seed": 5, "points": [[100, 100, 1], [200, 120, 1]], "params": {"length": 10, "density": 0.5}}
+  ]}]
+}
+JSON
+expect_rc 0 "render to EXR and PNG" -- "$cli" render "$tmp/doc.json" -o "$tmp/r.exr" --png "$tmp/r.png" --spp 2 --json
+python3 - "$tmp/out" <<'PY' && ok || bad "render --json: $(cat "$tmp/out")"
+import json, sys
+j = json.load(open(sys.argv[1]))
+for k in ("width", "height", "spp", "hairs", "seconds", "rays", "rays_per_second", "peak_memory_bytes"):
+    assert k in j, k
+assert j["width"] == 451 and j["height"] == 300 and j["spp"] == 2 and j["hairs"] > 100 and j["rays"] > 0
+PY
+[ -s "$tmp/r.png" ] && ok || bad "no PNG"
+if command -v oiiotool >/dev/null; then
+  info=$(oiiotool --info -v "$tmp/r.exr")
+  for ch in R G B A fur.R fur.G fur.B fur.A depth.Z shadow.Y; do
+    echo "$info" | grep "channel list" | grep -qw -- "$ch" && ok || bad "EXR lacks channel $ch: $(echo "$info" | grep 'channel list')"
+  done
+fi
+# Same seed, same pixels whatever the thread count.
+"$cli" render "$tmp/doc.json" -o "$tmp/t1.exr" --spp 2 --threads 1 >/dev/null 2>&1
+if command -v oiiotool >/dev/null; then
+  oiiotool "$tmp/r.exr" "$tmp/t1.exr" --diff >/dev/null 2>&1 && ok || bad "render differs between 1 and all threads"
+fi
+# Ctrl-C stops the render and leaves nothing under the output name.
+"$cli" render "$tmp/doc.json" -o "$tmp/stopped.exr" --png "$tmp/stopped.png" --spp 4000 --progress >"$tmp/out" 2>"$tmp/err" &
+pid=$!
+sleep 1.5
+kill -INT "$pid"
+wait "$pid"; rc=$?
+[ "$rc" -eq 1 ] && ok || bad "interrupted render exited $rc, wanted 1"
+grep -q "cancelled; nothing written" "$tmp/err" && ok || bad "no cancel message: $(tail -c 300 "$tmp/err")"
+[ ! -e "$tmp/stopped.exr" ] && [ ! -e "$tmp/stopped.png" ] && ok || bad "an interrupted render left output"
+ls "$tmp" | grep -q "pelt-tmp" && bad "temporary files left behind" || ok
+# Errors.
+expect_rc 3 "missing document" -- "$cli" render "$tmp/none.json" -o "$tmp/x.exr"
+expect_rc 2 "output not EXR" -- "$cli" render "$tmp/doc.json" -o "$tmp/x.png"
+expect_rc 2 "unknown model" -- "$cli" render "$tmp/doc.json" -o "$tmp/x.exr" --model phong
+expect_rc 2 "bad spp" -- "$cli" render "$tmp/doc.json" -o "$tmp/x.exr" --spp 0
+expect_rc 0 "render help" -- "$cli" render --help
+for flag in --png --spp --model --lights --threads --seed --progress --json; do grep -q -- "$flag" "$tmp/out" && ok || bad "render --help lacks $flag"; done
+finish
