@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <iostream>
 #include <new>
 
@@ -36,6 +37,16 @@ int run_guarded(const std::function<int()>& body) {
 }
 
 void print_json(const nlohmann::json& j) { std::cout << j.dump() << std::endl; }
+
+std::string extension_of(const std::string& path) {
+    std::string e = std::filesystem::path(path).extension().string();
+    for (char& c : e) c = char(std::tolower(static_cast<unsigned char>(c)));
+    return e;
+}
+
+void require_extension(const std::string& path, const std::string& ext, const char* flag) {
+    if (extension_of(path) != ext) throw UsageError(std::string(flag) + " must name a " + ext + " file (got '" + path + "')");
+}
 
 double now_seconds() {
     return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();

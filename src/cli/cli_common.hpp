@@ -26,4 +26,9 @@ void print_json(const nlohmann::json& j);
 
 double now_seconds();
 
+// Throws UsageError unless `path` ends in `ext` (".exr"; case-insensitive), naming `flag`.
+void require_extension(const std::string& path, const std::string& ext, const char* flag);
+// The lower-case extension of `path`, with its dot.
+std::string extension_of(const std::string& path);
+
 }  // namespace pelt::cli

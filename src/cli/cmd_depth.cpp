@@ -20,11 +20,6 @@ struct DepthArgs {
     CommonOptions common;
 };
 
-void check_extension(const std::string& path, const std::string& ext, const char* flag) {
-    std::string e = std::filesystem::path(path).extension().string();
-    for (char& c : e) c = char(std::tolower(static_cast<unsigned char>(c)));
-    if (e != ext) throw UsageError(std::string(flag) + " must name a " + ext + " file (got '" + path + "')");
-}
 }  // namespace
 
 Runner add_depth_command(CLI::App& app) {
@@ -52,9 +47,9 @@ Runner add_depth_command(CLI::App& app) {
     add_common_options(*cmd, args->common);
 
     return [args]() -> int {
-        check_extension(args->output, ".exr", "--output");
-        if (!args->shaded.empty()) check_extension(args->shaded, ".png", "--shaded");
-        if (!args->skewed.empty()) check_extension(args->skewed, ".png", "--skewed");
+        require_extension(args->output, ".exr", "--output");
+        if (!args->shaded.empty()) require_extension(args->shaded, ".png", "--shaded");
+        if (!args->skewed.empty()) require_extension(args->skewed, ".png", "--skewed");
         args->settings.validate();
         ThreadLimit limit(args->common.threads);
         ReadOptions ro;

@@ -39,8 +39,7 @@ Runner add_groom_command(CLI::App& app) {
 
     return [a]() -> int {
         std::string format = a->format;
-        std::string ext = std::filesystem::path(a->output).extension().string();
-        for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+        const std::string ext = extension_of(a->output);
         if (format.empty()) {
             if (ext == ".hair") format = "hair";
             else if (ext == ".pbrt") format = "pbrt";

@@ -88,13 +88,8 @@ Runner add_render_command(CLI::App& app) {
     add_common_options(*cmd, a->common);
 
     return [a]() -> int {
-        auto ext = [](const std::string& p) {
-            std::string e = std::filesystem::path(p).extension().string();
-            for (char& c : e) c = char(std::tolower(static_cast<unsigned char>(c)));
-            return e;
-        };
-        if (ext(a->output) != ".exr") throw UsageError("--output must name a .exr file (got '" + a->output + "')");
-        if (!a->png.empty() && ext(a->png) != ".png") throw UsageError("--png must name a .png file (got '" + a->png + "')");
+        require_extension(a->output, ".exr", "--output");
+        if (!a->png.empty()) require_extension(a->png, ".png", "--png");
         ThreadLimit limit(a->common.threads);
         ReadOptions ro;
         ro.max_pixels = std::uint64_t(a->common.max_megapixels * 1e6);

@@ -21,6 +21,7 @@
 #include <string>
 
 #include "pelt/error.hpp"
+#include "random.hpp"
 
 namespace pelt {
 
@@ -190,28 +191,6 @@ P3 Surface::lift(P3 n, float dx, float dy) {
 }
 
 namespace {
-
-// ------------------------------------------------------------------------------------------------
-// Random numbers: counter-based, so every triangle and every hair has its own stream whatever the
-// order or thread the work runs in.
-
-inline std::uint64_t mix64(std::uint64_t z) {
-    z += 0x9e3779b97f4a7c15ull;
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-}
-
-struct Rng {
-    std::uint64_t s;
-    explicit Rng(std::uint64_t seed) : s(mix64(seed)) {}
-    std::uint64_t next() {
-        s += 0x9e3779b97f4a7c15ull;
-        return mix64(s);
-    }
-    float uniform() { return float(next() >> 40) * (1.0f / 16777216.0f); }  // [0, 1)
-    std::uint32_t u32() { return std::uint32_t(next() >> 32); }
-};
 
 inline std::uint64_t key(std::uint64_t a, std::uint64_t b) { return mix64(a ^ mix64(b + 0x632be59bd9b4e019ull)); }
 

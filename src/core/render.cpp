@@ -20,6 +20,7 @@
 
 #include "pelt/error.hpp"
 #include "pelt/shading.hpp"
+#include "random.hpp"
 
 namespace pelt {
 
@@ -34,22 +35,6 @@ namespace {
 
 constexpr unsigned kHairMask = 1u, kSurfaceMask = 2u;
 constexpr int kTile = 16;
-
-inline std::uint64_t mix64(std::uint64_t z) {
-    z += 0x9e3779b97f4a7c15ull;
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-}
-
-struct Rng {
-    std::uint64_t s;
-    explicit Rng(std::uint64_t seed) : s(mix64(seed)) {}
-    float uniform() {
-        s += 0x9e3779b97f4a7c15ull;
-        return float(mix64(s) >> 40) * (1.0f / 16777216.0f);
-    }
-};
 
 // Importance sampling of the tent filter of radius 1: offsets in (-1, 1) with density 1 - |x|.
 inline float tent(float u) { return u < 0.5f ? std::sqrt(2.0f * u) - 1.0f : 1.0f - std::sqrt(2.0f - 2.0f * u); }
