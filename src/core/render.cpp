@@ -533,9 +533,9 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                                     for (const Rgb& k : contrib) radiance = radiance + k;
                                 } else {
                                     // Layers that add little (faint, transparent tips far down the
-                                    // stack) cast their shadow ray only sometimes, weighted by 1 / p:
+                                    // stack) cast their shadow ray with probability min(1, 2 x weight), weighted by 1 / p:
                                     // unbiased, and the rays go where they matter.
-                                    const float p_ray = std::min(1.0f, 4.0f * trans * alpha);
+                                    const float p_ray = std::min(1.0f, 2.0f * trans * alpha);
                                     if (rng.uniform() < p_ray) {
                                         float pick = rng.uniform() * total;
                                         std::size_t l = 0;
@@ -553,9 +553,9 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     }
                     // The photo under the fur, darkened by the fur's shadow.
                     // Seen through dense fur the photo matters little: its shadow ray is cast with
-                    // probability min(1, 4 trans) and weighted by 1 / p (unbiased).
+                    // probability min(1, 2 trans) and weighted by 1 / p (unbiased).
                     float shadow = 1.0f;
-                    const float p_photo = std::min(1.0f, 4.0f * trans);
+                    const float p_photo = std::min(1.0f, 2.0f * trans);
                     if (opt.shadows && opt.shadow_on_photo && trans > 0.0f && !lights.empty() && !groom.points.empty() &&
                         (p_photo >= 1.0f || rng.uniform() < p_photo)) {
                         const int ix = std::clamp(int(px), 0, W - 1), iy = std::clamp(int(py), 0, H - 1);
