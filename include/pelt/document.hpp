@@ -43,6 +43,10 @@ struct HairParams {
     float clump_size = 6.0f;            // px: spacing of clump guides
     float curl = 0.0f;                  // turns of curl along the hair (0: straight)
     float curl_radius = 0.08f;          // radius of the curl as a fraction of the length
+    // 0..1: how much of the hair's colour comes from the photo under its root (its colour divided
+    // by the photo's white, so fur painted over fur takes that fur's colour); the root keeps its
+    // darkening relative to the tip.
+    float photo_colour = 0.0f;
     PressureMapping pressure = PressureMapping::Density;
     friend bool operator==(const HairParams&, const HairParams&) = default;
 };

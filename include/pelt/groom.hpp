@@ -92,7 +92,12 @@ struct LayerMaps {
     const Image* matte = nullptr;
     const Image* length = nullptr;
     const Image* density = nullptr;
+    const Image* photo = nullptr;   // linear RGBA, for hair parameters' photo_colour
+    float photo_white = 1.0f;       // the photo's white: its colours are divided by this
 };
+
+// The white of a photo for photo_colour: the 99.5th percentile of its luminance (at least 1e-3).
+float photo_white_level(const Image& photo);
 
 struct GroomOptions {
     float step = 0.02f;                 // Euler step of the particle model (the paper's default)

@@ -446,6 +446,7 @@ void read_hair(const Ctx& c, const json& j, const std::string& path, const Sink&
     opt(o, "clump_size", h.clump_size);
     opt(o, "curl", h.curl);
     opt(o, "curl_radius", h.curl_radius);
+    opt(o, "photo_colour", h.photo_colour);
     opt(o, "pressure", h.pressure, "pressure mapping", kPressures);
     o.finish();
 }
@@ -652,6 +653,7 @@ void check_hair(const Check& k, const std::string& p, const HairParams& h) {
     k.positive(child(p, "clump_size"), h.clump_size, 10000);
     k.range(child(p, "curl"), h.curl, 0, 100);
     k.range(child(p, "curl_radius"), h.curl_radius, 0, 1);
+    k.range(child(p, "photo_colour"), h.photo_colour, 0, 1);
     k.enumeration(child(p, "pressure"), h.pressure, kPressures);
 }
 
@@ -892,6 +894,7 @@ ojson w_hair(const HairParams& h) {
     o["clump_size"] = w_num(h.clump_size);
     o["curl"] = w_num(h.curl);
     o["curl_radius"] = w_num(h.curl_radius);
+    o["photo_colour"] = w_num(h.photo_colour);
     o["pressure"] = to_string(h.pressure);
     return o;
 }

@@ -403,12 +403,25 @@ void generate(Groom& groom, const std::vector<std::uint64_t>& counts, bool singl
     for (const Groom& g : parts) groom.append(g);
 }
 
-// Per-hair variation of length and colour.
-void vary(HairSpec& s, const HairParams& p, Rng& rng) {
+// Per-hair variation of length and colour; with photo_colour, the colour first moves toward the
+// photo's under the root (divided by its white), the root keeping its relative darkness.
+void vary(HairSpec& s, const HairParams& p, Rng& rng, const LayerMaps& maps = {}) {
+    Rgb root = p.root_colour, tip = p.tip_colour;
+    if (p.photo_colour > 0.0f && maps.photo) {
+        const int x = std::clamp(int(s.root.x), 0, maps.photo->width() - 1), y = std::clamp(int(s.root.y), 0, maps.photo->height() - 1);
+        const float* px = maps.photo->pixel(x, y);
+        const float a = px[3] > 1e-4f ? px[3] : 1.0f, inv = 1.0f / (a * maps.photo_white);
+        const Rgb c{std::min(1.0f, px[0] * inv), std::min(1.0f, px[1] * inv), std::min(1.0f, px[2] * inv)};
+        const float lt = std::max(1e-4f, luminance_of(tip.r, tip.g, tip.b));
+        const float dark = std::clamp(luminance_of(root.r, root.g, root.b) / lt, 0.0f, 1.0f);
+        const float k = std::clamp(p.photo_colour, 0.0f, 1.0f);
+        tip = {tip.r + (c.r - tip.r) * k, tip.g + (c.g - tip.g) * k, tip.b + (c.b - tip.b) * k};
+        root = {root.r + (c.r * dark - root.r) * k, root.g + (c.g * dark - root.g) * k, root.b + (c.b * dark - root.b) * k};
+    }
     s.length *= std::max(0.0f, 1.0f + std::clamp(p.length_variation, 0.0f, 2.0f) * (rng.uniform() - 0.5f));
     const float lum = std::max(0.0f, 1.0f + std::clamp(p.luminance_variation, 0.0f, 2.0f) * (rng.uniform() - 0.5f));
-    s.root_colour = {p.root_colour.r * lum, p.root_colour.g * lum, p.root_colour.b * lum};
-    s.tip_colour = {p.tip_colour.r * lum, p.tip_colour.g * lum, p.tip_colour.b * lum};
+    s.root_colour = {root.r * lum, root.g * lum, root.b * lum};
+    s.tip_colour = {tip.r * lum, tip.g * lum, tip.b * lum};
 }
 
 // A triangle of cell (i, j): tri 0 = (00, 10, 11), tri 1 = (00, 11, 01).
@@ -599,7 +612,7 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
                         s.dir_y = length(P3{gdir.x, gdir.y, 0}) > 1e-6f ? gdir.y : 1.0f;
                         s.length = s.base_length = p.length * t.length;
                         s.width = p.thickness;
-                        vary(s, p, rng);
+                        vary(s, p, rng, maps);
                         s.seed = rng.u32();
                         pts.clear();
                         const int segs = grow_hair(s, p, surface, clump_key, opt, scratch, pts);
@@ -823,7 +836,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
                 s.dir_y = nr.dy;
                 s.length = s.base_length = p.length * t.length * pressure_length(p, nr.pressure);
                 s.width = p.thickness;
-                vary(s, p, rng);
+                vary(s, p, rng, maps);
                 s.seed = rng.u32();
                 pts.clear();
                 const int segs = grow_hair(s, p, surface, clump_key, opt, scratch, pts);
@@ -955,6 +968,20 @@ void apply_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index
     check_cancelled(opt.control);
     if (stroke.tool == Tool::Grow) grow_stroke(groom, stroke, stroke_index, layer_id, surface, maps, opt);
     else comb_or_erase(groom, stroke, layer, layer_id, surface, opt);
+}
+
+float photo_white_level(const Image& photo) {
+    std::vector<float> lum;
+    const std::size_t n = photo.pixel_count();
+    const std::size_t step = std::max<std::size_t>(1, n / 200000);  // a sample is enough for a percentile
+    for (std::size_t i = 0; i < n; i += step) {
+        const float* p = photo.data() + i * std::size_t(photo.channels());
+        lum.push_back(photo.channels() >= 3 ? luminance_of(p[0], p[1], p[2]) : p[0]);
+    }
+    if (lum.empty()) return 1.0f;
+    const std::size_t k = std::min(lum.size() - 1, std::size_t(double(lum.size()) * 0.995));
+    std::nth_element(lum.begin(), lum.begin() + std::ptrdiff_t(k), lum.end());
+    return std::max(1e-3f, std::isfinite(lum[k]) ? lum[k] : 1.0f);
 }
 
 Groom groom_layers(const Document& doc, const Surface& surface, const std::vector<LayerMaps>& maps,

@@ -97,8 +97,15 @@ Scene load_scene(const std::string& path, const ReadOptions& read, const TaskCon
 
 Groom grow_scene(const Scene& scene, const GroomOptions& options) {
     const Surface surface(scene.depth.depth);
+    // The photo is attached here, not in load_scene: a Scene may have been moved since.
+    std::vector<LayerMaps> maps = scene.maps;
+    const float white = photo_white_level(scene.photo);
+    for (LayerMaps& m : maps) {
+        m.photo = &scene.photo;
+        m.photo_white = white;
+    }
     try {
-        return groom_layers(scene.doc, surface, scene.maps, options);
+        return groom_layers(scene.doc, surface, maps, options);
     } catch (const ProcessingError& e) {
         throw ProcessingError(scene.source + ": " + e.what());
     }

@@ -463,3 +463,35 @@ TEST_CASE("Groom memory stays under 100 bytes per hair", "[groom]") {
     CAPTURE(per_hair);
     CHECK(per_hair <= 100.0);
 }
+
+TEST_CASE("photo_colour takes each hair's colour from the photo under its root", "[groom]") {
+    Image depth = plane(60, 40);
+    Surface s(depth);
+    Image photo(60, 40, 4);
+    for (int y = 0; y < 40; ++y)
+        for (int x = 0; x < 60; ++x) {
+            float* p = photo.pixel(x, y);
+            p[0] = x < 30 ? 0.6f : 0.1f;  // reddish left, bluish right
+            p[1] = 0.2f;
+            p[2] = x < 30 ? 0.1f : 0.6f;
+            p[3] = 1.0f;
+        }
+    Layer l = fill_layer(0.3f);
+    l.defaults.photo_colour = 1.0f;
+    l.defaults.luminance_variation = 0.0f;
+    LayerMaps maps;
+    maps.photo = &photo;
+    maps.photo_white = 1.0f;
+    Groom g;
+    grow_fill(g, l, 0, s, maps);
+    REQUIRE(g.size() > 100);
+    for (std::size_t h = 0; h < g.size(); ++h) {
+        const Rgb tip = g.tip_rgb(h), root = g.root_rgb(h);
+        const bool left = g.root(h).x < 29.5f;
+        if (std::fabs(g.root(h).x - 30.0f) < 1.5f) continue;
+        REQUIRE(tip.r == Approx(left ? 0.6 : 0.1).margin(0.01));
+        REQUIRE(tip.b == Approx(left ? 0.1 : 0.6).margin(0.01));
+        REQUIRE(root.r < tip.r);  // roots keep their darkening
+    }
+    CHECK(photo_white_level(photo) == Approx(luminance_of(0.6f, 0.2f, 0.1f)).epsilon(0.01));
+}
