@@ -190,22 +190,15 @@ RayScene::RayScene(const Image& depth, const Groom& g, const RenderOptions& opt)
     top_ += 10.0f;
 }
 
-// Shadow rays through semi-transparent hair: the occlusion filter records each distinct hair
-// segment hit with its opacity and lets the ray go on; transmittance is their product, taken in a
-// fixed order (by segment) so it does not depend on traversal order. Opaque geometry (the surface)
-// stops the ray.
-// Once the hits seen so far let less than kDark through, the whole set does too: the ray stops and
-// the transmittance is 0, whatever the traversal order (so the result stays deterministic).
-constexpr float kDark = 0.01f;
-
+// Shadow rays through semi-transparent hair, by stochastic transparency: each hair the ray meets
+// blocks it with probability equal to its (shadow) opacity, decided by a hash of the ray's seed and
+// the segment, so the same segment met twice decides the same way and the outcome does not depend
+// on the traversal order. The expected visibility is the transmittance product prod (1 - opacity),
+// and the ray stops at the first hair that blocks it. Opaque geometry (the surface) stops it too.
 struct ShadowContext {
     RTCIntersectContext ctx;  // first: Embree hands this pointer back to the filter
     const RayScene* scene;
-    static constexpr int kMax = 48;
-    int count;
-    float product;  // running, only to decide when to stop
-    unsigned seg[kMax];
-    float alpha[kMax];
+    std::uint64_t seed;
 };
 
 void shadow_filter(const RTCFilterFunctionNArguments* args) {
@@ -213,74 +206,20 @@ void shadow_filter(const RTCFilterFunctionNArguments* args) {
     auto* sc = reinterpret_cast<ShadowContext*>(args->context);
     if (RTCHitN_geomID(args->hit, args->N, 0) != sc->scene->hair_geom) return;  // the surface: opaque, stop
     const unsigned seg = RTCHitN_primID(args->hit, args->N, 0);
-    for (int i = 0; i < sc->count; ++i)
-        if (sc->seg[i] == seg) {
-            args->valid[0] = 0;  // seen already: ignore
-            return;
-        }
-    if (sc->count == ShadowContext::kMax) return;  // too many layers: treat as opaque (accept)
-    sc->seg[sc->count] = seg;
-    sc->alpha[sc->count] = sc->scene->shadow_opacity * sc->scene->opacity_at(seg, RTCHitN_u(args->hit, args->N, 0));
-    sc->product *= 1.0f - sc->alpha[sc->count];
-    ++sc->count;
-    if (sc->product < kDark) return;  // dark enough: accept the hit, the ray is occluded
-    args->valid[0] = 0;  // keep going
+    const float a = sc->scene->shadow_opacity * sc->scene->opacity_at(seg, RTCHitN_u(args->hit, args->N, 0));
+    const float u = float(mix64(sc->seed ^ (std::uint64_t(seg) * 0x9e3779b97f4a7c15ull)) >> 40) * (1.0f / 16777216.0f);
+    if (u < a) return;  // this hair blocks the ray
+    args->valid[0] = 0;  // it lets the ray through: keep going
 }
 
-// Primary rays gather the nearest hair hits of one traversal (instead of tracing again after each
-// semi-transparent hit): the filter keeps the K nearest distinct segments sorted by distance and
-// lets the traversal go on.
-struct GatherContext {
-    RTCIntersectContext ctx;  // first, as for ShadowContext
-    static constexpr int K = 12;
-    int n;
-    float t[K], u[K], v[K];
-    unsigned seg[K];
-};
-
-void gather_filter(const RTCFilterFunctionNArguments* args) {
-    if (!args->valid[0]) return;
-    auto* g = reinterpret_cast<GatherContext*>(args->context);
-    const float t = RTCRayN_tfar(args->ray, args->N, 0);
-    const unsigned seg = RTCHitN_primID(args->hit, args->N, 0);
-    args->valid[0] = 0;
-    for (int i = 0; i < g->n; ++i)
-        if (g->seg[i] == seg) {
-            if (t >= g->t[i]) return;  // the same ribbon again, farther: ignore
-            for (int j = i; j + 1 < g->n; ++j) {  // nearer: remove the old entry, insert below
-                g->t[j] = g->t[j + 1];
-                g->u[j] = g->u[j + 1];
-                g->v[j] = g->v[j + 1];
-                g->seg[j] = g->seg[j + 1];
-            }
-            --g->n;
-            break;
-        }
-    if (g->n == GatherContext::K && t >= g->t[GatherContext::K - 1]) return;
-    int at = g->n < GatherContext::K ? g->n : GatherContext::K - 1;
-    if (g->n < GatherContext::K) ++g->n;
-    // Ties by segment, so the order never depends on the traversal.
-    while (at > 0 && (g->t[at - 1] > t || (g->t[at - 1] == t && g->seg[at - 1] > seg))) {
-        g->t[at] = g->t[at - 1];
-        g->u[at] = g->u[at - 1];
-        g->v[at] = g->v[at - 1];
-        g->seg[at] = g->seg[at - 1];
-        --at;
-    }
-    g->t[at] = t;
-    g->u[at] = RTCHitN_u(args->hit, args->N, 0);
-    g->v[at] = RTCHitN_v(args->hit, args->N, 0);
-    g->seg[at] = seg;
-}
-
-// Transmittance from `o` toward direction `d` through the geometry in `mask`.
-float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear) {
+// Visibility (0 or 1; its expectation is the transmittance) from `o` toward `d` through the
+// geometry in `mask`.
+float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, std::uint64_t seed) {
     ShadowContext sc;
     rtcInitIntersectContext(&sc.ctx);
     sc.ctx.filter = shadow_filter;
     sc.scene = &rs;
-    sc.count = 0;
-    sc.product = 1.0f;
+    sc.seed = seed;
     RTCRay ray;
     ray.org_x = o.x;
     ray.org_y = o.y;
@@ -295,23 +234,9 @@ float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear) 
     ray.id = 0;
     ray.flags = 0;
     rtcOccluded1(rs.scene(), &sc.ctx, &ray);
-    if (ray.tfar == -std::numeric_limits<float>::infinity()) return 0.0f;  // stopped by something opaque
-    // A fixed order: sort the few hits by segment.
-    for (int i = 1; i < sc.count; ++i)
-        for (int j = i; j > 0 && sc.seg[j - 1] > sc.seg[j]; --j) {
-            std::swap(sc.seg[j - 1], sc.seg[j]);
-            std::swap(sc.alpha[j - 1], sc.alpha[j]);
-        }
-    float t = 1.0f;
-    for (int i = 0; i < sc.count; ++i) t *= 1.0f - sc.alpha[i];
-    return t < kDark ? 0.0f : t;
+    return ray.tfar == -std::numeric_limits<float>::infinity() ? 0.0f : 1.0f;
 }
 
-// Reflected radiance toward V per unit of the light's colour (irradiance, pelt/lighting.hpp).
-// Marschner and Chiang are BSDFs (1/sr) with the cosine: they take the light's colour as it is,
-// times Banks' factor for the body's self-shadowing. Kajiya-Kay is empirical: its diffuse term
-// kd sin(T, L) plays the part of a Lambertian albedo x cosine, so it is divided by pi like a
-// Lambertian BRDF, which makes a white kd = 1 hair across a light as bright as a white wall.
 Rgb shade(ShadingModel model, P3 T, P3 L, P3 V, P3 N, float h, Rgb colour) {
     constexpr float kInvPi = 0.318309886f;
     switch (model) {
@@ -438,7 +363,6 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         const int x0 = tx * kTile, y0 = ty * kTile, x1 = std::min(W, x0 + kTile), y1 = std::min(H, y0 + kTile);
         std::uint64_t nprimary = 0, nshadow = 0;
         std::vector<float> lw(lights.size());
-        std::vector<Rgb> contrib(lights.size());
         for (int y = y0; y < y1; ++y) {
             check_cancelled(opt.control);
             for (int x = x0; x < x1; ++x) {
@@ -457,17 +381,10 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     Rgb c{0, 0, 0};
                     float trans = 1.0f;
                     float tnear = 0.0f;
-                    int layers = 0;
-                    bool more = true;
-                    bool first = true;
-                    while (more && layers < opt.max_layers && trans > 0.002f) {
-                        // The first trace is a plain closest hit (no filter): when that hair is
-                        // opaque, as most are, nothing behind it matters. Otherwise, from there
-                        // on, gather the nearest hits.
-                        GatherContext gc;
-                        rtcInitIntersectContext(&gc.ctx);
-                        gc.ctx.filter = first ? nullptr : gather_filter;
-                        gc.n = 0;
+                    // Stochastic transparency: a hair hit is opaque with probability equal to its
+                    // opacity, else the ray passes it. The expected colour and coverage are those
+                    // of compositing every layer, and every trace is a plain closest hit.
+                    for (int layer = 0; layer < opt.max_layers; ++layer) {
                         RTCRayHit rh;
                         rh.ray.org_x = px;
                         rh.ray.org_y = py;
@@ -483,28 +400,18 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                         rh.ray.flags = 0;
                         rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
                         rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-                        rtcIntersect1(rs.scene(), &gc.ctx, &rh);
+                        RTCIntersectContext ctx;
+                        rtcInitIntersectContext(&ctx);
+                        ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;  // parallel rays of a tile
+                        rtcIntersect1(rs.scene(), &ctx, &rh);
                         ++nprimary;
-                        if (first) {
-                            first = false;
-                            if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
-                                gc.n = 1;
-                                gc.t[0] = rh.ray.tfar;
-                                gc.u[0] = rh.hit.u;
-                                gc.v[0] = rh.hit.v;
-                                gc.seg[0] = rh.hit.primID;
-                            }
-                            more = gc.n == 1;
-                        } else {
-                            more = gc.n == GatherContext::K;  // there may be more beyond the last kept
-                        }
-                        if (gc.n == 0) break;
-                        tnear = gc.t[gc.n - 1] + 1e-3f;
-                      for (int gi = 0; gi < gc.n && layers < opt.max_layers && trans > 0.002f; ++gi, ++layers) {
-                        const unsigned seg = gc.seg[gi];
+                        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) break;
+                        const unsigned seg = rh.hit.primID;
                         const std::uint32_t h = rs.seg_hair[seg];
-                        const float u = gc.u[gi], v = gc.v[gi];
+                        const float u = rh.hit.u, v = rh.hit.v;
+                        tnear = rh.ray.tfar + 1e-3f;
                         const float alpha = rs.opacity_at(seg, u);
+                        if (alpha < 1.0f && rng.uniform() >= alpha) continue;  // passes this hair
                         // Tangent from the segment's control points.
                         Cubic cu;
                         for (int k = 0; k < 4; ++k) {
@@ -520,36 +427,34 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                         const ShadingModel model = model_of(groom.layer[h]);
                         Rgb radiance = colour * rig.ambient;
                         if (!lights.empty()) {
-                            // All lights unshadowed; one shadow ray toward a light picked in
-                            // proportion to its contribution, weighted by 1 / p (unbiased).
-                            float total = 0;
-                            for (std::size_t l = 0; l < lights.size(); ++l) {
-                                contrib[l] = shade(model, T, lights[l].direction, V, N, v, colour) * lights[l].colour;
-                                lw[l] = std::max(0.0f, luminance(contrib[l]));
-                                total += lw[l];
-                            }
-                            if (total > 0) {
-                                if (!opt.shadows) {
-                                    for (const Rgb& k : contrib) radiance = radiance + k;
-                                } else {
-                                    // Layers that add little (faint, transparent tips far down the
-                                    // stack) cast their shadow ray with probability min(1, 2 x weight), weighted by 1 / p:
-                                    // unbiased, and the rays go where they matter.
-                                    const float p_ray = std::min(1.0f, 2.0f * trans * alpha);
-                                    if (rng.uniform() < p_ray) {
-                                        float pick = rng.uniform() * total;
-                                        std::size_t l = 0;
-                                        while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
-                                        const float tr = transmittance(rs, P, lights[l].direction, kHairMask | kSurfaceMask, 0.3f);
+                            if (!opt.shadows) {
+                                for (const Light& li : lights)
+                                    radiance = radiance + shade(model, T, li.direction, V, N, v, colour) * li.colour;
+                            } else {
+                                // One light per sample, picked in proportion to its brightness times
+                                // Banks' factor (cheap, and close to its contribution), shaded and
+                                // shadowed, weighted by 1 / p: unbiased, one shading evaluation.
+                                float total = 0;
+                                for (std::size_t l = 0; l < lights.size(); ++l) {
+                                    lw[l] = luminance(lights[l].colour) * (0.05f + banks_factor(dot(N, lights[l].direction), 0.1f));
+                                    total += lw[l];
+                                }
+                                if (total > 0) {
+                                    float pick = rng.uniform() * total;
+                                    std::size_t l = 0;
+                                    while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
+                                    const Rgb k = shade(model, T, lights[l].direction, V, N, v, colour) * lights[l].colour;
+                                    if (luminance(k) > 0.0f) {
+                                        const float tr = transmittance(rs, P, lights[l].direction, kHairMask | kSurfaceMask, 0.3f, rng.s);
                                         ++nshadow;
-                                        radiance = radiance + contrib[l] * (tr * total / (lw[l] * p_ray));
+                                        radiance = radiance + k * (tr * total / lw[l]);
                                     }
                                 }
                             }
                         }
-                        c = c + radiance * (trans * alpha);
-                        trans *= 1.0f - alpha;
-                      }
+                        c = radiance;
+                        trans = 0.0f;
+                        break;
                     }
                     // The photo under the fur, darkened by the fur's shadow.
                     // Seen through dense fur the photo matters little: its shadow ray is cast with
@@ -569,7 +474,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                             float pick = rng.uniform() * total;
                             std::size_t l = 0;
                             while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
-                            shadow = transmittance(rs, {px, py, ground + 0.01f}, lights[l].direction, kHairMask, 0.0f);
+                            shadow = transmittance(rs, {px, py, ground + 0.01f}, lights[l].direction, kHairMask, 0.0f, rng.s);
                             ++nshadow;
                             if (p_photo < 1.0f) shadow = 1.0f + (shadow - 1.0f) / p_photo;  // E[shadow] unchanged
                         }
