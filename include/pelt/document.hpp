@@ -76,6 +76,21 @@ struct Stroke {
 
 enum class LayerMode { Fill, Strokes };
 
+// The shading model's parameters for a layer (pelt/shading.hpp): Kajiya-Kay uses the first five,
+// Marschner the shift and width, Chiang the shift (as its cuticle tilt, negated) and roughnesses.
+struct ShadingParams {
+    float diffuse = 1.0f;             // Kajiya-Kay kd
+    float specular = 0.3f;            // Kajiya-Kay ks
+    float exponent = 60.0f;           // Kajiya-Kay specular power p
+    Rgb specular_colour{1, 1, 1};     // Kajiya-Kay highlight colour
+    float secondary = 0.15f;          // Kajiya-Kay second, hair-coloured highlight
+    float shift_deg = -7.5f;          // Marschner alpha_R (Chiang keeps its own 2 degree tilt)
+    float width_deg = 7.5f;           // Marschner beta_R
+    float roughness = 0.3f;           // Chiang beta_m (longitudinal)
+    float azimuthal_roughness = 0.3f; // Chiang beta_n
+    friend bool operator==(const ShadingParams&, const ShadingParams&) = default;
+};
+
 // A greyscale map that scales a hair parameter per pixel (the paper's Fig. 11).
 struct ModulationMaps {
     std::string length;   // image path (relative to the document), empty: none
@@ -92,7 +107,8 @@ struct Layer {
     HairParams defaults;                // fill mode grows these; new strokes start from them
     Vec3 gravity{0.0f, 1.0f, 0.0f};     // fill mode: direction of gravity (image y points down)
     std::uint64_t seed = 1;             // randomness of the fill
-    std::string shading_model = "kajiya-kay";  // kajiya-kay | marschner | chiang (render issue)
+    std::string shading_model = "kajiya-kay";  // kajiya-kay | marschner | chiang
+    ShadingParams shading;
     bool undercoat = false;
     std::vector<Stroke> strokes;        // applied in order, after the fill
     nlohmann::json extra = nlohmann::json::object();

@@ -30,6 +30,7 @@ struct RenderOptions {
     // One shading model per document layer (index = Groom::layer); missing entries use the first,
     // an empty list Kajiya-Kay.
     std::vector<ShadingModel> layer_models;
+    std::vector<ShadingParams> layer_shading;   // per layer; missing entries use the defaults
     std::vector<std::uint8_t> layer_undercoat;  // per layer: render a diffuse undercoat under its fur
     const TaskControl* control = nullptr;
 };

@@ -132,6 +132,7 @@ Runner add_render_command(CLI::App& app) {
         for (const Layer& l : scene.doc.layers) {
             opt.layer_models.push_back(shading_model_from_name(a->model.empty() ? l.shading_model : a->model));
             opt.layer_undercoat.push_back(l.undercoat ? 1 : 0);
+            opt.layer_shading.push_back(l.shading);
         }
         opt.control = &control;
         RenderResult r;

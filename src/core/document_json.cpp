@@ -549,6 +549,20 @@ void read_layer(const Ctx& c, const json& j, const std::string& path, Layer& l) 
     opt(o, "gravity", l.gravity);
     opt(o, "seed", l.seed);
     opt(o, "shading_model", l.shading_model);
+    if (const json* v = o.get("shading")) {
+        Obj m(c, *v, o.at("shading"), o.sink().key("shading"), false);
+        ShadingParams& sp = l.shading;
+        opt(m, "diffuse", sp.diffuse);
+        opt(m, "specular", sp.specular);
+        opt(m, "exponent", sp.exponent);
+        opt(m, "specular_colour", sp.specular_colour);
+        opt(m, "secondary", sp.secondary);
+        opt(m, "shift_deg", sp.shift_deg);
+        opt(m, "width_deg", sp.width_deg);
+        opt(m, "roughness", sp.roughness);
+        opt(m, "azimuthal_roughness", sp.azimuthal_roughness);
+        m.finish();
+    }
     opt(o, "undercoat", l.undercoat);
     if (const json* v = o.get("defaults")) read_hair(c, *v, o.at("defaults"), o.sink().key("defaults"), l.defaults);
     if (const json* v = opt_array(o, "strokes", c.limits.max_strokes_per_layer, "strokes")) {
@@ -712,6 +726,16 @@ void check_values(const Check& k, const Document& doc) {
         k.enumeration(child(lp, "mode"), l.mode, kLayerModes);
         k.direction(child(lp, "gravity"), l.gravity, "it is the direction hairs fall in");
         k.model(child(lp, "shading_model"), l.shading_model);
+        const std::string sp = child(lp, "shading");
+        k.range(child(sp, "diffuse"), l.shading.diffuse, 0, 10);
+        k.range(child(sp, "specular"), l.shading.specular, 0, 10);
+        k.range(child(sp, "exponent"), l.shading.exponent, 1, 10000);
+        k.colour(child(sp, "specular_colour"), l.shading.specular_colour);
+        k.range(child(sp, "secondary"), l.shading.secondary, 0, 10);
+        k.range(child(sp, "shift_deg"), l.shading.shift_deg, -30, 30);
+        k.range(child(sp, "width_deg"), l.shading.width_deg, 0.5f, 45);
+        k.range(child(sp, "roughness"), l.shading.roughness, 0.01f, 1);
+        k.range(child(sp, "azimuthal_roughness"), l.shading.azimuthal_roughness, 0.01f, 1);
         check_hair(k, child(lp, "defaults"), l.defaults);
         for (std::size_t si = 0; si < l.strokes.size(); ++si) {
             const Stroke& s = l.strokes[si];
@@ -958,6 +982,16 @@ ojson w_layer(const Layer& l, bool shallow) {
     o["gravity"] = w_triple(l.gravity.x, l.gravity.y, l.gravity.z);
     o["seed"] = w_seed(l.seed);
     o["shading_model"] = l.shading_model;
+    const ShadingParams& sp = l.shading;
+    o["shading"] = ojson{{"diffuse", w_num(sp.diffuse)},
+                         {"specular", w_num(sp.specular)},
+                         {"exponent", w_num(sp.exponent)},
+                         {"specular_colour", w_triple(sp.specular_colour.r, sp.specular_colour.g, sp.specular_colour.b)},
+                         {"secondary", w_num(sp.secondary)},
+                         {"shift_deg", w_num(sp.shift_deg)},
+                         {"width_deg", w_num(sp.width_deg)},
+                         {"roughness", w_num(sp.roughness)},
+                         {"azimuthal_roughness", w_num(sp.azimuthal_roughness)}};
     o["undercoat"] = l.undercoat;
     o["defaults"] = w_hair(l.defaults);
     ojson strokes = shallow ? ojson(nullptr) : ojson::array();

@@ -34,6 +34,7 @@ ShadingModel shading_model_from_name(const std::string& name) {
 namespace {
 
 constexpr unsigned kHairMask = 1u, kSurfaceMask = 2u;
+const ShadingParams kDefaultShading{};
 constexpr int kTile = 16;
 
 // Importance sampling of the tent filter of radius 1: offsets in (-1, 1) with density 1 - |x|.
@@ -237,22 +238,33 @@ float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, 
     return ray.tfar == -std::numeric_limits<float>::infinity() ? 0.0f : 1.0f;
 }
 
-Rgb shade(ShadingModel model, P3 T, P3 L, P3 V, P3 N, float h, Rgb colour) {
+Rgb shade(ShadingModel model, const ShadingParams& sp, P3 T, P3 L, P3 V, P3 N, float h, Rgb colour) {
     constexpr float kInvPi = 0.318309886f;
     switch (model) {
-        case ShadingModel::Marschner:
-            return marschner(T, L, V, h, colour, MarschnerParams{}) * banks_factor(dot(N, L), 0.1f);
+        case ShadingModel::Marschner: {
+            MarschnerParams mp;
+            mp.alpha_r_deg = sp.shift_deg;
+            mp.beta_r_deg = sp.width_deg;
+            return marschner(T, L, V, h, colour, mp) * banks_factor(dot(N, L), 0.1f);
+        }
         case ShadingModel::Chiang: {
             ChiangParams p;
+            p.beta_m = sp.roughness;
+            p.beta_n = sp.azimuthal_roughness;
             p.sigma_a = chiang_sigma_a_from_colour(colour, p.beta_n);
             return chiang_shade(T, L, V, h, p) * banks_factor(dot(N, L), 0.1f);
         }
         case ShadingModel::KajiyaKay:
         default: {
-            // kd = 1: a hair lying across a light reflects like a Lambertian surface of its colour
-            // (no multiple scattering is traced, so a smaller kd only darkens fur further).
+            // The document's default kd is 1: a hair lying across a light then reflects like a
+            // Lambertian surface of its colour (no multiple scattering is traced, so a smaller kd
+            // only darkens fur further).
             KajiyaKayParams kk;
-            kk.diffuse = 1.0f;
+            kk.diffuse = sp.diffuse;
+            kk.specular = sp.specular;
+            kk.exponent = sp.exponent;
+            kk.specular_colour = sp.specular_colour;
+            kk.secondary = sp.secondary;
             return kajiya_kay(T, L, V, N, colour, kk) * kInvPi;
         }
     }
@@ -425,11 +437,13 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                         const Rgb colour = rc + (tc + rc * -1.0f) * along;
                         const P3 N = groom.root_normal(h);
                         const ShadingModel model = model_of(groom.layer[h]);
+                        const ShadingParams& sparams =
+                            groom.layer[h] < opt.layer_shading.size() ? opt.layer_shading[groom.layer[h]] : kDefaultShading;
                         Rgb radiance = colour * rig.ambient;
                         if (!lights.empty()) {
                             if (!opt.shadows) {
                                 for (const Light& li : lights)
-                                    radiance = radiance + shade(model, T, li.direction, V, N, v, colour) * li.colour;
+                                    radiance = radiance + shade(model, sparams, T, li.direction, V, N, v, colour) * li.colour;
                             } else {
                                 // One light per sample, picked in proportion to its brightness times
                                 // Banks' factor (cheap, and close to its contribution), shaded and
@@ -443,7 +457,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                                     float pick = rng.uniform() * total;
                                     std::size_t l = 0;
                                     while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
-                                    const Rgb k = shade(model, T, lights[l].direction, V, N, v, colour) * lights[l].colour;
+                                    const Rgb k = shade(model, sparams, T, lights[l].direction, V, N, v, colour) * lights[l].colour;
                                     if (luminance(k) > 0.0f) {
                                         const float tr = transmittance(rs, P, lights[l].direction, kHairMask | kSurfaceMask, 0.3f, rng.s);
                                         ++nshadow;

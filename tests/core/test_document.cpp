@@ -822,3 +822,17 @@ TEST_CASE("Enum names are the lowercase strings of the file format", "[document]
     CHECK(std::string(to_string(LightMode::Manual)) == "manual");
     CHECK(std::string(to_string(LightMode::Both)) == "both");
 }
+
+TEST_CASE("Layer shading parameters round-trip and are range-checked", "[document]") {
+    Document d;
+    d.photo = "cat.png";
+    Layer l;
+    l.shading.exponent = 120.0f;
+    l.shading.specular_colour = {0.9f, 0.8f, 0.7f};
+    d.layers.push_back(l);
+    const Document back = parse_document(to_json(d), "mem");
+    CHECK(back.layers[0].shading == l.shading);
+    nlohmann::json j = to_json(d);
+    j["layers"][0]["shading"]["exponent"] = 0.0;
+    CHECK_THROWS_WITH(parse_document(j, "mem"), Catch::Contains("layers[0].shading.exponent"));
+}

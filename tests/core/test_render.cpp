@@ -187,3 +187,24 @@ TEST_CASE("The undercoat fills sparse fur with its colour and leaves the rest of
     // Far from the fur nothing changes.
     for (int c = 0; c < 4; ++c) CHECK(under.composite.at(5, 55, c) == photo.at(5, 55, c));
 }
+
+TEST_CASE("Per-layer shading parameters change the fur as they say", "[render]") {
+    const int w = 48, h = 32;
+    Image photo = textured_photo(w, h), depth(w, h, 1, 0.0f);
+    Groom g;
+    add_hair(g, {8.5f, 16.5f, 0.5f}, {40.5f, 16.5f, 0.5f}, 0.8f, {0.3f, 0.3f, 0.3f});
+    LightRig rig = one_light({0, -0.3f, 1});
+    rig.ambient = {0, 0, 0};  // only the light's diffuse reflection
+    RenderOptions opt;
+    ShadingParams dull;
+    dull.specular = 0.0f;
+    dull.secondary = 0.0f;
+    ShadingParams dark = dull;
+    dark.diffuse = 0.25f;
+    opt.layer_shading = {dull};
+    const RenderResult a = render(photo, depth, g, rig, opt);
+    opt.layer_shading = {dark};
+    const RenderResult b = render(photo, depth, g, rig, opt);
+    // Without highlights the fur is purely diffuse, so a quarter of the diffuse is a quarter of the fur.
+    CHECK(b.fur.at(24, 16, 1) == Approx(0.25 * a.fur.at(24, 16, 1)).epsilon(0.02));
+}
