@@ -213,14 +213,8 @@ void shadow_filter(const RTCFilterFunctionNArguments* args) {
     args->valid[0] = 0;  // it lets the ray through: keep going
 }
 
-// Visibility (0 or 1; its expectation is the transmittance) from `o` toward `d` through the
-// geometry in `mask`.
-float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, std::uint64_t seed) {
-    ShadowContext sc;
-    rtcInitIntersectContext(&sc.ctx);
-    sc.ctx.filter = shadow_filter;
-    sc.scene = &rs;
-    sc.seed = seed;
+// A ray from `o` along `d` over (tnear, tfar), seeing the geometry in `mask`.
+RTCRay make_ray(P3 o, P3 d, float tnear, float tfar, unsigned mask) {
     RTCRay ray;
     ray.org_x = o.x;
     ray.org_y = o.y;
@@ -229,11 +223,32 @@ float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, 
     ray.dir_y = d.y;
     ray.dir_z = d.z;
     ray.tnear = tnear;
-    ray.tfar = std::numeric_limits<float>::infinity();
+    ray.tfar = tfar;
     ray.time = 0;
     ray.mask = mask;
     ray.id = 0;
     ray.flags = 0;
+    return ray;
+}
+
+// A primary ray straight down at image point (x, y) from above everything, with no hit yet.
+RTCRayHit down_ray(float x, float y, float top, float tnear, float tfar) {
+    RTCRayHit rh;
+    rh.ray = make_ray({x, y, top}, {0, 0, -1}, tnear, tfar, kHairMask);
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    return rh;
+}
+
+// Visibility (0 or 1; its expectation is the transmittance) from `o` toward `d` through the
+// geometry in `mask`.
+float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, std::uint64_t seed) {
+    ShadowContext sc;
+    rtcInitIntersectContext(&sc.ctx);
+    sc.ctx.filter = shadow_filter;
+    sc.scene = &rs;
+    sc.seed = seed;
+    RTCRay ray = make_ray(o, d, tnear, std::numeric_limits<float>::infinity(), mask);
     rtcOccluded1(rs.scene(), &sc.ctx, &ray);
     return ray.tfar == -std::numeric_limits<float>::infinity() ? 0.0f : 1.0f;
 }
@@ -397,21 +412,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     // opacity, else the ray passes it. The expected colour and coverage are those
                     // of compositing every layer, and every trace is a plain closest hit.
                     for (int layer = 0; layer < opt.max_layers; ++layer) {
-                        RTCRayHit rh;
-                        rh.ray.org_x = px;
-                        rh.ray.org_y = py;
-                        rh.ray.org_z = rs.top();
-                        rh.ray.dir_x = 0;
-                        rh.ray.dir_y = 0;
-                        rh.ray.dir_z = -1;
-                        rh.ray.tnear = tnear;
-                        rh.ray.tfar = rs.top() - ground + 0.05f;  // not below the skin
-                        rh.ray.time = 0;
-                        rh.ray.mask = kHairMask;
-                        rh.ray.id = 0;
-                        rh.ray.flags = 0;
-                        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-                        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                        RTCRayHit rh = down_ray(px, py, rs.top(), tnear, rs.top() - ground + 0.05f);  // not below the skin
                         RTCIntersectContext ctx;
                         rtcInitIntersectContext(&ctx);
                         ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;  // parallel rays of a tile
@@ -548,20 +549,8 @@ RayBenchmark trace_primary_only(const Image& depth, const Groom& groom, const Re
         for (int y = int(yb); y < int(ye); ++y)
             for (int x = 0; x < W; ++x)
                 for (int s = 0; s < spp; ++s) {
-                    RTCRayHit rh;
-                    rh.ray.org_x = float(x) + (float(s % 4) + 0.5f) / 4.0f;
-                    rh.ray.org_y = float(y) + (float(s / 4 % 4) + 0.5f) / 4.0f;
-                    rh.ray.org_z = rs.top();
-                    rh.ray.dir_x = 0;
-                    rh.ray.dir_y = 0;
-                    rh.ray.dir_z = -1;
-                    rh.ray.tnear = 0;
-                    rh.ray.tfar = std::numeric_limits<float>::infinity();
-                    rh.ray.time = 0;
-                    rh.ray.mask = kHairMask;
-                    rh.ray.id = 0;
-                    rh.ray.flags = 0;
-                    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                    RTCRayHit rh = down_ray(float(x) + (float(s % 4) + 0.5f) / 4.0f, float(y) + (float(s / 4 % 4) + 0.5f) / 4.0f,
+                                            rs.top(), 0.0f, std::numeric_limits<float>::infinity());
                     RTCIntersectContext ctx;
                     rtcInitIntersectContext(&ctx);
                     rtcIntersect1(rs.scene(), &ctx, &rh);
