@@ -93,7 +93,11 @@ struct LayerMaps {
     const Image* length = nullptr;
     const Image* density = nullptr;
     const Image* photo = nullptr;   // linear RGBA, for hair parameters' photo_colour
-    float photo_white = 1.0f;       // the photo's white: its colours are divided by this
+    float photo_white = 1.0f;       // the photo's white: its colours are divided by this...
+    // ...or, when given (1 channel, photo size), by the diffuse shading the scene's lights give the
+    // surface at each pixel: the photo's colour becomes an albedo estimate, so hair lit by the same
+    // lights comes out about as bright as what it covers.
+    const Image* photo_shading = nullptr;
 };
 
 // The white of a photo for photo_colour: the 99.5th percentile of its luminance (at least 1e-3).

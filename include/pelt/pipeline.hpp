@@ -11,6 +11,7 @@
 #include "pelt/groom.hpp"
 #include "pelt/image.hpp"
 #include "pelt/image_io.hpp"
+#include "pelt/lighting.hpp"
 
 namespace pelt {
 
@@ -30,7 +31,17 @@ struct Scene {
 // visible layer has one, else the whole photo. Throws InputError naming the bad file.
 Scene load_scene(const std::string& document_path, const ReadOptions& read = {}, const TaskControl* control = nullptr);
 
-// Grows every visible layer of the scene.
-Groom grow_scene(const Scene& scene, const GroomOptions& options = {});
+// The lights the scene's document asks for, from the background outside every fur matte (or the
+// document's background matte). `mode` overrides the document's light mode when given.
+LightRig scene_lights(const Scene& scene, const LightMode* mode = nullptr, const ReadOptions& read = {});
+
+// Per pixel, the luminance a white diffuse surface with the depth's normals reflects under `rig`:
+// ambient + sum of colour x max(0, n . l) / pi, smoothed over about 7 px.
+Image diffuse_shading(const Image& depth, const LightRig& rig);
+
+// Grows every visible layer of the scene. With `lights`, hair colours taken from the photo
+// (photo_colour) are divided by the diffuse shading those lights give each pixel; without, by the
+// photo's white.
+Groom grow_scene(const Scene& scene, const GroomOptions& options = {}, const LightRig* lights = nullptr);
 
 }  // namespace pelt

@@ -53,7 +53,8 @@ Runner add_groom_command(CLI::App& app) {
         const auto t1 = std::chrono::steady_clock::now();
         GroomOptions go;
         go.max_hairs = a->max_hairs;
-        Groom groom = grow_scene(scene, go);
+        const LightRig rig = scene_lights(scene, nullptr, ro);  // so photo colours match the render's
+        Groom groom = grow_scene(scene, go, &rig);
         const auto t2 = std::chrono::steady_clock::now();
         if (format == "hair") {
             HairExportOptions ho;

@@ -108,19 +108,10 @@ Runner add_render_command(CLI::App& app) {
 
         const auto t0 = std::chrono::steady_clock::now();
         Scene scene = load_scene(a->doc, ro, &control);
-        const Groom groom = grow_scene(scene);
+        const LightMode mode = light_mode(a->lights);
+        const LightRig rig = scene_lights(scene, a->lights.empty() ? nullptr : &mode, ro);
+        const Groom groom = grow_scene(scene, GroomOptions{}, &rig);
         const auto t1 = std::chrono::steady_clock::now();
-
-        LightSettings ls = scene.doc.lights;
-        if (!a->lights.empty()) ls.mode = light_mode(a->lights);
-        Image background;
-        if (!ls.background_matte.empty()) {
-            background = read_matte(scene.doc.resolve(ls.background_matte), scene.photo.width(), scene.photo.height(), ro);
-        } else if (!scene.depth_matte.empty()) {
-            background = scene.depth_matte;  // outside every fur matte
-            for (std::size_t i = 0; i < background.pixel_count(); ++i) background.data()[i] = 1.0f - background.data()[i];
-        }
-        const LightRig rig = document_lights(ls, scene.photo, background.empty() ? nullptr : &background);
 
         RenderOptions opt;
         const RenderSettings& rsd = scene.doc.render;

@@ -410,7 +410,8 @@ void vary(HairSpec& s, const HairParams& p, Rng& rng, const LayerMaps& maps = {}
     if (p.photo_colour > 0.0f && maps.photo) {
         const int x = std::clamp(int(s.root.x), 0, maps.photo->width() - 1), y = std::clamp(int(s.root.y), 0, maps.photo->height() - 1);
         const float* px = maps.photo->pixel(x, y);
-        const float a = px[3] > 1e-4f ? px[3] : 1.0f, inv = 1.0f / (a * maps.photo_white);
+        const float shading = maps.photo_shading ? std::max(1e-3f, maps.photo_shading->at(x, y)) : maps.photo_white;
+        const float a = px[3] > 1e-4f ? px[3] : 1.0f, inv = 1.0f / (a * shading);
         const Rgb c{std::min(1.0f, px[0] * inv), std::min(1.0f, px[1] * inv), std::min(1.0f, px[2] * inv)};
         const float lt = std::max(1e-4f, luminance_of(tip.r, tip.g, tip.b));
         const float dark = std::clamp(luminance_of(root.r, root.g, root.b) / lt, 0.0f, 1.0f);

@@ -2,6 +2,8 @@
 
 #include <unistd.h>
 
+#include <opencv2/imgproc.hpp>
+
 #include <algorithm>
 #include <atomic>
 #include <filesystem>
@@ -9,6 +11,7 @@
 
 #include "pelt/document_json.hpp"
 #include "pelt/error.hpp"
+#include "pelt/parallel.hpp"
 
 namespace pelt {
 
@@ -95,14 +98,52 @@ Scene load_scene(const std::string& path, const ReadOptions& read, const TaskCon
     return s;
 }
 
-Groom grow_scene(const Scene& scene, const GroomOptions& options) {
+LightRig scene_lights(const Scene& scene, const LightMode* mode, const ReadOptions& read) {
+    LightSettings ls = scene.doc.lights;
+    if (mode) ls.mode = *mode;
+    Image background;
+    if (!ls.background_matte.empty()) {
+        background = read_ref(scene.doc, scene.source, "lights.background_matte", ls.background_matte,
+                              [&](const std::string& f) { return read_matte(f, scene.photo.width(), scene.photo.height(), read); });
+    } else if (!scene.depth_matte.empty()) {
+        background = scene.depth_matte;  // outside every fur matte
+        for (std::size_t i = 0; i < background.pixel_count(); ++i) background.data()[i] = 1.0f - background.data()[i];
+    }
+    return document_lights(ls, scene.photo, background.empty() ? nullptr : &background);
+}
+
+Image diffuse_shading(const Image& depth, const LightRig& rig) {
+    const Surface surface(depth);
+    Image out = Image::uninitialized(depth.width(), depth.height(), 1);
+    const float ambient = luminance_of(rig.ambient.r, rig.ambient.g, rig.ambient.b);
+    parallel_ranges(std::size_t(depth.height()), 16, [&](std::size_t yb, std::size_t ye, std::size_t) {
+        for (int y = int(yb); y < int(ye); ++y)
+            for (int x = 0; x < depth.width(); ++x) {
+                const P3 n = surface.vertex_normal(x, y);
+                float e = ambient;
+                for (const Light& l : rig.lights)
+                    e += luminance_of(l.colour.r, l.colour.g, l.colour.b) * std::max(0.0f, dot(n, l.direction)) * 0.318309886f;
+                out.at(x, y) = e;
+            }
+    });
+    // Smoothed over a few pixels: the estimate of how the scene lights a pixel should follow the
+    // surface's shape, not the depth's pixel-scale ripples (they would speckle the hair colours).
+    cv::Mat m(out.height(), out.width(), CV_32F, out.data());
+    for (int k = 0; k < 2; ++k) cv::blur(m, m, cv::Size(7, 7), cv::Point(-1, -1), cv::BORDER_REPLICATE);
+    return out;
+}
+
+Groom grow_scene(const Scene& scene, const GroomOptions& options, const LightRig* lights) {
     const Surface surface(scene.depth.depth);
     // The photo is attached here, not in load_scene: a Scene may have been moved since.
     std::vector<LayerMaps> maps = scene.maps;
     const float white = photo_white_level(scene.photo);
+    Image shading;
+    if (lights) shading = diffuse_shading(scene.depth.depth, *lights);
     for (LayerMaps& m : maps) {
         m.photo = &scene.photo;
         m.photo_white = white;
+        m.photo_shading = shading.empty() ? nullptr : &shading;
     }
     try {
         return groom_layers(scene.doc, surface, maps, options);
