@@ -22,6 +22,10 @@ find_package(TBB CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json CONFIG REQUIRED)
 find_package(embree 3 CONFIG REQUIRED)
+# libzip through pkg-config: Debian's CMake config for it needs the zipcmp tools installed too.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip>=1.7)
+find_package(pugixml CONFIG REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-restrict)
 

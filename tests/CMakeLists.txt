@@ -21,8 +21,15 @@ add_executable(pelt_core_tests
   core/test_render.cpp
   core/test_shading.cpp
   core/test_lighting.cpp
+  core/test_project.cpp
+  core/project_fixture.cpp
 )
-target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO)
+target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO PkgConfig::LIBZIP)
+# The save tests kill or starve this helper mid-save (tests/core/save_helper.cpp).
+add_executable(pelt_save_helper core/save_helper.cpp)
+target_link_libraries(pelt_save_helper PRIVATE pelt_core)
+add_dependencies(pelt_core_tests pelt_save_helper)
+target_compile_definitions(pelt_core_tests PRIVATE PELT_SAVE_HELPER="$<TARGET_FILE:pelt_save_helper>")
 # -w NoTests: a test name that matches nothing (Catch reads ',' in a name as "or") fails loudly.
 catch_discover_tests(pelt_core_tests TEST_PREFIX "core: " EXTRA_ARGS -w NoTests)
 
@@ -41,6 +48,9 @@ add_test(NAME "cli: groom end to end"
 
 add_test(NAME "cli: render end to end"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_render.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
+
+add_test(NAME "cli: project files end to end"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_project.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
 
 if(PELT_BUILD_APP)
   add_subdirectory(app)

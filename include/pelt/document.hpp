@@ -4,6 +4,8 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -144,6 +146,23 @@ struct RenderSettings {
     friend bool operator==(const RenderSettings&, const RenderSettings&) = default;
 };
 
+// The entries of a .pelt project file a document was read from (pelt/project.hpp), by entry name
+// ("data/photo.jpg"). A document read from a project names its images by entry; those names are
+// looked up here before the file system. Shared, never changed once built (copy on write).
+struct ProjectArchive {
+    std::map<std::string, std::vector<unsigned char>> entries;
+    std::map<std::string, std::string> unknown_attributes;  // of stack.xml's <image>, kept on re-save
+    std::string depth_key;              // what the cached depth (data/cache/depth.exr) was computed from
+    std::string format_version;         // the project format the file was written in, e.g. "2.0"
+    int migrated_from_major = 0;        // non-zero: the file was migrated from that major version
+    int width = 0, height = 0;          // the image size stack.xml declares
+    std::vector<std::string> stack_sources;  // the entries stack.xml's layers show
+    const std::vector<unsigned char>* find(const std::string& name) const {
+        auto it = entries.find(name);
+        return it == entries.end() ? nullptr : &it->second;
+    }
+};
+
 struct Document {
     std::string photo;                  // image path (relative to the document)
     DepthSettings depth;
@@ -153,6 +172,8 @@ struct Document {
     nlohmann::json extra = nlohmann::json::object();
     // Where relative paths are resolved (the folder of the JSON file); not serialised.
     std::filesystem::path base_dir;
+    // The project file's entries when the document came from a .pelt; not serialised, not compared.
+    std::shared_ptr<const ProjectArchive> archive;
 
     // `path` resolved against base_dir (absolute paths and embedded images stay as they are).
     std::string resolve(const std::string& path) const;

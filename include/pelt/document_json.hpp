@@ -38,6 +38,11 @@ Document load_document(const std::string& path, const DocumentLimits& limits = {
 Document parse_document_text(std::string_view text, const std::string& source_name,
                              const DocumentLimits& limits = {});
 
+// The JSON checks of parse_document_text without the document: syntax (line and column), nesting
+// depth, duplicate keys, size. Throws InputError(source_name, "JSON.PATH: reason").
+nlohmann::json parse_json_text(std::string_view text, const std::string& source_name,
+                               const DocumentLimits& limits = {});
+
 // Builds a document from parsed JSON and runs check_document on it. base_dir is left empty.
 // Unknown fields are kept in the `extra` of Document, Layer and Stroke (see docs/file-format.md):
 // at those three levels verbatim; below them (in objects without an `extra`) at the same relative

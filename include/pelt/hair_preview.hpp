@@ -8,7 +8,9 @@
 
 namespace pelt {
 
-// `photo` is linear RGBA; the result has its size. Deterministic (hairs are drawn in a fixed order).
-Image preview_groom(const Image& photo, const Groom& groom);
+// `photo` is linear premultiplied RGBA; the result has its size. Hairs are composited "over" it,
+// alpha included, so a transparent `photo` gives the fur alone as RGBA. With `layer` >= 0 only
+// the hairs of that document layer are drawn. Deterministic (hairs are drawn in a fixed order).
+Image preview_groom(const Image& photo, const Groom& groom, int layer = -1);
 
 }  // namespace pelt

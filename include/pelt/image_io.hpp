@@ -76,6 +76,7 @@ struct PngWriteOptions {
     int bits = 8;         // 8 or 16
     bool dither = true;   // at 8 bits: deterministic 1-LSB dither (no banding in gradients)
     bool alpha = true;    // write the alpha channel of an RGBA image
+    bool srgb = true;     // false: values stored as they are (a grey matte or data plane), no transfer curve
 };
 
 // Writes linear premultiplied RGBA (or a 1-channel grey image) as an sRGB-encoded PNG, with alpha

@@ -12,6 +12,7 @@
 #include "pelt/image.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/lighting.hpp"
+#include "pelt/render.hpp"
 
 namespace pelt {
 
@@ -24,12 +25,20 @@ struct Scene {
     // Per layer: its images (empty when the layer has none) and the views the groom reads.
     std::vector<Image> mattes, length_maps, density_maps;
     std::vector<LayerMaps> maps;
+    bool depth_from_cache = false;       // the depth came from a project's cache (its key matched)
+    std::string depth_key;               // set when a project with a depth cache was checked
 };
 
-// Loads a document (JSON) with everything it refers to, checks it against the photo, and
+// Loads a document (JSON or a .pelt project) with everything it refers to, checks it against the photo, and
 // estimates the depth. The depth's region is the union of the visible layers' mattes when every
 // visible layer has one, else the whole photo. Throws InputError naming the bad file.
 Scene load_scene(const std::string& document_path, const ReadOptions& read = {}, const TaskControl* control = nullptr);
+// The same for a document already in memory; `source` names it in messages.
+Scene load_scene(Document doc, const std::string& source, const ReadOptions& read = {}, const TaskControl* control = nullptr);
+
+// A matte or map a document field names (a file, an embedded image or a project entry), width x height.
+Image read_document_matte(const Document& doc, const std::string& source, const std::string& field, const std::string& ref,
+                          int width, int height, const ReadOptions& read = {});
 
 // The lights the scene's document asks for, from the background outside every fur matte (or the
 // document's background matte). `mode` overrides the document's light mode when given.
@@ -43,5 +52,18 @@ Image diffuse_shading(const Image& depth, const LightRig& rig);
 // (photo_colour) are divided by the diffuse shading those lights give each pixel; without, by the
 // photo's white.
 Groom grow_scene(const Scene& scene, const GroomOptions& options = {}, const LightRig* lights = nullptr);
+
+// The render's options as the scene's document sets them (samples, seed, widths, shadows, each
+// layer's model, shading and undercoat); a non-empty `model` replaces every layer's model.
+RenderOptions scene_render_options(const Scene& scene, const std::string& model = "");
+
+// Each layer's fur rendered alone (the fur of render(), at `samples_per_pixel`), as the pictures
+// a project shows other programs. One RGBA image per document layer.
+std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int samples_per_pixel = 4);
+
+// Saves the scene's document as a .pelt project (save_project) with layer_pictures of its groom
+// and, with `cache_depth`, the scene's depth in the depth cache.
+void save_scene_project(const Scene& scene, const Groom& groom, const LightRig& lights, const std::string& path,
+                        bool cache_depth = false, int picture_spp = 4);
 
 }  // namespace pelt

@@ -26,7 +26,7 @@ struct GroomArgs {
 Runner add_groom_command(CLI::App& app) {
     auto a = std::make_shared<GroomArgs>();
     CLI::App* cmd = app.add_subcommand("groom", "Grow the hairs of a document and export them");
-    cmd->add_option("DOC", a->doc, "Document (JSON)")->required();
+    cmd->add_option("DOC", a->doc, "Document (JSON) or project (.pelt)")->required();
     cmd->add_option("-o,--output", a->output, "Output file: .hair (Cem Yuksel's HAIR) or .pbrt (pbrt-v4 curves)")->required();
     cmd->add_option("--format", a->format, "hair or pbrt (default: from the output's extension)")
         ->check(CLI::IsMember({"hair", "pbrt"}));

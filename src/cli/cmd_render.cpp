@@ -75,7 +75,7 @@ LightMode light_mode(const std::string& s) {
 Runner add_render_command(CLI::App& app) {
     auto a = std::make_shared<RenderArgs>();
     CLI::App* cmd = app.add_subcommand("render", "Render a document's fur into its photo (EXR, optionally PNG)");
-    cmd->add_option("DOC", a->doc, "Document (JSON)")->required();
+    cmd->add_option("DOC", a->doc, "Document (JSON) or project (.pelt)")->required();
     cmd->add_option("-o,--output", a->output, "Output EXR: composite R,G,B,A, fur.R/G/B/A, depth.Z, shadow.Y")->required();
     cmd->add_option("--png", a->png, "Also write the composite as an sRGB PNG");
     cmd->add_option("--spp", a->spp, "Samples per pixel (default: the document's, 16)")->check(CLI::Range(1, 4096));
@@ -113,18 +113,9 @@ Runner add_render_command(CLI::App& app) {
         const Groom groom = grow_scene(scene, GroomOptions{}, &rig);
         const auto t1 = std::chrono::steady_clock::now();
 
-        RenderOptions opt;
-        const RenderSettings& rsd = scene.doc.render;
-        opt.samples_per_pixel = a->spp > 0 ? a->spp : rsd.samples_per_pixel;
-        opt.seed = a->seed_given ? a->seed : rsd.seed;
-        opt.min_width = rsd.min_width;
-        opt.shadows = rsd.shadows;
-        opt.shadow_on_photo = rsd.shadow_on_photo;
-        for (const Layer& l : scene.doc.layers) {
-            opt.layer_models.push_back(shading_model_from_name(a->model.empty() ? l.shading_model : a->model));
-            opt.layer_undercoat.push_back(l.undercoat ? 1 : 0);
-            opt.layer_shading.push_back(l.shading);
-        }
+        RenderOptions opt = scene_render_options(scene, a->model);
+        if (a->spp > 0) opt.samples_per_pixel = a->spp;
+        if (a->seed_given) opt.seed = a->seed;
         opt.control = &control;
         RenderResult r;
         try {

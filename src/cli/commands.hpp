@@ -11,5 +11,10 @@ using Runner = std::function<int()>;
 Runner add_depth_command(CLI::App& app);
 Runner add_groom_command(CLI::App& app);
 Runner add_render_command(CLI::App& app);
+Runner add_new_command(CLI::App& app);
+Runner add_info_command(CLI::App& app);
+Runner add_validate_command(CLI::App& app);
+Runner add_pack_command(CLI::App& app);
+Runner add_unpack_command(CLI::App& app);
 
 }  // namespace pelt::cli

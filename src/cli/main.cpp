@@ -17,6 +17,11 @@ int main(int argc, char** argv) {
     add(pelt::cli::add_depth_command(app));
     add(pelt::cli::add_groom_command(app));
     add(pelt::cli::add_render_command(app));
+    add(pelt::cli::add_new_command(app));
+    add(pelt::cli::add_info_command(app));
+    add(pelt::cli::add_validate_command(app));
+    add(pelt::cli::add_pack_command(app));
+    add(pelt::cli::add_unpack_command(app));
 
     try {
         app.parse(argc, argv);

@@ -19,6 +19,7 @@ add_library(pelt_core
   render.cpp
   shading.cpp
   lighting.cpp
+  project.cpp
 )
 add_library(pelt::core ALIAS pelt_core)
 target_include_directories(pelt_core PUBLIC
@@ -26,6 +27,6 @@ target_include_directories(pelt_core PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(pelt_core
   PUBLIC Threads::Threads nlohmann_json::nlohmann_json
-  PRIVATE OpenImageIO::OpenImageIO TBB::tbb embree ${OpenCV_LIBS})
+  PRIVATE OpenImageIO::OpenImageIO TBB::tbb embree PkgConfig::LIBZIP pugixml::pugixml ${OpenCV_LIBS})
 target_compile_definitions(pelt_core PUBLIC PELT_VERSION="${PROJECT_VERSION}")
 set_target_properties(pelt_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

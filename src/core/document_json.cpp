@@ -1273,7 +1273,7 @@ Document parse_document(const nlohmann::json& j, const std::string& source_name,
     return d;
 }
 
-Document parse_document_text(std::string_view text, const std::string& source_name, const DocumentLimits& limits) {
+nlohmann::json parse_json_text(std::string_view text, const std::string& source_name, const DocumentLimits& limits) {
     Ctx c{source_name, limits};
     if (text.size() > limits.max_file_bytes)
         c.fail("", "the document is " + std::to_string(text.size()) + " bytes, over the limit of " +
@@ -1285,7 +1285,11 @@ Document parse_document_text(std::string_view text, const std::string& source_na
     } catch (const nlohmann::json::exception& e) {
         c.fail(b.path(), std::string("not valid JSON: ") + e.what());
     }
-    return parse_document(root, source_name, limits);
+    return root;
+}
+
+Document parse_document_text(std::string_view text, const std::string& source_name, const DocumentLimits& limits) {
+    return parse_document(parse_json_text(text, source_name, limits), source_name, limits);
 }
 
 Document load_document(const std::string& path, const DocumentLimits& limits) {

@@ -8,12 +8,14 @@
 
 namespace pelt {
 
-Image preview_groom(const Image& photo, const Groom& g) {
+Image preview_groom(const Image& photo, const Groom& g, int layer) {
     Image out = photo;
-    const int W = out.width(), H = out.height();
+    const int W = out.width(), H = out.height(), C = out.channels();
     // Far to near by root depth; ties by index, so the order is fixed.
-    std::vector<std::uint32_t> order(g.size());
-    std::iota(order.begin(), order.end(), 0u);
+    std::vector<std::uint32_t> order;
+    order.reserve(g.size());
+    for (std::uint32_t h = 0; h < std::uint32_t(g.size()); ++h)
+        if (layer < 0 || g.layer[h] == layer) order.push_back(h);
     std::stable_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
         return g.points[g.first[a]].z < g.points[g.first[b]].z;
     });
@@ -53,6 +55,7 @@ Image preview_groom(const Image& photo, const Groom& g) {
                             if (cov <= 0) continue;
                             float* o = &out.at(x, y, 0);
                             for (int ch = 0; ch < 3; ++ch) o[ch] += (col[ch] - o[ch]) * cov;
+                            if (C == 4) o[3] += (1.0f - o[3]) * cov;
                         }
                 }
             }

@@ -522,7 +522,7 @@ void write_png(const std::string& path, const Image& image, const PngWriteOption
     const TypeDesc type = options.bits == 8 ? TypeDesc::UINT8 : TypeDesc::UINT16;
     ImageSpec spec(image.width(), image.height(), onch, type);
     if (alpha) spec.alpha_channel = 3;
-    spec.attribute("oiio:ColorSpace", "sRGB");
+    spec.attribute("oiio:ColorSpace", options.srgb || inch != 1 ? "sRGB" : "Linear");
     spec.attribute("oiio:UnassociatedAlpha", 1);  // we un-premultiply ourselves
     spec.attribute("Software", "Pelt " PELT_VERSION);
     const float maxv = options.bits == 8 ? 255.0f : 65535.0f;
@@ -537,7 +537,8 @@ void write_png(const std::string& path, const Image& image, const PngWriteOption
                     float v[4];
                     const float* p = src + std::size_t(x) * inch;
                     if (inch == 1) {
-                        v[0] = linear_to_srgb(std::clamp(std::isfinite(p[0]) ? p[0] : 0.0f, 0.0f, 1.0f));
+                        const float g = std::clamp(std::isfinite(p[0]) ? p[0] : 0.0f, 0.0f, 1.0f);
+                        v[0] = options.srgb ? linear_to_srgb(g) : g;
                     } else {
                         const float a = std::clamp(std::isfinite(p[3]) ? p[3] : 0.0f, 0.0f, 1.0f);
                         for (int c = 0; c < 3; ++c) {

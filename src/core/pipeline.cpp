@@ -11,7 +11,9 @@
 
 #include "pelt/document_json.hpp"
 #include "pelt/error.hpp"
+#include "pelt/render.hpp"
 #include "pelt/parallel.hpp"
+#include "pelt/project.hpp"
 
 namespace pelt {
 
@@ -21,20 +23,26 @@ namespace {
 // image a temporary file holding its decoded bytes (removed afterwards). Errors name the document.
 template <class Read>
 Image read_ref(const Document& doc, const std::string& doc_path, const std::string& field, const std::string& ref, Read&& read) {
-    if (!is_embedded_image(ref)) return read(doc.resolve(ref));
+    const std::vector<unsigned char>* entry = doc.archive ? doc.archive->find(ref) : nullptr;
+    if (!entry && !is_embedded_image(ref)) return read(doc.resolve(ref));
     std::string ext;
     std::vector<unsigned char> bytes;
-    try {
-        bytes = decode_embedded_image(ref, &ext);
-    } catch (const UsageError& e) {
-        throw InputError(doc_path, field + ": " + e.what());
+    if (entry) {
+        ext = std::filesystem::path(ref).extension().string();
+    } else {
+        try {
+            bytes = decode_embedded_image(ref, &ext);
+        } catch (const UsageError& e) {
+            throw InputError(doc_path, field + ": " + e.what());
+        }
     }
+    const std::vector<unsigned char>& data = entry ? *entry : bytes;
     static std::atomic<unsigned> counter{0};
     const std::filesystem::path tmp = std::filesystem::temp_directory_path() /
         ("pelt-embedded-" + std::to_string(::getpid()) + "-" + std::to_string(counter.fetch_add(1)) + ext);
     {
         std::ofstream out(tmp, std::ios::binary);
-        out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
+        out.write(reinterpret_cast<const char*>(data.data()), std::streamsize(data.size()));
         if (!out) throw ProcessingError(tmp.string() + ": cannot write a temporary copy of an embedded image");
     }
     struct Remove {
@@ -47,16 +55,25 @@ Image read_ref(const Document& doc, const std::string& doc_path, const std::stri
     try {
         return read(tmp.string());
     } catch (const InputError& e) {
-        throw InputError(doc_path, field + " (embedded image): " + e.reason());
+        throw InputError(doc_path, entry ? ref + " (" + field + "): " + e.reason() : field + " (embedded image): " + e.reason());
     }
 }
 
 }  // namespace
 
 Scene load_scene(const std::string& path, const ReadOptions& read, const TaskControl* control) {
+    return load_scene(open_document(path), path, read, control);
+}
+
+Image read_document_matte(const Document& doc, const std::string& source, const std::string& field, const std::string& ref,
+                          int width, int height, const ReadOptions& read) {
+    return read_ref(doc, source, field, ref, [&](const std::string& f) { return read_matte(f, width, height, read); });
+}
+
+Scene load_scene(Document doc, const std::string& path, const ReadOptions& read, const TaskControl* control) {
     Scene s;
     s.source = path;
-    s.doc = load_document(path);
+    s.doc = std::move(doc);
     if (s.doc.photo.empty()) throw InputError(path, "photo: the document names no photo");
     s.photo = read_ref(s.doc, path, "photo", s.doc.photo, [&](const std::string& f) { return read_image(f, read); });
     validate_document(s.doc, s.photo.width(), s.photo.height(), path);
@@ -94,7 +111,22 @@ Scene load_scene(const std::string& path, const ReadOptions& read, const TaskCon
                 s.depth_matte.data()[i] = std::max(s.depth_matte.data()[i], s.mattes[l].data()[i]);
         }
     }
-    s.depth = estimate_depth(s.photo, s.depth_matte.empty() ? nullptr : &s.depth_matte, s.doc.depth, control);
+    const Image* region = s.depth_matte.empty() ? nullptr : &s.depth_matte;
+    // A project may carry the depth it was saved with; it is used only if it was computed from
+    // exactly these settings, this photo and this region.
+    if (s.doc.archive && !s.doc.archive->depth_key.empty() && s.doc.archive->find("data/cache/depth.exr")) {
+        s.depth_key = depth_key(s.doc.depth, s.photo, region);
+        if (s.depth_key == s.doc.archive->depth_key) {
+            Image cached = read_ref(s.doc, path, "depth cache", "data/cache/depth.exr",
+                                    [&](const std::string& f) { return read_channel(f, "Z", read); });
+            if (cached.same_size(s.photo)) {
+                s.depth.depth = std::move(cached);
+                s.depth_from_cache = true;
+                return s;
+            }
+        }
+    }
+    s.depth = estimate_depth(s.photo, region, s.doc.depth, control);
     return s;
 }
 
@@ -150,6 +182,58 @@ Groom grow_scene(const Scene& scene, const GroomOptions& options, const LightRig
     } catch (const ProcessingError& e) {
         throw ProcessingError(scene.source + ": " + e.what());
     }
+}
+
+RenderOptions scene_render_options(const Scene& scene, const std::string& model) {
+    RenderOptions opt;
+    const RenderSettings& rsd = scene.doc.render;
+    opt.samples_per_pixel = rsd.samples_per_pixel;
+    opt.seed = rsd.seed;
+    opt.min_width = rsd.min_width;
+    opt.shadows = rsd.shadows;
+    opt.shadow_on_photo = rsd.shadow_on_photo;
+    for (const Layer& l : scene.doc.layers) {
+        opt.layer_models.push_back(shading_model_from_name(model.empty() ? l.shading_model : model));
+        opt.layer_undercoat.push_back(l.undercoat ? 1 : 0);
+        opt.layer_shading.push_back(l.shading);
+    }
+    return opt;
+}
+
+std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int samples_per_pixel) {
+    std::vector<Image> out;
+    RenderOptions opt = scene_render_options(scene);
+    opt.samples_per_pixel = samples_per_pixel;
+    for (std::size_t l = 0; l < scene.doc.layers.size(); ++l) {
+        std::vector<std::uint8_t> keep(groom.size());
+        std::size_t n = 0;
+        for (std::size_t h = 0; h < groom.size(); ++h) n += keep[h] = groom.layer[h] == l ? 1 : 0;
+        if (n == 0) {
+            out.emplace_back(scene.photo.width(), scene.photo.height(), 4, 0.0f);
+            continue;
+        }
+        if (n == groom.size()) {
+            out.push_back(render(scene.photo, scene.depth.depth, groom, lights, opt).fur);
+            continue;
+        }
+        Groom one = groom;
+        one.filter(keep);
+        out.push_back(render(scene.photo, scene.depth.depth, one, lights, opt).fur);
+    }
+    return out;
+}
+
+void save_scene_project(const Scene& scene, const Groom& groom, const LightRig& lights, const std::string& path,
+                        bool cache_depth, int picture_spp) {
+    const std::vector<Image> pictures = layer_pictures(scene, groom, lights, picture_spp);
+    ProjectSaveOptions o;
+    o.layer_pictures = &pictures;
+    o.photo = &scene.photo;
+    if (cache_depth) {
+        o.depth = &scene.depth.depth;
+        o.depth_key = depth_key(scene.doc.depth, scene.photo, scene.depth_matte.empty() ? nullptr : &scene.depth_matte);
+    }
+    save_project(scene.doc, path, o);
 }
 
 }  // namespace pelt

@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# pelt-cli new, info, validate, pack, unpack end to end, and groom/render reading a .pelt.
+# Usage: test_cli_project.sh PELT_CLI EXAMPLES_DIR
+set -u
+cli=$1; examples=$2
+source "$(dirname "$0")/lib.sh"
+
+cp "$examples/cat_chelsea.png" "$tmp/cat.png"
+cat > "$tmp/doc.json" <<'JSON'
+{
+  "format": "pelt-document", "version": "1.0", "photo": "cat.png",
+  "layers": [
+    {"name": "Painted", "mode": "strokes", "defaults": {"length": 10, "density": 0.8}, "strokes": [
+      {"tool": "grow", "radius": 20, "seed": 5, "points": [[100, 100, 1], [200, 120, 1], [300, 150, 0.5]]},
+      {"tool": "comb", "radius": 30, "seed": 6, "points": [[150, 80, 1], [150, 200, 1]]}
+    ]}
+  ]
+}
+JSON
+
+# new: a project with the photo and one fill layer.
+expect_rc 0 "new" -- "$cli" new "$tmp/cat.png" -o "$tmp/new.pelt" --json
+python3 -c "import json,sys; j=json.load(open('$tmp/out')); assert j['layers']==1 and j['hairs']>10000, j" && ok || bad "new --json: $(cat "$tmp/out")"
+expect_rc 2 "new refuses to replace a project" -- "$cli" new "$tmp/cat.png" -o "$tmp/new.pelt"
+grep -q "already exists" "$tmp/err" && ok || bad "new over a project: $(cat "$tmp/err")"
+expect_rc 0 "new --force" -- "$cli" new "$tmp/cat.png" -o "$tmp/new.pelt" --force
+expect_rc 3 "new with a missing photo" -- "$cli" new "$tmp/nope.png" -o "$tmp/x.pelt"
+expect_rc 2 "new needs a .pelt output" -- "$cli" new "$tmp/cat.png" -o "$tmp/x.zip"
+
+# pack, info, validate.
+expect_rc 0 "pack" -- "$cli" pack "$tmp/doc.json" -o "$tmp/p.pelt" --depth-cache
+expect_rc 0 "info" -- "$cli" info "$tmp/p.pelt" --json
+python3 - "$tmp/out" <<'PY' && ok || bad "info --json: $(cat "$tmp/out")"
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["format"] == "pelt" and j["version"] == "2.0", j
+assert j["width"] == 451 and j["height"] == 300
+assert j["strokes"] == 2 and len(j["layers"]) == 1 and j["layers"][0]["name"] == "Painted"
+assert j["hairs_estimate"] > 1000 and j["depth_cache"] is True
+PY
+expect_rc 0 "info (text)" -- "$cli" info "$tmp/p.pelt"
+grep -q "format 2.0" "$tmp/out" && grep -q "Painted" "$tmp/out" && ok || bad "info text: $(cat "$tmp/out")"
+expect_rc 0 "validate a good project" -- "$cli" validate "$tmp/p.pelt"
+grep -q "valid" "$tmp/out" && ok || bad "validate output: $(cat "$tmp/out")"
+
+# A broken project: validate exits 3 with the reasons; nothing crashes.
+python3 - "$tmp/p.pelt" "$tmp/bad.pelt" <<'PY'
+import sys, zipfile
+src, dst = sys.argv[1], sys.argv[2]
+with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+    for info in zin.infolist():
+        data = zin.read(info.filename)
+        if info.filename == "layers/fur-0.png":
+            data = zin.read("Thumbnails/thumbnail.png")  # a picture of the wrong size
+        zout.writestr(info, data)
+PY
+expect_rc 3 "validate a project with a wrong-size layer picture" -- "$cli" validate "$tmp/bad.pelt"
+grep -q "layers/fur-0.png: is 256 x 170, the project is 451 x 300" "$tmp/err" && ok || bad "validate reasons: $(cat "$tmp/err")"
+head -c 3000 "$tmp/p.pelt" > "$tmp/trunc.pelt"
+expect_rc 3 "validate a truncated project" -- "$cli" validate "$tmp/trunc.pelt"
+grep -q "trunc.pelt" "$tmp/err" && ok || bad "truncated: $(cat "$tmp/err")"
+expect_rc 3 "render a truncated project" -- "$cli" render "$tmp/trunc.pelt" -o "$tmp/t.exr"
+[ ! -e "$tmp/t.exr" ] && ok || bad "render of a broken project wrote output"
+
+# groom and render take a .pelt, and give what the JSON gives.
+expect_rc 0 "groom a project" -- "$cli" groom "$tmp/p.pelt" -o "$tmp/p.hair"
+expect_rc 0 "groom the JSON" -- "$cli" groom "$tmp/doc.json" -o "$tmp/j.hair"
+cmp -s "$tmp/p.hair" "$tmp/j.hair" && ok || bad "groom of the project differs from groom of the JSON"
+expect_rc 0 "render a project" -- "$cli" render "$tmp/p.pelt" -o "$tmp/p.exr" --spp 2
+expect_rc 0 "render the JSON" -- "$cli" render "$tmp/doc.json" -o "$tmp/j.exr" --spp 2
+oiiotool "$tmp/p.exr" "$tmp/j.exr" --diff >/dev/null 2>&1 && ok || bad "render of the project differs from render of the JSON"
+
+# unpack and pack again: the same document.
+expect_rc 0 "unpack" -- "$cli" unpack "$tmp/p.pelt" -o "$tmp/un"
+[ -f "$tmp/un/document.json" ] && [ -f "$tmp/un/data/photo.png" ] && [ -f "$tmp/un/stack.xml" ] && ok || bad "unpack files"
+cmp -s "$tmp/un/data/photo.png" "$tmp/cat.png" && ok || bad "the photo's bytes changed"
+expect_rc 2 "unpack never overwrites" -- "$cli" unpack "$tmp/p.pelt" -o "$tmp/un"
+expect_rc 0 "pack the unpacked document" -- "$cli" pack "$tmp/un/document.json" -o "$tmp/re.pelt"
+"$cli" unpack "$tmp/re.pelt" -o "$tmp/un2" >/dev/null 2>&1
+cmp -s "$tmp/un/data/document.json" "$tmp/un2/data/document.json" && cmp -s "$tmp/un/data/layers/0/strokes.json" "$tmp/un2/data/layers/0/strokes.json" \
+  && ok || bad "pack(unpack(p)) changed the document"
+finish
