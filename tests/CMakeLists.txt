@@ -22,6 +22,7 @@ add_executable(pelt_core_tests
   core/test_shading.cpp
   core/test_lighting.cpp
   core/test_project.cpp
+  core/test_autosave.cpp
   core/project_fixture.cpp
 )
 target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO PkgConfig::LIBZIP)

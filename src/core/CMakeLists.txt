@@ -20,6 +20,7 @@ add_library(pelt_core
   shading.cpp
   lighting.cpp
   project.cpp
+  autosave.cpp
 )
 add_library(pelt::core ALIAS pelt_core)
 target_include_directories(pelt_core PUBLIC

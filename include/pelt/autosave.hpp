@@ -1,0 +1,128 @@
+// Autosave and crash recovery for project files (the app's side of "saving never destroys work").
+//
+// Beside a project DIR/NAME.pelt live, while it is open:
+//   DIR/.NAME.pelt.lock           who has it open (pid, host, start time), flock()ed while alive
+//   DIR/.NAME.pelt.autosave.pelt  the latest autosave: a complete project file
+// A session that ends normally removes both. A lock file nobody holds means the session that
+// wrote it crashed; a newer autosave is then offered for recovery when the project is opened.
+#pragma once
+
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "pelt/document.hpp"
+#include "pelt/image.hpp"
+
+namespace pelt {
+
+std::string autosave_path_for(const std::string& project_path);
+std::string lock_path_for(const std::string& project_path);
+
+// Who holds (or held) a project's lock.
+struct LockOwner {
+    long pid = 0;
+    std::string host;
+    std::string started;  // ISO 8601, UTC
+};
+
+enum class LockState {
+    Acquired,            // nobody had it
+    AcquiredAfterCrash,  // a lock file was there but its session is gone: it crashed
+    HeldElsewhere,       // another running session (this process or another) has it open
+};
+
+// The project's session lock. Taken on construction, released (and the lock file removed) on
+// destruction or release(). The kernel drops a flock() when its process dies, which is how a
+// crashed session is told from a running one.
+class SessionLock {
+public:
+    explicit SessionLock(const std::string& project_path);
+    ~SessionLock();
+    SessionLock(const SessionLock&) = delete;
+    SessionLock& operator=(const SessionLock&) = delete;
+
+    LockState state() const { return state_; }
+    bool held() const { return fd_ >= 0; }
+    // HeldElsewhere: the running owner; AcquiredAfterCrash: the session that crashed.
+    const LockOwner& previous_owner() const { return previous_; }
+    void release();
+
+private:
+    std::string path_;
+    int fd_ = -1;
+    LockState state_ = LockState::Acquired;
+    LockOwner previous_;
+};
+
+struct AutosaveEvent {
+    bool ok = false;
+    std::string error;        // when !ok: what went wrong (the project itself is never touched)
+    std::uint64_t generation = 0;
+};
+
+// Writes snapshots of a document to the project's autosave file at an interval, on its own
+// thread. The caller hands over copies (update); the newest is written at the next tick, if it
+// changed since the last write. Failures are reported, never thrown at the caller.
+class Autosaver {
+public:
+    Autosaver(const std::string& project_path, std::chrono::milliseconds interval,
+              std::function<void(const AutosaveEvent&)> on_event = {});
+    ~Autosaver();  // finishes a write in progress; leaves the autosave file in place
+    Autosaver(const Autosaver&) = delete;
+    Autosaver& operator=(const Autosaver&) = delete;
+
+    // A snapshot of the document (and optionally its layer pictures, see ProjectSaveOptions).
+    void update(Document snapshot, std::vector<Image> layer_pictures = {});
+    // Writes the pending snapshot now, on the caller's thread (before quitting, say); returns
+    // whether the newest snapshot is on disk.
+    bool save_now();
+    // The document was saved for real: drops the pending snapshot and removes the autosave file.
+    void discard();
+
+    const std::string& path() const { return autosave_; }
+    std::uint64_t saves() const;
+    std::string last_error() const;
+
+private:
+    void run();
+    bool write_pending(std::unique_lock<std::mutex>& lock);
+
+    std::string autosave_;
+    std::chrono::milliseconds interval_;
+    std::function<void(const AutosaveEvent&)> on_event_;
+    mutable std::mutex m_;
+    std::condition_variable cv_, done_cv_;
+    std::optional<Document> pending_;
+    std::vector<Image> pending_pictures_;
+    std::uint64_t generation_ = 0, written_generation_ = 0, saves_ = 0;
+    bool writing_ = false, stop_ = false;
+    std::string last_error_;
+    std::thread worker_;
+};
+
+// What find_recovery found for a project about to be opened.
+struct RecoveryOffer {
+    bool available = false;        // an autosave newer than the project, from a session that is gone
+    bool crashed = false;          // a stale lock file says the session crashed
+    bool held_elsewhere = false;   // a running session has the project open (nothing is offered)
+    std::string autosave_path;
+    bool project_exists = false;
+    std::filesystem::file_time_type autosave_time{}, project_time{};
+    LockOwner owner;               // the crashed or running session
+};
+
+RecoveryOffer find_recovery(const std::string& project_path);
+// The autosaved document (images resolved beside the project). Throws like load_project.
+Document recover_autosave(const RecoveryOffer& offer);
+// Removes the autosave (the user declined recovery, or saved).
+void discard_autosave(const std::string& project_path);
+
+}  // namespace pelt

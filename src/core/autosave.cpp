@@ -1,0 +1,231 @@
+#include "pelt/autosave.hpp"
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <ctime>
+#include <nlohmann/json.hpp>
+
+#include "pelt/error.hpp"
+#include "pelt/project.hpp"
+
+namespace fs = std::filesystem;
+
+namespace pelt {
+
+namespace {
+
+std::string sidecar(const std::string& project_path, const char* suffix) {
+    const fs::path p(project_path);
+    return (p.parent_path() / ("." + p.filename().string() + suffix)).string();
+}
+
+std::string read_fd(int fd) {
+    std::string s;
+    char buf[512];
+    ::lseek(fd, 0, SEEK_SET);
+    for (;;) {
+        const ssize_t k = ::read(fd, buf, sizeof buf);
+        if (k <= 0 || s.size() > 4096) break;
+        s.append(buf, std::size_t(k));
+    }
+    return s;
+}
+
+LockOwner parse_owner(const std::string& text) {
+    LockOwner o;
+    try {
+        const nlohmann::json j = nlohmann::json::parse(text);
+        o.pid = j.value("pid", 0L);
+        o.host = j.value("host", "");
+        o.started = j.value("started", "");
+    } catch (const std::exception&) {
+        o.host = "(unreadable lock file)";
+    }
+    return o;
+}
+
+std::string now_iso() {
+    const std::time_t t = std::time(nullptr);
+    std::tm tm{};
+    gmtime_r(&t, &tm);
+    char b[32];
+    std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", &tm);
+    return b;
+}
+
+std::string host_name() {
+    char h[256] = {};
+    ::gethostname(h, sizeof h - 1);
+    return h;
+}
+
+}  // namespace
+
+std::string autosave_path_for(const std::string& project_path) { return sidecar(project_path, ".autosave.pelt"); }
+std::string lock_path_for(const std::string& project_path) { return sidecar(project_path, ".lock"); }
+
+SessionLock::SessionLock(const std::string& project_path) : path_(lock_path_for(project_path)) {
+    const int fd = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0) throw ProcessingError(path_ + ": cannot create the lock file: " + std::strerror(errno));
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+        state_ = LockState::HeldElsewhere;
+        previous_ = parse_owner(read_fd(fd));
+        ::close(fd);
+        return;
+    }
+    const std::string old = read_fd(fd);
+    if (!old.empty()) {
+        state_ = LockState::AcquiredAfterCrash;
+        previous_ = parse_owner(old);
+    }
+    const std::string me = nlohmann::json{{"pid", long(::getpid())}, {"host", host_name()}, {"started", now_iso()}}.dump() + "\n";
+    if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, me.data(), me.size(), 0) != ssize_t(me.size())) {
+        const std::string why = std::strerror(errno);
+        ::close(fd);
+        throw ProcessingError(path_ + ": cannot write the lock file: " + why);
+    }
+    ::fsync(fd);
+    fd_ = fd;
+}
+
+SessionLock::~SessionLock() { release(); }
+
+void SessionLock::release() {
+    if (fd_ < 0) return;
+    ::unlink(path_.c_str());  // before the lock goes, so nobody takes a file about to vanish
+    ::close(fd_);
+    fd_ = -1;
+}
+
+Autosaver::Autosaver(const std::string& project_path, std::chrono::milliseconds interval,
+                     std::function<void(const AutosaveEvent&)> on_event)
+    : autosave_(autosave_path_for(project_path)), interval_(interval), on_event_(std::move(on_event)) {
+    if (interval_.count() <= 0) throw UsageError("autosave interval must be positive");
+    worker_ = std::thread([this] { run(); });
+}
+
+Autosaver::~Autosaver() {
+    {
+        std::lock_guard<std::mutex> l(m_);
+        stop_ = true;
+    }
+    cv_.notify_all();
+    worker_.join();
+}
+
+void Autosaver::update(Document snapshot, std::vector<Image> layer_pictures) {
+    std::lock_guard<std::mutex> l(m_);
+    pending_ = std::move(snapshot);
+    pending_pictures_ = std::move(layer_pictures);
+    ++generation_;
+}
+
+bool Autosaver::write_pending(std::unique_lock<std::mutex>& lock) {
+    if (writing_ || !pending_ || written_generation_ == generation_) return false;
+    Document doc = *pending_;  // the snapshot stays pending until written, in case of failure
+    std::vector<Image> pictures = pending_pictures_;
+    const std::uint64_t gen = generation_;
+    writing_ = true;
+    lock.unlock();
+    AutosaveEvent ev;
+    ev.generation = gen;
+    try {
+        ProjectSaveOptions o;
+        if (!pictures.empty()) o.layer_pictures = &pictures;
+        save_project(doc, autosave_, o);
+        ev.ok = true;
+    } catch (const std::exception& e) {
+        ev.error = e.what();
+    }
+    lock.lock();
+    writing_ = false;
+    if (ev.ok) {
+        written_generation_ = std::max(written_generation_, gen);
+        ++saves_;
+        last_error_.clear();
+    } else {
+        last_error_ = ev.error;
+    }
+    done_cv_.notify_all();
+    if (on_event_) {
+        lock.unlock();
+        on_event_(ev);
+        lock.lock();
+    }
+    return ev.ok;
+}
+
+void Autosaver::run() {
+    std::unique_lock<std::mutex> lock(m_);
+    while (!stop_) {
+        cv_.wait_for(lock, interval_, [this] { return stop_; });
+        if (stop_) break;
+        write_pending(lock);
+    }
+}
+
+bool Autosaver::save_now() {
+    std::unique_lock<std::mutex> lock(m_);
+    done_cv_.wait(lock, [this] { return !writing_; });
+    if (!pending_) return false;
+    if (written_generation_ == generation_) return true;
+    return write_pending(lock);  // asked for explicitly (before quitting): on the caller's thread
+}
+
+void Autosaver::discard() {
+    std::unique_lock<std::mutex> lock(m_);
+    done_cv_.wait(lock, [this] { return !writing_; });
+    pending_.reset();
+    pending_pictures_.clear();
+    written_generation_ = generation_;
+    std::error_code ec;
+    fs::remove(autosave_, ec);
+    fs::remove(backup_path_for(autosave_), ec);
+}
+
+std::uint64_t Autosaver::saves() const {
+    std::lock_guard<std::mutex> l(m_);
+    return saves_;
+}
+
+std::string Autosaver::last_error() const {
+    std::lock_guard<std::mutex> l(m_);
+    return last_error_;
+}
+
+RecoveryOffer find_recovery(const std::string& project_path) {
+    RecoveryOffer r;
+    r.autosave_path = autosave_path_for(project_path);
+    std::error_code ec;
+    if (!fs::exists(r.autosave_path, ec)) return r;
+    r.autosave_time = fs::last_write_time(r.autosave_path, ec);
+    r.project_exists = fs::exists(project_path, ec);
+    if (r.project_exists) r.project_time = fs::last_write_time(project_path, ec);
+    const std::string lock = lock_path_for(project_path);
+    if (fs::exists(lock, ec)) {
+        const int fd = ::open(lock.c_str(), O_RDONLY | O_CLOEXEC);
+        if (fd >= 0) {
+            r.owner = parse_owner(read_fd(fd));
+            if (::flock(fd, LOCK_SH | LOCK_NB) != 0) r.held_elsewhere = true;
+            else r.crashed = true;
+            ::close(fd);
+        }
+    }
+    if (r.held_elsewhere) return r;
+    r.available = !r.project_exists || r.autosave_time >= r.project_time;
+    return r;
+}
+
+Document recover_autosave(const RecoveryOffer& offer) { return load_project(offer.autosave_path); }
+
+void discard_autosave(const std::string& project_path) {
+    std::error_code ec;
+    fs::remove(autosave_path_for(project_path), ec);
+    fs::remove(backup_path_for(autosave_path_for(project_path)), ec);
+}
+
+}  // namespace pelt
