@@ -12,6 +12,7 @@ endif()
 option(PELT_BUILD_APP "Build the Qt 6 desktop application" ON)
 option(PELT_BUILD_TESTS "Build the Catch2 tests" ON)
 option(PELT_BUILD_BENCH "Build the benchmarks in tests/bench (never run by ctest)" ON)
+option(PELT_BUILD_FUZZ "Build the libFuzzer target tests/fuzz (needs clang; cmake --preset fuzz)" OFF)
 
 include(GNUInstallDirs)
 
@@ -34,6 +35,15 @@ add_subdirectory(src/cli)
 if(PELT_BUILD_APP)
   find_package(Qt6 6.4 REQUIRED COMPONENTS Core Gui Widgets Concurrent)
   add_subdirectory(src/app)
+endif()
+
+if(PELT_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "PELT_BUILD_FUZZ needs clang (libFuzzer): use cmake --preset fuzz")
+  endif()
+  add_executable(pelt_fuzz_project tests/fuzz/fuzz_project.cpp)
+  target_link_libraries(pelt_fuzz_project PRIVATE pelt_core PkgConfig::LIBZIP)
+  target_link_options(pelt_fuzz_project PRIVATE -fsanitize=fuzzer,address,undefined)
 endif()
 
 if(PELT_BUILD_TESTS)

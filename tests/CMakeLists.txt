@@ -50,6 +50,11 @@ add_test(NAME "cli: groom end to end"
 add_test(NAME "cli: render end to end"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_render.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
 
+# The fuzz corpus (tests/fuzz/corpus) replayed through the fuzz target's function, built with gcc.
+add_executable(pelt_fuzz_replay fuzz/replay_main.cpp fuzz/fuzz_project.cpp)
+target_link_libraries(pelt_fuzz_replay PRIVATE pelt_core PkgConfig::LIBZIP)
+add_test(NAME "fuzz corpus replays without a crash" COMMAND pelt_fuzz_replay ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
+
 add_test(NAME "cli: project files end to end"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_project.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
 

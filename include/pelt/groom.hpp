@@ -94,7 +94,7 @@ struct LayerMaps {
     const Image* density = nullptr;
     const Image* photo = nullptr;   // linear RGBA, for hair parameters' photo_colour
     float photo_white = 1.0f;       // the photo's white: its colours are divided by this...
-    // ...or, when given (1 channel, photo size), by the diffuse shading the scene's lights give the
+    // ...or, when given (RGB, photo size), channel by channel by the diffuse shading the lights give the
     // surface at each pixel: the photo's colour becomes an albedo estimate, so hair lit by the same
     // lights comes out about as bright as what it covers.
     const Image* photo_shading = nullptr;

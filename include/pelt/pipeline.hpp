@@ -44,8 +44,8 @@ Image read_document_matte(const Document& doc, const std::string& source, const 
 // document's background matte). `mode` overrides the document's light mode when given.
 LightRig scene_lights(const Scene& scene, const LightMode* mode = nullptr, const ReadOptions& read = {});
 
-// Per pixel, the luminance a white diffuse surface with the depth's normals reflects under `rig`:
-// ambient + sum of colour x max(0, n . l) / pi, smoothed over about 7 px.
+// Per pixel, the RGB radiance a white diffuse surface with the depth's normals reflects under
+// `rig`: ambient + sum of colour x max(0, n . l) / pi, smoothed over about 7 px (3 channels).
 Image diffuse_shading(const Image& depth, const LightRig& rig);
 
 // Grows every visible layer of the scene. With `lights`, hair colours taken from the photo

@@ -404,20 +404,38 @@ void generate(Groom& groom, const std::vector<std::uint64_t>& counts, bool singl
 }
 
 // Per-hair variation of length and colour; with photo_colour, the colour first moves toward the
-// photo's under the root (divided by its white), the root keeping its relative darkness.
+// photo's under the root (divided by its shading or white) as the mean of the hair's root-to-tip
+// gradient, the root keeping its relative darkness.
 void vary(HairSpec& s, const HairParams& p, Rng& rng, const LayerMaps& maps = {}) {
     Rgb root = p.root_colour, tip = p.tip_colour;
     if (p.photo_colour > 0.0f && maps.photo) {
         const int x = std::clamp(int(s.root.x), 0, maps.photo->width() - 1), y = std::clamp(int(s.root.y), 0, maps.photo->height() - 1);
         const float* px = maps.photo->pixel(x, y);
-        const float shading = maps.photo_shading ? std::max(1e-3f, maps.photo_shading->at(x, y)) : maps.photo_white;
-        const float a = px[3] > 1e-4f ? px[3] : 1.0f, inv = 1.0f / (a * shading);
-        const Rgb c{std::min(1.0f, px[0] * inv), std::min(1.0f, px[1] * inv), std::min(1.0f, px[2] * inv)};
+        // The albedo the photo implies: its colour divided, per channel, by the light a white
+        // surface there receives (or by the photo's white without lights).
+        const float a = px[3] > 1e-4f ? px[3] : 1.0f;
+        Rgb c;
+        if (maps.photo_shading) {
+            const float* e = maps.photo_shading->pixel(x, y);
+            c = {px[0] / (a * std::max(1e-3f, e[0])), px[1] / (a * std::max(1e-3f, e[1])), px[2] / (a * std::max(1e-3f, e[2]))};
+        } else {
+            const float inv = 1.0f / (a * maps.photo_white);
+            c = {px[0] * inv, px[1] * inv, px[2] * inv};
+        }
+        // An albedo above 1 (the photo is brighter than the lights explain) keeps its hue.
+        if (const float m = std::max({c.r, c.g, c.b}); m > 1.0f) c = {c.r / m, c.g / m, c.b / m};
         const float lt = std::max(1e-4f, luminance_of(tip.r, tip.g, tip.b));
         const float dark = std::clamp(luminance_of(root.r, root.g, root.b) / lt, 0.0f, 1.0f);
         const float k = std::clamp(p.photo_colour, 0.0f, 1.0f);
-        tip = {tip.r + (c.r - tip.r) * k, tip.g + (c.g - tip.g) * k, tip.b + (c.b - tip.b) * k};
-        root = {root.r + (c.r * dark - root.r) * k, root.g + (c.g * dark - root.g) * k, root.b + (c.b * dark - root.b) * k};
+        // The photo shows the fur's average colour, so the photo's colour becomes the mean of the
+        // root-to-tip gradient: tip = c 2 / (1 + dark), root = tip x dark (scaled down together if
+        // the tip would pass 1, keeping the hue).
+        float g = 2.0f / (1.0f + dark);
+        const float peak = std::max({c.r, c.g, c.b}) * g;
+        if (peak > 1.0f) g /= peak;
+        const Rgb t{c.r * g, c.g * g, c.b * g};
+        tip = {tip.r + (t.r - tip.r) * k, tip.g + (t.g - tip.g) * k, tip.b + (t.b - tip.b) * k};
+        root = {root.r + (t.r * dark - root.r) * k, root.g + (t.g * dark - root.g) * k, root.b + (t.b * dark - root.b) * k};
     }
     s.length *= std::max(0.0f, 1.0f + std::clamp(p.length_variation, 0.0f, 2.0f) * (rng.uniform() - 0.5f));
     const float lum = std::max(0.0f, 1.0f + std::clamp(p.luminance_variation, 0.0f, 2.0f) * (rng.uniform() - 0.5f));

@@ -146,21 +146,25 @@ LightRig scene_lights(const Scene& scene, const LightMode* mode, const ReadOptio
 
 Image diffuse_shading(const Image& depth, const LightRig& rig) {
     const Surface surface(depth);
-    Image out = Image::uninitialized(depth.width(), depth.height(), 1);
-    const float ambient = luminance_of(rig.ambient.r, rig.ambient.g, rig.ambient.b);
+    Image out = Image::uninitialized(depth.width(), depth.height(), 3);
     parallel_ranges(std::size_t(depth.height()), 16, [&](std::size_t yb, std::size_t ye, std::size_t) {
         for (int y = int(yb); y < int(ye); ++y)
             for (int x = 0; x < depth.width(); ++x) {
                 const P3 n = surface.vertex_normal(x, y);
-                float e = ambient;
-                for (const Light& l : rig.lights)
-                    e += luminance_of(l.colour.r, l.colour.g, l.colour.b) * std::max(0.0f, dot(n, l.direction)) * 0.318309886f;
-                out.at(x, y) = e;
+                Rgb e = rig.ambient;
+                for (const Light& l : rig.lights) {
+                    const float k = std::max(0.0f, dot(n, l.direction)) * 0.318309886f;
+                    e = {e.r + l.colour.r * k, e.g + l.colour.g * k, e.b + l.colour.b * k};
+                }
+                float* o = out.pixel(x, y);
+                o[0] = e.r;
+                o[1] = e.g;
+                o[2] = e.b;
             }
     });
     // Smoothed over a few pixels: the estimate of how the scene lights a pixel should follow the
     // surface's shape, not the depth's pixel-scale ripples (they would speckle the hair colours).
-    cv::Mat m(out.height(), out.width(), CV_32F, out.data());
+    cv::Mat m(out.height(), out.width(), CV_32FC3, out.data());
     for (int k = 0; k < 2; ++k) cv::blur(m, m, cv::Size(7, 7), cv::Point(-1, -1), cv::BORDER_REPLICATE);
     return out;
 }

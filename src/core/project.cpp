@@ -133,8 +133,9 @@ std::map<std::string, Bytes> read_zip(zip_source_t* src, const std::string& file
         zip_error_init(&err);
         r.za = zip_open_from_source(src, ZIP_RDONLY, &err);
     }
-    zip_source_free(src);  // drops our reference; the archive holds its own when open
+    zip_source_free(src);  // drops the reference zip_source_keep added
     if (!r.za) {
+        zip_source_free(src);  // a failed open leaves the source with the caller (found by the fuzzer)
         const int code = zip_error_code_zip(&err);
         std::string why;
         if (code == ZIP_ER_NOZIP)

@@ -485,12 +485,19 @@ TEST_CASE("photo_colour takes each hair's colour from the photo under its root",
     Groom g;
     grow_fill(g, l, 0, s, maps);
     REQUIRE(g.size() > 100);
+    // The photo's colour is the mean of each hair's root-to-tip gradient (the photo shows fur's
+    // average colour), the root keeping the layer's relative darkening, the hue kept.
+    const Rgb r0 = l.defaults.root_colour, t0 = l.defaults.tip_colour;
+    const float dark = luminance_of(r0.r, r0.g, r0.b) / luminance_of(t0.r, t0.g, t0.b);
+    const float g2 = 2.0f / (1.0f + dark);
     for (std::size_t h = 0; h < g.size(); ++h) {
         const Rgb tip = g.tip_rgb(h), root = g.root_rgb(h);
         const bool left = g.root(h).x < 29.5f;
         if (std::fabs(g.root(h).x - 30.0f) < 1.5f) continue;
-        REQUIRE(tip.r == Approx(left ? 0.6 : 0.1).margin(0.01));
-        REQUIRE(tip.b == Approx(left ? 0.1 : 0.6).margin(0.01));
+        const float gain = std::min(g2, 1.0f / 0.6f);  // scaled down together where the tip would pass 1
+        REQUIRE(tip.r == Approx((left ? 0.6 : 0.1) * gain).margin(0.01));
+        REQUIRE(tip.b == Approx((left ? 0.1 : 0.6) * gain).margin(0.01));
+        REQUIRE(tip.g == Approx(0.2 * gain).margin(0.01));
         REQUIRE(root.r < tip.r);  // roots keep their darkening
     }
     CHECK(photo_white_level(photo) == Approx(luminance_of(0.6f, 0.2f, 0.1f)).epsilon(0.01));
