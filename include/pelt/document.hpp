@@ -130,6 +130,9 @@ struct LightSettings {
     LightMode mode = LightMode::Auto;
     int auto_count = 8;                 // lights estimated from the background
     float auto_gain = 1.0f;             // for clipped LDR photos
+    // With fur that takes its colour from the photo: scale each colour channel of the lights up
+    // until the photo's brightest surfaces are explained by an albedo of at most 1 (docs/lighting.md).
+    bool calibrate = true;
     float ambient = 1.0f;               // scale of the ambient term
     std::string background_matte;       // optional image path: where the background is
     std::vector<DirectionalLight> manual;

@@ -44,6 +44,13 @@ Image read_document_matte(const Document& doc, const std::string& source, const 
 // document's background matte). `mode` overrides the document's light mode when given.
 LightRig scene_lights(const Scene& scene, const LightMode* mode = nullptr, const ReadOptions& read = {});
 
+// Lights calibrated to the photo, for fur that takes its colour from it (photo_colour): each colour
+// channel of `rig` (lights and ambient) is scaled up by the 99th percentile of the albedo the photo
+// needs there under `rig` (photo / diffuse_shading, over the depth's region), when that is above 1,
+// so the brightest surfaces come out white rather than clipped. scene_lights applies it when the
+// document's lights.calibrate is on. Returns the largest scale (1: unchanged).
+float calibrate_lights(LightRig& rig, const Scene& scene);
+
 // Per pixel, the RGB radiance a white diffuse surface with the depth's normals reflects under
 // `rig`: ambient + sum of colour x max(0, n . l) / pi, smoothed over about 7 px (3 channels).
 Image diffuse_shading(const Image& depth, const LightRig& rig);

@@ -27,6 +27,12 @@ struct RenderOptions {
     // through, standing in for the light fur scatters on (multiple scattering, not traced): dense
     // light fur stays bright inside instead of going black under its top layer.
     float shadow_opacity = 0.5f;
+    // Shadow rays through hair: false (default) accumulates the transmittance of every hair in the
+    // way (smooth, no noise); true samples it as 0/1 by stochastic transparency (faster, grainy).
+    bool stochastic_shadows = false;
+    // At each hair hit: true shades every light with its own shadow ray; false (default) picks one
+    // light per sample in proportion to its expected contribution (faster, noisier at low spp).
+    bool all_lights = false;
     // One shading model per document layer (index = Groom::layer); missing entries use the first,
     // an empty list Kajiya-Kay.
     std::vector<ShadingModel> layer_models;

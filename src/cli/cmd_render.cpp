@@ -24,7 +24,7 @@ namespace pelt::cli {
 namespace {
 
 struct RenderArgs {
-    std::string doc, output, png, model, lights;
+    std::string doc, output, png, model, lights, light_sampling, shadow_rays;
     int spp = 0;
     std::uint64_t seed = 0;
     bool seed_given = false, progress = false;
@@ -84,6 +84,12 @@ Runner add_render_command(CLI::App& app) {
     cmd->add_option("--lights", a->lights, "Lights: auto (from the photo), manual (the document's), both (default: the document's)")
         ->check(CLI::IsMember({"auto", "manual", "both"}));
     cmd->add_option("--seed", a->seed, "Random seed (default: the document's)")->each([a](const std::string&) { a->seed_given = true; });
+    cmd->add_option("--light-sampling", a->light_sampling,
+                    "At each hair hit: one (a light picked per sample, fast) or all (every light, less noise)")
+        ->check(CLI::IsMember({"one", "all"}));
+    cmd->add_option("--shadow-rays", a->shadow_rays,
+                    "Shadows through hair: smooth (the transmittance of every hair in the way) or stochastic (0/1 samples, faster)")
+        ->check(CLI::IsMember({"smooth", "stochastic"}));
     cmd->add_flag("--progress", a->progress, "Show a progress bar with the time remaining on stderr");
     add_common_options(*cmd, a->common);
 
@@ -115,6 +121,8 @@ Runner add_render_command(CLI::App& app) {
 
         RenderOptions opt = scene_render_options(scene, a->model);
         if (a->spp > 0) opt.samples_per_pixel = a->spp;
+        if (!a->light_sampling.empty()) opt.all_lights = a->light_sampling == "all";
+        if (!a->shadow_rays.empty()) opt.stochastic_shadows = a->shadow_rays == "stochastic";
         if (a->seed_given) opt.seed = a->seed;
         opt.control = &control;
         RenderResult r;

@@ -578,6 +578,7 @@ void read_lights(const Ctx& c, const json& j, const std::string& path, const Sin
     opt(o, "mode", L.mode, "light mode", kLightModes);
     opt(o, "auto_count", L.auto_count);
     opt(o, "auto_gain", L.auto_gain);
+    opt(o, "calibrate", L.calibrate);
     opt(o, "ambient", L.ambient);
     opt(o, "background_matte", L.background_matte);
     if (const json* v = opt_array(o, "manual", c.limits.max_manual_lights, "lights")) {
@@ -1026,6 +1027,7 @@ ojson w_lights(const LightSettings& L) {
     o["mode"] = to_string(L.mode);
     o["auto_count"] = L.auto_count;
     o["auto_gain"] = w_num(L.auto_gain);
+    o["calibrate"] = L.calibrate;
     o["ambient"] = w_num(L.ambient);
     o["background_matte"] = L.background_matte;
     ojson manual = ojson::array();

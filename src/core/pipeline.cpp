@@ -141,7 +141,47 @@ LightRig scene_lights(const Scene& scene, const LightMode* mode, const ReadOptio
         background = scene.depth_matte;  // outside every fur matte
         for (std::size_t i = 0; i < background.pixel_count(); ++i) background.data()[i] = 1.0f - background.data()[i];
     }
-    return document_lights(ls, scene.photo, background.empty() ? nullptr : &background);
+    LightRig rig = document_lights(ls, scene.photo, background.empty() ? nullptr : &background);
+    if (ls.calibrate) calibrate_lights(rig, scene);
+    return rig;
+}
+
+float calibrate_lights(LightRig& rig, const Scene& scene) {
+    bool uses_photo = false;
+    for (const Layer& l : scene.doc.layers) {
+        if (!l.visible) continue;
+        uses_photo = uses_photo || l.defaults.photo_colour > 0.0f;
+        for (const Stroke& s : l.strokes) uses_photo = uses_photo || s.params.photo_colour > 0.0f;
+    }
+    if (!uses_photo || rig.lights.empty()) return 1.0f;
+    // The albedo each pixel of the fur's region would need under these lights (photo / diffuse
+    // shading, per channel), on a grid of at most about a million pixels; its 99th percentile per
+    // channel is the brightest surface. A channel whose brightest surface needs more than 1 means
+    // the lights are too dim there (an LDR photo, a background darker than the light on the
+    // object, a tinted background): the channel is scaled up by that much.
+    const Image shading = diffuse_shading(scene.depth.depth, rig);
+    const Image* region = scene.depth_matte.empty() ? nullptr : &scene.depth_matte;
+    const int W = scene.photo.width(), H = scene.photo.height();
+    const int step = std::max(1, int(std::sqrt(double(W) * double(H) / 1e6)));
+    std::vector<float> a[3];
+    for (int y = 0; y < H; y += step)
+        for (int x = 0; x < W; x += step) {
+            if (region && region->at(x, y) < 0.5f) continue;
+            const float* p = scene.photo.pixel(x, y);
+            if (p[3] < 0.5f) continue;
+            const float* e = shading.pixel(x, y);
+            for (int c = 0; c < 3; ++c) a[c].push_back(p[c] / (p[3] * std::max(1e-4f, e[c])));
+        }
+    if (a[0].size() < 16) return 1.0f;
+    float scale[3];
+    for (int c = 0; c < 3; ++c) {
+        auto nth = a[c].begin() + std::ptrdiff_t(0.99 * double(a[c].size() - 1));
+        std::nth_element(a[c].begin(), nth, a[c].end());
+        scale[c] = std::clamp(*nth, 1.0f, 100.0f);
+    }
+    for (Light& l : rig.lights) l.colour = {l.colour.r * scale[0], l.colour.g * scale[1], l.colour.b * scale[2]};
+    rig.ambient = {rig.ambient.r * scale[0], rig.ambient.g * scale[1], rig.ambient.b * scale[2]};
+    return std::max({scale[0], scale[1], scale[2]});
 }
 
 Image diffuse_shading(const Image& depth, const LightRig& rig) {

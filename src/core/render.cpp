@@ -12,6 +12,7 @@
 #include <pmmintrin.h>
 
 #include <algorithm>
+#include <numeric>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -213,6 +214,47 @@ void shadow_filter(const RTCFilterFunctionNArguments* args) {
     args->valid[0] = 0;  // it lets the ray through: keep going
 }
 
+// Shadow rays with the transmittance itself instead of a 0/1 sample of it: every distinct hair
+// segment the ray meets adds its optical depth -ln(1 - opacity) to a fixed-point sum (integer
+// addition, so the result does not depend on the order Embree reports hits in), and the ray goes
+// on. Once the sum passes kOpaqueDepth (transmittance below 1/64) the ray stops and counts as
+// blocked; since the sum only grows, whether it passes is order-independent too. The surface
+// blocks at once. Noise-free fur self-shadowing at the cost of traversing the hairs in the way.
+constexpr double kDepthUnit = 1.0 / 65536.0;
+constexpr std::uint32_t kOpaqueDepth = std::uint32_t(4.1588830833596715 / kDepthUnit);  // ln 64
+
+struct SmoothShadowContext {
+    RTCIntersectContext ctx;  // first: Embree hands this pointer back to the filter
+    const RayScene* scene;
+    std::uint32_t depth = 0;  // optical depth, in kDepthUnit
+    bool blocked = false;
+    int nseen = 0;
+    unsigned seen[48];
+};
+
+void smooth_shadow_filter(const RTCFilterFunctionNArguments* args) {
+    if (!args->valid[0]) return;
+    auto* sc = reinterpret_cast<SmoothShadowContext*>(args->context);
+    if (RTCHitN_geomID(args->hit, args->N, 0) != sc->scene->hair_geom) {  // the surface: opaque, stop
+        sc->blocked = true;
+        return;
+    }
+    const unsigned seg = RTCHitN_primID(args->hit, args->N, 0);
+    for (int i = 0; i < sc->nseen; ++i)
+        if (sc->seen[i] == seg) {
+            args->valid[0] = 0;  // met before (a curved ribbon crossed twice): counted once
+            return;
+        }
+    if (sc->nseen < int(std::size(sc->seen))) sc->seen[sc->nseen++] = seg;
+    const float a = std::min(0.999f, sc->scene->shadow_opacity * sc->scene->opacity_at(seg, RTCHitN_u(args->hit, args->N, 0)));
+    sc->depth += std::uint32_t(-std::log1p(-double(a)) / kDepthUnit + 0.5);
+    if (sc->depth >= kOpaqueDepth) {
+        sc->blocked = true;
+        return;  // accept the hit: the ray ends
+    }
+    args->valid[0] = 0;
+}
+
 // A ray from `o` along `d` over (tnear, tfar), seeing the geometry in `mask`.
 RTCRay make_ray(P3 o, P3 d, float tnear, float tfar, unsigned mask) {
     RTCRay ray;
@@ -240,9 +282,19 @@ RTCRayHit down_ray(float x, float y, float top, float tnear, float tfar) {
     return rh;
 }
 
-// Visibility (0 or 1; its expectation is the transmittance) from `o` toward `d` through the
-// geometry in `mask`.
-float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, std::uint64_t seed) {
+// Transmittance from `o` toward `d` through the geometry in `mask`: smooth (smooth_shadow_filter),
+// or with `stochastic` a 0/1 visibility whose expectation is the transmittance (shadow_filter).
+float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, std::uint64_t seed, bool stochastic) {
+    if (!stochastic) {
+        SmoothShadowContext sc;
+        rtcInitIntersectContext(&sc.ctx);
+        sc.ctx.filter = smooth_shadow_filter;
+        sc.scene = &rs;
+        RTCRay ray = make_ray(o, d, tnear, std::numeric_limits<float>::infinity(), mask);
+        rtcOccluded1(rs.scene(), &sc.ctx, &ray);
+        if (sc.blocked || ray.tfar == -std::numeric_limits<float>::infinity()) return 0.0f;
+        return float(std::exp(-double(sc.depth) * kDepthUnit));
+    }
     ShadowContext sc;
     rtcInitIntersectContext(&sc.ctx);
     sc.ctx.filter = shadow_filter;
@@ -372,6 +424,10 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     const Undercoat under = make_undercoat(groom, W, H, opt.layer_undercoat);
     const int spp = opt.samples_per_pixel;
     const int strata = std::max(1, int(std::floor(std::sqrt(double(spp)))));
+    // A multiplier coprime with spp: s -> s * light_perm mod spp permutes the light strata, so they
+    // do not line up with the rows of the pixel strata.
+    std::uint64_t light_perm = std::uint64_t(std::max(1, int(0.618 * spp))) | 1u;
+    while (std::gcd(light_perm, std::uint64_t(spp)) != 1) light_perm += 2;
     const int tiles_x = (W + kTile - 1) / kTile, tiles_y = (H + kTile - 1) / kTile;
     const std::size_t tiles = std::size_t(tiles_x) * tiles_y;
     std::vector<std::uint64_t> tile_primary(tiles, 0), tile_shadow(tiles, 0);
@@ -395,6 +451,8 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
             for (int x = x0; x < x1; ++x) {
                 Rgb fur{0, 0, 0};
                 double trans_sum = 0, visible_sum = 0;  // sum of trans, and of trans x shadow
+                const float light_rot = float(mix64(mix64(opt.seed ^ 0x6c69676874ull) ^ (std::uint64_t(y) * std::uint64_t(W) + std::uint64_t(x))) >> 40) *
+                                        (1.0f / 16777216.0f);
                 for (int s = 0; s < spp; ++s) {
                     Rng rng(mix64(opt.seed) ^ mix64((std::uint64_t(y) * std::uint64_t(W) + std::uint64_t(x)) * 4096u + std::uint64_t(s)));
                     // Stratified in a strata x strata grid (extra samples random), through the tent filter.
@@ -445,6 +503,15 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                             if (!opt.shadows) {
                                 for (const Light& li : lights)
                                     radiance = radiance + shade(model, sparams, T, li.direction, V, N, v, colour) * li.colour;
+                            } else if (opt.all_lights) {
+                                // Every light, each with its shadow ray: no noise from choosing.
+                                for (const Light& li : lights) {
+                                    const Rgb k = shade(model, sparams, T, li.direction, V, N, v, colour) * li.colour;
+                                    if (luminance(k) <= 0.0f) continue;
+                                    const float tr = transmittance(rs, P, li.direction, kHairMask | kSurfaceMask, 0.3f, rng.s, opt.stochastic_shadows);
+                                    ++nshadow;
+                                    radiance = radiance + k * tr;
+                                }
                             } else {
                                 // One light per sample, picked in proportion to its brightness times
                                 // Banks' factor (cheap, and close to its contribution), shaded and
@@ -455,12 +522,17 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                                     total += lw[l];
                                 }
                                 if (total > 0) {
-                                    float pick = rng.uniform() * total;
+                                    // The pick is stratified over the pixel's samples (a
+                                    // rotated, permuted stratum per sample), so a pixel's
+                                    // samples share out the lights instead of clumping on one.
+                                    float ul = (float((std::uint64_t(s) * light_perm) % std::uint64_t(spp)) + rng.uniform()) / float(spp) + light_rot;
+                                    ul -= std::floor(ul);
+                                    float pick = std::min(ul, 0.99999994f) * total;
                                     std::size_t l = 0;
                                     while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
                                     const Rgb k = shade(model, sparams, T, lights[l].direction, V, N, v, colour) * lights[l].colour;
                                     if (luminance(k) > 0.0f) {
-                                        const float tr = transmittance(rs, P, lights[l].direction, kHairMask | kSurfaceMask, 0.3f, rng.s);
+                                        const float tr = transmittance(rs, P, lights[l].direction, kHairMask | kSurfaceMask, 0.3f, rng.s, opt.stochastic_shadows);
                                         ++nshadow;
                                         radiance = radiance + k * (tr * total / lw[l]);
                                     }
@@ -489,7 +561,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                             float pick = rng.uniform() * total;
                             std::size_t l = 0;
                             while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
-                            shadow = transmittance(rs, {px, py, ground + 0.01f}, lights[l].direction, kHairMask, 0.0f, rng.s);
+                            shadow = transmittance(rs, {px, py, ground + 0.01f}, lights[l].direction, kHairMask, 0.0f, rng.s, opt.stochastic_shadows);
                             ++nshadow;
                             if (p_photo < 1.0f) shadow = 1.0f + (shadow - 1.0f) / p_photo;  // E[shadow] unchanged
                         }
