@@ -36,6 +36,13 @@ Scene load_scene(const std::string& document_path, const ReadOptions& read = {},
 // The same for a document already in memory; `source` names it in messages.
 Scene load_scene(Document doc, const std::string& source, const ReadOptions& read = {}, const TaskControl* control = nullptr);
 
+// The document's photo (linear premultiplied RGBA), from a file, an embedded image or a project
+// entry. Throws InputError naming `source` and the field.
+Image read_document_photo(const Document& doc, const std::string& source, const ReadOptions& read = {});
+// A picture entry of a project (say "mergedimage.png") as linear RGBA; empty if it has none.
+Image read_project_picture(const Document& doc, const std::string& source, const std::string& entry,
+                           const ReadOptions& read = {});
+
 // A matte or map a document field names (a file, an embedded image or a project entry), width x height.
 Image read_document_matte(const Document& doc, const std::string& source, const std::string& field, const std::string& ref,
                           int width, int height, const ReadOptions& read = {});

@@ -14,20 +14,25 @@
 #include <QMessageBox>
 #include <QMimeData>
 #include <QStatusBar>
+#include <QSignalBlocker>
 #include <QTabWidget>
+
+#include <optional>
 
 #include "depth_panel.hpp"
 #include "depth_runner.hpp"
 #include "image_view.hpp"
 #include "pelt/image_io.hpp"
+#include "pelt/pipeline.hpp"
+#include "pelt/project.hpp"
 #include "qt_image.hpp"
 
 namespace pelt::app {
 
 namespace {
 const char* kImageFilter =
-    QT_TRANSLATE_NOOP("MainWindow", "Images (*.png *.jpg *.jpeg *.tif *.tiff *.exr *.hdr *.pfm *.bmp *.tga *.webp);;"
-                                    "All files (*)");
+    QT_TRANSLATE_NOOP("MainWindow", "Photos and projects (*.pelt *.png *.jpg *.jpeg *.tif *.tiff *.exr *.hdr *.pfm *.bmp *.tga *.webp);;"
+                                    "Pelt projects (*.pelt);;All files (*)");
 
 // pelt_core takes paths as std::string in the local 8-bit encoding.
 std::string native(const QString& path) { return QFile::encodeName(path).toStdString(); }
@@ -139,19 +144,31 @@ void MainWindow::buildMenus(QDockWidget* dock) {
 bool MainWindow::depthBusy() const { return runner_->busy(); }
 
 bool MainWindow::openFile(const QString& path) {
-    pelt::Image image;
+    pelt::Image image, shown;
+    std::optional<pelt::DepthSettings> depth_settings;
+    const bool project = pelt::is_project_path(native(path));
     try {
         const WaitCursor wait;
-        image = pelt::read_image(native(path));
+        if (project) {
+            // A project: its photo (for the depth), its merged picture (the photo with the fur,
+            // as saved) for the Photo tab, and its depth settings.
+            const pelt::Document doc = pelt::load_project(native(path));
+            image = pelt::read_document_photo(doc, native(path));
+            shown = pelt::read_project_picture(doc, native(path), "mergedimage.png");
+            depth_settings = doc.depth;
+        } else {
+            image = pelt::read_image(native(path));
+        }
     } catch (const std::exception& e) {
         // pelt's message names the file; the photo shown before stays.
-        reportError(QString::fromStdString(e.what()), tr("The photo could not be opened."));
+        reportError(QString::fromStdString(e.what()),
+                    project ? tr("The project could not be opened.") : tr("The photo could not be opened."));
         return false;
     }
     photo_ = std::make_shared<const pelt::Image>(std::move(image));
     photoPath_ = path;
     lastDir_ = QFileInfo(path).absolutePath();
-    photoView_->setImage(to_qimage(*photo_));
+    photoView_->setImage(to_qimage(shown.empty() ? *photo_ : shown));
     // The old depth belongs to the old photo: neither show nor export it any more.
     depth_ = {};
     shaded_ = {};
@@ -163,6 +180,10 @@ bool MainWindow::openFile(const QString& path) {
     sizeLabel_->setText(tr("%1 × %2 px").arg(photo_->width()).arg(photo_->height()));
     statusBar()->showMessage(tr("Opened %1").arg(QDir::toNativeSeparators(path)), 5000);
     updateActions();
+    if (depth_settings) {
+        const QSignalBlocker block(panel_);  // one recompute below, not one per changed field
+        panel_->setSettings(*depth_settings);
+    }
     recompute();
     return true;
 }
@@ -210,7 +231,7 @@ bool MainWindow::exportShadedPng(const QString& path) {
 }
 
 void MainWindow::chooseAndOpen() {
-    const QString path = QFileDialog::getOpenFileName(this, tr("Open Photo"), lastDir_, tr(kImageFilter));
+    const QString path = QFileDialog::getOpenFileName(this, tr("Open Photo or Project"), lastDir_, tr(kImageFilter));
     if (!path.isEmpty()) openFile(path);
 }
 

@@ -65,6 +65,16 @@ Scene load_scene(const std::string& path, const ReadOptions& read, const TaskCon
     return load_scene(open_document(path), path, read, control);
 }
 
+Image read_document_photo(const Document& doc, const std::string& source, const ReadOptions& read) {
+    if (doc.photo.empty()) throw InputError(source, "photo: the document names no photo");
+    return read_ref(doc, source, "photo", doc.photo, [&](const std::string& f) { return read_image(f, read); });
+}
+
+Image read_project_picture(const Document& doc, const std::string& source, const std::string& entry, const ReadOptions& read) {
+    if (!doc.archive || !doc.archive->find(entry)) return {};
+    return read_ref(doc, source, entry, entry, [&](const std::string& f) { return read_image(f, read); });
+}
+
 Image read_document_matte(const Document& doc, const std::string& source, const std::string& field, const std::string& ref,
                           int width, int height, const ReadOptions& read) {
     return read_ref(doc, source, field, ref, [&](const std::string& f) { return read_matte(f, width, height, read); });

@@ -16,6 +16,7 @@
 #include "main_window.hpp"
 #include "pelt/depth.hpp"
 #include "pelt/image_io.hpp"
+#include "pelt/project.hpp"
 #include "qt_image.hpp"
 
 using pelt::app::MainWindow;
@@ -216,6 +217,41 @@ private slots:
         QVERIFY(window_->depth().empty());  // the old photo's depth is gone at once
         QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
         QCOMPARE(window_->shadedView()->image().size(), QSize(80, 40));
+    }
+
+    void opensProjectWithItsDepthSettings() {
+        // A project: the Photo tab shows its merged picture (the photo with the fur), the depth
+        // panel takes the project's depth settings and the depth is computed from its photo.
+        pelt::Document doc;
+        doc.base_dir = dir_.path().toStdString();
+        doc.photo = "gradient_disk.png";
+        doc.depth.multiplier = 0.31f;
+        pelt::Layer layer;
+        layer.mode = pelt::LayerMode::Fill;
+        layer.defaults.density = 0.2f;
+        doc.layers.push_back(layer);
+        const QString project = dir_.filePath("work.pelt");
+        pelt::save_project(doc, project.toStdString());
+        QSignalSpy depthSpy(window_.get(), &MainWindow::depthUpdated);
+        QVERIFY(window_->openFile(project));
+        QCOMPARE(window_->photoView()->image().size(), QSize(kW, kH));
+        QCOMPARE(window_->depthPanel()->settings().multiplier, 0.31f);
+        QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
+        QCOMPARE(window_->depth().width(), kW);
+        QVERIFY(window_->windowTitle().startsWith("work.pelt"));
+
+        // A broken project is refused with a message naming it; what was shown stays.
+        const QString broken = dir_.filePath("broken.pelt");
+        QFile f(broken);
+        QVERIFY(f.open(QIODevice::WriteOnly));
+        f.write("PK\x03\x04 not really a zip");
+        f.close();
+        QSignalSpy errorSpy(window_.get(), &MainWindow::errorOccurred);
+        const QImage before = window_->photoView()->image();
+        QVERIFY(!window_->openFile(broken));
+        QCOMPARE(errorSpy.count(), 1);
+        QVERIFY(errorSpy.first().first().toString().contains("broken.pelt"));
+        QCOMPARE(window_->photoView()->image(), before);
     }
 
 private:

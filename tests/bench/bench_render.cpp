@@ -1,7 +1,8 @@
 // Render benchmark: 1 megapixel, 1 million hairs, 16 spp, Kajiya-Kay with 8 lights and shadows,
 // beside raw Embree primary-ray throughput on the same scene (rtcIntersect1, no shading).
 //
-//   build/tests/bench/bench_render [--spp N] [--hairs MILLIONS]
+//   build/tests/bench/bench_render [--spp N] [--hairs MILLIONS] [--light-sampling one|all]
+//                                   [--shadow-rays smooth|stochastic]
 //
 // Prints one JSON object per measurement.
 #include <opencv2/imgproc.hpp>
@@ -21,7 +22,10 @@ using namespace pelt;
 int main(int argc, char** argv) {
     int spp = 16;
     double millions = 1.0;
+    std::string light_sampling = "default", shadow_rays = "default";
     for (int i = 1; i + 1 < argc; ++i) {
+        if (std::string(argv[i]) == "--light-sampling") light_sampling = argv[i + 1];
+        if (std::string(argv[i]) == "--shadow-rays") shadow_rays = argv[i + 1];
         if (std::string(argv[i]) == "--spp") spp = std::atoi(argv[i + 1]);
         if (std::string(argv[i]) == "--hairs") millions = std::atof(argv[i + 1]);
     }
@@ -51,14 +55,17 @@ int main(int argc, char** argv) {
 
     RenderOptions opt;
     opt.samples_per_pixel = spp;
+    if (light_sampling != "default") opt.all_lights = light_sampling == "all";
+    if (shadow_rays != "default") opt.stochastic_shadows = shadow_rays == "stochastic";
     const RayBenchmark raw = trace_primary_only(depth, groom, opt);
     const RenderResult r = render(photo, depth, groom, rig, opt);
     const double raw_rate = double(raw.rays) / raw.seconds;
     const double rate = double(r.primary_rays + r.shadow_rays) / r.seconds;
-    std::printf("{\"width\": %d, \"height\": %d, \"hairs\": %zu, \"segments\": %zu, \"spp\": %d, \"lights\": %zu,\n"
+    std::printf("{\"light_sampling\": \"%s\", \"shadow_rays\": \"%s\",\n \"width\": %d, \"height\": %d, \"hairs\": %zu, \"segments\": %zu, \"spp\": %d, \"lights\": %zu,\n"
                 " \"raw_primary_rays\": %llu, \"raw_seconds\": %.3f, \"raw_rays_per_second\": %.0f,\n"
                 " \"render_seconds\": %.3f, \"primary_rays\": %llu, \"shadow_rays\": %llu, \"render_rays_per_second\": %.0f,\n"
                 " \"ratio\": %.3f, \"render_bytes_per_hair\": %.1f, \"groom_bytes_per_hair\": %.1f}\n",
+                opt.all_lights ? "all" : "one", opt.stochastic_shadows ? "stochastic" : "smooth",
                 photo.width(), photo.height(), groom.size(), groom.segment_count(), spp, rig.lights.size(),
                 (unsigned long long)raw.rays, raw.seconds, raw_rate, r.seconds, (unsigned long long)r.primary_rays,
                 (unsigned long long)r.shadow_rays, rate, rate / raw_rate, double(r.embree_bytes) / double(groom.size()),

@@ -79,4 +79,18 @@ expect_rc 0 "pack the unpacked document" -- "$cli" pack "$tmp/un/document.json" 
 "$cli" unpack "$tmp/re.pelt" -o "$tmp/un2" >/dev/null 2>&1
 cmp -s "$tmp/un/data/document.json" "$tmp/un2/data/document.json" && cmp -s "$tmp/un/data/layers/0/strokes.json" "$tmp/un2/data/layers/0/strokes.json" \
   && ok || bad "pack(unpack(p)) changed the document"
+# The example projects are valid and hold the same document as their JSON beside them.
+for name in cat_regroomed dog_cushion portrait_moustache clay_sphere_fur; do
+  expect_rc 0 "validate examples/$name.pelt" -- "$cli" validate "$examples/$name.pelt"
+  mkdir -p "$tmp/ex/$name"
+  "$cli" pack "$examples/$name.json" -o "$tmp/ex/$name/fresh.pelt" --picture-spp 1 >/dev/null 2>&1
+  python3 - "$examples/$name.pelt" "$tmp/ex/$name/fresh.pelt" <<'PY' && ok || bad "examples/$name.pelt is out of date with $name.json"
+import sys, zipfile
+a, b = zipfile.ZipFile(sys.argv[1]), zipfile.ZipFile(sys.argv[2])
+names = [n for n in a.namelist() if n.startswith("data/") and not n.startswith("data/cache/")]
+assert names == [n for n in b.namelist() if n.startswith("data/") and not n.startswith("data/cache/")], names
+for n in names:
+    assert a.read(n) == b.read(n), n
+PY
+done
 finish
