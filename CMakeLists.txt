@@ -33,7 +33,7 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-restrict)
 add_subdirectory(src/core)
 add_subdirectory(src/cli)
 if(PELT_BUILD_APP)
-  find_package(Qt6 6.4 REQUIRED COMPONENTS Core Gui Widgets Concurrent)
+  find_package(Qt6 6.4 REQUIRED COMPONENTS Core Gui Widgets Concurrent OpenGL OpenGLWidgets)
   add_subdirectory(src/app)
 endif()
 

@@ -6,9 +6,11 @@ add_library(pelt_app_lib STATIC
   depth_runner.cpp
   main_window.cpp
   theme.cpp
+  paint_session.cpp
+  hair_canvas.cpp
 )
 target_include_directories(pelt_app_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pelt_app_lib PUBLIC pelt_core Qt6::Widgets Qt6::Concurrent)
+target_link_libraries(pelt_app_lib PUBLIC pelt_core Qt6::Widgets Qt6::Concurrent Qt6::OpenGL Qt6::OpenGLWidgets)
 set_target_properties(pelt_app_lib PROPERTIES AUTOMOC ON)
 
 add_executable(pelt main.cpp)

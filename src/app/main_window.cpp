@@ -13,6 +13,10 @@
 #include <QMenuBar>
 #include <QMessageBox>
 #include <QMimeData>
+#include <QOffscreenSurface>
+#include <QSurfaceFormat>
+#include <QOpenGLContext>
+#include <QUndoStack>
 #include <QStatusBar>
 #include <QSignalBlocker>
 #include <QTabWidget>
@@ -20,6 +24,8 @@
 #include <optional>
 
 #include "depth_panel.hpp"
+#include "hair_canvas.hpp"
+#include "paint_session.hpp"
 #include "depth_runner.hpp"
 #include "image_view.hpp"
 #include "pelt/image_io.hpp"
@@ -66,9 +72,15 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     skewedView_->setObjectName("skewedView");
     for (ImageView* v : {shadedView_, skewedView_}) v->setPlaceholderText(tr("The depth appears here once a photo is open"));
 
+    session_ = new PaintSession(this);
     tabs_ = new QTabWidget;
     tabs_->setObjectName("viewTabs");
     tabs_->setDocumentMode(true);
+    if (openGlAvailable()) {
+        canvas_ = new HairCanvas(session_);
+        canvas_->setObjectName("canvas");
+        tabs_->addTab(canvas_, tr("Paint"));
+    }
     tabs_->addTab(photoView_, tr("Photo"));
     tabs_->addTab(shadedView_, tr("Shaded depth"));
     tabs_->addTab(skewedView_, tr("Skewed 3D"));
@@ -87,6 +99,21 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     depthLabel_ = new QLabel;
     statusBar()->addPermanentWidget(sizeLabel_);
     statusBar()->addPermanentWidget(depthLabel_);
+
+    hairsLabel_ = new QLabel;
+    statusBar()->addPermanentWidget(hairsLabel_);
+    auto showHairs = [this] {
+        hairsLabel_->setText(session_->hasDocument() ? tr("%n hairs", nullptr, int(session_->groom().size())) : QString());
+    };
+    connect(session_, &PaintSession::groomChanged, this, showHairs);
+    connect(session_, &PaintSession::opened, this, [this, showHairs] {
+        showHairs();
+        updateActions();
+        updateTitle();
+    });
+    connect(session_, &PaintSession::openFailed, this,
+            [this](const QString& message) { reportError(message, tr("The document could not be opened for painting.")); });
+    connect(session_->undoStack(), &QUndoStack::cleanChanged, this, [this] { updateTitle(); });
 
     runner_ = new DepthRunner(this);
     connect(runner_, &DepthRunner::finished, this, &MainWindow::showDepth);
@@ -108,6 +135,10 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     QMenu* file = menuBar()->addMenu(tr("&File"));
     QAction* open = file->addAction(tr("&Open\u2026"), this, &MainWindow::chooseAndOpen);
     open->setShortcut(QKeySequence::Open);
+    saveAction_ = file->addAction(tr("&Save"), this, [this] { save(false); });
+    saveAction_->setShortcut(QKeySequence::Save);
+    saveAsAction_ = file->addAction(tr("Save &As…"), this, [this] { save(true); });
+    saveAsAction_->setShortcut(QKeySequence::SaveAs);
     file->addSeparator();
     exportDepthAction_ = file->addAction(tr("Export depth &EXR\u2026"), this, [this] { chooseAndExport(true); });
     exportDepthAction_->setShortcut(QKeySequence(tr("Ctrl+E")));
@@ -117,15 +148,33 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     QAction* quit = file->addAction(tr("&Quit"), this, &QWidget::close);
     quit->setShortcut(QKeySequence::Quit);
 
+    QMenu* edit = menuBar()->addMenu(tr("&Edit"));
+    QAction* undo = session_->undoStack()->createUndoAction(this, tr("&Undo"));
+    undo->setShortcut(QKeySequence::Undo);
+    QAction* redo = session_->undoStack()->createRedoAction(this, tr("&Redo"));
+    redo->setShortcut(QKeySequence::Redo);
+    edit->addAction(undo);
+    edit->addAction(redo);
+
     QMenu* view = menuBar()->addMenu(tr("&View"));
+    if (canvas_) {
+        QAction* fur = view->addAction(tr("Show &fur (before/after)"));
+        fur->setCheckable(true);
+        fur->setChecked(true);
+        fur->setShortcut(QKeySequence(tr("B")));
+        connect(fur, &QAction::toggled, canvas_, &HairCanvas::setShowFur);
+        view->addSeparator();
+    }
     const QString names[] = {tr("&Photo"), tr("&Shaded depth"), tr("S&kewed 3D")};
+    const int first = canvas_ ? 1 : 0;
     for (int i = 0; i < 3; ++i) {
-        QAction* a = view->addAction(names[i], this, [this, i] { tabs_->setCurrentIndex(i); });
+        QAction* a = view->addAction(names[i], this, [this, i, first] { tabs_->setCurrentIndex(first + i); });
         a->setShortcut(QKeySequence(Qt::CTRL | Qt::Key(Qt::Key_1 + i)));
     }
     view->addSeparator();
     QAction* fit = view->addAction(tr("&Fit to window"), this, [this] {
         if (auto* v = qobject_cast<ImageView*>(tabs_->currentWidget())) v->fitToWindow();
+        if (auto* c = qobject_cast<HairCanvas*>(tabs_->currentWidget())) c->fitToWindow();
     });
     fit->setShortcut(QKeySequence(tr("Ctrl+0")));
     view->addSeparator();
@@ -185,7 +234,52 @@ bool MainWindow::openFile(const QString& path) {
         panel_->setSettings(*depth_settings);
     }
     recompute();
+    session_->open(path);  // the document to paint: depth, lights and hairs on a worker
     return true;
+}
+
+bool MainWindow::openGlAvailable() {
+    // Qt's offscreen platform has no OpenGL; elsewhere ask for the context the canvas needs.
+    if (QGuiApplication::platformName() == QLatin1String("offscreen")) return false;
+    QSurfaceFormat f;
+    f.setVersion(3, 3);
+    f.setProfile(QSurfaceFormat::CoreProfile);
+    QOpenGLContext ctx;
+    ctx.setFormat(f);
+    if (!ctx.create()) return false;
+    const QPair<int, int> v = ctx.format().version();
+    return v >= qMakePair(3, 3);
+}
+
+bool MainWindow::saveProject(const QString& path) {
+    try {
+        const WaitCursor wait;
+        session_->saveAs(path);
+    } catch (const std::exception& e) {
+        reportError(QString::fromStdString(e.what()), tr("The project could not be saved; the file on disk is unchanged."));
+        return false;
+    }
+    statusBar()->showMessage(tr("Saved %1").arg(QDir::toNativeSeparators(path)), 5000);
+    updateTitle();
+    return true;
+}
+
+void MainWindow::save(bool choosePath) {
+    if (!session_->hasDocument()) return;
+    QString path = session_->projectPath();
+    if (choosePath || path.isEmpty()) {
+        const QString base = QFileInfo(photoPath_).completeBaseName() + ".pelt";
+        path = QFileDialog::getSaveFileName(this, tr("Save Project"), QDir(lastDir_).filePath(base), tr("Pelt projects (*.pelt)"));
+        if (path.isEmpty()) return;
+        if (QFileInfo(path).suffix().compare("pelt", Qt::CaseInsensitive) != 0) path += ".pelt";
+    }
+    saveProject(path);
+}
+
+void MainWindow::updateTitle() {
+    const QString name = session_->projectPath().isEmpty() ? QFileInfo(photoPath_).fileName() : QFileInfo(session_->projectPath()).fileName();
+    setWindowTitle(name.isEmpty() ? tr("Pelt") : tr("%1[*] — Pelt").arg(name));
+    setWindowModified(!session_->undoStack()->isClean());
 }
 
 void MainWindow::recompute() {
@@ -261,6 +355,10 @@ void MainWindow::reportError(const QString& message, const QString& headline) {
 }
 
 void MainWindow::updateActions() {
+    if (saveAction_) {
+        saveAction_->setEnabled(session_->hasDocument());
+        saveAsAction_->setEnabled(session_->hasDocument());
+    }
     exportDepthAction_->setEnabled(!depth_.empty());
     exportShadedAction_->setEnabled(!shaded_.empty());
 }

@@ -15,6 +15,9 @@ class QTabWidget;
 
 namespace pelt::app {
 
+class HairCanvas;
+class PaintSession;
+
 class DepthPanel;
 class DepthRunner;
 class ImageView;
@@ -41,6 +44,13 @@ public:
     ImageView* shadedView() const { return shadedView_; }
     ImageView* skewedView() const { return skewedView_; }
     DepthPanel* depthPanel() const { return panel_; }
+    PaintSession* session() const { return session_; }
+    HairCanvas* canvas() const { return canvas_; }
+    // Saves the document as a project at `path` (File > Save As without the dialog). Reports a
+    // failure as an error and returns false; the file on disk is then what it was.
+    bool saveProject(const QString& path);
+    // Whether this platform gives the canvas an OpenGL 3.3 core context.
+    static bool openGlAvailable();
     QTabWidget* viewTabs() const { return tabs_; }
     // The depth now shown (pixels, 1 channel); empty until the first result for this photo.
     const pelt::Image& depth() const { return depth_; }
@@ -64,6 +74,14 @@ private:
     void reportError(const QString& message, const QString& headline);
     void updateActions();
 
+    void save(bool choosePath);
+    void updateTitle();
+
+    PaintSession* session_ = nullptr;
+    HairCanvas* canvas_ = nullptr;   // null where OpenGL 3.3 is not available (offscreen tests)
+    QLabel* hairsLabel_ = nullptr;
+    QAction* saveAction_ = nullptr;
+    QAction* saveAsAction_ = nullptr;
     ImageView* photoView_ = nullptr;
     ImageView* shadedView_ = nullptr;
     ImageView* skewedView_ = nullptr;

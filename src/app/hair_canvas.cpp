@@ -1,0 +1,499 @@
+#include "hair_canvas.hpp"
+
+#include <QElapsedTimer>
+#include <QKeyEvent>
+#include <QMouseEvent>
+#include <QOpenGLContext>
+#include <QPainter>
+#include <QSurfaceFormat>
+#include <QTabletEvent>
+#include <QWheelEvent>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "paint_session.hpp"
+#include "qt_image.hpp"
+
+namespace pelt::app {
+
+namespace {
+
+// The photo as a textured rectangle in image pixels.
+const char* kPhotoVertex = R"(#version 330 core
+layout(location = 0) in vec2 pos;
+uniform vec2 scale;
+uniform vec2 offset;
+uniform vec2 size;
+out vec2 uv;
+void main() {
+    uv = pos / size;
+    gl_Position = vec4(pos * scale + offset, 0.999, 1.0);
+}
+)";
+
+const char* kPhotoFragment = R"(#version 330 core
+in vec2 uv;
+uniform sampler2D photo;
+out vec4 colour;
+void main() { colour = texture(photo, uv); }
+)";
+
+// Hairs as ribbons facing the camera: each control sample is two vertices, pushed apart across
+// the hair's screen direction by its half width. Under half a screen pixel the ribbon is widened
+// to one pixel and made transparent in proportion, so thin hair neither aliases nor vanishes.
+const char* kHairVertex = R"(#version 330 core
+layout(location = 0) in vec3 pos;
+layout(location = 1) in vec3 tangent;
+layout(location = 2) in float side;    // signed half width, image pixels
+layout(location = 3) in vec4 colour;   // sRGB-encoded
+layout(location = 4) in vec3 normal;   // the surface normal at the root
+uniform vec2 scale;
+uniform vec2 offset;
+uniform float pxPerImage;
+uniform float zTop;
+out vec3 vT;
+out vec3 vN;
+out vec3 vColour;
+out float vAlpha;
+void main() {
+    vN = normal;
+    vec2 t2 = tangent.xy;
+    float l = length(t2);
+    vec2 n = l > 1e-6 ? vec2(-t2.y, t2.x) / l : vec2(1.0, 0.0);
+    float w = abs(side);
+    float wUse = max(w, 0.5 / pxPerImage);
+    vAlpha = clamp(w / wUse, 0.0, 1.0);
+    vec2 p = pos.xy + n * sign(side) * wUse;
+    float z = clamp((pos.z + 1.0) / (zTop + 2.0), 0.0, 1.0);  // toward the viewer: nearer
+    gl_Position = vec4(p * scale + offset, 0.99 - 1.98 * z, 1.0);
+    vT = tangent;
+    vColour = pow(colour.rgb, vec3(2.2));
+}
+)";
+
+// Kajiya-Kay (reference.md section 3; Kajiya and Kay 1989): diffuse sin(T, L), specular
+// cos(a + b)^p toward the mirror cone, per light, times Banks' self-shadowing factor from the
+// surface normal (as the renderer does, softened over +-0.1); in linear light, written as sRGB.
+const char* kHairFragment = R"(#version 330 core
+in vec3 vT;
+in vec3 vN;
+in vec3 vColour;
+in float vAlpha;
+uniform int nLights;
+uniform vec3 lightDir[8];
+uniform vec3 lightColour[8];
+uniform vec3 ambient;
+out vec4 fragColour;
+void main() {
+    vec3 T = normalize(vT);
+    float tv = T.z;
+    float sv = sqrt(max(0.0, 1.0 - tv * tv));
+    vec3 c = vColour * ambient;
+    for (int i = 0; i < nLights; ++i) {
+        float tl = dot(T, lightDir[i]);
+        float sl = sqrt(max(0.0, 1.0 - tl * tl));
+        float spec = 0.3 * pow(clamp(sl * sv - tl * tv, 0.0, 1.0), 60.0);
+        float x = dot(normalize(vN), lightDir[i]);
+        float banks = x >= 0.1 ? x : (x <= -0.1 ? 0.0 : (x + 0.1) * (x + 0.1) / 0.4);
+        c += lightColour[i] * (vColour * sl + vec3(spec)) * (banks * 0.318309886);
+    }
+    vec3 s = pow(clamp(c, 0.0, 1.0), vec3(1.0 / 2.2));
+    fragColour = vec4(s * vAlpha, vAlpha);
+}
+)";
+
+struct HairVertex {
+    float p[3];
+    float t[3];
+    float side;
+    unsigned char colour[4];
+    float n[3];
+};
+static_assert(sizeof(HairVertex) == 44);
+
+unsigned char srgb8(float linear) {
+    const float c = std::clamp(linear, 0.0f, 1.0f);
+    const float s = c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
+    return static_cast<unsigned char>(std::lround(s * 255.0f));
+}
+
+constexpr GLuint kRestart = 0xffffffffu;
+
+}  // namespace
+
+HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(parent), session_(session) {
+    QSurfaceFormat f = format();
+    f.setVersion(3, 3);
+    f.setProfile(QSurfaceFormat::CoreProfile);
+    f.setDepthBufferSize(24);
+    setFormat(f);
+    setFocusPolicy(Qt::StrongFocus);
+    setMouseTracking(true);
+    setAttribute(Qt::WA_TabletTracking);
+    connect(session_, &PaintSession::opened, this, [this] {
+        photoDirty_ = groomDirty_ = liveDirty_ = true;
+        fit_ = true;
+        update();
+    });
+    connect(session_, &PaintSession::groomChanged, this, [this] {
+        groomDirty_ = true;
+        update();
+    });
+    connect(session_, &PaintSession::liveHairsChanged, this, [this] {
+        liveDirty_ = true;
+        update();
+    });
+}
+
+HairCanvas::~HairCanvas() {
+    makeCurrent();
+    cleanup();
+    doneCurrent();
+}
+
+void HairCanvas::cleanup() {
+    if (!glReady_) return;
+    photoTexture_.reset();
+    photoProgram_.reset();
+    hairProgram_.reset();
+    for (HairBuffer* b : {&committed_, &live_}) {
+        b->vao.destroy();
+        b->vbo.destroy();
+        b->ibo.destroy();
+        b->indices = 0;
+    }
+    photoVao_.destroy();
+    photoVbo_.destroy();
+    glReady_ = false;
+}
+
+void HairCanvas::initializeGL() {
+    initializeOpenGLFunctions();
+    connect(context(), &QOpenGLContext::aboutToBeDestroyed, this, [this] {
+        makeCurrent();
+        cleanup();
+        doneCurrent();
+    });
+    photoProgram_ = std::make_unique<QOpenGLShaderProgram>();
+    photoProgram_->addShaderFromSourceCode(QOpenGLShader::Vertex, kPhotoVertex);
+    photoProgram_->addShaderFromSourceCode(QOpenGLShader::Fragment, kPhotoFragment);
+    photoProgram_->link();
+    hairProgram_ = std::make_unique<QOpenGLShaderProgram>();
+    hairProgram_->addShaderFromSourceCode(QOpenGLShader::Vertex, kHairVertex);
+    hairProgram_->addShaderFromSourceCode(QOpenGLShader::Fragment, kHairFragment);
+    hairProgram_->link();
+
+    photoVao_.create();
+    photoVbo_.create();
+    for (HairBuffer* b : {&committed_, &live_}) {
+        b->vao.create();
+        b->vbo.create();
+        b->ibo.create();
+        b->vao.bind();
+        b->vbo.bind();
+        b->ibo.bind();
+        glEnableVertexAttribArray(0);
+        glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, p)));
+        glEnableVertexAttribArray(1);
+        glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, t)));
+        glEnableVertexAttribArray(2);
+        glVertexAttribPointer(2, 1, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, side)));
+        glEnableVertexAttribArray(3);
+        glVertexAttribPointer(3, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, colour)));
+        glEnableVertexAttribArray(4);
+        glVertexAttribPointer(4, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, n)));
+        b->vao.release();
+    }
+    glReady_ = true;
+    photoDirty_ = groomDirty_ = liveDirty_ = true;
+}
+
+void HairCanvas::resizeGL(int, int) {}
+
+void HairCanvas::uploadPhoto() {
+    photoDirty_ = false;
+    photoTexture_.reset();
+    const Image& photo = session_->photo();
+    if (photo.empty()) return;
+    const QImage q = to_qimage(photo).convertToFormat(QImage::Format_RGBA8888);
+    photoTexture_ = std::make_unique<QOpenGLTexture>(q, QOpenGLTexture::GenerateMipMaps);
+    photoTexture_->setMinificationFilter(QOpenGLTexture::LinearMipMapLinear);
+    photoTexture_->setMagnificationFilter(QOpenGLTexture::Linear);
+    photoTexture_->setWrapMode(QOpenGLTexture::ClampToEdge);
+    const float w = float(photo.width()), h = float(photo.height());
+    const float quad[12] = {0, 0, w, 0, w, h, 0, 0, w, h, 0, h};
+    photoVao_.bind();
+    photoVbo_.bind();
+    photoVbo_.allocate(quad, sizeof quad);
+    glEnableVertexAttribArray(0);
+    glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, 2 * sizeof(float), nullptr);
+    photoVao_.release();
+}
+
+void HairCanvas::upload(HairBuffer& b, const Groom& g, std::size_t& count) {
+    std::vector<HairVertex> verts;
+    std::vector<GLuint> idx;
+    verts.reserve(g.size() * 8);
+    idx.reserve(g.size() * 9);
+    for (std::size_t h = 0; h < g.size(); ++h) {
+        const int n = g.segments[h];
+        const Rgb rc = g.root_rgb(h), tc = g.tip_rgb(h);
+        const P3 nr = g.root_normal(h);
+        const HairPoint* cp = &g.points[g.first[h]];
+        for (int s = 0; s < n; ++s) {
+            const Cubic cu = g.segment(h, s);
+            const int samples = s + 1 == n ? 4 : 3;  // t = 0, 1/3, 2/3 (and 1 at the tip)
+            for (int k = 0; k < samples; ++k) {
+                const float t = float(k) / 3.0f, u = 1.0f - t;
+                const P3 p = cu.eval(t);
+                P3 d = cu.derivative(t);
+                const float dl = std::sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
+                d = dl > 1e-12f ? P3{d.x / dl, d.y / dl, d.z / dl} : P3{1, 0, 0};
+                const HairPoint* q = cp + 3 * s;
+                const float r = q[0].radius * u * u * u + 3 * q[1].radius * u * u * t + 3 * q[2].radius * u * t * t +
+                                q[3].radius * t * t * t;
+                const float f = (float(s) + t) / float(n);
+                const unsigned char c[4] = {srgb8(rc.r + (tc.r - rc.r) * f), srgb8(rc.g + (tc.g - rc.g) * f),
+                                            srgb8(rc.b + (tc.b - rc.b) * f), 255};
+                for (float side : {r, -r}) {
+                    HairVertex v{{p.x, p.y, p.z}, {d.x, d.y, d.z}, side, {c[0], c[1], c[2], c[3]}, {nr.x, nr.y, nr.z}};
+                    idx.push_back(GLuint(verts.size()));
+                    verts.push_back(v);
+                }
+            }
+        }
+        idx.push_back(kRestart);
+    }
+    b.vbo.bind();
+    b.vbo.allocate(verts.data(), int(verts.size() * sizeof(HairVertex)));
+    b.vao.bind();
+    b.ibo.bind();
+    b.ibo.allocate(idx.data(), int(idx.size() * sizeof(GLuint)));
+    b.vao.release();
+    b.indices = int(idx.size());
+    count = g.size();
+}
+
+void HairCanvas::drawHairs(HairBuffer& b) {
+    if (b.indices == 0) return;
+    b.vao.bind();
+    glDrawElements(GL_TRIANGLE_STRIP, b.indices, GL_UNSIGNED_INT, nullptr);
+    b.vao.release();
+}
+
+void HairCanvas::paintGL() {
+    QElapsedTimer timer;
+    timer.start();
+    if (photoDirty_) uploadPhoto();
+    if (groomDirty_) {
+        groomDirty_ = false;
+        upload(committed_, session_->groom(), drawnHairs_);
+    }
+    if (liveDirty_) {
+        liveDirty_ = false;
+        upload(live_, session_->liveHairs(), drawnLive_);
+    }
+    glClearColor(0.145f, 0.145f, 0.15f, 1.0f);
+    glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+    const Image& photo = session_->photo();
+    if (photoTexture_ && !photo.empty()) {
+        if (fit_) {
+            const double s = std::min(double(width()) / photo.width(), double(height()) / photo.height());
+            scale_ = s;
+            origin_ = QPointF((width() - photo.width() * s) / 2.0, (height() - photo.height() * s) / 2.0);
+        }
+        const float sx = float(2.0 * scale_ / width()), sy = float(-2.0 * scale_ / height());
+        const float ox = float(2.0 * origin_.x() / width() - 1.0), oy = float(1.0 - 2.0 * origin_.y() / height());
+        glDisable(GL_DEPTH_TEST);
+        glDisable(GL_BLEND);
+        photoProgram_->bind();
+        photoProgram_->setUniformValue("scale", sx, sy);
+        photoProgram_->setUniformValue("offset", ox, oy);
+        photoProgram_->setUniformValue("size", float(photo.width()), float(photo.height()));
+        photoProgram_->setUniformValue("photo", 0);
+        glActiveTexture(GL_TEXTURE0);
+        photoTexture_->bind();
+        photoVao_.bind();
+        glDrawArrays(GL_TRIANGLES, 0, 6);
+        photoVao_.release();
+        photoTexture_->release();
+        photoProgram_->release();
+
+        if (showFur_) {
+            float top = 1.0f;
+            const Image& depth = session_->depth();
+            for (std::size_t i = 0; i < depth.pixel_count(); i += 97) top = std::max(top, depth.data()[i]);
+            top += 40.0f;  // hair stands above the surface
+            glEnable(GL_DEPTH_TEST);
+            glDepthFunc(GL_LEQUAL);
+            glEnable(GL_BLEND);
+            glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+            glEnable(GL_PRIMITIVE_RESTART);
+            glPrimitiveRestartIndex(kRestart);
+            hairProgram_->bind();
+            hairProgram_->setUniformValue("scale", sx, sy);
+            hairProgram_->setUniformValue("offset", ox, oy);
+            hairProgram_->setUniformValue("pxPerImage", float(scale_));
+            hairProgram_->setUniformValue("zTop", top);
+            // The brightest lights of the document's rig (at most 8) and its ambient.
+            std::vector<Light> lights = session_->lights().lights;
+            std::sort(lights.begin(), lights.end(), [](const Light& a, const Light& b) {
+                return a.colour.r + a.colour.g + a.colour.b > b.colour.r + b.colour.g + b.colour.b;
+            });
+            if (lights.size() > 8) lights.resize(8);
+            QVector3D dirs[8], cols[8];
+            for (std::size_t i = 0; i < lights.size(); ++i) {
+                dirs[i] = {lights[i].direction.x, lights[i].direction.y, lights[i].direction.z};
+                cols[i] = {lights[i].colour.r, lights[i].colour.g, lights[i].colour.b};
+            }
+            hairProgram_->setUniformValue("nLights", int(lights.size()));
+            if (!lights.empty()) {
+                hairProgram_->setUniformValueArray("lightDir", dirs, int(lights.size()));
+                hairProgram_->setUniformValueArray("lightColour", cols, int(lights.size()));
+            }
+            const Rgb& a = session_->lights().ambient;
+            hairProgram_->setUniformValue("ambient", QVector3D(a.r, a.g, a.b));
+            drawHairs(committed_);
+            drawHairs(live_);
+            hairProgram_->release();
+            glDisable(GL_PRIMITIVE_RESTART);
+            glDisable(GL_BLEND);
+            glDisable(GL_DEPTH_TEST);
+        }
+    }
+    lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
+
+    // The brush outline, over everything.
+    if (session_->hasDocument() && rect().contains(cursor_.toPoint())) {
+        QPainter p(this);
+        p.setRenderHint(QPainter::Antialiasing);
+        const double r = session_->brushRadius() * scale_;
+        p.setPen(QPen(QColor(0, 0, 0, 160), 3.0));
+        p.drawEllipse(cursor_, r, r);
+        p.setPen(QPen(QColor(255, 255, 255, 220), 1.2));
+        p.drawEllipse(cursor_, r, r);
+    }
+    emit frameDrawn();
+}
+
+QPointF HairCanvas::toImage(QPointF w) const { return (w - origin_) / scale_; }
+QPointF HairCanvas::toWidget(QPointF i) const { return origin_ + i * scale_; }
+
+void HairCanvas::fitToWindow() {
+    fit_ = true;
+    update();
+}
+
+void HairCanvas::zoomBy(double factor, QPointF anchor) {
+    const QPointF at = toImage(anchor);
+    scale_ = std::clamp(scale_ * factor, 0.02, 64.0);
+    origin_ = anchor - at * scale_;
+    fit_ = false;
+    update();
+}
+
+void HairCanvas::setShowFur(bool show) {
+    showFur_ = show;
+    update();
+}
+
+void HairCanvas::mousePressEvent(QMouseEvent* e) {
+    cursor_ = e->position();
+    if (e->button() == Qt::MiddleButton || (e->button() == Qt::LeftButton && spaceHeld_)) {
+        panning_ = true;
+        dragFrom_ = e->position();
+    } else if (e->button() == Qt::LeftButton && (e->modifiers() & Qt::ShiftModifier)) {
+        resizing_ = true;
+        dragFrom_ = e->position();
+        resizeFrom_ = session_->brushRadius();
+    } else if (e->button() == Qt::LeftButton && !tabletDown_) {
+        painting_ = true;
+        session_->beginStroke(toImage(e->position()), 1.0f);
+    }
+    update();
+}
+
+void HairCanvas::mouseMoveEvent(QMouseEvent* e) {
+    cursor_ = e->position();
+    if (panning_) {
+        origin_ += e->position() - dragFrom_;
+        dragFrom_ = e->position();
+        fit_ = false;
+    } else if (resizing_) {
+        session_->setBrushRadius(resizeFrom_ + float((e->position().x() - dragFrom_.x()) / scale_));
+    } else if (painting_) {
+        session_->extendStroke(toImage(e->position()), 1.0f);
+    }
+    update();
+}
+
+void HairCanvas::mouseReleaseEvent(QMouseEvent* e) {
+    if (painting_ && e->button() == Qt::LeftButton) {
+        painting_ = false;
+        session_->endStroke();
+    }
+    if (e->button() == Qt::MiddleButton || e->button() == Qt::LeftButton) panning_ = resizing_ = false;
+    update();
+}
+
+void HairCanvas::tabletEvent(QTabletEvent* e) {
+    cursor_ = e->position();
+    const QPointF at = toImage(e->position());
+    switch (e->type()) {
+        case QEvent::TabletPress:
+            tabletDown_ = true;
+            session_->beginStroke(at, float(e->pressure()));
+            break;
+        case QEvent::TabletMove:
+            if (tabletDown_) session_->extendStroke(at, float(e->pressure()));
+            break;
+        case QEvent::TabletRelease:
+            if (tabletDown_) session_->endStroke();
+            tabletDown_ = false;
+            break;
+        default: break;
+    }
+    e->accept();  // no synthesized mouse events on top
+    update();
+}
+
+void HairCanvas::wheelEvent(QWheelEvent* e) {
+    zoomBy(std::pow(1.0015, e->angleDelta().y()), e->position());
+    e->accept();
+}
+
+void HairCanvas::keyPressEvent(QKeyEvent* e) {
+    switch (e->key()) {
+        case Qt::Key_Space:
+            if (!e->isAutoRepeat()) spaceHeld_ = true;
+            break;
+        case Qt::Key_BracketLeft: session_->setBrushRadius(session_->brushRadius() / 1.15f); break;
+        case Qt::Key_BracketRight: session_->setBrushRadius(session_->brushRadius() * 1.15f); break;
+        case Qt::Key_F: fitToWindow(); break;
+        case Qt::Key_1: {
+            const QPointF c(width() / 2.0, height() / 2.0);
+            zoomBy(1.0 / scale_, c);
+            break;
+        }
+        case Qt::Key_Plus:
+        case Qt::Key_Equal: zoomBy(1.25, QPointF(width() / 2.0, height() / 2.0)); break;
+        case Qt::Key_Minus: zoomBy(0.8, QPointF(width() / 2.0, height() / 2.0)); break;
+        default: QOpenGLWidget::keyPressEvent(e); return;
+    }
+    update();
+}
+
+void HairCanvas::keyReleaseEvent(QKeyEvent* e) {
+    if (e->key() == Qt::Key_Space && !e->isAutoRepeat()) spaceHeld_ = false;
+    QOpenGLWidget::keyReleaseEvent(e);
+}
+
+void HairCanvas::leaveEvent(QEvent*) {
+    cursor_ = {-1e9, -1e9};
+    update();
+}
+
+}  // namespace pelt::app

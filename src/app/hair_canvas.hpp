@@ -1,0 +1,94 @@
+// The painting canvas: the photo with its hairs drawn live in OpenGL 3.3 core as camera-facing
+// tapered ribbons, lit Kajiya-Kay style by the document's lights (roots darker than tips, thin
+// hair made transparent instead of vanishing). Zoom with the wheel (or + and -), pan with the
+// middle button or Space-drag, F fits, 1 shows 100 %. The left button paints with the grow brush;
+// [ and ] or Shift-drag resize it; a tablet's pressure reaches the stroke.
+#pragma once
+
+#include <QOpenGLBuffer>
+#include <QOpenGLFunctions_3_3_Core>
+#include <QOpenGLShaderProgram>
+#include <QOpenGLTexture>
+#include <QOpenGLVertexArrayObject>
+#include <QOpenGLWidget>
+
+#include <memory>
+
+#include "pelt/groom.hpp"
+
+namespace pelt::app {
+
+class PaintSession;
+
+class HairCanvas : public QOpenGLWidget, protected QOpenGLFunctions_3_3_Core {
+    Q_OBJECT
+public:
+    explicit HairCanvas(PaintSession* session, QWidget* parent = nullptr);
+    ~HairCanvas() override;
+
+    // Image pixel under a widget position, and back.
+    QPointF toImage(QPointF widget) const;
+    QPointF toWidget(QPointF image) const;
+    void fitToWindow();
+    void zoomBy(double factor, QPointF anchorWidget);
+    double scale() const { return scale_; }  // screen pixels per image pixel
+
+    // Before/after: false shows the photo alone.
+    void setShowFur(bool show);
+    bool showFur() const { return showFur_; }
+
+    // Hairs now in the GPU buffers (committed and live), for tests and the status bar.
+    std::size_t drawnHairs() const { return drawnHairs_ + drawnLive_; }
+    // Milliseconds the last frame took on the CPU side (GL calls issued and finished).
+    double lastFrameMs() const { return lastFrameMs_; }
+
+    QSize sizeHint() const override { return {800, 600}; }
+
+signals:
+    void frameDrawn();
+
+protected:
+    void initializeGL() override;
+    void resizeGL(int w, int h) override;
+    void paintGL() override;
+    void mousePressEvent(QMouseEvent* e) override;
+    void mouseMoveEvent(QMouseEvent* e) override;
+    void mouseReleaseEvent(QMouseEvent* e) override;
+    void tabletEvent(QTabletEvent* e) override;
+    void wheelEvent(QWheelEvent* e) override;
+    void keyPressEvent(QKeyEvent* e) override;
+    void keyReleaseEvent(QKeyEvent* e) override;
+    void leaveEvent(QEvent* e) override;
+
+private:
+    struct HairBuffer {
+        QOpenGLVertexArrayObject vao;
+        QOpenGLBuffer vbo{QOpenGLBuffer::VertexBuffer};
+        QOpenGLBuffer ibo{QOpenGLBuffer::IndexBuffer};
+        int indices = 0;
+    };
+    void upload(HairBuffer& b, const Groom& g, std::size_t& count);
+    void uploadPhoto();
+    void drawHairs(HairBuffer& b);
+    void cleanup();
+
+    PaintSession* session_;
+    std::unique_ptr<QOpenGLShaderProgram> photoProgram_, hairProgram_;
+    std::unique_ptr<QOpenGLTexture> photoTexture_;
+    QOpenGLVertexArrayObject photoVao_;
+    QOpenGLBuffer photoVbo_{QOpenGLBuffer::VertexBuffer};
+    HairBuffer committed_, live_;
+    bool photoDirty_ = true, groomDirty_ = true, liveDirty_ = true, glReady_ = false;
+    std::size_t drawnHairs_ = 0, drawnLive_ = 0;
+    double lastFrameMs_ = 0;
+
+    bool fit_ = true;
+    double scale_ = 1.0;
+    QPointF origin_;           // widget position of image pixel (0, 0)
+    bool showFur_ = true;
+    bool painting_ = false, panning_ = false, resizing_ = false, spaceHeld_ = false, tabletDown_ = false;
+    QPointF dragFrom_, cursor_{-1e9, -1e9};
+    float resizeFrom_ = 0;
+};
+
+}  // namespace pelt::app

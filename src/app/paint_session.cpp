@@ -1,0 +1,249 @@
+#include "paint_session.hpp"
+
+#include <QFile>
+#include <QUndoCommand>
+#include <QtConcurrent/QtConcurrent>
+
+#include <filesystem>
+
+#include "pelt/error.hpp"
+#include "pelt/hair_preview.hpp"
+#include "pelt/project.hpp"
+
+namespace fs = std::filesystem;
+
+namespace pelt::app {
+
+namespace {
+
+std::string native(const QString& path) { return QFile::encodeName(path).toStdString(); }
+
+// Adds a committed stroke and its hairs; undo takes exactly those hairs away again.
+class AddStrokeCommand : public QUndoCommand {
+public:
+    AddStrokeCommand(PaintSession* session, int layer, Stroke stroke, Groom hairs)
+        : session_(session), layer_(layer), stroke_(std::move(stroke)), hairs_(std::move(hairs)) {
+        setText(QObject::tr("Grow stroke (%n hairs)", nullptr, int(hairs_.size())));
+    }
+    void redo() override { session_->addStrokeHairs(layer_, stroke_, hairs_); }
+    void undo() override { session_->removeLastStroke(layer_); }
+
+private:
+    PaintSession* session_;
+    int layer_;
+    Stroke stroke_;
+    Groom hairs_;
+};
+
+}  // namespace
+
+struct PaintSession::Loaded {
+    Document doc;
+    std::shared_ptr<Growth> growth;
+    Groom groom;
+    QString path;
+    bool project = false;
+    QString error;
+};
+
+PaintSession::PaintSession(QObject* parent) : QObject(parent) {
+    connect(&openWatcher_, &QFutureWatcherBase::finished, this, [this] {
+        const std::shared_ptr<Loaded> l = openWatcher_.result();
+        loading_ = false;
+        if (!l->error.isEmpty()) {
+            emit openFailed(l->error);
+            return;
+        }
+        undo_.clear();
+        doc_ = std::move(l->doc);
+        growth_ = l->growth;
+        groom_ = std::move(l->groom);
+        live_.clear();
+        projectPath_ = l->project ? l->path : QString();
+        layer_ = -1;
+        for (std::size_t i = 0; i < doc_.layers.size() && layer_ < 0; ++i)
+            if (doc_.layers[i].mode == LayerMode::Strokes) layer_ = int(i);
+        brush_ = doc_.layers[std::size_t(layer_)].defaults;
+        emit opened();
+    });
+    connect(&liveWatcher_, &QFutureWatcherBase::finished, this, &PaintSession::liveGrown);
+}
+
+PaintSession::~PaintSession() {
+    openWatcher_.waitForFinished();
+    liveWatcher_.waitForFinished();
+}
+
+void PaintSession::open(const QString& path) {
+    if (loading_) openWatcher_.waitForFinished();
+    loading_ = true;
+    openWatcher_.setFuture(QtConcurrent::run([path]() {
+        auto l = std::make_shared<Loaded>();
+        l->path = path;
+        const std::string p = native(path);
+        try {
+            Document doc;
+            if (is_project_path(p)) {
+                doc = load_project(p);
+                l->project = true;
+            } else {
+                std::error_code ec;
+                const fs::path abs = fs::absolute(p, ec).lexically_normal();
+                if (!fs::exists(abs, ec)) throw InputError(p, "file not found");
+                doc.base_dir = abs.parent_path();
+                doc.photo = abs.string();
+                Layer fur;
+                fur.name = "Fur";
+                fur.mode = LayerMode::Strokes;
+                fur.defaults.photo_colour = 1.0f;  // painted fur takes the colour of what it covers
+                doc.layers.push_back(fur);
+            }
+            if (std::none_of(doc.layers.begin(), doc.layers.end(), [](const Layer& l) { return l.mode == LayerMode::Strokes; })) {
+                // Only fill layers (or none): strokes go to a new layer on top.
+                Layer painted;
+                painted.name = "Painted";
+                painted.defaults.photo_colour = 1.0f;
+                doc.layers.push_back(painted);
+            }
+            auto g = std::make_shared<Growth>();
+            g->scene = load_scene(std::move(doc), p);
+            g->lights = scene_lights(g->scene);
+            g->shading = diffuse_shading(g->scene.depth.depth, g->lights);
+            g->surface = std::make_unique<Surface>(g->scene.depth.depth);
+            g->maps = g->scene.maps;
+            const float white = photo_white_level(g->scene.photo);
+            for (LayerMaps& m : g->maps) {
+                m.photo = &g->scene.photo;
+                m.photo_white = white;
+                m.photo_shading = &g->shading;
+            }
+            l->groom = groom_layers(g->scene.doc, *g->surface, g->maps);
+            l->doc = g->scene.doc;
+            l->growth = std::move(g);
+        } catch (const std::exception& e) {
+            l->error = QString::fromStdString(e.what());
+        }
+        return l;
+    }));
+}
+
+const Image& PaintSession::photo() const {
+    static const Image none;
+    return growth_ ? growth_->scene.photo : none;
+}
+
+const Image& PaintSession::depth() const {
+    static const Image none;
+    return growth_ ? growth_->scene.depth.depth : none;
+}
+
+const LightRig& PaintSession::lights() const {
+    static const LightRig none;
+    return growth_ ? growth_->lights : none;
+}
+
+void PaintSession::setBrushRadius(float r) { radius_ = std::clamp(r, 1.0f, 2000.0f); }
+
+bool PaintSession::busy() const { return stroking_ || finishing_ || liveWatcher_.isRunning(); }
+
+void PaintSession::beginStroke(QPointF image, float pressure) {
+    if (!growth_ || stroking_ || finishing_ || layer_ < 0) return;
+    const Layer& layer = doc_.layers[std::size_t(layer_)];
+    stroke_ = Stroke{};
+    stroke_.tool = Tool::Grow;
+    stroke_.radius = radius_;
+    stroke_.params = brush_;
+    // The seed follows from the document: the same strokes painted again grow the same hairs.
+    stroke_.seed = 1 + std::uint64_t(layer.strokes.size()) + 7919u * std::uint64_t(layer_);
+    stroke_.points.push_back({float(image.x()), float(image.y()), std::clamp(pressure, 0.0f, 1.0f), 0, 0, 0});
+    stroking_ = true;
+    grownPoints_ = 0;
+    startLiveGrowth();
+}
+
+void PaintSession::extendStroke(QPointF image, float pressure) {
+    if (!stroking_) return;
+    const StrokePoint& last = stroke_.points.back();
+    const float dx = float(image.x()) - last.x, dy = float(image.y()) - last.y;
+    if (dx * dx + dy * dy < 0.25f) return;  // under half a pixel: nothing new
+    stroke_.points.push_back({float(image.x()), float(image.y()), std::clamp(pressure, 0.0f, 1.0f), 0, 0, 0});
+    if (!liveWatcher_.isRunning()) startLiveGrowth();
+}
+
+void PaintSession::endStroke() {
+    if (!stroking_) return;
+    stroking_ = false;
+    finishing_ = true;
+    if (liveWatcher_.isRunning()) return;  // liveGrown() finishes it
+    if (grownPoints_ == stroke_.points.size()) liveGrown();
+    else startLiveGrowth();
+}
+
+void PaintSession::startLiveGrowth() {
+    if (liveWatcher_.isRunning() || !growth_) return;
+    grownPoints_ = stroke_.points.size();
+    const std::shared_ptr<const Growth> g = growth_;
+    const Stroke s = stroke_;
+    const int li = layer_;
+    const Layer layer = doc_.layers[std::size_t(li)];
+    const std::uint32_t index = std::uint32_t(layer.strokes.size());
+    liveWatcher_.setFuture(QtConcurrent::run([g, s, li, layer, index]() {
+        auto out = std::make_shared<Groom>();
+        try {
+            const LayerMaps maps = std::size_t(li) < g->maps.size() ? g->maps[std::size_t(li)] : LayerMaps{};
+            apply_stroke(*out, s, index, layer, std::uint16_t(li), *g->surface, maps);
+        } catch (const std::exception&) {
+            out->clear();  // a stroke over the hair budget grows nothing
+        }
+        return out;
+    }));
+}
+
+void PaintSession::liveGrown() {
+    if (liveWatcher_.future().resultCount() > 0) live_ = std::move(*liveWatcher_.result());
+    emit liveHairsChanged();
+    if (grownPoints_ != stroke_.points.size()) {
+        startLiveGrowth();
+        return;
+    }
+    if (!finishing_) return;
+    finishing_ = false;
+    Groom hairs = std::move(live_);
+    live_.clear();
+    undo_.push(new AddStrokeCommand(this, layer_, stroke_, std::move(hairs)));
+    emit liveHairsChanged();
+    emit strokeCommitted();
+}
+
+void PaintSession::addStrokeHairs(int layer, const Stroke& stroke, const Groom& hairs) {
+    doc_.layers[std::size_t(layer)].strokes.push_back(stroke);
+    groom_.append(hairs);
+    emit groomChanged();
+}
+
+void PaintSession::removeLastStroke(int layer) {
+    auto& strokes = doc_.layers[std::size_t(layer)].strokes;
+    if (strokes.empty()) return;
+    const std::uint32_t index = std::uint32_t(strokes.size() - 1);
+    strokes.pop_back();
+    std::vector<std::uint8_t> keep(groom_.size());
+    for (std::size_t h = 0; h < groom_.size(); ++h) keep[h] = !(groom_.layer[h] == layer && groom_.source[h] == index);
+    groom_.filter(keep);
+    emit groomChanged();
+}
+
+void PaintSession::saveAs(const QString& path) {
+    if (!growth_) throw UsageError("nothing to save: no photo is open");
+    const Image& photo = growth_->scene.photo;
+    const Image clear(photo.width(), photo.height(), 4, 0.0f);
+    std::vector<Image> pictures;
+    for (std::size_t l = 0; l < doc_.layers.size(); ++l) pictures.push_back(preview_groom(clear, groom_, int(l)));
+    ProjectSaveOptions o;
+    o.layer_pictures = &pictures;
+    o.photo = &photo;
+    save_project(doc_, native(path), o);
+    projectPath_ = path;
+    undo_.setClean();
+}
+
+}  // namespace pelt::app

@@ -1,0 +1,108 @@
+// The document being painted: its photo, depth and lights (a pelt::Scene), the hairs of every
+// committed stroke, the hairs of the stroke under the brush, and the undo history.
+//
+// Nothing slow runs on the caller's (UI) thread: opening a photo or project (depth, lights, the
+// whole groom) and growing the stroke being drawn run on worker threads; results come back as
+// signals. A committed stroke's hairs are exactly the hairs its live preview last grew for its
+// final points, so undo removes exactly them and redo brings the same hairs back.
+#pragma once
+
+#include <QFutureWatcher>
+#include <QObject>
+#include <QPointF>
+#include <QString>
+#include <QUndoStack>
+
+#include <memory>
+
+#include "pelt/document.hpp"
+#include "pelt/groom.hpp"
+#include "pelt/lighting.hpp"
+#include "pelt/pipeline.hpp"
+
+namespace pelt::app {
+
+// Everything the groom of one document reads, built once per opened document and then shared,
+// unchanged, with the worker threads.
+struct Growth {
+    Scene scene;
+    LightRig lights;
+    Image shading;                  // diffuse shading of the lights, for photo_colour
+    std::unique_ptr<Surface> surface;
+    std::vector<LayerMaps> maps;    // one per layer, with the photo attached
+};
+
+class PaintSession : public QObject {
+    Q_OBJECT
+public:
+    explicit PaintSession(QObject* parent = nullptr);
+    ~PaintSession() override;
+
+    // Starts opening a photo (a new document with one strokes layer) or a .pelt project on a
+    // worker thread; opened() or openFailed() follows. The current document stays until then.
+    void open(const QString& path);
+    bool loading() const { return loading_; }
+
+    // Saves the document as a project (pelt::save_project: temporary file, backup, verify); the
+    // layer pictures are the quick preview of each layer's hairs. Throws pelt errors; on failure
+    // the file on disk is what it was.
+    void saveAs(const QString& path);
+    const QString& projectPath() const { return projectPath_; }
+
+    bool hasDocument() const { return growth_ != nullptr; }
+    const Document& document() const { return doc_; }
+    const Image& photo() const;
+    const Image& depth() const;
+    const LightRig& lights() const;
+    const Groom& groom() const { return groom_; }          // every committed stroke's hairs
+    const Groom& liveHairs() const { return live_; }       // the stroke being drawn
+    QUndoStack* undoStack() { return &undo_; }
+
+    // The brush: parameters and radius (image pixels) of the next stroke, on layer `layer()`.
+    HairParams& brush() { return brush_; }
+    float brushRadius() const { return radius_; }
+    void setBrushRadius(float r);
+    int layer() const { return layer_; }
+
+    // A stroke of the grow brush, in image pixels with pressure in [0, 1].
+    void beginStroke(QPointF image, float pressure);
+    void extendStroke(QPointF image, float pressure);
+    void endStroke();
+    bool stroking() const { return stroking_; }
+    // True while a stroke's hairs are being grown or a finished stroke waits to be committed.
+    bool busy() const;
+
+    // Used by the undo commands.
+    void addStrokeHairs(int layer, const Stroke& stroke, const Groom& hairs);
+    void removeLastStroke(int layer);
+
+signals:
+    void opened();                          // a new document: photo, depth, hairs
+    void openFailed(const QString& message);
+    void groomChanged();                    // committed hairs changed
+    void liveHairsChanged();
+    void strokeCommitted();
+
+private:
+    struct Loaded;
+    void startLiveGrowth();
+    void liveGrown();
+
+    Document doc_;
+    std::shared_ptr<const Growth> growth_;
+    Groom groom_, live_;
+    QUndoStack undo_;
+    HairParams brush_;
+    float radius_ = 16.0f;
+    int layer_ = 0;
+    QString projectPath_;
+    bool loading_ = false;
+
+    Stroke stroke_;                      // the stroke being drawn
+    bool stroking_ = false, finishing_ = false;
+    std::size_t grownPoints_ = 0;        // points the running or last live growth used
+    QFutureWatcher<std::shared_ptr<Loaded>> openWatcher_;
+    QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;
+};
+
+}  // namespace pelt::app
