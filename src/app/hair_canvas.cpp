@@ -410,6 +410,7 @@ void HairCanvas::mousePressEvent(QMouseEvent* e) {
         dragFrom_ = e->position();
         resizeFrom_ = session_->brushRadius();
     } else if (e->button() == Qt::LeftButton && !tabletDown_) {
+        if (painting_) session_->endStroke();  // the last release was lost
         painting_ = true;
         session_->beginStroke(toImage(e->position()), 1.0f);
     }

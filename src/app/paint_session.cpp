@@ -147,7 +147,17 @@ void PaintSession::setBrushRadius(float r) { radius_ = std::clamp(r, 1.0f, 2000.
 bool PaintSession::busy() const { return stroking_ || finishing_ || liveWatcher_.isRunning(); }
 
 void PaintSession::beginStroke(QPointF image, float pressure) {
-    if (!growth_ || stroking_ || finishing_ || layer_ < 0) return;
+    if (!growth_ || layer_ < 0) return;
+    if (stroking_) endStroke();  // the previous stroke's release never came (a broken pointer grab)
+    // A stroke still growing its last points is committed first (its final growth is short).
+    if (finishing_) {
+        liveWatcher_.waitForFinished();  // its finished() signal is then stale
+        liveGrown();
+        while (finishing_) {  // afterGrowth may have started one more growth
+            liveWatcher_.waitForFinished();
+            liveGrown();
+        }
+    }
     const Layer& layer = doc_.layers[std::size_t(layer_)];
     stroke_ = Stroke{};
     stroke_.tool = Tool::Grow;
@@ -175,13 +185,16 @@ void PaintSession::endStroke() {
     stroking_ = false;
     finishing_ = true;
     if (liveWatcher_.isRunning()) return;  // liveGrown() finishes it
-    if (grownPoints_ == stroke_.points.size()) liveGrown();
-    else startLiveGrowth();
+    // A growth that finished but whose signal is still queued is taken now; else the last
+    // growth's hairs (live_) are current.
+    if (consumedGrowth_ != startedGrowth_) liveGrown();
+    else afterGrowth();
 }
 
 void PaintSession::startLiveGrowth() {
     if (liveWatcher_.isRunning() || !growth_) return;
     grownPoints_ = stroke_.points.size();
+    ++startedGrowth_;
     const std::shared_ptr<const Growth> g = growth_;
     const Stroke s = stroke_;
     const int li = layer_;
@@ -200,8 +213,17 @@ void PaintSession::startLiveGrowth() {
 }
 
 void PaintSession::liveGrown() {
-    if (liveWatcher_.future().resultCount() > 0) live_ = std::move(*liveWatcher_.result());
+    // Each growth is taken once: a finished() signal after a synchronous wait is stale.
+    if (liveWatcher_.isRunning() || consumedGrowth_ == startedGrowth_) return;
+    consumedGrowth_ = startedGrowth_;
+    if (liveWatcher_.future().resultCount() > 0) {
+        if (const std::shared_ptr<Groom> r = liveWatcher_.result(); r) live_ = std::move(*r);
+    }
     emit liveHairsChanged();
+    afterGrowth();
+}
+
+void PaintSession::afterGrowth() {
     if (grownPoints_ != stroke_.points.size()) {
         startLiveGrowth();
         return;

@@ -86,7 +86,8 @@ signals:
 private:
     struct Loaded;
     void startLiveGrowth();
-    void liveGrown();
+    void liveGrown();     // a live growth finished: take its hairs
+    void afterGrowth();   // grow again if points came in meanwhile, or commit a finished stroke
 
     Document doc_;
     std::shared_ptr<const Growth> growth_;
@@ -101,6 +102,7 @@ private:
     Stroke stroke_;                      // the stroke being drawn
     bool stroking_ = false, finishing_ = false;
     std::size_t grownPoints_ = 0;        // points the running or last live growth used
+    std::uint64_t startedGrowth_ = 0, consumedGrowth_ = 0;
     QFutureWatcher<std::shared_ptr<Loaded>> openWatcher_;
     QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;
 };

@@ -18,3 +18,17 @@ set_tests_properties(app_window PROPERTIES ENVIRONMENT "${PELT_APP_TEST_ENV}" TI
 add_test(NAME app_version COMMAND pelt --version)
 set_tests_properties(app_version PROPERTIES ENVIRONMENT "${PELT_APP_TEST_ENV}"
                      PASS_REGULAR_EXPRESSION "^Pelt ${PROJECT_VERSION}")
+
+# The painting canvas needs OpenGL 3.3: under Xvfb with the xcb platform and Mesa's llvmpipe.
+find_program(XVFB_RUN xvfb-run)
+add_executable(test_paint_canvas test_paint_canvas.cpp)
+target_link_libraries(test_paint_canvas PRIVATE pelt_app_lib Qt6::Test)
+set_target_properties(test_paint_canvas PROPERTIES AUTOMOC ON)
+if(XVFB_RUN)
+  add_test(NAME app_paint_canvas
+           COMMAND ${XVFB_RUN} -a -s "-screen 0 1280x1024x24" $<TARGET_FILE:test_paint_canvas>)
+  set_tests_properties(app_paint_canvas PROPERTIES
+    ENVIRONMENT "QT_QPA_PLATFORM=xcb;LIBGL_ALWAYS_SOFTWARE=1;XDG_RUNTIME_DIR=${PELT_APP_TEST_RUNTIME_DIR}" TIMEOUT 300)
+else()
+  message(WARNING "xvfb-run not found: the OpenGL canvas test (app_paint_canvas) is not registered")
+endif()

@@ -1,0 +1,227 @@
+// The painting canvas under Xvfb (xcb platform, Mesa llvmpipe): a stroke given as mouse events
+// grows hairs that the OpenGL preview shows inside the stroke's footprint and nowhere far from
+// it; undo removes exactly them, redo brings the same hairs back; open, paint, save, reopen gives
+// the same document and hairs; a failed save reports an error and leaves the file as it was.
+#include <QFile>
+#include <QSignalSpy>
+#include <QTemporaryDir>
+#include <QUndoStack>
+#include <QtTest>
+
+#include <mutex>
+
+#include "hair_canvas.hpp"
+#include "main_window.hpp"
+#include "paint_session.hpp"
+#include "pelt/document_json.hpp"
+#include "pelt/image_io.hpp"
+
+using pelt::app::MainWindow;
+
+namespace {
+constexpr int kTimeoutMs = 60000;
+constexpr int kW = 240, kH = 160;
+
+std::mutex g_mutex;
+QStringList g_warnings;
+QtMessageHandler g_previous = nullptr;
+
+void recordWarnings(QtMsgType type, const QMessageLogContext& context, const QString& message) {
+    if (type == QtWarningMsg || type == QtCriticalMsg || type == QtFatalMsg) {
+        const std::lock_guard lock(g_mutex);
+        g_warnings << message;
+    }
+    if (g_previous) g_previous(type, context, message);
+}
+
+void failOnWarnings() {
+    const std::lock_guard lock(g_mutex);
+    const QStringList seen = std::exchange(g_warnings, {});
+    if (!seen.isEmpty()) QFAIL(qPrintable("Qt warned: " + seen.join(" | ")));
+}
+
+// A warm, mid-grey photo with a gentle gradient: fur over it shows as a change of pixels.
+pelt::Image photo() {
+    pelt::Image img(kW, kH, 4, 1.0f);
+    for (int y = 0; y < kH; ++y)
+        for (int x = 0; x < kW; ++x) {
+            const float v = 0.15f + 0.1f * float(x) / float(kW) + 0.05f * float(y) / float(kH);
+            img.at(x, y, 0) = v * 1.3f;
+            img.at(x, y, 1) = v;
+            img.at(x, y, 2) = v * 0.7f;
+        }
+    return img;
+}
+
+// Share of the pixels in an image-space rectangle where two grabs differ by more than `tol`.
+double changed(const QImage& a, const QImage& b, const pelt::app::HairCanvas* c, QRectF image_rect, int tol = 12) {
+    const QRect r = QRectF(c->toWidget(image_rect.topLeft()), c->toWidget(image_rect.bottomRight())).toRect() & a.rect();
+    const double dpr = a.devicePixelRatio();
+    long n = 0, d = 0;
+    for (int y = r.top(); y <= r.bottom(); ++y)
+        for (int x = r.left(); x <= r.right(); ++x) {
+            const QRgb p = a.pixel(int(x * dpr), int(y * dpr)), q = b.pixel(int(x * dpr), int(y * dpr));
+            ++n;
+            if (std::abs(qRed(p) - qRed(q)) + std::abs(qGreen(p) - qGreen(q)) + std::abs(qBlue(p) - qBlue(q)) > tol) ++d;
+        }
+    return n ? double(d) / double(n) : 0.0;
+}
+}  // namespace
+
+class PaintCanvasTest : public QObject {
+    Q_OBJECT
+
+private slots:
+    void initTestCase() {
+        g_previous = qInstallMessageHandler(recordWarnings);
+        QVERIFY(dir_.isValid());
+        photoPath_ = dir_.filePath("photo.png");
+        pelt::write_png(photoPath_.toStdString(), photo());
+        window_ = std::make_unique<MainWindow>();
+        window_->setErrorDialogsEnabled(false);
+        window_->resize(1000, 700);
+        window_->show();
+        QVERIFY(QTest::qWaitForWindowExposed(window_.get()));
+        QVERIFY2(window_->canvas(), "no OpenGL 3.3 core context: run under xvfb-run with Mesa");
+        failOnWarnings();
+    }
+
+    void cleanup() { failOnWarnings(); }
+
+    void cleanupTestCase() {
+        window_.reset();
+        failOnWarnings();
+        qInstallMessageHandler(g_previous);
+    }
+
+    void opensPhotoInTheCanvas() {
+        QSignalSpy opened(window_->session(), &pelt::app::PaintSession::opened);
+        QVERIFY(window_->openFile(photoPath_));
+        QTRY_VERIFY_WITH_TIMEOUT(opened.count() == 1, kTimeoutMs);
+        QCOMPARE(window_->session()->photo().width(), kW);
+        QCOMPARE(window_->session()->document().layers.size(), std::size_t(1));
+        QCOMPARE(window_->session()->groom().size(), std::size_t(0));
+    }
+
+    void strokeGrowsHairsUnderTheBrushAndUndoRemovesThem() {
+        auto* canvas = window_->canvas();
+        auto* session = window_->session();
+        window_->viewTabs()->setCurrentWidget(canvas);
+        canvas->fitToWindow();
+        QApplication::processEvents();
+        session->setBrushRadius(10.0f);
+        // Blue fur, not the photo's colour, so the test can tell fur from photo.
+        session->brush().photo_colour = 0.0f;
+        session->brush().root_colour = {0.02f, 0.05f, 0.2f};
+        session->brush().tip_colour = {0.1f, 0.3f, 0.9f};
+        QEvent leave(QEvent::Leave);
+        QApplication::sendEvent(canvas, &leave);  // no brush outline in the grabs
+        const QImage before = canvas->grabFramebuffer();
+
+        // A left-to-right stroke across the middle, as mouse events.
+        const QPointF from(40, 80), to(200, 80);
+        QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(from).toPoint());
+        for (int i = 1; i <= 24; ++i) {
+            const QPointF p = from + (to - from) * (double(i) / 24.0);
+            QTest::mouseMove(canvas, canvas->toWidget(p).toPoint());
+            QTest::qWait(4);
+        }
+        QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(to).toPoint());
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().layers[0].strokes.size(), std::size_t(1));
+        const std::size_t hairs = session->groom().size();
+        QVERIFY2(hairs > 500, qPrintable(QString::number(hairs)));
+        QVERIFY(window_->isWindowModified());
+        // Every root lies within the brush's reach of the stroke.
+        for (std::size_t h = 0; h < hairs; ++h) {
+            const pelt::P3 r = session->groom().root(h);
+            QVERIFY(r.x > from.x() - 12 && r.x < to.x() + 12 && std::abs(r.y - 80.0f) < 12.0f);
+        }
+
+        QApplication::sendEvent(canvas, &leave);
+        const QImage after = canvas->grabFramebuffer();
+        QCOMPARE(canvas->drawnHairs(), hairs);
+        const double inside = changed(before, after, canvas, QRectF(60, 75, 120, 10));
+        const double far = changed(before, after, canvas, QRectF(0, 0, kW, 40)) + changed(before, after, canvas, QRectF(0, 125, kW, 35));
+        QVERIFY2(inside > 0.5, qPrintable(QString("fur covers %1 of the footprint").arg(inside)));
+        QVERIFY2(far < 0.001, qPrintable(QString("%1 of the far pixels changed").arg(far)));
+
+        // Undo removes exactly those hairs; the canvas shows the photo again.
+        const pelt::Groom painted = session->groom();
+        session->undoStack()->undo();
+        QCOMPARE(session->groom().size(), std::size_t(0));
+        QVERIFY(session->document().layers[0].strokes.empty());
+        const QImage undone = canvas->grabFramebuffer();
+        QVERIFY(changed(before, undone, canvas, QRectF(0, 0, kW, kH), 0) == 0.0);
+        // Redo brings back the same hairs.
+        session->undoStack()->redo();
+        QVERIFY(session->groom() == painted);
+        QCOMPARE(canvas->grabFramebuffer(), after);
+
+        // A second stroke right after the first adds to it.
+        const QPointF a(60, 30), b(180, 40);
+        QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(a).toPoint());
+        for (int i = 1; i <= 12; ++i) QTest::mouseMove(canvas, canvas->toWidget(a + (b - a) * (double(i) / 12.0)).toPoint());
+        QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(b).toPoint());
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().layers[0].strokes.size(), std::size_t(2));
+        QVERIFY(session->groom().size() > hairs + 100);
+        session->undoStack()->undo();
+        QVERIFY(session->groom() == painted);
+    }
+
+    void saveAndReopenGiveTheSameDocument() {
+        auto* session = window_->session();
+        const pelt::Document painted = session->document();
+        const pelt::Groom hairs = session->groom();
+        const QString project = dir_.filePath("painted.pelt");
+        QVERIFY(window_->saveProject(project));
+        QVERIFY(!window_->isWindowModified());
+        QSignalSpy opened(session, &pelt::app::PaintSession::opened);
+        QVERIFY(window_->openFile(project));
+        QTRY_VERIFY_WITH_TIMEOUT(opened.count() == 1, kTimeoutMs);
+        const pelt::Document& back = session->document();
+        QCOMPARE(back.layers.size(), painted.layers.size());
+        QVERIFY(back.layers[0].strokes == painted.layers[0].strokes);
+        QVERIFY(back.layers[0].defaults == painted.layers[0].defaults);
+        QVERIFY(back.depth == painted.depth);
+        QVERIFY(back.lights == painted.lights);
+        // The hairs grown from the saved strokes are the hairs that were painted.
+        QVERIFY(session->groom() == hairs);
+    }
+
+    void failedSaveReportsAndKeepsTheFile() {
+        auto* session = window_->session();
+        // A document whose photo file goes missing before the save: the save fails, says why,
+        // and the project already on disk stays as it was.
+        const QString copy = dir_.filePath("copy.png");
+        QVERIFY(QFile::copy(photoPath_, copy));
+        QSignalSpy opened(session, &pelt::app::PaintSession::opened);
+        QVERIFY(window_->openFile(copy));
+        QTRY_VERIFY_WITH_TIMEOUT(opened.count() == 1, kTimeoutMs);
+        const QString project = dir_.filePath("keep.pelt");
+        QVERIFY(window_->saveProject(project));
+        QFile f(project);
+        QVERIFY(f.open(QIODevice::ReadOnly));
+        const QByteArray before = f.readAll();
+        f.close();
+        QVERIFY(QFile::remove(copy));
+        QSignalSpy errors(window_.get(), &MainWindow::errorOccurred);
+        QVERIFY(!window_->saveProject(project));
+        QCOMPARE(errors.count(), 1);
+        QVERIFY(errors.first().first().toString().contains("copy.png"));
+        QVERIFY(f.open(QIODevice::ReadOnly));
+        QCOMPARE(f.readAll(), before);
+        // A folder that does not exist.
+        QVERIFY(!window_->saveProject(dir_.filePath("no/such/folder/x.pelt")));
+        QCOMPARE(errors.count(), 2);
+    }
+
+private:
+    QTemporaryDir dir_;
+    QString photoPath_;
+    std::unique_ptr<MainWindow> window_;
+};
+
+QTEST_MAIN(PaintCanvasTest)
+#include "test_paint_canvas.moc"
