@@ -8,12 +8,19 @@ add_library(pelt_app_lib STATIC
   theme.cpp
   paint_session.cpp
   hair_canvas.cpp
+  brush_panel.cpp
+  ${PROJECT_SOURCE_DIR}/resources/resources.qrc
 )
 target_include_directories(pelt_app_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pelt_app_lib PUBLIC pelt_core Qt6::Widgets Qt6::Concurrent Qt6::OpenGL Qt6::OpenGLWidgets)
-set_target_properties(pelt_app_lib PROPERTIES AUTOMOC ON)
+set_target_properties(pelt_app_lib PROPERTIES AUTOMOC ON AUTORCC ON)
 
 add_executable(pelt main.cpp)
 target_link_libraries(pelt PRIVATE pelt_app_lib)
 set_target_properties(pelt PROPERTIES AUTOMOC ON)
 install(TARGETS pelt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# Desktop integration: the launcher entry and the icon.
+install(FILES ${PROJECT_SOURCE_DIR}/resources/pelt.desktop DESTINATION ${CMAKE_INSTALL_DATADIR}/applications)
+install(FILES ${PROJECT_SOURCE_DIR}/resources/icons/pelt.svg
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/icons/hicolor/scalable/apps)

@@ -12,7 +12,13 @@
 #include <QLabel>
 #include <QMenuBar>
 #include <QMessageBox>
+#include <QCloseEvent>
+#include <QDateTime>
 #include <QMimeData>
+#include <QPushButton>
+#include <QSettings>
+#include <QStandardPaths>
+#include <QUndoView>
 #include <QOffscreenSurface>
 #include <QSurfaceFormat>
 #include <QOpenGLContext>
@@ -23,6 +29,7 @@
 
 #include <optional>
 
+#include "brush_panel.hpp"
 #include "depth_panel.hpp"
 #include "hair_canvas.hpp"
 #include "paint_session.hpp"
@@ -30,6 +37,7 @@
 #include "image_view.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/pipeline.hpp"
+#include "pelt/autosave.hpp"
 #include "pelt/project.hpp"
 #include "qt_image.hpp"
 
@@ -95,6 +103,23 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     addDockWidget(Qt::RightDockWidgetArea, dock);
     resizeDocks({dock}, {330}, Qt::Horizontal);
 
+    brushPanel_ = new BrushPanel(session_);
+    brushPanel_->setObjectName("brushPanel");
+    auto* brushDock = new QDockWidget(tr("Brush"), this);
+    brushDock->setObjectName("brushDock");
+    brushDock->setWidget(brushPanel_);
+    addDockWidget(Qt::RightDockWidgetArea, brushDock);
+    tabifyDockWidget(brushDock, dock);
+    brushDock->raise();
+    auto* history = new QUndoView(session_->undoStack());
+    history->setObjectName("history");
+    history->setEmptyLabel(tr("<opened>"));
+    auto* historyDock = new QDockWidget(tr("History"), this);
+    historyDock->setObjectName("historyDock");
+    historyDock->setWidget(history);
+    addDockWidget(Qt::RightDockWidgetArea, historyDock);
+    docks_ = {brushDock, dock, historyDock};
+
     sizeLabel_ = new QLabel;
     depthLabel_ = new QLabel;
     statusBar()->addPermanentWidget(sizeLabel_);
@@ -114,6 +139,11 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     connect(session_, &PaintSession::openFailed, this,
             [this](const QString& message) { reportError(message, tr("The document could not be opened for painting.")); });
     connect(session_->undoStack(), &QUndoStack::cleanChanged, this, [this] { updateTitle(); });
+    // Every edit hands the autosaver a snapshot; it writes the newest at its interval, off this thread.
+    connect(session_->undoStack(), &QUndoStack::indexChanged, this, [this] {
+        if (autosaver_) autosaver_->update(session_->document());
+    });
+    connect(session_, &PaintSession::opened, this, [this] { startAutosave(); });
 
     runner_ = new DepthRunner(this);
     connect(runner_, &DepthRunner::finished, this, &MainWindow::showDepth);
@@ -126,6 +156,9 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
 
     buildMenus(dock);
     updateActions();
+    QSettings settings;
+    restoreGeometry(settings.value("window/geometry").toByteArray());
+    restoreState(settings.value("window/state").toByteArray());
 }
 
 // Defined here, where DepthRunner is complete; the runner (a child) waits for its worker.
@@ -135,6 +168,8 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     QMenu* file = menuBar()->addMenu(tr("&File"));
     QAction* open = file->addAction(tr("&Open\u2026"), this, &MainWindow::chooseAndOpen);
     open->setShortcut(QKeySequence::Open);
+    recentMenu_ = file->addMenu(tr("Open &Recent"));
+    connect(recentMenu_, &QMenu::aboutToShow, this, &MainWindow::fillRecentMenu);
     saveAction_ = file->addAction(tr("&Save"), this, [this] { save(false); });
     saveAction_->setShortcut(QKeySequence::Save);
     saveAsAction_ = file->addAction(tr("Save &As…"), this, [this] { save(true); });
@@ -181,6 +216,9 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     view->addAction(dock->toggleViewAction());
 
     QMenu* help = menuBar()->addMenu(tr("&Help"));
+    help->addAction(tr("&Keyboard shortcuts"), this, [this] {
+        QMessageBox::information(this, tr("Keyboard shortcuts"), shortcutsHelp());
+    });
     help->addAction(tr("&About Pelt"), this, [this] {
         QMessageBox::about(this, tr("About Pelt"),
                            tr("<b>Pelt %1</b><p>Paints fur directly into photographs.</p>"
@@ -234,8 +272,125 @@ bool MainWindow::openFile(const QString& path) {
         panel_->setSettings(*depth_settings);
     }
     recompute();
-    session_->open(path);  // the document to paint: depth, lights and hairs on a worker
+    addRecent(path);
+    // The document to paint: depth, lights and hairs on a worker (or its autosave, if the artist
+    // recovers it).
+    if (!(project && offerRecovery(path))) session_->open(path);
     return true;
+}
+
+QString MainWindow::shortcutsHelp() const {
+    return tr("<table>"
+              "<tr><td><b>Ctrl+O</b></td><td>Open a photo or project</td></tr>"
+              "<tr><td><b>Ctrl+S</b>, <b>Ctrl+Shift+S</b></td><td>Save, Save As (.pelt)</td></tr>"
+              "<tr><td><b>Ctrl+Z</b>, <b>Ctrl+Shift+Z</b></td><td>Undo, Redo</td></tr>"
+              "<tr><td><b>B</b></td><td>Before/after: the photo alone</td></tr>"
+              "<tr><td><b>[</b>, <b>]</b>, <b>Shift-drag</b></td><td>Brush smaller, larger</td></tr>"
+              "<tr><td><b>Wheel</b>, <b>+</b>, <b>-</b></td><td>Zoom</td></tr>"
+              "<tr><td><b>Space-drag</b>, <b>middle button</b></td><td>Pan</td></tr>"
+              "<tr><td><b>F</b>, <b>Ctrl+0</b></td><td>Fit to window</td></tr>"
+              "<tr><td><b>1</b></td><td>100 %</td></tr>"
+              "<tr><td><b>Ctrl+1</b> .. <b>Ctrl+3</b></td><td>Photo, shaded depth, skewed 3D</td></tr>"
+              "<tr><td><b>Ctrl+E</b>, <b>Ctrl+Shift+E</b></td><td>Export depth EXR, shaded PNG</td></tr>"
+              "<tr><td><b>Ctrl+Q</b></td><td>Quit</td></tr>"
+              "</table>");
+}
+
+void MainWindow::addRecent(const QString& path) {
+    QSettings settings;
+    QStringList recent = settings.value("recentFiles").toStringList();
+    const QString abs = QFileInfo(path).absoluteFilePath();
+    recent.removeAll(abs);
+    recent.prepend(abs);
+    while (recent.size() > 10) recent.removeLast();
+    settings.setValue("recentFiles", recent);
+}
+
+void MainWindow::fillRecentMenu() {
+    recentMenu_->clear();
+    const QStringList recent = QSettings().value("recentFiles").toStringList();
+    for (const QString& f : recent)
+        recentMenu_->addAction(QDir::toNativeSeparators(f), this, [this, f] { openFile(f); });
+    if (recent.isEmpty()) recentMenu_->addAction(tr("(none yet)"))->setEnabled(false);
+}
+
+QString MainWindow::autosaveTarget() const {
+    // A project autosaves beside itself; a photo not yet saved as a project, in Pelt's data folder.
+    if (!session_->projectPath().isEmpty()) return session_->projectPath();
+    const QString dir = QStandardPaths::writableLocation(QStandardPaths::AppDataLocation) + "/autosave";
+    QDir().mkpath(dir);
+    return dir + "/" + QFileInfo(photoPath_).completeBaseName() + ".pelt";
+}
+
+void MainWindow::startAutosave() {
+    autosaver_.reset();
+    lock_.reset();
+    if (!session_->hasDocument()) return;
+    const std::string target = native(autosaveTarget());
+    try {
+        lock_ = std::make_unique<pelt::SessionLock>(target);
+        if (lock_->state() == pelt::LockState::HeldElsewhere)
+            statusBar()->showMessage(tr("This project is open in another Pelt (process %1): autosave is off here")
+                                         .arg(lock_->previous_owner().pid), 8000);
+    } catch (const std::exception&) {
+        lock_.reset();  // a read-only folder: no lock, still an autosave attempt below
+    }
+    const int seconds = QSettings().value("autosave/intervalSeconds", 60).toInt();
+    autosaver_ = std::make_unique<pelt::Autosaver>(target, std::chrono::milliseconds(std::max(1, seconds) * 1000));
+    if (session_->isModified()) autosaver_->update(session_->document());
+}
+
+bool MainWindow::offerRecovery(const QString& path) {
+    const pelt::RecoveryOffer offer = pelt::find_recovery(native(path));
+    if (!offer.available || !errorDialogs_) return false;
+    QMessageBox box(QMessageBox::Question, tr("Pelt"), tr("Recover unsaved work?"), QMessageBox::NoButton, this);
+    box.setInformativeText(tr("%1 has an autosave newer than the file%2. Open the autosave (and save it over the project "
+                              "when you are happy), or open the project as it was saved?")
+                               .arg(QFileInfo(path).fileName(), offer.crashed ? tr(", left by a session that did not end normally") : QString()));
+    QPushButton* recover = box.addButton(tr("Recover autosave"), QMessageBox::AcceptRole);
+    box.addButton(tr("Open saved project"), QMessageBox::RejectRole);
+    box.exec();
+    if (box.clickedButton() != static_cast<QAbstractButton*>(recover)) {
+        pelt::discard_autosave(native(path));
+        return false;
+    }
+    pendingRecovery_ = path;
+    connect(session_, &PaintSession::opened, this, [this] {
+        if (pendingRecovery_.isEmpty()) return;
+        session_->adoptRecovered(pendingRecovery_);
+        pendingRecovery_.clear();
+        updateTitle();
+        startAutosave();
+    }, Qt::SingleShotConnection);
+    session_->open(QString::fromStdString(offer.autosave_path));
+    return true;
+}
+
+void MainWindow::closeEvent(QCloseEvent* event) {
+    if (session_->isModified() && errorDialogs_) {
+        const auto answer = QMessageBox::question(this, tr("Pelt"), tr("Save the changes to %1 before closing?")
+                                                                     .arg(QFileInfo(autosaveTarget()).fileName()),
+                                                  QMessageBox::Save | QMessageBox::Discard | QMessageBox::Cancel, QMessageBox::Save);
+        if (answer == QMessageBox::Cancel) {
+            event->ignore();
+            return;
+        }
+        if (answer == QMessageBox::Save) {
+            save(false);
+            if (session_->isModified()) {  // the save failed or was cancelled: keep the window
+                event->ignore();
+                return;
+            }
+        }
+    }
+    // A normal end: the autosave and the lock go (the work is saved, or the artist discarded it).
+    if (autosaver_) autosaver_->discard();
+    autosaver_.reset();
+    lock_.reset();
+    QSettings settings;
+    settings.setValue("window/geometry", saveGeometry());
+    settings.setValue("window/state", saveState());
+    event->accept();
 }
 
 bool MainWindow::openGlAvailable() {
@@ -260,6 +415,10 @@ bool MainWindow::saveProject(const QString& path) {
         return false;
     }
     statusBar()->showMessage(tr("Saved %1").arg(QDir::toNativeSeparators(path)), 5000);
+    addRecent(path);
+    // Saved: the autosave is stale; it follows the project to its (maybe new) place.
+    if (autosaver_) autosaver_->discard();
+    startAutosave();
     updateTitle();
     return true;
 }
@@ -279,7 +438,7 @@ void MainWindow::save(bool choosePath) {
 void MainWindow::updateTitle() {
     const QString name = session_->projectPath().isEmpty() ? QFileInfo(photoPath_).fileName() : QFileInfo(session_->projectPath()).fileName();
     setWindowTitle(name.isEmpty() ? tr("Pelt") : tr("%1[*] — Pelt").arg(name));
-    setWindowModified(!session_->undoStack()->isClean());
+    setWindowModified(session_->isModified());
 }
 
 void MainWindow::recompute() {

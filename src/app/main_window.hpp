@@ -2,6 +2,7 @@
 #pragma once
 
 #include <memory>
+#include <vector>
 
 #include <QMainWindow>
 #include <QString>
@@ -11,10 +12,17 @@
 class QAction;
 class QDockWidget;
 class QLabel;
+class QMenu;
 class QTabWidget;
+
+namespace pelt {
+class Autosaver;
+class SessionLock;
+}  // namespace pelt
 
 namespace pelt::app {
 
+class BrushPanel;
 class HairCanvas;
 class PaintSession;
 
@@ -44,6 +52,7 @@ public:
     ImageView* shadedView() const { return shadedView_; }
     ImageView* skewedView() const { return skewedView_; }
     DepthPanel* depthPanel() const { return panel_; }
+    BrushPanel* brushPanel() const { return brushPanel_; }
     PaintSession* session() const { return session_; }
     HairCanvas* canvas() const { return canvas_; }
     // Saves the document as a project at `path` (File > Save As without the dialog). Reports a
@@ -63,6 +72,7 @@ signals:
 protected:
     void dragEnterEvent(QDragEnterEvent* event) override;
     void dropEvent(QDropEvent* event) override;
+    void closeEvent(QCloseEvent* event) override;
 
 private:
     void buildMenus(QDockWidget* dock);
@@ -76,6 +86,20 @@ private:
 
     void save(bool choosePath);
     void updateTitle();
+    QString shortcutsHelp() const;
+    void addRecent(const QString& path);
+    void fillRecentMenu();
+    QString autosaveTarget() const;
+    void startAutosave();
+    // Asks whether to recover a newer autosave of the project; true if it is being opened.
+    bool offerRecovery(const QString& path);
+
+    BrushPanel* brushPanel_ = nullptr;
+    QMenu* recentMenu_ = nullptr;
+    std::vector<QDockWidget*> docks_;
+    std::unique_ptr<pelt::Autosaver> autosaver_;
+    std::unique_ptr<pelt::SessionLock> lock_;
+    QString pendingRecovery_;
 
     PaintSession* session_ = nullptr;
     HairCanvas* canvas_ = nullptr;   // null where OpenGL 3.3 is not available (offscreen tests)

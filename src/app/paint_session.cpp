@@ -55,6 +55,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
             return;
         }
         undo_.clear();
+        recovered_ = false;
         doc_ = std::move(l->doc);
         growth_ = l->growth;
         groom_ = std::move(l->groom);
@@ -142,7 +143,17 @@ const LightRig& PaintSession::lights() const {
     return growth_ ? growth_->lights : none;
 }
 
-void PaintSession::setBrushRadius(float r) { radius_ = std::clamp(r, 1.0f, 2000.0f); }
+void PaintSession::setBrushRadius(float r) {
+    const float v = std::clamp(r, 1.0f, 2000.0f);
+    if (v == radius_) return;
+    radius_ = v;
+    emit brushChanged();
+}
+
+void PaintSession::adoptRecovered(const QString& projectPath) {
+    projectPath_ = projectPath;
+    recovered_ = true;
+}
 
 bool PaintSession::busy() const { return stroking_ || finishing_ || liveWatcher_.isRunning(); }
 
@@ -265,6 +276,7 @@ void PaintSession::saveAs(const QString& path) {
     o.photo = &photo;
     save_project(doc_, native(path), o);
     projectPath_ = path;
+    recovered_ = false;
     undo_.setClean();
 }
 

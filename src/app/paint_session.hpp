@@ -57,6 +57,10 @@ public:
     const Groom& groom() const { return groom_; }          // every committed stroke's hairs
     const Groom& liveHairs() const { return live_; }       // the stroke being drawn
     QUndoStack* undoStack() { return &undo_; }
+    // Unsaved changes: edits since the last save, or a document recovered from an autosave.
+    bool isModified() const { return recovered_ || !undo_.isClean(); }
+    // After opening an autosave for recovery: save to `path` from now on, and count as modified.
+    void adoptRecovered(const QString& projectPath);
 
     // The brush: parameters and radius (image pixels) of the next stroke, on layer `layer()`.
     HairParams& brush() { return brush_; }
@@ -82,6 +86,7 @@ signals:
     void groomChanged();                    // committed hairs changed
     void liveHairsChanged();
     void strokeCommitted();
+    void brushChanged();                    // the radius changed (keys, Shift-drag)
 
 private:
     struct Loaded;
@@ -98,6 +103,7 @@ private:
     int layer_ = 0;
     QString projectPath_;
     bool loading_ = false;
+    bool recovered_ = false;
 
     Stroke stroke_;                      // the stroke being drawn
     bool stroking_ = false, finishing_ = false;

@@ -1,0 +1,241 @@
+#include "brush_panel.hpp"
+
+#include <QColorDialog>
+#include <QComboBox>
+#include <QDir>
+#include <QDoubleSpinBox>
+#include <QFile>
+#include <QGridLayout>
+#include <QGroupBox>
+#include <QInputDialog>
+#include <QLabel>
+#include <QLineEdit>
+#include <QRegularExpression>
+#include <QPushButton>
+#include <QSignalBlocker>
+#include <QSlider>
+#include <QStandardPaths>
+#include <QVBoxLayout>
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "paint_session.hpp"
+#include "pelt/document_json.hpp"
+#include "pelt/error.hpp"
+
+// The shipped presets live in the resources of pelt_app_lib, a static library: registered by hand.
+static void initPeltResources() { Q_INIT_RESOURCE(resources); }
+
+namespace pelt::app {
+
+namespace {
+constexpr int kSteps = 1000;
+
+QString userPresetDir() { return QStandardPaths::writableLocation(QStandardPaths::AppDataLocation) + "/presets"; }
+
+QColor toQColor(const Rgb& c) {
+    // Linear colours shown as their sRGB swatch.
+    auto enc = [](float v) {
+        v = std::clamp(v, 0.0f, 1.0f);
+        return int(std::lround(255.0 * (v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f)));
+    };
+    return QColor(enc(c.r), enc(c.g), enc(c.b));
+}
+
+Rgb fromQColor(const QColor& q) {
+    auto dec = [](int v) {
+        const float s = float(v) / 255.0f;
+        return s <= 0.04045f ? s / 12.92f : std::pow((s + 0.055f) / 1.055f, 2.4f);
+    };
+    return {dec(q.red()), dec(q.green()), dec(q.blue())};
+}
+}  // namespace
+
+BrushPreset parse_preset(const QByteArray& bytes, const QString& source) {
+    const std::string name = source.toStdString();
+    const nlohmann::json j = parse_json_text(std::string_view(bytes.constData(), std::size_t(bytes.size())), name);
+    if (!j.is_object()) throw InputError(name, "a brush preset is a JSON object");
+    BrushPreset p;
+    p.name = QString::fromStdString(j.value("name", std::string("Preset")));
+    if (j.contains("radius")) {
+        if (!j["radius"].is_number() || !(j["radius"].get<double>() > 0) || j["radius"].get<double>() > 2000)
+            throw InputError(name, "radius: must be a number in (0, 2000]");
+        p.radius = j["radius"].get<float>();
+    }
+    // The parameters are checked by the document reader: a one-layer document whose defaults they are.
+    nlohmann::json doc = {{"format", "pelt-document"}, {"version", "1.0"}, {"photo", "preset.png"},
+                          {"layers", nlohmann::json::array({{{"defaults", j.value("params", nlohmann::json::object())}}})}};
+    const Document d = parse_document(doc, name);
+    p.params = d.layers.at(0).defaults;
+    return p;
+}
+
+QByteArray preset_json(const BrushPreset& preset) {
+    Document d;
+    Layer l;
+    l.defaults = preset.params;
+    d.layers.push_back(l);
+    const nlohmann::json params = to_json(d)["layers"][0]["defaults"];
+    const nlohmann::json j = {{"name", preset.name.toStdString()}, {"radius", preset.radius}, {"params", params}};
+    return QByteArray::fromStdString(j.dump(2) + "\n");
+}
+
+BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent), session_(session) {
+    initPeltResources();
+    auto* layout = new QVBoxLayout(this);
+
+    auto* presetRow = new QHBoxLayout;
+    presets_ = new QComboBox(this);
+    presets_->setObjectName("brushPresets");
+    presets_->setToolTip(tr("Brush presets: the shipped ones and your own"));
+    auto* save = new QPushButton(tr("Save\u2026"), this);
+    save->setObjectName("savePreset");
+    save->setToolTip(tr("Save the current brush as a preset"));
+    presetRow->addWidget(presets_, 1);
+    presetRow->addWidget(save);
+    layout->addLayout(presetRow);
+    connect(save, &QPushButton::clicked, this, &BrushPanel::savePreset);
+    connect(presets_, &QComboBox::activated, this, [this](int i) {
+        if (i >= 0 && std::size_t(i) < presetList_.size()) applyPreset(presetList_[std::size_t(i)]);
+    });
+
+    auto* box = new QGroupBox(tr("Grow brush: the next stroke"), this);
+    auto* grid = new QGridLayout(box);
+    grid->setColumnStretch(1, 1);
+    radius_ = new QDoubleSpinBox(box);
+    radius_->setObjectName("brushRadius");
+    radius_->setRange(1, 2000);
+    radius_->setDecimals(0);
+    radius_->setSuffix(tr(" px"));
+    radius_->setToolTip(tr("Brush radius in photo pixels ([ and ], or Shift-drag on the canvas)"));
+    grid->addWidget(new QLabel(tr("Radius"), box), 0, 0);
+    grid->addWidget(radius_, 0, 2);
+    connect(radius_, &QDoubleSpinBox::valueChanged, this, [this](double v) {
+        if (!quiet_) session_->setBrushRadius(float(v));
+    });
+    addRow(grid, "length", tr("Length"), tr("Hair length in photo pixels"), 1, 200, 1, &HairParams::length);
+    addRow(grid, "density", tr("Density"), tr("Hairs per square pixel of surface"), 0.05, 10, 2, &HairParams::density);
+    addRow(grid, "flatness", tr("Flatness"), tr("0: hair stands up along the surface normal; 1: it lies along the surface"), 0, 1, 2,
+           &HairParams::flatness);
+    addRow(grid, "thickness", tr("Thickness"), tr("Width at the root, photo pixels"), 0.05, 5, 2, &HairParams::thickness);
+    addRow(grid, "randomness", tr("Randomness"), tr("Random change of each hair's direction"), 0, 1, 2, &HairParams::randomness);
+    addRow(grid, "clumping", tr("Clumping"), tr("How much tips gather into clumps"), 0, 1, 2, &HairParams::clumping);
+    addRow(grid, "curl", tr("Curl"), tr("Turns of curl along the hair"), 0, 4, 2, &HairParams::curl);
+    addRow(grid, "photoColour", tr("Photo colour"), tr("How much of the hair's colour comes from the photo under it"), 0, 1, 2,
+           &HairParams::photo_colour);
+    rootColour_ = new QPushButton(tr("Root colour"), box);
+    rootColour_->setObjectName("rootColour");
+    tipColour_ = new QPushButton(tr("Tip colour"), box);
+    tipColour_->setObjectName("tipColour");
+    const int r = grid->rowCount();
+    grid->addWidget(rootColour_, r, 0, 1, 2);
+    grid->addWidget(tipColour_, r, 2);
+    connect(rootColour_, &QPushButton::clicked, this, [this] { pickColour(false); });
+    connect(tipColour_, &QPushButton::clicked, this, [this] { pickColour(true); });
+    layout->addWidget(box);
+    layout->addStretch(1);
+
+    loadPresets();
+    connect(session_, &PaintSession::opened, this, &BrushPanel::refresh);
+    connect(session_, &PaintSession::brushChanged, this, &BrushPanel::refresh);
+    refresh();
+}
+
+void BrushPanel::addRow(QGridLayout* grid, const QString& name, const QString& label, const QString& tip, double min, double max,
+                        int decimals, float HairParams::*field) {
+    Row row;
+    row.field = field;
+    row.slider = new QSlider(Qt::Horizontal);
+    row.slider->setObjectName(name + "Slider");
+    row.slider->setRange(0, kSteps);
+    row.slider->setToolTip(tip);
+    row.box = new QDoubleSpinBox;
+    row.box->setObjectName(name);
+    row.box->setRange(min, max);
+    row.box->setDecimals(decimals);
+    row.box->setSingleStep(std::pow(10.0, -decimals));
+    row.box->setToolTip(tip);
+    const int r = grid->rowCount();
+    auto* l = new QLabel(label);
+    l->setToolTip(tip);
+    grid->addWidget(l, r, 0);
+    grid->addWidget(row.slider, r, 1);
+    grid->addWidget(row.box, r, 2);
+    QSlider* s = row.slider;
+    QDoubleSpinBox* b = row.box;
+    connect(s, &QSlider::valueChanged, this, [b, s, min, max](int v) {
+        if (s->signalsBlocked()) return;
+        const QSignalBlocker block(s);
+        b->setValue(min + (max - min) * double(v) / kSteps);
+    });
+    connect(b, &QDoubleSpinBox::valueChanged, this, [this, b, s, min, max, field](double v) {
+        {
+            const QSignalBlocker block(s);
+            s->setValue(int(std::lround((v - min) / (max - min) * kSteps)));
+        }
+        if (!quiet_) session_->brush().*field = float(v);
+        (void)b;
+    });
+    rows_.push_back(row);
+}
+
+void BrushPanel::refresh() {
+    quiet_ = true;
+    const HairParams& p = session_->brush();
+    for (const Row& row : rows_) row.box->setValue(double(p.*(row.field)));
+    radius_->setValue(session_->brushRadius());
+    for (auto [button, c] : {std::pair{rootColour_, p.root_colour}, std::pair{tipColour_, p.tip_colour}}) {
+        const QColor q = toQColor(c);
+        button->setStyleSheet(QString("QPushButton { border-left: 18px solid %1; padding-left: 6px; }").arg(q.name()));
+    }
+    quiet_ = false;
+}
+
+void BrushPanel::applyPreset(const BrushPreset& preset) {
+    session_->brush() = preset.params;
+    session_->setBrushRadius(preset.radius);
+    refresh();
+}
+
+void BrushPanel::pickColour(bool tip) {
+    Rgb& c = tip ? session_->brush().tip_colour : session_->brush().root_colour;
+    const QColor chosen = QColorDialog::getColor(toQColor(c), this, tip ? tr("Tip colour") : tr("Root colour"));
+    if (!chosen.isValid()) return;
+    c = fromQColor(chosen);
+    refresh();
+}
+
+void BrushPanel::loadPresets() {
+    presetList_.clear();
+    presets_->clear();
+    QStringList files;
+    for (const QString& f : QDir(":/presets").entryList({"*.json"}, QDir::Files, QDir::Name)) files << ":/presets/" + f;
+    for (const QString& f : QDir(userPresetDir()).entryList({"*.json"}, QDir::Files, QDir::Name)) files << userPresetDir() + "/" + f;
+    for (const QString& path : files) {
+        QFile f(path);
+        if (!f.open(QIODevice::ReadOnly)) continue;
+        try {
+            presetList_.push_back(parse_preset(f.readAll(), path));
+            presets_->addItem(presetList_.back().name);
+        } catch (const std::exception&) {
+            // A broken preset file of the user's is skipped; the others still load.
+        }
+    }
+}
+
+void BrushPanel::savePreset() {
+    bool ok = false;
+    const QString name = QInputDialog::getText(this, tr("Save Brush Preset"), tr("Name:"), QLineEdit::Normal, tr("My brush"), &ok);
+    if (!ok || name.trimmed().isEmpty()) return;
+    BrushPreset p{name.trimmed(), session_->brushRadius(), session_->brush()};
+    QDir().mkpath(userPresetDir());
+    QString file = name.trimmed();
+    file.replace(QRegularExpression("[^A-Za-z0-9_-]+"), "-");
+    QFile f(userPresetDir() + "/" + file + ".json");
+    if (f.open(QIODevice::WriteOnly | QIODevice::Truncate)) f.write(preset_json(p));
+    loadPresets();
+    presets_->setCurrentText(p.name);
+}
+
+}  // namespace pelt::app
