@@ -7,7 +7,9 @@
 #include <QFile>
 #include <QGridLayout>
 #include <QGroupBox>
+#include <QIcon>
 #include <QInputDialog>
+#include <QPixmap>
 #include <QLabel>
 #include <QLineEdit>
 #include <QRegularExpression>
@@ -137,6 +139,8 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     layout->addStretch(1);
 
     loadPresets();
+    presets_->setPlaceholderText(tr("Presets…"));
+    presets_->setCurrentIndex(-1);
     connect(session_, &PaintSession::opened, this, &BrushPanel::refresh);
     connect(session_, &PaintSession::brushChanged, this, &BrushPanel::refresh);
     refresh();
@@ -186,8 +190,9 @@ void BrushPanel::refresh() {
     for (const Row& row : rows_) row.box->setValue(double(p.*(row.field)));
     radius_->setValue(session_->brushRadius());
     for (auto [button, c] : {std::pair{rootColour_, p.root_colour}, std::pair{tipColour_, p.tip_colour}}) {
-        const QColor q = toQColor(c);
-        button->setStyleSheet(QString("QPushButton { border-left: 18px solid %1; padding-left: 6px; }").arg(q.name()));
+        QPixmap swatch(18, 12);
+        swatch.fill(toQColor(c));
+        button->setIcon(QIcon(swatch));
     }
     quiet_ = false;
 }

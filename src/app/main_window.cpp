@@ -153,6 +153,16 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
         reportError(message, tr("The depth could not be computed."));
     });
     connect(panel_, &DepthPanel::settingsChanged, this, &MainWindow::recompute);
+    // The painting session follows the depth panel (undoably), and the panel follows undo.
+    connect(panel_, &DepthPanel::settingsChanged, this, [this] { session_->setDepthSettings(panel_->settings()); });
+    connect(session_, &PaintSession::depthChanged, this, [this](const pelt::DepthSettings& d) {
+        if (panel_->settings() == d) return;
+        {
+            const QSignalBlocker block(panel_);
+            panel_->setSettings(d);
+        }
+        recompute();
+    });
 
     buildMenus(dock);
     updateActions();

@@ -37,6 +37,47 @@ private:
 
 }  // namespace
 
+// The parts of a Growth that follow from its scene: lights, shading, surface, maps.
+void finish_growth(Growth& g) {
+    g.lights = scene_lights(g.scene);
+    g.shading = diffuse_shading(g.scene.depth.depth, g.lights);
+    g.surface = std::make_unique<Surface>(g.scene.depth.depth);
+    // The scene's maps point into its own images (it may be a copy): point them again.
+    Scene& s = g.scene;
+    for (std::size_t l = 0; l < s.maps.size(); ++l) {
+        s.maps[l].matte = l < s.mattes.size() && !s.mattes[l].empty() ? &s.mattes[l] : nullptr;
+        s.maps[l].length = l < s.length_maps.size() && !s.length_maps[l].empty() ? &s.length_maps[l] : nullptr;
+        s.maps[l].density = l < s.density_maps.size() && !s.density_maps[l].empty() ? &s.density_maps[l] : nullptr;
+    }
+    g.maps = s.maps;
+    const float white = photo_white_level(s.photo);
+    for (LayerMaps& m : g.maps) {
+        m.photo = &s.photo;
+        m.photo_white = white;
+        m.photo_shading = &g.shading;
+    }
+}
+
+// A change of depth settings, undoable; consecutive changes (a slider drag) merge into one.
+class SetDepthCommand : public QUndoCommand {
+public:
+    SetDepthCommand(PaintSession* session, DepthSettings before, DepthSettings after)
+        : session_(session), before_(before), after_(after) {
+        setText(QObject::tr("Depth settings"));
+    }
+    int id() const override { return 1; }
+    bool mergeWith(const QUndoCommand* other) override {
+        after_ = static_cast<const SetDepthCommand*>(other)->after_;
+        return true;
+    }
+    void redo() override { session_->applyDepth(after_); }
+    void undo() override { session_->applyDepth(before_); }
+
+private:
+    PaintSession* session_;
+    DepthSettings before_, after_;
+};
+
 struct PaintSession::Loaded {
     Document doc;
     std::shared_ptr<Growth> growth;
@@ -68,9 +109,23 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         emit opened();
     });
     connect(&liveWatcher_, &QFutureWatcherBase::finished, this, &PaintSession::liveGrown);
+    connect(&rebuildWatcher_, &QFutureWatcherBase::finished, this, [this] {
+        const std::shared_ptr<Loaded> l = rebuildWatcher_.result();
+        if (!l->error.isEmpty()) {
+            emit openFailed(l->error);
+        } else if (l->doc == doc_) {
+            growth_ = l->growth;
+            groom_ = std::move(l->groom);
+            emit groomChanged();
+            emit rebuilt();
+        }
+        // The document changed while this ran (another depth value, a stroke): once more.
+        if (!(l->doc == doc_) && growth_) startRebuild();
+    });
 }
 
 PaintSession::~PaintSession() {
+    rebuildWatcher_.waitForFinished();
     openWatcher_.waitForFinished();
     liveWatcher_.waitForFinished();
 }
@@ -108,16 +163,7 @@ void PaintSession::open(const QString& path) {
             }
             auto g = std::make_shared<Growth>();
             g->scene = load_scene(std::move(doc), p);
-            g->lights = scene_lights(g->scene);
-            g->shading = diffuse_shading(g->scene.depth.depth, g->lights);
-            g->surface = std::make_unique<Surface>(g->scene.depth.depth);
-            g->maps = g->scene.maps;
-            const float white = photo_white_level(g->scene.photo);
-            for (LayerMaps& m : g->maps) {
-                m.photo = &g->scene.photo;
-                m.photo_white = white;
-                m.photo_shading = &g->shading;
-            }
+            finish_growth(*g);
             l->groom = groom_layers(g->scene.doc, *g->surface, g->maps);
             l->doc = g->scene.doc;
             l->growth = std::move(g);
@@ -155,7 +201,9 @@ void PaintSession::adoptRecovered(const QString& projectPath) {
     recovered_ = true;
 }
 
-bool PaintSession::busy() const { return stroking_ || finishing_ || liveWatcher_.isRunning(); }
+bool PaintSession::busy() const {
+    return stroking_ || finishing_ || liveWatcher_.isRunning() || rebuildWatcher_.isRunning() || loading_;
+}
 
 void PaintSession::beginStroke(QPointF image, float pressure) {
     if (!growth_ || layer_ < 0) return;
@@ -263,6 +311,41 @@ void PaintSession::removeLastStroke(int layer) {
     for (std::size_t h = 0; h < groom_.size(); ++h) keep[h] = !(groom_.layer[h] == layer && groom_.source[h] == index);
     groom_.filter(keep);
     emit groomChanged();
+}
+
+void PaintSession::setDepthSettings(const DepthSettings& settings) {
+    if (!growth_ || settings == doc_.depth) return;
+    undo_.push(new SetDepthCommand(this, doc_.depth, settings));
+}
+
+void PaintSession::applyDepth(const DepthSettings& settings) {
+    doc_.depth = settings;
+    emit depthChanged(settings);
+    startRebuild();
+}
+
+void PaintSession::startRebuild() {
+    if (!growth_ || rebuildWatcher_.isRunning()) return;  // the finished handler starts another
+    const std::shared_ptr<const Growth> old = growth_;
+    const Document doc = doc_;
+    rebuildWatcher_.setFuture(QtConcurrent::run([old, doc]() {
+        auto l = std::make_shared<Loaded>();
+        try {
+            auto g = std::make_shared<Growth>();
+            g->scene = old->scene;  // the photo and mattes as loaded
+            g->scene.doc = doc;
+            const Image* region = g->scene.depth_matte.empty() ? nullptr : &g->scene.depth_matte;
+            g->scene.depth = estimate_depth(g->scene.photo, region, doc.depth);
+            g->scene.depth_from_cache = false;
+            finish_growth(*g);
+            l->groom = groom_layers(doc, *g->surface, g->maps);
+            l->growth = std::move(g);
+        } catch (const std::exception& e) {
+            l->error = QString::fromStdString(e.what());
+        }
+        l->doc = doc;
+        return l;
+    }));
 }
 
 void PaintSession::saveAs(const QString& path) {

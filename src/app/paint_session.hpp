@@ -76,7 +76,12 @@ public:
     // True while a stroke's hairs are being grown or a finished stroke waits to be committed.
     bool busy() const;
 
+    // The depth settings, as an undoable edit (a drag merges into one step); the depth and every
+    // hair are recomputed on a worker, then groomChanged and rebuilt follow.
+    void setDepthSettings(const DepthSettings& settings);
+
     // Used by the undo commands.
+    void applyDepth(const DepthSettings& settings);
     void addStrokeHairs(int layer, const Stroke& stroke, const Groom& hairs);
     void removeLastStroke(int layer);
 
@@ -87,10 +92,13 @@ signals:
     void liveHairsChanged();
     void strokeCommitted();
     void brushChanged();                    // the radius changed (keys, Shift-drag)
+    void depthChanged(const pelt::DepthSettings& settings);  // by an edit, undo or redo
+    void rebuilt();                         // the depth and hairs of a changed document are in
 
 private:
     struct Loaded;
     void startLiveGrowth();
+    void startRebuild();
     void liveGrown();     // a live growth finished: take its hairs
     void afterGrowth();   // grow again if points came in meanwhile, or commit a finished stroke
 
@@ -111,6 +119,7 @@ private:
     std::uint64_t startedGrowth_ = 0, consumedGrowth_ = 0;
     QFutureWatcher<std::shared_ptr<Loaded>> openWatcher_;
     QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;
+    QFutureWatcher<std::shared_ptr<Loaded>> rebuildWatcher_;
 };
 
 }  // namespace pelt::app

@@ -10,6 +10,7 @@
 
 #include <mutex>
 
+#include "depth_panel.hpp"
 #include "hair_canvas.hpp"
 #include "main_window.hpp"
 #include "paint_session.hpp"
@@ -188,6 +189,30 @@ private slots:
         QVERIFY(back.lights == painted.lights);
         // The hairs grown from the saved strokes are the hairs that were painted.
         QVERIFY(session->groom() == hairs);
+    }
+
+    void depthChangesRegrowAndAreUndoable() {
+        auto* session = window_->session();
+        const pelt::DepthSettings before = session->document().depth;
+        auto peak = [&] {
+            const pelt::Image& d = session->depth();
+            return *std::max_element(d.data(), d.data() + d.pixel_count());
+        };
+        const float peak_before = peak();
+        const std::size_t undo_before = std::size_t(session->undoStack()->count());
+        QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
+        pelt::DepthSettings d = before;
+        d.multiplier = before.multiplier * 2.0f + 0.1f;
+        window_->depthPanel()->setSettings(d);
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().depth.multiplier, d.multiplier);
+        QVERIFY(peak() > peak_before * 1.5f);
+        QCOMPARE(std::size_t(session->undoStack()->count()), undo_before + 1);
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 2 && !session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().depth.multiplier, before.multiplier);
+        QCOMPARE(window_->depthPanel()->settings().multiplier, before.multiplier);
+        QCOMPARE(peak(), peak_before);
     }
 
     void failedSaveReportsAndKeepsTheFile() {
