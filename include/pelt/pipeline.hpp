@@ -75,6 +75,10 @@ RenderOptions scene_render_options(const Scene& scene, const std::string& model 
 // a project shows other programs. One RGBA image per document layer.
 std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int samples_per_pixel = 4);
 
+// The render's EXR as pelt-cli render writes it: composite R,G,B,A and fur.R/G/B/A (half),
+// depth.Z and shadow.Y (float). Atomic (pelt/image_io.hpp).
+void write_render_exr(const std::string& path, const RenderResult& result, const Image& depth);
+
 // Saves the scene's document as a .pelt project (save_project) with layer_pictures of its groom
 // and, with `cache_depth`, the scene's depth in the depth cache.
 void save_scene_project(const Scene& scene, const Groom& groom, const LightRig& lights, const std::string& path,

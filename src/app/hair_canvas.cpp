@@ -157,6 +157,8 @@ HairCanvas::~HairCanvas() {
 void HairCanvas::cleanup() {
     if (!glReady_) return;
     photoTexture_.reset();
+    renderTexture_.reset();
+    renderDirty_ = !render_.isNull();
     photoProgram_.reset();
     hairProgram_.reset();
     for (HairBuffer* b : {&committed_, &live_}) {
@@ -288,6 +290,16 @@ void HairCanvas::paintGL() {
     QElapsedTimer timer;
     timer.start();
     if (photoDirty_) uploadPhoto();
+    if (renderDirty_) {
+        renderDirty_ = false;
+        renderTexture_.reset();
+        if (!render_.isNull()) {
+            renderTexture_ = std::make_unique<QOpenGLTexture>(render_, QOpenGLTexture::GenerateMipMaps);
+            renderTexture_->setMinificationFilter(QOpenGLTexture::LinearMipMapLinear);
+            renderTexture_->setMagnificationFilter(QOpenGLTexture::Linear);
+            renderTexture_->setWrapMode(QOpenGLTexture::ClampToEdge);
+        }
+    }
     if (groomDirty_) {
         groomDirty_ = false;
         upload(committed_, session_->groom(), drawnHairs_);
@@ -314,15 +326,17 @@ void HairCanvas::paintGL() {
         photoProgram_->setUniformValue("offset", ox, oy);
         photoProgram_->setUniformValue("size", float(photo.width()), float(photo.height()));
         photoProgram_->setUniformValue("photo", 0);
+        // The finished render replaces the preview (the photo alone still shows with B).
+        QOpenGLTexture* shown = showFur_ && renderTexture_ ? renderTexture_.get() : photoTexture_.get();
         glActiveTexture(GL_TEXTURE0);
-        photoTexture_->bind();
+        shown->bind();
         photoVao_.bind();
         glDrawArrays(GL_TRIANGLES, 0, 6);
         photoVao_.release();
-        photoTexture_->release();
+        shown->release();
         photoProgram_->release();
 
-        if (showFur_) {
+        if (showFur_ && !renderTexture_) {
             float top = 1.0f;
             const Image& depth = session_->depth();
             for (std::size_t i = 0; i < depth.pixel_count(); i += 97) top = std::max(top, depth.data()[i]);
@@ -392,6 +406,12 @@ void HairCanvas::zoomBy(double factor, QPointF anchor) {
     scale_ = std::clamp(scale_ * factor, 0.02, 64.0);
     origin_ = anchor - at * scale_;
     fit_ = false;
+    update();
+}
+
+void HairCanvas::setRender(const Image& composite) {
+    render_ = composite.empty() ? QImage() : to_qimage(composite).convertToFormat(QImage::Format_RGBA8888);
+    renderDirty_ = true;
     update();
 }
 

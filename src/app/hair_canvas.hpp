@@ -33,6 +33,11 @@ public:
     void zoomBy(double factor, QPointF anchorWidget);
     double scale() const { return scale_; }  // screen pixels per image pixel
 
+    // Shows a finished render (linear RGBA, the photo's size) instead of the live preview; an
+    // empty image goes back to the preview.
+    void setRender(const Image& composite);
+    bool showingRender() const { return !render_.isNull(); }
+
     // Before/after: false shows the photo alone.
     void setShowFur(bool show);
     bool showFur() const { return showFur_; }
@@ -74,7 +79,9 @@ private:
 
     PaintSession* session_;
     std::unique_ptr<QOpenGLShaderProgram> photoProgram_, hairProgram_;
-    std::unique_ptr<QOpenGLTexture> photoTexture_;
+    std::unique_ptr<QOpenGLTexture> photoTexture_, renderTexture_;
+    QImage render_;
+    bool renderDirty_ = false;
     QOpenGLVertexArrayObject photoVao_;
     QOpenGLBuffer photoVbo_{QOpenGLBuffer::VertexBuffer};
     HairBuffer committed_, live_;

@@ -33,6 +33,7 @@
 #include "depth_panel.hpp"
 #include "hair_canvas.hpp"
 #include "paint_session.hpp"
+#include "render_panel.hpp"
 #include "depth_runner.hpp"
 #include "image_view.hpp"
 #include "pelt/image_io.hpp"
@@ -118,7 +119,23 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     historyDock->setObjectName("historyDock");
     historyDock->setWidget(history);
     addDockWidget(Qt::RightDockWidgetArea, historyDock);
-    docks_ = {brushDock, dock, historyDock};
+    renderPanel_ = new RenderPanel(session_);
+    renderPanel_->setObjectName("renderPanel");
+    auto* renderDock = new QDockWidget(tr("Render"), this);
+    renderDock->setObjectName("renderDock");
+    renderDock->setWidget(renderPanel_);
+    addDockWidget(Qt::RightDockWidgetArea, renderDock);
+    tabifyDockWidget(dock, renderDock);
+    brushDock->raise();
+    connect(renderPanel_, &RenderPanel::errorOccurred, this,
+            [this](const QString& m) { reportError(m, tr("The render failed.")); });
+    connect(renderPanel_, &RenderPanel::resultChanged, this, [this] {
+        if (canvas_) {
+            canvas_->setRender(renderPanel_->result().composite);
+            if (!renderPanel_->result().composite.empty()) tabs_->setCurrentWidget(canvas_);
+        }
+    });
+    docks_ = {brushDock, dock, historyDock, renderDock};
 
     sizeLabel_ = new QLabel;
     depthLabel_ = new QLabel;

@@ -23,6 +23,7 @@ class SessionLock;
 namespace pelt::app {
 
 class BrushPanel;
+class RenderPanel;
 class HairCanvas;
 class PaintSession;
 
@@ -53,6 +54,7 @@ public:
     ImageView* skewedView() const { return skewedView_; }
     DepthPanel* depthPanel() const { return panel_; }
     BrushPanel* brushPanel() const { return brushPanel_; }
+    RenderPanel* renderPanel() const { return renderPanel_; }
     PaintSession* session() const { return session_; }
     HairCanvas* canvas() const { return canvas_; }
     // Saves the document as a project at `path` (File > Save As without the dialog). Reports a
@@ -95,6 +97,7 @@ private:
     bool offerRecovery(const QString& path);
 
     BrushPanel* brushPanel_ = nullptr;
+    RenderPanel* renderPanel_ = nullptr;
     QMenu* recentMenu_ = nullptr;
     std::vector<QDockWidget*> docks_;
     std::unique_ptr<pelt::Autosaver> autosaver_;

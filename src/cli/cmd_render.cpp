@@ -134,16 +134,7 @@ Runner add_render_command(CLI::App& app) {
             return 1;
         }
         bar.done();
-        write_exr(a->output, {{"R", &r.composite, 0, SampleType::Half},
-                              {"G", &r.composite, 1, SampleType::Half},
-                              {"B", &r.composite, 2, SampleType::Half},
-                              {"A", &r.composite, 3, SampleType::Half},
-                              {"fur.R", &r.fur, 0, SampleType::Half},
-                              {"fur.G", &r.fur, 1, SampleType::Half},
-                              {"fur.B", &r.fur, 2, SampleType::Half},
-                              {"fur.A", &r.fur, 3, SampleType::Half},
-                              {"depth.Z", &scene.depth.depth, 0, SampleType::Float},
-                              {"shadow.Y", &r.shadow, 0, SampleType::Float}});
+        write_render_exr(a->output, r, scene.depth.depth);
         if (!a->png.empty()) write_png(a->png, r.composite);
         const auto t2 = std::chrono::steady_clock::now();
         auto secs = [](auto d) { return std::chrono::duration<double>(d).count(); };

@@ -277,6 +277,19 @@ std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const 
     return out;
 }
 
+void write_render_exr(const std::string& path, const RenderResult& r, const Image& depth) {
+    write_exr(path, {{"R", &r.composite, 0, SampleType::Half},
+                     {"G", &r.composite, 1, SampleType::Half},
+                     {"B", &r.composite, 2, SampleType::Half},
+                     {"A", &r.composite, 3, SampleType::Half},
+                     {"fur.R", &r.fur, 0, SampleType::Half},
+                     {"fur.G", &r.fur, 1, SampleType::Half},
+                     {"fur.B", &r.fur, 2, SampleType::Half},
+                     {"fur.A", &r.fur, 3, SampleType::Half},
+                     {"depth.Z", &depth, 0, SampleType::Float},
+                     {"shadow.Y", &r.shadow, 0, SampleType::Float}});
+}
+
 void save_scene_project(const Scene& scene, const Groom& groom, const LightRig& lights, const std::string& path,
                         bool cache_depth, int picture_spp) {
     const std::vector<Image> pictures = layer_pictures(scene, groom, lights, picture_spp);

@@ -24,6 +24,8 @@ find_program(XVFB_RUN xvfb-run)
 add_executable(test_paint_canvas test_paint_canvas.cpp)
 target_link_libraries(test_paint_canvas PRIVATE pelt_app_lib Qt6::Test)
 set_target_properties(test_paint_canvas PROPERTIES AUTOMOC ON)
+target_compile_definitions(test_paint_canvas PRIVATE PELT_CLI="$<TARGET_FILE:pelt-cli>")
+add_dependencies(test_paint_canvas pelt-cli)
 if(XVFB_RUN)
   add_test(NAME app_paint_canvas
            COMMAND ${XVFB_RUN} -a -s "-screen 0 1280x1024x24" $<TARGET_FILE:test_paint_canvas>)

@@ -2,7 +2,10 @@
 // grows hairs that the OpenGL preview shows inside the stroke's footprint and nowhere far from
 // it; undo removes exactly them, redo brings the same hairs back; open, paint, save, reopen gives
 // the same document and hairs; a failed save reports an error and leaves the file as it was.
+#include <QElapsedTimer>
 #include <QFile>
+#include <QProcess>
+#include <QSpinBox>
 #include <QSignalSpy>
 #include <QTemporaryDir>
 #include <QUndoStack>
@@ -14,6 +17,7 @@
 #include "hair_canvas.hpp"
 #include "main_window.hpp"
 #include "paint_session.hpp"
+#include "render_panel.hpp"
 #include "pelt/document_json.hpp"
 #include "pelt/image_io.hpp"
 
@@ -213,6 +217,44 @@ private slots:
         QCOMPARE(session->document().depth.multiplier, before.multiplier);
         QCOMPARE(window_->depthPanel()->settings().multiplier, before.multiplier);
         QCOMPARE(peak(), peak_before);
+    }
+
+    void renderFromThePanelEqualsTheCli() {
+        // The session holds painted.pelt as saved (the depth change was undone).
+        auto* panel = window_->renderPanel();
+        const QString project = dir_.filePath("painted.pelt");
+        panel->samples()->setValue(2);
+        QSignalSpy finished(panel, &pelt::app::RenderPanel::finished);
+        panel->start();
+        QVERIFY(panel->running());
+        QTRY_VERIFY_WITH_TIMEOUT(finished.count() == 1, kTimeoutMs);
+        QVERIFY(window_->canvas()->showingRender());
+        const QString mine = dir_.filePath("panel.exr"), theirs = dir_.filePath("cli.exr");
+        QVERIFY(panel->exportExr(mine));
+        QCOMPARE(QProcess::execute(PELT_CLI, {"render", project, "-o", theirs, "--spp", "2"}), 0);
+        for (const char* channel : {"R", "G", "B", "A", "fur.A", "fur.G", "shadow.Y", "depth.Z"}) {
+            const pelt::Image a = pelt::read_channel(mine.toStdString(), channel), b = pelt::read_channel(theirs.toStdString(), channel);
+            QVERIFY(a.same_size(b));
+            QVERIFY2(std::equal(a.data(), a.data() + a.value_count(), b.data()), channel);
+        }
+        // An edit (the depth change, redone) makes the render stale: back to the live preview.
+        auto* session = window_->session();
+        session->undoStack()->redo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy() && !window_->canvas()->showingRender(), kTimeoutMs);
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+
+        // Cancel stops a long render at once.
+        panel->samples()->setValue(4096);
+        QSignalSpy cancelled(panel, &pelt::app::RenderPanel::cancelled);
+        panel->start();
+        QTest::qWait(100);
+        QElapsedTimer t;
+        t.start();
+        panel->cancel();
+        QTRY_VERIFY_WITH_TIMEOUT(cancelled.count() == 1, 5000);
+        QVERIFY2(t.elapsed() < 2000, qPrintable(QString::number(t.elapsed())));
+        QVERIFY(!panel->running());
     }
 
     void failedSaveReportsAndKeepsTheFile() {

@@ -1,0 +1,219 @@
+#include "render_panel.hpp"
+
+#include <QCheckBox>
+#include <QComboBox>
+#include <QFile>
+#include <QFileDialog>
+#include <QFormLayout>
+#include <QHBoxLayout>
+#include <QLabel>
+#include <QProgressBar>
+#include <QPushButton>
+#include <QSpinBox>
+#include <QVBoxLayout>
+#include <QtConcurrent/QtConcurrent>
+
+#include "paint_session.hpp"
+#include "pelt/error.hpp"
+#include "pelt/image_io.hpp"
+#include "pelt/pipeline.hpp"
+
+namespace pelt::app {
+
+namespace {
+std::string native(const QString& path) { return QFile::encodeName(path).toStdString(); }
+}  // namespace
+
+// What a render reads and writes; shared with its worker thread.
+struct RenderPanel::Job {
+    Image photo, depth;
+    Groom groom;
+    LightRig lights;
+    RenderOptions options;
+    TaskControl control;
+    std::atomic<float> progress{0.0f};
+    RenderResult result;
+    QString error;
+    bool cancelled = false;
+};
+
+RenderPanel::RenderPanel(PaintSession* session, QWidget* parent) : QWidget(parent), session_(session) {
+    auto* form = new QFormLayout;
+    model_ = new QComboBox(this);
+    model_->setObjectName("renderModel");
+    model_->addItem(tr("Each layer's own"), QString());
+    model_->addItem(tr("Kajiya-Kay"), QStringLiteral("kajiya-kay"));
+    model_->addItem(tr("Marschner"), QStringLiteral("marschner"));
+    model_->addItem(tr("Chiang"), QStringLiteral("chiang"));
+    samples_ = new QSpinBox(this);
+    samples_->setObjectName("renderSamples");
+    samples_->setRange(1, 4096);
+    samples_->setValue(16);
+    samples_->setToolTip(tr("Samples per pixel"));
+    allLights_ = new QCheckBox(tr("Every light per hit (less noise, slower)"), this);
+    allLights_->setObjectName("renderAllLights");
+    form->addRow(tr("Shading"), model_);
+    form->addRow(tr("Samples"), samples_);
+    form->addRow(allLights_);
+
+    renderButton_ = new QPushButton(tr("Render"), this);
+    renderButton_->setObjectName("renderButton");
+    cancelButton_ = new QPushButton(tr("Cancel"), this);
+    cancelButton_->setObjectName("cancelRender");
+    cancelButton_->setEnabled(false);
+    auto* buttons = new QHBoxLayout;
+    buttons->addWidget(renderButton_);
+    buttons->addWidget(cancelButton_);
+    progress_ = new QProgressBar(this);
+    progress_->setObjectName("renderProgress");
+    progress_->setRange(0, 1000);
+    progress_->setValue(0);
+    progress_->setTextVisible(false);
+    status_ = new QLabel(tr("Not rendered yet"), this);
+    status_->setObjectName("renderStatus");
+    status_->setWordWrap(true);
+    exrButton_ = new QPushButton(tr("Export EXR\u2026"), this);
+    exrButton_->setObjectName("exportRenderExr");
+    pngButton_ = new QPushButton(tr("Export PNG\u2026"), this);
+    pngButton_->setObjectName("exportRenderPng");
+    exrButton_->setEnabled(false);
+    pngButton_->setEnabled(false);
+    auto* exports = new QHBoxLayout;
+    exports->addWidget(exrButton_);
+    exports->addWidget(pngButton_);
+
+    auto* layout = new QVBoxLayout(this);
+    layout->addLayout(form);
+    layout->addLayout(buttons);
+    layout->addWidget(progress_);
+    layout->addWidget(status_);
+    layout->addLayout(exports);
+    layout->addStretch(1);
+
+    connect(renderButton_, &QPushButton::clicked, this, &RenderPanel::start);
+    connect(cancelButton_, &QPushButton::clicked, this, &RenderPanel::cancel);
+    connect(exrButton_, &QPushButton::clicked, this, [this] {
+        const QString p = QFileDialog::getSaveFileName(this, tr("Export Render"), QString(), tr("OpenEXR (*.exr)"));
+        if (!p.isEmpty()) exportExr(p.endsWith(".exr", Qt::CaseInsensitive) ? p : p + ".exr");
+    });
+    connect(pngButton_, &QPushButton::clicked, this, [this] {
+        const QString p = QFileDialog::getSaveFileName(this, tr("Export Render"), QString(), tr("PNG (*.png)"));
+        if (!p.isEmpty()) exportPng(p.endsWith(".png", Qt::CaseInsensitive) ? p : p + ".png");
+    });
+    timer_.setInterval(100);
+    connect(&timer_, &QTimer::timeout, this, &RenderPanel::poll);
+    connect(&watcher_, &QFutureWatcherBase::finished, this, [this] {
+        timer_.stop();
+        renderButton_->setEnabled(true);
+        cancelButton_->setEnabled(false);
+        const std::shared_ptr<Job> job = job_;
+        if (job->cancelled) {
+            progress_->setValue(0);
+            status_->setText(tr("Cancelled"));
+            emit cancelled();
+            return;
+        }
+        if (!job->error.isEmpty()) {
+            progress_->setValue(0);
+            status_->setText(tr("Render failed"));
+            emit errorOccurred(job->error);
+            return;
+        }
+        result_ = std::move(job->result);
+        depth_ = std::move(job->depth);
+        progress_->setValue(1000);
+        status_->setText(tr("%1 x %2, %3 hairs, %4 spp in %5 s")
+                             .arg(result_.composite.width())
+                             .arg(result_.composite.height())
+                             .arg(qulonglong(job->groom.size()))
+                             .arg(job->options.samples_per_pixel)
+                             .arg(result_.seconds, 0, 'f', 1));
+        exrButton_->setEnabled(true);
+        pngButton_->setEnabled(true);
+        emit resultChanged();
+        emit finished();
+    });
+    // An edit makes the last render stale: it is no longer shown over the painting.
+    connect(session_, &PaintSession::groomChanged, this, [this] {
+        if (result_.composite.empty()) return;
+        result_ = {};
+        exrButton_->setEnabled(false);
+        pngButton_->setEnabled(false);
+        status_->setText(tr("The document changed since the last render"));
+        emit resultChanged();
+    });
+}
+
+RenderPanel::~RenderPanel() {
+    if (job_) job_->control.cancel();
+    watcher_.waitForFinished();
+}
+
+void RenderPanel::start() {
+    if (running() || !session_->hasDocument() || session_->busy()) return;
+    auto job = std::make_shared<Job>();
+    job->photo = session_->photo();
+    job->depth = session_->depth();
+    job->groom = session_->groom();
+    job->lights = session_->lights();
+    Scene doc_only;  // scene_render_options reads the document only
+    doc_only.doc = session_->document();
+    job->options = scene_render_options(doc_only, model_->currentData().toString().toStdString());
+    job->options.samples_per_pixel = samples_->value();
+    job->options.all_lights = allLights_->isChecked();
+    job->options.control = &job->control;
+    Job* j = job.get();
+    job->control.on_progress = [j](float f) { j->progress.store(f); };
+    job_ = job;
+    renderButton_->setEnabled(false);
+    cancelButton_->setEnabled(true);
+    progress_->setValue(0);
+    status_->setText(tr("Rendering\u2026"));
+    clock_.start();
+    timer_.start();
+    watcher_.setFuture(QtConcurrent::run([job]() {
+        try {
+            job->result = pelt::render(job->photo, job->depth, job->groom, job->lights, job->options);
+        } catch (const CancelledError&) {
+            job->cancelled = true;
+        } catch (const std::exception& e) {
+            job->error = QString::fromStdString(e.what());
+        }
+    }));
+}
+
+void RenderPanel::cancel() {
+    if (job_ && running()) job_->control.cancel();
+}
+
+void RenderPanel::poll() {
+    if (!job_) return;
+    const float f = job_->progress.load();
+    progress_->setValue(int(f * 1000));
+    const double el = double(clock_.elapsed()) / 1000.0;
+    if (f > 0.02f) status_->setText(tr("Rendering: %1 % \u00b7 %2 s left").arg(int(f * 100)).arg(el * (1.0 - f) / f, 0, 'f', 0));
+}
+
+bool RenderPanel::exportExr(const QString& path) {
+    if (result_.composite.empty()) return false;
+    try {
+        write_render_exr(native(path), result_, depth_);
+    } catch (const std::exception& e) {
+        emit errorOccurred(QString::fromStdString(e.what()));
+        return false;
+    }
+    return true;
+}
+
+bool RenderPanel::exportPng(const QString& path) {
+    if (result_.composite.empty()) return false;
+    try {
+        write_png(native(path), result_.composite);
+    } catch (const std::exception& e) {
+        emit errorOccurred(QString::fromStdString(e.what()));
+        return false;
+    }
+    return true;
+}
+
+}  // namespace pelt::app
