@@ -370,7 +370,7 @@ void HairCanvas::paintGL() {
             }
             const Rgb& a = session_->lights().ambient;
             hairProgram_->setUniformValue("ambient", QVector3D(a.r, a.g, a.b));
-            drawHairs(committed_);
+            if (!session_->liveReplacesGroom() || live_.indices == 0) drawHairs(committed_);
             drawHairs(live_);
             hairProgram_->release();
             glDisable(GL_PRIMITIVE_RESTART);
@@ -466,7 +466,9 @@ void HairCanvas::tabletEvent(QTabletEvent* e) {
     switch (e->type()) {
         case QEvent::TabletPress:
             tabletDown_ = true;
-            session_->beginStroke(at, float(e->pressure()));
+            // The pen's eraser end erases, whatever tool is chosen.
+            if (e->pointerType() == QPointingDevice::PointerType::Eraser) session_->beginStroke(at, float(e->pressure()), Tool::Erase);
+            else session_->beginStroke(at, float(e->pressure()));
             break;
         case QEvent::TabletMove:
             if (tabletDown_) session_->extendStroke(at, float(e->pressure()));

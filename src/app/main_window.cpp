@@ -1,6 +1,8 @@
 #include "main_window.hpp"
 
 #include <QAction>
+#include <QActionGroup>
+#include <QToolBar>
 #include <QDir>
 #include <QDockWidget>
 #include <QDragEnterEvent>
@@ -210,6 +212,32 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     QAction* quit = file->addAction(tr("&Quit"), this, &QWidget::close);
     quit->setShortcut(QKeySequence::Quit);
 
+    // Tools: one checked at a time, on a toolbar and in the Tools menu.
+    QMenu* tools = menuBar()->addMenu(tr("&Tools"));
+    QToolBar* toolbar = addToolBar(tr("Tools"));
+    toolbar->setObjectName("toolBar");
+    auto* group = new QActionGroup(this);
+    const struct {
+        const char* name;
+        const char* key;
+        pelt::Tool tool;
+        const char* tip;
+    } kTools[] = {{QT_TR_NOOP("&Grow"), "G", pelt::Tool::Grow, QT_TR_NOOP("Grow fur along the stroke")},
+                  {QT_TR_NOOP("&Comb"), "C", pelt::Tool::Comb, QT_TR_NOOP("Comb the layer's fur along the stroke")},
+                  {QT_TR_NOOP("&Erase"), "E", pelt::Tool::Erase, QT_TR_NOOP("Erase the layer's fur under the brush")}};
+    for (const auto& t : kTools) {
+        QAction* a = tools->addAction(tr(t.name));
+        a->setObjectName(QString("tool") + QString(t.name).remove('&'));
+        a->setCheckable(true);
+        a->setShortcut(QKeySequence(QString(t.key)));
+        a->setToolTip(tr(t.tip));
+        a->setChecked(t.tool == pelt::Tool::Grow);
+        group->addAction(a);
+        toolbar->addAction(a);
+        const pelt::Tool tool = t.tool;
+        connect(a, &QAction::triggered, this, [this, tool] { session_->setTool(tool); });
+    }
+
     QMenu* edit = menuBar()->addMenu(tr("&Edit"));
     QAction* undo = session_->undoStack()->createUndoAction(this, tr("&Undo"));
     undo->setShortcut(QKeySequence::Undo);
@@ -311,6 +339,7 @@ QString MainWindow::shortcutsHelp() const {
               "<tr><td><b>Ctrl+O</b></td><td>Open a photo or project</td></tr>"
               "<tr><td><b>Ctrl+S</b>, <b>Ctrl+Shift+S</b></td><td>Save, Save As (.pelt)</td></tr>"
               "<tr><td><b>Ctrl+Z</b>, <b>Ctrl+Shift+Z</b></td><td>Undo, Redo</td></tr>"
+              "<tr><td><b>G</b>, <b>C</b>, <b>E</b></td><td>Grow, comb, erase (a pen's eraser end erases)</td></tr>"
               "<tr><td><b>B</b></td><td>Before/after: the photo alone</td></tr>"
               "<tr><td><b>[</b>, <b>]</b>, <b>Shift-drag</b></td><td>Brush smaller, larger</td></tr>"
               "<tr><td><b>Wheel</b>, <b>+</b>, <b>-</b></td><td>Zoom</td></tr>"

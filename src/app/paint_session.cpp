@@ -38,7 +38,7 @@ private:
 }  // namespace
 
 // The parts of a Growth that follow from its scene: lights, shading, surface, maps.
-void finish_growth(Growth& g) {
+static void finish_growth(Growth& g) {
     g.lights = scene_lights(g.scene);
     g.shading = diffuse_shading(g.scene.depth.depth, g.lights);
     g.surface = std::make_unique<Surface>(g.scene.depth.depth);
@@ -76,6 +76,23 @@ public:
 private:
     PaintSession* session_;
     DepthSettings before_, after_;
+};
+
+// A comb or erase stroke: it changes hairs already there, so undo puts the groom back as it was.
+class ReshapeStrokeCommand : public QUndoCommand {
+public:
+    ReshapeStrokeCommand(PaintSession* session, int layer, Stroke stroke, Groom before, Groom after)
+        : session_(session), layer_(layer), stroke_(std::move(stroke)), before_(std::move(before)), after_(std::move(after)) {
+        setText(stroke_.tool == Tool::Erase ? QObject::tr("Erase stroke") : QObject::tr("Comb stroke"));
+    }
+    void redo() override { session_->setStrokeGroom(layer_, &stroke_, after_); }
+    void undo() override { session_->setStrokeGroom(layer_, nullptr, before_); }
+
+private:
+    PaintSession* session_;
+    int layer_;
+    Stroke stroke_;
+    Groom before_, after_;
 };
 
 struct PaintSession::Loaded {
@@ -205,7 +222,7 @@ bool PaintSession::busy() const {
     return stroking_ || finishing_ || liveWatcher_.isRunning() || rebuildWatcher_.isRunning() || loading_;
 }
 
-void PaintSession::beginStroke(QPointF image, float pressure) {
+void PaintSession::beginStroke(QPointF image, float pressure, std::optional<Tool> tool) {
     if (!growth_ || layer_ < 0) return;
     if (stroking_) endStroke();  // the previous stroke's release never came (a broken pointer grab)
     // A stroke still growing its last points is committed first (its final growth is short).
@@ -219,7 +236,7 @@ void PaintSession::beginStroke(QPointF image, float pressure) {
     }
     const Layer& layer = doc_.layers[std::size_t(layer_)];
     stroke_ = Stroke{};
-    stroke_.tool = Tool::Grow;
+    stroke_.tool = tool.value_or(tool_);
     stroke_.radius = radius_;
     stroke_.params = brush_;
     // The seed follows from the document: the same strokes painted again grow the same hairs.
@@ -259,8 +276,10 @@ void PaintSession::startLiveGrowth() {
     const int li = layer_;
     const Layer layer = doc_.layers[std::size_t(li)];
     const std::uint32_t index = std::uint32_t(layer.strokes.size());
-    liveWatcher_.setFuture(QtConcurrent::run([g, s, li, layer, index]() {
-        auto out = std::make_shared<Groom>();
+    // Grow: the stroke's hairs alone. Comb and erase: the whole groom with the stroke applied.
+    const std::shared_ptr<const Groom> base = s.tool == Tool::Grow ? nullptr : std::make_shared<const Groom>(groom_);
+    liveWatcher_.setFuture(QtConcurrent::run([g, s, li, layer, index, base]() {
+        auto out = base ? std::make_shared<Groom>(*base) : std::make_shared<Groom>();
         try {
             const LayerMaps maps = std::size_t(li) < g->maps.size() ? g->maps[std::size_t(li)] : LayerMaps{};
             apply_stroke(*out, s, index, layer, std::uint16_t(li), *g->surface, maps);
@@ -291,7 +310,8 @@ void PaintSession::afterGrowth() {
     finishing_ = false;
     Groom hairs = std::move(live_);
     live_.clear();
-    undo_.push(new AddStrokeCommand(this, layer_, stroke_, std::move(hairs)));
+    if (stroke_.tool == Tool::Grow) undo_.push(new AddStrokeCommand(this, layer_, stroke_, std::move(hairs)));
+    else undo_.push(new ReshapeStrokeCommand(this, layer_, stroke_, groom_, std::move(hairs)));
     emit liveHairsChanged();
     emit strokeCommitted();
 }
@@ -299,6 +319,14 @@ void PaintSession::afterGrowth() {
 void PaintSession::addStrokeHairs(int layer, const Stroke& stroke, const Groom& hairs) {
     doc_.layers[std::size_t(layer)].strokes.push_back(stroke);
     groom_.append(hairs);
+    emit groomChanged();
+}
+
+void PaintSession::setStrokeGroom(int layer, const Stroke* stroke, const Groom& groom) {
+    auto& strokes = doc_.layers[std::size_t(layer)].strokes;
+    if (stroke) strokes.push_back(*stroke);
+    else if (!strokes.empty()) strokes.pop_back();
+    groom_ = groom;
     emit groomChanged();
 }
 

@@ -14,6 +14,7 @@
 #include <QUndoStack>
 
 #include <memory>
+#include <optional>
 
 #include "pelt/document.hpp"
 #include "pelt/groom.hpp"
@@ -68,8 +69,17 @@ public:
     void setBrushRadius(float r);
     int layer() const { return layer_; }
 
-    // A stroke of the grow brush, in image pixels with pressure in [0, 1].
-    void beginStroke(QPointF image, float pressure);
+    // The tool of the next stroke: grow adds hairs, comb redirects the layer's hairs under the
+    // brush along the stroke, erase removes them.
+    void setTool(Tool tool) { tool_ = tool; }
+    Tool tool() const { return tool_; }
+    // While a comb or erase stroke is drawn, liveHairs() holds the whole groom as it will be
+    // (drawn instead of groom()); for grow it holds the stroke's new hairs only.
+    bool liveReplacesGroom() const { return (stroking_ || finishing_) && stroke_.tool != Tool::Grow; }
+
+    // A stroke, in image pixels with pressure in [0, 1]; `tool` overrides tool() for this stroke
+    // (a tablet's eraser end).
+    void beginStroke(QPointF image, float pressure, std::optional<Tool> tool = std::nullopt);
     void extendStroke(QPointF image, float pressure);
     void endStroke();
     bool stroking() const { return stroking_; }
@@ -83,6 +93,7 @@ public:
     // Used by the undo commands.
     void applyDepth(const DepthSettings& settings);
     void addStrokeHairs(int layer, const Stroke& stroke, const Groom& hairs);
+    void setStrokeGroom(int layer, const Stroke* stroke, const Groom& groom);  // comb/erase: whole groom
     void removeLastStroke(int layer);
 
 signals:
@@ -107,6 +118,7 @@ private:
     Groom groom_, live_;
     QUndoStack undo_;
     HairParams brush_;
+    Tool tool_ = Tool::Grow;
     float radius_ = 16.0f;
     int layer_ = 0;
     QString projectPath_;

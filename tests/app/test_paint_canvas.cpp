@@ -173,6 +173,25 @@ private slots:
         QVERIFY(session->groom().size() > hairs + 100);
         session->undoStack()->undo();
         QVERIFY(session->groom() == painted);
+
+        // Erase across the middle of the stroke: the hairs rooted there go; undo brings them back.
+        session->setTool(pelt::Tool::Erase);
+        const QPointF e0(120, 55), e1(120, 105);
+        QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(e0).toPoint());
+        for (int i = 1; i <= 10; ++i) QTest::mouseMove(canvas, canvas->toWidget(e0 + (e1 - e0) * (double(i) / 10.0)).toPoint());
+        QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(e1).toPoint());
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        session->setTool(pelt::Tool::Grow);
+        QCOMPARE(session->document().layers[0].strokes.size(), std::size_t(2));
+        QCOMPARE(session->document().layers[0].strokes[1].tool, pelt::Tool::Erase);
+        std::size_t near = 0;
+        for (std::size_t h = 0; h < session->groom().size(); ++h) near += std::abs(session->groom().root(h).x - 120.0f) < 5.0f;
+        QCOMPARE(near, std::size_t(0));
+        QVERIFY(session->groom().size() < painted.size());
+        QVERIFY(session->groom().size() > painted.size() / 2);
+        session->undoStack()->undo();
+        QVERIFY(session->groom() == painted);
+        QCOMPARE(session->document().layers[0].strokes.size(), std::size_t(1));
     }
 
     void saveAndReopenGiveTheSameDocument() {
