@@ -393,6 +393,16 @@ void HairCanvas::paintGL() {
     emit frameDrawn();
 }
 
+double HairCanvas::drawFrameNow() {
+    QElapsedTimer t;
+    t.start();
+    makeCurrent();
+    paintGL();
+    glFinish();
+    doneCurrent();
+    return double(t.nsecsElapsed()) * 1e-6;
+}
+
 QPointF HairCanvas::toImage(QPointF w) const { return (w - origin_) / scale_; }
 QPointF HairCanvas::toWidget(QPointF i) const { return origin_ + i * scale_; }
 

@@ -44,7 +44,10 @@ public:
 
     // Hairs now in the GPU buffers (committed and live), for tests and the status bar.
     std::size_t drawnHairs() const { return drawnHairs_ + drawnLive_; }
-    // Milliseconds the last frame took on the CPU side (GL calls issued and finished).
+    // Draws one frame now into the widget's framebuffer and waits for the GL to finish it;
+    // returns the milliseconds that took (for the preview benchmark).
+    double drawFrameNow();
+    // Milliseconds the last frame took on the CPU side (GL calls issued).
     double lastFrameMs() const { return lastFrameMs_; }
 
     QSize sizeHint() const override { return {800, 600}; }

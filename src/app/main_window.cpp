@@ -38,6 +38,7 @@
 #include "render_panel.hpp"
 #include "depth_runner.hpp"
 #include "image_view.hpp"
+#include "pelt/document_json.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/pipeline.hpp"
 #include "pelt/autosave.hpp"
@@ -48,7 +49,7 @@ namespace pelt::app {
 
 namespace {
 const char* kImageFilter =
-    QT_TRANSLATE_NOOP("MainWindow", "Photos and projects (*.pelt *.png *.jpg *.jpeg *.tif *.tiff *.exr *.hdr *.pfm *.bmp *.tga *.webp);;"
+    QT_TRANSLATE_NOOP("MainWindow", "Photos and projects (*.pelt *.json *.png *.jpg *.jpeg *.tif *.tiff *.exr *.hdr *.pfm *.bmp *.tga *.webp);;"
                                     "Pelt projects (*.pelt);;All files (*)");
 
 // pelt_core takes paths as std::string in the local 8-bit encoding.
@@ -289,9 +290,14 @@ bool MainWindow::openFile(const QString& path) {
     pelt::Image image, shown;
     std::optional<pelt::DepthSettings> depth_settings;
     const bool project = pelt::is_project_path(native(path));
+    const bool json = QFileInfo(path).suffix().compare("json", Qt::CaseInsensitive) == 0;
     try {
         const WaitCursor wait;
-        if (project) {
+        if (json) {
+            const pelt::Document doc = pelt::load_document(native(path));
+            image = pelt::read_document_photo(doc, native(path));
+            depth_settings = doc.depth;
+        } else if (project) {
             // A project: its photo (for the depth), its merged picture (the photo with the fur,
             // as saved) for the Photo tab, and its depth settings.
             const pelt::Document doc = pelt::load_project(native(path));

@@ -1,11 +1,13 @@
 #include "paint_session.hpp"
 
 #include <QFile>
+#include <QFileInfo>
 #include <QUndoCommand>
 #include <QtConcurrent/QtConcurrent>
 
 #include <filesystem>
 
+#include "pelt/document_json.hpp"
 #include "pelt/error.hpp"
 #include "pelt/hair_preview.hpp"
 #include "pelt/project.hpp"
@@ -156,9 +158,12 @@ void PaintSession::open(const QString& path) {
         const std::string p = native(path);
         try {
             Document doc;
+            const bool json = QFileInfo(path).suffix().compare("json", Qt::CaseInsensitive) == 0;
             if (is_project_path(p)) {
                 doc = load_project(p);
                 l->project = true;
+            } else if (json) {
+                doc = load_document(p);  // a JSON document: saved as a project from here on
             } else {
                 std::error_code ec;
                 const fs::path abs = fs::absolute(p, ec).lexically_normal();
@@ -294,6 +299,7 @@ void PaintSession::liveGrown() {
     // Each growth is taken once: a finished() signal after a synchronous wait is stale.
     if (liveWatcher_.isRunning() || consumedGrowth_ == startedGrowth_) return;
     consumedGrowth_ = startedGrowth_;
+    livePoints_ = grownPoints_;
     if (liveWatcher_.future().resultCount() > 0) {
         if (const std::shared_ptr<Groom> r = liveWatcher_.result(); r) live_ = std::move(*r);
     }

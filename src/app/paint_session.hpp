@@ -57,6 +57,7 @@ public:
     const LightRig& lights() const;
     const Groom& groom() const { return groom_; }          // every committed stroke's hairs
     const Groom& liveHairs() const { return live_; }       // the stroke being drawn
+    std::size_t livePoints() const { return livePoints_; } // stroke points liveHairs() was grown from
     QUndoStack* undoStack() { return &undo_; }
     // Unsaved changes: edits since the last save, or a document recovered from an autosave.
     bool isModified() const { return recovered_ || !undo_.isClean(); }
@@ -129,6 +130,7 @@ private:
     bool stroking_ = false, finishing_ = false;
     std::size_t grownPoints_ = 0;        // points the running or last live growth used
     std::uint64_t startedGrowth_ = 0, consumedGrowth_ = 0;
+    std::size_t livePoints_ = 0;
     QFutureWatcher<std::shared_ptr<Loaded>> openWatcher_;
     QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;
     QFutureWatcher<std::shared_ptr<Loaded>> rebuildWatcher_;

@@ -1,0 +1,145 @@
+// Live preview benchmark (the app's canvas, OpenGL 3.3): needs a display with OpenGL, e.g.
+//
+//   QT_QPA_PLATFORM=xcb xvfb-run -a -s "-screen 0 1920x1080x24" build/release/tests/bench/bench_preview
+//
+// 1. Latency from a pointer event to the frame that shows its hairs: a 300 px grow stroke of
+//    radius 40 at density 2 over the cat at 1 megapixel, one move event every 8 ms (a fast hand);
+//    for each event, the time until the first frame drawn from a growth that includes it.
+// 2. Frame time with 100 k, 1 M and 5 M hairs in the canvas (fill layers), the canvas 1600 x 1000,
+//    the photo fitted; each frame finished with glFinish (llvmpipe renders on the CPU).
+// Prints one JSON object per measurement.
+#include <QApplication>
+#include <QElapsedTimer>
+#include <QEventLoop>
+#include <QOpenGLContext>
+#include <QOpenGLFunctions>
+#include <QTemporaryDir>
+#include <QTimer>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <vector>
+
+#include <opencv2/imgproc.hpp>
+
+#include "hair_canvas.hpp"
+#include "paint_session.hpp"
+#include "pelt/document_json.hpp"
+#include "pelt/groom.hpp"
+#include "pelt/image_io.hpp"
+
+using namespace pelt;
+using namespace pelt::app;
+
+namespace {
+
+void wait_for(const std::function<bool()>& done, int timeout_ms = 600000) {
+    QElapsedTimer t;
+    t.start();
+    while (!done() && t.elapsed() < timeout_ms) QApplication::processEvents(QEventLoop::AllEvents, 5);
+}
+
+double percentile(std::vector<double> v, double p) {
+    if (v.empty()) return 0;
+    std::sort(v.begin(), v.end());
+    return v[std::min(v.size() - 1, std::size_t(p * double(v.size() - 1) + 0.5))];
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    QApplication app(argc, argv);
+    QTemporaryDir dir;
+    // The cat at 1 MP, as in bench_render.
+    Image src = read_image(std::string(PELT_EXAMPLES) + "/cat_chelsea.png");
+    Image photo(1155, 866, 4);
+    cv::Mat s(src.height(), src.width(), CV_32FC4, src.data()), d(866, 1155, CV_32FC4, photo.data());
+    cv::resize(s, d, d.size(), 0, 0, cv::INTER_CUBIC);
+    const std::string photo_path = (dir.path() + "/cat_1mp.png").toStdString();
+    write_png(photo_path, photo);
+
+    PaintSession session;
+    HairCanvas canvas(&session);
+    canvas.resize(1600, 1000);
+    canvas.show();
+    const char* gl = "unknown";
+    QObject::connect(&canvas, &HairCanvas::frameDrawn, [&] {
+        if (auto* c = QOpenGLContext::currentContext()) gl = reinterpret_cast<const char*>(c->functions()->glGetString(GL_RENDERER));
+    });
+
+    // 1. Latency.
+    bool opened = false;
+    QObject::connect(&session, &PaintSession::opened, [&] { opened = true; });
+    QObject::connect(&session, &PaintSession::openFailed, [&](const QString& m) {
+        std::fprintf(stderr, "bench_preview: %s\n", qPrintable(m));
+        std::exit(1);
+    });
+    session.open(QString::fromStdString(photo_path));
+    wait_for([&] { return opened; });
+    session.setBrushRadius(40.0f);
+    session.brush().density = 2.0f;
+    session.brush().photo_colour = 1.0f;
+    std::vector<double> event_time;  // ms since the stroke began, per point
+    std::vector<double> latency;
+    std::size_t shown_points = 0;
+    QElapsedTimer clock;
+    QObject::connect(&canvas, &HairCanvas::frameDrawn, [&] {
+        const std::size_t n = session.livePoints();
+        if (!session.stroking() || n <= shown_points) return;
+        const double now = double(clock.nsecsElapsed()) * 1e-6;
+        for (std::size_t i = shown_points; i < n && i < event_time.size(); ++i) latency.push_back(now - event_time[i]);
+        shown_points = n;
+    });
+    clock.start();
+    const int moves = 75;  // 300 px in 4 px steps
+    const QPointF from(420, 430), to(720, 430);
+    event_time.push_back(0.0);
+    session.beginStroke(from, 1.0f);
+    for (int i = 1; i <= moves; ++i) {
+        const double due = 8.0 * i;
+        while (double(clock.nsecsElapsed()) * 1e-6 < due) QApplication::processEvents(QEventLoop::AllEvents, 1);
+        event_time.push_back(double(clock.nsecsElapsed()) * 1e-6);
+        session.extendStroke(from + (to - from) * (double(i) / moves), 1.0f);
+    }
+    wait_for([&] { return shown_points >= event_time.size(); }, 30000);
+    session.endStroke();
+    wait_for([&] { return !session.busy(); });
+    std::printf("{\"measure\": \"pointer_to_preview_ms\", \"renderer\": \"%s\", \"stroke_px\": 300, \"radius\": 40, \"density\": 2,"
+                " \"hairs\": %zu, \"events\": %zu, \"median\": %.1f, \"p95\": %.1f, \"max\": %.1f}\n",
+                gl, session.groom().size(), latency.size(), percentile(latency, 0.5), percentile(latency, 0.95),
+                percentile(latency, 1.0));
+    std::fflush(stdout);
+
+    // 2. Frame time against the number of hairs.
+    const std::string doc_path = (dir.path() + "/fill.json").toStdString();
+    auto open_fill = [&](float density) {
+        Document doc;
+        doc.photo = photo_path;
+        Layer fill;
+        fill.mode = LayerMode::Fill;
+        fill.defaults.length = 10.0f;
+        fill.defaults.density = density;
+        doc.layers.push_back(fill);
+        save_document(doc, doc_path);
+        opened = false;
+        session.open(QString::fromStdString(doc_path));
+        wait_for([&] { return opened; });
+    };
+    open_fill(0.01f);  // a probe: hairs per unit of density on this surface
+    const double per_density = double(session.groom().size()) / 0.01;
+    std::vector<double> sizes{0.1, 1.0, 5.0};
+    if (argc > 1) sizes = {std::atof(argv[1])};  // one size only
+    for (double millions : sizes) {
+        open_fill(float(millions * 1e6 / per_density));
+        const double upload = canvas.drawFrameNow();  // builds and uploads the hairs, then draws
+        std::vector<double> ms;
+        for (int f = 0; f < 8; ++f) ms.push_back(canvas.drawFrameNow());
+        const double med = percentile(ms, 0.5);
+        std::printf("{\"measure\": \"frame_ms\", \"renderer\": \"%s\", \"hairs\": %zu, \"canvas\": \"1600x1000\", \"median\": %.1f,"
+                    " \"fps\": %.1f, \"first_frame_with_upload_ms\": %.0f}\n",
+                    gl, session.groom().size(), med, 1000.0 / med, upload);
+        std::fflush(stdout);
+    }
+    return 0;
+}
