@@ -4,6 +4,7 @@
 #include <QKeyEvent>
 #include <QMouseEvent>
 #include <QOpenGLContext>
+#include <QOpenGLFramebufferObject>
 #include <QPainter>
 #include <QSurfaceFormat>
 #include <QTabletEvent>
@@ -105,6 +106,23 @@ void main() {
 }
 )";
 
+// The cached fur layer (premultiplied RGBA in a framebuffer of the widget's size) over the photo.
+const char* kBlitVertex = R"(#version 330 core
+layout(location = 0) in vec2 pos;
+out vec2 uv;
+void main() {
+    uv = pos * 0.5 + 0.5;
+    gl_Position = vec4(pos, 0.0, 1.0);
+}
+)";
+
+const char* kBlitFragment = R"(#version 330 core
+in vec2 uv;
+uniform sampler2D fur;
+out vec4 colour;
+void main() { colour = texture(fur, uv); }
+)";
+
 struct HairVertex {
     float p[3];
     float t[3];
@@ -123,6 +141,8 @@ unsigned char srgb8(float linear) {
 constexpr GLuint kRestart = 0xffffffffu;
 
 }  // namespace
+
+void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<HairVertex>& verts, std::vector<GLuint>& idx);
 
 HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(parent), session_(session) {
     QSurfaceFormat f = format();
@@ -169,6 +189,11 @@ void HairCanvas::cleanup() {
     }
     photoVao_.destroy();
     photoVbo_.destroy();
+    blitVao_.destroy();
+    blitVbo_.destroy();
+    blitProgram_.reset();
+    fur_.reset();
+    cacheValid_ = false;
     glReady_ = false;
 }
 
@@ -187,6 +212,20 @@ void HairCanvas::initializeGL() {
     hairProgram_->addShaderFromSourceCode(QOpenGLShader::Vertex, kHairVertex);
     hairProgram_->addShaderFromSourceCode(QOpenGLShader::Fragment, kHairFragment);
     hairProgram_->link();
+
+    blitProgram_ = std::make_unique<QOpenGLShaderProgram>();
+    blitProgram_->addShaderFromSourceCode(QOpenGLShader::Vertex, kBlitVertex);
+    blitProgram_->addShaderFromSourceCode(QOpenGLShader::Fragment, kBlitFragment);
+    blitProgram_->link();
+    blitVao_.create();
+    blitVbo_.create();
+    blitVao_.bind();
+    blitVbo_.bind();
+    const float quad[12] = {-1, -1, 1, -1, 1, 1, -1, -1, 1, 1, -1, 1};
+    blitVbo_.allocate(quad, sizeof quad);
+    glEnableVertexAttribArray(0);
+    glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, 2 * sizeof(float), nullptr);
+    blitVao_.release();
 
     photoVao_.create();
     photoVbo_.create();
@@ -235,12 +274,11 @@ void HairCanvas::uploadPhoto() {
     photoVao_.release();
 }
 
-void HairCanvas::upload(HairBuffer& b, const Groom& g, std::size_t& count) {
-    std::vector<HairVertex> verts;
-    std::vector<GLuint> idx;
-    verts.reserve(g.size() * 8);
-    idx.reserve(g.size() * 9);
-    for (std::size_t h = 0; h < g.size(); ++h) {
+// Ribbon vertices and strip indices for hairs [from, g.size()), indices counted from `base`.
+void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<HairVertex>& verts, std::vector<GLuint>& idx) {
+    verts.reserve(verts.size() + (g.size() - from) * 8);
+    idx.reserve(idx.size() + (g.size() - from) * 9);
+    for (std::size_t h = from; h < g.size(); ++h) {
         const int n = g.segments[h];
         const Rgb rc = g.root_rgb(h), tc = g.tip_rgb(h);
         const P3 nr = g.root_normal(h);
@@ -262,13 +300,19 @@ void HairCanvas::upload(HairBuffer& b, const Groom& g, std::size_t& count) {
                                             srgb8(rc.b + (tc.b - rc.b) * f), 255};
                 for (float side : {r, -r}) {
                     HairVertex v{{p.x, p.y, p.z}, {d.x, d.y, d.z}, side, {c[0], c[1], c[2], c[3]}, {nr.x, nr.y, nr.z}};
-                    idx.push_back(GLuint(verts.size()));
+                    idx.push_back(base + GLuint(verts.size()));
                     verts.push_back(v);
                 }
             }
         }
         idx.push_back(kRestart);
     }
+}
+
+void HairCanvas::upload(HairBuffer& b, const Groom& g, std::size_t& count) {
+    std::vector<HairVertex> verts;
+    std::vector<GLuint> idx;
+    build_hairs(g, 0, 0, verts, idx);
     b.vbo.bind();
     b.vbo.allocate(verts.data(), int(verts.size() * sizeof(HairVertex)));
     b.vao.bind();
@@ -276,13 +320,66 @@ void HairCanvas::upload(HairBuffer& b, const Groom& g, std::size_t& count) {
     b.ibo.allocate(idx.data(), int(idx.size() * sizeof(GLuint)));
     b.vao.release();
     b.indices = int(idx.size());
+    b.vertices = verts.size();
+    b.vcap = verts.size();
+    b.icap = idx.size();
     count = g.size();
 }
 
-void HairCanvas::drawHairs(HairBuffer& b) {
-    if (b.indices == 0) return;
+void HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count) {
+    // Only the hairs added since the last upload: a stroke's cost per frame follows what is new.
+    std::vector<HairVertex> verts;
+    std::vector<GLuint> idx;
+    build_hairs(g, count, GLuint(b.vertices), verts, idx);
+    if (b.vertices + verts.size() > b.vcap || std::size_t(b.indices) + idx.size() > b.icap) {
+        // Grow the buffers (doubling), keeping what they hold: copy on the GPU side.
+        const std::size_t vcap = std::max<std::size_t>(2 * (b.vertices + verts.size()), 1 << 16);
+        const std::size_t icap = std::max<std::size_t>(2 * (std::size_t(b.indices) + idx.size()), 1 << 16);
+        QOpenGLBuffer nv(QOpenGLBuffer::VertexBuffer), ni(QOpenGLBuffer::IndexBuffer);
+        nv.create();
+        ni.create();
+        nv.bind();
+        nv.allocate(int(vcap * sizeof(HairVertex)));
+        ni.bind();
+        ni.allocate(int(icap * sizeof(GLuint)));
+        if (b.vertices > 0) {
+            glBindBuffer(GL_COPY_READ_BUFFER, b.vbo.bufferId());
+            glBindBuffer(GL_COPY_WRITE_BUFFER, nv.bufferId());
+            glCopyBufferSubData(GL_COPY_READ_BUFFER, GL_COPY_WRITE_BUFFER, 0, 0, GLsizeiptr(b.vertices * sizeof(HairVertex)));
+            glBindBuffer(GL_COPY_READ_BUFFER, b.ibo.bufferId());
+            glBindBuffer(GL_COPY_WRITE_BUFFER, ni.bufferId());
+            glCopyBufferSubData(GL_COPY_READ_BUFFER, GL_COPY_WRITE_BUFFER, 0, 0, GLsizeiptr(std::size_t(b.indices) * sizeof(GLuint)));
+        }
+        b.vbo.destroy();
+        b.ibo.destroy();
+        b.vbo = nv;
+        b.ibo = ni;
+        b.vcap = vcap;
+        b.icap = icap;
+        // The vertex array points at the new buffers.
+        b.vao.bind();
+        b.vbo.bind();
+        b.ibo.bind();
+        glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, p)));
+        glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, t)));
+        glVertexAttribPointer(2, 1, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, side)));
+        glVertexAttribPointer(3, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, colour)));
+        glVertexAttribPointer(4, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, n)));
+        b.vao.release();
+    }
+    b.vbo.bind();
+    b.vbo.write(int(b.vertices * sizeof(HairVertex)), verts.data(), int(verts.size() * sizeof(HairVertex)));
+    b.ibo.bind();
+    b.ibo.write(int(std::size_t(b.indices) * sizeof(GLuint)), idx.data(), int(idx.size() * sizeof(GLuint)));
+    b.vertices += verts.size();
+    b.indices += int(idx.size());
+    count = g.size();
+}
+
+void HairCanvas::drawHairs(HairBuffer& b, int from) {
+    if (b.indices <= from) return;
     b.vao.bind();
-    glDrawElements(GL_TRIANGLE_STRIP, b.indices, GL_UNSIGNED_INT, nullptr);
+    glDrawElements(GL_TRIANGLE_STRIP, b.indices - from, GL_UNSIGNED_INT, reinterpret_cast<void*>(std::size_t(from) * sizeof(GLuint)));
     b.vao.release();
 }
 
@@ -303,10 +400,18 @@ void HairCanvas::paintGL() {
     if (groomDirty_) {
         groomDirty_ = false;
         upload(committed_, session_->groom(), drawnHairs_);
+        cacheValid_ = false;
     }
     if (liveDirty_) {
         liveDirty_ = false;
-        upload(live_, session_->liveHairs(), drawnLive_);
+        const Groom& live = session_->liveHairs();
+        if (session_->liveSerial() == liveSerial_ && live.size() >= drawnLive_) {
+            append(live_, live, drawnLive_);  // the cache gets only the new hairs drawn into it
+        } else {
+            upload(live_, live, drawnLive_);
+            cacheValid_ = false;
+        }
+        liveSerial_ = session_->liveSerial();
     }
     glClearColor(0.145f, 0.145f, 0.15f, 1.0f);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
@@ -337,6 +442,20 @@ void HairCanvas::paintGL() {
         photoProgram_->release();
 
         if (showFur_ && !renderTexture_) {
+            // The fur is drawn into a cached layer the widget's size: a frame redraws every hair
+            // only when the view or the hairs change as a whole; while a stroke grows, only its
+            // new hairs are drawn into the cache, and the frame is the photo plus the cache.
+            const QSize fbSize = size() * devicePixelRatioF();
+            const bool viewChanged = scale_ != cachedScale_ || origin_ != cachedOrigin_ || !fur_ || fur_->size() != fbSize;
+            if (!fur_ || fur_->size() != fbSize) {
+                QOpenGLFramebufferObjectFormat ff;
+                ff.setAttachment(QOpenGLFramebufferObject::Depth);
+                ff.setInternalTextureFormat(GL_RGBA8);
+                fur_ = std::make_unique<QOpenGLFramebufferObject>(fbSize, ff);
+            }
+            if (viewChanged || session_->liveReplacesGroom()) cacheValid_ = false;
+            fur_->bind();
+            glViewport(0, 0, fbSize.width(), fbSize.height());
             float top = 1.0f;
             const Image& depth = session_->depth();
             for (std::size_t i = 0; i < depth.pixel_count(); i += 97) top = std::max(top, depth.data()[i]);
@@ -370,12 +489,35 @@ void HairCanvas::paintGL() {
             }
             const Rgb& a = session_->lights().ambient;
             hairProgram_->setUniformValue("ambient", QVector3D(a.r, a.g, a.b));
-            if (!session_->liveReplacesGroom() || live_.indices == 0) drawHairs(committed_);
-            drawHairs(live_);
+            if (!cacheValid_) {
+                glClearColor(0, 0, 0, 0);
+                glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+                if (!session_->liveReplacesGroom() || live_.indices == 0) drawHairs(committed_);
+                drawHairs(live_);
+                cacheValid_ = true;
+                cachedScale_ = scale_;
+                cachedOrigin_ = origin_;
+            } else {
+                drawHairs(live_, liveCached_);
+            }
+            liveCached_ = live_.indices;
             hairProgram_->release();
             glDisable(GL_PRIMITIVE_RESTART);
-            glDisable(GL_BLEND);
             glDisable(GL_DEPTH_TEST);
+            fur_->release();
+            glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
+            glViewport(0, 0, fbSize.width(), fbSize.height());
+            // The cached fur over the photo (premultiplied).
+            blitProgram_->bind();
+            blitProgram_->setUniformValue("fur", 0);
+            glActiveTexture(GL_TEXTURE0);
+            glBindTexture(GL_TEXTURE_2D, fur_->texture());
+            blitVao_.bind();
+            glDrawArrays(GL_TRIANGLES, 0, 6);
+            blitVao_.release();
+            glBindTexture(GL_TEXTURE_2D, 0);
+            blitProgram_->release();
+            glDisable(GL_BLEND);
         }
     }
     lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;

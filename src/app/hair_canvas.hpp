@@ -6,6 +6,7 @@
 #pragma once
 
 #include <QOpenGLBuffer>
+#include <QOpenGLFramebufferObject>
 #include <QOpenGLFunctions_3_3_Core>
 #include <QOpenGLShaderProgram>
 #include <QOpenGLTexture>
@@ -47,6 +48,8 @@ public:
     // Draws one frame now into the widget's framebuffer and waits for the GL to finish it;
     // returns the milliseconds that took (for the preview benchmark).
     double drawFrameNow();
+    // Forgets the cached fur layer: the next frame redraws every hair (as after a zoom or pan).
+    void invalidateFurCache() { cacheValid_ = false; }
     // Milliseconds the last frame took on the CPU side (GL calls issued).
     double lastFrameMs() const { return lastFrameMs_; }
 
@@ -74,14 +77,23 @@ private:
         QOpenGLBuffer vbo{QOpenGLBuffer::VertexBuffer};
         QOpenGLBuffer ibo{QOpenGLBuffer::IndexBuffer};
         int indices = 0;
+        std::size_t vertices = 0, vcap = 0, icap = 0;
     };
     void upload(HairBuffer& b, const Groom& g, std::size_t& count);
+    void append(HairBuffer& b, const Groom& g, std::size_t& count);
     void uploadPhoto();
-    void drawHairs(HairBuffer& b);
+    void drawHairs(HairBuffer& b, int fromIndex = 0);
     void cleanup();
 
     PaintSession* session_;
-    std::unique_ptr<QOpenGLShaderProgram> photoProgram_, hairProgram_;
+    std::unique_ptr<QOpenGLShaderProgram> photoProgram_, hairProgram_, blitProgram_;
+    std::unique_ptr<QOpenGLFramebufferObject> fur_;  // the cached fur layer
+    QOpenGLVertexArrayObject blitVao_;
+    QOpenGLBuffer blitVbo_{QOpenGLBuffer::VertexBuffer};
+    bool cacheValid_ = false;
+    double cachedScale_ = 0;
+    QPointF cachedOrigin_;
+    int liveCached_ = 0;     // live indices already drawn into the cache
     std::unique_ptr<QOpenGLTexture> photoTexture_, renderTexture_;
     QImage render_;
     bool renderDirty_ = false;
@@ -90,6 +102,7 @@ private:
     HairBuffer committed_, live_;
     bool photoDirty_ = true, groomDirty_ = true, liveDirty_ = true, glReady_ = false;
     std::size_t drawnHairs_ = 0, drawnLive_ = 0;
+    std::uint64_t liveSerial_ = ~std::uint64_t(0);
     double lastFrameMs_ = 0;
 
     bool fit_ = true;

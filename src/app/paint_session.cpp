@@ -249,6 +249,9 @@ void PaintSession::beginStroke(QPointF image, float pressure, std::optional<Tool
     stroke_.points.push_back({float(image.x()), float(image.y()), std::clamp(pressure, 0.0f, 1.0f), 0, 0, 0});
     stroking_ = true;
     grownPoints_ = 0;
+    livePoints_ = 0;
+    live_.clear();
+    ++liveSerial_;
     startLiveGrowth();
 }
 
@@ -274,20 +277,51 @@ void PaintSession::endStroke() {
 
 void PaintSession::startLiveGrowth() {
     if (liveWatcher_.isRunning() || !growth_) return;
-    grownPoints_ = stroke_.points.size();
+    const std::size_t n = stroke_.points.size();
+    // While the brush moves, a grow stroke grows only its new part (from the last point grown
+    // before, whose brush circle the previous part already covered): the cost per event follows
+    // the distance moved, not the stroke's length. At the release the whole stroke is grown once
+    // more in one piece: those are the hairs committed (and the ones a reload grows).
+    const bool incremental = stroke_.tool == Tool::Grow && !finishing_ && livePoints_ > 0 && live_.size() > 0 && n > livePoints_;
+    const std::size_t k0 = incremental ? livePoints_ - 1 : 0;
+    grownPoints_ = n;
+    runningFull_ = !incremental;
     ++startedGrowth_;
     const std::shared_ptr<const Growth> g = growth_;
-    const Stroke s = stroke_;
+    Stroke s = stroke_;
+    std::vector<StrokePoint> joint;  // the part grown before, near where this one starts
+    if (incremental) {
+        s.points.assign(stroke_.points.begin() + std::ptrdiff_t(k0), stroke_.points.end());
+        joint.assign(stroke_.points.begin() + std::ptrdiff_t(k0 >= 3 ? k0 - 3 : 0), stroke_.points.begin() + std::ptrdiff_t(k0 + 1));
+    }
     const int li = layer_;
     const Layer layer = doc_.layers[std::size_t(li)];
     const std::uint32_t index = std::uint32_t(layer.strokes.size());
     // Grow: the stroke's hairs alone. Comb and erase: the whole groom with the stroke applied.
     const std::shared_ptr<const Groom> base = s.tool == Tool::Grow ? nullptr : std::make_shared<const Groom>(groom_);
-    liveWatcher_.setFuture(QtConcurrent::run([g, s, li, layer, index, base]() {
+    liveWatcher_.setFuture(QtConcurrent::run([g, s, li, layer, index, base, joint]() {
         auto out = base ? std::make_shared<Groom>(*base) : std::make_shared<Groom>();
         try {
             const LayerMaps maps = std::size_t(li) < g->maps.size() ? g->maps[std::size_t(li)] : LayerMaps{};
             apply_stroke(*out, s, index, layer, std::uint16_t(li), *g->surface, maps);
+            if (joint.size() >= 1) {
+                // Hairs rooted where the previous part's brush already reached are its, not ours.
+                const float r2 = s.radius * s.radius;
+                std::vector<std::uint8_t> keep(out->size(), 1);
+                for (std::size_t h = 0; h < out->size(); ++h) {
+                    const P3 p = out->root(h);
+                    for (std::size_t k = 0; k < joint.size() && keep[h]; ++k) {
+                        const StrokePoint& a = joint[k];
+                        const StrokePoint& b = joint[std::min(k + 1, joint.size() - 1)];
+                        const float vx = b.x - a.x, vy = b.y - a.y, wx = p.x - a.x, wy = p.y - a.y;
+                        const float l2 = vx * vx + vy * vy;
+                        const float t = l2 > 0 ? std::clamp((wx * vx + wy * vy) / l2, 0.0f, 1.0f) : 0.0f;
+                        const float dx = wx - t * vx, dy = wy - t * vy;
+                        if (dx * dx + dy * dy <= r2) keep[h] = 0;
+                    }
+                }
+                out->filter(keep);
+            }
         } catch (const std::exception&) {
             out->clear();  // a stroke over the hair budget grows nothing
         }
@@ -300,8 +334,16 @@ void PaintSession::liveGrown() {
     if (liveWatcher_.isRunning() || consumedGrowth_ == startedGrowth_) return;
     consumedGrowth_ = startedGrowth_;
     livePoints_ = grownPoints_;
+    lastGrowthFull_ = runningFull_;
     if (liveWatcher_.future().resultCount() > 0) {
-        if (const std::shared_ptr<Groom> r = liveWatcher_.result(); r) live_ = std::move(*r);
+        if (const std::shared_ptr<Groom> r = liveWatcher_.result(); r) {
+            if (runningFull_) {
+                live_ = std::move(*r);
+                ++liveSerial_;  // replaced: the canvas uploads it anew
+            } else {
+                live_.append(*r);  // appended: the canvas uploads only the new hairs
+            }
+        }
     }
     emit liveHairsChanged();
     afterGrowth();
@@ -313,9 +355,15 @@ void PaintSession::afterGrowth() {
         return;
     }
     if (!finishing_) return;
+    if (!lastGrowthFull_) {  // the committed hairs are those of the whole stroke grown at once
+        startLiveGrowth();
+        return;
+    }
     finishing_ = false;
     Groom hairs = std::move(live_);
     live_.clear();
+    ++liveSerial_;
+    livePoints_ = 0;
     if (stroke_.tool == Tool::Grow) undo_.push(new AddStrokeCommand(this, layer_, stroke_, std::move(hairs)));
     else undo_.push(new ReshapeStrokeCommand(this, layer_, stroke_, groom_, std::move(hairs)));
     emit liveHairsChanged();

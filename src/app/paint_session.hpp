@@ -58,6 +58,8 @@ public:
     const Groom& groom() const { return groom_; }          // every committed stroke's hairs
     const Groom& liveHairs() const { return live_; }       // the stroke being drawn
     std::size_t livePoints() const { return livePoints_; } // stroke points liveHairs() was grown from
+    // Changes whenever liveHairs() is replaced rather than extended (hairs appended at its end).
+    std::uint64_t liveSerial() const { return liveSerial_; }
     QUndoStack* undoStack() { return &undo_; }
     // Unsaved changes: edits since the last save, or a document recovered from an autosave.
     bool isModified() const { return recovered_ || !undo_.isClean(); }
@@ -131,6 +133,8 @@ private:
     std::size_t grownPoints_ = 0;        // points the running or last live growth used
     std::uint64_t startedGrowth_ = 0, consumedGrowth_ = 0;
     std::size_t livePoints_ = 0;
+    std::uint64_t liveSerial_ = 0;
+    bool runningFull_ = true, lastGrowthFull_ = true;
     QFutureWatcher<std::shared_ptr<Loaded>> openWatcher_;
     QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;
     QFutureWatcher<std::shared_ptr<Loaded>> rebuildWatcher_;

@@ -6,7 +6,9 @@
 //    radius 40 at density 2 over the cat at 1 megapixel, one move event every 8 ms (a fast hand);
 //    for each event, the time until the first frame drawn from a growth that includes it.
 // 2. Frame time with 100 k, 1 M and 5 M hairs in the canvas (fill layers), the canvas 1600 x 1000,
-//    the photo fitted; each frame finished with glFinish (llvmpipe renders on the CPU).
+//    the photo fitted; each frame finished with glFinish (llvmpipe renders on the CPU). "median"
+//    is a frame of an unchanged view (the photo and the cached fur layer); "full_redraw" one after
+//    a zoom or pan, when every hair is drawn again.
 // Prints one JSON object per measurement.
 #include <QApplication>
 #include <QElapsedTimer>
@@ -77,39 +79,53 @@ int main(int argc, char** argv) {
     });
     session.open(QString::fromStdString(photo_path));
     wait_for([&] { return opened; });
-    session.setBrushRadius(40.0f);
     session.brush().density = 2.0f;
     session.brush().photo_colour = 1.0f;
     std::vector<double> event_time;  // ms since the stroke began, per point
     std::vector<double> latency;
     std::size_t shown_points = 0;
     QElapsedTimer clock;
+    QObject::connect(&session, &PaintSession::liveHairsChanged, [&] {
+        if (std::getenv("BENCH_TRACE"))
+            std::fprintf(stderr, "live %.1f ms: %zu points, %zu hairs\n", double(clock.nsecsElapsed()) * 1e-6, session.livePoints(),
+                         session.liveHairs().size());
+    });
     QObject::connect(&canvas, &HairCanvas::frameDrawn, [&] {
+        if (std::getenv("BENCH_TRACE")) std::fprintf(stderr, "frame %.1f ms\n", double(clock.nsecsElapsed()) * 1e-6);
         const std::size_t n = session.livePoints();
         if (!session.stroking() || n <= shown_points) return;
         const double now = double(clock.nsecsElapsed()) * 1e-6;
         for (std::size_t i = shown_points; i < n && i < event_time.size(); ++i) latency.push_back(now - event_time[i]);
         shown_points = n;
     });
-    clock.start();
-    const int moves = 75;  // 300 px in 4 px steps
-    const QPointF from(420, 430), to(720, 430);
-    event_time.push_back(0.0);
-    session.beginStroke(from, 1.0f);
-    for (int i = 1; i <= moves; ++i) {
-        const double due = 8.0 * i;
-        while (double(clock.nsecsElapsed()) * 1e-6 < due) QApplication::processEvents(QEventLoop::AllEvents, 1);
-        event_time.push_back(double(clock.nsecsElapsed()) * 1e-6);
-        session.extendStroke(from + (to - from) * (double(i) / moves), 1.0f);
+    // Two strokes: 300 px with a 40 px brush, and 150 px with a 20 px brush; 4 px per event.
+    for (auto [length, radius] : {std::pair{300.0, 40.0f}, std::pair{150.0, 20.0f}}) {
+        event_time.clear();
+        latency.clear();
+        shown_points = 0;
+        session.setBrushRadius(radius);
+        const int moves = int(length / 4.0);
+        const QPointF from(420, 430), to(420 + length, 430);
+        clock.start();
+        event_time.push_back(0.0);
+        session.beginStroke(from, 1.0f);
+        for (int i = 1; i <= moves; ++i) {
+            const double due = 8.0 * i;
+            while (double(clock.nsecsElapsed()) * 1e-6 < due) QApplication::processEvents(QEventLoop::AllEvents, 1);
+            event_time.push_back(double(clock.nsecsElapsed()) * 1e-6);
+            session.extendStroke(from + (to - from) * (double(i) / moves), 1.0f);
+        }
+        wait_for([&] { return shown_points >= event_time.size(); }, 30000);
+        session.endStroke();
+        wait_for([&] { return !session.busy(); });
+        std::printf("{\"measure\": \"pointer_to_preview_ms\", \"renderer\": \"%s\", \"stroke_px\": %.0f, \"radius\": %.0f,"
+                    " \"density\": 2, \"hairs\": %zu, \"events\": %zu, \"median\": %.1f, \"p95\": %.1f, \"max\": %.1f}\n",
+                    gl, length, double(radius), session.groom().size(), latency.size(), percentile(latency, 0.5),
+                    percentile(latency, 0.95), percentile(latency, 1.0));
+        std::fflush(stdout);
+        session.undoStack()->undo();
+        wait_for([&] { return !session.busy(); });
     }
-    wait_for([&] { return shown_points >= event_time.size(); }, 30000);
-    session.endStroke();
-    wait_for([&] { return !session.busy(); });
-    std::printf("{\"measure\": \"pointer_to_preview_ms\", \"renderer\": \"%s\", \"stroke_px\": 300, \"radius\": 40, \"density\": 2,"
-                " \"hairs\": %zu, \"events\": %zu, \"median\": %.1f, \"p95\": %.1f, \"max\": %.1f}\n",
-                gl, session.groom().size(), latency.size(), percentile(latency, 0.5), percentile(latency, 0.95),
-                percentile(latency, 1.0));
-    std::fflush(stdout);
 
     // 2. Frame time against the number of hairs.
     const std::string doc_path = (dir.path() + "/fill.json").toStdString();
@@ -132,13 +148,18 @@ int main(int argc, char** argv) {
     if (argc > 1) sizes = {std::atof(argv[1])};  // one size only
     for (double millions : sizes) {
         open_fill(float(millions * 1e6 / per_density));
-        const double upload = canvas.drawFrameNow();  // builds and uploads the hairs, then draws
-        std::vector<double> ms;
+        canvas.drawFrameNow();  // the hairs built and uploaded
+        std::vector<double> ms, full;
         for (int f = 0; f < 8; ++f) ms.push_back(canvas.drawFrameNow());
+        for (int f = 0; f < 3; ++f) {
+            canvas.invalidateFurCache();
+            full.push_back(canvas.drawFrameNow());
+        }
+        const double upload = percentile(full, 0.5);
         const double med = percentile(ms, 0.5);
         std::printf("{\"measure\": \"frame_ms\", \"renderer\": \"%s\", \"hairs\": %zu, \"canvas\": \"1600x1000\", \"median\": %.1f,"
-                    " \"fps\": %.1f, \"first_frame_with_upload_ms\": %.0f}\n",
-                    gl, session.groom().size(), med, 1000.0 / med, upload);
+                    " \"fps\": %.1f, \"full_redraw_ms\": %.0f, \"full_redraw_fps\": %.2f}\n",
+                    gl, session.groom().size(), med, 1000.0 / med, upload, 1000.0 / upload);
         std::fflush(stdout);
     }
     return 0;
