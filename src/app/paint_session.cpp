@@ -123,7 +123,10 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         projectPath_ = l->project ? l->path : QString();
         layer_ = -1;
         for (std::size_t i = 0; i < doc_.layers.size() && layer_ < 0; ++i)
-            if (doc_.layers[i].mode == LayerMode::Strokes) layer_ = int(i);
+            if (doc_.layers[i].mode == LayerMode::Strokes && doc_.layers[i].visible) layer_ = int(i);
+        for (std::size_t i = doc_.layers.size(); i-- > 0 && layer_ < 0;)
+            if (doc_.layers[i].visible) layer_ = int(i);
+        if (layer_ < 0) layer_ = 0;
         brush_ = doc_.layers[std::size_t(layer_)].defaults;
         emit opened();
     });
@@ -176,8 +179,10 @@ void PaintSession::open(const QString& path) {
                 fur.defaults.photo_colour = 1.0f;  // painted fur takes the colour of what it covers
                 doc.layers.push_back(fur);
             }
-            if (std::none_of(doc.layers.begin(), doc.layers.end(), [](const Layer& l) { return l.mode == LayerMode::Strokes; })) {
-                // Only fill layers (or none): strokes go to a new layer on top.
+            if (doc.layers.empty()) {
+                // Nothing to paint on: a strokes layer. (A document with only fill layers is
+                // painted on its last visible fill: strokes comb, erase and add to its fur. A new
+                // layer without a matte would change the region its depth is estimated over.)
                 Layer painted;
                 painted.name = "Painted";
                 painted.defaults.photo_colour = 1.0f;
