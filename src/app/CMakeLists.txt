@@ -10,6 +10,7 @@ add_library(pelt_app_lib STATIC
   hair_canvas.cpp
   brush_panel.cpp
   render_panel.cpp
+  layers_panel.cpp
   ${PROJECT_SOURCE_DIR}/resources/resources.qrc
 )
 target_include_directories(pelt_app_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

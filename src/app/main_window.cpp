@@ -34,6 +34,7 @@
 #include "brush_panel.hpp"
 #include "depth_panel.hpp"
 #include "hair_canvas.hpp"
+#include "layers_panel.hpp"
 #include "paint_session.hpp"
 #include "render_panel.hpp"
 #include "depth_runner.hpp"
@@ -115,6 +116,12 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     addDockWidget(Qt::RightDockWidgetArea, brushDock);
     tabifyDockWidget(brushDock, dock);
     brushDock->raise();
+    layersPanel_ = new LayersPanel(session_);
+    layersPanel_->setObjectName("layersPanel");
+    auto* layersDock = new QDockWidget(tr("Layers"), this);
+    layersDock->setObjectName("layersDock");
+    layersDock->setWidget(layersPanel_);
+    addDockWidget(Qt::RightDockWidgetArea, layersDock);
     auto* history = new QUndoView(session_->undoStack());
     history->setObjectName("history");
     history->setEmptyLabel(tr("<opened>"));
@@ -138,7 +145,9 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
             if (!renderPanel_->result().composite.empty()) tabs_->setCurrentWidget(canvas_);
         }
     });
-    docks_ = {brushDock, dock, historyDock, renderDock};
+    tabifyDockWidget(layersDock, historyDock);
+    layersDock->raise();
+    docks_ = {brushDock, dock, layersDock, historyDock, renderDock};
 
     sizeLabel_ = new QLabel;
     depthLabel_ = new QLabel;

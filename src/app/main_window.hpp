@@ -23,6 +23,7 @@ class SessionLock;
 namespace pelt::app {
 
 class BrushPanel;
+class LayersPanel;
 class RenderPanel;
 class HairCanvas;
 class PaintSession;
@@ -54,6 +55,7 @@ public:
     ImageView* skewedView() const { return skewedView_; }
     DepthPanel* depthPanel() const { return panel_; }
     BrushPanel* brushPanel() const { return brushPanel_; }
+    LayersPanel* layersPanel() const { return layersPanel_; }
     RenderPanel* renderPanel() const { return renderPanel_; }
     PaintSession* session() const { return session_; }
     HairCanvas* canvas() const { return canvas_; }
@@ -97,6 +99,7 @@ private:
     bool offerRecovery(const QString& path);
 
     BrushPanel* brushPanel_ = nullptr;
+    LayersPanel* layersPanel_ = nullptr;
     RenderPanel* renderPanel_ = nullptr;
     QMenu* recentMenu_ = nullptr;
     std::vector<QDockWidget*> docks_;

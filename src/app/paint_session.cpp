@@ -97,6 +97,24 @@ private:
     Groom before_, after_;
 };
 
+// Any change to the layer list (add, remove, rename, reorder, hide, mode, shading model): the
+// whole list before and after, so undo is exact.
+class LayersCommand : public QUndoCommand {
+public:
+    LayersCommand(PaintSession* session, std::vector<Layer> before, int before_active, std::vector<Layer> after, int after_active,
+                  const QString& what)
+        : session_(session), before_(std::move(before)), after_(std::move(after)), ba_(before_active), aa_(after_active) {
+        setText(what);
+    }
+    void redo() override { session_->applyLayers(after_, aa_); }
+    void undo() override { session_->applyLayers(before_, ba_); }
+
+private:
+    PaintSession* session_;
+    std::vector<Layer> before_, after_;
+    int ba_, aa_;
+};
+
 struct PaintSession::Loaded {
     Document doc;
     std::shared_ptr<Growth> growth;
@@ -115,6 +133,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
             return;
         }
         undo_.clear();
+        rebuildPending_ = false;
         recovered_ = false;
         doc_ = std::move(l->doc);
         growth_ = l->growth;
@@ -138,9 +157,11 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         } else if (l->doc == doc_) {
             growth_ = l->growth;
             groom_ = std::move(l->groom);
+            rebuildPending_ = false;
             emit groomChanged();
             emit rebuilt();
         }
+        if (!l->error.isEmpty()) rebuildPending_ = false;
         // The document changed while this ran (another depth value, a stroke): once more.
         if (!(l->doc == doc_) && growth_) startRebuild();
     });
@@ -229,7 +250,7 @@ void PaintSession::adoptRecovered(const QString& projectPath) {
 }
 
 bool PaintSession::busy() const {
-    return stroking_ || finishing_ || liveWatcher_.isRunning() || rebuildWatcher_.isRunning() || loading_;
+    return stroking_ || finishing_ || liveWatcher_.isRunning() || rebuildWatcher_.isRunning() || rebuildPending_ || loading_;
 }
 
 void PaintSession::beginStroke(QPointF image, float pressure, std::optional<Tool> tool) {
@@ -412,6 +433,7 @@ void PaintSession::applyDepth(const DepthSettings& settings) {
 }
 
 void PaintSession::startRebuild() {
+    rebuildPending_ = true;  // until a result for the document as it is now is in
     if (!growth_ || rebuildWatcher_.isRunning()) return;  // the finished handler starts another
     const std::shared_ptr<const Growth> old = growth_;
     const Document doc = doc_;
@@ -419,11 +441,23 @@ void PaintSession::startRebuild() {
         auto l = std::make_shared<Loaded>();
         try {
             auto g = std::make_shared<Growth>();
-            g->scene = old->scene;  // the photo and mattes as loaded
-            g->scene.doc = doc;
-            const Image* region = g->scene.depth_matte.empty() ? nullptr : &g->scene.depth_matte;
-            g->scene.depth = estimate_depth(g->scene.photo, region, doc.depth);
-            g->scene.depth_from_cache = false;
+            // Layers added, removed, reordered, hidden or given other images: everything the
+            // scene reads per layer (and the depth's region) is loaded again. Otherwise only the
+            // depth is estimated again, from the photo as loaded.
+            bool structural = old->scene.doc.layers.size() != doc.layers.size();
+            for (std::size_t i = 0; i < doc.layers.size() && !structural; ++i) {
+                const Layer &a = old->scene.doc.layers[i], &b = doc.layers[i];
+                structural = a.matte != b.matte || !(a.modulation == b.modulation) || a.visible != b.visible;
+            }
+            if (structural) {
+                g->scene = load_scene(doc, "document");
+            } else {
+                g->scene = old->scene;
+                g->scene.doc = doc;
+                const Image* region = g->scene.depth_matte.empty() ? nullptr : &g->scene.depth_matte;
+                g->scene.depth = estimate_depth(g->scene.photo, region, doc.depth);
+                g->scene.depth_from_cache = false;
+            }
             finish_growth(*g);
             l->groom = groom_layers(doc, *g->surface, g->maps);
             l->growth = std::move(g);
@@ -433,6 +467,28 @@ void PaintSession::startRebuild() {
         l->doc = doc;
         return l;
     }));
+}
+
+void PaintSession::editLayers(std::vector<Layer> layers, int active, const QString& what) {
+    if (!growth_ || layers.empty()) return;
+    undo_.push(new LayersCommand(this, doc_.layers, layer_, std::move(layers), active, what));
+}
+
+void PaintSession::applyLayers(const std::vector<Layer>& layers, int active) {
+    doc_.layers = layers;
+    layer_ = std::clamp(active, 0, int(layers.size()) - 1);
+    brush_ = doc_.layers[std::size_t(layer_)].defaults;
+    emit layersChanged();
+    emit brushChanged();
+    startRebuild();
+}
+
+void PaintSession::setActiveLayer(int layer) {
+    if (layer < 0 || layer >= int(doc_.layers.size()) || layer == layer_) return;
+    layer_ = layer;
+    brush_ = doc_.layers[std::size_t(layer_)].defaults;
+    emit layersChanged();
+    emit brushChanged();
 }
 
 void PaintSession::saveAs(const QString& path) {

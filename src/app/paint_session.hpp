@@ -93,7 +93,13 @@ public:
     // hair are recomputed on a worker, then groomChanged and rebuilt follow.
     void setDepthSettings(const DepthSettings& settings);
 
+    // Layers: a new list (and the active layer) as one undoable edit named `what`; the hairs are
+    // regrown on a worker. Strokes go to the active layer.
+    void editLayers(std::vector<Layer> layers, int active, const QString& what);
+    void setActiveLayer(int layer);
+
     // Used by the undo commands.
+    void applyLayers(const std::vector<Layer>& layers, int active);
     void applyDepth(const DepthSettings& settings);
     void addStrokeHairs(int layer, const Stroke& stroke, const Groom& hairs);
     void setStrokeGroom(int layer, const Stroke* stroke, const Groom& groom);  // comb/erase: whole groom
@@ -108,6 +114,7 @@ signals:
     void brushChanged();                    // the radius changed (keys, Shift-drag)
     void depthChanged(const pelt::DepthSettings& settings);  // by an edit, undo or redo
     void rebuilt();                         // the depth and hairs of a changed document are in
+    void layersChanged();                   // the layer list or the active layer changed
 
 private:
     struct Loaded;
@@ -127,6 +134,7 @@ private:
     QString projectPath_;
     bool loading_ = false;
     bool recovered_ = false;
+    bool rebuildPending_ = false;
 
     Stroke stroke_;                      // the stroke being drawn
     bool stroking_ = false, finishing_ = false;

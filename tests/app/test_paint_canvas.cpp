@@ -4,6 +4,7 @@
 // the same document and hairs; a failed save reports an error and leaves the file as it was.
 #include <QElapsedTimer>
 #include <QFile>
+#include <QListWidget>
 #include <QProcess>
 #include <QSpinBox>
 #include <QSignalSpy>
@@ -15,6 +16,7 @@
 
 #include "depth_panel.hpp"
 #include "hair_canvas.hpp"
+#include "layers_panel.hpp"
 #include "main_window.hpp"
 #include "paint_session.hpp"
 #include "render_panel.hpp"
@@ -214,6 +216,34 @@ private slots:
         QVERIFY(session->groom() == hairs);
     }
 
+    void layersAreEditedUndoably() {
+        auto* session = window_->session();
+        auto* layers = window_->layersPanel();
+        const std::size_t hairs = session->groom().size();
+        QVERIFY(hairs > 0);
+        QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
+        // Hide the painted layer: its hairs go.
+        layers->setLayerVisible(0, false);
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
+        QCOMPARE(session->groom().size(), std::size_t(0));
+        QCOMPARE(layers->list()->item(0)->checkState(), Qt::Unchecked);
+        // Add a layer on top: it becomes the one strokes go to.
+        layers->addLayer();
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 2 && !session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().layers.size(), std::size_t(2));
+        QCOMPARE(session->layer(), 1);
+        QCOMPARE(layers->list()->count(), 2);
+        layers->renameLayer(1, "Whiskers");
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().layers[1].name, std::string("Whiskers"));
+        // Undo all three: the document and its hairs are as before.
+        for (int i = 0; i < 3; ++i) session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().layers.size(), std::size_t(1));
+        QVERIFY(session->document().layers[0].visible);
+        QCOMPARE(session->groom().size(), hairs);
+    }
+
     void depthChangesRegrowAndAreUndoable() {
         auto* session = window_->session();
         const pelt::DepthSettings before = session->document().depth;
@@ -222,7 +252,7 @@ private slots:
             return *std::max_element(d.data(), d.data() + d.pixel_count());
         };
         const float peak_before = peak();
-        const std::size_t undo_before = std::size_t(session->undoStack()->count());
+        const int undo_before = session->undoStack()->index();
         QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
         pelt::DepthSettings d = before;
         d.multiplier = before.multiplier * 2.0f + 0.1f;
@@ -230,7 +260,7 @@ private slots:
         QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
         QCOMPARE(session->document().depth.multiplier, d.multiplier);
         QVERIFY(peak() > peak_before * 1.5f);
-        QCOMPARE(std::size_t(session->undoStack()->count()), undo_before + 1);
+        QCOMPARE(session->undoStack()->index(), undo_before + 1);
         session->undoStack()->undo();
         QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 2 && !session->busy(), kTimeoutMs);
         QCOMPARE(session->document().depth.multiplier, before.multiplier);
