@@ -55,6 +55,7 @@ uniform vec2 scale;
 uniform vec2 offset;
 uniform float pxPerImage;
 uniform float zTop;
+uniform float widthBoost;   // > 1 while a reduced set stands in for every hair
 out vec3 vT;
 out vec3 vN;
 out vec3 vColour;
@@ -64,7 +65,7 @@ void main() {
     vec2 t2 = tangent.xy;
     float l = length(t2);
     vec2 n = l > 1e-6 ? vec2(-t2.y, t2.x) / l : vec2(1.0, 0.0);
-    float w = abs(side);
+    float w = abs(side) * widthBoost;
     float wUse = max(w, 0.5 / pxPerImage);
     vAlpha = clamp(w / wUse, 0.0, 1.0);
     vec2 p = pos.xy + n * sign(side) * wUse;
@@ -139,6 +140,7 @@ unsigned char srgb8(float linear) {
 }
 
 constexpr GLuint kRestart = 0xffffffffu;
+constexpr std::size_t kReducedHairs = 40'000;  // hairs drawn while the view moves
 
 }  // namespace
 
@@ -153,6 +155,12 @@ HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(p
     setFocusPolicy(Qt::StrongFocus);
     setMouseTracking(true);
     setAttribute(Qt::WA_TabletTracking);
+    settle_.setSingleShot(true);
+    settle_.setInterval(180);
+    connect(&settle_, &QTimer::timeout, this, [this] {
+        interacting_ = false;
+        update();
+    });
     connect(session_, &PaintSession::opened, this, [this] {
         photoDirty_ = groomDirty_ = liveDirty_ = true;
         fit_ = true;
@@ -185,7 +193,10 @@ void HairCanvas::cleanup() {
         b->vao.destroy();
         b->vbo.destroy();
         b->ibo.destroy();
+        b->sparseVao.destroy();
+        b->sparseIbo.destroy();
         b->indices = 0;
+        b->sparseIndices = 0;
     }
     photoVao_.destroy();
     photoVbo_.destroy();
@@ -324,6 +335,39 @@ void HairCanvas::upload(HairBuffer& b, const Groom& g, std::size_t& count) {
     b.vcap = verts.size();
     b.icap = idx.size();
     count = g.size();
+    // A reduced set for moving views: every k-th hair, at most kReducedHairs of them.
+    b.sparseIndices = 0;
+    b.stride = 1;
+    if (&b == &committed_ && g.size() > kReducedHairs) {
+        b.stride = int((g.size() + kReducedHairs - 1) / kReducedHairs);
+        std::vector<GLuint> sparse;
+        sparse.reserve(idx.size() / std::size_t(b.stride) + 16);
+        std::size_t hair = 0;
+        bool take = true;
+        for (GLuint i : idx) {
+            if (take) sparse.push_back(i);
+            if (i == kRestart) {
+                ++hair;
+                take = hair % std::size_t(b.stride) == 0;
+            }
+        }
+        if (!b.sparseVao.isCreated()) {
+            b.sparseVao.create();
+            b.sparseIbo.create();
+        }
+        b.sparseVao.bind();
+        b.vbo.bind();
+        b.sparseIbo.bind();
+        b.sparseIbo.allocate(sparse.data(), int(sparse.size() * sizeof(GLuint)));
+        for (int a = 0; a < 5; ++a) glEnableVertexAttribArray(GLuint(a));
+        glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, p)));
+        glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, t)));
+        glVertexAttribPointer(2, 1, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, side)));
+        glVertexAttribPointer(3, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, colour)));
+        glVertexAttribPointer(4, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, n)));
+        b.sparseVao.release();
+        b.sparseIndices = int(sparse.size());
+    }
 }
 
 void HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count) {
@@ -489,7 +533,22 @@ void HairCanvas::paintGL() {
             }
             const Rgb& a = session_->lights().ambient;
             hairProgram_->setUniformValue("ambient", QVector3D(a.r, a.g, a.b));
-            if (!cacheValid_) {
+            hairProgram_->setUniformValue("widthBoost", 1.0f);
+            const bool reduced = !cacheValid_ && interacting_ && committed_.sparseIndices > 0 && !session_->liveReplacesGroom();
+            if (reduced) {
+                // The view is moving and the groom is big: every k-th hair, a little wider (the
+                // full coverage would cost the fragments of the whole groom), drawn at once; the
+                // whole groom follows when the view rests.
+                glClearColor(0, 0, 0, 0);
+                glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+                hairProgram_->setUniformValue("widthBoost", std::min(1.5f, std::sqrt(float(committed_.stride))));
+                committed_.sparseVao.bind();
+                glDrawElements(GL_TRIANGLE_STRIP, committed_.sparseIndices, GL_UNSIGNED_INT, nullptr);
+                committed_.sparseVao.release();
+                hairProgram_->setUniformValue("widthBoost", 1.0f);
+                drawHairs(live_);
+                reducedFrames_++;
+            } else if (!cacheValid_) {
                 glClearColor(0, 0, 0, 0);
                 glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
                 if (!session_->liveReplacesGroom() || live_.indices == 0) drawHairs(committed_);
@@ -553,7 +612,13 @@ void HairCanvas::fitToWindow() {
     update();
 }
 
+void HairCanvas::viewMoved() {
+    interacting_ = true;
+    settle_.start();  // restarts: the full groom is drawn once the view has rested a moment
+}
+
 void HairCanvas::zoomBy(double factor, QPointF anchor) {
+    viewMoved();
     const QPointF at = toImage(anchor);
     scale_ = std::clamp(scale_ * factor, 0.02, 64.0);
     origin_ = anchor - at * scale_;
@@ -592,6 +657,7 @@ void HairCanvas::mousePressEvent(QMouseEvent* e) {
 void HairCanvas::mouseMoveEvent(QMouseEvent* e) {
     cursor_ = e->position();
     if (panning_) {
+        viewMoved();
         origin_ += e->position() - dragFrom_;
         dragFrom_ = e->position();
         fit_ = false;

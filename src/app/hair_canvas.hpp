@@ -12,6 +12,7 @@
 #include <QOpenGLTexture>
 #include <QOpenGLVertexArrayObject>
 #include <QOpenGLWidget>
+#include <QTimer>
 
 #include <memory>
 
@@ -50,6 +51,10 @@ public:
     double drawFrameNow();
     // Forgets the cached fur layer: the next frame redraws every hair (as after a zoom or pan).
     void invalidateFurCache() { cacheValid_ = false; }
+    // Marks the view as moving (wheel, pan): big grooms draw a reduced set until it rests.
+    void viewMoved();
+    bool interacting() const { return interacting_; }
+    int reducedFrames() const { return reducedFrames_; }
     // Milliseconds the last frame took on the CPU side (GL calls issued).
     double lastFrameMs() const { return lastFrameMs_; }
 
@@ -78,6 +83,9 @@ private:
         QOpenGLBuffer ibo{QOpenGLBuffer::IndexBuffer};
         int indices = 0;
         std::size_t vertices = 0, vcap = 0, icap = 0;
+        QOpenGLVertexArrayObject sparseVao;   // the reduced set (committed hairs only)
+        QOpenGLBuffer sparseIbo{QOpenGLBuffer::IndexBuffer};
+        int sparseIndices = 0, stride = 1;
     };
     void upload(HairBuffer& b, const Groom& g, std::size_t& count);
     void append(HairBuffer& b, const Groom& g, std::size_t& count);
@@ -91,6 +99,9 @@ private:
     QOpenGLVertexArrayObject blitVao_;
     QOpenGLBuffer blitVbo_{QOpenGLBuffer::VertexBuffer};
     bool cacheValid_ = false;
+    bool interacting_ = false;
+    int reducedFrames_ = 0;
+    QTimer settle_;
     double cachedScale_ = 0;
     QPointF cachedOrigin_;
     int liveCached_ = 0;     // live indices already drawn into the cache

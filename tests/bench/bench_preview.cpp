@@ -8,7 +8,8 @@
 // 2. Frame time with 100 k, 1 M and 5 M hairs in the canvas (fill layers), the canvas 1600 x 1000,
 //    the photo fitted; each frame finished with glFinish (llvmpipe renders on the CPU). "median"
 //    is a frame of an unchanged view (the photo and the cached fur layer); "full_redraw" one after
-//    a zoom or pan, when every hair is drawn again.
+//    a zoom or pan, when every hair is drawn again; "moving" a frame while the view moves, when a
+//    big groom is drawn as its reduced set.
 // Prints one JSON object per measurement.
 #include <QApplication>
 #include <QElapsedTimer>
@@ -156,10 +157,17 @@ int main(int argc, char** argv) {
             full.push_back(canvas.drawFrameNow());
         }
         const double upload = percentile(full, 0.5);
+        std::vector<double> moving;  // frames while zooming or panning: the reduced set
+        for (int f = 0; f < 5; ++f) {
+            canvas.viewMoved();
+            canvas.zoomBy(f % 2 ? 1.02 : 1.0 / 1.02, QPointF(800, 500));
+            moving.push_back(canvas.drawFrameNow());
+        }
+        const double moving_ms = percentile(moving, 0.5);
         const double med = percentile(ms, 0.5);
         std::printf("{\"measure\": \"frame_ms\", \"renderer\": \"%s\", \"hairs\": %zu, \"canvas\": \"1600x1000\", \"median\": %.1f,"
-                    " \"fps\": %.1f, \"full_redraw_ms\": %.0f, \"full_redraw_fps\": %.2f}\n",
-                    gl, session.groom().size(), med, 1000.0 / med, upload, 1000.0 / upload);
+                    " \"fps\": %.1f, \"full_redraw_ms\": %.0f, \"full_redraw_fps\": %.2f, \"moving_ms\": %.0f, \"moving_fps\": %.1f}\n",
+                    gl, session.groom().size(), med, 1000.0 / med, upload, 1000.0 / upload, moving_ms, 1000.0 / moving_ms);
         std::fflush(stdout);
     }
     return 0;
