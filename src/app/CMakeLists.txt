@@ -11,6 +11,7 @@ add_library(pelt_app_lib STATIC
   brush_panel.cpp
   render_panel.cpp
   layers_panel.cpp
+  lights_panel.cpp
   ${PROJECT_SOURCE_DIR}/resources/resources.qrc
 )
 target_include_directories(pelt_app_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -35,6 +35,7 @@
 #include "depth_panel.hpp"
 #include "hair_canvas.hpp"
 #include "layers_panel.hpp"
+#include "lights_panel.hpp"
 #include "paint_session.hpp"
 #include "render_panel.hpp"
 #include "depth_runner.hpp"
@@ -122,6 +123,12 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     layersDock->setObjectName("layersDock");
     layersDock->setWidget(layersPanel_);
     addDockWidget(Qt::RightDockWidgetArea, layersDock);
+    lightsPanel_ = new LightsPanel(session_);
+    lightsPanel_->setObjectName("lightsPanel");
+    auto* lightsDock = new QDockWidget(tr("Lights"), this);
+    lightsDock->setObjectName("lightsDock");
+    lightsDock->setWidget(lightsPanel_);
+    addDockWidget(Qt::RightDockWidgetArea, lightsDock);
     auto* history = new QUndoView(session_->undoStack());
     history->setObjectName("history");
     history->setEmptyLabel(tr("<opened>"));
@@ -136,6 +143,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     renderDock->setWidget(renderPanel_);
     addDockWidget(Qt::RightDockWidgetArea, renderDock);
     tabifyDockWidget(dock, renderDock);
+    tabifyDockWidget(dock, lightsDock);
     brushDock->raise();
     connect(renderPanel_, &RenderPanel::errorOccurred, this,
             [this](const QString& m) { reportError(m, tr("The render failed.")); });
@@ -147,7 +155,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     });
     tabifyDockWidget(layersDock, historyDock);
     layersDock->raise();
-    docks_ = {brushDock, dock, layersDock, historyDock, renderDock};
+    docks_ = {brushDock, dock, layersDock, historyDock, renderDock, lightsDock};
 
     sizeLabel_ = new QLabel;
     depthLabel_ = new QLabel;

@@ -24,6 +24,7 @@ namespace pelt::app {
 
 class BrushPanel;
 class LayersPanel;
+class LightsPanel;
 class RenderPanel;
 class HairCanvas;
 class PaintSession;
@@ -56,6 +57,7 @@ public:
     DepthPanel* depthPanel() const { return panel_; }
     BrushPanel* brushPanel() const { return brushPanel_; }
     LayersPanel* layersPanel() const { return layersPanel_; }
+    LightsPanel* lightsPanel() const { return lightsPanel_; }
     RenderPanel* renderPanel() const { return renderPanel_; }
     PaintSession* session() const { return session_; }
     HairCanvas* canvas() const { return canvas_; }
@@ -100,6 +102,7 @@ private:
 
     BrushPanel* brushPanel_ = nullptr;
     LayersPanel* layersPanel_ = nullptr;
+    LightsPanel* lightsPanel_ = nullptr;
     RenderPanel* renderPanel_ = nullptr;
     QMenu* recentMenu_ = nullptr;
     std::vector<QDockWidget*> docks_;

@@ -97,6 +97,21 @@ private:
     Groom before_, after_;
 };
 
+// A change of the light settings (automatic lights, gain, ambient, manual lights).
+class LightsCommand : public QUndoCommand {
+public:
+    LightsCommand(PaintSession* session, LightSettings before, LightSettings after, const QString& what)
+        : session_(session), before_(std::move(before)), after_(std::move(after)) {
+        setText(what);
+    }
+    void redo() override { session_->applyLights(after_); }
+    void undo() override { session_->applyLights(before_); }
+
+private:
+    PaintSession* session_;
+    LightSettings before_, after_;
+};
+
 // Any change to the layer list (add, remove, rename, reorder, hide, mode, shading model): the
 // whole list before and after, so undo is exact.
 class LayersCommand : public QUndoCommand {
@@ -481,6 +496,16 @@ void PaintSession::applyLayers(const std::vector<Layer>& layers, int active) {
     emit layersChanged();
     emit brushChanged();
     startRebuild();
+}
+
+void PaintSession::setLightSettings(const LightSettings& settings, const QString& what) {
+    if (!growth_ || settings == doc_.lights) return;
+    undo_.push(new LightsCommand(this, doc_.lights, settings, what));
+}
+
+void PaintSession::applyLights(const LightSettings& settings) {
+    doc_.lights = settings;
+    startRebuild();  // the lights change the preview's shading and the colours taken from the photo
 }
 
 void PaintSession::setActiveLayer(int layer) {

@@ -97,8 +97,11 @@ public:
     // regrown on a worker. Strokes go to the active layer.
     void editLayers(std::vector<Layer> layers, int active, const QString& what);
     void setActiveLayer(int layer);
+    // The light settings, as one undoable edit; lights and hairs are recomputed on a worker.
+    void setLightSettings(const LightSettings& settings, const QString& what);
 
     // Used by the undo commands.
+    void applyLights(const LightSettings& settings);
     void applyLayers(const std::vector<Layer>& layers, int active);
     void applyDepth(const DepthSettings& settings);
     void addStrokeHairs(int layer, const Stroke& stroke, const Groom& hairs);

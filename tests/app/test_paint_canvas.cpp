@@ -17,6 +17,7 @@
 #include "depth_panel.hpp"
 #include "hair_canvas.hpp"
 #include "layers_panel.hpp"
+#include "lights_panel.hpp"
 #include "main_window.hpp"
 #include "paint_session.hpp"
 #include "render_panel.hpp"
@@ -242,6 +243,35 @@ private slots:
         QCOMPARE(session->document().layers.size(), std::size_t(1));
         QVERIFY(session->document().layers[0].visible);
         QCOMPARE(session->groom().size(), hairs);
+    }
+
+    void manualLightsAreAddedAndDragged() {
+        auto* session = window_->session();
+        auto* lights = window_->lightsPanel();
+        const std::size_t auto_lights = session->lights().lights.size();
+        QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
+        lights->addManualLight();
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().lights.manual.size(), std::size_t(1));
+        QCOMPARE(session->lights().lights.size(), auto_lights + 1);  // "both": the photo's and the new one
+        // Drag its handle on the sphere to the upper right: the light turns there.
+        auto* sphere = lights->sphere();
+        lights->show();
+        const QPointF from = sphere->pointOf(session->document().lights.manual[0].direction);
+        const QPointF to = sphere->pointOf({0.6f, -0.6f, 0.53f});
+        QTest::mousePress(sphere, Qt::LeftButton, {}, from.toPoint());
+        QTest::mouseMove(sphere, ((from + to) / 2).toPoint());
+        QTest::mouseMove(sphere, to.toPoint());
+        QTest::mouseRelease(sphere, Qt::LeftButton, {}, to.toPoint());
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 2 && !session->busy(), kTimeoutMs);
+        const pelt::Vec3 d = session->document().lights.manual[0].direction;
+        QVERIFY2(d.x > 0.45f && d.y < -0.45f && d.z > 0.3f, qPrintable(QString("%1 %2 %3").arg(d.x).arg(d.y).arg(d.z)));
+        // Both steps undo.
+        session->undoStack()->undo();
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QVERIFY(session->document().lights.manual.empty());
+        QCOMPARE(session->lights().lights.size(), auto_lights);
     }
 
     void depthChangesRegrowAndAreUndoable() {
