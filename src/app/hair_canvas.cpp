@@ -646,6 +646,8 @@ void HairCanvas::mousePressEvent(QMouseEvent* e) {
         resizing_ = true;
         dragFrom_ = e->position();
         resizeFrom_ = session_->brushRadius();
+    } else if (e->button() == Qt::LeftButton && eyedropper_) {
+        session_->pickColour(toImage(e->position()));
     } else if (e->button() == Qt::LeftButton && !tabletDown_) {
         if (painting_) session_->endStroke();  // the last release was lost
         painting_ = true;

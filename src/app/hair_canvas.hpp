@@ -40,6 +40,10 @@ public:
     void setRender(const Image& composite);
     bool showingRender() const { return !render_.isNull(); }
 
+    // Eyedropper mode: a click picks the brush's colour from the photo instead of painting.
+    void setEyedropper(bool on) { eyedropper_ = on; }
+    bool eyedropper() const { return eyedropper_; }
+
     // Before/after: false shows the photo alone.
     void setShowFur(bool show);
     bool showFur() const { return showFur_; }
@@ -120,6 +124,7 @@ private:
     double scale_ = 1.0;
     QPointF origin_;           // widget position of image pixel (0, 0)
     bool showFur_ = true;
+    bool eyedropper_ = false;
     bool painting_ = false, panning_ = false, resizing_ = false, spaceHeld_ = false, tabletDown_ = false;
     QPointF dragFrom_, cursor_{-1e9, -1e9};
     float resizeFrom_ = 0;

@@ -253,8 +253,21 @@ void MainWindow::buildMenus(QDockWidget* dock) {
         group->addAction(a);
         toolbar->addAction(a);
         const pelt::Tool tool = t.tool;
-        connect(a, &QAction::triggered, this, [this, tool] { session_->setTool(tool); });
+        connect(a, &QAction::triggered, this, [this, tool] {
+            session_->setTool(tool);
+            if (canvas_) canvas_->setEyedropper(false);
+        });
     }
+    QAction* picker = tools->addAction(tr("Pick &colour"));
+    picker->setObjectName("toolPick");
+    picker->setCheckable(true);
+    picker->setShortcut(QKeySequence(QStringLiteral("I")));
+    picker->setToolTip(tr("Eyedropper: click the photo to take the brush's colour from it"));
+    group->addAction(picker);
+    toolbar->addAction(picker);
+    connect(picker, &QAction::triggered, this, [this] {
+        if (canvas_) canvas_->setEyedropper(true);
+    });
 
     QMenu* edit = menuBar()->addMenu(tr("&Edit"));
     QAction* undo = session_->undoStack()->createUndoAction(this, tr("&Undo"));
@@ -363,6 +376,7 @@ QString MainWindow::shortcutsHelp() const {
               "<tr><td><b>Ctrl+S</b>, <b>Ctrl+Shift+S</b></td><td>Save, Save As (.pelt)</td></tr>"
               "<tr><td><b>Ctrl+Z</b>, <b>Ctrl+Shift+Z</b></td><td>Undo, Redo</td></tr>"
               "<tr><td><b>G</b>, <b>C</b>, <b>E</b></td><td>Grow, comb, erase (a pen's eraser end erases)</td></tr>"
+              "<tr><td><b>I</b></td><td>Eyedropper: the brush's colour from the photo</td></tr>"
               "<tr><td><b>B</b></td><td>Before/after: the photo alone</td></tr>"
               "<tr><td><b>[</b>, <b>]</b>, <b>Shift-drag</b></td><td>Brush smaller, larger</td></tr>"
               "<tr><td><b>Wheel</b>, <b>+</b>, <b>-</b></td><td>Zoom</td></tr>"

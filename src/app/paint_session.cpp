@@ -508,6 +508,37 @@ void PaintSession::applyLights(const LightSettings& settings) {
     startRebuild();  // the lights change the preview's shading and the colours taken from the photo
 }
 
+bool PaintSession::pickColour(QPointF image) {
+    if (!growth_) return false;
+    const Image& photo = growth_->scene.photo;
+    const int cx = int(std::floor(image.x())), cy = int(std::floor(image.y()));
+    if (cx < 0 || cy < 0 || cx >= photo.width() || cy >= photo.height()) return false;
+    double c[3] = {0, 0, 0}, e[3] = {0, 0, 0};
+    int n = 0;
+    for (int y = std::max(0, cy - 1); y <= std::min(photo.height() - 1, cy + 1); ++y)
+        for (int x = std::max(0, cx - 1); x <= std::min(photo.width() - 1, cx + 1); ++x) {
+            const float* p = photo.pixel(x, y);
+            const float a = p[3] > 1e-4f ? p[3] : 1.0f;
+            const float* s = growth_->shading.pixel(x, y);
+            for (int k = 0; k < 3; ++k) {
+                c[k] += p[k] / a;
+                e[k] += s[k];
+            }
+            ++n;
+        }
+    Rgb tip{float(c[0] / std::max(1e-4, e[0])), float(c[1] / std::max(1e-4, e[1])), float(c[2] / std::max(1e-4, e[2]))};
+    const float m = std::max({tip.r, tip.g, tip.b});
+    if (m > 1.0f) tip = {tip.r / m, tip.g / m, tip.b / m};
+    const Rgb& r0 = brush_.root_colour;
+    const Rgb& t0 = brush_.tip_colour;
+    const float dark = std::clamp(luminance_of(r0.r, r0.g, r0.b) / std::max(1e-4f, luminance_of(t0.r, t0.g, t0.b)), 0.0f, 1.0f);
+    brush_.tip_colour = tip;
+    brush_.root_colour = {tip.r * dark, tip.g * dark, tip.b * dark};
+    brush_.photo_colour = 0.0f;
+    emit brushChanged();
+    return true;
+}
+
 void PaintSession::setActiveLayer(int layer) {
     if (layer < 0 || layer >= int(doc_.layers.size()) || layer == layer_) return;
     layer_ = layer;

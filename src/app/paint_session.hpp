@@ -97,6 +97,10 @@ public:
     // regrown on a worker. Strokes go to the active layer.
     void editLayers(std::vector<Layer> layers, int active, const QString& what);
     void setActiveLayer(int layer);
+    // Eyedropper: the brush's colours from the photo at `image` (averaged over 3 x 3 pixels): its
+    // tip colour becomes the photo's albedo there (the photo under the scene's lights), the root
+    // keeps its darkening, and the brush stops taking colour from the photo. False off the photo.
+    bool pickColour(QPointF image);
     // The light settings, as one undoable edit; lights and hairs are recomputed on a worker.
     void setLightSettings(const LightSettings& settings, const QString& what);
 

@@ -245,6 +245,26 @@ private slots:
         QCOMPARE(session->groom().size(), hairs);
     }
 
+    void eyedropperTakesThePhotosColour() {
+        auto* session = window_->session();
+        auto* canvas = window_->canvas();
+        const pelt::HairParams before = session->brush();
+        canvas->setEyedropper(true);
+        QTest::mouseClick(canvas, Qt::LeftButton, {}, canvas->toWidget(QPointF(30, 140)).toPoint());
+        canvas->setEyedropper(false);
+        const pelt::HairParams& b = session->brush();
+        QCOMPARE(b.photo_colour, 0.0f);
+        // An albedo: in [0, 1], not black, the root darker than the tip as before.
+        for (float c : {b.tip_colour.r, b.tip_colour.g, b.tip_colour.b}) QVERIFY(c > 0.02f && c <= 1.0f);
+        QVERIFY(b.root_colour.r < b.tip_colour.r);
+        // Off the photo nothing is picked.
+        const pelt::Rgb tip = b.tip_colour;
+        QVERIFY(!session->pickColour(QPointF(-5, -5)));
+        QVERIFY(session->brush().tip_colour == tip);
+        QCOMPARE(session->document().layers[0].strokes.size(), std::size_t(1));  // no stroke painted
+        session->brush() = before;
+    }
+
     void manualLightsAreAddedAndDragged() {
         auto* session = window_->session();
         auto* lights = window_->lightsPanel();
