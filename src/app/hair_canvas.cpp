@@ -6,6 +6,7 @@
 #include <QOpenGLContext>
 #include <QOpenGLFramebufferObject>
 #include <QPainter>
+#include <QPainterPath>
 #include <QSurfaceFormat>
 #include <QTabletEvent>
 #include <QWheelEvent>
@@ -581,10 +582,17 @@ void HairCanvas::paintGL() {
     }
     lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
 
-    // The brush outline, over everything.
-    if (session_->hasDocument() && rect().contains(cursor_.toPoint())) {
+    // The brush outline, over everything (and the matte stroke being drawn).
+    if (session_->hasDocument() && (rect().contains(cursor_.toPoint()) || !mattePoints_.empty())) {
         QPainter p(this);
         p.setRenderHint(QPainter::Antialiasing);
+        if (mattePoints_.size() > 1) {
+            QPainterPath path(toWidget(mattePoints_.front()));
+            for (const QPointF& q : mattePoints_) path.lineTo(toWidget(q));
+            const QColor c = matteTool_ == 2 ? QColor(80, 160, 255, 90) : QColor(255, 80, 60, 90);
+            p.setPen(QPen(c, 2.0 * session_->brushRadius() * scale_, Qt::SolidLine, Qt::RoundCap, Qt::RoundJoin));
+            p.drawPath(path);
+        }
         const double r = session_->brushRadius() * scale_;
         p.setPen(QPen(QColor(0, 0, 0, 160), 3.0));
         p.drawEllipse(cursor_, r, r);
@@ -646,6 +654,8 @@ void HairCanvas::mousePressEvent(QMouseEvent* e) {
         resizing_ = true;
         dragFrom_ = e->position();
         resizeFrom_ = session_->brushRadius();
+    } else if (e->button() == Qt::LeftButton && matteTool_ != 0) {
+        mattePoints_ = {toImage(e->position())};
     } else if (e->button() == Qt::LeftButton && eyedropper_) {
         session_->pickColour(toImage(e->position()));
     } else if (e->button() == Qt::LeftButton && !tabletDown_) {
@@ -667,11 +677,18 @@ void HairCanvas::mouseMoveEvent(QMouseEvent* e) {
         session_->setBrushRadius(resizeFrom_ + float((e->position().x() - dragFrom_.x()) / scale_));
     } else if (painting_) {
         session_->extendStroke(toImage(e->position()), 1.0f);
+    } else if (!mattePoints_.empty()) {
+        mattePoints_.push_back(toImage(e->position()));
     }
     update();
 }
 
 void HairCanvas::mouseReleaseEvent(QMouseEvent* e) {
+    if (!mattePoints_.empty() && e->button() == Qt::LeftButton) {
+        mattePoints_.push_back(toImage(e->position()));
+        session_->paintMatte(mattePoints_, session_->brushRadius(), matteTool_ == 2);
+        mattePoints_.clear();
+    }
     if (painting_ && e->button() == Qt::LeftButton) {
         painting_ = false;
         session_->endStroke();

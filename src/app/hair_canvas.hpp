@@ -15,6 +15,7 @@
 #include <QTimer>
 
 #include <memory>
+#include <vector>
 
 #include "pelt/groom.hpp"
 
@@ -39,6 +40,10 @@ public:
     // empty image goes back to the preview.
     void setRender(const Image& composite);
     bool showingRender() const { return !render_.isNull(); }
+
+    // Matte tools: 0 none, 1 the matte brush, 2 the matte eraser (a drag paints the matte).
+    void setMatteTool(int tool) { matteTool_ = tool; }
+    int matteTool() const { return matteTool_; }
 
     // Eyedropper mode: a click picks the brush's colour from the photo instead of painting.
     void setEyedropper(bool on) { eyedropper_ = on; }
@@ -125,6 +130,8 @@ private:
     QPointF origin_;           // widget position of image pixel (0, 0)
     bool showFur_ = true;
     bool eyedropper_ = false;
+    int matteTool_ = 0;
+    std::vector<QPointF> mattePoints_;  // image pixels of the matte stroke being drawn
     bool painting_ = false, panning_ = false, resizing_ = false, spaceHeld_ = false, tabletDown_ = false;
     QPointF dragFrom_, cursor_{-1e9, -1e9};
     float resizeFrom_ = 0;

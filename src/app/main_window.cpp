@@ -255,7 +255,24 @@ void MainWindow::buildMenus(QDockWidget* dock) {
         const pelt::Tool tool = t.tool;
         connect(a, &QAction::triggered, this, [this, tool] {
             session_->setTool(tool);
-            if (canvas_) canvas_->setEyedropper(false);
+            if (canvas_) {
+                canvas_->setEyedropper(false);
+                canvas_->setMatteTool(0);
+            }
+        });
+    }
+    for (int m = 1; m <= 2; ++m) {
+        QAction* a = tools->addAction(m == 1 ? tr("&Matte brush") : tr("Matte e&raser"));
+        a->setObjectName(m == 1 ? "toolMatte" : "toolMatteEraser");
+        a->setCheckable(true);
+        a->setShortcut(QKeySequence(m == 1 ? QStringLiteral("M") : QStringLiteral("Shift+M")));
+        a->setToolTip(m == 1 ? tr("Paint where the layer's fur may grow (its matte)") : tr("Paint where it may not"));
+        group->addAction(a);
+        toolbar->addAction(a);
+        connect(a, &QAction::triggered, this, [this, m] {
+            if (!canvas_) return;
+            canvas_->setEyedropper(false);
+            canvas_->setMatteTool(m);
         });
     }
     QAction* picker = tools->addAction(tr("Pick &colour"));
@@ -266,7 +283,9 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     group->addAction(picker);
     toolbar->addAction(picker);
     connect(picker, &QAction::triggered, this, [this] {
-        if (canvas_) canvas_->setEyedropper(true);
+        if (!canvas_) return;
+        canvas_->setMatteTool(0);
+        canvas_->setEyedropper(true);
     });
 
     QMenu* edit = menuBar()->addMenu(tr("&Edit"));
@@ -377,6 +396,7 @@ QString MainWindow::shortcutsHelp() const {
               "<tr><td><b>Ctrl+Z</b>, <b>Ctrl+Shift+Z</b></td><td>Undo, Redo</td></tr>"
               "<tr><td><b>G</b>, <b>C</b>, <b>E</b></td><td>Grow, comb, erase (a pen's eraser end erases)</td></tr>"
               "<tr><td><b>I</b></td><td>Eyedropper: the brush's colour from the photo</td></tr>"
+              "<tr><td><b>M</b>, <b>Shift+M</b></td><td>Matte brush, matte eraser: where the layer's fur may grow</td></tr>"
               "<tr><td><b>B</b></td><td>Before/after: the photo alone</td></tr>"
               "<tr><td><b>[</b>, <b>]</b>, <b>Shift-drag</b></td><td>Brush smaller, larger</td></tr>"
               "<tr><td><b>Wheel</b>, <b>+</b>, <b>-</b></td><td>Zoom</td></tr>"

@@ -1,15 +1,19 @@
 #include "paint_session.hpp"
 
 #include <QFile>
+#include <QTemporaryDir>
 #include <QFileInfo>
 #include <QUndoCommand>
 #include <QtConcurrent/QtConcurrent>
 
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 
 #include "pelt/document_json.hpp"
 #include "pelt/error.hpp"
 #include "pelt/hair_preview.hpp"
+#include "pelt/image_io.hpp"
 #include "pelt/project.hpp"
 
 namespace fs = std::filesystem;
@@ -537,6 +541,54 @@ bool PaintSession::pickColour(QPointF image) {
     brush_.photo_colour = 0.0f;
     emit brushChanged();
     return true;
+}
+
+void PaintSession::paintMatte(const std::vector<QPointF>& points, float radius, bool erase) {
+    if (!growth_ || points.empty() || layer_ < 0) return;
+    const Scene& sc = growth_->scene;
+    const int W = sc.photo.width(), H = sc.photo.height();
+    const std::size_t li = std::size_t(layer_);
+    Image m = li < sc.mattes.size() && !sc.mattes[li].empty() ? sc.mattes[li] : Image(W, H, 1, erase ? 1.0f : 0.0f);
+    const float r = std::max(0.5f, radius);
+    float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+    for (const QPointF& p : points) {
+        x0 = std::min(x0, float(p.x()));
+        y0 = std::min(y0, float(p.y()));
+        x1 = std::max(x1, float(p.x()));
+        y1 = std::max(y1, float(p.y()));
+    }
+    const int ia = std::max(0, int(x0 - r - 1)), ib = std::min(W - 1, int(x1 + r + 1));
+    const int ja = std::max(0, int(y0 - r - 1)), jb = std::min(H - 1, int(y1 + r + 1));
+    for (int y = ja; y <= jb; ++y)
+        for (int x = ia; x <= ib; ++x) {
+            const float px = float(x) + 0.5f, py = float(y) + 0.5f;
+            float d2 = 1e30f;
+            for (std::size_t k = 0; k < points.size(); ++k) {
+                const QPointF a = points[k], b = points[std::min(k + 1, points.size() - 1)];
+                const float vx = float(b.x() - a.x()), vy = float(b.y() - a.y());
+                const float wx = px - float(a.x()), wy = py - float(a.y());
+                const float l2 = vx * vx + vy * vy;
+                const float t = l2 > 0 ? std::clamp((wx * vx + wy * vy) / l2, 0.0f, 1.0f) : 0.0f;
+                const float dx = wx - t * vx, dy = wy - t * vy;
+                d2 = std::min(d2, dx * dx + dy * dy);
+            }
+            const float cover = std::clamp(r + 0.5f - std::sqrt(d2), 0.0f, 1.0f);  // a one-pixel soft edge
+            float& v = m.at(x, y);
+            v = erase ? std::min(v, 1.0f - cover) : std::max(v, cover);
+        }
+    // Into the document as an embedded 16-bit PNG.
+    QTemporaryDir tmp;
+    const std::string file = (tmp.path() + "/matte.png").toStdString();
+    PngWriteOptions o;
+    o.bits = 16;
+    o.dither = false;
+    o.srgb = false;
+    write_png(file, m, o);
+    std::ifstream in(file, std::ios::binary);
+    const std::vector<unsigned char> bytes{std::istreambuf_iterator<char>(in), {}};
+    std::vector<Layer> layers = doc_.layers;
+    layers[li].matte = encode_embedded_image(bytes, ".png");
+    editLayers(std::move(layers), layer_, erase ? tr("Matte eraser") : tr("Matte brush"));
 }
 
 void PaintSession::setActiveLayer(int layer) {

@@ -101,6 +101,11 @@ public:
     // tip colour becomes the photo's albedo there (the photo under the scene's lights), the root
     // keeps its darkening, and the brush stops taking colour from the photo. False off the photo.
     bool pickColour(QPointF image);
+    // Matte brush and eraser: where the active layer may grow, painted along `points` (image
+    // pixels) with a soft brush of `radius`. A layer without a matte starts from none (the brush)
+    // or from everywhere (the eraser). The matte is stored in the document (a 16-bit PNG, embedded;
+    // a project keeps it as its matte entry); one undoable step; the hairs are regrown.
+    void paintMatte(const std::vector<QPointF>& points, float radius, bool erase);
     // The light settings, as one undoable edit; lights and hairs are recomputed on a worker.
     void setLightSettings(const LightSettings& settings, const QString& what);
 

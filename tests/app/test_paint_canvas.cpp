@@ -265,6 +265,32 @@ private slots:
         session->brush() = before;
     }
 
+    void matteEraserKeepsFurOut() {
+        auto* session = window_->session();
+        auto* canvas = window_->canvas();
+        const pelt::Groom before = session->groom();
+        QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
+        session->setBrushRadius(8.0f);
+        canvas->setMatteTool(2);
+        const QPointF a(120, 50), b(120, 110);
+        QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(a).toPoint());
+        for (int i = 1; i <= 8; ++i) QTest::mouseMove(canvas, canvas->toWidget(a + (b - a) * (double(i) / 8.0)).toPoint());
+        QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(b).toPoint());
+        canvas->setMatteTool(0);
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
+        QVERIFY(session->document().layers[0].matte.rfind("data:image/png;base64,", 0) == 0);
+        std::size_t near = 0;
+        for (std::size_t h = 0; h < session->groom().size(); ++h) near += std::abs(session->groom().root(h).x - 120.0f) < 6.0f;
+        QCOMPARE(near, std::size_t(0));
+        // (The matte also becomes the depth's region, so the hairs elsewhere are regrown on a
+        // slightly different surface: their number is not compared.)
+        QVERIFY(session->groom().size() > before.size() / 3);
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QVERIFY(session->document().layers[0].matte.empty());
+        QVERIFY(session->groom() == before);
+    }
+
     void manualLightsAreAddedAndDragged() {
         auto* session = window_->session();
         auto* lights = window_->lightsPanel();
