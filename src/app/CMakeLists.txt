@@ -15,7 +15,8 @@ add_library(pelt_app_lib STATIC
   ${PROJECT_SOURCE_DIR}/resources/resources.qrc
 )
 target_include_directories(pelt_app_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pelt_app_lib PUBLIC pelt_core Qt6::Widgets Qt6::Concurrent Qt6::OpenGL Qt6::OpenGLWidgets)
+target_link_libraries(pelt_app_lib PUBLIC pelt_core Qt6::Widgets Qt6::Concurrent Qt6::OpenGL Qt6::OpenGLWidgets ${OpenCV_LIBS})
+target_include_directories(pelt_app_lib PRIVATE ${OpenCV_INCLUDE_DIRS})
 set_target_properties(pelt_app_lib PROPERTIES AUTOMOC ON AUTORCC ON)
 
 add_executable(pelt main.cpp)

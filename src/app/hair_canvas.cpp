@@ -586,7 +586,11 @@ void HairCanvas::paintGL() {
     if (session_->hasDocument() && (rect().contains(cursor_.toPoint()) || !mattePoints_.empty())) {
         QPainter p(this);
         p.setRenderHint(QPainter::Antialiasing);
-        if (mattePoints_.size() > 1) {
+        if (matteTool_ == 3 && mattePoints_.size() > 1) {
+            p.setPen(QPen(QColor(255, 220, 80), 1.5, Qt::DashLine));
+            p.setBrush(Qt::NoBrush);
+            p.drawRect(QRectF(toWidget(mattePoints_.front()), toWidget(mattePoints_.back())).normalized());
+        } else if (mattePoints_.size() > 1) {
             QPainterPath path(toWidget(mattePoints_.front()));
             for (const QPointF& q : mattePoints_) path.lineTo(toWidget(q));
             const QColor c = matteTool_ == 2 ? QColor(80, 160, 255, 90) : QColor(255, 80, 60, 90);
@@ -686,7 +690,8 @@ void HairCanvas::mouseMoveEvent(QMouseEvent* e) {
 void HairCanvas::mouseReleaseEvent(QMouseEvent* e) {
     if (!mattePoints_.empty() && e->button() == Qt::LeftButton) {
         mattePoints_.push_back(toImage(e->position()));
-        session_->paintMatte(mattePoints_, session_->brushRadius(), matteTool_ == 2);
+        if (matteTool_ == 3) session_->smartMatte(QRectF(mattePoints_.front(), mattePoints_.back()).normalized());
+        else session_->paintMatte(mattePoints_, session_->brushRadius(), matteTool_ == 2);
         mattePoints_.clear();
     }
     if (painting_ && e->button() == Qt::LeftButton) {

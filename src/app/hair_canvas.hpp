@@ -41,7 +41,8 @@ public:
     void setRender(const Image& composite);
     bool showingRender() const { return !render_.isNull(); }
 
-    // Matte tools: 0 none, 1 the matte brush, 2 the matte eraser (a drag paints the matte).
+    // Matte tools: 0 none, 1 the matte brush, 2 the matte eraser (a drag paints the matte),
+    // 3 the smart matte (a dragged box around the object).
     void setMatteTool(int tool) { matteTool_ = tool; }
     int matteTool() const { return matteTool_; }
 

@@ -275,6 +275,22 @@ void MainWindow::buildMenus(QDockWidget* dock) {
             canvas_->setMatteTool(m);
         });
     }
+    QAction* smart = tools->addAction(tr("&Smart matte"));
+    smart->setObjectName("toolSmartMatte");
+    smart->setCheckable(true);
+    smart->setShortcut(QKeySequence(QStringLiteral("S")));
+    smart->setToolTip(tr("Drag a box around the object: its matte snaps to the object's edges (GrabCut)"));
+    group->addAction(smart);
+    toolbar->addAction(smart);
+    connect(smart, &QAction::triggered, this, [this] {
+        if (!canvas_) return;
+        canvas_->setEyedropper(false);
+        canvas_->setMatteTool(3);
+    });
+    connect(session_, &PaintSession::smartMatteDone, this, [this](bool found) {
+        statusBar()->showMessage(found ? tr("Smart matte: the object's matte is set; refine it with the matte brush (M)")
+                                       : tr("Smart matte found no object in that box"), 6000);
+    });
     QAction* picker = tools->addAction(tr("Pick &colour"));
     picker->setObjectName("toolPick");
     picker->setCheckable(true);
@@ -397,6 +413,7 @@ QString MainWindow::shortcutsHelp() const {
               "<tr><td><b>G</b>, <b>C</b>, <b>E</b></td><td>Grow, comb, erase (a pen's eraser end erases)</td></tr>"
               "<tr><td><b>I</b></td><td>Eyedropper: the brush's colour from the photo</td></tr>"
               "<tr><td><b>M</b>, <b>Shift+M</b></td><td>Matte brush, matte eraser: where the layer's fur may grow</td></tr>"
+              "<tr><td><b>S</b></td><td>Smart matte: drag a box around the object</td></tr>"
               "<tr><td><b>B</b></td><td>Before/after: the photo alone</td></tr>"
               "<tr><td><b>[</b>, <b>]</b>, <b>Shift-drag</b></td><td>Brush smaller, larger</td></tr>"
               "<tr><td><b>Wheel</b>, <b>+</b>, <b>-</b></td><td>Zoom</td></tr>"

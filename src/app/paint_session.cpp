@@ -6,6 +6,8 @@
 #include <QUndoCommand>
 #include <QtConcurrent/QtConcurrent>
 
+#include <opencv2/imgproc.hpp>
+
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -169,6 +171,11 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         emit opened();
     });
     connect(&liveWatcher_, &QFutureWatcherBase::finished, this, &PaintSession::liveGrown);
+    connect(&matteWatcher_, &QFutureWatcherBase::finished, this, [this] {
+        const std::shared_ptr<Image> m = matteWatcher_.result();
+        if (m && growth_ && m->same_size(growth_->scene.photo)) setMatteImage(*m, tr("Smart matte"));
+        emit smartMatteDone(m != nullptr);
+    });
     connect(&rebuildWatcher_, &QFutureWatcherBase::finished, this, [this] {
         const std::shared_ptr<Loaded> l = rebuildWatcher_.result();
         if (!l->error.isEmpty()) {
@@ -187,6 +194,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
 }
 
 PaintSession::~PaintSession() {
+    matteWatcher_.waitForFinished();
     rebuildWatcher_.waitForFinished();
     openWatcher_.waitForFinished();
     liveWatcher_.waitForFinished();
@@ -269,7 +277,8 @@ void PaintSession::adoptRecovered(const QString& projectPath) {
 }
 
 bool PaintSession::busy() const {
-    return stroking_ || finishing_ || liveWatcher_.isRunning() || rebuildWatcher_.isRunning() || rebuildPending_ || loading_;
+    return stroking_ || finishing_ || liveWatcher_.isRunning() || rebuildWatcher_.isRunning() || rebuildPending_ || loading_ ||
+           matteWatcher_.isRunning();
 }
 
 void PaintSession::beginStroke(QPointF image, float pressure, std::optional<Tool> tool) {
@@ -576,6 +585,11 @@ void PaintSession::paintMatte(const std::vector<QPointF>& points, float radius, 
             float& v = m.at(x, y);
             v = erase ? std::min(v, 1.0f - cover) : std::max(v, cover);
         }
+    setMatteImage(m, erase ? tr("Matte eraser") : tr("Matte brush"));
+}
+
+void PaintSession::setMatteImage(const Image& m, const QString& what) {
+    const std::size_t li = std::size_t(layer_);
     // Into the document as an embedded 16-bit PNG.
     QTemporaryDir tmp;
     const std::string file = (tmp.path() + "/matte.png").toStdString();
@@ -588,7 +602,50 @@ void PaintSession::paintMatte(const std::vector<QPointF>& points, float radius, 
     const std::vector<unsigned char> bytes{std::istreambuf_iterator<char>(in), {}};
     std::vector<Layer> layers = doc_.layers;
     layers[li].matte = encode_embedded_image(bytes, ".png");
-    editLayers(std::move(layers), layer_, erase ? tr("Matte eraser") : tr("Matte brush"));
+    editLayers(std::move(layers), layer_, what);
+}
+
+void PaintSession::smartMatte(QRectF box) {
+    if (!growth_ || matteWatcher_.isRunning()) return;
+    const std::shared_ptr<const Growth> g = growth_;
+    matteWatcher_.setFuture(QtConcurrent::run([g, box]() -> std::shared_ptr<Image> {
+        const Image& photo = g->scene.photo;
+        const int W = photo.width(), H = photo.height();
+        const cv::Rect r = cv::Rect(int(std::floor(box.left())), int(std::floor(box.top())), int(std::ceil(box.width())),
+                                    int(std::ceil(box.height()))) & cv::Rect(0, 0, W, H);
+        if (r.width < 4 || r.height < 4 || (r.width >= W - 1 && r.height >= H - 1)) return nullptr;
+        // GrabCut works on 8-bit colour: the photo as sRGB.
+        cv::Mat bgr(H, W, CV_8UC3);
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                const float* p = photo.pixel(x, y);
+                auto enc = [](float v) {
+                    v = std::clamp(v, 0.0f, 1.0f);
+                    return static_cast<unsigned char>(std::lround(255.0f * (v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f)));
+                };
+                bgr.at<cv::Vec3b>(y, x) = {enc(p[2]), enc(p[1]), enc(p[0])};
+            }
+        cv::Mat mask(H, W, CV_8UC1, cv::Scalar(cv::GC_BGD)), bgd, fgd;
+        try {
+            cv::grabCut(bgr, mask, r, bgd, fgd, 5, cv::GC_INIT_WITH_RECT);
+        } catch (const cv::Exception&) {
+            return nullptr;
+        }
+        auto out = std::make_shared<Image>(W, H, 1, 0.0f);
+        std::size_t on = 0;
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                const unsigned char v = mask.at<unsigned char>(y, x);
+                const bool fg = v == cv::GC_FGD || v == cv::GC_PR_FGD;
+                out->at(x, y) = fg ? 1.0f : 0.0f;
+                on += fg;
+            }
+        if (on == 0) return nullptr;
+        // A soft edge of about a pixel.
+        cv::Mat m(H, W, CV_32F, out->data());
+        cv::GaussianBlur(m, m, cv::Size(3, 3), 0.8);
+        return out;
+    }));
 }
 
 void PaintSession::setActiveLayer(int layer) {

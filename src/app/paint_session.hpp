@@ -106,6 +106,11 @@ public:
     // or from everywhere (the eraser). The matte is stored in the document (a 16-bit PNG, embedded;
     // a project keeps it as its matte entry); one undoable step; the hairs are regrown.
     void paintMatte(const std::vector<QPointF>& points, float radius, bool erase);
+    // Smart matte: the object inside `box` (image pixels) cut from its background by GrabCut
+    // (cv::grabCut, 5 iterations) on a worker, becoming the active layer's matte (one undoable
+    // step); refine it with the matte brush. smartMatteDone() follows (false: nothing found).
+    void smartMatte(QRectF box);
+    bool smartMatteRunning() const { return matteWatcher_.isRunning(); }
     // The light settings, as one undoable edit; lights and hairs are recomputed on a worker.
     void setLightSettings(const LightSettings& settings, const QString& what);
 
@@ -127,6 +132,7 @@ signals:
     void depthChanged(const pelt::DepthSettings& settings);  // by an edit, undo or redo
     void rebuilt();                         // the depth and hairs of a changed document are in
     void layersChanged();                   // the layer list or the active layer changed
+    void smartMatteDone(bool found);
 
 private:
     struct Loaded;
@@ -158,6 +164,8 @@ private:
     QFutureWatcher<std::shared_ptr<Loaded>> openWatcher_;
     QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;
     QFutureWatcher<std::shared_ptr<Loaded>> rebuildWatcher_;
+    QFutureWatcher<std::shared_ptr<Image>> matteWatcher_;
+    void setMatteImage(const Image& matte, const QString& what);
 };
 
 }  // namespace pelt::app

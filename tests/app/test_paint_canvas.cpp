@@ -23,6 +23,7 @@
 #include "render_panel.hpp"
 #include "pelt/document_json.hpp"
 #include "pelt/image_io.hpp"
+#include "pelt/pipeline.hpp"
 
 using pelt::app::MainWindow;
 
@@ -407,6 +408,45 @@ private slots:
         // A folder that does not exist.
         QVERIFY(!window_->saveProject(dir_.filePath("no/such/folder/x.pelt")));
         QCOMPARE(errors.count(), 2);
+    }
+
+    void smartMatteFindsTheObject() {
+        // A bright disk on a dark, slightly noisy background.
+        pelt::Image img(kW, kH, 4, 1.0f);
+        for (int y = 0; y < kH; ++y)
+            for (int x = 0; x < kW; ++x) {
+                const bool disk = (x - 120) * (x - 120) + (y - 80) * (y - 80) < 40 * 40;
+                const float n = 0.02f * float((x * 7 + y * 13) % 5);
+                img.at(x, y, 0) = disk ? 0.8f : 0.05f + n;
+                img.at(x, y, 1) = disk ? 0.5f : 0.06f + n;
+                img.at(x, y, 2) = disk ? 0.2f : 0.1f + n;
+            }
+        const QString path = dir_.filePath("disk.png");
+        pelt::write_png(path.toStdString(), img);
+        auto* session = window_->session();
+        QSignalSpy opened(session, &pelt::app::PaintSession::opened);
+        QVERIFY(window_->openFile(path));
+        QTRY_VERIFY_WITH_TIMEOUT(opened.count() == 1, kTimeoutMs);
+        QSignalSpy done(session, &pelt::app::PaintSession::smartMatteDone);
+        session->smartMatte(QRectF(70, 30, 100, 100));
+        QTRY_VERIFY_WITH_TIMEOUT(done.count() == 1 && !session->busy(), kTimeoutMs);
+        QVERIFY(done.first().first().toBool());
+        const pelt::Document& doc = session->document();
+        QVERIFY(!doc.layers[0].matte.empty());
+        const pelt::Image m = pelt::read_document_matte(doc, "test", "matte", doc.layers[0].matte, kW, kH);
+        double in = 0, out = 0;
+        int nin = 0, nout = 0;
+        for (int y = 0; y < kH; ++y)
+            for (int x = 0; x < kW; ++x) {
+                const int d2 = (x - 120) * (x - 120) + (y - 80) * (y - 80);
+                if (d2 < 35 * 35) in += m.at(x, y), ++nin;
+                else if (d2 > 45 * 45) out += m.at(x, y), ++nout;
+            }
+        QVERIFY2(in / nin > 0.95, qPrintable(QString::number(in / nin)));
+        QVERIFY2(out / nout < 0.02, qPrintable(QString::number(out / nout)));
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QVERIFY(session->document().layers[0].matte.empty());
     }
 
 private:
