@@ -126,6 +126,20 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     addRow(grid, "curl", tr("Curl"), tr("Turns of curl along the hair"), 0, 4, 2, &HairParams::curl);
     addRow(grid, "photoColour", tr("Photo colour"), tr("How much of the hair's colour comes from the photo under it"), 0, 1, 2,
            &HairParams::photo_colour);
+    mapValue_ = new QDoubleSpinBox(box);
+    mapValue_->setObjectName("mapValue");
+    mapValue_->setRange(0, 1);
+    mapValue_->setDecimals(2);
+    mapValue_->setSingleStep(0.05);
+    mapValue_->setToolTip(tr("What the length and density map brushes paint: the share of the layer's length or density (1: all of it)"));
+    {
+        const int mr = grid->rowCount();
+        grid->addWidget(new QLabel(tr("Map value"), box), mr, 0);
+        grid->addWidget(mapValue_, mr, 2);
+    }
+    connect(mapValue_, &QDoubleSpinBox::valueChanged, this, [this](double v) {
+        if (!quiet_) session_->setMapValue(float(v));
+    });
     rootColour_ = new QPushButton(tr("Root colour"), box);
     rootColour_->setObjectName("rootColour");
     tipColour_ = new QPushButton(tr("Tip colour"), box);
@@ -189,6 +203,7 @@ void BrushPanel::refresh() {
     const HairParams& p = session_->brush();
     for (const Row& row : rows_) row.box->setValue(double(p.*(row.field)));
     radius_->setValue(session_->brushRadius());
+    mapValue_->setValue(session_->mapValue());
     for (auto [button, c] : {std::pair{rootColour_, p.root_colour}, std::pair{tipColour_, p.tip_colour}}) {
         QPixmap swatch(18, 12);
         swatch.fill(toQColor(c));

@@ -275,6 +275,21 @@ void MainWindow::buildMenus(QDockWidget* dock) {
             canvas_->setMatteTool(m);
         });
     }
+    for (int m = 4; m <= 5; ++m) {
+        QAction* a = tools->addAction(m == 4 ? tr("&Length map") : tr("&Density map"));
+        a->setObjectName(m == 4 ? "toolLengthMap" : "toolDensityMap");
+        a->setCheckable(true);
+        a->setShortcut(QKeySequence(m == 4 ? QStringLiteral("L") : QStringLiteral("D")));
+        a->setToolTip(m == 4 ? tr("Paint the layer's length map toward the brush's map value (shorter or back to full)")
+                             : tr("Paint the layer's density map toward the brush's map value (sparser or back to full)"));
+        group->addAction(a);
+        toolbar->addAction(a);
+        connect(a, &QAction::triggered, this, [this, m] {
+            if (!canvas_) return;
+            canvas_->setEyedropper(false);
+            canvas_->setMatteTool(m);
+        });
+    }
     QAction* smart = tools->addAction(tr("&Smart matte"));
     smart->setObjectName("toolSmartMatte");
     smart->setCheckable(true);
@@ -414,6 +429,7 @@ QString MainWindow::shortcutsHelp() const {
               "<tr><td><b>I</b></td><td>Eyedropper: the brush's colour from the photo</td></tr>"
               "<tr><td><b>M</b>, <b>Shift+M</b></td><td>Matte brush, matte eraser: where the layer's fur may grow</td></tr>"
               "<tr><td><b>S</b></td><td>Smart matte: drag a box around the object</td></tr>"
+              "<tr><td><b>L</b>, <b>D</b></td><td>Length map, density map: paint toward the brush's map value</td></tr>"
               "<tr><td><b>B</b></td><td>Before/after: the photo alone</td></tr>"
               "<tr><td><b>[</b>, <b>]</b>, <b>Shift-drag</b></td><td>Brush smaller, larger</td></tr>"
               "<tr><td><b>Wheel</b>, <b>+</b>, <b>-</b></td><td>Zoom</td></tr>"

@@ -553,11 +553,21 @@ bool PaintSession::pickColour(QPointF image) {
 }
 
 void PaintSession::paintMatte(const std::vector<QPointF>& points, float radius, bool erase) {
+    paintMap(points, radius, erase ? MapTarget::MatteErase : MapTarget::Matte, 1.0f);
+}
+
+void PaintSession::paintMap(const std::vector<QPointF>& points, float radius, MapTarget target, float value) {
     if (!growth_ || points.empty() || layer_ < 0) return;
     const Scene& sc = growth_->scene;
     const int W = sc.photo.width(), H = sc.photo.height();
     const std::size_t li = std::size_t(layer_);
-    Image m = li < sc.mattes.size() && !sc.mattes[li].empty() ? sc.mattes[li] : Image(W, H, 1, erase ? 1.0f : 0.0f);
+    const bool erase = target == MapTarget::MatteErase;
+    const bool matte = target == MapTarget::Matte || erase;
+    const std::vector<Image>& have = matte ? sc.mattes : target == MapTarget::Length ? sc.length_maps : sc.density_maps;
+    // A missing matte starts from nothing (the brush) or everything (the eraser); a missing
+    // modulation map from 1 (no change).
+    Image m = li < have.size() && !have[li].empty() ? have[li] : Image(W, H, 1, matte && !erase ? 0.0f : 1.0f);
+    value = std::clamp(value, 0.0f, 1.0f);
     const float r = std::max(0.5f, radius);
     float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
     for (const QPointF& p : points) {
@@ -583,12 +593,17 @@ void PaintSession::paintMatte(const std::vector<QPointF>& points, float radius, 
             }
             const float cover = std::clamp(r + 0.5f - std::sqrt(d2), 0.0f, 1.0f);  // a one-pixel soft edge
             float& v = m.at(x, y);
-            v = erase ? std::min(v, 1.0f - cover) : std::max(v, cover);
+            if (matte) v = erase ? std::min(v, 1.0f - cover) : std::max(v, cover);
+            else v += (value - v) * cover;  // modulation: toward the brush's value
         }
-    setMatteImage(m, erase ? tr("Matte eraser") : tr("Matte brush"));
+    const QString what = target == MapTarget::Matte    ? tr("Matte brush")
+                         : target == MapTarget::MatteErase ? tr("Matte eraser")
+                         : target == MapTarget::Length     ? tr("Length map")
+                                                           : tr("Density map");
+    setMatteImage(m, what, target);
 }
 
-void PaintSession::setMatteImage(const Image& m, const QString& what) {
+void PaintSession::setMatteImage(const Image& m, const QString& what, MapTarget target) {
     const std::size_t li = std::size_t(layer_);
     // Into the document as an embedded 16-bit PNG.
     QTemporaryDir tmp;
@@ -601,7 +616,10 @@ void PaintSession::setMatteImage(const Image& m, const QString& what) {
     std::ifstream in(file, std::ios::binary);
     const std::vector<unsigned char> bytes{std::istreambuf_iterator<char>(in), {}};
     std::vector<Layer> layers = doc_.layers;
-    layers[li].matte = encode_embedded_image(bytes, ".png");
+    std::string& field = target == MapTarget::Length    ? layers[li].modulation.length
+                         : target == MapTarget::Density ? layers[li].modulation.density
+                                                        : layers[li].matte;
+    field = encode_embedded_image(bytes, ".png");
     editLayers(std::move(layers), layer_, what);
 }
 

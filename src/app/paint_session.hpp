@@ -106,6 +106,12 @@ public:
     // or from everywhere (the eraser). The matte is stored in the document (a 16-bit PNG, embedded;
     // a project keeps it as its matte entry); one undoable step; the hairs are regrown.
     void paintMatte(const std::vector<QPointF>& points, float radius, bool erase);
+    // The modulation brush: the active layer's length or density map painted toward `value`
+    // (0..1: the share of the layer's length or density there); like the matte brush otherwise.
+    enum class MapTarget { Matte, MatteErase, Length, Density };
+    void paintMap(const std::vector<QPointF>& points, float radius, MapTarget target, float value);
+    float mapValue() const { return mapValue_; }
+    void setMapValue(float v) { mapValue_ = std::clamp(v, 0.0f, 1.0f); }
     // Smart matte: the object inside `box` (image pixels) cut from its background by GrabCut
     // (cv::grabCut, 5 iterations) on a worker, becoming the active layer's matte (one undoable
     // step); refine it with the matte brush. smartMatteDone() follows (false: nothing found).
@@ -165,7 +171,8 @@ private:
     QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;
     QFutureWatcher<std::shared_ptr<Loaded>> rebuildWatcher_;
     QFutureWatcher<std::shared_ptr<Image>> matteWatcher_;
-    void setMatteImage(const Image& matte, const QString& what);
+    void setMatteImage(const Image& matte, const QString& what, MapTarget target = MapTarget::Matte);
+    float mapValue_ = 0.5f;
 };
 
 }  // namespace pelt::app

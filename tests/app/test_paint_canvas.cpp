@@ -292,6 +292,27 @@ private slots:
         QVERIFY(session->groom() == before);
     }
 
+    void lengthMapShortensTheFur() {
+        auto* session = window_->session();
+        const pelt::Groom before = session->groom();
+        auto mean_length = [&](const pelt::Groom& g) {
+            double sum = 0;
+            int n = 0;
+            for (std::size_t h = 0; h < g.size(); ++h)
+                if (std::abs(g.root(h).x - 120.0f) < 20.0f) sum += g.length(h), ++n;
+            return n ? sum / n : 0.0;
+        };
+        QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
+        session->paintMap({QPointF(120, 40), QPointF(120, 120)}, 30.0f, pelt::app::PaintSession::MapTarget::Length, 0.3f);
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
+        QVERIFY(!session->document().layers[0].modulation.length.empty());
+        const double was = mean_length(before), now = mean_length(session->groom());
+        QVERIFY2(now < 0.45 * was, qPrintable(QString("%1 -> %2").arg(was).arg(now)));
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QVERIFY(session->groom() == before);
+    }
+
     void manualLightsAreAddedAndDragged() {
         auto* session = window_->session();
         auto* lights = window_->lightsPanel();
