@@ -248,20 +248,21 @@ void HairCanvas::initializeGL() {
         b->vao.bind();
         b->vbo.bind();
         b->ibo.bind();
-        glEnableVertexAttribArray(0);
-        glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, p)));
-        glEnableVertexAttribArray(1);
-        glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, t)));
-        glEnableVertexAttribArray(2);
-        glVertexAttribPointer(2, 1, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, side)));
-        glEnableVertexAttribArray(3);
-        glVertexAttribPointer(3, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, colour)));
-        glEnableVertexAttribArray(4);
-        glVertexAttribPointer(4, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, n)));
+        setHairAttributes();
         b->vao.release();
     }
     glReady_ = true;
     photoDirty_ = groomDirty_ = liveDirty_ = true;
+}
+
+void HairCanvas::setHairAttributes() {
+    // For the vertex array bound now, with the vertex buffer bound now.
+    for (GLuint a = 0; a < 5; ++a) glEnableVertexAttribArray(a);
+    glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, p)));
+    glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, t)));
+    glVertexAttribPointer(2, 1, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, side)));
+    glVertexAttribPointer(3, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, colour)));
+    glVertexAttribPointer(4, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, n)));
 }
 
 void HairCanvas::resizeGL(int, int) {}
@@ -360,12 +361,7 @@ void HairCanvas::upload(HairBuffer& b, const Groom& g, std::size_t& count) {
         b.vbo.bind();
         b.sparseIbo.bind();
         b.sparseIbo.allocate(sparse.data(), int(sparse.size() * sizeof(GLuint)));
-        for (int a = 0; a < 5; ++a) glEnableVertexAttribArray(GLuint(a));
-        glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, p)));
-        glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, t)));
-        glVertexAttribPointer(2, 1, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, side)));
-        glVertexAttribPointer(3, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, colour)));
-        glVertexAttribPointer(4, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, n)));
+        setHairAttributes();
         b.sparseVao.release();
         b.sparseIndices = int(sparse.size());
     }
@@ -405,11 +401,7 @@ void HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count) {
         b.vao.bind();
         b.vbo.bind();
         b.ibo.bind();
-        glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, p)));
-        glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, t)));
-        glVertexAttribPointer(2, 1, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, side)));
-        glVertexAttribPointer(3, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, colour)));
-        glVertexAttribPointer(4, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, n)));
+        setHairAttributes();
         b.vao.release();
     }
     b.vbo.bind();

@@ -100,6 +100,7 @@ private:
     void upload(HairBuffer& b, const Groom& g, std::size_t& count);
     void append(HairBuffer& b, const Groom& g, std::size_t& count);
     void uploadPhoto();
+    void setHairAttributes();
     void drawHairs(HairBuffer& b, int fromIndex = 0);
     void cleanup();
 

@@ -29,6 +29,7 @@
 #include <QSignalBlocker>
 #include <QTabWidget>
 
+#include <functional>
 #include <optional>
 
 #include "brush_panel.hpp"
@@ -110,38 +111,18 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     resizeDocks({dock}, {330}, Qt::Horizontal);
 
     brushPanel_ = new BrushPanel(session_);
-    brushPanel_->setObjectName("brushPanel");
-    auto* brushDock = new QDockWidget(tr("Brush"), this);
-    brushDock->setObjectName("brushDock");
-    brushDock->setWidget(brushPanel_);
-    addDockWidget(Qt::RightDockWidgetArea, brushDock);
+    QDockWidget* brushDock = addPanel(brushPanel_, "brush", tr("Brush"));
     tabifyDockWidget(brushDock, dock);
     brushDock->raise();
     layersPanel_ = new LayersPanel(session_);
-    layersPanel_->setObjectName("layersPanel");
-    auto* layersDock = new QDockWidget(tr("Layers"), this);
-    layersDock->setObjectName("layersDock");
-    layersDock->setWidget(layersPanel_);
-    addDockWidget(Qt::RightDockWidgetArea, layersDock);
+    QDockWidget* layersDock = addPanel(layersPanel_, "layers", tr("Layers"));
     lightsPanel_ = new LightsPanel(session_);
-    lightsPanel_->setObjectName("lightsPanel");
-    auto* lightsDock = new QDockWidget(tr("Lights"), this);
-    lightsDock->setObjectName("lightsDock");
-    lightsDock->setWidget(lightsPanel_);
-    addDockWidget(Qt::RightDockWidgetArea, lightsDock);
+    QDockWidget* lightsDock = addPanel(lightsPanel_, "lights", tr("Lights"));
     auto* history = new QUndoView(session_->undoStack());
-    history->setObjectName("history");
     history->setEmptyLabel(tr("<opened>"));
-    auto* historyDock = new QDockWidget(tr("History"), this);
-    historyDock->setObjectName("historyDock");
-    historyDock->setWidget(history);
-    addDockWidget(Qt::RightDockWidgetArea, historyDock);
+    QDockWidget* historyDock = addPanel(history, "history", tr("History"));
     renderPanel_ = new RenderPanel(session_);
-    renderPanel_->setObjectName("renderPanel");
-    auto* renderDock = new QDockWidget(tr("Render"), this);
-    renderDock->setObjectName("renderDock");
-    renderDock->setWidget(renderPanel_);
-    addDockWidget(Qt::RightDockWidgetArea, renderDock);
+    QDockWidget* renderDock = addPanel(renderPanel_, "render", tr("Render"));
     tabifyDockWidget(dock, renderDock);
     tabifyDockWidget(dock, lightsDock);
     brushDock->raise();
@@ -230,93 +211,58 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     QAction* quit = file->addAction(tr("&Quit"), this, &QWidget::close);
     quit->setShortcut(QKeySequence::Quit);
 
-    // Tools: one checked at a time, on a toolbar and in the Tools menu.
+    // Tools: one checked at a time, on a toolbar and in the Tools menu. A brush tool is a stroke
+    // tool of the session; the canvas's own modes (matte tools, eyedropper) are off for it.
     QMenu* tools = menuBar()->addMenu(tr("&Tools"));
     QToolBar* toolbar = addToolBar(tr("Tools"));
     toolbar->setObjectName("toolBar");
     auto* group = new QActionGroup(this);
-    const struct {
-        const char* name;
-        const char* key;
-        pelt::Tool tool;
-        const char* tip;
-    } kTools[] = {{QT_TR_NOOP("&Grow"), "G", pelt::Tool::Grow, QT_TR_NOOP("Grow fur along the stroke")},
-                  {QT_TR_NOOP("&Comb"), "C", pelt::Tool::Comb, QT_TR_NOOP("Comb the layer's fur along the stroke")},
-                  {QT_TR_NOOP("&Erase"), "E", pelt::Tool::Erase, QT_TR_NOOP("Erase the layer's fur under the brush")}};
-    for (const auto& t : kTools) {
-        QAction* a = tools->addAction(tr(t.name));
-        a->setObjectName(QString("tool") + QString(t.name).remove('&'));
-        a->setCheckable(true);
-        a->setShortcut(QKeySequence(QString(t.key)));
-        a->setToolTip(tr(t.tip));
-        a->setChecked(t.tool == pelt::Tool::Grow);
-        group->addAction(a);
-        toolbar->addAction(a);
-        const pelt::Tool tool = t.tool;
-        connect(a, &QAction::triggered, this, [this, tool] {
-            session_->setTool(tool);
+    struct ToolDef {
+        QString text, name, key, tip;
+        std::function<void()> select;
+    };
+    auto stroke = [this](pelt::Tool t) {
+        return [this, t] {
+            session_->setTool(t);
             if (canvas_) {
                 canvas_->setEyedropper(false);
                 canvas_->setMatteTool(0);
             }
-        });
-    }
-    for (int m = 1; m <= 2; ++m) {
-        QAction* a = tools->addAction(m == 1 ? tr("&Matte brush") : tr("Matte e&raser"));
-        a->setObjectName(m == 1 ? "toolMatte" : "toolMatteEraser");
+        };
+    };
+    auto canvasMode = [this](int matte, bool eyedropper) {
+        return [this, matte, eyedropper] {
+            if (!canvas_) return;
+            canvas_->setMatteTool(matte);
+            canvas_->setEyedropper(eyedropper);
+        };
+    };
+    const std::vector<ToolDef> defs = {
+        {tr("&Grow"), "toolGrow", "G", tr("Grow fur along the stroke"), stroke(pelt::Tool::Grow)},
+        {tr("&Comb"), "toolComb", "C", tr("Comb the layer's fur along the stroke"), stroke(pelt::Tool::Comb)},
+        {tr("&Erase"), "toolErase", "E", tr("Erase the layer's fur under the brush"), stroke(pelt::Tool::Erase)},
+        {tr("&Matte brush"), "toolMatte", "M", tr("Paint where the layer's fur may grow (its matte)"), canvasMode(1, false)},
+        {tr("Matte e&raser"), "toolMatteEraser", "Shift+M", tr("Paint where it may not"), canvasMode(2, false)},
+        {tr("&Length map"), "toolLengthMap", "L", tr("Paint the layer's length map toward the brush's map value"), canvasMode(4, false)},
+        {tr("&Density map"), "toolDensityMap", "D", tr("Paint the layer's density map toward the brush's map value"), canvasMode(5, false)},
+        {tr("&Smart matte"), "toolSmartMatte", "S", tr("Drag a box around the object: its matte snaps to the object's edges (GrabCut)"),
+         canvasMode(3, false)},
+        {tr("Pick &colour"), "toolPick", "I", tr("Eyedropper: click the photo to take the brush's colour from it"), canvasMode(0, true)},
+    };
+    for (const ToolDef& t : defs) {
+        QAction* a = tools->addAction(t.text);
+        a->setObjectName(t.name);
         a->setCheckable(true);
-        a->setShortcut(QKeySequence(m == 1 ? QStringLiteral("M") : QStringLiteral("Shift+M")));
-        a->setToolTip(m == 1 ? tr("Paint where the layer's fur may grow (its matte)") : tr("Paint where it may not"));
+        a->setShortcut(QKeySequence(t.key));
+        a->setToolTip(t.tip);
+        a->setChecked(t.name == "toolGrow");
         group->addAction(a);
         toolbar->addAction(a);
-        connect(a, &QAction::triggered, this, [this, m] {
-            if (!canvas_) return;
-            canvas_->setEyedropper(false);
-            canvas_->setMatteTool(m);
-        });
+        connect(a, &QAction::triggered, this, t.select);
     }
-    for (int m = 4; m <= 5; ++m) {
-        QAction* a = tools->addAction(m == 4 ? tr("&Length map") : tr("&Density map"));
-        a->setObjectName(m == 4 ? "toolLengthMap" : "toolDensityMap");
-        a->setCheckable(true);
-        a->setShortcut(QKeySequence(m == 4 ? QStringLiteral("L") : QStringLiteral("D")));
-        a->setToolTip(m == 4 ? tr("Paint the layer's length map toward the brush's map value (shorter or back to full)")
-                             : tr("Paint the layer's density map toward the brush's map value (sparser or back to full)"));
-        group->addAction(a);
-        toolbar->addAction(a);
-        connect(a, &QAction::triggered, this, [this, m] {
-            if (!canvas_) return;
-            canvas_->setEyedropper(false);
-            canvas_->setMatteTool(m);
-        });
-    }
-    QAction* smart = tools->addAction(tr("&Smart matte"));
-    smart->setObjectName("toolSmartMatte");
-    smart->setCheckable(true);
-    smart->setShortcut(QKeySequence(QStringLiteral("S")));
-    smart->setToolTip(tr("Drag a box around the object: its matte snaps to the object's edges (GrabCut)"));
-    group->addAction(smart);
-    toolbar->addAction(smart);
-    connect(smart, &QAction::triggered, this, [this] {
-        if (!canvas_) return;
-        canvas_->setEyedropper(false);
-        canvas_->setMatteTool(3);
-    });
     connect(session_, &PaintSession::smartMatteDone, this, [this](bool found) {
         statusBar()->showMessage(found ? tr("Smart matte: the object's matte is set; refine it with the matte brush (M)")
                                        : tr("Smart matte found no object in that box"), 6000);
-    });
-    QAction* picker = tools->addAction(tr("Pick &colour"));
-    picker->setObjectName("toolPick");
-    picker->setCheckable(true);
-    picker->setShortcut(QKeySequence(QStringLiteral("I")));
-    picker->setToolTip(tr("Eyedropper: click the photo to take the brush's colour from it"));
-    group->addAction(picker);
-    toolbar->addAction(picker);
-    connect(picker, &QAction::triggered, this, [this] {
-        if (!canvas_) return;
-        canvas_->setMatteTool(0);
-        canvas_->setEyedropper(true);
     });
 
     QMenu* edit = menuBar()->addMenu(tr("&Edit"));
@@ -537,6 +483,15 @@ void MainWindow::closeEvent(QCloseEvent* event) {
     settings.setValue("window/geometry", saveGeometry());
     settings.setValue("window/state", saveState());
     event->accept();
+}
+
+QDockWidget* MainWindow::addPanel(QWidget* panel, const QString& name, const QString& title) {
+    panel->setObjectName(name == "history" ? name : name + "Panel");
+    auto* dock = new QDockWidget(title, this);
+    dock->setObjectName(name + "Dock");  // lets saveState() name it
+    dock->setWidget(panel);
+    addDockWidget(Qt::RightDockWidgetArea, dock);
+    return dock;
 }
 
 bool MainWindow::openGlAvailable() {

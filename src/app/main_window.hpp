@@ -93,6 +93,8 @@ private:
     void save(bool choosePath);
     void updateTitle();
     QString shortcutsHelp() const;
+    // A dock on the right holding `panel`, named NAMEDock (its panel NAMEPanel).
+    QDockWidget* addPanel(QWidget* panel, const QString& name, const QString& title);
     void addRecent(const QString& path);
     void fillRecentMenu();
     QString autosaveTarget() const;

@@ -40,25 +40,35 @@ std::size_t save_with_pictures(const Scene& scene, const std::string& out, bool 
     return groom.size();
 }
 
-struct NewArgs {
-    std::string image, output, matte, name = "Fur";
+// What `new` and `pack` share: where the project goes and how it is written.
+struct SaveArgs {
+    std::string output;
     bool force = false, depth_cache = false;
     int picture_spp = 4;
     CommonOptions common;
+};
+
+void add_save_options(CLI::App& cmd, SaveArgs& a, const char* output_help) {
+    cmd.add_option("-o,--output", a.output, output_help)->required();
+    cmd.add_flag("--depth-cache", a.depth_cache, "Store the estimated depth in the project (data/cache/depth.exr)");
+    cmd.add_flag("--force", a.force, "Replace an existing project");
+    cmd.add_option("--picture-spp", a.picture_spp, "Samples per pixel of the layer pictures other programs show")
+        ->default_val(4)
+        ->check(CLI::Range(1, 1024));
+    add_common_options(cmd, a.common);
+}
+
+struct NewArgs : SaveArgs {
+    std::string image, matte, name = "Fur";
 };
 
 Runner add_new(CLI::App& app) {
     auto a = std::make_shared<NewArgs>();
     CLI::App* cmd = app.add_subcommand("new", "Create a project from a photo, with one fill layer");
     cmd->add_option("IMAGE", a->image, "The photo (PNG, JPEG, TIFF, EXR, ...)")->required();
-    cmd->add_option("-o,--output", a->output, "The project to create (.pelt)")->required();
     cmd->add_option("--matte", a->matte, "Where the fill layer grows (greyscale image, photo size)");
     cmd->add_option("--name", a->name, "The layer's name")->default_val("Fur");
-    cmd->add_flag("--depth-cache", a->depth_cache, "Store the estimated depth in the project (data/cache/depth.exr)");
-    cmd->add_flag("--force", a->force, "Replace an existing project");
-    cmd->add_option("--picture-spp", a->picture_spp, "Samples per pixel of the layer pictures other programs show")
-        ->default_val(4)->check(CLI::Range(1, 1024));
-    add_common_options(*cmd, a->common);
+    add_save_options(*cmd, *a, "The project to create (.pelt)");
     return [a]() -> int {
         require_project_output(a->output, a->force);
         ThreadLimit limit(a->common.threads);
@@ -205,23 +215,15 @@ Runner add_validate(CLI::App& app) {
     };
 }
 
-struct PackArgs {
-    std::string doc, output;
-    bool force = false, depth_cache = false;
-    int picture_spp = 4;
-    CommonOptions common;
+struct PackArgs : SaveArgs {
+    std::string doc;
 };
 
 Runner add_pack(CLI::App& app) {
     auto a = std::make_shared<PackArgs>();
     CLI::App* cmd = app.add_subcommand("pack", "Make a project file from a JSON document and the images it names");
     cmd->add_option("DOC", a->doc, "Document (JSON; a .pelt is re-packed)")->required();
-    cmd->add_option("-o,--output", a->output, "The project to write (.pelt)")->required();
-    cmd->add_flag("--depth-cache", a->depth_cache, "Store the estimated depth in the project (data/cache/depth.exr)");
-    cmd->add_flag("--force", a->force, "Replace an existing project");
-    cmd->add_option("--picture-spp", a->picture_spp, "Samples per pixel of the layer pictures other programs show")
-        ->default_val(4)->check(CLI::Range(1, 1024));
-    add_common_options(*cmd, a->common);
+    add_save_options(*cmd, *a, "The project to write (.pelt)");
     return [a]() -> int {
         require_project_output(a->output, a->force);
         ThreadLimit limit(a->common.threads);

@@ -11,6 +11,8 @@
 #include <QUrl>
 #include <QtTest>
 
+#include "qt_warnings.hpp"
+
 #include "depth_panel.hpp"
 #include "image_view.hpp"
 #include "main_window.hpp"
@@ -26,11 +28,6 @@ constexpr int kTimeoutMs = 30000;
 constexpr int kW = 96, kH = 64;
 constexpr int kDiskX = 60, kDiskY = 30, kDiskR = 14;
 
-// Warnings and criticals seen since the last check; the handler may run on worker threads.
-std::mutex g_mutex;
-QStringList g_warnings;
-QtMessageHandler g_previous = nullptr;
-
 // The offscreen platform plugin (Qt 6.4) has no window manager to pass size limits to and says
 // so whenever a window's minimum size is set: a limit of the test platform, not of the window.
 bool platformLimitation(const QString& message) {
@@ -38,14 +35,6 @@ bool platformLimitation(const QString& message) {
            message == QLatin1String("This plugin does not support propagateSizeHints()");
 }
 
-void recordWarnings(QtMsgType type, const QMessageLogContext& context, const QString& message) {
-    if (platformLimitation(message)) return;
-    if (type == QtWarningMsg || type == QtCriticalMsg || type == QtFatalMsg) {
-        const std::lock_guard lock(g_mutex);
-        g_warnings << message;
-    }
-    if (g_previous) g_previous(type, context, message);
-}
 
 bool inDisk(int x, int y) { return (x - kDiskX) * (x - kDiskX) + (y - kDiskY) * (y - kDiskY) <= kDiskR * kDiskR; }
 
@@ -61,13 +50,6 @@ pelt::Image syntheticPhoto(int w, int h) {
 }
 
 int grey(const QImage& img, int x, int y) { return qGray(img.pixel(x, y)); }
-
-// Fails the current test function if Qt warned since the last call.
-void failOnWarnings() {
-    const std::lock_guard lock(g_mutex);
-    const QStringList seen = std::exchange(g_warnings, {});
-    if (!seen.isEmpty()) QFAIL(qPrintable("Qt warned: " + seen.join(" | ")));
-}
 }  // namespace
 
 class AppWindowTest : public QObject {
@@ -75,7 +57,7 @@ class AppWindowTest : public QObject {
 
 private slots:
     void initTestCase() {
-        g_previous = qInstallMessageHandler(recordWarnings);
+        pelt::test::QtWarnings::install(platformLimitation);
         QVERIFY(dir_.isValid());
         photoPath_ = dir_.filePath("gradient_disk.png");
         pelt::write_png(photoPath_.toStdString(), syntheticPhoto(kW, kH));
@@ -83,15 +65,15 @@ private slots:
         window_->setErrorDialogsEnabled(false);  // report through errorOccurred only
         window_->show();
         QVERIFY(QTest::qWaitForWindowExposed(window_.get()));
-        failOnWarnings();
+        PELT_FAIL_ON_QT_WARNINGS();
     }
 
-    void cleanup() { failOnWarnings(); }
+    void cleanup() { PELT_FAIL_ON_QT_WARNINGS(); }
 
     void cleanupTestCase() {
         window_.reset();
-        failOnWarnings();
-        qInstallMessageHandler(g_previous);
+        PELT_FAIL_ON_QT_WARNINGS();
+        pelt::test::QtWarnings::uninstall();
     }
 
     void convertsLinearToSrgb() {

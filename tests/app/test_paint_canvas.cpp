@@ -12,6 +12,8 @@
 #include <QUndoStack>
 #include <QtTest>
 
+#include "qt_warnings.hpp"
+
 #include <mutex>
 
 #include "depth_panel.hpp"
@@ -31,23 +33,6 @@ namespace {
 constexpr int kTimeoutMs = 60000;
 constexpr int kW = 240, kH = 160;
 
-std::mutex g_mutex;
-QStringList g_warnings;
-QtMessageHandler g_previous = nullptr;
-
-void recordWarnings(QtMsgType type, const QMessageLogContext& context, const QString& message) {
-    if (type == QtWarningMsg || type == QtCriticalMsg || type == QtFatalMsg) {
-        const std::lock_guard lock(g_mutex);
-        g_warnings << message;
-    }
-    if (g_previous) g_previous(type, context, message);
-}
-
-void failOnWarnings() {
-    const std::lock_guard lock(g_mutex);
-    const QStringList seen = std::exchange(g_warnings, {});
-    if (!seen.isEmpty()) QFAIL(qPrintable("Qt warned: " + seen.join(" | ")));
-}
 
 // A warm, mid-grey photo with a gentle gradient: fur over it shows as a change of pixels.
 pelt::Image photo() {
@@ -82,7 +67,7 @@ class PaintCanvasTest : public QObject {
 
 private slots:
     void initTestCase() {
-        g_previous = qInstallMessageHandler(recordWarnings);
+        pelt::test::QtWarnings::install();
         QVERIFY(dir_.isValid());
         photoPath_ = dir_.filePath("photo.png");
         pelt::write_png(photoPath_.toStdString(), photo());
@@ -92,15 +77,15 @@ private slots:
         window_->show();
         QVERIFY(QTest::qWaitForWindowExposed(window_.get()));
         QVERIFY2(window_->canvas(), "no OpenGL 3.3 core context: run under xvfb-run with Mesa");
-        failOnWarnings();
+        PELT_FAIL_ON_QT_WARNINGS();
     }
 
-    void cleanup() { failOnWarnings(); }
+    void cleanup() { PELT_FAIL_ON_QT_WARNINGS(); }
 
     void cleanupTestCase() {
         window_.reset();
-        failOnWarnings();
-        qInstallMessageHandler(g_previous);
+        PELT_FAIL_ON_QT_WARNINGS();
+        pelt::test::QtWarnings::uninstall();
     }
 
     void opensPhotoInTheCanvas() {
