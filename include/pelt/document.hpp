@@ -169,6 +169,10 @@ struct ProjectArchive {
 struct Document {
     std::string photo;                  // image path (relative to the document)
     DepthSettings depth;
+    // Hand corrections of the estimated depth (the app's depth sculpting): an image with one float
+    // channel Z, the photo's size, added in pixels to the estimate, whatever the depth settings.
+    // Empty: none.
+    std::string depth_edits;
     std::vector<Layer> layers;
     LightSettings lights;
     RenderSettings render;

@@ -43,9 +43,17 @@ Image read_document_photo(const Document& doc, const std::string& source, const 
 Image read_project_picture(const Document& doc, const std::string& source, const std::string& entry,
                            const ReadOptions& read = {});
 
+// One data channel (as stored, e.g. "Z") of an image a document field names.
+Image read_document_channel(const Document& doc, const std::string& source, const std::string& field, const std::string& ref,
+                            const std::string& channel, const ReadOptions& read = {});
+
 // A matte or map a document field names (a file, an embedded image or a project entry), width x height.
 Image read_document_matte(const Document& doc, const std::string& source, const std::string& field, const std::string& ref,
                           int width, int height, const ReadOptions& read = {});
+
+// Adds the document's depth edits (Document::depth_edits) to scene.depth.depth; load_scene calls
+// it after estimating the depth. Throws InputError if the edits are not the photo's size.
+void apply_depth_edits(Scene& scene, const ReadOptions& read = {});
 
 // The lights the scene's document asks for, from the background outside every fur matte (or the
 // document's background matte). `mode` overrides the document's light mode when given.

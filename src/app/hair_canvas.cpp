@@ -585,7 +585,10 @@ void HairCanvas::paintGL() {
         } else if (mattePoints_.size() > 1) {
             QPainterPath path(toWidget(mattePoints_.front()));
             for (const QPointF& q : mattePoints_) path.lineTo(toWidget(q));
-            const QColor c = matteTool_ == 2 ? QColor(80, 160, 255, 90) : matteTool_ >= 4 ? QColor(120, 255, 120, 90) : QColor(255, 80, 60, 90);
+            const QColor c = matteTool_ == 2   ? QColor(80, 160, 255, 90)
+                             : matteTool_ >= 6 ? QColor(230, 230, 230, 70)
+                             : matteTool_ >= 4 ? QColor(120, 255, 120, 90)
+                                               : QColor(255, 80, 60, 90);
             p.setPen(QPen(c, 2.0 * session_->brushRadius() * scale_, Qt::SolidLine, Qt::RoundCap, Qt::RoundJoin));
             p.drawPath(path);
         }
@@ -683,6 +686,11 @@ void HairCanvas::mouseReleaseEvent(QMouseEvent* e) {
     if (!mattePoints_.empty() && e->button() == Qt::LeftButton) {
         mattePoints_.push_back(toImage(e->position()));
         if (matteTool_ == 3) session_->smartMatte(QRectF(mattePoints_.front(), mattePoints_.back()).normalized());
+        else if (matteTool_ >= 6 && matteTool_ <= 8)
+            session_->sculptDepth(mattePoints_, session_->brushRadius(),
+                                  matteTool_ == 6 ? PaintSession::Sculpt::Pull
+                                  : matteTool_ == 7 ? PaintSession::Sculpt::Push
+                                                    : PaintSession::Sculpt::Smooth);
         else if (matteTool_ == 4 || matteTool_ == 5)
             session_->paintMap(mattePoints_, session_->brushRadius(),
                                matteTool_ == 4 ? PaintSession::MapTarget::Length : PaintSession::MapTarget::Density, session_->mapValue());

@@ -42,7 +42,8 @@ public:
     bool showingRender() const { return !render_.isNull(); }
 
     // Matte tools: 0 none, 1 the matte brush, 2 the matte eraser (a drag paints the matte),
-    // 3 the smart matte (a dragged box around the object), 4 and 5 the length and density maps.
+    // 3 the smart matte (a dragged box around the object), 4 and 5 the length and density maps,
+    // 6 to 8 depth sculpting (pull, push, smooth).
     void setMatteTool(int tool) { matteTool_ = tool; }
     int matteTool() const { return matteTool_; }
 

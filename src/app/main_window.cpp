@@ -247,6 +247,9 @@ void MainWindow::buildMenus(QDockWidget* dock) {
         {tr("&Density map"), "toolDensityMap", "D", tr("Paint the layer's density map toward the brush's map value"), canvasMode(5, false)},
         {tr("&Smart matte"), "toolSmartMatte", "S", tr("Drag a box around the object: its matte snaps to the object's edges (GrabCut)"),
          canvasMode(3, false)},
+        {tr("&Pull depth"), "toolPull", "P", tr("Raise the estimated surface under the brush"), canvasMode(6, false)},
+        {tr("Pus&h depth"), "toolPush", "Shift+P", tr("Lower the estimated surface under the brush"), canvasMode(7, false)},
+        {tr("Sm&ooth depth"), "toolSmooth", "O", tr("Even out the estimated surface under the brush"), canvasMode(8, false)},
         {tr("Pick &colour"), "toolPick", "I", tr("Eyedropper: click the photo to take the brush's colour from it"), canvasMode(0, true)},
     };
     for (const ToolDef& t : defs) {
@@ -376,6 +379,7 @@ QString MainWindow::shortcutsHelp() const {
               "<tr><td><b>M</b>, <b>Shift+M</b></td><td>Matte brush, matte eraser: where the layer's fur may grow</td></tr>"
               "<tr><td><b>S</b></td><td>Smart matte: drag a box around the object</td></tr>"
               "<tr><td><b>L</b>, <b>D</b></td><td>Length map, density map: paint toward the brush's map value</td></tr>"
+              "<tr><td><b>P</b>, <b>Shift+P</b>, <b>O</b></td><td>Pull, push, smooth the depth</td></tr>"
               "<tr><td><b>B</b></td><td>Before/after: the photo alone</td></tr>"
               "<tr><td><b>[</b>, <b>]</b>, <b>Shift-drag</b></td><td>Brush smaller, larger</td></tr>"
               "<tr><td><b>Wheel</b>, <b>+</b>, <b>-</b></td><td>Zoom</td></tr>"

@@ -118,6 +118,21 @@ private:
     LightSettings before_, after_;
 };
 
+// A depth sculpt stroke: the document's depth edits before and after.
+class DepthEditsCommand : public QUndoCommand {
+public:
+    DepthEditsCommand(PaintSession* session, std::string before, std::string after, const QString& what)
+        : session_(session), before_(std::move(before)), after_(std::move(after)) {
+        setText(what);
+    }
+    void redo() override { session_->applyDepthEdits(after_); }
+    void undo() override { session_->applyDepthEdits(before_); }
+
+private:
+    PaintSession* session_;
+    std::string before_, after_;
+};
+
 // Any change to the layer list (add, remove, rename, reorder, hide, mode, shading model): the
 // whole list before and after, so undo is exact.
 class LayersCommand : public QUndoCommand {
@@ -485,6 +500,7 @@ void PaintSession::startRebuild() {
                 const Image* region = g->scene.depth_matte.empty() ? nullptr : &g->scene.depth_matte;
                 g->scene.depth = estimate_depth(g->scene.photo, region, doc.depth);
                 g->scene.depth_from_cache = false;
+                apply_depth_edits(g->scene);
             }
             finish_growth(*g);
             l->groom = groom_layers(doc, *g->surface, g->maps);
@@ -664,6 +680,60 @@ void PaintSession::smartMatte(QRectF box) {
         cv::GaussianBlur(m, m, cv::Size(3, 3), 0.8);
         return out;
     }));
+}
+
+void PaintSession::sculptDepth(const std::vector<QPointF>& points, float radius, Sculpt mode) {
+    if (!growth_ || points.empty()) return;
+    const Scene& sc = growth_->scene;
+    const Image& depth = sc.depth.depth;
+    const int W = depth.width(), H = depth.height();
+    Image edits = doc_.depth_edits.empty() ? Image(W, H, 1, 0.0f)
+                                          : read_document_channel(doc_, "document", "depth_edits", doc_.depth_edits, "Z");
+    if (!edits.same_size(depth)) edits = Image(W, H, 1, 0.0f);
+    const float r = std::max(1.0f, radius);
+    // Smooth: toward the depth averaged over half the brush (a box blur, three passes).
+    Image target;
+    if (mode == Sculpt::Smooth) {
+        target = depth;
+        cv::Mat m(H, W, CV_32F, target.data());
+        const int k = std::max(3, int(r / 2) | 1);
+        for (int i = 0; i < 3; ++i) cv::blur(m, m, cv::Size(k, k), cv::Point(-1, -1), cv::BORDER_REPLICATE);
+    }
+    const float amount = 0.25f * r;  // pixels of relief at the brush's centre, per stroke
+    std::vector<float> weight(std::size_t(W) * std::size_t(H), 0.0f);
+    for (const QPointF& c : points) {
+        const int ia = std::max(0, int(c.x() - r - 1)), ib = std::min(W - 1, int(c.x() + r + 1));
+        const int ja = std::max(0, int(c.y() - r - 1)), jb = std::min(H - 1, int(c.y() + r + 1));
+        for (int y = ja; y <= jb; ++y)
+            for (int x = ia; x <= ib; ++x) {
+                const float dx = float(x) + 0.5f - float(c.x()), dy = float(y) + 0.5f - float(c.y());
+                const float q = 1.0f - (dx * dx + dy * dy) / (r * r);
+                if (q <= 0) continue;
+                float& w = weight[std::size_t(y) * std::size_t(W) + std::size_t(x)];
+                w = std::max(w, q * q);  // a smooth bump, not summed over the stroke's samples
+            }
+    }
+    for (std::size_t i = 0; i < weight.size(); ++i) {
+        if (weight[i] <= 0) continue;
+        float& e = edits.data()[i];
+        switch (mode) {
+            case Sculpt::Pull: e += amount * weight[i]; break;
+            case Sculpt::Push: e -= amount * weight[i]; break;
+            case Sculpt::Smooth: e += (target.data()[i] - depth.data()[i]) * 0.8f * weight[i]; break;
+        }
+    }
+    QTemporaryDir tmp;
+    const std::string file = (tmp.path() + "/edits.exr").toStdString();
+    write_exr_plane(file, edits, "Z");
+    std::ifstream in(file, std::ios::binary);
+    const std::vector<unsigned char> bytes{std::istreambuf_iterator<char>(in), {}};
+    const QString what = mode == Sculpt::Pull ? tr("Pull depth") : mode == Sculpt::Push ? tr("Push depth") : tr("Smooth depth");
+    undo_.push(new DepthEditsCommand(this, doc_.depth_edits, encode_embedded_image(bytes, ".exr"), what));
+}
+
+void PaintSession::applyDepthEdits(const std::string& edits) {
+    doc_.depth_edits = edits;
+    startRebuild();
 }
 
 void PaintSession::setActiveLayer(int layer) {

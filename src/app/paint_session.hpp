@@ -116,12 +116,19 @@ public:
     // (cv::grabCut, 5 iterations) on a worker, becoming the active layer's matte (one undoable
     // step); refine it with the matte brush. smartMatteDone() follows (false: nothing found).
     void smartMatte(QRectF box);
+    // Depth sculpting where the luminance assumption fails: pull raises the surface under the
+    // brush (a quarter of the radius at its centre, per stroke), push lowers it, smooth evens it.
+    // The edits are the document's depth_edits (an offset added to the estimate), so changing
+    // the depth settings later keeps them; one undoable step; depth and hairs regrown.
+    enum class Sculpt { Pull, Push, Smooth };
+    void sculptDepth(const std::vector<QPointF>& points, float radius, Sculpt mode);
     bool smartMatteRunning() const { return matteWatcher_.isRunning(); }
     // The light settings, as one undoable edit; lights and hairs are recomputed on a worker.
     void setLightSettings(const LightSettings& settings, const QString& what);
 
     // Used by the undo commands.
     void applyLights(const LightSettings& settings);
+    void applyDepthEdits(const std::string& edits);
     void applyLayers(const std::vector<Layer>& layers, int active);
     void applyDepth(const DepthSettings& settings);
     void addStrokeHairs(int layer, const Stroke& stroke, const Groom& hairs);

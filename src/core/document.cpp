@@ -62,7 +62,7 @@ bool operator==(const DepthSettings& a, const DepthSettings& b) {
 }
 
 bool operator==(const Document& a, const Document& b) {
-    return a.photo == b.photo && a.depth == b.depth && a.layers == b.layers && a.lights == b.lights &&
+    return a.photo == b.photo && a.depth == b.depth && a.depth_edits == b.depth_edits && a.layers == b.layers && a.lights == b.lights &&
            a.render == b.render && a.extra == b.extra;
 }
 
@@ -121,7 +121,10 @@ std::vector<unsigned char> decode_embedded_image(const std::string& ref, std::st
 std::string encode_embedded_image(const std::vector<unsigned char>& bytes, const std::string& extension) {
     const MimeType* type = nullptr;
     for (const MimeType& t : kImageTypes)
-        if (extension == t.ext) type = &t;
+        if (extension == t.ext) {
+            type = &t;  // the first type for an extension is its usual one (image/x-exr, not image/aces)
+            break;
+        }
     if (!type) throw UsageError("cannot embed a '" + extension + "' image");
     std::string s = std::string("data:") + type->mime + ";base64,";
     for (std::size_t i = 0; i < bytes.size(); i += 3) {

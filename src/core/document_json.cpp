@@ -1067,6 +1067,7 @@ ojson to_ordered(const Document& doc, bool shallow) {
     o["version"] = version;
     o["photo"] = doc.photo;
     o["depth"] = w_depth(doc.depth);
+    o["depth_edits"] = doc.depth_edits;
     o["lights"] = w_lights(doc.lights);
     o["render"] = w_render(doc.render);
     ojson layers = shallow ? ojson(nullptr) : ojson::array();
@@ -1260,6 +1261,7 @@ Document parse_document(const nlohmann::json& j, const std::string& source_name,
     o.get("version");
     d.photo = to_str(c, o.require("photo", "the photo the fur is painted into"), "photo");
     if (const json* x = o.get("depth")) read_depth(c, *x, "depth", Sink{&d.extra, {"depth"}}, d.depth);
+    if (const json* x = o.get("depth_edits")) d.depth_edits = to_str(c, *x, "depth_edits");
     if (const json* x = o.get("lights")) read_lights(c, *x, "lights", Sink{&d.extra, {"lights"}}, d.lights);
     if (const json* x = o.get("render")) read_render(c, *x, "render", Sink{&d.extra, {"render"}}, d.render);
     const json& layers = o.require("layers", "the fur layers; [] for none yet");
@@ -1358,6 +1360,7 @@ Document rebase_document(const Document& doc, const fs::path& new_base_dir) {
         s = rel.empty() ? a.generic_string() : rel.generic_string();
     };
     fix(r.photo);
+    fix(r.depth_edits);
     for (Layer& l : r.layers) {
         fix(l.matte);
         fix(l.modulation.length);

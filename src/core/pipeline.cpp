@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <atomic>
 #include <filesystem>
 #include <fstream>
@@ -75,6 +76,11 @@ Image read_project_picture(const Document& doc, const std::string& source, const
     return read_ref(doc, source, entry, entry, [&](const std::string& f) { return read_image(f, read); });
 }
 
+Image read_document_channel(const Document& doc, const std::string& source, const std::string& field, const std::string& ref,
+                            const std::string& channel, const ReadOptions& read) {
+    return read_ref(doc, source, field, ref, [&](const std::string& f) { return read_channel(f, channel, read); });
+}
+
 Image read_document_matte(const Document& doc, const std::string& source, const std::string& field, const std::string& ref,
                           int width, int height, const ReadOptions& read) {
     return read_ref(doc, source, field, ref, [&](const std::string& f) { return read_matte(f, width, height, read); });
@@ -132,12 +138,28 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
             if (cached.same_size(s.photo)) {
                 s.depth.depth = std::move(cached);
                 s.depth_from_cache = true;
+                apply_depth_edits(s, read);
                 return s;
             }
         }
     }
     s.depth = estimate_depth(s.photo, region, s.doc.depth, control);
+    apply_depth_edits(s, read);
     return s;
+}
+
+void apply_depth_edits(Scene& s, const ReadOptions& read) {
+    if (s.doc.depth_edits.empty()) return;
+    const Image edits = read_ref(s.doc, s.source, "depth_edits", s.doc.depth_edits,
+                                 [&](const std::string& f) { return read_channel(f, "Z", read); });
+    if (!edits.same_size(s.depth.depth))
+        throw InputError(s.source, "depth_edits: is " + std::to_string(edits.width()) + " x " + std::to_string(edits.height()) +
+                                       ", the photo is " + std::to_string(s.depth.depth.width()) + " x " +
+                                       std::to_string(s.depth.depth.height()));
+    float* d = s.depth.depth.data();
+    const float* e = edits.data();
+    for (std::size_t i = 0; i < edits.pixel_count(); ++i)
+        if (std::isfinite(e[i])) d[i] += e[i];
 }
 
 LightRig scene_lights(const Scene& scene, const LightMode* mode, const ReadOptions& read) {

@@ -39,6 +39,7 @@ constexpr const char* kDocumentEntry = "data/document.json";
 constexpr const char* kDocumentEntryV1 = "data/pelt.json";
 constexpr const char* kDepthEntry = "data/cache/depth.exr";
 constexpr const char* kBackgroundEntry = "data/lights/background.png";
+constexpr const char* kDepthEditsEntry = "data/depth/edits.exr";
 constexpr const char* kPhotoPicture = "layers/photo.png";
 constexpr std::uint64_t kMaxStackXml = 16u << 20;
 constexpr int kThumbnailSize = 256;
@@ -69,7 +70,7 @@ bool all_digits(std::string_view s) {
 // Entry names this version of the format writes itself; everything else is kept as found.
 bool is_known_entry(const std::string& n) {
     if (n == kMimetypeEntry || n == kStackEntry || n == kMergedEntry || n == kThumbnailEntry || n == kDocumentEntry ||
-        n == kDocumentEntryV1 || n == kDepthEntry || n == kBackgroundEntry || n == kPhotoPicture)
+        n == kDocumentEntryV1 || n == kDepthEntry || n == kBackgroundEntry || n == kPhotoPicture || n == kDepthEditsEntry)
         return true;
     if (n.rfind("data/photo.", 0) == 0 && n.find('/', 5) == std::string::npos) return true;
     if (n.rfind("layers/fur-", 0) == 0 && n.size() > 15 && n.compare(n.size() - 4, 4, ".png") == 0)
@@ -541,6 +542,7 @@ Document read_project(zip_source_t* src, const std::string& file, const ProjectL
         need(doc.layers[i].modulation.density, lp + ".modulation.density");
     }
     need(doc.lights.background_matte, "lights.background_matte");
+    need(doc.depth_edits, "depth_edits");
 
     auto archive = std::make_shared<ProjectArchive>();
     archive->entries = std::move(raw.entries);
@@ -738,6 +740,14 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
         l.modulation.density = grey(l.modulation.density, lp + ".modulation.density", layer_dir(i) + "density.png");
     }
     doc.lights.background_matte = grey(doc.lights.background_matte, "lights.background_matte", kBackgroundEntry);
+    // Depth edits: float data, kept as the EXR bytes they are.
+    if (!doc_in.depth_edits.empty()) {
+        std::string e2;
+        Bytes b = image_bytes(doc_in, doc_in.depth_edits, "depth_edits", e2, source, limit);
+        if (e2 != ".exr") throw InputError(source, "depth_edits: must be an OpenEXR image (got '" + e2 + "')");
+        data.push_back({kDepthEditsEntry, std::move(b), false});
+        doc.depth_edits = kDepthEditsEntry;
+    }
 
     // The document, strokes in their own entries.
     nlohmann::json dj = to_json(doc);

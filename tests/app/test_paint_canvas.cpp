@@ -298,6 +298,24 @@ private slots:
         QVERIFY(session->groom() == before);
     }
 
+    void depthSculptingIsKeptAndUndoable() {
+        auto* session = window_->session();
+        const pelt::Image before = session->depth();
+        const pelt::Groom hairs = session->groom();
+        QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
+        session->sculptDepth({QPointF(60, 80), QPointF(70, 80)}, 16.0f, pelt::app::PaintSession::Sculpt::Pull);
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
+        QVERIFY(session->document().depth_edits.rfind("data:image/x-exr;base64,", 0) == 0);
+        const float raised = session->depth().at(65, 80) - before.at(65, 80);
+        QVERIFY2(raised > 3.0f, qPrintable(QString::number(raised)));
+        QCOMPARE(session->depth().at(200, 20), before.at(200, 20));
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QVERIFY(session->document().depth_edits.empty());
+        QCOMPARE(session->depth().at(65, 80), before.at(65, 80));
+        QVERIFY(session->groom() == hairs);
+    }
+
     void manualLightsAreAddedAndDragged() {
         auto* session = window_->session();
         auto* lights = window_->lightsPanel();

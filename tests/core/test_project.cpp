@@ -457,3 +457,31 @@ TEST_CASE("The depth cache is used only while it matches the depth settings and 
     CHECK_FALSE(fresh.depth_from_cache);
     CHECK(fresh.depth.depth.pixel_count() == s.depth.depth.pixel_count());
 }
+
+TEST_CASE("Depth edits are added to the estimate whatever the depth settings and kept in a project") {
+    TempDir dir;
+    Document doc = make_project_document(dir);
+    Image edits(96, 64, 1, 0.0f);
+    for (int y = 20; y < 30; ++y)
+        for (int x = 30; x < 40; ++x) edits.at(x, y) = 20.0f;
+    write_exr_plane(dir.path("edits.exr"), edits, "Z");
+    doc.depth_edits = "edits.exr";
+    Document plain = doc;
+    plain.depth_edits.clear();
+    for (float multiplier : {0.35f, 0.8f}) {
+        doc.depth.multiplier = plain.depth.multiplier = multiplier;
+        const Scene a = load_scene(Document(doc), "edited"), b = load_scene(Document(plain), "plain");
+        CHECK(a.depth.depth.at(35, 25) - b.depth.depth.at(35, 25) == Approx(20.0f));
+        CHECK(a.depth.depth.at(5, 5) == b.depth.depth.at(5, 5));
+    }
+    const std::string p = dir.path("edited.pelt");
+    save_project(doc, p);
+    const Document back = load_project(p);
+    CHECK(back.depth_edits == "data/depth/edits.exr");
+    const Scene c = load_scene(p), a = load_scene(Document(doc), "edited");
+    CHECK(c.depth.depth.at(35, 25) == a.depth.depth.at(35, 25));
+    // Edits of the wrong size are refused with a message naming the field.
+    write_exr_plane(dir.path("small.exr"), Image(10, 10, 1, 1.0f), "Z");
+    doc.depth_edits = "small.exr";
+    CHECK_THROWS_WITH(load_scene(Document(doc), "edited"), Catch::Contains("depth_edits: is 10 x 10"));
+}
