@@ -13,6 +13,7 @@
 //   data/photo.EXT             the original photo's bytes, never re-encoded
 //   data/layers/N/*.png        mattes and modulation maps, 16-bit grey
 //   data/lights/background.png the background matte, 16-bit grey
+//   data/depth/edits.exr       the document's depth edits (float Z), bytes kept
 //   data/cache/depth.exr       optional: the estimated depth, with the key it was computed from
 //
 // Reading is defensive: every entry name, size and count is checked before anything is
