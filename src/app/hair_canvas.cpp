@@ -169,6 +169,11 @@ HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(p
     });
     connect(session_, &PaintSession::groomChanged, this, [this] {
         groomDirty_ = true;
+        overlayDirty_ = true;
+        update();
+    });
+    connect(session_, &PaintSession::layersChanged, this, [this] {
+        overlayDirty_ = true;
         update();
     });
     connect(session_, &PaintSession::liveHairsChanged, this, [this] {
@@ -187,6 +192,8 @@ void HairCanvas::cleanup() {
     if (!glReady_) return;
     photoTexture_.reset();
     renderTexture_.reset();
+    overlayTexture_.reset();
+    overlayDirty_ = true;
     renderDirty_ = !render_.isNull();
     photoProgram_.reset();
     hairProgram_.reset();
@@ -424,6 +431,16 @@ void HairCanvas::paintGL() {
     QElapsedTimer timer;
     timer.start();
     if (photoDirty_) uploadPhoto();
+    if (overlayDirty_) {
+        buildOverlay();
+        overlayTexture_.reset();
+        if (!overlay_.isNull()) {
+            overlayTexture_ = std::make_unique<QOpenGLTexture>(overlay_, QOpenGLTexture::DontGenerateMipMaps);
+            overlayTexture_->setMinificationFilter(QOpenGLTexture::Linear);
+            overlayTexture_->setMagnificationFilter(QOpenGLTexture::Nearest);
+            overlayTexture_->setWrapMode(QOpenGLTexture::ClampToEdge);
+        }
+    }
     if (renderDirty_) {
         renderDirty_ = false;
         renderTexture_.reset();
@@ -571,6 +588,23 @@ void HairCanvas::paintGL() {
             blitProgram_->release();
             glDisable(GL_BLEND);
         }
+        if (overlayTexture_) {
+            glEnable(GL_BLEND);
+            glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+            photoProgram_->bind();
+            photoProgram_->setUniformValue("scale", sx, sy);
+            photoProgram_->setUniformValue("offset", ox, oy);
+            photoProgram_->setUniformValue("size", float(photo.width()), float(photo.height()));
+            photoProgram_->setUniformValue("photo", 0);
+            glActiveTexture(GL_TEXTURE0);
+            overlayTexture_->bind();
+            photoVao_.bind();
+            glDrawArrays(GL_TRIANGLES, 0, 6);
+            photoVao_.release();
+            overlayTexture_->release();
+            photoProgram_->release();
+            glDisable(GL_BLEND);
+        }
     }
     lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
 
@@ -631,6 +665,33 @@ void HairCanvas::zoomBy(double factor, QPointF anchor) {
     origin_ = anchor - at * scale_;
     fit_ = false;
     update();
+}
+
+void HairCanvas::buildOverlay() {
+    overlayDirty_ = false;
+    overlay_ = QImage();
+    const int layer = session_->layer();
+    if (!session_->hasDocument() || layer < 0 || matteTool_ < 1 || matteTool_ > 5 || matteTool_ == 3) return;
+    const Image* map = session_->layerImage(layer, matteTool_ == 4 ? 1 : matteTool_ == 5 ? 2 : 0);
+    const bool matte = matteTool_ <= 2;
+    if (!map) {
+        if (!matte) return;  // no map yet: nothing changed anywhere
+    }
+    const Image& photo = session_->photo();
+    overlay_ = QImage(photo.width(), photo.height(), QImage::Format_RGBA8888);  // straight alpha
+    for (int y = 0; y < photo.height(); ++y) {
+        uchar* row = overlay_.scanLine(y);
+        for (int x = 0; x < photo.width(); ++x) {
+            // No matte: fur may grow everywhere (no tint); else tint where it may not.
+            const float v = map ? std::clamp(map->at(x, y), 0.0f, 1.0f) : 1.0f;
+            const float a = 0.45f * (1.0f - v);
+            const int c = int(std::lround(255.0f * a));
+            row[4 * x + 0] = uchar(matte ? 255 : 40);
+            row[4 * x + 1] = uchar(matte ? 40 : 255);
+            row[4 * x + 2] = 0;
+            row[4 * x + 3] = uchar(c);
+        }
+    }
 }
 
 void HairCanvas::setRender(const Image& composite) {

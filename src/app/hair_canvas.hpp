@@ -44,7 +44,14 @@ public:
     // Matte tools: 0 none, 1 the matte brush, 2 the matte eraser (a drag paints the matte),
     // 3 the smart matte (a dragged box around the object), 4 and 5 the length and density maps,
     // 6 to 8 depth sculpting (pull, push, smooth).
-    void setMatteTool(int tool) { matteTool_ = tool; }
+    // While a matte tool is chosen the layer's matte shows as an overlay (red where fur may not
+    // grow); with a map tool, the map (green where it shortens or thins the fur).
+    void setMatteTool(int tool) {
+        matteTool_ = tool;
+        overlayDirty_ = true;
+        update();
+    }
+    bool showingOverlay() const { return !overlay_.isNull(); }
     int matteTool() const { return matteTool_; }
 
     // Eyedropper mode: a click picks the brush's colour from the photo instead of painting.
@@ -134,6 +141,10 @@ private:
     bool showFur_ = true;
     bool eyedropper_ = false;
     int matteTool_ = 0;
+    bool overlayDirty_ = true;
+    QImage overlay_;                                   // the overlay now shown (null: none)
+    std::unique_ptr<QOpenGLTexture> overlayTexture_;
+    void buildOverlay();
     std::vector<QPointF> mattePoints_;  // image pixels of the matte stroke being drawn
     bool painting_ = false, panning_ = false, resizing_ = false, spaceHeld_ = false, tabletDown_ = false;
     QPointF dragFrom_, cursor_{-1e9, -1e9};

@@ -269,6 +269,13 @@ const Image& PaintSession::photo() const {
     return growth_ ? growth_->scene.photo : none;
 }
 
+const Image* PaintSession::layerImage(int layer, int which) const {
+    if (!growth_ || layer < 0) return nullptr;
+    const Scene& s = growth_->scene;
+    const std::vector<Image>& v = which == 0 ? s.mattes : which == 1 ? s.length_maps : s.density_maps;
+    return std::size_t(layer) < v.size() && !v[std::size_t(layer)].empty() ? &v[std::size_t(layer)] : nullptr;
+}
+
 const Image& PaintSession::depth() const {
     static const Image none;
     return growth_ ? growth_->scene.depth.depth : none;

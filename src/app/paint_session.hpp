@@ -56,6 +56,8 @@ public:
     const Image& depth() const;
     const LightRig& lights() const;
     const Groom& groom() const { return groom_; }          // every committed stroke's hairs
+    // A layer's matte (which 0), length map (1) or density map (2) as loaded; null if it has none.
+    const Image* layerImage(int layer, int which) const;
     const Groom& liveHairs() const { return live_; }       // the stroke being drawn
     std::size_t livePoints() const { return livePoints_; } // stroke points liveHairs() was grown from
     // Changes whenever liveHairs() is replaced rather than extended (hairs appended at its end).

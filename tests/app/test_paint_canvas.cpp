@@ -265,6 +265,20 @@ private slots:
         canvas->setMatteTool(0);
         QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
         QVERIFY(session->document().layers[0].matte.rfind("data:image/png;base64,", 0) == 0);
+        // With a matte tool chosen the matte shows: red over where fur may not grow.
+        canvas->setMatteTool(1);
+        QEvent leave(QEvent::Leave);
+        QApplication::sendEvent(canvas, &leave);
+        const QImage tinted = canvas->grabFramebuffer();
+        QVERIFY(canvas->showingOverlay());
+        canvas->setMatteTool(0);
+        const QImage plain = canvas->grabFramebuffer();
+        QVERIFY(!canvas->showingOverlay());
+        const QPoint in = canvas->toWidget(QPointF(120, 80)).toPoint(), outside = canvas->toWidget(QPointF(200, 80)).toPoint();
+        const double dpr = tinted.devicePixelRatio();
+        auto px = [&](const QImage& im, QPoint p) { return im.pixel(int(p.x() * dpr), int(p.y() * dpr)); };
+        QVERIFY(qRed(px(tinted, in)) > qRed(px(plain, in)) + 20);   // erased: tinted red
+        QCOMPARE(px(tinted, outside), px(plain, outside));           // still in the matte: unchanged
         std::size_t near = 0;
         for (std::size_t h = 0; h < session->groom().size(); ++h) near += std::abs(session->groom().root(h).x - 120.0f) < 6.0f;
         QCOMPARE(near, std::size_t(0));
