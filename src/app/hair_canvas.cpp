@@ -453,6 +453,12 @@ void HairCanvas::paintGL() {
     }
     if (groomDirty_) {
         groomDirty_ = false;
+        // The depth range the hairs' z maps into: once per change of the hairs (and so of the
+        // depth they grow on), not per frame.
+        const Image& depth = session_->depth();
+        float top = 1.0f;
+        for (std::size_t i = 0; i < depth.pixel_count(); i += 97) top = std::max(top, depth.data()[i]);
+        zTop_ = top + 40.0f;  // hair stands above the surface
         upload(committed_, session_->groom(), drawnHairs_);
         cacheValid_ = false;
     }
@@ -510,10 +516,7 @@ void HairCanvas::paintGL() {
             if (viewChanged || session_->liveReplacesGroom()) cacheValid_ = false;
             fur_->bind();
             glViewport(0, 0, fbSize.width(), fbSize.height());
-            float top = 1.0f;
-            const Image& depth = session_->depth();
-            for (std::size_t i = 0; i < depth.pixel_count(); i += 97) top = std::max(top, depth.data()[i]);
-            top += 40.0f;  // hair stands above the surface
+            const float top = zTop_;
             glEnable(GL_DEPTH_TEST);
             glDepthFunc(GL_LEQUAL);
             glEnable(GL_BLEND);

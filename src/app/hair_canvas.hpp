@@ -118,6 +118,7 @@ private:
     QOpenGLVertexArrayObject blitVao_;
     QOpenGLBuffer blitVbo_{QOpenGLBuffer::VertexBuffer};
     bool cacheValid_ = false;
+    float zTop_ = 41.0f;     // above the highest surface point, for the hairs' depth test
     bool interacting_ = false;
     int reducedFrames_ = 0;
     QTimer settle_;

@@ -26,6 +26,34 @@ namespace {
 
 std::string native(const QString& path) { return QFile::encodeName(path).toStdString(); }
 
+// Squared distance from (px, py) to the segment from a to b.
+float segment_distance2(float px, float py, float ax, float ay, float bx, float by) {
+    const float vx = bx - ax, vy = by - ay, wx = px - ax, wy = py - ay;
+    const float l2 = vx * vx + vy * vy;
+    const float t = l2 > 0 ? std::clamp((wx * vx + wy * vy) / l2, 0.0f, 1.0f) : 0.0f;
+    const float dx = wx - t * vx, dy = wy - t * vy;
+    return dx * dx + dy * dy;
+}
+
+// A one-channel plane as an embedded image for a document field: a 16-bit grey PNG of the values
+// as stored (mattes, maps), or an EXR with a float channel Z (depth edits).
+std::string embed_plane(const Image& plane, bool exr) {
+    QTemporaryDir tmp;
+    const std::string file = (tmp.path() + (exr ? "/plane.exr" : "/plane.png")).toStdString();
+    if (exr) {
+        write_exr_plane(file, plane, "Z");
+    } else {
+        PngWriteOptions o;
+        o.bits = 16;
+        o.dither = false;
+        o.srgb = false;
+        write_png(file, plane, o);
+    }
+    std::ifstream in(file, std::ios::binary);
+    const std::vector<unsigned char> bytes{std::istreambuf_iterator<char>(in), {}};
+    return encode_embedded_image(bytes, exr ? ".exr" : ".png");
+}
+
 // Adds a committed stroke and its hairs; undo takes exactly those hairs away again.
 class AddStrokeCommand : public QUndoCommand {
 public:
@@ -188,7 +216,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
     connect(&liveWatcher_, &QFutureWatcherBase::finished, this, &PaintSession::liveGrown);
     connect(&matteWatcher_, &QFutureWatcherBase::finished, this, [this] {
         const std::shared_ptr<Image> m = matteWatcher_.result();
-        if (m && growth_ && m->same_size(growth_->scene.photo)) setMatteImage(*m, tr("Smart matte"));
+        if (m && growth_ && m->same_size(growth_->scene.photo)) setLayerImage(*m, tr("Smart matte"));
         emit smartMatteDone(m != nullptr);
     });
     connect(&rebuildWatcher_, &QFutureWatcherBase::finished, this, [this] {
@@ -389,11 +417,7 @@ void PaintSession::startLiveGrowth() {
                     for (std::size_t k = 0; k < joint.size() && keep[h]; ++k) {
                         const StrokePoint& a = joint[k];
                         const StrokePoint& b = joint[std::min(k + 1, joint.size() - 1)];
-                        const float vx = b.x - a.x, vy = b.y - a.y, wx = p.x - a.x, wy = p.y - a.y;
-                        const float l2 = vx * vx + vy * vy;
-                        const float t = l2 > 0 ? std::clamp((wx * vx + wy * vy) / l2, 0.0f, 1.0f) : 0.0f;
-                        const float dx = wx - t * vx, dy = wy - t * vy;
-                        if (dx * dx + dy * dy <= r2) keep[h] = 0;
+                        if (segment_distance2(p.x, p.y, a.x, a.y, b.x, b.y) <= r2) keep[h] = 0;
                     }
                 }
                 out->filter(keep);
@@ -607,12 +631,7 @@ void PaintSession::paintMap(const std::vector<QPointF>& points, float radius, Ma
             float d2 = 1e30f;
             for (std::size_t k = 0; k < points.size(); ++k) {
                 const QPointF a = points[k], b = points[std::min(k + 1, points.size() - 1)];
-                const float vx = float(b.x() - a.x()), vy = float(b.y() - a.y());
-                const float wx = px - float(a.x()), wy = py - float(a.y());
-                const float l2 = vx * vx + vy * vy;
-                const float t = l2 > 0 ? std::clamp((wx * vx + wy * vy) / l2, 0.0f, 1.0f) : 0.0f;
-                const float dx = wx - t * vx, dy = wy - t * vy;
-                d2 = std::min(d2, dx * dx + dy * dy);
+                d2 = std::min(d2, segment_distance2(px, py, float(a.x()), float(a.y()), float(b.x()), float(b.y())));
             }
             const float cover = std::clamp(r + 0.5f - std::sqrt(d2), 0.0f, 1.0f);  // a one-pixel soft edge
             float& v = m.at(x, y);
@@ -623,26 +642,16 @@ void PaintSession::paintMap(const std::vector<QPointF>& points, float radius, Ma
                          : target == MapTarget::MatteErase ? tr("Matte eraser")
                          : target == MapTarget::Length     ? tr("Length map")
                                                            : tr("Density map");
-    setMatteImage(m, what, target);
+    setLayerImage(m, what, target);
 }
 
-void PaintSession::setMatteImage(const Image& m, const QString& what, MapTarget target) {
+void PaintSession::setLayerImage(const Image& m, const QString& what, MapTarget target) {
     const std::size_t li = std::size_t(layer_);
-    // Into the document as an embedded 16-bit PNG.
-    QTemporaryDir tmp;
-    const std::string file = (tmp.path() + "/matte.png").toStdString();
-    PngWriteOptions o;
-    o.bits = 16;
-    o.dither = false;
-    o.srgb = false;
-    write_png(file, m, o);
-    std::ifstream in(file, std::ios::binary);
-    const std::vector<unsigned char> bytes{std::istreambuf_iterator<char>(in), {}};
     std::vector<Layer> layers = doc_.layers;
     std::string& field = target == MapTarget::Length    ? layers[li].modulation.length
                          : target == MapTarget::Density ? layers[li].modulation.density
                                                         : layers[li].matte;
-    field = encode_embedded_image(bytes, ".png");
+    field = embed_plane(m, false);
     editLayers(std::move(layers), layer_, what);
 }
 
@@ -729,13 +738,8 @@ void PaintSession::sculptDepth(const std::vector<QPointF>& points, float radius,
             case Sculpt::Smooth: e += (target.data()[i] - depth.data()[i]) * 0.8f * weight[i]; break;
         }
     }
-    QTemporaryDir tmp;
-    const std::string file = (tmp.path() + "/edits.exr").toStdString();
-    write_exr_plane(file, edits, "Z");
-    std::ifstream in(file, std::ios::binary);
-    const std::vector<unsigned char> bytes{std::istreambuf_iterator<char>(in), {}};
     const QString what = mode == Sculpt::Pull ? tr("Pull depth") : mode == Sculpt::Push ? tr("Push depth") : tr("Smooth depth");
-    undo_.push(new DepthEditsCommand(this, doc_.depth_edits, encode_embedded_image(bytes, ".exr"), what));
+    undo_.push(new DepthEditsCommand(this, doc_.depth_edits, embed_plane(edits, true), what));
 }
 
 void PaintSession::applyDepthEdits(const std::string& edits) {

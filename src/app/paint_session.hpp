@@ -180,7 +180,7 @@ private:
     QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;
     QFutureWatcher<std::shared_ptr<Loaded>> rebuildWatcher_;
     QFutureWatcher<std::shared_ptr<Image>> matteWatcher_;
-    void setMatteImage(const Image& matte, const QString& what, MapTarget target = MapTarget::Matte);
+    void setLayerImage(const Image& plane, const QString& what, MapTarget target = MapTarget::Matte);  // matte or map
     float mapValue_ = 0.5f;
 };
 
