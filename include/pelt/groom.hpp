@@ -109,6 +109,10 @@ struct GroomOptions {
     int max_segments = 16;
     std::uint64_t max_hairs = 50'000'000;  // refuse documents that would need more
     const TaskControl* control = nullptr;
+    // Grow strokes only: no hairs in the cells (pixel squares) whose centre lies within the
+    // stroke's radius of this polyline, an earlier part of the same stroke grown before. The app's
+    // live preview grows a stroke piece by piece this way, at a cost that follows the new area.
+    const std::vector<StrokePoint>* exclude = nullptr;
 };
 
 // Grows the layer's fill (hairs wherever the matte allows, bent by the layer's gravity) into

@@ -103,6 +103,8 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     });
 
     auto* box = new QGroupBox(tr("Grow brush: the next stroke"), this);
+    box->setObjectName("brushBox");
+    box_ = box;
     auto* grid = new QGridLayout(box);
     grid->setColumnStretch(1, 1);
     radius_ = new QDoubleSpinBox(box);
@@ -114,7 +116,9 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     grid->addWidget(new QLabel(tr("Radius"), box), 0, 0);
     grid->addWidget(radius_, 0, 2);
     connect(radius_, &QDoubleSpinBox::valueChanged, this, [this](double v) {
-        if (!quiet_) session_->setBrushRadius(float(v));
+        if (quiet_) return;
+        if (const Stroke* st = session_->selectedStrokeData()) session_->editSelectedStroke(st->params, float(v), tr("Stroke radius"));
+        else session_->setBrushRadius(float(v));
     });
     addRow(grid, "length", tr("Length"), tr("Hair length in photo pixels"), 1, 200, 1, &HairParams::length);
     addRow(grid, "density", tr("Density"), tr("Hairs per square pixel of surface"), 0.05, 10, 2, &HairParams::density);
@@ -157,7 +161,20 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     presets_->setCurrentIndex(-1);
     connect(session_, &PaintSession::opened, this, &BrushPanel::refresh);
     connect(session_, &PaintSession::brushChanged, this, &BrushPanel::refresh);
+    connect(session_, &PaintSession::selectionChanged, this, &BrushPanel::refresh);
     refresh();
+}
+
+HairParams BrushPanel::shown() const {
+    const Stroke* st = session_->selectedStrokeData();
+    return st ? st->params : session_->brush();
+}
+
+void BrushPanel::setShown(const HairParams& params, const QString& what) {
+    // A selected stroke is edited; otherwise the brush (the active layer's defaults). Either is
+    // one undoable step, a slider's drag merged into one.
+    if (const Stroke* st = session_->selectedStrokeData()) session_->editSelectedStroke(params, st->radius, tr("Stroke %1").arg(what));
+    else session_->setBrush(params, tr("Brush %1").arg(what));
 }
 
 void BrushPanel::addRow(QGridLayout* grid, const QString& name, const QString& label, const QString& tip, double min, double max,
@@ -187,22 +204,28 @@ void BrushPanel::addRow(QGridLayout* grid, const QString& name, const QString& l
         const QSignalBlocker block(s);
         b->setValue(min + (max - min) * double(v) / kSteps);
     });
-    connect(b, &QDoubleSpinBox::valueChanged, this, [this, b, s, min, max, field](double v) {
+    const QString what = label.toLower();
+    connect(b, &QDoubleSpinBox::valueChanged, this, [this, s, min, max, field, what](double v) {
         {
             const QSignalBlocker block(s);
             s->setValue(int(std::lround((v - min) / (max - min) * kSteps)));
         }
-        if (!quiet_) session_->brush().*field = float(v);
-        (void)b;
+        if (quiet_) return;
+        HairParams p = shown();
+        p.*field = float(v);
+        setShown(p, what);
     });
     rows_.push_back(row);
 }
 
 void BrushPanel::refresh() {
     quiet_ = true;
-    const HairParams& p = session_->brush();
+    const HairParams p = shown();
+    const Stroke* st = session_->selectedStrokeData();
+    box_->setTitle(st ? tr("Selected stroke %1: its hairs change as you edit").arg(session_->selectedStroke() + 1)
+                      : tr("Grow brush: the next stroke"));
     for (const Row& row : rows_) row.box->setValue(double(p.*(row.field)));
-    radius_->setValue(session_->brushRadius());
+    radius_->setValue(st ? st->radius : session_->brushRadius());
     mapValue_->setValue(session_->mapValue());
     for (auto [button, c] : {std::pair{rootColour_, p.root_colour}, std::pair{tipColour_, p.tip_colour}}) {
         QPixmap swatch(18, 12);
@@ -213,16 +236,22 @@ void BrushPanel::refresh() {
 }
 
 void BrushPanel::applyPreset(const BrushPreset& preset) {
-    session_->brush() = preset.params;
-    session_->setBrushRadius(preset.radius);
+    if (const Stroke* st = session_->selectedStrokeData()) {
+        session_->editSelectedStroke(preset.params, st->radius, tr("Stroke preset %1").arg(preset.name));
+    } else {
+        session_->setBrush(preset.params, tr("Brush preset %1").arg(preset.name));
+        session_->setBrushRadius(preset.radius);
+    }
     refresh();
 }
 
 void BrushPanel::pickColour(bool tip) {
-    Rgb& c = tip ? session_->brush().tip_colour : session_->brush().root_colour;
+    HairParams p = shown();
+    Rgb& c = tip ? p.tip_colour : p.root_colour;
     const QColor chosen = QColorDialog::getColor(toQColor(c), this, tip ? tr("Tip colour") : tr("Root colour"));
     if (!chosen.isValid()) return;
     c = fromQColor(chosen);
+    setShown(p, tip ? tr("tip colour") : tr("root colour"));
     refresh();
 }
 

@@ -1,4 +1,5 @@
-// The brush dock: the parameters of the next stroke, as in the paper's interface (length, root and
+// The brush dock: the parameters of the next stroke (or of the selected stroke, which then
+// changes as they are edited), as in the paper's interface (length, root and
 // tip colour, density, flatness) plus thickness, randomness, clumping, curl and how much colour
 // comes from the photo; the brush radius; presets (a few shipped in resources/presets, and the
 // artist's own, saved as JSON).
@@ -11,6 +12,7 @@
 class QComboBox;
 class QDoubleSpinBox;
 class QGridLayout;
+class QGroupBox;
 class QPushButton;
 class QSlider;
 
@@ -46,6 +48,8 @@ private:
     void addRow(QGridLayout* grid, const QString& name, const QString& label, const QString& tip, double min, double max,
                 int decimals, float HairParams::*field);
     void pickColour(bool tip);
+    HairParams shown() const;  // the selected stroke's parameters, or the brush's
+    void setShown(const HairParams& params, const QString& what);
     void savePreset();
     void loadPresets();
 
@@ -56,6 +60,7 @@ private:
     QPushButton* rootColour_ = nullptr;
     QPushButton* tipColour_ = nullptr;
     QComboBox* presets_ = nullptr;
+    QGroupBox* box_ = nullptr;
     std::vector<BrushPreset> presetList_;
     bool quiet_ = false;
 };

@@ -12,6 +12,7 @@
 #include <QWheelEvent>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -46,6 +47,12 @@ void main() { colour = texture(photo, uv); }
 // Hairs as ribbons facing the camera: each control sample is two vertices, pushed apart across
 // the hair's screen direction by its half width. Under half a screen pixel the ribbon is widened
 // to one pixel and made transparent in proportion, so thin hair neither aliases nor vanishes.
+// Shading: Kajiya-Kay (reference.md section 3; Kajiya and Kay 1989): diffuse sin(T, L), specular
+// cos(a + b)^p toward the mirror cone, per light, times Banks' self-shadowing factor from the
+// surface normal (as the renderer does, softened over +-0.1); in linear light, written as sRGB.
+// Lit per vertex (a hair's tangent turns slowly along it): the fragments, many times the
+// vertices for dense fur, then only write the colour, which is what makes a brush of dense hair
+// fast under a software rasterizer.
 const char* kHairVertex = R"(#version 330 core
 layout(location = 0) in vec3 pos;
 layout(location = 1) in vec3 tangent;
@@ -57,55 +64,45 @@ uniform vec2 offset;
 uniform float pxPerImage;
 uniform float zTop;
 uniform float widthBoost;   // > 1 while a reduced set stands in for every hair
-out vec3 vT;
-out vec3 vN;
-out vec3 vColour;
-out float vAlpha;
+uniform int nLights;
+uniform vec3 lightDir[8];
+uniform vec3 lightColour[8];
+uniform vec3 ambient;
+out vec4 vColour;           // premultiplied, sRGB-encoded
 void main() {
-    vN = normal;
     vec2 t2 = tangent.xy;
     float l = length(t2);
     vec2 n = l > 1e-6 ? vec2(-t2.y, t2.x) / l : vec2(1.0, 0.0);
     float w = abs(side) * widthBoost;
     float wUse = max(w, 0.5 / pxPerImage);
-    vAlpha = clamp(w / wUse, 0.0, 1.0);
+    // Under half a screen pixel the ribbon is widened to one pixel and made transparent in proportion.
+    float alpha = clamp(w / wUse, 0.0, 1.0);
     vec2 p = pos.xy + n * sign(side) * wUse;
     float z = clamp((pos.z + 1.0) / (zTop + 2.0), 0.0, 1.0);  // toward the viewer: nearer
     gl_Position = vec4(p * scale + offset, 0.99 - 1.98 * z, 1.0);
-    vT = tangent;
-    vColour = pow(colour.rgb, vec3(2.2));
-}
-)";
 
-// Kajiya-Kay (reference.md section 3; Kajiya and Kay 1989): diffuse sin(T, L), specular
-// cos(a + b)^p toward the mirror cone, per light, times Banks' self-shadowing factor from the
-// surface normal (as the renderer does, softened over +-0.1); in linear light, written as sRGB.
-const char* kHairFragment = R"(#version 330 core
-in vec3 vT;
-in vec3 vN;
-in vec3 vColour;
-in float vAlpha;
-uniform int nLights;
-uniform vec3 lightDir[8];
-uniform vec3 lightColour[8];
-uniform vec3 ambient;
-out vec4 fragColour;
-void main() {
-    vec3 T = normalize(vT);
+    vec3 albedo = pow(colour.rgb, vec3(2.2));
+    vec3 T = normalize(tangent);
+    vec3 N = normalize(normal);
     float tv = T.z;
     float sv = sqrt(max(0.0, 1.0 - tv * tv));
-    vec3 c = vColour * ambient;
+    vec3 c = albedo * ambient;
     for (int i = 0; i < nLights; ++i) {
         float tl = dot(T, lightDir[i]);
         float sl = sqrt(max(0.0, 1.0 - tl * tl));
         float spec = 0.3 * pow(clamp(sl * sv - tl * tv, 0.0, 1.0), 60.0);
-        float x = dot(normalize(vN), lightDir[i]);
+        float x = dot(N, lightDir[i]);
         float banks = x >= 0.1 ? x : (x <= -0.1 ? 0.0 : (x + 0.1) * (x + 0.1) / 0.4);
-        c += lightColour[i] * (vColour * sl + vec3(spec)) * (banks * 0.318309886);
+        c += lightColour[i] * (albedo * sl + vec3(spec)) * (banks * 0.318309886);
     }
-    vec3 s = pow(clamp(c, 0.0, 1.0), vec3(1.0 / 2.2));
-    fragColour = vec4(s * vAlpha, vAlpha);
+    vColour = vec4(pow(clamp(c, 0.0, 1.0), vec3(1.0 / 2.2)) * alpha, alpha);
 }
+)";
+
+const char* kHairFragment = R"(#version 330 core
+in vec4 vColour;
+out vec4 fragColour;
+void main() { fragColour = vColour; }
 )";
 
 // The cached fur layer (premultiplied RGBA in a framebuffer of the widget's size) over the photo.
@@ -134,10 +131,21 @@ struct HairVertex {
 };
 static_assert(sizeof(HairVertex) == 44);
 
+// Linear [0, 1] to 8-bit sRGB by a table of 4096 steps (finer than the 8-bit output needs
+// anywhere but the darkest few codes, which the preview does not resolve anyway).
 unsigned char srgb8(float linear) {
-    const float c = std::clamp(linear, 0.0f, 1.0f);
-    const float s = c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
-    return static_cast<unsigned char>(std::lround(s * 255.0f));
+    static const std::array<unsigned char, 4097> table = [] {
+        std::array<unsigned char, 4097> t{};
+        for (int i = 0; i <= 4096; ++i) {
+            const float c = float(i) / 4096.0f;
+            const float s = c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
+            t[std::size_t(i)] = static_cast<unsigned char>(std::lround(s * 255.0f));
+        }
+        return t;
+    }();
+    const float c = std::clamp(linear, 0.0f, 1.0f);  // NaN: clamp keeps it; the cast below maps it to 0
+    const int i = std::isfinite(c) ? int(c * 4096.0f + 0.5f) : 0;
+    return table[std::size_t(i)];
 }
 
 constexpr GLuint kRestart = 0xffffffffu;
@@ -145,7 +153,8 @@ constexpr std::size_t kReducedHairs = 40'000;  // hairs drawn while the view mov
 
 }  // namespace
 
-void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<HairVertex>& verts, std::vector<GLuint>& idx);
+// Every stride-th hair (by index) from `from` on.
+void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<HairVertex>& verts, std::vector<GLuint>& idx, int stride = 1);
 
 HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(parent), session_(session) {
     QSurfaceFormat f = format();
@@ -153,6 +162,9 @@ HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(p
     f.setProfile(QSurfaceFormat::CoreProfile);
     f.setDepthBufferSize(24);
     setFormat(f);
+    // The framebuffer keeps its contents between frames: while a stroke grows or the cursor moves,
+    // a frame redraws only the rectangle that changed (see paintGL).
+    setUpdateBehavior(QOpenGLWidget::PartialUpdate);
     setFocusPolicy(Qt::StrongFocus);
     setMouseTracking(true);
     setAttribute(Qt::WA_TabletTracking);
@@ -172,14 +184,25 @@ HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(p
         overlayDirty_ = true;
         update();
     });
+    connect(session_, &PaintSession::selectionChanged, this, &HairCanvas::redrawAll);
     connect(session_, &PaintSession::layersChanged, this, [this] {
         overlayDirty_ = true;
         update();
     });
     connect(session_, &PaintSession::liveHairsChanged, this, [this] {
         liveDirty_ = true;
-        update();
+        // A growth of the points that came in meanwhile is already running and takes a few
+        // milliseconds: the frame waits for it (at most 12 ms) so that it shows the newest points
+        // instead of one frame later (a frame costs far more than that growth under llvmpipe).
+        if (session_->growing() && !liveWait_.isActive()) liveWait_.start();
+        else if (!session_->growing()) {
+            liveWait_.stop();
+            update();
+        }
     });
+    liveWait_.setSingleShot(true);
+    liveWait_.setInterval(12);
+    connect(&liveWait_, &QTimer::timeout, this, qOverload<>(&QWidget::update));
 }
 
 HairCanvas::~HairCanvas() {
@@ -259,7 +282,7 @@ void HairCanvas::initializeGL() {
         b->vao.release();
     }
     glReady_ = true;
-    photoDirty_ = groomDirty_ = liveDirty_ = true;
+    photoDirty_ = groomDirty_ = liveDirty_ = fullNext_ = true;
 }
 
 void HairCanvas::setHairAttributes() {
@@ -272,7 +295,7 @@ void HairCanvas::setHairAttributes() {
     glVertexAttribPointer(4, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, n)));
 }
 
-void HairCanvas::resizeGL(int, int) {}
+void HairCanvas::resizeGL(int, int) { fullNext_ = true; }  // a new framebuffer: nothing kept
 
 void HairCanvas::uploadPhoto() {
     photoDirty_ = false;
@@ -295,10 +318,11 @@ void HairCanvas::uploadPhoto() {
 }
 
 // Ribbon vertices and strip indices for hairs [from, g.size()), indices counted from `base`.
-void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<HairVertex>& verts, std::vector<GLuint>& idx) {
-    verts.reserve(verts.size() + (g.size() - from) * 8);
-    idx.reserve(idx.size() + (g.size() - from) * 9);
-    for (std::size_t h = from; h < g.size(); ++h) {
+void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<HairVertex>& verts, std::vector<GLuint>& idx, int stride) {
+    const std::size_t k = std::size_t(std::max(1, stride));
+    verts.reserve(verts.size() + (g.size() - from) / k * 8);
+    idx.reserve(idx.size() + (g.size() - from) / k * 9);
+    for (std::size_t h = (from + k - 1) / k * k; h < g.size(); h += k) {
         const int n = g.segments[h];
         const Rgb rc = g.root_rgb(h), tc = g.tip_rgb(h);
         const P3 nr = g.root_normal(h);
@@ -333,16 +357,16 @@ void HairCanvas::upload(HairBuffer& b, const Groom& g, std::size_t& count) {
     std::vector<HairVertex> verts;
     std::vector<GLuint> idx;
     build_hairs(g, 0, 0, verts, idx);
+    b.vcap = verts.size();
+    b.icap = idx.size();
+    b.vao.bind();
     b.vbo.bind();
     b.vbo.allocate(verts.data(), int(verts.size() * sizeof(HairVertex)));
-    b.vao.bind();
     b.ibo.bind();
     b.ibo.allocate(idx.data(), int(idx.size() * sizeof(GLuint)));
     b.vao.release();
     b.indices = int(idx.size());
     b.vertices = verts.size();
-    b.vcap = verts.size();
-    b.icap = idx.size();
     count = g.size();
     // A reduced set for moving views: every k-th hair, at most kReducedHairs of them.
     b.sparseIndices = 0;
@@ -374,11 +398,18 @@ void HairCanvas::upload(HairBuffer& b, const Groom& g, std::size_t& count) {
     }
 }
 
-void HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count) {
+QRectF HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count, int stride) {
     // Only the hairs added since the last upload: a stroke's cost per frame follows what is new.
     std::vector<HairVertex> verts;
     std::vector<GLuint> idx;
-    build_hairs(g, count, GLuint(b.vertices), verts, idx);
+    build_hairs(g, count, GLuint(b.vertices), verts, idx, stride);
+    float x0 = std::numeric_limits<float>::max(), y0 = x0, x1 = -x0, y1 = -x0;
+    for (const HairVertex& v : verts) {
+        x0 = std::min(x0, v.p[0] - std::fabs(v.side));
+        x1 = std::max(x1, v.p[0] + std::fabs(v.side));
+        y0 = std::min(y0, v.p[1] - std::fabs(v.side));
+        y1 = std::max(y1, v.p[1] + std::fabs(v.side));
+    }
     if (b.vertices + verts.size() > b.vcap || std::size_t(b.indices) + idx.size() > b.icap) {
         // Grow the buffers (doubling), keeping what they hold: copy on the GPU side.
         const std::size_t vcap = std::max<std::size_t>(2 * (b.vertices + verts.size()), 1 << 16);
@@ -418,6 +449,41 @@ void HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count) {
     b.vertices += verts.size();
     b.indices += int(idx.size());
     count = g.size();
+    return verts.empty() ? QRectF() : QRectF(QPointF(x0, y0), QPointF(x1, y1));
+}
+
+void HairCanvas::drawLive(int from) {
+    // Dense fur under the brush: every k-th hair of the stroke, a little wider, stands in while it
+    // is drawn (see previewStride); all of them are drawn once it is committed.
+    if (liveStride_ > 1) hairProgram_->setUniformValue("widthBoost", std::min(1.5f, std::sqrt(float(liveStride_))));
+    drawHairs(live_, from);
+    hairProgram_->setUniformValue("widthBoost", 1.0f);
+}
+
+int HairCanvas::previewStride(const Groom& g) const {
+    // Fragments per screen pixel of the stroke's first hairs: hairs per image pixel of their
+    // roots' extent (a disc in its bounding square) times their mean length, over the zoom. Past
+    // 24 layers of hair another layer hardly changes a pixel, and under a software rasterizer the
+    // fragments are the cost; the stride keeps the preview near that.
+    if (g.size() < 2000 || scale_ <= 0) return 1;
+    float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+    double len = 0;
+    const std::size_t step = std::max<std::size_t>(1, g.size() / 256);
+    std::size_t sampled = 0;
+    for (std::size_t h = 0; h < g.size(); ++h) {
+        const P3 r = g.root(h);
+        x0 = std::min(x0, r.x);
+        x1 = std::max(x1, r.x);
+        y0 = std::min(y0, r.y);
+        y1 = std::max(y1, r.y);
+        if (h % step == 0) {
+            len += double(g.length(h));
+            ++sampled;
+        }
+    }
+    const double area = 0.785 * double(std::max(1.0f, x1 - x0)) * double(std::max(1.0f, y1 - y0));
+    const double overdraw = double(g.size()) / area * (len / double(sampled)) / scale_;
+    return std::clamp(int(overdraw / 24.0), 1, 16);
 }
 
 void HairCanvas::drawHairs(HairBuffer& b, int from) {
@@ -430,6 +496,12 @@ void HairCanvas::drawHairs(HairBuffer& b, int from) {
 void HairCanvas::paintGL() {
     QElapsedTimer timer;
     timer.start();
+    // Whether this frame must redraw everything; else only what changed is redrawn (new hairs of
+    // the stroke being drawn, the brush outline's old and new places) and the rest of the
+    // framebuffer is kept from the last frame (PartialUpdate).
+    bool full = fullNext_ || photoDirty_ || overlayDirty_ || renderDirty_ || groomDirty_ || showFur_ != lastShowFur_ ||
+                !cacheValid_ || interacting_ || session_->liveReplacesGroom() || !mattePoints_.empty();
+    QRectF newHairs;  // image pixels
     if (photoDirty_) uploadPhoto();
     if (overlayDirty_) {
         buildOverlay();
@@ -466,22 +538,55 @@ void HairCanvas::paintGL() {
         liveDirty_ = false;
         const Groom& live = session_->liveHairs();
         if (session_->liveSerial() == liveSerial_ && live.size() >= drawnLive_) {
-            append(live_, live, drawnLive_);  // the cache gets only the new hairs drawn into it
+            if (drawnLive_ == 0) liveStride_ = previewStride(live);
+            newHairs = append(live_, live, drawnLive_, liveStride_);  // the cache gets only the new hairs drawn into it
+
         } else {
-            upload(live_, live, drawnLive_);
+            // A new stroke or a replaced set: the live buffers are kept (no reallocation), refilled.
+            live_.vertices = 0;
+            live_.indices = 0;
+            drawnLive_ = 0;
+            liveStride_ = previewStride(live);
+            append(live_, live, drawnLive_, liveStride_);
             cacheValid_ = false;
+            full = true;
         }
         liveSerial_ = session_->liveSerial();
     }
+    const Image& photo = session_->photo();
+    if (fit_ && !photo.empty()) {
+        const double s = std::min(double(width()) / photo.width(), double(height()) / photo.height());
+        scale_ = s;
+        origin_ = QPointF((width() - photo.width() * s) / 2.0, (height() - photo.height() * s) / 2.0);
+    }
+    const QSize fbSize = size() * devicePixelRatioF();
+    if (scale_ != cachedScale_ || origin_ != cachedOrigin_ || !fur_ || fur_->size() != fbSize) full = true;
+    // The brush outline drawn by this frame (widget pixels; empty: none).
+    const bool ring = session_->hasDocument() && matteTool_ != kSelectTool && (rect().contains(cursor_.toPoint()) || !mattePoints_.empty());
+    const double ringR = session_->brushRadius() * scale_ + 3.0;
+    const QRectF ringRect = ring ? QRectF(cursor_ - QPointF(ringR, ringR), QSizeF(2 * ringR, 2 * ringR)) : QRectF();
+    QRect box = rect();  // what this frame redraws
+    if (!full) {
+        QRectF dirty = ringRect.united(lastRing_);
+        if (!newHairs.isNull()) dirty = dirty.united(QRectF(toWidget(newHairs.topLeft()), toWidget(newHairs.bottomRight())).adjusted(-3, -3, 3, 3));
+        box = dirty.toAlignedRect().intersected(rect());
+        if (box.isEmpty()) {  // nothing changed: the kept frame is current
+            lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
+            emit frameDrawn();
+            return;
+        }
+        const double dpr = devicePixelRatioF();
+        glEnable(GL_SCISSOR_TEST);
+        glScissor(int(std::floor(box.x() * dpr)), int(std::floor((height() - box.y() - box.height()) * dpr)),
+                  int(std::ceil(box.width() * dpr)), int(std::ceil(box.height() * dpr)));
+        partialFrames_++;
+    }
+    fullNext_ = false;
+    lastShowFur_ = showFur_;
+    lastRing_ = ringRect;
     glClearColor(0.145f, 0.145f, 0.15f, 1.0f);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-    const Image& photo = session_->photo();
     if (photoTexture_ && !photo.empty()) {
-        if (fit_) {
-            const double s = std::min(double(width()) / photo.width(), double(height()) / photo.height());
-            scale_ = s;
-            origin_ = QPointF((width() - photo.width() * s) / 2.0, (height() - photo.height() * s) / 2.0);
-        }
         const float sx = float(2.0 * scale_ / width()), sy = float(-2.0 * scale_ / height());
         const float ox = float(2.0 * origin_.x() / width() - 1.0), oy = float(1.0 - 2.0 * origin_.y() / height());
         glDisable(GL_DEPTH_TEST);
@@ -505,7 +610,6 @@ void HairCanvas::paintGL() {
             // The fur is drawn into a cached layer the widget's size: a frame redraws every hair
             // only when the view or the hairs change as a whole; while a stroke grows, only its
             // new hairs are drawn into the cache, and the frame is the photo plus the cache.
-            const QSize fbSize = size() * devicePixelRatioF();
             const bool viewChanged = scale_ != cachedScale_ || origin_ != cachedOrigin_ || !fur_ || fur_->size() != fbSize;
             if (!fur_ || fur_->size() != fbSize) {
                 QOpenGLFramebufferObjectFormat ff;
@@ -559,18 +663,18 @@ void HairCanvas::paintGL() {
                 glDrawElements(GL_TRIANGLE_STRIP, committed_.sparseIndices, GL_UNSIGNED_INT, nullptr);
                 committed_.sparseVao.release();
                 hairProgram_->setUniformValue("widthBoost", 1.0f);
-                drawHairs(live_);
+                drawLive();
                 reducedFrames_++;
             } else if (!cacheValid_) {
                 glClearColor(0, 0, 0, 0);
                 glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
                 if (!session_->liveReplacesGroom() || live_.indices == 0) drawHairs(committed_);
-                drawHairs(live_);
+                drawLive();
                 cacheValid_ = true;
                 cachedScale_ = scale_;
                 cachedOrigin_ = origin_;
             } else {
-                drawHairs(live_, liveCached_);
+                drawLive(liveCached_);
             }
             liveCached_ = live_.indices;
             hairProgram_->release();
@@ -609,11 +713,30 @@ void HairCanvas::paintGL() {
             glDisable(GL_BLEND);
         }
     }
+    glDisable(GL_SCISSOR_TEST);
     lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
 
-    // The brush outline, over everything (and the matte stroke being drawn).
-    if (session_->hasDocument() && (rect().contains(cursor_.toPoint()) || !mattePoints_.empty())) {
+    // The selected stroke: its path and the band its brush covered.
+    const Stroke* selected = session_->selectedStrokeData();
+    if (selected && !selected->points.empty()) {
         QPainter p(this);
+        p.setClipRect(box);  // a partial frame keeps the rest, with the band already drawn there
+        p.setRenderHint(QPainter::Antialiasing);
+        QPainterPath path(toWidget(QPointF(selected->points.front().x, selected->points.front().y)));
+        for (const StrokePoint& q : selected->points) path.lineTo(toWidget(QPointF(q.x, q.y)));
+        if (selected->points.size() == 1) path.lineTo(path.currentPosition() + QPointF(0.01, 0));
+        p.setPen(QPen(QColor(90, 200, 255, 60), 2.0 * selected->radius * scale_, Qt::SolidLine, Qt::RoundCap, Qt::RoundJoin));
+        p.drawPath(path);
+        p.setPen(QPen(QColor(0, 0, 0, 170), 3.0, Qt::SolidLine, Qt::RoundCap, Qt::RoundJoin));
+        p.drawPath(path);
+        p.setPen(QPen(QColor(120, 220, 255, 255), 1.5, Qt::DashLine, Qt::RoundCap, Qt::RoundJoin));
+        p.drawPath(path);
+    }
+
+    // The brush outline, over everything (and the matte stroke being drawn).
+    if (ring) {
+        QPainter p(this);
+        p.setClipRect(box);
         p.setRenderHint(QPainter::Antialiasing);
         if (matteTool_ == 3 && mattePoints_.size() > 1) {
             p.setPen(QPen(QColor(255, 220, 80), 1.5, Qt::DashLine));
@@ -641,6 +764,7 @@ void HairCanvas::paintGL() {
 double HairCanvas::drawFrameNow() {
     QElapsedTimer t;
     t.start();
+    fullNext_ = true;
     makeCurrent();
     paintGL();
     glFinish();
@@ -717,6 +841,8 @@ void HairCanvas::mousePressEvent(QMouseEvent* e) {
         resizing_ = true;
         dragFrom_ = e->position();
         resizeFrom_ = session_->brushRadius();
+    } else if (e->button() == Qt::LeftButton && matteTool_ == kSelectTool) {
+        session_->selectStrokeAt(toImage(e->position()));
     } else if (e->button() == Qt::LeftButton && matteTool_ != 0) {
         mattePoints_ = {toImage(e->position())};
     } else if (e->button() == Qt::LeftButton && eyedropper_) {
@@ -805,6 +931,9 @@ void HairCanvas::keyPressEvent(QKeyEvent* e) {
         case Qt::Key_BracketLeft: session_->setBrushRadius(session_->brushRadius() / 1.15f); break;
         case Qt::Key_BracketRight: session_->setBrushRadius(session_->brushRadius() * 1.15f); break;
         case Qt::Key_F: fitToWindow(); break;
+        case Qt::Key_Escape: session_->selectStroke(-1); break;
+        case Qt::Key_Delete:
+        case Qt::Key_Backspace: session_->deleteSelectedStroke(); break;
         case Qt::Key_1: {
             const QPointF c(width() / 2.0, height() / 2.0);
             zoomBy(1.0 / scale_, c);

@@ -26,6 +26,7 @@ class PaintSession;
 class HairCanvas : public QOpenGLWidget, protected QOpenGLFunctions_3_3_Core {
     Q_OBJECT
 public:
+    static constexpr int kSelectTool = 9;
     explicit HairCanvas(PaintSession* session, QWidget* parent = nullptr);
     ~HairCanvas() override;
 
@@ -43,7 +44,8 @@ public:
 
     // Matte tools: 0 none, 1 the matte brush, 2 the matte eraser (a drag paints the matte),
     // 3 the smart matte (a dragged box around the object), 4 and 5 the length and density maps,
-    // 6 to 8 depth sculpting (pull, push, smooth).
+    // 6 to 8 depth sculpting (pull, push, smooth), 9 (kSelectTool) selects a stroke by a click
+    // (Escape deselects, Delete deletes it).
     // While a matte tool is chosen the layer's matte shows as an overlay (red where fur may not
     // grow); with a map tool, the map (green where it shortens or thins the fur).
     void setMatteTool(int tool) {
@@ -75,6 +77,16 @@ public:
     int reducedFrames() const { return reducedFrames_; }
     // Milliseconds the last frame took on the CPU side (GL calls issued).
     double lastFrameMs() const { return lastFrameMs_; }
+    // Frames that redrew only the rectangle that changed (new hairs, the brush outline).
+    int partialFrames() const { return partialFrames_; }
+    // While a stroke of dense fur is drawn, every k-th of its new hairs stands in for the rest
+    // (1: all are drawn); the committed stroke is drawn whole.
+    int liveStride() const { return liveStride_; }
+    // The next frame redraws everything.
+    void redrawAll() {
+        fullNext_ = true;
+        update();
+    }
 
     QSize sizeHint() const override { return {800, 600}; }
 
@@ -106,7 +118,10 @@ private:
         int sparseIndices = 0, stride = 1;
     };
     void upload(HairBuffer& b, const Groom& g, std::size_t& count);
-    void append(HairBuffer& b, const Groom& g, std::size_t& count);
+    void drawLive(int fromIndex = 0);
+    // Appends the hairs from `count` on (every stride-th); returns their bounds (image pixels).
+    QRectF append(HairBuffer& b, const Groom& g, std::size_t& count, int stride = 1);
+    int previewStride(const Groom& g) const;
     void uploadPhoto();
     void setHairAttributes();
     void drawHairs(HairBuffer& b, int fromIndex = 0);
@@ -122,6 +137,7 @@ private:
     bool interacting_ = false;
     int reducedFrames_ = 0;
     QTimer settle_;
+    QTimer liveWait_;        // a frame waiting for a growth about to finish
     double cachedScale_ = 0;
     QPointF cachedOrigin_;
     int liveCached_ = 0;     // live indices already drawn into the cache
@@ -135,6 +151,10 @@ private:
     std::size_t drawnHairs_ = 0, drawnLive_ = 0;
     std::uint64_t liveSerial_ = ~std::uint64_t(0);
     double lastFrameMs_ = 0;
+    bool fullNext_ = true, lastShowFur_ = true;
+    QRectF lastRing_;        // the brush outline the kept frame shows (widget pixels)
+    int partialFrames_ = 0;
+    int liveStride_ = 1;     // every k-th hair of the stroke being drawn is in the live buffers
 
     bool fit_ = true;
     double scale_ = 1.0;

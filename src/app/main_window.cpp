@@ -224,6 +224,7 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     auto stroke = [this](pelt::Tool t) {
         return [this, t] {
             session_->setTool(t);
+            session_->selectStroke(-1);  // the brush dock shows the brush again
             if (canvas_) {
                 canvas_->setEyedropper(false);
                 canvas_->setMatteTool(0);
@@ -233,6 +234,7 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     auto canvasMode = [this](int matte, bool eyedropper) {
         return [this, matte, eyedropper] {
             if (!canvas_) return;
+            if (matte != HairCanvas::kSelectTool) session_->selectStroke(-1);
             canvas_->setMatteTool(matte);
             canvas_->setEyedropper(eyedropper);
         };
@@ -251,6 +253,9 @@ void MainWindow::buildMenus(QDockWidget* dock) {
         {tr("Pus&h depth"), "toolPush", "Shift+P", tr("Lower the estimated surface under the brush"), canvasMode(7, false)},
         {tr("Sm&ooth depth"), "toolSmooth", "O", tr("Even out the estimated surface under the brush"), canvasMode(8, false)},
         {tr("Pick &colour"), "toolPick", "I", tr("Eyedropper: click the photo to take the brush's colour from it"), canvasMode(0, true)},
+        {tr("Se&lect stroke"), "toolSelect", "V",
+         tr("Click a stroke to edit it: the brush dock then shows and changes its parameters (Esc deselects, Delete deletes it)"),
+         canvasMode(HairCanvas::kSelectTool, false)},
     };
     for (const ToolDef& t : defs) {
         QAction* a = tools->addAction(t.text);
@@ -376,6 +381,7 @@ QString MainWindow::shortcutsHelp() const {
               "<tr><td><b>Ctrl+Z</b>, <b>Ctrl+Shift+Z</b></td><td>Undo, Redo</td></tr>"
               "<tr><td><b>G</b>, <b>C</b>, <b>E</b></td><td>Grow, comb, erase (a pen's eraser end erases)</td></tr>"
               "<tr><td><b>I</b></td><td>Eyedropper: the brush's colour from the photo</td></tr>"
+              "<tr><td><b>V</b></td><td>Select a stroke to edit its parameters; <b>Esc</b> deselects, <b>Delete</b> deletes it</td></tr>"
               "<tr><td><b>M</b>, <b>Shift+M</b></td><td>Matte brush, matte eraser: where the layer's fur may grow</td></tr>"
               "<tr><td><b>S</b></td><td>Smart matte: drag a box around the object</td></tr>"
               "<tr><td><b>L</b>, <b>D</b></td><td>Length map, density map: paint toward the brush's map value</td></tr>"

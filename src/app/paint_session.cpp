@@ -179,9 +179,56 @@ private:
     int ba_, aa_;
 };
 
+// A change of the brush, which is the active layer's defaults: consecutive changes of the same
+// kind (a slider dragged) merge.
+class BrushCommand : public QUndoCommand {
+public:
+    BrushCommand(PaintSession* session, int layer, HairParams before, HairParams after, const QString& what)
+        : session_(session), layer_(layer), before_(before), after_(after) {
+        setText(what);
+    }
+    int id() const override { return 3; }
+    bool mergeWith(const QUndoCommand* other) override {
+        const auto* o = static_cast<const BrushCommand*>(other);
+        if (o->layer_ != layer_ || o->text() != text()) return false;
+        after_ = o->after_;
+        return true;
+    }
+    void redo() override { session_->applyBrush(layer_, after_); }
+    void undo() override { session_->applyBrush(layer_, before_); }
+
+private:
+    PaintSession* session_;
+    int layer_;
+    HairParams before_, after_;
+};
+
+// An edit of one committed stroke (its hair parameters or radius); merges like BrushCommand.
+class EditStrokeCommand : public QUndoCommand {
+public:
+    EditStrokeCommand(PaintSession* session, int layer, int index, Stroke before, Stroke after, const QString& what)
+        : session_(session), layer_(layer), index_(index), before_(std::move(before)), after_(std::move(after)) {
+        setText(what);
+    }
+    int id() const override { return 4; }
+    bool mergeWith(const QUndoCommand* other) override {
+        const auto* o = static_cast<const EditStrokeCommand*>(other);
+        if (o->layer_ != layer_ || o->index_ != index_ || o->text() != text()) return false;
+        after_ = o->after_;
+        return true;
+    }
+    void redo() override { session_->applyStroke(layer_, index_, after_); }
+    void undo() override { session_->applyStroke(layer_, index_, before_); }
+
+private:
+    PaintSession* session_;
+    int layer_, index_;
+    Stroke before_, after_;
+};
+
 struct PaintSession::Loaded {
     Document doc;
-    std::shared_ptr<Growth> growth;
+    std::shared_ptr<const Growth> growth;
     Groom groom;
     QString path;
     bool project = false;
@@ -211,7 +258,9 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
             if (doc_.layers[i].visible) layer_ = int(i);
         if (layer_ < 0) layer_ = 0;
         brush_ = doc_.layers[std::size_t(layer_)].defaults;
+        selected_ = selectedLayer_ = -1;
         emit opened();
+        emit selectionChanged();
     });
     connect(&liveWatcher_, &QFutureWatcherBase::finished, this, &PaintSession::liveGrown);
     connect(&matteWatcher_, &QFutureWatcherBase::finished, this, [this] {
@@ -365,7 +414,11 @@ void PaintSession::extendStroke(QPointF image, float pressure) {
     const float dx = float(image.x()) - last.x, dy = float(image.y()) - last.y;
     if (dx * dx + dy * dy < 0.25f) return;  // under half a pixel: nothing new
     stroke_.points.push_back({float(image.x()), float(image.y()), std::clamp(pressure, 0.0f, 1.0f), 0, 0, 0});
-    if (!liveWatcher_.isRunning()) startLiveGrowth();
+    if (liveWatcher_.isRunning()) return;  // liveGrown() grows these points next
+    // A growth that finished but whose signal is still queued is taken first (starting another
+    // would drop its hairs); taking it starts the growth of the new points.
+    if (consumedGrowth_ != startedGrowth_) liveGrown();
+    else startLiveGrowth();
 }
 
 void PaintSession::endStroke() {
@@ -407,21 +460,10 @@ void PaintSession::startLiveGrowth() {
         auto out = base ? std::make_shared<Groom>(*base) : std::make_shared<Groom>();
         try {
             const LayerMaps maps = std::size_t(li) < g->maps.size() ? g->maps[std::size_t(li)] : LayerMaps{};
-            apply_stroke(*out, s, index, layer, std::uint16_t(li), *g->surface, maps);
-            if (joint.size() >= 1) {
-                // Hairs rooted where the previous part's brush already reached are its, not ours.
-                const float r2 = s.radius * s.radius;
-                std::vector<std::uint8_t> keep(out->size(), 1);
-                for (std::size_t h = 0; h < out->size(); ++h) {
-                    const P3 p = out->root(h);
-                    for (std::size_t k = 0; k < joint.size() && keep[h]; ++k) {
-                        const StrokePoint& a = joint[k];
-                        const StrokePoint& b = joint[std::min(k + 1, joint.size() - 1)];
-                        if (segment_distance2(p.x, p.y, a.x, a.y, b.x, b.y) <= r2) keep[h] = 0;
-                    }
-                }
-                out->filter(keep);
-            }
+            // Cells the previous part's brush already reached are its: they are not grown again.
+            GroomOptions opt;
+            if (!joint.empty()) opt.exclude = &joint;
+            apply_stroke(*out, s, index, layer, std::uint16_t(li), *g->surface, maps, opt);
         } catch (const std::exception&) {
             out->clear();  // a stroke over the hair budget grows nothing
         }
@@ -445,8 +487,10 @@ void PaintSession::liveGrown() {
             }
         }
     }
-    emit liveHairsChanged();
+    // The growth of points that came in meanwhile starts first: the canvas, told of these hairs,
+    // can then wait the few milliseconds for those too instead of drawing a frame behind.
     afterGrowth();
+    emit liveHairsChanged();
 }
 
 void PaintSession::afterGrowth() {
@@ -523,6 +567,16 @@ void PaintSession::startRebuild() {
                 const Layer &a = old->scene.doc.layers[i], &b = doc.layers[i];
                 structural = a.matte != b.matte || !(a.modulation == b.modulation) || a.visible != b.visible;
             }
+            if (!structural && old->scene.doc.depth == doc.depth && old->scene.doc.depth_edits == doc.depth_edits &&
+                old->scene.doc.lights == doc.lights &&
+                (!doc.lights.calibrate || uses_photo_colour(old->scene.doc) == uses_photo_colour(doc))) {
+                // Only strokes or hair parameters changed (a stroke edited, a layer renamed):
+                // the depth, lights and maps stay; the hairs are grown again.
+                l->groom = groom_layers(doc, *old->surface, old->maps);
+                l->growth = old;
+                l->doc = doc;
+                return l;
+            }
             if (structural) {
                 g->scene = load_scene(doc, "document");
             } else {
@@ -589,13 +643,14 @@ bool PaintSession::pickColour(QPointF image) {
     Rgb tip{float(c[0] / std::max(1e-4, e[0])), float(c[1] / std::max(1e-4, e[1])), float(c[2] / std::max(1e-4, e[2]))};
     const float m = std::max({tip.r, tip.g, tip.b});
     if (m > 1.0f) tip = {tip.r / m, tip.g / m, tip.b / m};
-    const Rgb& r0 = brush_.root_colour;
-    const Rgb& t0 = brush_.tip_colour;
+    HairParams p = brush_;
+    const Rgb& r0 = p.root_colour;
+    const Rgb& t0 = p.tip_colour;
     const float dark = std::clamp(luminance_of(r0.r, r0.g, r0.b) / std::max(1e-4f, luminance_of(t0.r, t0.g, t0.b)), 0.0f, 1.0f);
-    brush_.tip_colour = tip;
-    brush_.root_colour = {tip.r * dark, tip.g * dark, tip.b * dark};
-    brush_.photo_colour = 0.0f;
-    emit brushChanged();
+    p.tip_colour = tip;
+    p.root_colour = {tip.r * dark, tip.g * dark, tip.b * dark};
+    p.photo_colour = 0.0f;
+    setBrush(p, tr("Pick colour"));
     return true;
 }
 
@@ -753,6 +808,109 @@ void PaintSession::setActiveLayer(int layer) {
     brush_ = doc_.layers[std::size_t(layer_)].defaults;
     emit layersChanged();
     emit brushChanged();
+    emit selectionChanged();  // a selection belongs to its layer
+}
+
+void PaintSession::setBrush(const HairParams& params, const QString& what) {
+    if (!growth_ || layer_ < 0) {
+        brush_ = params;
+        emit brushChanged();
+        return;
+    }
+    const HairParams& defaults = doc_.layers[std::size_t(layer_)].defaults;
+    if (params == defaults) {
+        brush_ = params;
+        emit brushChanged();
+        return;
+    }
+    undo_.push(new BrushCommand(this, layer_, defaults, params, what));
+}
+
+void PaintSession::applyBrush(int layer, const HairParams& params) {
+    if (layer < 0 || layer >= int(doc_.layers.size())) return;
+    Layer& l = doc_.layers[std::size_t(layer)];
+    l.defaults = params;
+    if (layer == layer_) brush_ = params;
+    emit brushChanged();
+    if (l.mode == LayerMode::Fill && l.visible) startRebuild();  // a fill grows with its defaults
+}
+
+int PaintSession::selectStrokeAt(QPointF image) {
+    int best = -1;
+    float bestRatio = 1.0f;
+    if (growth_ && layer_ >= 0) {
+        const auto& strokes = doc_.layers[std::size_t(layer_)].strokes;
+        const float px = float(image.x()), py = float(image.y());
+        for (std::size_t i = 0; i < strokes.size(); ++i) {
+            const Stroke& st = strokes[i];
+            if (st.tool != Tool::Grow || st.points.empty() || !(st.radius > 0)) continue;
+            float d2 = std::numeric_limits<float>::max();
+            for (std::size_t k = 0; k < st.points.size(); ++k) {
+                const StrokePoint& a = st.points[k];
+                const StrokePoint& b = st.points[std::min(k + 1, st.points.size() - 1)];
+                d2 = std::min(d2, segment_distance2(px, py, a.x, a.y, b.x, b.y));
+            }
+            const float ratio = std::sqrt(d2) / st.radius;
+            if (ratio <= bestRatio) {  // <=: the later of two as near, which is drawn over it
+                bestRatio = ratio;
+                best = int(i);
+            }
+        }
+    }
+    selectStroke(best);
+    return best;
+}
+
+void PaintSession::selectStroke(int index) {
+    const int n = growth_ && layer_ >= 0 ? int(doc_.layers[std::size_t(layer_)].strokes.size()) : 0;
+    const int sel = index >= 0 && index < n ? index : -1;
+    if (sel == selectedStroke() && (sel < 0 || selectedLayer_ == layer_)) return;
+    selected_ = sel;
+    selectedLayer_ = sel >= 0 ? layer_ : -1;
+    emit selectionChanged();
+}
+
+int PaintSession::selectedStroke() const {
+    if (selected_ < 0 || selectedLayer_ != layer_ || layer_ < 0 || layer_ >= int(doc_.layers.size())) return -1;
+    return selected_ < int(doc_.layers[std::size_t(layer_)].strokes.size()) ? selected_ : -1;
+}
+
+const Stroke* PaintSession::selectedStrokeData() const {
+    const int i = selectedStroke();
+    return i < 0 ? nullptr : &doc_.layers[std::size_t(layer_)].strokes[std::size_t(i)];
+}
+
+void PaintSession::editSelectedStroke(const HairParams& params, float radius, const QString& what) {
+    const Stroke* st = selectedStrokeData();
+    if (!st || !(radius > 0) || !std::isfinite(radius)) return;
+    Stroke after = *st;
+    after.params = params;
+    after.radius = radius;
+    if (after == *st) return;
+    undo_.push(new EditStrokeCommand(this, layer_, selectedStroke(), *st, std::move(after), what));
+}
+
+void PaintSession::applyStroke(int layer, int index, const Stroke& stroke) {
+    if (layer < 0 || layer >= int(doc_.layers.size())) return;
+    auto& strokes = doc_.layers[std::size_t(layer)].strokes;
+    if (index < 0 || index >= int(strokes.size())) return;
+    strokes[std::size_t(index)] = stroke;
+    if (layer == layer_) {
+        selected_ = index;
+        selectedLayer_ = layer;
+    }
+    emit selectionChanged();
+    startRebuild();  // the depth and lights stay: only the hairs are grown again
+}
+
+void PaintSession::deleteSelectedStroke() {
+    const int i = selectedStroke();
+    if (i < 0) return;
+    std::vector<Layer> layers = doc_.layers;
+    auto& strokes = layers[std::size_t(layer_)].strokes;
+    strokes.erase(strokes.begin() + i);
+    selectStroke(-1);
+    editLayers(std::move(layers), layer_, tr("Delete stroke"));
 }
 
 void PaintSession::saveAs(const QString& path) {

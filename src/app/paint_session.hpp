@@ -69,7 +69,12 @@ public:
     void adoptRecovered(const QString& projectPath);
 
     // The brush: parameters and radius (image pixels) of the next stroke, on layer `layer()`.
+    // The parameters are the active layer's defaults (saved with the document; a fill layer's
+    // fur grows with them): setBrush changes both as one undoable step named `what`, and
+    // consecutive changes of the same kind (one slider dragged) merge into one step. brush()
+    // changes the next stroke only, outside the history (scripts, tests).
     HairParams& brush() { return brush_; }
+    void setBrush(const HairParams& params, const QString& what);
     float brushRadius() const { return radius_; }
     void setBrushRadius(float r);
     int layer() const { return layer_; }
@@ -90,6 +95,8 @@ public:
     bool stroking() const { return stroking_; }
     // True while a stroke's hairs are being grown or a finished stroke waits to be committed.
     bool busy() const;
+    // True while the stroke under the brush is being grown on a worker.
+    bool growing() const { return liveWatcher_.isRunning(); }
 
     // The depth settings, as an undoable edit (a drag merges into one step); the depth and every
     // hair are recomputed on a worker, then groomChanged and rebuilt follow.
@@ -128,11 +135,26 @@ public:
     // The light settings, as one undoable edit; lights and hairs are recomputed on a worker.
     void setLightSettings(const LightSettings& settings, const QString& what);
 
+    // Stroke selection (the Select tool), on the active layer: the grow stroke whose path passes
+    // nearest `image`, within its brush radius (the latest of equals); -1 and no selection if
+    // none. selectionChanged() follows any change.
+    int selectStrokeAt(QPointF image);
+    void selectStroke(int index);  // -1: none
+    int selectedStroke() const;    // index in the active layer's strokes, or -1
+    const Stroke* selectedStrokeData() const;
+    // The selected stroke with other hair parameters or radius: one undoable step named `what`
+    // (changes of the same kind in a row merge); its hairs are grown again, the other strokes'
+    // hairs stay the same (each stroke owns its seed).
+    void editSelectedStroke(const HairParams& params, float radius, const QString& what);
+    void deleteSelectedStroke();
+
     // Used by the undo commands.
     void applyLights(const LightSettings& settings);
     void applyDepthEdits(const std::string& edits);
     void applyLayers(const std::vector<Layer>& layers, int active);
     void applyDepth(const DepthSettings& settings);
+    void applyBrush(int layer, const HairParams& params);
+    void applyStroke(int layer, int index, const Stroke& stroke);
     void addStrokeHairs(int layer, const Stroke& stroke, const Groom& hairs);
     void setStrokeGroom(int layer, const Stroke* stroke, const Groom& groom);  // comb/erase: whole groom
     void removeLastStroke(int layer);
@@ -148,6 +170,7 @@ signals:
     void rebuilt();                         // the depth and hairs of a changed document are in
     void layersChanged();                   // the layer list or the active layer changed
     void smartMatteDone(bool found);
+    void selectionChanged();                // the selected stroke, or its parameters, changed
 
 private:
     struct Loaded;
@@ -182,6 +205,8 @@ private:
     QFutureWatcher<std::shared_ptr<Image>> matteWatcher_;
     void setLayerImage(const Image& plane, const QString& what, MapTarget target = MapTarget::Matte);  // matte or map
     float mapValue_ = 0.5f;
+    int selected_ = -1;                  // selected stroke of layer selectedLayer_
+    int selectedLayer_ = -1;
 };
 
 }  // namespace pelt::app

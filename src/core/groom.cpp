@@ -770,6 +770,20 @@ Footprint make_footprint(std::vector<StrokePoint> pts, float radius, int cw, int
     return f;
 }
 
+// Whether (x, y) lies within `radius` of the polyline `pts` (a single point: of that point).
+bool near_polyline(const std::vector<StrokePoint>& pts, float x, float y, float radius) {
+    const float r2 = radius * radius;
+    for (std::size_t k = 0; k < pts.size(); ++k) {
+        const StrokePoint& a = pts[k];
+        const StrokePoint& b = pts[std::min(k + 1, pts.size() - 1)];
+        const float ux = b.x - a.x, uy = b.y - a.y, l2 = ux * ux + uy * uy;
+        const float t = l2 > 0 ? std::clamp(((x - a.x) * ux + (y - a.y) * uy) / l2, 0.0f, 1.0f) : 0.0f;
+        const float px = a.x + t * ux - x, py = a.y + t * uy - y;
+        if (px * px + py * py <= r2) return true;
+    }
+    return false;
+}
+
 inline float brush_falloff(float d, float radius) { return 1.0f - smoothstep(0.7f * radius, radius, d); }
 
 inline float pressure_density(const HairParams& p, float pressure) {
@@ -819,6 +833,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
             for (int i = xa; i <= xb; ++i) {
                 const Nearest nr = fp.nearest(j, float(i) + 1.0f, float(j) + 1.0f);
                 if (nr.dist > fp.radius) continue;
+                if (opt.exclude && near_polyline(*opt.exclude, float(i) + 1.0f, float(j) + 1.0f, fp.radius)) continue;
                 const float fall = brush_falloff(nr.dist, fp.radius) * pressure_density(p, nr.pressure);
                 Cell cell{i, j, nr, {0, 0}};
                 for (int tri = 0; tri < 2; ++tri)

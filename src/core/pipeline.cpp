@@ -178,14 +178,18 @@ LightRig scene_lights(const Scene& scene, const LightMode* mode, const ReadOptio
     return rig;
 }
 
-float calibrate_lights(LightRig& rig, const Scene& scene) {
-    bool uses_photo = false;
-    for (const Layer& l : scene.doc.layers) {
+bool uses_photo_colour(const Document& doc) {
+    for (const Layer& l : doc.layers) {
         if (!l.visible) continue;
-        uses_photo = uses_photo || l.defaults.photo_colour > 0.0f;
-        for (const Stroke& s : l.strokes) uses_photo = uses_photo || s.params.photo_colour > 0.0f;
+        if (l.defaults.photo_colour > 0.0f) return true;
+        for (const Stroke& s : l.strokes)
+            if (s.params.photo_colour > 0.0f) return true;
     }
-    if (!uses_photo || rig.lights.empty()) return 1.0f;
+    return false;
+}
+
+float calibrate_lights(LightRig& rig, const Scene& scene) {
+    if (!uses_photo_colour(scene.doc) || rig.lights.empty()) return 1.0f;
     // The albedo each pixel of the fur's region would need under these lights (photo / diffuse
     // shading, per channel), on a grid of at most about a million pixels; its 99th percentile per
     // channel is the brightest surface. A channel whose brightest surface needs more than 1 means

@@ -4,6 +4,9 @@
 // the same document and hairs; a failed save reports an error and leaves the file as it was.
 #include <QElapsedTimer>
 #include <QFile>
+#include <QGroupBox>
+#include <QDoubleSpinBox>
+#include <QAction>
 #include <QListWidget>
 #include <QProcess>
 #include <QSpinBox>
@@ -183,6 +186,149 @@ private slots:
         QCOMPARE(session->document().layers[0].strokes.size(), std::size_t(1));
     }
 
+    // While a stroke is drawn a frame redraws only what changed (the new hairs, the brush outline)
+    // and keeps the rest; dense fur is previewed by every k-th hair. Both must look exactly like a
+    // frame drawn from scratch, during the stroke and after it.
+    void partialFramesMatchAFullRedraw() {
+        auto* canvas = window_->canvas();
+        auto* session = window_->session();
+        const std::size_t committed = session->groom().size();
+        const float density = session->brush().density;
+        session->brush().density = 30.0f;
+        struct Restore {  // a failed check mid-stroke must not leave the next tests a stroke held down
+            pelt::app::HairCanvas* canvas;
+            pelt::app::PaintSession* session;
+            float density;
+            std::size_t committed;
+            ~Restore() {
+                if (session->stroking()) QTest::mouseRelease(canvas, Qt::LeftButton, {}, QPoint(10, 10));
+                QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+                while (session->groom().size() > committed && session->undoStack()->canUndo()) session->undoStack()->undo();
+                session->brush().density = density;
+            }
+        } restore{canvas, session, density, committed};
+        const QImage before = canvas->grabFramebuffer();
+        const int partial0 = canvas->partialFrames();
+        const QPointF from(40, 130), to(200, 130);
+        QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(from).toPoint());
+        for (int i = 1; i <= 16; ++i) {
+            QTest::mouseMove(canvas, canvas->toWidget(from + (to - from) * (double(i) / 16.0)).toPoint());
+            QTest::qWait(4);
+        }
+        // Every live hair grown so far is in the canvas.
+        QTRY_VERIFY_WITH_TIMEOUT(!session->growing() && session->livePoints() > 10 &&
+                                     canvas->drawnHairs() == committed + session->liveHairs().size(), kTimeoutMs);
+        QTest::qWait(50);
+        QVERIFY2(canvas->liveStride() > 1, qPrintable(QString::number(canvas->liveStride())));
+        QVERIFY(canvas->partialFrames() > partial0);
+        const QImage kept = canvas->grabFramebuffer();
+        canvas->redrawAll();
+        QCOMPARE(canvas->grabFramebuffer(), kept);
+        // The preview shows fur over the part drawn so far.
+        const double covered = changed(before, kept, canvas, QRectF(60, 126, 100, 8));
+        QVERIFY2(covered > 0.5, qPrintable(QString("the preview covers %1 of the footprint").arg(covered)));
+
+        QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(to).toPoint());
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QCOMPARE(canvas->drawnHairs(), session->groom().size());
+        // The brush outline moves over the finished stroke: partial frames again.
+        for (int i = 0; i < 6; ++i) {
+            QTest::mouseMove(canvas, canvas->toWidget(QPointF(60 + 15 * i, 120)).toPoint());
+            QTest::qWait(10);
+        }
+        const QImage hover = canvas->grabFramebuffer();
+        canvas->redrawAll();
+        QCOMPARE(canvas->grabFramebuffer(), hover);
+        session->undoStack()->undo();
+        QCOMPARE(session->groom().size(), committed);
+        QEvent leave(QEvent::Leave);
+        QApplication::sendEvent(canvas, &leave);
+    }
+
+    // The Select tool: a click picks the stroke under it; the brush dock then shows and edits
+    // that stroke; each edit is one undoable step (a slider's run of changes merged); its hairs
+    // change and undo brings the old ones back exactly. Delete removes it, undoably.
+    void selectedStrokeIsEditedUndoably() {
+        auto* canvas = window_->canvas();
+        auto* session = window_->session();
+        QCOMPARE(session->document().layers[0].strokes.size(), std::size_t(1));
+        const pelt::Groom painted = session->groom();
+        const pelt::Stroke stroke = session->document().layers[0].strokes[0];
+        const int steps = session->undoStack()->index();
+        auto* select = window_->findChild<QAction*>("toolSelect");
+        QVERIFY(select);
+        select->trigger();
+        QTest::mouseClick(canvas, Qt::LeftButton, {}, canvas->toWidget(QPointF(120, 20)).toPoint());
+        QCOMPARE(session->selectedStroke(), -1);
+        QTest::mouseClick(canvas, Qt::LeftButton, {}, canvas->toWidget(QPointF(120, 84)).toPoint());
+        QCOMPARE(session->selectedStroke(), 0);
+        auto* box = window_->findChild<QGroupBox*>("brushBox");
+        QVERIFY(box && box->title().startsWith("Selected stroke 1"));
+        auto* length = window_->findChild<QDoubleSpinBox*>("length");
+        QVERIFY(std::abs(length->value() - double(stroke.params.length)) < 0.051);
+
+        // Twice as long, in two changes: one step in the history; the stroke's hairs grow longer.
+        length->setValue(double(stroke.params.length) * 1.5);
+        length->setValue(double(stroke.params.length) * 2.0);
+        QCOMPARE(session->undoStack()->index(), steps + 1);
+        QCOMPARE(session->undoStack()->text(steps), QString("Stroke length"));
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().layers[0].strokes[0].params.length, stroke.params.length * 2.0f);
+        QCOMPARE(session->groom().size(), painted.size());  // the same roots, only longer
+        double was = 0, now = 0;
+        for (std::size_t h = 0; h < painted.size(); ++h) {
+            was += double(painted.length(h));
+            now += double(session->groom().length(h));
+        }
+        QVERIFY2(now > 1.7 * was, qPrintable(QString("%1 -> %2").arg(was).arg(now)));
+        QCOMPARE(canvas->drawnHairs(), painted.size());
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QVERIFY(session->groom() == painted);
+        QVERIFY(session->document().layers[0].strokes[0] == stroke);
+        QVERIFY(std::abs(length->value() - double(stroke.params.length)) < 0.051);  // the dock follows
+
+        // Delete, undoably; Escape deselects and the dock shows the brush again.
+        QTest::keyClick(canvas, Qt::Key_Delete);
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QVERIFY(session->document().layers[0].strokes.empty());
+        QCOMPARE(session->groom().size(), std::size_t(0));
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QVERIFY(session->groom() == painted);
+        QTest::mouseClick(canvas, Qt::LeftButton, {}, canvas->toWidget(QPointF(120, 84)).toPoint());
+        QCOMPARE(session->selectedStroke(), 0);
+        QTest::keyClick(canvas, Qt::Key_Escape);
+        QCOMPARE(session->selectedStroke(), -1);
+        QVERIFY(box->title().startsWith("Grow brush"));
+        window_->findChild<QAction*>("toolGrow")->trigger();
+    }
+
+    // Brush parameters are the active layer's defaults: a change is an undoable step (a run of
+    // changes to one parameter merged), saved with the document.
+    void brushChangesAreUndoable() {
+        auto* session = window_->session();
+        auto* density = window_->findChild<QDoubleSpinBox*>("density");
+        QVERIFY(density);
+        const float before = session->brush().density;
+        const int steps = session->undoStack()->index();
+        density->setValue(3.0);
+        density->setValue(3.5);
+        QCOMPARE(session->undoStack()->index(), steps + 1);
+        QCOMPARE(session->undoStack()->text(steps), QString("Brush density"));
+        QCOMPARE(session->brush().density, 3.5f);
+        QCOMPARE(session->document().layers[0].defaults.density, 3.5f);
+        QVERIFY(window_->isWindowModified());
+        session->undoStack()->undo();
+        QCOMPARE(session->brush().density, before);
+        QCOMPARE(session->document().layers[0].defaults.density, before);
+        QVERIFY(std::abs(density->value() - double(before)) < 0.006);
+        session->undoStack()->redo();
+        QCOMPARE(session->brush().density, 3.5f);
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+    }
+
     void saveAndReopenGiveTheSameDocument() {
         auto* session = window_->session();
         const pelt::Document painted = session->document();
@@ -248,7 +394,11 @@ private slots:
         QVERIFY(!session->pickColour(QPointF(-5, -5)));
         QVERIFY(session->brush().tip_colour == tip);
         QCOMPARE(session->document().layers[0].strokes.size(), std::size_t(1));  // no stroke painted
-        session->brush() = before;
+        // The pick is an undoable change of the brush (the layer's defaults).
+        QCOMPARE(session->undoStack()->text(session->undoStack()->index() - 1), QString("Pick colour"));
+        QVERIFY(session->document().layers[0].defaults.tip_colour == tip);
+        session->undoStack()->undo();
+        QVERIFY(session->brush() == before);
     }
 
     void matteEraserKeepsFurOut() {

@@ -91,19 +91,31 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "live %.1f ms: %zu points, %zu hairs\n", double(clock.nsecsElapsed()) * 1e-6, session.livePoints(),
                          session.liveHairs().size());
     });
+    std::vector<double> on_screen;            // the same, until Qt has composed the window and swapped
+    std::size_t drawn_from = 0, drawn_to = 0;  // the points of the frame waiting for its swap
+    QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] {
+        const double now = double(clock.nsecsElapsed()) * 1e-6;
+        if (std::getenv("BENCH_TRACE")) std::fprintf(stderr, "swapped %.1f ms\n", now);
+        for (std::size_t i = drawn_from; i < drawn_to && i < event_time.size(); ++i) on_screen.push_back(now - event_time[i]);
+        drawn_from = drawn_to;
+    });
     QObject::connect(&canvas, &HairCanvas::frameDrawn, [&] {
         if (std::getenv("BENCH_TRACE")) std::fprintf(stderr, "frame %.1f ms\n", double(clock.nsecsElapsed()) * 1e-6);
         const std::size_t n = session.livePoints();
         if (!session.stroking() || n <= shown_points) return;
+        // The frame counts once the GL has drawn it (llvmpipe rasterizes on the CPU, later).
+        if (auto* c = QOpenGLContext::currentContext()) c->functions()->glFinish();
         const double now = double(clock.nsecsElapsed()) * 1e-6;
         for (std::size_t i = shown_points; i < n && i < event_time.size(); ++i) latency.push_back(now - event_time[i]);
-        shown_points = n;
+        drawn_from = shown_points;
+        drawn_to = shown_points = n;
     });
     // Two strokes: 300 px with a 40 px brush, and 150 px with a 20 px brush; 4 px per event.
     for (auto [length, radius] : {std::pair{300.0, 40.0f}, std::pair{150.0, 20.0f}}) {
         event_time.clear();
         latency.clear();
-        shown_points = 0;
+        on_screen.clear();
+        shown_points = drawn_from = drawn_to = 0;
         session.setBrushRadius(radius);
         const int moves = int(length / 4.0);
         const QPointF from(420, 430), to(420 + length, 430);
@@ -116,13 +128,16 @@ int main(int argc, char** argv) {
             event_time.push_back(double(clock.nsecsElapsed()) * 1e-6);
             session.extendStroke(from + (to - from) * (double(i) / moves), 1.0f);
         }
-        wait_for([&] { return shown_points >= event_time.size(); }, 30000);
+        wait_for([&] { return shown_points >= event_time.size() && drawn_from >= drawn_to; }, 30000);
+        const int stride = canvas.liveStride();
         session.endStroke();
         wait_for([&] { return !session.busy(); });
         std::printf("{\"measure\": \"pointer_to_preview_ms\", \"renderer\": \"%s\", \"stroke_px\": %.0f, \"radius\": %.0f,"
-                    " \"density\": 2, \"hairs\": %zu, \"events\": %zu, \"median\": %.1f, \"p95\": %.1f, \"max\": %.1f}\n",
+                    " \"density\": 2, \"hairs\": %zu, \"events\": %zu, \"median\": %.1f, \"p95\": %.1f, \"max\": %.1f,"
+                     " \"on_screen_median\": %.1f, \"on_screen_p95\": %.1f, \"partial_frames\": %d, \"preview_stride\": %d}\n",
                     gl, length, double(radius), session.groom().size(), latency.size(), percentile(latency, 0.5),
-                    percentile(latency, 0.95), percentile(latency, 1.0));
+                    percentile(latency, 0.95), percentile(latency, 1.0), percentile(on_screen, 0.5), percentile(on_screen, 0.95),
+                    canvas.partialFrames(), stride);
         std::fflush(stdout);
         session.undoStack()->undo();
         wait_for([&] { return !session.busy(); });
@@ -163,11 +178,27 @@ int main(int argc, char** argv) {
             canvas.zoomBy(f % 2 ? 1.02 : 1.0 / 1.02, QPointF(800, 500));
             moving.push_back(canvas.drawFrameNow());
         }
+        // The same, to the frame on screen: paintGL, then Qt composing the window and swapping.
+        std::vector<double> moving_screen;
+        for (int f = 0; f < 5; ++f) {
+            bool swapped = false;
+            auto c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] { swapped = true; });
+            QElapsedTimer t;
+            t.start();
+            canvas.viewMoved();
+            canvas.zoomBy(f % 2 ? 1.02 : 1.0 / 1.02, QPointF(800, 500));
+            wait_for([&] { return swapped; }, 60000);
+            moving_screen.push_back(double(t.nsecsElapsed()) * 1e-6);
+            QObject::disconnect(c);
+        }
         const double moving_ms = percentile(moving, 0.5);
+        const double moving_screen_ms = percentile(moving_screen, 0.5);
         const double med = percentile(ms, 0.5);
         std::printf("{\"measure\": \"frame_ms\", \"renderer\": \"%s\", \"hairs\": %zu, \"canvas\": \"1600x1000\", \"median\": %.1f,"
-                    " \"fps\": %.1f, \"full_redraw_ms\": %.0f, \"full_redraw_fps\": %.2f, \"moving_ms\": %.0f, \"moving_fps\": %.1f}\n",
-                    gl, session.groom().size(), med, 1000.0 / med, upload, 1000.0 / upload, moving_ms, 1000.0 / moving_ms);
+                    " \"fps\": %.1f, \"full_redraw_ms\": %.0f, \"full_redraw_fps\": %.2f, \"moving_ms\": %.0f, \"moving_fps\": %.1f,"
+                    " \"moving_on_screen_ms\": %.0f, \"moving_on_screen_fps\": %.1f}\n",
+                    gl, session.groom().size(), med, 1000.0 / med, upload, 1000.0 / upload, moving_ms, 1000.0 / moving_ms,
+                    moving_screen_ms, 1000.0 / moving_screen_ms);
         std::fflush(stdout);
     }
     return 0;

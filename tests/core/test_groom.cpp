@@ -169,6 +169,47 @@ TEST_CASE("Painted hairs follow the stroke", "[groom]") {
     }
 }
 
+TEST_CASE("A stroke grown piece by piece (exclude) covers it once, at the cost of the new part", "[groom]") {
+    // The app's live preview: the stroke's new part is grown without the cells its earlier part's
+    // brush reached. The pieces together hold about as many hairs as the whole stroke grown at
+    // once, none twice, and none of the new piece's roots are in the earlier piece's reach.
+    Image depth = plane(200, 80);
+    Surface s(depth);
+    Layer l;
+    const float r = 10.0f;
+    std::vector<StrokePoint> pts;
+    for (int i = 0; i <= 40; ++i) pts.push_back({30.0f + 3.5f * float(i), 40.0f, 1.0f});
+    Stroke whole;
+    whole.radius = r;
+    whole.smoothing = 0;
+    whole.points = pts;
+    whole.params.density = 1.0f;
+    Groom all;
+    apply_stroke(all, whole, 0, l, 0, s, {});
+
+    Groom pieces;
+    for (std::size_t k0 = 0; k0 + 1 < pts.size(); k0 += 4) {
+        Stroke part = whole;
+        const std::size_t k1 = std::min(pts.size() - 1, k0 + 4);
+        part.points.assign(pts.begin() + std::ptrdiff_t(k0), pts.begin() + std::ptrdiff_t(k1 + 1));
+        const std::vector<StrokePoint> before(pts.begin(), pts.begin() + std::ptrdiff_t(k0 + 1));
+        GroomOptions opt;
+        if (k0 > 0) opt.exclude = &before;
+        Groom g;
+        apply_stroke(g, part, 0, l, 0, s, {}, opt);
+        for (std::size_t h = 0; h < g.size() && k0 > 0; ++h) {
+            // Roots are inside cells whose centres are farther than r from the earlier part.
+            const P3 p = g.root(h);
+            const float dx = std::max(0.0f, p.x - before.back().x);
+            REQUIRE(dx * dx + (p.y - 40.0f) * (p.y - 40.0f) > (r - 1.5f) * (r - 1.5f));
+        }
+        pieces.append(g);
+    }
+    CAPTURE(all.size(), pieces.size());
+    // Poisson counts: the totals agree within 4 standard deviations.
+    CHECK(std::abs(double(pieces.size()) - double(all.size())) < 4.0 * std::sqrt(double(all.size())) + 0.01 * double(all.size()));
+}
+
 TEST_CASE("Straight hairs are one exact cubic of the set length", "[groom]") {
     Image depth = dome(80, 80, 36);
     Surface s(depth);
