@@ -26,6 +26,7 @@ struct SkewedViewSettings {
     float tilt_deg = 48.0f;    // tip the top of the picture away from the viewer
     float depth_scale = 1.0f;  // exaggerate (> 1) or flatten (< 1) the relief in this view only
     int max_size = 1600;       // longer side of the output, pixels
+    int max_mesh_vertices = 1'000'000;  // the depth is sampled every few pixels beyond this (a quick view: fewer)
     ShadedViewSettings light;  // the light, in view space
 };
 

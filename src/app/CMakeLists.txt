@@ -2,6 +2,7 @@
 add_library(pelt_app_lib STATIC
   qt_image.cpp
   image_view.cpp
+  orbit_view.cpp
   depth_panel.cpp
   depth_runner.cpp
   main_window.cpp

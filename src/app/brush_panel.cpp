@@ -1,5 +1,6 @@
 #include "brush_panel.hpp"
 
+#include <QCheckBox>
 #include <QColorDialog>
 #include <QComboBox>
 #include <QDir>
@@ -144,6 +145,12 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     connect(mapValue_, &QDoubleSpinBox::valueChanged, this, [this](double v) {
         if (!quiet_) session_->setMapValue(float(v));
     });
+    auto* tilt = new QCheckBox(tr("Pen tilt lays the hair flat"), box);
+    tilt->setObjectName("useTilt");
+    tilt->setToolTip(tr("With a tablet: the more the pen leans, the flatter the hair lies (upright: the flatness above)"));
+    tilt->setChecked(session_->useTilt());
+    grid->addWidget(tilt, grid->rowCount(), 0, 1, 3);
+    connect(tilt, &QCheckBox::toggled, this, [this](bool on) { session_->setUseTilt(on); });
     rootColour_ = new QPushButton(tr("Root colour"), box);
     rootColour_->setObjectName("rootColour");
     tipColour_ = new QPushButton(tr("Tip colour"), box);

@@ -902,11 +902,12 @@ void HairCanvas::tabletEvent(QTabletEvent* e) {
         case QEvent::TabletPress:
             tabletDown_ = true;
             // The pen's eraser end erases, whatever tool is chosen.
-            if (e->pointerType() == QPointingDevice::PointerType::Eraser) session_->beginStroke(at, float(e->pressure()), Tool::Erase);
-            else session_->beginStroke(at, float(e->pressure()));
+            if (e->pointerType() == QPointingDevice::PointerType::Eraser)
+                session_->beginStroke(at, float(e->pressure()), Tool::Erase, QPointF(e->xTilt(), e->yTilt()));
+            else session_->beginStroke(at, float(e->pressure()), std::nullopt, QPointF(e->xTilt(), e->yTilt()));
             break;
         case QEvent::TabletMove:
-            if (tabletDown_) session_->extendStroke(at, float(e->pressure()));
+            if (tabletDown_) session_->extendStroke(at, float(e->pressure()), QPointF(e->xTilt(), e->yTilt()));
             break;
         case QEvent::TabletRelease:
             if (tabletDown_) session_->endStroke();

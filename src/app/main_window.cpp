@@ -1,5 +1,7 @@
 #include "main_window.hpp"
 
+#include "orbit_view.hpp"
+
 #include <QAction>
 #include <QActionGroup>
 #include <QToolBar>
@@ -83,9 +85,9 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     photoView_->setPlaceholderText(tr("Open a photo (File \u203a Open\u2026) or drop one here"));
     shadedView_ = new ImageView;
     shadedView_->setObjectName("shadedView");
-    skewedView_ = new ImageView;
+    skewedView_ = new OrbitView;
     skewedView_->setObjectName("skewedView");
-    for (ImageView* v : {shadedView_, skewedView_}) v->setPlaceholderText(tr("The depth appears here once a photo is open"));
+    for (ImageView* v : std::initializer_list<ImageView*>{shadedView_, skewedView_}) v->setPlaceholderText(tr("The depth appears here once a photo is open"));
 
     session_ = new PaintSession(this);
     tabs_ = new QTabWidget;
@@ -167,7 +169,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     connect(runner_, &DepthRunner::finished, this, &MainWindow::showDepth);
     connect(runner_, &DepthRunner::failed, this, [this](const QString& message) {
         depthLabel_->setText(tr("Depth failed"));
-        for (ImageView* v : {shadedView_, skewedView_}) v->setPlaceholderText(tr("The depth could not be computed"));
+        for (ImageView* v : std::initializer_list<ImageView*>{shadedView_, skewedView_}) v->setPlaceholderText(tr("The depth could not be computed"));
         reportError(message, tr("The depth could not be computed."));
     });
     connect(panel_, &DepthPanel::settingsChanged, this, &MainWindow::recompute);
@@ -354,7 +356,7 @@ bool MainWindow::openFile(const QString& path) {
     // The old depth belongs to the old photo: neither show nor export it any more.
     depth_ = {};
     shaded_ = {};
-    for (ImageView* v : {shadedView_, skewedView_}) {
+    for (ImageView* v : std::initializer_list<ImageView*>{shadedView_, skewedView_}) {
         v->setImage({});
         v->setPlaceholderText(tr("Computing depth…"));
     }
@@ -562,7 +564,7 @@ void MainWindow::showDepth(const DepthOutput& out) {
     depth_ = out.depth;
     shaded_ = out.shaded;
     shadedView_->setImage(out.shadedView);
-    skewedView_->setImage(out.skewedView);
+    skewedView_->setSurface(out.depth, photo_, out.skewedView);
     depthLabel_->setText(tr("Depth %1 s · relief 0–%2 px")
                              .arg(out.seconds, 0, 'f', out.seconds < 10 ? 2 : 1)
                              .arg(double(out.maxDepth), 0, 'f', 1));

@@ -32,6 +32,7 @@ class PaintSession;
 class DepthPanel;
 class DepthRunner;
 class ImageView;
+class OrbitView;
 struct DepthOutput;
 
 class MainWindow : public QMainWindow {
@@ -53,7 +54,7 @@ public:
 
     ImageView* photoView() const { return photoView_; }
     ImageView* shadedView() const { return shadedView_; }
-    ImageView* skewedView() const { return skewedView_; }
+    OrbitView* skewedView() const { return skewedView_; }
     DepthPanel* depthPanel() const { return panel_; }
     BrushPanel* brushPanel() const { return brushPanel_; }
     LayersPanel* layersPanel() const { return layersPanel_; }
@@ -119,7 +120,7 @@ private:
     QAction* saveAsAction_ = nullptr;
     ImageView* photoView_ = nullptr;
     ImageView* shadedView_ = nullptr;
-    ImageView* skewedView_ = nullptr;
+    OrbitView* skewedView_ = nullptr;
     QTabWidget* tabs_ = nullptr;
     DepthPanel* panel_ = nullptr;
     DepthRunner* runner_ = nullptr;

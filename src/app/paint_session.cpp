@@ -380,7 +380,15 @@ bool PaintSession::busy() const {
            matteWatcher_.isRunning();
 }
 
-void PaintSession::beginStroke(QPointF image, float pressure, std::optional<Tool> tool) {
+namespace {
+// A stroke point as recorded: tilt clamped to what the document allows, or upright.
+StrokePoint stroke_point(QPointF image, float pressure, QPointF tilt, bool useTilt) {
+    const auto deg = [useTilt](double v) { return useTilt && std::isfinite(v) ? std::clamp(float(v), -90.0f, 90.0f) : 0.0f; };
+    return {float(image.x()), float(image.y()), std::clamp(pressure, 0.0f, 1.0f), deg(tilt.x()), deg(tilt.y()), 0};
+}
+}  // namespace
+
+void PaintSession::beginStroke(QPointF image, float pressure, std::optional<Tool> tool, QPointF tilt) {
     if (!growth_ || layer_ < 0) return;
     if (stroking_) endStroke();  // the previous stroke's release never came (a broken pointer grab)
     // A stroke still growing its last points is committed first (its final growth is short).
@@ -399,7 +407,7 @@ void PaintSession::beginStroke(QPointF image, float pressure, std::optional<Tool
     stroke_.params = brush_;
     // The seed follows from the document: the same strokes painted again grow the same hairs.
     stroke_.seed = 1 + std::uint64_t(layer.strokes.size()) + 7919u * std::uint64_t(layer_);
-    stroke_.points.push_back({float(image.x()), float(image.y()), std::clamp(pressure, 0.0f, 1.0f), 0, 0, 0});
+    stroke_.points.push_back(stroke_point(image, pressure, tilt, useTilt_));
     stroking_ = true;
     grownPoints_ = 0;
     livePoints_ = 0;
@@ -408,12 +416,12 @@ void PaintSession::beginStroke(QPointF image, float pressure, std::optional<Tool
     startLiveGrowth();
 }
 
-void PaintSession::extendStroke(QPointF image, float pressure) {
+void PaintSession::extendStroke(QPointF image, float pressure, QPointF tilt) {
     if (!stroking_) return;
     const StrokePoint& last = stroke_.points.back();
     const float dx = float(image.x()) - last.x, dy = float(image.y()) - last.y;
     if (dx * dx + dy * dy < 0.25f) return;  // under half a pixel: nothing new
-    stroke_.points.push_back({float(image.x()), float(image.y()), std::clamp(pressure, 0.0f, 1.0f), 0, 0, 0});
+    stroke_.points.push_back(stroke_point(image, pressure, tilt, useTilt_));
     if (liveWatcher_.isRunning()) return;  // liveGrown() grows these points next
     // A growth that finished but whose signal is still queued is taken first (starting another
     // would drop its hairs); taking it starts the growth of the new points.

@@ -87,10 +87,14 @@ public:
     // (drawn instead of groom()); for grow it holds the stroke's new hairs only.
     bool liveReplacesGroom() const { return (stroking_ || finishing_) && stroke_.tool != Tool::Grow; }
 
-    // A stroke, in image pixels with pressure in [0, 1]; `tool` overrides tool() for this stroke
-    // (a tablet's eraser end).
-    void beginStroke(QPointF image, float pressure, std::optional<Tool> tool = std::nullopt);
-    void extendStroke(QPointF image, float pressure);
+    // A stroke, in image pixels with pressure in [0, 1] and the pen's tilt (degrees from upright
+    // toward x and y; a leaning pen lays the hair flatter); `tool` overrides tool() for this
+    // stroke (a tablet's eraser end).
+    void beginStroke(QPointF image, float pressure, std::optional<Tool> tool = std::nullopt, QPointF tilt = {});
+    void extendStroke(QPointF image, float pressure, QPointF tilt = {});
+    // Whether the pen's tilt is recorded with the stroke (on by default); off, every point is upright.
+    void setUseTilt(bool on) { useTilt_ = on; }
+    bool useTilt() const { return useTilt_; }
     void endStroke();
     bool stroking() const { return stroking_; }
     // True while a stroke's hairs are being grown or a finished stroke waits to be committed.
@@ -205,6 +209,7 @@ private:
     QFutureWatcher<std::shared_ptr<Image>> matteWatcher_;
     void setLayerImage(const Image& plane, const QString& what, MapTarget target = MapTarget::Matte);  // matte or map
     float mapValue_ = 0.5f;
+    bool useTilt_ = true;
     int selected_ = -1;                  // selected stroke of layer selectedLayer_
     int selectedLayer_ = -1;
 };

@@ -76,8 +76,9 @@ Image skewed_depth(const Image& depth, const Image* photo, const Image* matte, c
         throw UsageError("skewed view: the photo must be RGBA of the depth map's size");
     if (s.max_size < 16) throw UsageError("skewed view: max_size must be at least 16");
     const int W = depth.width(), H = depth.height();
-    // Mesh at most ~1 M vertices: one vertex every `step` pixels.
-    const int step = std::max(1, int(std::ceil(std::sqrt(double(W) * H / 1.0e6))));
+    if (s.max_mesh_vertices < 16) throw UsageError("skewed view: max_mesh_vertices must be at least 16");
+    // Mesh at most max_mesh_vertices vertices: one vertex every `step` pixels.
+    const int step = std::max(1, int(std::ceil(std::sqrt(double(W) * H / double(s.max_mesh_vertices)))));
     const int mw = (W - 1) / step + 1, mh = (H - 1) / step + 1;
     auto px = [&](int i) { return std::min(i * step, W - 1); };
     auto py = [&](int j) { return std::min(j * step, H - 1); };

@@ -214,6 +214,7 @@ inline float smoothstep(float a, float b, float x) {
 struct HairSpec {
     P3 root, normal;
     P3 tangent;           // unit, in the tangent plane: where flatness leans the hair
+    float flatness = -1;  // >= 0: this hair's flatness instead of the parameters' (a leaning pen)
     P3 accel_dir;         // unit direction of g (strength in params.gravity)
     float length;         // after variation, modulation and pressure
     float base_length;    // before the per-hair variation (clump guides use it)
@@ -231,7 +232,7 @@ struct Scratch {
 // The parabola of Eq. 2 for a hair with random vector r: returns polynomial coefficients
 // q(t) = h + b t + c t^2 (closed form of Euler stepping with step dt), rescaled to arc length l.
 void parabola(const HairSpec& s, const HairParams& p, P3 r, float dt, P3& b, P3& c) {
-    const float f = std::clamp(p.flatness, 0.0f, 1.0f);
+    const float f = std::clamp(s.flatness >= 0.0f ? s.flatness : p.flatness, 0.0f, 1.0f);
     const P3 d = normalize(s.normal * (1.0f - f) + s.tangent * f);
     const P3 v0 = normalize(d + r) * s.length;
     const P3 A = s.accel_dir * (p.gravity * s.length);
@@ -679,6 +680,8 @@ std::vector<StrokePoint> prepare_stroke_points(const Stroke& stroke) {
             q.x += dx * f;
             q.y += dy * f;
             q.pressure += (pts[i].pressure - pts[i - 1].pressure) * f;
+            q.tilt_x += (pts[i].tilt_x - pts[i - 1].tilt_x) * f;
+            q.tilt_y += (pts[i].tilt_y - pts[i - 1].tilt_y) * f;
             q.time += (pts[i].time - pts[i - 1].time) * f;
             out.push_back(q);
             at += spacing;
@@ -696,7 +699,14 @@ namespace {
 struct Nearest {
     float dist = std::numeric_limits<float>::max();
     float dx = 0, dy = 1, pressure = 1;
+    float lean = 0;  // the pen's lean there, 0 (upright) to 1 (60 degrees or more)
 };
+
+// How far a pen leans, from its tilt (degrees from upright toward x and y): 0 upright, 1 at 60
+// degrees, the most a tablet reports. Pelt's own mapping, not the paper's.
+inline float pen_lean(const StrokePoint& p) {
+    return std::clamp(std::sqrt(p.tilt_x * p.tilt_x + p.tilt_y * p.tilt_y) / 60.0f, 0.0f, 1.0f);
+}
 
 struct Footprint {
     std::vector<StrokePoint> pts;
@@ -725,6 +735,7 @@ struct Footprint {
                     best.dy = uy / l;
                 }
                 best.pressure = a.pressure + t * (b.pressure - a.pressure);
+                best.lean = pen_lean(a) + t * (pen_lean(b) - pen_lean(a));
             }
         }
         // A single point: no direction; keep the default (down the picture).
@@ -870,6 +881,9 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
                 s.dir_y = nr.dy;
                 s.length = s.base_length = p.length * t.length * pressure_length(p, nr.pressure);
                 s.width = p.thickness;
+                // A leaning pen lays the hair down: upright, the brush's flatness; laid at 60
+                // degrees, flat along the surface.
+                if (nr.lean > 0.0f) s.flatness = p.flatness + (1.0f - p.flatness) * nr.lean;
                 vary(s, p, rng, maps);
                 s.seed = rng.u32();
                 pts.clear();

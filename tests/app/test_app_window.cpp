@@ -15,6 +15,7 @@
 
 #include "depth_panel.hpp"
 #include "image_view.hpp"
+#include "orbit_view.hpp"
 #include "main_window.hpp"
 #include "pelt/depth.hpp"
 #include "pelt/image_io.hpp"
@@ -123,6 +124,33 @@ private slots:
                 if (inDisk(x, y)) maxDiff = std::max(maxDiff, std::abs(grey(shaded, x, y) - background));
         QVERIFY2(maxDiff > 20, qPrintable(QString("max difference %1").arg(maxDiff)));
         QVERIFY(!window_->skewedView()->image().isNull());
+    }
+
+    // The skewed 3D view orbits with the mouse: a drag turns it (quick views while dragging, the
+    // full one after the release), a double click brings back the starting view exactly.
+    void orbitViewTurnsWithTheMouse() {
+        auto* view = window_->skewedView();
+        window_->viewTabs()->setCurrentWidget(view);
+        QTRY_VERIFY_WITH_TIMEOUT(view->isVisible(), kTimeoutMs);
+        const QImage start = view->image();
+        QVERIFY(!start.isNull());
+        const float yaw = view->yaw(), tilt = view->tilt();
+        QSignalSpy rendered(view, &pelt::app::OrbitView::viewRendered);
+        const QPoint c = view->rect().center();
+        QTest::mousePress(view, Qt::LeftButton, {}, c);
+        QTest::mouseMove(view, c + QPoint(30, 0));
+        QTest::mouseMove(view, c + QPoint(60, 20));
+        QTRY_VERIFY_WITH_TIMEOUT(rendered.count() >= 1, kTimeoutMs);
+        QCOMPARE(rendered.first().at(0).toBool(), true);  // quick while dragging
+        QVERIFY(std::abs(view->yaw() - (yaw + 60 * 0.35f)) < 0.01f);
+        QVERIFY(std::abs(view->tilt() - (tilt + 20 * 0.35f)) < 0.01f);
+        QTest::mouseRelease(view, Qt::LeftButton, {}, c + QPoint(60, 20));
+        QTRY_VERIFY_WITH_TIMEOUT(!view->rendering() && rendered.last().at(0).toBool() == false, kTimeoutMs);
+        QCOMPARE(view->image().size(), start.size());
+        QVERIFY(view->image() != start);
+        QTest::mouseDClick(view, Qt::LeftButton, {}, c);
+        QTRY_VERIFY_WITH_TIMEOUT(!view->rendering() && view->yaw() == yaw && view->image() == start, kTimeoutMs);
+        window_->viewTabs()->setCurrentIndex(0);
     }
 
     void sliderRecomputesDepth() {

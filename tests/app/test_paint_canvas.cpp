@@ -4,6 +4,8 @@
 // the same document and hairs; a failed save reports an error and leaves the file as it was.
 #include <QElapsedTimer>
 #include <QFile>
+#include <QPointingDevice>
+#include <QTabletEvent>
 #include <QGroupBox>
 #include <QDoubleSpinBox>
 #include <QAction>
@@ -327,6 +329,59 @@ private slots:
         QCOMPARE(session->brush().density, 3.5f);
         session->undoStack()->undo();
         QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+    }
+
+    // A pen: pressure and tilt reach the stroke's points (a leaning pen lays the hair flatter,
+    // tested in core); the eraser end erases whatever tool is chosen.
+    void tabletPressureAndTiltReachTheStroke() {
+        auto* canvas = window_->canvas();
+        auto* session = window_->session();
+        const pelt::Groom painted = session->groom();
+        QPointingDevice pen("test pen", 4242, QInputDevice::DeviceType::Stylus, QPointingDevice::PointerType::Pen,
+                            QInputDevice::Capability::Position | QInputDevice::Capability::Pressure |
+                                QInputDevice::Capability::XTilt | QInputDevice::Capability::YTilt,
+                            1, 2);
+        QPointingDevice eraser("test pen eraser", 4243, QInputDevice::DeviceType::Stylus, QPointingDevice::PointerType::Eraser,
+                               QInputDevice::Capability::Position | QInputDevice::Capability::Pressure, 1, 2);
+        auto send = [&](const QPointingDevice& dev, QEvent::Type type, QPointF image, qreal pressure, float tx, float ty) {
+            const QPointF w = canvas->toWidget(image);
+            QTabletEvent e(type, &dev, w, canvas->mapToGlobal(w), pressure, tx, ty, 0, 0, 0, Qt::NoModifier,
+                           type == QEvent::TabletMove ? Qt::NoButton : Qt::LeftButton,
+                           type == QEvent::TabletRelease ? Qt::NoButton : Qt::LeftButton);
+            QApplication::sendEvent(canvas, &e);
+        };
+        send(pen, QEvent::TabletPress, QPointF(60, 120), 0.8, 40, -10);
+        for (int i = 1; i <= 8; ++i) send(pen, QEvent::TabletMove, QPointF(60 + 10 * i, 120), 0.8, 40, -10);
+        send(pen, QEvent::TabletRelease, QPointF(140, 120), 0.0, 40, -10);
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        const auto& strokes = session->document().layers[0].strokes;
+        QCOMPARE(strokes.size(), std::size_t(2));
+        QVERIFY(strokes[1].points.size() >= 8);
+        for (const pelt::StrokePoint& p : strokes[1].points) {
+            QCOMPARE(p.tilt_x, 40.0f);
+            QCOMPARE(p.tilt_y, -10.0f);
+            QVERIFY(std::abs(p.pressure - 0.8f) < 1e-6f);
+        }
+        QVERIFY(session->groom().size() > painted.size());
+        // Tilt off: the points are upright.
+        session->undoStack()->undo();
+        session->setUseTilt(false);
+        send(pen, QEvent::TabletPress, QPointF(60, 120), 0.8, 40, -10);
+        send(pen, QEvent::TabletMove, QPointF(100, 120), 0.8, 40, -10);
+        send(pen, QEvent::TabletRelease, QPointF(100, 120), 0.0, 40, -10);
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        session->setUseTilt(true);
+        QCOMPARE(session->document().layers[0].strokes.back().points.front().tilt_x, 0.0f);
+        session->undoStack()->undo();
+        // The eraser end over the first stroke erases.
+        send(eraser, QEvent::TabletPress, QPointF(120, 60), 1.0, 0, 0);
+        send(eraser, QEvent::TabletMove, QPointF(120, 100), 1.0, 0, 0);
+        send(eraser, QEvent::TabletRelease, QPointF(120, 100), 0.0, 0, 0);
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().layers[0].strokes.back().tool, pelt::Tool::Erase);
+        QVERIFY(session->groom().size() < painted.size());
+        session->undoStack()->undo();
+        QVERIFY(session->groom() == painted);
     }
 
     void saveAndReopenGiveTheSameDocument() {

@@ -148,6 +148,35 @@ TEST_CASE("With flatness 1 hairs stay in the tangent plane", "[groom]") {
     CHECK(rise / double(up.size()) > 0.6);
 }
 
+TEST_CASE("A leaning pen lays the hair flatter", "[groom]") {
+    // The rise of the tip above the surface, per unit of length, for a stroke drawn upright, at
+    // 30 degrees and at 60 degrees (tilt toward x, toward y: the same lean); flatness 0.2.
+    Image depth = plane(120, 80);
+    Surface s(depth);
+    auto rise = [&](float tx, float ty) {
+        Stroke st = line_stroke(20, 40, 100, 40, 10, 5);
+        st.params.flatness = 0.2f;
+        st.params.randomness = 0.0f;
+        for (StrokePoint& p : st.points) {
+            p.tilt_x = tx;
+            p.tilt_y = ty;
+        }
+        Groom g;
+        apply_stroke(g, st, 0, Layer{}, 0, s, {});
+        REQUIRE(g.size() > 300);
+        double r = 0;
+        for (std::size_t h = 0; h < g.size(); ++h) r += dot(tip(g, h) - g.root(h), g.root_normal(h)) / g.length(h);
+        return r / double(g.size());
+    };
+    const double upright = rise(0, 0), half = rise(30, 0), flat = rise(0, 60), flat2 = rise(-42.43f, 42.43f);
+    CAPTURE(upright, half, flat, flat2);
+    CHECK(upright > 0.6);        // flatness 0.2: mostly standing
+    CHECK(half < upright - 0.1);
+    CHECK(flat < half - 0.1);
+    CHECK(flat < 0.08);          // laid down along the surface (gravity off, no randomness)
+    CHECK(std::abs(flat2 - flat) < 0.01);
+}
+
 TEST_CASE("Painted hairs follow the stroke", "[groom]") {
     Image depth = dome(160, 120, 70);
     Surface s(depth);
