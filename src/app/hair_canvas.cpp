@@ -235,6 +235,7 @@ void HairCanvas::cleanup() {
     blitVbo_.destroy();
     blitProgram_.reset();
     fur_.reset();
+    liveFur_.reset();
     cacheValid_ = false;
     glReady_ = false;
 }
@@ -353,49 +354,29 @@ void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<Hair
     }
 }
 
+void HairCanvas::bufferData(QOpenGLBuffer& buffer, GLenum target, std::size_t bytes, const void* data) {
+    // glBufferData with a size_t size (QOpenGLBuffer::allocate takes an int: 2 GB at most).
+    buffer.bind();
+    glBufferData(target, GLsizeiptr(bytes), data, GL_STATIC_DRAW);
+}
+
 void HairCanvas::upload(HairBuffer& b, const Groom& g, std::size_t& count) {
     std::vector<HairVertex> verts;
     std::vector<GLuint> idx;
     build_hairs(g, 0, 0, verts, idx);
-    b.vcap = verts.size();
-    b.icap = idx.size();
+    // Room for strokes to be appended without copying the buffers (an eighth more, at least a
+    // big stroke's worth).
+    b.vcap = verts.size() + std::max<std::size_t>(verts.size() / 8, 1 << 18);
+    b.icap = idx.size() + std::max<std::size_t>(idx.size() / 8, 9 << 15);
     b.vao.bind();
-    b.vbo.bind();
-    b.vbo.allocate(verts.data(), int(verts.size() * sizeof(HairVertex)));
-    b.ibo.bind();
-    b.ibo.allocate(idx.data(), int(idx.size() * sizeof(GLuint)));
+    bufferData(b.vbo, GL_ARRAY_BUFFER, b.vcap * sizeof(HairVertex), nullptr);
+    glBufferSubData(GL_ARRAY_BUFFER, 0, GLsizeiptr(verts.size() * sizeof(HairVertex)), verts.data());
+    bufferData(b.ibo, GL_ELEMENT_ARRAY_BUFFER, b.icap * sizeof(GLuint), nullptr);
+    glBufferSubData(GL_ELEMENT_ARRAY_BUFFER, 0, GLsizeiptr(idx.size() * sizeof(GLuint)), idx.data());
     b.vao.release();
     b.indices = int(idx.size());
     b.vertices = verts.size();
     count = g.size();
-    // A reduced set for moving views: every k-th hair, at most kReducedHairs of them.
-    b.sparseIndices = 0;
-    b.stride = 1;
-    if (&b == &committed_ && g.size() > kReducedHairs) {
-        b.stride = int((g.size() + kReducedHairs - 1) / kReducedHairs);
-        std::vector<GLuint> sparse;
-        sparse.reserve(idx.size() / std::size_t(b.stride) + 16);
-        std::size_t hair = 0;
-        bool take = true;
-        for (GLuint i : idx) {
-            if (take) sparse.push_back(i);
-            if (i == kRestart) {
-                ++hair;
-                take = hair % std::size_t(b.stride) == 0;
-            }
-        }
-        if (!b.sparseVao.isCreated()) {
-            b.sparseVao.create();
-            b.sparseIbo.create();
-        }
-        b.sparseVao.bind();
-        b.vbo.bind();
-        b.sparseIbo.bind();
-        b.sparseIbo.allocate(sparse.data(), int(sparse.size() * sizeof(GLuint)));
-        setHairAttributes();
-        b.sparseVao.release();
-        b.sparseIndices = int(sparse.size());
-    }
 }
 
 QRectF HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count, int stride) {
@@ -411,16 +392,14 @@ QRectF HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count, int
         y1 = std::max(y1, v.p[1] + std::fabs(v.side));
     }
     if (b.vertices + verts.size() > b.vcap || std::size_t(b.indices) + idx.size() > b.icap) {
-        // Grow the buffers (doubling), keeping what they hold: copy on the GPU side.
-        const std::size_t vcap = std::max<std::size_t>(2 * (b.vertices + verts.size()), 1 << 16);
-        const std::size_t icap = std::max<std::size_t>(2 * (std::size_t(b.indices) + idx.size()), 1 << 16);
+        // Grow the buffers (by half), keeping what they hold: copy on the GPU side.
+        const std::size_t vcap = std::max<std::size_t>(3 * (b.vertices + verts.size()) / 2, 1 << 18);
+        const std::size_t icap = std::max<std::size_t>(3 * (std::size_t(b.indices) + idx.size()) / 2, 9 << 15);
         QOpenGLBuffer nv(QOpenGLBuffer::VertexBuffer), ni(QOpenGLBuffer::IndexBuffer);
         nv.create();
         ni.create();
-        nv.bind();
-        nv.allocate(int(vcap * sizeof(HairVertex)));
-        ni.bind();
-        ni.allocate(int(icap * sizeof(GLuint)));
+        bufferData(nv, GL_ARRAY_BUFFER, vcap * sizeof(HairVertex), nullptr);
+        bufferData(ni, GL_ELEMENT_ARRAY_BUFFER, icap * sizeof(GLuint), nullptr);
         if (b.vertices > 0) {
             glBindBuffer(GL_COPY_READ_BUFFER, b.vbo.bufferId());
             glBindBuffer(GL_COPY_WRITE_BUFFER, nv.bufferId());
@@ -442,14 +421,75 @@ QRectF HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count, int
         setHairAttributes();
         b.vao.release();
     }
+    b.vao.bind();
     b.vbo.bind();
-    b.vbo.write(int(b.vertices * sizeof(HairVertex)), verts.data(), int(verts.size() * sizeof(HairVertex)));
+    glBufferSubData(GL_ARRAY_BUFFER, GLintptr(b.vertices * sizeof(HairVertex)), GLsizeiptr(verts.size() * sizeof(HairVertex)), verts.data());
     b.ibo.bind();
-    b.ibo.write(int(std::size_t(b.indices) * sizeof(GLuint)), idx.data(), int(idx.size() * sizeof(GLuint)));
+    glBufferSubData(GL_ELEMENT_ARRAY_BUFFER, GLintptr(std::size_t(b.indices) * sizeof(GLuint)), GLsizeiptr(idx.size() * sizeof(GLuint)),
+                    idx.data());
+    b.vao.release();
     b.vertices += verts.size();
     b.indices += int(idx.size());
     count = g.size();
     return verts.empty() ? QRectF() : QRectF(QPointF(x0, y0), QPointF(x1, y1));
+}
+
+void HairCanvas::buildSparse(const Groom& g) {
+    // The reduced set for moving views: every k-th hair, at most kReducedHairs of them, as
+    // indices into the committed vertices (a hair of n segments has 2 (3n + 1) of them, in order).
+    committed_.sparseIndices = 0;
+    committed_.stride = 1;
+    if (g.size() <= kReducedHairs) return;
+    const std::size_t stride = (g.size() + kReducedHairs - 1) / kReducedHairs;
+    committed_.stride = int(stride);
+    std::vector<GLuint> sparse;
+    sparse.reserve(kReducedHairs * 16);
+    GLuint v = 0;
+    for (std::size_t h = 0; h < g.size(); ++h) {
+        const GLuint n = 2u * (3u * GLuint(g.segments[h]) + 1u);
+        if (h % stride == 0) {
+            for (GLuint k = 0; k < n; ++k) sparse.push_back(v + k);
+            sparse.push_back(kRestart);
+        }
+        v += n;
+    }
+    if (!committed_.sparseVao.isCreated()) {
+        committed_.sparseVao.create();
+        committed_.sparseIbo.create();
+    }
+    committed_.sparseVao.bind();
+    committed_.vbo.bind();
+    bufferData(committed_.sparseIbo, GL_ELEMENT_ARRAY_BUFFER, sparse.size() * sizeof(GLuint), sparse.data());
+    setHairAttributes();
+    committed_.sparseVao.release();
+    committed_.sparseIndices = int(sparse.size());
+}
+
+void HairCanvas::setHairUniforms(float sx, float sy, float ox, float oy) {
+    hairProgram_->bind();
+    hairProgram_->setUniformValue("scale", sx, sy);
+    hairProgram_->setUniformValue("offset", ox, oy);
+    hairProgram_->setUniformValue("pxPerImage", float(scale_));
+    hairProgram_->setUniformValue("zTop", zTop_);
+    // The brightest lights of the document's rig (at most 8) and its ambient.
+    std::vector<Light> lights = session_->lights().lights;
+    std::sort(lights.begin(), lights.end(), [](const Light& a, const Light& b) {
+        return a.colour.r + a.colour.g + a.colour.b > b.colour.r + b.colour.g + b.colour.b;
+    });
+    if (lights.size() > 8) lights.resize(8);
+    QVector3D dirs[8], cols[8];
+    for (std::size_t i = 0; i < lights.size(); ++i) {
+        dirs[i] = {lights[i].direction.x, lights[i].direction.y, lights[i].direction.z};
+        cols[i] = {lights[i].colour.r, lights[i].colour.g, lights[i].colour.b};
+    }
+    hairProgram_->setUniformValue("nLights", int(lights.size()));
+    if (!lights.empty()) {
+        hairProgram_->setUniformValueArray("lightDir", dirs, int(lights.size()));
+        hairProgram_->setUniformValueArray("lightColour", cols, int(lights.size()));
+    }
+    const Rgb& a = session_->lights().ambient;
+    hairProgram_->setUniformValue("ambient", QVector3D(a.r, a.g, a.b));
+    hairProgram_->setUniformValue("widthBoost", 1.0f);
 }
 
 void HairCanvas::drawLive(int from) {
@@ -497,11 +537,11 @@ void HairCanvas::paintGL() {
     QElapsedTimer timer;
     timer.start();
     // Whether this frame must redraw everything; else only what changed is redrawn (new hairs of
-    // the stroke being drawn, the brush outline's old and new places) and the rest of the
-    // framebuffer is kept from the last frame (PartialUpdate).
-    bool full = fullNext_ || photoDirty_ || overlayDirty_ || renderDirty_ || groomDirty_ || showFur_ != lastShowFur_ ||
-                !cacheValid_ || interacting_ || session_->liveReplacesGroom() || !mattePoints_.empty();
-    QRectF newHairs;  // image pixels
+    // the stroke being drawn, a committed stroke's hairs, the brush outline's old and new places)
+    // and the rest of the framebuffer is kept from the last frame (PartialUpdate).
+    bool full = fullNext_ || photoDirty_ || overlayDirty_ || renderDirty_ || showFur_ != lastShowFur_ || !cacheValid_ ||
+                interacting_ || session_->liveReplacesGroom() || !mattePoints_.empty();
+    QRectF changed;  // image pixels: where hairs were added or the live layer was cleared
     if (photoDirty_) uploadPhoto();
     if (overlayDirty_) {
         buildOverlay();
@@ -523,33 +563,50 @@ void HairCanvas::paintGL() {
             renderTexture_->setWrapMode(QOpenGLTexture::ClampToEdge);
         }
     }
+    int committedFrom = -1;  // >= 0: committed indices from here on are new and drawn into the cache
     if (groomDirty_) {
         groomDirty_ = false;
-        // The depth range the hairs' z maps into: once per change of the hairs (and so of the
-        // depth they grow on), not per frame.
-        const Image& depth = session_->depth();
-        float top = 1.0f;
-        for (std::size_t i = 0; i < depth.pixel_count(); i += 97) top = std::max(top, depth.data()[i]);
-        zTop_ = top + 40.0f;  // hair stands above the surface
-        upload(committed_, session_->groom(), drawnHairs_);
-        cacheValid_ = false;
+        const Groom& groom = session_->groom();
+        if (session_->groomSerial() == committedSerial_ && groom.size() >= drawnHairs_ && cacheValid_) {
+            // A stroke committed: its hairs appended at the end of the groom, so drawing them over
+            // the cache is what a redraw of every hair would give (they come last in its order).
+            committedFrom = committed_.indices;
+            changed = changed.united(append(committed_, groom, drawnHairs_));
+            buildSparse(groom);
+        } else {
+            // The depth range the hairs' z maps into: once per change of the hairs (and so of the
+            // depth they grow on), not per frame.
+            const Image& depth = session_->depth();
+            float top = 1.0f;
+            for (std::size_t i = 0; i < depth.pixel_count(); i += 97) top = std::max(top, depth.data()[i]);
+            zTop_ = top + 40.0f;  // hair stands above the surface
+            upload(committed_, groom, drawnHairs_);
+            buildSparse(groom);
+            cacheValid_ = false;
+            full = true;
+        }
+        committedSerial_ = session_->groomSerial();
     }
+    bool liveReset = false;  // the live layer is drawn again from its first hair
     if (liveDirty_) {
         liveDirty_ = false;
         const Groom& live = session_->liveHairs();
         if (session_->liveSerial() == liveSerial_ && live.size() >= drawnLive_) {
             if (drawnLive_ == 0) liveStride_ = previewStride(live);
-            newHairs = append(live_, live, drawnLive_, liveStride_);  // the cache gets only the new hairs drawn into it
-
+            const QRectF r = append(live_, live, drawnLive_, liveStride_);  // only the new hairs are drawn
+            changed = changed.united(r);
+            liveBounds_ = liveBounds_.united(r);
         } else {
-            // A new stroke or a replaced set: the live buffers are kept (no reallocation), refilled.
+            // A new stroke, or the set replaced (the whole stroke grown once more at its release,
+            // or none after it is committed): the live buffers are kept (no reallocation), refilled.
             live_.vertices = 0;
             live_.indices = 0;
             drawnLive_ = 0;
             liveStride_ = previewStride(live);
-            append(live_, live, drawnLive_, liveStride_);
-            cacheValid_ = false;
-            full = true;
+            changed = changed.united(liveBounds_);  // where the old live hairs were
+            liveBounds_ = append(live_, live, drawnLive_, liveStride_);
+            changed = changed.united(liveBounds_);
+            liveReset = true;
         }
         liveSerial_ = session_->liveSerial();
     }
@@ -568,9 +625,9 @@ void HairCanvas::paintGL() {
     QRect box = rect();  // what this frame redraws
     if (!full) {
         QRectF dirty = ringRect.united(lastRing_);
-        if (!newHairs.isNull()) dirty = dirty.united(QRectF(toWidget(newHairs.topLeft()), toWidget(newHairs.bottomRight())).adjusted(-3, -3, 3, 3));
+        if (!changed.isNull()) dirty = dirty.united(QRectF(toWidget(changed.topLeft()), toWidget(changed.bottomRight())).adjusted(-3, -3, 3, 3));
         box = dirty.toAlignedRect().intersected(rect());
-        if (box.isEmpty()) {  // nothing changed: the kept frame is current
+        if (box.isEmpty() && committedFrom < 0 && !liveReset) {  // nothing changed: the kept frame is current
             lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
             emit frameDrawn();
             return;
@@ -607,89 +664,87 @@ void HairCanvas::paintGL() {
         photoProgram_->release();
 
         if (showFur_ && !renderTexture_) {
-            // The fur is drawn into a cached layer the widget's size: a frame redraws every hair
-            // only when the view or the hairs change as a whole; while a stroke grows, only its
-            // new hairs are drawn into the cache, and the frame is the photo plus the cache.
+            // Two cached layers the widget's size: the committed fur, redrawn whole only when the
+            // view or the hairs change as a whole (a committed stroke is drawn into it alone), and
+            // the live layer, the stroke being drawn (its new hairs drawn into it as they come,
+            // depth-tested against the committed fur). A frame is the photo and the two layers.
+            // A comb or erase stroke changes hairs already there: the committed layer then shows
+            // the groom as the stroke makes it, redrawn each frame.
             const bool viewChanged = scale_ != cachedScale_ || origin_ != cachedOrigin_ || !fur_ || fur_->size() != fbSize;
             if (!fur_ || fur_->size() != fbSize) {
                 QOpenGLFramebufferObjectFormat ff;
                 ff.setAttachment(QOpenGLFramebufferObject::Depth);
                 ff.setInternalTextureFormat(GL_RGBA8);
                 fur_ = std::make_unique<QOpenGLFramebufferObject>(fbSize, ff);
+                liveFur_ = std::make_unique<QOpenGLFramebufferObject>(fbSize, ff);
             }
-            if (viewChanged || session_->liveReplacesGroom()) cacheValid_ = false;
+            const bool replaces = session_->liveReplacesGroom();
+            if (viewChanged || replaces) cacheValid_ = false;
             fur_->bind();
             glViewport(0, 0, fbSize.width(), fbSize.height());
-            const float top = zTop_;
             glEnable(GL_DEPTH_TEST);
             glDepthFunc(GL_LEQUAL);
             glEnable(GL_BLEND);
             glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
             glEnable(GL_PRIMITIVE_RESTART);
             glPrimitiveRestartIndex(kRestart);
-            hairProgram_->bind();
-            hairProgram_->setUniformValue("scale", sx, sy);
-            hairProgram_->setUniformValue("offset", ox, oy);
-            hairProgram_->setUniformValue("pxPerImage", float(scale_));
-            hairProgram_->setUniformValue("zTop", top);
-            // The brightest lights of the document's rig (at most 8) and its ambient.
-            std::vector<Light> lights = session_->lights().lights;
-            std::sort(lights.begin(), lights.end(), [](const Light& a, const Light& b) {
-                return a.colour.r + a.colour.g + a.colour.b > b.colour.r + b.colour.g + b.colour.b;
-            });
-            if (lights.size() > 8) lights.resize(8);
-            QVector3D dirs[8], cols[8];
-            for (std::size_t i = 0; i < lights.size(); ++i) {
-                dirs[i] = {lights[i].direction.x, lights[i].direction.y, lights[i].direction.z};
-                cols[i] = {lights[i].colour.r, lights[i].colour.g, lights[i].colour.b};
-            }
-            hairProgram_->setUniformValue("nLights", int(lights.size()));
-            if (!lights.empty()) {
-                hairProgram_->setUniformValueArray("lightDir", dirs, int(lights.size()));
-                hairProgram_->setUniformValueArray("lightColour", cols, int(lights.size()));
-            }
-            const Rgb& a = session_->lights().ambient;
-            hairProgram_->setUniformValue("ambient", QVector3D(a.r, a.g, a.b));
-            hairProgram_->setUniformValue("widthBoost", 1.0f);
-            const bool reduced = !cacheValid_ && interacting_ && committed_.sparseIndices > 0 && !session_->liveReplacesGroom();
-            if (reduced) {
-                // The view is moving and the groom is big: every k-th hair, a little wider (the
-                // full coverage would cost the fragments of the whole groom), drawn at once; the
-                // whole groom follows when the view rests.
+            setHairUniforms(sx, sy, ox, oy);
+            const bool reduced = !cacheValid_ && interacting_ && committed_.sparseIndices > 0 && !replaces;
+            bool liveAll = liveReset;  // draw every live hair into a cleared live layer
+            if (!cacheValid_) {
                 glClearColor(0, 0, 0, 0);
                 glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-                hairProgram_->setUniformValue("widthBoost", std::min(1.5f, std::sqrt(float(committed_.stride))));
-                committed_.sparseVao.bind();
-                glDrawElements(GL_TRIANGLE_STRIP, committed_.sparseIndices, GL_UNSIGNED_INT, nullptr);
-                committed_.sparseVao.release();
-                hairProgram_->setUniformValue("widthBoost", 1.0f);
-                drawLive();
-                reducedFrames_++;
-            } else if (!cacheValid_) {
-                glClearColor(0, 0, 0, 0);
-                glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-                if (!session_->liveReplacesGroom() || live_.indices == 0) drawHairs(committed_);
-                drawLive();
-                cacheValid_ = true;
-                cachedScale_ = scale_;
-                cachedOrigin_ = origin_;
-            } else {
-                drawLive(liveCached_);
+                if (reduced) {
+                    // The view is moving and the groom is big: every k-th hair, a little wider
+                    // (the full coverage would cost the fragments of the whole groom); the whole
+                    // groom follows when the view rests.
+                    hairProgram_->setUniformValue("widthBoost", std::min(1.5f, std::sqrt(float(committed_.stride))));
+                    committed_.sparseVao.bind();
+                    glDrawElements(GL_TRIANGLE_STRIP, committed_.sparseIndices, GL_UNSIGNED_INT, nullptr);
+                    committed_.sparseVao.release();
+                    hairProgram_->setUniformValue("widthBoost", 1.0f);
+                    reducedFrames_++;
+                } else {
+                    if (replaces && live_.indices > 0) drawLive();  // the groom as the stroke makes it
+                    else drawHairs(committed_);
+                    cacheValid_ = true;
+                    cachedScale_ = scale_;
+                    cachedOrigin_ = origin_;
+                }
+                liveAll = true;
+            } else if (committedFrom >= 0) {
+                drawHairs(committed_, committedFrom);
+            }
+            const bool liveLayer = !replaces && live_.indices > 0;
+            if (!replaces && (liveAll || live_.indices > liveCached_)) {
+                liveFur_->bind();
+                if (liveAll) {
+                    // Cleared, with the committed fur's depth so that hairs in front hide the new ones.
+                    glDisable(GL_SCISSOR_TEST);
+                    glClearColor(0, 0, 0, 0);
+                    glClear(GL_COLOR_BUFFER_BIT);
+                    QOpenGLFramebufferObject::blitFramebuffer(liveFur_.get(), fur_.get(), GL_DEPTH_BUFFER_BIT, GL_NEAREST);
+                    if (!full) glEnable(GL_SCISSOR_TEST);
+                    liveFur_->bind();
+                }
+                drawLive(liveAll ? 0 : liveCached_);
             }
             liveCached_ = live_.indices;
             hairProgram_->release();
             glDisable(GL_PRIMITIVE_RESTART);
             glDisable(GL_DEPTH_TEST);
-            fur_->release();
             glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
             glViewport(0, 0, fbSize.width(), fbSize.height());
-            // The cached fur over the photo (premultiplied).
+            // The cached layers over the photo (premultiplied).
             blitProgram_->bind();
             blitProgram_->setUniformValue("fur", 0);
             glActiveTexture(GL_TEXTURE0);
-            glBindTexture(GL_TEXTURE_2D, fur_->texture());
             blitVao_.bind();
-            glDrawArrays(GL_TRIANGLES, 0, 6);
+            for (QOpenGLFramebufferObject* layer : {fur_.get(), liveLayer ? liveFur_.get() : nullptr}) {
+                if (!layer) continue;
+                glBindTexture(GL_TEXTURE_2D, layer->texture());
+                glDrawArrays(GL_TRIANGLES, 0, 6);
+            }
             blitVao_.release();
             glBindTexture(GL_TEXTURE_2D, 0);
             blitProgram_->release();

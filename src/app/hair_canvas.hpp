@@ -119,6 +119,9 @@ private:
     };
     void upload(HairBuffer& b, const Groom& g, std::size_t& count);
     void drawLive(int fromIndex = 0);
+    void buildSparse(const Groom& g);  // the committed hairs' reduced set
+    void bufferData(QOpenGLBuffer& buffer, GLenum target, std::size_t bytes, const void* data);
+    void setHairUniforms(float sx, float sy, float ox, float oy);  // binds the hair program
     // Appends the hairs from `count` on (every stride-th); returns their bounds (image pixels).
     QRectF append(HairBuffer& b, const Groom& g, std::size_t& count, int stride = 1);
     int previewStride(const Groom& g) const;
@@ -129,7 +132,8 @@ private:
 
     PaintSession* session_;
     std::unique_ptr<QOpenGLShaderProgram> photoProgram_, hairProgram_, blitProgram_;
-    std::unique_ptr<QOpenGLFramebufferObject> fur_;  // the cached fur layer
+    std::unique_ptr<QOpenGLFramebufferObject> fur_;      // the cached layer of committed fur
+    std::unique_ptr<QOpenGLFramebufferObject> liveFur_;  // the stroke being drawn (grow)
     QOpenGLVertexArrayObject blitVao_;
     QOpenGLBuffer blitVbo_{QOpenGLBuffer::VertexBuffer};
     bool cacheValid_ = false;
@@ -155,6 +159,8 @@ private:
     QRectF lastRing_;        // the brush outline the kept frame shows (widget pixels)
     int partialFrames_ = 0;
     int liveStride_ = 1;     // every k-th hair of the stroke being drawn is in the live buffers
+    QRectF liveBounds_;      // image pixels the live layer's hairs cover
+    std::uint64_t committedSerial_ = ~std::uint64_t(0);
 
     bool fit_ = true;
     double scale_ = 1.0;

@@ -249,6 +249,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         doc_ = std::move(l->doc);
         growth_ = l->growth;
         groom_ = std::move(l->groom);
+        ++groomSerial_;
         live_.clear();
         projectPath_ = l->project ? l->path : QString();
         layer_ = -1;
@@ -275,6 +276,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         } else if (l->doc == doc_) {
             growth_ = l->growth;
             groom_ = std::move(l->groom);
+            ++groomSerial_;
             rebuildPending_ = false;
             emit groomChanged();
             emit rebuilt();
@@ -533,6 +535,7 @@ void PaintSession::setStrokeGroom(int layer, const Stroke* stroke, const Groom& 
     if (stroke) strokes.push_back(*stroke);
     else if (!strokes.empty()) strokes.pop_back();
     groom_ = groom;
+    ++groomSerial_;
     emit groomChanged();
 }
 
@@ -544,6 +547,7 @@ void PaintSession::removeLastStroke(int layer) {
     std::vector<std::uint8_t> keep(groom_.size());
     for (std::size_t h = 0; h < groom_.size(); ++h) keep[h] = !(groom_.layer[h] == layer && groom_.source[h] == index);
     groom_.filter(keep);
+    ++groomSerial_;
     emit groomChanged();
 }
 

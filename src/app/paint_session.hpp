@@ -62,6 +62,9 @@ public:
     std::size_t livePoints() const { return livePoints_; } // stroke points liveHairs() was grown from
     // Changes whenever liveHairs() is replaced rather than extended (hairs appended at its end).
     std::uint64_t liveSerial() const { return liveSerial_; }
+    // Changes whenever groom() is replaced rather than extended (a stroke's hairs appended at its
+    // end, which keeps the serial: the canvas then draws only those).
+    std::uint64_t groomSerial() const { return groomSerial_; }
     QUndoStack* undoStack() { return &undo_; }
     // Unsaved changes: edits since the last save, or a document recovered from an autosave.
     bool isModified() const { return recovered_ || !undo_.isClean(); }
@@ -202,6 +205,7 @@ private:
     std::uint64_t startedGrowth_ = 0, consumedGrowth_ = 0;
     std::size_t livePoints_ = 0;
     std::uint64_t liveSerial_ = 0;
+    std::uint64_t groomSerial_ = 0;
     bool runningFull_ = true, lastGrowthFull_ = true;
     QFutureWatcher<std::shared_ptr<Loaded>> openWatcher_;
     QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;

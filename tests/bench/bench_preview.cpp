@@ -194,11 +194,36 @@ int main(int argc, char** argv) {
         const double moving_ms = percentile(moving, 0.5);
         const double moving_screen_ms = percentile(moving_screen, 0.5);
         const double med = percentile(ms, 0.5);
+        // A stroke painted over this groom: from the release to the frame on screen that shows it
+        // committed (every one of its hairs).
+        double commit_ms = 0;
+        {
+            session.setBrushRadius(20.0f);
+            session.brush().density = 2.0f;
+            session.beginStroke(QPointF(400, 400), 1.0f);
+            for (int i = 1; i <= 30; ++i) {
+                session.extendStroke(QPointF(400 + 5 * i, 400), 1.0f);
+                wait_for([&] { return !session.growing(); });
+            }
+            const std::size_t before = session.groom().size();
+            bool swapped = false;
+            auto c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] { swapped = true; });
+            QElapsedTimer t;
+            t.start();
+            session.endStroke();
+            wait_for([&] { return session.groom().size() > before && !session.busy(); });
+            swapped = false;
+            wait_for([&] { return swapped && canvas.drawnHairs() == session.groom().size(); }, 60000);
+            commit_ms = double(t.nsecsElapsed()) * 1e-6;
+            QObject::disconnect(c);
+            session.undoStack()->undo();
+            wait_for([&] { return !session.busy(); });
+        }
         std::printf("{\"measure\": \"frame_ms\", \"renderer\": \"%s\", \"hairs\": %zu, \"canvas\": \"1600x1000\", \"median\": %.1f,"
                     " \"fps\": %.1f, \"full_redraw_ms\": %.0f, \"full_redraw_fps\": %.2f, \"moving_ms\": %.0f, \"moving_fps\": %.1f,"
-                    " \"moving_on_screen_ms\": %.0f, \"moving_on_screen_fps\": %.1f}\n",
+                    " \"moving_on_screen_ms\": %.0f, \"moving_on_screen_fps\": %.1f, \"stroke_commit_ms\": %.0f}\n",
                     gl, session.groom().size(), med, 1000.0 / med, upload, 1000.0 / upload, moving_ms, 1000.0 / moving_ms,
-                    moving_screen_ms, 1000.0 / moving_screen_ms);
+                    moving_screen_ms, 1000.0 / moving_screen_ms, commit_ms);
         std::fflush(stdout);
     }
     return 0;
