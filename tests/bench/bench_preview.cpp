@@ -206,15 +206,15 @@ int main(int argc, char** argv) {
                 wait_for([&] { return !session.growing(); });
             }
             const std::size_t before = session.groom().size();
-            bool swapped = false;
-            auto c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] { swapped = true; });
             QElapsedTimer t;
+            // The first frame on screen with the committed stroke drawn whole.
+            auto c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] {
+                if (commit_ms == 0 && session.groom().size() > before && canvas.drawnHairs() == session.groom().size())
+                    commit_ms = double(t.nsecsElapsed()) * 1e-6;
+            });
             t.start();
             session.endStroke();
-            wait_for([&] { return session.groom().size() > before && !session.busy(); });
-            swapped = false;
-            wait_for([&] { return swapped && canvas.drawnHairs() == session.groom().size(); }, 60000);
-            commit_ms = double(t.nsecsElapsed()) * 1e-6;
+            wait_for([&] { return commit_ms > 0; }, 60000);
             QObject::disconnect(c);
             session.undoStack()->undo();
             wait_for([&] { return !session.busy(); });
