@@ -366,8 +366,8 @@ void HairCanvas::upload(HairBuffer& b, const Groom& g, std::size_t& count) {
     build_hairs(g, 0, 0, verts, idx);
     // Room for strokes to be appended without copying the buffers (an eighth more, at least a
     // big stroke's worth).
-    b.vcap = verts.size() + std::max<std::size_t>(verts.size() / 8, 1 << 21);
-    b.icap = idx.size() + std::max<std::size_t>(idx.size() / 8, 9 << 18);
+    b.vcap = verts.size() + std::max<std::size_t>(verts.size() / 8, 1 << 18);
+    b.icap = idx.size() + std::max<std::size_t>(idx.size() / 8, 9 << 15);
     b.vao.bind();
     bufferData(b.vbo, GL_ARRAY_BUFFER, b.vcap * sizeof(HairVertex), nullptr);
     glBufferSubData(GL_ARRAY_BUFFER, 0, GLsizeiptr(verts.size() * sizeof(HairVertex)), verts.data());

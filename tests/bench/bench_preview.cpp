@@ -141,6 +141,12 @@ int main(int argc, char** argv) {
         std::fflush(stdout);
         session.undoStack()->undo();
         wait_for([&] { return !session.busy(); });
+        // The next stroke starts from an idle canvas: the undo's redraw is on screen.
+        bool swapped = false;
+        auto c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] { swapped = true; });
+        canvas.update();
+        wait_for([&] { return swapped && canvas.drawnHairs() == session.groom().size(); }, 60000);
+        QObject::disconnect(c);
     }
 
     // 2. Frame time against the number of hairs.
