@@ -206,6 +206,9 @@ HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(p
 }
 
 HairCanvas::~HairCanvas() {
+    // The context outlives this destructor (QOpenGLWidget's own destroys it): its
+    // aboutToBeDestroyed must not call back into a HairCanvas that is gone.
+    QObject::disconnect(contextGone_);
     makeCurrent();
     cleanup();
     doneCurrent();
@@ -242,7 +245,8 @@ void HairCanvas::cleanup() {
 
 void HairCanvas::initializeGL() {
     initializeOpenGLFunctions();
-    connect(context(), &QOpenGLContext::aboutToBeDestroyed, this, [this] {
+    QObject::disconnect(contextGone_);
+    contextGone_ = connect(context(), &QOpenGLContext::aboutToBeDestroyed, this, [this] {
         makeCurrent();
         cleanup();
         doneCurrent();

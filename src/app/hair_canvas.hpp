@@ -142,6 +142,7 @@ private:
     int reducedFrames_ = 0;
     QTimer settle_;
     QTimer liveWait_;        // a frame waiting for a growth about to finish
+    QMetaObject::Connection contextGone_;
     double cachedScale_ = 0;
     QPointF cachedOrigin_;
     int liveCached_ = 0;     // live indices already drawn into the cache

@@ -192,7 +192,12 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
 }
 
 // Defined here, where DepthRunner is complete; the runner (a child) waits for its worker.
-MainWindow::~MainWindow() = default;
+MainWindow::~MainWindow() {
+    // The session and its undo stack are children, destroyed after this class's part of the
+    // window is gone; the stack says it changed as it is cleared: nothing may reach this window then.
+    session_->undoStack()->disconnect(this);
+    session_->disconnect(this);
+}
 
 void MainWindow::buildMenus(QDockWidget* dock) {
     QMenu* file = menuBar()->addMenu(tr("&File"));

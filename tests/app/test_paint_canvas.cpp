@@ -232,7 +232,7 @@ private slots:
 
         QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(to).toPoint());
         QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
-        QCOMPARE(canvas->drawnHairs(), session->groom().size());
+        QTRY_COMPARE_WITH_TIMEOUT(canvas->drawnHairs(), session->groom().size(), kTimeoutMs);  // drawn whole
         // The brush outline moves over the finished stroke: partial frames again.
         for (int i = 0; i < 6; ++i) {
             QTest::mouseMove(canvas, canvas->toWidget(QPointF(60 + 15 * i, 120)).toPoint());
@@ -283,7 +283,7 @@ private slots:
             now += double(session->groom().length(h));
         }
         QVERIFY2(now > 1.7 * was, qPrintable(QString("%1 -> %2").arg(was).arg(now)));
-        QCOMPARE(canvas->drawnHairs(), painted.size());
+        QTRY_COMPARE_WITH_TIMEOUT(canvas->drawnHairs(), painted.size(), kTimeoutMs);
         session->undoStack()->undo();
         QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
         QVERIFY(session->groom() == painted);
