@@ -571,12 +571,32 @@ void HairCanvas::paintGL() {
     if (groomDirty_) {
         groomDirty_ = false;
         const Groom& groom = session_->groom();
-        if (session_->groomSerial() == committedSerial_ && groom.size() >= drawnHairs_ && cacheValid_) {
+        const bool same = session_->groomSerial() == committedSerial_;
+        if (same && groom.size() >= drawnHairs_) {
             // A stroke committed: its hairs appended at the end of the groom, so drawing them over
             // the cache is what a redraw of every hair would give (they come last in its order).
-            committedFrom = committed_.indices;
-            changed = changed.united(append(committed_, groom, drawnHairs_));
+            const int from = committed_.indices;
+            const QRectF r = append(committed_, groom, drawnHairs_);
             buildSparse(groom);
+            if (cacheValid_) {
+                committedFrom = from;
+                changed = changed.united(r);
+            }
+        } else if (same) {
+            // The last hairs removed (a stroke undone): the buffers keep the rest; every hair is
+            // drawn again (what the removed ones covered is not known to the cache).
+            std::size_t vertices = 0, indices = 0;
+            for (std::size_t h = 0; h < groom.size(); ++h) {
+                const std::size_t n = 2 * (3 * std::size_t(groom.segments[h]) + 1);
+                vertices += n;
+                indices += n + 1;
+            }
+            committed_.vertices = vertices;
+            committed_.indices = int(indices);
+            drawnHairs_ = groom.size();
+            buildSparse(groom);
+            cacheValid_ = false;
+            full = true;
         } else {
             // The depth range the hairs' z maps into: once per change of the hairs (and so of the
             // depth they grow on), not per frame.

@@ -546,8 +546,12 @@ void PaintSession::removeLastStroke(int layer) {
     strokes.pop_back();
     std::vector<std::uint8_t> keep(groom_.size());
     for (std::size_t h = 0; h < groom_.size(); ++h) keep[h] = !(groom_.layer[h] == layer && groom_.source[h] == index);
+    // Usually the stroke's hairs are the last ones (it was the last added): what is left is then
+    // a prefix of the groom, which keeps the serial (the canvas only shortens its buffers).
+    const auto first_gone = std::find(keep.begin(), keep.end(), std::uint8_t(0));
+    const bool prefix = std::find(first_gone, keep.end(), std::uint8_t(1)) == keep.end();
     groom_.filter(keep);
-    ++groomSerial_;
+    if (!prefix) ++groomSerial_;
     emit groomChanged();
 }
 

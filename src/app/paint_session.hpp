@@ -62,8 +62,9 @@ public:
     std::size_t livePoints() const { return livePoints_; } // stroke points liveHairs() was grown from
     // Changes whenever liveHairs() is replaced rather than extended (hairs appended at its end).
     std::uint64_t liveSerial() const { return liveSerial_; }
-    // Changes whenever groom() is replaced rather than extended (a stroke's hairs appended at its
-    // end, which keeps the serial: the canvas then draws only those).
+    // Changes whenever groom() is replaced rather than extended or shortened (a stroke's hairs
+    // appended at its end, or those last hairs removed by an undo, keep the serial: the canvas
+    // then draws only the new hairs, or shortens its buffers).
     std::uint64_t groomSerial() const { return groomSerial_; }
     QUndoStack* undoStack() { return &undo_; }
     // Unsaved changes: edits since the last save, or a document recovered from an autosave.

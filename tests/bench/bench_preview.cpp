@@ -202,7 +202,7 @@ int main(int argc, char** argv) {
         const double med = percentile(ms, 0.5);
         // A stroke painted over this groom: from the release to the frame on screen that shows it
         // committed (every one of its hairs).
-        double commit_ms = 0;
+        double commit_ms = 0, undo_ms = 0;
         {
             session.setBrushRadius(20.0f);
             session.brush().density = 2.0f;
@@ -222,14 +222,22 @@ int main(int argc, char** argv) {
             session.endStroke();
             wait_for([&] { return commit_ms > 0; }, 60000);
             QObject::disconnect(c);
+            // And its undo, to the frame on screen without it.
+            c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] {
+                if (undo_ms == 0 && session.groom().size() == before && canvas.drawnHairs() == before)
+                    undo_ms = double(t.nsecsElapsed()) * 1e-6;
+            });
+            t.start();
             session.undoStack()->undo();
-            wait_for([&] { return !session.busy(); });
+            wait_for([&] { return undo_ms > 0; }, 60000);
+            QObject::disconnect(c);
         }
         std::printf("{\"measure\": \"frame_ms\", \"renderer\": \"%s\", \"hairs\": %zu, \"canvas\": \"1600x1000\", \"median\": %.1f,"
                     " \"fps\": %.1f, \"full_redraw_ms\": %.0f, \"full_redraw_fps\": %.2f, \"moving_ms\": %.0f, \"moving_fps\": %.1f,"
-                    " \"moving_on_screen_ms\": %.0f, \"moving_on_screen_fps\": %.1f, \"stroke_commit_ms\": %.0f}\n",
+                    " \"moving_on_screen_ms\": %.0f, \"moving_on_screen_fps\": %.1f, \"stroke_commit_ms\": %.0f,"
+                    " \"stroke_undo_ms\": %.0f}\n",
                     gl, session.groom().size(), med, 1000.0 / med, upload, 1000.0 / upload, moving_ms, 1000.0 / moving_ms,
-                    moving_screen_ms, 1000.0 / moving_screen_ms, commit_ms);
+                    moving_screen_ms, 1000.0 / moving_screen_ms, commit_ms, undo_ms);
         std::fflush(stdout);
     }
     return 0;
