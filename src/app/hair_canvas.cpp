@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdint>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -122,14 +123,26 @@ out vec4 colour;
 void main() { colour = texture(fur, uv); }
 )";
 
+// 28 bytes: the position and half width as floats, the tangent and the root's normal as signed
+// 10-bit normalized components (GL_INT_2_10_10_10_REV; a 1/511 step is far below what the
+// lighting shows), the colour as sRGB bytes. 1 M hairs of two segments take 392 MB, not 616.
 struct HairVertex {
     float p[3];
-    float t[3];
-    float side;
+    std::uint32_t t;
+    std::uint32_t n;
     unsigned char colour[4];
-    float n[3];
+    float side;
 };
-static_assert(sizeof(HairVertex) == 44);
+static_assert(sizeof(HairVertex) == 28);
+
+// A unit vector as GL_INT_2_10_10_10_REV: x in bits 0-9, y in 10-19, z in 20-29, w = 0.
+std::uint32_t pack_snorm10(float x, float y, float z) {
+    auto q = [](float v) {
+        const int i = int(std::lround(std::clamp(std::isfinite(v) ? v : 0.0f, -1.0f, 1.0f) * 511.0f));
+        return std::uint32_t(i) & 0x3ffu;
+    };
+    return q(x) | (q(y) << 10) | (q(z) << 20);
+}
 
 // Linear [0, 1] to 8-bit sRGB by a table of 4096 steps (finer than the 8-bit output needs
 // anywhere but the darkest few codes, which the preview does not resolve anyway).
@@ -294,10 +307,10 @@ void HairCanvas::setHairAttributes() {
     // For the vertex array bound now, with the vertex buffer bound now.
     for (GLuint a = 0; a < 5; ++a) glEnableVertexAttribArray(a);
     glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, p)));
-    glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, t)));
+    glVertexAttribPointer(1, 4, GL_INT_2_10_10_10_REV, GL_TRUE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, t)));
     glVertexAttribPointer(2, 1, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, side)));
     glVertexAttribPointer(3, 4, GL_UNSIGNED_BYTE, GL_TRUE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, colour)));
-    glVertexAttribPointer(4, 3, GL_FLOAT, GL_FALSE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, n)));
+    glVertexAttribPointer(4, 4, GL_INT_2_10_10_10_REV, GL_TRUE, sizeof(HairVertex), reinterpret_cast<void*>(offsetof(HairVertex, n)));
 }
 
 void HairCanvas::resizeGL(int, int) { fullNext_ = true; }  // a new framebuffer: nothing kept
@@ -331,6 +344,7 @@ void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<Hair
         const int n = g.segments[h];
         const Rgb rc = g.root_rgb(h), tc = g.tip_rgb(h);
         const P3 nr = g.root_normal(h);
+        const std::uint32_t normal = pack_snorm10(nr.x, nr.y, nr.z);
         const HairPoint* cp = &g.points[g.first[h]];
         for (int s = 0; s < n; ++s) {
             const Cubic cu = g.segment(h, s);
@@ -347,8 +361,9 @@ void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<Hair
                 const float f = (float(s) + t) / float(n);
                 const unsigned char c[4] = {srgb8(rc.r + (tc.r - rc.r) * f), srgb8(rc.g + (tc.g - rc.g) * f),
                                             srgb8(rc.b + (tc.b - rc.b) * f), 255};
+                const std::uint32_t tangent = pack_snorm10(d.x, d.y, d.z);
                 for (float side : {r, -r}) {
-                    HairVertex v{{p.x, p.y, p.z}, {d.x, d.y, d.z}, side, {c[0], c[1], c[2], c[3]}, {nr.x, nr.y, nr.z}};
+                    HairVertex v{{p.x, p.y, p.z}, tangent, normal, {c[0], c[1], c[2], c[3]}, side};
                     idx.push_back(base + GLuint(verts.size()));
                     verts.push_back(v);
                 }
