@@ -179,14 +179,14 @@ int main(int argc, char** argv) {
         }
         const double upload = percentile(full, 0.5);
         std::vector<double> moving;  // frames while zooming or panning: the reduced set
-        for (int f = 0; f < 5; ++f) {
+        for (int f = 0; f < 15; ++f) {
             canvas.viewMoved();
             canvas.zoomBy(f % 2 ? 1.02 : 1.0 / 1.02, QPointF(800, 500));
             moving.push_back(canvas.drawFrameNow());
         }
         // The same, to the frame on screen: paintGL, then Qt composing the window and swapping.
         std::vector<double> moving_screen;
-        for (int f = 0; f < 5; ++f) {
+        for (int f = 0; f < 15; ++f) {
             bool swapped = false;
             auto c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] { swapped = true; });
             QElapsedTimer t;
