@@ -236,15 +236,11 @@ void HairCanvas::cleanup() {
     renderDirty_ = !render_.isNull();
     photoProgram_.reset();
     hairProgram_.reset();
-    for (HairBuffer* b : {&committed_, &live_}) {
-        b->vao.destroy();
-        b->vbo.destroy();
-        b->ibo.destroy();
-        b->sparseVao.destroy();
-        b->sparseIbo.destroy();
-        b->indices = 0;
-        b->sparseIndices = 0;
-    }
+    for (auto& c : committed_) destroyBuffer(*c);
+    committed_.clear();
+    committedIndices_ = 0;
+    sparseTotal_ = 0;
+    destroyBuffer(live_);
     photoVao_.destroy();
     photoVbo_.destroy();
     blitVao_.destroy();
@@ -289,7 +285,7 @@ void HairCanvas::initializeGL() {
 
     photoVao_.create();
     photoVbo_.create();
-    for (HairBuffer* b : {&committed_, &live_}) {
+    for (HairBuffer* b : {&live_}) {
         b->vao.create();
         b->vbo.create();
         b->ibo.create();
@@ -379,30 +375,9 @@ void HairCanvas::bufferData(QOpenGLBuffer& buffer, GLenum target, std::size_t by
     glBufferData(target, GLsizeiptr(bytes), data, GL_STATIC_DRAW);
 }
 
-void HairCanvas::upload(HairBuffer& b, const Groom& g, std::size_t& count) {
-    std::vector<HairVertex> verts;
-    std::vector<GLuint> idx;
-    build_hairs(g, 0, 0, verts, idx);
-    // Room for strokes to be appended without copying the buffers (an eighth more, at least a
-    // big stroke's worth).
-    b.vcap = verts.size() + std::max<std::size_t>(verts.size() / 8, 1 << 18);
-    b.icap = idx.size() + std::max<std::size_t>(idx.size() / 8, 9 << 15);
-    b.vao.bind();
-    bufferData(b.vbo, GL_ARRAY_BUFFER, b.vcap * sizeof(HairVertex), nullptr);
-    glBufferSubData(GL_ARRAY_BUFFER, 0, GLsizeiptr(verts.size() * sizeof(HairVertex)), verts.data());
-    bufferData(b.ibo, GL_ELEMENT_ARRAY_BUFFER, b.icap * sizeof(GLuint), nullptr);
-    glBufferSubData(GL_ELEMENT_ARRAY_BUFFER, 0, GLsizeiptr(idx.size() * sizeof(GLuint)), idx.data());
-    b.vao.release();
-    b.indices = int(idx.size());
-    b.vertices = verts.size();
-    count = g.size();
-}
-
-QRectF HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count, int stride) {
-    // Only the hairs added since the last upload: a stroke's cost per frame follows what is new.
-    std::vector<HairVertex> verts;
-    std::vector<GLuint> idx;
-    build_hairs(g, count, GLuint(b.vertices), verts, idx, stride);
+namespace {
+// Bounds (image pixels) of ribbon vertices, their half widths included; empty for none.
+QRectF vertex_bounds(const std::vector<HairVertex>& verts) {
     float x0 = std::numeric_limits<float>::max(), y0 = x0, x1 = -x0, y1 = -x0;
     for (const HairVertex& v : verts) {
         x0 = std::min(x0, v.p[0] - std::fabs(v.side));
@@ -410,6 +385,119 @@ QRectF HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count, int
         y0 = std::min(y0, v.p[1] - std::fabs(v.side));
         y1 = std::max(y1, v.p[1] + std::fabs(v.side));
     }
+    return verts.empty() ? QRectF() : QRectF(QPointF(x0, y0), QPointF(x1, y1));
+}
+
+// Vertices of hair h as build_hairs makes them: two per sample, 3 samples a segment and the tip.
+inline std::size_t hair_vertices(const Groom& g, std::size_t h) { return 2 * (3 * std::size_t(g.segments[h]) + 1); }
+}  // namespace
+
+HairCanvas::HairBuffer& HairCanvas::newChunk(std::size_t vcap, std::size_t icap) {
+    auto c = std::make_unique<HairBuffer>();
+    c->vao.create();
+    c->vbo.create();
+    c->ibo.create();
+    c->vao.bind();
+    bufferData(c->vbo, GL_ARRAY_BUFFER, vcap * sizeof(HairVertex), nullptr);
+    bufferData(c->ibo, GL_ELEMENT_ARRAY_BUFFER, icap * sizeof(GLuint), nullptr);
+    setHairAttributes();
+    c->vao.release();
+    c->vcap = vcap;
+    c->icap = icap;
+    if (!committed_.empty()) {
+        c->firstHair = committed_.back()->firstHair + committed_.back()->hairs;
+        c->firstIndex = committed_.back()->firstIndex + committed_.back()->indices;
+    }
+    committed_.push_back(std::move(c));
+    return *committed_.back();
+}
+
+void HairCanvas::destroyBuffer(HairBuffer& b) {
+    b.vao.destroy();
+    b.vbo.destroy();
+    b.ibo.destroy();
+    b.sparseVao.destroy();
+    b.sparseIbo.destroy();
+    b.indices = b.sparseIndices = 0;
+    b.vertices = b.hairs = 0;
+}
+
+QRectF HairCanvas::appendCommitted(const Groom& g) {
+    // The committed hairs live in chunks, each its own vertex and index buffers: a stroke that does
+    // not fit the last chunk's room gets a chunk of its own, so nothing is ever copied.
+    const std::size_t from = drawnHairs_;
+    std::size_t needV = 0;
+    for (std::size_t h = from; h < g.size(); ++h) needV += hair_vertices(g, h);
+    const std::size_t needI = needV + (g.size() - from);
+    HairBuffer* c = committed_.empty() ? nullptr : committed_.back().get();
+    if (!c || c->vertices + needV > c->vcap || std::size_t(c->indices) + needI > c->icap) {
+        // Room for the strokes to come: a first chunk (the whole groom) keeps an eighth of its size
+        // free, up to 2 M vertices, so that typical strokes fit; a stroke's own chunk a sixteenth
+        // of all so far, up to 1 M (a big buffer costs to allocate, under llvmpipe as elsewhere).
+        const std::size_t room = committed_.empty() ? std::clamp<std::size_t>(needI / 8, 1 << 18, 1 << 21)
+                                                    : std::clamp<std::size_t>(std::size_t(committedIndices_) / 16, 1 << 18, 1 << 20);
+        c = &newChunk(needV + room, needI + room + room / 6);
+    }
+    std::vector<HairVertex> verts;
+    std::vector<GLuint> idx;
+    build_hairs(g, from, GLuint(c->vertices), verts, idx);
+    c->vao.bind();
+    c->vbo.bind();
+    glBufferSubData(GL_ARRAY_BUFFER, GLintptr(c->vertices * sizeof(HairVertex)), GLsizeiptr(verts.size() * sizeof(HairVertex)), verts.data());
+    c->ibo.bind();
+    glBufferSubData(GL_ELEMENT_ARRAY_BUFFER, GLintptr(std::size_t(c->indices) * sizeof(GLuint)), GLsizeiptr(idx.size() * sizeof(GLuint)),
+                    idx.data());
+    c->vao.release();
+    c->vertices += verts.size();
+    c->indices += int(idx.size());
+    c->hairs += g.size() - from;
+    committedIndices_ += int(idx.size());
+    drawnHairs_ = g.size();
+    return vertex_bounds(verts);
+}
+
+void HairCanvas::uploadCommitted(const Groom& g) {
+    for (auto& c : committed_) destroyBuffer(*c);
+    committed_.clear();
+    committedIndices_ = 0;
+    drawnHairs_ = 0;
+    appendCommitted(g);
+}
+
+void HairCanvas::truncateCommitted(const Groom& g) {
+    // The groom lost its last hairs: whole chunks past them go, the last one kept is shortened.
+    const std::size_t n = g.size();
+    while (!committed_.empty() && committed_.back()->firstHair >= n && n > 0) {
+        destroyBuffer(*committed_.back());
+        committed_.pop_back();
+    }
+    if (n == 0) {
+        uploadCommitted(g);
+        return;
+    }
+    HairBuffer& c = *committed_.back();
+    std::size_t vertices = 0;
+    for (std::size_t h = c.firstHair; h < n; ++h) vertices += hair_vertices(g, h);
+    c.vertices = vertices;
+    c.hairs = n - c.firstHair;
+    c.indices = int(vertices + c.hairs);
+    committedIndices_ = c.firstIndex + c.indices;
+    drawnHairs_ = n;
+}
+
+void HairCanvas::drawCommitted(int from) {
+    for (const auto& c : committed_) {
+        if (c->firstIndex + c->indices <= from) continue;
+        drawHairs(*c, std::max(0, from - c->firstIndex));
+    }
+}
+
+QRectF HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count, int stride) {
+    // Only the hairs added since the last upload: a stroke's cost per frame follows what is new.
+    std::vector<HairVertex> verts;
+    std::vector<GLuint> idx;
+    build_hairs(g, count, GLuint(b.vertices), verts, idx, stride);
+    const QRectF bounds = vertex_bounds(verts);
     if (b.vertices + verts.size() > b.vcap || std::size_t(b.indices) + idx.size() > b.icap) {
         // Grow the buffers (by half), keeping what they hold: copy on the GPU side.
         const std::size_t vcap = std::max<std::size_t>(3 * (b.vertices + verts.size()) / 2, 1 << 18);
@@ -450,38 +538,41 @@ QRectF HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count, int
     b.vertices += verts.size();
     b.indices += int(idx.size());
     count = g.size();
-    return verts.empty() ? QRectF() : QRectF(QPointF(x0, y0), QPointF(x1, y1));
+    return bounds;
 }
 
 void HairCanvas::buildSparse(const Groom& g) {
-    // The reduced set for moving views: every k-th hair, at most kReducedHairs of them, as
-    // indices into the committed vertices (a hair of n segments has 2 (3n + 1) of them, in order).
-    committed_.sparseIndices = 0;
-    committed_.stride = 1;
+    // The reduced set for moving views: every k-th hair, at most kReducedHairs of them, as indices
+    // into each chunk's vertices (a hair of n segments has 2 (3n + 1) of them, in order).
+    sparseStride_ = 1;
+    sparseTotal_ = 0;
+    for (auto& c : committed_) c->sparseIndices = 0;
     if (g.size() <= kReducedHairs) return;
     const std::size_t stride = (g.size() + kReducedHairs - 1) / kReducedHairs;
-    committed_.stride = int(stride);
-    std::vector<GLuint> sparse;
-    sparse.reserve(kReducedHairs * 16);
-    GLuint v = 0;
-    for (std::size_t h = 0; h < g.size(); ++h) {
-        const GLuint n = 2u * (3u * GLuint(g.segments[h]) + 1u);
-        if (h % stride == 0) {
-            for (GLuint k = 0; k < n; ++k) sparse.push_back(v + k);
-            sparse.push_back(kRestart);
+    sparseStride_ = int(stride);
+    for (auto& c : committed_) {
+        std::vector<GLuint> sparse;
+        GLuint v = 0;
+        for (std::size_t h = c->firstHair; h < c->firstHair + c->hairs && h < g.size(); ++h) {
+            const GLuint n = GLuint(hair_vertices(g, h));
+            if (h % stride == 0) {
+                for (GLuint k = 0; k < n; ++k) sparse.push_back(v + k);
+                sparse.push_back(kRestart);
+            }
+            v += n;
         }
-        v += n;
+        if (!c->sparseVao.isCreated()) {
+            c->sparseVao.create();
+            c->sparseIbo.create();
+        }
+        c->sparseVao.bind();
+        c->vbo.bind();
+        bufferData(c->sparseIbo, GL_ELEMENT_ARRAY_BUFFER, sparse.size() * sizeof(GLuint), sparse.data());
+        setHairAttributes();
+        c->sparseVao.release();
+        c->sparseIndices = int(sparse.size());
+        sparseTotal_ += c->sparseIndices;
     }
-    if (!committed_.sparseVao.isCreated()) {
-        committed_.sparseVao.create();
-        committed_.sparseIbo.create();
-    }
-    committed_.sparseVao.bind();
-    committed_.vbo.bind();
-    bufferData(committed_.sparseIbo, GL_ELEMENT_ARRAY_BUFFER, sparse.size() * sizeof(GLuint), sparse.data());
-    setHairAttributes();
-    committed_.sparseVao.release();
-    committed_.sparseIndices = int(sparse.size());
 }
 
 void HairCanvas::setHairUniforms(float sx, float sy, float ox, float oy) {
@@ -587,28 +678,20 @@ void HairCanvas::paintGL() {
         groomDirty_ = false;
         const Groom& groom = session_->groom();
         const bool same = session_->groomSerial() == committedSerial_;
-        if (same && groom.size() >= drawnHairs_) {
+        if (same && groom.size() >= drawnHairs_ && !committed_.empty()) {
             // A stroke committed: its hairs appended at the end of the groom, so drawing them over
             // the cache is what a redraw of every hair would give (they come last in its order).
-            const int from = committed_.indices;
-            const QRectF r = append(committed_, groom, drawnHairs_);
+            const int from = committedIndices_;
+            const QRectF r = appendCommitted(groom);
             buildSparse(groom);
             if (cacheValid_) {
                 committedFrom = from;
                 changed = changed.united(r);
             }
-        } else if (same) {
+        } else if (same && !committed_.empty()) {
             // The last hairs removed (a stroke undone): the buffers keep the rest; every hair is
             // drawn again (what the removed ones covered is not known to the cache).
-            std::size_t vertices = 0, indices = 0;
-            for (std::size_t h = 0; h < groom.size(); ++h) {
-                const std::size_t n = 2 * (3 * std::size_t(groom.segments[h]) + 1);
-                vertices += n;
-                indices += n + 1;
-            }
-            committed_.vertices = vertices;
-            committed_.indices = int(indices);
-            drawnHairs_ = groom.size();
+            truncateCommitted(groom);
             buildSparse(groom);
             cacheValid_ = false;
             full = true;
@@ -619,7 +702,7 @@ void HairCanvas::paintGL() {
             float top = 1.0f;
             for (std::size_t i = 0; i < depth.pixel_count(); i += 97) top = std::max(top, depth.data()[i]);
             zTop_ = top + 40.0f;  // hair stands above the surface
-            upload(committed_, groom, drawnHairs_);
+            uploadCommitted(groom);
             buildSparse(groom);
             cacheValid_ = false;
             full = true;
@@ -728,7 +811,7 @@ void HairCanvas::paintGL() {
             glEnable(GL_PRIMITIVE_RESTART);
             glPrimitiveRestartIndex(kRestart);
             setHairUniforms(sx, sy, ox, oy);
-            const bool reduced = !cacheValid_ && interacting_ && committed_.sparseIndices > 0 && !replaces;
+            const bool reduced = !cacheValid_ && interacting_ && sparseTotal_ > 0 && !replaces;
             bool liveAll = liveReset;  // draw every live hair into a cleared live layer
             if (!cacheValid_) {
                 glClearColor(0, 0, 0, 0);
@@ -737,22 +820,25 @@ void HairCanvas::paintGL() {
                     // The view is moving and the groom is big: every k-th hair, a little wider
                     // (the full coverage would cost the fragments of the whole groom); the whole
                     // groom follows when the view rests.
-                    hairProgram_->setUniformValue("widthBoost", std::min(1.5f, std::sqrt(float(committed_.stride))));
-                    committed_.sparseVao.bind();
-                    glDrawElements(GL_TRIANGLE_STRIP, committed_.sparseIndices, GL_UNSIGNED_INT, nullptr);
-                    committed_.sparseVao.release();
+                    hairProgram_->setUniformValue("widthBoost", std::min(1.5f, std::sqrt(float(sparseStride_))));
+                    for (const auto& c : committed_) {
+                        if (c->sparseIndices == 0) continue;
+                        c->sparseVao.bind();
+                        glDrawElements(GL_TRIANGLE_STRIP, c->sparseIndices, GL_UNSIGNED_INT, nullptr);
+                        c->sparseVao.release();
+                    }
                     hairProgram_->setUniformValue("widthBoost", 1.0f);
                     reducedFrames_++;
                 } else {
                     if (replaces && live_.indices > 0) drawLive();  // the groom as the stroke makes it
-                    else drawHairs(committed_);
+                    else drawCommitted();
                     cacheValid_ = true;
                     cachedScale_ = scale_;
                     cachedOrigin_ = origin_;
                 }
                 liveAll = true;
             } else if (committedFrom >= 0) {
-                drawHairs(committed_, committedFrom);
+                drawCommitted(committedFrom);
             }
             const bool liveLayer = !replaces && live_.indices > 0;
             if (!replaces && (liveAll || live_.indices > liveCached_)) {

@@ -115,9 +115,18 @@ private:
         std::size_t vertices = 0, vcap = 0, icap = 0;
         QOpenGLVertexArrayObject sparseVao;   // the reduced set (committed hairs only)
         QOpenGLBuffer sparseIbo{QOpenGLBuffer::IndexBuffer};
-        int sparseIndices = 0, stride = 1;
+        int sparseIndices = 0;
+        std::size_t hairs = 0, firstHair = 0;  // a committed chunk's hairs, from this one of the groom
+        int firstIndex = 0;                    // and the index of its first index among all chunks'
     };
-    void upload(HairBuffer& b, const Groom& g, std::size_t& count);
+    // The committed hairs, in chunks: all of them anew, the new ones at the groom's end, or the
+    // groom's first hairs only (its last removed). drawCommitted draws from a global index on.
+    void uploadCommitted(const Groom& g);
+    QRectF appendCommitted(const Groom& g);
+    void truncateCommitted(const Groom& g);
+    void drawCommitted(int fromIndex = 0);
+    HairBuffer& newChunk(std::size_t vcap, std::size_t icap);
+    void destroyBuffer(HairBuffer& b);
     void drawLive(int fromIndex = 0);
     void buildSparse(const Groom& g);  // the committed hairs' reduced set
     void bufferData(QOpenGLBuffer& buffer, GLenum target, std::size_t bytes, const void* data);
@@ -151,7 +160,9 @@ private:
     bool renderDirty_ = false;
     QOpenGLVertexArrayObject photoVao_;
     QOpenGLBuffer photoVbo_{QOpenGLBuffer::VertexBuffer};
-    HairBuffer committed_, live_;
+    std::vector<std::unique_ptr<HairBuffer>> committed_;  // chunks, in the groom's order
+    int committedIndices_ = 0, sparseStride_ = 1, sparseTotal_ = 0;
+    HairBuffer live_;
     bool photoDirty_ = true, groomDirty_ = true, liveDirty_ = true, glReady_ = false;
     std::size_t drawnHairs_ = 0, drawnLive_ = 0;
     std::uint64_t liveSerial_ = ~std::uint64_t(0);
