@@ -118,8 +118,26 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     grid->addWidget(radius_, 0, 2);
     connect(radius_, &QDoubleSpinBox::valueChanged, this, [this](double v) {
         if (quiet_) return;
-        if (const Stroke* st = session_->selectedStrokeData()) session_->editSelectedStroke(st->params, float(v), tr("Stroke radius"));
+        if (const Stroke* st = session_->selectedStrokeData())
+            session_->editSelectedStroke(st->params, float(v), st->smoothing, tr("Stroke radius"));
         else session_->setBrushRadius(float(v));
+    });
+    smoothing_ = new QDoubleSpinBox(box);
+    smoothing_->setObjectName("smoothing");
+    smoothing_->setRange(0, 1);
+    smoothing_->setDecimals(2);
+    smoothing_->setSingleStep(0.05);
+    smoothing_->setToolTip(tr("How much the stroke's path is smoothed: 0 keeps it as drawn, 1 evens out a shaky hand"));
+    {
+        const int sr = grid->rowCount();
+        grid->addWidget(new QLabel(tr("Smoothing"), box), sr, 0);
+        grid->addWidget(smoothing_, sr, 2);
+    }
+    connect(smoothing_, &QDoubleSpinBox::valueChanged, this, [this](double v) {
+        if (quiet_) return;
+        if (const Stroke* st = session_->selectedStrokeData())
+            session_->editSelectedStroke(st->params, st->radius, float(v), tr("Stroke smoothing"));
+        else session_->setSmoothing(float(v));
     });
     addRow(grid, "length", tr("Length"), tr("Hair length in photo pixels"), 1, 200, 1, &HairParams::length);
     addRow(grid, "density", tr("Density"), tr("Hairs per square pixel of surface"), 0.05, 10, 2, &HairParams::density);
@@ -180,7 +198,8 @@ HairParams BrushPanel::shown() const {
 void BrushPanel::setShown(const HairParams& params, const QString& what) {
     // A selected stroke is edited; otherwise the brush (the active layer's defaults). Either is
     // one undoable step, a slider's drag merged into one.
-    if (const Stroke* st = session_->selectedStrokeData()) session_->editSelectedStroke(params, st->radius, tr("Stroke %1").arg(what));
+    if (const Stroke* st = session_->selectedStrokeData())
+        session_->editSelectedStroke(params, st->radius, st->smoothing, tr("Stroke %1").arg(what));
     else session_->setBrush(params, tr("Brush %1").arg(what));
 }
 
@@ -233,6 +252,7 @@ void BrushPanel::refresh() {
                       : tr("Grow brush: the next stroke"));
     for (const Row& row : rows_) row.box->setValue(double(p.*(row.field)));
     radius_->setValue(st ? st->radius : session_->brushRadius());
+    smoothing_->setValue(st ? st->smoothing : session_->smoothing());
     mapValue_->setValue(session_->mapValue());
     for (auto [button, c] : {std::pair{rootColour_, p.root_colour}, std::pair{tipColour_, p.tip_colour}}) {
         QPixmap swatch(18, 12);
@@ -244,7 +264,7 @@ void BrushPanel::refresh() {
 
 void BrushPanel::applyPreset(const BrushPreset& preset) {
     if (const Stroke* st = session_->selectedStrokeData()) {
-        session_->editSelectedStroke(preset.params, st->radius, tr("Stroke preset %1").arg(preset.name));
+        session_->editSelectedStroke(preset.params, st->radius, st->smoothing, tr("Stroke preset %1").arg(preset.name));
     } else {
         session_->setBrush(preset.params, tr("Brush preset %1").arg(preset.name));
         session_->setBrushRadius(preset.radius);

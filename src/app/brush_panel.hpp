@@ -56,6 +56,7 @@ private:
     PaintSession* session_;
     std::vector<Row> rows_;
     QDoubleSpinBox* radius_ = nullptr;
+    QDoubleSpinBox* smoothing_ = nullptr;
     QDoubleSpinBox* mapValue_ = nullptr;
     QPushButton* rootColour_ = nullptr;
     QPushButton* tipColour_ = nullptr;

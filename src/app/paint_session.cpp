@@ -365,6 +365,13 @@ const LightRig& PaintSession::lights() const {
     return growth_ ? growth_->lights : none;
 }
 
+void PaintSession::setSmoothing(float s) {
+    const float v = std::isfinite(s) ? std::clamp(s, 0.0f, 1.0f) : smoothing_;
+    if (v == smoothing_) return;
+    smoothing_ = v;
+    emit brushChanged();
+}
+
 void PaintSession::setBrushRadius(float r) {
     const float v = std::clamp(r, 1.0f, 2000.0f);
     if (v == radius_) return;
@@ -406,6 +413,7 @@ void PaintSession::beginStroke(QPointF image, float pressure, std::optional<Tool
     stroke_ = Stroke{};
     stroke_.tool = tool.value_or(tool_);
     stroke_.radius = radius_;
+    stroke_.smoothing = smoothing_;
     stroke_.params = brush_;
     // The seed follows from the document: the same strokes painted again grow the same hairs.
     stroke_.seed = 1 + std::uint64_t(layer.strokes.size()) + 7919u * std::uint64_t(layer_);
@@ -896,12 +904,13 @@ const Stroke* PaintSession::selectedStrokeData() const {
     return i < 0 ? nullptr : &doc_.layers[std::size_t(layer_)].strokes[std::size_t(i)];
 }
 
-void PaintSession::editSelectedStroke(const HairParams& params, float radius, const QString& what) {
+void PaintSession::editSelectedStroke(const HairParams& params, float radius, float smoothing, const QString& what) {
     const Stroke* st = selectedStrokeData();
-    if (!st || !(radius > 0) || !std::isfinite(radius)) return;
+    if (!st || !(radius > 0) || !std::isfinite(radius) || !(smoothing >= 0.0f && smoothing <= 1.0f)) return;
     Stroke after = *st;
     after.params = params;
     after.radius = radius;
+    after.smoothing = smoothing;
     if (after == *st) return;
     undo_.push(new EditStrokeCommand(this, layer_, selectedStroke(), *st, std::move(after), what));
 }

@@ -81,6 +81,10 @@ public:
     void setBrush(const HairParams& params, const QString& what);
     float brushRadius() const { return radius_; }
     void setBrushRadius(float r);
+    // How much the next stroke's path is smoothed, 0 (as drawn) to 1 (Stroke::smoothing); a tool
+    // setting like the radius.
+    float smoothing() const { return smoothing_; }
+    void setSmoothing(float s);
     int layer() const { return layer_; }
 
     // The tool of the next stroke: grow adds hairs, comb redirects the layer's hairs under the
@@ -153,7 +157,7 @@ public:
     // The selected stroke with other hair parameters or radius: one undoable step named `what`
     // (changes of the same kind in a row merge); its hairs are grown again, the other strokes'
     // hairs stay the same (each stroke owns its seed).
-    void editSelectedStroke(const HairParams& params, float radius, const QString& what);
+    void editSelectedStroke(const HairParams& params, float radius, float smoothing, const QString& what);
     void deleteSelectedStroke();
 
     // Used by the undo commands.
@@ -194,6 +198,7 @@ private:
     HairParams brush_;
     Tool tool_ = Tool::Grow;
     float radius_ = 16.0f;
+    float smoothing_ = Stroke{}.smoothing;
     int layer_ = 0;
     QString projectPath_;
     bool loading_ = false;

@@ -331,6 +331,41 @@ private slots:
         QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
     }
 
+    // The dock's smoothing goes with the next stroke, and a selected stroke's can be changed
+    // afterwards (undoably; its hairs regrow along the smoother path).
+    void smoothingGoesWithTheStroke() {
+        auto* canvas = window_->canvas();
+        auto* session = window_->session();
+        auto* smoothing = window_->findChild<QDoubleSpinBox*>("smoothing");
+        QVERIFY(smoothing);
+        const pelt::Groom painted = session->groom();
+        const float before = session->smoothing();
+        smoothing->setValue(0.9);
+        QCOMPARE(session->smoothing(), 0.9f);
+        QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(QPointF(60, 140)).toPoint());
+        for (int i = 1; i <= 6; ++i) QTest::mouseMove(canvas, canvas->toWidget(QPointF(60 + 12 * i, 140 + (i % 2) * 6)).toPoint());
+        QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(QPointF(132, 140)).toPoint());
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().layers[0].strokes.back().smoothing, 0.9f);
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        smoothing->setValue(double(before));
+
+        session->selectStroke(0);
+        const float was = session->document().layers[0].strokes[0].smoothing;
+        smoothing->setValue(0.0);
+        QCOMPARE(session->document().layers[0].strokes[0].smoothing, 0.0f);
+        QCOMPARE(session->undoStack()->text(session->undoStack()->index() - 1), QString("Stroke smoothing"));
+        QCOMPARE(session->smoothing(), before);  // the brush's own is untouched
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().layers[0].strokes[0].smoothing, was);
+        QVERIFY(session->groom() == painted);
+        session->selectStroke(-1);
+        QVERIFY(std::abs(smoothing->value() - double(before)) < 0.006);
+    }
+
     // A pen: pressure and tilt reach the stroke's points (a leaning pen lays the hair flatter,
     // tested in core); the eraser end erases whatever tool is chosen.
     void tabletPressureAndTiltReachTheStroke() {
