@@ -129,6 +129,9 @@ void apply_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index
 // Expected number of hairs a stroke's growth adds (for budgets and the app's previews).
 double estimate_stroke_hairs(const Stroke& stroke, const Surface& surface, const LayerMaps& maps);
 
+// Distance from (x, y) to the polyline through `pts` (one point: to it; none: infinity).
+float distance_to_polyline(const std::vector<StrokePoint>& pts, float x, float y);
+
 // The stroke's points as used: smoothed by its smoothing amount and resampled to a spacing of
 // a quarter of the radius (at least 1 px).
 std::vector<StrokePoint> prepare_stroke_points(const Stroke& stroke);

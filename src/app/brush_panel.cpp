@@ -122,17 +122,8 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
             session_->editSelectedStroke(st->params, float(v), st->smoothing, tr("Stroke radius"));
         else session_->setBrushRadius(float(v));
     });
-    smoothing_ = new QDoubleSpinBox(box);
-    smoothing_->setObjectName("smoothing");
-    smoothing_->setRange(0, 1);
-    smoothing_->setDecimals(2);
-    smoothing_->setSingleStep(0.05);
-    smoothing_->setToolTip(tr("How much the stroke's path is smoothed: 0 keeps it as drawn, 1 evens out a shaky hand"));
-    {
-        const int sr = grid->rowCount();
-        grid->addWidget(new QLabel(tr("Smoothing"), box), sr, 0);
-        grid->addWidget(smoothing_, sr, 2);
-    }
+    smoothing_ = addFraction(grid, "smoothing", tr("Smoothing"),
+                             tr("How much the stroke's path is smoothed: 0 keeps it as drawn, 1 evens out a shaky hand"));
     connect(smoothing_, &QDoubleSpinBox::valueChanged, this, [this](double v) {
         if (quiet_) return;
         if (const Stroke* st = session_->selectedStrokeData())
@@ -149,17 +140,8 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     addRow(grid, "curl", tr("Curl"), tr("Turns of curl along the hair"), 0, 4, 2, &HairParams::curl);
     addRow(grid, "photoColour", tr("Photo colour"), tr("How much of the hair's colour comes from the photo under it"), 0, 1, 2,
            &HairParams::photo_colour);
-    mapValue_ = new QDoubleSpinBox(box);
-    mapValue_->setObjectName("mapValue");
-    mapValue_->setRange(0, 1);
-    mapValue_->setDecimals(2);
-    mapValue_->setSingleStep(0.05);
-    mapValue_->setToolTip(tr("What the length and density map brushes paint: the share of the layer's length or density (1: all of it)"));
-    {
-        const int mr = grid->rowCount();
-        grid->addWidget(new QLabel(tr("Map value"), box), mr, 0);
-        grid->addWidget(mapValue_, mr, 2);
-    }
+    mapValue_ = addFraction(grid, "mapValue", tr("Map value"),
+                            tr("What the length and density map brushes paint: the share of the layer's length or density (1: all of it)"));
     connect(mapValue_, &QDoubleSpinBox::valueChanged, this, [this](double v) {
         if (!quiet_) session_->setMapValue(float(v));
     });
@@ -201,6 +183,20 @@ void BrushPanel::setShown(const HairParams& params, const QString& what) {
     if (const Stroke* st = session_->selectedStrokeData())
         session_->editSelectedStroke(params, st->radius, st->smoothing, tr("Stroke %1").arg(what));
     else session_->setBrush(params, tr("Brush %1").arg(what));
+}
+
+QDoubleSpinBox* BrushPanel::addFraction(QGridLayout* grid, const QString& name, const QString& label, const QString& tip) {
+    // A value from 0 to 1 in steps of 0.05, on a row of its own: label left, field right.
+    auto* box = new QDoubleSpinBox;
+    box->setObjectName(name);
+    box->setRange(0, 1);
+    box->setDecimals(2);
+    box->setSingleStep(0.05);
+    box->setToolTip(tip);
+    const int r = grid->rowCount();
+    grid->addWidget(new QLabel(label), r, 0);
+    grid->addWidget(box, r, 2);
+    return box;
 }
 
 void BrushPanel::addRow(QGridLayout* grid, const QString& name, const QString& label, const QString& tip, double min, double max,

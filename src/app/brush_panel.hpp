@@ -47,6 +47,7 @@ private:
     };
     void addRow(QGridLayout* grid, const QString& name, const QString& label, const QString& tip, double min, double max,
                 int decimals, float HairParams::*field);
+    QDoubleSpinBox* addFraction(QGridLayout* grid, const QString& name, const QString& label, const QString& tip);
     void pickColour(bool tip);
     HairParams shown() const;  // the selected stroke's parameters, or the brush's
     void setShown(const HairParams& params, const QString& what);

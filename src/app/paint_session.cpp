@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <iterator>
 
@@ -94,24 +95,40 @@ static void finish_growth(Growth& g) {
     }
 }
 
-// A change of depth settings, undoable; consecutive changes (a slider drag) merge into one.
-class SetDepthCommand : public QUndoCommand {
+// An edit that sets one part of the document (depth settings, depth edits, lights, the layer
+// list, the brush, a stroke): the part as it was and as it becomes, and how to set it, so undo
+// is exact. With a merge id, an edit right after another of the same id, key and name (a slider
+// dragged) merges into it: one step in the history.
+template <class T>
+class SetCommand : public QUndoCommand {
 public:
-    SetDepthCommand(PaintSession* session, DepthSettings before, DepthSettings after)
-        : session_(session), before_(before), after_(after) {
-        setText(QObject::tr("Depth settings"));
+    SetCommand(T before, T after, std::function<void(const T&)> apply, const QString& what, int mergeId = -1, qint64 key = 0)
+        : before_(std::move(before)), after_(std::move(after)), apply_(std::move(apply)), id_(mergeId), key_(key) {
+        setText(what);
     }
-    int id() const override { return 1; }
+    int id() const override { return id_; }
     bool mergeWith(const QUndoCommand* other) override {
-        after_ = static_cast<const SetDepthCommand*>(other)->after_;
+        const auto* o = static_cast<const SetCommand*>(other);  // the same id: the same T
+        if (o->key_ != key_ || o->text() != text()) return false;
+        after_ = o->after_;
         return true;
     }
-    void redo() override { session_->applyDepth(after_); }
-    void undo() override { session_->applyDepth(before_); }
+    void redo() override { apply_(after_); }
+    void undo() override { apply_(before_); }
 
 private:
-    PaintSession* session_;
-    DepthSettings before_, after_;
+    T before_, after_;
+    std::function<void(const T&)> apply_;
+    int id_;
+    qint64 key_;
+};
+// Merge ids, one per kind of SetCommand that merges.
+enum : int { kMergeDepth = 1, kMergeBrush = 3, kMergeStroke = 4 };
+
+// The layer list with the active layer.
+struct LayerState {
+    std::vector<Layer> layers;
+    int active = 0;
 };
 
 // A comb or erase stroke: it changes hairs already there, so undo puts the groom back as it was.
@@ -129,101 +146,6 @@ private:
     int layer_;
     Stroke stroke_;
     Groom before_, after_;
-};
-
-// A change of the light settings (automatic lights, gain, ambient, manual lights).
-class LightsCommand : public QUndoCommand {
-public:
-    LightsCommand(PaintSession* session, LightSettings before, LightSettings after, const QString& what)
-        : session_(session), before_(std::move(before)), after_(std::move(after)) {
-        setText(what);
-    }
-    void redo() override { session_->applyLights(after_); }
-    void undo() override { session_->applyLights(before_); }
-
-private:
-    PaintSession* session_;
-    LightSettings before_, after_;
-};
-
-// A depth sculpt stroke: the document's depth edits before and after.
-class DepthEditsCommand : public QUndoCommand {
-public:
-    DepthEditsCommand(PaintSession* session, std::string before, std::string after, const QString& what)
-        : session_(session), before_(std::move(before)), after_(std::move(after)) {
-        setText(what);
-    }
-    void redo() override { session_->applyDepthEdits(after_); }
-    void undo() override { session_->applyDepthEdits(before_); }
-
-private:
-    PaintSession* session_;
-    std::string before_, after_;
-};
-
-// Any change to the layer list (add, remove, rename, reorder, hide, mode, shading model): the
-// whole list before and after, so undo is exact.
-class LayersCommand : public QUndoCommand {
-public:
-    LayersCommand(PaintSession* session, std::vector<Layer> before, int before_active, std::vector<Layer> after, int after_active,
-                  const QString& what)
-        : session_(session), before_(std::move(before)), after_(std::move(after)), ba_(before_active), aa_(after_active) {
-        setText(what);
-    }
-    void redo() override { session_->applyLayers(after_, aa_); }
-    void undo() override { session_->applyLayers(before_, ba_); }
-
-private:
-    PaintSession* session_;
-    std::vector<Layer> before_, after_;
-    int ba_, aa_;
-};
-
-// A change of the brush, which is the active layer's defaults: consecutive changes of the same
-// kind (a slider dragged) merge.
-class BrushCommand : public QUndoCommand {
-public:
-    BrushCommand(PaintSession* session, int layer, HairParams before, HairParams after, const QString& what)
-        : session_(session), layer_(layer), before_(before), after_(after) {
-        setText(what);
-    }
-    int id() const override { return 3; }
-    bool mergeWith(const QUndoCommand* other) override {
-        const auto* o = static_cast<const BrushCommand*>(other);
-        if (o->layer_ != layer_ || o->text() != text()) return false;
-        after_ = o->after_;
-        return true;
-    }
-    void redo() override { session_->applyBrush(layer_, after_); }
-    void undo() override { session_->applyBrush(layer_, before_); }
-
-private:
-    PaintSession* session_;
-    int layer_;
-    HairParams before_, after_;
-};
-
-// An edit of one committed stroke (its hair parameters or radius); merges like BrushCommand.
-class EditStrokeCommand : public QUndoCommand {
-public:
-    EditStrokeCommand(PaintSession* session, int layer, int index, Stroke before, Stroke after, const QString& what)
-        : session_(session), layer_(layer), index_(index), before_(std::move(before)), after_(std::move(after)) {
-        setText(what);
-    }
-    int id() const override { return 4; }
-    bool mergeWith(const QUndoCommand* other) override {
-        const auto* o = static_cast<const EditStrokeCommand*>(other);
-        if (o->layer_ != layer_ || o->index_ != index_ || o->text() != text()) return false;
-        after_ = o->after_;
-        return true;
-    }
-    void redo() override { session_->applyStroke(layer_, index_, after_); }
-    void undo() override { session_->applyStroke(layer_, index_, before_); }
-
-private:
-    PaintSession* session_;
-    int layer_, index_;
-    Stroke before_, after_;
 };
 
 struct PaintSession::Loaded {
@@ -565,7 +487,8 @@ void PaintSession::removeLastStroke(int layer) {
 
 void PaintSession::setDepthSettings(const DepthSettings& settings) {
     if (!growth_ || settings == doc_.depth) return;
-    undo_.push(new SetDepthCommand(this, doc_.depth, settings));
+    undo_.push(new SetCommand<DepthSettings>(doc_.depth, settings, [this](const DepthSettings& d) { applyDepth(d); },
+                                             tr("Depth settings"), kMergeDepth));
 }
 
 void PaintSession::applyDepth(const DepthSettings& settings) {
@@ -624,7 +547,8 @@ void PaintSession::startRebuild() {
 
 void PaintSession::editLayers(std::vector<Layer> layers, int active, const QString& what) {
     if (!growth_ || layers.empty()) return;
-    undo_.push(new LayersCommand(this, doc_.layers, layer_, std::move(layers), active, what));
+    undo_.push(new SetCommand<LayerState>({doc_.layers, layer_}, {std::move(layers), active},
+                                          [this](const LayerState& l) { applyLayers(l.layers, l.active); }, what));
 }
 
 void PaintSession::applyLayers(const std::vector<Layer>& layers, int active) {
@@ -638,7 +562,7 @@ void PaintSession::applyLayers(const std::vector<Layer>& layers, int active) {
 
 void PaintSession::setLightSettings(const LightSettings& settings, const QString& what) {
     if (!growth_ || settings == doc_.lights) return;
-    undo_.push(new LightsCommand(this, doc_.lights, settings, what));
+    undo_.push(new SetCommand<LightSettings>(doc_.lights, settings, [this](const LightSettings& l) { applyLights(l); }, what));
 }
 
 void PaintSession::applyLights(const LightSettings& settings) {
@@ -818,7 +742,8 @@ void PaintSession::sculptDepth(const std::vector<QPointF>& points, float radius,
         }
     }
     const QString what = mode == Sculpt::Pull ? tr("Pull depth") : mode == Sculpt::Push ? tr("Push depth") : tr("Smooth depth");
-    undo_.push(new DepthEditsCommand(this, doc_.depth_edits, embed_plane(edits, true), what));
+    undo_.push(new SetCommand<std::string>(doc_.depth_edits, embed_plane(edits, true),
+                                           [this](const std::string& e) { applyDepthEdits(e); }, what));
 }
 
 void PaintSession::applyDepthEdits(const std::string& edits) {
@@ -847,7 +772,9 @@ void PaintSession::setBrush(const HairParams& params, const QString& what) {
         emit brushChanged();
         return;
     }
-    undo_.push(new BrushCommand(this, layer_, defaults, params, what));
+    const int layer = layer_;
+    undo_.push(new SetCommand<HairParams>(defaults, params, [this, layer](const HairParams& p) { applyBrush(layer, p); }, what,
+                                          kMergeBrush, layer));
 }
 
 void PaintSession::applyBrush(int layer, const HairParams& params) {
@@ -868,13 +795,7 @@ int PaintSession::selectStrokeAt(QPointF image) {
         for (std::size_t i = 0; i < strokes.size(); ++i) {
             const Stroke& st = strokes[i];
             if (st.tool != Tool::Grow || st.points.empty() || !(st.radius > 0)) continue;
-            float d2 = std::numeric_limits<float>::max();
-            for (std::size_t k = 0; k < st.points.size(); ++k) {
-                const StrokePoint& a = st.points[k];
-                const StrokePoint& b = st.points[std::min(k + 1, st.points.size() - 1)];
-                d2 = std::min(d2, segment_distance2(px, py, a.x, a.y, b.x, b.y));
-            }
-            const float ratio = std::sqrt(d2) / st.radius;
+            const float ratio = distance_to_polyline(st.points, px, py) / st.radius;
             if (ratio <= bestRatio) {  // <=: the later of two as near, which is drawn over it
                 bestRatio = ratio;
                 best = int(i);
@@ -912,7 +833,9 @@ void PaintSession::editSelectedStroke(const HairParams& params, float radius, fl
     after.radius = radius;
     after.smoothing = smoothing;
     if (after == *st) return;
-    undo_.push(new EditStrokeCommand(this, layer_, selectedStroke(), *st, std::move(after), what));
+    const int layer = layer_, index = selectedStroke();
+    undo_.push(new SetCommand<Stroke>(*st, std::move(after), [this, layer, index](const Stroke& v) { applyStroke(layer, index, v); },
+                                      what, kMergeStroke, (qint64(layer) << 32) | qint64(index)));
 }
 
 void PaintSession::applyStroke(int layer, int index, const Stroke& stroke) {

@@ -648,6 +648,19 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
 // ------------------------------------------------------------------------------------------------
 // Strokes
 
+float distance_to_polyline(const std::vector<StrokePoint>& pts, float x, float y) {
+    float best = std::numeric_limits<float>::infinity();
+    for (std::size_t k = 0; k < pts.size(); ++k) {
+        const StrokePoint& a = pts[k];
+        const StrokePoint& b = pts[std::min(k + 1, pts.size() - 1)];
+        const float ux = b.x - a.x, uy = b.y - a.y, l2 = ux * ux + uy * uy;
+        const float t = l2 > 0 ? std::clamp(((x - a.x) * ux + (y - a.y) * uy) / l2, 0.0f, 1.0f) : 0.0f;
+        const float px = a.x + t * ux - x, py = a.y + t * uy - y;
+        best = std::min(best, px * px + py * py);
+    }
+    return std::sqrt(best);
+}
+
 std::vector<StrokePoint> prepare_stroke_points(const Stroke& stroke) {
     std::vector<StrokePoint> pts = stroke.points;
     if (pts.size() >= 3 && stroke.smoothing > 0.0f) {
@@ -783,16 +796,7 @@ Footprint make_footprint(std::vector<StrokePoint> pts, float radius, int cw, int
 
 // Whether (x, y) lies within `radius` of the polyline `pts` (a single point: of that point).
 bool near_polyline(const std::vector<StrokePoint>& pts, float x, float y, float radius) {
-    const float r2 = radius * radius;
-    for (std::size_t k = 0; k < pts.size(); ++k) {
-        const StrokePoint& a = pts[k];
-        const StrokePoint& b = pts[std::min(k + 1, pts.size() - 1)];
-        const float ux = b.x - a.x, uy = b.y - a.y, l2 = ux * ux + uy * uy;
-        const float t = l2 > 0 ? std::clamp(((x - a.x) * ux + (y - a.y) * uy) / l2, 0.0f, 1.0f) : 0.0f;
-        const float px = a.x + t * ux - x, py = a.y + t * uy - y;
-        if (px * px + py * py <= r2) return true;
-    }
-    return false;
+    return distance_to_polyline(pts, x, y) <= radius;
 }
 
 inline float brush_falloff(float d, float radius) { return 1.0f - smoothstep(0.7f * radius, radius, d); }

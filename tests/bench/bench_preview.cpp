@@ -22,6 +22,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
+#include <functional>
 #include <vector>
 
 #include <opencv2/imgproc.hpp>
@@ -66,6 +67,20 @@ int main(int argc, char** argv) {
     HairCanvas canvas(&session);
     canvas.resize(1600, 1000);
     canvas.show();
+    // Milliseconds from `action` to the first frame on screen (composed and swapped) after which
+    // `shown` holds; -1 if none within a minute.
+    auto until_on_screen = [&canvas](const std::function<void()>& action, const std::function<bool()>& shown) {
+        double ms = -1;
+        QElapsedTimer t;
+        auto c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] {
+            if (ms < 0 && shown()) ms = double(t.nsecsElapsed()) * 1e-6;
+        });
+        t.start();
+        action();
+        wait_for([&] { return ms >= 0; }, 60000);
+        QObject::disconnect(c);
+        return ms;
+    };
     const char* gl = "unknown";
     QObject::connect(&canvas, &HairCanvas::frameDrawn, [&] {
         if (auto* c = QOpenGLContext::currentContext()) gl = reinterpret_cast<const char*>(c->functions()->glGetString(GL_RENDERER));
@@ -142,11 +157,7 @@ int main(int argc, char** argv) {
         session.undoStack()->undo();
         wait_for([&] { return !session.busy(); });
         // The next stroke starts from an idle canvas: the undo's redraw is on screen.
-        bool swapped = false;
-        auto c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] { swapped = true; });
-        canvas.update();
-        wait_for([&] { return swapped && canvas.drawnHairs() == session.groom().size(); }, 60000);
-        QObject::disconnect(c);
+        until_on_screen([&] { canvas.update(); }, [&] { return canvas.drawnHairs() == session.groom().size(); });
     }
 
     // 2. Frame time against the number of hairs.
@@ -187,15 +198,12 @@ int main(int argc, char** argv) {
         // The same, to the frame on screen: paintGL, then Qt composing the window and swapping.
         std::vector<double> moving_screen;
         for (int f = 0; f < 15; ++f) {
-            bool swapped = false;
-            auto c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] { swapped = true; });
-            QElapsedTimer t;
-            t.start();
-            canvas.viewMoved();
-            canvas.zoomBy(f % 2 ? 1.02 : 1.0 / 1.02, QPointF(800, 500));
-            wait_for([&] { return swapped; }, 60000);
-            moving_screen.push_back(double(t.nsecsElapsed()) * 1e-6);
-            QObject::disconnect(c);
+            moving_screen.push_back(until_on_screen(
+                [&] {
+                    canvas.viewMoved();
+                    canvas.zoomBy(f % 2 ? 1.02 : 1.0 / 1.02, QPointF(800, 500));
+                },
+                [] { return true; }));
         }
         const double moving_ms = percentile(moving, 0.5);
         const double moving_screen_ms = percentile(moving_screen, 0.5);
@@ -212,25 +220,13 @@ int main(int argc, char** argv) {
                 wait_for([&] { return !session.growing(); });
             }
             const std::size_t before = session.groom().size();
-            QElapsedTimer t;
-            // The first frame on screen with the committed stroke drawn whole.
-            auto c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] {
-                if (commit_ms == 0 && session.groom().size() > before && canvas.drawnHairs() == session.groom().size())
-                    commit_ms = double(t.nsecsElapsed()) * 1e-6;
+            // The first frame on screen with the committed stroke drawn whole; and after its undo,
+            // the first without it.
+            commit_ms = until_on_screen([&] { session.endStroke(); }, [&] {
+                return session.groom().size() > before && canvas.drawnHairs() == session.groom().size();
             });
-            t.start();
-            session.endStroke();
-            wait_for([&] { return commit_ms > 0; }, 60000);
-            QObject::disconnect(c);
-            // And its undo, to the frame on screen without it.
-            c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] {
-                if (undo_ms == 0 && session.groom().size() == before && canvas.drawnHairs() == before)
-                    undo_ms = double(t.nsecsElapsed()) * 1e-6;
-            });
-            t.start();
-            session.undoStack()->undo();
-            wait_for([&] { return undo_ms > 0; }, 60000);
-            QObject::disconnect(c);
+            undo_ms = until_on_screen([&] { session.undoStack()->undo(); },
+                                      [&] { return session.groom().size() == before && canvas.drawnHairs() == before; });
         }
         std::printf("{\"measure\": \"frame_ms\", \"renderer\": \"%s\", \"hairs\": %zu, \"canvas\": \"1600x1000\", \"median\": %.1f,"
                     " \"fps\": %.1f, \"full_redraw_ms\": %.0f, \"full_redraw_fps\": %.2f, \"moving_ms\": %.0f, \"moving_fps\": %.1f,"
