@@ -23,6 +23,7 @@ add_executable(pelt_core_tests
   core/test_lighting.cpp
   core/test_project.cpp
   core/test_autosave.cpp
+  core/test_hardening.cpp
   core/project_fixture.cpp
 )
 target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO PkgConfig::LIBZIP)
@@ -57,6 +58,9 @@ add_test(NAME "fuzz corpus replays without a crash" COMMAND pelt_fuzz_replay ${C
 
 add_test(NAME "cli: project files end to end"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_project.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
+
+add_test(NAME "cli: hostile input (issue 11)"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_hardening.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
 
 if(PELT_BUILD_APP)
   add_subdirectory(app)

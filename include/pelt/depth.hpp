@@ -4,6 +4,8 @@
 // in order. Coordinates are pixels; depth is in pixels too (toward the viewer, 0 at the matte edge).
 #pragma once
 
+#include <string>
+
 #include "pelt/highlights.hpp"
 #include "pelt/image.hpp"
 #include "pelt/parallel.hpp"
@@ -69,6 +71,13 @@ struct DepthResult {
 // After the inverse sigmoid, depth is normalised by its 99.5th percentile within the region
 // (clamped to 1), reshaped `reshape` times, multiplied by multiplier x extent and by the
 // boundary fall-off. Deterministic for any thread count.
+// Depth planes that come from files (depth_edits, a project's depth cache) are checked before any
+// hair grows on them: every value finite and |z| at most kMaxDepthPerSide times the photo's larger
+// side (no estimate comes near: the relief multiplier is at most 100). Returns "" when the plane is
+// sound, else what is wrong with it and where.
+constexpr double kMaxDepthPerSide = 1000.0;
+std::string depth_plane_problem(const Image& z, int photo_width, int photo_height);
+
 DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSettings& settings = {},
                            const TaskControl* control = nullptr);
 

@@ -108,6 +108,12 @@ struct GroomOptions {
     float fit_tolerance = 0.05f;        // px: largest distance from the model's curve to its Beziers
     int max_segments = 16;
     std::uint64_t max_hairs = 50'000'000;  // refuse documents that would need more
+    // Resident memory the groom may reach, with what later stages reserve below: 0 is 80 % of this
+    // machine's physical memory. Hairs are budgeted at the control points they can take (a curly
+    // hair up to 3 max_segments + 1), every layer grown so far included.
+    std::uint64_t max_bytes = 0;
+    std::uint64_t reserved_bytes = 0;       // what the caller needs beside the hairs (render buffers)
+    double later_bytes_per_segment = 0;     // what a later stage adds per cubic segment (the render's BVH)
     const TaskControl* control = nullptr;
     // Grow strokes only: no hairs in the cells (pixel squares) whose centre lies within the
     // stroke's radius of this polyline, an earlier part of the same stroke grown before. The app's
@@ -116,7 +122,8 @@ struct GroomOptions {
 };
 
 // Grows the layer's fill (hairs wherever the matte allows, bent by the layer's gravity) into
-// `groom`. Throws ProcessingError before allocating if the hair budget or memory would be exceeded.
+// `groom`. Throws ProcessingError before allocating if the hair budget or memory would be exceeded
+// (the message gives the numbers).
 void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const Surface& surface,
                const LayerMaps& maps, const GroomOptions& options = {});
 
@@ -140,5 +147,10 @@ std::vector<StrokePoint> prepare_stroke_points(const Stroke& stroke);
 // `maps` holds one entry per document layer.
 Groom groom_layers(const Document& doc, const Surface& surface, const std::vector<LayerMaps>& maps,
                    const GroomOptions& options = {});
+
+// Bytes a groom of `hairs` hairs with `points` control points holds (Groom::bytes() of it).
+std::uint64_t groom_bytes_for(std::uint64_t hairs, std::uint64_t points);
+// The resident memory budget `options` allow: max_bytes, or 80 % of the physical memory.
+std::uint64_t memory_budget(const GroomOptions& options);
 
 }  // namespace pelt

@@ -31,7 +31,12 @@ struct ImageInfo {
     int orientation = 1;     // EXIF orientation 1..8 found in the file
 };
 
-// Reads a colour image as linear, premultiplied RGBA float.
+// The largest magnitude a colour sample keeps (the largest half float): brighter or darker values
+// are clamped on reading, non-finite ones read as 0, so nothing downstream (sums over the photo,
+// the half-float EXR output) can overflow to infinity or NaN.
+constexpr float kMaxColourSample = 65504.0f;
+
+// Reads a colour image as linear, premultiplied RGBA float (samples within +-kMaxColourSample).
 Image read_image(const std::string& path, const ReadOptions& options = {}, ImageInfo* info = nullptr);
 
 // Reads a matte: any greyscale image, or the alpha of an image with transparency, as coverage in

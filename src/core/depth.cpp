@@ -428,4 +428,22 @@ DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSe
     return result;
 }
 
+std::string depth_plane_problem(const Image& z, int w, int h) {
+    const double limit = kMaxDepthPerSide * double(std::max(w, h));
+    const float* d = z.data();
+    for (std::size_t i = 0; i < z.pixel_count() * std::size_t(z.channels()); ++i) {
+        const float v = d[i];
+        if (std::isfinite(v) && std::fabs(double(v)) <= limit) continue;
+        const std::size_t px = i / std::size_t(z.channels());
+        const std::string at = " at pixel (" + std::to_string(px % std::size_t(z.width())) + ", " +
+                               std::to_string(px / std::size_t(z.width())) + ")";
+        if (!std::isfinite(v)) return "holds a value that is not a finite number" + at;
+        char buf[160];
+        std::snprintf(buf, sizeof buf, "holds a depth of %.4g px%s, far beyond the %.4g px a %d x %d photo allows", double(v),
+                      at.c_str(), limit, w, h);
+        return buf;
+    }
+    return {};
+}
+
 }  // namespace pelt

@@ -12,6 +12,7 @@
 // that curve is sampled at the Euler steps and fitted by cubics within the fit tolerance.
 #include "pelt/groom.hpp"
 
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -503,11 +504,20 @@ inline float tri_weight(const Surface& s, const LayerMaps& maps, int i, int j, i
 }
 
 // Number of hairs of a triangle: density x 3D area x matte x modulation, stochastically rounded.
-inline int hair_count(float expected, Rng& rng) {
-    if (!(expected > 0.0f)) return 0;
-    const float fl = std::floor(expected);
-    return int(fl) + (rng.uniform() < expected - fl ? 1 : 0);
+// Counts are 64-bit and saturate at kCountCap, far above any budget: a tampered depth whose
+// triangles stand billions of pixels tall gives a count the budget refuses, never an integer that
+// wraps (a float past 2^31 converted to int is undefined behaviour).
+constexpr std::uint64_t kCountCap = std::uint64_t(1) << 52;
+inline std::uint64_t hair_count(float expected, Rng& rng) {
+    if (!(expected > 0.0f)) return 0;  // also NaN
+    const float u = rng.uniform();     // drawn for every triangle with hairs, capped or not
+    if (!(double(expected) < double(kCountCap))) return kCountCap;
+    const double fl = std::floor(double(expected));
+    return std::uint64_t(fl) + (u < double(expected) - fl ? 1 : 0);
 }
+
+// a + b, saturating at kCountCap (a sum of capped counts cannot wrap).
+inline std::uint64_t add_counts(std::uint64_t a, std::uint64_t b) { return std::min(kCountCap, a + std::min(b, kCountCap)); }
 
 void with_normals(TriSample& t, const Surface& s, const Tri& tr) {
     for (int k = 0; k < 3; ++k) t.n[k] = s.vertex_normal(tr.vi[k], tr.vj[k]);
@@ -548,21 +558,54 @@ void check_params(const HairParams& p, const char* what) {
         bad("gravity/randomness/curl/clumping");
 }
 
-// Memory a hair needs in the groom (single segment) plus slack for the growth's temporaries.
-constexpr double kBytesPerHair = 4 * sizeof(HairPoint) + 4 + 1 + 4 * 5 + 2;
+std::string gb(double bytes) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.2f GB", bytes / 1e9);
+    return b;
+}
 
-void check_budget(std::uint64_t existing, std::uint64_t adding, const GroomOptions& opt) {
-    const std::uint64_t total = existing + adding;
+// Refuses, before anything is allocated, a growth that would pass the hair budget or the memory
+// budget. Everything resident counts: the hairs of the layers grown so far, the new ones at the
+// control points they can take (curly hairs grow into per-chunk arrays that are then copied, so
+// twice), and what the caller reserves for later stages.
+void check_budget(const Groom& groom, std::uint64_t adding, bool single_segment, const GroomOptions& opt) {
+    const std::uint64_t total = add_counts(groom.size(), adding);
+    if (total >= kCountCap)
+        throw ProcessingError("groom: the document would grow more than " + std::to_string(kCountCap) + " hairs, over the budget of " +
+                              std::to_string(opt.max_hairs) + " (is the depth or a depth edit absurdly steep?)");
     if (total > opt.max_hairs)
         throw ProcessingError("groom: the document would grow " + std::to_string(total) + " hairs, over the budget of " +
-                              std::to_string(opt.max_hairs) + " (lower the density or raise the budget)");
-    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
-    if (pages > 0 && page > 0) {
-        const double need = double(adding) * kBytesPerHair * 2.0;  // the chunks and the final arrays
-        const double have = double(pages) * double(page);
-        if (need > 0.8 * have)
-            throw ProcessingError("groom: " + std::to_string(adding) + " hairs would need about " +
-                                  std::to_string(std::uint64_t(need / 1e9)) + " GB, more than this machine's memory");
+                              std::to_string(opt.max_hairs) + " (lower the density or raise the budget, --max-hairs)");
+    const std::uint64_t per_hair = single_segment ? 4 : 3 * std::uint64_t(std::clamp(opt.max_segments, 1, 255)) + 1;
+    const std::uint64_t new_points = adding * per_hair;
+    const std::uint64_t points = groom.points.size() + new_points;
+    if (points > 0xffffffffull)
+        throw ProcessingError("groom: " + std::to_string(total) + " hairs could take " + std::to_string(points) +
+                              " control points, more than the 4294967295 a groom indexes (lower the density or the curl)");
+    const double segments = double(groom.points.size()) / 3.0 + double(new_points) / 3.0;
+    // The arrays' peak while they grow: a vector that must move holds its old and its new block
+    // at once (single-segment hairs resize in place, growing by at least half; curly ones reserve
+    // exactly and also hold every chunk's own arrays until they are appended).
+    auto peak = [&](std::size_t size, std::size_t cap, std::uint64_t add) {
+        const double need = double(size) + double(add);
+        if (need <= double(cap)) return double(cap);
+        return double(cap) + (single_segment ? std::max(need, 2.0 * double(cap)) : need);
+    };
+    const double hair_bytes = double(groom_bytes_for(1, 0));
+    double need = peak(groom.size(), groom.first.capacity(), adding) * hair_bytes +
+                  peak(groom.points.size(), groom.points.capacity(), new_points) * double(sizeof(HairPoint));
+    if (!single_segment) need += double(groom_bytes_for(adding, new_points));
+    need += double(opt.reserved_bytes) + segments * opt.later_bytes_per_segment;
+    const double have = double(memory_budget(opt));
+    if (need > have) {
+        std::string m = "groom: " + std::to_string(adding) + " more hairs (up to " + std::to_string(per_hair) +
+                        " control points each) would need about " + gb(need) + " resident";
+        if (groom.size()) m += " (" + gb(double(groom.bytes())) + " of it the " + std::to_string(groom.size()) + " hairs grown before)";
+        if (opt.reserved_bytes || opt.later_bytes_per_segment > 0)
+            m += ", rendering included";
+        m += ", over the memory budget of " + gb(have) + (opt.max_bytes ? "" : " (80 % of this machine's memory)") +
+             "; lower the density, the curl or the photo's size";
+        throw ProcessingError(m);
     }
 }
 
@@ -595,13 +638,13 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
         for (int j = int(c) * kRowsPerChunk; j < std::min(ch, int(c + 1) * kRowsPerChunk); ++j) {
             Rng row(key(base, std::uint64_t(j)));  // one stream of count draws per row
             for (int i = 0; i < cw; ++i)
-                for (int tri = 0; tri < 2; ++tri) n += std::uint64_t(hair_count(p.density * tri_weight(surface, maps, i, j, tri), row));
+                for (int tri = 0; tri < 2; ++tri) n = add_counts(n, hair_count(p.density * tri_weight(surface, maps, i, j, tri), row));
         }
         counts[c] = n;
     });
     std::uint64_t total = 0;
-    for (std::uint64_t n : counts) total += n;
-    check_budget(groom.size(), total, opt);
+    for (std::uint64_t n : counts) total = add_counts(total, n);
+    check_budget(groom, total, !(p.curl > 0.0f), opt);
 
     // Pass 2: grow the hairs (the same draws again, then the hairs' own).
     std::atomic<std::size_t> done{0};
@@ -613,13 +656,13 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
             Rng row(key(base, std::uint64_t(j)));
             for (int i = 0; i < cw; ++i)
                 for (int tri = 0; tri < 2; ++tri) {
-                    const int n = hair_count(p.density * tri_weight(surface, maps, i, j, tri), row);
+                    const std::uint64_t n = hair_count(p.density * tri_weight(surface, maps, i, j, tri), row);
                     if (n == 0) continue;
                     // The triangle's hairs draw from their own stream.
                     GrowingTriangle gt = growing_triangle(surface, maps, i, j, tri, hair_base);
                     const TriSample& t = gt.t;
                     Rng& rng = gt.rng;
-                    for (int k = 0; k < n; ++k) {
+                    for (std::uint64_t k = 0; k < n; ++k) {
                         HairSpec s;
                         sample_root(t, rng, s.root, s.normal);
                         // Gravity pulls along the surface, never into it.
@@ -835,7 +878,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
     struct Cell {
         int i, j;
         Nearest nr;
-        int n[2];
+        std::uint64_t n[2];
     };
     std::vector<std::vector<Cell>> cells(chunks);
     std::vector<std::uint64_t> counts(chunks, 0);
@@ -854,28 +897,29 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
                 for (int tri = 0; tri < 2; ++tri)
                     cell.n[tri] = hair_count(p.density * tri_weight(surface, maps, i, j, tri) * fall, row);
                 if (cell.n[0] + cell.n[1] == 0) continue;
-                total += std::uint64_t(cell.n[0] + cell.n[1]);
+                total = add_counts(total, add_counts(cell.n[0], cell.n[1]));
                 cells[c].push_back(cell);
             }
         }
         counts[c] = total;
     });
     std::uint64_t total = 0;
-    for (std::uint64_t n : counts) total += n;
-    check_budget(groom.size(), total, opt);
+    for (std::uint64_t n : counts) total = add_counts(total, n);
+    check_budget(groom, total, !(p.curl > 0.0f), opt);
 
     generate(groom, counts, !(p.curl > 0.0f), [&](std::size_t c, HairSink& sink) {
         Scratch scratch;
         std::vector<HairPoint> pts;
         for (const Cell& cell : cells[c])
           for (int tri = 0; tri < 2; ++tri) {
-            const int n = cell.n[tri], i = cell.i, j = cell.j;
+            const std::uint64_t n = cell.n[tri];
+            const int i = cell.i, j = cell.j;
             const Nearest& nr = cell.nr;
             if (n == 0) continue;
             GrowingTriangle gt = growing_triangle(surface, maps, i, j, tri, hair_base);
             const TriSample& t = gt.t;
             Rng& rng = gt.rng;
-            for (int k = 0; k < n; ++k) {
+            for (std::uint64_t k = 0; k < n; ++k) {
                 HairSpec s;
                 sample_root(t, rng, s.root, s.normal);
                 // The stroke direction replaces gravity, lifted into the tangent plane (the paper's d_i).
@@ -993,6 +1037,22 @@ void comb_or_erase(Groom& groom, const Stroke& stroke, const Layer& layer, std::
 }
 
 }  // namespace
+
+std::uint64_t groom_bytes_for(std::uint64_t hairs, std::uint64_t points) {
+    constexpr std::uint64_t per_hair = sizeof(std::uint32_t) * 6 + sizeof(std::uint8_t) + sizeof(std::uint16_t);
+    return points * sizeof(HairPoint) + hairs * per_hair;
+}
+
+std::uint64_t memory_budget(const GroomOptions& opt) {
+    if (opt.max_bytes) return opt.max_bytes;
+    double have = 1e18;
+    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+    if (pages > 0 && page > 0) have = double(pages) * double(page);
+    // An address-space limit (ulimit -v) is memory too: past it every allocation fails.
+    struct rlimit rl {};
+    if (::getrlimit(RLIMIT_AS, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY) have = std::min(have, double(rl.rlim_cur));
+    return std::uint64_t(0.8 * have);
+}
 
 double estimate_stroke_hairs(const Stroke& stroke, const Surface& surface, const LayerMaps& maps) {
     if (stroke.tool != Tool::Grow || stroke.points.empty()) return 0;

@@ -297,9 +297,9 @@ Image read_image(const std::string& path, const ReadOptions& options, ImageInfo*
         for (float& c : rgb) {
             if (!lut.empty()) c = lut[std::size_t(c)];
             else c = decode(transfer, gamma, c);
-            if (!std::isfinite(c)) c = 0.0f;
+            c = std::isfinite(c) ? std::clamp(c, -kMaxColourSample, kMaxColourSample) : 0.0f;
         }
-        if (!std::isfinite(a)) a = 0.0f;
+        a = std::isfinite(a) ? std::clamp(a, -kMaxColourSample, kMaxColourSample) : 0.0f;
         if (ai >= 0 && unassociated)
             for (float& c : rgb) c *= a;
         int X, Y;

@@ -135,6 +135,8 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
         if (s.depth_key == s.doc.archive->depth_key) {
             Image cached = read_ref(s.doc, path, "depth cache", "data/cache/depth.exr",
                                     [&](const std::string& f) { return read_channel(f, "Z", read); });
+            if (const std::string why = depth_plane_problem(cached, s.photo.width(), s.photo.height()); !why.empty())
+                throw InputError(path, "data/cache/depth.exr (the depth cache): " + why);
             if (cached.same_size(s.photo)) {
                 s.depth.depth = std::move(cached);
                 s.depth_from_cache = true;
@@ -156,10 +158,11 @@ void apply_depth_edits(Scene& s, const ReadOptions& read) {
         throw InputError(s.source, "depth_edits: is " + std::to_string(edits.width()) + " x " + std::to_string(edits.height()) +
                                        ", the photo is " + std::to_string(s.depth.depth.width()) + " x " +
                                        std::to_string(s.depth.depth.height()));
+    if (const std::string why = depth_plane_problem(edits, edits.width(), edits.height()); !why.empty())
+        throw InputError(s.source, "depth_edits ('" + s.doc.depth_edits.substr(0, 200) + "'): " + why);
     float* d = s.depth.depth.data();
     const float* e = edits.data();
-    for (std::size_t i = 0; i < edits.pixel_count(); ++i)
-        if (std::isfinite(e[i])) d[i] += e[i];
+    for (std::size_t i = 0; i < edits.pixel_count(); ++i) d[i] += e[i];
 }
 
 LightRig scene_lights(const Scene& scene, const LightMode* mode, const ReadOptions& read) {

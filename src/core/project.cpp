@@ -19,6 +19,7 @@
 #include <fstream>
 #include <set>
 
+#include "pelt/depth.hpp"
 #include "pelt/error.hpp"
 #include "pelt/image_io.hpp"
 #include "random.hpp"
@@ -1151,6 +1152,17 @@ std::vector<std::string> validate_project(const std::string& path, const Project
             if (d.width() != W || d.height() != H)
                 problems.push_back(std::string(kDepthEntry) + ": is " + std::to_string(d.width()) + " x " + std::to_string(d.height()) +
                                    ", the project is " + std::to_string(W) + " x " + std::to_string(H));
+            else if (const std::string why = depth_plane_problem(d, W, H); !why.empty())
+                problems.push_back(std::string(kDepthEntry) + " (the depth cache): " + why);
+        });
+    if (!doc.depth_edits.empty() && !is_embedded_image(doc.depth_edits))
+        decode(doc.depth_edits, [&](const std::string& f) {
+            const Image d = read_channel(f, "Z");
+            if (d.width() != W || d.height() != H)
+                problems.push_back(doc.depth_edits + " (depth_edits): is " + std::to_string(d.width()) + " x " +
+                                   std::to_string(d.height()) + ", the project is " + std::to_string(W) + " x " + std::to_string(H));
+            else if (const std::string why = depth_plane_problem(d, W, H); !why.empty())
+                problems.push_back(doc.depth_edits + " (depth_edits): " + why);
         });
     try {
         validate_document(doc, W, H, path);
