@@ -19,6 +19,18 @@ struct ReadOptions {
     std::uint64_t max_pixels = 100'000'000;
 };
 
+// Where an image comes from: a file, or encoded bytes in memory (an embedded data: URI, a project
+// entry) decoded straight from memory, so no temporary file ever exists. For bytes, `name` is what
+// messages call them, and its extension picks the reader first.
+struct ImageSource {
+    ImageSource(std::string file) : name(std::move(file)) {}
+    ImageSource(const char* file) : name(file) {}
+    ImageSource(const std::vector<unsigned char>& encoded, std::string display_name)
+        : name(std::move(display_name)), bytes(&encoded) {}
+    std::string name;
+    const std::vector<unsigned char>* bytes = nullptr;
+};
+
 // What a file held, as read (before conversion).
 struct ImageInfo {
     int width = 0;           // after orientation
@@ -37,20 +49,20 @@ struct ImageInfo {
 constexpr float kMaxColourSample = 65504.0f;
 
 // Reads a colour image as linear, premultiplied RGBA float (samples within +-kMaxColourSample).
-Image read_image(const std::string& path, const ReadOptions& options = {}, ImageInfo* info = nullptr);
+Image read_image(const ImageSource& source, const ReadOptions& options = {}, ImageInfo* info = nullptr);
 
 // Reads a matte: any greyscale image, or the alpha of an image with transparency, as coverage in
 // [0, 1] (values are taken as stored: no colour decoding). Throws InputError if the size is not
 // width x height.
-Image read_matte(const std::string& path, int width, int height, const ReadOptions& options = {});
+Image read_matte(const ImageSource& source, int width, int height, const ReadOptions& options = {});
 
 // Reads one data channel as stored (no colour decoding): the channel named `name` if the file has
 // one, otherwise its first channel. For depth maps (Z) and other float data.
-Image read_channel(const std::string& path, const std::string& name = "Z", const ReadOptions& options = {},
+Image read_channel(const ImageSource& source, const std::string& name = "Z", const ReadOptions& options = {},
                    ImageInfo* info = nullptr);
 
 // Only the header: size, channels, type. Throws InputError like read_image.
-ImageInfo read_info(const std::string& path, const ReadOptions& options = {});
+ImageInfo read_info(const ImageSource& source, const ReadOptions& options = {});
 
 enum class SampleType { Half, Float };
 
@@ -87,6 +99,10 @@ struct PngWriteOptions {
 // Writes linear premultiplied RGBA (or a 1-channel grey image) as an sRGB-encoded PNG, with alpha
 // un-premultiplied as PNG requires. Atomic like write_exr.
 void write_png(const std::string& path, const Image& image, const PngWriteOptions& options = {});
+
+// The bytes write_png / write_exr would put in a file, encoded in memory (for project entries).
+std::vector<unsigned char> encode_png(const Image& image, const PngWriteOptions& options = {});
+std::vector<unsigned char> encode_exr(const std::vector<ExrChannel>& channels, const ExrWriteOptions& options = {});
 
 // Writes `image` to a file whose type follows its extension (.exr, .png); throws UsageError otherwise.
 void write_image(const std::string& path, const Image& image);

@@ -1,6 +1,7 @@
 // Image input and output through OpenImageIO. See pelt/image_io.hpp for the contract.
 #include "pelt/image_io.hpp"
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 #include <unistd.h>
 
@@ -55,17 +56,51 @@ void check_readable_file(const std::string& path) {
 }
 
 struct OpenedImage {
+    std::unique_ptr<Filesystem::IOMemReader> proxy;  // bytes in memory: outlives the input
     std::unique_ptr<ImageInput> input;
     ImageSpec spec;
 };
 
-OpenedImage open_image(const std::string& path, const ReadOptions& options) {
-    check_readable_file(path);
+// The reader for bytes in memory: the one the name's extension suggests if it knows the bytes,
+// else every reader that reads from memory in turn (as OpenImageIO does for files).
+std::unique_ptr<ImageInput> open_memory(const ImageSource& src, const ImageSpec& config, Filesystem::IOMemReader& proxy) {
+    const std::string ext = lower(fs::path(src.name).extension().string());
+    auto try_format = [&](const std::string& format) -> std::unique_ptr<ImageInput> {
+        auto in = ImageInput::create(format);
+        if (!in || !in->supports("ioproxy")) return nullptr;
+        proxy.seek(0);
+        ImageSpec spec;
+        in->set_ioproxy(&proxy);
+        if (!in->open(src.name, spec, config)) {
+            (void)in->geterror();
+            return nullptr;
+        }
+        return in;
+    };
+    if (!ext.empty())
+        if (auto in = try_format(ext.substr(1))) return in;
+    for (const char* f : {"png", "openexr", "jpeg", "tiff", "hdr", "pnm", "bmp", "targa"})
+        if (auto in = try_format(f)) return in;
+    return nullptr;
+}
+
+OpenedImage open_image(const ImageSource& src, const ReadOptions& options) {
+    const std::string& path = src.name;
     ImageSpec config;
     // Ask for alpha as stored (unassociated for PNG/TIFF) so colour can be decoded before
     // premultiplying; OpenEXR data stays associated as the format defines.
     config.attribute("oiio:UnassociatedAlpha", 1);
-    auto in = ImageInput::open(path, &config);
+    OpenedImage opened;
+    std::unique_ptr<ImageInput> in;
+    if (src.bytes) {
+        if (src.bytes->empty()) throw InputError(path, "image is empty (0 bytes)");
+        opened.proxy = std::make_unique<Filesystem::IOMemReader>(src.bytes->data(), src.bytes->size());
+        in = open_memory(src, config, *opened.proxy);
+        if (!in) throw InputError(path, "not a supported image format, or a damaged image");
+    } else {
+        check_readable_file(path);
+        in = ImageInput::open(path, &config);
+    }
     if (!in) {
         std::string detail = tidy(OIIO::geterror());
         const std::string l = lower(detail);
@@ -95,7 +130,9 @@ OpenedImage open_image(const std::string& path, const ReadOptions& options) {
                       double(px) / 1e6, double(options.max_pixels) / 1e6);
         throw InputError(path, buf);
     }
-    return {std::move(in), std::move(spec)};
+    opened.input = std::move(in);
+    opened.spec = std::move(spec);
+    return opened;
 }
 
 int find_channel(const ImageSpec& spec, std::initializer_list<const char*> names) {
@@ -259,16 +296,18 @@ ImageInfo info_of(const std::string& path, const ImageInput& in, const ImageSpec
 
 }  // namespace
 
-ImageInfo read_info(const std::string& path, const ReadOptions& options) {
-    OpenedImage img = open_image(path, options);
+ImageInfo read_info(const ImageSource& src, const ReadOptions& options) {
+    const std::string& path = src.name;
+    OpenedImage img = open_image(src, options);
     ImageInfo info = info_of(path, *img.input, img.spec);
     float gamma = 0;
     info.transfer = transfer_name(transfer_for(img.spec, read_type_for(img.spec), gamma), gamma);
     return info;
 }
 
-Image read_image(const std::string& path, const ReadOptions& options, ImageInfo* info_out) {
-    OpenedImage img = open_image(path, options);
+Image read_image(const ImageSource& src, const ReadOptions& options, ImageInfo* info_out) {
+    const std::string& path = src.name;
+    OpenedImage img = open_image(src, options);
     const ImageSpec& spec = img.spec;
     const ChannelMap map = map_colour_channels(spec);
     const TypeDesc type = read_type_for(spec);
@@ -338,8 +377,9 @@ Image read_raw_channel(const std::string& path, OpenedImage& img, int ch) {
 
 }  // namespace
 
-Image read_matte(const std::string& path, int width, int height, const ReadOptions& options) {
-    OpenedImage img = open_image(path, options);
+Image read_matte(const ImageSource& src, int width, int height, const ReadOptions& options) {
+    const std::string& path = src.name;
+    OpenedImage img = open_image(src, options);
     ImageInfo info = info_of(path, *img.input, img.spec);
     if (info.width != width || info.height != height)
         throw InputError(path, "matte is " + std::to_string(info.width) + "x" + std::to_string(info.height) +
@@ -352,15 +392,15 @@ Image read_matte(const std::string& path, int width, int height, const ReadOptio
         matte = read_raw_channel(path, img, map.a);
         const float* d = matte.data();
         use_alpha = std::any_of(d, d + matte.pixel_count(), [](float v) { return v < 0.999f; });
-        if (!use_alpha) img = open_image(path, options);  // re-open to read the grey values
+        if (!use_alpha) img = open_image(src, options);  // re-open to read the grey values
     }
     if (!use_alpha) {
         if (map.r != map.g || map.r != map.b) {
             // A colour image used as a matte: its luminance as stored.
             Image r = read_raw_channel(path, img, map.r);
-            img = open_image(path, options);
+            img = open_image(src, options);
             Image g = read_raw_channel(path, img, map.g);
-            img = open_image(path, options);
+            img = open_image(src, options);
             Image bl = read_raw_channel(path, img, map.b);
             matte = Image(r.width(), r.height(), 1);
             for (std::size_t i = 0; i < matte.pixel_count(); ++i)
@@ -374,8 +414,9 @@ Image read_matte(const std::string& path, int width, int height, const ReadOptio
     return matte;
 }
 
-Image read_channel(const std::string& path, const std::string& name, const ReadOptions& options, ImageInfo* info) {
-    OpenedImage img = open_image(path, options);
+Image read_channel(const ImageSource& src, const std::string& name, const ReadOptions& options, ImageInfo* info) {
+    const std::string& path = src.name;
+    OpenedImage img = open_image(src, options);
     int ch = find_channel(img.spec, {name.c_str()});
     if (ch < 0) {
         // Also accept "layer.name" (e.g. depth.Z) when asked for "name".
@@ -415,24 +456,45 @@ void check_output_folder(const std::string& path) {
     if (fs::is_directory(p, ec)) write_failed(path, "is a folder");
 }
 
-// Writes through OpenImageIO to a temporary file beside `path`, then renames it into place.
-// `fill(y0, y1, buf)` fills rows [y0, y1) of interleaved samples of type `type`.
+// Where encoded pixels go: a file (written beside it and renamed into place) or bytes in memory.
+struct Target {
+    std::string path;                         // the file, or a name for messages
+    std::vector<unsigned char>* bytes = nullptr;
+};
+
+// Opens `out` on `name` and writes every row: `fill(y0, y1, buf)` fills rows [y0, y1) of
+// interleaved samples of type `type`.
 template <class Fill>
-void write_atomic(const std::string& path, const char* format, const ImageSpec& spec, TypeDesc type, Fill&& fill) {
+void write_rows(ImageOutput& out, const std::string& path, const std::string& name, const ImageSpec& spec, TypeDesc type,
+                Fill&& fill) {
+    if (!out.open(name, spec)) write_failed(path, tidy(out.geterror()));
+    const std::size_t row_bytes = std::size_t(spec.width) * spec.nchannels * type.size();
+    std::vector<unsigned char> buf(row_bytes * kStripRows);
+    for (int y0 = 0; y0 < spec.height; y0 += kStripRows) {
+        const int y1 = std::min(spec.height, y0 + kStripRows);
+        fill(y0, y1, buf.data());
+        if (!out.write_scanlines(y0, y1, 0, type, buf.data())) write_failed(path, tidy(out.geterror()));
+    }
+    if (!out.close()) write_failed(path, tidy(out.geterror()));
+}
+
+template <class Fill>
+void write_to(const Target& t, const char* format, const ImageSpec& spec, TypeDesc type, Fill&& fill) {
+    if (t.bytes) {
+        t.bytes->clear();
+        Filesystem::IOVecOutput vec(*t.bytes);
+        auto out = ImageOutput::create(format, &vec);
+        if (!out || !out->supports("ioproxy")) write_failed(t.path, "no " + std::string(format) + " writer to memory");
+        write_rows(*out, t.path, std::string("memory.") + format, spec, type, fill);
+        return;
+    }
+    const std::string& path = t.path;
     check_output_folder(path);
     const std::string tmp = temp_path_for(path);
     auto out = ImageOutput::create(format);
     if (!out) write_failed(path, "no " + std::string(format) + " writer: " + tidy(OIIO::geterror()));
     try {
-        if (!out->open(tmp, spec)) write_failed(path, tidy(out->geterror()));
-        const std::size_t row_bytes = std::size_t(spec.width) * spec.nchannels * type.size();
-        std::vector<unsigned char> buf(row_bytes * kStripRows);
-        for (int y0 = 0; y0 < spec.height; y0 += kStripRows) {
-            const int y1 = std::min(spec.height, y0 + kStripRows);
-            fill(y0, y1, buf.data());
-            if (!out->write_scanlines(y0, y1, 0, type, buf.data())) write_failed(path, tidy(out->geterror()));
-        }
-        if (!out->close()) write_failed(path, tidy(out->geterror()));
+        write_rows(*out, path, tmp, spec, type, fill);
         out.reset();
         std::error_code ec;
         fs::rename(tmp, path, ec);
@@ -457,7 +519,10 @@ inline float hash01(std::uint32_t x, std::uint32_t y, std::uint32_t c) {
 
 }  // namespace
 
-void write_exr(const std::string& path, const std::vector<ExrChannel>& channels, const ExrWriteOptions& options) {
+namespace {
+
+void write_exr_to(const Target& target, const std::vector<ExrChannel>& channels, const ExrWriteOptions& options) {
+    const std::string& path = target.path;
     if (channels.empty()) throw UsageError(path + ": no channels to write");
     static const std::array<const char*, 5> lossless = {"none", "rle", "zips", "zip", "piz"};
     if (std::find(lossless.begin(), lossless.end(), options.compression) == lossless.end())
@@ -487,13 +552,25 @@ void write_exr(const std::string& path, const std::vector<ExrChannel>& channels,
     spec.attribute("oiio:ColorSpace", "Linear");
     spec.attribute("Software", "Pelt " PELT_VERSION);
     const int w = first->width();
-    write_atomic(path, "openexr", spec, TypeDesc::FLOAT, [&](int y0, int y1, unsigned char* raw) {
+    write_to(target, "openexr", spec, TypeDesc::FLOAT, [&](int y0, int y1, unsigned char* raw) {
         float* buf = reinterpret_cast<float*>(raw);
         for (int y = y0; y < y1; ++y)
             for (int x = 0; x < w; ++x)
                 for (int i = 0; i < n; ++i)
                     *buf++ = channels[i].image->at(x, y, channels[i].channel);
     });
+}
+
+}  // namespace
+
+void write_exr(const std::string& path, const std::vector<ExrChannel>& channels, const ExrWriteOptions& options) {
+    write_exr_to({path}, channels, options);
+}
+
+std::vector<unsigned char> encode_exr(const std::vector<ExrChannel>& channels, const ExrWriteOptions& options) {
+    std::vector<unsigned char> bytes;
+    write_exr_to({"(EXR in memory)", &bytes}, channels, options);
+    return bytes;
 }
 
 void write_exr_rgba(const std::string& path, const Image& image, const ExrWriteOptions& options) {
@@ -512,7 +589,10 @@ void write_exr_plane(const std::string& path, const Image& plane, const std::str
     write_exr(path, {{name, &plane, 0, SampleType::Float}}, options);
 }
 
-void write_png(const std::string& path, const Image& image, const PngWriteOptions& options) {
+namespace {
+
+void write_png_to(const Target& target, const Image& image, const PngWriteOptions& options) {
+    const std::string& path = target.path;
     if (options.bits != 8 && options.bits != 16) throw UsageError("PNG bit depth must be 8 or 16");
     if (image.empty()) throw UsageError(path + ": empty image");
     const int inch = image.channels();
@@ -528,7 +608,7 @@ void write_png(const std::string& path, const Image& image, const PngWriteOption
     const float maxv = options.bits == 8 ? 255.0f : 65535.0f;
     const bool dither = options.dither && options.bits == 8;
     const int w = image.width();
-    write_atomic(path, "png", spec, type, [&](int y0, int y1, unsigned char* raw) {
+    write_to(target, "png", spec, type, [&](int y0, int y1, unsigned char* raw) {
         parallel_ranges(std::size_t(y1 - y0), 8, [&](std::size_t rb, std::size_t re, std::size_t) {
             for (int y = y0 + int(rb); y < y0 + int(re); ++y) {
                 const float* src = image.row(y);
@@ -565,6 +645,18 @@ void write_png(const std::string& path, const Image& image, const PngWriteOption
             }
         });
     });
+}
+
+}  // namespace
+
+void write_png(const std::string& path, const Image& image, const PngWriteOptions& options) {
+    write_png_to({path}, image, options);
+}
+
+std::vector<unsigned char> encode_png(const Image& image, const PngWriteOptions& options) {
+    std::vector<unsigned char> bytes;
+    write_png_to({"(PNG in memory)", &bytes}, image, options);
+    return bytes;
 }
 
 void write_image(const std::string& path, const Image& image) {

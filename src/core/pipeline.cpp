@@ -20,41 +20,24 @@ namespace pelt {
 
 namespace {
 
-// Runs read(file) on the image a document field refers to: the resolved path, or for an embedded
-// image a temporary file holding its decoded bytes (removed afterwards). Errors name the document.
+// Runs read(source) on the image a document field refers to: the resolved file, or the bytes of a
+// project entry or of an embedded data: URI, decoded straight from memory (no temporary file that
+// another user could plant a link for). Errors name the document and the field.
 template <class Read>
 Image read_ref(const Document& doc, const std::string& doc_path, const std::string& field, const std::string& ref, Read&& read) {
     const std::vector<unsigned char>* entry = doc.archive ? doc.archive->find(ref) : nullptr;
-    if (!entry && !is_embedded_image(ref)) return read(doc.resolve(ref));
+    if (!entry && !is_embedded_image(ref)) return read(ImageSource(doc.resolve(ref)));
     std::string ext;
     std::vector<unsigned char> bytes;
-    if (entry) {
-        ext = std::filesystem::path(ref).extension().string();
-    } else {
+    if (!entry) {
         try {
             bytes = decode_embedded_image(ref, &ext);
         } catch (const UsageError& e) {
             throw InputError(doc_path, field + ": " + e.what());
         }
     }
-    const std::vector<unsigned char>& data = entry ? *entry : bytes;
-    static std::atomic<unsigned> counter{0};
-    const std::filesystem::path tmp = std::filesystem::temp_directory_path() /
-        ("pelt-embedded-" + std::to_string(::getpid()) + "-" + std::to_string(counter.fetch_add(1)) + ext);
-    {
-        std::ofstream out(tmp, std::ios::binary);
-        out.write(reinterpret_cast<const char*>(data.data()), std::streamsize(data.size()));
-        if (!out) throw ProcessingError(tmp.string() + ": cannot write a temporary copy of an embedded image");
-    }
-    struct Remove {
-        std::filesystem::path p;
-        ~Remove() {
-            std::error_code ec;
-            std::filesystem::remove(p, ec);
-        }
-    } remove{tmp};
     try {
-        return read(tmp.string());
+        return entry ? read(ImageSource(*entry, ref)) : read(ImageSource(bytes, field + " (embedded image" + ext + ")"));
     } catch (const InputError& e) {
         throw InputError(doc_path, entry ? ref + " (" + field + "): " + e.reason() : field + " (embedded image): " + e.reason());
     }
@@ -68,22 +51,22 @@ Scene load_scene(const std::string& path, const ReadOptions& read, const TaskCon
 
 Image read_document_photo(const Document& doc, const std::string& source, const ReadOptions& read) {
     if (doc.photo.empty()) throw InputError(source, "photo: the document names no photo");
-    return read_ref(doc, source, "photo", doc.photo, [&](const std::string& f) { return read_image(f, read); });
+    return read_ref(doc, source, "photo", doc.photo, [&](const ImageSource& f) { return read_image(f, read); });
 }
 
 Image read_project_picture(const Document& doc, const std::string& source, const std::string& entry, const ReadOptions& read) {
     if (!doc.archive || !doc.archive->find(entry)) return {};
-    return read_ref(doc, source, entry, entry, [&](const std::string& f) { return read_image(f, read); });
+    return read_ref(doc, source, entry, entry, [&](const ImageSource& f) { return read_image(f, read); });
 }
 
 Image read_document_channel(const Document& doc, const std::string& source, const std::string& field, const std::string& ref,
                             const std::string& channel, const ReadOptions& read) {
-    return read_ref(doc, source, field, ref, [&](const std::string& f) { return read_channel(f, channel, read); });
+    return read_ref(doc, source, field, ref, [&](const ImageSource& f) { return read_channel(f, channel, read); });
 }
 
 Image read_document_matte(const Document& doc, const std::string& source, const std::string& field, const std::string& ref,
                           int width, int height, const ReadOptions& read) {
-    return read_ref(doc, source, field, ref, [&](const std::string& f) { return read_matte(f, width, height, read); });
+    return read_ref(doc, source, field, ref, [&](const ImageSource& f) { return read_matte(f, width, height, read); });
 }
 
 Scene load_scene(Document doc, const std::string& path, const ReadOptions& read, const TaskControl* control) {
@@ -91,7 +74,7 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
     s.source = path;
     s.doc = std::move(doc);
     if (s.doc.photo.empty()) throw InputError(path, "photo: the document names no photo");
-    s.photo = read_ref(s.doc, path, "photo", s.doc.photo, [&](const std::string& f) { return read_image(f, read); });
+    s.photo = read_ref(s.doc, path, "photo", s.doc.photo, [&](const ImageSource& f) { return read_image(f, read); });
     validate_document(s.doc, s.photo.width(), s.photo.height(), path);
     const std::size_t n = s.doc.layers.size();
     s.mattes.resize(n);
@@ -103,7 +86,7 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
     for (std::size_t l = 0; l < n; ++l) {
         const Layer& layer = s.doc.layers[l];
         const std::string lp = "layers[" + std::to_string(l) + "]";
-        auto matte = [&](const std::string& f) { return read_matte(f, w, h, read); };
+        auto matte = [&](const ImageSource& f) { return read_matte(f, w, h, read); };
         if (!layer.matte.empty()) s.mattes[l] = read_ref(s.doc, path, lp + ".matte", layer.matte, matte);
         if (!layer.modulation.length.empty())
             s.length_maps[l] = read_ref(s.doc, path, lp + ".modulation.length", layer.modulation.length, matte);
@@ -134,7 +117,7 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
         s.depth_key = depth_key(s.doc.depth, s.photo, region);
         if (s.depth_key == s.doc.archive->depth_key) {
             Image cached = read_ref(s.doc, path, "depth cache", "data/cache/depth.exr",
-                                    [&](const std::string& f) { return read_channel(f, "Z", read); });
+                                    [&](const ImageSource& f) { return read_channel(f, "Z", read); });
             if (const std::string why = depth_plane_problem(cached, s.photo.width(), s.photo.height()); !why.empty())
                 throw InputError(path, "data/cache/depth.exr (the depth cache): " + why);
             if (cached.same_size(s.photo)) {
@@ -153,7 +136,7 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
 void apply_depth_edits(Scene& s, const ReadOptions& read) {
     if (s.doc.depth_edits.empty()) return;
     const Image edits = read_ref(s.doc, s.source, "depth_edits", s.doc.depth_edits,
-                                 [&](const std::string& f) { return read_channel(f, "Z", read); });
+                                 [&](const ImageSource& f) { return read_channel(f, "Z", read); });
     if (!edits.same_size(s.depth.depth))
         throw InputError(s.source, "depth_edits: is " + std::to_string(edits.width()) + " x " + std::to_string(edits.height()) +
                                        ", the photo is " + std::to_string(s.depth.depth.width()) + " x " +
@@ -171,7 +154,7 @@ LightRig scene_lights(const Scene& scene, const LightMode* mode, const ReadOptio
     Image background;
     if (!ls.background_matte.empty()) {
         background = read_ref(scene.doc, scene.source, "lights.background_matte", ls.background_matte,
-                              [&](const std::string& f) { return read_matte(f, scene.photo.width(), scene.photo.height(), read); });
+                              [&](const ImageSource& f) { return read_matte(f, scene.photo.width(), scene.photo.height(), read); });
     } else if (!scene.depth_matte.empty()) {
         background = scene.depth_matte;  // outside every fur matte
         for (std::size_t i = 0; i < background.pixel_count(); ++i) background.data()[i] = 1.0f - background.data()[i];

@@ -232,33 +232,6 @@ std::map<std::string, Bytes> read_zip(zip_source_t* src, const std::string& file
     return out;
 }
 
-// ---------------------------------------------------------------------------------------------
-// Images in memory: OpenImageIO reads and writes files, so bytes pass through a private folder.
-
-class ScratchDir {
-public:
-    ScratchDir() {
-        std::string tmpl = (fs::temp_directory_path() / "pelt-project-XXXXXX").string();
-        if (!::mkdtemp(tmpl.data())) throw ProcessingError("cannot create a temporary folder: " + std::string(std::strerror(errno)));
-        dir_ = tmpl;
-    }
-    ~ScratchDir() {
-        std::error_code ec;
-        fs::remove_all(dir_, ec);
-    }
-    std::string path(const std::string& name) const { return (dir_ / name).string(); }
-    std::string put(const std::string& name, const Bytes& b) const {
-        const std::string p = path(name);
-        std::ofstream out(p, std::ios::binary);
-        out.write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
-        if (!out) throw ProcessingError(p + ": cannot write a temporary file");
-        return p;
-    }
-
-private:
-    fs::path dir_;
-};
-
 Bytes read_file_bytes(const std::string& path, std::uintmax_t limit) {
     std::error_code ec;
     if (!fs::exists(path, ec)) throw InputError(path, "file not found");
@@ -302,13 +275,6 @@ Bytes image_bytes(const Document& doc, const std::string& ref, const std::string
     }
     ext = extension_of_name(ref);
     return read_file_bytes(doc.resolve(ref), limit);
-}
-
-// PNG bytes of an image (write_png's encoding) or of a grey plane stored as-is at 16 bits.
-Bytes encode_png(const ScratchDir& tmp, const std::string& name, const Image& image, const PngWriteOptions& o) {
-    const std::string p = tmp.path(name);
-    write_png(p, image, o);
-    return read_file_bytes(p, std::uintmax_t(1) << 34);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -684,7 +650,6 @@ struct Built {
 Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const std::string& source) {
     check_document(doc_in, source);
     const std::uintmax_t limit = std::uintmax_t(1) << 31;
-    ScratchDir tmp;
     Document doc = doc_in;
     doc.archive.reset();
     std::vector<Entry> data;  // data/ entries, in a fixed order
@@ -697,9 +662,8 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
     Image photo_decoded;
     const Image* photo = opt.photo;
     if (!photo) {
-        const std::string p = tmp.put("photo" + ext, photo_bytes);
         try {
-            photo_decoded = read_image(p);
+            photo_decoded = read_image(ImageSource(photo_bytes, "photo" + ext));
         } catch (const InputError& e) {
             throw InputError(source, "photo ('" + doc_in.photo.substr(0, 200) + "'): " + e.reason());
         }
@@ -710,17 +674,15 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
     data.push_back({photo_entry, photo_bytes, false});
 
     // Mattes and maps as 16-bit grey PNG (archive entries are copied as they are).
-    int counter = 0;
     auto grey = [&](const std::string& ref, const std::string& field, const std::string& entry) -> std::string {
         if (ref.empty()) return {};
         std::string e2;
         bool from_archive = false;
         Bytes b = image_bytes(doc_in, ref, field, e2, source, limit, &from_archive);
         if (!(from_archive && e2 == ".png")) {
-            const std::string p = tmp.put("map" + std::to_string(counter++) + e2, b);
             Image m;
             try {
-                m = read_matte(p, W, H);
+                m = read_matte(ImageSource(b, field + e2), W, H);
             } catch (const InputError& e) {
                 throw InputError(source, field + " ('" + ref.substr(0, 200) + "'): " + e.reason());
             }
@@ -728,7 +690,7 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
             po.bits = 16;
             po.dither = false;
             po.srgb = false;
-            b = encode_png(tmp, "enc" + std::to_string(counter++) + ".png", m, po);
+            b = encode_png(m, po);
         }
         data.push_back({entry, std::move(b), false});
         return entry;
@@ -793,17 +755,17 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
             if (given->width() != W || given->height() != H || given->channels() != 4)
                 throw UsageError(source + ": the picture of layer " + std::to_string(i) + " must be a " + std::to_string(W) + " x " +
                                  std::to_string(H) + " RGBA image");
-            fur[i] = encode_png(tmp, "fur" + std::to_string(i) + ".png", *given, {});
+            fur[i] = encode_png(*given);
             if (doc.layers[i].visible) composite_over(merged, *given);
             fresh = true;
         } else if (doc_in.archive && doc_in.archive->find(fur_picture_entry(i))) {
             fur[i] = *doc_in.archive->find(fur_picture_entry(i));
             if (doc.layers[i].visible && !have_archive_merged) {
-                const Image pic = read_image(tmp.put("old" + std::to_string(i) + ".png", fur[i]));
+                const Image pic = read_image(ImageSource(fur[i], fur_picture_entry(i)));
                 if (pic.same_size(merged)) composite_over(merged, pic);
             }
         } else {
-            fur[i] = encode_png(tmp, "empty.png", Image(W, H, 4, 0.0f), {});
+            fur[i] = encode_png(Image(W, H, 4, 0.0f));
         }
     }
     const bool photo_is_png = ext == ".png";
@@ -812,8 +774,8 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
         merged_png = *doc_in.archive->find(kMergedEntry);
         thumb_png = *doc_in.archive->find(kThumbnailEntry);
     } else {
-        merged_png = encode_png(tmp, "merged.png", merged, {});
-        thumb_png = encode_png(tmp, "thumb.png", thumbnail_of(merged, kThumbnailSize), {});
+        merged_png = encode_png(merged);
+        thumb_png = encode_png(thumbnail_of(merged, kThumbnailSize));
     }
     const std::string photo_src = photo_is_png ? photo_entry : kPhotoPicture;
 
@@ -822,9 +784,7 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
     if (opt.depth) {
         if (opt.depth->width() != W || opt.depth->height() != H)
             throw UsageError(source + ": the depth to cache must have the photo's size");
-        const std::string p = tmp.path("depth.exr");
-        write_exr_plane(p, *opt.depth, "Z");
-        depth_bytes = read_file_bytes(p, std::uintmax_t(1) << 34);
+        depth_bytes = encode_exr({{"Z", opt.depth, 0, SampleType::Float}});
         depth_attr = opt.depth_key;
     } else if (doc_in.archive && doc_in.archive->find(kDepthEntry) && !doc_in.archive->depth_key.empty()) {
         depth_bytes = *doc_in.archive->find(kDepthEntry);
@@ -863,7 +823,7 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
     out.entries.push_back({kStackEntry, Bytes(x.begin(), x.end()), true});
     out.entries.push_back({kMergedEntry, std::move(merged_png), false});
     out.entries.push_back({kThumbnailEntry, std::move(thumb_png), false});
-    if (!photo_is_png) out.entries.push_back({kPhotoPicture, encode_png(tmp, "photo-picture.png", *photo, {}), false});
+    if (!photo_is_png) out.entries.push_back({kPhotoPicture, encode_png(*photo), false});
     for (std::size_t i = 0; i < fur.size(); ++i) out.entries.push_back({fur_picture_entry(i), std::move(fur[i]), false});
     out.entries.push_back({kDocumentEntry, Bytes(doc_text.begin(), doc_text.end()), true});
     for (Entry& e : strokes) out.entries.push_back(std::move(e));
@@ -1095,8 +1055,6 @@ std::vector<std::string> validate_project(const std::string& path, const Project
     const Document doc = load_project(path, limits);
     const ProjectArchive& a = *doc.archive;
     std::vector<std::string> problems;
-    ScratchDir tmp;
-    int k = 0;
     auto decode = [&](const std::string& entry, auto&& read) {
         try {
             const Bytes* b = a.find(entry);
@@ -1104,7 +1062,7 @@ std::vector<std::string> validate_project(const std::string& path, const Project
                 problems.push_back(entry + ": is missing");
                 return;
             }
-            read(tmp.put("v" + std::to_string(k++) + extension_of_name(entry), *b));
+            read(ImageSource(*b, entry));
         } catch (const Error& e) {
             const auto* ie = dynamic_cast<const InputError*>(&e);
             problems.push_back(entry + ": " + (ie ? ie->reason() : std::string(e.what())));
@@ -1112,7 +1070,7 @@ std::vector<std::string> validate_project(const std::string& path, const Project
     };
     const int W = a.width, H = a.height;
     auto same_size = [&](const std::string& entry) {
-        return [&, entry](const std::string& f) {
+        return [&, entry](const ImageSource& f) {
             ReadOptions ro;
             ro.max_pixels = limits.max_pixels;
             const ImageInfo info = read_info(f, ro);
@@ -1127,7 +1085,7 @@ std::vector<std::string> validate_project(const std::string& path, const Project
     for (const std::string& s : a.stack_sources) decode(s, same_size(s));
     decode(kMergedEntry, same_size(kMergedEntry));
     if (a.find(kThumbnailEntry))
-        decode(kThumbnailEntry, [&](const std::string& f) {
+        decode(kThumbnailEntry, [&](const ImageSource& f) {
             const ImageInfo info = read_info(f);
             if (info.width > kThumbnailSize || info.height > kThumbnailSize)
                 problems.push_back(std::string(kThumbnailEntry) + ": is " + std::to_string(info.width) + " x " +
@@ -1138,7 +1096,7 @@ std::vector<std::string> validate_project(const std::string& path, const Project
         problems.push_back(std::string(kThumbnailEntry) + ": is missing");
     auto matte = [&](const std::string& ref) {
         if (ref.empty() || is_embedded_image(ref)) return;
-        decode(ref, [&](const std::string& f) { read_matte(f, W, H); });
+        decode(ref, [&](const ImageSource& f) { read_matte(f, W, H); });
     };
     for (const Layer& l : doc.layers) {
         matte(l.matte);
@@ -1147,7 +1105,7 @@ std::vector<std::string> validate_project(const std::string& path, const Project
     }
     matte(doc.lights.background_matte);
     if (a.find(kDepthEntry))
-        decode(kDepthEntry, [&](const std::string& f) {
+        decode(kDepthEntry, [&](const ImageSource& f) {
             const Image d = read_channel(f, "Z");
             if (d.width() != W || d.height() != H)
                 problems.push_back(std::string(kDepthEntry) + ": is " + std::to_string(d.width()) + " x " + std::to_string(d.height()) +
@@ -1156,7 +1114,7 @@ std::vector<std::string> validate_project(const std::string& path, const Project
                 problems.push_back(std::string(kDepthEntry) + " (the depth cache): " + why);
         });
     if (!doc.depth_edits.empty() && !is_embedded_image(doc.depth_edits))
-        decode(doc.depth_edits, [&](const std::string& f) {
+        decode(doc.depth_edits, [&](const ImageSource& f) {
             const Image d = read_channel(f, "Z");
             if (d.width() != W || d.height() != H)
                 problems.push_back(doc.depth_edits + " (depth_edits): is " + std::to_string(d.width()) + " x " +

@@ -47,4 +47,26 @@ expect_rc 0 "render a photo of 1e38" -- "$cli" render big.json -o big_out.exr --
 oiiotool --stats big_out.exr 2>/dev/null | grep -E "NanCount|InfCount" > stats
 [ "$(grep -c . stats)" -eq 2 ] && ! grep -qE "Count:.*[1-9]" stats && ok || bad "1e38 photo gave NaN/Inf: $(cat stats)"
 
+# 2. Embedded images (data: URIs) and project entries were copied to predictable names in TMPDIR
+#    and opened through any link planted there. Now they are decoded from memory: a render, pack,
+#    validate and info with embedded images leave an empty TMPDIR empty, and work with no TMPDIR.
+python3 - "$examples/dog_cushion_matte.png" <<'PY'
+import base64, json, subprocess, sys
+subprocess.run(["oiiotool", "--pattern", "fill:top=0.7,0.5,0.3:bottom=0.3,0.2,0.1", "64x48", "3", "-d", "uint8", "-o", "emb.png"], check=True)
+subprocess.run(["oiiotool", "--pattern", "fill:left=0:right=1", "64x48", "1", "-d", "uint8", "-o", "emb_matte.png"], check=True)
+uri = lambda f: "data:image/png;base64," + base64.b64encode(open(f, "rb").read()).decode()
+doc = {"format": "pelt-document", "version": "1.1", "photo": uri("emb.png"),
+       "layers": [{"name": "f", "mode": "fill", "matte": uri("emb_matte.png"), "defaults": {"density": 0.5, "length": 6}}]}
+json.dump(doc, open("embedded.json", "w"))
+PY
+mkdir -p private_tmp
+TMPDIR="$tmp/private_tmp" expect_rc 0 "render with embedded images" -- "$cli" render embedded.json -o emb.exr --spp 2
+TMPDIR="$tmp/private_tmp" expect_rc 0 "pack with embedded images" -- "$cli" pack embedded.json -o emb.pelt --depth-cache
+TMPDIR="$tmp/private_tmp" expect_rc 0 "validate a project" -- "$cli" validate emb.pelt
+TMPDIR="$tmp/private_tmp" expect_rc 0 "render a project" -- "$cli" render emb.pelt -o emb2.exr --spp 2
+TMPDIR="$tmp/private_tmp" expect_rc 0 "info on a project" -- "$cli" info emb.pelt
+[ -z "$(ls -A private_tmp)" ] && ok || bad "TMPDIR is not empty: $(ls -A private_tmp)"
+TMPDIR="$tmp/no/such/folder" expect_rc 0 "render with embedded images and no TMPDIR" -- "$cli" render embedded.json -o emb3.exr --spp 2
+TMPDIR="$tmp/no/such/folder" expect_rc 0 "pack with no TMPDIR" -- "$cli" pack emb.pelt -o emb4.pelt
+
 finish
