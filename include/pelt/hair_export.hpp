@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "pelt/atomic_file.hpp"
 #include "pelt/groom.hpp"
 
 namespace pelt {
@@ -16,7 +17,10 @@ struct HairExportOptions {
 // Writes the groom as a HAIR file (cyhair): per-strand segment counts, points, per-point thickness
 // and colour. Points are in pixels with y flipped to point up (x right, y up, z toward the viewer:
 // right-handed, y-up as most 3D tools expect); colours are linear RGB fading root to tip. Atomic.
+// Refuses, before writing, a file larger than its folder's free space.
 void write_hair_file(const std::string& path, const Groom& groom, const HairExportOptions& options = {});
+// Into an AtomicFile the caller publishes (pelt/atomic_file.hpp).
+void write_hair_file(AtomicFile& file, const Groom& groom, const HairExportOptions& options = {});
 
 // A HAIR file read back (all arrays expanded to one entry per point or strand).
 struct HairFile {
@@ -37,5 +41,6 @@ HairFile read_hair_file(const std::string& path);
 // of the hair's mean colour. Coordinates are Pelt's (x right, y down, z toward the viewer: pbrt's
 // left-handed space), with a header comment giving a matching orthographic camera. Atomic.
 void write_pbrt_file(const std::string& path, const Groom& groom, int image_width, int image_height);
+void write_pbrt_file(AtomicFile& file, const Groom& groom, int image_width, int image_height);
 
 }  // namespace pelt

@@ -14,6 +14,8 @@
 
 namespace pelt {
 
+class AtomicFile;
+
 struct ReadOptions {
     // Images with more pixels than this are refused before any pixel memory is allocated.
     std::uint64_t max_pixels = 100'000'000;
@@ -99,6 +101,10 @@ struct PngWriteOptions {
 // Writes linear premultiplied RGBA (or a 1-channel grey image) as an sRGB-encoded PNG, with alpha
 // un-premultiplied as PNG requires. Atomic like write_exr.
 void write_png(const std::string& path, const Image& image, const PngWriteOptions& options = {});
+
+// Into an AtomicFile the caller publishes (with the command's other outputs, publish_together).
+void write_png(AtomicFile& file, const Image& image, const PngWriteOptions& options = {});
+void write_exr(AtomicFile& file, const std::vector<ExrChannel>& channels, const ExrWriteOptions& options = {});
 
 // The bytes write_png / write_exr would put in a file, encoded in memory (for project entries).
 std::vector<unsigned char> encode_png(const Image& image, const PngWriteOptions& options = {});

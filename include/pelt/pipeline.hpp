@@ -16,6 +16,8 @@
 
 namespace pelt {
 
+class AtomicFile;
+
 struct Scene {
     std::string source;                  // the document's file name, for messages
     Document doc;
@@ -34,6 +36,11 @@ struct Scene {
 // visible layer has one, else the whole photo. Throws InputError naming the bad file.
 Scene load_scene(const std::string& document_path, const ReadOptions& read = {}, const TaskControl* control = nullptr);
 // The same for a document already in memory; `source` names it in messages.
+// Every file reading `document_path` opens: the document (or project) itself and the photo, depth
+// edits, mattes, maps and background matte it names as files (resolved; embedded images and
+// project entries are not files). For refusing outputs that would overwrite an input.
+std::vector<std::string> document_inputs(const Document& doc, const std::string& document_path);
+
 Scene load_scene(Document doc, const std::string& source, const ReadOptions& read = {}, const TaskControl* control = nullptr);
 
 // The document's photo (linear premultiplied RGBA), from a file, an embedded image or a project
@@ -89,6 +96,7 @@ std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const 
 // The render's EXR as pelt-cli render writes it: composite R,G,B,A and fur.R/G/B/A (half),
 // depth.Z and shadow.Y (float). Atomic (pelt/image_io.hpp).
 void write_render_exr(const std::string& path, const RenderResult& result, const Image& depth);
+void write_render_exr(AtomicFile& file, const RenderResult& result, const Image& depth);
 
 // Saves the scene's document as a .pelt project (save_project) with layer_pictures of its groom
 // and, with `cache_depth`, the scene's depth in the depth cache.

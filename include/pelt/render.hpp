@@ -50,6 +50,15 @@ struct RenderResult {
     std::size_t embree_bytes = 0;  // BVH and render buffers, measured by Embree's memory callback
 };
 
+// What a render holds beside the groom, for the hair budget (GroomOptions): per cubic segment its
+// vertex copy, opacities and BVH share, per pixel its buffers and the depth mesh with its BVH.
+// Measured with embree_bytes on the examples (cat 131, dog 104 B a segment; 68 B a pixel with no
+// hairs), with a margin.
+constexpr double kRenderBytesPerSegment = 160.0;
+inline std::uint64_t render_buffer_bytes(int width, int height) {
+    return std::uint64_t(width > 0 ? width : 0) * std::uint64_t(height > 0 ? height : 0) * 96u;
+}
+
 // Renders `groom` grown on `depth` over `photo` (linear premultiplied RGBA, depth's size).
 // Deterministic for a seed whatever the thread count. Throws CancelledError when cancelled.
 RenderResult render(const Image& photo, const Image& depth, const Groom& groom, const LightRig& lights,

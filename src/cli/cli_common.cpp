@@ -1,6 +1,13 @@
 #include "cli_common.hpp"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cctype>
+#include <cerrno>
+#include <charconv>
 #include <chrono>
+#include <cstring>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -46,6 +53,70 @@ std::string extension_of(const std::string& path) {
 
 void require_extension(const std::string& path, const std::string& ext, const char* flag) {
     if (extension_of(path) != ext) throw UsageError(std::string(flag) + " must name a " + ext + " file (got '" + path + "')");
+}
+
+namespace {
+
+struct FileId {
+    dev_t dev;
+    ino_t ino;
+    bool operator==(const FileId&) const = default;
+};
+
+bool file_id(const std::string& path, FileId& id) {
+    struct stat st {};
+    if (::stat(path.c_str(), &st) != 0) return false;
+    id = {st.st_dev, st.st_ino};
+    return true;
+}
+
+}  // namespace
+
+void check_outputs(const std::vector<std::string>& inputs, const std::vector<Output>& outputs) {
+    std::vector<std::pair<FileId, std::string>> read;
+    for (const std::string& in : inputs) {
+        FileId id{};
+        if (!in.empty() && file_id(in, id)) read.emplace_back(id, in);
+    }
+    std::vector<std::pair<FileId, const Output*>> written;
+    for (const Output& out : outputs) {
+        if (out.path.empty()) continue;
+        const std::filesystem::path p(out.path);
+        const std::string dir = p.parent_path().empty() ? std::string(".") : p.parent_path().string();
+        std::error_code ec;
+        if (!std::filesystem::is_directory(dir, ec))
+            throw UsageError(std::string(out.option) + " '" + out.path + "': folder '" + dir + "' does not exist");
+        if (::access(dir.c_str(), W_OK | X_OK) != 0)
+            throw UsageError(std::string(out.option) + " '" + out.path + "': folder '" + dir + "' is not writable (" +
+                             std::strerror(errno) + ")");
+        FileId id{};
+        if (!file_id(out.path, id)) continue;  // not there yet: nothing to destroy
+        for (const auto& [rid, in] : read)
+            if (rid == id)
+                throw UsageError(std::string(out.option) + " '" + out.path + "' is the same file as '" + in +
+                                 "', which this command reads; writing it would destroy the input (choose another output)");
+        for (const auto& [wid, other] : written)
+            if (wid == id)
+                throw UsageError(std::string(out.option) + " '" + out.path + "' and " + other->option + " '" + other->path +
+                                 "' are the same file; give each output its own");
+        written.emplace_back(id, &out);
+    }
+    // Two outputs not there yet but named alike.
+    for (std::size_t i = 0; i < outputs.size(); ++i)
+        for (std::size_t j = i + 1; j < outputs.size(); ++j)
+            if (!outputs[i].path.empty() && !outputs[j].path.empty() &&
+                std::filesystem::weakly_canonical(outputs[i].path) == std::filesystem::weakly_canonical(outputs[j].path))
+                throw UsageError(std::string(outputs[j].option) + " '" + outputs[j].path + "' and " + outputs[i].option + " '" +
+                                 outputs[i].path + "' are the same file; give each output its own");
+}
+
+std::uint64_t parse_seed(const std::string& text, const char* option) {
+    std::uint64_t v = 0;
+    const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
+    if (text.empty() || !std::isdigit(static_cast<unsigned char>(text[0])) || r.ec != std::errc() ||
+        r.ptr != text.data() + text.size())
+        throw UsageError(std::string(option) + " must be a whole number from 0 to 18446744073709551615 (got '" + text + "')");
+    return v;
 }
 
 double now_seconds() {

@@ -2,9 +2,11 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "pelt/atomic_file.hpp"
 #include "pelt/depth.hpp"
 #include "pelt/depth_view.hpp"
 #include "pelt/error.hpp"
@@ -51,6 +53,8 @@ Runner add_depth_command(CLI::App& app) {
         if (!args->shaded.empty()) require_extension(args->shaded, ".png", "--shaded");
         if (!args->skewed.empty()) require_extension(args->skewed, ".png", "--skewed");
         args->settings.validate();
+        check_outputs({args->image, args->matte},
+                      {{args->output, "--output"}, {args->shaded, "--shaded"}, {args->skewed, "--skewed"}});
         ThreadLimit limit(args->common.threads);
         ReadOptions ro;
         ro.max_pixels = std::uint64_t(args->common.max_megapixels * 1e6);
@@ -63,10 +67,22 @@ Runner add_depth_command(CLI::App& app) {
 
         DepthResult r = estimate_depth(photo, matte.empty() ? nullptr : &matte, args->settings);
         const double t_write = now_seconds();
-        write_exr_plane(args->output, r.depth, "Z");
-        if (!args->shaded.empty()) write_png(args->shaded, shaded_depth(r.depth, matte.empty() ? nullptr : &matte));
-        if (!args->skewed.empty())
-            write_png(args->skewed, skewed_depth(r.depth, &photo, matte.empty() ? nullptr : &matte));
+        // Every output complete before any is renamed into place (pelt/atomic_file.hpp).
+        AtomicFile depth_file(args->output);
+        write_exr(depth_file, {{"Z", &r.depth, 0, SampleType::Float}});
+        std::vector<AtomicFile*> files{&depth_file};
+        std::optional<AtomicFile> shaded, skewed;
+        if (!args->shaded.empty()) {
+            shaded.emplace(args->shaded);
+            write_png(*shaded, shaded_depth(r.depth, matte.empty() ? nullptr : &matte));
+            files.push_back(&*shaded);
+        }
+        if (!args->skewed.empty()) {
+            skewed.emplace(args->skewed);
+            write_png(*skewed, skewed_depth(r.depth, &photo, matte.empty() ? nullptr : &matte));
+            files.push_back(&*skewed);
+        }
+        publish_together(files);
         const double write_seconds = now_seconds() - t_write;
 
         float dmax = 0;

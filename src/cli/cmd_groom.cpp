@@ -3,10 +3,13 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "pelt/atomic_file.hpp"
 #include "pelt/error.hpp"
+#include "pelt/project.hpp"
 #include "pelt/hair_export.hpp"
 #include "pelt/hair_preview.hpp"
 #include "pelt/parallel.hpp"
@@ -49,21 +52,32 @@ Runner add_groom_command(CLI::App& app) {
         ReadOptions ro;
         ro.max_pixels = std::uint64_t(a->common.max_megapixels * 1e6);
         const auto t0 = std::chrono::steady_clock::now();
-        Scene scene = load_scene(a->doc, ro);
+        Document doc = open_document(a->doc);
+        check_outputs(document_inputs(doc, a->doc), {{a->output, "--output"}, {a->preview, "--preview"}});
+        Scene scene = load_scene(std::move(doc), a->doc, ro);
         const auto t1 = std::chrono::steady_clock::now();
         GroomOptions go;
         go.max_hairs = a->max_hairs;
         const LightRig rig = scene_lights(scene, nullptr, ro);  // so photo colours match the render's
         Groom groom = grow_scene(scene, go, &rig);
         const auto t2 = std::chrono::steady_clock::now();
+        // Both outputs complete before either is renamed into place (pelt/atomic_file.hpp).
+        AtomicFile out(a->output);
         if (format == "hair") {
             HairExportOptions ho;
             ho.samples_per_segment = a->samples;
-            write_hair_file(a->output, groom, ho);
+            write_hair_file(out, groom, ho);
         } else {
-            write_pbrt_file(a->output, groom, scene.photo.width(), scene.photo.height());
+            write_pbrt_file(out, groom, scene.photo.width(), scene.photo.height());
         }
-        if (!a->preview.empty()) write_png(a->preview, preview_groom(scene.photo, groom));
+        std::vector<AtomicFile*> files{&out};
+        std::optional<AtomicFile> preview;
+        if (!a->preview.empty()) {
+            preview.emplace(a->preview);
+            write_png(*preview, preview_groom(scene.photo, groom));
+            files.push_back(&*preview);
+        }
+        publish_together(files);
         const auto t3 = std::chrono::steady_clock::now();
         auto secs = [](auto d) { return std::chrono::duration<double>(d).count(); };
         if (a->common.json) {

@@ -11,6 +11,7 @@
 #include "pelt/parallel.hpp"
 #include "pelt/pipeline.hpp"
 #include "pelt/project.hpp"
+#include "pelt/render.hpp"
 
 namespace fs = std::filesystem;
 
@@ -33,9 +34,14 @@ ReadOptions read_options(const CommonOptions& c) {
 }
 
 // Grows the scene (for the layer pictures) and saves it as a project; returns the hair count.
-std::size_t save_with_pictures(const Scene& scene, const std::string& out, bool cache_depth, int spp) {
+std::size_t save_with_pictures(const Scene& scene, const std::string& out, bool cache_depth, int spp, std::uint64_t max_hairs) {
     const LightRig rig = scene_lights(scene);
-    const Groom groom = grow_scene(scene, {}, &rig);
+    GroomOptions go;
+    go.max_hairs = max_hairs;
+    // The layer pictures are renders: their buffers and BVH count with the hairs.
+    go.reserved_bytes = render_buffer_bytes(scene.photo.width(), scene.photo.height());
+    go.later_bytes_per_segment = kRenderBytesPerSegment;
+    const Groom groom = grow_scene(scene, go, &rig);
     save_scene_project(scene, groom, rig, out, cache_depth, spp);
     return groom.size();
 }
@@ -45,6 +51,7 @@ struct SaveArgs {
     std::string output;
     bool force = false, depth_cache = false;
     int picture_spp = 4;
+    std::uint64_t max_hairs = 50'000'000;
     CommonOptions common;
 };
 
@@ -55,6 +62,8 @@ void add_save_options(CLI::App& cmd, SaveArgs& a, const char* output_help) {
     cmd.add_option("--picture-spp", a.picture_spp, "Samples per pixel of the layer pictures other programs show")
         ->default_val(4)
         ->check(CLI::Range(1, 1024));
+    cmd.add_option("--max-hairs", a.max_hairs, "Refuse documents that would grow more hairs")
+        ->default_val(std::uint64_t(50'000'000))->check(CLI::Range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
     add_common_options(cmd, a.common);
 }
 
@@ -85,8 +94,9 @@ Runner add_new(CLI::App& app) {
             layer.matte = fs::absolute(a->matte, ec).lexically_normal().string();
         }
         doc.layers.push_back(layer);
+        check_outputs({a->image, a->matte}, {{a->output, "--output"}});
         const Scene scene = load_scene(std::move(doc), a->image, read_options(a->common));
-        const std::size_t hairs = save_with_pictures(scene, a->output, a->depth_cache, a->picture_spp);
+        const std::size_t hairs = save_with_pictures(scene, a->output, a->depth_cache, a->picture_spp, a->max_hairs);
         if (a->common.json)
             print_json({{"command", "new"}, {"output", a->output}, {"width", scene.photo.width()}, {"height", scene.photo.height()},
                         {"layers", 1}, {"hairs", hairs}});
@@ -227,8 +237,10 @@ Runner add_pack(CLI::App& app) {
     return [a]() -> int {
         require_project_output(a->output, a->force);
         ThreadLimit limit(a->common.threads);
-        const Scene scene = load_scene(a->doc, read_options(a->common));
-        const std::size_t hairs = save_with_pictures(scene, a->output, a->depth_cache, a->picture_spp);
+        Document doc = open_document(a->doc);
+        check_outputs(document_inputs(doc, a->doc), {{a->output, "--output"}});
+        const Scene scene = load_scene(std::move(doc), a->doc, read_options(a->common));
+        const std::size_t hairs = save_with_pictures(scene, a->output, a->depth_cache, a->picture_spp, a->max_hairs);
         if (a->common.json)
             print_json({{"command", "pack"}, {"document", a->doc}, {"output", a->output}, {"layers", scene.doc.layers.size()},
                         {"hairs", hairs}});

@@ -9,10 +9,13 @@
 #include <iostream>
 #include <memory>
 #include <mutex>
+#include <optional>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "pelt/atomic_file.hpp"
 #include "pelt/error.hpp"
+#include "pelt/project.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/lighting.hpp"
 #include "pelt/parallel.hpp"
@@ -24,10 +27,10 @@ namespace pelt::cli {
 namespace {
 
 struct RenderArgs {
-    std::string doc, output, png, model, lights, light_sampling, shadow_rays;
+    std::string doc, output, png, model, lights, light_sampling, shadow_rays, seed;
     int spp = 0;
-    std::uint64_t seed = 0;
-    bool seed_given = false, progress = false;
+    std::uint64_t max_hairs = 50'000'000;
+    bool progress = false;
     CommonOptions common;
 };
 
@@ -83,7 +86,9 @@ Runner add_render_command(CLI::App& app) {
         ->check(CLI::IsMember({"kajiya-kay", "marschner", "chiang"}));
     cmd->add_option("--lights", a->lights, "Lights: auto (from the photo), manual (the document's), both (default: the document's)")
         ->check(CLI::IsMember({"auto", "manual", "both"}));
-    cmd->add_option("--seed", a->seed, "Random seed (default: the document's)")->each([a](const std::string&) { a->seed_given = true; });
+    cmd->add_option("--seed", a->seed, "Random seed, 0 to 18446744073709551615 (default: the document's)");
+    cmd->add_option("--max-hairs", a->max_hairs, "Refuse documents that would grow more hairs")
+        ->default_val(std::uint64_t(50'000'000))->check(CLI::Range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
     cmd->add_option("--light-sampling", a->light_sampling,
                     "At each hair hit: one (a light picked per sample, fast) or all (every light, less noise)")
         ->check(CLI::IsMember({"one", "all"}));
@@ -96,6 +101,8 @@ Runner add_render_command(CLI::App& app) {
     return [a]() -> int {
         require_extension(a->output, ".exr", "--output");
         if (!a->png.empty()) require_extension(a->png, ".png", "--png");
+        const bool seed_given = !a->seed.empty();
+        const std::uint64_t seed = seed_given ? parse_seed(a->seed, "--seed") : 0;
         ThreadLimit limit(a->common.threads);
         ReadOptions ro;
         ro.max_pixels = std::uint64_t(a->common.max_megapixels * 1e6);
@@ -113,17 +120,25 @@ Runner add_render_command(CLI::App& app) {
         } restore{std::signal(SIGINT, on_interrupt)};
 
         const auto t0 = std::chrono::steady_clock::now();
-        Scene scene = load_scene(a->doc, ro, &control);
+        Document doc = open_document(a->doc);
+        check_outputs(document_inputs(doc, a->doc), {{a->output, "--output"}, {a->png, "--png"}});
+        Scene scene = load_scene(std::move(doc), a->doc, ro, &control);
         const LightMode mode = light_mode(a->lights);
         const LightRig rig = scene_lights(scene, a->lights.empty() ? nullptr : &mode, ro);
-        const Groom groom = grow_scene(scene, GroomOptions{}, &rig);
+        GroomOptions go;
+        go.max_hairs = a->max_hairs;
+        go.control = &control;
+        // The render's buffers and its BVH are budgeted with the hairs (pelt/render.hpp).
+        go.reserved_bytes = render_buffer_bytes(scene.photo.width(), scene.photo.height());
+        go.later_bytes_per_segment = kRenderBytesPerSegment;
+        const Groom groom = grow_scene(scene, go, &rig);
         const auto t1 = std::chrono::steady_clock::now();
 
         RenderOptions opt = scene_render_options(scene, a->model);
         if (a->spp > 0) opt.samples_per_pixel = a->spp;
         if (!a->light_sampling.empty()) opt.all_lights = a->light_sampling == "all";
         if (!a->shadow_rays.empty()) opt.stochastic_shadows = a->shadow_rays == "stochastic";
-        if (a->seed_given) opt.seed = a->seed;
+        if (seed_given) opt.seed = seed;
         opt.control = &control;
         RenderResult r;
         try {
@@ -134,8 +149,17 @@ Runner add_render_command(CLI::App& app) {
             return 1;
         }
         bar.done();
-        write_render_exr(a->output, r, scene.depth.depth);
-        if (!a->png.empty()) write_png(a->png, r.composite);
+        // Both outputs complete before either is renamed into place (pelt/atomic_file.hpp).
+        AtomicFile exr(a->output);
+        write_render_exr(exr, r, scene.depth.depth);
+        std::vector<AtomicFile*> files{&exr};
+        std::optional<AtomicFile> png;
+        if (!a->png.empty()) {
+            png.emplace(a->png);
+            write_png(*png, r.composite);
+            files.push_back(&*png);
+        }
+        publish_together(files);
         const auto t2 = std::chrono::steady_clock::now();
         auto secs = [](auto d) { return std::chrono::duration<double>(d).count(); };
         const std::uint64_t rays = r.primary_rays + r.shadow_rays;

@@ -2,7 +2,7 @@
 // the format itself.
 #include "pelt/document_json.hpp"
 
-#include "atomic_file.hpp"
+#include "pelt/atomic_file.hpp"
 
 #include <fcntl.h>
 #include <unistd.h>

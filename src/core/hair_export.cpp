@@ -5,7 +5,7 @@
 #include <fstream>
 #include <iterator>
 
-#include "atomic_file.hpp"
+#include "pelt/atomic_file.hpp"
 #include "pelt/error.hpp"
 
 namespace pelt {
@@ -30,7 +30,8 @@ constexpr std::uint32_t kSegments = 1, kPoints = 2, kThickness = 4, kTransparenc
 
 }  // namespace
 
-void write_hair_file(const std::string& path, const Groom& g, const HairExportOptions& opt) {
+void write_hair_file(AtomicFile& out, const Groom& g, const HairExportOptions& opt) {
+    const std::string& path = out.target();
     const int k = std::max(1, opt.samples_per_segment);
     std::uint64_t total_points = 0;
     for (std::size_t h = 0; h < g.size(); ++h) {
@@ -51,7 +52,8 @@ void write_hair_file(const std::string& path, const Groom& g, const HairExportOp
     hd.default_colour[0] = hd.default_colour[1] = hd.default_colour[2] = 0.5f;
     std::snprintf(hd.info, sizeof hd.info, "Pelt %s: pixels, x right, y up, z toward the viewer", PELT_VERSION);
 
-    AtomicFile out(path);
+    // Its exact size, against the folder's free space before a byte is written.
+    check_free_space(path, sizeof hd + 2 * std::uint64_t(g.size()) + 28 * total_points);
     out.write(&hd, sizeof hd);
     std::vector<std::uint16_t> segs(g.size());
     for (std::size_t h = 0; h < g.size(); ++h) segs[h] = std::uint16_t(g.segments[h] * k);
@@ -93,6 +95,11 @@ void write_hair_file(const std::string& path, const Groom& g, const HairExportOp
         }
         flush(true);
     }
+}
+
+void write_hair_file(const std::string& path, const Groom& groom, const HairExportOptions& options) {
+    AtomicFile out(path);
+    write_hair_file(out, groom, options);
     out.commit();
 }
 
@@ -145,8 +152,10 @@ HairFile read_hair_file(const std::string& path) {
     return f;
 }
 
-void write_pbrt_file(const std::string& path, const Groom& g, int image_width, int image_height) {
-    AtomicFile out(path);
+void write_pbrt_file(AtomicFile& out, const Groom& g, int image_width, int image_height) {
+    const std::string& path = out.target();
+    // At least 120 bytes a hair and 20 a control point (it is text: the numbers decide the rest).
+    check_free_space(path, 120 * std::uint64_t(g.size()) + 20 * std::uint64_t(g.points.size()));
     std::FILE* f = out.stream();
     const float cx = 0.5f * float(image_width), cy = 0.5f * float(image_height);
     std::fprintf(f,
@@ -172,6 +181,11 @@ void write_pbrt_file(const std::string& path, const Groom& g, int image_width, i
         if (std::ferror(f)) break;
     }
     if (std::ferror(f)) throw ProcessingError(path + ": cannot write: write error");
+}
+
+void write_pbrt_file(const std::string& path, const Groom& groom, int image_width, int image_height) {
+    AtomicFile out(path);
+    write_pbrt_file(out, groom, image_width, image_height);
     out.commit();
 }
 

@@ -16,6 +16,7 @@
 #include <limits>
 #include <memory>
 
+#include "pelt/atomic_file.hpp"
 #include "pelt/error.hpp"
 #include "pelt/parallel.hpp"
 
@@ -436,14 +437,6 @@ Image read_channel(const ImageSource& src, const std::string& name, const ReadOp
 
 namespace {
 
-std::string temp_path_for(const fs::path& target) {
-    static std::atomic<unsigned> counter{0};
-    fs::path dir = target.parent_path();
-    std::string name = "." + target.stem().string() + ".pelt-tmp-" + std::to_string(::getpid()) + "-" +
-                       std::to_string(counter.fetch_add(1)) + target.extension().string();
-    return (dir / name).string();
-}
-
 [[noreturn]] void write_failed(const std::string& path, const std::string& why) {
     throw ProcessingError(path + ": cannot write: " + why);
 }
@@ -456,14 +449,14 @@ void check_output_folder(const std::string& path) {
     if (fs::is_directory(p, ec)) write_failed(path, "is a folder");
 }
 
-// Where encoded pixels go: a file (written beside it and renamed into place) or bytes in memory.
+// Where encoded pixels go: a file being written (an AtomicFile: a temporary beside the target,
+// published by the caller) or bytes in memory.
 struct Target {
     std::string path;                         // the file, or a name for messages
     std::vector<unsigned char>* bytes = nullptr;
+    AtomicFile* file = nullptr;
 };
 
-// Opens `out` on `name` and writes every row: `fill(y0, y1, buf)` fills rows [y0, y1) of
-// interleaved samples of type `type`.
 template <class Fill>
 void write_rows(ImageOutput& out, const std::string& path, const std::string& name, const ImageSpec& spec, TypeDesc type,
                 Fill&& fill) {
@@ -480,31 +473,18 @@ void write_rows(ImageOutput& out, const std::string& path, const std::string& na
 
 template <class Fill>
 void write_to(const Target& t, const char* format, const ImageSpec& spec, TypeDesc type, Fill&& fill) {
+    std::unique_ptr<Filesystem::IOProxy> proxy;
     if (t.bytes) {
         t.bytes->clear();
-        Filesystem::IOVecOutput vec(*t.bytes);
-        auto out = ImageOutput::create(format, &vec);
-        if (!out || !out->supports("ioproxy")) write_failed(t.path, "no " + std::string(format) + " writer to memory");
-        write_rows(*out, t.path, std::string("memory.") + format, spec, type, fill);
-        return;
+        proxy = std::make_unique<Filesystem::IOVecOutput>(*t.bytes);
+    } else {
+        proxy = std::make_unique<Filesystem::IOFile>(t.file->stream(), Filesystem::IOProxy::Write);
     }
-    const std::string& path = t.path;
-    check_output_folder(path);
-    const std::string tmp = temp_path_for(path);
-    auto out = ImageOutput::create(format);
-    if (!out) write_failed(path, "no " + std::string(format) + " writer: " + tidy(OIIO::geterror()));
-    try {
-        write_rows(*out, path, tmp, spec, type, fill);
-        out.reset();
-        std::error_code ec;
-        fs::rename(tmp, path, ec);
-        if (ec) write_failed(path, ec.message());
-    } catch (...) {
-        out.reset();
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        throw;
-    }
+    auto out = ImageOutput::create(format, proxy.get());
+    if (!out || !out->supports("ioproxy")) write_failed(t.path, "no " + std::string(format) + " writer: " + tidy(OIIO::geterror()));
+    write_rows(*out, t.path, std::string("pelt.") + format, spec, type, fill);
+    out.reset();
+    if (t.file && std::ferror(t.file->stream())) write_failed(t.path, std::strerror(errno));
 }
 
 inline float hash01(std::uint32_t x, std::uint32_t y, std::uint32_t c) {
@@ -551,6 +531,9 @@ void write_exr_to(const Target& target, const std::vector<ExrChannel>& channels,
     spec.attribute("compression", options.compression);
     spec.attribute("oiio:ColorSpace", "Linear");
     spec.attribute("Software", "Pelt " PELT_VERSION);
+    // OpenImageIO stamps an EXR with the time of writing unless it already has a DateTime, so the
+    // same document gave different bytes on every run; an empty one is kept out of the file.
+    spec.attribute("DateTime", "");
     const int w = first->width();
     write_to(target, "openexr", spec, TypeDesc::FLOAT, [&](int y0, int y1, unsigned char* raw) {
         float* buf = reinterpret_cast<float*>(raw);
@@ -563,8 +546,15 @@ void write_exr_to(const Target& target, const std::vector<ExrChannel>& channels,
 
 }  // namespace
 
+void write_exr(AtomicFile& file, const std::vector<ExrChannel>& channels, const ExrWriteOptions& options) {
+    write_exr_to({file.target(), nullptr, &file}, channels, options);
+}
+
 void write_exr(const std::string& path, const std::vector<ExrChannel>& channels, const ExrWriteOptions& options) {
-    write_exr_to({path}, channels, options);
+    check_output_folder(path);
+    AtomicFile file(path);
+    write_exr(file, channels, options);
+    file.commit();
 }
 
 std::vector<unsigned char> encode_exr(const std::vector<ExrChannel>& channels, const ExrWriteOptions& options) {
@@ -649,8 +639,15 @@ void write_png_to(const Target& target, const Image& image, const PngWriteOption
 
 }  // namespace
 
+void write_png(AtomicFile& file, const Image& image, const PngWriteOptions& options) {
+    write_png_to({file.target(), nullptr, &file}, image, options);
+}
+
 void write_png(const std::string& path, const Image& image, const PngWriteOptions& options) {
-    write_png_to({path}, image, options);
+    check_output_folder(path);
+    AtomicFile file(path);
+    write_png(file, image, options);
+    file.commit();
 }
 
 std::vector<unsigned char> encode_png(const Image& image, const PngWriteOptions& options) {

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "pelt/atomic_file.hpp"
 #include "pelt/document_json.hpp"
 #include "pelt/error.hpp"
 #include "pelt/render.hpp"
@@ -44,6 +45,23 @@ Image read_ref(const Document& doc, const std::string& doc_path, const std::stri
 }
 
 }  // namespace
+
+std::vector<std::string> document_inputs(const Document& doc, const std::string& document_path) {
+    std::vector<std::string> files{document_path};
+    auto add = [&](const std::string& ref) {
+        if (ref.empty() || is_embedded_image(ref) || (doc.archive && doc.archive->find(ref))) return;
+        files.push_back(doc.resolve(ref));
+    };
+    add(doc.photo);
+    add(doc.depth_edits);
+    add(doc.lights.background_matte);
+    for (const Layer& l : doc.layers) {
+        add(l.matte);
+        add(l.modulation.length);
+        add(l.modulation.density);
+    }
+    return files;
+}
 
 Scene load_scene(const std::string& path, const ReadOptions& read, const TaskControl* control) {
     return load_scene(open_document(path), path, read, control);
@@ -290,7 +308,13 @@ std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const 
 }
 
 void write_render_exr(const std::string& path, const RenderResult& r, const Image& depth) {
-    write_exr(path, {{"R", &r.composite, 0, SampleType::Half},
+    AtomicFile file(path);
+    write_render_exr(file, r, depth);
+    file.commit();
+}
+
+void write_render_exr(AtomicFile& file, const RenderResult& r, const Image& depth) {
+    write_exr(file, {{"R", &r.composite, 0, SampleType::Half},
                      {"G", &r.composite, 1, SampleType::Half},
                      {"B", &r.composite, 2, SampleType::Half},
                      {"A", &r.composite, 3, SampleType::Half},

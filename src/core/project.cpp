@@ -19,6 +19,7 @@
 #include <fstream>
 #include <set>
 
+#include "pelt/atomic_file.hpp"
 #include "pelt/depth.hpp"
 #include "pelt/error.hpp"
 #include "pelt/image_io.hpp"
@@ -899,23 +900,6 @@ void fsync_folder(const fs::path& dir) {
     }
 }
 
-// Temporary files of saves whose process is gone (killed mid-write) are removed.
-void remove_stale_temporaries(const fs::path& target) {
-    const fs::path dir = target.parent_path().empty() ? fs::path(".") : target.parent_path();
-    const std::string prefix = "." + target.filename().string() + ".save-";
-    std::error_code ec;
-    for (const auto& e : fs::directory_iterator(dir, ec)) {
-        const std::string n = e.path().filename().string();
-        if (n.rfind(prefix, 0) != 0) continue;
-        const std::string rest = n.substr(prefix.size());
-        const std::size_t dash = rest.find('-');
-        if (dash == std::string::npos || !all_digits(rest.substr(0, dash))) continue;
-        const pid_t pid = pid_t(std::stol(rest.substr(0, dash)));
-        if (pid == ::getpid() || (::kill(pid, 0) == 0 || errno == EPERM)) continue;
-        fs::remove(e.path(), ec);
-    }
-}
-
 }  // namespace
 
 Bytes project_bytes(const Document& doc, const ProjectSaveOptions& options, const std::string& source_name) {
@@ -933,7 +917,7 @@ void save_project(const Document& doc, const std::string& path, const ProjectSav
     const Bytes bytes = zip_entries(built.entries, path);
     built.entries.clear();
 
-    remove_stale_temporaries(target);
+    remove_stale_temporaries(dir.empty() ? std::string(".") : dir.string());
     static std::atomic<unsigned> counter{0};
     const fs::path temp = dir / ("." + target.filename().string() + ".save-" + std::to_string(::getpid()) + "-" +
                                  std::to_string(counter.fetch_add(1)));

@@ -37,7 +37,9 @@ expect_rc 2 "negative sigma" -- "$cli" depth "$cat" -o "$tmp/x.exr" --sigma-spat
 expect_rc 2 "not a number" -- "$cli" depth "$cat" -o "$tmp/x.exr" --multiplier abc
 expect_rc 2 "output not EXR" -- "$cli" depth "$cat" -o "$tmp/x.png"
 expect_rc 2 "no subcommand" -- "$cli"
-expect_rc 1 "unwritable output" -- "$cli" depth "$cat" -o "$tmp/no/such/dir/x.exr"
+# A missing output folder is refused before any work, as a usage error.
+expect_rc 2 "unwritable output" -- "$cli" depth "$cat" -o "$tmp/no/such/dir/x.exr"
+grep -q "does not exist" "$tmp/err" && ok || bad "missing output folder: $(cat "$tmp/err")"
 [ ! -e "$tmp/x.exr" ] && ok || bad "a failed run left an output"
 expect_rc 0 "help" -- "$cli" --help
 grep -q "depth" "$tmp/out" && ok || bad "--help does not list depth"

@@ -69,4 +69,85 @@ TMPDIR="$tmp/private_tmp" expect_rc 0 "info on a project" -- "$cli" info emb.pel
 TMPDIR="$tmp/no/such/folder" expect_rc 0 "render with embedded images and no TMPDIR" -- "$cli" render embedded.json -o emb3.exr --spp 2
 TMPDIR="$tmp/no/such/folder" expect_rc 0 "pack with no TMPDIR" -- "$cli" pack emb.pelt -o emb4.pelt
 
+# 4. An output equal to an input destroyed it. Now every command refuses, with exit 2 naming both
+#    and before any work, an output that is an input: by name, through a symlink, a hard link.
+cp "$examples/dog_chicky_512.png" dog.png
+cat > dog.json <<'JSON'
+{"format": "pelt-document", "version": "1.1", "photo": "dog.png",
+ "layers": [{"name": "f", "mode": "fill", "defaults": {"density": 0.05, "length": 6}}]}
+JSON
+ln -sf dog.png dog_link.png; ln -f dog.png dog_hard.png; ln -sf dog.json dog_link.json
+sum_before=$(md5sum dog.png dog.json | md5sum)
+expect_rc 2 "groom -o its own document" -- "$cli" groom dog.json -o dog.json --format hair
+grep -q "'dog.json' is the same file as 'dog.json'" err && ok || bad "groom onto doc: $(cat err)"
+expect_rc 2 "render --png onto its photo" -- "$cli" render dog.json -o d.exr --png dog.png
+grep -q -- "--png 'dog.png' is the same file as" err && ok || bad "render onto photo: $(cat err)"
+expect_rc 2 "render --png onto a symlink to its photo" -- "$cli" render dog.json -o d.exr --png dog_link.png
+expect_rc 2 "render --png onto a hard link to its photo" -- "$cli" render dog.json -o d.exr --png dog_hard.png
+expect_rc 2 "groom --preview onto the photo" -- "$cli" groom dog.json -o d.hair --preview dog.png
+expect_rc 2 "groom onto a link to the document" -- "$cli" groom dog_link.json -o dog.json --format pbrt
+oiiotool dog.png -d float -o dog.exr 2>/dev/null; cp dog.exr dog_orig.exr
+expect_rc 2 "depth -o its own photo" -- "$cli" depth dog.exr -o dog.exr
+expect_rc 2 "depth --shaded onto the photo" -- "$cli" depth dog.png -o d.exr --shaded dog.png
+expect_rc 2 "two outputs the same file" -- "$cli" depth dog.png -o d.exr --shaded s.png --skewed s.png
+grep -q "are the same file" err && ok || bad "same outputs: $(cat err)"
+cmp -s dog.exr dog_orig.exr && [ "$(md5sum dog.png dog.json | md5sum)" = "$sum_before" ] && ok || bad "an input was changed"
+[ ! -e d.exr ] && [ ! -e d.hair ] && ok || bad "a refused command wrote an output"
+chmod 555 . 2>/dev/null; mkdir -p ro && chmod 555 ro
+if [ "$(id -u)" -ne 0 ]; then
+  expect_rc 2 "unwritable output folder" -- "$cli" render dog.json -o ro/d.exr
+fi
+chmod 755 . ro
+expect_rc 2 "missing output folder checked before the render" -- "$cli" render dog.json -o d.exr --png no/such/d.png
+grep -q "folder 'no/such' does not exist" err && ok || bad "missing folder: $(cat err)"
+[ ! -e d.exr ] && ok || bad "render wrote its EXR before finding the PNG folder missing"
+
+# 5. The hair budget now counts control points and everything resident; new and pack take
+#    --max-hairs; a HAIR file larger than the free disk is refused before it is written.
+expect_rc 1 "new --max-hairs" -- "$cli" new dog.png -o n.pelt --max-hairs 100
+grep -q "over the budget of 100" err && ok || bad "new budget: $(cat err)"
+expect_rc 1 "pack --max-hairs" -- "$cli" pack dog.json -o p.pelt --max-hairs 100
+expect_rc 1 "render --max-hairs" -- "$cli" render dog.json -o r.exr --max-hairs 100
+sed 's/"length": 6}/"length": 6, "curl": 3, "curl_radius": 0.1, "density": 40}/; s/"density": 0.05, //' dog.json > curly.json
+expect_rc 1 "curly hairs budgeted at their control points" -- bash -c "ulimit -v 4000000; exec \"$cli\" groom curly.json -o c.hair"
+grep -q "up to 49 control points each" err && grep -q "memory budget" err && ok || bad "curly budget: $(cat err)"
+if [ -d /dev/shm ] && mkdir -p small && mount -t tmpfs -o size=1m tmpfs small 2>/dev/null; then
+  expect_rc 1 "HAIR file larger than the disk" -- "$cli" groom dog.json -o small/d.hair
+  grep -q "its folder has only" err && ok || bad "disk check: $(cat err)"
+  [ -z "$(ls -A small)" ] && ok || bad "a refused HAIR left files: $(ls -A small)"
+  umount small
+fi
+
+# 7. A killed command left hidden temporaries; the next run in that folder removes those whose
+#    process is gone, and keeps those of a running one.
+sleep 1000 & live=$!
+dead=$(bash -c 'echo $$')
+printf x > ".d.hair.pelt-tmp-$dead-0"; printf x > ".d.exr.pelt-tmp-$dead-3"; printf x > ".p.pelt.save-$dead-1"
+printf x > ".d.hair.pelt-tmp-$live-0"
+expect_rc 0 "groom after a killed one" -- "$cli" groom dog.json -o d.hair
+[ ! -e ".d.hair.pelt-tmp-$dead-0" ] && [ ! -e ".d.exr.pelt-tmp-$dead-3" ] && [ ! -e ".p.pelt.save-$dead-1" ] && ok || bad "stale temporaries kept: $(ls -A | grep tmp)"
+[ -e ".d.hair.pelt-tmp-$live-0" ] && ok || bad "a running process's temporary was removed"
+kill $live; rm -f ".d.hair.pelt-tmp-$live-0"
+# A temporary name planted as a symlink is never followed.
+printf keep > victim.txt
+for n in 0 1 2 3 4 5 6 7 8 9; do ln -sf victim.txt ".r.exr.pelt-tmp-99999-$n"; done
+expect_rc 0 "render beside planted links" -- "$cli" render dog.json -o r.exr --spp 1
+[ "$(cat victim.txt)" = keep ] && ok || bad "a planted link was written through"
+# A render killed between its EXR and PNG leaves neither new: both are renamed only when both are
+# complete. Kill it while it works and look for a half-written pair.
+cp r.exr r_old.exr; printf old > r.png
+"$cli" render dog.json -o r.exr --png r.png --spp 64 >/dev/null 2>&1 & pid=$!
+sleep 0.5; kill -9 $pid 2>/dev/null; wait $pid 2>/dev/null
+{ cmp -s r.exr r_old.exr && [ "$(cat r.png)" = old ]; } || { ! cmp -s r.exr r_old.exr && [ "$(cat r.png)" != old ]; } && ok || bad "a killed render left a new EXR beside an old PNG"
+
+# 8. EXR bytes are the same on every run (OpenImageIO stamped a DateTime).
+"$cli" render dog.json -o e1.exr --spp 1 >/dev/null 2>&1; sleep 1.1
+"$cli" render dog.json -o e2.exr --spp 1 >/dev/null 2>&1
+cmp -s e1.exr e2.exr && ok || bad "two renders of one document differ in bytes"
+"$cli" depth dog.png -o z1.exr >/dev/null 2>&1; sleep 1.1; "$cli" depth dog.png -o z2.exr >/dev/null 2>&1
+cmp -s z1.exr z2.exr && ok || bad "two depth maps differ in bytes"
+"$cli" pack dog.json -o c1.pelt --depth-cache >/dev/null 2>&1; sleep 1.1; "$cli" pack dog.json -o c2.pelt --depth-cache >/dev/null 2>&1
+cmp -s c1.pelt c2.pelt && ok || bad "two packs with a depth cache differ in bytes"
+! oiiotool --info -v e1.exr 2>/dev/null | grep -q DateTime && ok || bad "the EXR has a DateTime"
+
 finish

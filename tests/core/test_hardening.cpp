@@ -170,3 +170,85 @@ TEST_CASE("Memory reserved for the render counts against the budget", "[hardenin
     Groom h;
     CHECK_THROWS_WITH(grow_fill(h, fill_layer(1.0f), 0, surface, {}, opt), Contains("rendering included"));
 }
+
+// ------------------------------------------------------------------------------------------------
+// Outputs: exclusive temporaries, published together, stale ones of dead processes removed.
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "pelt/atomic_file.hpp"
+
+TEST_CASE("Outputs of one command appear together or not at all", "[hardening][output]") {
+    test::TempDir dir;
+    const std::string a = dir.path("a.exr"), b = dir.path("b.png");
+    {
+        AtomicFile fa(a), fb(b);
+        fa.write("new a");
+        fb.write("new b");
+        fa.finish();  // the first complete, then the command fails before publishing
+    }
+    CHECK_FALSE(std::filesystem::exists(a));
+    CHECK_FALSE(std::filesystem::exists(b));
+    CHECK(std::distance(std::filesystem::directory_iterator(dir.dir()), {}) == 0);  // no temporaries left
+    {
+        AtomicFile fa(a), fb(b);
+        fa.write("new a");
+        fb.write("new b");
+        publish_together({&fa, &fb});
+    }
+    std::string s;
+    std::getline(std::ifstream(a), s);
+    CHECK(s == "new a");
+    std::getline(std::ifstream(b), s);
+    CHECK(s == "new b");
+}
+
+TEST_CASE("A temporary name planted as a link is never written through", "[hardening][output]") {
+    test::TempDir dir;
+    const std::string victim = dir.path("victim.txt");
+    std::ofstream(victim) << "keep";
+    // Every name the next AtomicFiles of this process could take, planted as links to the victim.
+    for (int n = 0; n < 400; ++n)
+        std::filesystem::create_symlink(victim, dir.path(".out.txt.pelt-tmp-" + std::to_string(::getpid()) + "-" + std::to_string(n)));
+    {
+        AtomicFile f(dir.path("out.txt"));
+        f.write("data");
+        f.commit();
+    }
+    std::string s;
+    std::getline(std::ifstream(victim), s);
+    CHECK(s == "keep");
+    std::getline(std::ifstream(dir.path("out.txt")), s);
+    CHECK(s == "data");
+}
+
+TEST_CASE("Temporaries of dead processes are removed, a live process's kept", "[hardening][output]") {
+    test::TempDir dir;
+    // PID 1 runs; a PID beyond pid_max never does.
+    const std::string dead = dir.path(".x.exr.pelt-tmp-999999999-0"), save = dir.path(".p.pelt.save-999999999-2");
+    const std::string live = dir.path(".x.exr.pelt-tmp-1-0"), other = dir.path("keep.pelt-tmp-999999999-0");
+    for (const std::string& p : {dead, save, live, other}) std::ofstream(p) << "x";
+    remove_stale_temporaries(dir.dir().string());
+    CHECK_FALSE(std::filesystem::exists(dead));
+    CHECK_FALSE(std::filesystem::exists(save));
+    CHECK(std::filesystem::exists(live));
+    CHECK(std::filesystem::exists(other));  // not a hidden temporary of ours
+}
+
+TEST_CASE("An EXR's bytes depend only on its pixels", "[hardening][output]") {
+    test::TempDir dir;
+    const Image img = test::solid(16, 8, 0.25f, 0.5f, 0.75f);
+    write_exr_rgba(dir.path("a.exr"), img);
+    ::sleep(1);  // a time stamp would differ now
+    write_exr_rgba(dir.path("b.exr"), img);
+    auto bytes = [](const std::string& p) {
+        std::ifstream in(p, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    CHECK(bytes(dir.path("a.exr")) == bytes(dir.path("b.exr")));
+    CHECK(encode_exr({{"Y", &img, 0, SampleType::Half}}) == encode_exr({{"Y", &img, 0, SampleType::Half}}));
+}
