@@ -85,12 +85,14 @@ Runner add_new(CLI::App& app) {
         std::error_code ec;
         doc.base_dir = fs::current_path(ec);
         doc.photo = fs::absolute(a->image, ec).lexically_normal().string();
-        if (!fs::exists(doc.photo, ec)) throw InputError(a->image, "file not found");
+        if (!fs::exists(doc.photo, ec))
+            throw InputError(a->image, ec && ec != std::errc::no_such_file_or_directory ? "cannot be opened: " + ec.message() : "file not found");
         Layer layer;
         layer.name = a->name;
         layer.mode = LayerMode::Fill;
         if (!a->matte.empty()) {
-            if (!fs::exists(a->matte, ec)) throw InputError(a->matte, "file not found");
+            if (!fs::exists(a->matte, ec))
+                throw InputError(a->matte, ec && ec != std::errc::no_such_file_or_directory ? "cannot be opened: " + ec.message() : "file not found");
             layer.matte = fs::absolute(a->matte, ec).lexically_normal().string();
         }
         doc.layers.push_back(layer);

@@ -773,7 +773,8 @@ void check_values(const Check& k, const Document& doc) {
         k.colour(child(p, "colour"), L.manual[i].colour);
         k.range(child(p, "intensity"), L.manual[i].intensity, 0, 1000);
     }
-    k.irange("render.samples_per_pixel", doc.render.samples_per_pixel, 1, 65536);
+    // The renderer's limit (its per-sample random streams are numbered below 4096).
+    k.irange("render.samples_per_pixel", doc.render.samples_per_pixel, 1, 4096);
     k.model("render.model", doc.render.model);
     k.range("render.min_width", doc.render.min_width, 0, 100);
 }
@@ -1299,6 +1300,7 @@ Document parse_document_text(std::string_view text, const std::string& source_na
 Document load_document(const std::string& path, const DocumentLimits& limits) {
     std::error_code ec;
     const fs::file_status st = fs::status(path, ec);
+    if (ec && ec != std::errc::no_such_file_or_directory) throw InputError(path, "cannot be opened: " + ec.message());
     if (ec || !fs::exists(st)) throw InputError(path, "file not found");
     if (fs::is_directory(st)) throw InputError(path, "is a folder, not a document file");
     if (!fs::is_regular_file(st)) throw InputError(path, "is not a regular file");

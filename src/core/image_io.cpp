@@ -46,6 +46,7 @@ std::string tidy(std::string msg) {
 void check_readable_file(const std::string& path) {
     std::error_code ec;
     const fs::file_status st = fs::status(path, ec);
+    if (ec && ec != std::errc::no_such_file_or_directory) throw InputError(path, "cannot be opened: " + ec.message());
     if (ec || !fs::exists(st)) throw InputError(path, "file not found");
     if (fs::is_directory(st)) throw InputError(path, "is a folder, not an image file");
     if (!fs::is_regular_file(st)) throw InputError(path, "is not a regular file");

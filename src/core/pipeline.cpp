@@ -27,7 +27,17 @@ namespace {
 template <class Read>
 Image read_ref(const Document& doc, const std::string& doc_path, const std::string& field, const std::string& ref, Read&& read) {
     const std::vector<unsigned char>* entry = doc.archive ? doc.archive->find(ref) : nullptr;
-    if (!entry && !is_embedded_image(ref)) return read(ImageSource(doc.resolve(ref)));
+    if (!entry && !is_embedded_image(ref)) {
+        try {
+            return read(ImageSource(doc.resolve(ref)));
+        } catch (const InputError& e) {
+            // The image names itself; the document and the field that named it come first.
+            std::error_code ec;
+            if (e.file() == doc_path || std::filesystem::weakly_canonical(e.file(), ec) == std::filesystem::weakly_canonical(doc_path, ec))
+                throw;
+            throw InputError(doc_path, field + ": " + e.what());
+        }
+    }
     std::string ext;
     std::vector<unsigned char> bytes;
     if (!entry) {
@@ -92,7 +102,14 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
     s.source = path;
     s.doc = std::move(doc);
     if (s.doc.photo.empty()) throw InputError(path, "photo: the document names no photo");
-    s.photo = read_ref(s.doc, path, "photo", s.doc.photo, [&](const ImageSource& f) { return read_image(f, read); });
+    s.photo = read_ref(s.doc, path, "photo", s.doc.photo, [&](const ImageSource& f) {
+        Image photo = read_image(f, read);
+        // The depth mesh has a triangle per 2 x 2 pixels: a photo needs at least that.
+        if (photo.width() < 2 || photo.height() < 2)
+            throw InputError(f.name, "is " + std::to_string(photo.width()) + " x " + std::to_string(photo.height()) +
+                                         " pixels; fur needs a photo of at least 2 x 2");
+        return photo;
+    });
     validate_document(s.doc, s.photo.width(), s.photo.height(), path);
     const std::size_t n = s.doc.layers.size();
     s.mattes.resize(n);

@@ -235,8 +235,10 @@ std::map<std::string, Bytes> read_zip(zip_source_t* src, const std::string& file
 
 Bytes read_file_bytes(const std::string& path, std::uintmax_t limit) {
     std::error_code ec;
-    if (!fs::exists(path, ec)) throw InputError(path, "file not found");
-    if (!fs::is_regular_file(path, ec)) throw InputError(path, "is not a regular file");
+    const fs::file_status st = fs::status(path, ec);
+    if (ec && ec != std::errc::no_such_file_or_directory) throw InputError(path, "cannot be opened: " + ec.message());
+    if (!fs::exists(st)) throw InputError(path, "file not found");
+    if (!fs::is_regular_file(st)) throw InputError(path, "is not a regular file");
     const std::uintmax_t size = fs::file_size(path, ec);
     if (ec) throw InputError(path, "cannot read the file size: " + ec.message());
     if (size > limit) throw InputError(path, "is " + mib(size) + ", over the limit of " + mib(limit));
@@ -311,7 +313,9 @@ bool parse_version(const std::string& v, int& major, int& minor) {
 
 int parse_dimension(const pugi::xml_attribute& a, const std::string& file, const char* what) {
     const std::string v = a.value();
-    if (!a || !all_digits(v)) fail(file, kStackEntry, std::string("<image> needs a positive integer '") + what + "' (got '" + v + "')");
+    // Up to 7 digits: the stated range 1 to 1000000 includes 1000000 itself.
+    const bool digits = !v.empty() && v.size() <= 7 && std::all_of(v.begin(), v.end(), [](char c) { return c >= '0' && c <= '9'; });
+    if (!a || !digits) fail(file, kStackEntry, std::string("<image> needs a positive integer '") + what + "' (got '" + v + "')");
     const int n = std::stoi(v);
     if (n <= 0 || n > 1'000'000) fail(file, kStackEntry, std::string("<image> ") + what + "=\"" + v + "\" is out of range (1 to 1000000)");
     return n;
@@ -551,6 +555,7 @@ std::string backup_path_for(const std::string& path) { return path + ".bak"; }
 Document load_project(const std::string& path, const ProjectLimits& limits) {
     std::error_code ec;
     const fs::file_status st = fs::status(path, ec);
+    if (ec && ec != std::errc::no_such_file_or_directory) throw InputError(path, "cannot be opened: " + ec.message());
     if (ec || !fs::exists(st)) {
         if (fs::exists(backup_path_for(path), ec))
             throw InputError(path, "file not found; a backup of it is at " + backup_path_for(path));
@@ -1111,27 +1116,58 @@ std::vector<std::string> validate_project(const std::string& path, const Project
     } catch (const InputError& e) {
         problems.push_back(e.reason());
     }
-    return problems;
+    // An entry two fields name (one matte for two layers) is one problem, said once.
+    std::vector<std::string> unique;
+    for (std::string& p : problems)
+        if (std::find(unique.begin(), unique.end(), p) == unique.end()) unique.push_back(std::move(p));
+    return unique;
 }
 
 void unpack_project(const Document& doc, const fs::path& folder) {
     if (!doc.archive) throw UsageError("unpack: the document does not come from a project");
     std::error_code ec;
+    const bool existed = fs::exists(folder, ec);
     fs::create_directories(folder, ec);
     if (ec) throw ProcessingError(folder.string() + ": cannot create the folder: " + ec.message());
+    // A failure part way (a full disk) leaves nothing behind: the folder is emptied again, and
+    // removed if unpack made it.
+    struct Undo {
+        fs::path folder;
+        bool existed, done = false;
+        ~Undo() {
+            if (done) return;
+            std::error_code e;
+            if (existed) {
+                for (const auto& entry : fs::directory_iterator(folder, e)) fs::remove_all(entry.path(), e);
+            } else {
+                fs::remove_all(folder, e);
+            }
+        }
+    } undo{folder, existed};
     for (const auto& [name, bytes] : doc.archive->entries) {
         if (!entry_name_problem(name).empty()) continue;  // refused on load already
         const fs::path p = folder / fs::path(name);
         fs::create_directories(p.parent_path(), ec);
         if (ec) throw ProcessingError(p.parent_path().string() + ": cannot create the folder: " + ec.message());
-        std::ofstream out(p, std::ios::binary | std::ios::trunc);
-        out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
-        if (!out) throw ProcessingError(p.string() + ": cannot write");
+        const int fd = ::open(p.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+        if (fd < 0) throw ProcessingError(p.string() + ": cannot write: " + std::strerror(errno));
+        std::size_t done = 0;
+        int err = 0;
+        while (done < bytes.size() && !err) {
+            const ssize_t k = ::write(fd, bytes.data() + done, std::min<std::size_t>(bytes.size() - done, 1 << 20));
+            if (k < 0 && errno == EINTR) continue;
+            if (k <= 0) err = k < 0 ? errno : ENOSPC;
+            else done += std::size_t(k);
+        }
+        if (!err && ::fsync(fd) != 0) err = errno;
+        if (::close(fd) != 0 && !err) err = errno;
+        if (err) throw ProcessingError(p.string() + ": cannot write: " + std::strerror(err));
     }
     Document d = doc;
     d.archive.reset();
     d.base_dir = folder;
     save_document(d, (folder / "document.json").string());
+    undo.done = true;
 }
 
 }  // namespace pelt

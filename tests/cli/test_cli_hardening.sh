@@ -150,4 +150,69 @@ cmp -s z1.exr z2.exr && ok || bad "two depth maps differ in bytes"
 cmp -s c1.pelt c2.pelt && ok || bad "two packs with a depth cache differ in bytes"
 ! oiiotool --info -v e1.exr 2>/dev/null | grep -q DateTime && ok || bad "the EXR has a DateTime"
 
+# 6. Exit codes and messages.
+sed 's/"photo": "dog.png",/"photo": "dog.png", "render": {"samples_per_pixel": 5000},/' dog.json > spp.json
+for cmd in "render spp.json -o s.exr" "pack spp.json -o s.pelt" "info spp.json"; do
+  expect_rc 3 "$cmd: samples_per_pixel above 4096" -- "$cli" $cmd
+  grep -q "spp.json: render.samples_per_pixel: must be a whole number in \[1, 4096\] (got 5000)" err && ok || bad "$cmd spp: $(cat err)"
+done
+for size in 1x1 1x7 7x1; do
+  oiiotool --pattern fill:color=0.5,0.5,0.5 $size 3 -d uint8 -o tiny_$size.png 2>/dev/null
+  expect_rc 3 "new on a $size photo" -- "$cli" new tiny_$size.png -o tiny.pelt
+  grep -q "tiny_$size.png: is .* pixels; fur needs a photo of at least 2 x 2" err && ok || bad "new $size: $(cat err)"
+done
+for seed in 18446744073709551616 -1 1e23 0x10 ""; do
+  expect_rc 2 "--seed '$seed'" -- "$cli" render dog.json -o s.exr --seed="$seed"
+  grep -q -- "--seed" err && ok || bad "seed '$seed': $(cat err)"
+done
+expect_rc 0 "--seed 2^64-1" -- "$cli" render dog.json -o s.exr --spp 1 --seed 18446744073709551615
+ln -sf loop_a.png loop_b.png; ln -sf loop_b.png loop_a.png
+expect_rc 3 "a symlink loop" -- "$cli" depth loop_a.png -o l.exr
+grep -q "loop_a.png: cannot be opened: Too many levels of symbolic links" err && ok || bad "loop: $(cat err)"
+oiiotool --pattern fill:color=1 3x3 1 -d uint8 -o small_matte.png 2>/dev/null
+sed 's/"mode": "fill",/"mode": "fill", "matte": "small_matte.png",/' dog.json > badmatte.json
+expect_rc 3 "a matte of the wrong size" -- "$cli" groom badmatte.json -o b.hair
+grep -q "badmatte.json: layers\[0\].matte: .*small_matte.png: matte is 3x3 but the photo is 512x" err && ok || bad "matte message: $(cat err)"
+pfm small_edits.pfm 2 2 0 0 0 0
+sed 's/"photo": "dog.png",/"photo": "dog.png", "depth_edits": "small_edits.pfm",/' dog.json > badedits.json
+expect_rc 3 "depth edits of the wrong size" -- "$cli" groom badedits.json -o b.hair
+grep -q "badedits.json: depth_edits: is 2 x 2" err && ok || bad "edits message: $(cat err)"
+# One problem (a matte two layers share) is reported once.
+"$cli" pack dog.json -o v.pelt --force >/dev/null 2>&1
+python3 - <<'PY'
+import zipfile
+src = zipfile.ZipFile("v.pelt"); out = zipfile.ZipFile("v2.pelt", "w")
+for i in src.infolist():
+    data = src.read(i.filename)
+    if i.filename == "data/document.json":
+        import json; d = json.loads(data)
+        d["layers"] = [dict(d["layers"][0], matte="data/m.png"), dict(d["layers"][0], matte="data/m.png")]
+        data = json.dumps(d).encode()
+    out.writestr(i, data)
+out.writestr("data/m.png", b"not a png")
+out.close()
+PY
+expect_rc 3 "validate a damaged matte two layers share" -- "$cli" validate v2.pelt
+[ "$(grep -c "data/m.png" err)" -eq 1 ] && ok || bad "validate repeats a problem: $(cat err)"
+# stack.xml w="1000000" is in the stated range (refused only for its pixel count, with that reason).
+python3 - <<'PY'
+import zipfile
+src = zipfile.ZipFile("v.pelt"); out = zipfile.ZipFile("w.pelt", "w")
+for i in src.infolist():
+    data = src.read(i.filename)
+    if i.filename == "stack.xml":
+        import re; data = re.sub(rb'<image([^>]*) w="\d+"', rb'<image\1 w="1000000"', data, count=1)
+    out.writestr(i, data)
+out.close()
+PY
+expect_rc 3 "stack.xml w=1000000" -- "$cli" info w.pelt
+! grep -q "out of range" err && grep -q "1000000 x" err && ok || bad "w=1000000: $(cat err)"
+# unpack onto a full disk: the reason, and no partial folder.
+if mkdir -p full && mount -t tmpfs -o size=64k tmpfs full 2>/dev/null; then
+  expect_rc 1 "unpack onto a full disk" -- "$cli" unpack v.pelt -o full/out
+  grep -q "No space left on device" err && ok || bad "unpack full disk: $(cat err)"
+  [ ! -e full/out ] && ok || bad "unpack left a partial folder: $(ls -R full | head)"
+  umount full
+fi
+
 finish

@@ -533,7 +533,8 @@ TEST_CASE("Each kind of bad value is refused with its JSON path", "[document]") 
         {"/lights/auto_count", 1e20, "lights.auto_count: must be a whole number of reasonable size"},
         {"/lights/manual", json({{{"intensity", -1}}}), "lights.manual[0].intensity: must be in [0, 1000] (got -1)"},
         {"/lights/manual", json({{{"direction", {0, 0, 0}}}}), "lights.manual[0].direction: must not be the zero vector"},
-        {"/render/samples_per_pixel", 0, "render.samples_per_pixel: must be a whole number in [1, 65536] (got 0)"},
+        {"/render/samples_per_pixel", 0, "render.samples_per_pixel: must be a whole number in [1, 4096] (got 0)"},
+        {"/render/samples_per_pixel", 4097, "render.samples_per_pixel: must be a whole number in [1, 4096] (got 4097)"},
         {"/render/model", "lambert", "render.model: unknown shading model \"lambert\""},
         {"/render/min_width", -1, "render.min_width: must be in [0, 100] (got -1)"},
     };
