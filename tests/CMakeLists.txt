@@ -35,6 +35,11 @@ target_compile_definitions(pelt_core_tests PRIVATE PELT_SAVE_HELPER="$<TARGET_FI
 # -w NoTests: a test name that matches nothing (Catch reads ',' in a name as "or") fails loudly.
 catch_discover_tests(pelt_core_tests TEST_PREFIX "core: " EXTRA_ARGS -w NoTests)
 
+# Memory while reading documents: its own executable, since it replaces operator new to count.
+add_executable(pelt_parse_memory_tests core/test_parse_memory.cpp)
+target_link_libraries(pelt_parse_memory_tests PRIVATE pelt_test_main)
+catch_discover_tests(pelt_parse_memory_tests TEST_PREFIX "core: " EXTRA_ARGS -w NoTests)
+
 # The engine must stay free of Qt: fails if any file under include/ or src/core names a Qt header.
 add_test(NAME "core has no Qt headers"
          COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_no_qt.cmake)

@@ -29,6 +29,10 @@ struct DocumentLimits {
     std::size_t max_strokes_per_layer = 1'000'000;
     std::size_t max_points_per_stroke = 1'000'000;
     std::size_t max_manual_lights = 256;
+    // Memory the parsed JSON may take before the document is refused: 0 is 3 times the text's size
+    // plus 16 MiB (stroke points are packed at 24 bytes each while parsing; everything else is
+    // costed as it is built). With the text itself, reading takes at most about 4 times the file.
+    std::uint64_t max_parse_bytes = 0;
 };
 
 // Reads and checks a document file (parse_document_text plus the file checks) and sets base_dir
@@ -42,8 +46,16 @@ Document parse_document_text(std::string_view text, const std::string& source_na
 
 // The JSON checks of parse_document_text without the document: syntax (line and column), nesting
 // depth, duplicate keys, size. Throws InputError(source_name, "JSON.PATH: reason").
+// `shape` says where stroke points are (they are packed into binary values of StrokePoints as they
+// are parsed, which parse_document reads): a whole document, an array of strokes (a project's
+// stroke entry), or nowhere (any other JSON).
+// With `side`, packed points are kept there and the JSON's binary values index them (for passing
+// to parse_document, which moves them into the document instead of copying).
+enum class JsonShape { Document, Strokes, Plain };
+using PackedPoints = std::vector<std::vector<StrokePoint>>;
 nlohmann::json parse_json_text(std::string_view text, const std::string& source_name,
-                               const DocumentLimits& limits = {});
+                               const DocumentLimits& limits = {}, JsonShape shape = JsonShape::Document,
+                               PackedPoints* side = nullptr);
 
 // Builds a document from parsed JSON and runs check_document on it. base_dir is left empty.
 // Unknown fields are kept in the `extra` of Document, Layer and Stroke (see docs/file-format.md):
@@ -55,6 +67,9 @@ nlohmann::json parse_json_text(std::string_view text, const std::string& source_
 // that saving it again claims that version (and its new fields stay acceptable).
 Document parse_document(const nlohmann::json& j, const std::string& source_name,
                         const DocumentLimits& limits = {});
+// The same, freeing the JSON's packed stroke points as they are read (for JSON read from text).
+Document parse_document(nlohmann::json&& j, const std::string& source_name, const DocumentLimits& limits = {},
+                        PackedPoints* side = nullptr);
 
 // The document as JSON: every field written, except that a stroke's "params" hold only the
 // fields that differ from its layer's defaults (which is what the reader starts from); extras

@@ -146,9 +146,10 @@ Runner add_info(CLI::App& app) {
         const Document doc = open_document(a->project);
         int w = doc.archive ? doc.archive->width : 0, h = doc.archive ? doc.archive->height : 0;
         if (!doc.archive) {
-            const Scene s = load_scene(a->project, read_options(a->common));
-            w = s.photo.width();
-            h = s.photo.height();
+            // Only the photo's size is needed (loading the scene would hold a second document).
+            const Image photo = read_document_photo(doc, a->project, read_options(a->common));
+            w = photo.width();
+            h = photo.height();
         }
         const Image zero(w, h, 1, 0.0f);  // Surface keeps a reference
         const Surface flat(zero);

@@ -198,6 +198,8 @@ struct Ctx {
     const std::string& source;
     const DocumentLimits& limits;
     bool newer_minor = false;
+    bool consume = false;  // the JSON is the caller's to spend (parse_document of an rvalue)
+    PackedPoints* side = nullptr;  // points packed beside the JSON while parsing
 
     [[noreturn]] void fail(const std::string& path, const std::string& why) const {
         throw InputError(source, (path.empty() ? std::string("top level") : path) + ": " + why);
@@ -523,6 +525,25 @@ void read_stroke(const Ctx& c, const json& j, const std::string& path, const Hai
     if (const json* v = o.get("params")) read_hair(c, *v, o.at("params"), o.sink().key("params"), s.params);
     const json& pts = o.require("points", "a stroke needs at least one point");
     const std::string ppath = o.at("points");
+    if (pts.is_binary()) {
+        // Points packed while the text was parsed (Builder): plain numbers, checked there. Kept
+        // beside the JSON they are moved, not copied; in it, 24 bytes a point.
+        const auto& b = pts.get_binary();
+        if (b.has_subtype() && c.side && b.subtype() < c.side->size()) {
+            s.points = std::move((*c.side)[std::size_t(b.subtype())]);
+        } else {
+            s.points.resize(b.size() / sizeof(StrokePoint));
+            std::memcpy(s.points.data(), b.data(), s.points.size() * sizeof(StrokePoint));
+        }
+        const std::size_t n = s.points.size();
+        if (n == 0) c.fail(ppath, "a stroke needs at least one point (got an empty array)");
+        if (n > c.limits.max_points_per_stroke)
+            c.fail(ppath, std::to_string(n) + " points, over the limit of " + std::to_string(c.limits.max_points_per_stroke));
+        // A document parsed from text is read once: its packed points are freed as they are taken.
+        if (c.consume) const_cast<json&>(pts) = nullptr;
+        o.finish();
+        return;
+    }
     if (!pts.is_array()) c.fail(ppath, "must be an array of points (got " + describe(pts) + ")");
     if (pts.empty()) c.fail(ppath, "a stroke needs at least one point (got an empty array)");
     if (pts.size() > c.limits.max_points_per_stroke)
@@ -782,26 +803,126 @@ void check_values(const Check& k, const Document& doc) {
 // ---------------------------------------------------------------------------------------------
 // JSON text: a SAX handler that builds the value while tracking where it is, so that nesting,
 // duplicate keys and number overflow can be reported with a path.
+//
+// Memory is bounded while parsing (a DOM costs up to ~60 times its text): stroke points, nearly all
+// of a large document, are packed as they arrive into a binary value of 24-byte StrokePoints, sized
+// exactly by counting the array's elements ahead in the text; every other value is costed as it is
+// built, and the limits on layers, strokes, points and lights are enforced as their arrays grow.
+// A document whose structure would pass the memory budget is refused, never half-allocated.
+
+static_assert(sizeof(StrokePoint) == 6 * sizeof(float), "packed points are 6 floats");
+
+// An input iterator over the text that publishes how far the parser has read.
+struct TrackedChar {
+    using iterator_category = std::input_iterator_tag;
+    using value_type = char;
+    using difference_type = std::ptrdiff_t;
+    using pointer = const char*;
+    using reference = const char&;
+    const char* p = nullptr;
+    const char** at = nullptr;
+    reference operator*() const { return *p; }
+    TrackedChar& operator++() {
+        *at = ++p;
+        return *this;
+    }
+    TrackedChar operator++(int) {
+        TrackedChar t = *this;
+        ++*this;
+        return t;
+    }
+    bool operator==(const TrackedChar& o) const { return p == o.p; }
+    bool operator!=(const TrackedChar& o) const { return p != o.p; }
+};
+
+// The number of elements of the array whose '[' was just read: text from `p` to its ']'
+// (strings and nesting skipped). Returns SIZE_MAX for text that ends first (the parser reports it).
+std::size_t count_elements(const char* p, const char* end) {
+    while (p < end && (*p == ' ' || *p == '\n' || *p == '\r' || *p == '\t')) ++p;
+    if (p < end && *p == ']') return 0;
+    std::size_t n = 1, depth = 0;
+    for (; p < end; ++p) {
+        const char c = *p;
+        if (c == '"') {
+            for (++p; p < end && *p != '"'; ++p)
+                if (*p == '\\') ++p;
+        } else if (c == '[' || c == '{') {
+            ++depth;
+        } else if (c == ']' || c == '}') {
+            if (depth == 0) return n;
+            --depth;
+        } else if (c == ',' && depth == 0) {
+            ++n;
+        }
+    }
+    return std::numeric_limits<std::size_t>::max();
+}
 
 class Builder {
 public:
-    Builder(json& root, const Ctx& c, std::string_view text) : root_(root), c_(c), text_(text) {}
+    Builder(json& root, const Ctx& c, std::string_view text, JsonShape shape, std::uint64_t budget, PackedPoints* side)
+        : root_(root), c_(c), text_(text), shape_(shape), budget_(budget), side_(side) {}
 
-    bool null() { return value(nullptr); }
-    bool boolean(bool v) { return value(v); }
-    bool number_integer(json::number_integer_t v) { return value(v); }
-    bool number_unsigned(json::number_unsigned_t v) { return value(v); }
-    bool number_float(json::number_float_t v, const std::string&) { return value(v); }
-    bool string(std::string& v) { return value(std::move(v)); }
+    const char* read_to = nullptr;  // how far the parser has read (TrackedChar)
+
+    bool null() { return packing() ? unpack_then([&] { return value(nullptr); }) : value(nullptr); }
+    bool boolean(bool v) { return packing() ? unpack_then([&] { return value(v); }) : value(v); }
+    bool number_integer(json::number_integer_t v) { return number(double(v), [&] { return value(v); }); }
+    bool number_unsigned(json::number_unsigned_t v) { return number(double(v), [&] { return value(v); }); }
+    bool number_float(json::number_float_t v, const std::string&) { return number(v, [&] { return value(v); }); }
+    bool string(std::string& v) {
+        if (packing()) return unpack_then([&] { return string(v); });
+        cost(32 + v.size());
+        return value(std::move(v));
+    }
     bool binary(json::binary_t& v) { return value(std::move(v)); }
-    bool start_object(std::size_t) { return open(json::object()); }
-    bool start_array(std::size_t) { return open(json::array()); }
+    bool start_object(std::size_t) {
+        if (packing()) return unpack_then([&] { return start_object(0); });
+        return open(json::object());
+    }
+    bool start_array(std::size_t) {
+        if (packing() && !pack_.in_point && stack_.size() < c_.limits.max_nesting) {
+            pack_.in_point = true;
+            pack_.n = 0;
+            return true;
+        }
+        if (packing()) return unpack_then([&] { return start_array(0); });
+        const bool points = is_points_array();
+        if (!open(json::array())) return false;
+        if (points) begin_packing();
+        return true;
+    }
     bool end_object() { return close(); }
-    bool end_array() { return close(); }
+    bool end_array() {
+        if (packing()) {
+            if (pack_.in_point) {
+                if (pack_.n != 3 && pack_.n != 6) return unpack_then([&] { return end_array(); });
+                StrokePoint q;
+                q.x = pack_.v[0], q.y = pack_.v[1], q.pressure = pack_.v[2];
+                if (pack_.n == 6) q.tilt_x = pack_.v[3], q.tilt_y = pack_.v[4], q.time = pack_.v[5];
+                pack_.pts.push_back(q);
+                pack_.in_point = false;
+                return true;
+            }
+            // The points array ends: it becomes one binary value, an index into the side table
+            // or the points' bytes.
+            if (side_) {
+                side_->push_back(std::move(pack_.pts));
+                *stack_.back() = json::binary(json::binary_t::container_type{}, std::uint64_t(side_->size() - 1));
+            } else {
+                json::binary_t::container_type bytes(pack_.pts.size() * sizeof(StrokePoint));
+                std::memcpy(bytes.data(), pack_.pts.data(), bytes.size());
+                *stack_.back() = json::binary(std::move(bytes));
+            }
+            pack_ = Packing{};
+        }
+        return close();
+    }
     bool key(std::string& k) {
         json* obj = stack_.back();
         keys_.back() = k;
         if (obj->contains(k)) c_.fail(path(), "duplicate key (each key may appear only once in an object)");
+        cost(80 + (k.size() > 15 ? k.size() + 17 : 0));
         slot_ = &(*obj)[k];
         return true;
     }
@@ -829,13 +950,115 @@ public:
     std::string path() const {
         std::string p;
         for (std::size_t i = 0; i < stack_.size(); ++i) {
-            const std::size_t n = stack_[i]->size();
+            const std::size_t n = stack_[i]->is_array() ? stack_[i]->size() : 0;
             p = stack_[i]->is_array() ? child(p, i + 1 < stack_.size() ? n - 1 : n) : child(p, keys_[i]);
+        }
+        if (packing()) {  // the points array is innermost; its packed points are not in the DOM
+            p = p.substr(0, p.rfind('['));
+            p = child(p, pack_.pts.size());
+            if (pack_.in_point) p = child(p, std::size_t(pack_.n));
         }
         return p;
     }
 
 private:
+    // A points array being packed: the point being read (its numbers so far) and the bytes.
+    struct Packing {
+        bool on = false, in_point = false;
+        int n = 0;
+        float v[6] = {};
+        std::vector<StrokePoint> pts;
+    };
+
+    bool packing() const { return pack_.on; }
+
+    // Whether the array about to open is a stroke's "points": layers[i].strokes[j].points in a
+    // document, [j].points in an array of strokes.
+    bool is_points_array() const {
+        const std::size_t d = stack_.size();
+        if (d == 0 || !stack_[d - 1]->is_object() || keys_[d - 1] != "points") return false;
+        if (shape_ == JsonShape::Document)
+            return d == 5 && keys_[0] == "layers" && stack_[1]->is_array() && stack_[2]->is_object() && keys_[2] == "strokes" &&
+                   stack_[3]->is_array();
+        if (shape_ == JsonShape::Strokes) return d == 2 && stack_[0]->is_array();
+        return false;
+    }
+
+    std::size_t points_limit() const { return c_.limits.max_points_per_stroke; }
+
+    void begin_packing() {
+        pack_.on = true;
+        const std::size_t n = read_to ? count_elements(read_to, text_.data() + text_.size()) : 0;
+        if (n != std::numeric_limits<std::size_t>::max() && n > points_limit())
+            c_.fail(path().substr(0, path().rfind('[')),
+                    std::to_string(n) + " points, over the limit of " + std::to_string(points_limit()));
+        if (n != std::numeric_limits<std::size_t>::max()) {
+            cost(n * sizeof(StrokePoint) * (side_ ? 1 : 2));
+            pack_.pts.reserve(n);
+        }
+    }
+
+    // A number: packed when it is a plain float of a point being packed.
+    template <class Place>
+    bool number(double d, Place&& place) {
+        if (packing()) {
+            if (pack_.in_point && pack_.n < 6 && std::fabs(d) <= double(std::numeric_limits<float>::max())) {
+                pack_.v[pack_.n++] = float(d);
+                return true;
+            }
+            return unpack_then(place);
+        }
+        return place();
+    }
+
+    // Something that is not a plain point: the points packed so far (and the point being read)
+    // become ordinary JSON again, and the event is handled as in any array.
+    template <class Then>
+    bool unpack_then(Then&& then) {
+        Packing p = std::move(pack_);
+        pack_ = Packing{};
+        json& arr = *stack_.back();
+        for (const StrokePoint& q : p.pts) {
+            const bool six = !(q.tilt_x == 0 && q.tilt_y == 0 && q.time == 0);
+            json pt = six ? json::array({q.x, q.y, q.pressure, q.tilt_x, q.tilt_y, q.time}) : json::array({q.x, q.y, q.pressure});
+            cost(48 + 32 * pt.size());
+            arr.push_back(std::move(pt));
+        }
+        if (p.in_point) {
+            open(json::array());
+            for (int k = 0; k < p.n; ++k) value(double(p.v[k]));
+        }
+        return then();
+    }
+
+    // The memory the DOM takes, counted as it grows (16-byte values, vectors growing by doubling,
+    // map nodes, heap strings); past the budget the document is refused.
+    void cost(std::size_t bytes) {
+        used_ += bytes;
+        if (used_ > budget_) {
+            std::string p = path();
+            if (p.size() > 80) p = p.substr(0, 80) + "...";
+            c_.fail(p, "the document's structure needs more than " + std::to_string(budget_ >> 20) +
+                           " MiB of memory to read, more than its size allows (a document may take about 3 times its "
+                           "size; stroke points count at 24 bytes each)");
+        }
+    }
+
+    // Layers, strokes and lights are refused as soon as their array passes its limit.
+    void check_growth(const json& parent) {
+        const std::size_t d = stack_.size(), n = parent.size() + 1;
+        auto over = [&](std::size_t limit, const char* what) {
+            if (n > limit) c_.fail(path(), "more than " + std::to_string(limit) + " " + what + ", over the limit of " + std::to_string(limit));
+        };
+        if (shape_ == JsonShape::Document) {
+            if (d == 2 && keys_[0] == "layers") over(c_.limits.max_layers, "layers");
+            else if (d == 4 && keys_[0] == "layers" && keys_[2] == "strokes") over(c_.limits.max_strokes_per_layer, "strokes");
+            else if (d == 3 && keys_[0] == "lights" && keys_[1] == "manual") over(c_.limits.max_manual_lights, "lights");
+        } else if (shape_ == JsonShape::Strokes && d == 1) {
+            over(c_.limits.max_strokes_per_layer, "strokes");
+        }
+    }
+
     template <class V>
     json* place(V&& v) {
         if (stack_.empty()) {
@@ -844,6 +1067,8 @@ private:
         }
         json* parent = stack_.back();
         if (parent->is_array()) {
+            check_growth(*parent);
+            cost(32);
             parent->emplace_back(std::forward<V>(v));
             return &parent->back();
         }
@@ -861,6 +1086,7 @@ private:
             if (p.size() > 80) p = p.substr(0, 80) + "...";
             c_.fail(p, "arrays and objects nested deeper than " + std::to_string(c_.limits.max_nesting) + " levels");
         }
+        cost(48);
         stack_.push_back(place(std::move(empty)));
         keys_.emplace_back();
         return true;
@@ -874,9 +1100,13 @@ private:
     json& root_;
     const Ctx& c_;
     std::string_view text_;
+    JsonShape shape_;
+    std::uint64_t budget_, used_ = 0;
     std::vector<json*> stack_;
     std::vector<std::string> keys_;
     json* slot_ = nullptr;
+    PackedPoints* side_;
+    Packing pack_;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -1232,8 +1462,25 @@ fs::path absolute_dir(const fs::path& p) {
 
 // ---------------------------------------------------------------------------------------------
 
+namespace {
+Document parse_document_impl(const nlohmann::json& j, const std::string& source_name, const DocumentLimits& limits, bool consume,
+                             PackedPoints* side);
+}  // namespace
+
 Document parse_document(const nlohmann::json& j, const std::string& source_name, const DocumentLimits& limits) {
+    return parse_document_impl(j, source_name, limits, false, nullptr);
+}
+
+Document parse_document(nlohmann::json&& j, const std::string& source_name, const DocumentLimits& limits, PackedPoints* side) {
+    return parse_document_impl(j, source_name, limits, true, side);
+}
+
+namespace {
+Document parse_document_impl(const nlohmann::json& j, const std::string& source_name, const DocumentLimits& limits, bool consume,
+                             PackedPoints* side) {
     Ctx c{source_name, limits};
+    c.consume = consume;
+    c.side = side;
     if (!j.is_object()) c.fail("", "a Pelt document must be a JSON object (got " + describe(j) + ")");
 
     // Format and version come first: a file of another format or a newer major version gets that
@@ -1277,24 +1524,32 @@ Document parse_document(const nlohmann::json& j, const std::string& source_name,
     check_document(d, source_name);
     return d;
 }
+}  // namespace
 
-nlohmann::json parse_json_text(std::string_view text, const std::string& source_name, const DocumentLimits& limits) {
+nlohmann::json parse_json_text(std::string_view text, const std::string& source_name, const DocumentLimits& limits,
+                               JsonShape shape, PackedPoints* side) {
     Ctx c{source_name, limits};
     if (text.size() > limits.max_file_bytes)
         c.fail("", "the document is " + std::to_string(text.size()) + " bytes, over the limit of " +
                        std::to_string(limits.max_file_bytes));
     json root;
-    Builder b(root, c, text);
+    const std::uint64_t budget = limits.max_parse_bytes ? limits.max_parse_bytes : 3 * std::uint64_t(text.size()) + (16u << 20);
+    Builder b(root, c, text, shape, budget, side);
+    b.read_to = text.data();
     try {
-        json::sax_parse(text.begin(), text.end(), &b, json::input_format_t::json, true, false);
+        TrackedChar first{text.data(), &b.read_to}, last{text.data() + text.size(), &b.read_to};
+        json::sax_parse(first, last, &b, json::input_format_t::json, true, false);
     } catch (const nlohmann::json::exception& e) {
         c.fail(b.path(), std::string("not valid JSON: ") + e.what());
+    } catch (const std::bad_alloc&) {
+        c.fail(b.path(), "not enough memory to read the document");
     }
     return root;
 }
 
 Document parse_document_text(std::string_view text, const std::string& source_name, const DocumentLimits& limits) {
-    return parse_document(parse_json_text(text, source_name, limits), source_name, limits);
+    PackedPoints side;
+    return parse_document(parse_json_text(text, source_name, limits, JsonShape::Document, &side), source_name, limits, &side);
 }
 
 Document load_document(const std::string& path, const DocumentLimits& limits) {
@@ -1310,6 +1565,11 @@ Document load_document(const std::string& path, const DocumentLimits& limits) {
     if (size > limits.max_file_bytes)
         throw InputError(path, "file is " + std::to_string(size) + " bytes, over the limit of " +
                                    std::to_string(limits.max_file_bytes) + " bytes for a document");
+    // Reading takes up to about 4 times the file (the text, then its packed points): a file this
+    // machine cannot hold that way is refused before a byte is read.
+    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+    if (pages > 0 && page > 0 && 4.0 * double(size) > 0.8 * double(pages) * double(page))
+        throw InputError(path, "file is " + std::to_string(size) + " bytes; reading it may take 4 times that, more than this machine's memory");
     std::ifstream in(path, std::ios::binary);
     if (!in) throw InputError(path, std::string("cannot be opened for reading: ") + std::strerror(errno));
     std::string text(std::size_t(size), '\0');
@@ -1319,7 +1579,12 @@ Document load_document(const std::string& path, const DocumentLimits& limits) {
     if (text.size() >= 2 && text[0] == 'P' && text[1] == 'K')
         throw InputError(path, "is a zip archive (a .pelt project?), not a JSON document");
 
-    Document d = parse_document_text(text, path, limits);
+    // The text goes before the document is built from its JSON: reading never holds both the text
+    // and the document.
+    PackedPoints side;
+    json j = parse_json_text(text, path, limits, JsonShape::Document, &side);
+    std::string().swap(text);
+    Document d = parse_document(std::move(j), path, limits, &side);
     d.base_dir = absolute_dir(fs::path(path).parent_path());
     return d;
 }

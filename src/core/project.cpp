@@ -428,9 +428,10 @@ DocumentLimits json_limits(const ProjectLimits& L) {
     fail(file, kDocumentEntry, r);
 }
 
-nlohmann::json parse_entry_json(const Bytes& b, const std::string& file, const std::string& entry, const DocumentLimits& dl) {
+nlohmann::json parse_entry_json(const Bytes& b, const std::string& file, const std::string& entry, const DocumentLimits& dl,
+                                JsonShape shape, PackedPoints* side) {
     try {
-        return parse_json_text(std::string_view(reinterpret_cast<const char*>(b.data()), b.size()), file, dl);
+        return parse_json_text(std::string_view(reinterpret_cast<const char*>(b.data()), b.size()), file, dl, shape, side);
     } catch (const InputError& e) {
         fail(file, entry, e.reason());
     }
@@ -472,7 +473,10 @@ Document read_project(zip_source_t* src, const std::string& file, const ProjectL
     auto de = entries.find(doc_entry);
     if (de == entries.end()) fail(file, doc_entry, "is missing (the Pelt document)");
     const DocumentLimits dl = json_limits(L);
-    raw.document = parse_entry_json(de->second, file, doc_entry, dl);
+    // Format 1 held its strokes inline, and its migration writes them out again as JSON text: its
+    // points stay plain JSON (format 2 keeps them in stroke entries, packed as they are parsed).
+    PackedPoints side;  // every entry's stroke points, moved into the document
+    raw.document = parse_entry_json(de->second, file, doc_entry, dl, major == 1 ? JsonShape::Plain : JsonShape::Document, &side);
     raw.entries = std::move(entries);
     const int from_major = major;
     migrate_project(raw, file);
@@ -489,14 +493,14 @@ Document read_project(zip_source_t* src, const std::string& file, const ProjectL
             if (se == raw.entries.end())
                 fail(file, kDocumentEntry, "layers[" + std::to_string(i) + "].strokes names '" + name + "', which is not in the project");
             stroke_entries[i] = name;
-            nlohmann::json arr = parse_entry_json(se->second, file, name, dl);
+            nlohmann::json arr = parse_entry_json(se->second, file, name, dl, JsonShape::Strokes, &side);
             if (!arr.is_array()) fail(file, name, "must hold a JSON array of strokes");
             layers[i]["strokes"] = std::move(arr);
         }
     }
     Document doc;
     try {
-        doc = parse_document(raw.document, file, dl);
+        doc = parse_document(std::move(raw.document), file, dl, &side);
     } catch (const InputError& e) {
         rethrow_document_error(e, file, stroke_entries);
     }
