@@ -10,7 +10,7 @@ PACKAGES=(
   # core libraries
   libopenimageio-dev openimageio-tools libopenexr-dev libimath-dev
   libopencv-dev libembree-dev libglm-dev libtbb-dev
-  nlohmann-json3-dev libzip-dev libpugixml-dev libcli11-dev
+  nlohmann-json3-dev libzip-dev zlib1g-dev libpugixml-dev libcli11-dev
   # Qt 6 application
   qt6-base-dev qt6-base-dev-tools libqt6opengl6-dev libqt6openglwidgets6 libgl-dev
   # tests and benchmarks

@@ -60,6 +60,14 @@ add_test(NAME "cli: render end to end"
 add_executable(pelt_fuzz_replay fuzz/replay_main.cpp fuzz/fuzz_project.cpp)
 target_link_libraries(pelt_fuzz_replay PRIVATE pelt_core PkgConfig::LIBZIP)
 add_test(NAME "fuzz corpus replays without a crash" COMMAND pelt_fuzz_replay ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
+add_executable(pelt_fuzz_replay_document fuzz/replay_main.cpp fuzz/fuzz_document.cpp)
+target_link_libraries(pelt_fuzz_replay_document PRIVATE pelt_core)
+add_test(NAME "fuzz document corpus replays without a crash"
+         COMMAND pelt_fuzz_replay_document ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus-document)
+add_executable(pelt_fuzz_replay_images fuzz/replay_main.cpp fuzz/fuzz_images.cpp)
+target_link_libraries(pelt_fuzz_replay_images PRIVATE pelt_core)
+add_test(NAME "fuzz image corpus replays without a crash"
+         COMMAND pelt_fuzz_replay_images ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus-images)
 
 add_test(NAME "cli: project files end to end"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_project.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)

@@ -28,6 +28,6 @@ target_include_directories(pelt_core PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(pelt_core
   PUBLIC Threads::Threads nlohmann_json::nlohmann_json
-  PRIVATE OpenImageIO::OpenImageIO TBB::tbb embree PkgConfig::LIBZIP pugixml::pugixml ${OpenCV_LIBS})
+  PRIVATE OpenImageIO::OpenImageIO ZLIB::ZLIB TBB::tbb embree PkgConfig::LIBZIP pugixml::pugixml ${OpenCV_LIBS})
 target_compile_definitions(pelt_core PUBLIC PELT_VERSION="${PROJECT_VERSION}")
 set_target_properties(pelt_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

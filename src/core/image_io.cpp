@@ -2,7 +2,9 @@
 #include "pelt/image_io.hpp"
 
 #include <OpenImageIO/filesystem.h>
+#include <zlib.h>
 #include <OpenImageIO/imageio.h>
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -13,8 +15,10 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <memory>
+#include <mutex>
 
 #include "pelt/atomic_file.hpp"
 #include "pelt/error.hpp"
@@ -57,7 +61,76 @@ void check_readable_file(const std::string& path) {
     if (!probe) throw InputError(path, std::string("cannot be opened for reading: ") + std::strerror(errno));
 }
 
+using Bytes = std::vector<unsigned char>;
+
+// libpng, inside OpenImageIO, prints its errors on stderr ("libpng error: IDAT: invalid distance
+// too far back") although OpenImageIO hands the same text back as its error, which Pelt reports
+// with the file's name. While any PNG is being decoded, stderr goes to an in-memory file; when the
+// last decode ends it is restored and whatever was printed meanwhile goes back to it, less the
+// lines libpng wrote.
+class LibraryOutput {
+public:
+    LibraryOutput() {
+        std::lock_guard<std::mutex> lock(mutex());
+        if (users()++ > 0) return;
+        std::fflush(stderr);
+        saved() = ::dup(2);
+        capture() = ::memfd_create("pelt-library-output", MFD_CLOEXEC);
+        if (saved() < 0 || capture() < 0 || ::dup2(capture(), 2) < 0) restore();
+    }
+    ~LibraryOutput() {
+        std::lock_guard<std::mutex> lock(mutex());
+        if (--users() > 0) return;
+        restore();
+    }
+    LibraryOutput(const LibraryOutput&) = delete;
+    LibraryOutput& operator=(const LibraryOutput&) = delete;
+
+private:
+    static std::mutex& mutex() {
+        static std::mutex m;
+        return m;
+    }
+    static int& users() {
+        static int n = 0;
+        return n;
+    }
+    static int& saved() {
+        static int fd = -1;
+        return fd;
+    }
+    static int& capture() {
+        static int fd = -1;
+        return fd;
+    }
+    static void restore() {
+        std::fflush(stderr);
+        if (saved() >= 0) {
+            ::dup2(saved(), 2);
+            ::close(saved());
+        }
+        if (capture() >= 0) {
+            std::string text;
+            char buf[4096];
+            ::lseek(capture(), 0, SEEK_SET);
+            for (ssize_t k; (k = ::read(capture(), buf, sizeof buf)) > 0;) text.append(buf, std::size_t(k));
+            ::close(capture());
+            std::size_t at = 0;
+            while (at < text.size()) {
+                std::size_t nl = text.find('\n', at);
+                nl = nl == std::string::npos ? text.size() : nl + 1;
+                const std::string line = text.substr(at, nl - at);
+                if (line.rfind("libpng ", 0) != 0) (void)!::write(2, line.data(), line.size());
+                at = nl;
+            }
+        }
+        saved() = capture() = -1;
+    }
+};
+
 struct OpenedImage {
+    std::unique_ptr<LibraryOutput> quiet;             // while a PNG is decoded: destroyed last
+    Bytes owned;                                       // a PNG file read into memory
     std::unique_ptr<Filesystem::IOMemReader> proxy;  // bytes in memory: outlives the input
     std::unique_ptr<ImageInput> input;
     ImageSpec spec;
@@ -65,7 +138,8 @@ struct OpenedImage {
 
 // The reader for bytes in memory: the one the name's extension suggests if it knows the bytes,
 // else every reader that reads from memory in turn (as OpenImageIO does for files).
-std::unique_ptr<ImageInput> open_memory(const ImageSource& src, const ImageSpec& config, Filesystem::IOMemReader& proxy) {
+std::unique_ptr<ImageInput> open_memory(const ImageSource& src, const ImageSpec& config, Filesystem::IOMemReader& proxy,
+                                        std::string& error) {
     const std::string ext = lower(fs::path(src.name).extension().string());
     auto try_format = [&](const std::string& format) -> std::unique_ptr<ImageInput> {
         auto in = ImageInput::create(format);
@@ -74,7 +148,8 @@ std::unique_ptr<ImageInput> open_memory(const ImageSource& src, const ImageSpec&
         ImageSpec spec;
         in->set_ioproxy(&proxy);
         if (!in->open(src.name, spec, config)) {
-            (void)in->geterror();
+            const std::string e = in->geterror();
+            if (error.empty() || format == ext.substr(1)) error = e;  // the reader the name chose speaks first
             return nullptr;
         }
         return in;
@@ -83,28 +158,92 @@ std::unique_ptr<ImageInput> open_memory(const ImageSource& src, const ImageSpec&
         if (auto in = try_format(ext.substr(1))) return in;
     for (const char* f : {"png", "openexr", "jpeg", "tiff", "hdr", "pnm", "bmp", "targa"})
         if (auto in = try_format(f)) return in;
+    if (error.empty()) error = "not a supported image format";
     return nullptr;
 }
 
-OpenedImage open_image(const ImageSource& src, const ReadOptions& options) {
+// PNG bytes are walked before libpng sees them: a chunk that declares more bytes than the file has
+// left made libpng allocate that much first (a 324-byte file took 1.8 GB; fuzzing found it) and
+// print its own error on stderr; a critical chunk with a bad CRC is refused here too, with the
+// file's name. Returns "" when the chunk structure is sound.
+constexpr unsigned char kPngSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+
+bool is_png(const std::vector<unsigned char>& b) {
+    return b.size() >= 8 && std::memcmp(b.data(), kPngSignature, 8) == 0;
+}
+
+std::string png_chunk_problem(const std::vector<unsigned char>& b) {
+    auto u32 = [&](std::size_t at) {
+        return (std::uint32_t(b[at]) << 24) | (std::uint32_t(b[at + 1]) << 16) | (std::uint32_t(b[at + 2]) << 8) | std::uint32_t(b[at + 3]);
+    };
+    std::size_t at = 8;
+    bool header = false;
+    while (true) {
+        if (b.size() - at < 12) return "corrupt or truncated image: the PNG ends inside a chunk header";
+        const std::uint32_t len = u32(at);
+        std::string type(reinterpret_cast<const char*>(&b[at + 4]), 4);
+        for (char& c : type)
+            if (!std::isalpha(static_cast<unsigned char>(c))) c = '?';
+        if (len > 0x7fffffffu || std::uint64_t(len) + 12 > b.size() - at)
+            return "corrupt or truncated image: PNG chunk '" + type + "' declares " + std::to_string(len) + " bytes, but the file has " +
+                   std::to_string(b.size() - at - std::min<std::size_t>(12, b.size() - at)) + " left";
+        const bool critical = std::isupper(static_cast<unsigned char>(type[0])) != 0;
+        if (critical) {
+            const std::uint32_t crc = std::uint32_t(::crc32(::crc32(0L, nullptr, 0), &b[at + 4], uInt(len) + 4));
+            if (crc != u32(at + 8 + len)) return "corrupt image: PNG chunk '" + type + "' is damaged (its CRC does not match)";
+        }
+        if (!header && type != "IHDR") return "corrupt image: a PNG must begin with its IHDR chunk";
+        header = true;
+        at += std::size_t(len) + 12;
+        if (type == "IEND") return {};
+    }
+}
+
+Bytes file_bytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, std::string("cannot be opened for reading: ") + std::strerror(errno));
+    return Bytes(std::istreambuf_iterator<char>(in), {});
+}
+
+bool file_is_png(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    unsigned char sig[8] = {};
+    return in.read(reinterpret_cast<char*>(sig), 8) && std::memcmp(sig, kPngSignature, 8) == 0;
+}
+
+OpenedImage open_image(const ImageSource& given, const ReadOptions& options) {
+    // A PNG file is read whole and decoded from memory, once its chunks are checked.
+    Bytes png_file;
+    ImageSource src = given;
+    if (!given.bytes) {
+        check_readable_file(given.name);
+        if (file_is_png(given.name)) {
+            png_file = file_bytes(given.name);
+            src.bytes = &png_file;
+        }
+    }
     const std::string& path = src.name;
+    if (src.bytes && is_png(*src.bytes))
+        if (const std::string why = png_chunk_problem(*src.bytes); !why.empty()) throw InputError(path, why);
     ImageSpec config;
     // Ask for alpha as stored (unassociated for PNG/TIFF) so colour can be decoded before
     // premultiplying; OpenEXR data stays associated as the format defines.
     config.attribute("oiio:UnassociatedAlpha", 1);
     OpenedImage opened;
     std::unique_ptr<ImageInput> in;
+    std::string memory_error;
     if (src.bytes) {
         if (src.bytes->empty()) throw InputError(path, "image is empty (0 bytes)");
-        opened.proxy = std::make_unique<Filesystem::IOMemReader>(src.bytes->data(), src.bytes->size());
-        in = open_memory(src, config, *opened.proxy);
-        if (!in) throw InputError(path, "not a supported image format, or a damaged image");
+        if (is_png(*src.bytes)) opened.quiet = std::make_unique<LibraryOutput>();
+        if (!png_file.empty()) opened.owned = std::move(png_file);
+        const Bytes& bytes = opened.owned.empty() ? *src.bytes : opened.owned;
+        opened.proxy = std::make_unique<Filesystem::IOMemReader>(bytes.data(), bytes.size());
+        in = open_memory(src, config, *opened.proxy, memory_error);
     } else {
-        check_readable_file(path);
         in = ImageInput::open(path, &config);
     }
     if (!in) {
-        std::string detail = tidy(OIIO::geterror());
+        std::string detail = tidy(src.bytes ? memory_error : OIIO::geterror());
         const std::string l = lower(detail);
         if (l.find("format") != std::string::npos && (l.find("not") != std::string::npos ||
                                                       l.find("unknown") != std::string::npos))

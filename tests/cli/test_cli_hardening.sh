@@ -215,4 +215,40 @@ if mkdir -p full && mount -t tmpfs -o size=64k tmpfs full 2>/dev/null; then
   umount full
 fi
 
+# Library messages: PNGs with a malformed iCCP profile, a bad ancillary CRC and an out-of-range gAMA
+# read with nothing from libpng on stderr (OpenImageIO's handlers take its warnings).
+python3 - <<'PY'
+import struct, zlib
+def chunk(t, d, bad=False): return struct.pack(">I", len(d)) + t + d + struct.pack(">I", (zlib.crc32(t + d) ^ bad) & 0xffffffff)
+raw = b"".join(b"\x00" + bytes([128, 100, 80]) * 4 for _ in range(4))
+prof = bytearray(132); struct.pack_into(">I", prof, 0, 132); prof[36:40] = b"acsp"; prof[16:20] = b"RGB "
+png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 4, 4, 8, 2, 0, 0, 0)) +
+       chunk(b"iCCP", b"bogus\x00\x00" + zlib.compress(bytes(prof))) + chunk(b"tEXt", b"Comment\x00hi", True) +
+       chunk(b"gAMA", struct.pack(">I", 0)) + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+open("warn.png", "wb").write(png)
+PY
+expect_rc 0 "depth of a PNG with odd chunks" -- "$cli" depth warn.png -o warn.exr
+[ ! -s err ] && ok || bad "library messages on stderr: $(cat err)"
+
+# A PNG whose image data is damaged (its CRC fixed up): one message, Pelt's, naming the file.
+python3 - "$examples/dog_chicky_512.png" <<'PY'
+import struct, sys, zlib
+d = bytearray(open(sys.argv[1], "rb").read()); i = 8
+while i < len(d):
+    n = struct.unpack(">I", d[i:i + 4])[0]
+    if d[i + 4:i + 8] == b"IDAT":
+        for k in range(i + 108, i + 408): d[k] ^= 0x55
+        d[i + 8 + n:i + 12 + n] = struct.pack(">I", zlib.crc32(bytes(d[i + 4:i + 8 + n])) & 0xffffffff)
+        break
+    i += 12 + n
+open("badidat.png", "wb").write(d)
+# A 300-byte PNG whose text chunk declares 1.8 GB: libpng allocated it all before finding the end.
+d = open(sys.argv[1], "rb").read()
+open("bigchunk.png", "wb").write(d[:33] + struct.pack(">I", 1785750874) + b"tEXt" + b"Exif:ImageHistory" + b"\0" * 200)
+PY
+expect_rc 3 "a PNG with damaged image data" -- "$cli" depth badidat.png -o bad.exr
+[ "$(grep -c . err)" -eq 1 ] && grep -q "^pelt-cli: error: badidat.png: corrupt" err && ok || bad "damaged PNG messages: $(cat err)"
+expect_rc 3 "a PNG chunk longer than the file" -- bash -c "ulimit -v 1500000; exec \"$cli\" depth bigchunk.png -o big.exr"
+grep -q "bigchunk.png: corrupt or truncated image: PNG chunk 'tEXt' declares 1785750874 bytes" err && [ "$(grep -c . err)" -eq 1 ] && ok || bad "long chunk: $(cat err)"
+
 finish
