@@ -199,6 +199,120 @@ std::string png_chunk_problem(const std::vector<unsigned char>& b) {
     }
 }
 
+// OpenEXR headers are walked too before OpenEXR sees them: an attribute that declares more bytes
+// than the file has left made it allocate them first (a 589-byte file took 2.8 s and 520 MB;
+// fuzzing found it), and so did a line-offset table for a data window larger than the file can
+// describe. `read(offset, n, out)` reads n bytes at offset and returns how many it got.
+template <class Read>
+std::string exr_header_problem(std::uint64_t size, std::uint64_t max_pixels, Read&& read) {
+    unsigned char head[8];
+    if (size < 8 || read(0, 8, head) != 8) return "corrupt or truncated image: the EXR ends inside its magic number";
+    const std::uint32_t version = std::uint32_t(head[4]) | (std::uint32_t(head[5]) << 8) | (std::uint32_t(head[6]) << 16) |
+                                  (std::uint32_t(head[7]) << 24);
+    const bool tiled = version & 0x200, multipart = version & 0x1000, deep = version & 0x800;
+    const std::size_t max_name = (version & 0x400) ? 256 : 32;
+    std::uint64_t at = 8;
+    int parts = 0;
+    std::int64_t min_y = 0, max_y = -1, min_x = 0, max_x = -1;
+    std::string compression = "zip";
+    auto read_name = [&](std::string& out) -> bool {  // a NUL-terminated string at `at`
+        out.clear();
+        unsigned char c = 0;
+        while (out.size() <= max_name) {
+            if (at >= size || read(at, 1, &c) != 1) return false;
+            ++at;
+            if (c == 0) return true;
+            out.push_back(char(c));
+        }
+        return false;
+    };
+    while (true) {
+        std::string name, type;
+        if (!read_name(name)) return "corrupt or truncated image: an EXR header attribute name is too long or cut off";
+        if (name.empty()) {  // the end of one header
+            ++parts;
+            if (!multipart) break;
+            unsigned char next = 0;
+            if (at < size && read(at, 1, &next) == 1 && next == 0) break;  // an empty header ends the list
+            if (parts > 64) return "corrupt image: more than 64 parts in an EXR";
+            continue;
+        }
+        if (!read_name(type)) return "corrupt or truncated image: EXR attribute '" + name + "' has no type";
+        unsigned char sz[4];
+        if (size - at < 4 || read(at, 4, sz) != 4) return "corrupt or truncated image: EXR attribute '" + name + "' is cut off";
+        at += 4;
+        const std::int32_t n = std::int32_t(std::uint32_t(sz[0]) | (std::uint32_t(sz[1]) << 8) | (std::uint32_t(sz[2]) << 16) |
+                                            (std::uint32_t(sz[3]) << 24));
+        if (n < 0 || std::uint64_t(n) > size - at)
+            return "corrupt or truncated image: EXR attribute '" + name + "' declares " + std::to_string(n) +
+                   " bytes, but the file has " + std::to_string(size - at) + " left";
+        if (type == "box2i" && name == "dataWindow" && n == 16) {
+            unsigned char b[16];
+            if (read(at, 16, b) != 16) return "corrupt or truncated image: the EXR data window is cut off";
+            std::int32_t v[4];
+            for (int k = 0; k < 4; ++k)
+                v[k] = std::int32_t(std::uint32_t(b[4 * k]) | (std::uint32_t(b[4 * k + 1]) << 8) | (std::uint32_t(b[4 * k + 2]) << 16) |
+                                    (std::uint32_t(b[4 * k + 3]) << 24));
+            min_x = v[0], min_y = v[1], max_x = v[2], max_y = v[3];
+            const double px = double(max_x - min_x + 1) * double(max_y - min_y + 1);
+            if (max_x < min_x || max_y < min_y) return "corrupt image: the EXR data window is empty or inverted";
+            if (px > double(max_pixels)) {
+                char buf[200];
+                std::snprintf(buf, sizeof buf, "image data window is %lld x %lld (%.4g megapixels), over the limit of %.4g megapixels",
+                              static_cast<long long>(max_x - min_x + 1), static_cast<long long>(max_y - min_y + 1), px / 1e6,
+                              double(max_pixels) / 1e6);
+                return buf;
+            }
+        }
+        if (type == "compression" && n == 1) {
+            unsigned char c = 0;
+            if (read(at, 1, &c) == 1) {
+                static const char* kNames[] = {"none", "rle", "zips", "zip", "piz", "pxr24", "b44", "b44a", "dwaa", "dwab"};
+                compression = c < 10 ? kNames[c] : "?";
+            }
+        }
+        at += std::uint64_t(n);
+    }
+    // A single-part scanline file holds one 8-byte offset per block of lines: they must be there.
+    if (!multipart && !tiled && !deep && max_y >= min_y) {
+        const std::uint64_t lines = std::uint64_t(max_y - min_y + 1);
+        const std::uint64_t per = compression == "none" || compression == "rle" || compression == "zips" ? 1
+                                  : compression == "zip" || compression == "pxr24"                       ? 16
+                                  : compression == "dwab"                                                 ? 256
+                                                                                                          : 32;
+        const std::uint64_t table = (lines + per - 1) / per * 8;
+        if (table > size - at)
+            return "corrupt or truncated image: the EXR's data window needs " + std::to_string(table) +
+                   " bytes of line offsets, but the file has " + std::to_string(size - at) + " left";
+    }
+    return {};
+}
+
+bool is_exr_magic(const unsigned char* b, std::size_t n) { return n >= 4 && b[0] == 0x76 && b[1] == 0x2f && b[2] == 0x31 && b[3] == 0x01; }
+
+std::string exr_problem(const ImageSource& src, std::uint64_t max_pixels) {
+    if (src.bytes) {
+        const Bytes& b = *src.bytes;
+        if (!is_exr_magic(b.data(), b.size())) return {};
+        return exr_header_problem(b.size(), max_pixels, [&](std::uint64_t off, std::size_t n, unsigned char* out) {
+            const std::size_t k = off < b.size() ? std::min<std::size_t>(n, b.size() - std::size_t(off)) : 0;
+            if (k) std::memcpy(out, b.data() + off, k);
+            return k;
+        });
+    }
+    std::ifstream in(src.name, std::ios::binary);
+    unsigned char magic[4] = {};
+    if (!in.read(reinterpret_cast<char*>(magic), 4) || !is_exr_magic(magic, 4)) return {};
+    in.seekg(0, std::ios::end);
+    const std::uint64_t size = std::uint64_t(in.tellg());
+    return exr_header_problem(size, max_pixels, [&](std::uint64_t off, std::size_t n, unsigned char* out) -> std::size_t {
+        in.clear();
+        in.seekg(std::streamoff(off));
+        in.read(reinterpret_cast<char*>(out), std::streamsize(n));
+        return std::size_t(in.gcount());
+    });
+}
+
 Bytes file_bytes(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     if (!in) throw InputError(path, std::string("cannot be opened for reading: ") + std::strerror(errno));
@@ -225,6 +339,7 @@ OpenedImage open_image(const ImageSource& given, const ReadOptions& options) {
     const std::string& path = src.name;
     if (src.bytes && is_png(*src.bytes))
         if (const std::string why = png_chunk_problem(*src.bytes); !why.empty()) throw InputError(path, why);
+    if (const std::string why = exr_problem(src, options.max_pixels); !why.empty()) throw InputError(path, why);
     ImageSpec config;
     // Ask for alpha as stored (unassociated for PNG/TIFF) so colour can be decoded before
     // premultiplying; OpenEXR data stays associated as the format defines.

@@ -251,4 +251,25 @@ expect_rc 3 "a PNG with damaged image data" -- "$cli" depth badidat.png -o bad.e
 expect_rc 3 "a PNG chunk longer than the file" -- bash -c "ulimit -v 1500000; exec \"$cli\" depth bigchunk.png -o big.exr"
 grep -q "bigchunk.png: corrupt or truncated image: PNG chunk 'tEXt' declares 1785750874 bytes" err && [ "$(grep -c . err)" -eq 1 ] && ok || bad "long chunk: $(cat err)"
 
+# A 590-byte EXR whose attribute declares 540 MB: OpenEXR allocated it before finding the end
+# (2.8 s, 520 MB; found by fuzzing). A data window past the pixel limit is refused before OpenEXR
+# allocates its offset table.
+python3 - <<'PY'
+import struct
+head = b"v/1\x01" + struct.pack("<I", 2)
+attr = lambda name, typ, data: name + b"\0" + typ + b"\0" + struct.pack("<i", len(data)) + data
+open("longattr.exr", "wb").write(head + b"Software\0string\0" + struct.pack("<i", 540422520) + b"x" * 500)
+open("bigwindow.exr", "wb").write(head + attr(b"channels", b"chlist", b"Y\0" + struct.pack("<iBBBBii", 1, 0, 0, 0, 0, 1, 1) + b"\0") +
+    attr(b"compression", b"compression", b"\0") + attr(b"dataWindow", b"box2i", struct.pack("<4i", 0, 0, 0, 199999999)) +
+    attr(b"displayWindow", b"box2i", struct.pack("<4i", 0, 0, 0, 199999999)) + attr(b"lineOrder", b"lineOrder", b"\0") +
+    attr(b"pixelAspectRatio", b"float", struct.pack("<f", 1)) + attr(b"screenWindowCenter", b"v2f", struct.pack("<2f", 0, 0)) +
+    attr(b"screenWindowWidth", b"float", struct.pack("<f", 1)) + b"\0" + b"\0" * 64)
+PY
+expect_rc 3 "an EXR attribute longer than the file" -- bash -c "ulimit -v 1500000; exec \"$cli\" depth longattr.exr -o la.exr"
+grep -q "longattr.exr: corrupt or truncated image: EXR attribute 'Software' declares 540422520 bytes" err && ok || bad "long attribute: $(cat err)"
+expect_rc 3 "an EXR data window past the pixel limit" -- "$cli" depth bigwindow.exr -o bw.exr
+grep -q "bigwindow.exr: image data window is 1 x 200000000 (200 megapixels), over the limit of 100 megapixels" err && ok || bad "big window: $(cat err)"
+expect_rc 3 "an EXR data window the file cannot hold" -- "$cli" depth bigwindow.exr -o bw.exr --max-megapixels 1000
+grep -q "needs 1600000000 bytes of line offsets" err && ok || bad "offset table: $(cat err)"
+
 finish

@@ -32,12 +32,7 @@ Image dome(int w, int h, float R) {
     return d;
 }
 
-Layer fill_layer(float density) {
-    Layer l;
-    l.mode = LayerMode::Fill;
-    l.defaults.density = density;
-    return l;
-}
+using test::fill_layer;
 
 Stroke line_stroke(float x0, float y0, float x1, float y1, float radius, std::uint64_t seed, int n = 30) {
     Stroke s;

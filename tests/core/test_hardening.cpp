@@ -30,12 +30,7 @@ Image wrapping_depth() {
     return d;
 }
 
-Layer fill_layer(float density) {
-    Layer l;
-    l.mode = LayerMode::Fill;
-    l.defaults.density = density;
-    return l;
-}
+using test::fill_layer;
 
 std::string message_of(const std::function<void()>& f) {
     try {

@@ -55,6 +55,19 @@ double peak_of(F&& f) {
     return double(g_peak.load() - base);
 }
 
+// Loads `file`, expecting an InputError: its message, and the peak of the attempt in `peak`.
+std::string refusal_of(const std::string& file, double& peak) {
+    std::string msg = "(loaded)";
+    peak = peak_of([&] {
+        try {
+            load_document(file);
+        } catch (const InputError& e) {
+            msg = e.what();
+        }
+    });
+    return msg;
+}
+
 std::string head() { return R"({"format": "pelt-document", "version": "1.1", "photo": "p.png", )"; }
 
 std::string write(const test::TempDir& dir, const std::string& name, const std::string& text) {
@@ -103,15 +116,8 @@ TEST_CASE("A document whose structure would blow up is refused with bounded memo
     std::string t = head() + R"("layers": [], "x_junk": [)";
     for (int i = 0; i < 2'000'000; ++i) t += i ? ",[]" : "[]";
     t += "]}";
-    const std::string f = write(dir, "junk.json", t);
-    std::string msg;
-    const double peak = peak_of([&] {
-        try {
-            load_document(f);
-        } catch (const InputError& e) {
-            msg = e.what();
-        }
-    });
+    double peak = 0;
+    const std::string msg = refusal_of(write(dir, "junk.json", t), peak);
     INFO("peak " << peak / 1e6 << " MB for a " << double(t.size()) / 1e6 << " MB document");
     CHECK_THAT(msg, Contains("junk.json: x_junk[") && Contains("of memory to read"));
     CHECK(peak <= 4.0 * double(t.size()) + 17.0 * (1 << 20));
@@ -122,15 +128,8 @@ TEST_CASE("A stroke over the point limit is refused before its points are read",
     std::string t = head() + R"("layers": [{"name": "s", "mode": "strokes", "strokes": [{"tool": "erase", "radius": 4, "points": [)";
     for (int i = 0; i < 1'500'000; ++i) t += i ? ",[0,1,1]" : "[0,1,1]";
     t += "]}]}]}";
-    const std::string f = write(dir, "many.json", t);
-    std::string msg;
-    const double peak = peak_of([&] {
-        try {
-            load_document(f);
-        } catch (const InputError& e) {
-            msg = e.what();
-        }
-    });
+    double peak = 0;
+    const std::string msg = refusal_of(write(dir, "many.json", t), peak);
     CHECK_THAT(msg, Contains("layers[0].strokes[0].points: 1500000 points, over the limit of 1000000"));
     CHECK(peak <= 1.5 * double(t.size()));  // the text and little else
 }

@@ -78,4 +78,11 @@ void truncate_copy(const std::string& from, const std::string& to, std::size_t k
     out.write(bytes.data(), std::streamsize(keep));
 }
 
+Layer fill_layer(float density) {
+    Layer l;
+    l.mode = LayerMode::Fill;
+    l.defaults.density = density;
+    return l;
+}
+
 }  // namespace pelt::test

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <string>
 
+#include "pelt/document.hpp"
 #include "pelt/image.hpp"
 
 namespace pelt::test {
@@ -35,6 +36,9 @@ public:
 private:
     unsigned long long s_;
 };
+
+// A fill layer of the given density, everything else default.
+Layer fill_layer(float density);
 
 // RGBA image of constant colour.
 Image solid(int w, int h, float r, float g, float b, float a = 1.0f);
