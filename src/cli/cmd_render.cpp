@@ -75,6 +75,10 @@ LightMode light_mode(const std::string& s) {
 
 }  // namespace
 
+namespace {
+int run_render(const RenderArgs* a);
+}  // namespace
+
 Runner add_render_command(CLI::App& app) {
     auto a = std::make_shared<RenderArgs>();
     CLI::App* cmd = app.add_subcommand("render", "Render a document's fur into its photo (EXR, optionally PNG)");
@@ -99,6 +103,20 @@ Runner add_render_command(CLI::App& app) {
     add_common_options(*cmd, a->common);
 
     return [a]() -> int {
+        // Ctrl-C stops the grooming as well as the render: either way nothing is written.
+        try {
+            return run_render(a.get());
+        } catch (const CancelledError&) {
+            std::cerr << "\npelt-cli: render cancelled; nothing written\n";
+            return 1;
+        }
+    };
+}
+
+namespace {
+
+int run_render(const RenderArgs* a) {
+    {
         require_extension(a->output, ".exr", "--output");
         if (!a->png.empty()) require_extension(a->png, ".png", "--png");
         const bool seed_given = !a->seed.empty();
@@ -195,7 +213,9 @@ Runner add_render_command(CLI::App& app) {
             std::cout << "\n";
         }
         return 0;
-    };
+    }
 }
+
+}  // namespace
 
 }  // namespace pelt::cli

@@ -65,8 +65,8 @@ using Bytes = std::vector<unsigned char>;
 
 // libpng, inside OpenImageIO, prints its errors on stderr ("libpng error: IDAT: invalid distance
 // too far back") although OpenImageIO hands the same text back as its error, which Pelt reports
-// with the file's name. While any PNG is being decoded, stderr goes to an in-memory file; when the
-// last decode ends it is restored and whatever was printed meanwhile goes back to it, less the
+// with the file's name. While any image is being decoded, stderr goes to an in-memory file; when
+// the last decode ends it is restored and whatever was printed meanwhile goes back to it, less the
 // lines libpng wrote.
 class LibraryOutput {
 public:
@@ -129,7 +129,7 @@ private:
 };
 
 struct OpenedImage {
-    std::unique_ptr<LibraryOutput> quiet;             // while a PNG is decoded: destroyed last
+    std::unique_ptr<LibraryOutput> quiet;             // while the image is decoded: destroyed last
     Bytes owned;                                       // a PNG file read into memory
     std::unique_ptr<Filesystem::IOMemReader> proxy;  // bytes in memory: outlives the input
     std::unique_ptr<ImageInput> input;
@@ -345,11 +345,13 @@ OpenedImage open_image(const ImageSource& given, const ReadOptions& options) {
     // premultiplying; OpenEXR data stays associated as the format defines.
     config.attribute("oiio:UnassociatedAlpha", 1);
     OpenedImage opened;
+    // Any reader may hand the bytes to libpng (a PNG whose signature was mangled is still tried as
+    // one): every decode keeps library output off stderr.
+    opened.quiet = std::make_unique<LibraryOutput>();
     std::unique_ptr<ImageInput> in;
     std::string memory_error;
     if (src.bytes) {
         if (src.bytes->empty()) throw InputError(path, "image is empty (0 bytes)");
-        if (is_png(*src.bytes)) opened.quiet = std::make_unique<LibraryOutput>();
         if (!png_file.empty()) opened.owned = std::move(png_file);
         const Bytes& bytes = opened.owned.empty() ? *src.bytes : opened.owned;
         opened.proxy = std::make_unique<Filesystem::IOMemReader>(bytes.data(), bytes.size());

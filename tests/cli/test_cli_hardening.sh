@@ -7,6 +7,17 @@ cli=$1; examples=$2
 source "$(dirname "$0")/lib.sh"
 cd "$tmp"
 
+# capped KB COMMAND...: runs COMMAND under an address-space cap of KB, as the attack did. An
+# AddressSanitizer build maps terabytes of shadow memory and cannot start under a cap: there the
+# command runs uncapped (the sanitizer's own allocator still catches a runaway allocation).
+asan=0
+if ldd "$cli" 2>/dev/null | grep -q libasan; then
+  asan=1
+  capped() { shift; "$@"; }
+else
+  capped() { local kb=$1; shift; (ulimit -v "$kb"; exec "$@"); }
+fi
+
 # pfm W H VALUES...: a one-channel float image (PFM, bottom row first; rows given top first).
 pfm() {
   python3 - "$@" <<'PY'
@@ -109,8 +120,11 @@ grep -q "over the budget of 100" err && ok || bad "new budget: $(cat err)"
 expect_rc 1 "pack --max-hairs" -- "$cli" pack dog.json -o p.pelt --max-hairs 100
 expect_rc 1 "render --max-hairs" -- "$cli" render dog.json -o r.exr --max-hairs 100
 sed 's/"length": 6}/"length": 6, "curl": 3, "curl_radius": 0.1, "density": 40}/; s/"density": 0.05, //' dog.json > curly.json
-expect_rc 1 "curly hairs budgeted at their control points" -- bash -c "ulimit -v 4000000; exec \"$cli\" groom curly.json -o c.hair"
-grep -q "up to 49 control points each" err && grep -q "memory budget" err && ok || bad "curly budget: $(cat err)"
+# (Not under ASan: uncapped, this budget is the whole machine.)
+if [ "$asan" -eq 0 ]; then
+  expect_rc 1 "curly hairs budgeted at their control points" -- capped 4000000 "$cli" groom curly.json -o c.hair
+  grep -q "up to 49 control points each" err && grep -q "memory budget" err && ok || bad "curly budget: $(cat err)"
+fi
 if [ -d /dev/shm ] && mkdir -p small && mount -t tmpfs -o size=1m tmpfs small 2>/dev/null; then
   expect_rc 1 "HAIR file larger than the disk" -- "$cli" groom dog.json -o small/d.hair
   grep -q "its folder has only" err && ok || bad "disk check: $(cat err)"
@@ -248,7 +262,7 @@ open("bigchunk.png", "wb").write(d[:33] + struct.pack(">I", 1785750874) + b"tEXt
 PY
 expect_rc 3 "a PNG with damaged image data" -- "$cli" depth badidat.png -o bad.exr
 [ "$(grep -c . err)" -eq 1 ] && grep -q "^pelt-cli: error: badidat.png: corrupt" err && ok || bad "damaged PNG messages: $(cat err)"
-expect_rc 3 "a PNG chunk longer than the file" -- bash -c "ulimit -v 1500000; exec \"$cli\" depth bigchunk.png -o big.exr"
+expect_rc 3 "a PNG chunk longer than the file" -- capped 1500000 "$cli" depth bigchunk.png -o big.exr
 grep -q "bigchunk.png: corrupt or truncated image: PNG chunk 'tEXt' declares 1785750874 bytes" err && [ "$(grep -c . err)" -eq 1 ] && ok || bad "long chunk: $(cat err)"
 
 # A 590-byte EXR whose attribute declares 540 MB: OpenEXR allocated it before finding the end
@@ -265,7 +279,7 @@ open("bigwindow.exr", "wb").write(head + attr(b"channels", b"chlist", b"Y\0" + s
     attr(b"pixelAspectRatio", b"float", struct.pack("<f", 1)) + attr(b"screenWindowCenter", b"v2f", struct.pack("<2f", 0, 0)) +
     attr(b"screenWindowWidth", b"float", struct.pack("<f", 1)) + b"\0" + b"\0" * 64)
 PY
-expect_rc 3 "an EXR attribute longer than the file" -- bash -c "ulimit -v 1500000; exec \"$cli\" depth longattr.exr -o la.exr"
+expect_rc 3 "an EXR attribute longer than the file" -- capped 1500000 "$cli" depth longattr.exr -o la.exr
 grep -q "longattr.exr: corrupt or truncated image: EXR attribute 'Software' declares 540422520 bytes" err && ok || bad "long attribute: $(cat err)"
 expect_rc 3 "an EXR data window past the pixel limit" -- "$cli" depth bigwindow.exr -o bw.exr
 grep -q "bigwindow.exr: image data window is 1 x 200000000 (200 megapixels), over the limit of 100 megapixels" err && ok || bad "big window: $(cat err)"

@@ -34,12 +34,19 @@ void uncounted(void* p) noexcept {
 }
 }  // namespace
 
+// AddressSanitizer owns operator new in its builds (and reports a replacement's frees as
+// mismatched): there the functional checks run and the peaks are not measured.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kCounting = false;
+#else
+constexpr bool kCounting = true;
 void* operator new(std::size_t n) { return counted(n); }
 void* operator new[](std::size_t n) { return counted(n); }
 void operator delete(void* p) noexcept { uncounted(p); }
 void operator delete[](void* p) noexcept { uncounted(p); }
 void operator delete(void* p, std::size_t) noexcept { uncounted(p); }
 void operator delete[](void* p, std::size_t) noexcept { uncounted(p); }
+#endif
 
 using namespace pelt;
 using Catch::Matchers::Contains;
@@ -52,7 +59,7 @@ double peak_of(F&& f) {
     const std::int64_t base = g_now.load();
     g_peak.store(base);
     f();
-    return double(g_peak.load() - base);
+    return kCounting ? double(g_peak.load() - base) : 0.0;
 }
 
 // Loads `file`, expecting an InputError: its message, and the peak of the attempt in `peak`.
