@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -46,6 +47,23 @@ private:
 
 // Finishes every file, then renames them into place in order.
 void publish_together(const std::vector<AtomicFile*>& files);
+
+// The outputs of one command: each is added and written into, then all are published together.
+class OutputFiles {
+public:
+    AtomicFile& add(const std::string& target) {
+        files_.push_back(std::make_unique<AtomicFile>(target));
+        return *files_.back();
+    }
+    void publish() {
+        std::vector<AtomicFile*> all;
+        for (auto& f : files_) all.push_back(f.get());
+        publish_together(all);
+    }
+
+private:
+    std::vector<std::unique_ptr<AtomicFile>> files_;
+};
 
 // Removes the temporaries of AtomicFile and of project saves in `folder` whose process is gone
 // (a name with the PID of a process that no longer runs, owned by this user).

@@ -2,7 +2,6 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <optional>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
@@ -68,21 +67,12 @@ Runner add_depth_command(CLI::App& app) {
         DepthResult r = estimate_depth(photo, matte.empty() ? nullptr : &matte, args->settings);
         const double t_write = now_seconds();
         // Every output complete before any is renamed into place (pelt/atomic_file.hpp).
-        AtomicFile depth_file(args->output);
-        write_exr(depth_file, {{"Z", &r.depth, 0, SampleType::Float}});
-        std::vector<AtomicFile*> files{&depth_file};
-        std::optional<AtomicFile> shaded, skewed;
-        if (!args->shaded.empty()) {
-            shaded.emplace(args->shaded);
-            write_png(*shaded, shaded_depth(r.depth, matte.empty() ? nullptr : &matte));
-            files.push_back(&*shaded);
-        }
-        if (!args->skewed.empty()) {
-            skewed.emplace(args->skewed);
-            write_png(*skewed, skewed_depth(r.depth, &photo, matte.empty() ? nullptr : &matte));
-            files.push_back(&*skewed);
-        }
-        publish_together(files);
+        OutputFiles files;
+        const Image* m = matte.empty() ? nullptr : &matte;
+        write_exr(files.add(args->output), {{"Z", &r.depth, 0, SampleType::Float}});
+        if (!args->shaded.empty()) write_png(files.add(args->shaded), shaded_depth(r.depth, m));
+        if (!args->skewed.empty()) write_png(files.add(args->skewed), skewed_depth(r.depth, &photo, m));
+        files.publish();
         const double write_seconds = now_seconds() - t_write;
 
         float dmax = 0;

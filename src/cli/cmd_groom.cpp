@@ -3,7 +3,6 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <optional>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
@@ -62,7 +61,8 @@ Runner add_groom_command(CLI::App& app) {
         Groom groom = grow_scene(scene, go, &rig);
         const auto t2 = std::chrono::steady_clock::now();
         // Both outputs complete before either is renamed into place (pelt/atomic_file.hpp).
-        AtomicFile out(a->output);
+        OutputFiles files;
+        AtomicFile& out = files.add(a->output);
         if (format == "hair") {
             HairExportOptions ho;
             ho.samples_per_segment = a->samples;
@@ -70,14 +70,8 @@ Runner add_groom_command(CLI::App& app) {
         } else {
             write_pbrt_file(out, groom, scene.photo.width(), scene.photo.height());
         }
-        std::vector<AtomicFile*> files{&out};
-        std::optional<AtomicFile> preview;
-        if (!a->preview.empty()) {
-            preview.emplace(a->preview);
-            write_png(*preview, preview_groom(scene.photo, groom));
-            files.push_back(&*preview);
-        }
-        publish_together(files);
+        if (!a->preview.empty()) write_png(files.add(a->preview), preview_groom(scene.photo, groom));
+        files.publish();
         const auto t3 = std::chrono::steady_clock::now();
         auto secs = [](auto d) { return std::chrono::duration<double>(d).count(); };
         if (a->common.json) {

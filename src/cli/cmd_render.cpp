@@ -9,7 +9,6 @@
 #include <iostream>
 #include <memory>
 #include <mutex>
-#include <optional>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
@@ -168,16 +167,10 @@ int run_render(const RenderArgs* a) {
         }
         bar.done();
         // Both outputs complete before either is renamed into place (pelt/atomic_file.hpp).
-        AtomicFile exr(a->output);
-        write_render_exr(exr, r, scene.depth.depth);
-        std::vector<AtomicFile*> files{&exr};
-        std::optional<AtomicFile> png;
-        if (!a->png.empty()) {
-            png.emplace(a->png);
-            write_png(*png, r.composite);
-            files.push_back(&*png);
-        }
-        publish_together(files);
+        OutputFiles files;
+        write_render_exr(files.add(a->output), r, scene.depth.depth);
+        if (!a->png.empty()) write_png(files.add(a->png), r.composite);
+        files.publish();
         const auto t2 = std::chrono::steady_clock::now();
         auto secs = [](auto d) { return std::chrono::duration<double>(d).count(); };
         const std::uint64_t rays = r.primary_rays + r.shadow_rays;

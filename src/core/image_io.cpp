@@ -203,12 +203,16 @@ std::string png_chunk_problem(const std::vector<unsigned char>& b) {
 // than the file has left made it allocate them first (a 589-byte file took 2.8 s and 520 MB;
 // fuzzing found it), and so did a line-offset table for a data window larger than the file can
 // describe. `read(offset, n, out)` reads n bytes at offset and returns how many it got.
+// Four bytes as a little-endian 32-bit value (OpenEXR's byte order).
+inline std::uint32_t le32(const unsigned char* p) {
+    return std::uint32_t(p[0]) | (std::uint32_t(p[1]) << 8) | (std::uint32_t(p[2]) << 16) | (std::uint32_t(p[3]) << 24);
+}
+
 template <class Read>
 std::string exr_header_problem(std::uint64_t size, std::uint64_t max_pixels, Read&& read) {
     unsigned char head[8];
     if (size < 8 || read(0, 8, head) != 8) return "corrupt or truncated image: the EXR ends inside its magic number";
-    const std::uint32_t version = std::uint32_t(head[4]) | (std::uint32_t(head[5]) << 8) | (std::uint32_t(head[6]) << 16) |
-                                  (std::uint32_t(head[7]) << 24);
+    const std::uint32_t version = le32(head + 4);
     const bool tiled = version & 0x200, multipart = version & 0x1000, deep = version & 0x800;
     const std::size_t max_name = (version & 0x400) ? 256 : 32;
     std::uint64_t at = 8;
@@ -241,8 +245,7 @@ std::string exr_header_problem(std::uint64_t size, std::uint64_t max_pixels, Rea
         unsigned char sz[4];
         if (size - at < 4 || read(at, 4, sz) != 4) return "corrupt or truncated image: EXR attribute '" + name + "' is cut off";
         at += 4;
-        const std::int32_t n = std::int32_t(std::uint32_t(sz[0]) | (std::uint32_t(sz[1]) << 8) | (std::uint32_t(sz[2]) << 16) |
-                                            (std::uint32_t(sz[3]) << 24));
+        const std::int32_t n = std::int32_t(le32(sz));
         if (n < 0 || std::uint64_t(n) > size - at)
             return "corrupt or truncated image: EXR attribute '" + name + "' declares " + std::to_string(n) +
                    " bytes, but the file has " + std::to_string(size - at) + " left";
@@ -251,8 +254,7 @@ std::string exr_header_problem(std::uint64_t size, std::uint64_t max_pixels, Rea
             if (read(at, 16, b) != 16) return "corrupt or truncated image: the EXR data window is cut off";
             std::int32_t v[4];
             for (int k = 0; k < 4; ++k)
-                v[k] = std::int32_t(std::uint32_t(b[4 * k]) | (std::uint32_t(b[4 * k + 1]) << 8) | (std::uint32_t(b[4 * k + 2]) << 16) |
-                                    (std::uint32_t(b[4 * k + 3]) << 24));
+                v[k] = std::int32_t(le32(b + 4 * k));
             min_x = v[0], min_y = v[1], max_x = v[2], max_y = v[3];
             const double px = double(max_x - min_x + 1) * double(max_y - min_y + 1);
             if (max_x < min_x || max_y < min_y) return "corrupt image: the EXR data window is empty or inverted";
