@@ -20,6 +20,7 @@ add_executable(pelt_core_tests
   core/test_pipeline.cpp
   core/test_render.cpp
   core/test_shading.cpp
+  core/test_fibre_scattering.cpp
   core/test_lighting.cpp
   core/test_project.cpp
   core/test_autosave.cpp

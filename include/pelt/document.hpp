@@ -139,8 +139,14 @@ struct LightSettings {
     friend bool operator==(const LightSettings&, const LightSettings&) = default;
 };
 
+// How the renderer handles light scattered from hair to hair (pelt/fibre_scattering.hpp): single
+// scattering only, the dual scattering approximation (default), or path-traced bounces (reference).
+enum class Scattering { Single, Dual, Path };
+
 struct RenderSettings {
     int samples_per_pixel = 16;
+    Scattering scattering = Scattering::Dual;
+    int bounces = 8;                    // path: the most scattering events after the first hit
     std::string model = "kajiya-kay";
     std::uint64_t seed = 1;
     float min_width = 0.5f;             // px: thinner hairs are widened and made more transparent
@@ -202,6 +208,7 @@ const char* to_string(Tool t);
 const char* to_string(LayerMode m);
 const char* to_string(PressureMapping p);
 const char* to_string(LightMode m);
+const char* to_string(Scattering s);
 
 // Two documents are equal when everything that is serialised is equal (extra included); base_dir
 // is not compared.

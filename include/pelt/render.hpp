@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <string>
 
+#include "pelt/fibre_scattering.hpp"
 #include "pelt/groom.hpp"
 #include "pelt/image.hpp"
 #include "pelt/lighting.hpp"
@@ -23,12 +24,23 @@ struct RenderOptions {
     bool shadows = true;          // hair onto hair and onto the surface under it
     bool shadow_on_photo = true;  // darken the photo under the fur by the fur's shadow
     int max_layers = 24;          // hair hits composited per sample before giving up
-    // How much of a hair's opacity blocks light in shadow rays. Below 1 a hair lets some light
-    // through, standing in for the light fur scatters on (multiple scattering, not traced): dense
-    // light fur stays bright inside instead of going black under its top layer.
+    // Light scattered from hair to hair (pelt/fibre_scattering.hpp): Dual (default) adds the dual
+    // scattering approximation to single scattering; Path traces the bounces (the reference: slow,
+    // noisy at low sample counts); Single leaves multiple scattering out.
+    Scattering scattering = Scattering::Dual;
+    // Path: the most scattering events after the first hit (Russian roulette after the third).
+    int bounces = 8;
+    // Path: the albedo of the skin under the fur (linear RGB or RGBA, the photo's size), which bounce
+    // rays reaching the depth surface reflect diffusely; null: the skin is black.
+    const Image* surface_albedo = nullptr;
+    // Single only: how much of a hair's opacity blocks light in shadow rays. Below 1 a hair lets some
+    // light through, standing in for the light fur scatters on: dense light fur stays bright inside
+    // instead of going black under its top layer. Dual and path use the hairs' own opacity (the
+    // scattered light is computed, not stood in for).
     float shadow_opacity = 0.5f;
     // Shadow rays through hair: false (default) accumulates the transmittance of every hair in the
-    // way (smooth, no noise); true samples it as 0/1 by stochastic transparency (faster, grainy).
+    // way (smooth, no noise); true samples it as 0/1 by stochastic transparency (faster, grainy;
+    // single scattering only: dual and path count the hairs in the way, which needs the smooth walk).
     bool stochastic_shadows = false;
     // At each hair hit: true shades every light with its own shadow ray; false (default) picks one
     // light per sample in proportion to its expected contribution (faster, noisier at low spp).

@@ -26,8 +26,8 @@ namespace pelt::cli {
 namespace {
 
 struct RenderArgs {
-    std::string doc, output, png, model, lights, light_sampling, shadow_rays, seed;
-    int spp = 0;
+    std::string doc, output, png, model, lights, light_sampling, shadow_rays, seed, scattering;
+    int spp = 0, bounces = -1;
     std::uint64_t max_hairs = 50'000'000;
     bool progress = false;
     CommonOptions common;
@@ -98,6 +98,12 @@ Runner add_render_command(CLI::App& app) {
     cmd->add_option("--shadow-rays", a->shadow_rays,
                     "Shadows through hair: smooth (the transmittance of every hair in the way) or stochastic (0/1 samples, faster)")
         ->check(CLI::IsMember({"smooth", "stochastic"}));
+    cmd->add_option("--scattering", a->scattering,
+                    "Light scattered between hairs: single (none), dual (the dual scattering approximation) or path "
+                    "(path-traced bounces, the slow reference) (default: the document's, dual)")
+        ->check(CLI::IsMember({"single", "dual", "path"}));
+    cmd->add_option("--bounces", a->bounces, "Path scattering: the most bounces after the first hit (default: the document's, 8)")
+        ->check(CLI::Range(0, 1024));
     cmd->add_flag("--progress", a->progress, "Show a progress bar with the time remaining on stderr");
     add_common_options(*cmd, a->common);
 
@@ -156,6 +162,8 @@ int run_render(const RenderArgs* a) {
         if (!a->light_sampling.empty()) opt.all_lights = a->light_sampling == "all";
         if (!a->shadow_rays.empty()) opt.stochastic_shadows = a->shadow_rays == "stochastic";
         if (seed_given) opt.seed = seed;
+        if (!a->scattering.empty()) opt.scattering = scattering_from_name(a->scattering);
+        if (a->bounces >= 0) opt.bounces = a->bounces;
         opt.control = &control;
         RenderResult r;
         try {
@@ -183,6 +191,7 @@ int run_render(const RenderArgs* a) {
             j["width"] = scene.photo.width();
             j["height"] = scene.photo.height();
             j["spp"] = opt.samples_per_pixel;
+            j["scattering"] = to_string(opt.scattering);
             j["hairs"] = groom.size();
             j["segments"] = groom.segment_count();
             j["lights"] = rig.lights.size();

@@ -18,6 +18,8 @@ add_library(pelt_core
   hair_preview.cpp
   render.cpp
   shading.cpp
+  fibre_scattering.cpp
+  fidelity.cpp
   lighting.cpp
   project.cpp
   autosave.cpp

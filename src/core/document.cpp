@@ -51,6 +51,15 @@ const char* to_string(LightMode m) {
     return "?";
 }
 
+const char* to_string(Scattering s) {
+    switch (s) {
+        case Scattering::Single: return "single";
+        case Scattering::Dual: return "dual";
+        case Scattering::Path: return "path";
+    }
+    return "?";
+}
+
 bool operator==(const DepthSettings& a, const DepthSettings& b) {
     const HighlightSettings &ha = a.highlights, &hb = b.highlights;
     return a.sigmoid_n == b.sigmoid_n && a.sigma_spatial_pct == b.sigma_spatial_pct &&

@@ -163,6 +163,7 @@ const EnumNames<PressureMapping> kPressures = {{"none", PressureMapping::None},
                                                {"length", PressureMapping::Length},
                                                {"both", PressureMapping::Both}};
 const EnumNames<LightMode> kLightModes = {{"auto", LightMode::Auto}, {"manual", LightMode::Manual}, {"both", LightMode::Both}};
+const EnumNames<Scattering> kScatterings = {{"single", Scattering::Single}, {"dual", Scattering::Dual}, {"path", Scattering::Path}};
 
 template <class E>
 std::string enum_list(const EnumNames<E>& names) {
@@ -618,6 +619,8 @@ void read_lights(const Ctx& c, const json& j, const std::string& path, const Sin
 void read_render(const Ctx& c, const json& j, const std::string& path, const Sink& sink, RenderSettings& r) {
     Obj o(c, j, path, sink, false);
     opt(o, "samples_per_pixel", r.samples_per_pixel);
+    opt(o, "scattering", r.scattering, "scattering mode", kScatterings);
+    opt(o, "bounces", r.bounces);
     opt(o, "model", r.model);
     opt(o, "seed", r.seed);
     opt(o, "min_width", r.min_width);
@@ -796,6 +799,8 @@ void check_values(const Check& k, const Document& doc) {
     }
     // The renderer's limit (its per-sample random streams are numbered below 4096).
     k.irange("render.samples_per_pixel", doc.render.samples_per_pixel, 1, 4096);
+    k.enumeration("render.scattering", doc.render.scattering, kScatterings);
+    k.irange("render.bounces", doc.render.bounces, 0, 1024);
     k.model("render.model", doc.render.model);
     k.range("render.min_width", doc.render.min_width, 0, 100);
 }
@@ -1276,6 +1281,8 @@ ojson w_lights(const LightSettings& L) {
 ojson w_render(const RenderSettings& r) {
     ojson o = ojson::object();
     o["samples_per_pixel"] = r.samples_per_pixel;
+    o["scattering"] = to_string(r.scattering);
+    o["bounces"] = r.bounces;
     o["model"] = r.model;
     o["seed"] = w_seed(r.seed);
     o["min_width"] = w_num(r.min_width);

@@ -293,6 +293,8 @@ RenderOptions scene_render_options(const Scene& scene, const std::string& model)
     opt.min_width = rsd.min_width;
     opt.shadows = rsd.shadows;
     opt.shadow_on_photo = rsd.shadow_on_photo;
+    opt.scattering = rsd.scattering;
+    opt.bounces = rsd.bounces;
     for (const Layer& l : scene.doc.layers) {
         opt.layer_models.push_back(shading_model_from_name(model.empty() ? l.shading_model : model));
         opt.layer_undercoat.push_back(l.undercoat ? 1 : 0);

@@ -17,6 +17,8 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <map>
+#include <memory>
 #include <mutex>
 
 #include "pelt/error.hpp"
@@ -35,6 +37,13 @@ ShadingModel shading_model_from_name(const std::string& name) {
 namespace {
 
 constexpr unsigned kHairMask = 1u, kSurfaceMask = 2u;
+// Dual scattering's forward albedo a_f of the hairs between a light and the photo under them: a
+// mid-brown fibre's (Chiang, colour 0.3; Kajiya-Kay's diffuse fibre of colour 0.6 alike), grey so
+// the fur's shadow keeps the photo's hue.
+constexpr float kPhotoForwardAlbedo = 0.3f;
+constexpr float kMaxOutputSample = 65504.0f;  // the largest half float
+// Dual: the share of the uniform environment a hair on a body sees at most (the upper half).
+constexpr float kAmbientSky = 0.5f;
 const ShadingParams kDefaultShading{};
 constexpr int kTile = 16;
 
@@ -223,14 +232,23 @@ void shadow_filter(const RTCFilterFunctionNArguments* args) {
 constexpr double kDepthUnit = 1.0 / 65536.0;
 constexpr std::uint32_t kOpaqueDepth = std::uint32_t(4.1588830833596715 / kDepthUnit);  // ln 64
 
+//
+// Counting (dual and path scattering): the ray also sums the opacities of the hairs it meets (the
+// expected number of fibres the light crosses, for forward scattering) and goes on past the point
+// where its transmittance is negligible, until it has counted kMaxFibresCounted fibres (then it
+// stops, saturated) or meets the surface. Both sums are order-independent.
 struct SmoothShadowContext {
     RTCIntersectContext ctx;  // first: Embree hands this pointer back to the filter
     const RayScene* scene;
     std::uint32_t depth = 0;  // optical depth, in kDepthUnit
-    bool blocked = false;
+    std::uint32_t fibres = 0; // sum of opacities, in kDepthUnit
+    bool count = false;
+    bool blocked = false;     // by the surface, or (not counting) by hair
+    bool saturated = false;   // counting: kMaxFibresCounted reached
     int nseen = 0;
     unsigned seen[48];
 };
+constexpr std::uint32_t kFibreCap = std::uint32_t(kMaxFibresCounted / kDepthUnit);
 
 void smooth_shadow_filter(const RTCFilterFunctionNArguments* args) {
     if (!args->valid[0]) return;
@@ -246,8 +264,18 @@ void smooth_shadow_filter(const RTCFilterFunctionNArguments* args) {
             return;
         }
     if (sc->nseen < int(std::size(sc->seen))) sc->seen[sc->nseen++] = seg;
-    const float a = std::min(0.999f, sc->scene->shadow_opacity * sc->scene->opacity_at(seg, RTCHitN_u(args->hit, args->N, 0)));
+    const float full = sc->scene->opacity_at(seg, RTCHitN_u(args->hit, args->N, 0));
+    const float a = std::min(0.999f, sc->scene->shadow_opacity * full);
     sc->depth += std::uint32_t(-std::log1p(-double(a)) / kDepthUnit + 0.5);
+    if (sc->count) {
+        sc->fibres += std::uint32_t(double(full) / kDepthUnit + 0.5);
+        if (sc->fibres >= kFibreCap) {
+            sc->saturated = true;
+            return;  // accept the hit: the ray ends
+        }
+        args->valid[0] = 0;
+        return;
+    }
     if (sc->depth >= kOpaqueDepth) {
         sc->blocked = true;
         return;  // accept the hit: the ray ends
@@ -280,6 +308,32 @@ RTCRayHit down_ray(float x, float y, float top, float tnear, float tfar) {
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
     return rh;
+}
+
+// What reaches a point from a direction through the hair: the share arriving unscattered, the
+// expected number of fibres crossed, and whether an opaque body (the surface) is in the way.
+struct ShadowWalk {
+    float direct = 1.0f;
+    float fibres = 0.0f;
+    bool opaque = false;
+};
+ShadowWalk shadow_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear) {
+    SmoothShadowContext sc;
+    rtcInitIntersectContext(&sc.ctx);
+    sc.ctx.filter = smooth_shadow_filter;
+    sc.scene = &rs;
+    sc.count = true;
+    RTCRay ray = make_ray(o, d, tnear, std::numeric_limits<float>::infinity(), mask);
+    rtcOccluded1(rs.scene(), &sc.ctx, &ray);
+    ShadowWalk w;
+    w.fibres = float(double(std::min(sc.fibres, kFibreCap)) * kDepthUnit);
+    if (sc.blocked) {
+        w.direct = 0.0f;
+        w.opaque = true;
+        return w;
+    }
+    w.direct = float(std::exp(-double(sc.depth) * kDepthUnit));
+    return w;
 }
 
 // Transmittance from `o` toward `d` through the geometry in `mask`: smooth (smooth_shadow_filter),
@@ -336,6 +390,352 @@ Rgb shade(ShadingModel model, const ShadingParams& sp, P3 T, P3 L, P3 V, P3 N, f
         }
     }
 }
+
+// What a ray hit on a hair: the hair's tangent there, the point, the root's surface normal, the
+// offset across the ribbon (h), the colour at that point of the hair and its layer.
+struct HairHit {
+    P3 T, P, N;
+    float h = 0;
+    Rgb colour;
+    std::uint16_t layer = 0;
+};
+
+HairHit hair_hit(const RayScene& rs, const Groom& groom, const RTCRayHit& rh) {
+    const unsigned seg = rh.hit.primID;
+    const std::uint32_t h = rs.seg_hair[seg];
+    const float u = rh.hit.u;
+    Cubic cu;
+    for (int k = 0; k < 4; ++k) {
+        const HairPoint& q = rs.verts[rs.index[seg] + std::uint32_t(k)];
+        cu.b[k] = {q.x, q.y, q.z};
+    }
+    HairHit hit;
+    hit.T = normalize(cu.derivative(u));
+    hit.P = cu.eval(u);
+    hit.N = groom.root_normal(h);
+    hit.h = rh.hit.v;
+    const float along = (float(rs.seg_index[seg]) + u) / float(groom.segments[h]);
+    const Rgb rc = unpack(groom.root_colour[h]), tc = unpack(groom.tip_colour[h]);
+    hit.colour = rc + (tc + rc * -1.0f) * along;
+    hit.layer = groom.layer[h];
+    return hit;
+}
+
+// The dual scattering tables of a layer's model and parameters (pelt/fibre_scattering.hpp), built
+// once per process and kept: Marschner and Chiang integrated from the models themselves (with
+// Banks' factor left out: it is the surface's self-shadowing, not the fibre's), Kajiya-Kay as an
+// energy-plausible diffuse fibre of albedo kd.
+constexpr float kDiffuseFibreSpread = 0.35f;  // radians: the longitudinal spread of that fibre
+std::shared_ptr<const FibreTable> fibre_table(ShadingModel model, const ShadingParams& sp) {
+    static std::mutex mutex;
+    static std::map<std::string, std::shared_ptr<const FibreTable>> cache;
+    std::string key(1, char('0' + int(model)));
+    key.append(reinterpret_cast<const char*>(&sp), sizeof sp);
+    std::lock_guard<std::mutex> lock(mutex);
+    if (auto it = cache.find(key); it != cache.end()) return it->second;
+    std::shared_ptr<const FibreTable> t;
+    switch (model) {
+        case ShadingModel::KajiyaKay:
+            t = std::make_shared<FibreTable>(FibreTable::diffuse(sp.diffuse, kDiffuseFibreSpread));
+            break;
+        case ShadingModel::Marschner: {
+            MarschnerParams mp;
+            mp.alpha_r_deg = sp.shift_deg;
+            mp.beta_r_deg = sp.width_deg;
+            t = std::make_shared<FibreTable>(
+                FibreTable::integrate([mp](P3 T, P3 L, P3 V, float h, Rgb c) { return marschner(T, L, V, h, c, mp); }));
+            break;
+        }
+        case ShadingModel::Chiang: {
+            t = std::make_shared<FibreTable>(FibreTable::integrate([sp](P3 T, P3 L, P3 V, float h, Rgb c) {
+                // One model per colour and offset, kept while the integration runs over V.
+                thread_local Rgb last_c{-1, -1, -1};
+                thread_local float last_h = 2.0f;
+                thread_local ShadingParams last_sp;
+                thread_local ChiangHair hair(ChiangParams{}, 0.0f);
+                if (!(c == last_c) || h != last_h || !(sp == last_sp)) {
+                    ChiangParams p;
+                    p.beta_m = sp.roughness;
+                    p.beta_n = sp.azimuthal_roughness;
+                    p.sigma_a = chiang_sigma_a_from_colour(c, p.beta_n);
+                    hair = ChiangHair(p, h);
+                    last_c = c;
+                    last_h = h;
+                    last_sp = sp;
+                }
+                return hair.shade(T, L, V);
+            }));
+            break;
+        }
+    }
+    cache.emplace(key, t);
+    return t;
+}
+
+// Uniformly distributed direction on the sphere.
+P3 uniform_sphere(float u1, float u2) {
+    const float z = 1.0f - 2.0f * u1, r = std::sqrt(std::max(0.0f, 1.0f - z * z)), phi = 6.28318531f * u2;
+    return {r * std::cos(phi), r * std::sin(phi), z};
+}
+
+// Cosine-distributed direction about the unit normal n.
+P3 cosine_hemisphere(P3 n, float u1, float u2) {
+    const P3 a = std::fabs(n.x) < 0.9f ? P3{1, 0, 0} : P3{0, 1, 0};
+    const P3 t = normalize(cross(n, a)), b = cross(n, t);
+    const float r = std::sqrt(u1), phi = 6.28318531f * u2;
+    return t * (r * std::cos(phi)) + b * (r * std::sin(phi)) + n * std::sqrt(std::max(0.0f, 1.0f - u1));
+}
+
+// The lights of one render thread: direct light at a hair (single scattering shadowed through the
+// hair, plus dual scattering), and the bounces of path mode.
+class Lighting {
+public:
+    Lighting(const RayScene& rs, const Groom& g, const LightRig& rig, const RenderOptions& opt, const Surface& surface,
+             const std::vector<std::shared_ptr<const FibreTable>>& tables)
+        : rs_(rs), g_(g), rig_(rig), opt_(opt), surface_(surface), tables_(tables), lw_(rig.lights.size()) {}
+
+    ShadingModel model(std::uint16_t layer) const {
+        if (opt_.layer_models.empty()) return ShadingModel::KajiyaKay;
+        return layer < opt_.layer_models.size() ? opt_.layer_models[layer] : opt_.layer_models.front();
+    }
+    const ShadingParams& params(std::uint16_t layer) const {
+        return layer < opt_.layer_shading.size() ? opt_.layer_shading[layer] : kDefaultShading;
+    }
+    const FibreTable* table(std::uint16_t layer) const {
+        if (tables_.empty()) return nullptr;
+        return tables_[std::min<std::size_t>(layer, tables_.size() - 1)].get();
+    }
+
+    // Light arriving at the hit from the lights, toward V: every light, or one picked with `ul` in
+    // proportion to its brightness times Banks' factor (cheap, and close to its contribution),
+    // weighted by 1 / p: unbiased, one shading evaluation and one shadow ray.
+    // `bounced`: the hit is a vertex of a path after its first hit, where Kajiya-Kay is replaced
+    // by the energy-plausible fibre of its multiple scattering (as in sample_fibre).
+    Rgb direct(const HairHit& hit, P3 V, float ul, Rng& rng, std::uint64_t& nshadow, bool bounced = false) {
+        const std::vector<Light>& lights = rig_.lights;
+        if (lights.empty()) return {0, 0, 0};
+        if (!opt_.shadows || opt_.all_lights) {
+            Rgb sum{0, 0, 0};
+            for (const Light& li : lights) sum = sum + light(hit, V, li, rng, nshadow, bounced);
+            return sum;
+        }
+        float total = 0;
+        for (std::size_t l = 0; l < lights.size(); ++l) {
+            lw_[l] = luminance(lights[l].colour) * (0.05f + banks_factor(dot(hit.N, lights[l].direction), 0.1f));
+            total += lw_[l];
+        }
+        if (!(total > 0)) return {0, 0, 0};
+        float pick = std::min(ul, 0.99999994f) * total;
+        std::size_t l = 0;
+        while (l + 1 < lights.size() && pick >= lw_[l]) pick -= lw_[l++];
+        return light(hit, V, lights[l], rng, nshadow, bounced) * (total / lw_[l]);
+    }
+
+    // Path mode: the light reaching the hit along paths that bounce between hairs (and off the
+    // skin): from the hit, directions sampled from the fibre's scattering, each vertex lit by
+    // direct(); rays that leave the scene see the ambient light.
+    Rgb bounces(const HairHit& first, P3 V, Rng& rng, std::uint64_t& nrays, std::uint64_t& nshadow) {
+        Rgb sum{0, 0, 0}, weight{1, 1, 1};
+        HairHit hit = first;
+        P3 wo = V, origin = first.P, n_skin{0, 0, 1};
+        bool on_hair = true;
+        Rgb skin{0, 0, 0};
+        for (int b = 0; b < opt_.bounces; ++b) {
+            P3 wi;
+            Rgb k;
+            if (on_hair) {
+                sample_fibre(hit, wo, rng, &wi, &k);
+            } else {
+                wi = cosine_hemisphere(n_skin, rng.uniform(), rng.uniform());
+                k = skin;  // albedo x cos / pdf of the cosine distribution
+            }
+            weight = weight * k;
+            if (b >= 3) {  // Russian roulette: unbiased, and white fur's long paths end
+                const float q = std::min(0.95f, std::max({weight.r, weight.g, weight.b}));
+                if (!(q > 0) || rng.uniform() >= q) break;
+                weight = weight * (1.0f / q);
+            }
+            if (!(std::max({weight.r, weight.g, weight.b}) > 0)) break;
+            // The next vertex: the closest hair the ray does not pass (stochastic transparency) or the skin.
+            float tnear = on_hair ? 0.3f : 0.01f;
+            RTCRayHit rh;
+            bool found = false;
+            for (int layer = 0; layer < opt_.max_layers; ++layer) {
+                rh.ray = make_ray(origin, wi, tnear, std::numeric_limits<float>::infinity(), kHairMask | kSurfaceMask);
+                rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                RTCIntersectContext ctx;
+                rtcInitIntersectContext(&ctx);
+                rtcIntersect1(rs_.scene(), &ctx, &rh);
+                ++nrays;
+                if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) break;
+                if (rh.hit.geomID == rs_.hair_geom) {
+                    const float alpha = rs_.opacity_at(rh.hit.primID, rh.hit.u);
+                    if (alpha < 1.0f && rng.uniform() >= alpha) {
+                        tnear = rh.ray.tfar + 1e-3f;
+                        continue;
+                    }
+                }
+                found = true;
+                break;
+            }
+            if (!found) {
+                sum = sum + weight * rig_.ambient;  // left the scene: the environment
+                break;
+            }
+            wo = wi * -1.0f;
+            if (rh.hit.geomID == rs_.hair_geom) {
+                hit = hair_hit(rs_, g_, rh);
+                origin = hit.P;
+                on_hair = true;
+                sum = sum + weight * direct(hit, wo, rng.uniform(), rng, nshadow, true);
+                continue;
+            }
+            // The skin: a diffuse reflector of the surface albedo, lit by the lights through the hair.
+            if (!opt_.surface_albedo) break;
+            const P3 p = origin + wi * rh.ray.tfar;
+            const int ix = std::clamp(int(p.x), 0, surface_.width() - 1), iy = std::clamp(int(p.y), 0, surface_.height() - 1);
+            const Image& alb = *opt_.surface_albedo;
+            const float* a = alb.pixel(std::min(ix, alb.width() - 1), std::min(iy, alb.height() - 1));
+            skin = {std::clamp(a[0], 0.0f, 1.0f), std::clamp(a[1], 0.0f, 1.0f), std::clamp(a[2], 0.0f, 1.0f)};
+            n_skin = surface_.vertex_normal(ix, iy);
+            if (dot(n_skin, wo) < 0) break;  // seen from below: nothing to reflect
+            origin = {p.x, p.y, surface_.height_at(p.x, p.y) + 0.01f};
+            on_hair = false;
+            sum = sum + weight * skin * skin_direct(origin, n_skin, rng, nshadow);
+        }
+        return sum;
+    }
+
+private:
+    // One light's contribution at a hair: single scattering times the share of light arriving
+    // unscattered, plus (dual) the light scattered on the way and back from the neighbours.
+    Rgb light(const HairHit& hit, P3 V, const Light& li, Rng& rng, std::uint64_t& nshadow, bool bounced) {
+        const ShadingModel m = model(hit.layer);
+        Rgb f;
+        if (bounced && m == ShadingModel::KajiyaKay) {
+            // The diffuse fibre: albedo kd x colour, f |cos| = albedo cos theta_L / pi^2, with Banks' factor.
+            const float st = dot(hit.T, li.direction);
+            f = hit.colour * (std::clamp(params(hit.layer).diffuse, 0.0f, 1.0f) * std::sqrt(std::max(0.0f, 1.0f - st * st)) *
+                              0.101321184f * banks_factor(dot(hit.N, li.direction), 0.1f));
+        } else {
+            f = shade(m, params(hit.layer), hit.T, li.direction, V, hit.N, hit.h, hit.colour);
+        }
+        const bool dual = opt_.scattering == Scattering::Dual;
+        if (!opt_.shadows) {
+            Rgb r = f;
+            if (dual) r = r + dual_scattering(*table(hit.layer), hit.T, li.direction, V, hit.colour, 0.0f, 1.0f);
+            return r * li.colour;
+        }
+        if (opt_.scattering == Scattering::Single) {
+            if (luminance(f) <= 0.0f) return {0, 0, 0};
+            const float tr = transmittance(rs_, hit.P, li.direction, kHairMask | kSurfaceMask, 0.3f, rng.s, opt_.stochastic_shadows);
+            ++nshadow;
+            return f * tr * li.colour;
+        }
+        const ShadowWalk w = shadow_walk(rs_, hit.P, li.direction, kHairMask | kSurfaceMask, 0.3f);
+        ++nshadow;
+        if (dual) {
+            // How open the fur is above the hit, seen along this light's shadow ray, for the ambient.
+            const float k = luminance(li.colour);
+            open_weight_ += k;
+            if (!w.opaque) {
+                const FibreTable& t = *table(hit.layer);
+                const float n = w.fibres, d = w.direct;
+                auto vis = [&](float c) { return d + (1.0f - d) * kForwardDensity * std::pow(std::max(0.0f, t.at(0.0f, c).a_f), n); };
+                open_ = open_ + Rgb{vis(hit.colour.r), vis(hit.colour.g), vis(hit.colour.b)} * k;
+            }
+        }
+        if (w.opaque) return {0, 0, 0};
+        Rgb r = f * w.direct;
+        if (dual) r = r + dual_scattering(*table(hit.layer), hit.T, li.direction, V, hit.colour, w.fibres, w.direct);
+        return r * li.colour;
+    }
+
+    Rgb open_{0, 0, 0};
+    float open_weight_ = 0;
+
+public:
+    // Dual: the ambient light reaching a hit, per unit ambient radiance and colour. Half the
+    // environment is the body under the fur; the half above reaches the hit as the light's
+    // shadow rays found it, unscattered or forward-scattered (the openness measured by the calls
+    // of direct() since the last call).
+    Rgb ambient_openness() {
+        Rgb o{1, 1, 1};
+        if (open_weight_ > 0) o = open_ * (1.0f / open_weight_);
+        open_ = {0, 0, 0};
+        open_weight_ = 0;
+        return o * kAmbientSky;
+    }
+
+private:
+
+    // The irradiance / pi a point of the skin with normal n receives from one light picked in
+    // proportion to its contribution, through the hair (path mode).
+    Rgb skin_direct(P3 p, P3 n, Rng& rng, std::uint64_t& nshadow) {
+        const std::vector<Light>& lights = rig_.lights;
+        float total = 0;
+        for (std::size_t l = 0; l < lights.size(); ++l) {
+            lw_[l] = luminance(lights[l].colour) * std::max(0.0f, dot(n, lights[l].direction));
+            total += lw_[l];
+        }
+        if (!(total > 0)) return {0, 0, 0};
+        float pick = rng.uniform() * total;
+        std::size_t l = 0;
+        while (l + 1 < lights.size() && pick >= lw_[l]) pick -= lw_[l++];
+        const ShadowWalk w = shadow_walk(rs_, p, lights[l].direction, kHairMask | kSurfaceMask, 0.0f);
+        ++nshadow;
+        if (w.opaque) return {0, 0, 0};
+        return lights[l].colour * (w.direct * std::max(0.0f, dot(n, lights[l].direction)) * 0.318309886f * total / lw_[l]);
+    }
+
+    // A direction wi the fibre scatters light arriving from wo into, and its weight f |cos| / pdf.
+    // Chiang: its own importance sampling. Marschner: uniform on the sphere, its energy capped as
+    // the dual tables cap it. Kajiya-Kay: the energy-plausible diffuse fibre of its dual analogue
+    // (albedo kd x colour, f |cos| = albedo cos theta / pi^2), uniform on the sphere.
+    void sample_fibre(const HairHit& hit, P3 wo, Rng& rng, P3* wi, Rgb* k) {
+        const ShadingModel m = model(hit.layer);
+        const ShadingParams& sp = params(hit.layer);
+        const float u0 = rng.uniform(), u1 = rng.uniform(), u2 = rng.uniform(), u3 = rng.uniform();
+        if (m == ShadingModel::Chiang) {
+            ChiangParams p;
+            p.beta_m = sp.roughness;
+            p.beta_n = sp.azimuthal_roughness;
+            p.sigma_a = chiang_sigma_a_from_colour(hit.colour, p.beta_n);
+            const ChiangHair hair(p, hit.h);
+            const HairFrame fr = HairFrame::from(hit.T, wo);
+            const ChiangHair::Sample smp = hair.sample(fr.to_local(wo), u0, u1, u2, u3);
+            *wi = fr.to_world(smp.wi);
+            *k = smp.weight;
+            return;
+        }
+        *wi = uniform_sphere(u0, u1);
+        const float four_pi = 12.5663706f;
+        if (m == ShadingModel::Marschner) {
+            MarschnerParams mp;
+            mp.alpha_r_deg = sp.shift_deg;
+            mp.beta_r_deg = sp.width_deg;
+            const Rgb f = marschner(hit.T, *wi, wo, hit.h, hit.colour, mp);
+            const FibreTable* t = table(hit.layer);
+            const float s = dot(hit.T, wo);
+            *k = {f.r * four_pi * (t ? t->at(s, hit.colour.r).energy_scale : 1.0f),
+                  f.g * four_pi * (t ? t->at(s, hit.colour.g).energy_scale : 1.0f),
+                  f.b * four_pi * (t ? t->at(s, hit.colour.b).energy_scale : 1.0f)};
+            return;
+        }
+        const float st = dot(hit.T, *wi);
+        const float w = std::clamp(sp.diffuse, 0.0f, 1.0f) * four_pi * std::sqrt(std::max(0.0f, 1.0f - st * st)) * 0.101321184f;  // 1 / pi^2
+        *k = hit.colour * w;
+    }
+
+    const RayScene& rs_;
+    const Groom& g_;
+    const LightRig& rig_;
+    const RenderOptions& opt_;
+    const Surface& surface_;
+    const std::vector<std::shared_ptr<const FibreTable>>& tables_;
+    std::vector<float> lw_;
+};
 
 // The undercoat: a mostly diffuse surface in the local fur colour under the fur of the layers that
 // ask for one, so sparse fur still reads as fur. Each hair adds its projected area (width x length)
@@ -411,9 +811,22 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     if (opt.samples_per_pixel < 1 || opt.samples_per_pixel > 4096) throw UsageError("render: samples per pixel must be in [1, 4096]");
     const auto t0 = std::chrono::steady_clock::now();
     const int W = photo.width(), H = photo.height();
+    if (opt.bounces < 0 || opt.bounces > 1024) throw UsageError("render: bounces must be in [0, 1024]");
     RayScene rs(depth, groom, opt);
-    rs.shadow_opacity = std::clamp(opt.shadow_opacity, 0.0f, 1.0f);
+    // Single scattering stands in for the light scattered through fur by letting hairs pass some of
+    // it; dual and path compute that light, so their shadow rays see the hairs' own opacity.
+    rs.shadow_opacity = opt.scattering == Scattering::Single ? std::clamp(opt.shadow_opacity, 0.0f, 1.0f) : 1.0f;
     const Surface surface(depth);
+    std::vector<std::shared_ptr<const FibreTable>> tables;
+    if (opt.scattering != Scattering::Single) {
+        std::size_t layers = std::max<std::size_t>(1, opt.layer_models.size());
+        for (std::uint16_t l : groom.layer) layers = std::max<std::size_t>(layers, std::size_t(l) + 1);
+        for (std::size_t l = 0; l < layers; ++l) {
+            const ShadingModel m = opt.layer_models.empty() ? ShadingModel::KajiyaKay
+                                   : l < opt.layer_models.size() ? opt.layer_models[l] : opt.layer_models.front();
+            tables.push_back(fibre_table(m, l < opt.layer_shading.size() ? opt.layer_shading[l] : kDefaultShading));
+        }
+    }
 
     RenderResult res;
     res.fur = Image(W, H, 4, 0.0f);
@@ -434,10 +847,6 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     std::atomic<std::size_t> done{0};
     const P3 V{0, 0, 1};
     const P3 down{0, 0, -1};
-    auto model_of = [&](std::uint16_t layer) {
-        if (opt.layer_models.empty()) return ShadingModel::KajiyaKay;
-        return layer < opt.layer_models.size() ? opt.layer_models[layer] : opt.layer_models.front();
-    };
 
     for_each_chunk(tiles, [&](std::size_t tile) {
         _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
@@ -446,6 +855,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         const int x0 = tx * kTile, y0 = ty * kTile, x1 = std::min(W, x0 + kTile), y1 = std::min(H, y0 + kTile);
         std::uint64_t nprimary = 0, nshadow = 0;
         std::vector<float> lw(lights.size());
+        Lighting lighting(rs, groom, rig, opt, surface, tables);
         for (int y = y0; y < y1; ++y) {
             check_cancelled(opt.control);
             for (int x = x0; x < x1; ++x) {
@@ -477,69 +887,23 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                         rtcIntersect1(rs.scene(), &ctx, &rh);
                         ++nprimary;
                         if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) break;
-                        const unsigned seg = rh.hit.primID;
-                        const std::uint32_t h = rs.seg_hair[seg];
-                        const float u = rh.hit.u, v = rh.hit.v;
                         tnear = rh.ray.tfar + 1e-3f;
-                        const float alpha = rs.opacity_at(seg, u);
+                        const float alpha = rs.opacity_at(rh.hit.primID, rh.hit.u);
                         if (alpha < 1.0f && rng.uniform() >= alpha) continue;  // passes this hair
-                        // Tangent from the segment's control points.
-                        Cubic cu;
-                        for (int k = 0; k < 4; ++k) {
-                            const HairPoint& q = rs.verts[rs.index[seg] + std::uint32_t(k)];
-                            cu.b[k] = {q.x, q.y, q.z};
+                        const HairHit hit = hair_hit(rs, groom, rh);
+                        // The light pick is stratified over the pixel's samples (a rotated,
+                        // permuted stratum per sample), so they share out the lights instead of
+                        // clumping on one.
+                        float ul = (float((std::uint64_t(s) * light_perm) % std::uint64_t(spp)) + rng.uniform()) / float(spp) + light_rot;
+                        ul -= std::floor(ul);
+                        const Rgb direct = lighting.direct(hit, V, ul, rng, nshadow);
+                        if (opt.scattering == Scattering::Path) {
+                            c = direct + lighting.bounces(hit, V, rng, nprimary, nshadow);
+                        } else if (opt.scattering == Scattering::Dual && opt.shadows) {
+                            c = direct + hit.colour * rig.ambient * lighting.ambient_openness();
+                        } else {
+                            c = direct + hit.colour * rig.ambient;
                         }
-                        const P3 T = normalize(cu.derivative(u));
-                        const P3 P = cu.eval(u);
-                        const float along = (float(rs.seg_index[seg]) + u) / float(groom.segments[h]);
-                        const Rgb rc = unpack(groom.root_colour[h]), tc = unpack(groom.tip_colour[h]);
-                        const Rgb colour = rc + (tc + rc * -1.0f) * along;
-                        const P3 N = groom.root_normal(h);
-                        const ShadingModel model = model_of(groom.layer[h]);
-                        const ShadingParams& sparams =
-                            groom.layer[h] < opt.layer_shading.size() ? opt.layer_shading[groom.layer[h]] : kDefaultShading;
-                        Rgb radiance = colour * rig.ambient;
-                        if (!lights.empty()) {
-                            if (!opt.shadows) {
-                                for (const Light& li : lights)
-                                    radiance = radiance + shade(model, sparams, T, li.direction, V, N, v, colour) * li.colour;
-                            } else if (opt.all_lights) {
-                                // Every light, each with its shadow ray: no noise from choosing.
-                                for (const Light& li : lights) {
-                                    const Rgb k = shade(model, sparams, T, li.direction, V, N, v, colour) * li.colour;
-                                    if (luminance(k) <= 0.0f) continue;
-                                    const float tr = transmittance(rs, P, li.direction, kHairMask | kSurfaceMask, 0.3f, rng.s, opt.stochastic_shadows);
-                                    ++nshadow;
-                                    radiance = radiance + k * tr;
-                                }
-                            } else {
-                                // One light per sample, picked in proportion to its brightness times
-                                // Banks' factor (cheap, and close to its contribution), shaded and
-                                // shadowed, weighted by 1 / p: unbiased, one shading evaluation.
-                                float total = 0;
-                                for (std::size_t l = 0; l < lights.size(); ++l) {
-                                    lw[l] = luminance(lights[l].colour) * (0.05f + banks_factor(dot(N, lights[l].direction), 0.1f));
-                                    total += lw[l];
-                                }
-                                if (total > 0) {
-                                    // The pick is stratified over the pixel's samples (a
-                                    // rotated, permuted stratum per sample), so a pixel's
-                                    // samples share out the lights instead of clumping on one.
-                                    float ul = (float((std::uint64_t(s) * light_perm) % std::uint64_t(spp)) + rng.uniform()) / float(spp) + light_rot;
-                                    ul -= std::floor(ul);
-                                    float pick = std::min(ul, 0.99999994f) * total;
-                                    std::size_t l = 0;
-                                    while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
-                                    const Rgb k = shade(model, sparams, T, lights[l].direction, V, N, v, colour) * lights[l].colour;
-                                    if (luminance(k) > 0.0f) {
-                                        const float tr = transmittance(rs, P, lights[l].direction, kHairMask | kSurfaceMask, 0.3f, rng.s, opt.stochastic_shadows);
-                                        ++nshadow;
-                                        radiance = radiance + k * (tr * total / lw[l]);
-                                    }
-                                }
-                            }
-                        }
-                        c = radiance;
                         trans = 0.0f;
                         break;
                     }
@@ -561,7 +925,15 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                             float pick = rng.uniform() * total;
                             std::size_t l = 0;
                             while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
-                            shadow = transmittance(rs, {px, py, ground + 0.01f}, lights[l].direction, kHairMask, 0.0f, rng.s, opt.stochastic_shadows);
+                            if (opt.scattering == Scattering::Single) {
+                                shadow = transmittance(rs, {px, py, ground + 0.01f}, lights[l].direction, kHairMask, 0.0f, rng.s,
+                                                       opt.stochastic_shadows);
+                            } else {
+                                // What arrives unscattered and what the hairs in the way scatter
+                                // on (a grey fibre: the shadow darkens, its hue is the photo's).
+                                const ShadowWalk w = shadow_walk(rs, {px, py, ground + 0.01f}, lights[l].direction, kHairMask, 0.0f);
+                                shadow = w.direct + (1.0f - w.direct) * kForwardDensity * std::pow(kPhotoForwardAlbedo, w.fibres);
+                            }
                             ++nshadow;
                             if (p_photo < 1.0f) shadow = 1.0f + (shadow - 1.0f) / p_photo;  // E[shadow] unchanged
                         }
@@ -593,6 +965,12 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     }
                 }
                 for (int ch = 0; ch < 3; ++ch) o[ch] = f[ch] + base[ch] * visible;
+                // Within what a half-float EXR channel holds (a photo at the sample limit, lit
+                // brightly, would otherwise be written as infinity).
+                for (int ch = 0; ch < 3; ++ch) {
+                    f[ch] = std::min(f[ch], kMaxOutputSample);
+                    o[ch] = std::min(o[ch], kMaxOutputSample);
+                }
                 o[3] = f[3] + p[3] * float(trans_sum / spp);
             }
         }

@@ -1,15 +1,18 @@
 // Render benchmark: 1 megapixel, 1 million hairs, 16 spp, Kajiya-Kay with 8 lights and shadows,
-// beside raw Embree primary-ray throughput on the same scene (rtcIntersect1, no shading).
+// beside raw Embree primary-ray throughput on the same scene (rtcIntersect1, no shading), with
+// single scattering, dual scattering and path-traced bounces side by side in the same run.
 //
 //   build/tests/bench/bench_render [--spp N] [--hairs MILLIONS] [--light-sampling one|all]
-//                                   [--shadow-rays smooth|stochastic]
+//                                   [--shadow-rays smooth|stochastic] [--model kajiya-kay|marschner|chiang]
+//                                   [--scattering single|dual|path|all] [--bounces N]
 //
-// Prints one JSON object per measurement.
+// Prints one JSON object per measurement, then the dual / single and path / single time ratios.
 #include <opencv2/imgproc.hpp>
 
 #include <cstdio>
 #include <cstring>
 #include <string>
+#include <vector>
 
 #include "pelt/depth.hpp"
 #include "pelt/groom.hpp"
@@ -22,12 +25,16 @@ using namespace pelt;
 int main(int argc, char** argv) {
     int spp = 16;
     double millions = 1.0;
-    std::string light_sampling = "default", shadow_rays = "default";
+    std::string light_sampling = "default", shadow_rays = "default", model = "kajiya-kay", scattering = "all";
+    int bounces = 8;
     for (int i = 1; i + 1 < argc; ++i) {
         if (std::string(argv[i]) == "--light-sampling") light_sampling = argv[i + 1];
         if (std::string(argv[i]) == "--shadow-rays") shadow_rays = argv[i + 1];
         if (std::string(argv[i]) == "--spp") spp = std::atoi(argv[i + 1]);
         if (std::string(argv[i]) == "--hairs") millions = std::atof(argv[i + 1]);
+        if (std::string(argv[i]) == "--model") model = argv[i + 1];
+        if (std::string(argv[i]) == "--scattering") scattering = argv[i + 1];
+        if (std::string(argv[i]) == "--bounces") bounces = std::atoi(argv[i + 1]);
     }
     // The cat at 1 MP (1155 x 866).
     Image src = read_image(std::string(PELT_EXAMPLES) + "/cat_chelsea.png");
@@ -55,20 +62,33 @@ int main(int argc, char** argv) {
 
     RenderOptions opt;
     opt.samples_per_pixel = spp;
+    opt.layer_models = {shading_model_from_name(model)};
+    opt.bounces = bounces;
     if (light_sampling != "default") opt.all_lights = light_sampling == "all";
     if (shadow_rays != "default") opt.stochastic_shadows = shadow_rays == "stochastic";
     const RayBenchmark raw = trace_primary_only(depth, groom, opt);
-    const RenderResult r = render(photo, depth, groom, rig, opt);
     const double raw_rate = double(raw.rays) / raw.seconds;
-    const double rate = double(r.primary_rays + r.shadow_rays) / r.seconds;
-    std::printf("{\"light_sampling\": \"%s\", \"shadow_rays\": \"%s\",\n \"width\": %d, \"height\": %d, \"hairs\": %zu, \"segments\": %zu, \"spp\": %d, \"lights\": %zu,\n"
-                " \"raw_primary_rays\": %llu, \"raw_seconds\": %.3f, \"raw_rays_per_second\": %.0f,\n"
-                " \"render_seconds\": %.3f, \"primary_rays\": %llu, \"shadow_rays\": %llu, \"render_rays_per_second\": %.0f,\n"
-                " \"ratio\": %.3f, \"render_bytes_per_hair\": %.1f, \"groom_bytes_per_hair\": %.1f}\n",
-                opt.all_lights ? "all" : "one", opt.stochastic_shadows ? "stochastic" : "smooth",
-                photo.width(), photo.height(), groom.size(), groom.segment_count(), spp, rig.lights.size(),
-                (unsigned long long)raw.rays, raw.seconds, raw_rate, r.seconds, (unsigned long long)r.primary_rays,
-                (unsigned long long)r.shadow_rays, rate, rate / raw_rate, double(r.embree_bytes) / double(groom.size()),
-                double(groom.bytes()) / double(groom.size()));
+    std::vector<Scattering> modes;
+    if (scattering == "all") modes = {Scattering::Single, Scattering::Dual, Scattering::Path};
+    else modes = {scattering_from_name(scattering)};
+    double seconds[3] = {0, 0, 0};
+    for (Scattering m : modes) {
+        opt.scattering = m;
+        const RenderResult r = render(photo, depth, groom, rig, opt);
+        seconds[int(m)] = r.seconds;
+        const double rate = double(r.primary_rays + r.shadow_rays) / r.seconds;
+        std::printf("{\"scattering\": \"%s\", \"model\": \"%s\", \"light_sampling\": \"%s\", \"shadow_rays\": \"%s\",\n \"width\": %d, \"height\": %d, \"hairs\": %zu, \"segments\": %zu, \"spp\": %d, \"lights\": %zu,\n"
+                    " \"raw_primary_rays\": %llu, \"raw_seconds\": %.3f, \"raw_rays_per_second\": %.0f,\n"
+                    " \"render_seconds\": %.3f, \"primary_rays\": %llu, \"shadow_rays\": %llu, \"render_rays_per_second\": %.0f,\n"
+                    " \"ratio\": %.3f, \"render_bytes_per_hair\": %.1f, \"groom_bytes_per_hair\": %.1f}\n",
+                    to_string(m), model.c_str(), opt.all_lights ? "all" : "one", opt.stochastic_shadows ? "stochastic" : "smooth",
+                    photo.width(), photo.height(), groom.size(), groom.segment_count(), spp, rig.lights.size(),
+                    (unsigned long long)raw.rays, raw.seconds, raw_rate, r.seconds, (unsigned long long)r.primary_rays,
+                    (unsigned long long)r.shadow_rays, rate, rate / raw_rate, double(r.embree_bytes) / double(groom.size()),
+                    double(groom.bytes()) / double(groom.size()));
+    }
+    if (seconds[0] > 0 && seconds[1] > 0)
+        std::printf("{\"dual_over_single\": %.3f%s}\n", seconds[1] / seconds[0],
+                    seconds[2] > 0 ? (", \"path_over_single\": " + std::to_string(seconds[2] / seconds[0])).c_str() : "");
     return 0;
 }

@@ -134,7 +134,7 @@ Document full_document() {
     d.lights.background_matte = "mattes/background.png";
     d.lights.manual.push_back({{0.0f, -1.0f, 1.0f}, {1.0f, 0.9f, 0.8f}, 2.0f});
     d.lights.manual.push_back({{1.0f, 0.0f, 0.5f}, {0.2f, 0.3f, 1.0f}, 0.25f});
-    d.render = {64, "chiang", 99, 0.25f, false, false};
+    d.render = {64, Scattering::Path, 12, "chiang", 99, 0.25f, false, false};
     d.extra["app"] = {{"window", {{"zoom", 1.5}}}, {"recent_colours", json::array({json::array({1, 0, 0})})}};
     d.extra["x_top_level"] = 42;
     return d;
@@ -149,7 +149,7 @@ TEST_CASE("A document survives to_json and parse_document unchanged", "[document
     const Document d = full_document();
     const json j = to_json(d);
     CHECK(j["format"] == "pelt-document");
-    CHECK(j["version"] == "1.1");
+    CHECK(j["version"] == "1.2");
     CHECK(j["layers"][0]["strokes"][0]["seed"] == "18446744073709551615");  // above 2^53: a string
     CHECK(j["layers"][0]["strokes"][1]["seed"] == "9007199254740993");
     CHECK(j["layers"][0]["seed"] == 123456789);
@@ -359,7 +359,7 @@ TEST_CASE("Unknown fields survive a load and a save", "[document]") {
     CHECK(saved["depth"]["highlights"]["ratio_start"].is_number());
     CHECK(saved["lights"]["manual"][1]["x_name"] == "key light");
     CHECK(saved["render"]["x_denoise"] == false);
-    CHECK(saved["version"] == "1.1");
+    CHECK(saved["version"] == "1.2");
     const Document again = load_document(tmp.path("out.json"));
     CHECK(again == d);
     CHECK(json::parse(to_json_text(d)) == to_json(d));  // the text and the JSON value agree

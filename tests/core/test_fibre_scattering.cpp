@@ -1,0 +1,206 @@
+// Multiple scattering in fur (pelt/fibre_scattering.hpp): the fibre tables, the dual scattering
+// term, the path-traced reference (white furnace) and dual against path on a fur patch.
+// PELT_TEST_VERBOSE=1 prints the measured values (docs/shading.md quotes them).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+#include "pelt/fibre_scattering.hpp"
+#include "pelt/groom.hpp"
+#include "pelt/render.hpp"
+#include "pelt/shading.hpp"
+#include "test_support.hpp"
+
+using namespace pelt;
+
+namespace {
+
+bool verbose() { return std::getenv("PELT_TEST_VERBOSE") != nullptr; }
+
+FibreTable chiang_table() {
+    return FibreTable::integrate([](P3 T, P3 L, P3 V, float h, Rgb c) {
+        ChiangParams p;
+        p.sigma_a = chiang_sigma_a_from_colour(c, p.beta_n);
+        return chiang_shade(T, L, V, h, p);
+    });
+}
+
+// A dense patch of fur: hairs rooted on a grid over [x0, x0 + n) x [y0, y0 + n), leaning along +x
+// and rising slowly, several hairs deep, of one colour.
+Groom fur_patch(int x0, int y0, int n, float spacing, Rgb colour) {
+    Groom g;
+    pelt::test::Rng rng(5);
+    for (float y = float(y0); y < float(y0 + n); y += spacing)
+        for (float x = float(x0); x < float(x0 + n); x += spacing) {
+            const float jx = 0.4f * spacing * (rng.uniform() - 0.5f), jy = 0.4f * spacing * (rng.uniform() - 0.5f);
+            const P3 a{x + jx, y + jy, 0.0f};
+            const P3 b{x + jx + 10.0f, y + jy + 2.0f * (rng.uniform() - 0.5f), 3.0f + rng.uniform()};
+            g.first.push_back(std::uint32_t(g.points.size()));
+            for (int k = 0; k < 4; ++k) {
+                const P3 p = a + (b - a) * (float(k) / 3.0f);
+                g.points.push_back({p.x, p.y, p.z + 0.3f * float(k == 1 || k == 2), 0.35f});
+            }
+            g.segments.push_back(1);
+            g.normal.push_back(encode_normal({0, 0, 1}));
+            g.root_colour.push_back(pack_colour(colour));
+            g.tip_colour.push_back(pack_colour(colour));
+            g.seed.push_back(1);
+            g.layer.push_back(0);
+            g.source.push_back(0);
+        }
+    return g;
+}
+
+// Mean luminance of the composite over the square [c - r, c + r)^2.
+double mean_luminance(const Image& im, int c, int r) {
+    double s = 0;
+    int n = 0;
+    for (int y = c - r; y < c + r; ++y)
+        for (int x = c - r; x < c + r; ++x) {
+            s += luminance_of(im.at(x, y, 0), im.at(x, y, 1), im.at(x, y, 2));
+            ++n;
+        }
+    return s / n;
+}
+
+}  // namespace
+
+TEST_CASE("Chiang fibre table: a white fibre scatters all the light and mostly forward and absorption lowers it", "[scattering]") {
+    const FibreTable t = chiang_table();
+    for (float s : {-0.8f, -0.3f, 0.0f, 0.4f, 0.9f}) {
+        const FibreTable::Entry w = t.at(s, 1.0f);
+        const double raw = (double(w.a_f) + w.a_b) / w.energy_scale;
+        if (verbose())
+            std::printf("chiang sin %.1f: a_f %.3f a_b %.3f (raw sum %.3f) alpha_f %.3f alpha_b %.3f beta_f %.3f beta_b %.3f A_b %.3f\n", s,
+                        w.a_f, w.a_b, raw, w.alpha_f, w.alpha_b, std::sqrt(w.beta2_f), std::sqrt(w.beta2_b), w.A_b);
+        CHECK(raw == Approx(1.0).margin(0.07));  // energy conserving (the model's white furnace), to the grid's accuracy
+        CHECK(w.a_f > w.a_b);                     // TT dominates: light passes through a fibre
+        double last = 2.0;
+        for (float c : {1.0f, 0.7f, 0.4f, 0.2f, 0.05f}) {
+            const FibreTable::Entry e = t.at(s, c);
+            const double sum = double(e.a_f) + e.a_b;
+            CHECK(sum <= last + 1e-6);
+            CHECK(e.A_b >= 0.0f);
+            last = sum;
+        }
+    }
+}
+
+TEST_CASE("The dual scattering term is finite, falls with the hairs in the way and nearly vanishes for black fur", "[scattering]") {
+    const FibreTable t = chiang_table();
+    const P3 T{1, 0, 0}, L = normalize(P3{0.3f, 0.4f, 0.8f}), V{0, 0, 1};
+    const Rgb brown{0.4f, 0.25f, 0.12f};
+    double last = 1e9;
+    for (float n : {1.0f, 2.0f, 4.0f, 8.0f, 16.0f}) {
+        const Rgb d = dual_scattering(t, T, L, V, brown, n, 0.0f);
+        CHECK(std::isfinite(d.r));
+        CHECK(d.r > d.b);  // the fur's own hue, deepened by each scattering
+        CHECK(d.r < last);
+        last = d.r;
+    }
+    // Black fur keeps only its colourless surface reflection (R), scattered back by its neighbours.
+    const Rgb black = dual_scattering(t, T, L, V, {0, 0, 0}, 3.0f, 0.2f);
+    const Rgb brown_d = dual_scattering(t, T, L, V, brown, 3.0f, 0.2f);
+    CHECK(black.r < 0.1f * brown_d.r);
+    // Grazing and degenerate directions stay finite.
+    for (P3 l : {P3{1, 0, 0}, P3{-1, 0, 0}, P3{0, 0, 0}}) {
+        const Rgb d = dual_scattering(t, T, l, V, brown, 2.0f, 0.5f);
+        CHECK((std::isfinite(d.r) && d.r >= 0.0f));
+    }
+}
+
+TEST_CASE("White furnace: non-absorbing fur in uniform light converges to 1 with path-traced bounces", "[scattering][render]") {
+    const int w = 72, h = 72;
+    const Image photo = pelt::test::solid(w, h, 1, 1, 1), depth(w, h, 1, 0.0f);
+    const Image skin = pelt::test::solid(w, h, 1, 1, 1);
+    const Groom g = fur_patch(6, 6, 60, 0.8f, {1, 1, 1});
+    LightRig rig;
+    rig.ambient = {1, 1, 1};  // a uniform environment, no lights
+    for (ShadingModel m : {ShadingModel::Chiang, ShadingModel::KajiyaKay}) {
+        RenderOptions o;
+        o.samples_per_pixel = 4;
+        o.scattering = Scattering::Path;
+        o.bounces = 64;
+        o.surface_albedo = &skin;
+        o.layer_models = {m};
+        const RenderResult r = render(photo, depth, g, rig, o);
+        const double fur_alpha = mean_luminance(r.fur, 36, 20) > 0 ? r.fur.at(36, 36, 3) : 0.0;
+        const double lum = mean_luminance(r.composite, 36, 20);
+        // With one bounce the fur is far darker: the bounces are what brings it to 1.
+        o.bounces = 1;
+        const double one = mean_luminance(render(photo, depth, g, rig, o).composite, 36, 20);
+        if (verbose()) std::printf("furnace %s: 64 bounces %.4f, 1 bounce %.4f (fur alpha %.2f)\n", m == ShadingModel::Chiang ? "chiang" : "kajiya-kay", lum, one, fur_alpha);
+        CHECK(fur_alpha > 0.9);
+        CHECK(lum == Approx(1.0).margin(0.05));
+        CHECK(one < 0.95 * lum);
+    }
+}
+
+// Dual against the path-traced reference on dense (0.8 px apart) and sparse (2 px) fur. Kajiya-Kay's
+// analogue is within 10 % of its reference at both densities. Chiang's dual scattering follows
+// Zinke's fixed density factors and misses the density dependence of its forward-scattering fibres
+// (measured: dual / path 0.58-0.67 dense, 1.31-1.42 sparse for colours 0.2-0.9; within 0.87-1.13
+// on the example scenes, docs/shading.md); here it must at least add light and stay within a
+// factor of two of the reference.
+TEST_CASE("Dual scattering against path-traced bounces on dense and sparse fur", "[scattering][render]") {
+    const int w = 72, h = 72;
+    const Image photo = pelt::test::solid(w, h, 0.3f, 0.25f, 0.2f), depth(w, h, 1, 0.0f);
+    for (float spacing : {0.8f, 2.0f}) {
+    const Groom g = fur_patch(6, 6, 60, spacing, {0.55f, 0.4f, 0.25f});
+    LightRig rig;
+    rig.lights.push_back({normalize(P3{-0.5f, -0.4f, 0.75f}), {2.0f, 1.9f, 1.8f}});
+    rig.lights.push_back({normalize(P3{0.6f, 0.2f, 0.5f}), {0.6f, 0.7f, 0.9f}});
+    rig.ambient = {0.1f, 0.1f, 0.12f};
+    for (ShadingModel m : {ShadingModel::Chiang, ShadingModel::KajiyaKay}) {
+        RenderOptions o;
+        o.samples_per_pixel = 16;
+        o.layer_models = {m};
+        o.all_lights = true;
+        o.bounces = 16;
+        o.scattering = Scattering::Path;
+        const double path = mean_luminance(render(photo, depth, g, rig, o).fur, 36, 20);
+        o.scattering = Scattering::Dual;
+        const double dual = mean_luminance(render(photo, depth, g, rig, o).fur, 36, 20);
+        o.bounces = 0;  // path with no bounce: single scattering shadowed by the hairs' own opacity
+        o.scattering = Scattering::Path;
+        const double direct = mean_luminance(render(photo, depth, g, rig, o).fur, 36, 20);
+        if (verbose())
+            std::printf("%s, hairs %.1f px apart: direct %.4f dual %.4f path %.4f (dual / path %.3f)\n",
+                        m == ShadingModel::Chiang ? "chiang" : "kajiya-kay", spacing, direct, dual, path, dual / path);
+        CHECK(dual > direct);
+        if (m == ShadingModel::KajiyaKay) {
+            CHECK(dual / path == Approx(1.0).margin(0.10));
+        } else {
+            CHECK(dual / path > 0.5);
+            CHECK(dual / path < 2.0);
+        }
+    }
+    }
+}
+
+TEST_CASE("Dual and path renders are identical for 1 and N threads", "[scattering][render][determinism]") {
+    const int w = 40, h = 40;
+    const Image photo = pelt::test::solid(w, h, 0.3f, 0.25f, 0.2f), depth(w, h, 1, 0.0f);
+    const Groom g = fur_patch(4, 4, 30, 1.0f, {0.5f, 0.4f, 0.3f});
+    LightRig rig;
+    rig.lights.push_back({normalize(P3{-0.5f, -0.4f, 0.75f}), {1, 1, 1}});
+    rig.ambient = {0.1f, 0.1f, 0.1f};
+    for (Scattering s : {Scattering::Dual, Scattering::Path}) {
+        RenderOptions o;
+        o.samples_per_pixel = 4;
+        o.scattering = s;
+        o.layer_models = {ShadingModel::Chiang};
+        RenderResult a, b;
+        {
+            ThreadLimit one(1);
+            a = render(photo, depth, g, rig, o);
+        }
+        {
+            ThreadLimit two(2);
+            b = render(photo, depth, g, rig, o);
+        }
+        CHECK(a.composite == b.composite);
+    }
+}
