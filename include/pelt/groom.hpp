@@ -92,15 +92,14 @@ struct LayerMaps {
     const Image* matte = nullptr;
     const Image* length = nullptr;
     const Image* density = nullptr;
-    const Image* photo = nullptr;   // linear RGBA, for hair parameters' photo_colour
-    float photo_white = 1.0f;       // the photo's white: its colours are divided by this...
-    // ...or, when given (RGB, photo size), channel by channel by the diffuse shading the lights give the
-    // surface at each pixel: the photo's colour becomes an albedo estimate, so hair lit by the same
-    // lights comes out about as bright as what it covers.
-    const Image* photo_shading = nullptr;
+    // For hair parameters' photo_colour: the albedo the photo shows (RGB, photo size, in [0, 1];
+    // layer_albedo in pelt/pipeline.hpp), filled outside the layer's matte from inside it, so a
+    // hair takes the colours of the pixels it lies over and never those of what borders the fur.
+    const Image* albedo = nullptr;
 };
 
-// The white of a photo for photo_colour: the 99.5th percentile of its luminance (at least 1e-3).
+// The white of a photo for photo_colour without lights: the 99.5th percentile of its luminance (at
+// least 1e-3).
 float photo_white_level(const Image& photo);
 
 struct GroomOptions {

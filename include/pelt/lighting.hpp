@@ -164,4 +164,9 @@ LightRig estimate_lights(const Image& photo, const Image* background, const Auto
 // or from the fur mattes with background_from_mattes). Throws UsageError for bad settings.
 LightRig document_lights(const LightSettings& settings, const Image& photo, const Image* background);
 
+// Push-pull fill of a W x H plane of RGB sums and weights: pixels with weight > 0 hold sum / weight,
+// the others are interpolated from a pyramid of coarser averages (the hole filling the light
+// estimation uses). Returns W x H x 3 floats.
+std::vector<float> push_pull_fill(int W, int H, std::vector<double> sum, std::vector<double> weight);
+
 }  // namespace pelt

@@ -80,6 +80,41 @@ bool uses_photo_colour(const Document& doc);
 // `rig`: ambient + sum of colour x max(0, n . l) / pi, smoothed over about 7 px (3 channels).
 Image diffuse_shading(const Image& depth, const LightRig& rig);
 
+// The albedo the photo shows, for hair parameters' photo_colour (LayerMaps::albedo): the photo
+// divided, channel by channel, by `shading` (diffuse_shading of the render's lights; empty: by the
+// photo's white level), in [0, 1] (an albedo above 1 keeps its hue); with a matte, only the
+// pixels inside it (>= 0.5) count and the rest is filled from them by push-pull interpolation, so
+// hairs at the matte's edge never take the colour of what lies beside the fur.
+Image layer_albedo(const Image& photo, const Image& shading, const Image* matte);
+
+// The colour calibration of fur that takes its colour from the photo (issue 12 section 2): the
+// hairs' colours are solved so that the rendered fur reproduces the photo, through the shading
+// model, its self-shadowing and its multiple scattering, by re-rendering a cheap pass: each pass
+// compares the photo under the fur (times the fur's coverage) with the fur rendered, both blurred
+// over `blur_px`, and multiplies the colours of each hair's root and tip by the ratio where they
+// lie. Colours stay albedos (at most 1, the hue kept); where the photo is brighter than the
+// lights can explain, the lights are raised instead (the last passes). No pixel of the final
+// render is corrected: the hairs' colours are, so highlights and shadows stay consistent.
+struct ColourCalibration {
+    int passes = 3;
+    int samples_per_pixel = 2;   // of each cheap pass
+    float blur_px = 4.0f;
+    const TaskControl* control = nullptr;
+};
+struct CalibrationReport {
+    int passes = 0;
+    std::vector<double> luminance_ratio;  // rendered fur / photo under it, before each pass and after the last
+    float light_scale = 1.0f;             // what the lights were multiplied by
+    std::size_t hairs = 0;                // hairs calibrated
+};
+CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& rig, const RenderOptions& options,
+                                    const ColourCalibration& calibration = {});
+
+// Attaches each layer's albedo to `maps` (one entry per document layer), computing the images into
+// `storage` (kept by the caller while the maps are used): layers that take no colour from the
+// photo get none; layers with the same matte share one image.
+void attach_albedo(const Scene& scene, const LightRig* lights, std::vector<LayerMaps>& maps, std::vector<Image>& storage);
+
 // Grows every visible layer of the scene. With `lights`, hair colours taken from the photo
 // (photo_colour) are divided by the diffuse shading those lights give each pixel; without, by the
 // photo's white.

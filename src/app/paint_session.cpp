@@ -87,12 +87,7 @@ static void finish_growth(Growth& g) {
         s.maps[l].density = l < s.density_maps.size() && !s.density_maps[l].empty() ? &s.density_maps[l] : nullptr;
     }
     g.maps = s.maps;
-    const float white = photo_white_level(s.photo);
-    for (LayerMaps& m : g.maps) {
-        m.photo = &s.photo;
-        m.photo_white = white;
-        m.photo_shading = &g.shading;
-    }
+    attach_albedo(s, &g.lights, g.maps, g.albedo);
 }
 
 // An edit that sets one part of the document (depth settings, depth edits, lights, the layer

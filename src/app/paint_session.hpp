@@ -28,9 +28,10 @@ namespace pelt::app {
 struct Growth {
     Scene scene;
     LightRig lights;
-    Image shading;                  // diffuse shading of the lights, for photo_colour
+    Image shading;                  // diffuse shading of the lights, for the colour picker
+    std::vector<Image> albedo;      // the photo's albedo per layer (attach_albedo), for photo_colour
     std::unique_ptr<Surface> surface;
-    std::vector<LayerMaps> maps;    // one per layer, with the photo attached
+    std::vector<LayerMaps> maps;    // one per layer, with the albedo attached
 };
 
 class PaintSession : public QObject {

@@ -29,7 +29,7 @@ struct RenderArgs {
     std::string doc, output, png, model, lights, light_sampling, shadow_rays, seed, scattering;
     int spp = 0, bounces = -1;
     std::uint64_t max_hairs = 50'000'000;
-    bool progress = false;
+    bool progress = false, no_calibration = false;
     CommonOptions common;
 };
 
@@ -104,6 +104,9 @@ Runner add_render_command(CLI::App& app) {
         ->check(CLI::IsMember({"single", "dual", "path"}));
     cmd->add_option("--bounces", a->bounces, "Path scattering: the most bounces after the first hit (default: the document's, 8)")
         ->check(CLI::Range(0, 1024));
+    cmd->add_flag("--no-calibration", a->no_calibration,
+                  "Render the hairs with the colours taken from the photo as they are, without solving them through the "
+                  "shading model first (the default calibrates when the document's lights.calibrate is on)");
     cmd->add_flag("--progress", a->progress, "Show a progress bar with the time remaining on stderr");
     add_common_options(*cmd, a->common);
 
@@ -147,14 +150,14 @@ int run_render(const RenderArgs* a) {
         check_outputs(document_inputs(doc, a->doc), {{a->output, "--output"}, {a->png, "--png"}});
         Scene scene = load_scene(std::move(doc), a->doc, ro, &control);
         const LightMode mode = light_mode(a->lights);
-        const LightRig rig = scene_lights(scene, a->lights.empty() ? nullptr : &mode, ro);
+        LightRig rig = scene_lights(scene, a->lights.empty() ? nullptr : &mode, ro);
         GroomOptions go;
         go.max_hairs = a->max_hairs;
         go.control = &control;
         // The render's buffers and its BVH are budgeted with the hairs (pelt/render.hpp).
         go.reserved_bytes = render_buffer_bytes(scene.photo.width(), scene.photo.height());
         go.later_bytes_per_segment = kRenderBytesPerSegment;
-        const Groom groom = grow_scene(scene, go, &rig);
+        Groom groom = grow_scene(scene, go, &rig);
         const auto t1 = std::chrono::steady_clock::now();
 
         RenderOptions opt = scene_render_options(scene, a->model);
@@ -165,6 +168,13 @@ int run_render(const RenderArgs* a) {
         if (!a->scattering.empty()) opt.scattering = scattering_from_name(a->scattering);
         if (a->bounces >= 0) opt.bounces = a->bounces;
         opt.control = &control;
+        // The hairs' colours solved through the model so the fur reproduces the photo.
+        CalibrationReport cal;
+        if (scene.doc.lights.calibrate && !a->no_calibration) {
+            ColourCalibration cc;
+            cc.control = &control;
+            cal = calibrate_colours(scene, groom, rig, opt, cc);
+        }
         RenderResult r;
         try {
             r = render(scene.photo, scene.depth.depth, groom, rig, opt);
@@ -192,6 +202,8 @@ int run_render(const RenderArgs* a) {
             j["height"] = scene.photo.height();
             j["spp"] = opt.samples_per_pixel;
             j["scattering"] = to_string(opt.scattering);
+            j["calibration"] = {{"passes", cal.passes}, {"hairs", cal.hairs}, {"light_scale", cal.light_scale},
+                                {"luminance_ratio", cal.luminance_ratio}};
             j["hairs"] = groom.size();
             j["segments"] = groom.segment_count();
             j["lights"] = rig.lights.size();

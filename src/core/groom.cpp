@@ -193,6 +193,8 @@ P3 Surface::lift(P3 n, float dx, float dy) {
 
 namespace {
 
+inline Rgb operator*(Rgb a, float k) { return {a.r * k, a.g * k, a.b * k}; }
+
 inline std::uint64_t key(std::uint64_t a, std::uint64_t b) { return mix64(a ^ mix64(b + 0x632be59bd9b4e019ull)); }
 
 // A random vector uniformly inside the ball of radius r (rejection from the cube: 1.9 tries on
@@ -223,6 +225,7 @@ struct HairSpec {
     float width;          // root width, px
     Rgb root_colour, tip_colour;
     std::uint32_t seed;
+    float luminance = 1.0f;  // the per-hair brightness variation
 };
 
 struct Scratch {
@@ -405,44 +408,35 @@ void generate(Groom& groom, const std::vector<std::uint64_t>& counts, bool singl
     for (const Groom& g : parts) groom.append(g);
 }
 
-// Per-hair variation of length and colour; with photo_colour, the colour first moves toward the
-// photo's under the root (divided by its shading or white) as the mean of the hair's root-to-tip
-// gradient, the root keeping its relative darkness.
-void vary(HairSpec& s, const HairParams& p, Rng& rng, const LayerMaps& maps = {}) {
-    Rgb root = p.root_colour, tip = p.tip_colour;
-    if (p.photo_colour > 0.0f && maps.photo) {
-        const int x = std::clamp(int(s.root.x), 0, maps.photo->width() - 1), y = std::clamp(int(s.root.y), 0, maps.photo->height() - 1);
-        const float* px = maps.photo->pixel(x, y);
-        // The albedo the photo implies: its colour divided, per channel, by the light a white
-        // surface there receives (or by the photo's white without lights).
-        const float a = px[3] > 1e-4f ? px[3] : 1.0f;
-        Rgb c;
-        if (maps.photo_shading) {
-            const float* e = maps.photo_shading->pixel(x, y);
-            c = {px[0] / (a * std::max(1e-3f, e[0])), px[1] / (a * std::max(1e-3f, e[1])), px[2] / (a * std::max(1e-3f, e[2]))};
-        } else {
-            const float inv = 1.0f / (a * maps.photo_white);
-            c = {px[0] * inv, px[1] * inv, px[2] * inv};
-        }
-        // An albedo above 1 (the photo is brighter than the lights explain) keeps its hue.
-        if (const float m = std::max({c.r, c.g, c.b}); m > 1.0f) c = {c.r / m, c.g / m, c.b / m};
-        const float lt = std::max(1e-4f, luminance_of(tip.r, tip.g, tip.b));
-        const float dark = std::clamp(luminance_of(root.r, root.g, root.b) / lt, 0.0f, 1.0f);
-        const float k = std::clamp(p.photo_colour, 0.0f, 1.0f);
-        // The photo shows the fur's average colour, so the photo's colour becomes the mean of the
-        // root-to-tip gradient: tip = c 2 / (1 + dark), root = tip x dark (scaled down together if
-        // the tip would pass 1, keeping the hue).
-        float g = 2.0f / (1.0f + dark);
-        const float peak = std::max({c.r, c.g, c.b}) * g;
-        if (peak > 1.0f) g /= peak;
-        const Rgb t{c.r * g, c.g * g, c.b * g};
-        tip = {tip.r + (t.r - tip.r) * k, tip.g + (t.g - tip.g) * k, tip.b + (t.b - tip.b) * k};
-        root = {root.r + (t.r * dark - root.r) * k, root.g + (t.g * dark - root.g) * k, root.b + (t.b * dark - root.b) * k};
-    }
+// Per-hair variation of length and colour (the photo's colour comes once the hair has grown:
+// photo_colour_along).
+void vary(HairSpec& s, const HairParams& p, Rng& rng) {
     s.length *= std::max(0.0f, 1.0f + std::clamp(p.length_variation, 0.0f, 2.0f) * (rng.uniform() - 0.5f));
-    const float lum = std::max(0.0f, 1.0f + std::clamp(p.luminance_variation, 0.0f, 2.0f) * (rng.uniform() - 0.5f));
-    s.root_colour = {root.r * lum, root.g * lum, root.b * lum};
-    s.tip_colour = {tip.r * lum, tip.g * lum, tip.b * lum};
+    s.luminance = std::max(0.0f, 1.0f + std::clamp(p.luminance_variation, 0.0f, 2.0f) * (rng.uniform() - 0.5f));
+    s.root_colour = p.root_colour * s.luminance;
+    s.tip_colour = p.tip_colour * s.luminance;
+}
+
+// With photo_colour, a grown hair takes the photo's albedo along its own length: its root the
+// colour of the pixel it roots in, its tip that of the pixel its tip lies over (the renderer runs
+// the colour from root to tip), so the dark and light strands of the photo survive a re-groom.
+// The parameters' root darkening (root / tip luminance) and the hair's brightness variation stay
+// on top; photo_colour < 1 mixes with the parameters' colours.
+void photo_colour_along(HairSpec& s, const HairParams& p, const std::vector<HairPoint>& pts, const LayerMaps& maps) {
+    if (!(p.photo_colour > 0.0f) || !maps.albedo || pts.empty()) return;
+    const Image& a = *maps.albedo;
+    auto at = [&](const HairPoint& q) {
+        const int x = std::clamp(int(std::floor(q.x)), 0, a.width() - 1), y = std::clamp(int(std::floor(q.y)), 0, a.height() - 1);
+        const float* v = a.pixel(x, y);
+        return Rgb{v[0], v[1], v[2]};
+    };
+    const float lt = std::max(1e-4f, luminance_of(p.tip_colour.r, p.tip_colour.g, p.tip_colour.b));
+    const float dark = std::clamp(luminance_of(p.root_colour.r, p.root_colour.g, p.root_colour.b) / lt, 0.0f, 1.0f);
+    const float k = std::clamp(p.photo_colour, 0.0f, 1.0f);
+    const Rgb root = at(pts.front()) * dark, tip = at(pts.back());
+    auto mix = [&](Rgb a0, Rgb b0) { return Rgb{a0.r + (b0.r - a0.r) * k, a0.g + (b0.g - a0.g) * k, a0.b + (b0.b - a0.b) * k}; };
+    s.root_colour = mix(p.root_colour, root) * s.luminance;
+    s.tip_colour = mix(p.tip_colour, tip) * s.luminance;
 }
 
 // A triangle of cell (i, j): tri 0 = (00, 10, 11), tri 1 = (00, 11, 01).
@@ -675,10 +669,11 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
                         s.dir_y = length(P3{gdir.x, gdir.y, 0}) > 1e-6f ? gdir.y : 1.0f;
                         s.length = s.base_length = p.length * t.length;
                         s.width = p.thickness;
-                        vary(s, p, rng, maps);
+                        vary(s, p, rng);
                         s.seed = rng.u32();
                         pts.clear();
                         const int segs = grow_hair(s, p, surface, clump_key, opt, scratch, pts);
+                        photo_colour_along(s, p, pts, maps);
                         sink.emit(s, pts, segs, layer_id, Groom::kFill);
                     }
                 }
@@ -932,10 +927,11 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
                 // A leaning pen lays the hair down: upright, the brush's flatness; laid at 60
                 // degrees, flat along the surface.
                 if (nr.lean > 0.0f) s.flatness = p.flatness + (1.0f - p.flatness) * nr.lean;
-                vary(s, p, rng, maps);
+                vary(s, p, rng);
                 s.seed = rng.u32();
                 pts.clear();
                 const int segs = grow_hair(s, p, surface, clump_key, opt, scratch, pts);
+                photo_colour_along(s, p, pts, maps);
                 sink.emit(s, pts, segs, layer_id, stroke_index);
             }
           }

@@ -210,7 +210,7 @@ void check_count(int count, const char* who) {
 
 // Push-pull fill of a W x H plane of (sum r, sum g, sum b) and weights: pixels with weight > 0 hold
 // sum / weight; the others are interpolated from a pyramid of coarser averages.
-std::vector<float> push_pull(int W, int H, std::vector<double> sum, std::vector<double> weight) {
+std::vector<float> push_pull_impl(int W, int H, std::vector<double> sum, std::vector<double> weight) {
     struct Level {
         int w, h;
         std::vector<double> sum, weight;
@@ -261,6 +261,10 @@ std::vector<float> push_pull(int W, int H, std::vector<double> sum, std::vector<
 }
 
 }  // namespace
+
+std::vector<float> push_pull_fill(int W, int H, std::vector<double> sum, std::vector<double> weight) {
+    return push_pull_impl(W, H, std::move(sum), std::move(weight));
+}
 
 Rgb rig_energy(const LightRig& rig) {
     double r = 0, g = 0, b = 0;
@@ -385,7 +389,7 @@ Image background_environment(const Image& photo, const Image* background, const 
         }
     });
 
-    const std::vector<float> front = push_pull(Wf, H, std::move(sum), std::move(weight));
+    const std::vector<float> front = push_pull_impl(Wf, H, std::move(sum), std::move(weight));
 
     // The whole map: the photo half in the middle, mirrored (z -> -z, phi -> +-pi - phi) at the sides.
     Image env(W, H, 3);

@@ -266,18 +266,178 @@ Image diffuse_shading(const Image& depth, const LightRig& rig) {
     return out;
 }
 
+Image layer_albedo(const Image& photo, const Image& shading, const Image* matte) {
+    const int W = photo.width(), H = photo.height();
+    const float white = shading.empty() ? photo_white_level(photo) : 1.0f;
+    std::vector<double> sum(std::size_t(W) * H * 3, 0.0), weight(std::size_t(W) * H, 0.0);
+    parallel_ranges(std::size_t(H), 16, [&](std::size_t yb, std::size_t ye, std::size_t) {
+        for (int y = int(yb); y < int(ye); ++y)
+            for (int x = 0; x < W; ++x) {
+                if (matte && matte->at(x, y) < 0.5f) continue;
+                const float* p = photo.pixel(x, y);
+                if (p[3] <= 1e-4f) continue;
+                float c[3];
+                for (int k = 0; k < 3; ++k) {
+                    const float e = shading.empty() ? white : std::max(1e-3f, shading.pixel(x, y)[k]);
+                    c[k] = std::max(0.0f, p[k] / (p[3] * e));
+                }
+                if (const float m = std::max({c[0], c[1], c[2]}); m > 1.0f)
+                    for (float& v : c) v /= m;
+                const std::size_t i = std::size_t(y) * W + x;
+                for (int k = 0; k < 3; ++k) sum[3 * i + k] = c[k];
+                weight[i] = 1.0;
+            }
+    });
+    const std::vector<float> filled = push_pull_fill(W, H, std::move(sum), std::move(weight));
+    Image out = Image::uninitialized(W, H, 3);
+    std::copy(filled.begin(), filled.end(), out.data());
+    return out;
+}
+
+void attach_albedo(const Scene& scene, const LightRig* lights, std::vector<LayerMaps>& maps, std::vector<Image>& storage) {
+    storage.clear();
+    storage.reserve(maps.size());  // the maps point into it: no reallocation
+    Image shading;
+    std::vector<std::pair<const Image*, std::size_t>> done;  // matte -> image
+    for (std::size_t l = 0; l < maps.size() && l < scene.doc.layers.size(); ++l) {
+        maps[l].albedo = nullptr;
+        const Layer& layer = scene.doc.layers[l];
+        bool uses = layer.defaults.photo_colour > 0.0f;
+        for (const Stroke& s : layer.strokes) uses = uses || s.params.photo_colour > 0.0f;
+        if (!uses) continue;
+        auto it = std::find_if(done.begin(), done.end(), [&](const auto& d) { return d.first == maps[l].matte; });
+        if (it == done.end()) {
+            if (lights && shading.empty()) shading = diffuse_shading(scene.depth.depth, *lights);
+            storage.push_back(layer_albedo(scene.photo, shading, maps[l].matte));
+            done.push_back({maps[l].matte, storage.size() - 1});
+            it = done.end() - 1;
+        }
+        maps[l].albedo = &storage[it->second];
+    }
+}
+
+namespace {
+
+// Whether hair h took its colour from the photo (its parameters' photo_colour > 0).
+bool photo_coloured(const Document& doc, const Groom& g, std::size_t h) {
+    if (g.layer[h] >= doc.layers.size()) return false;
+    const Layer& l = doc.layers[g.layer[h]];
+    const std::uint32_t src = g.source[h];
+    const HairParams& p = src != Groom::kFill && src < l.strokes.size() ? l.strokes[src].params : l.defaults;
+    return p.photo_colour > 0.0f;
+}
+
+// Sum over the fur of the photo's luminance times the fur's coverage and of the fur's luminance.
+void fur_luminance(const Image& photo, const Image& fur, double* target, double* rendered) {
+    double t = 0, r = 0;
+    for (std::size_t i = 0; i < fur.pixel_count(); ++i) {
+        const float* f = fur.data() + 4 * i;
+        const float* p = photo.data() + 4 * i;
+        if (f[3] < 0.5f) continue;
+        t += luminance_of(p[0], p[1], p[2]) * f[3];
+        r += luminance_of(f[0], f[1], f[2]);
+    }
+    *target = t;
+    *rendered = r;
+}
+
+}  // namespace
+
+CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& rig, const RenderOptions& options,
+                                    const ColourCalibration& cal) {
+    CalibrationReport rep;
+    std::vector<std::uint8_t> chosen(groom.size());
+    for (std::size_t h = 0; h < groom.size(); ++h) rep.hairs += chosen[h] = photo_coloured(scene.doc, groom, h) ? 1 : 0;
+    if (rep.hairs == 0 || cal.passes <= 0) return rep;
+    RenderOptions cheap = options;
+    cheap.samples_per_pixel = std::max(1, cal.samples_per_pixel);
+    cheap.shadow_on_photo = false;
+    cheap.all_lights = false;
+    cheap.control = cal.control;
+    const int W = scene.photo.width(), H = scene.photo.height();
+    // Only the calibrated hairs are rendered (other layers' fur would be counted as theirs).
+    Groom sub;
+    const Groom* view = &groom;
+    std::vector<std::size_t> index;  // sub's hairs in groom
+    if (rep.hairs < groom.size()) {
+        sub = groom;
+        sub.filter(chosen);
+        view = &sub;
+        for (std::size_t h = 0; h < groom.size(); ++h)
+            if (chosen[h]) index.push_back(h);
+    }
+    Groom& work = rep.hairs < groom.size() ? sub : groom;
+    for (int pass = 0; pass <= cal.passes; ++pass) {
+        const RenderResult r = render(scene.photo, scene.depth.depth, *view, rig, cheap);
+        double target = 0, rendered = 0;
+        fur_luminance(scene.photo, r.fur, &target, &rendered);
+        rep.luminance_ratio.push_back(target > 0 ? rendered / target : 1.0);
+        if (pass == cal.passes || !(rendered > 0)) break;
+        // The gain map: photo x coverage over rendered fur, per channel, both blurred.
+        cv::Mat want(H, W, CV_32FC3), got(H, W, CV_32FC3);
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                const float* f = r.fur.pixel(x, y);
+                const float* p = scene.photo.pixel(x, y);
+                float* w = want.ptr<float>(y) + 3 * x;
+                float* g = got.ptr<float>(y) + 3 * x;
+                for (int c = 0; c < 3; ++c) {
+                    w[c] = p[c] * f[3];
+                    g[c] = f[c];
+                }
+            }
+        cv::GaussianBlur(want, want, cv::Size(0, 0), cal.blur_px, cal.blur_px, cv::BORDER_REFLECT);
+        cv::GaussianBlur(got, got, cv::Size(0, 0), cal.blur_px, cal.blur_px, cv::BORDER_REFLECT);
+        auto gain = [&](float px, float py, int c) {
+            const int x = std::clamp(int(px), 0, W - 1), y = std::clamp(int(py), 0, H - 1);
+            const float g = got.ptr<float>(y)[3 * x + c], w = want.ptr<float>(y)[3 * x + c];
+            return g > 1e-6f ? std::clamp(w / g, 0.25f, 4.0f) : 1.0f;
+        };
+        // Each hair's root and tip colour times the gain where they lie.
+        std::vector<Rgb> nr(work.size()), nt(work.size());
+        std::vector<float> need(work.size());
+        for (std::size_t h = 0; h < work.size(); ++h) {
+            const HairPoint& a = work.points[work.first[h]];
+            const HairPoint& b = work.points[work.first[h] + 3u * work.segments[h]];
+            const Rgb rc = work.root_rgb(h), tc = work.tip_rgb(h);
+            nr[h] = {rc.r * gain(a.x, a.y, 0), rc.g * gain(a.x, a.y, 1), rc.b * gain(a.x, a.y, 2)};
+            nt[h] = {tc.r * gain(b.x, b.y, 0), tc.g * gain(b.x, b.y, 1), tc.b * gain(b.x, b.y, 2)};
+            need[h] = std::max({nr[h].r, nr[h].g, nr[h].b, nt[h].r, nt[h].g, nt[h].b});
+        }
+        // Lights too dim for the photo (the brightest tenth of the hairs would need an albedo
+        // above 1): they are raised by that much and the colours come down with them.
+        std::vector<float> sorted = need;
+        auto nth = sorted.begin() + std::ptrdiff_t(0.9 * double(sorted.size() - 1));
+        std::nth_element(sorted.begin(), nth, sorted.end());
+        float k = std::min(*nth, 4.0f);
+        if (k > 1.02f) {
+            for (Light& l : rig.lights) l.colour = {l.colour.r * k, l.colour.g * k, l.colour.b * k};
+            rig.ambient = {rig.ambient.r * k, rig.ambient.g * k, rig.ambient.b * k};
+            rep.light_scale *= k;
+        } else {
+            k = 1.0f;
+        }
+        for (std::size_t h = 0; h < work.size(); ++h) {
+            const float m = std::max(1.0f, need[h] / k) * k;  // capped at 1 after the lights' share
+            work.root_colour[h] = pack_colour({nr[h].r / m, nr[h].g / m, nr[h].b / m});
+            work.tip_colour[h] = pack_colour({nt[h].r / m, nt[h].g / m, nt[h].b / m});
+        }
+        ++rep.passes;
+    }
+    if (&work == &sub)
+        for (std::size_t i = 0; i < index.size(); ++i) {
+            groom.root_colour[index[i]] = sub.root_colour[i];
+            groom.tip_colour[index[i]] = sub.tip_colour[i];
+        }
+    return rep;
+}
+
 Groom grow_scene(const Scene& scene, const GroomOptions& options, const LightRig* lights) {
     const Surface surface(scene.depth.depth);
-    // The photo is attached here, not in load_scene: a Scene may have been moved since.
+    // The albedo is attached here, not in load_scene: a Scene may have been moved since.
     std::vector<LayerMaps> maps = scene.maps;
-    const float white = photo_white_level(scene.photo);
-    Image shading;
-    if (lights) shading = diffuse_shading(scene.depth.depth, *lights);
-    for (LayerMaps& m : maps) {
-        m.photo = &scene.photo;
-        m.photo_white = white;
-        m.photo_shading = shading.empty() ? nullptr : &shading;
-    }
+    std::vector<Image> albedo;
+    attach_albedo(scene, lights, maps, albedo);
     try {
         return groom_layers(scene.doc, surface, maps, options);
     } catch (const ProcessingError& e) {

@@ -7,6 +7,7 @@
 
 #include "pelt/error.hpp"
 #include "pelt/groom.hpp"
+#include "pelt/pipeline.hpp"
 #include "pelt/hair_export.hpp"
 #include "pelt/parallel.hpp"
 #include "test_support.hpp"
@@ -529,7 +530,7 @@ TEST_CASE("Groom memory stays under 100 bytes per hair", "[groom]") {
     CHECK(per_hair <= 100.0);
 }
 
-TEST_CASE("photo_colour takes each hair's colour from the photo under its root", "[groom]") {
+TEST_CASE("photo_colour takes each hair's colours from the photo along its length and only from inside its matte", "[groom]") {
     Image depth = plane(60, 40);
     Surface s(depth);
     Image photo(60, 40, 4);
@@ -544,26 +545,61 @@ TEST_CASE("photo_colour takes each hair's colour from the photo under its root",
     Layer l = fill_layer(0.3f);
     l.defaults.photo_colour = 1.0f;
     l.defaults.luminance_variation = 0.0f;
-    LayerMaps maps;
-    maps.photo = &photo;
-    maps.photo_white = 1.0f;
-    Groom g;
-    grow_fill(g, l, 0, s, maps);
-    REQUIRE(g.size() > 100);
-    // The photo's colour is the mean of each hair's root-to-tip gradient (the photo shows fur's
-    // average colour), the root keeping the layer's relative darkening, the hue kept.
+    l.defaults.length_variation = 0.0f;
+    l.defaults.length = 8.0f;
+    l.defaults.flatness = 1.0f;
+    l.defaults.randomness = 0.0f;
+    l.gravity = {1.0f, 0.0f, 0.0f};  // hairs lie toward +x: some root left of x = 30 and end right of it
     const Rgb r0 = l.defaults.root_colour, t0 = l.defaults.tip_colour;
     const float dark = luminance_of(r0.r, r0.g, r0.b) / luminance_of(t0.r, t0.g, t0.b);
-    const float g2 = 2.0f / (1.0f + dark);
-    for (std::size_t h = 0; h < g.size(); ++h) {
-        const Rgb tip = g.tip_rgb(h), root = g.root_rgb(h);
-        const bool left = g.root(h).x < 29.5f;
-        if (std::fabs(g.root(h).x - 30.0f) < 1.5f) continue;
-        const float gain = std::min(g2, 1.0f / 0.6f);  // scaled down together where the tip would pass 1
-        REQUIRE(tip.r == Approx((left ? 0.6 : 0.1) * gain).margin(0.01));
-        REQUIRE(tip.b == Approx((left ? 0.1 : 0.6) * gain).margin(0.01));
-        REQUIRE(tip.g == Approx(0.2 * gain).margin(0.01));
-        REQUIRE(root.r < tip.r);  // roots keep their darkening
+    auto colour_at = [&](float x, float k) { return x < 30.0f ? Rgb{0.6f * k, 0.2f * k, 0.1f * k} : Rgb{0.1f * k, 0.2f * k, 0.6f * k}; };
+    const float white = photo_white_level(photo);
+    CHECK(white == Approx(luminance_of(0.6f, 0.2f, 0.1f)).epsilon(0.01));
+    SECTION("no matte: root and tip each take the pixel they lie over") {
+        const Image albedo = layer_albedo(photo, Image(), nullptr);
+        LayerMaps maps;
+        maps.albedo = &albedo;
+        Groom g;
+        grow_fill(g, l, 0, s, maps);
+        REQUIRE(g.size() > 100);
+        int crossing = 0;
+        for (std::size_t h = 0; h < g.size(); ++h) {
+            const float rx = g.root(h).x, tx = g.points[g.first[h] + 3u * g.segments[h]].x;
+            if (std::fabs(rx - 30.0f) < 1.0f || std::fabs(tx - 30.0f) < 1.0f) continue;
+            crossing += rx < 30.0f && tx > 30.0f;
+            const Rgb tip = g.tip_rgb(h), root = g.root_rgb(h);
+            // The albedo is the photo over its white level, capped at 1 keeping the hue; the root
+            // keeps the parameters' darkening.
+            auto capped = [](Rgb c, float k) {
+                const float m = std::max({c.r, c.g, c.b});
+                const float f = (m > 1.0f ? 1.0f / m : 1.0f) * k;
+                return Rgb{c.r * f, c.g * f, c.b * f};
+            };
+            const Rgb ct = capped(colour_at(tx, 1.0f / white), 1.0f), cr = capped(colour_at(rx, 1.0f / white), dark);
+            REQUIRE(tip.r == Approx(ct.r).margin(0.01));
+            REQUIRE(tip.b == Approx(ct.b).margin(0.01));
+            REQUIRE(root.r == Approx(cr.r).margin(0.01));
+            REQUIRE(root.b == Approx(cr.b).margin(0.01));
+        }
+        CHECK(crossing > 20);  // hairs running from red into blue are red at the root and blue at the tip
     }
-    CHECK(photo_white_level(photo) == Approx(luminance_of(0.6f, 0.2f, 0.1f)).epsilon(0.01));
+    SECTION("a matte over the left half: hairs reaching past it keep the colour inside") {
+        Image matte(60, 40, 1, 0.0f);
+        for (int y = 0; y < 40; ++y)
+            for (int x = 0; x < 30; ++x) matte.at(x, y) = 1.0f;
+        const Image albedo = layer_albedo(photo, Image(), &matte);
+        LayerMaps maps;
+        maps.albedo = &albedo;
+        maps.matte = &matte;
+        Groom g;
+        grow_fill(g, l, 0, s, maps);
+        REQUIRE(g.size() > 50);
+        int past = 0;
+        for (std::size_t h = 0; h < g.size(); ++h) {
+            const Rgb tip = g.tip_rgb(h);
+            past += g.points[g.first[h] + 3u * g.segments[h]].x > 31.0f;
+            REQUIRE(tip.r > 2.0f * tip.b);  // red, never the blue beside the matte
+        }
+        CHECK(past > 10);
+    }
 }
