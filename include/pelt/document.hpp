@@ -32,7 +32,9 @@ enum class PressureMapping { None, Density, Length, Both };
 struct HairParams {
     float length = 14.0f;               // hair length, px
     float density = 1.0f;               // hairs per square pixel of (3D) surface
-    Rgb root_colour{0.030f, 0.020f, 0.012f};
+    // Used as they are with photo_colour 0; with photo_colour, root / tip luminance is how much
+    // darker a hair is at its root than the photo it takes its colour from.
+    Rgb root_colour{0.18f, 0.12f, 0.066f};
     Rgb tip_colour{0.30f, 0.20f, 0.11f};
     float flatness = 0.6f;              // 0: stands along the surface normal; 1: lies in the tangent plane
     float thickness = 0.7f;             // width at the root, px
@@ -45,10 +47,10 @@ struct HairParams {
     float clump_size = 6.0f;            // px: spacing of clump guides
     float curl = 0.0f;                  // turns of curl along the hair (0: straight)
     float curl_radius = 0.08f;          // radius of the curl as a fraction of the length
-    // 0..1: how much of the hair's colour comes from the photo under its root (its colour divided
-    // by the photo's white, so fur painted over fur takes that fur's colour); the root keeps its
-    // darkening relative to the tip.
-    float photo_colour = 0.0f;
+    // 0..1: how much of the hair's colour comes from the photo along it (the albedo the photo shows
+    // under the render's lights, so fur painted over fur takes that fur's colour, calibrated through
+    // the shading model when lights.calibrate is on); the root keeps its darkening relative to the tip.
+    float photo_colour = 1.0f;
     PressureMapping pressure = PressureMapping::Density;
     friend bool operator==(const HairParams&, const HairParams&) = default;
 };
@@ -209,6 +211,16 @@ const char* to_string(LayerMode m);
 const char* to_string(PressureMapping p);
 const char* to_string(LightMode m);
 const char* to_string(Scattering s);
+
+// Defaults for new work on a photo of width x height pixels (pelt-cli new and the app): hair length
+// 1.5 % of sqrt(width x height) (at least 4 px; 7.7 px on 512 x 512, 73 px on 6000 x 4000), clumps
+// scaled with it, colour taken from the photo (photo_colour 1), and a brush radius of 4 % of
+// sqrt(width x height) (at least 4 px).
+Layer new_layer(int width, int height, LayerMode mode);
+float default_brush_radius(int width, int height);
+// The depth settings of a new document: the defaults with a calm relief (multiplier 0.15, the
+// relief an artist sets for a face or an animal seen from the front).
+DepthSettings new_document_depth();
 
 // Two documents are equal when everything that is serialised is equal (extra included); base_dir
 // is not compared.

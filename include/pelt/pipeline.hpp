@@ -96,10 +96,11 @@ Image layer_albedo(const Image& photo, const Image& shading, const Image* matte)
 // lights can explain, the lights are raised instead (the last passes). No pixel of the final
 // render is corrected: the hairs' colours are, so highlights and shadows stay consistent.
 struct ColourCalibration {
-    int passes = 3;
+    int passes = 5;
     int samples_per_pixel = 2;   // of each cheap pass
     float blur_px = 4.0f;
     const TaskControl* control = nullptr;
+    const Document* document = nullptr;  // the groom's document when it is not scene.doc (the app's)
 };
 struct CalibrationReport {
     int passes = 0;
@@ -123,10 +124,29 @@ Groom grow_scene(const Scene& scene, const GroomOptions& options = {}, const Lig
 // The render's options as the scene's document sets them (samples, seed, widths, shadows, each
 // layer's model, shading and undercoat); a non-empty `model` replaces every layer's model.
 RenderOptions scene_render_options(const Scene& scene, const std::string& model = "");
+RenderOptions document_render_options(const Document& doc, const std::string& model = "");
 
 // Each layer's fur rendered alone (the fur of render(), at `samples_per_pixel`), as the pictures
 // a project shows other programs. One RGBA image per document layer.
-std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int samples_per_pixel = 4);
+// `document`: the document the groom was grown from, when it is not scene.doc (the app's).
+std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int samples_per_pixel = 4,
+                                  const Document* document = nullptr);
+
+// Where the photo takes the fur's shadow (RenderOptions::shadow_receivers): the union, over the
+// visible layers with hairs, of the layer's matte (where not 0) grown by its longest hair's reach on the
+// image (root to tip); empty (everywhere) when a layer with hairs has no matte.
+Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* document = nullptr);
+
+// The pictures a project holds, all the renderer's own output: each layer's fur (layer_pictures)
+// and the merged image, the composite of every visible layer as pelt-cli render makes it (the
+// colours calibrated the same way when the document's lights.calibrate is on), so a project
+// looks in other programs as it renders.
+struct ProjectPictures {
+    std::vector<Image> layers;
+    Image merged;
+};
+ProjectPictures project_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int samples_per_pixel = 4,
+                                 const TaskControl* control = nullptr, const Document* document = nullptr);
 
 // The render's EXR as pelt-cli render writes it: composite R,G,B,A and fur.R/G/B/A (half),
 // depth.Z and shadow.Y (float). Atomic (pelt/image_io.hpp).

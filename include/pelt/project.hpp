@@ -93,6 +93,9 @@ struct ProjectSaveOptions {
     // merged image. Null or an empty image: the archive's previous picture of that layer when the
     // document came from a project with the same layer, else a transparent layer.
     const std::vector<Image>* layer_pictures = nullptr;
+    // The merged image (linear premultiplied RGBA, the photo's size), e.g. the render's composite;
+    // null: the layer pictures composited over the photo.
+    const Image* merged = nullptr;
     // The photo decoded (linear RGBA); null: decoded from its bytes.
     const Image* photo = nullptr;
     // A depth map to cache in data/cache/depth.exr, with the key it was computed from (depth_key).

@@ -23,6 +23,11 @@ struct RenderOptions {
     float min_width = 0.5f;       // px: thinner hairs are widened to this and made more transparent
     bool shadows = true;          // hair onto hair and onto the surface under it
     bool shadow_on_photo = true;  // darken the photo under the fur by the fur's shadow
+    // Where the photo may take the fur's shadow (1 channel, the photo's size, >= 0.5: receives);
+    // null: everywhere. The pipeline passes each layer's matte grown by its longest hair
+    // (shadow_receivers in pelt/pipeline.hpp), so leaves in front of an animal and the ground far
+    // from it stay exactly the photo.
+    const Image* shadow_receivers = nullptr;
     int max_layers = 24;          // hair hits composited per sample before giving up
     // Light scattered from hair to hair (pelt/fibre_scattering.hpp): Dual (default) adds the dual
     // scattering approximation to single scattering; Path traces the bounces (the reference: slow,

@@ -149,6 +149,7 @@ struct PaintSession::Loaded {
     Groom groom;
     QString path;
     bool project = false;
+    float brush_radius = 0;  // > 0: a new document's brush radius (default_brush_radius)
     QString error;
 };
 
@@ -176,6 +177,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
             if (doc_.layers[i].visible) layer_ = int(i);
         if (layer_ < 0) layer_ = 0;
         brush_ = doc_.layers[std::size_t(layer_)].defaults;
+        if (l->brush_radius > 0) radius_ = l->brush_radius;
         selected_ = selectedLayer_ = -1;
         emit opened();
         emit selectionChanged();
@@ -859,11 +861,12 @@ void PaintSession::deleteSelectedStroke() {
 void PaintSession::saveAs(const QString& path) {
     if (!growth_) throw UsageError("nothing to save: no photo is open");
     const Image& photo = growth_->scene.photo;
-    const Image clear(photo.width(), photo.height(), 4, 0.0f);
-    std::vector<Image> pictures;
-    for (std::size_t l = 0; l < doc_.layers.size(); ++l) pictures.push_back(preview_groom(clear, groom_, int(l)));
+    // The project's pictures are the renderer's (as pelt-cli pack makes them), so other programs
+    // show the fur as it renders.
+    const ProjectPictures pictures = project_pictures(growth_->scene, groom_, growth_->lights, 4, nullptr, &doc_);
     ProjectSaveOptions o;
-    o.layer_pictures = &pictures;
+    o.layer_pictures = &pictures.layers;
+    o.merged = &pictures.merged;
     o.photo = &photo;
     save_project(doc_, native(path), o);
     projectPath_ = path;

@@ -57,6 +57,8 @@ public:
     const Image& depth() const;
     const LightRig& lights() const;
     const Groom& groom() const { return groom_; }          // every committed stroke's hairs
+    // What the groom was grown from (photo, depth, mattes), shared: kept alive by a render job.
+    std::shared_ptr<const Growth> growth() const { return growth_; }
     // A layer's matte (which 0), length map (1) or density map (2) as loaded; null if it has none.
     const Image* layerImage(int layer, int which) const;
     const Groom& liveHairs() const { return live_; }       // the stroke being drawn

@@ -27,6 +27,8 @@ std::string native(const QString& path) { return QFile::encodeName(path).toStdSt
 // What a render reads and writes; shared with its worker thread.
 struct RenderPanel::Job {
     Image photo, depth;
+    std::shared_ptr<const Growth> growth;
+    Document doc;
     Groom groom;
     LightRig lights;
     RenderOptions options;
@@ -156,9 +158,9 @@ void RenderPanel::start() {
     job->depth = session_->depth();
     job->groom = session_->groom();
     job->lights = session_->lights();
-    Scene doc_only;  // scene_render_options reads the document only
-    doc_only.doc = session_->document();
-    job->options = scene_render_options(doc_only, model_->currentData().toString().toStdString());
+    job->growth = session_->growth();
+    job->doc = session_->document();
+    job->options = document_render_options(job->doc, model_->currentData().toString().toStdString());
     job->options.samples_per_pixel = samples_->value();
     job->options.all_lights = allLights_->isChecked();
     job->options.control = &job->control;
@@ -173,6 +175,17 @@ void RenderPanel::start() {
     timer_.start();
     watcher_.setFuture(QtConcurrent::run([job]() {
         try {
+            // As pelt-cli render does: the shadow on the fur's own surface only, the colours
+            // solved through the model (pelt/pipeline.hpp).
+            const Scene& scene = job->growth->scene;
+            const Image receivers = shadow_receivers(scene, job->groom, &job->doc);
+            if (!receivers.empty()) job->options.shadow_receivers = &receivers;
+            if (job->doc.lights.calibrate) {
+                ColourCalibration cc;
+                cc.control = &job->control;
+                cc.document = &job->doc;
+                calibrate_colours(scene, job->groom, job->lights, job->options, cc);
+            }
             job->result = pelt::render(job->photo, job->depth, job->groom, job->lights, job->options);
         } catch (const CancelledError&) {
             job->cancelled = true;

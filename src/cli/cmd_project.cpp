@@ -87,9 +87,11 @@ Runner add_new(CLI::App& app) {
         doc.photo = fs::absolute(a->image, ec).lexically_normal().string();
         if (!fs::exists(doc.photo, ec))
             throw InputError(a->image, ec && ec != std::errc::no_such_file_or_directory ? "cannot be opened: " + ec.message() : "file not found");
-        Layer layer;
+        // Hair lengths follow the photo's size; the relief is calm (pelt/document.hpp).
+        const ImageInfo info = read_info(a->image, read_options(a->common));
+        Layer layer = new_layer(info.width, info.height, LayerMode::Fill);
         layer.name = a->name;
-        layer.mode = LayerMode::Fill;
+        doc.depth = new_document_depth();
         if (!a->matte.empty()) {
             if (!fs::exists(a->matte, ec))
                 throw InputError(a->matte, ec && ec != std::errc::no_such_file_or_directory ? "cannot be opened: " + ec.message() : "file not found");

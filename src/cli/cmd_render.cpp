@@ -168,6 +168,9 @@ int run_render(const RenderArgs* a) {
         if (!a->scattering.empty()) opt.scattering = scattering_from_name(a->scattering);
         if (a->bounces >= 0) opt.bounces = a->bounces;
         opt.control = &control;
+        // The fur's shadow falls on the fur's own surface only (its mattes grown by its hairs).
+        const Image receivers = shadow_receivers(scene, groom);
+        if (!receivers.empty()) opt.shadow_receivers = &receivers;
         // The hairs' colours solved through the model so the fur reproduces the photo.
         CalibrationReport cal;
         if (scene.doc.lights.calibrate && !a->no_calibration) {

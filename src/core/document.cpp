@@ -1,6 +1,9 @@
 // The document data model: path resolution, enum names, equality. JSON lives in document_json.cpp.
 #include "pelt/document.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include "pelt/error.hpp"
 
 namespace fs = std::filesystem;
@@ -58,6 +61,28 @@ const char* to_string(Scattering s) {
         case Scattering::Path: return "path";
     }
     return "?";
+}
+
+namespace {
+float image_scale(int width, int height) { return float(std::sqrt(double(std::max(1, width)) * double(std::max(1, height)))); }
+}  // namespace
+
+Layer new_layer(int width, int height, LayerMode mode) {
+    Layer l;
+    l.mode = mode;
+    const HairParams base;
+    l.defaults.length = std::max(4.0f, 0.015f * image_scale(width, height));
+    l.defaults.clump_size = base.clump_size * l.defaults.length / base.length;
+    l.defaults.photo_colour = 1.0f;
+    return l;
+}
+
+float default_brush_radius(int width, int height) { return std::max(4.0f, 0.04f * image_scale(width, height)); }
+
+DepthSettings new_document_depth() {
+    DepthSettings d;
+    d.multiplier = 0.15f;
+    return d;
 }
 
 bool operator==(const DepthSettings& a, const DepthSettings& b) {

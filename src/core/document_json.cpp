@@ -199,6 +199,7 @@ struct Ctx {
     const std::string& source;
     const DocumentLimits& limits;
     bool newer_minor = false;
+    bool legacy_hair = false;  // a file older than 1.2: its hair defaults are the old ones
     bool consume = false;  // the JSON is the caller's to spend (parse_document of an rvalue)
     PackedPoints* side = nullptr;  // points packed beside the JSON while parsing
 
@@ -558,6 +559,11 @@ void read_stroke(const Ctx& c, const json& j, const std::string& path, const Hai
 
 void read_layer(const Ctx& c, const json& j, const std::string& path, Layer& l) {
     Obj o(c, j, path, Sink{&l.extra, {}}, true);
+    // Before 1.2 a layer's hair took no colour from the photo unless asked, with dark roots.
+    if (c.legacy_hair) {
+        l.defaults.photo_colour = 0.0f;
+        l.defaults.root_colour = {0.030f, 0.020f, 0.012f};
+    }
     opt(o, "name", l.name);
     opt(o, "visible", l.visible);
     opt(o, "mode", l.mode, "layer mode", kLayerModes);
@@ -1509,6 +1515,7 @@ Document parse_document_impl(const nlohmann::json& j, const std::string& source_
     if (v.major < kDocumentVersionMajor)
         c.fail("version", "unknown format version " + dump_safe(*vj) + "; this build reads " + reads);
     c.newer_minor = v.minor > kDocumentVersionMinor;
+    c.legacy_hair = v.minor < 2;
 
     Document d;
     Obj o(c, j, "", Sink{&d.extra, {}}, true);

@@ -346,12 +346,12 @@ void fur_luminance(const Image& photo, const Image& fur, double* target, double*
 CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& rig, const RenderOptions& options,
                                     const ColourCalibration& cal) {
     CalibrationReport rep;
+    const Document& doc = cal.document ? *cal.document : scene.doc;
     std::vector<std::uint8_t> chosen(groom.size());
-    for (std::size_t h = 0; h < groom.size(); ++h) rep.hairs += chosen[h] = photo_coloured(scene.doc, groom, h) ? 1 : 0;
+    for (std::size_t h = 0; h < groom.size(); ++h) rep.hairs += chosen[h] = photo_coloured(doc, groom, h) ? 1 : 0;
     if (rep.hairs == 0 || cal.passes <= 0) return rep;
     RenderOptions cheap = options;
     cheap.samples_per_pixel = std::max(1, cal.samples_per_pixel);
-    cheap.shadow_on_photo = false;
     cheap.all_lights = false;
     cheap.control = cal.control;
     const int W = scene.photo.width(), H = scene.photo.height();
@@ -373,7 +373,19 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         fur_luminance(scene.photo, r.fur, &target, &rendered);
         rep.luminance_ratio.push_back(target > 0 ? rendered / target : 1.0);
         if (pass == cal.passes || !(rendered > 0)) break;
-        // The gain map: photo x coverage over rendered fur, per channel, both blurred.
+        // Raised lights that made the fur too bright (they raise what the colours do not scale,
+        // the highlights): lowered again, at most back to where they were.
+        if (rep.light_scale > 1.0f && rendered > 1.05 * target) {
+            const float k = std::max(1.0f / rep.light_scale, float(target / rendered));
+            for (Light& l : rig.lights) l.colour = {l.colour.r * k, l.colour.g * k, l.colour.b * k};
+            rig.ambient = {rig.ambient.r * k, rig.ambient.g * k, rig.ambient.b * k};
+            rep.light_scale *= k;
+            ++rep.passes;
+            continue;
+        }
+        // The gain map: what the fur must add for the composite to equal the photo (the photo
+        // less what of it shows through the fur, shadowed), over the fur rendered, per channel,
+        // both blurred.
         cv::Mat want(H, W, CV_32FC3), got(H, W, CV_32FC3);
         for (int y = 0; y < H; ++y)
             for (int x = 0; x < W; ++x) {
@@ -381,8 +393,9 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
                 const float* p = scene.photo.pixel(x, y);
                 float* w = want.ptr<float>(y) + 3 * x;
                 float* g = got.ptr<float>(y) + 3 * x;
+                const float covered = 1.0f - (1.0f - f[3]) * r.shadow.at(x, y);
                 for (int c = 0; c < 3; ++c) {
-                    w[c] = p[c] * f[3];
+                    w[c] = p[c] * covered;
                     g[c] = f[c];
                 }
             }
@@ -404,13 +417,21 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
             nt[h] = {tc.r * gain(b.x, b.y, 0), tc.g * gain(b.x, b.y, 1), tc.b * gain(b.x, b.y, 2)};
             need[h] = std::max({nr[h].r, nr[h].g, nr[h].b, nt[h].r, nt[h].g, nt[h].b});
         }
-        // Lights too dim for the photo (the brightest tenth of the hairs would need an albedo
-        // above 1): they are raised by that much and the colours come down with them.
+        // Lights too dim for the photo (the fur is too dark and the brightest tenth of the hairs
+        // would need an albedo above 1): they are raised by that much and the colours come down
+        // with them.
         std::vector<float> sorted = need;
         auto nth = sorted.begin() + std::ptrdiff_t(0.9 * double(sorted.size() - 1));
         std::nth_element(sorted.begin(), nth, sorted.end());
-        float k = std::min(*nth, 4.0f);
-        if (k > 1.02f) {
+        // (Not in the last pass: raising the lights also raises what the colours do not scale,
+        // the highlights, which the passes after it correct.)
+        // The raise is damped (its square root): part of the fur's brightness, the highlights,
+        // grows with the lights but not with the colours.
+        float k = std::sqrt(std::min(*nth, 4.0f));
+        // Only in the first half of the passes and when too dark: the later passes correct
+        // the colours alone (a model's response to its colour is not linear, Chiang's least).
+        const bool too_dark = target > 0 && rendered < 0.97 * target;
+        if (k > 1.02f && too_dark && 2 * pass + 1 <= cal.passes) {
             for (Light& l : rig.lights) l.colour = {l.colour.r * k, l.colour.g * k, l.colour.b * k};
             rig.ambient = {rig.ambient.r * k, rig.ambient.g * k, rig.ambient.b * k};
             rep.light_scale *= k;
@@ -445,9 +466,11 @@ Groom grow_scene(const Scene& scene, const GroomOptions& options, const LightRig
     }
 }
 
-RenderOptions scene_render_options(const Scene& scene, const std::string& model) {
+RenderOptions scene_render_options(const Scene& scene, const std::string& model) { return document_render_options(scene.doc, model); }
+
+RenderOptions document_render_options(const Document& doc, const std::string& model) {
     RenderOptions opt;
-    const RenderSettings& rsd = scene.doc.render;
+    const RenderSettings& rsd = doc.render;
     opt.samples_per_pixel = rsd.samples_per_pixel;
     opt.seed = rsd.seed;
     opt.min_width = rsd.min_width;
@@ -455,7 +478,7 @@ RenderOptions scene_render_options(const Scene& scene, const std::string& model)
     opt.shadow_on_photo = rsd.shadow_on_photo;
     opt.scattering = rsd.scattering;
     opt.bounces = rsd.bounces;
-    for (const Layer& l : scene.doc.layers) {
+    for (const Layer& l : doc.layers) {
         opt.layer_models.push_back(shading_model_from_name(model.empty() ? l.shading_model : model));
         opt.layer_undercoat.push_back(l.undercoat ? 1 : 0);
         opt.layer_shading.push_back(l.shading);
@@ -463,11 +486,13 @@ RenderOptions scene_render_options(const Scene& scene, const std::string& model)
     return opt;
 }
 
-std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int samples_per_pixel) {
+std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int samples_per_pixel,
+                                  const Document* document) {
+    const Document& doc = document ? *document : scene.doc;
     std::vector<Image> out;
-    RenderOptions opt = scene_render_options(scene);
+    RenderOptions opt = document_render_options(doc);
     opt.samples_per_pixel = samples_per_pixel;
-    for (std::size_t l = 0; l < scene.doc.layers.size(); ++l) {
+    for (std::size_t l = 0; l < doc.layers.size(); ++l) {
         std::vector<std::uint8_t> keep(groom.size());
         std::size_t n = 0;
         for (std::size_t h = 0; h < groom.size(); ++h) n += keep[h] = groom.layer[h] == l ? 1 : 0;
@@ -505,11 +530,75 @@ void write_render_exr(AtomicFile& file, const RenderResult& r, const Image& dept
                      {"shadow.Y", &r.shadow, 0, SampleType::Float}});
 }
 
+Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* document) {
+    const Document& doc = document ? *document : scene.doc;
+    const int W = scene.photo.width(), H = scene.photo.height();
+    std::vector<float> reach(doc.layers.size(), -1.0f);
+    for (std::size_t h = 0; h < groom.size(); ++h) {
+        const std::uint16_t l = groom.layer[h];
+        if (l >= reach.size()) continue;
+        const HairPoint& a = groom.points[groom.first[h]];
+        const HairPoint& b = groom.points[groom.first[h] + 3u * groom.segments[h]];
+        // The hair's reach: its farthest control point from the root (a curl may pass the tip).
+        float r = std::hypot(b.x - a.x, b.y - a.y);
+        for (int k = 1; k < 3 * groom.segments[h]; ++k) {
+            const HairPoint& q = groom.points[groom.first[h] + std::uint32_t(k)];
+            r = std::max(r, std::hypot(q.x - a.x, q.y - a.y));
+        }
+        reach[l] = std::max(reach[l], r);
+    }
+    cv::Mat band(H, W, CV_8U, cv::Scalar(0));
+    for (std::size_t l = 0; l < doc.layers.size(); ++l) {
+        if (reach[l] < 0) continue;  // no hairs
+        if (l >= scene.mattes.size() || scene.mattes[l].empty()) return Image();  // the whole photo
+        const Image& m = scene.mattes[l];
+        cv::Mat in(H, W, CV_8U);
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) in.at<unsigned char>(y, x) = m.at(x, y) > 0.0f ? 0 : 255;  // hairs root wherever the matte is not 0
+        cv::Mat d;
+        cv::distanceTransform(in, d, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+        const float r = reach[l] + 1.5f;  // the shadow ray's footprint: a pixel beyond the tips
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x)
+                if (d.at<float>(y, x) <= r) band.at<unsigned char>(y, x) = 1;
+    }
+    Image out(W, H, 1, 0.0f);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) out.at(x, y) = float(band.at<unsigned char>(y, x));
+    return out;
+}
+
+ProjectPictures project_pictures(const Scene& scene, const Groom& groom_in, const LightRig& lights_in, int spp,
+                                 const TaskControl* control, const Document* document) {
+    const Document& doc = document ? *document : scene.doc;
+    Groom groom = groom_in;
+    LightRig lights = lights_in;
+    RenderOptions opt = document_render_options(doc);
+    opt.samples_per_pixel = spp;
+    opt.control = control;
+    if (doc.lights.calibrate) {
+        ColourCalibration cc;
+        cc.control = control;
+        cc.document = &doc;
+        calibrate_colours(scene, groom, lights, opt, cc);
+    }
+    ProjectPictures out;
+    const Image receivers = shadow_receivers(scene, groom, &doc);
+    if (!receivers.empty()) opt.shadow_receivers = &receivers;
+    out.layers = layer_pictures(scene, groom, lights, spp, &doc);
+    std::vector<std::uint8_t> keep(groom.size());
+    for (std::size_t h = 0; h < groom.size(); ++h) keep[h] = groom.layer[h] < doc.layers.size() && doc.layers[groom.layer[h]].visible;
+    groom.filter(keep);
+    out.merged = render(scene.photo, scene.depth.depth, groom, lights, opt).composite;
+    return out;
+}
+
 void save_scene_project(const Scene& scene, const Groom& groom, const LightRig& lights, const std::string& path,
                         bool cache_depth, int picture_spp) {
-    const std::vector<Image> pictures = layer_pictures(scene, groom, lights, picture_spp);
+    const ProjectPictures pictures = project_pictures(scene, groom, lights, picture_spp);
     ProjectSaveOptions o;
-    o.layer_pictures = &pictures;
+    o.layer_pictures = &pictures.layers;
+    o.merged = &pictures.merged;
     o.photo = &scene.photo;
     if (cache_depth) {
         o.depth = &scene.depth.depth;

@@ -780,7 +780,12 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
     }
     const bool photo_is_png = ext == ".png";
     Bytes merged_png, thumb_png;
-    if (have_archive_merged && !fresh && !opt.photo) {
+    if (opt.merged) {
+        if (opt.merged->width() != W || opt.merged->height() != H || opt.merged->channels() != 4)
+            throw UsageError(source + ": the merged image must be a " + std::to_string(W) + " x " + std::to_string(H) + " RGBA image");
+        merged_png = encode_png(*opt.merged);
+        thumb_png = encode_png(thumbnail_of(*opt.merged, kThumbnailSize));
+    } else if (have_archive_merged && !fresh && !opt.photo) {
         merged_png = *doc_in.archive->find(kMergedEntry);
         thumb_png = *doc_in.archive->find(kThumbnailEntry);
     } else {

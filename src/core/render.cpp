@@ -912,9 +912,13 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     // probability min(1, 2 trans) and weighted by 1 / p (unbiased).
                     float shadow = 1.0f;
                     const float p_photo = std::min(1.0f, 2.0f * trans);
-                    if (opt.shadows && opt.shadow_on_photo && trans > 0.0f && !lights.empty() && !groom.points.empty() &&
+                    const int rx = std::clamp(int(px), 0, W - 1), ry = std::clamp(int(py), 0, H - 1);
+                    // Per output pixel (a sample may land in the neighbour's square): a pixel
+                    // outside the receivers stays exactly the photo.
+                    const bool receives = !opt.shadow_receivers || opt.shadow_receivers->at(x, y) >= 0.5f;
+                    if (opt.shadows && opt.shadow_on_photo && receives && trans > 0.0f && !lights.empty() && !groom.points.empty() &&
                         (p_photo >= 1.0f || rng.uniform() < p_photo)) {
-                        const int ix = std::clamp(int(px), 0, W - 1), iy = std::clamp(int(py), 0, H - 1);
+                        const int ix = rx, iy = ry;
                         const P3 n = surface.vertex_normal(ix, iy);
                         float total = 0;
                         for (std::size_t l = 0; l < lights.size(); ++l) {
@@ -922,7 +926,12 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                             total += lw[l];
                         }
                         if (total > 0) {
-                            float pick = rng.uniform() * total;
+                            // Stratified over the pixel's samples like the hairs' light pick (its
+                            // own rotation): the shadow's light-choice noise averages out per pixel.
+                            float us = (float((std::uint64_t(s) * light_perm) % std::uint64_t(spp)) + rng.uniform()) / float(spp) +
+                                       light_rot + 0.5f;
+                            us -= std::floor(us);
+                            float pick = std::min(us, 0.99999994f) * total;
                             std::size_t l = 0;
                             while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
                             if (opt.scattering == Scattering::Single) {

@@ -198,8 +198,16 @@ TEST_CASE("A minimal document takes the struct defaults", "[document]") {
     CHECK(d.extra == json::object());
 
     json j = base_doc();
+    j["version"] = "1.2";
     j["layers"][0] = {{"strokes", {{{"points", {{5, 6, 1}}}}}}};
     const Document e = parse_document(j, "memory");
+    // A file older than 1.2 keeps the hair defaults of its time: no colour from the photo, dark roots.
+    j["version"] = "1.1";
+    const Document old = parse_document(j, "memory");
+    CHECK(old.layers.at(0).defaults.photo_colour == 0.0f);
+    CHECK(old.layers.at(0).strokes.at(0).params.photo_colour == 0.0f);
+    CHECK(old.layers.at(0).defaults.root_colour == Rgb{0.030f, 0.020f, 0.012f});
+    CHECK(e.layers.at(0).defaults.photo_colour == 1.0f);
     const Layer& l = e.layers.at(0);
     CHECK(l.name == "Fur");
     CHECK(l.visible);
