@@ -212,12 +212,10 @@ const char* to_string(PressureMapping p);
 const char* to_string(LightMode m);
 const char* to_string(Scattering s);
 
-// Defaults for new work on a photo of width x height pixels (pelt-cli new and the app): hair length
-// 1.5 % of sqrt(width x height) (at least 4 px; 7.7 px on 512 x 512, 73 px on 6000 x 4000), clumps
-// scaled with it, colour taken from the photo (photo_colour 1), and a brush radius of 4 % of
-// sqrt(width x height) (at least 4 px).
+// A new layer on a photo of width x height pixels (pelt-cli new): hair length 1.5 % of
+// sqrt(width x height) (at least 4 px; 7.7 px on 512 x 512, 73 px on 6000 x 4000), clumps scaled
+// with it, colour taken from the photo (photo_colour 1).
 Layer new_layer(int width, int height, LayerMode mode);
-float default_brush_radius(int width, int height);
 // The depth settings of a new document: the defaults with a calm relief (multiplier 0.15, the
 // relief an artist sets for a face or an animal seen from the front).
 DepthSettings new_document_depth();

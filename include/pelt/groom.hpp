@@ -132,6 +132,10 @@ void apply_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index
                   std::uint16_t layer_id, const Surface& surface, const LayerMaps& maps,
                   const GroomOptions& options = {});
 
+// The hair parameters a hair of `layer` with this Groom::source was grown with (a stroke's, or the
+// layer's defaults for the fill).
+const HairParams& grown_with(const Layer& layer, std::uint32_t source);
+
 // Expected number of hairs a stroke's growth adds (for budgets and the app's previews).
 double estimate_stroke_hairs(const Stroke& stroke, const Surface& surface, const LayerMaps& maps);
 

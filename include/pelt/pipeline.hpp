@@ -75,6 +75,7 @@ float calibrate_lights(LightRig& rig, const Scene& scene);
 // Whether any visible layer's fur takes colour from the photo (its defaults or a stroke's
 // parameters have photo_colour > 0): what decides whether calibrate_lights changes the rig.
 bool uses_photo_colour(const Document& doc);
+bool layer_uses_photo_colour(const Layer& layer);  // its defaults or any of its strokes
 
 // Per pixel, the RGB radiance a white diffuse surface with the depth's normals reflects under
 // `rig`: ambient + sum of colour x max(0, n . l) / pi, smoothed over about 7 px (3 channels).

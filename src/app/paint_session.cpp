@@ -149,7 +149,6 @@ struct PaintSession::Loaded {
     Groom groom;
     QString path;
     bool project = false;
-    float brush_radius = 0;  // > 0: a new document's brush radius (default_brush_radius)
     QString error;
 };
 
@@ -177,7 +176,6 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
             if (doc_.layers[i].visible) layer_ = int(i);
         if (layer_ < 0) layer_ = 0;
         brush_ = doc_.layers[std::size_t(layer_)].defaults;
-        if (l->brush_radius > 0) radius_ = l->brush_radius;
         selected_ = selectedLayer_ = -1;
         emit opened();
         emit selectionChanged();

@@ -77,8 +77,6 @@ Layer new_layer(int width, int height, LayerMode mode) {
     return l;
 }
 
-float default_brush_radius(int width, int height) { return std::max(4.0f, 0.04f * image_scale(width, height)); }
-
 DepthSettings new_document_depth() {
     DepthSettings d;
     d.multiplier = 0.15f;

@@ -938,12 +938,6 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
     });
 }
 
-// The hair parameters a hair was grown with.
-const HairParams& params_of(const Layer& layer, std::uint32_t source) {
-    if (source != Groom::kFill && source < layer.strokes.size()) return layer.strokes[source].params;
-    return layer.defaults;
-}
-
 void comb_or_erase(Groom& groom, const Stroke& stroke, const Layer& layer, std::uint16_t layer_id,
                    const Surface& surface, const GroomOptions& opt) {
     const int cw = surface.width() - 1, ch = surface.height() - 1;
@@ -983,7 +977,7 @@ void comb_or_erase(Groom& groom, const Stroke& stroke, const Layer& layer, std::
         Scratch scratch;
         for (std::size_t h = b; h < e; ++h) {
             if (!(weight[h] > 0.0f)) continue;
-            const HairParams& p = params_of(layer, groom.source[h]);
+            const HairParams& p = grown_with(layer, groom.source[h]);
             HairSpec s;
             s.root = groom.root(h);
             s.normal = groom.root_normal(h);
@@ -1033,6 +1027,11 @@ void comb_or_erase(Groom& groom, const Stroke& stroke, const Layer& layer, std::
 }
 
 }  // namespace
+
+const HairParams& grown_with(const Layer& layer, std::uint32_t source) {
+    if (source != Groom::kFill && source < layer.strokes.size()) return layer.strokes[source].params;
+    return layer.defaults;
+}
 
 std::uint64_t groom_bytes_for(std::uint64_t hairs, std::uint64_t points) {
     constexpr std::uint64_t per_hair = sizeof(std::uint32_t) * 6 + sizeof(std::uint8_t) + sizeof(std::uint16_t);

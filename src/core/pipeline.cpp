@@ -199,13 +199,16 @@ LightRig scene_lights(const Scene& scene, const LightMode* mode, const ReadOptio
     return rig;
 }
 
+bool layer_uses_photo_colour(const Layer& l) {
+    if (l.defaults.photo_colour > 0.0f) return true;
+    for (const Stroke& s : l.strokes)
+        if (s.params.photo_colour > 0.0f) return true;
+    return false;
+}
+
 bool uses_photo_colour(const Document& doc) {
-    for (const Layer& l : doc.layers) {
-        if (!l.visible) continue;
-        if (l.defaults.photo_colour > 0.0f) return true;
-        for (const Stroke& s : l.strokes)
-            if (s.params.photo_colour > 0.0f) return true;
-    }
+    for (const Layer& l : doc.layers)
+        if (l.visible && layer_uses_photo_colour(l)) return true;
     return false;
 }
 
@@ -301,10 +304,7 @@ void attach_albedo(const Scene& scene, const LightRig* lights, std::vector<Layer
     std::vector<std::pair<const Image*, std::size_t>> done;  // matte -> image
     for (std::size_t l = 0; l < maps.size() && l < scene.doc.layers.size(); ++l) {
         maps[l].albedo = nullptr;
-        const Layer& layer = scene.doc.layers[l];
-        bool uses = layer.defaults.photo_colour > 0.0f;
-        for (const Stroke& s : layer.strokes) uses = uses || s.params.photo_colour > 0.0f;
-        if (!uses) continue;
+        if (!layer_uses_photo_colour(scene.doc.layers[l])) continue;
         auto it = std::find_if(done.begin(), done.end(), [&](const auto& d) { return d.first == maps[l].matte; });
         if (it == done.end()) {
             if (lights && shading.empty()) shading = diffuse_shading(scene.depth.depth, *lights);
@@ -320,11 +320,7 @@ namespace {
 
 // Whether hair h took its colour from the photo (its parameters' photo_colour > 0).
 bool photo_coloured(const Document& doc, const Groom& g, std::size_t h) {
-    if (g.layer[h] >= doc.layers.size()) return false;
-    const Layer& l = doc.layers[g.layer[h]];
-    const std::uint32_t src = g.source[h];
-    const HairParams& p = src != Groom::kFill && src < l.strokes.size() ? l.strokes[src].params : l.defaults;
-    return p.photo_colour > 0.0f;
+    return g.layer[h] < doc.layers.size() && grown_with(doc.layers[g.layer[h]], g.source[h]).photo_colour > 0.0f;
 }
 
 // Sum over the fur of the photo's luminance times the fur's coverage and of the fur's luminance.
@@ -356,19 +352,15 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     cheap.control = cal.control;
     const int W = scene.photo.width(), H = scene.photo.height();
     // Only the calibrated hairs are rendered (other layers' fur would be counted as theirs).
+    const bool some = rep.hairs < groom.size();
     Groom sub;
-    const Groom* view = &groom;
-    std::vector<std::size_t> index;  // sub's hairs in groom
-    if (rep.hairs < groom.size()) {
+    if (some) {
         sub = groom;
         sub.filter(chosen);
-        view = &sub;
-        for (std::size_t h = 0; h < groom.size(); ++h)
-            if (chosen[h]) index.push_back(h);
     }
-    Groom& work = rep.hairs < groom.size() ? sub : groom;
+    Groom& work = some ? sub : groom;
     for (int pass = 0; pass <= cal.passes; ++pass) {
-        const RenderResult r = render(scene.photo, scene.depth.depth, *view, rig, cheap);
+        const RenderResult r = render(scene.photo, scene.depth.depth, work, rig, cheap);
         double target = 0, rendered = 0;
         fur_luminance(scene.photo, r.fur, &target, &rendered);
         rep.luminance_ratio.push_back(target > 0 ? rendered / target : 1.0);
@@ -445,11 +437,12 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         }
         ++rep.passes;
     }
-    if (&work == &sub)
-        for (std::size_t i = 0; i < index.size(); ++i) {
-            groom.root_colour[index[i]] = sub.root_colour[i];
-            groom.tip_colour[index[i]] = sub.tip_colour[i];
-        }
+    if (some)  // back into the groom, in order (filter keeps it)
+        for (std::size_t h = 0, i = 0; h < groom.size(); ++h)
+            if (chosen[h]) {
+                groom.root_colour[h] = sub.root_colour[i];
+                groom.tip_colour[h] = sub.tip_colour[i++];
+            }
     return rep;
 }
 

@@ -317,22 +317,24 @@ struct ShadowWalk {
     float fibres = 0.0f;
     bool opaque = false;
 };
-ShadowWalk shadow_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear) {
+// The smooth walk (smooth_shadow_filter) from `o` toward `d`, counting the fibres with `count`.
+SmoothShadowContext smooth_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, bool count) {
     SmoothShadowContext sc;
     rtcInitIntersectContext(&sc.ctx);
     sc.ctx.filter = smooth_shadow_filter;
     sc.scene = &rs;
-    sc.count = true;
+    sc.count = count;
     RTCRay ray = make_ray(o, d, tnear, std::numeric_limits<float>::infinity(), mask);
     rtcOccluded1(rs.scene(), &sc.ctx, &ray);
+    return sc;
+}
+
+ShadowWalk shadow_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear) {
+    const SmoothShadowContext sc = smooth_walk(rs, o, d, mask, tnear, true);
     ShadowWalk w;
     w.fibres = float(double(std::min(sc.fibres, kFibreCap)) * kDepthUnit);
-    if (sc.blocked) {
-        w.direct = 0.0f;
-        w.opaque = true;
-        return w;
-    }
-    w.direct = float(std::exp(-double(sc.depth) * kDepthUnit));
+    w.opaque = sc.blocked;
+    w.direct = sc.blocked ? 0.0f : float(std::exp(-double(sc.depth) * kDepthUnit));
     return w;
 }
 
@@ -340,14 +342,9 @@ ShadowWalk shadow_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnea
 // or with `stochastic` a 0/1 visibility whose expectation is the transmittance (shadow_filter).
 float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, std::uint64_t seed, bool stochastic) {
     if (!stochastic) {
-        SmoothShadowContext sc;
-        rtcInitIntersectContext(&sc.ctx);
-        sc.ctx.filter = smooth_shadow_filter;
-        sc.scene = &rs;
-        RTCRay ray = make_ray(o, d, tnear, std::numeric_limits<float>::infinity(), mask);
-        rtcOccluded1(rs.scene(), &sc.ctx, &ray);
-        if (sc.blocked || ray.tfar == -std::numeric_limits<float>::infinity()) return 0.0f;
-        return float(std::exp(-double(sc.depth) * kDepthUnit));
+        // Not counting, the walk stops (blocked) at the surface or once the hairs are opaque.
+        const SmoothShadowContext sc = smooth_walk(rs, o, d, mask, tnear, false);
+        return sc.blocked ? 0.0f : float(std::exp(-double(sc.depth) * kDepthUnit));
     }
     ShadowContext sc;
     rtcInitIntersectContext(&sc.ctx);
@@ -607,6 +604,18 @@ public:
         return sum;
     }
 
+    // Dual: the ambient light reaching a hit, per unit ambient radiance and colour. Half the
+    // environment is the body under the fur; the half above reaches the hit as the light's
+    // shadow rays found it, unscattered or forward-scattered (the openness measured by the calls
+    // of direct() since the last call).
+    Rgb ambient_openness() {
+        Rgb o{1, 1, 1};
+        if (open_weight_ > 0) o = open_ * (1.0f / open_weight_);
+        open_ = {0, 0, 0};
+        open_weight_ = 0;
+        return o * kAmbientSky;
+    }
+
 private:
     // One light's contribution at a hair: single scattering times the share of light arriving
     // unscattered, plus (dual) the light scattered on the way and back from the neighbours.
@@ -614,10 +623,7 @@ private:
         const ShadingModel m = model(hit.layer);
         Rgb f;
         if (bounced && m == ShadingModel::KajiyaKay) {
-            // The diffuse fibre: albedo kd x colour, f |cos| = albedo cos theta_L / pi^2, with Banks' factor.
-            const float st = dot(hit.T, li.direction);
-            f = hit.colour * (std::clamp(params(hit.layer).diffuse, 0.0f, 1.0f) * std::sqrt(std::max(0.0f, 1.0f - st * st)) *
-                              0.101321184f * banks_factor(dot(hit.N, li.direction), 0.1f));
+            f = diffuse_fibre(hit, li.direction, params(hit.layer)) * banks_factor(dot(hit.N, li.direction), 0.1f);
         } else {
             f = shade(m, params(hit.layer), hit.T, li.direction, V, hit.N, hit.h, hit.colour);
         }
@@ -652,23 +658,6 @@ private:
         return r * li.colour;
     }
 
-    Rgb open_{0, 0, 0};
-    float open_weight_ = 0;
-
-public:
-    // Dual: the ambient light reaching a hit, per unit ambient radiance and colour. Half the
-    // environment is the body under the fur; the half above reaches the hit as the light's
-    // shadow rays found it, unscattered or forward-scattered (the openness measured by the calls
-    // of direct() since the last call).
-    Rgb ambient_openness() {
-        Rgb o{1, 1, 1};
-        if (open_weight_ > 0) o = open_ * (1.0f / open_weight_);
-        open_ = {0, 0, 0};
-        open_weight_ = 0;
-        return o * kAmbientSky;
-    }
-
-private:
 
     // The irradiance / pi a point of the skin with normal n receives from one light picked in
     // proportion to its contribution, through the hair (path mode).
@@ -723,9 +712,14 @@ private:
                   f.b * four_pi * (t ? t->at(s, hit.colour.b).energy_scale : 1.0f)};
             return;
         }
-        const float st = dot(hit.T, *wi);
-        const float w = std::clamp(sp.diffuse, 0.0f, 1.0f) * four_pi * std::sqrt(std::max(0.0f, 1.0f - st * st)) * 0.101321184f;  // 1 / pi^2
-        *k = hit.colour * w;
+        *k = diffuse_fibre(hit, *wi, sp) * four_pi;
+    }
+
+    // Kajiya-Kay's multiple-scattering analogue, the energy-plausible diffuse fibre of albedo
+    // kd x colour: f |cos theta_L| = albedo cos theta_L / pi^2 (it integrates to the albedo).
+    static Rgb diffuse_fibre(const HairHit& hit, P3 L, const ShadingParams& sp) {
+        const float st = dot(hit.T, L);
+        return hit.colour * (std::clamp(sp.diffuse, 0.0f, 1.0f) * std::sqrt(std::max(0.0f, 1.0f - st * st)) * 0.101321184f);
     }
 
     const RayScene& rs_;
@@ -735,6 +729,8 @@ private:
     const Surface& surface_;
     const std::vector<std::shared_ptr<const FibreTable>>& tables_;
     std::vector<float> lw_;
+    Rgb open_{0, 0, 0};      // dual: the lights' openness at the last hit, weighted (ambient_openness)
+    float open_weight_ = 0;
 };
 
 // The undercoat: a mostly diffuse surface in the local fur colour under the fur of the layers that

@@ -37,18 +37,7 @@ Groom fur_patch(int x0, int y0, int n, float spacing, Rgb colour) {
             const float jx = 0.4f * spacing * (rng.uniform() - 0.5f), jy = 0.4f * spacing * (rng.uniform() - 0.5f);
             const P3 a{x + jx, y + jy, 0.0f};
             const P3 b{x + jx + 10.0f, y + jy + 2.0f * (rng.uniform() - 0.5f), 3.0f + rng.uniform()};
-            g.first.push_back(std::uint32_t(g.points.size()));
-            for (int k = 0; k < 4; ++k) {
-                const P3 p = a + (b - a) * (float(k) / 3.0f);
-                g.points.push_back({p.x, p.y, p.z + 0.3f * float(k == 1 || k == 2), 0.35f});
-            }
-            g.segments.push_back(1);
-            g.normal.push_back(encode_normal({0, 0, 1}));
-            g.root_colour.push_back(pack_colour(colour));
-            g.tip_colour.push_back(pack_colour(colour));
-            g.seed.push_back(1);
-            g.layer.push_back(0);
-            g.source.push_back(0);
+            pelt::test::add_hair(g, a, b, 0.35f, colour, 0.3f);
         }
     return g;
 }

@@ -11,6 +11,8 @@ using namespace pelt;
 
 namespace {
 
+using pelt::test::add_hair;
+
 // A photo with some texture, so "unchanged" is a real check.
 Image textured_photo(int w, int h) {
     Image p(w, h, 4);
@@ -23,22 +25,6 @@ Image textured_photo(int w, int h) {
             q[3] = 1.0f;
         }
     return p;
-}
-
-// One straight hair as a single cubic from a to b, with a radius.
-void add_hair(Groom& g, P3 a, P3 b, float radius, Rgb colour = {0.4f, 0.3f, 0.2f}) {
-    g.first.push_back(std::uint32_t(g.points.size()));
-    for (int k = 0; k < 4; ++k) {
-        const P3 p = a + (b - a) * (float(k) / 3.0f);
-        g.points.push_back({p.x, p.y, p.z, radius});
-    }
-    g.segments.push_back(1);
-    g.normal.push_back(encode_normal({0, 0, 1}));
-    g.root_colour.push_back(pack_colour(colour));
-    g.tip_colour.push_back(pack_colour(colour));
-    g.seed.push_back(1);
-    g.layer.push_back(0);
-    g.source.push_back(0);
 }
 
 LightRig one_light(P3 dir) {

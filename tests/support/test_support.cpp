@@ -78,6 +78,21 @@ void truncate_copy(const std::string& from, const std::string& to, std::size_t k
     out.write(bytes.data(), std::streamsize(keep));
 }
 
+void add_hair(Groom& g, P3 a, P3 b, float radius, Rgb colour, float arch) {
+    g.first.push_back(std::uint32_t(g.points.size()));
+    for (int k = 0; k < 4; ++k) {
+        const P3 p = a + (b - a) * (float(k) / 3.0f);
+        g.points.push_back({p.x, p.y, p.z + (k == 1 || k == 2 ? arch : 0.0f), radius});
+    }
+    g.segments.push_back(1);
+    g.normal.push_back(encode_normal({0, 0, 1}));
+    g.root_colour.push_back(pack_colour(colour));
+    g.tip_colour.push_back(pack_colour(colour));
+    g.seed.push_back(1);
+    g.layer.push_back(0);
+    g.source.push_back(0);
+}
+
 Layer fill_layer(float density) {
     Layer l;
     l.mode = LayerMode::Fill;

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "pelt/document.hpp"
+#include "pelt/groom.hpp"
 #include "pelt/image.hpp"
 
 namespace pelt::test {
@@ -39,6 +40,10 @@ private:
 
 // A fill layer of the given density, everything else default.
 Layer fill_layer(float density);
+
+// One straight hair as a single cubic from a to b, with a radius and one colour (layer 0); `arch`
+// lifts its two inner control points by that much in z.
+void add_hair(Groom& g, P3 a, P3 b, float radius, Rgb colour = {0.4f, 0.3f, 0.2f}, float arch = 0.0f);
 
 // RGBA image of constant colour.
 Image solid(int w, int h, float r, float g, float b, float a = 1.0f);
