@@ -97,7 +97,7 @@ Image layer_albedo(const Image& photo, const Image& shading, const Image* matte)
 // lights can explain, the lights are raised instead (the last passes). No pixel of the final
 // render is corrected: the hairs' colours are, so highlights and shadows stay consistent.
 struct ColourCalibration {
-    int passes = 5;
+    int passes = 6;
     int samples_per_pixel = 2;   // of each cheap pass
     float blur_px = 4.0f;
     const TaskControl* control = nullptr;

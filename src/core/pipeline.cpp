@@ -324,13 +324,20 @@ bool photo_coloured(const Document& doc, const Groom& g, std::size_t h) {
 }
 
 // Sum over the fur of the photo's luminance times the fur's coverage and of the fur's luminance.
-void fur_luminance(const Image& photo, const Image& fur, double* target, double* rendered) {
+// What the fur must add for the composite to equal the photo there: the photo less what of it
+// shows through the fur, shadowed.
+inline float covered(const RenderResult& r, std::size_t i) { return 1.0f - (1.0f - r.fur.data()[4 * i + 3]) * r.shadow.data()[i]; }
+
+// Sums over the fur in `region` of the photo's luminance the fur must add and of the fur's.
+void fur_luminance(const Image& photo, const RenderResult& res, const std::vector<std::uint8_t>& region, double* target,
+                   double* rendered) {
     double t = 0, r = 0;
+    const Image& fur = res.fur;
     for (std::size_t i = 0; i < fur.pixel_count(); ++i) {
         const float* f = fur.data() + 4 * i;
         const float* p = photo.data() + 4 * i;
-        if (f[3] < 0.5f) continue;
-        t += luminance_of(p[0], p[1], p[2]) * f[3];
+        if (f[3] < 0.5f || !region[i]) continue;
+        t += luminance_of(p[0], p[1], p[2]) * covered(res, i);
         r += luminance_of(f[0], f[1], f[2]);
     }
     *target = t;
@@ -359,10 +366,21 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         sub.filter(chosen);
     }
     Groom& work = some ? sub : groom;
+    // Where the photo shows what the fur stands for: inside the calibrated layers' mattes (a layer
+    // without one: everywhere). Hairs reaching past a matte lie over something else (a leaf, the
+    // background): the gain there is filled in from inside, as their colours are.
+    std::vector<std::uint8_t> region(std::size_t(W) * H, 0);
+    for (std::size_t l = 0; l < doc.layers.size(); ++l) {
+        bool used = false;
+        for (std::size_t h = 0; h < work.size() && !used; ++h) used = work.layer[h] == l;
+        if (!used) continue;
+        const Image* m = l < scene.mattes.size() && !scene.mattes[l].empty() ? &scene.mattes[l] : nullptr;
+        for (std::size_t i = 0; i < region.size(); ++i) region[i] |= !m || m->data()[i] >= 0.5f;
+    }
     for (int pass = 0; pass <= cal.passes; ++pass) {
         const RenderResult r = render(scene.photo, scene.depth.depth, work, rig, cheap);
         double target = 0, rendered = 0;
-        fur_luminance(scene.photo, r.fur, &target, &rendered);
+        fur_luminance(scene.photo, r, region, &target, &rendered);
         rep.luminance_ratio.push_back(target > 0 ? rendered / target : 1.0);
         if (pass == cal.passes || !(rendered > 0)) break;
         // Raised lights that made the fur too bright (they raise what the colours do not scale,
@@ -375,9 +393,8 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
             ++rep.passes;
             continue;
         }
-        // The gain map: what the fur must add for the composite to equal the photo (the photo
-        // less what of it shows through the fur, shadowed), over the fur rendered, per channel,
-        // both blurred.
+        // The gain map: what the fur must add (covered) over the fur rendered, per channel, both
+        // blurred over the region, filled in from it elsewhere.
         cv::Mat want(H, W, CV_32FC3), got(H, W, CV_32FC3);
         for (int y = 0; y < H; ++y)
             for (int x = 0; x < W; ++x) {
@@ -385,18 +402,30 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
                 const float* p = scene.photo.pixel(x, y);
                 float* w = want.ptr<float>(y) + 3 * x;
                 float* g = got.ptr<float>(y) + 3 * x;
-                const float covered = 1.0f - (1.0f - f[3]) * r.shadow.at(x, y);
+                const std::size_t i = std::size_t(y) * W + x;
+                const float k = region[i] ? covered(r, i) : 0.0f;
                 for (int c = 0; c < 3; ++c) {
-                    w[c] = p[c] * covered;
-                    g[c] = f[c];
+                    w[c] = p[c] * k;
+                    g[c] = region[i] ? f[c] : 0.0f;
                 }
             }
         cv::GaussianBlur(want, want, cv::Size(0, 0), cal.blur_px, cal.blur_px, cv::BORDER_REFLECT);
         cv::GaussianBlur(got, got, cv::Size(0, 0), cal.blur_px, cal.blur_px, cv::BORDER_REFLECT);
+        std::vector<double> gsum(std::size_t(W) * H * 3, 0.0), gweight(std::size_t(W) * H, 0.0);
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                const float* g = got.ptr<float>(y) + 3 * x;
+                const float* w = want.ptr<float>(y) + 3 * x;
+                if (!(luminance_of(g[0], g[1], g[2]) > 1e-5f)) continue;
+                const std::size_t i = std::size_t(y) * W + x;
+                for (int c = 0; c < 3; ++c) gsum[3 * i + c] = g[c] > 1e-7f ? std::clamp(w[c] / g[c], 0.25f, 4.0f) : 1.0f;
+                gweight[i] = 1.0;
+            }
+        const std::vector<float> gains = push_pull_fill(W, H, std::move(gsum), std::move(gweight));
         auto gain = [&](float px, float py, int c) {
             const int x = std::clamp(int(px), 0, W - 1), y = std::clamp(int(py), 0, H - 1);
-            const float g = got.ptr<float>(y)[3 * x + c], w = want.ptr<float>(y)[3 * x + c];
-            return g > 1e-6f ? std::clamp(w / g, 0.25f, 4.0f) : 1.0f;
+            const float g = gains[3 * (std::size_t(y) * W + x) + std::size_t(c)];
+            return g > 0 ? g : 1.0f;
         };
         // Each hair's root and tip colour times the gain where they lie.
         std::vector<Rgb> nr(work.size()), nt(work.size());
@@ -423,7 +452,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         // Only in the first half of the passes and when too dark: the later passes correct
         // the colours alone (a model's response to its colour is not linear, Chiang's least).
         const bool too_dark = target > 0 && rendered < 0.97 * target;
-        if (k > 1.02f && too_dark && 2 * pass + 1 <= cal.passes) {
+        if (k > 1.02f && too_dark && pass + 1 < cal.passes) {
             for (Light& l : rig.lights) l.colour = {l.colour.r * k, l.colour.g * k, l.colour.b * k};
             rig.ambient = {rig.ambient.r * k, rig.ambient.g * k, rig.ambient.b * k};
             rep.light_scale *= k;
