@@ -107,6 +107,10 @@ struct Layer {
     bool visible = true;
     LayerMode mode = LayerMode::Strokes;
     std::string matte;                  // image path, empty: no matte (the whole photo)
+    // Image path, empty: none. Where something in the photo lies in front of this layer's fur (a
+    // leaf, an eye, a hand): the fur is not drawn there (a soft edge fades it) and casts no shadow
+    // there, and no hair takes its colour from it. Hairs still grow under it.
+    std::string holdout;
     ModulationMaps modulation;
     HairParams defaults;                // fill mode grows these; new strokes start from them
     Vec3 gravity{0.0f, 1.0f, 0.0f};     // fill mode: direction of gravity (image y points down)

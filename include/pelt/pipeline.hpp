@@ -26,6 +26,7 @@ struct Scene {
     DepthResult depth;
     // Per layer: its images (empty when the layer has none) and the views the groom reads.
     std::vector<Image> mattes, length_maps, density_maps;
+    std::vector<Image> holdouts;         // Layer::holdout: where something in front hides the fur
     std::vector<LayerMaps> maps;
     bool depth_from_cache = false;       // the depth came from a project's cache (its key matched)
     std::string depth_key;               // set when a project with a depth cache was checked
@@ -86,7 +87,8 @@ Image diffuse_shading(const Image& depth, const LightRig& rig);
 // photo's white level), in [0, 1] (an albedo above 1 keeps its hue); with a matte, only the
 // pixels inside it (>= 0.5) count and the rest is filled from them by push-pull interpolation, so
 // hairs at the matte's edge never take the colour of what lies beside the fur.
-Image layer_albedo(const Image& photo, const Image& shading, const Image* matte);
+// A holdout (Layer::holdout) is left out the same way: what lies in front is not the fur.
+Image layer_albedo(const Image& photo, const Image& shading, const Image* matte, const Image* holdout = nullptr);
 
 // The colour calibration of fur that takes its colour from the photo (issue 12 section 2): the
 // hairs' colours are solved so that the rendered fur reproduces the photo, through the shading
@@ -126,6 +128,9 @@ Groom grow_scene(const Scene& scene, const GroomOptions& options = {}, const Lig
 // layer's model, shading and undercoat); a non-empty `model` replaces every layer's model.
 RenderOptions scene_render_options(const Scene& scene, const std::string& model = "");
 RenderOptions document_render_options(const Document& doc, const std::string& model = "");
+// Points options.layer_holdout at the scene's holdout mattes (scene_render_options does; the
+// options of document_render_options need it for a scene whose layers have holdouts).
+void attach_holdouts(const Scene& scene, RenderOptions& options);
 
 // Each layer's fur rendered alone (the fur of render(), at `samples_per_pixel`), as the pictures
 // a project shows other programs. One RGBA image per document layer.
@@ -135,8 +140,18 @@ std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const 
 
 // Where the photo takes the fur's shadow (RenderOptions::shadow_receivers): the union, over the
 // visible layers with hairs, of the layer's matte (where not 0) grown by its longest hair's reach on the
-// image (root to tip); empty (everywhere) when a layer with hairs has no matte.
+// image (root to tip), less the layer's holdout (fur casts no shadow on what is in front of it);
+// empty (everywhere) when a layer with hairs has neither matte nor holdout. Values in [0, 1].
 Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* document = nullptr);
+
+// The final render as pelt-cli render, the app's Render panel and a project's merged picture all
+// make it: the layers' holdouts (attach_holdouts), the fur's shadow on its own surface only
+// (shadow_receivers), the hairs' colours solved through the model (calibrate_colours, which
+// changes `groom` and `rig`) when `calibrate` and the document's lights.calibrate are on, then
+// render(). `document`: the groom's document when it is not scene.doc (the app's); `report` receives
+// the calibration's. Throws CancelledError when options.control cancels.
+RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, RenderOptions options, bool calibrate = true,
+                          const Document* document = nullptr, CalibrationReport* report = nullptr);
 
 // The pictures a project holds, all the renderer's own output: each layer's fur (layer_pictures)
 // and the merged image, the composite of every visible layer as pelt-cli render makes it (the

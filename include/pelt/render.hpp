@@ -23,8 +23,8 @@ struct RenderOptions {
     float min_width = 0.5f;       // px: thinner hairs are widened to this and made more transparent
     bool shadows = true;          // hair onto hair and onto the surface under it
     bool shadow_on_photo = true;  // darken the photo under the fur by the fur's shadow
-    // Where the photo may take the fur's shadow (1 channel, the photo's size, >= 0.5: receives);
-    // null: everywhere. The pipeline passes each layer's matte grown by its longest hair
+    // Where the photo may take the fur's shadow (1 channel, the photo's size, in [0, 1]: the share
+    // of the shadow a pixel takes; 0: none); null: everywhere. The pipeline passes each layer's matte grown by its longest hair
     // (shadow_receivers in pelt/pipeline.hpp), so leaves in front of an animal and the ground far
     // from it stay exactly the photo.
     const Image* shadow_receivers = nullptr;
@@ -55,6 +55,11 @@ struct RenderOptions {
     std::vector<ShadingModel> layer_models;
     std::vector<ShadingParams> layer_shading;   // per layer; missing entries use the defaults
     std::vector<std::uint8_t> layer_undercoat;  // per layer: render a diffuse undercoat under its fur
+    // Per layer (Layer::holdout; missing or null: none): 1 channel, the photo's size, in [0, 1],
+    // where something in the photo lies in front of the layer's fur. A camera ray sees the fur
+    // there with probability 1 - holdout (its opacity scaled), so the photo shows instead; the fur
+    // still shadows and scatters light onto other hairs.
+    std::vector<const Image*> layer_holdout;
     const TaskControl* control = nullptr;
 };
 

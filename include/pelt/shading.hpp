@@ -44,6 +44,8 @@ struct KajiyaKayParams {
 // mirror directions, T.V = -T.L; the secondary one on the cone a + b = pi - 2 shift. `N_surface` is
 // the surface normal at the hair's root (from the depth mesh).
 Rgb kajiya_kay(P3 T, P3 L, P3 V, P3 N_surface, Rgb colour, const KajiyaKayParams& p = {});
+// A document layer's Kajiya-Kay parameters (its kd, ks, p, highlight colour and second highlight).
+KajiyaKayParams kajiya_kay_params(const ShadingParams& sp);
 
 // Banks' factor max(0, n_dot_l), softened: 0 below -softness, n_dot_l above +softness and the C1
 // quadratic (x + w)^2 / (4 w) between, so the terminator is not a hard line.

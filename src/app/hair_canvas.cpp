@@ -20,6 +20,8 @@
 
 #include "paint_session.hpp"
 #include "qt_image.hpp"
+#include "pelt/pipeline.hpp"
+#include "pelt/shading.hpp"
 
 namespace pelt::app {
 
@@ -54,11 +56,17 @@ void main() { colour = texture(photo, uv); }
 // Lit per vertex (a hair's tangent turns slowly along it): the fragments, many times the
 // vertices for dense fur, then only write the colour, which is what makes a brush of dense hair
 // fast under a software rasterizer.
+// The hair's lighting follows the renderer's Kajiya-Kay (pelt/shading.hpp: kd sin(T, L), the
+// highlight ks max(0, -cos(a + b))^p in the layer's highlight colour, the hair-coloured second
+// highlight shifted 0.1 rad with exponent 15, Banks' soft self-shadowing, / pi) with each layer's
+// shading parameters, and its colours decode and encode with the exact sRGB curve (IEC 61966-2-1,
+// as pelt::srgb_to_linear and linear_to_srgb do). The ambient is scaled as the renderer's dual
+// scattering sees it on average (ambientScale). The colour's fourth byte is the hair's layer.
 const char* kHairVertex = R"(#version 330 core
 layout(location = 0) in vec3 pos;
 layout(location = 1) in vec3 tangent;
 layout(location = 2) in float side;    // signed half width, image pixels
-layout(location = 3) in vec4 colour;   // sRGB-encoded
+layout(location = 3) in vec4 colour;   // sRGB-encoded; alpha: the document layer / 255
 layout(location = 4) in vec3 normal;   // the surface normal at the root
 uniform vec2 scale;
 uniform vec2 offset;
@@ -69,7 +77,16 @@ uniform int nLights;
 uniform vec3 lightDir[8];
 uniform vec3 lightColour[8];
 uniform vec3 ambient;
+uniform float ambientScale;
+uniform vec4 layerKK[16];    // per layer: kd, ks, p, secondary
+uniform vec3 layerSpec[16];  // per layer: the highlight's colour
+uniform int layerHoldout[16];  // per layer: its slice of the holdout textures, or -1
+uniform vec3 layerGain[16];  // per layer: the preview's stand-in for the colour calibration
 out vec4 vColour;           // premultiplied, sRGB-encoded
+out vec2 vImage;            // image pixels
+flat out int vHoldout;
+vec3 toLinear(vec3 s) { return mix(s / 12.92, pow((s + 0.055) / 1.055, vec3(2.4)), step(vec3(0.04045), s)); }
+vec3 toSrgb(vec3 c) { return mix(12.92 * c, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(vec3(0.0031308), c)); }
 void main() {
     vec2 t2 = tangent.xy;
     float l = length(t2);
@@ -81,29 +98,48 @@ void main() {
     vec2 p = pos.xy + n * sign(side) * wUse;
     float z = clamp((pos.z + 1.0) / (zTop + 2.0), 0.0, 1.0);  // toward the viewer: nearer
     gl_Position = vec4(p * scale + offset, 0.99 - 1.98 * z, 1.0);
+    vImage = p;
+    int layer = min(int(colour.a * 255.0 + 0.5), 15);
+    vHoldout = layerHoldout[layer];
+    vec4 kk = layerKK[layer];
 
-    vec3 albedo = pow(colour.rgb, vec3(2.2));
+    vec3 albedo = toLinear(colour.rgb);
     vec3 T = normalize(tangent);
     vec3 N = normalize(normal);
     float tv = T.z;
     float sv = sqrt(max(0.0, 1.0 - tv * tv));
-    vec3 c = albedo * ambient;
+    vec3 c = albedo * ambient * ambientScale;
+    const float shift = 0.2;  // twice the second highlight's shift
     for (int i = 0; i < nLights; ++i) {
         float tl = dot(T, lightDir[i]);
         float sl = sqrt(max(0.0, 1.0 - tl * tl));
-        float spec = 0.3 * pow(clamp(sl * sv - tl * tv, 0.0, 1.0), 60.0);
+        float cosab = tl * tv - sl * sv, sinab = sl * tv + tl * sv;
+        float spec = kk.y * pow(clamp(-cosab, 0.0, 1.0), kk.z);
+        float spec2 = kk.w * pow(clamp(-cosab * cos(shift) + sinab * sin(shift), 0.0, 1.0), 15.0);
         float x = dot(N, lightDir[i]);
         float banks = x >= 0.1 ? x : (x <= -0.1 ? 0.0 : (x + 0.1) * (x + 0.1) / 0.4);
-        c += lightColour[i] * (albedo * sl + vec3(spec)) * (banks * 0.318309886);
+        c += lightColour[i] * (albedo * (kk.x * sl + spec2) + layerSpec[layer] * spec) * (banks * 0.318309886);
     }
-    vColour = vec4(pow(clamp(c, 0.0, 1.0), vec3(1.0 / 2.2)) * alpha, alpha);
+    vColour = vec4(toSrgb(clamp(c * layerGain[layer], 0.0, 1.0)) * alpha, alpha);
 }
 )";
 
+// A layer's holdout hides its fur: per pixel of the image, as the renderer does.
 const char* kHairFragment = R"(#version 330 core
 in vec4 vColour;
+in vec2 vImage;
+flat in int vHoldout;
+uniform sampler2DArray holdouts;
+uniform vec2 imageSize;
 out vec4 fragColour;
-void main() { fragColour = vColour; }
+void main() {
+    // The render's frame is the photo: no fur past its edge.
+    if (vImage.x < 0.0 || vImage.y < 0.0 || vImage.x >= imageSize.x || vImage.y >= imageSize.y) discard;
+    float h = 0.0;
+    if (vHoldout >= 0) h = texelFetch(holdouts, ivec3(ivec2(floor(vImage)), vHoldout), 0).r;
+    if (h >= 0.999) discard;  // nor does it hide what lies behind it
+    fragColour = vColour * (1.0 - h);
+}
 )";
 
 // The cached fur layer (premultiplied RGBA in a framebuffer of the widget's size) over the photo.
@@ -162,6 +198,11 @@ unsigned char srgb8(float linear) {
 }
 
 constexpr GLuint kRestart = 0xffffffffu;
+constexpr int kShadedLayers = 16;  // layers with their own shading uniforms
+// The share of the ambient light the preview's fur gets under dual scattering: the renderer
+// scales it by kAmbientSky (0.5, the body's half of the sky) times the openness its shadow rays
+// find, which the preview cannot trace; this is that product's mean on the examples.
+constexpr float kPreviewDualAmbient = 0.35f;
 constexpr std::size_t kReducedHairs = 40'000;  // hairs drawn while the view moves
 
 }  // namespace
@@ -232,6 +273,9 @@ void HairCanvas::cleanup() {
     photoTexture_.reset();
     renderTexture_.reset();
     overlayTexture_.reset();
+    if (holdoutTexture_) glDeleteTextures(1, &holdoutTexture_);
+    holdoutTexture_ = 0;
+    holdoutGrowth_ = nullptr;
     overlayDirty_ = true;
     renderDirty_ = !render_.isNull();
     photoProgram_.reset();
@@ -311,6 +355,94 @@ void HairCanvas::setHairAttributes() {
 
 void HairCanvas::resizeGL(int, int) { fullNext_ = true; }  // a new framebuffer: nothing kept
 
+bool HairCanvas::updateLayerGains(const Groom& g) {
+    // The renderer solves each photo-coloured hair's colour so the fur reproduces the photo
+    // (pelt::calibrate_colours, a few cheap renders: too slow for every stroke). The preview
+    // stands in with one RGB gain per layer: the photo's colour where the layer's hairs lie over
+    // the preview's own shading of them (the same formula as the shader, at each hair's middle,
+    // unshadowed), summed over at most 20 000 hairs. Layers that take no colour from the photo,
+    // or documents that do not calibrate, keep 1.
+    const Document& doc = session_->document();
+    const Image& photo = session_->photo();
+    const LightRig& rig = session_->lights();
+    std::array<QVector3D, kShadedLayers> gain;
+    gain.fill(QVector3D(1, 1, 1));
+    gainHairs_ = g.size();
+    std::vector<std::array<double, 6>> sums(kShadedLayers, std::array<double, 6>{});
+    const bool calibrates = doc.lights.calibrate && !photo.empty();
+    const std::size_t step = std::max<std::size_t>(1, g.size() / 20000);
+    const float ambient = doc.render.scattering == Scattering::Single ? 1.0f : kPreviewDualAmbient;
+    for (std::size_t h = 0; calibrates && h < g.size(); h += step) {
+        const std::size_t l = g.layer[h];
+        if (l >= doc.layers.size() || l >= std::size_t(kShadedLayers) || !layer_uses_photo_colour(doc.layers[l])) continue;
+        const int s = g.segments[h] / 2;
+        const Cubic cu = g.segment(h, s);
+        const float t = g.segments[h] % 2 ? 0.5f : 0.0f;
+        const P3 p = cu.eval(t), T = cu.derivative(t);
+        const int x = int(p.x), y = int(p.y);
+        if (x < 0 || y < 0 || x >= photo.width() || y >= photo.height()) continue;
+        const float* q = photo.pixel(x, y);
+        if (q[3] <= 1e-3f) continue;
+        const Rgb rc = g.root_rgb(h), tc = g.tip_rgb(h);
+        const Rgb albedo{0.5f * (rc.r + tc.r), 0.5f * (rc.g + tc.g), 0.5f * (rc.b + tc.b)};
+        const KajiyaKayParams kk = kajiya_kay_params(doc.layers[l].shading);
+        double got[3] = {albedo.r * rig.ambient.r * ambient, albedo.g * rig.ambient.g * ambient, albedo.b * rig.ambient.b * ambient};
+        for (const Light& li : rig.lights) {
+            const Rgb k = kajiya_kay(T, li.direction, {0, 0, 1}, g.root_normal(h), albedo, kk);
+            got[0] += li.colour.r * k.r * 0.318309886;
+            got[1] += li.colour.g * k.g * 0.318309886;
+            got[2] += li.colour.b * k.b * 0.318309886;
+        }
+        const double want[3] = {q[0] / q[3], q[1] / q[3], q[2] / q[3]};
+        for (int k = 0; k < 3; ++k) {
+            sums[l][k] += want[k];
+            sums[l][3 + k] += std::min(1.0, got[k]);  // the shader clamps
+        }
+    }
+    for (int l = 0; l < kShadedLayers; ++l)
+        if (sums[l][3] + sums[l][4] + sums[l][5] > 0)
+            gain[std::size_t(l)] = QVector3D(float(std::clamp(sums[l][0] / std::max(1e-9, sums[l][3]), 0.25, 4.0)),
+                                             float(std::clamp(sums[l][1] / std::max(1e-9, sums[l][4]), 0.25, 4.0)),
+                                             float(std::clamp(sums[l][2] / std::max(1e-9, sums[l][5]), 0.25, 4.0)));
+    bool changed = false;
+    for (int l = 0; l < kShadedLayers; ++l)
+        changed = changed || (gain[std::size_t(l)] - layerGain_[std::size_t(l)]).length() > 0.02f * layerGain_[std::size_t(l)].length();
+    layerGain_ = gain;
+    return changed;
+}
+
+void HairCanvas::uploadHoldouts() {
+    const std::shared_ptr<const Growth> g = session_->growth();
+    holdoutGrowth_ = g.get();
+    holdoutSlice_.clear();
+    if (holdoutTexture_) glDeleteTextures(1, &holdoutTexture_);
+    holdoutTexture_ = 0;
+    if (!g) return;
+    const Scene& s = g->scene;
+    std::vector<const Image*> planes;
+    for (const Image& h : s.holdouts) {
+        holdoutSlice_.push_back(h.empty() ? -1 : int(planes.size()));
+        if (!h.empty()) planes.push_back(&h);
+    }
+    // Slice 0 always exists: the sampler of a layer without a holdout needs a texture bound.
+    const int W = std::max(1, s.photo.width()), H = std::max(1, s.photo.height());
+    const std::size_t n = std::max<std::size_t>(1, planes.size());
+    std::vector<unsigned char> bytes(std::size_t(W) * H * n, 0);
+    for (std::size_t k = 0; k < planes.size(); ++k)
+        for (std::size_t i = 0; i < planes[k]->pixel_count(); ++i)
+            bytes[k * std::size_t(W) * H + i] = static_cast<unsigned char>(std::lround(255.0f * std::clamp(planes[k]->data()[i], 0.0f, 1.0f)));
+    glGenTextures(1, &holdoutTexture_);
+    glBindTexture(GL_TEXTURE_2D_ARRAY, holdoutTexture_);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_R8, W, H, GLsizei(n), 0, GL_RED, GL_UNSIGNED_BYTE, bytes.data());
+    glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    glBindTexture(GL_TEXTURE_2D_ARRAY, 0);
+    cacheValid_ = false;  // the fur drawn before hid other pixels
+}
+
 void HairCanvas::uploadPhoto() {
     photoDirty_ = false;
     photoTexture_.reset();
@@ -339,6 +471,7 @@ void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<Hair
     for (std::size_t h = (from + k - 1) / k * k; h < g.size(); h += k) {
         const int n = g.segments[h];
         const Rgb rc = g.root_rgb(h), tc = g.tip_rgb(h);
+        const unsigned char layer = static_cast<unsigned char>(std::min<int>(g.layer[h], 255));
         const P3 nr = g.root_normal(h);
         const std::uint32_t normal = pack_snorm10(nr.x, nr.y, nr.z);
         const HairPoint* cp = &g.points[g.first[h]];
@@ -356,7 +489,7 @@ void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<Hair
                                 q[3].radius * t * t * t;
                 const float f = (float(s) + t) / float(n);
                 const unsigned char c[4] = {srgb8(rc.r + (tc.r - rc.r) * f), srgb8(rc.g + (tc.g - rc.g) * f),
-                                            srgb8(rc.b + (tc.b - rc.b) * f), 255};
+                                            srgb8(rc.b + (tc.b - rc.b) * f), layer};
                 const std::uint32_t tangent = pack_snorm10(d.x, d.y, d.z);
                 for (float side : {r, -r}) {
                     HairVertex v{{p.x, p.y, p.z}, tangent, normal, {c[0], c[1], c[2], c[3]}, side};
@@ -599,7 +732,30 @@ void HairCanvas::setHairUniforms(float sx, float sy, float ox, float oy) {
     }
     const Rgb& a = session_->lights().ambient;
     hairProgram_->setUniformValue("ambient", QVector3D(a.r, a.g, a.b));
+    const Document& doc = session_->document();
+    hairProgram_->setUniformValue("ambientScale", doc.render.scattering == Scattering::Single ? 1.0f : kPreviewDualAmbient);
     hairProgram_->setUniformValue("widthBoost", 1.0f);
+    // Each layer's shading (the first 16; later layers look like the 16th).
+    QVector4D kk[kShadedLayers];
+    QVector3D spec[kShadedLayers];
+    GLint holdout[kShadedLayers];
+    for (int l = 0; l < kShadedLayers; ++l) {
+        const std::size_t i = std::min(std::size_t(l), doc.layers.empty() ? 0 : doc.layers.size() - 1);
+        const ShadingParams sp = i < doc.layers.size() ? doc.layers[i].shading : ShadingParams{};
+        kk[l] = {sp.diffuse, sp.specular, sp.exponent, sp.secondary};
+        spec[l] = {sp.specular_colour.r, sp.specular_colour.g, sp.specular_colour.b};
+        holdout[l] = i < holdoutSlice_.size() ? holdoutSlice_[i] : -1;
+    }
+    hairProgram_->setUniformValueArray("layerKK", kk, kShadedLayers);
+    hairProgram_->setUniformValueArray("layerGain", layerGain_.data(), kShadedLayers);
+    hairProgram_->setUniformValueArray("layerSpec", spec, kShadedLayers);
+    hairProgram_->setUniformValueArray("layerHoldout", holdout, kShadedLayers);
+    const Image& photo = session_->photo();
+    hairProgram_->setUniformValue("imageSize", float(photo.width()), float(photo.height()));
+    hairProgram_->setUniformValue("holdouts", 1);
+    glActiveTexture(GL_TEXTURE1);
+    glBindTexture(GL_TEXTURE_2D_ARRAY, holdoutTexture_);
+    glActiveTexture(GL_TEXTURE0);
 }
 
 void HairCanvas::drawLive(int from) {
@@ -653,6 +809,10 @@ void HairCanvas::paintGL() {
                 interacting_ || session_->liveReplacesGroom() || !mattePoints_.empty();
     QRectF changed;  // image pixels: where hairs were added or the live layer was cleared
     if (photoDirty_) uploadPhoto();
+    if (session_->growth().get() != holdoutGrowth_) {
+        uploadHoldouts();
+        full = true;
+    }
     if (overlayDirty_) {
         buildOverlay();
         overlayTexture_.reset();
@@ -684,6 +844,12 @@ void HairCanvas::paintGL() {
             const int from = committedIndices_;
             const QRectF r = appendCommitted(groom);
             buildSparse(groom);
+            // The colour gains follow a groom that has grown by a quarter (the first strokes):
+            // the fur already drawn is drawn again with them.
+            if (double(groom.size()) > 1.25 * double(gainHairs_) && updateLayerGains(groom)) {
+                cacheValid_ = false;
+                full = true;
+            }
             if (cacheValid_) {
                 committedFrom = from;
                 changed = changed.united(r);
@@ -702,6 +868,7 @@ void HairCanvas::paintGL() {
             float top = 1.0f;
             for (std::size_t i = 0; i < depth.pixel_count(); i += 97) top = std::max(top, depth.data()[i]);
             zTop_ = top + 40.0f;  // hair stands above the surface
+            updateLayerGains(groom);
             uploadCommitted(groom);
             buildSparse(groom);
             cacheValid_ = false;
@@ -741,7 +908,8 @@ void HairCanvas::paintGL() {
     const QSize fbSize = size() * devicePixelRatioF();
     if (scale_ != cachedScale_ || origin_ != cachedOrigin_ || !fur_ || fur_->size() != fbSize) full = true;
     // The brush outline drawn by this frame (widget pixels; empty: none).
-    const bool ring = session_->hasDocument() && matteTool_ != kSelectTool && (rect().contains(cursor_.toPoint()) || !mattePoints_.empty());
+    const CanvasToolInfo tool = canvas_tool_info(tool_);
+    const bool ring = session_->hasDocument() && tool.gesture != CanvasToolInfo::Gesture::Click && (rect().contains(cursor_.toPoint()) || !mattePoints_.empty());
     const double ringR = session_->brushRadius() * scale_ + 3.0;
     const QRectF ringRect = ring ? QRectF(cursor_ - QPointF(ringR, ringR), QSizeF(2 * ringR, 2 * ringR)) : QRectF();
     QRect box = rect();  // what this frame redraws
@@ -918,18 +1086,14 @@ void HairCanvas::paintGL() {
         QPainter p(this);
         p.setClipRect(box);
         p.setRenderHint(QPainter::Antialiasing);
-        if (matteTool_ == 3 && mattePoints_.size() > 1) {
+        if (tool.gesture == CanvasToolInfo::Gesture::Box && mattePoints_.size() > 1) {
             p.setPen(QPen(QColor(255, 220, 80), 1.5, Qt::DashLine));
             p.setBrush(Qt::NoBrush);
             p.drawRect(QRectF(toWidget(mattePoints_.front()), toWidget(mattePoints_.back())).normalized());
         } else if (mattePoints_.size() > 1) {
             QPainterPath path(toWidget(mattePoints_.front()));
             for (const QPointF& q : mattePoints_) path.lineTo(toWidget(q));
-            const QColor c = matteTool_ == 2   ? QColor(80, 160, 255, 90)
-                             : matteTool_ >= 6 ? QColor(230, 230, 230, 70)
-                             : matteTool_ >= 4 ? QColor(120, 255, 120, 90)
-                                               : QColor(255, 80, 60, 90);
-            p.setPen(QPen(c, 2.0 * session_->brushRadius() * scale_, Qt::SolidLine, Qt::RoundCap, Qt::RoundJoin));
+            p.setPen(QPen(tool.trail, 2.0 * session_->brushRadius() * scale_, Qt::SolidLine, Qt::RoundCap, Qt::RoundJoin));
             p.drawPath(path);
         }
         const double r = session_->brushRadius() * scale_;
@@ -978,26 +1142,72 @@ void HairCanvas::buildOverlay() {
     overlayDirty_ = false;
     overlay_ = QImage();
     const int layer = session_->layer();
-    if (!session_->hasDocument() || layer < 0 || matteTool_ < 1 || matteTool_ > 5 || matteTool_ == 3) return;
-    const Image* map = session_->layerImage(layer, matteTool_ == 4 ? 1 : matteTool_ == 5 ? 2 : 0);
-    const bool matte = matteTool_ <= 2;
-    if (!map) {
-        if (!matte) return;  // no map yet: nothing changed anywhere
-    }
+    const CanvasToolInfo tool = canvas_tool_info(tool_);
+    if (!session_->hasDocument() || layer < 0 || tool.image < 0 || tool.gesture == CanvasToolInfo::Gesture::Box) return;
+    const auto which = PaintSession::LayerImage(tool.image);
+    const Image* map = session_->layerImage(layer, which);
+    const bool matte = which == PaintSession::LayerImage::Matte;
+    const bool holdout = which == PaintSession::LayerImage::Holdout;
+    if (!map && !matte) return;  // no map or holdout yet: nothing changed anywhere
     const Image& photo = session_->photo();
     overlay_ = QImage(photo.width(), photo.height(), QImage::Format_RGBA8888);  // straight alpha
     for (int y = 0; y < photo.height(); ++y) {
         uchar* row = overlay_.scanLine(y);
         for (int x = 0; x < photo.width(); ++x) {
-            // No matte: fur may grow everywhere (no tint); else tint where it may not.
+            // No matte: fur may grow everywhere (no tint); else tint where it may not. A holdout
+            // tints where the fur is hidden; a map where it shortens or thins the fur.
             const float v = map ? std::clamp(map->at(x, y), 0.0f, 1.0f) : 1.0f;
-            const float a = 0.45f * (1.0f - v);
+            const float a = 0.45f * (holdout ? v : 1.0f - v);
             const int c = int(std::lround(255.0f * a));
-            row[4 * x + 0] = uchar(matte ? 255 : 40);
-            row[4 * x + 1] = uchar(matte ? 40 : 255);
-            row[4 * x + 2] = 0;
+            row[4 * x + 0] = uchar(matte ? 255 : holdout ? 200 : 40);
+            row[4 * x + 1] = uchar(matte ? 40 : holdout ? 90 : 255);
+            row[4 * x + 2] = uchar(holdout ? 255 : 0);
             row[4 * x + 3] = uchar(c);
         }
+    }
+}
+
+CanvasToolInfo canvas_tool_info(CanvasTool tool) {
+    using G = CanvasToolInfo::Gesture;
+    using I = PaintSession::LayerImage;
+    const QColor paint(255, 80, 60, 90), erase(80, 160, 255, 90), hide(200, 90, 255, 90), map(120, 255, 120, 90),
+        sculpt(230, 230, 230, 70);
+    switch (tool) {
+        case CanvasTool::None: return {};
+        case CanvasTool::MatteBrush: return {G::Drag, int(I::Matte), paint};
+        case CanvasTool::MatteEraser: return {G::Drag, int(I::Matte), erase};
+        case CanvasTool::SmartMatte: return {G::Box, int(I::Matte), paint};
+        case CanvasTool::HoldoutBrush: return {G::Drag, int(I::Holdout), hide};
+        case CanvasTool::HoldoutEraser: return {G::Drag, int(I::Holdout), erase};
+        case CanvasTool::SmartHoldout: return {G::Box, int(I::Holdout), hide};
+        case CanvasTool::LengthMap: return {G::Drag, int(I::Length), map};
+        case CanvasTool::DensityMap: return {G::Drag, int(I::Density), map};
+        case CanvasTool::PullDepth:
+        case CanvasTool::PushDepth:
+        case CanvasTool::SmoothDepth: return {G::Drag, -1, sculpt};
+        case CanvasTool::Select: return {G::Click, -1, {}};
+    }
+    return {};
+}
+
+void HairCanvas::applyTool() {
+    const float r = session_->brushRadius();
+    const QRectF box = QRectF(mattePoints_.front(), mattePoints_.back()).normalized();
+    using I = PaintSession::LayerImage;
+    switch (tool_) {
+        case CanvasTool::MatteBrush: session_->paintMatte(mattePoints_, r, false, I::Matte); break;
+        case CanvasTool::MatteEraser: session_->paintMatte(mattePoints_, r, true, I::Matte); break;
+        case CanvasTool::SmartMatte: session_->smartMatte(box, I::Matte); break;
+        case CanvasTool::HoldoutBrush: session_->paintMatte(mattePoints_, r, false, I::Holdout); break;
+        case CanvasTool::HoldoutEraser: session_->paintMatte(mattePoints_, r, true, I::Holdout); break;
+        case CanvasTool::SmartHoldout: session_->smartMatte(box, I::Holdout); break;
+        case CanvasTool::LengthMap: session_->paintMap(mattePoints_, r, I::Length, session_->mapValue()); break;
+        case CanvasTool::DensityMap: session_->paintMap(mattePoints_, r, I::Density, session_->mapValue()); break;
+        case CanvasTool::PullDepth: session_->sculptDepth(mattePoints_, r, PaintSession::Sculpt::Pull); break;
+        case CanvasTool::PushDepth: session_->sculptDepth(mattePoints_, r, PaintSession::Sculpt::Push); break;
+        case CanvasTool::SmoothDepth: session_->sculptDepth(mattePoints_, r, PaintSession::Sculpt::Smooth); break;
+        case CanvasTool::None:
+        case CanvasTool::Select: break;
     }
 }
 
@@ -1021,9 +1231,9 @@ void HairCanvas::mousePressEvent(QMouseEvent* e) {
         resizing_ = true;
         dragFrom_ = e->position();
         resizeFrom_ = session_->brushRadius();
-    } else if (e->button() == Qt::LeftButton && matteTool_ == kSelectTool) {
+    } else if (e->button() == Qt::LeftButton && tool_ == CanvasTool::Select) {
         session_->selectStrokeAt(toImage(e->position()));
-    } else if (e->button() == Qt::LeftButton && matteTool_ != 0) {
+    } else if (e->button() == Qt::LeftButton && tool_ != CanvasTool::None) {
         mattePoints_ = {toImage(e->position())};
     } else if (e->button() == Qt::LeftButton && eyedropper_) {
         session_->pickColour(toImage(e->position()));
@@ -1055,16 +1265,7 @@ void HairCanvas::mouseMoveEvent(QMouseEvent* e) {
 void HairCanvas::mouseReleaseEvent(QMouseEvent* e) {
     if (!mattePoints_.empty() && e->button() == Qt::LeftButton) {
         mattePoints_.push_back(toImage(e->position()));
-        if (matteTool_ == 3) session_->smartMatte(QRectF(mattePoints_.front(), mattePoints_.back()).normalized());
-        else if (matteTool_ >= 6 && matteTool_ <= 8)
-            session_->sculptDepth(mattePoints_, session_->brushRadius(),
-                                  matteTool_ == 6 ? PaintSession::Sculpt::Pull
-                                  : matteTool_ == 7 ? PaintSession::Sculpt::Push
-                                                    : PaintSession::Sculpt::Smooth);
-        else if (matteTool_ == 4 || matteTool_ == 5)
-            session_->paintMap(mattePoints_, session_->brushRadius(),
-                               matteTool_ == 4 ? PaintSession::MapTarget::Length : PaintSession::MapTarget::Density, session_->mapValue());
-        else session_->paintMatte(mattePoints_, session_->brushRadius(), matteTool_ == 2);
+        applyTool();
         mattePoints_.clear();
     }
     if (painting_ && e->button() == Qt::LeftButton) {

@@ -13,7 +13,9 @@
 #include <QOpenGLVertexArrayObject>
 #include <QOpenGLWidget>
 #include <QTimer>
+#include <QVector3D>
 
+#include <array>
 #include <memory>
 #include <vector>
 
@@ -23,10 +25,35 @@ namespace pelt::app {
 
 class PaintSession;
 
+// What a canvas drag does when it does not paint fur (the fur brushes are PaintSession's Tool).
+enum class CanvasTool {
+    None,           // the fur brush (or the eyedropper) paints
+    MatteBrush,     // a drag paints where the layer's fur may grow
+    MatteEraser,    // ... where it may not
+    SmartMatte,     // a dragged box around the object: GrabCut sets the matte
+    HoldoutBrush,   // a drag paints what lies in front of the layer's fur (Layer::holdout)
+    HoldoutEraser,
+    SmartHoldout,   // a dragged box: GrabCut sets the holdout
+    LengthMap,      // a drag paints the length map toward the map value
+    DensityMap,
+    PullDepth,      // depth sculpting
+    PushDepth,
+    SmoothDepth,
+    Select,         // a click selects a stroke (Escape deselects, Delete deletes it)
+};
+
+// The one place that says how each canvas tool behaves.
+struct CanvasToolInfo {
+    enum class Gesture { None, Drag, Box, Click } gesture = Gesture::None;
+    // The layer image it paints or shows as an overlay: PaintSession::LayerImage, or -1.
+    int image = -1;
+    QColor trail;            // the drag's trail under the brush ring
+};
+CanvasToolInfo canvas_tool_info(CanvasTool tool);
+
 class HairCanvas : public QOpenGLWidget, protected QOpenGLFunctions_3_3_Core {
     Q_OBJECT
 public:
-    static constexpr int kSelectTool = 9;
     explicit HairCanvas(PaintSession* session, QWidget* parent = nullptr);
     ~HairCanvas() override;
 
@@ -42,19 +69,16 @@ public:
     void setRender(const Image& composite);
     bool showingRender() const { return !render_.isNull(); }
 
-    // Matte tools: 0 none, 1 the matte brush, 2 the matte eraser (a drag paints the matte),
-    // 3 the smart matte (a dragged box around the object), 4 and 5 the length and density maps,
-    // 6 to 8 depth sculpting (pull, push, smooth), 9 (kSelectTool) selects a stroke by a click
-    // (Escape deselects, Delete deletes it).
-    // While a matte tool is chosen the layer's matte shows as an overlay (red where fur may not
-    // grow); with a map tool, the map (green where it shortens or thins the fur).
-    void setMatteTool(int tool) {
-        matteTool_ = tool;
+    // The canvas tool (CanvasTool). While a matte tool is chosen the layer's matte shows as an
+    // overlay (red where fur may not grow); with a holdout tool the holdout (violet where the fur
+    // is hidden); with a map tool, the map (green where it shortens or thins the fur).
+    void setCanvasTool(CanvasTool tool) {
+        tool_ = tool;
         overlayDirty_ = true;
         update();
     }
     bool showingOverlay() const { return !overlay_.isNull(); }
-    int matteTool() const { return matteTool_; }
+    CanvasTool canvasTool() const { return tool_; }
 
     // Eyedropper mode: a click picks the brush's colour from the photo instead of painting.
     void setEyedropper(bool on) { eyedropper_ = on; }
@@ -179,10 +203,25 @@ private:
     QPointF origin_;           // widget position of image pixel (0, 0)
     bool showFur_ = true;
     bool eyedropper_ = false;
-    int matteTool_ = 0;
+    CanvasTool tool_ = CanvasTool::None;
+    void applyTool();  // what a finished drag (mattePoints_) does with tool_
     bool overlayDirty_ = true;
     QImage overlay_;                                   // the overlay now shown (null: none)
     std::unique_ptr<QOpenGLTexture> overlayTexture_;
+    // The layers' holdouts (GL_TEXTURE_2D_ARRAY of R8, one slice per layer that has one), for the
+    // growth they were loaded from.
+    GLuint holdoutTexture_ = 0;
+    const void* holdoutGrowth_ = nullptr;
+    std::vector<int> holdoutSlice_;  // per document layer: its slice, or -1
+    void uploadHoldouts();
+    // Per layer, the preview's colour gain (updateLayerGains), and the groom size it was found for.
+    std::array<QVector3D, 16> layerGain_ = [] {
+        std::array<QVector3D, 16> a;
+        a.fill(QVector3D(1, 1, 1));
+        return a;
+    }();
+    std::size_t gainHairs_ = 0;
+    bool updateLayerGains(const Groom& g);  // true: a gain changed
     void buildOverlay();
     std::vector<QPointF> mattePoints_;  // image pixels of the matte stroke being drawn
     bool painting_ = false, panning_ = false, resizing_ = false, spaceHeld_ = false, tabletDown_ = false;

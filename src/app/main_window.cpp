@@ -234,15 +234,15 @@ void MainWindow::buildMenus(QDockWidget* dock) {
             session_->selectStroke(-1);  // the brush dock shows the brush again
             if (canvas_) {
                 canvas_->setEyedropper(false);
-                canvas_->setMatteTool(0);
+                canvas_->setCanvasTool(CanvasTool::None);
             }
         };
     };
-    auto canvasMode = [this](int matte, bool eyedropper) {
-        return [this, matte, eyedropper] {
+    auto canvasMode = [this](CanvasTool tool, bool eyedropper) {
+        return [this, tool, eyedropper] {
             if (!canvas_) return;
-            if (matte != HairCanvas::kSelectTool) session_->selectStroke(-1);
-            canvas_->setMatteTool(matte);
+            if (tool != CanvasTool::Select) session_->selectStroke(-1);
+            canvas_->setCanvasTool(tool);
             canvas_->setEyedropper(eyedropper);
         };
     };
@@ -250,19 +250,27 @@ void MainWindow::buildMenus(QDockWidget* dock) {
         {tr("&Grow"), "toolGrow", "G", tr("Grow fur along the stroke"), stroke(pelt::Tool::Grow)},
         {tr("&Comb"), "toolComb", "C", tr("Comb the layer's fur along the stroke"), stroke(pelt::Tool::Comb)},
         {tr("&Erase"), "toolErase", "E", tr("Erase the layer's fur under the brush"), stroke(pelt::Tool::Erase)},
-        {tr("&Matte brush"), "toolMatte", "M", tr("Paint where the layer's fur may grow (its matte)"), canvasMode(1, false)},
-        {tr("Matte e&raser"), "toolMatteEraser", "Shift+M", tr("Paint where it may not"), canvasMode(2, false)},
-        {tr("&Length map"), "toolLengthMap", "L", tr("Paint the layer's length map toward the brush's map value"), canvasMode(4, false)},
-        {tr("&Density map"), "toolDensityMap", "D", tr("Paint the layer's density map toward the brush's map value"), canvasMode(5, false)},
+        {tr("&Matte brush"), "toolMatte", "M", tr("Paint where the layer's fur may grow (its matte)"), canvasMode(CanvasTool::MatteBrush, false)},
+        {tr("Matte e&raser"), "toolMatteEraser", "Shift+M", tr("Paint where it may not"), canvasMode(CanvasTool::MatteEraser, false)},
+        {tr("&Length map"), "toolLengthMap", "L", tr("Paint the layer's length map toward the brush's map value"), canvasMode(CanvasTool::LengthMap, false)},
+        {tr("&Density map"), "toolDensityMap", "D", tr("Paint the layer's density map toward the brush's map value"), canvasMode(CanvasTool::DensityMap, false)},
         {tr("&Smart matte"), "toolSmartMatte", "S", tr("Drag a box around the object: its matte snaps to the object's edges (GrabCut)"),
-         canvasMode(3, false)},
-        {tr("&Pull depth"), "toolPull", "P", tr("Raise the estimated surface under the brush"), canvasMode(6, false)},
-        {tr("Pus&h depth"), "toolPush", "Shift+P", tr("Lower the estimated surface under the brush"), canvasMode(7, false)},
-        {tr("Sm&ooth depth"), "toolSmooth", "O", tr("Even out the estimated surface under the brush"), canvasMode(8, false)},
-        {tr("Pick &colour"), "toolPick", "I", tr("Eyedropper: click the photo to take the brush's colour from it"), canvasMode(0, true)},
+         canvasMode(CanvasTool::SmartMatte, false)},
+        {tr("Holdout brush"), "toolHoldout", "H",
+         tr("Paint what lies in front of the layer's fur (a leaf, an eye): the fur is not drawn over it and casts no shadow on it"),
+         canvasMode(CanvasTool::HoldoutBrush, false)},
+        {tr("Holdout eraser"), "toolHoldoutEraser", "Shift+H", tr("Paint where the layer's fur shows again"),
+         canvasMode(CanvasTool::HoldoutEraser, false)},
+        {tr("Smart holdout"), "toolSmartHoldout", "Shift+S",
+         tr("Drag a box around the object in front of the fur: its holdout snaps to the object's edges (GrabCut)"),
+         canvasMode(CanvasTool::SmartHoldout, false)},
+        {tr("&Pull depth"), "toolPull", "P", tr("Raise the estimated surface under the brush"), canvasMode(CanvasTool::PullDepth, false)},
+        {tr("Pus&h depth"), "toolPush", "Shift+P", tr("Lower the estimated surface under the brush"), canvasMode(CanvasTool::PushDepth, false)},
+        {tr("Sm&ooth depth"), "toolSmooth", "O", tr("Even out the estimated surface under the brush"), canvasMode(CanvasTool::SmoothDepth, false)},
+        {tr("Pick &colour"), "toolPick", "I", tr("Eyedropper: click the photo to take the brush's colour from it"), canvasMode(CanvasTool::None, true)},
         {tr("Se&lect stroke"), "toolSelect", "V",
          tr("Click a stroke to edit it: the brush dock then shows and changes its parameters (Esc deselects, Delete deletes it)"),
-         canvasMode(HairCanvas::kSelectTool, false)},
+         canvasMode(CanvasTool::Select, false)},
     };
     for (const ToolDef& t : defs) {
         QAction* a = tools->addAction(t.text);
@@ -276,8 +284,11 @@ void MainWindow::buildMenus(QDockWidget* dock) {
         connect(a, &QAction::triggered, this, t.select);
     }
     connect(session_, &PaintSession::smartMatteDone, this, [this](bool found) {
-        statusBar()->showMessage(found ? tr("Smart matte: the object's matte is set; refine it with the matte brush (M)")
-                                       : tr("Smart matte found no object in that box"), 6000);
+        const bool holdout = session_->smartMatteTarget() == PaintSession::LayerImage::Holdout;
+        statusBar()->showMessage(!found    ? tr("Smart matte found no object in that box")
+                                 : holdout ? tr("Smart holdout: the object in front of the fur is set; refine it with the holdout brush (H)")
+                                           : tr("Smart matte: the object's matte is set; refine it with the matte brush (M)"),
+                                 6000);
     });
 
     QMenu* edit = menuBar()->addMenu(tr("&Edit"));
@@ -391,6 +402,8 @@ QString MainWindow::shortcutsHelp() const {
               "<tr><td><b>V</b></td><td>Select a stroke to edit its parameters; <b>Esc</b> deselects, <b>Delete</b> deletes it</td></tr>"
               "<tr><td><b>M</b>, <b>Shift+M</b></td><td>Matte brush, matte eraser: where the layer's fur may grow</td></tr>"
               "<tr><td><b>S</b></td><td>Smart matte: drag a box around the object</td></tr>"
+              "<tr><td><b>H</b>, <b>Shift+H</b></td><td>Holdout brush and eraser: what lies in front of the fur (no fur over it, no shadow on it)</td></tr>"
+              "<tr><td><b>Shift+S</b></td><td>Smart holdout: drag a box around the object in front of the fur</td></tr>"
               "<tr><td><b>L</b>, <b>D</b></td><td>Length map, density map: paint toward the brush's map value</td></tr>"
               "<tr><td><b>P</b>, <b>Shift+P</b>, <b>O</b></td><td>Pull, push, smooth the depth</td></tr>"
               "<tr><td><b>B</b></td><td>Before/after: the photo alone</td></tr>"

@@ -183,7 +183,8 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
     connect(&liveWatcher_, &QFutureWatcherBase::finished, this, &PaintSession::liveGrown);
     connect(&matteWatcher_, &QFutureWatcherBase::finished, this, [this] {
         const std::shared_ptr<Image> m = matteWatcher_.result();
-        if (m && growth_ && m->same_size(growth_->scene.photo)) setLayerImage(*m, tr("Smart matte"));
+        if (m && growth_ && m->same_size(growth_->scene.photo))
+            setLayerImage(*m, smartTarget_ == LayerImage::Holdout ? tr("Smart holdout") : tr("Smart matte"), smartTarget_);
         emit smartMatteDone(m != nullptr);
     });
     connect(&rebuildWatcher_, &QFutureWatcherBase::finished, this, [this] {
@@ -265,10 +266,13 @@ const Image& PaintSession::photo() const {
     return growth_ ? growth_->scene.photo : none;
 }
 
-const Image* PaintSession::layerImage(int layer, int which) const {
+const Image* PaintSession::layerImage(int layer, LayerImage which) const {
     if (!growth_ || layer < 0) return nullptr;
     const Scene& s = growth_->scene;
-    const std::vector<Image>& v = which == 0 ? s.mattes : which == 1 ? s.length_maps : s.density_maps;
+    const std::vector<Image>& v = which == LayerImage::Matte     ? s.mattes
+                                  : which == LayerImage::Holdout ? s.holdouts
+                                  : which == LayerImage::Length  ? s.length_maps
+                                                                 : s.density_maps;
     return std::size_t(layer) < v.size() && !v[std::size_t(layer)].empty() ? &v[std::size_t(layer)] : nullptr;
 }
 
@@ -507,7 +511,7 @@ void PaintSession::startRebuild() {
             bool structural = old->scene.doc.layers.size() != doc.layers.size();
             for (std::size_t i = 0; i < doc.layers.size() && !structural; ++i) {
                 const Layer &a = old->scene.doc.layers[i], &b = doc.layers[i];
-                structural = a.matte != b.matte || !(a.modulation == b.modulation) || a.visible != b.visible;
+                structural = a.matte != b.matte || a.holdout != b.holdout || !(a.modulation == b.modulation) || a.visible != b.visible;
             }
             if (!structural && old->scene.doc.depth == doc.depth && old->scene.doc.depth_edits == doc.depth_edits &&
                 old->scene.doc.lights == doc.lights &&
@@ -597,21 +601,24 @@ bool PaintSession::pickColour(QPointF image) {
     return true;
 }
 
-void PaintSession::paintMatte(const std::vector<QPointF>& points, float radius, bool erase) {
-    paintMap(points, radius, erase ? MapTarget::MatteErase : MapTarget::Matte, 1.0f);
+void PaintSession::paintMatte(const std::vector<QPointF>& points, float radius, bool erase, LayerImage target) {
+    paintImage(points, radius, target, erase, 1.0f);
 }
 
-void PaintSession::paintMap(const std::vector<QPointF>& points, float radius, MapTarget target, float value) {
+void PaintSession::paintMap(const std::vector<QPointF>& points, float radius, LayerImage target, float value) {
+    paintImage(points, radius, target, false, value);
+}
+
+void PaintSession::paintImage(const std::vector<QPointF>& points, float radius, LayerImage target, bool erase, float value) {
     if (!growth_ || points.empty() || layer_ < 0) return;
     const Scene& sc = growth_->scene;
     const int W = sc.photo.width(), H = sc.photo.height();
-    const std::size_t li = std::size_t(layer_);
-    const bool erase = target == MapTarget::MatteErase;
-    const bool matte = target == MapTarget::Matte || erase;
-    const std::vector<Image>& have = matte ? sc.mattes : target == MapTarget::Length ? sc.length_maps : sc.density_maps;
+    const bool matte = target == LayerImage::Matte || target == LayerImage::Holdout;
     // A missing matte starts from nothing (the brush) or everything (the eraser); a missing
-    // modulation map from 1 (no change).
-    Image m = li < have.size() && !have[li].empty() ? have[li] : Image(W, H, 1, matte && !erase ? 0.0f : 1.0f);
+    // holdout from nothing; a missing modulation map from 1 (no change).
+    const Image* have = layerImage(layer_, target);
+    const float empty = target == LayerImage::Holdout ? 0.0f : matte && !erase ? 0.0f : 1.0f;
+    Image m = have ? *have : Image(W, H, 1, empty);
     value = std::clamp(value, 0.0f, 1.0f);
     const float r = std::max(0.5f, radius);
     float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
@@ -636,25 +643,27 @@ void PaintSession::paintMap(const std::vector<QPointF>& points, float radius, Ma
             if (matte) v = erase ? std::min(v, 1.0f - cover) : std::max(v, cover);
             else v += (value - v) * cover;  // modulation: toward the brush's value
         }
-    const QString what = target == MapTarget::Matte    ? tr("Matte brush")
-                         : target == MapTarget::MatteErase ? tr("Matte eraser")
-                         : target == MapTarget::Length     ? tr("Length map")
-                                                           : tr("Density map");
+    const QString what = target == LayerImage::Matte     ? (erase ? tr("Matte eraser") : tr("Matte brush"))
+                         : target == LayerImage::Holdout ? (erase ? tr("Holdout eraser") : tr("Holdout brush"))
+                         : target == LayerImage::Length  ? tr("Length map")
+                                                         : tr("Density map");
     setLayerImage(m, what, target);
 }
 
-void PaintSession::setLayerImage(const Image& m, const QString& what, MapTarget target) {
+void PaintSession::setLayerImage(const Image& m, const QString& what, LayerImage target) {
     const std::size_t li = std::size_t(layer_);
     std::vector<Layer> layers = doc_.layers;
-    std::string& field = target == MapTarget::Length    ? layers[li].modulation.length
-                         : target == MapTarget::Density ? layers[li].modulation.density
-                                                        : layers[li].matte;
+    std::string& field = target == LayerImage::Length    ? layers[li].modulation.length
+                         : target == LayerImage::Density ? layers[li].modulation.density
+                         : target == LayerImage::Holdout ? layers[li].holdout
+                                                         : layers[li].matte;
     field = embed_plane(m, false);
     editLayers(std::move(layers), layer_, what);
 }
 
-void PaintSession::smartMatte(QRectF box) {
+void PaintSession::smartMatte(QRectF box, LayerImage target) {
     if (!growth_ || matteWatcher_.isRunning()) return;
+    smartTarget_ = target;
     const std::shared_ptr<const Growth> g = growth_;
     matteWatcher_.setFuture(QtConcurrent::run([g, box]() -> std::shared_ptr<Image> {
         const Image& photo = g->scene.photo;

@@ -59,8 +59,10 @@ public:
     const Groom& groom() const { return groom_; }          // every committed stroke's hairs
     // What the groom was grown from (photo, depth, mattes), shared: kept alive by a render job.
     std::shared_ptr<const Growth> growth() const { return growth_; }
-    // A layer's matte (which 0), length map (1) or density map (2) as loaded; null if it has none.
-    const Image* layerImage(int layer, int which) const;
+    // A layer's images as loaded (null if it has none): its matte, its holdout (what lies in
+    // front of its fur), its length and density maps.
+    enum class LayerImage { Matte, Holdout, Length, Density };
+    const Image* layerImage(int layer, LayerImage which) const;
     const Groom& liveHairs() const { return live_; }       // the stroke being drawn
     std::size_t livePoints() const { return livePoints_; } // stroke points liveHairs() was grown from
     // Changes whenever liveHairs() is replaced rather than extended (hairs appended at its end).
@@ -125,21 +127,22 @@ public:
     // tip colour becomes the photo's albedo there (the photo under the scene's lights), the root
     // keeps its darkening, and the brush stops taking colour from the photo. False off the photo.
     bool pickColour(QPointF image);
-    // Matte brush and eraser: where the active layer may grow, painted along `points` (image
-    // pixels) with a soft brush of `radius`. A layer without a matte starts from none (the brush)
-    // or from everywhere (the eraser). The matte is stored in the document (a 16-bit PNG, embedded;
-    // a project keeps it as its matte entry); one undoable step; the hairs are regrown.
-    void paintMatte(const std::vector<QPointF>& points, float radius, bool erase);
+    // Matte and holdout brushes and erasers: where the active layer may grow (its matte), or what
+    // lies in front of its fur (its holdout: the fur is not drawn there and casts no shadow),
+    // painted along `points` (image pixels) with a soft brush of `radius`. A layer without a matte
+    // starts from none (the brush) or from everywhere (the eraser); without a holdout, from none.
+    // Stored in the document (a 16-bit PNG, embedded; a project keeps it as its matte or holdout
+    // entry); one undoable step; the hairs are regrown.
+    void paintMatte(const std::vector<QPointF>& points, float radius, bool erase, LayerImage target = LayerImage::Matte);
     // The modulation brush: the active layer's length or density map painted toward `value`
     // (0..1: the share of the layer's length or density there); like the matte brush otherwise.
-    enum class MapTarget { Matte, MatteErase, Length, Density };
-    void paintMap(const std::vector<QPointF>& points, float radius, MapTarget target, float value);
+    void paintMap(const std::vector<QPointF>& points, float radius, LayerImage target, float value);
     float mapValue() const { return mapValue_; }
     void setMapValue(float v) { mapValue_ = std::clamp(v, 0.0f, 1.0f); }
     // Smart matte: the object inside `box` (image pixels) cut from its background by GrabCut
-    // (cv::grabCut, 5 iterations) on a worker, becoming the active layer's matte (one undoable
-    // step); refine it with the matte brush. smartMatteDone() follows (false: nothing found).
-    void smartMatte(QRectF box);
+    // (cv::grabCut, 5 iterations) on a worker, becoming the active layer's matte or holdout (one
+    // undoable step); refine it with the brush. smartMatteDone() follows (false: nothing found).
+    void smartMatte(QRectF box, LayerImage target = LayerImage::Matte);
     // Depth sculpting where the luminance assumption fails: pull raises the surface under the
     // brush (a quarter of the radius at its centre, per stroke), push lowers it, smooth evens it.
     // The edits are the document's depth_edits (an offset added to the estimate), so changing
@@ -147,6 +150,7 @@ public:
     enum class Sculpt { Pull, Push, Smooth };
     void sculptDepth(const std::vector<QPointF>& points, float radius, Sculpt mode);
     bool smartMatteRunning() const { return matteWatcher_.isRunning(); }
+    LayerImage smartMatteTarget() const { return smartTarget_; }  // of the last smartMatte()
     // The light settings, as one undoable edit; lights and hairs are recomputed on a worker.
     void setLightSettings(const LightSettings& settings, const QString& what);
 
@@ -220,8 +224,10 @@ private:
     QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;
     QFutureWatcher<std::shared_ptr<Loaded>> rebuildWatcher_;
     QFutureWatcher<std::shared_ptr<Image>> matteWatcher_;
-    void setLayerImage(const Image& plane, const QString& what, MapTarget target = MapTarget::Matte);  // matte or map
+    void setLayerImage(const Image& plane, const QString& what, LayerImage target);
     float mapValue_ = 0.5f;
+    LayerImage smartTarget_ = LayerImage::Matte;  // what the running smart matte sets
+    void paintImage(const std::vector<QPointF>& points, float radius, LayerImage target, bool erase, float value);
     bool useTilt_ = true;
     int selected_ = -1;                  // selected stroke of layer selectedLayer_
     int selectedLayer_ = -1;

@@ -26,7 +26,7 @@ std::string native(const QString& path) { return QFile::encodeName(path).toStdSt
 
 // What a render reads and writes; shared with its worker thread.
 struct RenderPanel::Job {
-    Image photo, depth;
+    Image depth;
     std::shared_ptr<const Growth> growth;
     Document doc;
     Groom groom;
@@ -154,7 +154,6 @@ RenderPanel::~RenderPanel() {
 void RenderPanel::start() {
     if (running() || !session_->hasDocument() || session_->busy()) return;
     auto job = std::make_shared<Job>();
-    job->photo = session_->photo();
     job->depth = session_->depth();
     job->groom = session_->groom();
     job->lights = session_->lights();
@@ -177,16 +176,7 @@ void RenderPanel::start() {
         try {
             // As pelt-cli render does: the shadow on the fur's own surface only, the colours
             // solved through the model (pelt/pipeline.hpp).
-            const Scene& scene = job->growth->scene;
-            const Image receivers = shadow_receivers(scene, job->groom, &job->doc);
-            if (!receivers.empty()) job->options.shadow_receivers = &receivers;
-            if (job->doc.lights.calibrate) {
-                ColourCalibration cc;
-                cc.control = &job->control;
-                cc.document = &job->doc;
-                calibrate_colours(scene, job->groom, job->lights, job->options, cc);
-            }
-            job->result = pelt::render(job->photo, job->depth, job->groom, job->lights, job->options);
+            job->result = render_scene(job->growth->scene, job->groom, job->lights, job->options, true, &job->doc);
         } catch (const CancelledError&) {
             job->cancelled = true;
         } catch (const std::exception& e) {

@@ -68,7 +68,7 @@ void add_save_options(CLI::App& cmd, SaveArgs& a, const char* output_help) {
 }
 
 struct NewArgs : SaveArgs {
-    std::string image, matte, name = "Fur";
+    std::string image, matte, holdout, name = "Fur";
 };
 
 Runner add_new(CLI::App& app) {
@@ -76,6 +76,8 @@ Runner add_new(CLI::App& app) {
     CLI::App* cmd = app.add_subcommand("new", "Create a project from a photo, with one fill layer");
     cmd->add_option("IMAGE", a->image, "The photo (PNG, JPEG, TIFF, EXR, ...)")->required();
     cmd->add_option("--matte", a->matte, "Where the fill layer grows (greyscale image, photo size)");
+    cmd->add_option("--holdout", a->holdout,
+                    "What lies in front of the fur (greyscale image, photo size): no fur is drawn over it and it takes no fur shadow");
     cmd->add_option("--name", a->name, "The layer's name")->default_val("Fur");
     add_save_options(*cmd, *a, "The project to create (.pelt)");
     return [a]() -> int {
@@ -84,21 +86,23 @@ Runner add_new(CLI::App& app) {
         Document doc;
         std::error_code ec;
         doc.base_dir = fs::current_path(ec);
-        doc.photo = fs::absolute(a->image, ec).lexically_normal().string();
-        if (!fs::exists(doc.photo, ec))
-            throw InputError(a->image, ec && ec != std::errc::no_such_file_or_directory ? "cannot be opened: " + ec.message() : "file not found");
+        // An input file by its absolute path; a missing one is said by the name given.
+        auto input = [&](const std::string& file) {
+            if (file.empty()) return std::string();
+            if (!fs::exists(file, ec))
+                throw InputError(file, ec && ec != std::errc::no_such_file_or_directory ? "cannot be opened: " + ec.message() : "file not found");
+            return fs::absolute(file, ec).lexically_normal().string();
+        };
+        doc.photo = input(a->image);
         // Hair lengths follow the photo's size; the relief is calm (pelt/document.hpp).
         const ImageInfo info = read_info(a->image, read_options(a->common));
         Layer layer = new_layer(info.width, info.height, LayerMode::Fill);
         layer.name = a->name;
         doc.depth = new_document_depth();
-        if (!a->matte.empty()) {
-            if (!fs::exists(a->matte, ec))
-                throw InputError(a->matte, ec && ec != std::errc::no_such_file_or_directory ? "cannot be opened: " + ec.message() : "file not found");
-            layer.matte = fs::absolute(a->matte, ec).lexically_normal().string();
-        }
+        layer.matte = input(a->matte);
+        layer.holdout = input(a->holdout);
         doc.layers.push_back(layer);
-        check_outputs({a->image, a->matte}, {{a->output, "--output"}});
+        check_outputs({a->image, a->matte, a->holdout}, {{a->output, "--output"}});
         const Scene scene = load_scene(std::move(doc), a->image, read_options(a->common));
         const std::size_t hairs = save_with_pictures(scene, a->output, a->depth_cache, a->picture_spp, a->max_hairs);
         if (a->common.json)

@@ -168,19 +168,12 @@ int run_render(const RenderArgs* a) {
         if (!a->scattering.empty()) opt.scattering = scattering_from_name(a->scattering);
         if (a->bounces >= 0) opt.bounces = a->bounces;
         opt.control = &control;
-        // The fur's shadow falls on the fur's own surface only (its mattes grown by its hairs).
-        const Image receivers = shadow_receivers(scene, groom);
-        if (!receivers.empty()) opt.shadow_receivers = &receivers;
-        // The hairs' colours solved through the model so the fur reproduces the photo.
+        // Holdouts, the fur's shadow on its own surface only, the hairs' colours solved through
+        // the model so the fur reproduces the photo (pelt/pipeline.hpp).
         CalibrationReport cal;
-        if (scene.doc.lights.calibrate && !a->no_calibration) {
-            ColourCalibration cc;
-            cc.control = &control;
-            cal = calibrate_colours(scene, groom, rig, opt, cc);
-        }
         RenderResult r;
         try {
-            r = render(scene.photo, scene.depth.depth, groom, rig, opt);
+            r = render_scene(scene, groom, rig, opt, !a->no_calibration, nullptr, &cal);
         } catch (const CancelledError&) {
             bar.done();
             std::cerr << "pelt-cli: render cancelled; nothing written\n";

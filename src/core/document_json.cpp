@@ -568,6 +568,7 @@ void read_layer(const Ctx& c, const json& j, const std::string& path, Layer& l) 
     opt(o, "visible", l.visible);
     opt(o, "mode", l.mode, "layer mode", kLayerModes);
     opt(o, "matte", l.matte);
+    opt(o, "holdout", l.holdout);
     if (const json* v = o.get("modulation")) {
         Obj m(c, *v, o.at("modulation"), o.sink().key("modulation"), false);
         opt(m, "length", l.modulation.length);
@@ -1221,6 +1222,7 @@ ojson w_layer(const Layer& l, bool shallow) {
     o["visible"] = l.visible;
     o["mode"] = to_string(l.mode);
     o["matte"] = l.matte;
+    if (!l.holdout.empty()) o["holdout"] = l.holdout;
     o["modulation"] = ojson{{"length", l.modulation.length}, {"density", l.modulation.density}};
     o["gravity"] = w_triple(l.gravity.x, l.gravity.y, l.gravity.z);
     o["seed"] = w_seed(l.seed);
@@ -1644,6 +1646,7 @@ Document rebase_document(const Document& doc, const fs::path& new_base_dir) {
     fix(r.depth_edits);
     for (Layer& l : r.layers) {
         fix(l.matte);
+        fix(l.holdout);
         fix(l.modulation.length);
         fix(l.modulation.density);
     }

@@ -67,6 +67,7 @@ std::vector<std::string> document_inputs(const Document& doc, const std::string&
     add(doc.lights.background_matte);
     for (const Layer& l : doc.layers) {
         add(l.matte);
+        add(l.holdout);
         add(l.modulation.length);
         add(l.modulation.density);
     }
@@ -115,6 +116,7 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
     s.mattes.resize(n);
     s.length_maps.resize(n);
     s.density_maps.resize(n);
+    s.holdouts.resize(n);
     s.maps.resize(n);
     const int w = s.photo.width(), h = s.photo.height();
     bool all_matted = true, any_visible = false;
@@ -123,6 +125,7 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
         const std::string lp = "layers[" + std::to_string(l) + "]";
         auto matte = [&](const ImageSource& f) { return read_matte(f, w, h, read); };
         if (!layer.matte.empty()) s.mattes[l] = read_ref(s.doc, path, lp + ".matte", layer.matte, matte);
+        if (!layer.holdout.empty()) s.holdouts[l] = read_ref(s.doc, path, lp + ".holdout", layer.holdout, matte);
         if (!layer.modulation.length.empty())
             s.length_maps[l] = read_ref(s.doc, path, lp + ".modulation.length", layer.modulation.length, matte);
         if (!layer.modulation.density.empty())
@@ -269,7 +272,7 @@ Image diffuse_shading(const Image& depth, const LightRig& rig) {
     return out;
 }
 
-Image layer_albedo(const Image& photo, const Image& shading, const Image* matte) {
+Image layer_albedo(const Image& photo, const Image& shading, const Image* matte, const Image* holdout) {
     const int W = photo.width(), H = photo.height();
     const float white = shading.empty() ? photo_white_level(photo) : 1.0f;
     std::vector<double> sum(std::size_t(W) * H * 3, 0.0), weight(std::size_t(W) * H, 0.0);
@@ -277,6 +280,7 @@ Image layer_albedo(const Image& photo, const Image& shading, const Image* matte)
         for (int y = int(yb); y < int(ye); ++y)
             for (int x = 0; x < W; ++x) {
                 if (matte && matte->at(x, y) < 0.5f) continue;
+                if (holdout && holdout->at(x, y) >= 0.5f) continue;
                 const float* p = photo.pixel(x, y);
                 if (p[3] <= 1e-4f) continue;
                 float c[3];
@@ -301,18 +305,24 @@ void attach_albedo(const Scene& scene, const LightRig* lights, std::vector<Layer
     storage.clear();
     storage.reserve(maps.size());  // the maps point into it: no reallocation
     Image shading;
-    std::vector<std::pair<const Image*, std::size_t>> done;  // matte -> image
+    struct Made {
+        const Image* matte;
+        const Image* holdout;
+        std::size_t image;
+    };
+    std::vector<Made> done;
     for (std::size_t l = 0; l < maps.size() && l < scene.doc.layers.size(); ++l) {
         maps[l].albedo = nullptr;
         if (!layer_uses_photo_colour(scene.doc.layers[l])) continue;
-        auto it = std::find_if(done.begin(), done.end(), [&](const auto& d) { return d.first == maps[l].matte; });
+        const Image* holdout = l < scene.holdouts.size() && !scene.holdouts[l].empty() ? &scene.holdouts[l] : nullptr;
+        auto it = std::find_if(done.begin(), done.end(), [&](const Made& d) { return d.matte == maps[l].matte && d.holdout == holdout; });
         if (it == done.end()) {
             if (lights && shading.empty()) shading = diffuse_shading(scene.depth.depth, *lights);
-            storage.push_back(layer_albedo(scene.photo, shading, maps[l].matte));
-            done.push_back({maps[l].matte, storage.size() - 1});
+            storage.push_back(layer_albedo(scene.photo, shading, maps[l].matte, holdout));
+            done.push_back({maps[l].matte, holdout, storage.size() - 1});
             it = done.end() - 1;
         }
-        maps[l].albedo = &storage[it->second];
+        maps[l].albedo = &storage[it->image];
     }
 }
 
@@ -375,7 +385,9 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         for (std::size_t h = 0; h < work.size() && !used; ++h) used = work.layer[h] == l;
         if (!used) continue;
         const Image* m = l < scene.mattes.size() && !scene.mattes[l].empty() ? &scene.mattes[l] : nullptr;
-        for (std::size_t i = 0; i < region.size(); ++i) region[i] |= !m || m->data()[i] >= 0.5f;
+        const Image* ho = l < scene.holdouts.size() && !scene.holdouts[l].empty() ? &scene.holdouts[l] : nullptr;
+        for (std::size_t i = 0; i < region.size(); ++i)
+            region[i] |= (!m || m->data()[i] >= 0.5f) && (!ho || ho->data()[i] < 0.5f);  // not what is in front
     }
     for (int pass = 0; pass <= cal.passes; ++pass) {
         const RenderResult r = render(scene.photo, scene.depth.depth, work, rig, cheap);
@@ -488,7 +500,17 @@ Groom grow_scene(const Scene& scene, const GroomOptions& options, const LightRig
     }
 }
 
-RenderOptions scene_render_options(const Scene& scene, const std::string& model) { return document_render_options(scene.doc, model); }
+RenderOptions scene_render_options(const Scene& scene, const std::string& model) {
+    RenderOptions opt = document_render_options(scene.doc, model);
+    attach_holdouts(scene, opt);
+    return opt;
+}
+
+void attach_holdouts(const Scene& scene, RenderOptions& opt) {
+    opt.layer_holdout.assign(scene.holdouts.size(), nullptr);
+    for (std::size_t l = 0; l < scene.holdouts.size(); ++l)
+        if (!scene.holdouts[l].empty()) opt.layer_holdout[l] = &scene.holdouts[l];
+}
 
 RenderOptions document_render_options(const Document& doc, const std::string& model) {
     RenderOptions opt;
@@ -513,6 +535,7 @@ std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const 
     const Document& doc = document ? *document : scene.doc;
     std::vector<Image> out;
     RenderOptions opt = document_render_options(doc);
+    attach_holdouts(scene, opt);
     opt.samples_per_pixel = samples_per_pixel;
     for (std::size_t l = 0; l < doc.layers.size(); ++l) {
         std::vector<std::uint8_t> keep(groom.size());
@@ -569,24 +592,29 @@ Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* d
         }
         reach[l] = std::max(reach[l], r);
     }
-    cv::Mat band(H, W, CV_8U, cv::Scalar(0));
+    Image out(W, H, 1, 0.0f);
     for (std::size_t l = 0; l < doc.layers.size(); ++l) {
         if (reach[l] < 0) continue;  // no hairs
-        if (l >= scene.mattes.size() || scene.mattes[l].empty()) return Image();  // the whole photo
-        const Image& m = scene.mattes[l];
-        cv::Mat in(H, W, CV_8U);
-        for (int y = 0; y < H; ++y)
-            for (int x = 0; x < W; ++x) in.at<unsigned char>(y, x) = m.at(x, y) > 0.0f ? 0 : 255;  // hairs root wherever the matte is not 0
+        const bool matted = l < scene.mattes.size() && !scene.mattes[l].empty();
+        const Image* holdout = l < scene.holdouts.size() && !scene.holdouts[l].empty() ? &scene.holdouts[l] : nullptr;
+        if (!matted && !holdout) return Image();  // the whole photo
         cv::Mat d;
-        cv::distanceTransform(in, d, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+        if (matted) {
+            const Image& m = scene.mattes[l];
+            cv::Mat in(H, W, CV_8U);
+            for (int y = 0; y < H; ++y)
+                for (int x = 0; x < W; ++x) in.at<unsigned char>(y, x) = m.at(x, y) > 0.0f ? 0 : 255;  // hairs root wherever the matte is not 0
+            cv::distanceTransform(in, d, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+        }
         const float r = reach[l] + 1.5f;  // the shadow ray's footprint: a pixel beyond the tips
         for (int y = 0; y < H; ++y)
-            for (int x = 0; x < W; ++x)
-                if (d.at<float>(y, x) <= r) band.at<unsigned char>(y, x) = 1;
+            for (int x = 0; x < W; ++x) {
+                if (matted && d.at<float>(y, x) > r) continue;
+                // What lies in front of the fur takes none of its shadow (a soft holdout edge: some).
+                const float v = holdout ? 1.0f - std::clamp(holdout->at(x, y), 0.0f, 1.0f) : 1.0f;
+                out.at(x, y) = std::max(out.at(x, y), v);
+            }
     }
-    Image out(W, H, 1, 0.0f);
-    for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) out.at(x, y) = float(band.at<unsigned char>(y, x));
     return out;
 }
 
@@ -596,6 +624,7 @@ ProjectPictures project_pictures(const Scene& scene, const Groom& groom_in, cons
     Groom groom = groom_in;
     LightRig lights = lights_in;
     RenderOptions opt = document_render_options(doc);
+    attach_holdouts(scene, opt);
     opt.samples_per_pixel = spp;
     opt.control = control;
     if (doc.lights.calibrate) {
@@ -605,14 +634,28 @@ ProjectPictures project_pictures(const Scene& scene, const Groom& groom_in, cons
         calibrate_colours(scene, groom, lights, opt, cc);
     }
     ProjectPictures out;
-    const Image receivers = shadow_receivers(scene, groom, &doc);
-    if (!receivers.empty()) opt.shadow_receivers = &receivers;
     out.layers = layer_pictures(scene, groom, lights, spp, &doc);
     std::vector<std::uint8_t> keep(groom.size());
     for (std::size_t h = 0; h < groom.size(); ++h) keep[h] = groom.layer[h] < doc.layers.size() && doc.layers[groom.layer[h]].visible;
     groom.filter(keep);
-    out.merged = render(scene.photo, scene.depth.depth, groom, lights, opt).composite;
+    out.merged = render_scene(scene, groom, lights, opt, false, &doc).composite;  // calibrated above
     return out;
+}
+
+RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, RenderOptions opt, bool calibrate,
+                          const Document* document, CalibrationReport* report) {
+    const Document& doc = document ? *document : scene.doc;
+    attach_holdouts(scene, opt);
+    if (calibrate && doc.lights.calibrate) {
+        ColourCalibration cc;
+        cc.control = opt.control;
+        cc.document = &doc;
+        const CalibrationReport r = calibrate_colours(scene, groom, rig, opt, cc);
+        if (report) *report = r;
+    }
+    const Image receivers = shadow_receivers(scene, groom, &doc);
+    if (!receivers.empty()) opt.shadow_receivers = &receivers;
+    return render(scene.photo, scene.depth.depth, groom, rig, opt);
 }
 
 void save_scene_project(const Scene& scene, const Groom& groom, const LightRig& lights, const std::string& path,

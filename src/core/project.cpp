@@ -81,7 +81,7 @@ bool is_known_entry(const std::string& n) {
         const std::size_t slash = n.find('/', 12);
         if (slash == std::string::npos || !all_digits(std::string_view(n).substr(12, slash - 12))) return false;
         const std::string leaf = n.substr(slash + 1);
-        return leaf == "strokes.json" || leaf == "matte.png" || leaf == "length.png" || leaf == "density.png";
+        return leaf == "strokes.json" || leaf == "matte.png" || leaf == "holdout.png" || leaf == "length.png" || leaf == "density.png";
     }
     return false;
 }
@@ -514,6 +514,7 @@ Document read_project(zip_source_t* src, const std::string& file, const ProjectL
     for (std::size_t i = 0; i < doc.layers.size(); ++i) {
         const std::string lp = "layers[" + std::to_string(i) + "]";
         need(doc.layers[i].matte, lp + ".matte");
+        need(doc.layers[i].holdout, lp + ".holdout");
         need(doc.layers[i].modulation.length, lp + ".modulation.length");
         need(doc.layers[i].modulation.density, lp + ".modulation.density");
     }
@@ -709,6 +710,7 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
         Layer& l = doc.layers[i];
         const std::string lp = "layers[" + std::to_string(i) + "]";
         l.matte = grey(l.matte, lp + ".matte", layer_dir(i) + "matte.png");
+        l.holdout = grey(l.holdout, lp + ".holdout", layer_dir(i) + "holdout.png");
         l.modulation.length = grey(l.modulation.length, lp + ".modulation.length", layer_dir(i) + "length.png");
         l.modulation.density = grey(l.modulation.density, lp + ".modulation.density", layer_dir(i) + "density.png");
     }
@@ -1098,6 +1100,7 @@ std::vector<std::string> validate_project(const std::string& path, const Project
     };
     for (const Layer& l : doc.layers) {
         matte(l.matte);
+        matte(l.holdout);
         matte(l.modulation.length);
         matte(l.modulation.density);
     }

@@ -377,13 +377,7 @@ Rgb shade(ShadingModel model, const ShadingParams& sp, P3 T, P3 L, P3 V, P3 N, f
             // The document's default kd is 1: a hair lying across a light then reflects like a
             // Lambertian surface of its colour (no multiple scattering is traced, so a smaller kd
             // only darkens fur further).
-            KajiyaKayParams kk;
-            kk.diffuse = sp.diffuse;
-            kk.specular = sp.specular;
-            kk.exponent = sp.exponent;
-            kk.specular_colour = sp.specular_colour;
-            kk.secondary = sp.secondary;
-            return kajiya_kay(T, L, V, N, colour, kk) * kInvPi;
+            return kajiya_kay(T, L, V, N, colour, kajiya_kay_params(sp)) * kInvPi;
         }
     }
 }
@@ -831,6 +825,19 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
 
     const std::vector<Light>& lights = rig.lights;
     const Undercoat under = make_undercoat(groom, W, H, opt.layer_undercoat);
+    // The holdout in front of a segment's layer, if any.
+    bool any_holdout = false;
+    for (const Image* ho : opt.layer_holdout) {
+        if (ho && !ho->empty() && (ho->width() != W || ho->height() != H || ho->channels() != 1))
+            throw UsageError("render: a layer's holdout must be one channel of the photo's size");
+        any_holdout = any_holdout || (ho && !ho->empty());
+    }
+    auto holdout_of = [&](unsigned seg) -> const Image* {
+        if (!any_holdout) return nullptr;
+        const std::uint16_t l = groom.layer[rs.seg_hair[seg]];
+        const Image* ho = l < opt.layer_holdout.size() ? opt.layer_holdout[l] : nullptr;
+        return ho && !ho->empty() ? ho : nullptr;
+    };
     const int spp = opt.samples_per_pixel;
     const int strata = std::max(1, int(std::floor(std::sqrt(double(spp)))));
     // A multiplier coprime with spp: s -> s * light_perm mod spp permutes the light strata, so they
@@ -869,6 +876,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     }
                     const float px = float(x) + 0.5f + tent(ux), py = float(y) + 0.5f + tent(uy);
                     const float ground = surface.height_at(px, py);
+                    const int rx = std::clamp(int(px), 0, W - 1), ry = std::clamp(int(py), 0, H - 1);
                     Rgb c{0, 0, 0};
                     float trans = 1.0f;
                     float tnear = 0.0f;
@@ -884,7 +892,10 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                         ++nprimary;
                         if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) break;
                         tnear = rh.ray.tfar + 1e-3f;
-                        const float alpha = rs.opacity_at(rh.hit.primID, rh.hit.u);
+                        float alpha = rs.opacity_at(rh.hit.primID, rh.hit.u);
+                        // Per output pixel, as the receivers: a pixel the holdout covers is the photo (its own
+                        // soft edge blends), not fur a filter sample brought in from beside it.
+                        if (const Image* ho = holdout_of(rh.hit.primID)) alpha *= 1.0f - std::clamp(ho->at(x, y), 0.0f, 1.0f);
                         if (alpha < 1.0f && rng.uniform() >= alpha) continue;  // passes this hair
                         const HairHit hit = hair_hit(rs, groom, rh);
                         // The light pick is stratified over the pixel's samples (a rotated,
@@ -908,11 +919,10 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     // probability min(1, 2 trans) and weighted by 1 / p (unbiased).
                     float shadow = 1.0f;
                     const float p_photo = std::min(1.0f, 2.0f * trans);
-                    const int rx = std::clamp(int(px), 0, W - 1), ry = std::clamp(int(py), 0, H - 1);
                     // Per output pixel (a sample may land in the neighbour's square): a pixel
                     // outside the receivers stays exactly the photo.
-                    const bool receives = !opt.shadow_receivers || opt.shadow_receivers->at(x, y) >= 0.5f;
-                    if (opt.shadows && opt.shadow_on_photo && receives && trans > 0.0f && !lights.empty() && !groom.points.empty() &&
+                    const float receives = opt.shadow_receivers ? std::clamp(opt.shadow_receivers->at(x, y), 0.0f, 1.0f) : 1.0f;
+                    if (opt.shadows && opt.shadow_on_photo && receives > 0.0f && trans > 0.0f && !lights.empty() && !groom.points.empty() &&
                         (p_photo >= 1.0f || rng.uniform() < p_photo)) {
                         const int ix = rx, iy = ry;
                         const P3 n = surface.vertex_normal(ix, iy);
@@ -941,6 +951,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                             }
                             ++nshadow;
                             if (p_photo < 1.0f) shadow = 1.0f + (shadow - 1.0f) / p_photo;  // E[shadow] unchanged
+                            if (receives < 1.0f) shadow = 1.0f + (shadow - 1.0f) * receives;  // a soft receiver edge
                         }
                     }
                     fur = fur + c;

@@ -108,6 +108,16 @@ float banks_factor(float n_dot_l, float softness) {
     return float(sq(x + w) / (4.0 * w));  // C1 join of 0 and x
 }
 
+KajiyaKayParams kajiya_kay_params(const ShadingParams& sp) {
+    KajiyaKayParams kk;
+    kk.diffuse = sp.diffuse;
+    kk.specular = sp.specular;
+    kk.exponent = sp.exponent;
+    kk.specular_colour = sp.specular_colour;
+    kk.secondary = sp.secondary;
+    return kk;
+}
+
 Rgb kajiya_kay(P3 T, P3 L, P3 V, P3 N_surface, Rgb colour, const KajiyaKayParams& p) {
     T = unit_or(T, {1, 0, 0});
     L = unit_or(L, {0, 0, 1});

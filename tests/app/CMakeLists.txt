@@ -21,16 +21,20 @@ set_tests_properties(app_version PROPERTIES ENVIRONMENT "${PELT_APP_TEST_ENV}"
 
 # The painting canvas needs OpenGL 3.3: under Xvfb with the xcb platform and Mesa's llvmpipe.
 find_program(XVFB_RUN xvfb-run)
-add_executable(test_paint_canvas test_paint_canvas.cpp)
-target_link_libraries(test_paint_canvas PRIVATE pelt_app_lib Qt6::Test)
-set_target_properties(test_paint_canvas PROPERTIES AUTOMOC ON)
-target_compile_definitions(test_paint_canvas PRIVATE PELT_CLI="$<TARGET_FILE:pelt-cli>")
-add_dependencies(test_paint_canvas pelt-cli)
-if(XVFB_RUN)
-  add_test(NAME app_paint_canvas
-           COMMAND ${XVFB_RUN} -a -s "-screen 0 1280x1024x24" $<TARGET_FILE:test_paint_canvas>)
-  set_tests_properties(app_paint_canvas PROPERTIES
-    ENVIRONMENT "QT_QPA_PLATFORM=xcb;LIBGL_ALWAYS_SOFTWARE=1;XDG_RUNTIME_DIR=${PELT_APP_TEST_RUNTIME_DIR}" TIMEOUT 300)
-else()
-  message(WARNING "xvfb-run not found: the OpenGL canvas test (app_paint_canvas) is not registered")
-endif()
+function(pelt_gl_test name source)
+  add_executable(${source} ${source}.cpp)
+  target_link_libraries(${source} PRIVATE pelt_app_lib Qt6::Test)
+  set_target_properties(${source} PROPERTIES AUTOMOC ON)
+  target_compile_definitions(${source} PRIVATE PELT_CLI="$<TARGET_FILE:pelt-cli>" PELT_EXAMPLES="${PROJECT_SOURCE_DIR}/examples")
+  add_dependencies(${source} pelt-cli)
+  if(XVFB_RUN)
+    add_test(NAME ${name} COMMAND ${XVFB_RUN} -a -s "-screen 0 1280x1024x24" $<TARGET_FILE:${source}>)
+    set_tests_properties(${name} PROPERTIES
+      ENVIRONMENT "QT_QPA_PLATFORM=xcb;LIBGL_ALWAYS_SOFTWARE=1;XDG_RUNTIME_DIR=${PELT_APP_TEST_RUNTIME_DIR}" TIMEOUT 300)
+  else()
+    message(WARNING "xvfb-run not found: the OpenGL test ${name} is not registered")
+  endif()
+endfunction()
+pelt_gl_test(app_paint_canvas test_paint_canvas)
+# The live preview against the final render on the example projects.
+pelt_gl_test(app_preview_look test_preview_look)

@@ -497,21 +497,21 @@ private slots:
         const pelt::Groom before = session->groom();
         QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
         session->setBrushRadius(8.0f);
-        canvas->setMatteTool(2);
+        canvas->setCanvasTool(pelt::app::CanvasTool::MatteEraser);
         const QPointF a(120, 50), b(120, 110);
         QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(a).toPoint());
         for (int i = 1; i <= 8; ++i) QTest::mouseMove(canvas, canvas->toWidget(a + (b - a) * (double(i) / 8.0)).toPoint());
         QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(b).toPoint());
-        canvas->setMatteTool(0);
+        canvas->setCanvasTool(pelt::app::CanvasTool::None);
         QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
         QVERIFY(session->document().layers[0].matte.rfind("data:image/png;base64,", 0) == 0);
         // With a matte tool chosen the matte shows: red over where fur may not grow.
-        canvas->setMatteTool(1);
+        canvas->setCanvasTool(pelt::app::CanvasTool::MatteBrush);
         QEvent leave(QEvent::Leave);
         QApplication::sendEvent(canvas, &leave);
         const QImage tinted = canvas->grabFramebuffer();
         QVERIFY(canvas->showingOverlay());
-        canvas->setMatteTool(0);
+        canvas->setCanvasTool(pelt::app::CanvasTool::None);
         const QImage plain = canvas->grabFramebuffer();
         QVERIFY(!canvas->showingOverlay());
         const QPoint in = canvas->toWidget(QPointF(120, 80)).toPoint(), outside = canvas->toWidget(QPointF(200, 80)).toPoint();
@@ -542,7 +542,7 @@ private slots:
             return n ? sum / n : 0.0;
         };
         QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
-        session->paintMap({QPointF(120, 40), QPointF(120, 120)}, 30.0f, pelt::app::PaintSession::MapTarget::Length, 0.3f);
+        session->paintMap({QPointF(120, 40), QPointF(120, 120)}, 30.0f, pelt::app::PaintSession::LayerImage::Length, 0.3f);
         QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
         QVERIFY(!session->document().layers[0].modulation.length.empty());
         const double was = mean_length(before), now = mean_length(session->groom());

@@ -93,4 +93,30 @@ for n in names:
     assert a.read(n) == b.read(n), n
 PY
 done
+# A holdout (issue 12 section 4): what lies in front of the fur (the squirrel's eye, the branch
+# stub) is a project entry; over it the render is the photo (no fur, no shadow); a holdout of the
+# wrong size is refused naming the field.
+expect_rc 0 "new --holdout" -- "$cli" new "$examples/animal_squirrel.jpg" --matte "$examples/squirrel_body.png" \
+  --holdout "$examples/squirrel_holdout.png" -o "$tmp/sq.pelt"
+python3 - "$tmp/sq.pelt" <<'PY' && ok || bad "the holdout's project entry"
+import json, sys, zipfile
+z = zipfile.ZipFile(sys.argv[1])
+doc = json.loads(z.read("data/document.json"))
+assert doc["layers"][0]["holdout"] == "data/layers/0/holdout.png", doc["layers"][0]
+assert "data/layers/0/holdout.png" in z.namelist()
+PY
+expect_rc 0 "validate a project with a holdout" -- "$cli" validate "$tmp/sq.pelt"
+expect_rc 0 "render with a holdout" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq.exr" --spp 2
+expect_rc 0 "compare over the holdout" -- "$cli" compare "$examples/animal_squirrel.jpg" "$tmp/sq.exr" \
+  --matte "$examples/squirrel_holdout.png" --erode 1 --json
+python3 - "$tmp/out" <<'PY' && ok || bad "over the holdout the render is the photo: $(cat "$tmp/out")"
+import json, sys
+r = json.load(open(sys.argv[1]))["rows"][0]
+# The photo through a half-float EXR: equal to 1e-3.
+assert abs(r["luminance_ratio"] - 1) < 1e-3 and r["chromaticity_delta"] < 1e-4 and abs(r["detail_ratio"] - 1) < 5e-3, r
+PY
+expect_rc 3 "a holdout of the wrong size" -- "$cli" new "$examples/animal_squirrel.jpg" --holdout "$examples/cat_chelsea.png" -o "$tmp/bad_holdout.pelt"
+grep -q "layers\[0\].holdout: .*cat_chelsea.png: matte is 451x300 but the photo is 535x426" "$tmp/err" && ok || bad "wrong-size holdout: $(cat "$tmp/err")"
+[ ! -e "$tmp/bad_holdout.pelt" ] && ok || bad "a refused holdout left a project behind"
+
 finish

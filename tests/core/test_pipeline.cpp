@@ -180,3 +180,119 @@ TEST_CASE("The fur's shadow stays within its band and leaves the rest of the pho
     CHECK(band.at(48 + 34, 48) == 1.0f);  // within a hair's reach of the matte
     CHECK(band.at(2, 2) == 0.0f);
 }
+
+// Issue 12 section 4: a holdout is what lies in front of a layer's fur (a green leaf across the
+// animal, inside its matte). The fur is not drawn over it, casts no shadow on it, and no hair takes
+// its colour; the fur around it still matches the photo. The same scene without the holdout is
+// the control: there the fur covers the leaf and edge hairs turn green.
+TEST_CASE("A holdout keeps the object in front of the fur exactly the photo", "[pipeline][render]") {
+    pelt::test::TempDir tmp;
+    Document d = fur_disk_doc(tmp, "kajiya-kay");
+    // The leaf: a vertical green bar across the disk, x in [44, 52).
+    Image photo = read_image(tmp.path("photo.png"));
+    Image leaf(96, 96, 1, 0.0f);
+    auto in_leaf = [](int x) { return x >= 44 && x < 52; };
+    for (int y = 0; y < 96; ++y)
+        for (int x = 0; x < 96; ++x)
+            if (in_leaf(x)) {
+                float* p = &photo.at(x, y, 0);
+                p[0] = 0.05f;
+                p[1] = 0.45f;
+                p[2] = 0.04f;
+                leaf.at(x, y) = 1.0f;
+            }
+    write_png(tmp.path("photo.png"), photo);
+    write_png(tmp.path("leaf.png"), leaf);
+    save_document(d, tmp.path("without.json"));
+    d.layers[0].holdout = "leaf.png";
+    save_document(d, tmp.path("with.json"));
+
+    struct Out {
+        Scene scene;
+        Groom groom;
+        RenderResult r;
+    };
+    auto run = [&](const char* doc) {
+        Out o{load_scene(tmp.path(doc)), {}, {}};
+        LightRig rig = scene_lights(o.scene);
+        o.groom = grow_scene(o.scene, {}, &rig);
+        RenderOptions opt = scene_render_options(o.scene);
+        opt.samples_per_pixel = 8;
+        o.r = render_scene(o.scene, o.groom, rig, opt);
+        return o;
+    };
+    const Out with = run("with.json"), without = run("without.json");
+    REQUIRE(with.scene.holdouts.at(0).same_size(with.scene.photo));
+    REQUIRE(with.groom.size() == without.groom.size());  // hairs still grow under the leaf
+
+    // Over the leaf: the photo, bit for bit (no fur, no shadow); without the holdout, fur.
+    double cover_without = 0;
+    std::size_t leaf_px = 0;
+    for (int y = 18; y < 78; ++y)
+        for (int x = 44; x < 52; ++x) {
+            for (int c = 0; c < 4; ++c) REQUIRE(with.r.composite.at(x, y, c) == with.scene.photo.at(x, y, c));
+            REQUIRE(with.r.shadow.at(x, y) == 1.0f);
+            cover_without += without.r.fur.at(x, y, 3);
+            ++leaf_px;
+        }
+    CHECK(cover_without / double(leaf_px) > 0.5);
+
+    // No hair takes the leaf's green (brown fur: red above green); without the holdout some do.
+    auto green_hairs = [](const Groom& g) {
+        std::size_t n = 0;
+        for (std::size_t h = 0; h < g.size(); ++h) {
+            const Rgb a = g.root_rgb(h), b = g.tip_rgb(h);
+            n += a.g > a.r || b.g > b.r;
+        }
+        return n;
+    };
+    CHECK(green_hairs(with.groom) == 0);
+    CHECK(green_hairs(without.groom) > 20);
+
+    // The fur beside the leaf still reproduces the photo (the disk less the leaf, eroded).
+    Image fur_matte = with.scene.mattes.at(0);
+    for (int y = 0; y < 96; ++y)
+        for (int x = 0; x < 96; ++x)
+            if (in_leaf(x)) fur_matte.at(x, y) = 0.0f;
+    const FidelityStats f = fidelity(with.scene.photo, with.r.composite, fur_matte);
+    INFO("luminance ratio " << f.luminance_ratio << ", chromaticity " << f.chromaticity_delta);
+    CHECK(f.luminance_ratio == Approx(1.0).margin(0.05));
+    CHECK(f.chromaticity_delta < 0.01);
+    // And the fur is there: covered away from the leaf.
+    CHECK(with.r.fur.at(30, 48, 3) > 0.5f);
+    CHECK(with.r.fur.at(66, 48, 3) > 0.5f);
+}
+
+// Issue 12 section 7: the picture a project shows other programs is the render: the merged image
+// of project_pictures and the render pelt-cli makes (render_scene at the document's samples) have
+// the same mean colour over the fur within 3 Delta E 2000 (they differ only by sample noise).
+TEST_CASE("A project's merged picture matches the final render", "[pipeline][render]") {
+    pelt::test::TempDir tmp;
+    save_document(fur_disk_doc(tmp, "kajiya-kay"), tmp.path("doc.json"));
+    Scene scene = load_scene(tmp.path("doc.json"));
+    LightRig rig = scene_lights(scene);
+    Groom groom = grow_scene(scene, {}, &rig);
+    const ProjectPictures pictures = project_pictures(scene, groom, rig, 4);
+    RenderOptions opt = scene_render_options(scene);
+    opt.samples_per_pixel = 16;
+    const RenderResult r = render_scene(scene, groom, rig, opt);
+    const Image& matte = scene.mattes.at(0);
+    double a[3] = {0, 0, 0}, b[3] = {0, 0, 0};
+    long n = 0;
+    for (int y = 0; y < 96; ++y)
+        for (int x = 0; x < 96; ++x) {
+            if (matte.at(x, y) < 0.5f) continue;
+            for (int c = 0; c < 3; ++c) {
+                a[c] += pictures.merged.at(x, y, c);
+                b[c] += r.composite.at(x, y, c);
+            }
+            ++n;
+        }
+    REQUIRE(n > 2000);
+    const Rgb pa{float(a[0] / n), float(a[1] / n), float(a[2] / n)}, pb{float(b[0] / n), float(b[1] / n), float(b[2] / n)};
+    const double de = delta_e_2000(pa, pb);
+    INFO("merged " << pa.r << " " << pa.g << " " << pa.b << ", render " << pb.r << " " << pb.g << " " << pb.b << ": " << de);
+    CHECK(de < 3.0);
+    // And not the uncalibrated fur: the merged picture is calibrated as the render is.
+    CHECK(fidelity(scene.photo, pictures.merged, matte).luminance_ratio == Approx(1.0).margin(0.06));
+}
