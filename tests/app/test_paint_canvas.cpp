@@ -531,6 +531,38 @@ private slots:
         QVERIFY(session->groom() == before);
     }
 
+    // Issue 12 section 4: the holdout brush paints what lies in front of the layer's fur: one
+    // undoable step, kept in the document; the hairs still grow under it.
+    void holdoutBrushPaintsUndoably() {
+        auto* session = window_->session();
+        auto* canvas = window_->canvas();
+        const pelt::Groom before = session->groom();
+        QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
+        session->setBrushRadius(8.0f);
+        canvas->setCanvasTool(pelt::app::CanvasTool::HoldoutBrush);
+        const QPointF a(120, 50), b(120, 110);
+        QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(a).toPoint());
+        for (int i = 1; i <= 8; ++i) QTest::mouseMove(canvas, canvas->toWidget(a + (b - a) * (double(i) / 8.0)).toPoint());
+        QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(b).toPoint());
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
+        canvas->grabFramebuffer();
+        QVERIFY(canvas->showingOverlay());  // the holdout tinted while its tool is chosen
+        canvas->setCanvasTool(pelt::app::CanvasTool::None);
+        QVERIFY(session->document().layers[0].holdout.rfind("data:image/png;base64,", 0) == 0);
+        QVERIFY(session->document().layers[0].matte.empty());  // the matte is untouched
+        QCOMPARE(session->undoStack()->text(session->undoStack()->index() - 1), QString("Holdout brush"));
+        const pelt::Image* h = session->layerImage(0, pelt::app::PaintSession::LayerImage::Holdout);
+        QVERIFY(h);
+        QVERIFY(h->at(120, 80) > 0.99f);
+        QCOMPARE(h->at(200, 80), 0.0f);
+        QCOMPARE(session->groom().size(), before.size());  // hairs grow under it, hidden
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QVERIFY(session->document().layers[0].holdout.empty());
+        QVERIFY(!session->layerImage(0, pelt::app::PaintSession::LayerImage::Holdout));
+        QVERIFY(session->groom() == before);
+    }
+
     void lengthMapShortensTheFur() {
         auto* session = window_->session();
         const pelt::Groom before = session->groom();
