@@ -50,13 +50,11 @@ void main() { colour = texture(photo, uv); }
 // Hairs as ribbons facing the camera: each control sample is two vertices, pushed apart across
 // the hair's screen direction by its half width. Under half a screen pixel the ribbon is widened
 // to one pixel and made transparent in proportion, so thin hair neither aliases nor vanishes.
-// Shading: Kajiya-Kay (reference.md section 3; Kajiya and Kay 1989): diffuse sin(T, L), specular
-// cos(a + b)^p toward the mirror cone, per light, times Banks' self-shadowing factor from the
-// surface normal (as the renderer does, softened over +-0.1); in linear light, written as sRGB.
 // Lit per vertex (a hair's tangent turns slowly along it): the fragments, many times the
 // vertices for dense fur, then only write the colour, which is what makes a brush of dense hair
 // fast under a software rasterizer.
-// The hair's lighting follows the renderer's Kajiya-Kay (pelt/shading.hpp: kd sin(T, L), the
+// The lighting is the renderer's Kajiya-Kay (reference.md section 3; Kajiya and Kay 1989;
+// pelt/shading.hpp: kd sin(T, L), the
 // highlight ks max(0, -cos(a + b))^p in the layer's highlight colour, the hair-coloured second
 // highlight shifted 0.1 rad with exponent 15, Banks' soft self-shadowing, / pi) with each layer's
 // shading parameters, and its colours decode and encode with the exact sRGB curve (IEC 61966-2-1,
@@ -131,6 +129,7 @@ in vec2 vImage;
 flat in int vHoldout;
 uniform sampler2DArray holdouts;
 uniform vec2 imageSize;
+uniform int alphaPass;  // 0: the fragments at least half opaque, 1: the others, 2: all
 out vec4 fragColour;
 void main() {
     // The render's frame is the photo: no fur past its edge.
@@ -138,7 +137,9 @@ void main() {
     float h = 0.0;
     if (vHoldout >= 0) h = texelFetch(holdouts, ivec3(ivec2(floor(vImage)), vHoldout), 0).r;
     if (h >= 0.999) discard;  // nor does it hide what lies behind it
-    fragColour = vColour * (1.0 - h);
+    vec4 c = vColour * (1.0 - h);
+    if ((alphaPass == 0 && c.a < 0.5) || (alphaPass == 1 && c.a >= 0.5)) discard;
+    fragColour = c;
 }
 )";
 
@@ -735,6 +736,7 @@ void HairCanvas::setHairUniforms(float sx, float sy, float ox, float oy) {
     const Document& doc = session_->document();
     hairProgram_->setUniformValue("ambientScale", doc.render.scattering == Scattering::Single ? 1.0f : kPreviewDualAmbient);
     hairProgram_->setUniformValue("widthBoost", 1.0f);
+    hairProgram_->setUniformValue("alphaPass", 2);  // the moving view's stand-in: one pass
     // Each layer's shading (the first 16; later layers look like the 16th).
     QVector4D kk[kShadedLayers];
     QVector3D spec[kShadedLayers];
@@ -762,7 +764,7 @@ void HairCanvas::drawLive(int from) {
     // Dense fur under the brush: every k-th hair of the stroke, a little wider, stands in while it
     // is drawn (see previewStride); all of them are drawn once it is committed.
     if (liveStride_ > 1) hairProgram_->setUniformValue("widthBoost", std::min(1.5f, std::sqrt(float(liveStride_))));
-    drawHairs(live_, from);
+    drawHairs(live_, from, false);
     hairProgram_->setUniformValue("widthBoost", 1.0f);
 }
 
@@ -792,10 +794,26 @@ int HairCanvas::previewStride(const Groom& g) const {
     return std::clamp(int(overdraw / 24.0), 1, 16);
 }
 
-void HairCanvas::drawHairs(HairBuffer& b, int from) {
+void HairCanvas::drawHairs(HairBuffer& b, int from, bool twoPass) {
     if (b.indices <= from) return;
     b.vao.bind();
-    glDrawElements(GL_TRIANGLE_STRIP, b.indices - from, GL_UNSIGNED_INT, reinterpret_cast<void*>(std::size_t(from) * sizeof(GLuint)));
+    // Two passes: the hairs' opaque parts write depth, so hair in front hides hair behind; then
+    // their faint parts (thin tips, hairs under half a screen pixel) are blended without writing
+    // it, as the renderer's rays pass a hair with the probability of its transparency: a faint
+    // tip in front must not hide the dense fur behind it.
+    const void* offset = reinterpret_cast<void*>(std::size_t(from) * sizeof(GLuint));
+    if (!twoPass) {  // the stroke being drawn: one pass, its hairs drawn again whole at the release
+        glDrawElements(GL_TRIANGLE_STRIP, b.indices - from, GL_UNSIGNED_INT, offset);
+        b.vao.release();
+        return;
+    }
+    hairProgram_->setUniformValue("alphaPass", 0);
+    glDrawElements(GL_TRIANGLE_STRIP, b.indices - from, GL_UNSIGNED_INT, offset);
+    hairProgram_->setUniformValue("alphaPass", 1);
+    glDepthMask(GL_FALSE);
+    glDrawElements(GL_TRIANGLE_STRIP, b.indices - from, GL_UNSIGNED_INT, offset);
+    glDepthMask(GL_TRUE);
+    hairProgram_->setUniformValue("alphaPass", 2);
     b.vao.release();
 }
 

@@ -160,7 +160,7 @@ private:
     int previewStride(const Groom& g) const;
     void uploadPhoto();
     void setHairAttributes();
-    void drawHairs(HairBuffer& b, int fromIndex = 0);
+    void drawHairs(HairBuffer& b, int fromIndex = 0, bool twoPass = true);  // twoPass: see drawHairs
     void cleanup();
 
     PaintSession* session_;

@@ -88,10 +88,6 @@ private slots:
         QFETCH(QString, project);
         const Means m = openAndMeasure(QString(PELT_EXAMPLES) + "/" + project, [](int, int) { return true; });
         QVERIFY(m.pixels > 500);
-        // The moustache (thin light hairs over skin, a format 1.0 document: colours not taken
-        // from the photo) is dense enough that the render's self-shadowing darkens its inside to
-        // dark grey; the preview has no shadows and shows it light over the skin (12.7).
-        QEXPECT_FAIL("portrait_moustache.pelt", "the preview has no self-shadowing of dense fur yet", Continue);
         const double de = pelt::delta_e_2000(m.preview, m.render);
         qInfo("%s: preview %.4f %.4f %.4f, render %.4f %.4f %.4f over %ld fur pixels: %.2f Delta E 2000", qPrintable(project),
               m.preview.r, m.preview.g, m.preview.b, m.render.r, m.render.g, m.render.b, m.pixels, de);
@@ -151,7 +147,7 @@ private:
         if (!window_->openFile(path)) return {};
         if (!QTest::qWaitFor([&] { return opened.count() >= 1 && !session->busy(); }, kTimeoutMs)) return {};
         canvas->fitToWindow();
-        QTest::qWait(50);
+        QTest::qWait(400);  // the view settles: every hair drawn, not the stand-in set of a moving view
         const QImage grab = canvas->grabFramebuffer();
         // The render as the Render panel makes it (calibrated, dual scattering), at 4 samples.
         pelt::Groom groom = session->groom();

@@ -296,3 +296,50 @@ TEST_CASE("A project's merged picture matches the final render", "[pipeline][ren
     // And not the uncalibrated fur: the merged picture is calibrated as the render is.
     CHECK(fidelity(scene.photo, pictures.merged, matte).luminance_ratio == Approx(1.0).margin(0.06));
 }
+
+// Issue 12 section 5: the fur's shadow on the photo is smooth at the default 16 samples per pixel:
+// where the photo shows beside the fur and the shadow falls, the shadow factor differs from the
+// converged one (256 samples) by under 0.05 RMS (measured 0.035 where it darkens the photo by 46 %)
+// and by under 0.15 of the 1-sample render's difference (0.42; stratified light and pixel
+// samples do better than the 1/4 of independent ones). (The
+// shadows of single hairs are structure, not noise, so the converged render is the reference).
+// And the shadow only darkens: the composite there differs from the photo darkened to its
+// luminance by under 1 Delta E 2000.
+TEST_CASE("The fur's shadow on the photo is smooth at 16 samples and keeps the photo's hue", "[pipeline][render]") {
+    pelt::test::TempDir tmp;
+    Document d = fur_disk_doc(tmp, "kajiya-kay");
+    d.lights.manual[0].direction = {-0.6f, -0.3f, 0.55f};  // a long shadow to the right
+    d.lights.manual.push_back({{0.3f, -0.7f, 0.6f}, {0.5f, 0.55f, 0.6f}, 1.0f});  // two lights: the pick is sampled
+    save_document(d, tmp.path("doc.json"));
+    const Scene scene = load_scene(tmp.path("doc.json"));
+    const LightRig rig0 = scene_lights(scene);
+    const Groom groom0 = grow_scene(scene, {}, &rig0);
+    auto run = [&](int spp) {
+        Groom groom = groom0;
+        LightRig rig = rig0;
+        RenderOptions opt = scene_render_options(scene);
+        opt.samples_per_pixel = spp;
+        return render_scene(scene, groom, rig, opt);
+    };
+    const RenderResult ref = run(256), r16 = run(16), r1 = run(1);
+    double e16 = 0, e1 = 0, darkening = 0;
+    long n = 0;
+    for (int y = 0; y < 96; ++y)
+        for (int x = 0; x < 96; ++x) {
+            if (ref.fur.at(x, y, 3) > 0.02f || ref.shadow.at(x, y) > 0.98f) continue;  // only the photo, in the shadow
+            e16 += std::pow(r16.shadow.at(x, y) - ref.shadow.at(x, y), 2.0);
+            e1 += std::pow(r1.shadow.at(x, y) - ref.shadow.at(x, y), 2.0);
+            darkening += 1.0 - ref.shadow.at(x, y);
+            ++n;
+        }
+    REQUIRE(n > 100);
+    const double rms16 = std::sqrt(e16 / double(n)), rms1 = std::sqrt(e1 / double(n));
+    INFO(n << " px in the shadow, darkened by " << darkening / double(n) << ": noise " << rms16 << " at 16 spp, " << rms1 << " at 1");
+    CHECK(darkening / double(n) > 0.05);  // there is a shadow to measure
+    CHECK(rms16 < 0.05);
+    CHECK(rms16 < 0.15 * rms1);
+    const FidelityStats f = fidelity(scene.photo, r16.composite, scene.mattes.at(0));
+    INFO("halo colour shift " << f.halo_colour_shift << ", halo luminance " << f.halo_luminance_ratio);
+    CHECK(f.halo_luminance_ratio < 1.0);
+    CHECK(f.halo_colour_shift < 1.0);
+}
