@@ -220,6 +220,9 @@ const char* to_string(Scattering s);
 // sqrt(width x height) (at least 4 px; 7.7 px on 512 x 512, 73 px on 6000 x 4000), clumps scaled
 // with it, colour taken from the photo (photo_colour 1).
 Layer new_layer(int width, int height, LayerMode mode);
+// The app's brush radius on a photo of width x height pixels: 2 % of sqrt(width x height), at
+// least 4 px (20 px at 1 megapixel, 98 px on 6000 x 4000).
+float new_brush_radius(int width, int height);
 // The depth settings of a new document: the defaults with a calm relief (multiplier 0.15, the
 // relief an artist sets for a face or an animal seen from the front).
 DepthSettings new_document_depth();

@@ -176,6 +176,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
             if (doc_.layers[i].visible) layer_ = int(i);
         if (layer_ < 0) layer_ = 0;
         brush_ = doc_.layers[std::size_t(layer_)].defaults;
+        radius_ = new_brush_radius(growth_->scene.photo.width(), growth_->scene.photo.height());  // photo pixels
         selected_ = selectedLayer_ = -1;
         emit opened();
         emit selectionChanged();
@@ -233,11 +234,13 @@ void PaintSession::open(const QString& path) {
                 if (!fs::exists(abs, ec)) throw InputError(p, "file not found");
                 doc.base_dir = abs.parent_path();
                 doc.photo = abs.string();
-                Layer fur;
+                // As pelt-cli new: hair length relative to the photo, colour from what the fur
+                // covers, a calm relief (pelt/document.hpp).
+                const ImageInfo info = read_info(p);
+                Layer fur = new_layer(info.width, info.height, LayerMode::Strokes);
                 fur.name = "Fur";
-                fur.mode = LayerMode::Strokes;
-                fur.defaults.photo_colour = 1.0f;  // painted fur takes the colour of what it covers
                 doc.layers.push_back(fur);
+                doc.depth = new_document_depth();
             }
             if (doc.layers.empty()) {
                 // Nothing to paint on: a strokes layer. (A document with only fill layers is

@@ -77,6 +77,8 @@ Layer new_layer(int width, int height, LayerMode mode) {
     return l;
 }
 
+float new_brush_radius(int width, int height) { return std::max(4.0f, 0.02f * image_scale(width, height)); }
+
 DepthSettings new_document_depth() {
     DepthSettings d;
     d.multiplier = 0.15f;

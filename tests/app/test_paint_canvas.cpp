@@ -100,6 +100,25 @@ private slots:
         QCOMPARE(window_->session()->photo().width(), kW);
         QCOMPARE(window_->session()->document().layers.size(), std::size_t(1));
         QCOMPARE(window_->session()->groom().size(), std::size_t(0));
+        // A new document's brush and layer follow the photo's size (issue 12 section 6): radius
+        // and hair length relative to it, colour from the photo, a calm relief.
+        auto* session = window_->session();
+        QCOMPARE(session->brushRadius(), pelt::new_brush_radius(kW, kH));
+        const pelt::Layer fresh = pelt::new_layer(kW, kH, pelt::LayerMode::Strokes);
+        QCOMPARE(session->document().layers[0].defaults.length, fresh.defaults.length);
+        QCOMPARE(session->brush().photo_colour, 1.0f);
+        QVERIFY(session->document().depth == pelt::new_document_depth());
+        // The tests below were written for a larger brush, longer hair and the default relief on
+        // this small photo: they paint with those.
+        session->setBrushRadius(16.0f);
+        pelt::HairParams brush = session->brush();
+        brush.length = pelt::HairParams{}.length;
+        brush.clump_size = pelt::HairParams{}.clump_size;
+        session->setBrush(brush, "test brush");
+        QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
+        session->setDepthSettings(pelt::DepthSettings{});
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
+        session->undoStack()->clear();
     }
 
     void strokeGrowsHairsUnderTheBrushAndUndoRemovesThem() {
