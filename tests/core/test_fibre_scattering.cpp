@@ -36,7 +36,7 @@ Groom fur_patch(int x0, int y0, int n, float spacing, Rgb colour) {
         for (float x = float(x0); x < float(x0 + n); x += spacing) {
             const float jx = 0.4f * spacing * (rng.uniform() - 0.5f), jy = 0.4f * spacing * (rng.uniform() - 0.5f);
             const P3 a{x + jx, y + jy, 0.0f};
-            const P3 b{x + jx + 10.0f, y + jy + 2.0f * (rng.uniform() - 0.5f), 3.0f + rng.uniform()};
+            const P3 b{x + jx + 10.0f, y + jy + 2.0f * (float(rng.uniform()) - 0.5f), 3.0f + float(rng.uniform())};
             pelt::test::add_hair(g, a, b, 0.35f, colour, 0.3f);
         }
     return g;
@@ -157,7 +157,8 @@ TEST_CASE("Dual scattering against path-traced bounces on dense and sparse fur",
         const double direct = mean_luminance(render(photo, depth, g, rig, o).fur, 36, 20);
         if (verbose())
             std::printf("%s, hairs %.1f px apart: direct %.4f dual %.4f path %.4f (dual / path %.3f)\n",
-                        m == ShadingModel::Chiang ? "chiang" : "kajiya-kay", spacing, direct, dual, path, dual / path);
+                        m == ShadingModel::Chiang ? "chiang" : m == ShadingModel::Marschner ? "marschner" : "kajiya-kay", spacing, direct,
+                        dual, path, dual / path);
         CHECK(dual > direct);
         if (m == ShadingModel::KajiyaKay) {
             CHECK(dual / path == Approx(1.0).margin(0.10));
