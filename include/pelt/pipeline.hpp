@@ -34,7 +34,8 @@ struct Scene {
 
 // Loads a document (JSON or a .pelt project) with everything it refers to, checks it against the photo, and
 // estimates the depth. The depth's region is the union of the visible layers' mattes when every
-// visible layer has one, else the whole photo. Throws InputError naming the bad file.
+// visible layer with fur or a place for it (fill, strokes or a matte) has one, else the whole
+// photo: an empty layer just added changes no other layer's hairs. Throws InputError naming the bad file.
 Scene load_scene(const std::string& document_path, const ReadOptions& read = {}, const TaskControl* control = nullptr);
 // The same for a document already in memory; `source` names it in messages.
 // Every file reading `document_path` opens: the document (or project) itself and the photo, depth

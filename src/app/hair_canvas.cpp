@@ -1318,6 +1318,13 @@ void HairCanvas::tabletEvent(QTabletEvent* e) {
     update();
 }
 
+void HairCanvas::zoomCentred(double factor) {
+    zoomBy(factor, QPointF(width() / 2.0, height() / 2.0));
+    update();
+}
+
+void HairCanvas::actualPixels() { zoomCentred(1.0 / scale_); }
+
 void HairCanvas::wheelEvent(QWheelEvent* e) {
     zoomBy(std::pow(1.0015, e->angleDelta().y()), e->position());
     e->accept();
@@ -1328,20 +1335,11 @@ void HairCanvas::keyPressEvent(QKeyEvent* e) {
         case Qt::Key_Space:
             if (!e->isAutoRepeat()) spaceHeld_ = true;
             break;
-        case Qt::Key_BracketLeft: session_->setBrushRadius(session_->brushRadius() / 1.15f); break;
-        case Qt::Key_BracketRight: session_->setBrushRadius(session_->brushRadius() * 1.15f); break;
-        case Qt::Key_F: fitToWindow(); break;
+        // Zoom (1, +, -, F) and the brush size ([, ]) are the main window's View actions, so they
+        // work whatever has the focus.
         case Qt::Key_Escape: session_->selectStroke(-1); break;
         case Qt::Key_Delete:
         case Qt::Key_Backspace: session_->deleteSelectedStroke(); break;
-        case Qt::Key_1: {
-            const QPointF c(width() / 2.0, height() / 2.0);
-            zoomBy(1.0 / scale_, c);
-            break;
-        }
-        case Qt::Key_Plus:
-        case Qt::Key_Equal: zoomBy(1.25, QPointF(width() / 2.0, height() / 2.0)); break;
-        case Qt::Key_Minus: zoomBy(0.8, QPointF(width() / 2.0, height() / 2.0)); break;
         default: QOpenGLWidget::keyPressEvent(e); return;
     }
     update();

@@ -62,6 +62,8 @@ public:
     QPointF toWidget(QPointF image) const;
     void fitToWindow();
     void zoomBy(double factor, QPointF anchorWidget);
+    void zoomCentred(double factor);  // about the view's centre
+    void actualPixels();              // one image pixel per screen pixel
     double scale() const { return scale_; }  // screen pixels per image pixel
 
     // Shows a finished render (linear RGBA, the photo's size) instead of the live preview; an

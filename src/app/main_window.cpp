@@ -208,7 +208,7 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     saveAction_ = file->addAction(tr("&Save"), this, [this] { save(false); });
     saveAction_->setShortcut(QKeySequence::Save);
     saveAsAction_ = file->addAction(tr("Save &As…"), this, [this] { save(true); });
-    saveAsAction_->setShortcut(QKeySequence::SaveAs);
+    saveAsAction_->setShortcut(QKeySequence(tr("Ctrl+Shift+S")));  // QKeySequence::SaveAs is empty on some platforms
     file->addSeparator();
     exportDepthAction_ = file->addAction(tr("Export depth &EXR\u2026"), this, [this] { chooseAndExport(true); });
     exportDepthAction_->setShortcut(QKeySequence(tr("Ctrl+E")));
@@ -319,7 +319,27 @@ void MainWindow::buildMenus(QDockWidget* dock) {
         if (auto* v = qobject_cast<ImageView*>(tabs_->currentWidget())) v->fitToWindow();
         if (auto* c = qobject_cast<HairCanvas*>(tabs_->currentWidget())) c->fitToWindow();
     });
-    fit->setShortcut(QKeySequence(tr("Ctrl+0")));
+    fit->setShortcuts({QKeySequence(tr("Ctrl+0")), QKeySequence(tr("F"))});
+    if (canvas_) {
+        // Window-wide, so they work while a dock control has the focus (a text field keeps the
+        // keys it types).
+        auto onCanvas = [this](auto f) {
+            return [this, f] {
+                if (tabs_->currentWidget() == canvas_) f(canvas_);
+            };
+        };
+        QAction* in = view->addAction(tr("Zoom &in"), this, onCanvas([](HairCanvas* c) { c->zoomCentred(1.25); }));
+        in->setShortcuts({QKeySequence(tr("+")), QKeySequence(tr("="))});
+        QAction* out = view->addAction(tr("Zoom &out"), this, onCanvas([](HairCanvas* c) { c->zoomCentred(0.8); }));
+        out->setShortcut(QKeySequence(tr("-")));
+        QAction* actual = view->addAction(tr("&Actual pixels"), this, onCanvas([](HairCanvas* c) { c->actualPixels(); }));
+        actual->setShortcut(QKeySequence(tr("1")));
+        view->addSeparator();
+        QAction* smaller = view->addAction(tr("S&maller brush"), this, [this] { session_->setBrushRadius(session_->brushRadius() / 1.15f); });
+        smaller->setShortcut(QKeySequence(tr("[")));
+        QAction* larger = view->addAction(tr("&Larger brush"), this, [this] { session_->setBrushRadius(session_->brushRadius() * 1.15f); });
+        larger->setShortcut(QKeySequence(tr("]")));
+    }
     view->addSeparator();
     view->addAction(dock->toggleViewAction());
 

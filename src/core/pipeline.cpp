@@ -98,6 +98,15 @@ Image read_document_matte(const Document& doc, const std::string& source, const 
     return read_ref(doc, source, field, ref, [&](const ImageSource& f) { return read_matte(f, width, height, read); });
 }
 
+namespace {
+// Whether a layer takes part in the depth's region: visible, and with fur or a place for it (a
+// fill layer, strokes or a matte). A layer just added, with neither strokes nor matte, changes
+// nothing: every other layer's hairs stay as they were (issue 13 section 2).
+bool shapes_depth(const Layer& layer) {
+    return layer.visible && (layer.mode == LayerMode::Fill || !layer.strokes.empty() || !layer.matte.empty());
+}
+}  // namespace
+
 Scene load_scene(Document doc, const std::string& path, const ReadOptions& read, const TaskControl* control) {
     Scene s;
     s.source = path;
@@ -130,7 +139,7 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
             s.length_maps[l] = read_ref(s.doc, path, lp + ".modulation.length", layer.modulation.length, matte);
         if (!layer.modulation.density.empty())
             s.density_maps[l] = read_ref(s.doc, path, lp + ".modulation.density", layer.modulation.density, matte);
-        if (layer.visible) {
+        if (shapes_depth(layer)) {
             any_visible = true;
             all_matted = all_matted && !layer.matte.empty();
         }
@@ -143,7 +152,7 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
     if (any_visible && all_matted) {
         s.depth_matte = Image(w, h, 1, 0.0f);
         for (std::size_t l = 0; l < n; ++l) {
-            if (!s.doc.layers[l].visible) continue;
+            if (!shapes_depth(s.doc.layers[l])) continue;
             for (std::size_t i = 0; i < s.depth_matte.pixel_count(); ++i)
                 s.depth_matte.data()[i] = std::max(s.depth_matte.data()[i], s.mattes[l].data()[i]);
         }

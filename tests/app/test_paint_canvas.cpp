@@ -9,6 +9,7 @@
 #include <QGroupBox>
 #include <QDoubleSpinBox>
 #include <QAction>
+#include <QSlider>
 #include <QListWidget>
 #include <QProcess>
 #include <QSpinBox>
@@ -580,6 +581,46 @@ private slots:
         QVERIFY(session->document().layers[0].holdout.empty());
         QVERIFY(!session->layerImage(0, pelt::app::PaintSession::LayerImage::Holdout));
         QVERIFY(session->groom() == before);
+    }
+
+    // Issue 13 section 5: the zoom and brush-size keys work while a dock control has the focus
+    // (they are window-wide View actions), and a text field still takes the keys it types.
+    void zoomKeysWorkWhileADockControlHasFocus() {
+        auto* canvas = window_->canvas();
+        auto* session = window_->session();
+        auto* radius = window_->findChild<QDoubleSpinBox*>("brushRadius");
+        QVERIFY(radius);
+        QSlider* button = nullptr;  // a visible brush dock slider
+        for (QSlider* s : window_->findChildren<QSlider*>())
+            if (!button && s->isVisible() && s->isEnabled()) button = s;
+        QVERIFY(button);
+        window_->activateWindow();
+        QVERIFY(QTest::qWaitForWindowActive(window_.get()));
+        button->setFocus();
+        QTRY_VERIFY(button->hasFocus());
+        const double before = canvas->scale();
+        QTest::keyClick(button, Qt::Key_Plus);
+        QVERIFY2(canvas->scale() > 1.2 * before, qPrintable(QString("%1 -> %2").arg(before).arg(canvas->scale())));
+        QTest::keyClick(button, Qt::Key_1);
+        QCOMPARE(canvas->scale(), 1.0);
+        const float r = session->brushRadius();
+        QTest::keyClick(button, Qt::Key_BracketRight);
+        QVERIFY(session->brushRadius() > r);
+        QTest::keyClick(button, Qt::Key_BracketLeft);
+        QVERIFY(std::abs(session->brushRadius() - r) < 1e-3f);
+        QTest::keyClick(button, Qt::Key_F);
+        canvas->grabFramebuffer();  // the fit is applied when the canvas paints
+        QVERIFY(canvas->scale() != 1.0);
+        // A spin box being typed into keeps its minus sign and digits.
+        radius->setFocus();
+        radius->selectAll();
+        const double zoom = canvas->scale();
+        QTest::keyClicks(radius, "12");
+        QCOMPARE(canvas->scale(), zoom);
+        QCOMPARE(radius->text().left(2), QString("12"));
+        radius->setValue(16);
+        canvas->setFocus();
+        canvas->fitToWindow();
     }
 
     void lengthMapShortensTheFur() {

@@ -343,3 +343,23 @@ TEST_CASE("The fur's shadow on the photo is smooth at 16 samples and keeps the p
     CHECK(f.halo_luminance_ratio < 1.0);
     CHECK(f.halo_colour_shift < 1.0);
 }
+
+// Issue 13 section 2: a layer's hairs depend only on that layer and the shared depth: adding an
+// empty layer (no strokes, no matte, as Layers > Add makes it) leaves every hair bit for bit.
+TEST_CASE("An empty layer added leaves the other layers' hairs exactly as they were", "[pipeline][groom]") {
+    pelt::test::TempDir tmp;
+    Document d = fur_disk_doc(tmp, "kajiya-kay");
+    save_document(d, tmp.path("one.json"));
+    Layer empty;
+    empty.name = "Fur 2";
+    empty.mode = LayerMode::Strokes;
+    d.layers.push_back(empty);
+    save_document(d, tmp.path("two.json"));
+    const Scene a = load_scene(tmp.path("one.json")), b = load_scene(tmp.path("two.json"));
+    CHECK(a.depth.depth == b.depth.depth);
+    const Groom ga = grow_scene(a), gb = grow_scene(b);
+    REQUIRE(ga.size() > 1000);
+    CHECK(ga.points == gb.points);
+    CHECK(ga.root_colour == gb.root_colour);
+    CHECK(ga.tip_colour == gb.tip_colour);
+}
