@@ -169,6 +169,7 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     connect(session_, &PaintSession::opened, this, &BrushPanel::refresh);
     connect(session_, &PaintSession::brushChanged, this, &BrushPanel::refresh);
     connect(session_, &PaintSession::selectionChanged, this, &BrushPanel::refresh);
+    connect(session_, &PaintSession::toolChanged, this, &BrushPanel::refresh);
     refresh();
 }
 
@@ -244,8 +245,11 @@ void BrushPanel::refresh() {
     quiet_ = true;
     const HairParams p = shown();
     const Stroke* st = session_->selectedStrokeData();
-    box_->setTitle(st ? tr("Selected stroke %1: its hairs change as you edit").arg(session_->selectedStroke() + 1)
-                      : tr("Grow brush: the next stroke"));
+    const Tool tool = session_->tool();
+    box_->setTitle(st                   ? tr("Selected stroke %1: its hairs change as you edit").arg(session_->selectedStroke() + 1)
+                   : tool == Tool::Comb  ? tr("Comb brush: the next stroke")
+                   : tool == Tool::Erase ? tr("Erase brush: the next stroke")
+                                         : tr("Grow brush: the next stroke"));
     for (const Row& row : rows_) row.box->setValue(double(p.*(row.field)));
     radius_->setValue(st ? st->radius : session_->brushRadius());
     smoothing_->setValue(st ? st->smoothing : session_->smoothing());
@@ -262,8 +266,8 @@ void BrushPanel::applyPreset(const BrushPreset& preset) {
     if (const Stroke* st = session_->selectedStrokeData()) {
         session_->editSelectedStroke(preset.params, st->radius, st->smoothing, tr("Stroke preset %1").arg(preset.name));
     } else {
+        // The radius stays: it is a tool setting, relative to the photo (the user guide).
         session_->setBrush(preset.params, tr("Brush preset %1").arg(preset.name));
-        session_->setBrushRadius(preset.radius);
     }
     refresh();
 }

@@ -927,7 +927,7 @@ void HairCanvas::paintGL() {
     if (scale_ != cachedScale_ || origin_ != cachedOrigin_ || !fur_ || fur_->size() != fbSize) full = true;
     // The brush outline drawn by this frame (widget pixels; empty: none).
     const CanvasToolInfo tool = canvas_tool_info(tool_);
-    const bool ring = session_->hasDocument() && tool.gesture != CanvasToolInfo::Gesture::Click && (rect().contains(cursor_.toPoint()) || !mattePoints_.empty());
+    const bool ring = session_->hasDocument() && tool.gesture != CanvasToolInfo::Gesture::Click && !eyedropper_ && (rect().contains(cursor_.toPoint()) || !mattePoints_.empty());
     const double ringR = session_->brushRadius() * scale_ + 3.0;
     const QRectF ringRect = ring ? QRectF(cursor_ - QPointF(ringR, ringR), QSizeF(2 * ringR, 2 * ringR)) : QRectF();
     QRect box = rect();  // what this frame redraws
@@ -1161,7 +1161,7 @@ void HairCanvas::buildOverlay() {
     overlay_ = QImage();
     const int layer = session_->layer();
     const CanvasToolInfo tool = canvas_tool_info(tool_);
-    if (!session_->hasDocument() || layer < 0 || tool.image < 0 || tool.gesture == CanvasToolInfo::Gesture::Box) return;
+    if (!session_->hasDocument() || layer < 0 || tool.image < 0) return;
     const auto which = PaintSession::LayerImage(tool.image);
     const Image* map = session_->layerImage(layer, which);
     const bool matte = which == PaintSession::LayerImage::Matte;

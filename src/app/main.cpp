@@ -7,6 +7,7 @@
 
 int main(int argc, char** argv) {
     QApplication app(argc, argv);
+    QApplication::setOrganizationName(QStringLiteral("Pelt"));  // settings under Pelt/Pelt, not "Unknown Organization"
     QApplication::setApplicationName(QStringLiteral("Pelt"));
     QApplication::setApplicationVersion(QStringLiteral(PELT_VERSION));
     pelt::app::useDarkTheme(app);

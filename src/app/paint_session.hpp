@@ -94,7 +94,10 @@ public:
 
     // The tool of the next stroke: grow adds hairs, comb redirects the layer's hairs under the
     // brush along the stroke, erase removes them.
-    void setTool(Tool tool) { tool_ = tool; }
+    void setTool(Tool tool) {
+        tool_ = tool;
+        emit toolChanged();
+    }
     Tool tool() const { return tool_; }
     // While a comb or erase stroke is drawn, liveHairs() holds the whole groom as it will be
     // (drawn instead of groom()); for grow it holds the stroke's new hairs only.
@@ -190,6 +193,7 @@ signals:
     void layersChanged();                   // the layer list or the active layer changed
     void smartMatteDone(bool found);
     void selectionChanged();                // the selected stroke, or its parameters, changed
+    void toolChanged();                     // grow, comb or erase
 
 private:
     struct Loaded;

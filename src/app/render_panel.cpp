@@ -1,5 +1,6 @@
 #include "render_panel.hpp"
 
+#include <QDir>
 #include <QCheckBox>
 #include <QComboBox>
 #include <QFile>
@@ -205,6 +206,7 @@ bool RenderPanel::exportExr(const QString& path) {
         emit errorOccurred(QString::fromStdString(e.what()));
         return false;
     }
+    status_->setText(tr("Exported %1").arg(QDir::toNativeSeparators(path)));
     return true;
 }
 
@@ -216,6 +218,7 @@ bool RenderPanel::exportPng(const QString& path) {
         emit errorOccurred(QString::fromStdString(e.what()));
         return false;
     }
+    status_->setText(tr("Exported %1").arg(QDir::toNativeSeparators(path)));
     return true;
 }
 

@@ -9,6 +9,7 @@
 #include <QGroupBox>
 #include <QDoubleSpinBox>
 #include <QAction>
+#include <QComboBox>
 #include <QSlider>
 #include <QListWidget>
 #include <QProcess>
@@ -323,7 +324,10 @@ private slots:
         QTest::keyClick(canvas, Qt::Key_Escape);
         QCOMPARE(session->selectedStroke(), -1);
         QVERIFY(box->title().startsWith("Grow brush"));
+        window_->findChild<QAction*>("toolComb")->trigger();
+        QVERIFY(box->title().startsWith("Comb brush"));  // the dock names the tool that paints
         window_->findChild<QAction*>("toolGrow")->trigger();
+        QVERIFY(box->title().startsWith("Grow brush"));
     }
 
     // Brush parameters are the active layer's defaults: a change is an undoable step (a run of
@@ -621,6 +625,53 @@ private slots:
         radius->setValue(16);
         canvas->setFocus();
         canvas->fitToWindow();
+    }
+
+    // Issue 13 section 5: the smart matte and smart holdout tint their image while chosen; the
+    // eyedropper draws no brush circle.
+    void smartToolsTintAndTheEyedropperHasNoRing() {
+        auto* canvas = window_->canvas();
+        canvas->setCanvasTool(pelt::app::CanvasTool::MatteEraser);  // make sure a matte exists to tint
+        const QPointF a(20, 20), b(20, 40);
+        QSignalSpy rebuilt(window_->session(), &pelt::app::PaintSession::rebuilt);
+        QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(a).toPoint());
+        QTest::mouseMove(canvas, canvas->toWidget(b).toPoint());
+        QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(b).toPoint());
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !window_->session()->busy(), kTimeoutMs);
+        canvas->setCanvasTool(pelt::app::CanvasTool::SmartMatte);
+        canvas->grabFramebuffer();
+        QVERIFY(canvas->showingOverlay());
+        canvas->setCanvasTool(pelt::app::CanvasTool::None);
+        window_->session()->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!window_->session()->busy(), kTimeoutMs);
+        // The eyedropper: a frame with the pointer over the canvas equals one without it.
+        canvas->setEyedropper(true);
+        const QPoint at = canvas->toWidget(QPointF(120, 80)).toPoint();
+        QTest::mouseMove(canvas, at);
+        const QImage with = canvas->grabFramebuffer();
+        QEvent leave(QEvent::Leave);
+        QApplication::sendEvent(canvas, &leave);
+        const QImage without = canvas->grabFramebuffer();
+        canvas->setEyedropper(false);
+        QCOMPARE(with, without);
+    }
+
+    // Issue 13 section 5: a preset sets the brush's hair parameters and leaves its radius (a tool
+    // setting, relative to the photo), as the user guide says.
+    void presetsLeaveTheBrushRadius() {
+        auto* session = window_->session();
+        auto* presets = window_->findChild<QComboBox*>("brushPresets");
+        QVERIFY(presets);
+        const int i = presets->findText("Long fur");
+        QVERIFY(i >= 0);
+        session->setBrushRadius(11.0f);
+        const pelt::HairParams before = session->brush();
+        emit presets->activated(i);
+        QCOMPARE(session->brushRadius(), 11.0f);
+        QCOMPARE(session->brush().length, 30.0f);  // the preset's length
+        session->undoStack()->undo();
+        QVERIFY(session->brush() == before);
+        session->setBrushRadius(16.0f);
     }
 
     void lengthMapShortensTheFur() {
