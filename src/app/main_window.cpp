@@ -308,11 +308,12 @@ void MainWindow::buildMenus(QDockWidget* dock) {
         connect(fur, &QAction::toggled, canvas_, &HairCanvas::setShowFur);
         view->addSeparator();
     }
-    const QString names[] = {tr("&Photo"), tr("&Shaded depth"), tr("S&kewed 3D")};
-    const int first = canvas_ ? 1 : 0;
-    for (int i = 0; i < 3; ++i) {
-        QAction* a = view->addAction(names[i], this, [this, i, first] { tabs_->setCurrentIndex(first + i); });
-        a->setShortcut(QKeySequence(Qt::CTRL | Qt::Key(Qt::Key_1 + i)));
+    // The tabs in order, Ctrl+1 to Ctrl+4 (the first, Paint, only with the canvas).
+    const QString names[] = {tr("P&aint"), tr("&Photo"), tr("&Shaded depth"), tr("S&kewed 3D")};
+    const int first = canvas_ ? 0 : 1;
+    for (int i = first; i < 4; ++i) {
+        QAction* a = view->addAction(names[i], this, [this, i, first] { tabs_->setCurrentIndex(i - first); });
+        a->setShortcut(QKeySequence(Qt::CTRL | Qt::Key(Qt::Key_1 + i - first)));
     }
     view->addSeparator();
     QAction* fit = view->addAction(tr("&Fit to window"), this, [this] {
@@ -432,7 +433,7 @@ QString MainWindow::shortcutsHelp() const {
               "<tr><td><b>Space-drag</b>, <b>middle button</b></td><td>Pan</td></tr>"
               "<tr><td><b>F</b>, <b>Ctrl+0</b></td><td>Fit to window</td></tr>"
               "<tr><td><b>1</b></td><td>100 %</td></tr>"
-              "<tr><td><b>Ctrl+1</b> .. <b>Ctrl+3</b></td><td>Photo, shaded depth, skewed 3D</td></tr>"
+              "<tr><td><b>Ctrl+1</b> .. <b>Ctrl+4</b></td><td>Paint, photo, shaded depth, skewed 3D</td></tr>"
               "<tr><td><b>Ctrl+E</b>, <b>Ctrl+Shift+E</b></td><td>Export depth EXR, shaded PNG</td></tr>"
               "<tr><td><b>Ctrl+Q</b></td><td>Quit</td></tr>"
               "</table>");

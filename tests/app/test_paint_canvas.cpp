@@ -9,6 +9,7 @@
 #include <QGroupBox>
 #include <QDoubleSpinBox>
 #include <QAction>
+#include <QTabWidget>
 #include <QComboBox>
 #include <QSlider>
 #include <QListWidget>
@@ -623,6 +624,13 @@ private slots:
         QCOMPARE(canvas->scale(), zoom);
         QCOMPARE(radius->text().left(2), QString("12"));
         radius->setValue(16);
+        // Ctrl+1 goes back to the Paint tab from any other (Ctrl+2 .. Ctrl+4).
+        auto* tabs = window_->findChild<QTabWidget*>();
+        QVERIFY(tabs);
+        QTest::keyClick(button, Qt::Key_3, Qt::ControlModifier);
+        QCOMPARE(tabs->currentIndex(), 2);
+        QTest::keyClick(window_.get(), Qt::Key_1, Qt::ControlModifier);
+        QCOMPARE(tabs->currentWidget(), static_cast<QWidget*>(canvas));
         canvas->setFocus();
         canvas->fitToWindow();
     }
