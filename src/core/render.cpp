@@ -505,6 +505,12 @@ public:
     Rgb direct(const HairHit& hit, P3 V, float ul, Rng& rng, std::uint64_t& nshadow, bool bounced = false) {
         const std::vector<Light>& lights = rig_.lights;
         if (lights.empty()) return {0, 0, 0};
+        // The ambient's openness (dual) is the lights' openness weighted by their brightness:
+        // summed over every light, or estimated from the one picked, weighted by 1 / p, over the
+        // same total (so both ways agree in expectation).
+        pick_weight_ = 1.0f;
+        if (opt_.scattering == Scattering::Dual && opt_.shadows)
+            for (const Light& li : lights) open_weight_ += luminance(li.colour);
         if (!opt_.shadows || opt_.all_lights) {
             Rgb sum{0, 0, 0};
             for (const Light& li : lights) sum = sum + light(hit, V, li, rng, nshadow, bounced);
@@ -519,7 +525,8 @@ public:
         float pick = std::min(ul, 0.99999994f) * total;
         std::size_t l = 0;
         while (l + 1 < lights.size() && pick >= lw_[l]) pick -= lw_[l++];
-        return light(hit, V, lights[l], rng, nshadow, bounced) * (total / lw_[l]);
+        pick_weight_ = total / lw_[l];
+        return light(hit, V, lights[l], rng, nshadow, bounced) * pick_weight_;
     }
 
     // Path mode: the light reaching the hit along paths that bounce between hairs (and off the
@@ -636,9 +643,9 @@ private:
         const ShadowWalk w = shadow_walk(rs_, hit.P, li.direction, kHairMask | kSurfaceMask, 0.3f);
         ++nshadow;
         if (dual) {
-            // How open the fur is above the hit, seen along this light's shadow ray, for the ambient.
-            const float k = luminance(li.colour);
-            open_weight_ += k;
+            // How open the fur is above the hit, seen along this light's shadow ray, for the ambient
+            // (direct() counts the weights).
+            const float k = luminance(li.colour) * pick_weight_;
             if (!w.opaque) {
                 const FibreTable& t = *table(hit.layer);
                 const float n = w.fibres, d = w.direct;
@@ -725,6 +732,7 @@ private:
     std::vector<float> lw_;
     Rgb open_{0, 0, 0};      // dual: the lights' openness at the last hit, weighted (ambient_openness)
     float open_weight_ = 0;
+    float pick_weight_ = 1;  // 1 / the probability of the light being shaded (1 with every light)
 };
 
 // The undercoat: a mostly diffuse surface in the local fur colour under the fur of the layers that
