@@ -194,3 +194,30 @@ TEST_CASE("Dual and path renders are identical for 1 and N threads", "[scatterin
         CHECK(a.composite == b.composite);
     }
 }
+
+// One light picked per sample (the default) and every light shaded give the same fur in
+// expectation, dual scattering's ambient openness included (it had been weighted by the picked
+// light alone: 7.5 % brighter on the squirrel example, 13-30 % on this scene).
+TEST_CASE("Dual scattering gives the same fur with one light picked or every light", "[scattering][render]") {
+    const int w = 72, h = 72;
+    const Image photo = pelt::test::solid(w, h, 0.3f, 0.25f, 0.2f), depth(w, h, 1, 0.0f);
+    const Groom g = fur_patch(6, 6, 60, 1.2f, {0.55f, 0.4f, 0.25f});
+    LightRig rig;
+    // A bright grazing light (picked less often than its brightness says: Banks' factor is small)
+    // and a dim one from above: the openness seen along each differs, so a wrongly weighted
+    // estimate shows.
+    rig.lights.push_back({normalize(P3{-1.0f, -0.2f, 0.12f}), {2.0f, 1.9f, 1.8f}});
+    rig.lights.push_back({normalize(P3{0.05f, 0.05f, 1.0f}), {0.2f, 0.2f, 0.25f}});
+    rig.ambient = {0.6f, 0.65f, 0.7f};  // a strong ambient: the openness matters
+    for (ShadingModel m : {ShadingModel::KajiyaKay, ShadingModel::Chiang}) {
+        RenderOptions o;
+        o.samples_per_pixel = 64;
+        o.layer_models = {m};
+        o.all_lights = true;
+        const double all = mean_luminance(render(photo, depth, g, rig, o).fur, 36, 20);
+        o.all_lights = false;
+        const double one = mean_luminance(render(photo, depth, g, rig, o).fur, 36, 20);
+        INFO((m == ShadingModel::Chiang ? "chiang" : "kajiya-kay") << ": every light " << all << ", one picked " << one);
+        CHECK(one == Approx(all).epsilon(0.02));
+    }
+}
