@@ -35,6 +35,14 @@ struct RenderOptions {
     Scattering scattering = Scattering::Dual;
     // Path: the most scattering events after the first hit (Russian roulette after the third).
     int bounces = 8;
+    // Dual: each layer's multiple-scattering terms (the dual scattering terms and the ambient's)
+    // scaled by factors fitted to path-traced bounces at a sparse set of the render's own first
+    // hits, as a function of the fur's density (fit_dual; docs/shading.md):
+    // Zinke's fixed density factors, made to follow the groom. `dual_scale` given (kDualScaleBins entries per layer,
+    // > 0) skips the fit and uses it (the calibration's later passes reuse the first's); empty
+    // with fit_dual off: 1 (Zinke's factors as they are).
+    bool fit_dual = true;
+    std::vector<float> dual_scale;
     // Path: the albedo of the skin under the fur (linear RGB or RGBA, the photo's size), which bounce
     // rays reaching the depth surface reflect diffusely; null: the skin is black.
     const Image* surface_albedo = nullptr;
@@ -68,9 +76,18 @@ struct RenderResult {
     Image fur;        // RGBA: the fur alone (premultiplied)
     Image shadow;     // 1 channel: the factor applied to the photo (1: no fur shadow)
     std::uint64_t primary_rays = 0, shadow_rays = 0;
+    // Dual: the multiple-scattering factor each layer was rendered with (fitted or given), and the
+    // probe's share of the rays.
+    std::vector<float> dual_scale;
+    std::uint64_t probe_rays = 0;
     double seconds = 0;
     std::size_t embree_bytes = 0;  // BVH and render buffers, measured by Embree's memory callback
 };
+
+// The dual fit's bins per layer: the number of hair layers over the hit's pixel (projected hair
+// area per pixel area, blurred over a few pixels) at 2^(b - 2), b = 0 .. 7, interpolated linearly
+// in log2 between them.
+constexpr int kDualScaleBins = 8;
 
 // What a render holds beside the groom, for the hair budget (GroomOptions): per cubic segment its
 // vertex copy, opacities and BVH share, per pixel its buffers and the depth mesh with its BVH.

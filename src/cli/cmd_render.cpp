@@ -29,7 +29,7 @@ struct RenderArgs {
     std::string doc, output, png, model, lights, light_sampling, shadow_rays, seed, scattering;
     int spp = 0, bounces = -1;
     std::uint64_t max_hairs = 50'000'000;
-    bool progress = false, no_calibration = false;
+    bool progress = false, no_calibration = false, no_dual_fit = false;
     CommonOptions common;
 };
 
@@ -107,6 +107,9 @@ Runner add_render_command(CLI::App& app) {
     cmd->add_flag("--no-calibration", a->no_calibration,
                   "Render the hairs with the colours taken from the photo as they are, without solving them through the "
                   "shading model first (the default calibrates when the document's lights.calibrate is on)");
+    cmd->add_flag("--no-dual-fit", a->no_dual_fit,
+                  "Dual scattering: keep Zinke's fixed density factors instead of fitting each layer's multiple "
+                  "scattering to path-traced bounces at a sparse grid of pixels (for comparisons)");
     cmd->add_flag("--progress", a->progress, "Show a progress bar with the time remaining on stderr");
     add_common_options(*cmd, a->common);
 
@@ -167,6 +170,7 @@ int run_render(const RenderArgs* a) {
         if (seed_given) opt.seed = seed;
         if (!a->scattering.empty()) opt.scattering = scattering_from_name(a->scattering);
         if (a->bounces >= 0) opt.bounces = a->bounces;
+        if (a->no_dual_fit) opt.fit_dual = false;
         opt.control = &control;
         // Holdouts, the fur's shadow on its own surface only, the hairs' colours solved through
         // the model so the fur reproduces the photo (pelt/pipeline.hpp).
@@ -209,6 +213,12 @@ int run_render(const RenderArgs* a) {
             j["rays"] = rays;
             j["primary_rays"] = r.primary_rays;
             j["shadow_rays"] = r.shadow_rays;
+            // Per layer: the multiple-scattering factor at each transmittance bin (pelt/render.hpp).
+            nlohmann::json ds = nlohmann::json::array();
+            for (std::size_t i = 0; i + kDualScaleBins <= r.dual_scale.size(); i += kDualScaleBins)
+                ds.push_back(std::vector<float>(r.dual_scale.begin() + std::ptrdiff_t(i), r.dual_scale.begin() + std::ptrdiff_t(i + kDualScaleBins)));
+            j["dual_scale"] = ds;
+            j["dual_probe_rays"] = r.probe_rays;
             j["rays_per_second"] = r.seconds > 0 ? double(rays) / r.seconds : 0.0;
             j["peak_memory_bytes"] = std::uint64_t(ru.ru_maxrss) * 1024u;
             j["render_memory_bytes"] = r.embree_bytes;

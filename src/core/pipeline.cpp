@@ -400,6 +400,9 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     }
     for (int pass = 0; pass <= cal.passes; ++pass) {
         const RenderResult r = render(scene.photo, scene.depth.depth, work, rig, cheap);
+        // Dual: the later passes keep the first's multiple-scattering factors (fitted to the
+        // path-traced bounces once; the final render fits its own).
+        if (cheap.dual_scale.empty()) cheap.dual_scale = r.dual_scale;
         double target = 0, rendered = 0;
         fur_luminance(scene.photo, r, region, &target, &rendered);
         rep.luminance_ratio.push_back(target > 0 ? rendered / target : 1.0);

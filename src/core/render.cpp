@@ -46,6 +46,35 @@ constexpr float kMaxOutputSample = 65504.0f;  // the largest half float
 constexpr float kAmbientSky = 0.5f;
 const ShadingParams kDefaultShading{};
 constexpr int kTile = 16;
+// The dual fit's probes: about this many camera samples per render (on a grid), and the fewest
+// hits of a layer its factor is fitted from (fewer: 1).
+constexpr double kDualProbes = 32768.0;
+constexpr double kDualMinProbes = 128.0;
+constexpr double kDualPrior = 2048.0;
+constexpr int kDualPaths = 2;  // path-traced bounces per probe
+
+// The dual fit's bins (pelt/render.hpp): the number of hair layers over a pixel (fur_density) at
+// 2^(b - 2), interpolated linearly in log2.
+constexpr int kDualBins = kDualScaleBins;
+struct DualBin {
+    int lo;   // the bin below, 0 .. kDualBins - 2
+    float t;  // the weight of lo + 1
+};
+inline DualBin density_bin(const Image& density, float x, float y) {
+    const int ix = std::clamp(int(x), 0, density.width() - 1), iy = std::clamp(int(y), 0, density.height() - 1);
+    const float u = std::clamp(std::log2(std::max(density.at(ix, iy), 1e-6f)) + 2.0f, 0.0f, float(kDualBins - 1));
+    const int lo = std::min(int(u), kDualBins - 2);
+    return {lo, u - float(lo)};
+}
+
+// Chiang's longitudinal roughness beta_m whose R lobe has standard deviation `width` (radians):
+// the inverse of sqrt(v) = 0.726 beta_m + 0.812 beta_m^2 + 3.7 beta_m^20 (Chiang 2016 eq. 7), by
+// fixed-point iteration (it converges for every width up to a radian).
+inline float chiang_beta_m_for_width(float width) {
+    float b = std::clamp(width / 0.726f, 0.01f, 1.0f);
+    for (int i = 0; i < 12; ++i) b = std::clamp((width - 0.812f * b * b - 3.7f * std::pow(b, 20.0f)) / 0.726f, 0.01f, 1.0f);
+    return b;
+}
 
 // Importance sampling of the tent filter of radius 1: offsets in (-1, 1) with density 1 - |x|.
 inline float tent(float u) { return u < 0.5f ? std::sqrt(2.0f * u) - 1.0f : 1.0f - std::sqrt(2.0f - 2.0f * u); }
@@ -482,8 +511,10 @@ P3 cosine_hemisphere(P3 n, float u1, float u2) {
 class Lighting {
 public:
     Lighting(const RayScene& rs, const Groom& g, const LightRig& rig, const RenderOptions& opt, const Surface& surface,
-             const std::vector<std::shared_ptr<const FibreTable>>& tables)
-        : rs_(rs), g_(g), rig_(rig), opt_(opt), surface_(surface), tables_(tables), lw_(rig.lights.size()) {}
+             const std::vector<std::shared_ptr<const FibreTable>>& tables, Scattering mode,
+             const std::vector<float>* dual_scale = nullptr, const Image* density = nullptr)
+        : rs_(rs), g_(g), rig_(rig), opt_(opt), surface_(surface), tables_(tables), mode_(mode), dual_scale_(dual_scale),
+          lw_(rig.lights.size()), density_(density) {}
 
     ShadingModel model(std::uint16_t layer) const {
         if (opt_.layer_models.empty()) return ShadingModel::KajiyaKay;
@@ -509,12 +540,13 @@ public:
         // summed over every light, or estimated from the one picked, weighted by 1 / p, over the
         // same total (so both ways agree in expectation).
         pick_weight_ = 1.0f;
-        if (opt_.scattering == Scattering::Dual && opt_.shadows)
+        dual_part_ = {0, 0, 0};
+        if (mode_ == Scattering::Dual && opt_.shadows)
             for (const Light& li : lights) open_weight_ += luminance(li.colour);
         if (!opt_.shadows || opt_.all_lights) {
             Rgb sum{0, 0, 0};
             for (const Light& li : lights) sum = sum + light(hit, V, li, rng, nshadow, bounced);
-            return sum;
+            return sum + scaled_dual(hit);
         }
         float total = 0;
         for (std::size_t l = 0; l < lights.size(); ++l) {
@@ -526,7 +558,9 @@ public:
         std::size_t l = 0;
         while (l + 1 < lights.size() && pick >= lw_[l]) pick -= lw_[l++];
         pick_weight_ = total / lw_[l];
-        return light(hit, V, lights[l], rng, nshadow, bounced) * pick_weight_;
+        const Rgb single = light(hit, V, lights[l], rng, nshadow, bounced) * pick_weight_;
+        dual_part_ = dual_part_ * pick_weight_;
+        return single + scaled_dual(hit);
     }
 
     // Path mode: the light reaching the hit along paths that bounce between hairs (and off the
@@ -617,6 +651,14 @@ public:
         return o * kAmbientSky;
     }
 
+    // Dual: the ambient light the hit sends toward the camera (after direct() at that hit),
+    // multiple-scattering factor included.
+    Rgb dual_ambient(const HairHit& hit) { return hit.colour * rig_.ambient * ambient_openness() * scale_; }
+
+    // Dual, after direct() at a hit: its dual scattering terms before the factor, and its light
+    // transmittance (what the fit compares with path-traced bounces, and bins by).
+    Rgb dual_part() const { return dual_part_; }
+
 private:
     // One light's contribution at a hair: single scattering times the share of light arriving
     // unscattered, plus (dual) the light scattered on the way and back from the neighbours.
@@ -628,13 +670,13 @@ private:
         } else {
             f = shade(m, params(hit.layer), hit.T, li.direction, V, hit.N, hit.h, hit.colour);
         }
-        const bool dual = opt_.scattering == Scattering::Dual;
+        const bool dual = mode_ == Scattering::Dual;
         if (!opt_.shadows) {
-            Rgb r = f;
-            if (dual) r = r + dual_scattering(*table(hit.layer), hit.T, li.direction, V, hit.colour, 0.0f, 1.0f);
-            return r * li.colour;
+            Rgb r = f * li.colour;
+            if (dual) dual_part_ = dual_part_ + dual_scattering(*table(hit.layer), hit.T, li.direction, V, hit.colour, 0.0f, 1.0f) * li.colour;
+            return r;
         }
-        if (opt_.scattering == Scattering::Single) {
+        if (mode_ == Scattering::Single) {
             if (luminance(f) <= 0.0f) return {0, 0, 0};
             const float tr = transmittance(rs_, hit.P, li.direction, kHairMask | kSurfaceMask, 0.3f, rng.s, opt_.stochastic_shadows);
             ++nshadow;
@@ -654,9 +696,22 @@ private:
             }
         }
         if (w.opaque) return {0, 0, 0};
-        Rgb r = f * w.direct;
-        if (dual) r = r + dual_scattering(*table(hit.layer), hit.T, li.direction, V, hit.colour, w.fibres, w.direct);
-        return r * li.colour;
+        Rgb r = f * (w.direct) * li.colour;
+        if (dual) dual_part_ = dual_part_ + dual_scattering(*table(hit.layer), hit.T, li.direction, V, hit.colour, w.fibres, w.direct) * li.colour;
+        return r;
+    }
+
+    // The hit's dual scattering terms times its layer's factor at the fur's density where it lies
+    // (kept for its ambient term, dual_ambient).
+    Rgb scaled_dual(const HairHit& hit) {
+        scale_ = 1.0f;
+        if (dual_scale_ && !dual_scale_->empty() && density_) {
+            const std::size_t layers = dual_scale_->size() / kDualBins;
+            const float* k = dual_scale_->data() + std::min<std::size_t>(hit.layer, layers - 1) * kDualBins;
+            const DualBin b = density_bin(*density_, hit.P.x, hit.P.y);
+            scale_ = k[b.lo] + (k[b.lo + 1] - k[b.lo]) * b.t;
+        }
+        return dual_part_ * scale_;
     }
 
 
@@ -680,8 +735,8 @@ private:
     }
 
     // A direction wi the fibre scatters light arriving from wo into, and its weight f |cos| / pdf.
-    // Chiang: its own importance sampling. Marschner: uniform on the sphere, its energy capped as
-    // the dual tables cap it. Kajiya-Kay: the energy-plausible diffuse fibre of its dual analogue
+    // Chiang: its own importance sampling. Marschner: a mixture of the uniform sphere and Chiang's
+    // sampling at Marschner's lobe widths, its energy capped as the dual tables cap it. Kajiya-Kay: the energy-plausible diffuse fibre of its dual analogue
     // (albedo kd x colour, f |cos| = albedo cos theta / pi^2), uniform on the sphere.
     void sample_fibre(const HairHit& hit, P3 wo, Rng& rng, P3* wi, Rgb* k) {
         const ShadingModel m = model(hit.layer);
@@ -699,20 +754,38 @@ private:
             *k = smp.weight;
             return;
         }
-        *wi = uniform_sphere(u0, u1);
         const float four_pi = 12.5663706f;
         if (m == ShadingModel::Marschner) {
             MarschnerParams mp;
             mp.alpha_r_deg = sp.shift_deg;
             mp.beta_r_deg = sp.width_deg;
+            // One-sample mixture of the uniform sphere (defensive) and Chiang's importance sampling
+            // with lobes of Marschner's widths and shift: its narrow R, TT and TRT lobes would make
+            // uniform sampling alone very noisy (glints carried by rare directions).
+            ChiangParams cp;
+            cp.beta_m = chiang_beta_m_for_width(mp.beta_r_deg * 0.0174532925f);
+            cp.beta_n = mp.colour_beta_n;
+            cp.alpha_deg = -mp.alpha_r_deg;
+            cp.sigma_a = chiang_sigma_a_from_colour(hit.colour, mp.colour_beta_n);
+            const ChiangHair proposal(cp, hit.h);
+            const HairFrame fr = HairFrame::from(hit.T, wo);
+            const P3 lo = fr.to_local(wo);
+            if (u0 < 0.5f) {
+                *wi = uniform_sphere(u1, u2);
+            } else {
+                const ChiangHair::Sample smp = proposal.sample(lo, 2.0f * u0 - 1.0f, u1, u2, u3);
+                *wi = smp.pdf > 0 ? fr.to_world(smp.wi) : uniform_sphere(u1, u2);
+            }
+            const float pdf = 0.5f / four_pi + 0.5f * proposal.pdf(lo, fr.to_local(*wi));
             const Rgb f = marschner(hit.T, *wi, wo, hit.h, hit.colour, mp);
             const FibreTable* t = table(hit.layer);
-            const float s = dot(hit.T, wo);
-            *k = {f.r * four_pi * (t ? t->at(s, hit.colour.r).energy_scale : 1.0f),
-                  f.g * four_pi * (t ? t->at(s, hit.colour.g).energy_scale : 1.0f),
-                  f.b * four_pi * (t ? t->at(s, hit.colour.b).energy_scale : 1.0f)};
+            const float s = dot(hit.T, wo), w = 1.0f / pdf;
+            *k = {f.r * w * (t ? t->at(s, hit.colour.r).energy_scale : 1.0f),
+                  f.g * w * (t ? t->at(s, hit.colour.g).energy_scale : 1.0f),
+                  f.b * w * (t ? t->at(s, hit.colour.b).energy_scale : 1.0f)};
             return;
         }
+        *wi = uniform_sphere(u0, u1);
         *k = diffuse_fibre(hit, *wi, sp) * four_pi;
     }
 
@@ -729,7 +802,12 @@ private:
     const RenderOptions& opt_;
     const Surface& surface_;
     const std::vector<std::shared_ptr<const FibreTable>>& tables_;
+    const Scattering mode_;                 // opt.scattering, or Path for the dual fit's reference
+    const std::vector<float>* dual_scale_;  // per layer and transmittance bin (null or empty: 1)
     std::vector<float> lw_;
+    const Image* density_;    // the fur's layers per pixel (fur_density)
+    Rgb dual_part_{0, 0, 0};  // dual: the last hit's dual scattering terms, before the factor
+    float scale_ = 1;         // its factor (the ambient term takes it too)
     Rgb open_{0, 0, 0};      // dual: the lights' openness at the last hit, weighted (ambient_openness)
     float open_weight_ = 0;
     float pick_weight_ = 1;  // 1 / the probability of the light being shaded (1 with every light)
@@ -801,6 +879,23 @@ Undercoat make_undercoat(const Groom& g, int W, int H, const std::vector<std::ui
     return u;
 }
 
+// The number of hair layers over each pixel: each cubic segment's projected area (its two end
+// widths times its projected length) added at its midpoint's pixel, box-blurred three times over
+// 2 px. What the dual fit's factors follow (dense fur keeps more of its scattered light).
+Image fur_density(const Groom& g, int W, int H) {
+    Image d(W, H, 1, 0.0f);
+    for (std::size_t h = 0; h < g.size(); ++h)
+        for (int s = 0; s < g.segments[h]; ++s) {
+            const HairPoint& a = g.points[g.first[h] + 3u * s];
+            const HairPoint& b = g.points[g.first[h] + 3u * (s + 1)];
+            const int x = int(std::floor(0.5f * (a.x + b.x))), y = int(std::floor(0.5f * (a.y + b.y)));
+            if (x < 0 || y < 0 || x >= W || y >= H) continue;
+            d.at(x, y) += (a.radius + b.radius) * std::max(std::hypot(b.x - a.x, b.y - a.y), a.radius + b.radius);
+        }
+    for (int k = 0; k < 3; ++k) box_blur(d, 2);
+    return d;
+}
+
 }  // namespace
 
 RenderResult render(const Image& photo, const Image& depth, const Groom& groom, const LightRig& rig, const RenderOptions& opt) {
@@ -859,6 +954,115 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     const P3 V{0, 0, 1};
     const P3 down{0, 0, -1};
 
+    // The hair a camera ray through (px, py) (a sample of output pixel x, y) stops at, by
+    // stochastic transparency: a hair is opaque with probability equal to its opacity, else the
+    // ray passes it. The expected colour and coverage are those of compositing every layer, and
+    // every trace is a plain closest hit. False when the ray reaches the skin.
+    auto camera_hit = [&](float px, float py, int x, int y, Rng& rng, std::uint64_t& nprimary, RTCRayHit& rh) {
+        const float ground = surface.height_at(px, py);
+        float tnear = 0.0f;
+        for (int layer = 0; layer < opt.max_layers; ++layer) {
+            rh = down_ray(px, py, rs.top(), tnear, rs.top() - ground + 0.05f);  // not below the skin
+            RTCIntersectContext ctx;
+            rtcInitIntersectContext(&ctx);
+            ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;  // parallel rays of a tile
+            rtcIntersect1(rs.scene(), &ctx, &rh);
+            ++nprimary;
+            if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+            tnear = rh.ray.tfar + 1e-3f;
+            float alpha = rs.opacity_at(rh.hit.primID, rh.hit.u);
+            // Per output pixel, as the receivers: a pixel the holdout covers is the photo (its own
+            // soft edge blends), not fur a filter sample brought in from beside it.
+            if (const Image* ho = holdout_of(rh.hit.primID)) alpha *= 1.0f - std::clamp(ho->at(x, y), 0.0f, 1.0f);
+            if (alpha < 1.0f && rng.uniform() >= alpha) continue;  // passes this hair
+            return true;
+        }
+        return false;
+    };
+
+    // Dual: each layer's multiple-scattering factor, fitted to the path-traced reference as a
+    // function of the fur's density (docs/shading.md). At about kDualProbes camera samples over the
+    // pixels the hairs pass over (every k-th in raster order, or several samples each when there
+    // are few), the dual terms before the factor (the lights' and the ambient's) and kDualPaths
+    // path-traced bounces (render.bounces, black skin) from the same first hit are summed per
+    // layer and density bin (fur_density, tent weights); a bin's factor is their ratio of
+    // luminance (the single scattering both share is left out), shrunk toward the layer's overall
+    // ratio by kDualPrior probes' worth (Marschner's bounces are noisy). A layer with fewer than
+    // kDualMinProbes hits keeps 1. Deterministic: the probes and their random numbers are fixed,
+    // the sums are in chunk order.
+    if (!opt.dual_scale.empty()) {
+        if (opt.dual_scale.size() % kDualBins != 0)
+            throw UsageError("render: dual_scale must have " + std::to_string(kDualBins) + " entries per layer");
+        for (float k : opt.dual_scale)
+            if (!(std::isfinite(k) && k > 0.0f)) throw UsageError("render: dual_scale entries must be finite and > 0");
+    }
+    res.dual_scale = opt.dual_scale;
+    const bool dual_fit = opt.scattering == Scattering::Dual && opt.shadows && opt.fit_dual && !groom.points.empty();
+    const Image density = dual_fit || !opt.dual_scale.empty() ? fur_density(groom, W, H) : Image();
+    if (dual_fit && opt.dual_scale.empty()) {
+        // Per layer and bin: the dual terms, the path-traced bounces they stand for, the probes' weight.
+        const std::size_t layers = tables.size(), cells = layers * kDualBins * 3;
+        std::vector<std::uint32_t> probes;
+        {
+            std::vector<std::uint8_t> covered(std::size_t(W) * H, 0);
+            for (const HairPoint& p : groom.points) {
+                const int x = int(std::floor(p.x)), y = int(std::floor(p.y));
+                if (x >= 0 && y >= 0 && x < W && y < H) covered[std::size_t(y) * W + x] = 1;
+            }
+            for (std::size_t i = 0; i < covered.size(); ++i)
+                if (covered[i]) probes.push_back(std::uint32_t(i));
+        }
+        const std::size_t every = std::max<std::size_t>(1, std::size_t(std::ceil(double(probes.size()) / kDualProbes)));
+        const std::size_t count = (probes.size() + every - 1) / every, per_chunk = 256;
+        // Small fur gets several samples a pixel, at most half the render's own.
+        const int samples = int(std::clamp(kDualProbes / double(std::max<std::size_t>(1, count)), 1.0, std::max(1.0, spp / 2.0)));
+        const std::size_t chunks = (count + per_chunk - 1) / per_chunk;
+        std::vector<double> sums(chunks * cells, 0.0);
+        std::vector<std::uint64_t> chunk_rays(chunks, 0);
+        for_each_chunk(chunks, [&](std::size_t chunk) {
+            _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
+            _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
+            check_cancelled(opt.control);
+            Lighting dual(rs, groom, rig, opt, surface, tables, Scattering::Dual);
+            Lighting path(rs, groom, rig, opt, surface, tables, Scattering::Path);
+            std::uint64_t nrays = 0;
+            for (std::size_t j = chunk * per_chunk; j < std::min(count, (chunk + 1) * per_chunk); ++j)
+                for (int smp = 0; smp < samples; ++smp) {
+                    const std::uint32_t i = probes[j * every];
+                    const int x = int(i % std::uint32_t(W)), y = int(i / std::uint32_t(W));
+                    Rng rng(mix64(opt.seed ^ 0x6475616c666974ull) ^ mix64(std::uint64_t(i) * 16u + std::uint64_t(smp)));
+                    const float px = float(x) + rng.uniform(), py = float(y) + rng.uniform();
+                    RTCRayHit rh;
+                    if (!camera_hit(px, py, x, y, rng, nrays, rh)) continue;
+                    const HairHit hit = hair_hit(rs, groom, rh);
+                    dual.direct(hit, V, rng.uniform(), rng, nrays);
+                    const double d = luminance(dual.dual_part() + hit.colour * rig.ambient * dual.ambient_openness());
+                    double p = 0;
+                    for (int k = 0; k < kDualPaths; ++k) p += luminance(path.bounces(hit, V, rng, nrays, nrays)) / kDualPaths;
+                    const DualBin b = density_bin(density, hit.P.x, hit.P.y);
+                    double* o = &sums[chunk * cells + (std::min<std::size_t>(hit.layer, layers - 1) * kDualBins + std::size_t(b.lo)) * 3];
+                    const double wl = 1.0 - b.t, wh = b.t;
+                    o[0] += wl * d, o[1] += wl * p, o[2] += wl;
+                    o[3] += wh * d, o[4] += wh * p, o[5] += wh;
+                }
+            chunk_rays[chunk] = nrays;
+        });
+        std::vector<double> total(cells, 0.0);
+        for (std::size_t c = 0; c < chunks; ++c)
+            for (std::size_t i = 0; i < cells; ++i) total[i] += sums[c * cells + i];
+        for (std::uint64_t n : chunk_rays) res.probe_rays += n;
+        res.dual_scale.assign(layers * kDualBins, 1.0f);
+        for (std::size_t l = 0; l < layers; ++l) {
+            const double* t = &total[l * kDualBins * 3];
+            double sd = 0, sp = 0, sw = 0;
+            for (int b = 0; b < kDualBins; ++b) sd += t[b * 3], sp += t[b * 3 + 1], sw += t[b * 3 + 2];
+            if (!(sw >= kDualMinProbes && sd > 0)) continue;
+            float* k = &res.dual_scale[l * kDualBins];
+            for (int b = 0; b < kDualBins; ++b)
+                k[b] = float(std::clamp((t[b * 3 + 1] + kDualPrior * sp / sw) / (t[b * 3] + kDualPrior * sd / sw), 0.2, 5.0));
+        }
+    }
+
     for_each_chunk(tiles, [&](std::size_t tile) {
         _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
         _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
@@ -866,7 +1070,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         const int x0 = tx * kTile, y0 = ty * kTile, x1 = std::min(W, x0 + kTile), y1 = std::min(H, y0 + kTile);
         std::uint64_t nprimary = 0, nshadow = 0;
         std::vector<float> lw(lights.size());
-        Lighting lighting(rs, groom, rig, opt, surface, tables);
+        Lighting lighting(rs, groom, rig, opt, surface, tables, opt.scattering, &res.dual_scale, density.empty() ? nullptr : &density);
         for (int y = y0; y < y1; ++y) {
             check_cancelled(opt.control);
             for (int x = x0; x < x1; ++x) {
@@ -887,24 +1091,8 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     const int rx = std::clamp(int(px), 0, W - 1), ry = std::clamp(int(py), 0, H - 1);
                     Rgb c{0, 0, 0};
                     float trans = 1.0f;
-                    float tnear = 0.0f;
-                    // Stochastic transparency: a hair hit is opaque with probability equal to its
-                    // opacity, else the ray passes it. The expected colour and coverage are those
-                    // of compositing every layer, and every trace is a plain closest hit.
-                    for (int layer = 0; layer < opt.max_layers; ++layer) {
-                        RTCRayHit rh = down_ray(px, py, rs.top(), tnear, rs.top() - ground + 0.05f);  // not below the skin
-                        RTCIntersectContext ctx;
-                        rtcInitIntersectContext(&ctx);
-                        ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;  // parallel rays of a tile
-                        rtcIntersect1(rs.scene(), &ctx, &rh);
-                        ++nprimary;
-                        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) break;
-                        tnear = rh.ray.tfar + 1e-3f;
-                        float alpha = rs.opacity_at(rh.hit.primID, rh.hit.u);
-                        // Per output pixel, as the receivers: a pixel the holdout covers is the photo (its own
-                        // soft edge blends), not fur a filter sample brought in from beside it.
-                        if (const Image* ho = holdout_of(rh.hit.primID)) alpha *= 1.0f - std::clamp(ho->at(x, y), 0.0f, 1.0f);
-                        if (alpha < 1.0f && rng.uniform() >= alpha) continue;  // passes this hair
+                    RTCRayHit rh;
+                    if (camera_hit(px, py, x, y, rng, nprimary, rh)) {
                         const HairHit hit = hair_hit(rs, groom, rh);
                         // The light pick is stratified over the pixel's samples (a rotated,
                         // permuted stratum per sample), so they share out the lights instead of
@@ -915,12 +1103,11 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                         if (opt.scattering == Scattering::Path) {
                             c = direct + lighting.bounces(hit, V, rng, nprimary, nshadow);
                         } else if (opt.scattering == Scattering::Dual && opt.shadows) {
-                            c = direct + hit.colour * rig.ambient * lighting.ambient_openness();
+                            c = direct + lighting.dual_ambient(hit);
                         } else {
                             c = direct + hit.colour * rig.ambient;
                         }
                         trans = 0.0f;
-                        break;
                     }
                     // The photo under the fur, darkened by the fur's shadow.
                     // Seen through dense fur the photo matters little: its shadow ray is cast with

@@ -80,12 +80,12 @@ int main(int argc, char** argv) {
         std::printf("{\"scattering\": \"%s\", \"model\": \"%s\", \"light_sampling\": \"%s\", \"shadow_rays\": \"%s\",\n \"width\": %d, \"height\": %d, \"hairs\": %zu, \"segments\": %zu, \"spp\": %d, \"lights\": %zu,\n"
                     " \"raw_primary_rays\": %llu, \"raw_seconds\": %.3f, \"raw_rays_per_second\": %.0f,\n"
                     " \"render_seconds\": %.3f, \"primary_rays\": %llu, \"shadow_rays\": %llu, \"render_rays_per_second\": %.0f,\n"
-                    " \"ratio\": %.3f, \"render_bytes_per_hair\": %.1f, \"groom_bytes_per_hair\": %.1f}\n",
+                    " \"ratio\": %.3f, \"render_bytes_per_hair\": %.1f, \"groom_bytes_per_hair\": %.1f, \"dual_probe_rays\": %llu}\n",
                     to_string(m), model.c_str(), opt.all_lights ? "all" : "one", opt.stochastic_shadows ? "stochastic" : "smooth",
                     photo.width(), photo.height(), groom.size(), groom.segment_count(), spp, rig.lights.size(),
                     (unsigned long long)raw.rays, raw.seconds, raw_rate, r.seconds, (unsigned long long)r.primary_rays,
                     (unsigned long long)r.shadow_rays, rate, rate / raw_rate, double(r.embree_bytes) / double(groom.size()),
-                    double(groom.bytes()) / double(groom.size()));
+                    double(groom.bytes()) / double(groom.size()), (unsigned long long)r.probe_rays);
     }
     if (seconds[0] > 0 && seconds[1] > 0)
         std::printf("{\"dual_over_single\": %.3f%s}\n", seconds[1] / seconds[0],

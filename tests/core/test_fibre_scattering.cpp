@@ -127,12 +127,13 @@ TEST_CASE("White furnace: non-absorbing fur in uniform light converges to 1 with
     }
 }
 
-// Dual against the path-traced reference on dense (0.8 px apart) and sparse (2 px) fur. Kajiya-Kay's
-// analogue is within 10 % of its reference at both densities. Chiang's dual scattering follows
-// Zinke's fixed density factors and misses the density dependence of its forward-scattering fibres
-// (measured: dual / path 0.58-0.67 dense, 1.31-1.42 sparse for colours 0.2-0.9; within 0.87-1.13
-// on the example scenes, docs/shading.md); here it must at least add light and stay within a
-// factor of two of the reference.
+// Dual against the path-traced reference on dense (0.8 px apart) and sparse (2 px) fur, for every
+// model. With Zinke's fixed density factors alone Chiang's dual scattering misses the density
+// dependence of its forward-scattering fibres (measured: dual / path 0.61 dense, 1.30 sparse) and
+// Marschner's is half as bright as its reference in dense fur; the factors fitted to path-traced
+// bounces at the render's own hits (RenderOptions::fit_dual, the default) bring Chiang and
+// Kajiya-Kay within 10 % (measured 0.95-1.06, 1.00). Marschner's fit is limited by the noise of its
+// own bounces (its narrow lobes make them heavy-tailed): measured 0.79 dense, 1.22 sparse, within 25 %.
 TEST_CASE("Dual scattering against path-traced bounces on dense and sparse fur", "[scattering][render]") {
     const int w = 72, h = 72;
     const Image photo = pelt::test::solid(w, h, 0.3f, 0.25f, 0.2f), depth(w, h, 1, 0.0f);
@@ -142,32 +143,72 @@ TEST_CASE("Dual scattering against path-traced bounces on dense and sparse fur",
     rig.lights.push_back({normalize(P3{-0.5f, -0.4f, 0.75f}), {2.0f, 1.9f, 1.8f}});
     rig.lights.push_back({normalize(P3{0.6f, 0.2f, 0.5f}), {0.6f, 0.7f, 0.9f}});
     rig.ambient = {0.1f, 0.1f, 0.12f};
-    for (ShadingModel m : {ShadingModel::Chiang, ShadingModel::KajiyaKay}) {
+    for (ShadingModel m : {ShadingModel::Chiang, ShadingModel::Marschner, ShadingModel::KajiyaKay}) {
         RenderOptions o;
         o.samples_per_pixel = 16;
         o.layer_models = {m};
         o.all_lights = true;
         o.bounces = 16;
         o.scattering = Scattering::Path;
+        // Marschner's bounces are heavy-tailed (narrow, bright lobes): 16 samples a pixel read a
+        // quarter low on the dense patch, so its reference takes 128.
+        if (m == ShadingModel::Marschner) o.samples_per_pixel = 128;
         const double path = mean_luminance(render(photo, depth, g, rig, o).fur, 36, 20);
+        o.samples_per_pixel = 16;
         o.scattering = Scattering::Dual;
-        const double dual = mean_luminance(render(photo, depth, g, rig, o).fur, 36, 20);
+        const RenderResult fitted = render(photo, depth, g, rig, o);
+        const double dual = mean_luminance(fitted.fur, 36, 20);
+        o.fit_dual = false;
+        const double zinke = mean_luminance(render(photo, depth, g, rig, o).fur, 36, 20);
         o.bounces = 0;  // path with no bounce: single scattering shadowed by the hairs' own opacity
         o.scattering = Scattering::Path;
         const double direct = mean_luminance(render(photo, depth, g, rig, o).fur, 36, 20);
+        const char* name = m == ShadingModel::Chiang ? "chiang" : m == ShadingModel::Marschner ? "marschner" : "kajiya-kay";
         if (verbose())
-            std::printf("%s, hairs %.1f px apart: direct %.4f dual %.4f path %.4f (dual / path %.3f)\n",
-                        m == ShadingModel::Chiang ? "chiang" : m == ShadingModel::Marschner ? "marschner" : "kajiya-kay", spacing, direct,
-                        dual, path, dual / path);
+            std::printf("%s, hairs %.1f px apart: direct %.4f path %.4f dual %.4f (dual / path %.3f; Zinke's factors %.3f)\n", name,
+                        spacing, direct, path, dual, dual / path, zinke / path);
+        INFO(name << ", " << spacing << " px apart: dual " << dual << ", path " << path << ", direct " << direct);
         CHECK(dual > direct);
-        if (m == ShadingModel::KajiyaKay) {
-            CHECK(dual / path == Approx(1.0).margin(0.10));
-        } else {
-            CHECK(dual / path > 0.5);
-            CHECK(dual / path < 2.0);
-        }
+        CHECK(dual / path == Approx(1.0).margin(m == ShadingModel::Marschner ? 0.25 : 0.10));
+        REQUIRE(fitted.dual_scale.size() == std::size_t(kDualScaleBins));
+        CHECK(fitted.probe_rays > 0);
     }
     }
+}
+
+// The fit is what it says: the factors given back reproduce the fitted render exactly, and a
+// render given other factors scales the fur's multiple scattering (not its single scattering).
+TEST_CASE("The dual fit's factors reproduce its render and scale only the multiple scattering", "[scattering][render]") {
+    const int w = 48, h = 48;
+    const Image photo = pelt::test::solid(w, h, 0.3f, 0.25f, 0.2f), depth(w, h, 1, 0.0f);
+    const Groom g = fur_patch(4, 4, 40, 1.0f, {0.55f, 0.4f, 0.25f});
+    LightRig rig;
+    rig.lights.push_back({normalize(P3{-0.5f, -0.4f, 0.75f}), {2.0f, 1.9f, 1.8f}});
+    rig.ambient = {0.1f, 0.1f, 0.12f};
+    RenderOptions o;
+    o.samples_per_pixel = 4;
+    o.layer_models = {ShadingModel::Chiang};
+    const RenderResult fitted = render(photo, depth, g, rig, o);
+    o.dual_scale = fitted.dual_scale;
+    const RenderResult again = render(photo, depth, g, rig, o);
+    CHECK(again.composite == fitted.composite);
+    CHECK(again.probe_rays == 0);
+    o.dual_scale.assign(kDualScaleBins, 1.0f);
+    const double one = mean_luminance(render(photo, depth, g, rig, o).fur, 24, 16);
+    o.dual_scale.assign(kDualScaleBins, 2.0f);
+    const double two = mean_luminance(render(photo, depth, g, rig, o).fur, 24, 16);
+    o.dual_scale.clear();
+    o.fit_dual = false;
+    const double zinke = mean_luminance(render(photo, depth, g, rig, o).fur, 24, 16);
+    o.scattering = Scattering::Path;
+    o.bounces = 0;
+    const double direct = mean_luminance(render(photo, depth, g, rig, o).fur, 24, 16);
+    INFO("direct " << direct << ", factor 1 " << one << ", factor 2 " << two << ", unfitted " << zinke);
+    CHECK(one == Approx(zinke).epsilon(1e-6));                  // factor 1 is Zinke's dual scattering
+    CHECK(two - direct == Approx(2.0 * (one - direct)).epsilon(0.03));  // only the multiple scattering doubles
+    o.scattering = Scattering::Dual;
+    o.dual_scale = {1.0f, 2.0f};
+    CHECK_THROWS_WITH(render(photo, depth, g, rig, o), Catch::Contains("dual_scale"));
 }
 
 TEST_CASE("Dual and path renders are identical for 1 and N threads", "[scattering][render][determinism]") {
@@ -214,6 +255,7 @@ TEST_CASE("Dual scattering gives the same fur with one light picked or every lig
         o.samples_per_pixel = 64;
         o.layer_models = {m};
         o.all_lights = true;
+        o.fit_dual = false;  // the openness's weighting alone (the fit's own probes would add their noise)
         const double all = mean_luminance(render(photo, depth, g, rig, o).fur, 36, 20);
         o.all_lights = false;
         const double one = mean_luminance(render(photo, depth, g, rig, o).fur, 36, 20);
