@@ -122,7 +122,22 @@ struct RecoveryOffer {
 RecoveryOffer find_recovery(const std::string& project_path);
 // The autosaved document (images resolved beside the project). Throws like load_project.
 Document recover_autosave(const RecoveryOffer& offer);
-// Removes the autosave (the user declined recovery, or saved).
+// Removes the autosave (the user declined recovery, or saved), and a lock file its crashed session
+// left (never a lock a running session holds).
 void discard_autosave(const std::string& project_path);
+
+// A session an earlier run left behind with work to recover.
+struct RecoverableSession {
+    // The project the autosave stands for; for a photo never saved as a project, its name in the
+    // app's autosave folder (no file is there: offer.project_exists is false).
+    std::string project_path;
+    RecoveryOffer offer;
+};
+// Every session with something to recover (find_recovery's `available`): each of `projects` (the
+// recent files, say; other paths are skipped) and each autosave in `autosave_dir` (where unsaved
+// photos autosave, as DIR/.NAME.pelt.autosave.pelt), newest autosave first, each once. A folder
+// or file that cannot be read is skipped.
+std::vector<RecoverableSession> find_recoverable_sessions(const std::vector<std::string>& projects,
+                                                          const std::string& autosave_dir);
 
 }  // namespace pelt

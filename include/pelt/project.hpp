@@ -134,4 +134,9 @@ std::string depth_key(const DepthSettings& settings, const Image& photo, const I
 // `pack` of that JSON gives the project back. Entry names were checked by load_project.
 void unpack_project(const Document& doc, const std::filesystem::path& folder);
 
+// The PNG bytes of a project's thumbnail (Thumbnails/thumbnail.png, at most 4 MiB) for a file
+// chooser or a recovery list; empty when the file cannot be read as a zip or has none. Reads only
+// that entry; never throws.
+std::vector<unsigned char> project_thumbnail_png(const std::string& path);
+
 }  // namespace pelt

@@ -24,5 +24,6 @@ int main(int argc, char** argv) {
     window.show();
     // After show(), so an error box has a visible window to sit on.
     if (!parser.positionalArguments().isEmpty()) window.openFile(parser.positionalArguments().constFirst());
+    else window.offerStartupRecovery();  // work a crashed session left, saved or not
     return app.exec();
 }

@@ -30,6 +30,13 @@
 #include <QStatusBar>
 #include <QSignalBlocker>
 #include <QTabWidget>
+#include <QIcon>
+#include <QPixmap>
+#include <QLocale>
+#include <QVBoxLayout>
+#include <QListWidget>
+#include <QDialogButtonBox>
+#include <QDialog>
 
 #include <functional>
 #include <optional>
@@ -449,6 +456,13 @@ void MainWindow::addRecent(const QString& path) {
     settings.setValue("recentFiles", recent);
 }
 
+void MainWindow::removeRecent(const QString& path) {
+    QSettings settings;
+    QStringList recent = settings.value("recentFiles").toStringList();
+    recent.removeAll(QFileInfo(path).absoluteFilePath());
+    settings.setValue("recentFiles", recent);
+}
+
 void MainWindow::fillRecentMenu() {
     recentMenu_->clear();
     const QStringList recent = QSettings().value("recentFiles").toStringList();
@@ -457,12 +471,95 @@ void MainWindow::fillRecentMenu() {
     if (recent.isEmpty()) recentMenu_->addAction(tr("(none yet)"))->setEnabled(false);
 }
 
+QString MainWindow::autosaveFolder() { return QStandardPaths::writableLocation(QStandardPaths::AppDataLocation) + "/autosave"; }
+
 QString MainWindow::autosaveTarget() const {
     // A project autosaves beside itself; a photo not yet saved as a project, in Pelt's data folder.
     if (!session_->projectPath().isEmpty()) return session_->projectPath();
-    const QString dir = QStandardPaths::writableLocation(QStandardPaths::AppDataLocation) + "/autosave";
+    const QString dir = autosaveFolder();
     QDir().mkpath(dir);
     return dir + "/" + QFileInfo(photoPath_).completeBaseName() + ".pelt";
+}
+
+std::vector<pelt::RecoverableSession> MainWindow::recoverableSessions() const {
+    std::vector<std::string> recent;
+    for (const QString& f : QSettings().value("recentFiles").toStringList()) recent.push_back(native(f));
+    return pelt::find_recoverable_sessions(recent, native(autosaveFolder()));
+}
+
+bool MainWindow::recoverSession(const pelt::RecoverableSession& s) {
+    const QString project = QString::fromStdString(s.project_path);
+    if (s.offer.project_exists) {
+        // A saved project: opened with its autosave adopted, as if its recovery box was answered.
+        recoverWithoutAsking_ = true;
+        const bool ok = openFile(project);
+        recoverWithoutAsking_ = false;
+        return ok;
+    }
+    // A photo never saved: its autosave is a whole project; it is opened as the unsaved photo it
+    // stands for (Save asks where), and goes on autosaving to the same place.
+    const QString autosave = QString::fromStdString(s.offer.autosave_path);
+    if (!openFile(autosave)) return false;
+    removeRecent(autosave);
+    const QString stands_for = QFileInfo(project).absolutePath() + "/" + QFileInfo(project).completeBaseName();
+    connect(session_, &PaintSession::opened, this, [this, stands_for] {
+        session_->adoptRecovered(QString());
+        photoPath_ = stands_for;
+        updateTitle();
+        startAutosave();
+        statusBar()->showMessage(tr("Recovered the unsaved work on %1: save it as a project to keep it").arg(QFileInfo(stands_for).fileName()), 8000);
+    }, Qt::SingleShotConnection);
+    return true;
+}
+
+void MainWindow::discardSession(const pelt::RecoverableSession& s) { pelt::discard_autosave(s.project_path); }
+
+void MainWindow::offerStartupRecovery() {
+    const std::vector<pelt::RecoverableSession> sessions = recoverableSessions();
+    if (sessions.empty()) return;
+    QDialog dialog(this);
+    dialog.setObjectName("recoveryDialog");
+    dialog.setWindowTitle(tr("Recover unsaved work"));
+    auto* layout = new QVBoxLayout(&dialog);
+    auto* intro = new QLabel(tr("Pelt did not end normally last time. These sessions have work that was autosaved but never "
+                                "saved:"), &dialog);
+    intro->setWordWrap(true);
+    layout->addWidget(intro);
+    auto* list = new QListWidget(&dialog);
+    list->setObjectName("recoveryList");
+    list->setIconSize(QSize(96, 96));
+    for (const pelt::RecoverableSession& s : sessions) {
+        const QFileInfo project(QString::fromStdString(s.project_path));
+        const QDateTime when = QFileInfo(QString::fromStdString(s.offer.autosave_path)).lastModified();
+        const QString what = s.offer.project_exists ? tr("%1 (project in %2)").arg(project.fileName(), QDir::toNativeSeparators(project.absolutePath()))
+                                                    : tr("%1 (a photo never saved as a project)").arg(project.completeBaseName());
+        auto* item = new QListWidgetItem(tr("%1\nautosaved %2").arg(what, QLocale().toString(when, QLocale::ShortFormat)), list);
+        const std::vector<unsigned char> png = pelt::project_thumbnail_png(s.offer.autosave_path);
+        QPixmap thumb;
+        if (!png.empty() && thumb.loadFromData(png.data(), uint(png.size()), "PNG")) item->setIcon(QIcon(thumb));
+    }
+    list->setCurrentRow(0);
+    layout->addWidget(list);
+    auto* buttons = new QDialogButtonBox(&dialog);
+    QPushButton* recover = buttons->addButton(tr("Recover"), QDialogButtonBox::AcceptRole);
+    recover->setObjectName("recoverButton");
+    QPushButton* discard = buttons->addButton(tr("Discard"), QDialogButtonBox::DestructiveRole);
+    discard->setObjectName("discardButton");
+    buttons->addButton(tr("Not now"), QDialogButtonBox::RejectRole);
+    layout->addWidget(buttons);
+    connect(recover, &QPushButton::clicked, &dialog, &QDialog::accept);
+    connect(buttons, &QDialogButtonBox::rejected, &dialog, &QDialog::reject);
+    std::vector<pelt::RecoverableSession> left = sessions;
+    connect(discard, &QPushButton::clicked, &dialog, [&] {
+        const int row = list->currentRow();
+        if (row < 0) return;
+        discardSession(left[std::size_t(row)]);
+        left.erase(left.begin() + row);
+        delete list->takeItem(row);
+        if (left.empty()) dialog.reject();
+    });
+    if (dialog.exec() != QDialog::Accepted || list->currentRow() < 0) return;
+    recoverSession(left[std::size_t(list->currentRow())]);
 }
 
 void MainWindow::startAutosave() {
@@ -485,7 +582,8 @@ void MainWindow::startAutosave() {
 
 bool MainWindow::offerRecovery(const QString& path) {
     const pelt::RecoveryOffer offer = pelt::find_recovery(native(path));
-    if (!offer.available || !errorDialogs_) return false;
+    if (!offer.available || (!errorDialogs_ && !recoverWithoutAsking_)) return false;
+    if (!recoverWithoutAsking_) {
     QMessageBox box(QMessageBox::Question, tr("Pelt"), tr("Recover unsaved work?"), QMessageBox::NoButton, this);
     box.setInformativeText(tr("%1 has an autosave newer than the file%2. Open the autosave (and save it over the project "
                               "when you are happy), or open the project as it was saved?")
@@ -496,6 +594,7 @@ bool MainWindow::offerRecovery(const QString& path) {
     if (box.clickedButton() != static_cast<QAbstractButton*>(recover)) {
         pelt::discard_autosave(native(path));
         return false;
+    }
     }
     pendingRecovery_ = path;
     connect(session_, &PaintSession::opened, this, [this] {

@@ -5,6 +5,10 @@
 #include <vector>
 
 #include <QMainWindow>
+
+#include <vector>
+
+#include "pelt/autosave.hpp"
 #include <QString>
 
 #include "pelt/image.hpp"
@@ -72,6 +76,19 @@ public:
     const pelt::Image& depth() const { return depth_; }
     bool depthBusy() const;
 
+    // Crash recovery at startup (docs/user-guide.md "Autosave and recovery"): the sessions an
+    // earlier run left with unsaved work, saved projects (from the recent files) and photos never
+    // saved alike, newest first.
+    std::vector<pelt::RecoverableSession> recoverableSessions() const;
+    // Opens one of them with its autosaved work (modified, to be saved), or drops its autosave.
+    bool recoverSession(const pelt::RecoverableSession& session);
+    void discardSession(const pelt::RecoverableSession& session);
+    // Lists them in a dialog (photo or project, time, thumbnail) with Recover, Discard and Not now;
+    // nothing when there are none. main() calls it when no file was named on the command line.
+    void offerStartupRecovery();
+    // Where a photo not yet saved as a project autosaves.
+    static QString autosaveFolder();
+
 signals:
     void depthUpdated();
     void errorOccurred(const QString& message);
@@ -102,6 +119,8 @@ private:
     void startAutosave();
     // Asks whether to recover a newer autosave of the project; true if it is being opened.
     bool offerRecovery(const QString& path);
+    void removeRecent(const QString& path);
+    bool recoverWithoutAsking_ = false;  // recoverSession: the artist chose already
 
     BrushPanel* brushPanel_ = nullptr;
     LayersPanel* layersPanel_ = nullptr;

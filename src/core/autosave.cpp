@@ -1,6 +1,8 @@
 #include "pelt/autosave.hpp"
 
 #include <fcntl.h>
+#include <set>
+#include <algorithm>
 #include <sys/file.h>
 #include <unistd.h>
 
@@ -223,9 +225,43 @@ RecoveryOffer find_recovery(const std::string& project_path) {
 Document recover_autosave(const RecoveryOffer& offer) { return load_project(offer.autosave_path); }
 
 void discard_autosave(const std::string& project_path) {
+    const RecoveryOffer r = find_recovery(project_path);
     std::error_code ec;
     fs::remove(autosave_path_for(project_path), ec);
     fs::remove(backup_path_for(autosave_path_for(project_path)), ec);
+    if (r.crashed) fs::remove(lock_path_for(project_path), ec);  // nobody holds it: stale
+}
+
+std::vector<RecoverableSession> find_recoverable_sessions(const std::vector<std::string>& projects,
+                                                          const std::string& autosave_dir) {
+    std::vector<RecoverableSession> out;
+    std::set<std::string> seen;
+    auto consider = [&](const std::string& project) {
+        std::error_code ec;
+        const fs::path abs = fs::weakly_canonical(fs::absolute(project, ec), ec);
+        const std::string key = ec ? project : abs.string();
+        if (!seen.insert(key).second) return;
+        RecoveryOffer offer = find_recovery(key);
+        if (offer.available) out.push_back({key, std::move(offer)});
+    };
+    for (const std::string& p : projects)
+        if (is_project_path(p)) consider(p);
+    // DIR/.NAME.pelt.autosave.pelt stands for DIR/NAME.pelt.
+    const std::string prefix = ".", suffix = ".pelt.autosave.pelt";
+    std::error_code ec;
+    if (!autosave_dir.empty() && fs::is_directory(autosave_dir, ec))
+        for (fs::directory_iterator it(autosave_dir, ec), end; !ec && it != end; it.increment(ec)) {
+            const std::string name = it->path().filename().string();
+            if (name.size() <= prefix.size() + suffix.size() || name.compare(0, prefix.size(), prefix) != 0 ||
+                name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0)
+                continue;
+            const std::string base = name.substr(prefix.size(), name.size() - prefix.size() - suffix.size());
+            consider((fs::path(autosave_dir) / (base + ".pelt")).string());
+        }
+    std::stable_sort(out.begin(), out.end(), [](const RecoverableSession& a, const RecoverableSession& b) {
+        return a.offer.autosave_time > b.offer.autosave_time;
+    });
+    return out;
 }
 
 }  // namespace pelt

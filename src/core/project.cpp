@@ -1182,4 +1182,22 @@ void unpack_project(const Document& doc, const fs::path& folder) {
     undo.done = true;
 }
 
+std::vector<unsigned char> project_thumbnail_png(const std::string& path) {
+    int err = 0;
+    zip_t* za = zip_open(path.c_str(), ZIP_RDONLY, &err);
+    if (!za) return {};
+    Bytes out;
+    zip_stat_t st;
+    zip_stat_init(&st);
+    if (zip_stat(za, kThumbnailEntry, 0, &st) == 0 && (st.valid & ZIP_STAT_SIZE) && st.size > 0 && st.size <= (4u << 20)) {
+        if (zip_file_t* f = zip_fopen(za, kThumbnailEntry, 0)) {
+            out.resize(st.size);
+            if (zip_fread(f, out.data(), st.size) != zip_int64_t(st.size)) out.clear();
+            zip_fclose(f);
+        }
+    }
+    zip_discard(za);
+    return out;
+}
+
 }  // namespace pelt

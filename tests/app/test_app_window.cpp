@@ -10,13 +10,22 @@
 #include <QTemporaryDir>
 #include <QUrl>
 #include <QtTest>
+#include <algorithm>
+#include <fstream>
+#include <filesystem>
+#include <QTimer>
+#include <QSettings>
+#include <QListWidget>
+#include <QDialog>
 
 #include "qt_warnings.hpp"
 
 #include "depth_panel.hpp"
 #include "image_view.hpp"
 #include "orbit_view.hpp"
+#include "paint_session.hpp"
 #include "main_window.hpp"
+#include "pelt/autosave.hpp"
 #include "pelt/depth.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/project.hpp"
@@ -262,6 +271,99 @@ private slots:
         QCOMPARE(errorSpy.count(), 1);
         QVERIFY(errorSpy.first().first().toString().contains("broken.pelt"));
         QCOMPARE(window_->photoView()->image(), before);
+    }
+
+    void offersEveryRecoverableSessionAtStartup() {
+        // A crashed session's work, saved as a project or never saved, is offered again: the
+        // autosaves are made here as a crashed run would leave them (no session holds their lock).
+        const QString xdg = dir_.filePath("xdg-data");
+        const QByteArray oldXdg = qgetenv("XDG_DATA_HOME");
+        qputenv("XDG_DATA_HOME", xdg.toLocal8Bit());
+        QVERIFY(MainWindow::autosaveFolder().startsWith(xdg));
+        QVERIFY(QDir().mkpath(MainWindow::autosaveFolder()));
+        auto document = [&](const std::string& name) {
+            pelt::Document doc;
+            doc.base_dir = dir_.path().toStdString();
+            doc.photo = "gradient_disk.png";
+            pelt::Layer layer;
+            layer.name = name;
+            layer.mode = pelt::LayerMode::Fill;
+            layer.defaults.density = 0.2f;
+            doc.layers.push_back(layer);
+            return doc;
+        };
+        namespace fs = std::filesystem;
+        const auto now = fs::file_time_type::clock::now();
+        // 1. A photo never saved as a project: its autosave in the app's folder, a stale lock beside it.
+        const std::string unsaved = (MainWindow::autosaveFolder() + "/gradient_disk.pelt").toStdString();
+        pelt::save_project(document("never saved"), pelt::autosave_path_for(unsaved));
+        { std::ofstream(pelt::lock_path_for(unsaved)) << "{\"pid\": 999999, \"host\": \"gone\"}"; }
+        fs::last_write_time(pelt::autosave_path_for(unsaved), now - std::chrono::minutes(5));
+        // 2. A saved project with a newer autosave, among the recent files.
+        const QString project = dir_.filePath("crashed.pelt");
+        pelt::save_project(document("as saved"), project.toStdString());
+        pelt::save_project(document("autosaved edits"), pelt::autosave_path_for(project.toStdString()));
+        fs::last_write_time(project.toStdString(), now - std::chrono::minutes(10));
+        fs::last_write_time(pelt::autosave_path_for(project.toStdString()), now - std::chrono::minutes(1));
+        QSettings settings;
+        QStringList recent = settings.value("recentFiles").toStringList();
+        recent.prepend(project);
+        settings.setValue("recentFiles", recent);
+
+        std::vector<pelt::RecoverableSession> found = window_->recoverableSessions();
+        QCOMPARE(found.size(), std::size_t(2));
+        QCOMPARE(QString::fromStdString(found[0].project_path), QFileInfo(project).canonicalFilePath());  // newest first
+        QVERIFY(found[0].offer.project_exists);
+        QVERIFY(!found[1].offer.project_exists);
+        QVERIFY(found[1].offer.crashed);
+
+        // The startup dialog lists both with a thumbnail; "Not now" opens nothing.
+        QTimer::singleShot(0, this, [&] {
+            auto* dialog = window_->findChild<QDialog*>("recoveryDialog");
+            QVERIFY(dialog);
+            auto* list = dialog->findChild<QListWidget*>("recoveryList");
+            QVERIFY(list);
+            QCOMPARE(list->count(), 2);
+            QVERIFY(list->item(0)->text().contains("crashed.pelt"));
+            QVERIFY(list->item(1)->text().contains("never saved as a project"));
+            QVERIFY(!list->item(1)->icon().isNull());
+            dialog->reject();
+        });
+        const QString before = window_->session()->projectPath();
+        window_->offerStartupRecovery();
+        QCOMPARE(window_->session()->projectPath(), before);
+
+        // The unsaved photo comes back as unsaved, modified work, autosaving where it did.
+        QVERIFY(window_->recoverSession(found[1]));
+        QTRY_VERIFY_WITH_TIMEOUT(window_->session()->hasDocument() && !window_->session()->busy() &&
+                                     window_->session()->document().layers.size() == 1 &&
+                                     window_->session()->document().layers[0].name == "never saved" && window_->session()->isModified(),
+                                 kTimeoutMs);
+        QVERIFY(window_->session()->projectPath().isEmpty());
+        QVERIFY(window_->windowTitle().startsWith("gradient_disk"));
+        // This session holds it now: it is not offered again while the window runs.
+        QTRY_COMPARE_WITH_TIMEOUT(window_->recoverableSessions().size(), std::size_t(1), kTimeoutMs);
+
+        // The project comes back with its autosaved edits, to be saved over the project.
+        QVERIFY(window_->recoverSession(found[0]));
+        QTRY_VERIFY_WITH_TIMEOUT(window_->session()->hasDocument() && !window_->session()->busy() &&
+                                     window_->session()->projectPath() == project &&
+                                     window_->session()->document().layers[0].name == "autosaved edits",
+                                 kTimeoutMs);
+        QVERIFY(window_->session()->isModified());
+
+        // Discard drops an autosave and its stale lock.
+        const std::string other = (MainWindow::autosaveFolder() + "/other.pelt").toStdString();
+        pelt::save_project(document("other"), pelt::autosave_path_for(other));
+        { std::ofstream(pelt::lock_path_for(other)) << "{}"; }
+        found = window_->recoverableSessions();
+        const auto it = std::find_if(found.begin(), found.end(), [&](const pelt::RecoverableSession& r) { return r.project_path == other; });
+        QVERIFY(it != found.end());
+        window_->discardSession(*it);
+        QVERIFY(!fs::exists(pelt::autosave_path_for(other)));
+        QVERIFY(!fs::exists(pelt::lock_path_for(other)));
+        if (oldXdg.isEmpty()) qunsetenv("XDG_DATA_HOME");
+        else qputenv("XDG_DATA_HOME", oldXdg);
     }
 
 private:
