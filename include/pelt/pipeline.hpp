@@ -111,6 +111,10 @@ struct CalibrationReport {
     std::vector<double> luminance_ratio;  // rendered fur / photo under it, before each pass and after the last
     float light_scale = 1.0f;             // what the lights were multiplied by
     std::size_t hairs = 0;                // hairs calibrated
+    // Dual: the multiple-scattering factors the passes rendered with (RenderOptions::dual_scale),
+    // when every hair was calibrated; the final render keeps them, so it is the fur the passes
+    // solved the colours for.
+    std::vector<float> dual_scale;
 };
 CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& rig, const RenderOptions& options,
                                     const ColourCalibration& calibration = {});

@@ -401,7 +401,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     for (int pass = 0; pass <= cal.passes; ++pass) {
         const RenderResult r = render(scene.photo, scene.depth.depth, work, rig, cheap);
         // Dual: the later passes keep the first's multiple-scattering factors (fitted to the
-        // path-traced bounces once; the final render fits its own).
+        // path-traced bounces once), and so does the final render (CalibrationReport::dual_scale).
         if (cheap.dual_scale.empty()) cheap.dual_scale = r.dual_scale;
         double target = 0, rendered = 0;
         fur_luminance(scene.photo, r, region, &target, &rendered);
@@ -490,6 +490,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         }
         ++rep.passes;
     }
+    if (!some) rep.dual_scale = cheap.dual_scale;
     if (some)  // back into the groom, in order (filter keeps it)
         for (std::size_t h = 0, i = 0; h < groom.size(); ++h)
             if (chosen[h]) {
@@ -643,7 +644,7 @@ ProjectPictures project_pictures(const Scene& scene, const Groom& groom_in, cons
         ColourCalibration cc;
         cc.control = control;
         cc.document = &doc;
-        calibrate_colours(scene, groom, lights, opt, cc);
+        opt.dual_scale = calibrate_colours(scene, groom, lights, opt, cc).dual_scale;
     }
     ProjectPictures out;
     out.layers = layer_pictures(scene, groom, lights, spp, &doc);
@@ -663,6 +664,7 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
         cc.control = opt.control;
         cc.document = &doc;
         const CalibrationReport r = calibrate_colours(scene, groom, rig, opt, cc);
+        if (opt.dual_scale.empty()) opt.dual_scale = r.dual_scale;
         if (report) *report = r;
     }
     const Image receivers = shadow_receivers(scene, groom, &doc);
