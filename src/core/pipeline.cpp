@@ -433,6 +433,14 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
                     g[c] = region[i] ? f[c] : 0.0f;
                 }
             }
+        // Brightness is corrected at blur_px, hue at 3 x blur_px: the cheap passes are noisy (a
+        // glint is a few bright samples), and a per-channel gain at the fine scale turned that
+        // noise into coloured speckle (yellow and grey flecks on Marschner's cat); the photo's fur
+        // colour varies slowly, its brightness does not.
+        cv::Mat want_hue, got_hue;
+        const double hue_blur = 3.0 * cal.blur_px;
+        cv::GaussianBlur(want, want_hue, cv::Size(0, 0), hue_blur, hue_blur, cv::BORDER_REFLECT);
+        cv::GaussianBlur(got, got_hue, cv::Size(0, 0), hue_blur, hue_blur, cv::BORDER_REFLECT);
         cv::GaussianBlur(want, want, cv::Size(0, 0), cal.blur_px, cal.blur_px, cv::BORDER_REFLECT);
         cv::GaussianBlur(got, got, cv::Size(0, 0), cal.blur_px, cal.blur_px, cv::BORDER_REFLECT);
         std::vector<double> gsum(std::size_t(W) * H * 3, 0.0), gweight(std::size_t(W) * H, 0.0);
@@ -440,9 +448,16 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
             for (int x = 0; x < W; ++x) {
                 const float* g = got.ptr<float>(y) + 3 * x;
                 const float* w = want.ptr<float>(y) + 3 * x;
-                if (!(luminance_of(g[0], g[1], g[2]) > 1e-5f)) continue;
+                const float* gh = got_hue.ptr<float>(y) + 3 * x;
+                const float* wh = want_hue.ptr<float>(y) + 3 * x;
+                const float yg = luminance_of(g[0], g[1], g[2]), yw = luminance_of(w[0], w[1], w[2]);
+                const float ygh = luminance_of(gh[0], gh[1], gh[2]), ywh = luminance_of(wh[0], wh[1], wh[2]);
+                if (!(yg > 1e-5f) || !(ygh > 1e-7f) || !(ywh > 1e-7f)) continue;
                 const std::size_t i = std::size_t(y) * W + x;
-                for (int c = 0; c < 3; ++c) gsum[3 * i + c] = g[c] > 1e-7f ? std::clamp(w[c] / g[c], 0.25f, 4.0f) : 1.0f;
+                for (int c = 0; c < 3; ++c) {
+                    const float hue = gh[c] > 1e-9f ? (wh[c] / ywh) / (gh[c] / ygh) : 1.0f;
+                    gsum[3 * i + c] = std::clamp(yw / yg * hue, 0.25f, 4.0f);
+                }
                 gweight[i] = 1.0;
             }
         const std::vector<float> gains = push_pull_fill(W, H, std::move(gsum), std::move(gweight));
