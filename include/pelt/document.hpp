@@ -186,6 +186,9 @@ struct Document {
     // Empty: none.
     std::string depth_edits;
     std::vector<Layer> layers;
+    // The layer the app paints on (an index into layers), restored when the document is opened
+    // again; -1: not recorded (the app picks one). Written only when recorded.
+    int active_layer = -1;
     LightSettings lights;
     RenderSettings render;
     nlohmann::json extra = nlohmann::json::object();

@@ -474,11 +474,14 @@ void MainWindow::fillRecentMenu() {
 QString MainWindow::autosaveFolder() { return QStandardPaths::writableLocation(QStandardPaths::AppDataLocation) + "/autosave"; }
 
 QString MainWindow::autosaveTarget() const {
-    // A project autosaves beside itself; a photo not yet saved as a project, in Pelt's data folder.
-    if (!session_->projectPath().isEmpty()) return session_->projectPath();
+    // A project autosaves beside itself; a photo not yet saved as a project, or a project in a
+    // folder this user cannot write (an installed or shared examples folder), in Pelt's data
+    // folder: no lock or autosave file is ever left among someone else's files.
+    const QString project = session_->projectPath();
+    if (!project.isEmpty() && QFileInfo(QFileInfo(project).absolutePath()).isWritable()) return project;
     const QString dir = autosaveFolder();
     QDir().mkpath(dir);
-    return dir + "/" + QFileInfo(photoPath_).completeBaseName() + ".pelt";
+    return dir + "/" + QFileInfo(project.isEmpty() ? photoPath_ : project).completeBaseName() + ".pelt";
 }
 
 std::vector<pelt::RecoverableSession> MainWindow::recoverableSessions() const {
@@ -573,7 +576,7 @@ void MainWindow::startAutosave() {
             statusBar()->showMessage(tr("This project is open in another Pelt (process %1): autosave is off here")
                                          .arg(lock_->previous_owner().pid), 8000);
     } catch (const std::exception&) {
-        lock_.reset();  // a read-only folder: no lock, still an autosave attempt below
+        lock_.reset();  // the data folder cannot be written either: no lock, still an autosave attempt below
     }
     const int seconds = QSettings().value("autosave/intervalSeconds", 60).toInt();
     autosaver_ = std::make_unique<pelt::Autosaver>(target, std::chrono::milliseconds(std::max(1, seconds) * 1000));

@@ -169,12 +169,15 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         ++groomSerial_;
         live_.clear();
         projectPath_ = l->project ? l->path : QString();
-        layer_ = -1;
+        // The layer painted on when it was saved; else the first visible strokes layer, else the
+        // top visible one.
+        layer_ = doc_.active_layer >= 0 && std::size_t(doc_.active_layer) < doc_.layers.size() ? doc_.active_layer : -1;
         for (std::size_t i = 0; i < doc_.layers.size() && layer_ < 0; ++i)
             if (doc_.layers[i].mode == LayerMode::Strokes && doc_.layers[i].visible) layer_ = int(i);
         for (std::size_t i = doc_.layers.size(); i-- > 0 && layer_ < 0;)
             if (doc_.layers[i].visible) layer_ = int(i);
         if (layer_ < 0) layer_ = 0;
+        doc_.active_layer = layer_;
         brush_ = doc_.layers[std::size_t(layer_)].defaults;
         radius_ = new_brush_radius(growth_->scene.photo.width(), growth_->scene.photo.height());  // photo pixels
         selected_ = selectedLayer_ = -1;
@@ -556,6 +559,7 @@ void PaintSession::editLayers(std::vector<Layer> layers, int active, const QStri
 void PaintSession::applyLayers(const std::vector<Layer>& layers, int active) {
     doc_.layers = layers;
     layer_ = std::clamp(active, 0, int(layers.size()) - 1);
+    doc_.active_layer = layers.empty() ? -1 : layer_;
     brush_ = doc_.layers[std::size_t(layer_)].defaults;
     emit layersChanged();
     emit brushChanged();
@@ -758,9 +762,14 @@ void PaintSession::applyDepthEdits(const std::string& edits) {
     startRebuild();
 }
 
+void PaintSession::setRenderSamples(int samples) {
+    if (samples >= 1 && samples <= 4096) doc_.render.samples_per_pixel = samples;
+}
+
 void PaintSession::setActiveLayer(int layer) {
     if (layer < 0 || layer >= int(doc_.layers.size()) || layer == layer_) return;
     layer_ = layer;
+    doc_.active_layer = layer;  // saved with the document, not a step in the history
     brush_ = doc_.layers[std::size_t(layer_)].defaults;
     emit layersChanged();
     emit brushChanged();

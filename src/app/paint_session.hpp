@@ -126,6 +126,9 @@ public:
     // regrown on a worker. Strokes go to the active layer.
     void editLayers(std::vector<Layer> layers, int active, const QString& what);
     void setActiveLayer(int layer);
+    // The render samples per pixel the document keeps (the Render panel's), saved with it; not a
+    // step in the history.
+    void setRenderSamples(int samples);
     // Eyedropper: the brush's colours from the photo at `image` (averaged over 3 x 3 pixels): its
     // tip colour becomes the photo's albedo there (the photo under the scene's lights), the root
     // keeps its darkening, and the brush stops taking colour from the photo. False off the photo.

@@ -11,6 +11,7 @@
 #include <QProgressBar>
 #include <QPushButton>
 #include <QSpinBox>
+#include <QSignalBlocker>
 #include <QVBoxLayout>
 #include <QtConcurrent/QtConcurrent>
 
@@ -137,6 +138,12 @@ RenderPanel::RenderPanel(PaintSession* session, QWidget* parent) : QWidget(paren
         emit finished();
     });
     // An edit makes the last render stale: it is no longer shown over the painting.
+    // The samples are the document's: shown when it opens, kept in it when changed.
+    connect(session_, &PaintSession::opened, this, [this] {
+        const QSignalBlocker block(samples_);
+        samples_->setValue(session_->document().render.samples_per_pixel);
+    });
+    connect(samples_, qOverload<int>(&QSpinBox::valueChanged), session_, &PaintSession::setRenderSamples);
     connect(session_, &PaintSession::groomChanged, this, [this] {
         if (result_.composite.empty()) return;
         result_ = {};

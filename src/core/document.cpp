@@ -96,7 +96,7 @@ bool operator==(const DepthSettings& a, const DepthSettings& b) {
 }
 
 bool operator==(const Document& a, const Document& b) {
-    return a.photo == b.photo && a.depth == b.depth && a.depth_edits == b.depth_edits && a.layers == b.layers && a.lights == b.lights &&
+    return a.photo == b.photo && a.depth == b.depth && a.depth_edits == b.depth_edits && a.layers == b.layers && a.active_layer == b.active_layer && a.lights == b.lights &&
            a.render == b.render && a.extra == b.extra;
 }
 

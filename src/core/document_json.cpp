@@ -744,6 +744,9 @@ void check_depth(const Check& k, const DepthSettings& d) {
 
 void check_values(const Check& k, const Document& doc) {
     if (doc.photo.empty()) k.fail("photo", "must name the photo (got an empty string)");
+    if (doc.active_layer < -1 || (doc.active_layer >= 0 && std::size_t(doc.active_layer) >= doc.layers.size()))
+        k.fail("active_layer", "must be the index of one of the " + std::to_string(doc.layers.size()) + " layers (got " +
+                                   std::to_string(doc.active_layer) + ")");
     if (is_embedded_image(doc.photo)) {
         try {
             decode_embedded_image(doc.photo);
@@ -1320,6 +1323,9 @@ ojson to_ordered(const Document& doc, bool shallow) {
     if (!shallow)
         for (const Layer& l : doc.layers) layers.push_back(w_layer(l, false));
     o["layers"] = std::move(layers);
+    // Only an index the file can be read back with (a caller that removed layers may not have
+    // updated it).
+    if (doc.active_layer >= 0 && std::size_t(doc.active_layer) < doc.layers.size()) o["active_layer"] = doc.active_layer;
     merge(o, doc.extra);
     return o;
 }
@@ -1534,6 +1540,7 @@ Document parse_document_impl(const nlohmann::json& j, const std::string& source_
         c.fail("layers", std::to_string(layers.size()) + " layers, over the limit of " + std::to_string(limits.max_layers));
     d.layers.resize(layers.size());
     for (std::size_t i = 0; i < layers.size(); ++i) read_layer(c, layers[i], child("layers", i), d.layers[i]);
+    if (const json* x = o.get("active_layer")) d.active_layer = to_int(c, *x, "active_layer");
     o.finish();
     if (c.newer_minor) d.extra["version"] = std::to_string(v.major) + "." + std::to_string(v.minor);
 

@@ -310,7 +310,15 @@ private slots:
         recent.prepend(project);
         settings.setValue("recentFiles", recent);
 
-        std::vector<pelt::RecoverableSession> found = window_->recoverableSessions();
+        // Only this test's sessions (the recent files may name other runs' projects).
+        const std::string mine = QFileInfo(dir_.path()).canonicalFilePath().toStdString();
+        auto ours = [&] {
+            std::vector<pelt::RecoverableSession> v;
+            for (pelt::RecoverableSession& r : window_->recoverableSessions())
+                if (r.project_path.rfind(mine, 0) == 0 || r.project_path.rfind(dir_.path().toStdString(), 0) == 0) v.push_back(std::move(r));
+            return v;
+        };
+        std::vector<pelt::RecoverableSession> found = ours();
         QCOMPARE(found.size(), std::size_t(2));
         QCOMPARE(QString::fromStdString(found[0].project_path), QFileInfo(project).canonicalFilePath());  // newest first
         QVERIFY(found[0].offer.project_exists);
@@ -323,10 +331,14 @@ private slots:
             QVERIFY(dialog);
             auto* list = dialog->findChild<QListWidget*>("recoveryList");
             QVERIFY(list);
-            QCOMPARE(list->count(), 2);
-            QVERIFY(list->item(0)->text().contains("crashed.pelt"));
-            QVERIFY(list->item(1)->text().contains("never saved as a project"));
-            QVERIFY(!list->item(1)->icon().isNull());
+            QVERIFY(list->count() >= 2);
+            int project_row = -1, photo_row = -1;
+            for (int i = 0; i < list->count(); ++i) {
+                if (list->item(i)->text().contains("crashed.pelt")) project_row = i;
+                if (list->item(i)->text().contains("gradient_disk (a photo never saved as a project)")) photo_row = i;
+            }
+            QVERIFY(project_row >= 0 && photo_row > project_row);  // newest first
+            QVERIFY(!list->item(photo_row)->icon().isNull());
             dialog->reject();
         });
         const QString before = window_->session()->projectPath();
@@ -342,7 +354,7 @@ private slots:
         QVERIFY(window_->session()->projectPath().isEmpty());
         QVERIFY(window_->windowTitle().startsWith("gradient_disk"));
         // This session holds it now: it is not offered again while the window runs.
-        QTRY_COMPARE_WITH_TIMEOUT(window_->recoverableSessions().size(), std::size_t(1), kTimeoutMs);
+        QTRY_COMPARE_WITH_TIMEOUT(ours().size(), std::size_t(1), kTimeoutMs);
 
         // The project comes back with its autosaved edits, to be saved over the project.
         QVERIFY(window_->recoverSession(found[0]));
@@ -356,7 +368,7 @@ private slots:
         const std::string other = (MainWindow::autosaveFolder() + "/other.pelt").toStdString();
         pelt::save_project(document("other"), pelt::autosave_path_for(other));
         { std::ofstream(pelt::lock_path_for(other)) << "{}"; }
-        found = window_->recoverableSessions();
+        found = ours();
         const auto it = std::find_if(found.begin(), found.end(), [&](const pelt::RecoverableSession& r) { return r.project_path == other; });
         QVERIFY(it != found.end());
         window_->discardSession(*it);

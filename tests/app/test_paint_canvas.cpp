@@ -878,6 +878,32 @@ private slots:
         QVERIFY(session->document().layers[0].matte.empty());
     }
 
+    void activeLayerAndRenderSamplesComeBackOnReopen() {
+        // Issue 13 section 5: the layer being painted on and the Render panel's samples are the
+        // document's, saved with it and restored when it opens again.
+        auto* session = window_->session();
+        QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
+        window_->layersPanel()->addLayer();
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().layers.size(), std::size_t(2));
+        QCOMPARE(session->layer(), 1);  // the new layer; reopening would pick 0 without the record
+        auto* samples = window_->renderPanel()->findChild<QSpinBox*>("renderSamples");
+        QVERIFY(samples);
+        samples->setValue(7);
+        QCOMPARE(session->document().render.samples_per_pixel, 7);
+        const QString project = dir_.filePath("active.pelt");
+        QVERIFY(window_->saveProject(project));
+        samples->setValue(16);
+        session->setActiveLayer(0);
+        QSignalSpy opened(session, &pelt::app::PaintSession::opened);
+        QVERIFY(window_->openFile(project));
+        QTRY_VERIFY_WITH_TIMEOUT(opened.count() == 1 && !session->busy(), kTimeoutMs);
+        QCOMPARE(session->layer(), 1);
+        QCOMPARE(session->document().active_layer, 1);
+        QCOMPARE(samples->value(), 7);
+        QCOMPARE(window_->layersPanel()->list()->currentRow(), 0);  // the list is top first: row 0 is layer 1
+    }
+
 private:
     QTemporaryDir dir_;
     QString photoPath_;

@@ -135,6 +135,7 @@ Document full_document() {
     d.lights.manual.push_back({{0.0f, -1.0f, 1.0f}, {1.0f, 0.9f, 0.8f}, 2.0f});
     d.lights.manual.push_back({{1.0f, 0.0f, 0.5f}, {0.2f, 0.3f, 1.0f}, 0.25f});
     d.render = {64, Scattering::Path, 12, "chiang", 99, 0.25f, false, false};
+    d.active_layer = 1;
     d.extra["app"] = {{"window", {{"zoom", 1.5}}}, {"recent_colours", json::array({json::array({1, 0, 0})})}};
     d.extra["x_top_level"] = 42;
     return d;
@@ -186,6 +187,19 @@ TEST_CASE("Floats are written in their shortest form and read back exactly", "[d
     // arrays of numbers sit on one line; the text ends with a newline
     CHECK_THAT(text, Contains("\"gravity\": [0.0, 1.0, 0.0]"));
     CHECK(text.back() == '\n');
+}
+
+TEST_CASE("The active layer is kept when recorded and must name a layer", "[document]") {
+    json j = base_doc();
+    CHECK(parse_document(j, "doc.json").active_layer == -1);  // not recorded
+    CHECK(!to_json(parse_document(j, "doc.json")).contains("active_layer"));
+    j["active_layer"] = 0;
+    CHECK(parse_document(j, "doc.json").active_layer == 0);
+    CHECK(to_json(parse_document(j, "doc.json"))["active_layer"] == 0);
+    j["active_layer"] = 1;  // one layer only
+    CHECK_THAT(parse_error_of(j), Catch::Contains("active_layer") && Catch::Contains("one of the 1 layers"));
+    j["active_layer"] = "top";
+    CHECK_THAT(parse_error_of(j), Catch::Contains("active_layer"));
 }
 
 TEST_CASE("A minimal document takes the struct defaults", "[document]") {
