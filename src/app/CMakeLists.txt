@@ -13,12 +13,16 @@ add_library(pelt_app_lib STATIC
   render_panel.cpp
   layers_panel.cpp
   lights_panel.cpp
+  start_page.cpp
   ${PROJECT_SOURCE_DIR}/resources/resources.qrc
 )
 target_include_directories(pelt_app_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pelt_app_lib PUBLIC pelt_core Qt6::Widgets Qt6::Concurrent Qt6::OpenGL Qt6::OpenGLWidgets ${OpenCV_LIBS})
 target_include_directories(pelt_app_lib PRIVATE ${OpenCV_INCLUDE_DIRS})
 set_target_properties(pelt_app_lib PROPERTIES AUTOMOC ON AUTORCC ON)
+# The start page lists the source tree's examples when run from a build tree (an installed pelt
+# reads share/pelt/examples).
+target_compile_definitions(pelt_app_lib PRIVATE PELT_SOURCE_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
 
 add_executable(pelt main.cpp)
 target_link_libraries(pelt PRIVATE pelt_app_lib)
@@ -29,3 +33,7 @@ install(TARGETS pelt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${PROJECT_SOURCE_DIR}/resources/pelt.desktop DESTINATION ${CMAKE_INSTALL_DATADIR}/applications)
 install(FILES ${PROJECT_SOURCE_DIR}/resources/icons/pelt.svg
         DESTINATION ${CMAKE_INSTALL_DATADIR}/icons/hicolor/scalable/apps)
+
+# The example projects, for the start page of an installed pelt.
+file(GLOB PELT_EXAMPLE_PROJECTS ${PROJECT_SOURCE_DIR}/examples/*.pelt)
+install(FILES ${PELT_EXAMPLE_PROJECTS} ${PROJECT_SOURCE_DIR}/examples/MANIFEST.tsv DESTINATION ${CMAKE_INSTALL_DATADIR}/pelt/examples)

@@ -30,6 +30,7 @@
 #include <QStatusBar>
 #include <QSignalBlocker>
 #include <QTabWidget>
+#include <QStackedWidget>
 #include <QIcon>
 #include <QPixmap>
 #include <QLocale>
@@ -48,6 +49,7 @@
 #include "lights_panel.hpp"
 #include "paint_session.hpp"
 #include "render_panel.hpp"
+#include "start_page.hpp"
 #include "depth_runner.hpp"
 #include "image_view.hpp"
 #include "pelt/document_json.hpp"
@@ -108,7 +110,14 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     tabs_->addTab(photoView_, tr("Photo"));
     tabs_->addTab(shadedView_, tr("Shaded depth"));
     tabs_->addTab(skewedView_, tr("Skewed 3D"));
-    setCentralWidget(tabs_);
+    // Until a file is opened, the start page: Open, the recent files, the examples.
+    startPage_ = new StartPage;
+    central_ = new QStackedWidget;
+    central_->addWidget(startPage_);
+    central_->addWidget(tabs_);
+    setCentralWidget(central_);
+    connect(startPage_, &StartPage::openRequested, this, &MainWindow::chooseAndOpen);
+    connect(startPage_, &StartPage::fileChosen, this, [this](const QString& path) { openFile(path); });
 
     panel_ = new DepthPanel;
     panel_->setObjectName("depthPanel");
@@ -414,6 +423,7 @@ bool MainWindow::openFile(const QString& path) {
     }
     recompute();
     addRecent(path);
+    central_->setCurrentWidget(tabs_);
     // The document to paint: depth, lights and hairs on a worker (or its autosave, if the artist
     // recovers it).
     if (!(project && offerRecovery(path))) session_->open(path);
@@ -470,6 +480,8 @@ void MainWindow::fillRecentMenu() {
         recentMenu_->addAction(QDir::toNativeSeparators(f), this, [this, f] { openFile(f); });
     if (recent.isEmpty()) recentMenu_->addAction(tr("(none yet)"))->setEnabled(false);
 }
+
+QWidget* MainWindow::centralView() const { return central_->currentWidget(); }
 
 QString MainWindow::autosaveFolder() { return QStandardPaths::writableLocation(QStandardPaths::AppDataLocation) + "/autosave"; }
 

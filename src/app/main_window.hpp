@@ -18,6 +18,7 @@ class QDockWidget;
 class QLabel;
 class QMenu;
 class QTabWidget;
+class QStackedWidget;
 
 namespace pelt {
 class Autosaver;
@@ -27,6 +28,7 @@ class SessionLock;
 namespace pelt::app {
 
 class BrushPanel;
+class StartPage;
 class LayersPanel;
 class LightsPanel;
 class RenderPanel;
@@ -72,6 +74,9 @@ public:
     // Whether this platform gives the canvas an OpenGL 3.3 core context.
     static bool openGlAvailable();
     QTabWidget* viewTabs() const { return tabs_; }
+    StartPage* startPage() const { return startPage_; }
+    // The start page until a file is opened, then the view tabs.
+    QWidget* centralView() const;
     // The depth now shown (pixels, 1 channel); empty until the first result for this photo.
     const pelt::Image& depth() const { return depth_; }
     bool depthBusy() const;
@@ -141,6 +146,8 @@ private:
     ImageView* shadedView_ = nullptr;
     OrbitView* skewedView_ = nullptr;
     QTabWidget* tabs_ = nullptr;
+    QStackedWidget* central_ = nullptr;
+    StartPage* startPage_ = nullptr;
     DepthPanel* panel_ = nullptr;
     DepthRunner* runner_ = nullptr;
     QLabel* sizeLabel_ = nullptr;

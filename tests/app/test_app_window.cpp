@@ -10,6 +10,7 @@
 #include <QTemporaryDir>
 #include <QUrl>
 #include <QtTest>
+#include <QPushButton>
 #include <algorithm>
 #include <fstream>
 #include <filesystem>
@@ -25,6 +26,7 @@
 #include "orbit_view.hpp"
 #include "paint_session.hpp"
 #include "main_window.hpp"
+#include "start_page.hpp"
 #include "pelt/autosave.hpp"
 #include "pelt/depth.hpp"
 #include "pelt/image_io.hpp"
@@ -111,9 +113,27 @@ private slots:
         QVERIFY(pelt::app::to_qimage(pelt::Image()).isNull());
     }
 
+    void startsOnTheStartPage() {
+        // Before anything is opened: what Pelt does, Open, the recent files and the examples.
+        QCOMPARE(window_->centralView(), static_cast<QWidget*>(window_->startPage()));
+        QVERIFY(window_->startPage()->findChild<QPushButton*>("startOpen"));
+        QListWidget* examples = window_->startPage()->examplesList();
+        QVERIFY(!pelt::app::StartPage::examplesFolder().isEmpty());  // the source tree's, in a build tree
+        QVERIFY(examples->count() >= 3);                 // cat, dog, portrait, fur ball
+        bool cat = false;
+        for (int i = 0; i < examples->count(); ++i) {
+            cat = cat || examples->item(i)->text() == "cat regroomed";
+            QVERIFY(!examples->item(i)->icon().isNull());  // the project's thumbnail
+        }
+        QVERIFY(cat);
+        if (!qEnvironmentVariableIsEmpty("PELT_LOOK_DIR"))  // a picture of it, to look at
+            window_->grab().save(qEnvironmentVariable("PELT_LOOK_DIR") + "/start-page.png");
+    }
+
     void opensPhotoAndComputesDepth() {
         QSignalSpy depthSpy(window_.get(), &MainWindow::depthUpdated);
         QVERIFY(window_->openFile(photoPath_));
+        QCOMPARE(window_->centralView(), static_cast<QWidget*>(window_->viewTabs()));  // the start page gives way
         QCOMPARE(window_->photoView()->image().size(), QSize(kW, kH));
         QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
 

@@ -882,10 +882,8 @@ private slots:
         // Issue 13 section 5: the layer being painted on and the Render panel's samples are the
         // document's, saved with it and restored when it opens again.
         auto* session = window_->session();
-        QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
         window_->layersPanel()->addLayer();
-        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
-        QCOMPARE(session->document().layers.size(), std::size_t(2));
+        QTRY_VERIFY_WITH_TIMEOUT(session->document().layers.size() == 2 && !session->busy(), kTimeoutMs);
         QCOMPARE(session->layer(), 1);  // the new layer; reopening would pick 0 without the record
         auto* samples = window_->renderPanel()->findChild<QSpinBox*>("renderSamples");
         QVERIFY(samples);
