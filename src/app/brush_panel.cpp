@@ -130,7 +130,9 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
             session_->editSelectedStroke(st->params, st->radius, float(v), tr("Stroke smoothing"));
         else session_->setSmoothing(float(v));
     });
-    addRow(grid, "length", tr("Length"), tr("Hair length in photo pixels"), 1, 200, 1, &HairParams::length);
+    addRow(grid, "length", tr("Length"), tr("Hair length in photo pixels (the range follows the photo's size)"), 1, 200, 1,
+           &HairParams::length);
+    rows_.back().box->setSuffix(tr(" px"));
     addRow(grid, "density", tr("Density"), tr("Hairs per square pixel of surface"), 0.05, 10, 2, &HairParams::density);
     addRow(grid, "flatness", tr("Flatness"), tr("0: hair stands up along the surface normal; 1: it lies along the surface"), 0, 1, 2,
            &HairParams::flatness);
@@ -166,7 +168,18 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     loadPresets();
     presets_->setPlaceholderText(tr("Presets…"));
     presets_->setCurrentIndex(-1);
-    connect(session_, &PaintSession::opened, this, &BrushPanel::refresh);
+    connect(session_, &PaintSession::opened, this, [this] {
+        // The length's range (photo pixels) follows the photo: up to a quarter of sqrt(W x H),
+        // 200 px at least (250 at 1 megapixel, 1 225 at 24).
+        const Image& photo = session_->photo();
+        const double size = std::sqrt(double(photo.width()) * double(photo.height()));
+        for (Row& row : rows_)
+            if (row.field == &HairParams::length) {
+                row.max = std::max(200.0, std::round(0.25 * size));
+                row.box->setMaximum(row.max);
+            }
+        refresh();
+    });
     connect(session_, &PaintSession::brushChanged, this, &BrushPanel::refresh);
     connect(session_, &PaintSession::selectionChanged, this, &BrushPanel::refresh);
     connect(session_, &PaintSession::toolChanged, this, &BrushPanel::refresh);
@@ -204,6 +217,8 @@ void BrushPanel::addRow(QGridLayout* grid, const QString& name, const QString& l
                         int decimals, float HairParams::*field) {
     Row row;
     row.field = field;
+    row.min = min;
+    row.max = max;
     row.slider = new QSlider(Qt::Horizontal);
     row.slider->setObjectName(name + "Slider");
     row.slider->setRange(0, kSteps);
@@ -222,16 +237,19 @@ void BrushPanel::addRow(QGridLayout* grid, const QString& name, const QString& l
     grid->addWidget(row.box, r, 2);
     QSlider* s = row.slider;
     QDoubleSpinBox* b = row.box;
-    connect(s, &QSlider::valueChanged, this, [b, s, min, max](int v) {
+    const std::size_t index = rows_.size();  // the range is read when used: it follows the photo (setPhotoSize)
+    connect(s, &QSlider::valueChanged, this, [this, b, s, index](int v) {
         if (s->signalsBlocked()) return;
         const QSignalBlocker block(s);
-        b->setValue(min + (max - min) * double(v) / kSteps);
+        const Row& r = rows_[index];
+        b->setValue(r.min + (r.max - r.min) * double(v) / kSteps);
     });
     const QString what = label.toLower();
-    connect(b, &QDoubleSpinBox::valueChanged, this, [this, s, min, max, field, what](double v) {
+    connect(b, &QDoubleSpinBox::valueChanged, this, [this, s, index, field, what](double v) {
         {
             const QSignalBlocker block(s);
-            s->setValue(int(std::lround((v - min) / (max - min) * kSteps)));
+            const Row& r = rows_[index];
+            s->setValue(int(std::lround((v - r.min) / (r.max - r.min) * kSteps)));
         }
         if (quiet_) return;
         HairParams p = shown();

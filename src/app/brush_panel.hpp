@@ -44,6 +44,7 @@ private:
         QSlider* slider = nullptr;
         QDoubleSpinBox* box = nullptr;
         float HairParams::*field = nullptr;
+        double min = 0, max = 1;  // the slider's range (the box's too)
     };
     void addRow(QGridLayout* grid, const QString& name, const QString& label, const QString& tip, double min, double max,
                 int decimals, float HairParams::*field);

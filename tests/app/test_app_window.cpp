@@ -10,6 +10,7 @@
 #include <QTemporaryDir>
 #include <QUrl>
 #include <QtTest>
+#include <QDoubleSpinBox>
 #include <QPushButton>
 #include <algorithm>
 #include <fstream>
@@ -21,6 +22,7 @@
 
 #include "qt_warnings.hpp"
 
+#include "brush_panel.hpp"
 #include "depth_panel.hpp"
 #include "image_view.hpp"
 #include "orbit_view.hpp"
@@ -293,9 +295,30 @@ private slots:
         QCOMPARE(window_->photoView()->image(), before);
     }
 
+    void brushRangesFollowThePhotosSize() {
+        // Issue 13 section 3: on a bigger photo the length slider reaches further (a quarter of
+        // sqrt(W x H) photo pixels, 200 at least), and the dock says the units.
+        QTRY_VERIFY_WITH_TIMEOUT(!window_->session()->busy(), kTimeoutMs);  // the last test's document is in
+        const QString big = dir_.filePath("big.png");
+        pelt::write_png(big.toStdString(), syntheticPhoto(1600, 1200));
+        QSignalSpy opened(window_->session(), &pelt::app::PaintSession::opened);
+        QVERIFY(window_->openFile(big));
+        QTRY_VERIFY_WITH_TIMEOUT(opened.count() == 1, kTimeoutMs);
+        auto* length = window_->brushPanel()->findChild<QDoubleSpinBox*>("length");
+        QVERIFY(length);
+        QCOMPARE(length->maximum(), 346.0);  // round(0.25 x sqrt(1600 x 1200))
+        QCOMPARE(length->suffix(), QString(" px"));
+        auto* slider = window_->brushPanel()->findChild<QSlider*>("lengthSlider");
+        QVERIFY(slider);
+        slider->setValue(slider->maximum());
+        QCOMPARE(length->value(), 346.0);
+        QTRY_VERIFY_WITH_TIMEOUT(!window_->session()->busy(), kTimeoutMs);
+    }
+
     void offersEveryRecoverableSessionAtStartup() {
         // A crashed session's work, saved as a project or never saved, is offered again: the
         // autosaves are made here as a crashed run would leave them (no session holds their lock).
+        QTRY_VERIFY_WITH_TIMEOUT(!window_->session()->busy(), kTimeoutMs);  // the last test's document is in
         const QString xdg = dir_.filePath("xdg-data");
         const QByteArray oldXdg = qgetenv("XDG_DATA_HOME");
         qputenv("XDG_DATA_HOME", xdg.toLocal8Bit());

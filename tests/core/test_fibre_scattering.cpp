@@ -3,6 +3,7 @@
 // PELT_TEST_VERBOSE=1 prints the measured values (docs/shading.md quotes them).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -40,6 +41,20 @@ Groom fur_patch(int x0, int y0, int n, float spacing, Rgb colour) {
             pelt::test::add_hair(g, a, b, 0.35f, colour, 0.3f);
         }
     return g;
+}
+
+// A small fur patch on a flat, plain photo under one light and a dim ambient.
+struct PatchScene {
+    Image photo, depth;
+    Groom groom;
+    LightRig rig;
+};
+PatchScene patch_scene(int size, int inset, float spacing, Rgb colour, Rgb light, Rgb ambient) {
+    PatchScene p{pelt::test::solid(size, size, 0.3f, 0.25f, 0.2f), Image(size, size, 1, 0.0f),
+                 fur_patch(inset, inset, size - 2 * inset, spacing, colour), {}};
+    p.rig.lights.push_back({normalize(P3{-0.5f, -0.4f, 0.75f}), light});
+    p.rig.ambient = ambient;
+    return p;
 }
 
 // Mean luminance of the composite over the square [c - r, c + r)^2.
@@ -179,12 +194,10 @@ TEST_CASE("Dual scattering against path-traced bounces on dense and sparse fur",
 // The fit is what it says: the factors given back reproduce the fitted render exactly, and a
 // render given other factors scales the fur's multiple scattering (not its single scattering).
 TEST_CASE("The dual fit's factors reproduce its render and scale only the multiple scattering", "[scattering][render]") {
-    const int w = 48, h = 48;
-    const Image photo = pelt::test::solid(w, h, 0.3f, 0.25f, 0.2f), depth(w, h, 1, 0.0f);
-    const Groom g = fur_patch(4, 4, 40, 1.0f, {0.55f, 0.4f, 0.25f});
-    LightRig rig;
-    rig.lights.push_back({normalize(P3{-0.5f, -0.4f, 0.75f}), {2.0f, 1.9f, 1.8f}});
-    rig.ambient = {0.1f, 0.1f, 0.12f};
+    const PatchScene scene = patch_scene(48, 4, 1.0f, {0.55f, 0.4f, 0.25f}, {2.0f, 1.9f, 1.8f}, {0.1f, 0.1f, 0.12f});
+    const Image &photo = scene.photo, &depth = scene.depth;
+    const Groom& g = scene.groom;
+    const LightRig& rig = scene.rig;
     RenderOptions o;
     o.samples_per_pixel = 4;
     o.layer_models = {ShadingModel::Chiang};
@@ -212,12 +225,11 @@ TEST_CASE("The dual fit's factors reproduce its render and scale only the multip
 }
 
 TEST_CASE("Dual and path renders are identical for 1 and N threads", "[scattering][render][determinism]") {
-    const int w = 40, h = 40;
-    const Image photo = pelt::test::solid(w, h, 0.3f, 0.25f, 0.2f), depth(w, h, 1, 0.0f);
-    const Groom g = fur_patch(4, 4, 30, 1.0f, {0.5f, 0.4f, 0.3f});
-    LightRig rig;
-    rig.lights.push_back({normalize(P3{-0.5f, -0.4f, 0.75f}), {1, 1, 1}});
-    rig.ambient = {0.1f, 0.1f, 0.1f};
+    // (a 32-pixel patch inside 40: the edges render too)
+    const PatchScene scene = patch_scene(40, 4, 1.0f, {0.5f, 0.4f, 0.3f}, {1, 1, 1}, {0.1f, 0.1f, 0.1f});
+    const Image &photo = scene.photo, &depth = scene.depth;
+    const Groom& g = scene.groom;
+    const LightRig& rig = scene.rig;
     for (Scattering s : {Scattering::Dual, Scattering::Path}) {
         RenderOptions o;
         o.samples_per_pixel = 4;
