@@ -549,9 +549,7 @@ void MainWindow::offerStartupRecovery() {
         const QString what = s.offer.project_exists ? tr("%1 (project in %2)").arg(project.fileName(), QDir::toNativeSeparators(project.absolutePath()))
                                                     : tr("%1 (a photo never saved as a project)").arg(project.completeBaseName());
         auto* item = new QListWidgetItem(tr("%1\nautosaved %2").arg(what, QLocale().toString(when, QLocale::ShortFormat)), list);
-        const std::vector<unsigned char> png = pelt::project_thumbnail_png(s.offer.autosave_path);
-        QPixmap thumb;
-        if (!png.empty() && thumb.loadFromData(png.data(), uint(png.size()), "PNG")) item->setIcon(QIcon(thumb));
+        item->setIcon(project_icon(QString::fromStdString(s.offer.autosave_path)));
     }
     list->setCurrentRow(0);
     layout->addWidget(list);
@@ -595,10 +593,7 @@ void MainWindow::startAutosave() {
     if (session_->isModified()) autosaver_->update(session_->document());
 }
 
-bool MainWindow::offerRecovery(const QString& path) {
-    const pelt::RecoveryOffer offer = pelt::find_recovery(native(path));
-    if (!offer.available || (!errorDialogs_ && !recoverWithoutAsking_)) return false;
-    if (!recoverWithoutAsking_) {
+bool MainWindow::askToRecover(const QString& path, const pelt::RecoveryOffer& offer) {
     QMessageBox box(QMessageBox::Question, tr("Pelt"), tr("Recover unsaved work?"), QMessageBox::NoButton, this);
     box.setInformativeText(tr("%1 has an autosave newer than the file%2. Open the autosave (and save it over the project "
                               "when you are happy), or open the project as it was saved?")
@@ -606,10 +601,15 @@ bool MainWindow::offerRecovery(const QString& path) {
     QPushButton* recover = box.addButton(tr("Recover autosave"), QMessageBox::AcceptRole);
     box.addButton(tr("Open saved project"), QMessageBox::RejectRole);
     box.exec();
-    if (box.clickedButton() != static_cast<QAbstractButton*>(recover)) {
+    return box.clickedButton() == static_cast<QAbstractButton*>(recover);
+}
+
+bool MainWindow::offerRecovery(const QString& path) {
+    const pelt::RecoveryOffer offer = pelt::find_recovery(native(path));
+    if (!offer.available || (!errorDialogs_ && !recoverWithoutAsking_)) return false;
+    if (!recoverWithoutAsking_ && !askToRecover(path, offer)) {
         pelt::discard_autosave(native(path));
         return false;
-    }
     }
     pendingRecovery_ = path;
     connect(session_, &PaintSession::opened, this, [this] {

@@ -124,6 +124,7 @@ private:
     void startAutosave();
     // Asks whether to recover a newer autosave of the project; true if it is being opened.
     bool offerRecovery(const QString& path);
+    bool askToRecover(const QString& path, const pelt::RecoveryOffer& offer);  // the dialog: true to recover
     void removeRecent(const QString& path);
     bool recoverWithoutAsking_ = false;  // recoverSession: the artist chose already
 

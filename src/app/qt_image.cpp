@@ -1,4 +1,7 @@
 #include "qt_image.hpp"
+#include "pelt/project.hpp"
+#include <QPixmap>
+#include <QDir>
 
 #include <algorithm>
 #include <array>
@@ -60,6 +63,13 @@ QImage to_qimage(const pelt::Image& image) {
         for (std::size_t y = y0; y < y1; ++y) convert_row(int(y));
     });
     return out;
+}
+
+QIcon project_icon(const QString& path) {
+    const std::vector<unsigned char> png = pelt::project_thumbnail_png(QDir::toNativeSeparators(path).toStdString());
+    QPixmap pixmap;
+    if (!png.empty() && pixmap.loadFromData(png.data(), uint(png.size()), "PNG")) return QIcon(pixmap);
+    return {};
 }
 
 }  // namespace pelt::app

@@ -2,6 +2,7 @@
 // for display. Kept apart from the widgets so the colour handling can be tested on its own.
 #pragma once
 
+#include <QIcon>
 #include <QImage>
 
 #include "pelt/image.hpp"
@@ -13,5 +14,7 @@ namespace pelt::app {
 // rounded to 8 bits, as pelt::write_png does (without its dither, which only matters for files).
 // Non-finite values become 0; values are clamped to [0, 1]. An empty image gives a null QImage.
 QImage to_qimage(const pelt::Image& image);
+// A project's own thumbnail (pelt::project_thumbnail_png) as an icon; null when it has none.
+QIcon project_icon(const QString& path);
 
 }  // namespace pelt::app

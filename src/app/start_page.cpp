@@ -13,6 +13,7 @@
 #include <QVBoxLayout>
 
 #include "pelt/project.hpp"
+#include "qt_image.hpp"
 
 namespace pelt::app {
 
@@ -28,13 +29,6 @@ QListWidget* file_list(const QString& name, QWidget* parent) {
     return list;
 }
 
-// The project's own thumbnail, if it has one.
-QIcon project_icon(const QString& path) {
-    const std::vector<unsigned char> png = project_thumbnail_png(QDir::toNativeSeparators(path).toStdString());
-    QPixmap pixmap;
-    if (!png.empty() && pixmap.loadFromData(png.data(), uint(png.size()), "PNG")) return QIcon(pixmap);
-    return {};
-}
 }  // namespace
 
 StartPage::StartPage(QWidget* parent) : QWidget(parent) {

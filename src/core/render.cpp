@@ -1036,7 +1036,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     if (!camera_hit(px, py, x, y, rng, nrays, rh)) continue;
                     const HairHit hit = hair_hit(rs, groom, rh);
                     dual.direct(hit, V, rng.uniform(), rng, nrays);
-                    const double d = luminance(dual.dual_part() + hit.colour * rig.ambient * dual.ambient_openness());
+                    const double d = luminance(dual.dual_part() + dual.dual_ambient(hit));  // no factors here: 1
                     double p = 0;
                     for (int k = 0; k < kDualPaths; ++k) p += luminance(path.bounces(hit, V, rng, nrays, nrays)) / kDualPaths;
                     const DualBin b = density_bin(density, hit.P.x, hit.P.y);
