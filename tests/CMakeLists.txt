@@ -18,6 +18,7 @@ add_executable(pelt_core_tests
   core/test_document.cpp
   core/test_groom.cpp
   core/test_pipeline.cpp
+  core/test_image_edit.cpp
   core/test_render.cpp
   core/test_shading.cpp
   core/test_fibre_scattering.cpp
@@ -41,8 +42,8 @@ add_executable(pelt_parse_memory_tests core/test_parse_memory.cpp)
 target_link_libraries(pelt_parse_memory_tests PRIVATE pelt_test_main)
 catch_discover_tests(pelt_parse_memory_tests TEST_PREFIX "core: " EXTRA_ARGS -w NoTests)
 
-# The engine must stay free of Qt: fails if any file under include/ or src/core names a Qt header.
-add_test(NAME "core has no Qt headers"
+# The layering: no Qt header in the engine (include/, src/core), no OpenCV header in the app.
+add_test(NAME "layers: core has no Qt, the app no OpenCV"
          COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_no_qt.cmake)
 
 # pelt-cli end to end: exit codes, outputs, --json, --help.

@@ -23,7 +23,9 @@ struct Scene {
     Document doc;
     Image photo;                         // linear premultiplied RGBA
     Image depth_matte;                   // the region the depth was estimated over (empty: whole photo)
-    DepthResult depth;
+    DepthResult depth;                   // with the document's depth edits added
+    Image depth_estimate;                // the estimate before the edits (empty: no edits)
+    double depth_seconds = 0;            // spent estimating the depth (0: reused or cached)
     // Per layer: its images (empty when the layer has none) and the views the groom reads.
     std::vector<Image> mattes, length_maps, density_maps;
     std::vector<Image> holdouts;         // Layer::holdout: where something in front hides the fur
@@ -44,6 +46,12 @@ Scene load_scene(const std::string& document_path, const ReadOptions& read = {},
 std::vector<std::string> document_inputs(const Document& doc, const std::string& document_path);
 
 Scene load_scene(Document doc, const std::string& source, const ReadOptions& read = {}, const TaskControl* control = nullptr);
+// The scene of `doc`, an edit of old.doc (the app's path after every edit): the same as
+// load_scene(doc), bit for bit, but the photo and every matte, holdout and map whose reference
+// did not change are taken from `old`, and the depth is estimated again only when its settings or
+// its region (the layers' mattes) changed; the depth edits are applied to the estimate again.
+// Reads nothing again when the document reads the same files (base folder and project).
+Scene rebuild_scene(const Scene& old, Document doc, const ReadOptions& read = {}, const TaskControl* control = nullptr);
 
 // The document's photo (linear premultiplied RGBA), from a file, an embedded image or a project
 // entry. Throws InputError naming `source` and the field.

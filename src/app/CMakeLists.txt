@@ -4,7 +4,7 @@ add_library(pelt_app_lib STATIC
   image_view.cpp
   orbit_view.cpp
   depth_panel.cpp
-  depth_runner.cpp
+  depth_views.cpp
   main_window.cpp
   theme.cpp
   paint_session.cpp
@@ -17,8 +17,7 @@ add_library(pelt_app_lib STATIC
   ${PROJECT_SOURCE_DIR}/resources/resources.qrc
 )
 target_include_directories(pelt_app_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pelt_app_lib PUBLIC pelt_core Qt6::Widgets Qt6::Concurrent Qt6::OpenGL Qt6::OpenGLWidgets ${OpenCV_LIBS})
-target_include_directories(pelt_app_lib PRIVATE ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(pelt_app_lib PUBLIC pelt_core Qt6::Widgets Qt6::Concurrent Qt6::OpenGL Qt6::OpenGLWidgets)
 set_target_properties(pelt_app_lib PROPERTIES AUTOMOC ON AUTORCC ON)
 # The start page lists the source tree's examples when run from a build tree (an installed pelt
 # reads share/pelt/examples).

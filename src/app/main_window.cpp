@@ -50,7 +50,7 @@
 #include "paint_session.hpp"
 #include "render_panel.hpp"
 #include "start_page.hpp"
-#include "depth_runner.hpp"
+#include "depth_views.hpp"
 #include "image_view.hpp"
 #include "pelt/document_json.hpp"
 #include "pelt/image_io.hpp"
@@ -168,12 +168,16 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     };
     connect(session_, &PaintSession::groomChanged, this, showHairs);
     connect(session_, &PaintSession::opened, this, [this, showHairs] {
+        showDocument();
         showHairs();
         updateActions();
         updateTitle();
     });
-    connect(session_, &PaintSession::openFailed, this,
-            [this](const QString& message) { reportError(message, tr("The document could not be opened for painting.")); });
+    connect(session_, &PaintSession::openFailed, this, [this](const QString& message) {
+        const bool opening = !openingPath_.isEmpty();
+        openingPath_.clear();
+        reportError(message, opening ? tr("The file could not be opened.") : tr("The document could not be updated."));
+    });
     connect(session_->undoStack(), &QUndoStack::cleanChanged, this, [this] { updateTitle(); });
     // Every edit hands the autosaver a snapshot; it writes the newest at its interval, off this thread.
     connect(session_->undoStack(), &QUndoStack::indexChanged, this, [this] {
@@ -181,23 +185,25 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     });
     connect(session_, &PaintSession::opened, this, [this] { startAutosave(); });
 
-    runner_ = new DepthRunner(this);
-    connect(runner_, &DepthRunner::finished, this, &MainWindow::showDepth);
-    connect(runner_, &DepthRunner::failed, this, [this](const QString& message) {
+    // The depth tabs show the session's depth (the one the hairs grow on) after every change.
+    views_ = new DepthViews(this);
+    connect(views_, &DepthViews::finished, this, &MainWindow::showDepth);
+    connect(views_, &DepthViews::failed, this, [this](const QString& message) {
         depthLabel_->setText(tr("Depth failed"));
-        for (ImageView* v : std::initializer_list<ImageView*>{shadedView_, skewedView_}) v->setPlaceholderText(tr("The depth could not be computed"));
-        reportError(message, tr("The depth could not be computed."));
+        for (ImageView* v : std::initializer_list<ImageView*>{shadedView_, skewedView_}) v->setPlaceholderText(tr("The depth could not be shown"));
+        reportError(message, tr("The depth could not be shown."));
     });
-    connect(panel_, &DepthPanel::settingsChanged, this, &MainWindow::recompute);
-    // The painting session follows the depth panel (undoably), and the panel follows undo.
-    connect(panel_, &DepthPanel::settingsChanged, this, [this] { session_->setDepthSettings(panel_->settings()); });
+    connect(session_, &PaintSession::rebuilt, this, &MainWindow::requestDepthViews);
+    // The depth panel edits the session's document (undoably), and follows undo and redo.
+    connect(panel_, &DepthPanel::settingsChanged, this, [this] {
+        session_->setDepthSettings(panel_->settings());
+        if (session_->rebuilding()) depthLabel_->setText(tr("Computing depth…"));
+    });
     connect(session_, &PaintSession::depthChanged, this, [this](const pelt::DepthSettings& d) {
+        depthLabel_->setText(tr("Computing depth…"));
         if (panel_->settings() == d) return;
-        {
-            const QSignalBlocker block(panel_);
-            panel_->setSettings(d);
-        }
-        recompute();
+        const QSignalBlocker block(panel_);
+        panel_->setSettings(d);
     });
 
     buildMenus(dock);
@@ -207,7 +213,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     restoreState(settings.value("window/state").toByteArray());
 }
 
-// Defined here, where DepthRunner is complete; the runner (a child) waits for its worker.
+// Defined here, where DepthViews is complete; it (a child) waits for its worker.
 MainWindow::~MainWindow() {
     // The session and its undo stack are children, destroyed after this class's part of the
     // window is gone; the stack says it changed as it is cleared: nothing may reach this window then.
@@ -373,61 +379,64 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     });
 }
 
-bool MainWindow::depthBusy() const { return runner_->busy(); }
+bool MainWindow::depthBusy() const { return session_->loading() || session_->rebuilding() || views_->busy(); }
+
+const pelt::Image& MainWindow::depth() const {
+    static const pelt::Image none;
+    return depth_ ? *depth_ : none;
+}
 
 bool MainWindow::openFile(const QString& path) {
-    pelt::Image image, shown;
-    std::optional<pelt::DepthSettings> depth_settings;
+    // Only what is known at once is checked here: the session reads the file (photo, depth, lights,
+    // hairs) on a worker, the one place it is read, and reports a failure through openFailed.
+    const QFileInfo info(path);
     const bool project = pelt::is_project_path(native(path));
-    const bool json = QFileInfo(path).suffix().compare("json", Qt::CaseInsensitive) == 0;
-    try {
-        const WaitCursor wait;
-        if (json) {
-            const pelt::Document doc = pelt::load_document(native(path));
-            image = pelt::read_document_photo(doc, native(path));
-            depth_settings = doc.depth;
-        } else if (project) {
-            // A project: its photo (for the depth), its merged picture (the photo with the fur,
-            // as saved) for the Photo tab, and its depth settings.
-            const pelt::Document doc = pelt::load_project(native(path));
-            image = pelt::read_document_photo(doc, native(path));
-            shown = pelt::read_project_picture(doc, native(path), "mergedimage.png");
-            depth_settings = doc.depth;
-        } else {
-            image = pelt::read_image(native(path));
-        }
-    } catch (const std::exception& e) {
-        // pelt's message names the file; the photo shown before stays.
-        reportError(QString::fromStdString(e.what()),
+    if (!info.isFile()) {
+        reportError(tr("%1: %2").arg(QDir::toNativeSeparators(path), info.exists() ? tr("is not a file") : tr("file not found")),
                     project ? tr("The project could not be opened.") : tr("The photo could not be opened."));
         return false;
     }
-    photo_ = std::make_shared<const pelt::Image>(std::move(image));
-    photoPath_ = path;
-    lastDir_ = QFileInfo(path).absolutePath();
-    photoView_->setImage(to_qimage(shown.empty() ? *photo_ : shown));
-    // The old depth belongs to the old photo: neither show nor export it any more.
-    depth_ = {};
+    openingPath_ = path;
+    lastDir_ = info.absolutePath();
+    statusBar()->showMessage(tr("Opening %1…").arg(QDir::toNativeSeparators(path)));
+    // The document to paint, or its autosave if the artist recovers it.
+    if (!(project && offerRecovery(path))) session_->open(path);
+    return true;
+}
+
+void MainWindow::showDocument() {
+    if (!openingPath_.isEmpty()) photoPath_ = openingPath_;
+    openingPath_.clear();
+    const pelt::Image& photo = session_->photo();
+    photoView_->setImage(to_qimage(session_->picture()));
+    // The old depth belongs to the old document: neither shown nor exported any more.
+    depth_.reset();
     shaded_ = {};
     for (ImageView* v : std::initializer_list<ImageView*>{shadedView_, skewedView_}) {
         v->setImage({});
         v->setPlaceholderText(tr("Computing depth…"));
     }
-    setWindowTitle(tr("%1 — Pelt").arg(QFileInfo(path).fileName()));
-    sizeLabel_->setText(tr("%1 × %2 px").arg(photo_->width()).arg(photo_->height()));
-    statusBar()->showMessage(tr("Opened %1").arg(QDir::toNativeSeparators(path)), 5000);
-    updateActions();
-    if (depth_settings) {
-        const QSignalBlocker block(panel_);  // one recompute below, not one per changed field
-        panel_->setSettings(*depth_settings);
+    {
+        const QSignalBlocker block(panel_);  // the document's settings, not an edit of them
+        panel_->setSettings(session_->document().depth);
     }
-    recompute();
-    addRecent(path);
+    sizeLabel_->setText(tr("%1 × %2 px").arg(photo.width()).arg(photo.height()));
+    statusBar()->showMessage(tr("Opened %1").arg(QDir::toNativeSeparators(photoPath_)), 5000);
+    addRecent(photoPath_);
     central_->setCurrentWidget(tabs_);
-    // The document to paint: depth, lights and hairs on a worker (or its autosave, if the artist
-    // recovers it).
-    if (!(project && offerRecovery(path))) session_->open(path);
-    return true;
+    requestDepthViews();
+}
+
+void MainWindow::requestDepthViews() {
+    if (!session_->hasDocument()) return;
+    // The views share the session's depth and photo (kept alive with what they were grown from).
+    const std::shared_ptr<const Growth> g = session_->growth();
+    if (depth_ && *depth_ == g->scene.depth.depth) {  // the hairs changed, not the depth
+        showDepthLabel();
+        return;
+    }
+    views_->request(std::shared_ptr<const pelt::Image>(g, &g->scene.depth.depth), std::shared_ptr<const pelt::Image>(g, &g->scene.photo));
+    depthLabel_->setText(tr("Computing depth…"));
 }
 
 QString MainWindow::shortcutsHelp() const {
@@ -515,9 +524,9 @@ bool MainWindow::recoverSession(const pelt::RecoverableSession& s) {
     // stands for (Save asks where), and goes on autosaving to the same place.
     const QString autosave = QString::fromStdString(s.offer.autosave_path);
     if (!openFile(autosave)) return false;
-    removeRecent(autosave);
     const QString stands_for = QFileInfo(project).absolutePath() + "/" + QFileInfo(project).completeBaseName();
-    connect(session_, &PaintSession::opened, this, [this, stands_for] {
+    connect(session_, &PaintSession::opened, this, [this, stands_for, autosave] {
+        removeRecent(autosave);  // the autosave is not a file of the artist's
         session_->adoptRecovered(QString());
         photoPath_ = stands_for;
         updateTitle();
@@ -707,28 +716,27 @@ void MainWindow::updateTitle() {
     setWindowModified(session_->isModified());
 }
 
-void MainWindow::recompute() {
-    if (!photo_) return;
-    runner_->request(photo_, panel_->settings());
-    depthLabel_->setText(tr("Computing depth…"));
-}
-
-void MainWindow::showDepth(const DepthOutput& out) {
+void MainWindow::showDepth(const DepthViewsOutput& out) {
     depth_ = out.depth;
     shaded_ = out.shaded;
+    maxDepth_ = out.maxDepth;
     shadedView_->setImage(out.shadedView);
-    skewedView_->setSurface(out.depth, photo_, out.skewedView);
-    depthLabel_->setText(tr("Depth %1 s · relief 0–%2 px")
-                             .arg(out.seconds, 0, 'f', out.seconds < 10 ? 2 : 1)
-                             .arg(double(out.maxDepth), 0, 'f', 1));
+    skewedView_->setSurface(*out.depth, out.photo, out.skewedView);
+    showDepthLabel();
     updateActions();
     emit depthUpdated();
 }
 
+void MainWindow::showDepthLabel() {
+    const double seconds = session_->depthSeconds();
+    const QString relief = tr("relief 0–%1 px").arg(double(maxDepth_), 0, 'f', 1);
+    depthLabel_->setText(seconds > 0 ? tr("Depth %1 s · %2").arg(seconds, 0, 'f', seconds < 10 ? 2 : 1).arg(relief) : tr("Depth · %1").arg(relief));
+}
+
 bool MainWindow::exportDepthExr(const QString& path) {
-    if (depth_.empty()) return false;
+    if (!depth_) return false;
     try {
-        pelt::write_exr_plane(native(path), depth_, "Z");
+        pelt::write_exr_plane(native(path), *depth_, "Z");
     } catch (const std::exception& e) {
         reportError(QString::fromStdString(e.what()), tr("The depth could not be exported."));
         return false;
@@ -784,7 +792,7 @@ void MainWindow::updateActions() {
         saveAction_->setEnabled(session_->hasDocument());
         saveAsAction_->setEnabled(session_->hasDocument());
     }
-    exportDepthAction_->setEnabled(!depth_.empty());
+    exportDepthAction_->setEnabled(depth_ != nullptr);
     exportShadedAction_->setEnabled(!shaded_.empty());
 }
 

@@ -36,10 +36,10 @@ class HairCanvas;
 class PaintSession;
 
 class DepthPanel;
-class DepthRunner;
+class DepthViews;
 class ImageView;
 class OrbitView;
-struct DepthOutput;
+struct DepthViewsOutput;
 
 class MainWindow : public QMainWindow {
     Q_OBJECT
@@ -47,8 +47,11 @@ public:
     explicit MainWindow(QWidget* parent = nullptr);
     ~MainWindow() override;
 
-    // Opens a photo, as File > Open and a dropped file do, and starts its depth. On failure the
-    // error is reported and the current photo stays. Returns whether the photo was opened.
+    // Opens a photo or project, as File > Open and a dropped file do: the painting session reads
+    // it, its depth and hairs on a worker (the window stays responsive; the status bar says so),
+    // and the tabs show it when it is in. A missing file is refused at once (false); a file that
+    // cannot be read is reported when the worker finds out (errorOccurred). Either way the
+    // document shown before stays.
     bool openFile(const QString& path);
     // Write the depth shown now (EXR, one float channel Z) or its shaded view (PNG).
     bool exportDepthExr(const QString& path);
@@ -77,8 +80,10 @@ public:
     StartPage* startPage() const { return startPage_; }
     // The start page until a file is opened, then the view tabs.
     QWidget* centralView() const;
-    // The depth now shown (pixels, 1 channel); empty until the first result for this photo.
-    const pelt::Image& depth() const { return depth_; }
+    // The depth the depth tabs show (pixels, 1 channel): the session's, the one the hairs grow on
+    // (its region and depth edits included); empty until the first document is in.
+    const pelt::Image& depth() const;
+    // True while a document is opening, its depth is being estimated again, or the views of it made.
     bool depthBusy() const;
 
     // Crash recovery at startup (docs/user-guide.md "Autosave and recovery"): the sessions an
@@ -107,8 +112,10 @@ private:
     void buildMenus(QDockWidget* dock);
     void chooseAndOpen();
     void chooseAndExport(bool depth);
-    void recompute();
-    void showDepth(const DepthOutput& out);
+    void showDocument();                 // a document was opened
+    void requestDepthViews();            // the session's depth changed (or a document came in)
+    void showDepth(const DepthViewsOutput& out);
+    void showDepthLabel();
     // `message` says what went wrong (and with which file); `headline` what could not be done.
     void reportError(const QString& message, const QString& headline);
     void updateActions();
@@ -150,16 +157,17 @@ private:
     QStackedWidget* central_ = nullptr;
     StartPage* startPage_ = nullptr;
     DepthPanel* panel_ = nullptr;
-    DepthRunner* runner_ = nullptr;
+    DepthViews* views_ = nullptr;
     QLabel* sizeLabel_ = nullptr;
     QLabel* depthLabel_ = nullptr;
     QAction* exportDepthAction_ = nullptr;
     QAction* exportShadedAction_ = nullptr;
 
-    std::shared_ptr<const pelt::Image> photo_;  // shared with the depth worker
-    QString photoPath_;
-    pelt::Image depth_;
+    QString photoPath_;    // the document shown: what the title, Save's suggestion and exports name
+    QString openingPath_;  // the file being opened, until the session has it
+    std::shared_ptr<const pelt::Image> depth_;  // what the depth views show (the session's depth)
     pelt::Image shaded_;  // linear, what Export shaded PNG writes
+    float maxDepth_ = 0;  // of depth_, pixels
     QString lastDir_;     // where the file dialogs start
     bool errorDialogs_ = true;
 };

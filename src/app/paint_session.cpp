@@ -1,21 +1,17 @@
 #include "paint_session.hpp"
 
 #include <QFile>
-#include <QTemporaryDir>
 #include <QFileInfo>
 #include <QUndoCommand>
 #include <QtConcurrent/QtConcurrent>
 
-#include <opencv2/imgproc.hpp>
-
 #include <filesystem>
 #include <functional>
-#include <fstream>
-#include <iterator>
 
 #include "pelt/document_json.hpp"
 #include "pelt/error.hpp"
 #include "pelt/hair_preview.hpp"
+#include "pelt/image_edit.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/project.hpp"
 
@@ -27,32 +23,11 @@ namespace {
 
 std::string native(const QString& path) { return QFile::encodeName(path).toStdString(); }
 
-// Squared distance from (px, py) to the segment from a to b.
-float segment_distance2(float px, float py, float ax, float ay, float bx, float by) {
-    const float vx = bx - ax, vy = by - ay, wx = px - ax, wy = py - ay;
-    const float l2 = vx * vx + vy * vy;
-    const float t = l2 > 0 ? std::clamp((wx * vx + wy * vy) / l2, 0.0f, 1.0f) : 0.0f;
-    const float dx = wx - t * vx, dy = wy - t * vy;
-    return dx * dx + dy * dy;
-}
-
-// A one-channel plane as an embedded image for a document field: a 16-bit grey PNG of the values
-// as stored (mattes, maps), or an EXR with a float channel Z (depth edits).
-std::string embed_plane(const Image& plane, bool exr) {
-    QTemporaryDir tmp;
-    const std::string file = (tmp.path() + (exr ? "/plane.exr" : "/plane.png")).toStdString();
-    if (exr) {
-        write_exr_plane(file, plane, "Z");
-    } else {
-        PngWriteOptions o;
-        o.bits = 16;
-        o.dither = false;
-        o.srgb = false;
-        write_png(file, plane, o);
-    }
-    std::ifstream in(file, std::ios::binary);
-    const std::vector<unsigned char> bytes{std::istreambuf_iterator<char>(in), {}};
-    return encode_embedded_image(bytes, exr ? ".exr" : ".png");
+std::vector<Point2> image_points(const std::vector<QPointF>& points) {
+    std::vector<Point2> out;
+    out.reserve(points.size());
+    for (const QPointF& p : points) out.push_back({float(p.x()), float(p.y())});
+    return out;
 }
 
 // Adds a committed stroke and its hairs; undo takes exactly those hairs away again.
@@ -149,6 +124,8 @@ struct PaintSession::Loaded {
     Groom groom;
     QString path;
     bool project = false;
+    bool cancelled = false;  // a rebuild made stale by a later edit
+    Image picture;           // a project's merged picture (the photo with the fur, as saved)
     QString error;
 };
 
@@ -165,6 +142,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         recovered_ = false;
         doc_ = std::move(l->doc);
         growth_ = l->growth;
+        picture_ = std::move(l->picture);
         groom_ = std::move(l->groom);
         ++groomSerial_;
         live_.clear();
@@ -195,7 +173,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         const std::shared_ptr<Loaded> l = rebuildWatcher_.result();
         if (!l->error.isEmpty()) {
             emit openFailed(l->error);
-        } else if (l->doc == doc_) {
+        } else if (!l->cancelled && l->doc == doc_) {
             growth_ = l->growth;
             groom_ = std::move(l->groom);
             ++groomSerial_;
@@ -205,7 +183,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         }
         if (!l->error.isEmpty()) rebuildPending_ = false;
         // The document changed while this ran (another depth value, a stroke): once more.
-        if (!(l->doc == doc_) && growth_) startRebuild();
+        if ((l->cancelled || !(l->doc == doc_)) && growth_) startRebuild();
     });
 }
 
@@ -229,6 +207,7 @@ void PaintSession::open(const QString& path) {
             if (is_project_path(p)) {
                 doc = load_project(p);
                 l->project = true;
+                l->picture = read_project_picture(doc, p, "mergedimage.png");
             } else if (json) {
                 doc = load_document(p);  // a JSON document: saved as a project from here on
             } else {
@@ -504,48 +483,42 @@ void PaintSession::applyDepth(const DepthSettings& settings) {
 
 void PaintSession::startRebuild() {
     rebuildPending_ = true;  // until a result for the document as it is now is in
-    if (!growth_ || rebuildWatcher_.isRunning()) return;  // the finished handler starts another
+    if (!growth_) return;
+    if (rebuildWatcher_.isRunning()) {
+        // Stale now: it stops at its next check, and the finished handler starts this document's.
+        if (rebuildControl_) rebuildControl_->cancel();
+        return;
+    }
     const std::shared_ptr<const Growth> old = growth_;
     const Document doc = doc_;
-    rebuildWatcher_.setFuture(QtConcurrent::run([old, doc]() {
+    rebuildControl_ = std::make_shared<TaskControl>();
+    rebuildWatcher_.setFuture(QtConcurrent::run([old, doc, control = rebuildControl_]() {
         auto l = std::make_shared<Loaded>();
+        l->doc = doc;
         try {
-            auto g = std::make_shared<Growth>();
-            // Layers added, removed, reordered, hidden or given other images: everything the
-            // scene reads per layer (and the depth's region) is loaded again. Otherwise only the
-            // depth is estimated again, from the photo as loaded.
-            bool structural = old->scene.doc.layers.size() != doc.layers.size();
-            for (std::size_t i = 0; i < doc.layers.size() && !structural; ++i) {
-                const Layer &a = old->scene.doc.layers[i], &b = doc.layers[i];
-                structural = a.matte != b.matte || a.holdout != b.holdout || !(a.modulation == b.modulation) || a.visible != b.visible;
-            }
-            if (!structural && old->scene.doc.depth == doc.depth && old->scene.doc.depth_edits == doc.depth_edits &&
-                old->scene.doc.lights == doc.lights &&
-                (!doc.lights.calibrate || uses_photo_colour(old->scene.doc) == uses_photo_colour(doc))) {
-                // Only strokes or hair parameters changed (a stroke edited, a layer renamed):
-                // the depth, lights and maps stay; the hairs are grown again.
-                l->groom = groom_layers(doc, *old->surface, old->maps);
-                l->growth = old;
-                l->doc = doc;
-                return l;
-            }
-            if (structural) {
-                g->scene = load_scene(doc, "document");
+            const Document& was = old->scene.doc;
+            if (!(was.depth == doc.depth) || was.depth_edits != doc.depth_edits || !(was.lights == doc.lights) ||
+                (doc.lights.calibrate && uses_photo_colour(was) != uses_photo_colour(doc)) || was.layers.size() != doc.layers.size() ||
+                !std::equal(was.layers.begin(), was.layers.end(), doc.layers.begin(), [](const Layer& a, const Layer& b) {
+                    return a.matte == b.matte && a.holdout == b.holdout && a.modulation == b.modulation && a.visible == b.visible;
+                })) {
+                // The scene changed (depth, lights, a layer's images or the layer list): the
+                // pipeline's one path, reusing what did not change (pelt::rebuild_scene).
+                auto g = std::make_shared<Growth>();
+                g->scene = rebuild_scene(old->scene, doc, {}, control.get());
+                finish_growth(*g);
+                l->growth = std::move(g);
             } else {
-                g->scene = old->scene;
-                g->scene.doc = doc;
-                const Image* region = g->scene.depth_matte.empty() ? nullptr : &g->scene.depth_matte;
-                g->scene.depth = estimate_depth(g->scene.photo, region, doc.depth);
-                g->scene.depth_from_cache = false;
-                apply_depth_edits(g->scene);
+                l->growth = old;  // only strokes or hair parameters changed: the hairs are grown again
             }
-            finish_growth(*g);
-            l->groom = groom_layers(doc, *g->surface, g->maps);
-            l->growth = std::move(g);
+            GroomOptions opt;
+            opt.control = control.get();
+            l->groom = groom_layers(doc, *l->growth->surface, l->growth->maps, opt);
+        } catch (const CancelledError&) {
+            l->cancelled = true;
         } catch (const std::exception& e) {
             l->error = QString::fromStdString(e.what());
         }
-        l->doc = doc;
         return l;
     }));
 }
@@ -578,33 +551,9 @@ void PaintSession::applyLights(const LightSettings& settings) {
 
 bool PaintSession::pickColour(QPointF image) {
     if (!growth_) return false;
-    const Image& photo = growth_->scene.photo;
-    const int cx = int(std::floor(image.x())), cy = int(std::floor(image.y()));
-    if (cx < 0 || cy < 0 || cx >= photo.width() || cy >= photo.height()) return false;
-    double c[3] = {0, 0, 0}, e[3] = {0, 0, 0};
-    int n = 0;
-    for (int y = std::max(0, cy - 1); y <= std::min(photo.height() - 1, cy + 1); ++y)
-        for (int x = std::max(0, cx - 1); x <= std::min(photo.width() - 1, cx + 1); ++x) {
-            const float* p = photo.pixel(x, y);
-            const float a = p[3] > 1e-4f ? p[3] : 1.0f;
-            const float* s = growth_->shading.pixel(x, y);
-            for (int k = 0; k < 3; ++k) {
-                c[k] += p[k] / a;
-                e[k] += s[k];
-            }
-            ++n;
-        }
-    Rgb tip{float(c[0] / std::max(1e-4, e[0])), float(c[1] / std::max(1e-4, e[1])), float(c[2] / std::max(1e-4, e[2]))};
-    const float m = std::max({tip.r, tip.g, tip.b});
-    if (m > 1.0f) tip = {tip.r / m, tip.g / m, tip.b / m};
-    HairParams p = brush_;
-    const Rgb& r0 = p.root_colour;
-    const Rgb& t0 = p.tip_colour;
-    const float dark = std::clamp(luminance_of(r0.r, r0.g, r0.b) / std::max(1e-4f, luminance_of(t0.r, t0.g, t0.b)), 0.0f, 1.0f);
-    p.tip_colour = tip;
-    p.root_colour = {tip.r * dark, tip.g * dark, tip.b * dark};
-    p.photo_colour = 0.0f;
-    setBrush(p, tr("Pick colour"));
+    const std::optional<Rgb> albedo = photo_albedo_at(growth_->scene.photo, growth_->shading, float(image.x()), float(image.y()));
+    if (!albedo) return false;
+    setBrush(with_picked_colour(brush_, *albedo), tr("Pick colour"));
     return true;
 }
 
@@ -619,37 +568,13 @@ void PaintSession::paintMap(const std::vector<QPointF>& points, float radius, La
 void PaintSession::paintImage(const std::vector<QPointF>& points, float radius, LayerImage target, bool erase, float value) {
     if (!growth_ || points.empty() || layer_ < 0) return;
     const Scene& sc = growth_->scene;
-    const int W = sc.photo.width(), H = sc.photo.height();
     const bool matte = target == LayerImage::Matte || target == LayerImage::Holdout;
     // A missing matte starts from nothing (the brush) or everything (the eraser); a missing
     // holdout from nothing; a missing modulation map from 1 (no change).
     const Image* have = layerImage(layer_, target);
     const float empty = target == LayerImage::Holdout ? 0.0f : matte && !erase ? 0.0f : 1.0f;
-    Image m = have ? *have : Image(W, H, 1, empty);
-    value = std::clamp(value, 0.0f, 1.0f);
-    const float r = std::max(0.5f, radius);
-    float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
-    for (const QPointF& p : points) {
-        x0 = std::min(x0, float(p.x()));
-        y0 = std::min(y0, float(p.y()));
-        x1 = std::max(x1, float(p.x()));
-        y1 = std::max(y1, float(p.y()));
-    }
-    const int ia = std::max(0, int(x0 - r - 1)), ib = std::min(W - 1, int(x1 + r + 1));
-    const int ja = std::max(0, int(y0 - r - 1)), jb = std::min(H - 1, int(y1 + r + 1));
-    for (int y = ja; y <= jb; ++y)
-        for (int x = ia; x <= ib; ++x) {
-            const float px = float(x) + 0.5f, py = float(y) + 0.5f;
-            float d2 = 1e30f;
-            for (std::size_t k = 0; k < points.size(); ++k) {
-                const QPointF a = points[k], b = points[std::min(k + 1, points.size() - 1)];
-                d2 = std::min(d2, segment_distance2(px, py, float(a.x()), float(a.y()), float(b.x()), float(b.y())));
-            }
-            const float cover = std::clamp(r + 0.5f - std::sqrt(d2), 0.0f, 1.0f);  // a one-pixel soft edge
-            float& v = m.at(x, y);
-            if (matte) v = erase ? std::min(v, 1.0f - cover) : std::max(v, cover);
-            else v += (value - v) * cover;  // modulation: toward the brush's value
-        }
+    Image m = have ? *have : Image(sc.photo.width(), sc.photo.height(), 1, empty);
+    paint_plane(m, image_points(points), radius, !matte ? PlaneBrush::Toward : erase ? PlaneBrush::Erase : PlaneBrush::Paint, value);
     const QString what = target == LayerImage::Matte     ? (erase ? tr("Matte eraser") : tr("Matte brush"))
                          : target == LayerImage::Holdout ? (erase ? tr("Holdout eraser") : tr("Holdout brush"))
                          : target == LayerImage::Length  ? tr("Length map")
@@ -664,7 +589,7 @@ void PaintSession::setLayerImage(const Image& m, const QString& what, LayerImage
                          : target == LayerImage::Density ? layers[li].modulation.density
                          : target == LayerImage::Holdout ? layers[li].holdout
                                                          : layers[li].matte;
-    field = embed_plane(m, false);
+    field = embed_plane(m, PlaneFormat::Png16);
     editLayers(std::move(layers), layer_, what);
 }
 
@@ -673,87 +598,19 @@ void PaintSession::smartMatte(QRectF box, LayerImage target) {
     smartTarget_ = target;
     const std::shared_ptr<const Growth> g = growth_;
     matteWatcher_.setFuture(QtConcurrent::run([g, box]() -> std::shared_ptr<Image> {
-        const Image& photo = g->scene.photo;
-        const int W = photo.width(), H = photo.height();
-        const cv::Rect r = cv::Rect(int(std::floor(box.left())), int(std::floor(box.top())), int(std::ceil(box.width())),
-                                    int(std::ceil(box.height()))) & cv::Rect(0, 0, W, H);
-        if (r.width < 4 || r.height < 4 || (r.width >= W - 1 && r.height >= H - 1)) return nullptr;
-        // GrabCut works on 8-bit colour: the photo as sRGB.
-        cv::Mat bgr(H, W, CV_8UC3);
-        for (int y = 0; y < H; ++y)
-            for (int x = 0; x < W; ++x) {
-                const float* p = photo.pixel(x, y);
-                auto enc = [](float v) {
-                    v = std::clamp(v, 0.0f, 1.0f);
-                    return static_cast<unsigned char>(std::lround(255.0f * (v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f)));
-                };
-                bgr.at<cv::Vec3b>(y, x) = {enc(p[2]), enc(p[1]), enc(p[0])};
-            }
-        cv::Mat mask(H, W, CV_8UC1, cv::Scalar(cv::GC_BGD)), bgd, fgd;
-        try {
-            cv::grabCut(bgr, mask, r, bgd, fgd, 5, cv::GC_INIT_WITH_RECT);
-        } catch (const cv::Exception&) {
-            return nullptr;
-        }
-        auto out = std::make_shared<Image>(W, H, 1, 0.0f);
-        std::size_t on = 0;
-        for (int y = 0; y < H; ++y)
-            for (int x = 0; x < W; ++x) {
-                const unsigned char v = mask.at<unsigned char>(y, x);
-                const bool fg = v == cv::GC_FGD || v == cv::GC_PR_FGD;
-                out->at(x, y) = fg ? 1.0f : 0.0f;
-                on += fg;
-            }
-        if (on == 0) return nullptr;
-        // A soft edge of about a pixel.
-        cv::Mat m(H, W, CV_32F, out->data());
-        cv::GaussianBlur(m, m, cv::Size(3, 3), 0.8);
-        return out;
+        Image m = grabcut_matte(g->scene.photo, float(box.left()), float(box.top()), float(box.width()), float(box.height()));
+        return m.empty() ? nullptr : std::make_shared<Image>(std::move(m));
     }));
 }
 
 void PaintSession::sculptDepth(const std::vector<QPointF>& points, float radius, Sculpt mode) {
     if (!growth_ || points.empty()) return;
-    const Scene& sc = growth_->scene;
-    const Image& depth = sc.depth.depth;
-    const int W = depth.width(), H = depth.height();
-    Image edits = doc_.depth_edits.empty() ? Image(W, H, 1, 0.0f)
+    const Image& depth = growth_->scene.depth.depth;
+    Image edits = doc_.depth_edits.empty() ? Image(depth.width(), depth.height(), 1, 0.0f)
                                           : read_document_channel(doc_, "document", "depth_edits", doc_.depth_edits, "Z");
-    if (!edits.same_size(depth)) edits = Image(W, H, 1, 0.0f);
-    const float r = std::max(1.0f, radius);
-    // Smooth: toward the depth averaged over half the brush (a box blur, three passes).
-    Image target;
-    if (mode == Sculpt::Smooth) {
-        target = depth;
-        cv::Mat m(H, W, CV_32F, target.data());
-        const int k = std::max(3, int(r / 2) | 1);
-        for (int i = 0; i < 3; ++i) cv::blur(m, m, cv::Size(k, k), cv::Point(-1, -1), cv::BORDER_REPLICATE);
-    }
-    const float amount = 0.25f * r;  // pixels of relief at the brush's centre, per stroke
-    std::vector<float> weight(std::size_t(W) * std::size_t(H), 0.0f);
-    for (const QPointF& c : points) {
-        const int ia = std::max(0, int(c.x() - r - 1)), ib = std::min(W - 1, int(c.x() + r + 1));
-        const int ja = std::max(0, int(c.y() - r - 1)), jb = std::min(H - 1, int(c.y() + r + 1));
-        for (int y = ja; y <= jb; ++y)
-            for (int x = ia; x <= ib; ++x) {
-                const float dx = float(x) + 0.5f - float(c.x()), dy = float(y) + 0.5f - float(c.y());
-                const float q = 1.0f - (dx * dx + dy * dy) / (r * r);
-                if (q <= 0) continue;
-                float& w = weight[std::size_t(y) * std::size_t(W) + std::size_t(x)];
-                w = std::max(w, q * q);  // a smooth bump, not summed over the stroke's samples
-            }
-    }
-    for (std::size_t i = 0; i < weight.size(); ++i) {
-        if (weight[i] <= 0) continue;
-        float& e = edits.data()[i];
-        switch (mode) {
-            case Sculpt::Pull: e += amount * weight[i]; break;
-            case Sculpt::Push: e -= amount * weight[i]; break;
-            case Sculpt::Smooth: e += (target.data()[i] - depth.data()[i]) * 0.8f * weight[i]; break;
-        }
-    }
+    sculpt_depth(edits, depth, image_points(points), radius, mode);
     const QString what = mode == Sculpt::Pull ? tr("Pull depth") : mode == Sculpt::Push ? tr("Push depth") : tr("Smooth depth");
-    undo_.push(new SetCommand<std::string>(doc_.depth_edits, embed_plane(edits, true),
+    undo_.push(new SetCommand<std::string>(doc_.depth_edits, embed_plane(edits, PlaneFormat::ExrZ),
                                            [this](const std::string& e) { applyDepthEdits(e); }, what));
 }
 

@@ -18,7 +18,9 @@
 
 #include "pelt/document.hpp"
 #include "pelt/groom.hpp"
+#include "pelt/image_edit.hpp"
 #include "pelt/lighting.hpp"
+#include "pelt/parallel.hpp"
 #include "pelt/pipeline.hpp"
 
 namespace pelt::app {
@@ -54,7 +56,16 @@ public:
     bool hasDocument() const { return growth_ != nullptr; }
     const Document& document() const { return doc_; }
     const Image& photo() const;
+    // What the Photo tab shows: a project's merged picture as saved (the photo with its fur), or
+    // the photo.
+    const Image& picture() const { return picture_.empty() ? photo() : picture_; }
+    // The depth the hairs grow on: the estimate with the document's depth edits, over the layers'
+    // region; what every depth view shows and "Export depth" writes.
     const Image& depth() const;
+    // Seconds the last depth estimate took (0: reused or from the project's cache).
+    double depthSeconds() const { return growth_ ? growth_->scene.depth_seconds : 0.0; }
+    // True from an edit of the depth, lights or layers until its depth and hairs are in.
+    bool rebuilding() const { return rebuildPending_ || rebuildWatcher_.isRunning(); }
     const LightRig& lights() const;
     const Groom& groom() const { return groom_; }          // every committed stroke's hairs
     // What the groom was grown from (photo, depth, mattes), shared: kept alive by a render job.
@@ -153,7 +164,7 @@ public:
     // brush (a quarter of the radius at its centre, per stroke), push lowers it, smooth evens it.
     // The edits are the document's depth_edits (an offset added to the estimate), so changing
     // the depth settings later keeps them; one undoable step; depth and hairs regrown.
-    enum class Sculpt { Pull, Push, Smooth };
+    using Sculpt = SculptMode;  // pelt/image_edit.hpp
     void sculptDepth(const std::vector<QPointF>& points, float radius, Sculpt mode);
     bool smartMatteRunning() const { return matteWatcher_.isRunning(); }
     LayerImage smartMatteTarget() const { return smartTarget_; }  // of the last smartMatte()
@@ -230,6 +241,8 @@ private:
     QFutureWatcher<std::shared_ptr<Loaded>> openWatcher_;
     QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;
     QFutureWatcher<std::shared_ptr<Loaded>> rebuildWatcher_;
+    std::shared_ptr<TaskControl> rebuildControl_;  // of the running rebuild, shared with its worker
+    Image picture_;                                 // the opened project's merged picture
     QFutureWatcher<std::shared_ptr<Image>> matteWatcher_;
     void setLayerImage(const Image& plane, const QString& what, LayerImage target);
     float mapValue_ = 0.5f;

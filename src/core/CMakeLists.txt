@@ -23,6 +23,7 @@ add_library(pelt_core
   lighting.cpp
   project.cpp
   autosave.cpp
+  image_edit.cpp
 )
 add_library(pelt::core ALIAS pelt_core)
 target_include_directories(pelt_core PUBLIC

@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cmath>
 #include <atomic>
+#include <chrono>
+#include <map>
 #include <filesystem>
 #include <fstream>
 
@@ -107,19 +109,29 @@ bool shapes_depth(const Layer& layer) {
 }
 }  // namespace
 
-Scene load_scene(Document doc, const std::string& path, const ReadOptions& read, const TaskControl* control) {
+namespace {
+// The scene of `doc`, reusing from `old` (when given and reading the same files: the same base
+// folder and project archive) every image whose reference did not change, and the depth estimate
+// when its settings and region did not change. Without `old`, everything is read and estimated.
+Scene build_scene(const Scene* old, Document doc, const std::string& path, const ReadOptions& read, const TaskControl* control) {
     Scene s;
     s.source = path;
     s.doc = std::move(doc);
     if (s.doc.photo.empty()) throw InputError(path, "photo: the document names no photo");
-    s.photo = read_ref(s.doc, path, "photo", s.doc.photo, [&](const ImageSource& f) {
-        Image photo = read_image(f, read);
-        // The depth mesh has a triangle per 2 x 2 pixels: a photo needs at least that.
-        if (photo.width() < 2 || photo.height() < 2)
-            throw InputError(f.name, "is " + std::to_string(photo.width()) + " x " + std::to_string(photo.height()) +
-                                         " pixels; fur needs a photo of at least 2 x 2");
-        return photo;
-    });
+    if (old && !(old->doc.archive == s.doc.archive && old->doc.base_dir == s.doc.base_dir)) old = nullptr;
+    if (old && old->doc.photo == s.doc.photo) {
+        s.photo = old->photo;
+    } else {
+        old = nullptr;  // another photo: nothing of the old scene belongs to it
+        s.photo = read_ref(s.doc, path, "photo", s.doc.photo, [&](const ImageSource& f) {
+            Image photo = read_image(f, read);
+            // The depth mesh has a triangle per 2 x 2 pixels: a photo needs at least that.
+            if (photo.width() < 2 || photo.height() < 2)
+                throw InputError(f.name, "is " + std::to_string(photo.width()) + " x " + std::to_string(photo.height()) +
+                                             " pixels; fur needs a photo of at least 2 x 2");
+            return photo;
+        });
+    }
     validate_document(s.doc, s.photo.width(), s.photo.height(), path);
     const std::size_t n = s.doc.layers.size();
     s.mattes.resize(n);
@@ -128,17 +140,30 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
     s.holdouts.resize(n);
     s.maps.resize(n);
     const int w = s.photo.width(), h = s.photo.height();
+    // The old scene's images by reference: a matte, holdout or map read before is read the same.
+    std::map<std::string, const Image*> known;
+    if (old) {
+        for (std::size_t l = 0; l < old->doc.layers.size(); ++l) {
+            const Layer& layer = old->doc.layers[l];
+            const std::pair<const std::string*, const std::vector<Image>*> refs[] = {
+                {&layer.matte, &old->mattes}, {&layer.holdout, &old->holdouts},
+                {&layer.modulation.length, &old->length_maps}, {&layer.modulation.density, &old->density_maps}};
+            for (const auto& [ref, images] : refs)
+                if (!ref->empty() && l < images->size() && !(*images)[l].empty()) known.emplace(*ref, &(*images)[l]);
+        }
+    }
+    auto layer_image = [&](const std::string& field, const std::string& ref) {
+        if (auto it = known.find(ref); it != known.end()) return *it->second;
+        return read_ref(s.doc, path, field, ref, [&](const ImageSource& f) { return read_matte(f, w, h, read); });
+    };
     bool all_matted = true, any_visible = false;
     for (std::size_t l = 0; l < n; ++l) {
         const Layer& layer = s.doc.layers[l];
         const std::string lp = "layers[" + std::to_string(l) + "]";
-        auto matte = [&](const ImageSource& f) { return read_matte(f, w, h, read); };
-        if (!layer.matte.empty()) s.mattes[l] = read_ref(s.doc, path, lp + ".matte", layer.matte, matte);
-        if (!layer.holdout.empty()) s.holdouts[l] = read_ref(s.doc, path, lp + ".holdout", layer.holdout, matte);
-        if (!layer.modulation.length.empty())
-            s.length_maps[l] = read_ref(s.doc, path, lp + ".modulation.length", layer.modulation.length, matte);
-        if (!layer.modulation.density.empty())
-            s.density_maps[l] = read_ref(s.doc, path, lp + ".modulation.density", layer.modulation.density, matte);
+        if (!layer.matte.empty()) s.mattes[l] = layer_image(lp + ".matte", layer.matte);
+        if (!layer.holdout.empty()) s.holdouts[l] = layer_image(lp + ".holdout", layer.holdout);
+        if (!layer.modulation.length.empty()) s.length_maps[l] = layer_image(lp + ".modulation.length", layer.modulation.length);
+        if (!layer.modulation.density.empty()) s.density_maps[l] = layer_image(lp + ".modulation.density", layer.modulation.density);
         if (shapes_depth(layer)) {
             any_visible = true;
             all_matted = all_matted && !layer.matte.empty();
@@ -158,6 +183,15 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
         }
     }
     const Image* region = s.depth_matte.empty() ? nullptr : &s.depth_matte;
+    // The old estimate holds when it was made from these settings over this region.
+    if (old && old->doc.depth == s.doc.depth && old->depth_matte == s.depth_matte) {
+        s.depth = old->depth;
+        if (!old->depth_estimate.empty()) s.depth.depth = old->depth_estimate;  // before the old edits
+        s.depth_from_cache = old->depth_from_cache;
+        s.depth_key = old->depth_key;
+        apply_depth_edits(s, read);
+        return s;
+    }
     // A project may carry the depth it was saved with; it is used only if it was computed from
     // exactly these settings, this photo and this region.
     if (s.doc.archive && !s.doc.archive->depth_key.empty() && s.doc.archive->find("data/cache/depth.exr")) {
@@ -175,9 +209,20 @@ Scene load_scene(Document doc, const std::string& path, const ReadOptions& read,
             }
         }
     }
+    const auto t0 = std::chrono::steady_clock::now();
     s.depth = estimate_depth(s.photo, region, s.doc.depth, control);
+    s.depth_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     apply_depth_edits(s, read);
     return s;
+}
+}  // namespace
+
+Scene load_scene(Document doc, const std::string& path, const ReadOptions& read, const TaskControl* control) {
+    return build_scene(nullptr, std::move(doc), path, read, control);
+}
+
+Scene rebuild_scene(const Scene& old, Document doc, const ReadOptions& read, const TaskControl* control) {
+    return build_scene(&old, std::move(doc), old.source, read, control);
 }
 
 void apply_depth_edits(Scene& s, const ReadOptions& read) {
@@ -190,6 +235,7 @@ void apply_depth_edits(Scene& s, const ReadOptions& read) {
                                        std::to_string(s.depth.depth.height()));
     if (const std::string why = depth_plane_problem(edits, edits.width(), edits.height()); !why.empty())
         throw InputError(s.source, "depth_edits ('" + s.doc.depth_edits.substr(0, 200) + "'): " + why);
+    s.depth_estimate = s.depth.depth;  // kept, so a rebuild with other edits starts from it
     float* d = s.depth.depth.data();
     const float* e = edits.data();
     for (std::size_t i = 0; i < edits.pixel_count(); ++i) d[i] += e[i];

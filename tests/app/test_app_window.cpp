@@ -135,9 +135,12 @@ private slots:
     void opensPhotoAndComputesDepth() {
         QSignalSpy depthSpy(window_.get(), &MainWindow::depthUpdated);
         QVERIFY(window_->openFile(photoPath_));
+        QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
         QCOMPARE(window_->centralView(), static_cast<QWidget*>(window_->viewTabs()));  // the start page gives way
         QCOMPARE(window_->photoView()->image().size(), QSize(kW, kH));
-        QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
+        // One owner: the views show the depth the hairs grow on, estimated once, by the session.
+        QVERIFY(window_->depth() == window_->session()->depth());
+        QCOMPARE(window_->depthPanel()->settings().multiplier, window_->session()->document().depth.multiplier);
 
         const pelt::Image& depth = window_->depth();
         QCOMPARE(depth.width(), kW);
@@ -242,6 +245,28 @@ private slots:
         QCOMPARE(errorSpy.count(), 1);
     }
 
+    // Issue 13 section 1: the depth tabs and Export depth show the depth the hairs grow on, with
+    // the artist's depth edits (one owner: the session), not a second estimate without them.
+    void depthViewsShowTheSculptedDepth() {
+        QTRY_VERIFY_WITH_TIMEOUT(!window_->depthBusy(), kTimeoutMs);
+        auto* session = window_->session();
+        const pelt::Image before = window_->depth();
+        const QImage shadedBefore = window_->shadedView()->image();
+        QSignalSpy depthSpy(window_.get(), &MainWindow::depthUpdated);
+        session->sculptDepth({QPointF(30, 30), QPointF(40, 30)}, 12.0f, pelt::app::PaintSession::Sculpt::Pull);
+        QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
+        QVERIFY(window_->depth() == session->depth());
+        const float raised = window_->depth().at(35, 30) - before.at(35, 30);
+        QVERIFY2(raised > 2.0f, qPrintable(QString::number(raised)));  // a quarter of the radius at the centre
+        QCOMPARE(window_->depth().at(kW - 3, kH - 3), before.at(kW - 3, kH - 3));
+        QVERIFY(window_->shadedView()->image() != shadedBefore);
+        const QString exr = dir_.filePath("sculpted_depth.exr");
+        QVERIFY(window_->exportDepthExr(exr));
+        QVERIFY(pelt::read_channel(exr.toStdString(), "Z") == session->depth());
+        session->undoStack()->undo();  // the edit goes, and with it the raised relief
+        QTRY_VERIFY_WITH_TIMEOUT(!window_->depthBusy() && window_->depth() == before, kTimeoutMs);
+    }
+
     void droppedFileOpens() {
         const QString other = dir_.filePath("dropped.png");
         pelt::write_png(other.toStdString(), syntheticPhoto(80, 40));
@@ -254,10 +279,10 @@ private slots:
         QSignalSpy depthSpy(window_.get(), &MainWindow::depthUpdated);
         QDropEvent drop(at, Qt::CopyAction, &mime, Qt::LeftButton, Qt::NoModifier);
         QApplication::sendEvent(window_.get(), &drop);
-        QCOMPARE(window_->photoView()->image().size(), QSize(80, 40));
-        QVERIFY(window_->depth().empty());  // the old photo's depth is gone at once
         QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
+        QCOMPARE(window_->photoView()->image().size(), QSize(80, 40));
         QCOMPARE(window_->shadedView()->image().size(), QSize(80, 40));
+        QCOMPARE(window_->depth().width(), 80);
     }
 
     void opensProjectWithItsDepthSettings() {
@@ -275,9 +300,9 @@ private slots:
         pelt::save_project(doc, project.toStdString());
         QSignalSpy depthSpy(window_.get(), &MainWindow::depthUpdated);
         QVERIFY(window_->openFile(project));
+        QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
         QCOMPARE(window_->photoView()->image().size(), QSize(kW, kH));
         QCOMPARE(window_->depthPanel()->settings().multiplier, 0.31f);
-        QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
         QCOMPARE(window_->depth().width(), kW);
         QVERIFY(window_->windowTitle().startsWith("work.pelt"));
 
@@ -289,10 +314,11 @@ private slots:
         f.close();
         QSignalSpy errorSpy(window_.get(), &MainWindow::errorOccurred);
         const QImage before = window_->photoView()->image();
-        QVERIFY(!window_->openFile(broken));
-        QCOMPARE(errorSpy.count(), 1);
+        QVERIFY(window_->openFile(broken));  // read on the worker, which finds it broken
+        QTRY_VERIFY_WITH_TIMEOUT(errorSpy.count() == 1 && !window_->session()->loading(), kTimeoutMs);
         QVERIFY(errorSpy.first().first().toString().contains("broken.pelt"));
         QCOMPARE(window_->photoView()->image(), before);
+        QVERIFY(window_->windowTitle().startsWith("work.pelt"));
     }
 
     void brushRangesFollowThePhotosSize() {

@@ -363,3 +363,49 @@ TEST_CASE("An empty layer added leaves the other layers' hairs exactly as they w
     CHECK(ga.root_colour == gb.root_colour);
     CHECK(ga.tip_colour == gb.tip_colour);
 }
+
+// Issue 13 section 1: the app rebuilds its scene after each edit through the pipeline's one path.
+// rebuild_scene gives what load_scene gives for the edited document, bit for bit (depth, mattes,
+// edits, hairs), while taking the photo and unchanged images from the old scene.
+TEST_CASE("rebuild_scene equals load_scene of the edited document and reuses what did not change", "[pipeline]") {
+    pelt::test::TempDir tmp;
+    const Document d = fur_disk_doc(tmp, "kajiya-kay");
+    const Scene first = load_scene(Document(d), "doc");
+    CHECK(first.depth_seconds > 0);
+
+    // Depth edits: a raised patch, embedded as the app does.
+    Image edits(96, 96, 1, 0.0f);
+    for (int y = 40; y < 56; ++y)
+        for (int x = 40; x < 56; ++x) edits.at(x, y) = 3.0f;
+    write_exr_plane(tmp.path("edits.exr"), edits, "Z");
+    std::ifstream in(tmp.path("edits.exr"), std::ios::binary);
+    Document e = d;
+    e.depth_edits = encode_embedded_image({std::istreambuf_iterator<char>(in), {}}, ".exr");
+    const Scene edited = rebuild_scene(first, e);
+    CHECK(edited.depth_seconds == 0);  // the estimate is reused: only the edits are new
+    CHECK(edited.depth.depth == load_scene(Document(e), "doc").depth.depth);
+    CHECK(edited.depth.depth.at(48, 48) == Approx(first.depth.depth.at(48, 48) + 3.0f));
+
+    // Other edits replace the old ones (they do not add up); other settings are estimated again.
+    Document f = e;
+    f.depth_edits.clear();
+    f.depth.multiplier *= 2.0f;
+    f.layers[0].defaults.length = 12.0f;
+    const Scene again = rebuild_scene(edited, f);
+    CHECK(again.depth_seconds > 0);
+    const Scene loaded = load_scene(Document(f), "doc");
+    CHECK(again.depth.depth == loaded.depth.depth);
+    CHECK(again.mattes == loaded.mattes);
+    const Groom ga = grow_scene(again), gl = grow_scene(loaded);
+    REQUIRE(ga.size() > 1000);
+    CHECK(ga.points == gl.points);
+
+    // The photo is not read again: changed on disk, the rebuilt scene keeps the one it had.
+    write_png(tmp.path("photo.png"), Image(96, 96, 4, 0.5f));
+    CHECK(rebuild_scene(again, f).photo == first.photo);
+    // A document naming another photo reads it.
+    Document g = f;
+    write_png(tmp.path("other.png"), Image(96, 96, 4, 0.25f));
+    g.photo = "other.png";
+    CHECK(rebuild_scene(again, g).photo == load_scene(Document(g), "doc").photo);
+}

@@ -1,7 +1,6 @@
-#include "depth_runner.hpp"
+#include "depth_views.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <new>
 
 #include <QtConcurrent/QtConcurrentRun>
@@ -12,40 +11,39 @@
 
 namespace pelt::app {
 
-DepthRunner::DepthRunner(QObject* parent) : QObject(parent) {
-    connect(&watcher_, &QFutureWatcher<DepthOutput>::finished, this, &DepthRunner::jobFinished);
+DepthViews::DepthViews(QObject* parent) : QObject(parent) {
+    connect(&watcher_, &QFutureWatcher<DepthViewsOutput>::finished, this, &DepthViews::jobFinished);
 }
 
-DepthRunner::~DepthRunner() {
+DepthViews::~DepthViews() {
     cancel();
     watcher_.waitForFinished();
 }
 
-void DepthRunner::request(std::shared_ptr<const pelt::Image> photo, const pelt::DepthSettings& settings) {
-    pending_ = Request{std::move(photo), settings, ++latest_};
+void DepthViews::request(std::shared_ptr<const pelt::Image> depth, std::shared_ptr<const pelt::Image> photo) {
+    pending_ = Request{std::move(depth), std::move(photo), ++latest_};
     if (running_) control_->cancel();  // it reports back through jobFinished, which starts ours
     else startPending();
 }
 
-void DepthRunner::cancel() {
+void DepthViews::cancel() {
     pending_.reset();
     ++latest_;  // whatever is running is now stale
     if (running_) control_->cancel();
 }
 
-void DepthRunner::startPending() {
+void DepthViews::startPending() {
     Request req = std::move(*pending_);
     pending_.reset();
     control_ = std::make_shared<pelt::TaskControl>();
     running_ = true;
-    // The job owns copies of everything it touches (the photo by shared pointer), so it stays
-    // valid whatever the window does meanwhile.
+    // The job shares what it reads (depth and photo), so it stays valid whatever the session does.
     watcher_.setFuture(QtConcurrent::run([req, control = control_] { return compute(req, *control); }));
 }
 
-void DepthRunner::jobFinished() {
+void DepthViews::jobFinished() {
     running_ = false;
-    const DepthOutput out = watcher_.result();
+    const DepthViewsOutput out = watcher_.result();
     if (pending_) {
         startPending();  // a newer request arrived while this one ran: its result is stale
         return;
@@ -55,27 +53,25 @@ void DepthRunner::jobFinished() {
     else emit finished(out);
 }
 
-DepthOutput DepthRunner::compute(const Request& req, const pelt::TaskControl& control) {
-    DepthOutput out;
+DepthViewsOutput DepthViews::compute(const Request& req, const pelt::TaskControl& control) {
+    DepthViewsOutput out;
     out.serial = req.serial;
+    out.depth = req.depth;
+    out.photo = req.photo;
     try {
-        req.settings.validate();
-        const auto t0 = std::chrono::steady_clock::now();
-        pelt::DepthResult r = pelt::estimate_depth(*req.photo, nullptr, req.settings, &control);
-        out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        out.depth = std::move(r.depth);
-        const float* d = out.depth.data();
-        out.maxDepth = out.depth.empty() ? 0.0f : *std::max_element(d, d + out.depth.pixel_count());
+        const pelt::Image& depth = *req.depth;
+        const float* d = depth.data();
+        out.maxDepth = depth.empty() ? 0.0f : *std::max_element(d, d + depth.pixel_count());
         // The views cannot be cancelled midway, but a stale request skips them.
         pelt::check_cancelled(&control);
-        out.shaded = pelt::shaded_depth(out.depth);
+        out.shaded = pelt::shaded_depth(depth);
         out.shadedView = to_qimage(out.shaded);
         pelt::check_cancelled(&control);
-        out.skewedView = to_qimage(pelt::skewed_depth(out.depth, req.photo.get()));
+        out.skewedView = to_qimage(pelt::skewed_depth(depth, req.photo.get()));
     } catch (const pelt::CancelledError&) {
         out.cancelled = true;
     } catch (const std::bad_alloc&) {
-        out.error = QObject::tr("Not enough memory to compute the depth of this image");
+        out.error = QObject::tr("Not enough memory to show the depth of this image");
     } catch (const std::exception& e) {
         out.error = QString::fromStdString(e.what());
     }
