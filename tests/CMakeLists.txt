@@ -19,6 +19,7 @@ add_executable(pelt_core_tests
   core/test_groom.cpp
   core/test_pipeline.cpp
   core/test_image_edit.cpp
+  core/test_parameters.cpp
   core/test_render.cpp
   core/test_shading.cpp
   core/test_fibre_scattering.cpp

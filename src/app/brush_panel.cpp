@@ -17,6 +17,8 @@
 #include <QPushButton>
 #include <QSignalBlocker>
 #include <QSlider>
+#include <QToolButton>
+#include <QCoreApplication>
 #include <QStandardPaths>
 #include <QVBoxLayout>
 
@@ -130,18 +132,10 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
             session_->editSelectedStroke(st->params, st->radius, float(v), tr("Stroke smoothing"));
         else session_->setSmoothing(float(v));
     });
-    addRow(grid, "length", tr("Length"), tr("Hair length in photo pixels (the range follows the photo's size)"), 1, 200, 1,
-           &HairParams::length);
-    rows_.back().box->setSuffix(tr(" px"));
-    addRow(grid, "density", tr("Density"), tr("Hairs per square pixel of surface"), 0.05, 10, 2, &HairParams::density);
-    addRow(grid, "flatness", tr("Flatness"), tr("0: hair stands up along the surface normal; 1: it lies along the surface"), 0, 1, 2,
-           &HairParams::flatness);
-    addRow(grid, "thickness", tr("Thickness"), tr("Width at the root, photo pixels"), 0.05, 5, 2, &HairParams::thickness);
-    addRow(grid, "randomness", tr("Randomness"), tr("Random change of each hair's direction"), 0, 1, 2, &HairParams::randomness);
-    addRow(grid, "clumping", tr("Clumping"), tr("How much tips gather into clumps"), 0, 1, 2, &HairParams::clumping);
-    addRow(grid, "curl", tr("Curl"), tr("Turns of curl along the hair"), 0, 4, 2, &HairParams::curl);
-    addRow(grid, "photoColour", tr("Photo colour"), tr("How much of the hair's colour comes from the photo under it"), 0, 1, 2,
-           &HairParams::photo_colour);
+    // The hair parameters' sliders, from the one table of them (pelt/parameters.hpp); the less
+    // used ones under "More", folded away until asked for.
+    for (const Param<HairParams>& p : hair_parameters())
+        if (p.on_slider() && !p.advanced && std::holds_alternative<float HairParams::*>(p.member)) addRow(grid, p);
     mapValue_ = addFraction(grid, "mapValue", tr("Map value"),
                             tr("What the length and density map brushes paint: the share of the layer's length or density (1: all of it)"));
     connect(mapValue_, &QDoubleSpinBox::valueChanged, this, [this](double v) {
@@ -162,6 +156,27 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     grid->addWidget(tipColour_, r, 2);
     connect(rootColour_, &QPushButton::clicked, this, [this] { pickColour(false); });
     connect(tipColour_, &QPushButton::clicked, this, [this] { pickColour(true); });
+    auto* more = new QToolButton(box);
+    more->setObjectName("moreParameters");
+    more->setText(tr("More"));
+    more->setCheckable(true);
+    more->setToolButtonStyle(Qt::ToolButtonTextBesideIcon);
+    more->setArrowType(Qt::RightArrow);
+    more->setAutoRaise(true);
+    grid->addWidget(more, grid->rowCount(), 0, 1, 3);
+    auto* moreBox = new QWidget(box);
+    moreBox->setObjectName("moreBox");
+    auto* moreGrid = new QGridLayout(moreBox);
+    moreGrid->setContentsMargins(0, 0, 0, 0);
+    moreGrid->setColumnStretch(1, 1);
+    for (const Param<HairParams>& p : hair_parameters())
+        if (p.on_slider() && p.advanced && std::holds_alternative<float HairParams::*>(p.member)) addRow(moreGrid, p);
+    moreBox->setVisible(false);
+    grid->addWidget(moreBox, grid->rowCount(), 0, 1, 3);
+    connect(more, &QToolButton::toggled, this, [more, moreBox](bool on) {
+        more->setArrowType(on ? Qt::DownArrow : Qt::RightArrow);
+        moreBox->setVisible(on);
+    });
     layout->addWidget(box);
     layout->addStretch(1);
 
@@ -213,8 +228,13 @@ QDoubleSpinBox* BrushPanel::addFraction(QGridLayout* grid, const QString& name, 
     return box;
 }
 
-void BrushPanel::addRow(QGridLayout* grid, const QString& name, const QString& label, const QString& tip, double min, double max,
-                        int decimals, float HairParams::*field) {
+void BrushPanel::addRow(QGridLayout* grid, const Param<HairParams>& param) {
+    const QString name = QString::fromStdString(parameter_control_name(param.key));
+    const QString label = QCoreApplication::translate("pelt::HairParams", param.label);
+    QString tip = QCoreApplication::translate("pelt::HairParams", param.tooltip);
+    const double min = param.slider_min, max = param.slider_max;
+    const int decimals = param.decimals;
+    const auto field = std::get<float HairParams::*>(param.member);
     Row row;
     row.field = field;
     row.min = min;
@@ -229,6 +249,7 @@ void BrushPanel::addRow(QGridLayout* grid, const QString& name, const QString& l
     row.box->setDecimals(decimals);
     row.box->setSingleStep(std::pow(10.0, -decimals));
     row.box->setToolTip(tip);
+    if (*param.unit) row.box->setSuffix(" " + QString::fromLatin1(param.unit));
     const int r = grid->rowCount();
     auto* l = new QLabel(label);
     l->setToolTip(tip);

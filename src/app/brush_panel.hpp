@@ -8,6 +8,7 @@
 #include <QWidget>
 
 #include "pelt/document.hpp"
+#include "pelt/parameters.hpp"
 
 class QComboBox;
 class QDoubleSpinBox;
@@ -46,8 +47,8 @@ private:
         float HairParams::*field = nullptr;
         double min = 0, max = 1;  // the slider's range (the box's too)
     };
-    void addRow(QGridLayout* grid, const QString& name, const QString& label, const QString& tip, double min, double max,
-                int decimals, float HairParams::*field);
+    // A slider and a number box for one row of pelt::hair_parameters().
+    void addRow(QGridLayout* grid, const Param<HairParams>& param);
     QDoubleSpinBox* addFraction(QGridLayout* grid, const QString& name, const QString& label, const QString& tip);
     void pickColour(bool tip);
     HairParams shown() const;  // the selected stroke's parameters, or the brush's

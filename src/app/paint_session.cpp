@@ -13,6 +13,7 @@
 #include "pelt/hair_preview.hpp"
 #include "pelt/image_edit.hpp"
 #include "pelt/image_io.hpp"
+#include "pelt/parameters.hpp"
 #include "pelt/project.hpp"
 
 namespace fs = std::filesystem;
@@ -620,7 +621,8 @@ void PaintSession::applyDepthEdits(const std::string& edits) {
 }
 
 void PaintSession::setRenderSamples(int samples) {
-    if (samples >= 1 && samples <= 4096) doc_.render.samples_per_pixel = samples;
+    const Param<RenderSettings>& spp = *find_render_parameter("samples_per_pixel");
+    if (samples >= spp.min && samples <= spp.max) doc_.render.samples_per_pixel = samples;
 }
 
 void PaintSession::setActiveLayer(int layer) {

@@ -3,6 +3,7 @@
 #include <QDir>
 #include <QCheckBox>
 #include <QComboBox>
+#include <QCoreApplication>
 #include <QFile>
 #include <QFileDialog>
 #include <QFormLayout>
@@ -18,6 +19,7 @@
 #include "paint_session.hpp"
 #include "pelt/error.hpp"
 #include "pelt/image_io.hpp"
+#include "pelt/parameters.hpp"
 #include "pelt/pipeline.hpp"
 
 namespace pelt::app {
@@ -51,13 +53,15 @@ RenderPanel::RenderPanel(PaintSession* session, QWidget* parent) : QWidget(paren
     model_->addItem(tr("Chiang"), QStringLiteral("chiang"));
     samples_ = new QSpinBox(this);
     samples_->setObjectName("renderSamples");
-    samples_->setRange(1, 4096);
-    samples_->setValue(16);
-    samples_->setToolTip(tr("Samples per pixel"));
+    // Its range and words are the document's (pelt/parameters.hpp).
+    const Param<RenderSettings>& spp = *find_render_parameter("samples_per_pixel");
+    samples_->setRange(int(spp.min), int(spp.max));
+    samples_->setValue(RenderSettings{}.samples_per_pixel);
+    samples_->setToolTip(QCoreApplication::translate("pelt::RenderSettings", spp.tooltip));
     allLights_ = new QCheckBox(tr("Every light per hit (less noise, slower)"), this);
     allLights_->setObjectName("renderAllLights");
     form->addRow(tr("Shading"), model_);
-    form->addRow(tr("Samples"), samples_);
+    form->addRow(QCoreApplication::translate("pelt::RenderSettings", spp.label), samples_);
     form->addRow(allLights_);
 
     renderButton_ = new QPushButton(tr("Render"), this);

@@ -24,6 +24,7 @@ add_library(pelt_core
   project.cpp
   autosave.cpp
   image_edit.cpp
+  parameters.cpp
 )
 add_library(pelt::core ALIAS pelt_core)
 target_include_directories(pelt_core PUBLIC

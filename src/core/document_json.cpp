@@ -1,6 +1,7 @@
 // The document as JSON. See pelt/document_json.hpp for the contract and docs/file-format.md for
 // the format itself.
 #include "pelt/document_json.hpp"
+#include "pelt/parameters.hpp"
 
 #include "pelt/atomic_file.hpp"
 
@@ -433,25 +434,29 @@ const json* opt_array(Obj& o, const char* key, std::size_t limit, const char* wh
     return v;
 }
 
+// The enumerations a parameter table's row may hold, with what a message calls them.
+const EnumNames<PressureMapping>& names_of(PressureMapping) { return kPressures; }
+const EnumNames<Scattering>& names_of(Scattering) { return kScatterings; }
+const char* what_of(PressureMapping) { return "pressure mapping"; }
+const char* what_of(Scattering) { return "scattering mode"; }
+
+// Reads every parameter of a table (pelt/parameters.hpp) present in `o` into `out`.
+template <class S>
+void read_params(Obj& o, const std::vector<Param<S>>& table, S& out) {
+    for (const Param<S>& p : table)
+        std::visit(
+            [&](auto member) {
+                auto& field = out.*member;
+                using T = std::decay_t<decltype(field)>;
+                if constexpr (std::is_enum_v<T>) opt(o, p.key, field, what_of(T{}), names_of(T{}));
+                else opt(o, p.key, field);
+            },
+            p.member);
+}
+
 void read_hair(const Ctx& c, const json& j, const std::string& path, const Sink& sink, HairParams& h) {
     Obj o(c, j, path, sink, false);
-    opt(o, "length", h.length);
-    opt(o, "density", h.density);
-    opt(o, "root_colour", h.root_colour);
-    opt(o, "tip_colour", h.tip_colour);
-    opt(o, "flatness", h.flatness);
-    opt(o, "thickness", h.thickness);
-    opt(o, "taper", h.taper);
-    opt(o, "randomness", h.randomness);
-    opt(o, "length_variation", h.length_variation);
-    opt(o, "luminance_variation", h.luminance_variation);
-    opt(o, "gravity", h.gravity);
-    opt(o, "clumping", h.clumping);
-    opt(o, "clump_size", h.clump_size);
-    opt(o, "curl", h.curl);
-    opt(o, "curl_radius", h.curl_radius);
-    opt(o, "photo_colour", h.photo_colour);
-    opt(o, "pressure", h.pressure, "pressure mapping", kPressures);
+    read_params(o, hair_parameters(), h);
     o.finish();
 }
 
@@ -625,14 +630,7 @@ void read_lights(const Ctx& c, const json& j, const std::string& path, const Sin
 
 void read_render(const Ctx& c, const json& j, const std::string& path, const Sink& sink, RenderSettings& r) {
     Obj o(c, j, path, sink, false);
-    opt(o, "samples_per_pixel", r.samples_per_pixel);
-    opt(o, "scattering", r.scattering, "scattering mode", kScatterings);
-    opt(o, "bounces", r.bounces);
-    opt(o, "model", r.model);
-    opt(o, "seed", r.seed);
-    opt(o, "min_width", r.min_width);
-    opt(o, "shadows", r.shadows);
-    opt(o, "shadow_on_photo", r.shadow_on_photo);
+    read_params(o, render_parameters(), r);
     o.finish();
 }
 
@@ -683,25 +681,33 @@ struct Check {
     }
 };
 
-void check_hair(const Check& k, const std::string& p, const HairParams& h) {
-    k.range(child(p, "length"), h.length, 0, 10000);
-    k.range(child(p, "density"), h.density, 0, 1000);
-    k.colour(child(p, "root_colour"), h.root_colour);
-    k.colour(child(p, "tip_colour"), h.tip_colour);
-    k.range(child(p, "flatness"), h.flatness, 0, 1);
-    k.range(child(p, "thickness"), h.thickness, 0, 1000);
-    k.range(child(p, "taper"), h.taper, 0, 1);
-    k.range(child(p, "randomness"), h.randomness, 0, 10);
-    k.range(child(p, "length_variation"), h.length_variation, 0, 2);
-    k.range(child(p, "luminance_variation"), h.luminance_variation, 0, 2);
-    k.range(child(p, "gravity"), h.gravity, 0, 100);
-    k.range(child(p, "clumping"), h.clumping, 0, 1);
-    k.positive(child(p, "clump_size"), h.clump_size, 10000);
-    k.range(child(p, "curl"), h.curl, 0, 100);
-    k.range(child(p, "curl_radius"), h.curl_radius, 0, 1);
-    k.range(child(p, "photo_colour"), h.photo_colour, 0, 1);
-    k.enumeration(child(p, "pressure"), h.pressure, kPressures);
+// Checks every parameter of a table against its row's range (numbers, colours), its names
+// (enumerations) or what it names (a shading model). `p`: the object's path in the document.
+template <class S>
+void check_params(const Check& k, const std::string& p, const std::vector<Param<S>>& table, const S& v) {
+    for (const Param<S>& row : table)
+        std::visit(
+            [&](auto member) {
+                const auto& field = v.*member;
+                using T = std::decay_t<decltype(field)>;
+                const std::string at = child(p, row.key);
+                if constexpr (std::is_same_v<T, float>) {
+                    if (row.min_exclusive && row.min == 0) k.positive(at, field, float(row.max));
+                    else k.range(at, field, float(row.min), float(row.max));
+                } else if constexpr (std::is_same_v<T, int>) {
+                    k.irange(at, field, int(row.min), int(row.max));
+                } else if constexpr (std::is_same_v<T, Rgb>) {
+                    for (int c = 0; c < 3; ++c) k.range(child(at, std::size_t(c)), c == 0 ? field.r : c == 1 ? field.g : field.b, float(row.min), float(row.max));
+                } else if constexpr (std::is_enum_v<T>) {
+                    k.enumeration(at, field, names_of(T{}));
+                } else if constexpr (std::is_same_v<T, std::string>) {
+                    if (std::string_view(row.key) == "model") k.model(at, field);
+                }
+            },
+            row.member);
 }
+
+void check_hair(const Check& k, const std::string& p, const HairParams& h) { check_params(k, p, hair_parameters(), h); }
 
 std::string strip_prefix(std::string m) {
     const std::string prefix = "depth settings: ";
@@ -807,12 +813,7 @@ void check_values(const Check& k, const Document& doc) {
         k.colour(child(p, "colour"), L.manual[i].colour);
         k.range(child(p, "intensity"), L.manual[i].intensity, 0, 1000);
     }
-    // The renderer's limit (its per-sample random streams are numbered below 4096).
-    k.irange("render.samples_per_pixel", doc.render.samples_per_pixel, 1, 4096);
-    k.enumeration("render.scattering", doc.render.scattering, kScatterings);
-    k.irange("render.bounces", doc.render.bounces, 0, 1024);
-    k.model("render.model", doc.render.model);
-    k.range("render.min_width", doc.render.min_width, 0, 100);
+    check_params(k, "render", render_parameters(), doc.render);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1148,27 +1149,26 @@ void merge(ojson& target, const json& patch) {
     }
 }
 
-ojson w_hair(const HairParams& h) {
+// Every parameter of a table, in its order.
+template <class S>
+ojson w_params(const std::vector<Param<S>>& table, const S& v) {
     ojson o = ojson::object();
-    o["length"] = w_num(h.length);
-    o["density"] = w_num(h.density);
-    o["root_colour"] = w_triple(h.root_colour.r, h.root_colour.g, h.root_colour.b);
-    o["tip_colour"] = w_triple(h.tip_colour.r, h.tip_colour.g, h.tip_colour.b);
-    o["flatness"] = w_num(h.flatness);
-    o["thickness"] = w_num(h.thickness);
-    o["taper"] = w_num(h.taper);
-    o["randomness"] = w_num(h.randomness);
-    o["length_variation"] = w_num(h.length_variation);
-    o["luminance_variation"] = w_num(h.luminance_variation);
-    o["gravity"] = w_num(h.gravity);
-    o["clumping"] = w_num(h.clumping);
-    o["clump_size"] = w_num(h.clump_size);
-    o["curl"] = w_num(h.curl);
-    o["curl_radius"] = w_num(h.curl_radius);
-    o["photo_colour"] = w_num(h.photo_colour);
-    o["pressure"] = to_string(h.pressure);
+    for (const Param<S>& row : table)
+        std::visit(
+            [&](auto member) {
+                const auto& field = v.*member;
+                using T = std::decay_t<decltype(field)>;
+                if constexpr (std::is_same_v<T, float>) o[row.key] = w_num(field);
+                else if constexpr (std::is_same_v<T, Rgb>) o[row.key] = w_triple(field.r, field.g, field.b);
+                else if constexpr (std::is_same_v<T, std::uint64_t>) o[row.key] = w_seed(field);
+                else if constexpr (std::is_enum_v<T>) o[row.key] = to_string(field);
+                else o[row.key] = field;
+            },
+            row.member);
     return o;
 }
+
+ojson w_hair(const HairParams& h) { return w_params(hair_parameters(), h); }
 
 ojson w_point(const StrokePoint& p, bool as_object) {
     if (as_object) {
@@ -1289,18 +1289,7 @@ ojson w_lights(const LightSettings& L) {
     return o;
 }
 
-ojson w_render(const RenderSettings& r) {
-    ojson o = ojson::object();
-    o["samples_per_pixel"] = r.samples_per_pixel;
-    o["scattering"] = to_string(r.scattering);
-    o["bounces"] = r.bounces;
-    o["model"] = r.model;
-    o["seed"] = w_seed(r.seed);
-    o["min_width"] = w_num(r.min_width);
-    o["shadows"] = r.shadows;
-    o["shadow_on_photo"] = r.shadow_on_photo;
-    return o;
-}
+ojson w_render(const RenderSettings& r) { return w_params(render_parameters(), r); }
 
 ojson to_ordered(const Document& doc, bool shallow) {
     ojson o = ojson::object();

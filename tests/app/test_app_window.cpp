@@ -19,6 +19,7 @@
 #include <QSettings>
 #include <QListWidget>
 #include <QDialog>
+#include <QToolButton>
 
 #include "qt_warnings.hpp"
 
@@ -30,6 +31,7 @@
 #include "main_window.hpp"
 #include "start_page.hpp"
 #include "pelt/autosave.hpp"
+#include "pelt/parameters.hpp"
 #include "pelt/depth.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/project.hpp"
@@ -338,6 +340,34 @@ private slots:
         QVERIFY(slider);
         slider->setValue(slider->maximum());
         QCOMPARE(length->value(), 346.0);
+        QTRY_VERIFY_WITH_TIMEOUT(!window_->session()->busy(), kTimeoutMs);
+    }
+
+    // Issue 13 section 1: the brush dock is built from the one table of hair parameters: a row for
+    // each slider parameter, its range and units from the table; the less used under "More".
+    void brushDockFollowsTheParameterTable() {
+        QTRY_VERIFY_WITH_TIMEOUT(!window_->session()->busy(), kTimeoutMs);
+        auto* panel = window_->brushPanel();
+        for (const pelt::Param<pelt::HairParams>& p : pelt::hair_parameters()) {
+            if (!p.on_slider()) continue;
+            const QString name = QString::fromStdString(pelt::parameter_control_name(p.key));
+            auto* box = panel->findChild<QDoubleSpinBox*>(name);
+            QVERIFY2(box, qPrintable(name));
+            QCOMPARE(box->minimum(), p.slider_min);
+            if (std::string_view(p.key) != "length") QCOMPARE(box->maximum(), p.slider_max);  // the length's follows the photo
+            QCOMPARE(box->suffix().trimmed(), QString::fromLatin1(p.unit));
+            QCOMPARE(box->isVisibleTo(panel), !p.advanced);
+        }
+        auto* more = panel->findChild<QToolButton*>("moreParameters");
+        QVERIFY(more);
+        more->click();
+        auto* gravity = panel->findChild<QDoubleSpinBox*>("gravity");
+        QVERIFY(gravity->isVisibleTo(panel));
+        gravity->setValue(2.5);
+        QCOMPARE(window_->session()->brush().gravity, 2.5f);  // the active layer's defaults, one undoable step
+        window_->session()->undoStack()->undo();
+        QCOMPARE(window_->session()->brush().gravity, pelt::HairParams{}.gravity);
+        more->click();
         QTRY_VERIFY_WITH_TIMEOUT(!window_->session()->busy(), kTimeoutMs);
     }
 
