@@ -80,9 +80,14 @@ private:
     std::vector<float, detail::PixelAllocator<float>> values_;
 };
 
-// sRGB transfer functions (IEC 61966-2-1), per value.
+// sRGB transfer functions (IEC 61966-2-1), per value: Pelt's one implementation (the preview's
+// shader writes the same formula in GLSL).
 float srgb_to_linear(float v) noexcept;
 float linear_to_srgb(float v) noexcept;
+// 8-bit codes: the code round(255 linear_to_srgb(v)) of a linear value (clamped to [0, 1], NaN to
+// 0), by table, without a pow; and the linear value of a code.
+unsigned char linear_to_srgb8(float v) noexcept;
+float srgb8_to_linear(unsigned char code) noexcept;
 
 // Rec. 709 / sRGB primaries luminance of linear RGB.
 inline float luminance_of(float r, float g, float b) noexcept {

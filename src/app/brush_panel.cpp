@@ -39,21 +39,11 @@ constexpr int kSteps = 1000;
 
 QString userPresetDir() { return QStandardPaths::writableLocation(QStandardPaths::AppDataLocation) + "/presets"; }
 
-QColor toQColor(const Rgb& c) {
-    // Linear colours shown as their sRGB swatch.
-    auto enc = [](float v) {
-        v = std::clamp(v, 0.0f, 1.0f);
-        return int(std::lround(255.0 * (v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f)));
-    };
-    return QColor(enc(c.r), enc(c.g), enc(c.b));
-}
+// Linear colours shown as their sRGB swatch (pelt/image.hpp's transfer functions).
+QColor toQColor(const Rgb& c) { return QColor(linear_to_srgb8(c.r), linear_to_srgb8(c.g), linear_to_srgb8(c.b)); }
 
 Rgb fromQColor(const QColor& q) {
-    auto dec = [](int v) {
-        const float s = float(v) / 255.0f;
-        return s <= 0.04045f ? s / 12.92f : std::pow((s + 0.055f) / 1.055f, 2.4f);
-    };
-    return {dec(q.red()), dec(q.green()), dec(q.blue())};
+    return {srgb8_to_linear((unsigned char)q.red()), srgb8_to_linear((unsigned char)q.green()), srgb8_to_linear((unsigned char)q.blue())};
 }
 }  // namespace
 

@@ -83,6 +83,7 @@ uniform vec3 layerGain[16];  // per layer: the preview's stand-in for the colour
 out vec4 vColour;           // premultiplied, sRGB-encoded
 out vec2 vImage;            // image pixels
 flat out int vHoldout;
+// The sRGB transfer functions of pelt/image.hpp (IEC 61966-2-1), in GLSL.
 vec3 toLinear(vec3 s) { return mix(s / 12.92, pow((s + 0.055) / 1.055, vec3(2.4)), step(vec3(0.04045), s)); }
 vec3 toSrgb(vec3 c) { return mix(12.92 * c, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(vec3(0.0031308), c)); }
 void main() {
@@ -181,22 +182,6 @@ std::uint32_t pack_snorm10(float x, float y, float z) {
     return q(x) | (q(y) << 10) | (q(z) << 20);
 }
 
-// Linear [0, 1] to 8-bit sRGB by a table of 4096 steps (finer than the 8-bit output needs
-// anywhere but the darkest few codes, which the preview does not resolve anyway).
-unsigned char srgb8(float linear) {
-    static const std::array<unsigned char, 4097> table = [] {
-        std::array<unsigned char, 4097> t{};
-        for (int i = 0; i <= 4096; ++i) {
-            const float c = float(i) / 4096.0f;
-            const float s = c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
-            t[std::size_t(i)] = static_cast<unsigned char>(std::lround(s * 255.0f));
-        }
-        return t;
-    }();
-    const float c = std::clamp(linear, 0.0f, 1.0f);  // NaN: clamp keeps it; the cast below maps it to 0
-    const int i = std::isfinite(c) ? int(c * 4096.0f + 0.5f) : 0;
-    return table[std::size_t(i)];
-}
 
 constexpr GLuint kRestart = 0xffffffffu;
 constexpr int kShadedLayers = 16;  // layers with their own shading uniforms
@@ -489,8 +474,8 @@ void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<Hair
                 const float r = q[0].radius * u * u * u + 3 * q[1].radius * u * u * t + 3 * q[2].radius * u * t * t +
                                 q[3].radius * t * t * t;
                 const float f = (float(s) + t) / float(n);
-                const unsigned char c[4] = {srgb8(rc.r + (tc.r - rc.r) * f), srgb8(rc.g + (tc.g - rc.g) * f),
-                                            srgb8(rc.b + (tc.b - rc.b) * f), layer};
+                const unsigned char c[4] = {pelt::linear_to_srgb8(rc.r + (tc.r - rc.r) * f), pelt::linear_to_srgb8(rc.g + (tc.g - rc.g) * f),
+                                            pelt::linear_to_srgb8(rc.b + (tc.b - rc.b) * f), layer};
                 const std::uint32_t tangent = pack_snorm10(d.x, d.y, d.z);
                 for (float side : {r, -r}) {
                     HairVertex v{{p.x, p.y, p.z}, tangent, normal, {c[0], c[1], c[2], c[3]}, side};

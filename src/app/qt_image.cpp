@@ -14,23 +14,10 @@ namespace pelt::app {
 namespace {
 float clamp01(float v) { return std::isfinite(v) ? std::clamp(v, 0.0f, 1.0f) : 0.0f; }
 
-// A table from linear [0, 1] to 8-bit sRGB: std::pow per channel would dominate the conversion
-// of a large photo. 65536 steps keep the error under a twentieth of a code even in the darks,
-// where the curve is steepest (slope 12.92).
-struct SrgbTable {
-    static constexpr int size = 65536;
-    std::array<unsigned char, size + 1> codes{};
-    SrgbTable() {
-        for (int i = 0; i <= size; ++i)
-            codes[i] = static_cast<unsigned char>(std::lround(pelt::linear_to_srgb(float(i) / size) * 255.0f));
-    }
-    unsigned char operator()(float linear01) const { return codes[std::size_t(linear01 * size + 0.5f)]; }
-};
 }  // namespace
 
 QImage to_qimage(const pelt::Image& image) {
     if (image.empty()) return {};
-    static const SrgbTable srgb;
     const int w = image.width(), h = image.height(), ch = image.channels();
     // Premultiplication happened in linear light, so it is undone there, before encoding.
     const bool premultiplied = ch == 2 || ch == 4;
@@ -53,7 +40,7 @@ QImage to_qimage(const pelt::Image& image) {
             for (int c = 0; c < 3; ++c) {
                 float v = std::isfinite(rgb[c]) ? rgb[c] : 0.0f;
                 if (premultiplied) v = a > 0.0f ? v / a : 0.0f;
-                dst[c] = srgb(clamp01(v));
+                dst[c] = pelt::linear_to_srgb8(v);
             }
             dst[3] = static_cast<uchar>(a * 255.0f + 0.5f);
         }

@@ -130,27 +130,12 @@ P3 decode_normal(std::uint32_t e) {
     return normalize({u, v, z});
 }
 
-namespace {
-// Linear values at which the rounded 8-bit sRGB code steps up: encoding is a binary search, equal
-// to rounding linear_to_srgb(v) * 255 and without a pow per channel.
-struct SrgbSteps {
-    float t[255];
-    SrgbSteps() {
-        for (int k = 0; k < 255; ++k) t[k] = srgb_to_linear((float(k) + 0.5f) / 255.0f);
-    }
-};
-const SrgbSteps kSrgbSteps;
-inline std::uint32_t srgb8(float v) {
-    if (!(v > 0.0f)) return 0;  // and NaN
-    return std::uint32_t(std::upper_bound(kSrgbSteps.t, kSrgbSteps.t + 255, v) - kSrgbSteps.t);
+std::uint32_t pack_colour(Rgb c) {
+    return std::uint32_t(linear_to_srgb8(c.r)) | (std::uint32_t(linear_to_srgb8(c.g)) << 8) | (std::uint32_t(linear_to_srgb8(c.b)) << 16);
 }
-}  // namespace
-
-std::uint32_t pack_colour(Rgb c) { return srgb8(c.r) | (srgb8(c.g) << 8) | (srgb8(c.b) << 16); }
 
 Rgb unpack_colour(std::uint32_t c) {
-    return {srgb_to_linear(float(c & 0xff) / 255.0f), srgb_to_linear(float((c >> 8) & 0xff) / 255.0f),
-            srgb_to_linear(float((c >> 16) & 0xff) / 255.0f)};
+    return {srgb8_to_linear(c & 0xff), srgb8_to_linear((c >> 8) & 0xff), srgb8_to_linear((c >> 16) & 0xff)};
 }
 
 // ------------------------------------------------------------------------------------------------

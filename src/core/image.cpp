@@ -81,4 +81,40 @@ float linear_to_srgb(float v) noexcept {
     return 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
 }
 
+namespace {
+// The linear values at which the rounded 8-bit code steps up (step[k]: from k to k + 1), and for
+// 4096 even steps of [0, 1] the code there, where the search for a value's code starts: at most
+// two steps on from it (the curve's steepest slope, 12.92, is 0.8 codes per 1/4096).
+struct Srgb8Tables {
+    float step[255];
+    unsigned char coarse[4097];
+    float linear[256];
+    Srgb8Tables() {
+        for (int k = 0; k < 255; ++k) step[k] = srgb_to_linear((float(k) + 0.5f) / 255.0f);
+        for (int i = 0; i <= 4096; ++i) {
+            const float v = float(i) / 4096.0f;
+            int c = 0;
+            while (c < 255 && step[c] <= v) ++c;
+            coarse[i] = static_cast<unsigned char>(c);
+        }
+        for (int k = 0; k < 256; ++k) linear[k] = srgb_to_linear(float(k) / 255.0f);
+    }
+};
+const Srgb8Tables& srgb8_tables() {
+    static const Srgb8Tables t;
+    return t;
+}
+}  // namespace
+
+unsigned char linear_to_srgb8(float v) noexcept {
+    if (!(v > 0.0f)) return 0;  // and NaN
+    if (v >= 1.0f) return 255;
+    const Srgb8Tables& t = srgb8_tables();
+    int c = t.coarse[int(v * 4096.0f)];
+    while (c < 255 && t.step[c] <= v) ++c;
+    return static_cast<unsigned char>(c);
+}
+
+float srgb8_to_linear(unsigned char code) noexcept { return srgb8_tables().linear[code]; }
+
 }  // namespace pelt

@@ -119,7 +119,7 @@ Image grabcut_matte(const Image& photo, float bx, float by, float bw, float bh, 
         for (int x = 0; x < W; ++x) {
             const float* p = photo.pixel(x, y);
             const float a = nc >= 4 && p[3] > 1e-4f ? p[3] : 1.0f;
-            auto enc = [a](float v) { return static_cast<unsigned char>(std::lround(255.0f * linear_to_srgb(std::clamp(v / a, 0.0f, 1.0f)))); };
+            auto enc = [a](float v) { return linear_to_srgb8(v / a); };
             bgr.at<cv::Vec3b>(y, x) = {enc(p[2]), enc(p[1]), enc(p[0])};
         }
     cv::Mat mask(H, W, CV_8UC1, cv::Scalar(cv::GC_BGD)), bgd, fgd;

@@ -84,15 +84,8 @@ inline Rgb operator*(Rgb a, Rgb b) { return {a.r * b.r, a.g * b.g, a.b * b.b}; }
 inline Rgb operator*(Rgb a, float s) { return {a.r * s, a.g * s, a.b * s}; }
 inline Rgb operator+(Rgb a, Rgb b) { return {a.r + b.r, a.g + b.g, a.b + b.b}; }
 
-// 8-bit sRGB code -> linear, for the groom's packed colours.
-struct SrgbTable {
-    float v[256];
-    SrgbTable() {
-        for (int i = 0; i < 256; ++i) v[i] = srgb_to_linear(float(i) / 255.0f);
-    }
-};
-const SrgbTable kSrgb;
-inline Rgb unpack(std::uint32_t c) { return {kSrgb.v[c & 0xff], kSrgb.v[(c >> 8) & 0xff], kSrgb.v[(c >> 16) & 0xff]}; }
+// The groom's packed 8-bit sRGB colours, linear.
+inline Rgb unpack(std::uint32_t c) { return unpack_colour(c); }
 
 // Everything Embree needs, owned here: the device, the scene, and the buffers the geometries read.
 class RayScene {

@@ -380,3 +380,26 @@ TEST_CASE("Bad files give an InputError naming the file and the reason", "[image
     CHECK(message_of([&] { read_image(cat, small); }).find("over the limit of 0.001 megapixels") != std::string::npos);
     CHECK(read_info(cat).width == 451);
 }
+
+// Issue 13 section 1: one sRGB implementation; its 8-bit codes are the rounded transfer function.
+TEST_CASE("8-bit sRGB codes are the rounded transfer function, and decode to the code's value", "[image]") {
+    int off = 0;
+    for (int i = 0; i <= 200000; ++i) {
+        const float v = float(i) / 200000.0f;
+        const long want = std::lround(255.0f * pelt::linear_to_srgb(v));
+        const int got = pelt::linear_to_srgb8(v);
+        if (got != want) {
+            ++off;
+            // Only where the exact value sits on a code's rounding boundary (float rounding).
+            CHECK(std::fabs(255.0f * pelt::linear_to_srgb(v) - (float(std::min<long>(got, want)) + 0.5f)) < 1e-3f);
+        }
+    }
+    CHECK(off < 5);
+    CHECK(pelt::linear_to_srgb8(-1.0f) == 0);
+    CHECK(pelt::linear_to_srgb8(std::nanf("")) == 0);
+    CHECK(pelt::linear_to_srgb8(7.0f) == 255);
+    for (int c = 0; c < 256; ++c) {
+        CHECK(pelt::linear_to_srgb8(pelt::srgb8_to_linear((unsigned char)c)) == c);
+        CHECK(pelt::srgb8_to_linear((unsigned char)c) == Approx(pelt::srgb_to_linear(float(c) / 255.0f)));
+    }
+}
