@@ -29,7 +29,7 @@ add_executable(pelt_core_tests
   core/test_hardening.cpp
   core/project_fixture.cpp
 )
-target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO PkgConfig::LIBZIP)
+target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO PkgConfig::LIBZIP pugixml::pugixml)
 # The save tests kill or starve this helper mid-save (tests/core/save_helper.cpp).
 add_executable(pelt_save_helper core/save_helper.cpp)
 target_link_libraries(pelt_save_helper PRIVATE pelt_core)

@@ -80,6 +80,9 @@ nlohmann::json to_json(const Document& doc);
 // The JSON text save_document writes: two-space indentation, key order as in the spec, arrays of
 // numbers (points, colours, vectors) on one line, a final newline.
 std::string to_json_text(const Document& doc);
+// The same with each layer's "strokes" given as the name of the entry that holds them (a .pelt
+// project's document.json: strokes_entries[i] for layer i) instead of the array.
+std::string to_json_text(const Document& doc, const std::vector<std::string>& strokes_entries);
 
 // A copy of `doc` whose relative paths are relative to `new_base_dir` instead of doc.base_dir
 // (absolute paths, and paths that cannot be made relative, stay absolute), with base_dir set to

@@ -1603,7 +1603,8 @@ Document load_document(const std::string& path, const DocumentLimits& limits) {
 
 nlohmann::json to_json(const Document& doc) { return nlohmann::json(to_ordered(doc, false)); }
 
-std::string to_json_text(const Document& doc) {
+namespace {
+std::string json_text(const Document& doc, const std::vector<std::string>* strokes_entries) {
     // The same text as print(to_ordered(doc)), but strokes and points are printed straight from
     // the document instead of through one JSON value per point.
     std::string out;
@@ -1613,6 +1614,10 @@ std::string to_json_text(const Document& doc) {
             const Layer& l = doc.layers[li];
             const ojson lo = w_layer(l, true);
             print_object(out, lo, in2, "strokes", [&](int in3) {
+                if (strokes_entries) {
+                    out += ojson(strokes_entries->at(li)).dump();
+                    return;
+                }
                 print_array(out, l.strokes.size(), in3, [&](std::size_t si, int in4) {
                     const Stroke& s = l.strokes[si];
                     print_object(out, w_stroke(s, lo.at("defaults"), true), in4, "points",
@@ -1623,6 +1628,16 @@ std::string to_json_text(const Document& doc) {
     });
     out += "\n";
     return out;
+}
+}  // namespace
+
+std::string to_json_text(const Document& doc) { return json_text(doc, nullptr); }
+
+std::string to_json_text(const Document& doc, const std::vector<std::string>& strokes_entries) {
+    if (strokes_entries.size() != doc.layers.size())
+        throw UsageError("to_json_text: " + std::to_string(strokes_entries.size()) + " strokes entries for " +
+                         std::to_string(doc.layers.size()) + " layers");
+    return json_text(doc, &strokes_entries);
 }
 
 Document rebase_document(const Document& doc, const fs::path& new_base_dir) {

@@ -18,6 +18,7 @@
 #include <cstring>
 #include <fstream>
 #include <set>
+#include <sstream>
 
 #include "pelt/atomic_file.hpp"
 #include "pelt/depth.hpp"
@@ -282,24 +283,6 @@ Bytes image_bytes(const Document& doc, const std::string& ref, const std::string
 
 // ---------------------------------------------------------------------------------------------
 // stack.xml
-
-std::string xml_escape(const std::string& s) {
-    std::string o;
-    for (char c : s) {
-        switch (c) {
-            case '&': o += "&amp;"; break;
-            case '<': o += "&lt;"; break;
-            case '>': o += "&gt;"; break;
-            case '"': o += "&quot;"; break;
-            case '\'': o += "&apos;"; break;
-            case '\n': o += "&#10;"; break;
-            case '\t': o += "&#9;"; break;
-            case '\r': o += "&#13;"; break;
-            default: o += c;
-        }
-    }
-    return o;
-}
 
 bool parse_version(const std::string& v, int& major, int& minor) {
     const std::size_t dot = v.find('.');
@@ -736,22 +719,11 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
         strokes.push_back({strokes_entry(i), Bytes(text.begin(), text.end()), true});
         s = strokes_entry(i);
     }
-    // The document's text in the spec's key order (to_json_text), each layer's empty strokes
-    // array replaced by the name of its strokes entry.
-    Document bare = doc;
-    for (Layer& l : bare.layers) l.strokes.clear();
-    std::string doc_text = to_json_text(bare);
-    {
-        const std::string empty = "\"strokes\": []";
-        std::size_t at = 0;
-        for (std::size_t i = 0; i < doc.layers.size(); ++i) {
-            at = doc_text.find(empty, at);
-            if (at == std::string::npos) throw ProcessingError(source + ": cannot write the document's strokes entries");
-            const std::string named = "\"strokes\": \"" + strokes_entry(i) + "\"";
-            doc_text.replace(at, empty.size(), named);
-            at += named.size();
-        }
-    }
+    // The document's text in the spec's key order (to_json_text), each layer's strokes given as
+    // the name of its strokes entry.
+    std::vector<std::string> strokes_names;
+    for (std::size_t i = 0; i < doc.layers.size(); ++i) strokes_names.push_back(strokes_entry(i));
+    const std::string doc_text = to_json_text(doc, strokes_names);
 
     // Pictures for other programs: each fur layer, the photo, the merged image, a thumbnail.
     std::vector<Entry> pictures;
@@ -808,31 +780,52 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
         depth_attr = doc_in.archive->depth_key;
     }
 
-    // stack.xml: topmost first, so the last document layer leads and the photo closes.
-    std::string x = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
-    x += "<image version=\"0.0.5\" w=\"" + std::to_string(W) + "\" h=\"" + std::to_string(H) + "\" xres=\"72\" yres=\"72\"";
-    x += std::string("\n       xmlns:pelt=\"") + kProjectNamespace + "\" pelt:version=\"" + std::to_string(kProjectFormatMajor) + "." +
-         std::to_string(kProjectFormatMinor) + "\" pelt:document=\"" + kDocumentEntry + "\"";
-    if (!depth_bytes.empty())
-        x += std::string(" pelt:depth-cache=\"") + kDepthEntry + "\" pelt:depth-key=\"" + xml_escape(depth_attr) + "\"";
+    // stack.xml (OpenRaster): topmost first, so the last document layer leads and the photo closes.
+    pugi::xml_document xml;
+    pugi::xml_node decl = xml.append_child(pugi::node_declaration);
+    decl.append_attribute("version") = "1.0";
+    decl.append_attribute("encoding") = "UTF-8";
+    pugi::xml_node image = xml.append_child("image");
+    image.append_attribute("version") = "0.0.5";
+    image.append_attribute("w") = W;
+    image.append_attribute("h") = H;
+    image.append_attribute("xres") = 72;
+    image.append_attribute("yres") = 72;
+    image.append_attribute("xmlns:pelt") = kProjectNamespace;
+    image.append_attribute("pelt:version") = (std::to_string(kProjectFormatMajor) + "." + std::to_string(kProjectFormatMinor)).c_str();
+    image.append_attribute("pelt:document") = kDocumentEntry;
+    if (!depth_bytes.empty()) {
+        image.append_attribute("pelt:depth-cache") = kDepthEntry;
+        image.append_attribute("pelt:depth-key") = depth_attr.c_str();
+    }
     if (doc_in.archive)
         for (const auto& [k, v] : doc_in.archive->unknown_attributes) {
-            bool ok = !k.empty() && std::all_of(k.begin(), k.end(), [](char c) {
+            const bool ok = !k.empty() && std::all_of(k.begin(), k.end(), [](char c) {
                 return std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.';
             });
-            if (ok) x += " pelt:" + k + "=\"" + xml_escape(v) + "\"";
+            if (ok) image.append_attribute(("pelt:" + k).c_str()) = v.c_str();
         }
-    x += ">\n  <stack>\n";
+    pugi::xml_node stack = image.append_child("stack");
+    auto add_layer = [&stack](const std::string& name, const std::string& src, bool visible) {
+        pugi::xml_node layer = stack.append_child("layer");
+        layer.append_attribute("name") = name.c_str();
+        layer.append_attribute("src") = src.c_str();
+        layer.append_attribute("x") = 0;
+        layer.append_attribute("y") = 0;
+        layer.append_attribute("opacity") = "1.0";
+        layer.append_attribute("visibility") = visible ? "visible" : "hidden";
+        layer.append_attribute("composite-op") = "svg:src-over";
+        return layer;
+    };
     for (std::size_t k = doc.layers.size(); k-- > 0;) {
-        const Layer& l = doc.layers[k];
-        x += "    <layer name=\"" + xml_escape(l.name) + "\" src=\"" + fur_picture_entry(k) +
-             "\" x=\"0\" y=\"0\" opacity=\"1.0\" visibility=\"" + (l.visible ? "visible" : "hidden") +
-             "\" composite-op=\"svg:src-over\" pelt:layer=\"" + std::to_string(k) + "\" pelt:strokes=\"" + strokes_entry(k) +
-             "\"/>\n";
+        pugi::xml_node layer = add_layer(doc.layers[k].name, fur_picture_entry(k), doc.layers[k].visible);
+        layer.append_attribute("pelt:layer") = (unsigned long long)k;
+        layer.append_attribute("pelt:strokes") = strokes_entry(k).c_str();
     }
-    x += "    <layer name=\"Photo\" src=\"" + photo_src +
-         "\" x=\"0\" y=\"0\" opacity=\"1.0\" visibility=\"visible\" composite-op=\"svg:src-over\" pelt:role=\"photo\"/>\n";
-    x += "  </stack>\n</image>\n";
+    add_layer("Photo", photo_src, true).append_attribute("pelt:role") = "photo";
+    std::ostringstream xs;
+    xml.save(xs, "  ", pugi::format_default, pugi::encoding_utf8);
+    const std::string x = xs.str();
 
     Built out;
     const std::string mime = kProjectMimetype;

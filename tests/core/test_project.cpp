@@ -1,5 +1,6 @@
 // .pelt project files: OpenRaster structure, round trips, versions, hostile files, safe saving.
 #include <catch2/catch.hpp>
+#include <pugixml.hpp>
 
 #include <sys/wait.h>
 
@@ -115,7 +116,14 @@ TEST_CASE("A project is a valid OpenRaster file") {
     CHECK(l1 < l0);
     CHECK(l0 < ph);
     CHECK(ph != std::string::npos);
-    CHECK(stack.find("name=\"Tufts &amp; &lt;things&gt;\"") != std::string::npos);
+    // Escaped as XML (written with pugixml): the name reads back as it was.
+    CHECK(stack.find("name=\"Tufts &amp; &lt;things") != std::string::npos);
+    {
+        pugi::xml_document x;
+        REQUIRE(x.load_string(stack.c_str()));
+        CHECK(std::string(x.child("image").child("stack").first_child().attribute("name").value()) == "Tufts & <things>");
+        CHECK(std::string(x.child("image").attribute("pelt:version").value()).size() >= 3);
+    }
     CHECK(stack.find("w=\"600\" h=\"300\"") != std::string::npos);
     for (const char* name : {"mergedimage.png", "layers/fur-0.png", "layers/fur-1.png", "Thumbnails/thumbnail.png"}) {
         const ZipEntry* e = find_entry(es, name);
