@@ -802,15 +802,10 @@ void HairCanvas::drawHairs(HairBuffer& b, int from, bool twoPass) {
     b.vao.release();
 }
 
-void HairCanvas::paintGL() {
-    QElapsedTimer timer;
-    timer.start();
-    // Whether this frame must redraw everything; else only what changed is redrawn (new hairs of
-    // the stroke being drawn, a committed stroke's hairs, the brush outline's old and new places)
-    // and the rest of the framebuffer is kept from the last frame (PartialUpdate).
-    bool full = fullNext_ || photoDirty_ || overlayDirty_ || renderDirty_ || showFur_ != lastShowFur_ || !cacheValid_ ||
-                interacting_ || session_->liveReplacesGroom() || !mattePoints_.empty();
-    QRectF changed;  // image pixels: where hairs were added or the live layer was cleared
+// Sync, part 1: the photo, holdout, overlay and render textures, for what changed since the last
+// frame. True when the whole frame must be drawn again.
+bool HairCanvas::syncTextures() {
+    bool full = false;
     if (photoDirty_) uploadPhoto();
     if (session_->growth().get() != holdoutGrowth_) {
         uploadHoldouts();
@@ -836,7 +831,13 @@ void HairCanvas::paintGL() {
             renderTexture_->setWrapMode(QOpenGLTexture::ClampToEdge);
         }
     }
-    int committedFrom = -1;  // >= 0: committed indices from here on are new and drawn into the cache
+    return full;
+}
+
+// Sync, part 2: the committed and live hairs' buffers. What they changed goes into `f`: the image
+// area with new hairs, the first committed hair not yet in the fur cache, a cleared live layer,
+// or a whole redraw.
+void HairCanvas::syncHairs(Frame& f) {
     if (groomDirty_) {
         groomDirty_ = false;
         const Groom& groom = session_->groom();
@@ -851,11 +852,11 @@ void HairCanvas::paintGL() {
             // the fur already drawn is drawn again with them.
             if (double(groom.size()) > 1.25 * double(gainHairs_) && updateLayerGains(groom)) {
                 cacheValid_ = false;
-                full = true;
+                f.full = true;
             }
             if (cacheValid_) {
-                committedFrom = from;
-                changed = changed.united(r);
+                f.committedFrom = from;
+                f.changed = f.changed.united(r);
             }
         } else if (same && !committed_.empty()) {
             // The last hairs removed (a stroke undone): the buffers keep the rest; every hair is
@@ -863,7 +864,7 @@ void HairCanvas::paintGL() {
             truncateCommitted(groom);
             buildSparse(groom);
             cacheValid_ = false;
-            full = true;
+            f.full = true;
         } else {
             // The depth range the hairs' z maps into: once per change of the hairs (and so of the
             // depth they grow on), not per frame.
@@ -875,18 +876,17 @@ void HairCanvas::paintGL() {
             uploadCommitted(groom);
             buildSparse(groom);
             cacheValid_ = false;
-            full = true;
+            f.full = true;
         }
         committedSerial_ = session_->groomSerial();
     }
-    bool liveReset = false;  // the live layer is drawn again from its first hair
     if (liveDirty_) {
         liveDirty_ = false;
         const Groom& live = session_->liveHairs();
         if (session_->liveSerial() == liveSerial_ && live.size() >= drawnLive_) {
             if (drawnLive_ == 0) liveStride_ = previewStride(live);
             const QRectF r = append(live_, live, drawnLive_, liveStride_);  // only the new hairs are drawn
-            changed = changed.united(r);
+            f.changed = f.changed.united(r);
             liveBounds_ = liveBounds_.united(r);
         } else {
             // A new stroke, or the set replaced (the whole stroke grown once more at its release,
@@ -895,40 +895,53 @@ void HairCanvas::paintGL() {
             live_.indices = 0;
             drawnLive_ = 0;
             liveStride_ = previewStride(live);
-            changed = changed.united(liveBounds_);  // where the old live hairs were
+            f.changed = f.changed.united(liveBounds_);  // where the old live hairs were
             liveBounds_ = append(live_, live, drawnLive_, liveStride_);
-            changed = changed.united(liveBounds_);
-            liveReset = true;
+            f.changed = f.changed.united(liveBounds_);
+            f.liveReset = true;
         }
         liveSerial_ = session_->liveSerial();
     }
+}
+
+void HairCanvas::paintGL() {
+    QElapsedTimer timer;
+    timer.start();
+    // Whether this frame must redraw everything; else only what changed is redrawn (new hairs of
+    // the stroke being drawn, a committed stroke's hairs, the brush outline's old and new places)
+    // and the rest of the framebuffer is kept from the last frame (PartialUpdate).
+    Frame f;
+    f.full = fullNext_ || photoDirty_ || overlayDirty_ || renderDirty_ || showFur_ != lastShowFur_ || !cacheValid_ ||
+             interacting_ || session_->liveReplacesGroom() || !mattePoints_.empty();
+    if (syncTextures()) f.full = true;
+    syncHairs(f);
     const Image& photo = session_->photo();
     if (fit_ && !photo.empty()) {
         const double s = std::min(double(width()) / photo.width(), double(height()) / photo.height());
         scale_ = s;
         origin_ = QPointF((width() - photo.width() * s) / 2.0, (height() - photo.height() * s) / 2.0);
     }
-    const QSize fbSize = size() * devicePixelRatioF();
-    if (scale_ != cachedScale_ || origin_ != cachedOrigin_ || !fur_ || fur_->size() != fbSize) full = true;
+    f.fbSize = size() * devicePixelRatioF();
+    if (scale_ != cachedScale_ || origin_ != cachedOrigin_ || !fur_ || fur_->size() != f.fbSize) f.full = true;
     // The brush outline drawn by this frame (widget pixels; empty: none).
-    const CanvasToolInfo tool = canvas_tool_info(tool_);
-    const bool ring = session_->hasDocument() && tool.gesture != CanvasToolInfo::Gesture::Click && !eyedropper_ && (rect().contains(cursor_.toPoint()) || !mattePoints_.empty());
+    f.tool = canvas_tool_info(tool_);
+    f.ring = session_->hasDocument() && f.tool.gesture != CanvasToolInfo::Gesture::Click && !eyedropper_ && (rect().contains(cursor_.toPoint()) || !mattePoints_.empty());
     const double ringR = session_->brushRadius() * scale_ + 3.0;
-    const QRectF ringRect = ring ? QRectF(cursor_ - QPointF(ringR, ringR), QSizeF(2 * ringR, 2 * ringR)) : QRectF();
-    QRect box = rect();  // what this frame redraws
-    if (!full) {
+    const QRectF ringRect = f.ring ? QRectF(cursor_ - QPointF(ringR, ringR), QSizeF(2 * ringR, 2 * ringR)) : QRectF();
+    f.box = rect();  // what this frame redraws
+    if (!f.full) {
         QRectF dirty = ringRect.united(lastRing_);
-        if (!changed.isNull()) dirty = dirty.united(QRectF(toWidget(changed.topLeft()), toWidget(changed.bottomRight())).adjusted(-3, -3, 3, 3));
-        box = dirty.toAlignedRect().intersected(rect());
-        if (box.isEmpty() && committedFrom < 0 && !liveReset) {  // nothing changed: the kept frame is current
+        if (!f.changed.isNull()) dirty = dirty.united(QRectF(toWidget(f.changed.topLeft()), toWidget(f.changed.bottomRight())).adjusted(-3, -3, 3, 3));
+        f.box = dirty.toAlignedRect().intersected(rect());
+        if (f.box.isEmpty() && f.committedFrom < 0 && !f.liveReset) {  // nothing changed: the kept frame is current
             lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
             emit frameDrawn();
             return;
         }
         const double dpr = devicePixelRatioF();
         glEnable(GL_SCISSOR_TEST);
-        glScissor(int(std::floor(box.x() * dpr)), int(std::floor((height() - box.y() - box.height()) * dpr)),
-                  int(std::ceil(box.width() * dpr)), int(std::ceil(box.height() * dpr)));
+        glScissor(int(std::floor(f.box.x() * dpr)), int(std::floor((height() - f.box.y() - f.box.height()) * dpr)),
+                  int(std::ceil(f.box.width() * dpr)), int(std::ceil(f.box.height() * dpr)));
         partialFrames_++;
     }
     fullNext_ = false;
@@ -937,136 +950,162 @@ void HairCanvas::paintGL() {
     glClearColor(0.145f, 0.145f, 0.15f, 1.0f);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
     if (photoTexture_ && !photo.empty()) {
-        const float sx = float(2.0 * scale_ / width()), sy = float(-2.0 * scale_ / height());
-        const float ox = float(2.0 * origin_.x() / width() - 1.0), oy = float(1.0 - 2.0 * origin_.y() / height());
-        glDisable(GL_DEPTH_TEST);
-        glDisable(GL_BLEND);
-        photoProgram_->bind();
-        photoProgram_->setUniformValue("scale", sx, sy);
-        photoProgram_->setUniformValue("offset", ox, oy);
-        photoProgram_->setUniformValue("size", float(photo.width()), float(photo.height()));
-        photoProgram_->setUniformValue("photo", 0);
-        // The finished render replaces the preview (the photo alone still shows with B).
-        QOpenGLTexture* shown = showFur_ && renderTexture_ ? renderTexture_.get() : photoTexture_.get();
-        glActiveTexture(GL_TEXTURE0);
-        shown->bind();
-        photoVao_.bind();
-        glDrawArrays(GL_TRIANGLES, 0, 6);
-        photoVao_.release();
-        shown->release();
-        photoProgram_->release();
-
-        if (showFur_ && !renderTexture_) {
-            // Two cached layers the widget's size: the committed fur, redrawn whole only when the
-            // view or the hairs change as a whole (a committed stroke is drawn into it alone), and
-            // the live layer, the stroke being drawn (its new hairs drawn into it as they come,
-            // depth-tested against the committed fur). A frame is the photo and the two layers.
-            // A comb or erase stroke changes hairs already there: the committed layer then shows
-            // the groom as the stroke makes it, redrawn each frame.
-            const bool viewChanged = scale_ != cachedScale_ || origin_ != cachedOrigin_ || !fur_ || fur_->size() != fbSize;
-            if (!fur_ || fur_->size() != fbSize) {
-                QOpenGLFramebufferObjectFormat ff;
-                ff.setAttachment(QOpenGLFramebufferObject::Depth);
-                ff.setInternalTextureFormat(GL_RGBA8);
-                fur_ = std::make_unique<QOpenGLFramebufferObject>(fbSize, ff);
-                liveFur_ = std::make_unique<QOpenGLFramebufferObject>(fbSize, ff);
-            }
-            const bool replaces = session_->liveReplacesGroom();
-            if (viewChanged || replaces) cacheValid_ = false;
-            fur_->bind();
-            glViewport(0, 0, fbSize.width(), fbSize.height());
-            glEnable(GL_DEPTH_TEST);
-            glDepthFunc(GL_LEQUAL);
-            glEnable(GL_BLEND);
-            glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-            glEnable(GL_PRIMITIVE_RESTART);
-            glPrimitiveRestartIndex(kRestart);
-            setHairUniforms(sx, sy, ox, oy);
-            const bool reduced = !cacheValid_ && interacting_ && sparseTotal_ > 0 && !replaces;
-            bool liveAll = liveReset;  // draw every live hair into a cleared live layer
-            if (!cacheValid_) {
-                glClearColor(0, 0, 0, 0);
-                glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-                if (reduced) {
-                    // The view is moving and the groom is big: every k-th hair, a little wider
-                    // (the full coverage would cost the fragments of the whole groom); the whole
-                    // groom follows when the view rests.
-                    hairProgram_->setUniformValue("widthBoost", std::min(1.5f, std::sqrt(float(sparseStride_))));
-                    for (const auto& c : committed_) {
-                        if (c->sparseIndices == 0) continue;
-                        c->sparseVao.bind();
-                        glDrawElements(GL_TRIANGLE_STRIP, c->sparseIndices, GL_UNSIGNED_INT, nullptr);
-                        c->sparseVao.release();
-                    }
-                    hairProgram_->setUniformValue("widthBoost", 1.0f);
-                    reducedFrames_++;
-                } else {
-                    if (replaces && live_.indices > 0) drawLive();  // the groom as the stroke makes it
-                    else drawCommitted();
-                    cacheValid_ = true;
-                    cachedScale_ = scale_;
-                    cachedOrigin_ = origin_;
-                }
-                liveAll = true;
-            } else if (committedFrom >= 0) {
-                drawCommitted(committedFrom);
-            }
-            const bool liveLayer = !replaces && live_.indices > 0;
-            if (!replaces && (liveAll || live_.indices > liveCached_)) {
-                liveFur_->bind();
-                if (liveAll) {
-                    // Cleared, with the committed fur's depth so that hairs in front hide the new ones.
-                    glDisable(GL_SCISSOR_TEST);
-                    glClearColor(0, 0, 0, 0);
-                    glClear(GL_COLOR_BUFFER_BIT);
-                    QOpenGLFramebufferObject::blitFramebuffer(liveFur_.get(), fur_.get(), GL_DEPTH_BUFFER_BIT, GL_NEAREST);
-                    if (!full) glEnable(GL_SCISSOR_TEST);
-                    liveFur_->bind();
-                }
-                drawLive(liveAll ? 0 : liveCached_);
-            }
-            liveCached_ = live_.indices;
-            hairProgram_->release();
-            glDisable(GL_PRIMITIVE_RESTART);
-            glDisable(GL_DEPTH_TEST);
-            glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
-            glViewport(0, 0, fbSize.width(), fbSize.height());
-            // The cached layers over the photo (premultiplied).
-            blitProgram_->bind();
-            blitProgram_->setUniformValue("fur", 0);
-            glActiveTexture(GL_TEXTURE0);
-            blitVao_.bind();
-            for (QOpenGLFramebufferObject* layer : {fur_.get(), liveLayer ? liveFur_.get() : nullptr}) {
-                if (!layer) continue;
-                glBindTexture(GL_TEXTURE_2D, layer->texture());
-                glDrawArrays(GL_TRIANGLES, 0, 6);
-            }
-            blitVao_.release();
-            glBindTexture(GL_TEXTURE_2D, 0);
-            blitProgram_->release();
-            glDisable(GL_BLEND);
-        }
-        if (overlayTexture_) {
-            glEnable(GL_BLEND);
-            glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
-            photoProgram_->bind();
-            photoProgram_->setUniformValue("scale", sx, sy);
-            photoProgram_->setUniformValue("offset", ox, oy);
-            photoProgram_->setUniformValue("size", float(photo.width()), float(photo.height()));
-            photoProgram_->setUniformValue("photo", 0);
-            glActiveTexture(GL_TEXTURE0);
-            overlayTexture_->bind();
-            photoVao_.bind();
-            glDrawArrays(GL_TRIANGLES, 0, 6);
-            photoVao_.release();
-            overlayTexture_->release();
-            photoProgram_->release();
-            glDisable(GL_BLEND);
-        }
+        f.sx = float(2.0 * scale_ / width());
+        f.sy = float(-2.0 * scale_ / height());
+        f.ox = float(2.0 * origin_.x() / width() - 1.0);
+        f.oy = float(1.0 - 2.0 * origin_.y() / height());
+        drawPhoto(f);
+        if (showFur_ && !renderTexture_) drawFur(f);
+        if (overlayTexture_) drawOverlay(f);
     }
     glDisable(GL_SCISSOR_TEST);
     lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
+    drawDecorations(f);
+    emit frameDrawn();
+}
 
+// The photo (or the finished render, which replaces the preview) filling the view.
+void HairCanvas::drawPhoto(const Frame& f) {
+    const Image& photo = session_->photo();
+    const float sx = f.sx, sy = f.sy, ox = f.ox, oy = f.oy;
+    glDisable(GL_DEPTH_TEST);
+    glDisable(GL_BLEND);
+    photoProgram_->bind();
+    photoProgram_->setUniformValue("scale", sx, sy);
+    photoProgram_->setUniformValue("offset", ox, oy);
+    photoProgram_->setUniformValue("size", float(photo.width()), float(photo.height()));
+    photoProgram_->setUniformValue("photo", 0);
+    // The finished render replaces the preview (the photo alone still shows with B).
+    QOpenGLTexture* shown = showFur_ && renderTexture_ ? renderTexture_.get() : photoTexture_.get();
+    glActiveTexture(GL_TEXTURE0);
+    shown->bind();
+    photoVao_.bind();
+    glDrawArrays(GL_TRIANGLES, 0, 6);
+    photoVao_.release();
+    shown->release();
+    photoProgram_->release();
+
+}
+
+// The fur passes: the committed fur's cache and the live layer (the stroke being drawn), brought
+// up to date, then laid over the photo.
+void HairCanvas::drawFur(const Frame& f) {
+    const float sx = f.sx, sy = f.sy, ox = f.ox, oy = f.oy;
+    const QSize fbSize = f.fbSize;
+    // Two cached layers the widget's size: the committed fur, redrawn whole only when the
+    // view or the hairs change as a whole (a committed stroke is drawn into it alone), and
+    // the live layer, the stroke being drawn (its new hairs drawn into it as they come,
+    // depth-tested against the committed fur). A frame is the photo and the two layers.
+    // A comb or erase stroke changes hairs already there: the committed layer then shows
+    // the groom as the stroke makes it, redrawn each frame.
+    const bool viewChanged = scale_ != cachedScale_ || origin_ != cachedOrigin_ || !fur_ || fur_->size() != fbSize;
+    if (!fur_ || fur_->size() != fbSize) {
+        QOpenGLFramebufferObjectFormat ff;
+        ff.setAttachment(QOpenGLFramebufferObject::Depth);
+        ff.setInternalTextureFormat(GL_RGBA8);
+        fur_ = std::make_unique<QOpenGLFramebufferObject>(fbSize, ff);
+        liveFur_ = std::make_unique<QOpenGLFramebufferObject>(fbSize, ff);
+    }
+    const bool replaces = session_->liveReplacesGroom();
+    if (viewChanged || replaces) cacheValid_ = false;
+    fur_->bind();
+    glViewport(0, 0, fbSize.width(), fbSize.height());
+    glEnable(GL_DEPTH_TEST);
+    glDepthFunc(GL_LEQUAL);
+    glEnable(GL_BLEND);
+    glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+    glEnable(GL_PRIMITIVE_RESTART);
+    glPrimitiveRestartIndex(kRestart);
+    setHairUniforms(sx, sy, ox, oy);
+    const bool reduced = !cacheValid_ && interacting_ && sparseTotal_ > 0 && !replaces;
+    bool liveAll = f.liveReset;  // draw every live hair into a cleared live layer
+    if (!cacheValid_) {
+        glClearColor(0, 0, 0, 0);
+        glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+        if (reduced) {
+            // The view is moving and the groom is big: every k-th hair, a little wider
+            // (the full coverage would cost the fragments of the whole groom); the whole
+            // groom follows when the view rests.
+            hairProgram_->setUniformValue("widthBoost", std::min(1.5f, std::sqrt(float(sparseStride_))));
+            for (const auto& c : committed_) {
+                if (c->sparseIndices == 0) continue;
+                c->sparseVao.bind();
+                glDrawElements(GL_TRIANGLE_STRIP, c->sparseIndices, GL_UNSIGNED_INT, nullptr);
+                c->sparseVao.release();
+            }
+            hairProgram_->setUniformValue("widthBoost", 1.0f);
+            reducedFrames_++;
+        } else {
+            if (replaces && live_.indices > 0) drawLive();  // the groom as the stroke makes it
+            else drawCommitted();
+            cacheValid_ = true;
+            cachedScale_ = scale_;
+            cachedOrigin_ = origin_;
+        }
+        liveAll = true;
+    } else if (f.committedFrom >= 0) {
+        drawCommitted(f.committedFrom);
+    }
+    const bool liveLayer = !replaces && live_.indices > 0;
+    if (!replaces && (liveAll || live_.indices > liveCached_)) {
+        liveFur_->bind();
+        if (liveAll) {
+            // Cleared, with the committed fur's depth so that hairs in front hide the new ones.
+            glDisable(GL_SCISSOR_TEST);
+            glClearColor(0, 0, 0, 0);
+            glClear(GL_COLOR_BUFFER_BIT);
+            QOpenGLFramebufferObject::blitFramebuffer(liveFur_.get(), fur_.get(), GL_DEPTH_BUFFER_BIT, GL_NEAREST);
+            if (!f.full) glEnable(GL_SCISSOR_TEST);
+            liveFur_->bind();
+        }
+        drawLive(liveAll ? 0 : liveCached_);
+    }
+    liveCached_ = live_.indices;
+    hairProgram_->release();
+    glDisable(GL_PRIMITIVE_RESTART);
+    glDisable(GL_DEPTH_TEST);
+    glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
+    glViewport(0, 0, fbSize.width(), fbSize.height());
+    // The cached layers over the photo (premultiplied).
+    blitProgram_->bind();
+    blitProgram_->setUniformValue("fur", 0);
+    glActiveTexture(GL_TEXTURE0);
+    blitVao_.bind();
+    for (QOpenGLFramebufferObject* layer : {fur_.get(), liveLayer ? liveFur_.get() : nullptr}) {
+        if (!layer) continue;
+        glBindTexture(GL_TEXTURE_2D, layer->texture());
+        glDrawArrays(GL_TRIANGLES, 0, 6);
+    }
+    blitVao_.release();
+    glBindTexture(GL_TEXTURE_2D, 0);
+    blitProgram_->release();
+    glDisable(GL_BLEND);
+}
+
+// The tool's overlay (a matte's tint, a map's shades) over photo and fur.
+void HairCanvas::drawOverlay(const Frame& f) {
+    const Image& photo = session_->photo();
+    glEnable(GL_BLEND);
+    glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+    photoProgram_->bind();
+    photoProgram_->setUniformValue("scale", f.sx, f.sy);
+    photoProgram_->setUniformValue("offset", f.ox, f.oy);
+    photoProgram_->setUniformValue("size", float(photo.width()), float(photo.height()));
+    photoProgram_->setUniformValue("photo", 0);
+    glActiveTexture(GL_TEXTURE0);
+    overlayTexture_->bind();
+    photoVao_.bind();
+    glDrawArrays(GL_TRIANGLES, 0, 6);
+    photoVao_.release();
+    overlayTexture_->release();
+    photoProgram_->release();
+    glDisable(GL_BLEND);
+}
+
+// Decorations, drawn with QPainter over the GL frame: the selected stroke's path and band, the
+// brush outline (and the matte stroke or box being drawn).
+void HairCanvas::drawDecorations(const Frame& f) {
+    const QRect& box = f.box;
     // The selected stroke: its path and the band its brush covered.
     const Stroke* selected = session_->selectedStrokeData();
     if (selected && !selected->points.empty()) {
@@ -1085,18 +1124,18 @@ void HairCanvas::paintGL() {
     }
 
     // The brush outline, over everything (and the matte stroke being drawn).
-    if (ring) {
+    if (f.ring) {
         QPainter p(this);
         p.setClipRect(box);
         p.setRenderHint(QPainter::Antialiasing);
-        if (tool.gesture == CanvasToolInfo::Gesture::Box && mattePoints_.size() > 1) {
+        if (f.tool.gesture == CanvasToolInfo::Gesture::Box && mattePoints_.size() > 1) {
             p.setPen(QPen(QColor(255, 220, 80), 1.5, Qt::DashLine));
             p.setBrush(Qt::NoBrush);
             p.drawRect(QRectF(toWidget(mattePoints_.front()), toWidget(mattePoints_.back())).normalized());
         } else if (mattePoints_.size() > 1) {
             QPainterPath path(toWidget(mattePoints_.front()));
             for (const QPointF& q : mattePoints_) path.lineTo(toWidget(q));
-            p.setPen(QPen(tool.trail, 2.0 * session_->brushRadius() * scale_, Qt::SolidLine, Qt::RoundCap, Qt::RoundJoin));
+            p.setPen(QPen(f.tool.trail, 2.0 * session_->brushRadius() * scale_, Qt::SolidLine, Qt::RoundCap, Qt::RoundJoin));
             p.drawPath(path);
         }
         const double r = session_->brushRadius() * scale_;
@@ -1105,7 +1144,6 @@ void HairCanvas::paintGL() {
         p.setPen(QPen(QColor(255, 255, 255, 220), 1.2));
         p.drawEllipse(cursor_, r, r);
     }
-    emit frameDrawn();
 }
 
 double HairCanvas::drawFrameNow() {

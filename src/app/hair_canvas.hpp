@@ -133,6 +133,24 @@ protected:
     void leaveEvent(QEvent* e) override;
 
 private:
+    // One frame's plan, made by the sync steps and read by the passes (paintGL).
+    struct Frame {
+        bool full = false;        // redraw everything (else only `box`)
+        QRectF changed;           // image pixels where hairs were added or the live layer cleared
+        int committedFrom = -1;   // >= 0: committed indices from here on are new (drawn into the cache)
+        bool liveReset = false;   // the live layer is drawn again from its first hair
+        QSize fbSize;             // the framebuffer, device pixels
+        QRect box;                // widget pixels this frame redraws
+        float sx = 0, sy = 0, ox = 0, oy = 0;  // image pixels to clip space
+        CanvasToolInfo tool;
+        bool ring = false;        // the brush outline is drawn
+    };
+    bool syncTextures();
+    void syncHairs(Frame& f);
+    void drawPhoto(const Frame& f);
+    void drawFur(const Frame& f);
+    void drawOverlay(const Frame& f);
+    void drawDecorations(const Frame& f);
     struct HairBuffer {
         QOpenGLVertexArrayObject vao;
         QOpenGLBuffer vbo{QOpenGLBuffer::VertexBuffer};
