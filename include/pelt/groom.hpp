@@ -114,10 +114,16 @@ struct GroomOptions {
     std::uint64_t reserved_bytes = 0;       // what the caller needs beside the hairs (render buffers)
     double later_bytes_per_segment = 0;     // what a later stage adds per cubic segment (the render's BVH)
     const TaskControl* control = nullptr;
-    // Grow strokes only: no hairs in the cells (pixel squares) whose centre lies within the
-    // stroke's radius of this polyline, an earlier part of the same stroke grown before. The app's
-    // live preview grows a stroke piece by piece this way, at a cost that follows the new area.
-    const std::vector<StrokePoint>* exclude = nullptr;
+    // Grow strokes only, for growing a stroke piece by piece as its points come in (the app's live
+    // preview), at a cost that follows the new area. With defer_end_cap, the cells beyond the
+    // stroke's last point (its round end) are left for the next piece. `grown_cells`, one byte per
+    // cell of the surface (row by row; resized and cleared when it has another size), marks the
+    // cells an earlier piece of the same stroke grew: they are skipped, and the cells this piece
+    // grows are marked. Every cell is then grown once, in the piece where it stops being part of
+    // the end, with its nearest point on the stroke (no seams between pieces, no burst of hairs
+    // pointing one way where the stroke starts).
+    bool defer_end_cap = false;
+    std::vector<std::uint8_t>* grown_cells = nullptr;
 };
 
 // Grows the layer's fill (hairs wherever the matte allows, bent by the layer's gravity) into

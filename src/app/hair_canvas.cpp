@@ -341,24 +341,30 @@ void HairCanvas::setHairAttributes() {
 
 void HairCanvas::resizeGL(int, int) { fullNext_ = true; }  // a new framebuffer: nothing kept
 
-bool HairCanvas::updateLayerGains(const Groom& g) {
+bool HairCanvas::updateLayerGains(const Groom& committed, const Groom* live) {
     // The renderer solves each photo-coloured hair's colour so the fur reproduces the photo
     // (pelt::calibrate_colours, a few cheap renders: too slow for every stroke). The preview
     // stands in with one RGB gain per layer: the photo's colour where the layer's hairs lie over
     // the preview's own shading of them (the same formula as the shader, at each hair's middle,
     // unshadowed), summed over at most 20 000 hairs. Layers that take no colour from the photo,
-    // or documents that do not calibrate, keep 1.
+    // or documents that do not calibrate, keep 1. The stroke being drawn counts too (`live`): a
+    // first stroke on a layer is drawn in its final colours while it grows, not in uncalibrated
+    // ones that change at the release.
     const Document& doc = session_->document();
     const Image& photo = session_->photo();
     const LightRig& rig = session_->lights();
     std::array<QVector3D, kShadedLayers> gain;
     gain.fill(QVector3D(1, 1, 1));
-    gainHairs_ = g.size();
+    const std::size_t live_n = live ? live->size() : 0, total = committed.size() + live_n;
+    gainHairs_ = total;
     std::vector<std::array<double, 6>> sums(kShadedLayers, std::array<double, 6>{});
     const bool calibrates = doc.lights.calibrate && !photo.empty();
-    const std::size_t step = std::max<std::size_t>(1, g.size() / 20000);
+    const std::size_t step = std::max<std::size_t>(1, total / 20000);
     const float ambient = doc.render.scattering == Scattering::Single ? 1.0f : kPreviewDualAmbient;
-    for (std::size_t h = 0; calibrates && h < g.size(); h += step) {
+    for (std::size_t i = 0; calibrates && i < total; i += step) {
+        const bool in_live = i >= committed.size();
+        const Groom& g = in_live ? *live : committed;
+        const std::size_t h = in_live ? i - committed.size() : i;
         const std::size_t l = g.layer[h];
         if (l >= doc.layers.size() || l >= std::size_t(kShadedLayers) || !layer_uses_photo_colour(doc.layers[l])) continue;
         const int s = g.segments[h] / 2;
@@ -747,9 +753,10 @@ void HairCanvas::setHairUniforms(float sx, float sy, float ox, float oy) {
 
 void HairCanvas::drawLive(int from) {
     // Dense fur under the brush: every k-th hair of the stroke, a little wider, stands in while it
-    // is drawn (see previewStride); all of them are drawn once it is committed.
+    // is drawn (see previewStride); all of them are drawn once it is committed. In the two passes
+    // of the committed fur, so the stroke looks the same before and after the release.
     if (liveStride_ > 1) hairProgram_->setUniformValue("widthBoost", std::min(1.5f, std::sqrt(float(liveStride_))));
-    drawHairs(live_, from, false);
+    drawHairs(live_, from, true);
     hairProgram_->setUniformValue("widthBoost", 1.0f);
 }
 
@@ -901,6 +908,14 @@ void HairCanvas::syncHairs(Frame& f) {
             f.liveReset = true;
         }
         liveSerial_ = session_->liveSerial();
+        // The colour gains follow the stroke being drawn as it grows by a quarter (a first stroke
+        // on a layer has no committed hairs to take them from): everything is drawn again with them.
+        const Groom& groom = session_->groom();
+        if (live.size() > 0 && double(groom.size() + live.size()) > 1.25 * double(gainHairs_) &&
+            updateLayerGains(groom, &live)) {
+            cacheValid_ = false;
+            f.full = true;
+        }
     }
 }
 

@@ -241,7 +241,7 @@ private:
         return a;
     }();
     std::size_t gainHairs_ = 0;
-    bool updateLayerGains(const Groom& g);  // true: a gain changed
+    bool updateLayerGains(const Groom& committed, const Groom* live = nullptr);  // true: a gain changed
     void buildOverlay();
     std::vector<QPointF> mattePoints_;  // image pixels of the matte stroke being drawn
     bool painting_ = false, panning_ = false, resizing_ = false, spaceHeld_ = false, tabletDown_ = false;

@@ -360,34 +360,39 @@ void PaintSession::endStroke() {
 void PaintSession::startLiveGrowth() {
     if (liveWatcher_.isRunning() || !growth_) return;
     const std::size_t n = stroke_.points.size();
-    // While the brush moves, a grow stroke grows only its new part (from the last point grown
-    // before, whose brush circle the previous part already covered): the cost per event follows
-    // the distance moved, not the stroke's length. At the release the whole stroke is grown once
-    // more in one piece: those are the hairs committed (and the ones a reload grows).
-    const bool incremental = stroke_.tool == Tool::Grow && !finishing_ && livePoints_ > 0 && live_.size() > 0 && n > livePoints_;
+    // While the brush moves, a grow stroke grows only its new part: the cells its new points
+    // reach, but not those beyond its last point (its round end, left for the next piece, so every
+    // cell is grown once with the nearest point and distance of the whole stroke: no seams
+    // between the pieces, no burst of hairs where it starts), nor those the part grown before
+    // grew. The cost per event follows the distance moved, not the stroke's length. While it is
+    // drawn the path is taken as drawn (no smoothing, so pieces join exactly); at the release the
+    // whole stroke is grown once more in one piece, smoothed: those are the hairs committed (and
+    // the ones a reload grows).
+    const bool incremental = stroke_.tool == Tool::Grow && !finishing_ && livePoints_ > 1 && n > livePoints_;
     const std::size_t k0 = incremental ? livePoints_ - 1 : 0;
     grownPoints_ = n;
     runningFull_ = !incremental;
+    runningFinal_ = finishing_ || stroke_.tool != Tool::Grow;
     ++startedGrowth_;
     const std::shared_ptr<const Growth> g = growth_;
     Stroke s = stroke_;
-    std::vector<StrokePoint> joint;  // the part grown before, near where this one starts
-    if (incremental) {
-        s.points.assign(stroke_.points.begin() + std::ptrdiff_t(k0), stroke_.points.end());
-        joint.assign(stroke_.points.begin() + std::ptrdiff_t(k0 >= 3 ? k0 - 3 : 0), stroke_.points.begin() + std::ptrdiff_t(k0 + 1));
-    }
+    if (!runningFinal_) s.smoothing = 0.0f;
+    if (incremental) s.points.assign(stroke_.points.begin() + std::ptrdiff_t(k0), stroke_.points.end());
+    // The cells the stroke's earlier pieces grew (a fresh set when it is grown from its start).
+    if (!incremental) liveCells_ = std::make_shared<std::vector<std::uint8_t>>();
+    const std::shared_ptr<std::vector<std::uint8_t>> cells = runningFinal_ ? nullptr : liveCells_;
     const int li = layer_;
     const Layer layer = doc_.layers[std::size_t(li)];
     const std::uint32_t index = std::uint32_t(layer.strokes.size());
     // Grow: the stroke's hairs alone. Comb and erase: the whole groom with the stroke applied.
     const std::shared_ptr<const Groom> base = s.tool == Tool::Grow ? nullptr : std::make_shared<const Groom>(groom_);
-    liveWatcher_.setFuture(QtConcurrent::run([g, s, li, layer, index, base, joint]() {
+    liveWatcher_.setFuture(QtConcurrent::run([g, s, li, layer, index, base, cells]() {
         auto out = base ? std::make_shared<Groom>(*base) : std::make_shared<Groom>();
         try {
             const LayerMaps maps = std::size_t(li) < g->maps.size() ? g->maps[std::size_t(li)] : LayerMaps{};
-            // Cells the previous part's brush already reached are its: they are not grown again.
             GroomOptions opt;
-            if (!joint.empty()) opt.exclude = &joint;
+            opt.defer_end_cap = cells != nullptr;
+            opt.grown_cells = cells.get();
             apply_stroke(*out, s, index, layer, std::uint16_t(li), *g->surface, maps, opt);
         } catch (const std::exception&) {
             out->clear();  // a stroke over the hair budget grows nothing
@@ -401,7 +406,7 @@ void PaintSession::liveGrown() {
     if (liveWatcher_.isRunning() || consumedGrowth_ == startedGrowth_) return;
     consumedGrowth_ = startedGrowth_;
     livePoints_ = grownPoints_;
-    lastGrowthFull_ = runningFull_;
+    lastGrowthFinal_ = runningFinal_;
     if (liveWatcher_.future().resultCount() > 0) {
         if (const std::shared_ptr<Groom> r = liveWatcher_.result(); r) {
             if (runningFull_) {
@@ -424,7 +429,7 @@ void PaintSession::afterGrowth() {
         return;
     }
     if (!finishing_) return;
-    if (!lastGrowthFull_) {  // the committed hairs are those of the whole stroke grown at once
+    if (!lastGrowthFinal_) {  // the committed hairs are those of the whole stroke grown at once
         startLiveGrowth();
         return;
     }

@@ -237,7 +237,11 @@ private:
     std::size_t livePoints_ = 0;
     std::uint64_t liveSerial_ = 0;
     std::uint64_t groomSerial_ = 0;
-    bool runningFull_ = true, lastGrowthFull_ = true;
+    bool runningFull_ = true;                            // the running growth replaces liveHairs()
+    bool runningFinal_ = true, lastGrowthFinal_ = true;  // ... and is the stroke's final growth
+    // The cells the live pieces of the stroke being drawn grew (GroomOptions::grown_cells); only
+    // the one running growth at a time touches it.
+    std::shared_ptr<std::vector<std::uint8_t>> liveCells_;
     QFutureWatcher<std::shared_ptr<Loaded>> openWatcher_;
     QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;
     QFutureWatcher<std::shared_ptr<Loaded>> rebuildWatcher_;

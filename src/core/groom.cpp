@@ -736,6 +736,9 @@ struct Nearest {
     float dist = std::numeric_limits<float>::max();
     float dx = 0, dy = 1, pressure = 1;
     float lean = 0;  // the pen's lean there, 0 (upright) to 1 (60 degrees or more)
+    // Beyond the stroke's last point (its round end, or anywhere around a single point): a part
+    // of the footprint the stroke's next points will reach again.
+    bool end_cap = false;
 };
 
 // How far a pen leans, from its tilt (degrees from upright toward x and y): 0 upright, 1 at 60
@@ -754,17 +757,19 @@ struct Footprint {
 
     Nearest nearest(int row, float x, float y) const {
         Nearest best;
+        const std::size_t last = pts.size() > 1 ? pts.size() - 2 : 0;
         for (int s : row_segments[std::size_t(row - y0)]) {
             if (x < seg_x[std::size_t(s)].first || x > seg_x[std::size_t(s)].second) continue;
             const StrokePoint& a = pts[std::size_t(s)];
             const StrokePoint& b = pts[std::size_t(s) + (pts.size() > 1 ? 1 : 0)];
             const float ux = b.x - a.x, uy = b.y - a.y, l2 = ux * ux + uy * uy;
-            float t = l2 > 0 ? ((x - a.x) * ux + (y - a.y) * uy) / l2 : 0.0f;
-            t = std::clamp(t, 0.0f, 1.0f);
+            const float t_line = l2 > 0 ? ((x - a.x) * ux + (y - a.y) * uy) / l2 : 1.0f;
+            const float t = std::clamp(t_line, 0.0f, 1.0f);
             const float px = a.x + t * ux - x, py = a.y + t * uy - y;
             const float d = std::sqrt(px * px + py * py);
             if (d < best.dist) {
                 best.dist = d;
+                best.end_cap = std::size_t(s) == last && t_line > 1.0f;
                 const float l = std::sqrt(l2);
                 if (l > 0) {
                     best.dx = ux / l;
@@ -817,11 +822,6 @@ Footprint make_footprint(std::vector<StrokePoint> pts, float radius, int cw, int
     return f;
 }
 
-// Whether (x, y) lies within `radius` of the polyline `pts` (a single point: of that point).
-bool near_polyline(const std::vector<StrokePoint>& pts, float x, float y, float radius) {
-    return distance_to_polyline(pts, x, y) <= radius;
-}
-
 inline float brush_falloff(float d, float radius) { return 1.0f - smoothstep(0.7f * radius, radius, d); }
 
 inline float pressure_density(const HairParams& p, float pressure) {
@@ -849,6 +849,9 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
     const std::uint64_t base = key(stroke.seed, 0x67726f77ull);  // "grow"
     const std::uint64_t hair_base = key(base, 0x68616972ull);
     const std::uint64_t clump_key = key(base, 0x636c756dull);
+    const std::uint64_t count_base = key(base, 0x636f756eull);  // "coun"
+    std::vector<std::uint8_t>* grown = opt.grown_cells;
+    if (grown && grown->size() != std::size_t(cw) * std::size_t(ch)) grown->assign(std::size_t(cw) * std::size_t(ch), 0);
     const int nrows = int(fp.rows.size());
     const int rows_per_chunk = 4;
     const std::size_t chunks = std::size_t((nrows + rows_per_chunk - 1) / rows_per_chunk);
@@ -867,15 +870,24 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
         for (int r = int(c) * rows_per_chunk; r < std::min(nrows, int(c + 1) * rows_per_chunk); ++r) {
             const int j = fp.y0 + r;
             const auto [xa, xb] = fp.rows[std::size_t(r)];
-            Rng row(key(base, std::uint64_t(j)));  // one stream of count draws per row
             for (int i = xa; i <= xb; ++i) {
                 const Nearest nr = fp.nearest(j, float(i) + 1.0f, float(j) + 1.0f);
                 if (nr.dist > fp.radius) continue;
-                if (opt.exclude && near_polyline(*opt.exclude, float(i) + 1.0f, float(j) + 1.0f, fp.radius)) continue;
+                if (opt.defer_end_cap && nr.end_cap) continue;  // the next piece grows it
+                if (grown) {  // grown by an earlier piece of this stroke, or now by this one
+                    std::uint8_t& done = (*grown)[std::size_t(j) * std::size_t(cw) + std::size_t(i)];
+                    if (done) continue;
+                    done = 1;  // each cell is in one chunk: no two threads write the same byte
+                }
                 const float fall = brush_falloff(nr.dist, fp.radius) * pressure_density(p, nr.pressure);
                 Cell cell{i, j, nr, {0, 0}};
+                // The count draws are the cell's own (keyed by the cell, not a stream along its
+                // row): a cell grows the same hairs whether the stroke is grown whole or piece by
+                // piece (the app's live preview), and pieces that start a row at the same place do
+                // not repeat one pattern of draws (issue 13 section 2: the stamp pattern).
+                Rng draws(key(count_base, std::uint64_t(j) * std::uint64_t(cw) + std::uint64_t(i)));
                 for (int tri = 0; tri < 2; ++tri)
-                    cell.n[tri] = hair_count(p.density * tri_weight(surface, maps, i, j, tri) * fall, row);
+                    cell.n[tri] = hair_count(p.density * tri_weight(surface, maps, i, j, tri) * fall, draws);
                 if (cell.n[0] + cell.n[1] == 0) continue;
                 total = add_counts(total, add_counts(cell.n[0], cell.n[1]));
                 cells[c].push_back(cell);

@@ -138,6 +138,75 @@ private slots:
         QVERIFY(double(fur_changed) > 0.5 * double(fur));  // fur where there is no holdout (its colour is the photo's: close)
     }
 
+    // Issue 13 section 2: a long stroke drawn with the mouse, as an artist draws it: the live
+    // preview while the brush moves (grown piece by piece) and the committed fur after the
+    // release are the same fur: no seams between the pieces, no burst of hairs where it starts.
+    void longStrokeLooksTheSameLiveAndCommitted() {
+        auto* session = window_->session();
+        auto* canvas = window_->canvas();
+        QSignalSpy opened(session, &pelt::app::PaintSession::opened);
+        QVERIFY(window_->openFile(QString(PELT_EXAMPLES) + "/cat_chelsea.png"));
+        QTRY_VERIFY_WITH_TIMEOUT(opened.count() >= 1 && !session->busy(), kTimeoutMs);
+        window_->viewTabs()->setCurrentWidget(canvas);
+        canvas->fitToWindow();
+        QTest::qWait(200);
+        session->setBrushRadius(18.0f);
+        const QImage before = canvas->grabFramebuffer();
+        // A long arc across the cat, an event every 3 image pixels.
+        std::vector<QPointF> path;
+        for (int i = 0; i <= 120; ++i) {
+            const double a = 3.44 + 2.54 * i / 120.0;
+            path.emplace_back(225 + 120 * std::cos(a), 215 + 120 * std::sin(a));
+        }
+        QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(path.front()).toPoint());
+        for (std::size_t i = 1; i < path.size(); ++i) {
+            QTest::mouseMove(canvas, canvas->toWidget(path[i]).toPoint());
+            QTest::qWait(6);
+        }
+        QTRY_VERIFY_WITH_TIMEOUT(!session->growing(), kTimeoutMs);
+        QEvent leave(QEvent::Leave);
+        QApplication::sendEvent(canvas, &leave);
+        const QImage live = canvas->grabFramebuffer();
+        const std::size_t liveHairs = session->liveHairs().size();
+        QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(path.back()).toPoint());
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QApplication::sendEvent(canvas, &leave);
+        const QImage committed = canvas->grabFramebuffer();
+        const std::size_t hairs = session->groom().size();
+        if (const QByteArray dir = qgetenv("PELT_LOOK_DIR"); !dir.isEmpty()) {
+            live.save(QString::fromLocal8Bit(dir) + "/long-stroke-live.png");
+            committed.save(QString::fromLocal8Bit(dir) + "/long-stroke-committed.png");
+            before.save(QString::fromLocal8Bit(dir) + "/long-stroke-before.png");
+        }
+        // Over the committed fur (where it changed the picture), the live picture has the same mean
+        // colour and nearly the same pixels; its hairs are the committed ones but for the stroke's
+        // round end (grown at the release).
+        double diff = 0, lp[3] = {0, 0, 0}, cp[3] = {0, 0, 0};
+        long n = 0;
+        for (int y = 0; y < committed.height(); ++y)
+            for (int x = 0; x < committed.width(); ++x) {
+                const QRgb b = before.pixel(x, y), c = committed.pixel(x, y), l = live.pixel(x, y);
+                if (std::abs(qRed(b) - qRed(c)) + std::abs(qGreen(b) - qGreen(c)) + std::abs(qBlue(b) - qBlue(c)) <= 6) continue;
+                ++n;
+                diff += (std::abs(qRed(l) - qRed(c)) + std::abs(qGreen(l) - qGreen(c)) + std::abs(qBlue(l) - qBlue(c))) / 3.0;
+                const int lc[3] = {qRed(l), qGreen(l), qBlue(l)}, cc[3] = {qRed(c), qGreen(c), qBlue(c)};
+                for (int k = 0; k < 3; ++k) {
+                    lp[k] += pelt::srgb8_to_linear((unsigned char)lc[k]);
+                    cp[k] += pelt::srgb8_to_linear((unsigned char)cc[k]);
+                }
+            }
+        QVERIFY(n > 2000);
+        const pelt::Rgb lm{float(lp[0] / n), float(lp[1] / n), float(lp[2] / n)}, cm{float(cp[0] / n), float(cp[1] / n), float(cp[2] / n)};
+        const double de = pelt::delta_e_2000(lm, cm);
+        qInfo("long stroke: %zu hairs live, %zu committed; over %ld fur pixels the live picture is %.2f codes off, %.2f Delta E 2000 in the mean",
+              liveHairs, hairs, n, diff / double(n), de);
+        QVERIFY(hairs > 10000);
+        QVERIFY2(double(liveHairs) > 0.95 * double(hairs), "the live preview misses part of the stroke");
+        QVERIFY(liveHairs <= hairs);
+        QVERIFY2(de < 1.5, qPrintable(QString::number(de)));
+        QVERIFY2(diff / double(n) < 6.0, qPrintable(QString::number(diff / double(n))));
+    }
+
 private:
     template <class Keep>
     Means openAndMeasure(const QString& path, Keep keep) {

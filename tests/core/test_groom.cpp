@@ -194,45 +194,99 @@ TEST_CASE("Painted hairs follow the stroke", "[groom]") {
     }
 }
 
-TEST_CASE("A stroke grown piece by piece (exclude) covers it once, at the cost of the new part", "[groom]") {
-    // The app's live preview: the stroke's new part is grown without the cells its earlier part's
-    // brush reached. The pieces together hold about as many hairs as the whole stroke grown at
-    // once, none twice, and none of the new piece's roots are in the earlier piece's reach.
-    Image depth = plane(200, 80);
+namespace {
+// The stroke grown as the app's live preview grows it, an event of `step` points at a time: each
+// piece from the last point grown before, its round end deferred, the cells grown marked.
+Groom grow_in_pieces(const Stroke& whole, std::size_t step, const Surface& s, const Layer& l) {
+    Groom pieces;
+    std::vector<std::uint8_t> cells;
+    std::size_t grown = 1;  // points grown so far (a lone first point grows nothing yet)
+    for (std::size_t n = 1 + step; grown < whole.points.size(); n += step) {
+        n = std::min(n, whole.points.size());
+        Stroke part = whole;
+        part.points.assign(whole.points.begin() + std::ptrdiff_t(grown - 1), whole.points.begin() + std::ptrdiff_t(n));
+        GroomOptions opt;
+        opt.defer_end_cap = n < whole.points.size();  // the last piece: the release
+        opt.grown_cells = &cells;
+        apply_stroke(pieces, part, 0, l, 0, s, {}, opt);
+        grown = n;
+    }
+    return pieces;
+}
+
+// The hairs as a set: (root x, root y, every control point), sorted.
+std::vector<std::vector<float>> hair_set(const Groom& g) {
+    std::vector<std::vector<float>> out;
+    for (std::size_t h = 0; h < g.size(); ++h) {
+        std::vector<float> v;
+        for (std::uint32_t k = g.first[h]; k < g.first[h] + 3u * g.segments[h] + 1u; ++k) {
+            v.push_back(g.points[k].x);
+            v.push_back(g.points[k].y);
+            v.push_back(g.points[k].z);
+        }
+        out.push_back(std::move(v));
+    }
+    std::sort(out.begin(), out.end());
+    return out;
+}
+}  // namespace
+
+// Issue 13 section 2: the live preview grows a stroke piece by piece; the pieces together are the
+// stroke's hairs, each cell grown once with its place on the whole stroke: no seams (missing or
+// doubled cells, or cells grown at the edge of a piece's brush), no burst where it starts.
+TEST_CASE("A stroke grown piece by piece has the hairs of the whole stroke", "[groom]") {
+    Image depth = plane(240, 160);
     Surface s(depth);
     Layer l;
-    const float r = 10.0f;
-    std::vector<StrokePoint> pts;
-    for (int i = 0; i <= 40; ++i) pts.push_back({30.0f + 3.5f * float(i), 40.0f, 1.0f});
     Stroke whole;
-    whole.radius = r;
+    whole.radius = 12.0f;
     whole.smoothing = 0;
-    whole.points = pts;
     whole.params.density = 1.0f;
-    Groom all;
-    apply_stroke(all, whole, 0, l, 0, s, {});
-
-    Groom pieces;
-    for (std::size_t k0 = 0; k0 + 1 < pts.size(); k0 += 4) {
-        Stroke part = whole;
-        const std::size_t k1 = std::min(pts.size() - 1, k0 + 4);
-        part.points.assign(pts.begin() + std::ptrdiff_t(k0), pts.begin() + std::ptrdiff_t(k1 + 1));
-        const std::vector<StrokePoint> before(pts.begin(), pts.begin() + std::ptrdiff_t(k0 + 1));
-        GroomOptions opt;
-        if (k0 > 0) opt.exclude = &before;
-        Groom g;
-        apply_stroke(g, part, 0, l, 0, s, {}, opt);
-        for (std::size_t h = 0; h < g.size() && k0 > 0; ++h) {
-            // Roots are inside cells whose centres are farther than r from the earlier part.
-            const P3 p = g.root(h);
-            const float dx = std::max(0.0f, p.x - before.back().x);
-            REQUIRE(dx * dx + (p.y - 40.0f) * (p.y - 40.0f) > (r - 1.5f) * (r - 1.5f));
+    whole.params.length = 10.0f;
+    SECTION("straight: exactly the same hairs, whatever the events") {
+        for (int i = 0; i <= 50; ++i) whole.points.push_back({30.0f + 3.0f * float(i), 60.0f, 1.0f});
+        Groom all;
+        apply_stroke(all, whole, 0, l, 0, s, {});
+        REQUIRE(all.size() > 2000);
+        for (std::size_t step : {1, 3, 7}) {
+            CAPTURE(step);
+            CHECK(hair_set(grow_in_pieces(whole, step, s, l)) == hair_set(all));
         }
-        pieces.append(g);
     }
-    CAPTURE(all.size(), pieces.size());
-    // Poisson counts: the totals agree within 4 standard deviations.
-    CHECK(std::abs(double(pieces.size()) - double(all.size())) < 4.0 * std::sqrt(double(all.size())) + 0.01 * double(all.size()));
+    SECTION("curved: the same hairs but for a few cells where the curve turns") {
+        for (int i = 0; i <= 60; ++i) {
+            const float a = 3.4f + 2.6f * float(i) / 60.0f;
+            whole.points.push_back({120.0f + 80.0f * std::cos(a), 140.0f + 80.0f * std::sin(a), 1.0f});
+        }
+        Groom all;
+        apply_stroke(all, whole, 0, l, 0, s, {});
+        const Groom pieces = grow_in_pieces(whole, 1, s, l);
+        CAPTURE(all.size(), pieces.size());
+        CHECK(std::abs(double(pieces.size()) - double(all.size())) < 0.02 * double(all.size()));
+        // The same roots; each hair's direction (root to tip) within a few degrees of the whole
+        // stroke's (a cell's nearest point on a curve can lie on the piece before).
+        std::map<std::pair<float, float>, P3> dir;
+        auto tip_dir = [](const Groom& g, std::size_t h) {
+            const HairPoint& r = g.points[g.first[h]];
+            const HairPoint& t = g.points[g.first[h] + 3u * g.segments[h]];
+            return normalize(P3{t.x - r.x, t.y - r.y, t.z - r.z});
+        };
+        for (std::size_t h = 0; h < all.size(); ++h) dir[{all.root(h).x, all.root(h).y}] = tip_dir(all, h);
+        std::size_t same_root = 0;
+        double worst = 0, sum = 0;
+        for (std::size_t h = 0; h < pieces.size(); ++h) {
+            const auto it = dir.find({pieces.root(h).x, pieces.root(h).y});
+            if (it == dir.end()) continue;
+            ++same_root;
+            const double deg = std::acos(std::clamp(double(dot(it->second, tip_dir(pieces, h))), -1.0, 1.0)) * 57.29578;
+            worst = std::max(worst, deg);
+            sum += deg;
+        }
+        CAPTURE(same_root, worst, sum / double(same_root));
+        CHECK(double(same_root) > 0.99 * double(all.size()));
+        CHECK(sum / double(same_root) < 1.0);  // degrees, on average
+        CHECK(worst < 15.0);
+    }
 }
 
 TEST_CASE("Straight hairs are one exact cubic of the set length", "[groom]") {
