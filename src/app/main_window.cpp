@@ -99,6 +99,8 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     for (ImageView* v : std::initializer_list<ImageView*>{shadedView_, skewedView_}) v->setPlaceholderText(tr("The depth appears here once a photo is open"));
 
     session_ = new PaintSession(this);
+    // The hair budget (docs/user-guide.md): a stroke that would pass it is refused before it grows.
+    session_->setHairBudget(QSettings().value("painting/hairBudget", qulonglong(pelt::GroomOptions{}.max_hairs)).toULongLong());
     tabs_ = new QTabWidget;
     tabs_->setObjectName("viewTabs");
     tabs_->setDocumentMode(true);
@@ -205,6 +207,25 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
         const QSignalBlocker block(panel_);
         panel_->setSettings(d);
     });
+
+    // Growth never blocks the window: a stroke that takes a while says how far it is, Esc cancels
+    // it, and one over the hair budget says why it was not grown.
+    connect(session_, &PaintSession::notice, this, [this](const QString& m) { statusBar()->showMessage(m, 8000); });
+    connect(session_, &PaintSession::growthRefused, this,
+            [this](const QString& m) { reportError(m, tr("The stroke would pass the hair budget.")); });
+    growthTimer_.setInterval(250);
+    connect(&growthTimer_, &QTimer::timeout, this, [this] {
+        const bool slow = session_->growing() && session_->growthSeconds() > 0.4;
+        if (cancelStrokeAction_) cancelStrokeAction_->setEnabled(session_->growing() || session_->stroking());
+        if (slow) {
+            statusBar()->showMessage(tr("Growing the stroke… %1 % (Esc cancels it)").arg(int(std::lround(100.0 * session_->growthProgress()))), 1000);
+            showingGrowth_ = true;
+        } else if (showingGrowth_ && !session_->growing()) {
+            statusBar()->clearMessage();
+            showingGrowth_ = false;
+        }
+    });
+    growthTimer_.start();
 
     buildMenus(dock);
     updateActions();
@@ -320,6 +341,12 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     redo->setShortcut(QKeySequence::Redo);
     edit->addAction(undo);
     edit->addAction(redo);
+    edit->addSeparator();
+    // Esc is the canvas's (deselect) unless a stroke is growing: the action is on only then.
+    cancelStrokeAction_ = edit->addAction(tr("&Cancel growing stroke"), this, [this] { session_->cancelStroke(); });
+    cancelStrokeAction_->setObjectName("cancelStroke");
+    cancelStrokeAction_->setShortcut(QKeySequence(Qt::Key_Escape));
+    cancelStrokeAction_->setEnabled(false);
 
     QMenu* view = menuBar()->addMenu(tr("&View"));
     if (canvas_) {
@@ -447,6 +474,7 @@ QString MainWindow::shortcutsHelp() const {
               "<tr><td><b>G</b>, <b>C</b>, <b>E</b></td><td>Grow, comb, erase (a pen's eraser end erases)</td></tr>"
               "<tr><td><b>I</b></td><td>Eyedropper: the brush's colour from the photo</td></tr>"
               "<tr><td><b>V</b></td><td>Select a stroke to edit its parameters; <b>Esc</b> deselects, <b>Delete</b> deletes it</td></tr>"
+              "<tr><td><b>Esc</b></td><td>While a stroke grows: cancel it</td></tr>"
               "<tr><td><b>M</b>, <b>Shift+M</b></td><td>Matte brush, matte eraser: where the layer's fur may grow</td></tr>"
               "<tr><td><b>S</b></td><td>Smart matte: drag a box around the object</td></tr>"
               "<tr><td><b>H</b>, <b>Shift+H</b></td><td>Holdout brush and eraser: what lies in front of the fur (no fur over it, no shadow on it)</td></tr>"

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include <QMainWindow>
+#include <QTimer>
 
 #include <vector>
 
@@ -162,6 +163,9 @@ private:
     QLabel* depthLabel_ = nullptr;
     QAction* exportDepthAction_ = nullptr;
     QAction* exportShadedAction_ = nullptr;
+    QAction* cancelStrokeAction_ = nullptr;  // Esc while a stroke grows
+    QTimer growthTimer_;                     // the status bar's word on a stroke that takes a while
+    bool showingGrowth_ = false;
 
     QString photoPath_;    // the document shown: what the title, Save's suggestion and exports name
     QString openingPath_;  // the file being opened, until the session has it

@@ -2,6 +2,8 @@
 
 #include <QFile>
 #include <QFileInfo>
+#include <QLocale>
+#include <QThread>
 #include <QUndoCommand>
 #include <QtConcurrent/QtConcurrent>
 
@@ -307,13 +309,23 @@ StrokePoint stroke_point(QPointF image, float pressure, QPointF tilt, bool useTi
 void PaintSession::beginStroke(QPointF image, float pressure, std::optional<Tool> tool, QPointF tilt) {
     if (!growth_ || layer_ < 0) return;
     if (stroking_) endStroke();  // the previous stroke's release never came (a broken pointer grab)
-    // A stroke still growing its last points is committed first (its final growth is short).
+    // A stroke still growing its last points is committed first when that is quick (a dab, a
+    // short stroke: a few milliseconds); a big one is not waited for: the press is refused with a
+    // notice, and the window stays responsive.
     if (finishing_) {
-        liveWatcher_.waitForFinished();  // its finished() signal is then stale
-        liveGrown();
-        while (finishing_) {  // afterGrowth may have started one more growth
-            liveWatcher_.waitForFinished();
-            liveGrown();
+        const auto finishedSoon = [this] {
+            QElapsedTimer waited;
+            waited.start();
+            while (liveWatcher_.isRunning() && waited.elapsed() < kWaitForFinishMs) QThread::msleep(1);
+            return !liveWatcher_.isRunning();
+        };
+        while (finishing_) {  // afterGrowth may start one more growth (the final one)
+            if (!finishedSoon()) {
+                emit notice(tr("Still growing the last stroke (%1 %): paint again when it is in, or press Esc to cancel it")
+                                .arg(int(std::lround(100.0 * growthProgress()))));
+                return;
+            }
+            liveGrown();  // its finished() signal is then stale
         }
     }
     const Layer& layer = doc_.layers[std::size_t(layer_)];
@@ -325,6 +337,7 @@ void PaintSession::beginStroke(QPointF image, float pressure, std::optional<Tool
     // The seed follows from the document: the same strokes painted again grow the same hairs.
     stroke_.seed = 1 + std::uint64_t(layer.strokes.size()) + 7919u * std::uint64_t(layer_);
     stroke_.points.push_back(stroke_point(image, pressure, tilt, useTilt_));
+    warnIfOverBudget();
     stroking_ = true;
     grownPoints_ = 0;
     livePoints_ = 0;
@@ -386,34 +399,63 @@ void PaintSession::startLiveGrowth() {
     const std::uint32_t index = std::uint32_t(layer.strokes.size());
     // Grow: the stroke's hairs alone. Comb and erase: the whole groom with the stroke applied.
     const std::shared_ptr<const Groom> base = s.tool == Tool::Grow ? nullptr : std::make_shared<const Groom>(groom_);
-    liveWatcher_.setFuture(QtConcurrent::run([g, s, li, layer, index, base, cells]() {
-        auto out = base ? std::make_shared<Groom>(*base) : std::make_shared<Groom>();
+    // The hair budget counts every hair the document holds (the committed ones and the pieces of
+    // this stroke grown before) and the preview's buffers for them: a piece that would pass it is
+    // refused before it allocates anything (pelt::GroomOptions), and says so.
+    const std::size_t before = groom_.size() + (incremental ? live_.size() : 0);
+    const double points = double(groom_.points.size()) + (incremental ? double(live_.points.size()) : 0.0);
+    GroomOptions opt;
+    opt.max_hairs = before < hairBudget_ ? hairBudget_ - before : 0;
+    opt.reserved_bytes = groom_.bytes() + (incremental ? live_.bytes() : 0) + std::uint64_t(points / 3.0 * kPreviewBytesPerSegment);
+    opt.later_bytes_per_segment = kPreviewBytesPerSegment;
+    opt.defer_end_cap = cells != nullptr;
+    liveControl_ = std::make_shared<TaskControl>();
+    liveProgress_->store(0.0f);
+    liveControl_->on_progress = [progress = liveProgress_](float f) { progress->store(f); };
+    growthClock_.start();
+    liveWatcher_.setFuture(QtConcurrent::run([g, s, li, layer, index, base, cells, opt, control = liveControl_]() mutable {
+        auto out = std::make_shared<LiveGrowth>();
+        if (base) out->hairs = *base;
         try {
             const LayerMaps maps = std::size_t(li) < g->maps.size() ? g->maps[std::size_t(li)] : LayerMaps{};
-            GroomOptions opt;
-            opt.defer_end_cap = cells != nullptr;
             opt.grown_cells = cells.get();
-            apply_stroke(*out, s, index, layer, std::uint16_t(li), *g->surface, maps, opt);
-        } catch (const std::exception&) {
-            out->clear();  // a stroke over the hair budget grows nothing
+            opt.control = control.get();
+            apply_stroke(out->hairs, s, index, layer, std::uint16_t(li), *g->surface, maps, opt);
+        } catch (const CancelledError&) {
+            out->hairs.clear();
+            out->cancelled = true;
+        } catch (const std::exception& e) {
+            out->hairs.clear();  // over the hair or memory budget: nothing grows, and the artist is told why
+            out->refused = QString::fromStdString(e.what());
         }
         return out;
     }));
 }
 
 void PaintSession::liveGrown() {
-    // Each growth is taken once: a finished() signal after a synchronous wait is stale.
-    if (liveWatcher_.isRunning() || consumedGrowth_ == startedGrowth_) return;
+    // Each growth is taken once: a finished() signal after a synchronous wait is stale, and so is
+    // the growth of a cancelled stroke; a stroke begun meanwhile then starts its own growth.
+    if (liveWatcher_.isRunning()) return;
+    if (consumedGrowth_ == startedGrowth_) {
+        if (stroking_ || finishing_) afterGrowth();
+        return;
+    }
     consumedGrowth_ = startedGrowth_;
     livePoints_ = grownPoints_;
     lastGrowthFinal_ = runningFinal_;
     if (liveWatcher_.future().resultCount() > 0) {
-        if (const std::shared_ptr<Groom> r = liveWatcher_.result(); r) {
+        if (const std::shared_ptr<LiveGrowth> r = liveWatcher_.result(); r) {
+            if (!r->refused.isEmpty()) {
+                // Over the budget: the stroke is dropped whole (nothing of it is committed).
+                abandonStroke();
+                emit growthRefused(tr("This stroke was not grown: %1").arg(r->refused));
+                return;
+            }
             if (runningFull_) {
-                live_ = std::move(*r);
+                live_ = std::move(r->hairs);
                 ++liveSerial_;  // replaced: the canvas uploads it anew
             } else {
-                live_.append(*r);  // appended: the canvas uploads only the new hairs
+                live_.append(r->hairs);  // appended: the canvas uploads only the new hairs
             }
         }
     }
@@ -421,6 +463,45 @@ void PaintSession::liveGrown() {
     // can then wait the few milliseconds for those too instead of drawing a frame behind.
     afterGrowth();
     emit liveHairsChanged();
+}
+
+void PaintSession::abandonStroke() {
+    stroking_ = finishing_ = false;
+    consumedGrowth_ = startedGrowth_;  // a growth still running is stale: its result is dropped
+    live_.clear();
+    ++liveSerial_;
+    livePoints_ = grownPoints_ = 0;
+    liveCells_.reset();
+    emit liveHairsChanged();
+}
+
+bool PaintSession::cancelStroke() {
+    if (!stroking_ && !finishing_) return false;
+    if (liveControl_) liveControl_->cancel();
+    abandonStroke();
+    emit notice(tr("Stroke cancelled"));
+    return true;
+}
+
+float PaintSession::growthProgress() const { return liveWatcher_.isRunning() ? liveProgress_->load() : 0.0f; }
+
+double PaintSession::growthSeconds() const { return liveWatcher_.isRunning() ? double(growthClock_.elapsed()) / 1000.0 : 0.0; }
+
+void PaintSession::warnIfOverBudget() {
+    // A big brush: about how many hairs a stroke grows per 100 px, from the brush's disc where it
+    // starts; when a stroke of a few brush widths would pass the hair budget, say so before it
+    // grows (the piece that would pass it is refused).
+    if (stroke_.tool != Tool::Grow || stroke_.radius < 40.0f || !growth_) return;
+    const LayerMaps maps = std::size_t(layer_) < growth_->maps.size() ? growth_->maps[std::size_t(layer_)] : LayerMaps{};
+    Stroke dab = stroke_;
+    dab.smoothing = 0.0f;
+    const double disc = estimate_stroke_hairs(dab, *growth_->surface, maps);
+    const double per_px = disc / (3.14159265 * double(stroke_.radius) * double(stroke_.radius)) * 2.0 * double(stroke_.radius);
+    const double room = double(hairBudget_) - double(groom_.size());
+    if (per_px * 10.0 * double(stroke_.radius) > room)
+        emit notice(tr("This brush grows about %1 hairs per 100 px of stroke; the document has room for %2 more: a long stroke "
+                       "will be refused. A smaller radius or a lower density grows fewer.")
+                        .arg(QLocale().toString(std::lround(per_px * 100.0)), QLocale().toString(std::llround(std::max(0.0, room)))));
 }
 
 void PaintSession::afterGrowth() {

@@ -7,12 +7,14 @@
 // final points, so undo removes exactly them and redo brings the same hairs back.
 #pragma once
 
+#include <QElapsedTimer>
 #include <QFutureWatcher>
 #include <QObject>
 #include <QPointF>
 #include <QString>
 #include <QUndoStack>
 
+#include <atomic>
 #include <memory>
 #include <optional>
 
@@ -128,6 +130,16 @@ public:
     bool busy() const;
     // True while the stroke under the brush is being grown on a worker.
     bool growing() const { return liveWatcher_.isRunning(); }
+    // The running growth's progress (0 to 1) and how long it has run (s); 0 when none runs.
+    float growthProgress() const;
+    double growthSeconds() const;
+    // Drops the stroke being drawn or finishing (its running growth is cancelled; nothing of it is
+    // committed). False if there is none.
+    bool cancelStroke();
+    // The most hairs the document may hold (every layer); a stroke that would pass it is refused
+    // before it grows (growthRefused), and a big brush says so when its stroke begins (notice).
+    void setHairBudget(std::uint64_t hairs) { hairBudget_ = std::max<std::uint64_t>(1, hairs); }
+    std::uint64_t hairBudget() const { return hairBudget_; }
 
     // The depth settings, as an undoable edit (a drag merges into one step); the depth and every
     // hair are recomputed on a worker, then groomChanged and rebuilt follow.
@@ -208,6 +220,8 @@ signals:
     void smartMatteDone(bool found);
     void selectionChanged();                // the selected stroke, or its parameters, changed
     void toolChanged();                     // grow, comb or erase
+    void notice(const QString& message);    // something the status bar should say
+    void growthRefused(const QString& message);  // a stroke over the hair budget was dropped
 
 private:
     struct Loaded;
@@ -243,7 +257,24 @@ private:
     // the one running growth at a time touches it.
     std::shared_ptr<std::vector<std::uint8_t>> liveCells_;
     QFutureWatcher<std::shared_ptr<Loaded>> openWatcher_;
-    QFutureWatcher<std::shared_ptr<Groom>> liveWatcher_;
+    // A live growth's result: the hairs, or why none grew (over the budget), or cancelled.
+    struct LiveGrowth {
+        Groom hairs;
+        QString refused;
+        bool cancelled = false;
+    };
+    QFutureWatcher<std::shared_ptr<LiveGrowth>> liveWatcher_;
+    std::shared_ptr<TaskControl> liveControl_;  // of the running live growth
+    std::shared_ptr<std::atomic<float>> liveProgress_ = std::make_shared<std::atomic<float>>(0.0f);
+    QElapsedTimer growthClock_;
+    void abandonStroke();
+    std::uint64_t hairBudget_ = GroomOptions{}.max_hairs;
+    void warnIfOverBudget();
+    // A new press waits this long at most for the last stroke's final growth; past it the press
+    // is refused with a notice.
+    static constexpr int kWaitForFinishMs = 60;
+    // What the canvas keeps per cubic segment of hair (its vertex and index buffers), for the budget.
+    static constexpr double kPreviewBytesPerSegment = 200.0;
     QFutureWatcher<std::shared_ptr<Loaded>> rebuildWatcher_;
     std::shared_ptr<TaskControl> rebuildControl_;  // of the running rebuild, shared with its worker
     Image picture_;                                 // the opened project's merged picture

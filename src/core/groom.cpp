@@ -866,6 +866,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
     std::vector<std::vector<Cell>> cells(chunks);
     std::vector<std::uint64_t> counts(chunks, 0);
     for_each_chunk(chunks, [&](std::size_t c) {
+        check_cancelled(opt.control);
         std::uint64_t total = 0;
         for (int r = int(c) * rows_per_chunk; r < std::min(nrows, int(c + 1) * rows_per_chunk); ++r) {
             const int j = fp.y0 + r;
@@ -899,7 +900,9 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
     for (std::uint64_t n : counts) total = add_counts(total, n);
     check_budget(groom, total, !(p.curl > 0.0f), opt);
 
+    std::atomic<std::size_t> done{0};
     generate(groom, counts, !(p.curl > 0.0f), [&](std::size_t c, HairSink& sink) {
+        check_cancelled(opt.control);
         Scratch scratch;
         std::vector<HairPoint> pts;
         for (const Cell& cell : cells[c])
@@ -932,6 +935,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
                 sink.emit(s, pts, segs, layer_id, stroke_index);
             }
           }
+        if (opt.control) opt.control->report(float(done.fetch_add(1) + 1) / float(chunks));
     });
 }
 

@@ -20,6 +20,9 @@
 #include <QListWidget>
 #include <QDialog>
 #include <QToolButton>
+#include <QStatusBar>
+#include <QElapsedTimer>
+#include <QAction>
 
 #include "qt_warnings.hpp"
 
@@ -369,6 +372,75 @@ private slots:
         QCOMPARE(window_->session()->brush().gravity, pelt::HairParams{}.gravity);
         more->click();
         QTRY_VERIFY_WITH_TIMEOUT(!window_->session()->busy(), kTimeoutMs);
+    }
+
+    // Issue 13 section 3: on a big photo a stroke's growth never blocks the window: the status bar
+    // says how far it is, Esc cancels it (nothing of it is committed), and a press meanwhile is
+    // answered at once.
+    void bigStrokeGrowsWithoutBlockingAndCancels() {
+        auto* session = window_->session();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QCOMPARE(session->photo().width(), 1600);  // the big photo of brushRangesFollowThePhotosSize
+        const std::size_t hairs = session->groom().size();
+        const int steps = session->undoStack()->count();
+        session->setBrushRadius(300.0f);
+        session->brush().density = 8.0f;
+        QSignalSpy notices(session, &pelt::app::PaintSession::notice);
+        session->beginStroke(QPointF(500, 600), 1.0f);
+        session->extendStroke(QPointF(1100, 600), 1.0f);
+        QTRY_VERIFY_WITH_TIMEOUT(!session->growing(), kTimeoutMs);  // its body, while the brush moves
+        session->endStroke();  // the whole stroke (about 5 M hairs, a second or so) grows again on a worker
+        QVERIFY(session->growing());
+        QElapsedTimer answered;
+        answered.start();
+        session->beginStroke(QPointF(300, 300), 1.0f);  // refused at once, with a notice
+        QVERIFY2(answered.elapsed() < 200, qPrintable(QString::number(answered.elapsed())));
+        QVERIFY(!session->stroking());
+        QCOMPARE(notices.count(), 1);
+        QVERIFY(notices.last().at(0).toString().contains("Still growing"));
+        // Past 0.4 s the status bar says how far it is.
+        QTRY_VERIFY_WITH_TIMEOUT(window_->statusBar()->currentMessage().contains("Growing the stroke"), 3000);
+        auto* cancel = window_->findChild<QAction*>("cancelStroke");
+        QVERIFY(cancel);
+        QTRY_VERIFY_WITH_TIMEOUT(cancel->isEnabled(), 2000);
+        QCOMPARE(cancel->shortcut(), QKeySequence(Qt::Key_Escape));
+        cancel->trigger();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QCOMPARE(session->groom().size(), hairs);
+        QCOMPARE(session->undoStack()->count(), steps);
+        QCOMPARE(session->liveHairs().size(), std::size_t(0));
+        session->brush() = session->document().layers[std::size_t(session->layer())].defaults;
+    }
+
+    // A stroke that would pass the document's hair budget says so before it grows, and grows
+    // nothing: the document is as it was.
+    void strokeOverTheHairBudgetIsRefused() {
+        auto* session = window_->session();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        const std::uint64_t budget = session->hairBudget();
+        session->setHairBudget(session->groom().size() + 20000);
+        session->setBrushRadius(60.0f);
+        session->brush().density = 1.0f;
+        QSignalSpy notices(session, &pelt::app::PaintSession::notice);
+        QSignalSpy refused(session, &pelt::app::PaintSession::growthRefused);
+        QSignalSpy errors(window_.get(), &MainWindow::errorOccurred);
+        const std::size_t strokes = session->document().layers[std::size_t(session->layer())].strokes.size();
+        session->beginStroke(QPointF(100, 600), 1.0f);
+        QCOMPARE(notices.count(), 1);  // the warning comes with the press, before anything grows
+        QVERIFY2(notices.first().at(0).toString().contains("will be refused"), qPrintable(notices.first().at(0).toString()));
+        for (int x = 110; x <= 1500 && session->stroking(); x += 10) {
+            session->extendStroke(QPointF(x, 600), 1.0f);
+            QTest::qWait(5);
+        }
+        QTRY_VERIFY_WITH_TIMEOUT(refused.count() == 1, kTimeoutMs);
+        QVERIFY2(refused.first().at(0).toString().contains("budget"), qPrintable(refused.first().at(0).toString()));
+        QVERIFY(errors.count() >= 1);
+        session->endStroke();  // the release of a refused stroke does nothing
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QCOMPARE(session->document().layers[std::size_t(session->layer())].strokes.size(), strokes);
+        QCOMPARE(session->liveHairs().size(), std::size_t(0));
+        session->setHairBudget(budget);
+        session->brush() = session->document().layers[std::size_t(session->layer())].defaults;
     }
 
     void offersEveryRecoverableSessionAtStartup() {
