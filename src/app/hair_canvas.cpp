@@ -764,7 +764,8 @@ int HairCanvas::previewStride(const Groom& g) const {
     // Fragments per screen pixel of the stroke's first hairs: hairs per image pixel of their
     // roots' extent (a disc in its bounding square) times their mean length, over the zoom. Past
     // 24 layers of hair another layer hardly changes a pixel, and under a software rasterizer the
-    // fragments are the cost; the stride keeps the preview near that.
+    // fragments are the cost; the stride keeps the preview near that, counting each of the two
+    // passes the live layer is drawn in (drawLive) as a layer: 12 hairs deep.
     if (g.size() < 2000 || scale_ <= 0) return 1;
     float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
     double len = 0;
@@ -783,7 +784,7 @@ int HairCanvas::previewStride(const Groom& g) const {
     }
     const double area = 0.785 * double(std::max(1.0f, x1 - x0)) * double(std::max(1.0f, y1 - y0));
     const double overdraw = double(g.size()) / area * (len / double(sampled)) / scale_;
-    return std::clamp(int(overdraw / 24.0), 1, 16);
+    return std::clamp(int(overdraw / 12.0), 1, 16);
 }
 
 void HairCanvas::drawHairs(HairBuffer& b, int from, bool twoPass) {
@@ -908,13 +909,21 @@ void HairCanvas::syncHairs(Frame& f) {
             f.liveReset = true;
         }
         liveSerial_ = session_->liveSerial();
-        // The colour gains follow the stroke being drawn as it grows by a quarter (a first stroke
-        // on a layer has no committed hairs to take them from): everything is drawn again with them.
-        const Groom& groom = session_->groom();
-        if (live.size() > 0 && double(groom.size() + live.size()) > 1.25 * double(gainHairs_) &&
-            updateLayerGains(groom, &live)) {
-            cacheValid_ = false;
-            f.full = true;
+        // A first stroke on a layer has no committed hairs to take the colour gains from: a layer
+        // whose gain was never set takes it from the stroke as it grows, each time the stroke has
+        // doubled (300, 600, ... hairs) up to the 20 000 the estimate samples: a few redraws, early
+        // while they are cheap; the commit brings the gains up to date as before.
+        if (live.size() == 0) {
+            liveGainAt_ = kFirstLiveGain;  // the next stroke starts again
+            liveGainLayer_ = -1;
+        } else if (live.size() >= liveGainAt_ && liveGainAt_ <= kLastLiveGain) {
+            liveGainAt_ = 2 * live.size();
+            const int layer = live.layer[0];
+            if (liveGainLayer_ < 0 && layer < kShadedLayers && layerGain_[std::size_t(layer)] == QVector3D(1, 1, 1)) liveGainLayer_ = layer;
+            if (liveGainLayer_ >= 0 && updateLayerGains(session_->groom(), &live)) {
+                cacheValid_ = false;
+                f.full = true;
+            }
         }
     }
 }

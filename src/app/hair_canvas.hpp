@@ -241,6 +241,11 @@ private:
         return a;
     }();
     std::size_t gainHairs_ = 0;
+    // The live stroke's size at which its layer's gain is next taken from it (syncHairs), and that
+    // layer (-1: its gain was set before the stroke, by committed hairs).
+    static constexpr std::size_t kFirstLiveGain = 300, kLastLiveGain = 20000;
+    std::size_t liveGainAt_ = kFirstLiveGain;
+    int liveGainLayer_ = -1;
     bool updateLayerGains(const Groom& committed, const Groom* live = nullptr);  // true: a gain changed
     void buildOverlay();
     std::vector<QPointF> mattePoints_;  // image pixels of the matte stroke being drawn

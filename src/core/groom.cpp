@@ -763,7 +763,8 @@ struct Footprint {
             const StrokePoint& a = pts[std::size_t(s)];
             const StrokePoint& b = pts[std::size_t(s) + (pts.size() > 1 ? 1 : 0)];
             const float ux = b.x - a.x, uy = b.y - a.y, l2 = ux * ux + uy * uy;
-            const float t_line = l2 > 0 ? ((x - a.x) * ux + (y - a.y) * uy) / l2 : 1.0f;
+            // A segment of no length (a lone point) is all end: every cell around it is beyond it.
+            const float t_line = l2 > 0 ? ((x - a.x) * ux + (y - a.y) * uy) / l2 : 2.0f;
             const float t = std::clamp(t_line, 0.0f, 1.0f);
             const float px = a.x + t * ux - x, py = a.y + t * uy - y;
             const float d = std::sqrt(px * px + py * py);

@@ -168,6 +168,7 @@ private slots:
         QApplication::sendEvent(canvas, &leave);
         const QImage live = canvas->grabFramebuffer();
         const std::size_t liveHairs = session->liveHairs().size();
+        const int stride = canvas->liveStride();
         QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(path.back()).toPoint());
         QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
         QApplication::sendEvent(canvas, &leave);
@@ -198,8 +199,8 @@ private slots:
         QVERIFY(n > 2000);
         const pelt::Rgb lm{float(lp[0] / n), float(lp[1] / n), float(lp[2] / n)}, cm{float(cp[0] / n), float(cp[1] / n), float(cp[2] / n)};
         const double de = pelt::delta_e_2000(lm, cm);
-        qInfo("long stroke: %zu hairs live, %zu committed; over %ld fur pixels the live picture is %.2f codes off, %.2f Delta E 2000 in the mean",
-              liveHairs, hairs, n, diff / double(n), de);
+        qInfo("long stroke: %zu hairs live (every %d drawn), %zu committed; over %ld fur pixels the live picture is %.2f codes off, "
+              "%.2f Delta E 2000 in the mean", liveHairs, stride, hairs, n, diff / double(n), de);
         QVERIFY(hairs > 10000);
         QVERIFY2(double(liveHairs) > 0.95 * double(hairs), "the live preview misses part of the stroke");
         QVERIFY(liveHairs <= hairs);
