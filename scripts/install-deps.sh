@@ -9,7 +9,7 @@ PACKAGES=(
   build-essential cmake ninja-build pkg-config git
   # core libraries
   libopenimageio-dev openimageio-tools libopenexr-dev libimath-dev
-  libopencv-dev libembree-dev libglm-dev libtbb-dev
+  libopencv-dev libopencv-contrib-dev libembree-dev libglm-dev libtbb-dev
   nlohmann-json3-dev libzip-dev zlib1g-dev libpugixml-dev libcli11-dev
   # Qt 6 application
   qt6-base-dev qt6-base-dev-tools libqt6opengl6-dev libqt6openglwidgets6 libgl-dev

@@ -20,6 +20,8 @@ add_executable(pelt_core_tests
   core/test_pipeline.cpp
   core/test_image_edit.cpp
   core/test_parameters.cpp
+  core/test_image_metrics.cpp
+  core/test_mesh.cpp
   core/test_render.cpp
   core/test_shading.cpp
   core/test_fibre_scattering.cpp
@@ -74,6 +76,10 @@ add_test(NAME "fuzz image corpus replays without a crash"
 
 add_test(NAME "cli: project files end to end"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_project.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
+
+add_test(NAME "cli: compare metrics and evaluate (issue 14)"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_evaluate.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples
+                 ${CMAKE_CURRENT_SOURCE_DIR}/data)
 
 add_test(NAME "cli: hostile input (issue 11)"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_hardening.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)

@@ -124,6 +124,10 @@ struct GroomOptions {
     // pointing one way where the stroke starts).
     bool defer_end_cap = false;
     std::vector<std::uint8_t>* grown_cells = nullptr;
+    // The surface whose triangles' areas set how many hairs each cell grows (null: the one grown
+    // on). The evaluation (pelt/evaluation.hpp) grows "the same fur" on two depths: the counts,
+    // and so the roots in the picture, of the first; the shape of each.
+    const Surface* count_surface = nullptr;
 };
 
 // Grows the layer's fill (hairs wherever the matte allows, bent by the layer's gravity) into

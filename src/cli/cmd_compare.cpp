@@ -1,4 +1,5 @@
-// pelt-cli compare: how closely a render reproduces its photo (docs/fidelity.md).
+// pelt-cli compare: how closely a render reproduces its photo (docs/fidelity.md), and perceptual
+// differences between two pictures (FLIP, SSIM; docs/evaluation.md).
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -8,6 +9,7 @@
 #include "pelt/error.hpp"
 #include "pelt/fidelity.hpp"
 #include "pelt/image_io.hpp"
+#include "pelt/image_metrics.hpp"
 #include "pelt/parallel.hpp"
 
 namespace pelt::cli {
@@ -17,18 +19,66 @@ struct CompareArgs {
     std::string photo, render;
     std::vector<std::string> mattes;
     FidelityOptions options;
+    std::string metric;  // flip, ssim, all; empty: the fidelity rows of the mattes
+    std::string mask, map;
+    double ppd = FlipOptions{}.pixels_per_degree;
     CommonOptions common;
 };
 
 nlohmann::json rgb_json(Rgb c) { return nlohmann::json::array({c.r, c.g, c.b}); }
+
+nlohmann::json summary_json(const MapSummary& s) {
+    return {{"pixels", s.pixels}, {"mean", s.mean}, {"over_0_05", s.over_0_05}, {"over_0_1", s.over_0_1}, {"over_0_25", s.over_0_25}};
+}
+
+// --metric: FLIP and / or SSIM of B against A, over --mask; --map writes FLIP's error picture.
+int compare_metrics(const CompareArgs& a, const Image& ref, const Image& test, const ReadOptions& ro) {
+    Image mask;
+    if (!a.mask.empty()) mask = read_matte(a.mask, ref.width(), ref.height(), ro);
+    const Image* m = mask.empty() ? nullptr : &mask;
+    nlohmann::json j;
+    j["command"] = "compare";
+    j["reference"] = a.photo;
+    j["test"] = a.render;
+    if (m) j["mask"] = a.mask;
+    const bool flip = a.metric == "flip" || a.metric == "all", ssim = a.metric == "ssim" || a.metric == "all";
+    if (flip) {
+        FlipOptions fo;
+        fo.pixels_per_degree = a.ppd;
+        const Image map = flip_map(ref, test, fo);
+        const MapSummary s = summarize_map(map, m);
+        if (m && s.pixels == 0) throw InputError(a.mask, "has no pixel at 0.5 or more");
+        j["flip"] = summary_json(s);
+        j["flip"]["pixels_per_degree"] = a.ppd;
+        if (!a.map.empty()) write_png(a.map, difference_picture(map));
+        if (!a.common.json)
+            std::printf("FLIP (%.0f px/deg) over %zu px: mean %.4f, above 0.05 %.2f %%, above 0.1 %.2f %%, above 0.25 %.2f %%\n", a.ppd,
+                        s.pixels, s.mean, 100 * s.over_0_05, 100 * s.over_0_1, 100 * s.over_0_25);
+    }
+    if (ssim) {
+        const MapSummary s = summarize_map(ssim_map(ref, test), m);
+        if (m && s.pixels == 0) throw InputError(a.mask, "has no pixel at 0.5 or more");
+        j["ssim"] = {{"pixels", s.pixels}, {"mean", s.mean}};
+        if (!a.common.json) std::printf("SSIM over %zu px: mean %.4f\n", s.pixels, s.mean);
+    }
+    if (a.common.json) print_json(j);
+    return 0;
+}
 }  // namespace
 
 Runner add_compare_command(CLI::App& app) {
     auto a = std::make_shared<CompareArgs>();
-    CLI::App* cmd = app.add_subcommand("compare", "Fidelity of a render to its photo inside and around each fur matte");
-    cmd->add_option("PHOTO", a->photo, "The photo (any image Pelt reads)")->required();
-    cmd->add_option("RENDER", a->render, "The render: pelt-cli render's EXR (its composite) or PNG")->required();
-    cmd->add_option("--matte", a->mattes, "A fur matte of the photo's size (repeat for one row per layer)")->required();
+    CLI::App* cmd = app.add_subcommand("compare", "Fidelity of a render to its photo inside and around each fur matte, or "
+                                                  "perceptual differences of two pictures (FLIP, SSIM)");
+    cmd->add_option("PHOTO", a->photo, "The photo, or the reference picture (any image Pelt reads)")->required();
+    cmd->add_option("RENDER", a->render, "The render (pelt-cli render's EXR, its composite, or PNG), or the picture to compare")->required();
+    cmd->add_option("--matte", a->mattes, "A fur matte of the photo's size (repeat for one row per layer; needed without --metric)");
+    cmd->add_option("--metric", a->metric, "Perceptual difference instead of the fidelity rows: FLIP (LDR, Andersson et al. 2020), SSIM, or both")
+        ->check(CLI::IsMember({"flip", "ssim", "all"}));
+    cmd->add_option("--mask", a->mask, "With --metric: only the pixels where this matte is 0.5 or more");
+    cmd->add_option("--map", a->map, "With --metric flip or all: write FLIP's error picture (PNG)");
+    cmd->add_option("--ppd", a->ppd, "With --metric: FLIP's pixels per degree of visual angle")
+        ->default_val(a->ppd)->check(CLI::Range(1.0, 1000.0));
     cmd->add_option("--erode", a->options.erode_px, "Inside the fur: the matte eroded by this many pixels")
         ->default_val(a->options.erode_px)->check(CLI::Range(0, 1000));
     cmd->add_option("--halo", a->options.halo_px, "The shadow halo: this many pixels outside the matte")
@@ -45,6 +95,9 @@ Runner add_compare_command(CLI::App& app) {
         if (!render.same_size(photo))
             throw InputError(a->render, "is " + std::to_string(render.width()) + " x " + std::to_string(render.height()) +
                                             ", the photo is " + std::to_string(photo.width()) + " x " + std::to_string(photo.height()));
+        if (!a->metric.empty()) return compare_metrics(*a, photo, render, ro);
+        if (!a->mask.empty() || !a->map.empty()) throw UsageError("--mask and --map go with --metric");
+        if (a->mattes.empty()) throw UsageError("compare needs --matte (the fidelity rows) or --metric (flip, ssim, all)");
         nlohmann::json rows = nlohmann::json::array();
         if (!a->common.json)
             std::printf("%-28s %8s %9s %8s %8s %10s %8s %8s %8s\n", "matte", "pixels", "lum", "chroma", "detail", "far_chg",

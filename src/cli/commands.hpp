@@ -17,5 +17,6 @@ Runner add_validate_command(CLI::App& app);
 Runner add_pack_command(CLI::App& app);
 Runner add_unpack_command(CLI::App& app);
 Runner add_compare_command(CLI::App& app);
+Runner add_evaluate_command(CLI::App& app);
 
 }  // namespace pelt::cli

@@ -25,6 +25,9 @@ add_library(pelt_core
   autosave.cpp
   image_edit.cpp
   parameters.cpp
+  image_metrics.cpp
+  mesh.cpp
+  evaluation.cpp
 )
 add_library(pelt::core ALIAS pelt_core)
 target_include_directories(pelt_core PUBLIC

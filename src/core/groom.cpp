@@ -595,6 +595,23 @@ constexpr int kRowsPerChunk = 8;  // cell rows per work chunk (fixed: results do
 // ------------------------------------------------------------------------------------------------
 // Fill
 
+namespace {
+// The surface whose triangles' areas set the hair counts (GroomOptions::count_surface).
+const Surface& counted_on(const Surface& surface, const GroomOptions& opt) {
+    if (!opt.count_surface) return surface;
+    if (opt.count_surface->width() != surface.width() || opt.count_surface->height() != surface.height())
+        throw UsageError("groom: the counting surface must have the surface's size");
+    return *opt.count_surface;
+}
+
+// A cell's own count draws (not a stream along its row): a cell's hairs depend on that cell alone,
+// so a change of the depth in one place (a depth edit, another estimate of the same shape) keeps
+// the hairs everywhere its counts did not change: the same roots on another surface.
+Rng fill_draws(std::uint64_t count_base, int i, int j, int cw) {
+    return Rng(key(count_base, std::uint64_t(j) * std::uint64_t(cw) + std::uint64_t(i)));
+}
+}  // namespace
+
 void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const Surface& surface, const LayerMaps& maps,
                const GroomOptions& opt) {
     const HairParams& p = layer.defaults;
@@ -603,6 +620,8 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
     const std::uint64_t base = key(layer.seed, 0x66696c6cull + layer_id);  // "fill"
     const std::uint64_t hair_base = key(base, 0x68616972ull);
     const std::uint64_t clump_key = key(base, 0x636c756dull);
+    const std::uint64_t count_base = key(base, 0x636f756eull);  // "coun"
+    const Surface& count_surface = counted_on(surface, opt);
     P3 gdir{layer.gravity.x, layer.gravity.y, layer.gravity.z};
     const bool has_gravity = length(gdir) > 1e-9f;
     gdir = has_gravity ? normalize(gdir) : P3{0, 1, 0};
@@ -614,11 +633,11 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
     for_each_chunk(chunks, [&](std::size_t c) {
         check_cancelled(opt.control);
         std::uint64_t n = 0;
-        for (int j = int(c) * kRowsPerChunk; j < std::min(ch, int(c + 1) * kRowsPerChunk); ++j) {
-            Rng row(key(base, std::uint64_t(j)));  // one stream of count draws per row
-            for (int i = 0; i < cw; ++i)
-                for (int tri = 0; tri < 2; ++tri) n = add_counts(n, hair_count(p.density * tri_weight(surface, maps, i, j, tri), row));
-        }
+        for (int j = int(c) * kRowsPerChunk; j < std::min(ch, int(c + 1) * kRowsPerChunk); ++j)
+            for (int i = 0; i < cw; ++i) {
+                Rng draws = fill_draws(count_base, i, j, cw);
+                for (int tri = 0; tri < 2; ++tri) n = add_counts(n, hair_count(p.density * tri_weight(count_surface, maps, i, j, tri), draws));
+            }
         counts[c] = n;
     });
     std::uint64_t total = 0;
@@ -632,10 +651,10 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
         Scratch scratch;
         std::vector<HairPoint> pts;
         for (int j = int(c) * kRowsPerChunk; j < std::min(ch, int(c + 1) * kRowsPerChunk); ++j) {
-            Rng row(key(base, std::uint64_t(j)));
-            for (int i = 0; i < cw; ++i)
+            for (int i = 0; i < cw; ++i) {
+                Rng draws = fill_draws(count_base, i, j, cw);
                 for (int tri = 0; tri < 2; ++tri) {
-                    const std::uint64_t n = hair_count(p.density * tri_weight(surface, maps, i, j, tri), row);
+                    const std::uint64_t n = hair_count(p.density * tri_weight(count_surface, maps, i, j, tri), draws);
                     if (n == 0) continue;
                     // The triangle's hairs draw from their own stream.
                     GrowingTriangle gt = growing_triangle(surface, maps, i, j, tri, hair_base);
@@ -662,6 +681,7 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
                         sink.emit(s, pts, segs, layer_id, Groom::kFill);
                     }
                 }
+            }
         }
         const std::size_t d = done.fetch_add(1) + 1;
         if (opt.control) opt.control->report(float(d) / float(chunks));
@@ -851,6 +871,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
     const std::uint64_t hair_base = key(base, 0x68616972ull);
     const std::uint64_t clump_key = key(base, 0x636c756dull);
     const std::uint64_t count_base = key(base, 0x636f756eull);  // "coun"
+    const Surface& count_surface = counted_on(surface, opt);
     std::vector<std::uint8_t>* grown = opt.grown_cells;
     if (grown && grown->size() != std::size_t(cw) * std::size_t(ch)) grown->assign(std::size_t(cw) * std::size_t(ch), 0);
     const int nrows = int(fp.rows.size());
@@ -889,7 +910,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
                 // not repeat one pattern of draws (issue 13 section 2: the stamp pattern).
                 Rng draws(key(count_base, std::uint64_t(j) * std::uint64_t(cw) + std::uint64_t(i)));
                 for (int tri = 0; tri < 2; ++tri)
-                    cell.n[tri] = hair_count(p.density * tri_weight(surface, maps, i, j, tri) * fall, draws);
+                    cell.n[tri] = hair_count(p.density * tri_weight(count_surface, maps, i, j, tri) * fall, draws);
                 if (cell.n[0] + cell.n[1] == 0) continue;
                 total = add_counts(total, add_counts(cell.n[0], cell.n[1]));
                 cells[c].push_back(cell);

@@ -657,3 +657,28 @@ TEST_CASE("photo_colour takes each hair's colours from the photo along its lengt
         CHECK(past > 10);
     }
 }
+
+// The evaluation grows "the same fur" on two depths (GroomOptions::count_surface): each cell's
+// count comes from the counting surface, so the roots lie at the same places in the picture.
+TEST_CASE("With a counting surface, a fill grows its roots at the same places on another depth", "[groom]") {
+    Image a = dome(80, 80, 30), b = dome(80, 80, 18);
+    Surface sa(a), sb(b);
+    Layer l = fill_layer(1.0f);
+    Groom ga, gb, gc;
+    grow_fill(ga, l, 0, sa, {});
+    GroomOptions o;
+    o.count_surface = &sa;
+    grow_fill(gb, l, 0, sb, {}, o);
+    grow_fill(gc, l, 0, sb, {});
+    REQUIRE(ga.size() > 3000);
+    REQUIRE(gb.size() == ga.size());
+    for (std::size_t h = 0; h < ga.size(); ++h) {
+        REQUIRE(gb.root(h).x == Approx(ga.root(h).x).margin(1e-4));
+        REQUIRE(gb.root(h).y == Approx(ga.root(h).y).margin(1e-4));
+    }
+    CHECK(gc.size() != ga.size());  // counted on its own (flatter) surface: fewer hairs
+    Surface small(plane(40, 40));
+    o.count_surface = &small;
+    Groom gd;
+    CHECK_THROWS_AS(grow_fill(gd, l, 0, sb, {}, o), UsageError);
+}

@@ -1,0 +1,56 @@
+// The paper's evaluation (its section 3 and Table 1), rerunnable on any mesh: the mesh rendered
+// Lambertian, Blinn and Phong; depth recovered from each picture with the paper's same settings
+// and with the best settings a search finds; the same fur grown on the ground-truth depth and on
+// each recovered depth, short and ten times longer, rendered alike and compared over the fur's
+// pixels with FLIP and SSIM (pelt/image_metrics.hpp). docs/evaluation.md.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "pelt/depth.hpp"
+#include "pelt/mesh.hpp"
+
+namespace pelt {
+
+struct EvaluationOptions {
+    std::vector<Material> materials{Material::Lambert, Material::Blinn, Material::Phong};
+    MeshView view;                      // the picture (512 x 512 by default) and its light
+    int samples_per_pixel = 8;          // of the fur renders
+    float short_length_pct = 1.0f;      // short fur: this % of the picture's side (5 px at 512)
+    float long_factor = 10.0f;          // long fur: this many times longer
+    float density = 1.0f;               // hairs per square pixel of surface
+    std::string model = "kajiya-kay";
+    bool suppress_highlights = false;   // the depth stage's highlight suppression, for both settings
+    int search_rounds = 2;              // coordinate-descent rounds of the best-settings search
+    double pixels_per_degree = 67.0;    // FLIP's
+    std::string out_dir;                // non-empty: every picture, depth and error map is written here
+};
+
+struct EvaluationRow {
+    Material material = Material::Lambert;
+    std::string setting;                // "same" (the paper's Table 2 settings) or "best" (the search's)
+    std::string fur;                    // "short" or "long"
+    DepthSettings depth;                // the settings the depth was recovered with
+    double depth_rmse = 0;              // recovered against ground truth over the mesh, pixels
+    std::size_t fur_pixels = 0;         // where either render's fur covers half a pixel or more
+    double flip_mean = 0, flip_over_0_05 = 0, flip_over_0_1 = 0, flip_over_0_25 = 0;
+    double ssim = 0;
+};
+
+// The paper's "same settings for all" (its Table 2): sigma_s 1.2 % of the width, sigma_i 16.8 %,
+// multiplier 0.35, and the rest of Pelt's defaults.
+DepthSettings paper_same_settings();
+
+// The depth settings that minimise the depth's RMSE against `truth` over `matte`: coordinate
+// descent over the spatial and intensity sigmas, the multiplier and the reshaping, from `start`.
+DepthSettings best_depth_settings(const Image& picture, const Image& matte, const Image& truth, DepthSettings start,
+                                  int rounds = 2, double* rmse = nullptr);
+
+// RMS of (a - b) over the pixels where `matte` >= 0.5.
+double masked_rmse(const Image& a, const Image& b, const Image& matte);
+
+// Every row: per material, the same and the best settings, each with short and long fur.
+std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptions& options = {});
+
+}  // namespace pelt

@@ -1,0 +1,50 @@
+// Triangle meshes for the evaluation (docs/evaluation.md): read from OFF or OBJ, and rendered in
+// the photo's orthographic view (Embree triangles) as a picture with its ground-truth depth.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "pelt/bezier.hpp"
+#include "pelt/image.hpp"
+
+namespace pelt {
+
+struct Mesh {
+    std::vector<P3> vertices;
+    std::vector<std::array<std::uint32_t, 3>> triangles;
+};
+
+// Reads an OFF (".off") or Wavefront OBJ (".obj": v and f lines; polygons as fans; negative
+// indices count back) mesh. Throws InputError naming the file and the line at fault; refuses
+// more than `max_triangles` triangles.
+Mesh read_mesh(const std::string& path, std::size_t max_triangles = 20'000'000);
+
+enum class Material { Lambert, Blinn, Phong };
+const char* to_string(Material m);
+
+// The view: the mesh's x (right) and y (up) fitted into a size x size picture with a margin,
+// seen along -z by an orthographic camera; one light from `light` (toward it, in the picture's
+// space); white albedo.
+struct MeshView {
+    int size = 512;
+    float margin = 0.08f;                 // of the picture's side, on each side
+    std::array<float, 3> light{-0.4f, -0.5f, 0.77f};  // image space: x right, y down, z toward the viewer
+    float ambient = 0.05f;
+    float albedo = 0.75f;
+    float specular = 0.35f;               // Blinn and Phong
+    float blinn_exponent = 40.0f;         // (n . h)^e
+    float phong_exponent = 10.0f;         // (r . v)^e: the same highlight size as Blinn's 40
+    int samples = 4;                      // per pixel side: samples^2 rays per pixel
+};
+
+struct MeshPicture {
+    Image colour;  // linear RGBA (alpha: the mesh's coverage)
+    Image depth;   // 1 channel, pixels toward the viewer above the mesh's farthest visible point; 0 outside
+    Image matte;   // 1 channel: where the mesh is (coverage >= 0.5 gives 1)
+};
+MeshPicture render_mesh(const Mesh& mesh, Material material, const MeshView& view = {});
+
+}  // namespace pelt

@@ -1,0 +1,95 @@
+// pelt-cli evaluate: the paper's evaluation (its Table 1) on a mesh (docs/evaluation.md).
+#include <cstdio>
+#include <memory>
+#include <sstream>
+
+#include "cli_common.hpp"
+#include "commands.hpp"
+#include "pelt/error.hpp"
+#include "pelt/evaluation.hpp"
+#include "pelt/parallel.hpp"
+
+namespace pelt::cli {
+
+namespace {
+struct EvaluateArgs {
+    std::string mesh;
+    std::string materials = "lambert,blinn,phong";
+    EvaluationOptions options;
+    CommonOptions common;
+};
+
+std::vector<Material> parse_materials(const std::string& list) {
+    std::vector<Material> out;
+    std::stringstream s(list);
+    std::string m;
+    while (std::getline(s, m, ',')) {
+        if (m == "lambert") out.push_back(Material::Lambert);
+        else if (m == "blinn") out.push_back(Material::Blinn);
+        else if (m == "phong") out.push_back(Material::Phong);
+        else throw UsageError("--materials: unknown material '" + m.substr(0, 40) + "' (lambert, blinn, phong)");
+    }
+    if (out.empty()) throw UsageError("--materials: name at least one of lambert, blinn, phong");
+    return out;
+}
+
+nlohmann::json depth_json(const DepthSettings& d) {
+    return {{"sigma_spatial_pct", d.sigma_spatial_pct}, {"sigma_intensity_pct", d.sigma_intensity_pct}, {"multiplier", d.multiplier},
+            {"reshape", d.reshape}, {"suppress_highlights", d.suppress_highlights}};
+}
+}  // namespace
+
+Runner add_evaluate_command(CLI::App& app) {
+    auto a = std::make_shared<EvaluateArgs>();
+    CLI::App* cmd = app.add_subcommand("evaluate", "The paper's evaluation on a mesh: fur on ground-truth against fur on "
+                                                   "recovered depth, FLIP and SSIM (docs/evaluation.md)");
+    cmd->add_option("MESH", a->mesh, "A triangle mesh (.off or .obj)")->required();
+    cmd->add_option("--materials", a->materials, "Comma-separated: lambert, blinn, phong")->default_val(a->materials);
+    cmd->add_option("--size", a->options.view.size, "The picture's side, pixels")->default_val(a->options.view.size)->check(CLI::Range(64, 4096));
+    cmd->add_option("--spp", a->options.samples_per_pixel, "Samples per pixel of the fur renders")
+        ->default_val(a->options.samples_per_pixel)->check(CLI::Range(1, 4096));
+    cmd->add_option("--ppd", a->options.pixels_per_degree, "FLIP's pixels per degree")
+        ->default_val(a->options.pixels_per_degree)->check(CLI::Range(1.0, 1000.0));
+    cmd->add_flag("--suppress-highlights", a->options.suppress_highlights,
+                  "Recover the depth with the depth stage's highlight suppression (both settings)");
+    cmd->add_option("--out", a->options.out_dir, "Write every picture, depth (EXR) and FLIP error map here");
+    add_common_options(*cmd, a->common);
+    return [a]() -> int {
+        ThreadLimit limit(a->common.threads);
+        a->options.materials = parse_materials(a->materials);
+        const Mesh mesh = read_mesh(a->mesh);
+        const std::vector<EvaluationRow> rows = evaluate_mesh(mesh, a->options);
+        if (a->common.json) {
+            nlohmann::json j;
+            j["command"] = "evaluate";
+            j["mesh"] = a->mesh;
+            j["size"] = a->options.view.size;
+            j["samples_per_pixel"] = a->options.samples_per_pixel;
+            j["pixels_per_degree"] = a->options.pixels_per_degree;
+            j["rows"] = nlohmann::json::array();
+            for (const EvaluationRow& r : rows)
+                j["rows"].push_back({{"material", to_string(r.material)},
+                                     {"setting", r.setting},
+                                     {"fur", r.fur},
+                                     {"depth", depth_json(r.depth)},
+                                     {"depth_rmse", r.depth_rmse},
+                                     {"fur_pixels", r.fur_pixels},
+                                     {"flip_mean", r.flip_mean},
+                                     {"flip_over_0_05", r.flip_over_0_05},
+                                     {"flip_over_0_1", r.flip_over_0_1},
+                                     {"flip_over_0_25", r.flip_over_0_25},
+                                     {"ssim", r.ssim}});
+            print_json(j);
+            return 0;
+        }
+        std::printf("%-8s %-5s %-5s %9s %9s %9s %9s %8s %7s  %s\n", "material", "set", "fur", "rmse_px", "flip", ">0.05", ">0.1", ">0.25",
+                    "ssim", "depth settings (sigma_s %, sigma_i %, multiplier, reshape)");
+        for (const EvaluationRow& r : rows)
+            std::printf("%-8s %-5s %-5s %9.2f %9.4f %8.2f%% %8.2f%% %7.2f%% %7.4f  %.1f, %.1f, %.2f, %d\n", to_string(r.material), r.setting.c_str(),
+                        r.fur.c_str(), r.depth_rmse, r.flip_mean, 100 * r.flip_over_0_05, 100 * r.flip_over_0_1, 100 * r.flip_over_0_25, r.ssim,
+                        double(r.depth.sigma_spatial_pct), double(r.depth.sigma_intensity_pct), double(r.depth.multiplier), r.depth.reshape);
+        return 0;
+    };
+}
+
+}  // namespace pelt::cli

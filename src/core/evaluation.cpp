@@ -1,0 +1,172 @@
+#include "pelt/evaluation.hpp"
+
+#include <cmath>
+#include <filesystem>
+
+#include "pelt/document.hpp"
+#include "pelt/error.hpp"
+#include "pelt/image_edit.hpp"
+#include "pelt/image_io.hpp"
+#include "pelt/image_metrics.hpp"
+#include "pelt/pipeline.hpp"
+
+namespace pelt {
+
+DepthSettings paper_same_settings() {
+    DepthSettings d;
+    d.sigma_spatial_pct = 1.2f;
+    d.sigma_intensity_pct = 16.8f;
+    d.multiplier = 0.35f;
+    return d;
+}
+
+double masked_rmse(const Image& a, const Image& b, const Image& matte) {
+    if (!a.same_size(b) || !a.same_size(matte)) throw UsageError("masked_rmse: the images must have one size");
+    double s = 0;
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < a.pixel_count(); ++i) {
+        if (!(matte.data()[i] >= 0.5f)) continue;
+        const double d = double(a.data()[i]) - double(b.data()[i]);
+        s += d * d;
+        ++n;
+    }
+    return n ? std::sqrt(s / double(n)) : 0.0;
+}
+
+DepthSettings best_depth_settings(const Image& picture, const Image& matte, const Image& truth, DepthSettings start, int rounds,
+                                  double* rmse) {
+    auto error = [&](const DepthSettings& d) { return masked_rmse(estimate_depth(picture, &matte, d).depth, truth, matte); };
+    DepthSettings best = start;
+    double best_e = error(best);
+    // Each parameter in turn over a range of values around the paper's, keeping any improvement.
+    const std::vector<float> spatial{0.6f, 0.9f, 1.2f, 1.5f, 2.0f, 2.6f, 3.4f};
+    const std::vector<float> intensity{6.0f, 10.0f, 16.8f, 25.0f, 35.0f, 50.0f, 70.0f};
+    const std::vector<float> multiplier{0.12f, 0.17f, 0.22f, 0.27f, 0.35f, 0.45f, 0.6f, 0.8f, 1.0f};
+    const std::vector<int> reshape{0, 1, 2};
+    // Tries each value of one parameter on top of the best so far, keeping any improvement.
+    auto sweep = [&](const auto& values, auto set) {
+        for (const auto v : values) {
+            DepthSettings d = best;
+            set(d, v);
+            if (const double e = error(d); e < best_e) {
+                best_e = e;
+                best = d;
+            }
+        }
+    };
+    for (int r = 0; r < std::max(1, rounds); ++r) {
+        const DepthSettings before = best;
+        sweep(spatial, [](DepthSettings& d, float v) { d.sigma_spatial_pct = v; });
+        sweep(intensity, [](DepthSettings& d, float v) { d.sigma_intensity_pct = v; });
+        sweep(multiplier, [](DepthSettings& d, float v) { d.multiplier = v; });
+        sweep(reshape, [](DepthSettings& d, int v) { d.reshape = v; });
+        if (best == before) break;  // a fixed point
+    }
+    if (rmse) *rmse = best_e;
+    return best;
+}
+
+namespace {
+
+// The document of the fur grown on the mesh's picture: one fill layer over the mesh's matte,
+// fixed colours (the picture's own colours would differ between the materials), the view's light.
+Document fur_document(const MeshPicture& pic, const EvaluationOptions& o, float length) {
+    Document doc;
+    doc.photo = encode_embedded_image(encode_exr({{"R", &pic.colour, 0, SampleType::Float}, {"G", &pic.colour, 1, SampleType::Float},
+                                                  {"B", &pic.colour, 2, SampleType::Float}, {"A", &pic.colour, 3, SampleType::Float}}),
+                                      ".exr");
+    Layer l = new_layer(pic.colour.width(), pic.colour.height(), LayerMode::Fill);
+    l.name = "Fur";
+    l.matte = embed_plane(pic.matte, PlaneFormat::Png16);
+    l.defaults.length = length;
+    l.defaults.density = o.density;
+    l.defaults.photo_colour = 0.0f;
+    l.defaults.clump_size = std::max(2.0f, 0.5f * length);
+    l.shading_model = o.model;
+    doc.layers.push_back(l);
+    doc.lights.mode = LightMode::Manual;
+    doc.lights.calibrate = false;
+    DirectionalLight light;
+    light.direction = {o.view.light[0], o.view.light[1], o.view.light[2]};
+    doc.lights.manual.push_back(light);
+    doc.render.samples_per_pixel = o.samples_per_pixel;
+    return doc;
+}
+
+// The fur rendered over the picture on `depth` (the mesh's truth or a recovered one). With
+// `counts`, each cell grows as many hairs as on that surface (the truth's): the same fur, its
+// roots where the truth's are, its shape from `depth`.
+RenderResult render_fur(const Document& doc, const Image& depth, const Surface* counts) {
+    Scene s = load_scene(Document(doc), "evaluation");
+    s.depth.depth = depth;
+    LightRig rig = scene_lights(s);
+    GroomOptions go;
+    go.count_surface = counts;
+    Groom g = grow_scene(s, go, &rig);
+    RenderOptions ro = scene_render_options(s);
+    return render_scene(s, g, rig, ro, false);
+}
+
+void write_outputs(const std::string& dir, const std::string& name, const Image& png) {
+    if (dir.empty()) return;
+    write_png((std::filesystem::path(dir) / (name + ".png")).string(), png);
+}
+
+}  // namespace
+
+std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptions& o) {
+    if (o.materials.empty()) throw UsageError("evaluate: no materials");
+    if (!o.out_dir.empty()) {
+        std::error_code ec;
+        std::filesystem::create_directories(o.out_dir, ec);
+        if (!std::filesystem::is_directory(o.out_dir)) throw ProcessingError(o.out_dir + ": cannot create the output folder");
+    }
+    const float short_len = std::max(1.0f, 0.01f * o.short_length_pct * float(o.view.size));
+    std::vector<EvaluationRow> rows;
+    for (const Material m : o.materials) {
+        const MeshPicture pic = render_mesh(mesh, m, o.view);
+        const std::string mat = to_string(m);
+        write_outputs(o.out_dir, mat + "_picture", pic.colour);
+        if (!o.out_dir.empty()) write_exr_plane((std::filesystem::path(o.out_dir) / (mat + "_depth_truth.exr")).string(), pic.depth, "Z");
+        DepthSettings same = paper_same_settings();
+        same.suppress_highlights = o.suppress_highlights;
+        DepthSettings best = best_depth_settings(pic.colour, pic.matte, pic.depth, same, o.search_rounds);
+        const Surface truth_surface(pic.depth);
+        for (const auto& [setting, depth_settings] : {std::pair{std::string("same"), same}, std::pair{std::string("best"), best}}) {
+            const Image recovered = estimate_depth(pic.colour, &pic.matte, depth_settings).depth;
+            if (!o.out_dir.empty())
+                write_exr_plane((std::filesystem::path(o.out_dir) / (mat + "_depth_" + setting + ".exr")).string(), recovered, "Z");
+            for (const auto& [fur, length] : {std::pair{std::string("short"), short_len}, std::pair{std::string("long"), short_len * o.long_factor}}) {
+                const Document doc = fur_document(pic, o, length);
+                const RenderResult truth = render_fur(doc, pic.depth, nullptr), test = render_fur(doc, recovered, &truth_surface);
+                Image mask(truth.fur.width(), truth.fur.height(), 1, 0.0f);
+                for (std::size_t i = 0; i < mask.pixel_count(); ++i)
+                    mask.data()[i] = truth.fur.data()[4 * i + 3] >= 0.5f || test.fur.data()[4 * i + 3] >= 0.5f ? 1.0f : 0.0f;
+                FlipOptions fo;
+                fo.pixels_per_degree = o.pixels_per_degree;
+                const Image flip = flip_map(truth.composite, test.composite, fo);
+                const MapSummary f = summarize_map(flip, &mask), s = summarize_map(ssim_map(truth.composite, test.composite), &mask);
+                EvaluationRow row;
+                row.material = m;
+                row.setting = setting;
+                row.fur = fur;
+                row.depth = depth_settings;
+                row.depth_rmse = masked_rmse(recovered, pic.depth, pic.matte);
+                row.fur_pixels = f.pixels;
+                row.flip_mean = f.mean;
+                row.flip_over_0_05 = f.over_0_05;
+                row.flip_over_0_1 = f.over_0_1;
+                row.flip_over_0_25 = f.over_0_25;
+                row.ssim = s.mean;
+                rows.push_back(row);
+                const std::string base = mat + "_" + setting + "_" + fur;
+                if (setting == "same") write_outputs(o.out_dir, mat + "_" + fur + "_fur_truth", truth.composite);
+                write_outputs(o.out_dir, base + "_fur", test.composite);
+                write_outputs(o.out_dir, base + "_flip", difference_picture(flip));
+            }
+        }
+    }
+    return rows;
+}
+
+}  // namespace pelt

@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# pelt-cli compare --metric (FLIP, SSIM) and pelt-cli evaluate end to end.
+# Usage: test_cli_evaluate.sh PELT_CLI EXAMPLES_DIR TEST_DATA_DIR
+set -u
+cli=$1; examples=$2; data=$3
+source "$(dirname "$0")/lib.sh"
+
+cat="$examples/cat_chelsea.png"
+# compare --metric: a picture against itself; against a blurred copy; a mask; the error map.
+expect_rc 0 "compare a picture with itself" -- "$cli" compare "$cat" "$cat" --metric all --json
+python3 - "$tmp/out" <<'PY' && ok || bad "identical pictures: $(cat "$tmp/out")"
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["flip"]["mean"] == 0 and j["flip"]["over_0_05"] == 0 and abs(j["ssim"]["mean"] - 1) < 1e-6, j
+assert j["flip"]["pixels"] == 451 * 300 and j["flip"]["pixels_per_degree"] == 67, j
+PY
+oiiotool "$cat" --blur 5x5 -o "$tmp/blur.png" >/dev/null 2>&1 || python3 -c "import shutil; shutil.copy('$cat', '$tmp/blur.png')"
+expect_rc 0 "compare a blurred copy, with a map" -- "$cli" compare "$cat" "$tmp/blur.png" --metric flip --map "$tmp/flip.png" --json
+python3 - "$tmp/out" <<'PY' && ok || bad "blurred copy: $(cat "$tmp/out")"
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert 0 < j["flip"]["mean"] < 1 and "ssim" not in j, j
+PY
+[ -s "$tmp/flip.png" ] && ok || bad "--map wrote no picture"
+expect_rc 0 "compare text output" -- "$cli" compare "$cat" "$tmp/blur.png" --metric ssim
+grep -q "SSIM over 135300 px" "$tmp/out" && ok || bad "text output: $(cat "$tmp/out")"
+expect_rc 3 "a mask of another size" -- "$cli" compare "$cat" "$cat" --metric flip --mask "$examples/dog_cushion_matte.png"
+grep -q "dog_cushion_matte.png" "$tmp/err" && ok || bad "mask message: $(cat "$tmp/err")"
+expect_rc 2 "an unknown metric" -- "$cli" compare "$cat" "$cat" --metric psnr
+expect_rc 2 "neither --matte nor --metric" -- "$cli" compare "$cat" "$cat"
+grep -q "needs --matte" "$tmp/err" && ok || bad "no matte message: $(cat "$tmp/err")"
+expect_rc 2 "--map without --metric" -- "$cli" compare "$cat" "$cat" --matte "$examples/squirrel_body.png" --map "$tmp/x.png"
+expect_rc 3 "pictures of two sizes" -- "$cli" compare "$cat" "$examples/dog_chicky_512.png" --metric flip
+
+# evaluate: the rows a small run makes, and its errors.
+expect_rc 0 "evaluate the bunny (small)" -- "$cli" evaluate "$data/mesh_bunny.off" --materials lambert,phong --size 96 --spp 1 --json --out "$tmp/ev"
+python3 - "$tmp/out" "$tmp/ev" <<'PY' && ok || bad "evaluate --json: $(head -c 600 "$tmp/out")"
+import json, os, sys
+j = json.load(open(sys.argv[1]))
+rows = j["rows"]
+assert len(rows) == 8, len(rows)
+keys = {"material", "setting", "fur", "flip_mean", "flip_over_0_05", "flip_over_0_1", "flip_over_0_25", "ssim", "depth_rmse", "depth", "fur_pixels"}
+for r in rows:
+    assert keys <= set(r), r
+    assert 0 <= r["flip_mean"] <= 1 and 0 <= r["flip_over_0_1"] <= 1 and -1 <= r["ssim"] <= 1 and r["fur_pixels"] > 500, r
+assert {(r["material"], r["setting"], r["fur"]) for r in rows} == {(m, s, f) for m in ("lambert", "phong") for s in ("same", "best") for f in ("short", "long")}
+for m in ("lambert", "phong"):
+    same = [r for r in rows if r["material"] == m and r["setting"] == "same"][0]
+    best = [r for r in rows if r["material"] == m and r["setting"] == "best"][0]
+    assert best["depth_rmse"] <= same["depth_rmse"] + 1e-9, (same, best)
+    assert abs(same["depth"]["sigma_spatial_pct"] - 1.2) < 1e-6 and abs(same["depth"]["multiplier"] - 0.35) < 1e-6, same
+for f in ("lambert_picture.png", "lambert_depth_truth.exr", "phong_best_long_flip.png", "lambert_short_fur_truth.png"):
+    assert os.path.getsize(os.path.join(sys.argv[2], f)) > 0, f
+PY
+expect_rc 2 "an unknown material" -- "$cli" evaluate "$data/mesh_bunny.off" --materials velvet
+expect_rc 3 "a missing mesh" -- "$cli" evaluate "$tmp/none.off"
+grep -q "none.off" "$tmp/err" && ok || bad "missing mesh message: $(cat "$tmp/err")"
+printf 'OFF\n3 1 0\n0 0 0\n1 0 0\n' > "$tmp/short.off"
+expect_rc 3 "a truncated mesh" -- "$cli" evaluate "$tmp/short.off"
+grep -q "short.off" "$tmp/err" && ok || bad "truncated mesh message: $(cat "$tmp/err")"
+finish

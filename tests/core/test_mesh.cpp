@@ -1,0 +1,105 @@
+// Meshes for the evaluation (pelt/mesh.hpp): OFF and OBJ reading with their errors, and the
+// orthographic render with its ground-truth depth.
+#include <catch2/catch.hpp>
+
+#include <fstream>
+
+#include "pelt/error.hpp"
+#include "pelt/depth.hpp"
+#include "pelt/evaluation.hpp"
+#include "pelt/mesh.hpp"
+#include "test_support.hpp"
+
+using namespace pelt;
+
+namespace {
+std::string write_text(pelt::test::TempDir& tmp, const std::string& name, const std::string& text) {
+    std::ofstream(tmp.path(name)) << text;
+    return tmp.path(name);
+}
+// The bunny, and a small view of it for quick renders.
+Mesh bunny_mesh() { return read_mesh(std::string(PELT_TEST_DATA) + "/mesh_bunny.off"); }
+MeshView small_view(int size, int samples) {
+    MeshView view;
+    view.size = size;
+    view.samples = samples;
+    return view;
+}
+
+std::string refusal(const std::string& path) {
+    try {
+        read_mesh(path);
+    } catch (const InputError& e) {
+        return e.what();
+    }
+    return "";
+}
+}  // namespace
+
+TEST_CASE("Meshes are read from OFF and OBJ, and bad ones refused with the file and line", "[mesh]") {
+    const Mesh bunny = bunny_mesh();
+    CHECK(bunny.vertices.size() == 1839);
+    CHECK(bunny.triangles.size() == 3674);
+
+    pelt::test::TempDir tmp;
+    // A quad as two triangles, a negative (relative) index, texture and normal indices ignored.
+    const Mesh obj = read_mesh(write_text(tmp, "q.obj",
+                                          "# a square\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\n"
+                                          "f 1/1 2/1 3/1 4/1\nf -4//1 -3//1 -2//1\n"));
+    CHECK(obj.vertices.size() == 4);
+    REQUIRE(obj.triangles.size() == 3);
+    CHECK(obj.triangles[1] == std::array<std::uint32_t, 3>{0, 2, 3});
+    CHECK(obj.triangles[2] == std::array<std::uint32_t, 3>{0, 1, 2});
+
+    std::string why = refusal(write_text(tmp, "bad.obj", "v 0 0 0\nv 1 0 0\nf 1 2 7\n"));
+    CHECK(why.find("bad.obj") != std::string::npos);
+    CHECK(why.find("line 3") != std::string::npos);
+    why = refusal(write_text(tmp, "nan.off", "OFF\n3 1 0\n0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n"));
+    CHECK(why.find("line 4") != std::string::npos);
+    CHECK(!refusal(write_text(tmp, "short.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n")).empty());
+    CHECK(!refusal(write_text(tmp, "huge.off", "OFF\n3 99999999999 0\n")).empty());
+    CHECK(refusal(write_text(tmp, "x.ply", "ply\n")).find("not an OFF or OBJ") != std::string::npos);
+    CHECK(refusal(tmp.path("missing.off")).find("missing.off") != std::string::npos);
+}
+
+TEST_CASE("A mesh renders with its silhouette and ground-truth depth, and highlights only add light", "[mesh]") {
+    const Mesh bunny = bunny_mesh();
+    const MeshView view = small_view(128, 2);
+    const MeshPicture lambert = render_mesh(bunny, Material::Lambert, view);
+    const MeshPicture blinn = render_mesh(bunny, Material::Blinn, view);
+    const MeshPicture phong = render_mesh(bunny, Material::Phong, view);
+    std::size_t inside = 0, brighter_b = 0, brighter_p = 0;
+    float top = 0;
+    for (std::size_t i = 0; i < lambert.matte.pixel_count(); ++i) {
+        if (lambert.matte.data()[i] == 0) {
+            REQUIRE(lambert.depth.data()[i] == 0.0f);
+            continue;
+        }
+        ++inside;
+        top = std::max(top, lambert.depth.data()[i]);
+        const float l = lambert.colour.data()[4 * i], b = blinn.colour.data()[4 * i], p = phong.colour.data()[4 * i];
+        REQUIRE(b >= l - 1e-6f);
+        REQUIRE(p >= l - 1e-6f);
+        brighter_b += b > l + 0.05f;
+        brighter_p += p > l + 0.05f;
+    }
+    CAPTURE(inside, top, brighter_b, brighter_p);
+    CHECK(inside > 0.2 * 128 * 128);         // the bunny fills a good part of the frame
+    CHECK(top > 20.0f);                      // a body, in picture pixels toward the viewer
+    CHECK(top < 128.0f);
+    CHECK(brighter_b > 50);                  // highlights
+    CHECK(brighter_p > 50);
+    CHECK(lambert.depth == render_mesh(bunny, Material::Lambert, view).depth);  // deterministic
+}
+
+TEST_CASE("The best depth settings fit the mesh's true depth at least as well as the paper's", "[mesh][evaluation]") {
+    const MeshPicture pic = render_mesh(bunny_mesh(), Material::Lambert, small_view(96, 1));
+    const DepthSettings same = paper_same_settings();
+    const double e_same = masked_rmse(estimate_depth(pic.colour, &pic.matte, same).depth, pic.depth, pic.matte);
+    double e_best = 0;
+    const DepthSettings best = best_depth_settings(pic.colour, pic.matte, pic.depth, same, 1, &e_best);
+    CAPTURE(e_same, e_best, best.sigma_spatial_pct, best.sigma_intensity_pct, best.multiplier, best.reshape);
+    CHECK(e_best <= e_same);
+    CHECK(e_best == Approx(masked_rmse(estimate_depth(pic.colour, &pic.matte, best).depth, pic.depth, pic.matte)));
+    CHECK(masked_rmse(pic.depth, pic.depth, pic.matte) == 0.0);
+}
