@@ -604,10 +604,12 @@ const Surface& counted_on(const Surface& surface, const GroomOptions& opt) {
     return *opt.count_surface;
 }
 
-// A cell's own count draws (not a stream along its row): a cell's hairs depend on that cell alone,
-// so a change of the depth in one place (a depth edit, another estimate of the same shape) keeps
-// the hairs everywhere its counts did not change: the same roots on another surface.
-Rng fill_draws(std::uint64_t count_base, int i, int j, int cw) {
+// A cell's own count draws, for fills and strokes (not a stream along its row): a cell's hairs
+// depend on that cell alone, so a stroke grown piece by piece grows what it grows whole, and a
+// change of the depth in one place (a depth edit, another estimate of the same shape) keeps the
+// hairs everywhere its counts did not change: the same roots on another surface. The cell's key
+// is hashed like every other stream's (key()): three mixes per cell over a row's stream.
+Rng cell_draws(std::uint64_t count_base, int i, int j, int cw) {
     return Rng(key(count_base, std::uint64_t(j) * std::uint64_t(cw) + std::uint64_t(i)));
 }
 }  // namespace
@@ -635,7 +637,7 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
         std::uint64_t n = 0;
         for (int j = int(c) * kRowsPerChunk; j < std::min(ch, int(c + 1) * kRowsPerChunk); ++j)
             for (int i = 0; i < cw; ++i) {
-                Rng draws = fill_draws(count_base, i, j, cw);
+                Rng draws = cell_draws(count_base, i, j, cw);
                 for (int tri = 0; tri < 2; ++tri) n = add_counts(n, hair_count(p.density * tri_weight(count_surface, maps, i, j, tri), draws));
             }
         counts[c] = n;
@@ -652,7 +654,7 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
         std::vector<HairPoint> pts;
         for (int j = int(c) * kRowsPerChunk; j < std::min(ch, int(c + 1) * kRowsPerChunk); ++j) {
             for (int i = 0; i < cw; ++i) {
-                Rng draws = fill_draws(count_base, i, j, cw);
+                Rng draws = cell_draws(count_base, i, j, cw);
                 for (int tri = 0; tri < 2; ++tri) {
                     const std::uint64_t n = hair_count(p.density * tri_weight(count_surface, maps, i, j, tri), draws);
                     if (n == 0) continue;
@@ -908,7 +910,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
                 // row): a cell grows the same hairs whether the stroke is grown whole or piece by
                 // piece (the app's live preview), and pieces that start a row at the same place do
                 // not repeat one pattern of draws (issue 13 section 2: the stamp pattern).
-                Rng draws(key(count_base, std::uint64_t(j) * std::uint64_t(cw) + std::uint64_t(i)));
+                Rng draws = cell_draws(count_base, i, j, cw);
                 for (int tri = 0; tri < 2; ++tri)
                     cell.n[tri] = hair_count(p.density * tri_weight(count_surface, maps, i, j, tri) * fall, draws);
                 if (cell.n[0] + cell.n[1] == 0) continue;
