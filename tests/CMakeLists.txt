@@ -81,6 +81,10 @@ add_test(NAME "cli: compare metrics and evaluate (issue 14)"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_evaluate.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples
                  ${CMAKE_CURRENT_SOURCE_DIR}/data)
 
+add_test(NAME "cli: render regions on a farm, assembled with oiiotool (issue 15)"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_farm.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples
+                 ${PROJECT_SOURCE_DIR}/scripts)
+
 add_test(NAME "cli: hostile input (issue 11)"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_hardening.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
 

@@ -16,7 +16,7 @@ namespace pelt {
 struct EvaluationOptions {
     std::vector<Material> materials{Material::Lambert, Material::Blinn, Material::Phong};
     MeshView view;                      // the picture (512 x 512 by default) and its light
-    int samples_per_pixel = 8;          // of the fur renders
+    int samples_per_pixel = 16;         // of the fur renders (the noise floor rows show what it costs)
     float short_length_pct = 1.0f;      // short fur: this % of the picture's side (5 px at 512)
     float long_factor = 10.0f;          // long fur: this many times longer
     float density = 1.0f;               // hairs per square pixel of surface
@@ -24,15 +24,18 @@ struct EvaluationOptions {
     bool suppress_highlights = false;   // the depth stage's highlight suppression, for both settings
     int search_rounds = 2;              // coordinate-descent rounds of the best-settings search
     double pixels_per_degree = 67.0;    // FLIP's
+    bool repeat_floor = true;           // also "repeat" rows: the truth's fur rendered again with other samples
     std::string out_dir;                // non-empty: every picture, depth and error map is written here
 };
 
 struct EvaluationRow {
     Material material = Material::Lambert;
-    std::string setting;                // "same" (the paper's Table 2 settings) or "best" (the search's)
+    // "same" (the paper's Table 2 settings), "best" (the search's), or "repeat": the fur on the
+    // truth rendered with another render seed against the truth's render (the noise floor).
+    std::string setting;
     std::string fur;                    // "short" or "long"
     DepthSettings depth;                // the settings the depth was recovered with
-    double depth_rmse = 0;              // recovered against ground truth over the mesh, pixels
+    double depth_rmse = 0;              // recovered against ground truth over the mesh, pixels, less the mean offset
     std::size_t fur_pixels = 0;         // where either render's fur covers half a pixel or more
     double flip_mean = 0, flip_over_0_05 = 0, flip_over_0_1 = 0, flip_over_0_25 = 0;
     double ssim = 0;
@@ -42,13 +45,16 @@ struct EvaluationRow {
 // multiplier 0.35, and the rest of Pelt's defaults.
 DepthSettings paper_same_settings();
 
-// The depth settings that minimise the depth's RMSE against `truth` over `matte`: coordinate
-// descent over the spatial and intensity sigmas, the multiplier and the reshaping, from `start`.
+// The depth settings that minimise the depth's aligned RMSE against `truth` over `matte`:
+// coordinate descent over the spatial and intensity sigmas, the multiplier, the reshaping and
+// the width of the fall-off at the silhouette, from `start`.
 DepthSettings best_depth_settings(const Image& picture, const Image& matte, const Image& truth, DepthSettings start,
                                   int rounds = 2, double* rmse = nullptr);
 
-// RMS of (a - b) over the pixels where `matte` >= 0.5.
-double masked_rmse(const Image& a, const Image& b, const Image& matte);
+// RMS of (a - b) over the pixels where `matte` >= 0.5; `aligned`: of (a - b - their mean
+// difference), the error up to the constant offset an orthographic view cannot see (the depth
+// stage puts the silhouette at 0, a mesh's truth puts it at the body's height).
+double masked_rmse(const Image& a, const Image& b, const Image& matte, bool aligned = false);
 
 // Every row: per material, the same and the best settings, each with short and long fur.
 std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptions& options = {});

@@ -89,6 +89,10 @@ float linear_to_srgb(float v) noexcept;
 unsigned char linear_to_srgb8(float v) noexcept;
 float srgb8_to_linear(unsigned char code) noexcept;
 
+// The w x h pixels of `image` from (x, y), every channel; throws UsageError when they do not lie
+// inside it. An empty image stays empty.
+Image crop(const Image& image, int x, int y, int w, int h);
+
 // Rec. 709 / sRGB primaries luminance of linear RGB.
 inline float luminance_of(float r, float g, float b) noexcept {
     return 0.2126f * r + 0.7152f * g + 0.0722f * b;

@@ -79,6 +79,10 @@ struct ExrChannel {
 struct ExrWriteOptions {
     // Lossless only: "zip" (default), "zips", "piz", "rle" or "none".
     std::string compression = "zip";
+    // A region of a larger picture (pelt-cli render --region): the images hold the data window,
+    // whose top-left pixel is (x, y) of the full_width x full_height display window. 0 x 0: the
+    // images are the whole picture.
+    int x = 0, y = 0, full_width = 0, full_height = 0;
 };
 
 // Writes an OpenEXR file with named channels (colour usually half, data float). All images must be

@@ -37,16 +37,25 @@ void parallel_ranges(std::size_t n, std::size_t grain,
 // Cooperative cancellation and progress for long work (depth, groom, render).
 class TaskControl {
 public:
+    TaskControl() = default;
+    // A part of `parent`'s work: cancelled when the parent is, and its progress in [0, 1]
+    // reported to the parent as [from, to] of the parent's (a stage of a longer task).
+    TaskControl(const TaskControl& parent, float from, float to) : parent_(&parent), from_(from), to_(to) {}
+    TaskControl(const TaskControl&) = delete;
+    TaskControl& operator=(const TaskControl&) = delete;
     void cancel() noexcept { cancelled_.store(true, std::memory_order_relaxed); }
-    bool cancelled() const noexcept { return cancelled_.load(std::memory_order_relaxed); }
+    bool cancelled() const noexcept { return cancelled_.load(std::memory_order_relaxed) || (parent_ && parent_->cancelled()); }
     // Called with a fraction in [0, 1]; may be called from worker threads.
     std::function<void(float)> on_progress;
     void report(float fraction) const {
         if (on_progress) on_progress(fraction);
+        if (parent_) parent_->report(from_ + (to_ - from_) * fraction);
     }
 
 private:
     std::atomic<bool> cancelled_{false};
+    const TaskControl* parent_ = nullptr;
+    float from_ = 0.0f, to_ = 1.0f;
 };
 
 // Throws CancelledError if control is non-null and cancelled.

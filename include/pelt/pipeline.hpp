@@ -180,11 +180,13 @@ ProjectPictures project_pictures(const Scene& scene, const Groom& groom, const L
 // The render's EXR as pelt-cli render writes it: composite R,G,B,A and fur.R/G/B/A (half),
 // depth.Z and shadow.Y (float). Atomic (pelt/image_io.hpp).
 void write_render_exr(const std::string& path, const RenderResult& result, const Image& depth);
-void write_render_exr(AtomicFile& file, const RenderResult& result, const Image& depth);
+// With `options` naming a display window (ExrWriteOptions::full_width), `result` and `depth` hold
+// a region's pixels (crop_result) and the file's data window is that region.
+void write_render_exr(AtomicFile& file, const RenderResult& result, const Image& depth, const ExrWriteOptions& options = {});
 
 // Saves the scene's document as a .pelt project (save_project) with layer_pictures of its groom
 // and, with `cache_depth`, the scene's depth in the depth cache.
 void save_scene_project(const Scene& scene, const Groom& groom, const LightRig& lights, const std::string& path,
-                        bool cache_depth = false, int picture_spp = 4);
+                        bool cache_depth = false, int picture_spp = 4, const TaskControl* control = nullptr);
 
 }  // namespace pelt

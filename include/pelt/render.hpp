@@ -17,6 +17,14 @@ namespace pelt {
 enum class ShadingModel { KajiyaKay, Marschner, Chiang };
 ShadingModel shading_model_from_name(const std::string& name);  // throws UsageError
 
+// A rectangle of pixels of the whole picture (x, y its top-left corner); empty: all of them.
+struct PixelRegion {
+    int x = 0, y = 0, width = 0, height = 0;
+    bool empty() const noexcept { return width <= 0 || height <= 0; }
+    bool contains(int px, int py) const noexcept { return px >= x && py >= y && px < x + width && py < y + height; }
+    friend bool operator==(const PixelRegion&, const PixelRegion&) = default;
+};
+
 struct RenderOptions {
     int samples_per_pixel = 16;   // stratified, tent pixel filter (radius 1 px)
     std::uint64_t seed = 1;
@@ -68,6 +76,11 @@ struct RenderOptions {
     // there with probability 1 - holdout (its opacity scaled), so the photo shows instead; the fur
     // still shadows and scatters light onto other hairs.
     std::vector<const Image*> layer_holdout;
+    // Only these pixels are rendered (the rest of the result stays empty: fur 0, shadow 1,
+    // composite 0); each is bit for bit the whole render's: every pixel's samples come from its
+    // own seed, and what is fitted over the picture (the dual fit's probes, the undercoat, the
+    // receivers) is still fitted over all of it. Empty: every pixel. Must lie inside the picture.
+    PixelRegion region;
     const TaskControl* control = nullptr;
 };
 
@@ -102,6 +115,9 @@ inline std::uint64_t render_buffer_bytes(int width, int height) {
 // Deterministic for a seed whatever the thread count. Throws CancelledError when cancelled.
 RenderResult render(const Image& photo, const Image& depth, const Groom& groom, const LightRig& lights,
                     const RenderOptions& options = {});
+
+// The region's pixels of a whole-picture result (every image cropped), for writing a region.
+RenderResult crop_result(const RenderResult& result, const PixelRegion& region);
 
 // Raw Embree throughput on the render's own scene: primary rays only (rtcIntersect1, one per pixel
 // sample, no shading), for comparing with the renderer's rays per second.

@@ -3,7 +3,10 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <atomic>
 #include <cctype>
+#include <csignal>
 #include <cerrno>
 #include <charconv>
 #include <chrono>
@@ -28,9 +31,64 @@ void add_common_options(CLI::App& cmd, CommonOptions& o) {
         ->check(CLI::Range(0.0001, 100000.0));
 }
 
+namespace {
+// The running LongTask's command and control, for the Ctrl-C handler and run_guarded.
+std::atomic<TaskControl*> g_control{nullptr};
+std::atomic<const char*> g_command{nullptr};
+extern "C" void on_interrupt(int) {
+    if (TaskControl* c = g_control.load()) c->cancel();
+}
+}  // namespace
+
+LongTask::LongTask(const char* command, bool progress) : progress_(progress), start_(std::chrono::steady_clock::now()) {
+    g_command.store(command);
+    g_control.store(&control_);
+    old_handler_ = std::signal(SIGINT, on_interrupt);
+    control_.on_progress = [this](float f) { draw(f); };
+}
+
+LongTask::~LongTask() {
+    std::signal(SIGINT, old_handler_ == SIG_ERR ? SIG_DFL : old_handler_);
+    g_control.store(nullptr);
+    done();
+}
+
+void LongTask::stage(const char* name) {
+    std::lock_guard<std::mutex> lock(m_);
+    stage_ = name;
+    start_ = std::chrono::steady_clock::now();
+    last_ = {};
+}
+
+void LongTask::draw(float f) {
+    if (!progress_) return;
+    std::lock_guard<std::mutex> lock(m_);
+    const auto now = std::chrono::steady_clock::now();
+    if (f < 1.0f && now - last_ < std::chrono::milliseconds(100)) return;
+    last_ = now;
+    f = std::clamp(f, 0.0f, 1.0f);
+    const double el = std::chrono::duration<double>(now - start_).count();
+    const double eta = f > 0.01f ? el * (1.0 - f) / f : 0.0;
+    const int width = 30, fill = int(f * width + 0.5f);
+    std::fprintf(stderr, "\r%-9s [%.*s%*s] %5.1f%%  %s%.0f s left ", stage_, fill, "##############################", width - fill, "",
+                 100.0 * f, f > 0.01f ? "" : "~", eta);
+    std::fflush(stderr);
+    drawn_ = true;
+}
+
+void LongTask::done() {
+    std::lock_guard<std::mutex> lock(m_);
+    if (drawn_) std::fprintf(stderr, "\n");
+    drawn_ = false;
+}
+
 int run_guarded(const std::function<int()>& body) {
     try {
         return body();
+    } catch (const CancelledError&) {
+        const char* c = g_command.load();
+        std::cerr << "pelt-cli: " << (c ? c : "work") << " cancelled; nothing written\n";
+        return 1;
     } catch (const Error& e) {
         std::cerr << "pelt-cli: error: " << e.what() << "\n";
         return exit_code_for(e.kind());

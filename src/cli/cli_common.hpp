@@ -2,11 +2,15 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <chrono>
 #include <functional>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <cstdint>
 #include <string>
 #include <vector>
+
+#include "pelt/parallel.hpp"
 
 namespace pelt::cli {
 
@@ -47,5 +51,34 @@ void check_outputs(const std::vector<std::string>& inputs, const std::vector<Out
 // A seed given on the command line, read as the document reads one: a whole decimal number from 0
 // to 2^64 - 1, nothing else (no sign, exponent or clamping). Throws UsageError naming `option`.
 std::uint64_t parse_seed(const std::string& text, const char* option);
+
+// Long work on the command line (depth, groom, pictures, render): with `progress`, a line on
+// stderr with the stage, a bar and the time left in it, redrawn at most ten times a second; and
+// while it lives, Ctrl-C asks the work to stop through control() (checked between rows and
+// chunks), so the command throws CancelledError, writes nothing and exits 1 (run_guarded says
+// "<command> cancelled; nothing written"). One at a time.
+class LongTask {
+public:
+    LongTask(const char* command, bool progress);
+    ~LongTask();
+    LongTask(const LongTask&) = delete;
+    LongTask& operator=(const LongTask&) = delete;
+    // The control to pass to the work (its progress goes to the current stage).
+    TaskControl& control() { return control_; }
+    // Starts the next stage ("depth", "groom", "render"...): its bar from 0.
+    void stage(const char* name);
+    // Ends the progress line (before printing results).
+    void done();
+
+private:
+    void draw(float fraction);
+    TaskControl control_;
+    bool progress_;
+    const char* stage_ = "";
+    bool drawn_ = false;
+    std::chrono::steady_clock::time_point start_, last_{};
+    std::mutex m_;
+    void (*old_handler_)(int) = nullptr;
+};
 
 }  // namespace pelt::cli

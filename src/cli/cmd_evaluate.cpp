@@ -35,7 +35,7 @@ std::vector<Material> parse_materials(const std::string& list) {
 
 nlohmann::json depth_json(const DepthSettings& d) {
     return {{"sigma_spatial_pct", d.sigma_spatial_pct}, {"sigma_intensity_pct", d.sigma_intensity_pct}, {"multiplier", d.multiplier},
-            {"reshape", d.reshape}, {"suppress_highlights", d.suppress_highlights}};
+            {"reshape", d.reshape}, {"boundary_pct", d.boundary_pct}, {"suppress_highlights", d.suppress_highlights}};
 }
 }  // namespace
 
@@ -52,6 +52,8 @@ Runner add_evaluate_command(CLI::App& app) {
         ->default_val(a->options.pixels_per_degree)->check(CLI::Range(1.0, 1000.0));
     cmd->add_flag("--suppress-highlights", a->options.suppress_highlights,
                   "Recover the depth with the depth stage's highlight suppression (both settings)");
+    cmd->add_flag("!--no-floor", a->options.repeat_floor,
+                  "Leave out the noise floor (the fur on the true depth rendered again with another seed)");
     cmd->add_option("--out", a->options.out_dir, "Write every picture, depth (EXR) and FLIP error map here");
     add_common_options(*cmd, a->common);
     return [a]() -> int {
@@ -67,8 +69,9 @@ Runner add_evaluate_command(CLI::App& app) {
             j["samples_per_pixel"] = a->options.samples_per_pixel;
             j["pixels_per_degree"] = a->options.pixels_per_degree;
             j["rows"] = nlohmann::json::array();
+            j["noise_floor"] = nlohmann::json::array();
             for (const EvaluationRow& r : rows)
-                j["rows"].push_back({{"material", to_string(r.material)},
+                j[r.setting == "repeat" ? "noise_floor" : "rows"].push_back({{"material", to_string(r.material)},
                                      {"setting", r.setting},
                                      {"fur", r.fur},
                                      {"depth", depth_json(r.depth)},
@@ -83,11 +86,11 @@ Runner add_evaluate_command(CLI::App& app) {
             return 0;
         }
         std::printf("%-8s %-5s %-5s %9s %9s %9s %9s %8s %7s  %s\n", "material", "set", "fur", "rmse_px", "flip", ">0.05", ">0.1", ">0.25",
-                    "ssim", "depth settings (sigma_s %, sigma_i %, multiplier, reshape)");
+                    "ssim", "depth settings (sigma_s %, sigma_i %, multiplier, reshape, fall-off %)");
         for (const EvaluationRow& r : rows)
-            std::printf("%-8s %-5s %-5s %9.2f %9.4f %8.2f%% %8.2f%% %7.2f%% %7.4f  %.1f, %.1f, %.2f, %d\n", to_string(r.material), r.setting.c_str(),
+            std::printf("%-8s %-5s %-5s %9.2f %9.4f %8.2f%% %8.2f%% %7.2f%% %7.4f  %.1f, %.1f, %.2f, %d, %.0f\n", to_string(r.material), r.setting.c_str(),
                         r.fur.c_str(), r.depth_rmse, r.flip_mean, 100 * r.flip_over_0_05, 100 * r.flip_over_0_1, 100 * r.flip_over_0_25, r.ssim,
-                        double(r.depth.sigma_spatial_pct), double(r.depth.sigma_intensity_pct), double(r.depth.multiplier), r.depth.reshape);
+                        double(r.depth.sigma_spatial_pct), double(r.depth.sigma_intensity_pct), double(r.depth.multiplier), r.depth.reshape, double(r.depth.boundary_pct));
         return 0;
     };
 }

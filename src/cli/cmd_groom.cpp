@@ -21,6 +21,7 @@ struct GroomArgs {
     std::string doc, output, format, preview;
     int samples = 8;
     std::uint64_t max_hairs = 50'000'000;
+    bool progress = false;
     CommonOptions common;
 };
 }  // namespace
@@ -37,6 +38,7 @@ Runner add_groom_command(CLI::App& app) {
     cmd->add_option("--max-hairs", a->max_hairs, "Refuse documents that would grow more hairs")
         ->default_val(std::uint64_t(50'000'000))->check(CLI::Range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
     cmd->add_option("--preview", a->preview, "Also write a quick unlit look at the hairs over the photo (PNG)");
+    cmd->add_flag("--progress", a->progress, "Show the stage (depth, groom, write) and the time left on stderr; Ctrl-C stops, writing nothing");
     add_common_options(*cmd, a->common);
 
     return [a]() -> int {
@@ -53,13 +55,18 @@ Runner add_groom_command(CLI::App& app) {
         const auto t0 = std::chrono::steady_clock::now();
         Document doc = open_document(a->doc);
         check_outputs(document_inputs(doc, a->doc), {{a->output, "--output"}, {a->preview, "--preview"}});
-        Scene scene = load_scene(std::move(doc), a->doc, ro);
+        LongTask task("groom", a->progress);
+        task.stage("depth");
+        Scene scene = load_scene(std::move(doc), a->doc, ro, &task.control());
         const auto t1 = std::chrono::steady_clock::now();
         GroomOptions go;
         go.max_hairs = a->max_hairs;
+        go.control = &task.control();
         const LightRig rig = scene_lights(scene, nullptr, ro);  // so photo colours match the render's
+        task.stage("groom");
         Groom groom = grow_scene(scene, go, &rig);
         const auto t2 = std::chrono::steady_clock::now();
+        task.stage("write");
         // Both outputs complete before either is renamed into place (pelt/atomic_file.hpp).
         OutputFiles files;
         AtomicFile& out = files.add(a->output);
@@ -71,7 +78,9 @@ Runner add_groom_command(CLI::App& app) {
             write_pbrt_file(out, groom, scene.photo.width(), scene.photo.height());
         }
         if (!a->preview.empty()) write_png(files.add(a->preview), preview_groom(scene.photo, groom));
+        check_cancelled(&task.control());  // Ctrl-C while writing: nothing published
         files.publish();
+        task.done();
         const auto t3 = std::chrono::steady_clock::now();
         auto secs = [](auto d) { return std::chrono::duration<double>(d).count(); };
         if (a->common.json) {

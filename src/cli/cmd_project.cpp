@@ -34,15 +34,20 @@ ReadOptions read_options(const CommonOptions& c) {
 }
 
 // Grows the scene (for the layer pictures) and saves it as a project; returns the hair count.
-std::size_t save_with_pictures(const Scene& scene, const std::string& out, bool cache_depth, int spp, std::uint64_t max_hairs) {
+std::size_t save_with_pictures(const Scene& scene, const std::string& out, bool cache_depth, int spp, std::uint64_t max_hairs,
+                               LongTask& task) {
     const LightRig rig = scene_lights(scene);
     GroomOptions go;
     go.max_hairs = max_hairs;
+    go.control = &task.control();
     // The layer pictures are renders: their buffers and BVH count with the hairs.
     go.reserved_bytes = render_buffer_bytes(scene.photo.width(), scene.photo.height());
     go.later_bytes_per_segment = kRenderBytesPerSegment;
+    task.stage("groom");
     const Groom groom = grow_scene(scene, go, &rig);
-    save_scene_project(scene, groom, rig, out, cache_depth, spp);
+    task.stage("pictures");
+    save_scene_project(scene, groom, rig, out, cache_depth, spp, &task.control());
+    task.done();
     return groom.size();
 }
 
@@ -52,6 +57,7 @@ struct SaveArgs {
     bool force = false, depth_cache = false;
     int picture_spp = 4;
     std::uint64_t max_hairs = 50'000'000;
+    bool progress = false;
     CommonOptions common;
 };
 
@@ -64,6 +70,8 @@ void add_save_options(CLI::App& cmd, SaveArgs& a, const char* output_help) {
         ->check(CLI::Range(1, 1024));
     cmd.add_option("--max-hairs", a.max_hairs, "Refuse documents that would grow more hairs")
         ->default_val(std::uint64_t(50'000'000))->check(CLI::Range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
+    cmd.add_flag("--progress", a.progress,
+                 "Show the stage (depth, groom, pictures) and the time left on stderr; Ctrl-C stops, writing nothing");
     add_common_options(cmd, a.common);
 }
 
@@ -103,8 +111,10 @@ Runner add_new(CLI::App& app) {
         layer.holdout = input(a->holdout);
         doc.layers.push_back(layer);
         check_outputs({a->image, a->matte, a->holdout}, {{a->output, "--output"}});
-        const Scene scene = load_scene(std::move(doc), a->image, read_options(a->common));
-        const std::size_t hairs = save_with_pictures(scene, a->output, a->depth_cache, a->picture_spp, a->max_hairs);
+        LongTask task("new", a->progress);
+        task.stage("depth");
+        const Scene scene = load_scene(std::move(doc), a->image, read_options(a->common), &task.control());
+        const std::size_t hairs = save_with_pictures(scene, a->output, a->depth_cache, a->picture_spp, a->max_hairs, task);
         if (a->common.json)
             print_json({{"command", "new"}, {"output", a->output}, {"width", scene.photo.width()}, {"height", scene.photo.height()},
                         {"layers", 1}, {"hairs", hairs}});
@@ -248,8 +258,10 @@ Runner add_pack(CLI::App& app) {
         ThreadLimit limit(a->common.threads);
         Document doc = open_document(a->doc);
         check_outputs(document_inputs(doc, a->doc), {{a->output, "--output"}});
-        const Scene scene = load_scene(std::move(doc), a->doc, read_options(a->common));
-        const std::size_t hairs = save_with_pictures(scene, a->output, a->depth_cache, a->picture_spp, a->max_hairs);
+        LongTask task("pack", a->progress);
+        task.stage("depth");
+        const Scene scene = load_scene(std::move(doc), a->doc, read_options(a->common), &task.control());
+        const std::size_t hairs = save_with_pictures(scene, a->output, a->depth_cache, a->picture_spp, a->max_hairs, task);
         if (a->common.json)
             print_json({{"command", "pack"}, {"document", a->doc}, {"output", a->output}, {"layers", scene.doc.layers.size()},
                         {"hairs", hairs}});

@@ -26,45 +26,28 @@ namespace pelt::cli {
 namespace {
 
 struct RenderArgs {
-    std::string doc, output, png, model, lights, light_sampling, shadow_rays, seed, scattering;
+    std::string doc, output, png, model, lights, light_sampling, shadow_rays, seed, scattering, region;
     int spp = 0, bounces = -1;
     std::uint64_t max_hairs = 50'000'000;
     bool progress = false, no_calibration = false, no_dual_fit = false;
     CommonOptions common;
 };
 
-// Ctrl-C asks the render to stop; the render checks the flag between rows of each tile.
-std::atomic<TaskControl*> g_control{nullptr};
-extern "C" void on_interrupt(int) {
-    if (TaskControl* c = g_control.load()) c->cancel();
+// --region X,Y,W,H: four whole numbers, W and H at least 1 (checked against the photo later).
+PixelRegion parse_region(const std::string& text) {
+    PixelRegion r;
+    long long v[4];
+    int used = 0;
+    char tail = 0;
+    if (std::sscanf(text.c_str(), "%lld,%lld,%lld,%lld%n%c", &v[0], &v[1], &v[2], &v[3], &used, &tail) != 4 ||
+        used != int(text.size()))
+        throw UsageError("--region: expected X,Y,W,H (four whole numbers: the top-left pixel and the size), got '" + text.substr(0, 60) + "'");
+    for (long long x : v)
+        if (x < 0 || x > 1'000'000) throw UsageError("--region: '" + text.substr(0, 60) + "': each number must be in [0, 1000000]");
+    r.x = int(v[0]), r.y = int(v[1]), r.width = int(v[2]), r.height = int(v[3]);
+    if (r.empty()) throw UsageError("--region: '" + text.substr(0, 60) + "': the width and height must be at least 1");
+    return r;
 }
-
-// A progress bar with the time remaining, redrawn at most ten times a second.
-class ProgressBar {
-public:
-    explicit ProgressBar(bool on) : on_(on), start_(std::chrono::steady_clock::now()) {}
-    void update(float f) {
-        if (!on_) return;
-        std::lock_guard<std::mutex> lock(m_);
-        const auto now = std::chrono::steady_clock::now();
-        if (f < 1.0f && now - last_ < std::chrono::milliseconds(100)) return;
-        last_ = now;
-        const double el = std::chrono::duration<double>(now - start_).count();
-        const double eta = f > 0.01f ? el * (1.0 - f) / f : 0.0;
-        const int width = 30, fill = int(f * width + 0.5f);
-        std::fprintf(stderr, "\rrender [%.*s%*s] %5.1f%%  %s%.0f s left ", fill, "##############################", width - fill,
-                     "", 100.0 * f, f > 0.01f ? "" : "~", eta);
-        std::fflush(stderr);
-    }
-    void done() {
-        if (on_) std::fprintf(stderr, "\n");
-    }
-
-private:
-    bool on_;
-    std::chrono::steady_clock::time_point start_, last_{};
-    std::mutex m_;
-};
 
 LightMode light_mode(const std::string& s) {
     if (s == "auto") return LightMode::Auto;
@@ -110,18 +93,14 @@ Runner add_render_command(CLI::App& app) {
     cmd->add_flag("--no-dual-fit", a->no_dual_fit,
                   "Dual scattering: keep Zinke's fixed density factors instead of fitting each layer's multiple "
                   "scattering to path-traced bounces at a sparse grid of pixels (for comparisons)");
+    cmd->add_option("--region", a->region,
+                    "Render only these pixels of the whole render, X,Y,W,H (top-left pixel, size), bit for bit the "
+                    "whole render's; the EXR's data window is the region inside the whole picture (docs/rendering.md, "
+                    "rendering on a farm); --png gets the region's pixels");
     cmd->add_flag("--progress", a->progress, "Show a progress bar with the time remaining on stderr");
     add_common_options(*cmd, a->common);
 
-    return [a]() -> int {
-        // Ctrl-C stops the grooming as well as the render: either way nothing is written.
-        try {
-            return run_render(a.get());
-        } catch (const CancelledError&) {
-            std::cerr << "\npelt-cli: render cancelled; nothing written\n";
-            return 1;
-        }
-    };
+    return [a]() -> int { return run_render(a.get()); };
 }
 
 namespace {
@@ -131,27 +110,25 @@ int run_render(const RenderArgs* a) {
         require_extension(a->output, ".exr", "--output");
         if (!a->png.empty()) require_extension(a->png, ".png", "--png");
         const bool seed_given = !a->seed.empty();
+        const PixelRegion region = a->region.empty() ? PixelRegion{} : parse_region(a->region);
         const std::uint64_t seed = seed_given ? parse_seed(a->seed, "--seed") : 0;
         ThreadLimit limit(a->common.threads);
         ReadOptions ro;
         ro.max_pixels = std::uint64_t(a->common.max_megapixels * 1e6);
 
-        TaskControl control;
-        ProgressBar bar(a->progress);
-        control.on_progress = [&bar](float f) { bar.update(f); };
-        g_control.store(&control);
-        struct Restore {
-            void (*old)(int);
-            ~Restore() {
-                std::signal(SIGINT, old);
-                g_control.store(nullptr);
-            }
-        } restore{std::signal(SIGINT, on_interrupt)};
+        // Ctrl-C stops the depth and the grooming as well as the render: nothing is written.
+        LongTask task("render", a->progress);
+        TaskControl& control = task.control();
 
         const auto t0 = std::chrono::steady_clock::now();
         Document doc = open_document(a->doc);
         check_outputs(document_inputs(doc, a->doc), {{a->output, "--output"}, {a->png, "--png"}});
+        task.stage("depth");
         Scene scene = load_scene(std::move(doc), a->doc, ro, &control);
+        const int W = scene.photo.width(), H = scene.photo.height();
+        if (!region.empty() && (region.width > W - region.x || region.height > H - region.y))
+            throw UsageError(a->doc + ": --region " + a->region + " does not lie inside the photo, which is " + std::to_string(W) + "x" +
+                             std::to_string(H) + " (x + width <= " + std::to_string(W) + ", y + height <= " + std::to_string(H) + ")");
         const LightMode mode = light_mode(a->lights);
         LightRig rig = scene_lights(scene, a->lights.empty() ? nullptr : &mode, ro);
         GroomOptions go;
@@ -160,6 +137,7 @@ int run_render(const RenderArgs* a) {
         // The render's buffers and its BVH are budgeted with the hairs (pelt/render.hpp).
         go.reserved_bytes = render_buffer_bytes(scene.photo.width(), scene.photo.height());
         go.later_bytes_per_segment = kRenderBytesPerSegment;
+        task.stage("groom");
         Groom groom = grow_scene(scene, go, &rig);
         const auto t1 = std::chrono::steady_clock::now();
 
@@ -172,22 +150,26 @@ int run_render(const RenderArgs* a) {
         if (a->bounces >= 0) opt.bounces = a->bounces;
         if (a->no_dual_fit) opt.fit_dual = false;
         opt.control = &control;
+        opt.region = region;
         // Holdouts, the fur's shadow on its own surface only, the hairs' colours solved through
         // the model so the fur reproduces the photo (pelt/pipeline.hpp).
         CalibrationReport cal;
-        RenderResult r;
-        try {
-            r = render_scene(scene, groom, rig, opt, !a->no_calibration, nullptr, &cal);
-        } catch (const CancelledError&) {
-            bar.done();
-            std::cerr << "pelt-cli: render cancelled; nothing written\n";
-            return 1;
-        }
-        bar.done();
+        task.stage("render");
+        const RenderResult r = render_scene(scene, groom, rig, opt, !a->no_calibration, nullptr, &cal);
+        task.done();
         // Both outputs complete before either is renamed into place (pelt/atomic_file.hpp).
         OutputFiles files;
-        write_render_exr(files.add(a->output), r, scene.depth.depth);
-        if (!a->png.empty()) write_png(files.add(a->png), r.composite);
+        if (region.empty()) {
+            write_render_exr(files.add(a->output), r, scene.depth.depth);
+            if (!a->png.empty()) write_png(files.add(a->png), r.composite);
+        } else {
+            // The region's pixels, its place in the whole picture in the EXR's windows.
+            const RenderResult part = crop_result(r, region);
+            ExrWriteOptions eo;
+            eo.x = region.x, eo.y = region.y, eo.full_width = W, eo.full_height = H;
+            write_render_exr(files.add(a->output), part, crop(scene.depth.depth, region.x, region.y, region.width, region.height), eo);
+            if (!a->png.empty()) write_png(files.add(a->png), part.composite);
+        }
         files.publish();
         const auto t2 = std::chrono::steady_clock::now();
         auto secs = [](auto d) { return std::chrono::duration<double>(d).count(); };
@@ -201,6 +183,7 @@ int run_render(const RenderArgs* a) {
             j["width"] = scene.photo.width();
             j["height"] = scene.photo.height();
             j["spp"] = opt.samples_per_pixel;
+            if (!region.empty()) j["region"] = {{"x", region.x}, {"y", region.y}, {"width", region.width}, {"height", region.height}};
             j["scattering"] = to_string(opt.scattering);
             j["calibration"] = {{"passes", cal.passes}, {"hairs", cal.hairs}, {"light_scale", cal.light_scale},
                                 {"luminance_ratio", cal.luminance_ratio}};

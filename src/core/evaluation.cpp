@@ -1,6 +1,7 @@
 #include "pelt/evaluation.hpp"
 
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 
 #include "pelt/document.hpp"
@@ -20,34 +21,47 @@ DepthSettings paper_same_settings() {
     return d;
 }
 
-double masked_rmse(const Image& a, const Image& b, const Image& matte) {
+double masked_rmse(const Image& a, const Image& b, const Image& matte, bool aligned) {
     if (!a.same_size(b) || !a.same_size(matte)) throw UsageError("masked_rmse: the images must have one size");
-    double s = 0;
+    // Two passes in double: the mean difference (the offset an orthographic view cannot see),
+    // then the spread about it (or about 0 when not aligned).
+    double sum = 0;
     std::size_t n = 0;
-    for (std::size_t i = 0; i < a.pixel_count(); ++i) {
-        if (!(matte.data()[i] >= 0.5f)) continue;
-        const double d = double(a.data()[i]) - double(b.data()[i]);
-        s += d * d;
-        ++n;
-    }
-    return n ? std::sqrt(s / double(n)) : 0.0;
+    for (std::size_t i = 0; i < a.pixel_count(); ++i)
+        if (matte.data()[i] >= 0.5f) {
+            sum += double(a.data()[i]) - double(b.data()[i]);
+            ++n;
+        }
+    if (!n) return 0.0;
+    const double offset = aligned ? sum / double(n) : 0.0;
+    double s = 0;
+    for (std::size_t i = 0; i < a.pixel_count(); ++i)
+        if (matte.data()[i] >= 0.5f) {
+            const double d = double(a.data()[i]) - double(b.data()[i]) - offset;
+            s += d * d;
+        }
+    return std::sqrt(s / double(n));
 }
 
 DepthSettings best_depth_settings(const Image& picture, const Image& matte, const Image& truth, DepthSettings start, int rounds,
                                   double* rmse) {
-    auto error = [&](const DepthSettings& d) { return masked_rmse(estimate_depth(picture, &matte, d).depth, truth, matte); };
+    auto error = [&](const DepthSettings& d) { return masked_rmse(estimate_depth(picture, &matte, d).depth, truth, matte, true); };
     DepthSettings best = start;
     double best_e = error(best);
     // Each parameter in turn over a range of values around the paper's, keeping any improvement.
-    const std::vector<float> spatial{0.6f, 0.9f, 1.2f, 1.5f, 2.0f, 2.6f, 3.4f};
-    const std::vector<float> intensity{6.0f, 10.0f, 16.8f, 25.0f, 35.0f, 50.0f, 70.0f};
-    const std::vector<float> multiplier{0.12f, 0.17f, 0.22f, 0.27f, 0.35f, 0.45f, 0.6f, 0.8f, 1.0f};
-    const std::vector<int> reshape{0, 1, 2};
+    // The ranges reach well past the paper's Table 2 (sigma_s 1.3-2.2 %, sigma_i 12.5-65.8 %,
+    // multiplier 0.21-0.27): a mesh can be much deeper than the paper's scene was.
+    const std::vector<float> spatial{0.6f, 0.9f, 1.2f, 1.5f, 2.0f, 2.6f, 3.4f, 4.5f, 6.0f};
+    const std::vector<float> intensity{6.0f, 10.0f, 16.8f, 25.0f, 35.0f, 50.0f, 70.0f, 100.0f};
+    const std::vector<float> multiplier{0.12f, 0.17f, 0.22f, 0.27f, 0.35f, 0.45f, 0.6f, 0.8f, 1.0f, 1.3f, 1.7f, 2.2f};
+    const std::vector<int> reshape{0, 1, 2, 3};
+    const std::vector<float> boundary{1.0f, 3.0f, 6.0f, 10.0f, 15.0f, 22.0f};
     // Tries each value of one parameter on top of the best so far, keeping any improvement.
     auto sweep = [&](const auto& values, auto set) {
         for (const auto v : values) {
             DepthSettings d = best;
             set(d, v);
+            if (d == best) continue;
             if (const double e = error(d); e < best_e) {
                 best_e = e;
                 best = d;
@@ -60,6 +74,7 @@ DepthSettings best_depth_settings(const Image& picture, const Image& matte, cons
         sweep(intensity, [](DepthSettings& d, float v) { d.sigma_intensity_pct = v; });
         sweep(multiplier, [](DepthSettings& d, float v) { d.multiplier = v; });
         sweep(reshape, [](DepthSettings& d, int v) { d.reshape = v; });
+        sweep(boundary, [](DepthSettings& d, float v) { d.boundary_pct = v; });
         if (best == before) break;  // a fixed point
     }
     if (rmse) *rmse = best_e;
@@ -70,7 +85,7 @@ namespace {
 
 // The document of the fur grown on the mesh's picture: one fill layer over the mesh's matte,
 // fixed colours (the picture's own colours would differ between the materials), the view's light.
-Document fur_document(const MeshPicture& pic, const EvaluationOptions& o, float length) {
+Document fur_document(const MeshPicture& pic, const EvaluationOptions& o, float length, std::uint64_t render_seed) {
     Document doc;
     doc.photo = encode_embedded_image(encode_exr({{"R", &pic.colour, 0, SampleType::Float}, {"G", &pic.colour, 1, SampleType::Float},
                                                   {"B", &pic.colour, 2, SampleType::Float}, {"A", &pic.colour, 3, SampleType::Float}}),
@@ -90,6 +105,7 @@ Document fur_document(const MeshPicture& pic, const EvaluationOptions& o, float 
     light.direction = {o.view.light[0], o.view.light[1], o.view.light[2]};
     doc.lights.manual.push_back(light);
     doc.render.samples_per_pixel = o.samples_per_pixel;
+    doc.render.seed = render_seed;
     return doc;
 }
 
@@ -122,6 +138,7 @@ std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptio
         if (!std::filesystem::is_directory(o.out_dir)) throw ProcessingError(o.out_dir + ": cannot create the output folder");
     }
     const float short_len = std::max(1.0f, 0.01f * o.short_length_pct * float(o.view.size));
+    const std::vector<std::pair<std::string, float>> lengths{{"short", short_len}, {"long", short_len * o.long_factor}};
     std::vector<EvaluationRow> rows;
     for (const Material m : o.materials) {
         const MeshPicture pic = render_mesh(mesh, m, o.view);
@@ -130,41 +147,54 @@ std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptio
         if (!o.out_dir.empty()) write_exr_plane((std::filesystem::path(o.out_dir) / (mat + "_depth_truth.exr")).string(), pic.depth, "Z");
         DepthSettings same = paper_same_settings();
         same.suppress_highlights = o.suppress_highlights;
-        DepthSettings best = best_depth_settings(pic.colour, pic.matte, pic.depth, same, o.search_rounds);
+        const DepthSettings best = best_depth_settings(pic.colour, pic.matte, pic.depth, same, o.search_rounds);
         const Surface truth_surface(pic.depth);
+        // The fur on the truth, once per length; and again with other render samples: what two
+        // renders of one and the same fur differ by (the floor no recovered depth can go under).
+        std::vector<RenderResult> truth;
+        for (const auto& [fur, length] : lengths) {
+            const Document doc = fur_document(pic, o, length, 1);
+            truth.push_back(render_fur(doc, pic.depth, nullptr));
+            write_outputs(o.out_dir, mat + "_" + fur + "_fur_truth", truth.back().composite);
+        }
+        auto compare = [&](const std::string& setting, const std::string& fur, const RenderResult& ref, const RenderResult& test,
+                           const DepthSettings& depth_settings, double rmse) {
+            Image mask(ref.fur.width(), ref.fur.height(), 1, 0.0f);
+            for (std::size_t i = 0; i < mask.pixel_count(); ++i)
+                mask.data()[i] = ref.fur.data()[4 * i + 3] >= 0.5f || test.fur.data()[4 * i + 3] >= 0.5f ? 1.0f : 0.0f;
+            FlipOptions fo;
+            fo.pixels_per_degree = o.pixels_per_degree;
+            const Image flip = flip_map(ref.composite, test.composite, fo);
+            const MapSummary f = summarize_map(flip, &mask), s = summarize_map(ssim_map(ref.composite, test.composite), &mask);
+            EvaluationRow row;
+            row.material = m;
+            row.setting = setting;
+            row.fur = fur;
+            row.depth = depth_settings;
+            row.depth_rmse = rmse;
+            row.fur_pixels = f.pixels;
+            row.flip_mean = f.mean;
+            row.flip_over_0_05 = f.over_0_05;
+            row.flip_over_0_1 = f.over_0_1;
+            row.flip_over_0_25 = f.over_0_25;
+            row.ssim = s.mean;
+            rows.push_back(row);
+            const std::string base = mat + "_" + setting + "_" + fur;
+            write_outputs(o.out_dir, base + "_fur", test.composite);
+            write_outputs(o.out_dir, base + "_flip", difference_picture(flip));
+        };
         for (const auto& [setting, depth_settings] : {std::pair{std::string("same"), same}, std::pair{std::string("best"), best}}) {
             const Image recovered = estimate_depth(pic.colour, &pic.matte, depth_settings).depth;
             if (!o.out_dir.empty())
                 write_exr_plane((std::filesystem::path(o.out_dir) / (mat + "_depth_" + setting + ".exr")).string(), recovered, "Z");
-            for (const auto& [fur, length] : {std::pair{std::string("short"), short_len}, std::pair{std::string("long"), short_len * o.long_factor}}) {
-                const Document doc = fur_document(pic, o, length);
-                const RenderResult truth = render_fur(doc, pic.depth, nullptr), test = render_fur(doc, recovered, &truth_surface);
-                Image mask(truth.fur.width(), truth.fur.height(), 1, 0.0f);
-                for (std::size_t i = 0; i < mask.pixel_count(); ++i)
-                    mask.data()[i] = truth.fur.data()[4 * i + 3] >= 0.5f || test.fur.data()[4 * i + 3] >= 0.5f ? 1.0f : 0.0f;
-                FlipOptions fo;
-                fo.pixels_per_degree = o.pixels_per_degree;
-                const Image flip = flip_map(truth.composite, test.composite, fo);
-                const MapSummary f = summarize_map(flip, &mask), s = summarize_map(ssim_map(truth.composite, test.composite), &mask);
-                EvaluationRow row;
-                row.material = m;
-                row.setting = setting;
-                row.fur = fur;
-                row.depth = depth_settings;
-                row.depth_rmse = masked_rmse(recovered, pic.depth, pic.matte);
-                row.fur_pixels = f.pixels;
-                row.flip_mean = f.mean;
-                row.flip_over_0_05 = f.over_0_05;
-                row.flip_over_0_1 = f.over_0_1;
-                row.flip_over_0_25 = f.over_0_25;
-                row.ssim = s.mean;
-                rows.push_back(row);
-                const std::string base = mat + "_" + setting + "_" + fur;
-                if (setting == "same") write_outputs(o.out_dir, mat + "_" + fur + "_fur_truth", truth.composite);
-                write_outputs(o.out_dir, base + "_fur", test.composite);
-                write_outputs(o.out_dir, base + "_flip", difference_picture(flip));
-            }
+            const double rmse = masked_rmse(recovered, pic.depth, pic.matte, true);
+            for (std::size_t k = 0; k < lengths.size(); ++k)
+                compare(setting, lengths[k].first, truth[k], render_fur(fur_document(pic, o, lengths[k].second, 1), recovered, &truth_surface),
+                        depth_settings, rmse);
         }
+        if (o.repeat_floor)
+            for (std::size_t k = 0; k < lengths.size(); ++k)
+                compare("repeat", lengths[k].first, truth[k], render_fur(fur_document(pic, o, lengths[k].second, 2), pic.depth, nullptr), {}, 0.0);
     }
     return rows;
 }

@@ -1,5 +1,6 @@
 #include "pelt/image.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <new>
@@ -105,6 +106,19 @@ const Srgb8Tables& srgb8_tables() {
     return t;
 }
 }  // namespace
+
+Image crop(const Image& im, int x, int y, int w, int h) {
+    if (im.empty()) return im;
+    if (x < 0 || y < 0 || w <= 0 || h <= 0 || w > im.width() - x || h > im.height() - y)
+        throw UsageError("crop: " + std::to_string(w) + "x" + std::to_string(h) + "+" + std::to_string(x) + "+" + std::to_string(y) +
+                         " does not lie inside the " + std::to_string(im.width()) + "x" + std::to_string(im.height()) + " image");
+    Image c(w, h, im.channels(), 0.0f);
+    const std::size_t row = std::size_t(w) * std::size_t(im.channels());
+    for (int r = 0; r < h; ++r)
+        std::copy_n(&im.data()[(std::size_t(y + r) * std::size_t(im.width()) + std::size_t(x)) * std::size_t(im.channels())], row,
+                    &c.data()[std::size_t(r) * row]);
+    return c;
+}
 
 unsigned char linear_to_srgb8(float v) noexcept {
     if (!(v > 0.0f)) return 0;  // and NaN

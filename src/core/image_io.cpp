@@ -725,7 +725,7 @@ void write_rows(ImageOutput& out, const std::string& path, const std::string& na
     for (int y0 = 0; y0 < spec.height; y0 += kStripRows) {
         const int y1 = std::min(spec.height, y0 + kStripRows);
         fill(y0, y1, buf.data());
-        if (!out.write_scanlines(y0, y1, 0, type, buf.data())) write_failed(path, tidy(out.geterror()));
+        if (!out.write_scanlines(spec.y + y0, spec.y + y1, 0, type, buf.data())) write_failed(path, tidy(out.geterror()));
     }
     if (!out.close()) write_failed(path, tidy(out.geterror()));
 }
@@ -787,6 +787,19 @@ void write_exr_to(const Target& target, const std::vector<ExrChannel>& channels,
         if (channels[i].name == "Z") spec.z_channel = i;
     }
     spec.format = channels.front().type == SampleType::Half ? TypeDesc::HALF : TypeDesc::FLOAT;
+    if (options.full_width > 0 || options.full_height > 0) {
+        if (options.x < 0 || options.y < 0 || first->width() > options.full_width - options.x ||
+            first->height() > options.full_height - options.y)
+            throw UsageError(path + ": the data window " + std::to_string(first->width()) + "x" + std::to_string(first->height()) + "+" +
+                             std::to_string(options.x) + "+" + std::to_string(options.y) + " does not lie inside the " +
+                             std::to_string(options.full_width) + "x" + std::to_string(options.full_height) + " display window");
+        spec.x = options.x;
+        spec.y = options.y;
+        spec.full_x = 0;
+        spec.full_y = 0;
+        spec.full_width = options.full_width;
+        spec.full_height = options.full_height;
+    }
     spec.attribute("compression", options.compression);
     spec.attribute("oiio:ColorSpace", "Linear");
     spec.attribute("Software", "Pelt " PELT_VERSION);

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <atomic>
 #include <chrono>
 #include <map>
@@ -422,6 +423,8 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     cheap.samples_per_pixel = std::max(1, cal.samples_per_pixel);
     cheap.all_lights = false;
     cheap.control = cal.control;
+    cheap.region = {};  // the colours are solved over the whole picture, whatever region is rendered
+
     const int W = scene.photo.width(), H = scene.photo.height();
     // Only the calibrated hairs are rendered (other layers' fur would be counted as theirs).
     const bool some = rep.hairs < groom.size();
@@ -445,6 +448,12 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
             region[i] |= (!m || m->data()[i] >= 0.5f) && (!ho || ho->data()[i] < 0.5f);  // not what is in front
     }
     for (int pass = 0; pass <= cal.passes; ++pass) {
+        // Each pass its share of the calibration's progress.
+        std::optional<TaskControl> part;
+        if (cal.control) {
+            part.emplace(*cal.control, float(pass) / float(cal.passes + 1), float(pass + 1) / float(cal.passes + 1));
+            cheap.control = &*part;
+        }
         const RenderResult r = render(scene.photo, scene.depth.depth, work, rig, cheap);
         // Dual: the later passes keep the first's multiple-scattering factors (fitted to the
         // path-traced bounces once), and so does the final render (CalibrationReport::dual_scale).
@@ -636,7 +645,7 @@ void write_render_exr(const std::string& path, const RenderResult& r, const Imag
     file.commit();
 }
 
-void write_render_exr(AtomicFile& file, const RenderResult& r, const Image& depth) {
+void write_render_exr(AtomicFile& file, const RenderResult& r, const Image& depth, const ExrWriteOptions& options) {
     write_exr(file, {{"R", &r.composite, 0, SampleType::Half},
                      {"G", &r.composite, 1, SampleType::Half},
                      {"B", &r.composite, 2, SampleType::Half},
@@ -646,7 +655,8 @@ void write_render_exr(AtomicFile& file, const RenderResult& r, const Image& dept
                      {"fur.B", &r.fur, 2, SampleType::Half},
                      {"fur.A", &r.fur, 3, SampleType::Half},
                      {"depth.Z", &depth, 0, SampleType::Float},
-                     {"shadow.Y", &r.shadow, 0, SampleType::Float}});
+                     {"shadow.Y", &r.shadow, 0, SampleType::Float}},
+              options);
 }
 
 Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* document) {
@@ -720,13 +730,22 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
                           const Document* document, CalibrationReport* report) {
     const Document& doc = document ? *document : scene.doc;
     attach_holdouts(scene, opt);
+    // With a control, the calibration's cheap passes and the final render share its progress by
+    // their samples.
+    std::optional<TaskControl> calibrating, final_part;
     if (calibrate && doc.lights.calibrate) {
         ColourCalibration cc;
-        cc.control = opt.control;
         cc.document = &doc;
+        if (opt.control) {
+            const float c = float((cc.passes + 1) * cc.samples_per_pixel), share = c / (c + float(std::max(1, opt.samples_per_pixel)));
+            calibrating.emplace(*opt.control, 0.0f, share);
+            final_part.emplace(*opt.control, share, 1.0f);
+            cc.control = &*calibrating;
+        }
         const CalibrationReport r = calibrate_colours(scene, groom, rig, opt, cc);
         if (opt.dual_scale.empty()) opt.dual_scale = r.dual_scale;
         if (report) *report = r;
+        if (final_part) opt.control = &*final_part;
     }
     const Image receivers = shadow_receivers(scene, groom, &doc);
     if (!receivers.empty()) opt.shadow_receivers = &receivers;
@@ -734,8 +753,9 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
 }
 
 void save_scene_project(const Scene& scene, const Groom& groom, const LightRig& lights, const std::string& path,
-                        bool cache_depth, int picture_spp) {
-    const ProjectPictures pictures = project_pictures(scene, groom, lights, picture_spp);
+                        bool cache_depth, int picture_spp, const TaskControl* control) {
+    const ProjectPictures pictures = project_pictures(scene, groom, lights, picture_spp, control);
+    check_cancelled(control);  // nothing is written once cancelled
     ProjectSaveOptions o;
     o.layer_pictures = &pictures.layers;
     o.merged = &pictures.merged;

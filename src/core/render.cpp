@@ -897,6 +897,11 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     if (opt.samples_per_pixel < 1 || opt.samples_per_pixel > 4096) throw UsageError("render: samples per pixel must be in [1, 4096]");
     const auto t0 = std::chrono::steady_clock::now();
     const int W = photo.width(), H = photo.height();
+    const PixelRegion region = opt.region.empty() ? PixelRegion{0, 0, W, H} : opt.region;
+    if (region.x < 0 || region.y < 0 || region.width > W - region.x || region.height > H - region.y)
+        throw UsageError("render: the region " + std::to_string(region.width) + "x" + std::to_string(region.height) + "+" +
+                         std::to_string(region.x) + "+" + std::to_string(region.y) + " does not lie inside the " + std::to_string(W) +
+                         "x" + std::to_string(H) + " picture");
     if (opt.bounces < 0 || opt.bounces > 1024) throw UsageError("render: bounces must be in [0, 1024]");
     RayScene rs(depth, groom, opt);
     // Single scattering stands in for the light scattered through fur by letting hairs pass some of
@@ -1060,7 +1065,9 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
         _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
         const int tx = int(tile % std::size_t(tiles_x)), ty = int(tile / std::size_t(tiles_x));
-        const int x0 = tx * kTile, y0 = ty * kTile, x1 = std::min(W, x0 + kTile), y1 = std::min(H, y0 + kTile);
+        // The tile's pixels inside the region (a tile outside it renders nothing).
+        const int x0 = std::max(tx * kTile, region.x), y0 = std::max(ty * kTile, region.y);
+        const int x1 = std::min({W, tx * kTile + kTile, region.x + region.width}), y1 = std::min({H, ty * kTile + kTile, region.y + region.height});
         std::uint64_t nprimary = 0, nshadow = 0;
         std::vector<float> lw(lights.size());
         Lighting lighting(rs, groom, rig, opt, surface, tables, opt.scattering, &res.dual_scale, density.empty() ? nullptr : &density);
@@ -1191,6 +1198,15 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                        rs.index.capacity() * 4 + rs.seg_hair.capacity() * 4 + rs.seg_index.capacity();
     res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return res;
+}
+
+RenderResult crop_result(const RenderResult& r, const PixelRegion& region) {
+    if (region.empty()) return r;
+    RenderResult out = r;
+    out.composite = crop(r.composite, region.x, region.y, region.width, region.height);
+    out.fur = crop(r.fur, region.x, region.y, region.width, region.height);
+    out.shadow = crop(r.shadow, region.x, region.y, region.width, region.height);
+    return out;
 }
 
 RayBenchmark trace_primary_only(const Image& depth, const Groom& groom, const RenderOptions& opt) {

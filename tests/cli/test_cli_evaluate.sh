@@ -49,7 +49,11 @@ for m in ("lambert", "phong"):
     best = [r for r in rows if r["material"] == m and r["setting"] == "best"][0]
     assert best["depth_rmse"] <= same["depth_rmse"] + 1e-9, (same, best)
     assert abs(same["depth"]["sigma_spatial_pct"] - 1.2) < 1e-6 and abs(same["depth"]["multiplier"] - 0.35) < 1e-6, same
-for f in ("lambert_picture.png", "lambert_depth_truth.exr", "phong_best_long_flip.png", "lambert_short_fur_truth.png"):
+# The noise floor: the fur on the truth rendered again with other samples, one row per material and length.
+floor = j["noise_floor"]
+assert {(r["material"], r["fur"]) for r in floor} == {(m, f) for m in ("lambert", "phong") for f in ("short", "long")}, floor
+assert all(r["setting"] == "repeat" and r["depth_rmse"] == 0 and 0 < r["flip_mean"] < 1 for r in floor), floor
+for f in ("lambert_picture.png", "lambert_depth_truth.exr", "phong_best_long_flip.png", "lambert_short_fur_truth.png", "phong_repeat_short_flip.png"):
     assert os.path.getsize(os.path.join(sys.argv[2], f)) > 0, f
 PY
 expect_rc 2 "an unknown material" -- "$cli" evaluate "$data/mesh_bunny.off" --materials velvet

@@ -55,4 +55,28 @@ expect_rc 2 "unknown output type" -- "$cli" groom "$tmp/doc.json" -o "$tmp/x.obj
 expect_rc 2 "bad format" -- "$cli" groom "$tmp/doc.json" -o "$tmp/x.hair" --format obj
 expect_rc 0 "groom help" -- "$cli" groom --help
 for flag in --output --format --threads --json --max-hairs; do grep -q -- "$flag" "$tmp/out" && ok || bad "groom --help lacks $flag"; done
+# Long work shows its stages and Ctrl-C stops it cleanly: groom and new, like render.
+cat > "$tmp/dense.json" <<'JSON'
+{
+  "format": "pelt-document", "version": "1.0", "photo": "cat.png",
+  "layers": [{"name": "Coat", "mode": "fill", "defaults": {"length": 20, "density": 12}}]
+}
+JSON
+expect_rc 0 "groom --progress" -- "$cli" groom "$tmp/doc.json" -o "$tmp/p.hair" --progress
+tr '\r' '\n' <"$tmp/err" | grep -q "^depth .*100.0%" && ok || bad "groom --progress shows no depth stage: $(tail -c 300 "$tmp/err")"
+tr '\r' '\n' <"$tmp/err" | grep -q "^groom .*100.0%" && ok || bad "groom --progress shows no groom stage: $(tail -c 300 "$tmp/err")"
+interrupt() {  # interrupt WHAT OUTPUT -- command...: Ctrl-C after a second, then exit 1, nothing written
+    local what=$1 output=$2; shift 3
+    "$@" --progress >"$tmp/out" 2>"$tmp/err" &
+    local pid=$!
+    sleep 1.2
+    kill -INT "$pid"
+    wait "$pid"; local rc=$?
+    [ "$rc" -eq 1 ] && ok || bad "interrupted $what exited $rc, wanted 1: $(tail -c 300 "$tmp/err")"
+    grep -q "$what cancelled; nothing written" "$tmp/err" && ok || bad "interrupted $what: no cancel message: $(tail -c 300 "$tmp/err")"
+    [ ! -e "$output" ] && ok || bad "an interrupted $what left $output"
+    ls "$tmp" | grep -q "pelt-tmp" && bad "an interrupted $what left temporary files" || ok
+}
+interrupt groom "$tmp/dense.hair" -- "$cli" groom "$tmp/dense.json" -o "$tmp/dense.hair"
+interrupt new "$tmp/dense.pelt" -- "$cli" new "$tmp/cat.png" -o "$tmp/dense.pelt" --picture-spp 1024
 finish

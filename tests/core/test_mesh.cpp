@@ -95,11 +95,20 @@ TEST_CASE("A mesh renders with its silhouette and ground-truth depth, and highli
 TEST_CASE("The best depth settings fit the mesh's true depth at least as well as the paper's", "[mesh][evaluation]") {
     const MeshPicture pic = render_mesh(bunny_mesh(), Material::Lambert, small_view(96, 1));
     const DepthSettings same = paper_same_settings();
-    const double e_same = masked_rmse(estimate_depth(pic.colour, &pic.matte, same).depth, pic.depth, pic.matte);
+    const double e_same = masked_rmse(estimate_depth(pic.colour, &pic.matte, same).depth, pic.depth, pic.matte, true);
     double e_best = 0;
     const DepthSettings best = best_depth_settings(pic.colour, pic.matte, pic.depth, same, 1, &e_best);
     CAPTURE(e_same, e_best, best.sigma_spatial_pct, best.sigma_intensity_pct, best.multiplier, best.reshape);
     CHECK(e_best <= e_same);
-    CHECK(e_best == Approx(masked_rmse(estimate_depth(pic.colour, &pic.matte, best).depth, pic.depth, pic.matte)));
+    CHECK(e_best == Approx(masked_rmse(estimate_depth(pic.colour, &pic.matte, best).depth, pic.depth, pic.matte, true)));
     CHECK(masked_rmse(pic.depth, pic.depth, pic.matte) == 0.0);
+    // Aligned: a constant offset (what an orthographic view cannot see) is no error; a scale is.
+    Image raised = pic.depth, scaled = pic.depth;
+    for (std::size_t i = 0; i < raised.pixel_count(); ++i) {
+        raised.data()[i] += 40.0f;
+        scaled.data()[i] *= 0.9f;
+    }
+    CHECK(masked_rmse(raised, pic.depth, pic.matte) == Approx(40.0).epsilon(1e-6));
+    CHECK(masked_rmse(raised, pic.depth, pic.matte, true) == Approx(0.0).margin(1e-4));
+    CHECK(masked_rmse(scaled, pic.depth, pic.matte, true) > 0.5);  // a 96 px bunny: relief about 60 px
 }

@@ -1,9 +1,11 @@
 // The final render: registration, exactness outside the fur, sub-pixel hair, shadows, determinism.
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <vector>
 
 #include "pelt/error.hpp"
 #include "pelt/groom.hpp"
+#include "pelt/parallel.hpp"
 #include "pelt/render.hpp"
 #include "test_support.hpp"
 
@@ -132,6 +134,61 @@ TEST_CASE("The render is identical for 1 and N threads", "[render][determinism]"
     CHECK(a.composite == b.composite);
     CHECK(a.fur == b.fur);
     CHECK(a.shadow == b.shadow);
+}
+
+TEST_CASE("A region renders exactly the whole render's pixels there, and nothing else", "[render][determinism]") {
+    const int w = 70, h = 50;
+    Image photo = textured_photo(w, h), depth(w, h, 1, 1.0f);
+    Groom g;
+    for (int i = 0; i < 200; ++i) {
+        const float x = 10.5f + float(i % 20) * 2.5f, y = 10.5f + float(i / 20) * 3.0f;
+        add_hair(g, {x, y, 1.0f}, {x + 4.0f, y + 3.0f, 5.0f}, 0.3f + 0.002f * float(i));
+    }
+    const LightRig rig = one_light({-1, -1, 1});
+    RenderOptions opt;
+    opt.samples_per_pixel = 4;
+    const RenderResult whole = render(photo, depth, g, rig, opt);
+    // A region that cuts the render's tiles anywhere, and one that is the whole picture.
+    opt.region = {13, 7, 37, 29};
+    const RenderResult part = render(photo, depth, g, rig, opt);
+    const RenderResult cut = crop_result(part, opt.region);
+    CHECK(cut.composite == crop(whole.composite, 13, 7, 37, 29));
+    CHECK(cut.fur == crop(whole.fur, 13, 7, 37, 29));
+    CHECK(cut.shadow == crop(whole.shadow, 13, 7, 37, 29));
+    CHECK(cut.composite.width() == 37);
+    CHECK(cut.composite.height() == 29);
+    // Outside the region nothing was rendered: the fur and composite are 0, the shadow 1.
+    std::size_t outside_nonzero = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+            if (!opt.region.contains(x, y) && (part.fur.at(x, y, 3) != 0.0f || part.composite.at(x, y, 0) != 0.0f || part.shadow.at(x, y) != 1.0f))
+                ++outside_nonzero;
+    CHECK(outside_nonzero == 0);
+    CHECK(part.primary_rays < whole.primary_rays);
+    opt.region = {0, 0, w, h};
+    CHECK(render(photo, depth, g, rig, opt).composite == whole.composite);
+    // A region outside the picture is refused, saying so.
+    opt.region = {60, 0, 11, 10};
+    CHECK_THROWS_WITH(render(photo, depth, g, rig, opt), Catch::Contains("does not lie inside the 70x50 picture"));
+    CHECK_THROWS_AS(crop(whole.fur, 0, 0, 71, 1), UsageError);
+}
+
+TEST_CASE("A stage of a task reports into its share of the task's progress and is cancelled with it", "[render]") {
+    TaskControl task;
+    std::vector<float> seen;
+    task.on_progress = [&](float f) { seen.push_back(f); };
+    TaskControl stage(task, 0.25f, 0.75f);
+    stage.report(0.0f);
+    stage.report(0.5f);
+    stage.report(1.0f);
+    REQUIRE(seen.size() == 3);
+    CHECK(seen[0] == Approx(0.25f));
+    CHECK(seen[1] == Approx(0.5f));
+    CHECK(seen[2] == Approx(0.75f));
+    CHECK_FALSE(stage.cancelled());
+    task.cancel();
+    CHECK(stage.cancelled());
+    CHECK_THROWS_AS(check_cancelled(&stage), CancelledError);
 }
 
 TEST_CASE("Rendering reports progress and stops when cancelled", "[render]") {
