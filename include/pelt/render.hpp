@@ -81,6 +81,11 @@ struct RenderOptions {
     // own seed, and what is fitted over the picture (the dual fit's probes, the undercoat, the
     // receivers) is still fitted over all of it. Empty: every pixel. Must lie inside the picture.
     PixelRegion region;
+    // The groom being rendered, when the caller needs its radii no more (pelt-cli render): its
+    // points are widened in place and traced from its own buffer instead of a copy, 16 bytes a
+    // control point less (2 GB at 32 M hairs). The pixels are the same. Ignored unless it is the
+    // groom passed to render().
+    Groom* scratch_groom = nullptr;
     const TaskControl* control = nullptr;
 };
 

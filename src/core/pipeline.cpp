@@ -424,6 +424,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     cheap.all_lights = false;
     cheap.control = cal.control;
     cheap.region = {};  // the colours are solved over the whole picture, whatever region is rendered
+    cheap.scratch_groom = nullptr;  // every pass renders the radii as grown
 
     const int W = scene.photo.width(), H = scene.photo.height();
     // Only the calibrated hairs are rendered (other layers' fur would be counted as theirs).

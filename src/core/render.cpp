@@ -90,7 +90,9 @@ inline Rgb unpack(std::uint32_t c) { return unpack_colour(c); }
 // Everything Embree needs, owned here: the device, the scene, and the buffers the geometries read.
 class RayScene {
 public:
-    RayScene(const Image& depth, const Groom& groom, const RenderOptions& opt);
+    // With `scratch` (the same groom, which the caller gives up), its points are widened in place
+    // and traced from its own buffer instead of a copy (16 bytes a control point less).
+    RayScene(const Image& depth, const Groom& groom, const RenderOptions& opt, Groom* scratch = nullptr);
     ~RayScene() {
         if (scene_) rtcReleaseScene(scene_);
         if (device_) rtcReleaseDevice(device_);
@@ -105,19 +107,33 @@ public:
     // Per segment: the hair it belongs to and its index in the hair.
     std::vector<std::uint32_t> seg_hair;
     std::vector<std::uint8_t> seg_index;
-    // Render vertices (widened radii) and their opacity.
+    // Render vertices (widened radii): a copy of the groom's points, or the scratch groom's own.
+    // Their opacity comes from the groom's radii (opacity_of) when they are a copy, so it costs
+    // no memory (4 bytes a control point: 0.5 GB at 32 M hairs); from `opacity` when widened in place.
     std::vector<HairPoint> verts;
     std::vector<float> opacity;
     std::vector<std::uint32_t> index;
+    const HairPoint& vertex(std::uint32_t v) const { return vertices_[v]; }
     unsigned hair_geom = RTC_INVALID_GEOMETRY_ID, surface_geom = RTC_INVALID_GEOMETRY_ID;
     float shadow_opacity = 1.0f;
 
+    // A control point's opacity: a hair thinner than the minimum footprint is widened to it and
+    // made as much more transparent (its coverage stays right).
+    float opacity_of(std::uint32_t v) const {
+        if (!opacity.empty()) return opacity[v];
+        const float r = std::max(points_[v].radius, 1e-4f);
+        return r < rmin_ ? r / rmin_ : 1.0f;
+    }
     float opacity_at(unsigned seg, float u) const {
         const std::uint32_t v0 = index[seg];
-        return opacity[v0] + (opacity[v0 + 3] - opacity[v0]) * u;
+        const float a = opacity_of(v0), b = opacity_of(v0 + 3);
+        return a + (b - a) * u;
     }
 
 private:
+    const HairPoint* points_ = nullptr;    // the groom's
+    const HairPoint* vertices_ = nullptr;  // what Embree traces: verts, or the scratch groom's points
+    float rmin_ = 0.0f;
     RTCDevice device_ = nullptr;
     RTCScene scene_ = nullptr;
     float top_ = 0;
@@ -138,7 +154,7 @@ bool embree_memory(void* ptr, ssize_t bytes, bool) {
     return true;
 }
 
-RayScene::RayScene(const Image& depth, const Groom& g, const RenderOptions& opt) {
+RayScene::RayScene(const Image& depth, const Groom& g, const RenderOptions& opt, Groom* scratch) {
     device_ = rtcNewDevice("verbose=0");
     if (!device_) throw ProcessingError("render: cannot start Embree (rtcNewDevice failed)");
     rtcSetDeviceErrorFunction(device_, embree_error, nullptr);
@@ -152,18 +168,35 @@ RayScene::RayScene(const Image& depth, const Groom& g, const RenderOptions& opt)
     // coverage stays right and thin hair neither aliases nor vanishes.
     const std::size_t nseg = g.segment_count();
     const float rmin = 0.5f * std::max(0.0f, opt.min_width);
-    verts.resize(g.points.size() + 1);  // one more: Embree reads 16 bytes past the last vertex
-    opacity.resize(g.points.size());
+    rmin_ = rmin;
     top_ = 0;
-    for (std::size_t i = 0; i < g.points.size(); ++i) {
-        HairPoint p = g.points[i];
-        const float r = std::max(p.radius, 1e-4f);
-        opacity[i] = r < rmin ? r / rmin : 1.0f;
-        p.radius = std::max(r, rmin);
-        verts[i] = p;
-        top_ = std::max(top_, p.z + p.radius);
+    const std::size_t npts = g.points.size();
+    if (scratch && scratch == &g && npts > 0) {
+        // In place: the opacities first (from the radii as grown), then the radii widened. Embree
+        // reads 16 bytes past the last vertex: the buffer keeps one more point's room.
+        if (g.points.capacity() <= npts) scratch->points.reserve(npts + 1);
+        opacity.resize(npts);
+        for (std::size_t i = 0; i < npts; ++i) {
+            HairPoint& p = scratch->points[i];
+            const float r = std::max(p.radius, 1e-4f);
+            opacity[i] = r < rmin ? r / rmin : 1.0f;
+            p.radius = std::max(r, rmin);
+            top_ = std::max(top_, p.z + p.radius);
+        }
+        vertices_ = g.points.data();
+    } else {
+        points_ = g.points.data();
+        verts.resize(npts + 1);  // one more: Embree reads 16 bytes past the last vertex
+        for (std::size_t i = 0; i < npts; ++i) {
+            HairPoint p = g.points[i];
+            const float r = std::max(p.radius, 1e-4f);
+            p.radius = std::max(r, rmin);
+            verts[i] = p;
+            top_ = std::max(top_, p.z + p.radius);
+        }
+        verts.back() = npts == 0 ? HairPoint{0, 0, 0, 0} : verts[npts - 1];
+        vertices_ = verts.data();
     }
-    verts.back() = verts.empty() ? HairPoint{0, 0, 0, 0} : verts[verts.size() - 2];
     index.reserve(nseg);
     seg_hair.reserve(nseg);
     seg_index.reserve(nseg);
@@ -175,7 +208,7 @@ RayScene::RayScene(const Image& depth, const Groom& g, const RenderOptions& opt)
         }
     if (nseg > 0) {
         RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_FLAT_BEZIER_CURVE);
-        rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, verts.data(), 0, sizeof(HairPoint),
+        rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4, vertices_, 0, sizeof(HairPoint),
                                    g.points.size());
         rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT, index.data(), 0, sizeof(std::uint32_t),
                                    nseg);
@@ -419,7 +452,7 @@ HairHit hair_hit(const RayScene& rs, const Groom& groom, const RTCRayHit& rh) {
     const float u = rh.hit.u;
     Cubic cu;
     for (int k = 0; k < 4; ++k) {
-        const HairPoint& q = rs.verts[rs.index[seg] + std::uint32_t(k)];
+        const HairPoint& q = rs.vertex(rs.index[seg] + std::uint32_t(k));
         cu.b[k] = {q.x, q.y, q.z};
     }
     HairHit hit;
@@ -903,7 +936,12 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                          std::to_string(region.x) + "+" + std::to_string(region.y) + " does not lie inside the " + std::to_string(W) +
                          "x" + std::to_string(H) + " picture");
     if (opt.bounces < 0 || opt.bounces > 1024) throw UsageError("render: bounces must be in [0, 1024]");
-    RayScene rs(depth, groom, opt);
+    // What reads the hairs' radii as grown comes before the scene, which may widen them in place
+    // (RenderOptions::scratch_groom).
+    const Undercoat under = make_undercoat(groom, W, H, opt.layer_undercoat);
+    const bool dual_fit = opt.scattering == Scattering::Dual && opt.shadows && opt.fit_dual && !groom.points.empty();
+    const Image density = dual_fit || !opt.dual_scale.empty() ? fur_density(groom, W, H) : Image();
+    RayScene rs(depth, groom, opt, opt.scratch_groom == &groom ? opt.scratch_groom : nullptr);
     // Single scattering stands in for the light scattered through fur by letting hairs pass some of
     // it; dual and path compute that light, so their shadow rays see the hairs' own opacity.
     rs.shadow_opacity = opt.scattering == Scattering::Single ? std::clamp(opt.shadow_opacity, 0.0f, 1.0f) : 1.0f;
@@ -925,7 +963,6 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     res.composite = Image(W, H, 4, 0.0f);
 
     const std::vector<Light>& lights = rig.lights;
-    const Undercoat under = make_undercoat(groom, W, H, opt.layer_undercoat);
     // The holdout in front of a segment's layer, if any.
     bool any_holdout = false;
     for (const Image* ho : opt.layer_holdout) {
@@ -995,8 +1032,6 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
             if (!(std::isfinite(k) && k > 0.0f)) throw UsageError("render: dual_scale entries must be finite and > 0");
     }
     res.dual_scale = opt.dual_scale;
-    const bool dual_fit = opt.scattering == Scattering::Dual && opt.shadows && opt.fit_dual && !groom.points.empty();
-    const Image density = dual_fit || !opt.dual_scale.empty() ? fur_density(groom, W, H) : Image();
     if (dual_fit && opt.dual_scale.empty()) {
         // Per layer and bin: the dual terms, the path-traced bounces they stand for, the probes' weight.
         const std::size_t layers = tables.size(), cells = layers * kDualBins * 3;
@@ -1194,7 +1229,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         res.primary_rays += tile_primary[t];
         res.shadow_rays += tile_shadow[t];
     }
-    res.embree_bytes = rs.bytes() + rs.verts.capacity() * sizeof(HairPoint) + rs.opacity.capacity() * 4 +
+    res.embree_bytes = rs.bytes() + rs.verts.capacity() * sizeof(HairPoint) + rs.opacity.capacity() * sizeof(float) +
                        rs.index.capacity() * 4 + rs.seg_hair.capacity() * 4 + rs.seg_index.capacity();
     res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return res;

@@ -59,7 +59,7 @@ for flag in --output --format --threads --json --max-hairs; do grep -q -- "$flag
 cat > "$tmp/dense.json" <<'JSON'
 {
   "format": "pelt-document", "version": "1.0", "photo": "cat.png",
-  "layers": [{"name": "Coat", "mode": "fill", "defaults": {"length": 20, "density": 12}}]
+  "layers": [{"name": "Coat", "mode": "fill", "defaults": {"length": 20, "density": 30}}]
 }
 JSON
 expect_rc 0 "groom --progress" -- "$cli" groom "$tmp/doc.json" -o "$tmp/p.hair" --progress

@@ -29,6 +29,16 @@ Image textured_photo(int w, int h) {
     return p;
 }
 
+// 200 short straight hairs on a grid over a 70 x 50 picture, of slowly growing widths.
+Groom hair_grid() {
+    Groom g;
+    for (int i = 0; i < 200; ++i) {
+        const float x = 10.5f + float(i % 20) * 2.5f, y = 10.5f + float(i / 20) * 3.0f;
+        add_hair(g, {x, y, 1.0f}, {x + 4.0f, y + 3.0f, 5.0f}, 0.3f + 0.002f * float(i));
+    }
+    return g;
+}
+
 LightRig one_light(P3 dir) {
     LightRig r;
     r.lights.push_back({normalize(dir), {1.0f, 1.0f, 1.0f}});
@@ -115,11 +125,7 @@ TEST_CASE("Fur casts its shadow on the photo away from the light", "[render]") {
 TEST_CASE("The render is identical for 1 and N threads", "[render][determinism]") {
     const int w = 70, h = 50;
     Image photo = textured_photo(w, h), depth(w, h, 1, 1.0f);
-    Groom g;
-    for (int i = 0; i < 200; ++i) {
-        const float x = 10.5f + float(i % 20) * 2.5f, y = 10.5f + float(i / 20) * 3.0f;
-        add_hair(g, {x, y, 1.0f}, {x + 4.0f, y + 3.0f, 5.0f}, 0.3f + 0.002f * float(i));
-    }
+    const Groom g = hair_grid();
     LightRig rig = one_light({-1, -1, 1});
     rig.lights.push_back({normalize(P3{1, 0, 1}), {0.5f, 0.4f, 0.3f}});
     RenderResult a, b;
@@ -139,11 +145,7 @@ TEST_CASE("The render is identical for 1 and N threads", "[render][determinism]"
 TEST_CASE("A region renders exactly the whole render's pixels there, and nothing else", "[render][determinism]") {
     const int w = 70, h = 50;
     Image photo = textured_photo(w, h), depth(w, h, 1, 1.0f);
-    Groom g;
-    for (int i = 0; i < 200; ++i) {
-        const float x = 10.5f + float(i % 20) * 2.5f, y = 10.5f + float(i / 20) * 3.0f;
-        add_hair(g, {x, y, 1.0f}, {x + 4.0f, y + 3.0f, 5.0f}, 0.3f + 0.002f * float(i));
-    }
+    const Groom g = hair_grid();
     const LightRig rig = one_light({-1, -1, 1});
     RenderOptions opt;
     opt.samples_per_pixel = 4;
@@ -171,6 +173,32 @@ TEST_CASE("A region renders exactly the whole render's pixels there, and nothing
     opt.region = {60, 0, 11, 10};
     CHECK_THROWS_WITH(render(photo, depth, g, rig, opt), Catch::Contains("does not lie inside the 70x50 picture"));
     CHECK_THROWS_AS(crop(whole.fur, 0, 0, 71, 1), UsageError);
+}
+
+TEST_CASE("Rendering a groom in place gives the same pixels as rendering a copy", "[render][memory]") {
+    const int w = 70, h = 50;
+    Image photo = textured_photo(w, h), depth(w, h, 1, 1.0f);
+    const Groom g = hair_grid();
+    LightRig rig = one_light({-1, -1, 1});
+    RenderOptions opt;
+    opt.samples_per_pixel = 4;
+    opt.min_width = 1.2f;  // most of the grid's hairs are thinner: widened, and made transparent
+    const RenderResult copied = render(photo, depth, g, rig, opt);
+    Groom scratch = g;
+    opt.scratch_groom = &scratch;
+    const RenderResult in_place = render(photo, depth, scratch, rig, opt);
+    CHECK(in_place.composite == copied.composite);
+    CHECK(in_place.fur == copied.fur);
+    CHECK(in_place.shadow == copied.shadow);
+    CHECK(in_place.dual_scale == copied.dual_scale);
+    // The scratch groom's thin hairs were widened; a groom that is not the one rendered is left alone.
+    std::size_t widened = 0;
+    for (std::size_t i = 0; i < g.points.size(); ++i) widened += scratch.points[i].radius > g.points[i].radius ? 1 : 0;
+    CHECK(widened > 0);
+    Groom other = g;
+    opt.scratch_groom = &other;
+    CHECK(render(photo, depth, g, rig, opt).composite == copied.composite);
+    CHECK(other == g);
 }
 
 TEST_CASE("A stage of a task reports into its share of the task's progress and is cancelled with it", "[render]") {
