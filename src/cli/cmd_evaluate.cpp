@@ -1,4 +1,5 @@
 // pelt-cli evaluate: the paper's evaluation (its Table 1) on a mesh (docs/evaluation.md).
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <sstream>
@@ -15,6 +16,7 @@ namespace {
 struct EvaluateArgs {
     std::string mesh;
     std::string materials = "lambert,blinn,phong";
+    std::string light;
     EvaluationOptions options;
     CommonOptions common;
 };
@@ -50,6 +52,9 @@ Runner add_evaluate_command(CLI::App& app) {
         ->default_val(a->options.samples_per_pixel)->check(CLI::Range(1, 4096));
     cmd->add_option("--ppd", a->options.pixels_per_degree, "FLIP's pixels per degree")
         ->default_val(a->options.pixels_per_degree)->check(CLI::Range(1.0, 1000.0));
+    cmd->add_option("--light", a->light,
+                    "The light's direction in image space, X,Y,Z (x right, y down, z toward the viewer; default -0.4,-0.5,0.77: "
+                    "the upper left); the mesh's picture and both furs are lit by it");
     cmd->add_flag("--suppress-highlights", a->options.suppress_highlights,
                   "Recover the depth with the depth stage's highlight suppression (both settings)");
     cmd->add_flag("!--no-floor", a->options.repeat_floor,
@@ -59,6 +64,15 @@ Runner add_evaluate_command(CLI::App& app) {
     return [a]() -> int {
         ThreadLimit limit(a->common.threads);
         a->options.materials = parse_materials(a->materials);
+        if (!a->light.empty()) {
+            float v[3];
+            int used = 0;
+            if (std::sscanf(a->light.c_str(), "%f,%f,%f%n", &v[0], &v[1], &v[2], &used) != 3 || used != int(a->light.size()) ||
+                !std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]) || v[2] <= 0.0f)
+                throw UsageError("--light: expected X,Y,Z with Z > 0 (toward the viewer), got '" + a->light.substr(0, 60) + "'");
+            const float n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+            a->options.view.light = {v[0] / n, v[1] / n, v[2] / n};
+        }
         const Mesh mesh = read_mesh(a->mesh);
         const std::vector<EvaluationRow> rows = evaluate_mesh(mesh, a->options);
         if (a->common.json) {
@@ -68,6 +82,7 @@ Runner add_evaluate_command(CLI::App& app) {
             j["size"] = a->options.view.size;
             j["samples_per_pixel"] = a->options.samples_per_pixel;
             j["pixels_per_degree"] = a->options.pixels_per_degree;
+            j["light"] = a->options.view.light;
             j["rows"] = nlohmann::json::array();
             j["noise_floor"] = nlohmann::json::array();
             for (const EvaluationRow& r : rows)

@@ -39,6 +39,7 @@ import json, os, sys
 j = json.load(open(sys.argv[1]))
 rows = j["rows"]
 assert len(rows) == 8, len(rows)
+assert abs(sum(x * x for x in j["light"]) - 1) < 1e-2 and j["light"][2] > 0, j["light"]  # the default, the upper left
 keys = {"material", "setting", "fur", "flip_mean", "flip_over_0_05", "flip_over_0_1", "flip_over_0_25", "ssim", "depth_rmse", "depth", "fur_pixels"}
 for r in rows:
     assert keys <= set(r), r
@@ -56,6 +57,9 @@ assert all(r["setting"] == "repeat" and r["depth_rmse"] == 0 and 0 < r["flip_mea
 for f in ("lambert_picture.png", "lambert_depth_truth.exr", "phong_best_long_flip.png", "lambert_short_fur_truth.png", "phong_repeat_short_flip.png"):
     assert os.path.getsize(os.path.join(sys.argv[2], f)) > 0, f
 PY
+expect_rc 2 "a light from behind" -- "$cli" evaluate "$data/mesh_bunny.off" --light 0,0,-1
+grep -q -- "--light" "$tmp/err" && ok || bad "--light: the message does not name the option: $(cat "$tmp/err")"
+expect_rc 2 "a light that is not a direction" -- "$cli" evaluate "$data/mesh_bunny.off" --light 1,2
 expect_rc 2 "an unknown material" -- "$cli" evaluate "$data/mesh_bunny.off" --materials velvet
 expect_rc 3 "a missing mesh" -- "$cli" evaluate "$tmp/none.off"
 grep -q "none.off" "$tmp/err" && ok || bad "missing mesh message: $(cat "$tmp/err")"
