@@ -65,11 +65,16 @@ JSON
 expect_rc 0 "groom --progress" -- "$cli" groom "$tmp/doc.json" -o "$tmp/p.hair" --progress
 tr '\r' '\n' <"$tmp/err" | grep -q "^depth .*100.0%" && ok || bad "groom --progress shows no depth stage: $(tail -c 300 "$tmp/err")"
 tr '\r' '\n' <"$tmp/err" | grep -q "^groom .*100.0%" && ok || bad "groom --progress shows no groom stage: $(tail -c 300 "$tmp/err")"
-interrupt() {  # interrupt WHAT OUTPUT -- command...: Ctrl-C after a second, then exit 1, nothing written
-    local what=$1 output=$2; shift 3
-    "$@" --progress >"$tmp/out" 2>"$tmp/err" &
-    local pid=$!
-    sleep 1.2
+interrupt() {  # interrupt WHAT STAGE OUTPUT -- command...: Ctrl-C once STAGE shows, then exit 1, nothing written
+    local what=$1 stage=$2 output=$3; shift 4
+    rm -f "$tmp/err"; : >"$tmp/err"  # an empty file before the command starts: no stale bar to match
+    "$@" --progress >"$tmp/out" 2>>"$tmp/err" &
+    local pid=$! waited=0
+    # Until the command draws the stage's bar (its handler is in place by then), at most 60 s.
+    while ! tr '\r' '\n' <"$tmp/err" | grep -q "^$stage " && [ "$waited" -lt 600 ] && kill -0 "$pid" 2>/dev/null; do
+        sleep 0.1
+        waited=$((waited + 1))
+    done
     kill -INT "$pid"
     wait "$pid"; local rc=$?
     [ "$rc" -eq 1 ] && ok || bad "interrupted $what exited $rc, wanted 1: $(tail -c 300 "$tmp/err")"
@@ -77,6 +82,6 @@ interrupt() {  # interrupt WHAT OUTPUT -- command...: Ctrl-C after a second, the
     [ ! -e "$output" ] && ok || bad "an interrupted $what left $output"
     ls "$tmp" | grep -q "pelt-tmp" && bad "an interrupted $what left temporary files" || ok
 }
-interrupt groom "$tmp/dense.hair" -- "$cli" groom "$tmp/dense.json" -o "$tmp/dense.hair"
-interrupt new "$tmp/dense.pelt" -- "$cli" new "$tmp/cat.png" -o "$tmp/dense.pelt" --picture-spp 1024
+interrupt groom groom "$tmp/dense.hair" -- "$cli" groom "$tmp/dense.json" -o "$tmp/dense.hair"
+interrupt new pictures "$tmp/dense.pelt" -- "$cli" new "$tmp/cat.png" -o "$tmp/dense.pelt" --picture-spp 1024
 finish

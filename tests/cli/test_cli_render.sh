@@ -35,9 +35,14 @@ if command -v oiiotool >/dev/null; then
   oiiotool "$tmp/r.exr" "$tmp/t1.exr" --diff >/dev/null 2>&1 && ok || bad "render differs between 1 and all threads"
 fi
 # Ctrl-C stops the render and leaves nothing under the output name.
-"$cli" render "$tmp/doc.json" -o "$tmp/stopped.exr" --png "$tmp/stopped.png" --spp 4000 --progress >"$tmp/out" 2>"$tmp/err" &
-pid=$!
-sleep 1.5
+: >"$tmp/err"  # empty before the render starts: no stale bar to match
+"$cli" render "$tmp/doc.json" -o "$tmp/stopped.exr" --png "$tmp/stopped.png" --spp 4000 --progress >"$tmp/out" 2>>"$tmp/err" &
+pid=$! waited=0
+# Once the render's own bar shows (its Ctrl-C handler is in place by then), at most 60 s.
+while ! tr '\r' '\n' <"$tmp/err" | grep -q "^render " && [ "$waited" -lt 600 ] && kill -0 "$pid" 2>/dev/null; do
+  sleep 0.1
+  waited=$((waited + 1))
+done
 kill -INT "$pid"
 wait "$pid"; rc=$?
 [ "$rc" -eq 1 ] && ok || bad "interrupted render exited $rc, wanted 1"
