@@ -97,7 +97,7 @@ Runner add_render_command(CLI::App& app) {
                     "Render only these pixels of the whole render, X,Y,W,H (top-left pixel, size), bit for bit the "
                     "whole render's; the EXR's data window is the region inside the whole picture (docs/rendering.md, "
                     "rendering on a farm); --png gets the region's pixels");
-    cmd->add_flag("--progress", a->progress, "Show a progress bar with the time remaining on stderr");
+    cmd->add_flag("--progress", a->progress, "Show the stage (depth, groom, render) and the time left on stderr; Ctrl-C stops, writing nothing");
     add_common_options(*cmd, a->common);
 
     return [a]() -> int { return run_render(a.get()); };
