@@ -147,10 +147,11 @@ void main() {
 // The cached fur layer (premultiplied RGBA in a framebuffer of the widget's size) over the photo.
 const char* kBlitVertex = R"(#version 330 core
 layout(location = 0) in vec2 pos;
+uniform vec4 rect;  // where the texture goes, clip space: left, bottom, right, top
 out vec2 uv;
 void main() {
     uv = pos * 0.5 + 0.5;
-    gl_Position = vec4(pos, 0.0, 1.0);
+    gl_Position = vec4(mix(rect.xy, rect.zw, uv), 0.0, 1.0);
 }
 )";
 
@@ -189,12 +190,11 @@ constexpr int kShadedLayers = 16;  // layers with their own shading uniforms
 // scales it by kAmbientSky (0.5, the body's half of the sky) times the openness its shadow rays
 // find, which the preview cannot trace; this is that product's mean on the examples.
 constexpr float kPreviewDualAmbient = 0.35f;
-constexpr std::size_t kReducedHairs = 40'000;  // hairs drawn while the view moves
 
 }  // namespace
 
 // Every stride-th hair (by index) from `from` on.
-void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<HairVertex>& verts, std::vector<GLuint>& idx, int stride = 1);
+void build_hairs(const Groom& g, std::size_t from, std::size_t to, GLuint base, std::vector<HairVertex>& verts, std::vector<GLuint>* idx, int stride = 1);
 
 HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(parent), session_(session) {
     QSurfaceFormat f = format();
@@ -268,8 +268,10 @@ void HairCanvas::cleanup() {
     hairProgram_.reset();
     for (auto& c : committed_) destroyBuffer(*c);
     committed_.clear();
-    committedIndices_ = 0;
-    sparseTotal_ = 0;
+    drawnHairs_ = 0;
+    uploading_ = false;
+    tiles_.clear();
+    pendingTiles_ = 0;
     destroyBuffer(live_);
     photoVao_.destroy();
     photoVbo_.destroy();
@@ -278,7 +280,7 @@ void HairCanvas::cleanup() {
     blitProgram_.reset();
     fur_.reset();
     liveFur_.reset();
-    cacheValid_ = false;
+    holdScreenFur_ = false;
     glReady_ = false;
 }
 
@@ -303,6 +305,9 @@ void HairCanvas::initializeGL() {
     blitProgram_->addShaderFromSourceCode(QOpenGLShader::Vertex, kBlitVertex);
     blitProgram_->addShaderFromSourceCode(QOpenGLShader::Fragment, kBlitFragment);
     blitProgram_->link();
+    blitProgram_->bind();
+    blitProgram_->setUniformValue("rect", -1.0f, -1.0f, 1.0f, 1.0f);
+    blitProgram_->release();
     blitVao_.create();
     blitVbo_.create();
     blitVao_.bind();
@@ -432,7 +437,7 @@ void HairCanvas::uploadHoldouts() {
     glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
     glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
     glBindTexture(GL_TEXTURE_2D_ARRAY, 0);
-    cacheValid_ = false;  // the fur drawn before hid other pixels
+    markStale({});  // the fur drawn before hid other pixels
 }
 
 void HairCanvas::uploadPhoto() {
@@ -455,12 +460,12 @@ void HairCanvas::uploadPhoto() {
     photoVao_.release();
 }
 
-// Ribbon vertices and strip indices for hairs [from, g.size()), indices counted from `base`.
-void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<HairVertex>& verts, std::vector<GLuint>& idx, int stride) {
+// Ribbon vertices (and, with idx, strip indices) for hairs [from, to), indices counted from `base`.
+void build_hairs(const Groom& g, std::size_t from, std::size_t to, GLuint base, std::vector<HairVertex>& verts, std::vector<GLuint>* idx, int stride) {
     const std::size_t k = std::size_t(std::max(1, stride));
-    verts.reserve(verts.size() + (g.size() - from) / k * 8);
-    idx.reserve(idx.size() + (g.size() - from) / k * 9);
-    for (std::size_t h = (from + k - 1) / k * k; h < g.size(); h += k) {
+    verts.reserve(verts.size() + (to - from) / k * 8);
+    if (idx) idx->reserve(idx->size() + (to - from) / k * 9);
+    for (std::size_t h = (from + k - 1) / k * k; h < to; h += k) {
         const int n = g.segments[h];
         const Rgb rc = g.root_rgb(h), tc = g.tip_rgb(h);
         const unsigned char layer = static_cast<unsigned char>(std::min<int>(g.layer[h], 255));
@@ -485,12 +490,12 @@ void build_hairs(const Groom& g, std::size_t from, GLuint base, std::vector<Hair
                 const std::uint32_t tangent = pack_snorm10(d.x, d.y, d.z);
                 for (float side : {r, -r}) {
                     HairVertex v{{p.x, p.y, p.z}, tangent, normal, {c[0], c[1], c[2], c[3]}, side};
-                    idx.push_back(base + GLuint(verts.size()));
+                    if (idx) idx->push_back(base + GLuint(verts.size()));
                     verts.push_back(v);
                 }
             }
         }
-        idx.push_back(kRestart);
+        if (idx) idx->push_back(kRestart);
     }
 }
 
@@ -529,10 +534,7 @@ HairCanvas::HairBuffer& HairCanvas::newChunk(std::size_t vcap, std::size_t icap)
     c->vao.release();
     c->vcap = vcap;
     c->icap = icap;
-    if (!committed_.empty()) {
-        c->firstHair = committed_.back()->firstHair + committed_.back()->hairs;
-        c->firstIndex = committed_.back()->firstIndex + committed_.back()->indices;
-    }
+    if (!committed_.empty()) c->firstHair = committed_.back()->firstHair + committed_.back()->hairs;
     committed_.push_back(std::move(c));
     return *committed_.back();
 }
@@ -541,87 +543,493 @@ void HairCanvas::destroyBuffer(HairBuffer& b) {
     b.vao.destroy();
     b.vbo.destroy();
     b.ibo.destroy();
-    b.sparseVao.destroy();
-    b.sparseIbo.destroy();
-    b.indices = b.sparseIndices = 0;
-    b.vertices = b.hairs = 0;
+    b.indices = 0;
+    b.vertices = b.hairs = b.indexedHairs = 0;
+    b.runs.clear();
 }
 
-QRectF HairCanvas::appendCommitted(const Groom& g) {
+namespace {
+// A fixed pseudo-random rank of a hair (the splitmix64 finalizer): hairs of a cell sorted by it
+// make any prefix an even sample of the cell, whatever order the groom grew them in.
+inline std::uint32_t hair_rank(std::size_t h) {
+    std::uint64_t z = std::uint64_t(h) + 0x9e3779b97f4a7c15ull;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return std::uint32_t((z ^ (z >> 31)) >> 32);
+}
+constexpr float kCell = 64.0f;                // image px: the cells hairs are bucketed in
+constexpr std::size_t kUploadChunk = 1 << 19;  // hairs per chunk of a whole groom's upload
+constexpr std::size_t kUploadSlice = 1 << 15;  // hairs built per step of the upload
+constexpr std::size_t kMaxTiles = 288;         // 512 KB each: 144 MB
+}  // namespace
+
+void HairCanvas::indexRun(HairBuffer& c, const Groom& g, std::size_t to) {
+    // The chunk's hairs not yet in a run, from c.firstHair + c.indexedHairs to `to`, become one:
+    // their indices sorted by cell, then by rank within the cell.
+    Run r;
+    r.firstHair = c.firstHair + c.indexedHairs;
+    r.hairs = to - r.firstHair;
+    if (!c.runs.empty()) {
+        const Run& p = c.runs.back();
+        r.firstVertex = p.firstVertex + std::size_t(p.indices) - p.hairs;
+        r.firstIndex = p.firstIndex + p.indices;
+    }
+    const std::size_t n = r.hairs;
+    std::vector<std::uint32_t> vstart(n);
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> order(n);
+    std::uint32_t v = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        const std::size_t h = r.firstHair + i;
+        vstart[i] = v;
+        v += std::uint32_t(hair_vertices(g, h));
+        const P3 p = g.root(h);
+        const int cx = std::clamp(int(std::floor(p.x / kCell)), 0, gridCols_ - 1);
+        const int cy = std::clamp(int(std::floor(p.y / kCell)), 0, gridRows_ - 1);
+        order[i] = {(std::uint64_t(std::uint32_t(cy * gridCols_ + cx)) << 32) | hair_rank(h), std::uint32_t(i)};
+    }
+    std::sort(order.begin(), order.end());
+    std::vector<GLuint> idx;
+    idx.reserve(std::size_t(v) + n);
+    for (std::size_t a = 0; a < n;) {
+        const std::uint32_t cell = std::uint32_t(order[a].first >> 32);
+        std::size_t b = a;
+        while (b < n && std::uint32_t(order[b].first >> 32) == cell) ++b;
+        CellRange cr;
+        cr.cell = int(cell);
+        cr.first = int(idx.size());
+        cr.hairs = int(b - a);
+        float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+        double len = 0, width = 0;
+        for (std::size_t k = a; k < b; ++k) {
+            const std::size_t i = order[k].second, h = r.firstHair + i;
+            const GLuint base = GLuint(r.firstVertex + vstart[i]);
+            const std::size_t nv = hair_vertices(g, h);
+            for (std::size_t q = 0; q < nv; ++q) idx.push_back(base + GLuint(q));
+            idx.push_back(kRestart);
+            const HairPoint* cp = &g.points[g.first[h]];
+            const int np = 3 * g.segments[h] + 1;
+            for (int q = 0; q < np; ++q) {
+                x0 = std::min(x0, cp[q].x - cp[q].radius);
+                x1 = std::max(x1, cp[q].x + cp[q].radius);
+                y0 = std::min(y0, cp[q].y - cp[q].radius);
+                y1 = std::max(y1, cp[q].y + cp[q].radius);
+            }
+            len += double(g.length(h));
+            width += 2.0 * double(cp[0].radius);
+            // Indices of the first ceil(m / 2^l) hairs, for each level l.
+            const std::size_t m = k - a + 1;
+            for (int l = 0; l < kLods; ++l)
+                if (m == (std::size_t(cr.hairs) + (std::size_t(1) << l) - 1) >> l) cr.count[l] = int(idx.size()) - cr.first;
+        }
+        cr.length = float(len / double(cr.hairs));
+        cr.width = float(width / double(cr.hairs));
+        cr.bounds = QRectF(QPointF(x0, y0), QPointF(x1, y1)).adjusted(-1, -1, 1, 1);  // the shader's min width
+        r.bounds = r.bounds.united(cr.bounds);
+        r.cells.push_back(cr);
+        a = b;
+    }
+    r.indices = int(idx.size());
+    c.vao.bind();
+    c.ibo.bind();
+    glBufferSubData(GL_ELEMENT_ARRAY_BUFFER, GLintptr(std::size_t(r.firstIndex) * sizeof(GLuint)), GLsizeiptr(idx.size() * sizeof(GLuint)),
+                    idx.data());
+    c.vao.release();
+    c.indices = r.firstIndex + r.indices;
+    c.indexedHairs = to - c.firstHair;
+    c.runs.push_back(std::move(r));
+}
+
+QRectF HairCanvas::appendCommitted(const Groom& g, std::size_t to, bool close) {
     // The committed hairs live in chunks, each its own vertex and index buffers: a stroke that does
     // not fit the last chunk's room gets a chunk of its own, so nothing is ever copied.
     const std::size_t from = drawnHairs_;
     std::size_t needV = 0;
-    for (std::size_t h = from; h < g.size(); ++h) needV += hair_vertices(g, h);
-    const std::size_t needI = needV + (g.size() - from);
+    for (std::size_t h = from; h < to; ++h) needV += hair_vertices(g, h);
+    const std::size_t needI = needV + (to - from);
     HairBuffer* c = committed_.empty() ? nullptr : committed_.back().get();
-    if (!c || c->vertices + needV > c->vcap || std::size_t(c->indices) + needI > c->icap) {
-        // Room for the strokes to come: a first chunk (the whole groom) keeps an eighth of its size
-        // free, up to 2 M vertices, so that typical strokes fit; a stroke's own chunk a sixteenth
-        // of all so far, up to 1 M (a big buffer costs to allocate, under llvmpipe as elsewhere).
-        const std::size_t room = committed_.empty() ? std::clamp<std::size_t>(needI / 8, 1 << 18, 1 << 21)
-                                                    : std::clamp<std::size_t>(std::size_t(committedIndices_) / 16, 1 << 18, 1 << 20);
-        c = &newChunk(needV + room, needI + room + room / 6);
+    if (!c || c->vertices + needV > c->vcap || c->vertices + c->hairs + needI > c->icap) {
+        if (c && c->indexedHairs < c->hairs) indexRun(*c, g, c->firstHair + c->hairs);
+        std::size_t vcap = needV, icap = needI;
+        if (uploading_) {
+            // A chunk of the groom's upload holds the next kUploadChunk hairs; the last one keeps
+            // an eighth of its size free, up to 2 M vertices, so that typical strokes fit.
+            const std::size_t end = std::min(g.size(), from + kUploadChunk);
+            vcap = 0;
+            for (std::size_t h = from; h < end; ++h) vcap += hair_vertices(g, h);
+            icap = vcap + (end - from);
+            if (end == g.size()) {
+                const std::size_t room = std::clamp<std::size_t>(icap / 8, 1 << 18, 1 << 21);
+                vcap += room;
+                icap += room + room / 6;
+            }
+        } else {
+            // A stroke's own chunk: room for a sixteenth of all so far, up to 1 M (a big buffer
+            // costs to allocate, under llvmpipe as elsewhere).
+            std::size_t all = 0;
+            for (const auto& k : committed_) all += std::size_t(k->indices);
+            const std::size_t room = std::clamp<std::size_t>(all / 16, 1 << 18, 1 << 20);
+            vcap += room;
+            icap += room + room / 6;
+        }
+        c = &newChunk(vcap, icap);
     }
     std::vector<HairVertex> verts;
-    std::vector<GLuint> idx;
-    build_hairs(g, from, GLuint(c->vertices), verts, idx);
+    build_hairs(g, from, to, GLuint(c->vertices), verts, nullptr);
     c->vao.bind();
     c->vbo.bind();
     glBufferSubData(GL_ARRAY_BUFFER, GLintptr(c->vertices * sizeof(HairVertex)), GLsizeiptr(verts.size() * sizeof(HairVertex)), verts.data());
-    c->ibo.bind();
-    glBufferSubData(GL_ELEMENT_ARRAY_BUFFER, GLintptr(std::size_t(c->indices) * sizeof(GLuint)), GLsizeiptr(idx.size() * sizeof(GLuint)),
-                    idx.data());
     c->vao.release();
     c->vertices += verts.size();
-    c->indices += int(idx.size());
-    c->hairs += g.size() - from;
-    committedIndices_ += int(idx.size());
-    drawnHairs_ = g.size();
-    return vertex_bounds(verts);
+    c->hairs += to - from;
+    drawnHairs_ = to;
+    if (!close || c->indexedHairs == c->hairs) return {};
+    indexRun(*c, g, to);
+    return c->runs.back().bounds;
 }
 
 void HairCanvas::uploadCommitted(const Groom& g) {
+    // Every hair anew: built and uploaded a slice at a time over the next frames (continueUpload),
+    // the tiles kept as they were until it is done.
     for (auto& c : committed_) destroyBuffer(*c);
     committed_.clear();
-    committedIndices_ = 0;
     drawnHairs_ = 0;
-    appendCommitted(g);
+    const Image& photo = session_->photo();
+    gridCols_ = std::max(1, int(std::ceil(float(std::max(1, photo.width())) / kCell)));
+    gridRows_ = std::max(1, int(std::ceil(float(std::max(1, photo.height())) / kCell)));
+    uploading_ = g.size() > 0;
 }
 
-void HairCanvas::truncateCommitted(const Groom& g) {
-    // The groom lost its last hairs: whole chunks past them go, the last one kept is shortened.
+bool HairCanvas::continueUpload(const Groom& g, double budgetMs) {
+    QElapsedTimer t;
+    t.start();
+    while (drawnHairs_ < g.size()) {
+        const std::size_t chunkEnd = committed_.empty() ? kUploadChunk : committed_.back()->firstHair + kUploadChunk;
+        std::size_t to = std::min(g.size(), drawnHairs_ + kUploadSlice);
+        if (drawnHairs_ < chunkEnd) to = std::min(to, chunkEnd);
+        appendCommitted(g, to, to == g.size());
+        if (double(t.nsecsElapsed()) * 1e-6 > budgetMs) break;
+    }
+    if (drawnHairs_ < g.size()) return false;
+    uploading_ = false;
+    markStale({});
+    return true;
+}
+
+QRectF HairCanvas::truncateCommitted(const Groom& g) {
+    // The groom lost its last hairs: chunks and runs past them go, a run cut short is indexed
+    // again from its remaining hairs. Returns where the removed hairs were.
     const std::size_t n = g.size();
-    while (!committed_.empty() && committed_.back()->firstHair >= n && n > 0) {
+    QRectF gone;
+    while (!committed_.empty() && committed_.back()->firstHair >= n) {
+        for (const Run& r : committed_.back()->runs) gone = gone.united(r.bounds);
         destroyBuffer(*committed_.back());
         committed_.pop_back();
     }
-    if (n == 0) {
-        uploadCommitted(g);
-        return;
-    }
-    HairBuffer& c = *committed_.back();
-    std::size_t vertices = 0;
-    for (std::size_t h = c.firstHair; h < n; ++h) vertices += hair_vertices(g, h);
-    c.vertices = vertices;
-    c.hairs = n - c.firstHair;
-    c.indices = int(vertices + c.hairs);
-    committedIndices_ = c.firstIndex + c.indices;
     drawnHairs_ = n;
+    if (committed_.empty()) return gone;
+    HairBuffer& c = *committed_.back();
+    while (!c.runs.empty() && c.runs.back().firstHair >= n) {
+        gone = gone.united(c.runs.back().bounds);
+        c.runs.pop_back();
+    }
+    c.hairs = n - c.firstHair;
+    c.indexedHairs = c.runs.empty() ? 0 : c.runs.back().firstHair + c.runs.back().hairs - c.firstHair;
+    c.indices = c.runs.empty() ? 0 : c.runs.back().firstIndex + c.runs.back().indices;
+    if (c.indexedHairs > c.hairs) {
+        // The last run lost some of its hairs: indexed again; the cells whose hairs changed are
+        // what the removed ones covered.
+        const Run old = std::move(c.runs.back());
+        c.runs.pop_back();
+        c.indexedHairs = old.firstHair - c.firstHair;
+        indexRun(c, g, n);
+        const Run& now = c.runs.back();
+        std::size_t j = 0;
+        for (const CellRange& oc : old.cells) {
+            while (j < now.cells.size() && now.cells[j].cell < oc.cell) ++j;
+            if (j >= now.cells.size() || now.cells[j].cell != oc.cell || now.cells[j].hairs != oc.hairs) gone = gone.united(oc.bounds);
+        }
+    }
+    c.vertices = c.runs.empty() ? 0 : c.runs.back().firstVertex + std::size_t(c.runs.back().indices) - c.runs.back().hairs;
+    return gone;
 }
 
-void HairCanvas::drawCommitted(int from) {
-    for (const auto& c : committed_) {
-        if (c->firstIndex + c->indices <= from) continue;
-        drawHairs(*c, std::max(0, from - c->firstIndex));
+// Tiles ---------------------------------------------------------------------------------------
+
+double HairCanvas::tileScale() const { return scale_ * devicePixelRatioF(); }
+
+QRect HairCanvas::visibleTiles(double s) const {
+    const Image& photo = session_->photo();
+    const QRectF view = QRectF(toImage(QPointF(0, 0)), toImage(QPointF(width(), height()))).intersected(QRectF(0, 0, photo.width(), photo.height()));
+    if (view.isEmpty() || s <= 0) return {};
+    const int ix0 = int(std::floor(view.left() * s / kTile)), iy0 = int(std::floor(view.top() * s / kTile));
+    const int ix1 = int(std::floor((view.right() * s - 1e-6) / kTile)), iy1 = int(std::floor((view.bottom() * s - 1e-6) / kTile));
+    return QRect(QPoint(ix0, iy0), QPoint(std::max(ix0, ix1), std::max(iy0, iy1)));
+}
+
+QRectF HairCanvas::tileOnScreen(const FurTile& t) const {
+    const double dpr = devicePixelRatioF();
+    const QRectF im = t.image();
+    return {toWidget(im.topLeft()) * dpr, im.size() * scale_ * dpr};
+}
+
+void HairCanvas::evictTiles() {
+    // The least recently shown tile that this frame does not show.
+    while (tiles_.size() >= kMaxTiles) {
+        auto oldest = tiles_.end();
+        for (auto it = tiles_.begin(); it != tiles_.end(); ++it)
+            if ((*it)->used != frameNo_ && (oldest == tiles_.end() || (*it)->used < (*oldest)->used)) oldest = it;
+        if (oldest == tiles_.end()) return;
+        tiles_.erase(oldest);
     }
+}
+
+HairCanvas::FurTile& HairCanvas::tileAt(double s, int ix, int iy) {
+    for (auto& t : tiles_)
+        if (t->scale == s && t->ix == ix && t->iy == iy) return *t;
+    evictTiles();
+    auto t = std::make_unique<FurTile>();
+    t->scale = s;
+    t->ix = ix;
+    t->iy = iy;
+    QOpenGLFramebufferObjectFormat ff;
+    ff.setAttachment(QOpenGLFramebufferObject::Depth);
+    ff.setInternalTextureFormat(GL_RGBA8);
+    t->fbo = std::make_unique<QOpenGLFramebufferObject>(kTile, kTile, ff);
+    tiles_.push_back(std::move(t));
+    return *tiles_.back();
+}
+
+void HairCanvas::markStale(const QRectF& image) {
+    for (auto& t : tiles_)
+        if (image.isNull() || t->image().intersects(image)) t->stale = true;
+}
+
+void HairCanvas::invalidateFurCache() {
+    markStale({});
+    update();
+}
+
+std::size_t HairCanvas::drawRun(const HairBuffer& c, const Run& r, const QRectF& image, double s) {
+    // The run's cells that reach into `image`, each at its level of detail: where the cell's hair
+    // is more than kLayers deep in fragments, every 2^l-th hair (a prefix of its ranked hairs)
+    // stands in, widened by b so that its expected opacity stays (opaque-equivalent layers
+    // n w L / A, w the root width, go to n w L b / (2^l A)); b only as far as the widened hair
+    // stays under a screen pixel (where width is alpha) or 25 % over its width.
+    if (!r.bounds.intersects(image)) return 0;
+    constexpr double kLayers = 24.0;
+    const double px = s / devicePixelRatioF();  // screen px per image px, as the shader's pxPerImage
+    const double area = double(kCell) * double(kCell);
+    std::size_t drawn = 0;
+    struct Draw {
+        int first, count;
+        float boost;
+    };
+    std::vector<Draw> draws;
+    draws.reserve(r.cells.size());
+    for (const CellRange& cell : r.cells) {
+        if (!cell.bounds.intersects(image)) continue;
+        int level = 0;
+        float boost = 1.0f;
+        if (lod_) {
+            const double w = std::max(1e-3, double(cell.width));
+            const double opaque = double(cell.hairs) * w * double(cell.length) / area;
+            const double frags = double(cell.hairs) * double(cell.length) * std::max(w * px, 1.0) / (area * px);
+            for (int l = 1; l < kLods; ++l) {
+                const double k = double(1 << l);
+                if (frags / k < kLayers) break;
+                const double b = std::max(1.0, k * std::min(1.0, kLayers / opaque));
+                if (w * px * b > 1.0 && b > 1.25) break;
+                level = l;
+                boost = float(b);
+            }
+        }
+        draws.push_back({r.firstIndex + cell.first, cell.count[level], boost});
+        drawn += std::size_t((cell.hairs + (1 << level) - 1) >> level);
+    }
+    if (draws.empty()) return 0;
+    const_cast<HairBuffer&>(c).vao.bind();
+    // The run's two passes (drawHairs): its opaque parts, then its faint ones.
+    for (int pass = 0; pass < 2; ++pass) {
+        hairProgram_->setUniformValue("alphaPass", pass);
+        if (pass == 1) glDepthMask(GL_FALSE);
+        float boost = -1;
+        for (const Draw& d : draws) {
+            if (d.boost != boost) hairProgram_->setUniformValue("widthBoost", boost = d.boost);
+            glDrawElements(GL_TRIANGLE_STRIP, d.count, GL_UNSIGNED_INT, reinterpret_cast<void*>(std::size_t(d.first) * sizeof(GLuint)));
+        }
+    }
+    glDepthMask(GL_TRUE);
+    hairProgram_->setUniformValue("alphaPass", 2);
+    hairProgram_->setUniformValue("widthBoost", 1.0f);
+    const_cast<HairBuffer&>(c).vao.release();
+    return drawn;
+}
+
+void HairCanvas::renderTile(FurTile& t, bool clear, const HairBuffer* onlyChunk, const Run* onlyRun) {
+    t.fbo->bind();
+    glViewport(0, 0, kTile, kTile);
+    glDisable(GL_SCISSOR_TEST);
+    if (clear) {
+        glClearColor(0, 0, 0, 0);
+        glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+    }
+    glEnable(GL_DEPTH_TEST);
+    glDepthFunc(GL_LEQUAL);
+    glEnable(GL_BLEND);
+    glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+    glEnable(GL_PRIMITIVE_RESTART);
+    glPrimitiveRestartIndex(kRestart);
+    // Image pixels to the tile's clip space.
+    const double s = t.scale;
+    setHairUniforms(float(2.0 * s / kTile), float(-2.0 * s / kTile), float(-1.0 - 2.0 * t.ix), float(1.0 + 2.0 * t.iy));
+    const QRectF im = t.image();
+    std::size_t hairs = 0;
+    if (onlyRun) hairs += drawRun(*onlyChunk, *onlyRun, im, s);
+    else
+        for (const auto& c : committed_)
+            for (const Run& r : c->runs) hairs += drawRun(*c, r, im, s);
+    hairProgram_->release();
+    glDisable(GL_PRIMITIVE_RESTART);
+    glDisable(GL_DEPTH_TEST);
+    glDisable(GL_BLEND);
+    lastTileHairs_ += hairs;
+    t.drawn = true;
+    if (clear) {
+        t.stale = false;
+        tileRedraws_++;
+    }
+    tileRenders_++;
+}
+
+int HairCanvas::renderTiles(Frame& f, double budgetMs) {
+    // The visible tiles at the view's scale that are missing or out of date: missing ones first,
+    // then those nearest the view's centre, for at most budgetMs (at least one a frame).
+    const double s = tileScale();
+    if (s != lastTileScale_) {
+        if (lastTileScale_ > 0) fallbackScale_ = lastTileScale_;
+        lastTileScale_ = s;
+    }
+    const QRect vis = visibleTiles(s);
+    if (vis.isNull() || vis.isEmpty()) return 0;
+    std::vector<FurTile*> todo;
+    for (int iy = vis.top(); iy <= vis.bottom(); ++iy)
+        for (int ix = vis.left(); ix <= vis.right(); ++ix) {
+            FurTile& t = tileAt(s, ix, iy);
+            t.used = frameNo_;
+            if (!t.drawn || t.stale) todo.push_back(&t);
+        }
+    if (uploading_ || todo.empty()) return int(todo.size());
+    const QPointF centre = toImage(QPointF(width() / 2.0, height() / 2.0));
+    std::stable_sort(todo.begin(), todo.end(), [&](const FurTile* a, const FurTile* b) {
+        if (a->drawn != b->drawn) return !a->drawn;
+        const QPointF da = a->image().center() - centre, db = b->image().center() - centre;
+        return QPointF::dotProduct(da, da) < QPointF::dotProduct(db, db);
+    });
+    QElapsedTimer clock;
+    clock.start();
+    std::size_t done = 0;
+    lastTileHairs_ = 0;
+    for (FurTile* t : todo) {
+        if (done > 0 && double(clock.nsecsElapsed()) * 1e-6 > budgetMs) break;
+        if (!t->drawn) f.newTiles = true;
+        renderTile(*t, true);
+        glFinish();  // the time is the rasterizer's (llvmpipe draws on the CPU, at the finish)
+        f.changed = f.changed.united(t->image());
+        f.tiles = true;
+        ++done;
+    }
+    return int(todo.size() - done);
+}
+
+void HairCanvas::drawTileQuad(GLuint texture, const QRectF& d, const QSize& fb) {
+    // A tile's texture over device rectangle d (top-down pixels) of a framebuffer of size fb.
+    const float x0 = float(2.0 * d.left() / fb.width() - 1.0), x1 = float(2.0 * d.right() / fb.width() - 1.0);
+    const float y0 = float(1.0 - 2.0 * d.bottom() / fb.height()), y1 = float(1.0 - 2.0 * d.top() / fb.height());
+    blitProgram_->setUniformValue("rect", x0, y0, x1, y1);
+    glBindTexture(GL_TEXTURE_2D, texture);
+    glDrawArrays(GL_TRIANGLES, 0, 6);
+}
+
+void HairCanvas::composeTiles(const Frame& f) {
+    // The view's tiles over the photo; where one is not drawn yet, the tiles of the nearest other
+    // scale that has some there, stretched (the missing tile's area scissored).
+    const double s = tileScale();
+    const QRect vis = visibleTiles(s);
+    if (vis.isNull() || vis.isEmpty()) return;
+    const QSize fb = f.fbSize;
+    const double dpr = devicePixelRatioF();
+    const QRect box = f.full ? QRect(QPoint(0, 0), fb)
+                             : QRect(int(std::floor(f.box.x() * dpr)), int(std::floor(f.box.y() * dpr)), int(std::ceil(f.box.width() * dpr)),
+                                     int(std::ceil(f.box.height() * dpr)));
+    std::vector<double> others;  // scales with drawn tiles, nearest first (the last one shown first)
+    for (const auto& t : tiles_)
+        if (t->drawn && t->scale != s && std::find(others.begin(), others.end(), t->scale) == others.end()) others.push_back(t->scale);
+    std::sort(others.begin(), others.end(), [&](double a, double b) {
+        if ((a == fallbackScale_) != (b == fallbackScale_)) return a == fallbackScale_;
+        return std::abs(std::log(a / s)) < std::abs(std::log(b / s));
+    });
+    glEnable(GL_BLEND);
+    glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+    blitProgram_->bind();
+    blitProgram_->setUniformValue("fur", 0);
+    glActiveTexture(GL_TEXTURE0);
+    blitVao_.bind();
+    bool reduced = false;
+    for (int iy = vis.top(); iy <= vis.bottom(); ++iy)
+        for (int ix = vis.left(); ix <= vis.right(); ++ix) {
+            FurTile* t = nullptr;
+            for (auto& u : tiles_)
+                if (u->scale == s && u->ix == ix && u->iy == iy) t = u.get();
+            if (t && t->drawn) {
+                const QRectF d = tileOnScreen(*t);
+                if (!d.intersects(box)) continue;
+                glBindTexture(GL_TEXTURE_2D, t->fbo->texture());
+                glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+                glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+                drawTileQuad(t->fbo->texture(), d, fb);
+                continue;
+            }
+            reduced = true;
+            FurTile probe;
+            probe.scale = s;
+            probe.ix = ix;
+            probe.iy = iy;
+            const QRectF im = probe.image();
+            const QRect area = tileOnScreen(probe).toAlignedRect().intersected(box);
+            if (area.isEmpty()) continue;
+            for (double o : others) {
+                bool any = false;
+                for (auto& u : tiles_) {
+                    if (u->scale != o || !u->drawn || !u->image().intersects(im)) continue;
+                    if (!any) {
+                        glEnable(GL_SCISSOR_TEST);
+                        glScissor(area.x(), fb.height() - area.y() - area.height(), area.width(), area.height());
+                    }
+                    any = true;
+                    glBindTexture(GL_TEXTURE_2D, u->fbo->texture());
+                    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+                    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+                    drawTileQuad(u->fbo->texture(), tileOnScreen(*u), fb);
+                }
+                if (any) break;
+            }
+            // Back to the frame's own scissor.
+            if (f.full) glDisable(GL_SCISSOR_TEST);
+            else glScissor(box.x(), fb.height() - box.y() - box.height(), box.width(), box.height());
+        }
+    if (reduced) reducedFrames_++;
+    blitProgram_->setUniformValue("rect", -1.0f, -1.0f, 1.0f, 1.0f);
+    blitVao_.release();
+    glBindTexture(GL_TEXTURE_2D, 0);
+    blitProgram_->release();
+    glDisable(GL_BLEND);
 }
 
 QRectF HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count, int stride) {
     // Only the hairs added since the last upload: a stroke's cost per frame follows what is new.
     std::vector<HairVertex> verts;
     std::vector<GLuint> idx;
-    build_hairs(g, count, GLuint(b.vertices), verts, idx, stride);
+    build_hairs(g, count, g.size(), GLuint(b.vertices), verts, &idx, stride);
     const QRectF bounds = vertex_bounds(verts);
     if (b.vertices + verts.size() > b.vcap || std::size_t(b.indices) + idx.size() > b.icap) {
         // Grow the buffers (by half), keeping what they hold: copy on the GPU side.
@@ -664,40 +1072,6 @@ QRectF HairCanvas::append(HairBuffer& b, const Groom& g, std::size_t& count, int
     b.indices += int(idx.size());
     count = g.size();
     return bounds;
-}
-
-void HairCanvas::buildSparse(const Groom& g) {
-    // The reduced set for moving views: every k-th hair, at most kReducedHairs of them, as indices
-    // into each chunk's vertices (a hair of n segments has 2 (3n + 1) of them, in order).
-    sparseStride_ = 1;
-    sparseTotal_ = 0;
-    for (auto& c : committed_) c->sparseIndices = 0;
-    if (g.size() <= kReducedHairs) return;
-    const std::size_t stride = (g.size() + kReducedHairs - 1) / kReducedHairs;
-    sparseStride_ = int(stride);
-    for (auto& c : committed_) {
-        std::vector<GLuint> sparse;
-        GLuint v = 0;
-        for (std::size_t h = c->firstHair; h < c->firstHair + c->hairs && h < g.size(); ++h) {
-            const GLuint n = GLuint(hair_vertices(g, h));
-            if (h % stride == 0) {
-                for (GLuint k = 0; k < n; ++k) sparse.push_back(v + k);
-                sparse.push_back(kRestart);
-            }
-            v += n;
-        }
-        if (!c->sparseVao.isCreated()) {
-            c->sparseVao.create();
-            c->sparseIbo.create();
-        }
-        c->sparseVao.bind();
-        c->vbo.bind();
-        bufferData(c->sparseIbo, GL_ELEMENT_ARRAY_BUFFER, sparse.size() * sizeof(GLuint), sparse.data());
-        setHairAttributes();
-        c->sparseVao.release();
-        c->sparseIndices = int(sparse.size());
-        sparseTotal_ += c->sparseIndices;
-    }
 }
 
 void HairCanvas::setHairUniforms(float sx, float sy, float ox, float oy) {
@@ -843,36 +1217,45 @@ bool HairCanvas::syncTextures() {
 }
 
 // Sync, part 2: the committed and live hairs' buffers. What they changed goes into `f`: the image
-// area with new hairs, the first committed hair not yet in the fur cache, a cleared live layer,
-// or a whole redraw.
-void HairCanvas::syncHairs(Frame& f) {
+// area with new hairs, a cleared live layer, or a whole redraw. A committed stroke is drawn into
+// the tiles it touches at once; everything else marks tiles out of date, for renderTiles.
+void HairCanvas::syncHairs(Frame& f, QElapsedTimer& clock) {
+    const Groom& groom = session_->groom();
     if (groomDirty_) {
         groomDirty_ = false;
-        const Groom& groom = session_->groom();
-        const bool same = session_->groomSerial() == committedSerial_;
-        if (same && groom.size() >= drawnHairs_ && !committed_.empty()) {
-            // A stroke committed: its hairs appended at the end of the groom, so drawing them over
-            // the cache is what a redraw of every hair would give (they come last in its order).
-            const int from = committedIndices_;
-            const QRectF r = appendCommitted(groom);
-            buildSparse(groom);
+        const bool same = session_->groomSerial() == committedSerial_ && !uploading_;
+        if (same && groom.size() > drawnHairs_ && !committed_.empty()) {
+            // A stroke committed: its hairs appended at the end of the groom, a run of their own,
+            // drawn over the tiles they reach; which is what a redraw of those tiles gives (runs
+            // are drawn in order).
+            appendCommitted(groom, groom.size(), true);
+            const HairBuffer& c = *committed_.back();
+            const Run& r = c.runs.back();
             // The colour gains follow a groom that has grown by a quarter (the first strokes):
             // the fur already drawn is drawn again with them.
             if (double(groom.size()) > 1.25 * double(gainHairs_) && updateLayerGains(groom)) {
-                cacheValid_ = false;
-                f.full = true;
+                markStale({});
+            } else {
+                const double s = tileScale();
+                lastTileHairs_ = 0;
+                for (auto& t : tiles_) {
+                    if (!t->image().intersects(r.bounds)) continue;
+                    if (t->scale != s || !t->drawn || t->stale) {
+                        t->stale = true;
+                        continue;
+                    }
+                    renderTile(*t, false, &c, &r);
+                    f.changed = f.changed.united(t->image().intersected(r.bounds));
+                    f.tiles = true;
+                }
             }
-            if (cacheValid_) {
-                f.committedFrom = from;
-                f.changed = f.changed.united(r);
-            }
+        } else if (same && groom.size() == drawnHairs_ && !committed_.empty()) {
+            // The same hairs (a selection or a layer's look changed): drawn again as they are.
+            markStale({});
         } else if (same && !committed_.empty()) {
-            // The last hairs removed (a stroke undone): the buffers keep the rest; every hair is
-            // drawn again (what the removed ones covered is not known to the cache).
-            truncateCommitted(groom);
-            buildSparse(groom);
-            cacheValid_ = false;
-            f.full = true;
+            // The last hairs removed (a stroke undone): the buffers keep the rest; the tiles where
+            // the removed ones were are drawn again.
+            markStale(truncateCommitted(groom));
         } else {
             // The depth range the hairs' z maps into: once per change of the hairs (and so of the
             // depth they grow on), not per frame.
@@ -882,11 +1265,14 @@ void HairCanvas::syncHairs(Frame& f) {
             zTop_ = top + 40.0f;  // hair stands above the surface
             updateLayerGains(groom);
             uploadCommitted(groom);
-            buildSparse(groom);
-            cacheValid_ = false;
-            f.full = true;
+            if (!uploading_) markStale({});
         }
         committedSerial_ = session_->groomSerial();
+    }
+    if (uploading_) {
+        // A slice of the upload per frame, so the window stays responsive with millions of hairs.
+        const double spent = double(clock.nsecsElapsed()) * 1e-6;
+        continueUpload(groom, std::max(4.0, (interacting_ ? 12.0 : 30.0) - spent));
     }
     if (liveDirty_) {
         liveDirty_ = false;
@@ -921,7 +1307,8 @@ void HairCanvas::syncHairs(Frame& f) {
             const int layer = live.layer[0];
             if (liveGainLayer_ < 0 && layer < kShadedLayers && layerGain_[std::size_t(layer)] == QVector3D(1, 1, 1)) liveGainLayer_ = layer;
             if (liveGainLayer_ >= 0 && updateLayerGains(session_->groom(), &live)) {
-                cacheValid_ = false;
+                markStale({});
+                f.liveReset = true;
                 f.full = true;
             }
         }
@@ -931,22 +1318,37 @@ void HairCanvas::syncHairs(Frame& f) {
 void HairCanvas::paintGL() {
     QElapsedTimer timer;
     timer.start();
-    // Whether this frame must redraw everything; else only what changed is redrawn (new hairs of
-    // the stroke being drawn, a committed stroke's hairs, the brush outline's old and new places)
-    // and the rest of the framebuffer is kept from the last frame (PartialUpdate).
-    Frame f;
-    f.full = fullNext_ || photoDirty_ || overlayDirty_ || renderDirty_ || showFur_ != lastShowFur_ || !cacheValid_ ||
-             interacting_ || session_->liveReplacesGroom() || !mattePoints_.empty();
-    if (syncTextures()) f.full = true;
-    syncHairs(f);
+    ++frameNo_;
     const Image& photo = session_->photo();
     if (fit_ && !photo.empty()) {
         const double s = std::min(double(width()) / photo.width(), double(height()) / photo.height());
         scale_ = s;
         origin_ = QPointF((width() - photo.width() * s) / 2.0, (height() - photo.height() * s) / 2.0);
     }
+    // Whether this frame must redraw everything; else only what changed is redrawn (new hairs of
+    // the stroke being drawn, a committed stroke's hairs, tiles drawn, the brush outline's old and
+    // new places) and the rest of the framebuffer is kept from the last frame (PartialUpdate).
+    Frame f;
     f.fbSize = size() * devicePixelRatioF();
-    if (scale_ != cachedScale_ || origin_ != cachedOrigin_ || !fur_ || fur_->size() != f.fbSize) f.full = true;
+    const bool viewChanged = scale_ != lastViewScale_ || origin_ != lastViewOrigin_ || f.fbSize != lastFb_;
+    f.viewChanged = viewChanged;
+    const bool replaces = session_->liveReplacesGroom();
+    f.full = fullNext_ || photoDirty_ || overlayDirty_ || renderDirty_ || showFur_ != lastShowFur_ || viewChanged || replaces ||
+             holdScreenFur_ || !mattePoints_.empty();
+    if (syncTextures()) f.full = true;
+    syncHairs(f, timer);
+    // The tiles: this frame's share of the drawing (a smaller one while the view moves).
+    if (showFur_ && !renderTexture_ && photoTexture_ && !photo.empty()) {
+        const double spent = double(timer.nsecsElapsed()) * 1e-6;
+        pendingTiles_ = renderTiles(f, std::max(2.0, (interacting_ ? 10.0 : 30.0) - spent));
+        if (f.newTiles && live_.indices > 0 && !replaces) f.liveReset = true;  // its depth test against them
+    } else {
+        pendingTiles_ = 0;
+    }
+    if (holdScreenFur_ && (!replaces && (settled() || scale_ != heldScale_ || origin_ != heldOrigin_))) {
+        holdScreenFur_ = false;
+        f.full = true;
+    }
     // The brush outline drawn by this frame (widget pixels; empty: none).
     f.tool = canvas_tool_info(tool_);
     f.ring = session_->hasDocument() && f.tool.gesture != CanvasToolInfo::Gesture::Click && !eyedropper_ && (rect().contains(cursor_.toPoint()) || !mattePoints_.empty());
@@ -957,8 +1359,9 @@ void HairCanvas::paintGL() {
         QRectF dirty = ringRect.united(lastRing_);
         if (!f.changed.isNull()) dirty = dirty.united(QRectF(toWidget(f.changed.topLeft()), toWidget(f.changed.bottomRight())).adjusted(-3, -3, 3, 3));
         f.box = dirty.toAlignedRect().intersected(rect());
-        if (f.box.isEmpty() && f.committedFrom < 0 && !f.liveReset) {  // nothing changed: the kept frame is current
+        if (f.box.isEmpty() && !f.liveReset) {  // nothing changed: the kept frame is current
             lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
+            if (!settled()) QTimer::singleShot(0, this, qOverload<>(&QWidget::update));
             emit frameDrawn();
             return;
         }
@@ -971,6 +1374,11 @@ void HairCanvas::paintGL() {
     fullNext_ = false;
     lastShowFur_ = showFur_;
     lastRing_ = ringRect;
+    lastViewScale_ = scale_;
+    lastViewOrigin_ = origin_;
+    lastFb_ = f.fbSize;
+    glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
+    glViewport(0, 0, f.fbSize.width(), f.fbSize.height());
     glClearColor(0.145f, 0.145f, 0.15f, 1.0f);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
     if (photoTexture_ && !photo.empty()) {
@@ -985,6 +1393,8 @@ void HairCanvas::paintGL() {
     glDisable(GL_SCISSOR_TEST);
     lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
     drawDecorations(f);
+    // More to draw: another frame once the events queued meanwhile are handled.
+    if (!settled()) QTimer::singleShot(0, this, qOverload<>(&QWidget::update));
     emit frameDrawn();
 }
 
@@ -1011,99 +1421,122 @@ void HairCanvas::drawPhoto(const Frame& f) {
 
 }
 
-// The fur passes: the committed fur's cache and the live layer (the stroke being drawn), brought
+// The screen-sized layer of a comb or erase stroke: the whole groom as the stroke makes it,
+// drawn each frame; it stays on screen after the release until the tiles have the new groom.
+void HairCanvas::drawScreenFur(const Frame& f) {
+    const QSize fbSize = f.fbSize;
+    const bool replaces = session_->liveReplacesGroom();
+    if (replaces) {
+        fur_->bind();
+        glViewport(0, 0, fbSize.width(), fbSize.height());
+        glDisable(GL_SCISSOR_TEST);
+        glClearColor(0, 0, 0, 0);
+        glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+        glEnable(GL_DEPTH_TEST);
+        glDepthFunc(GL_LEQUAL);
+        glEnable(GL_BLEND);
+        glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+        glEnable(GL_PRIMITIVE_RESTART);
+        glPrimitiveRestartIndex(kRestart);
+        setHairUniforms(f.sx, f.sy, f.ox, f.oy);
+        if (live_.indices > 0) drawLive();
+        hairProgram_->release();
+        glDisable(GL_PRIMITIVE_RESTART);
+        glDisable(GL_DEPTH_TEST);
+        holdScreenFur_ = true;
+        heldScale_ = scale_;
+        heldOrigin_ = origin_;
+    }
+    glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
+    glViewport(0, 0, fbSize.width(), fbSize.height());
+    glEnable(GL_BLEND);
+    glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+    blitProgram_->bind();
+    blitProgram_->setUniformValue("fur", 0);
+    blitProgram_->setUniformValue("rect", -1.0f, -1.0f, 1.0f, 1.0f);
+    glActiveTexture(GL_TEXTURE0);
+    blitVao_.bind();
+    glBindTexture(GL_TEXTURE_2D, fur_->texture());
+    glDrawArrays(GL_TRIANGLES, 0, 6);
+    blitVao_.release();
+    glBindTexture(GL_TEXTURE_2D, 0);
+    blitProgram_->release();
+    glDisable(GL_BLEND);
+}
+
+// The fur passes: the committed fur's tiles and the live layer (the stroke being drawn), brought
 // up to date, then laid over the photo.
 void HairCanvas::drawFur(const Frame& f) {
     const float sx = f.sx, sy = f.sy, ox = f.ox, oy = f.oy;
     const QSize fbSize = f.fbSize;
-    // Two cached layers the widget's size: the committed fur, redrawn whole only when the
-    // view or the hairs change as a whole (a committed stroke is drawn into it alone), and
-    // the live layer, the stroke being drawn (its new hairs drawn into it as they come,
-    // depth-tested against the committed fur). A frame is the photo and the two layers.
-    // A comb or erase stroke changes hairs already there: the committed layer then shows
-    // the groom as the stroke makes it, redrawn each frame.
-    const bool viewChanged = scale_ != cachedScale_ || origin_ != cachedOrigin_ || !fur_ || fur_->size() != fbSize;
+    // The committed fur is in tiles (renderTiles); the live layer, the widget's size, is the
+    // stroke being drawn (its new hairs drawn into it as they come, depth-tested against the
+    // committed fur's tiles). A frame is the photo, the tiles and the live layer. A comb or
+    // erase stroke changes hairs already there: the committed fur then shows the groom as the
+    // stroke makes it, redrawn each frame (drawScreenFur).
     if (!fur_ || fur_->size() != fbSize) {
         QOpenGLFramebufferObjectFormat ff;
         ff.setAttachment(QOpenGLFramebufferObject::Depth);
         ff.setInternalTextureFormat(GL_RGBA8);
         fur_ = std::make_unique<QOpenGLFramebufferObject>(fbSize, ff);
         liveFur_ = std::make_unique<QOpenGLFramebufferObject>(fbSize, ff);
+        holdScreenFur_ = false;
     }
     const bool replaces = session_->liveReplacesGroom();
-    if (viewChanged || replaces) cacheValid_ = false;
-    fur_->bind();
-    glViewport(0, 0, fbSize.width(), fbSize.height());
-    glEnable(GL_DEPTH_TEST);
-    glDepthFunc(GL_LEQUAL);
-    glEnable(GL_BLEND);
-    glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-    glEnable(GL_PRIMITIVE_RESTART);
-    glPrimitiveRestartIndex(kRestart);
-    setHairUniforms(sx, sy, ox, oy);
-    const bool reduced = !cacheValid_ && interacting_ && sparseTotal_ > 0 && !replaces;
-    bool liveAll = f.liveReset;  // draw every live hair into a cleared live layer
-    if (!cacheValid_) {
-        glClearColor(0, 0, 0, 0);
-        glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-        if (reduced) {
-            // The view is moving and the groom is big: every k-th hair, a little wider
-            // (the full coverage would cost the fragments of the whole groom); the whole
-            // groom follows when the view rests.
-            hairProgram_->setUniformValue("widthBoost", std::min(1.5f, std::sqrt(float(sparseStride_))));
-            for (const auto& c : committed_) {
-                if (c->sparseIndices == 0) continue;
-                c->sparseVao.bind();
-                glDrawElements(GL_TRIANGLE_STRIP, c->sparseIndices, GL_UNSIGNED_INT, nullptr);
-                c->sparseVao.release();
-            }
-            hairProgram_->setUniformValue("widthBoost", 1.0f);
-            reducedFrames_++;
-        } else {
-            if (replaces && live_.indices > 0) drawLive();  // the groom as the stroke makes it
-            else drawCommitted();
-            cacheValid_ = true;
-            cachedScale_ = scale_;
-            cachedOrigin_ = origin_;
-        }
-        liveAll = true;
-    } else if (f.committedFrom >= 0) {
-        drawCommitted(f.committedFrom);
-    }
+    if (replaces || holdScreenFur_) drawScreenFur(f);
+    else composeTiles(f);
     const bool liveLayer = !replaces && live_.indices > 0;
-    if (!replaces && (liveAll || live_.indices > liveCached_)) {
+    if (!replaces && (f.liveReset || f.viewChanged || live_.indices > liveCached_) && live_.indices > 0) {
+        const bool liveAll = f.liveReset || f.viewChanged;
         liveFur_->bind();
+        glViewport(0, 0, fbSize.width(), fbSize.height());
         if (liveAll) {
-            // Cleared, with the committed fur's depth so that hairs in front hide the new ones.
+            // Cleared, with the committed fur's depth (its tiles') so that hairs in front hide the new ones.
             glDisable(GL_SCISSOR_TEST);
             glClearColor(0, 0, 0, 0);
-            glClear(GL_COLOR_BUFFER_BIT);
-            QOpenGLFramebufferObject::blitFramebuffer(liveFur_.get(), fur_.get(), GL_DEPTH_BUFFER_BIT, GL_NEAREST);
+            glClearDepth(1.0);
+            glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+            const double s = tileScale();
+            for (auto& t : tiles_) {
+                if (t->scale != s || !t->drawn) continue;
+                const QRect d = tileOnScreen(*t).toRect();
+                if (!d.intersects(QRect(QPoint(0, 0), fbSize))) continue;
+                QOpenGLFramebufferObject::blitFramebuffer(liveFur_.get(), QRect(d.x(), fbSize.height() - d.y() - kTile, kTile, kTile), t->fbo.get(),
+                                                          QRect(0, 0, kTile, kTile), GL_DEPTH_BUFFER_BIT, GL_NEAREST);
+            }
             if (!f.full) glEnable(GL_SCISSOR_TEST);
             liveFur_->bind();
         }
+        glEnable(GL_DEPTH_TEST);
+        glDepthFunc(GL_LEQUAL);
+        glEnable(GL_BLEND);
+        glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+        glEnable(GL_PRIMITIVE_RESTART);
+        glPrimitiveRestartIndex(kRestart);
+        setHairUniforms(sx, sy, ox, oy);
         drawLive(liveAll ? 0 : liveCached_);
+        hairProgram_->release();
+        glDisable(GL_PRIMITIVE_RESTART);
+        glDisable(GL_DEPTH_TEST);
     }
     liveCached_ = live_.indices;
-    hairProgram_->release();
-    glDisable(GL_PRIMITIVE_RESTART);
-    glDisable(GL_DEPTH_TEST);
     glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
     glViewport(0, 0, fbSize.width(), fbSize.height());
-    // The cached layers over the photo (premultiplied).
-    blitProgram_->bind();
-    blitProgram_->setUniformValue("fur", 0);
-    glActiveTexture(GL_TEXTURE0);
-    blitVao_.bind();
-    for (QOpenGLFramebufferObject* layer : {fur_.get(), liveLayer ? liveFur_.get() : nullptr}) {
-        if (!layer) continue;
-        glBindTexture(GL_TEXTURE_2D, layer->texture());
+    if (liveLayer) {
+        glEnable(GL_BLEND);
+        glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+        blitProgram_->bind();
+        blitProgram_->setUniformValue("fur", 0);
+        blitProgram_->setUniformValue("rect", -1.0f, -1.0f, 1.0f, 1.0f);
+        glActiveTexture(GL_TEXTURE0);
+        blitVao_.bind();
+        glBindTexture(GL_TEXTURE_2D, liveFur_->texture());
         glDrawArrays(GL_TRIANGLES, 0, 6);
+        blitVao_.release();
+        glBindTexture(GL_TEXTURE_2D, 0);
+        blitProgram_->release();
+        glDisable(GL_BLEND);
     }
-    blitVao_.release();
-    glBindTexture(GL_TEXTURE_2D, 0);
-    blitProgram_->release();
-    glDisable(GL_BLEND);
 }
 
 // The tool's overlay (a matte's tint, a map's shades) over photo and fur.
@@ -1179,6 +1612,13 @@ double HairCanvas::drawFrameNow() {
     glFinish();
     doneCurrent();
     return double(t.nsecsElapsed()) * 1e-6;
+}
+
+QImage HairCanvas::grabSettled() {
+    // Each grab draws a frame (paintGL): the tiles' share of it, and the upload's.
+    QImage image = grabFramebuffer();
+    for (int i = 0; i < 100000 && !settled(); ++i) image = grabFramebuffer();
+    return image;
 }
 
 QPointF HairCanvas::toImage(QPointF w) const { return (w - origin_) / scale_; }

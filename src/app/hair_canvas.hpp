@@ -11,6 +11,7 @@
 #include <QOpenGLShaderProgram>
 #include <QOpenGLTexture>
 #include <QOpenGLVertexArrayObject>
+#include <QElapsedTimer>
 #include <QOpenGLWidget>
 #include <QTimer>
 #include <QVector3D>
@@ -95,11 +96,33 @@ public:
     // Draws one frame now into the widget's framebuffer and waits for the GL to finish it;
     // returns the milliseconds that took (for the preview benchmark).
     double drawFrameNow();
-    // Forgets the cached fur layer: the next frame redraws every hair (as after a zoom or pan).
-    void invalidateFurCache() { cacheValid_ = false; }
-    // Marks the view as moving (wheel, pan): big grooms draw a reduced set until it rests.
+    // The committed fur is kept in tiles of the image at the view's scale (kTile device pixels
+    // square, each with its depth), drawn progressively: a frame draws the visible tiles that are
+    // missing or out of date for at most a few milliseconds, shows what it has (the out-of-date
+    // tile, or one of another scale, stretched) and asks for another frame. These mark every
+    // tile out of date (as a change of lights or colours does).
+    void invalidateFurCache();
+    // Visible tiles not yet drawn, or out of date, after the last frame; and whether nothing is
+    // left to do (no tile pending, every hair uploaded).
+    int pendingTiles() const { return pendingTiles_; }
+    bool settled() const { return pendingTiles_ == 0 && !uploading_; }
+    // The frame once every visible tile is drawn (frames are drawn until then).
+    QImage grabSettled();
+    // Tiles drawn (from scratch, or a committed stroke drawn into them) since the canvas was made.
+    int tileRenders() const { return tileRenders_; }
+    int tileRedraws() const { return tileRedraws_; }  // of those, from scratch
+    // Levels of detail: where a tile's hair is many layers deep, every k-th hair of a cell stands
+    // in, widened so the fur keeps its opacity (on by default; off draws every hair).
+    void setLevelOfDetail(bool on) {
+        lod_ = on;
+        invalidateFurCache();
+    }
+    // Hairs drawn into tiles in the last frame that drew any, and how many the groom had there.
+    std::size_t lastTileHairs() const { return lastTileHairs_; }
+    // Marks the view as moving (wheel, pan): tiles get a smaller share of each frame until it rests.
     void viewMoved();
     bool interacting() const { return interacting_; }
+    // Frames that showed a tile of another scale (or nothing) where the view's own was not drawn yet.
     int reducedFrames() const { return reducedFrames_; }
     // Milliseconds the last frame took on the CPU side (GL calls issued).
     double lastFrameMs() const { return lastFrameMs_; }
@@ -108,8 +131,9 @@ public:
     // While a stroke of dense fur is drawn, every k-th of its new hairs stands in for the rest
     // (1: all are drawn); the committed stroke is drawn whole.
     int liveStride() const { return liveStride_; }
-    // The next frame redraws everything.
+    // The next frame redraws everything (every tile from scratch).
     void redrawAll() {
+        invalidateFurCache();
         fullNext_ = true;
         update();
     }
@@ -137,7 +161,9 @@ private:
     struct Frame {
         bool full = false;        // redraw everything (else only `box`)
         QRectF changed;           // image pixels where hairs were added or the live layer cleared
-        int committedFrom = -1;   // >= 0: committed indices from here on are new (drawn into the cache)
+        bool tiles = false;       // tiles were drawn (their areas are in `changed`)
+        bool newTiles = false;    // ... some of them for the first time
+        bool viewChanged = false; // the view moved, zoomed or resized since the last frame
         bool liveReset = false;   // the live layer is drawn again from its first hair
         QSize fbSize;             // the framebuffer, device pixels
         QRect box;                // widget pixels this frame redraws
@@ -146,58 +172,112 @@ private:
         bool ring = false;        // the brush outline is drawn
     };
     bool syncTextures();
-    void syncHairs(Frame& f);
+    void syncHairs(Frame& f, QElapsedTimer& clock);
     void drawPhoto(const Frame& f);
     void drawFur(const Frame& f);
+    void drawScreenFur(const Frame& f);  // a comb or erase stroke: the groom as it makes it
     void drawOverlay(const Frame& f);
     void drawDecorations(const Frame& f);
+    // The committed hairs of one append (a stroke, or a piece of the groom's upload), bucketed
+    // by the image cell of their roots (kCell px): each cell a range of its chunk's indices, its
+    // hairs in a fixed pseudo-random order so that any prefix is an even sample of them (the
+    // levels of detail). Drawn run by run, cell by cell: a stroke drawn into a tile over the
+    // runs before it gives exactly a redraw of that tile.
+    static constexpr int kLods = 7;  // every 1st, 2nd, 4th ... 64th hair
+    struct CellRange {
+        int first = 0;               // its first index in the chunk's index buffer
+        int count[kLods] = {};       // indices of the first ceil(n / 2^l) hairs
+        int hairs = 0;
+        float length = 0, width = 0;  // its hairs' mean length and root width, image px
+        int cell = 0;
+        QRectF bounds;               // image px its hairs reach
+    };
+    struct Run {
+        std::size_t firstHair = 0, hairs = 0;
+        std::size_t firstVertex = 0;  // in the chunk
+        int firstIndex = 0, indices = 0;
+        std::vector<CellRange> cells;
+        QRectF bounds;
+    };
     struct HairBuffer {
         QOpenGLVertexArrayObject vao;
         QOpenGLBuffer vbo{QOpenGLBuffer::VertexBuffer};
         QOpenGLBuffer ibo{QOpenGLBuffer::IndexBuffer};
         int indices = 0;
         std::size_t vertices = 0, vcap = 0, icap = 0;
-        QOpenGLVertexArrayObject sparseVao;   // the reduced set (committed hairs only)
-        QOpenGLBuffer sparseIbo{QOpenGLBuffer::IndexBuffer};
-        int sparseIndices = 0;
         std::size_t hairs = 0, firstHair = 0;  // a committed chunk's hairs, from this one of the groom
-        int firstIndex = 0;                    // and the index of its first index among all chunks'
+        std::vector<Run> runs;                 // a committed chunk's runs, in order
+        std::size_t indexedHairs = 0;          // its hairs already in runs
     };
-    // The committed hairs, in chunks: all of them anew, the new ones at the groom's end, or the
-    // groom's first hairs only (its last removed). drawCommitted draws from a global index on.
-    void uploadCommitted(const Groom& g);
-    QRectF appendCommitted(const Groom& g);
-    void truncateCommitted(const Groom& g);
-    void drawCommitted(int fromIndex = 0);
+    // One tile of the committed fur: image pixels [ix, ix + 1) x [iy, iy + 1) times kTile / scale,
+    // premultiplied RGBA with its depth, at `scale` device pixels per image pixel.
+    static constexpr int kTile = 256;
+    struct FurTile {
+        double scale = 0;
+        int ix = 0, iy = 0;
+        std::unique_ptr<QOpenGLFramebufferObject> fbo;
+        bool drawn = false;   // it holds fur (maybe out of date)
+        bool stale = true;    // it must be drawn again
+        std::uint64_t used = 0;
+        QRectF image() const { return {ix * kTile / scale, iy * kTile / scale, kTile / scale, kTile / scale}; }
+    };
+    // Appends the hairs [drawnHairs_, to) to the chunks (a new chunk when the last is full);
+    // `close` makes them (and any not yet indexed in the last chunk) a run. Returns the new run's
+    // bounds (image px), empty when none was made.
+    QRectF appendCommitted(const Groom& g, std::size_t to, bool close);
+    void indexRun(HairBuffer& c, const Groom& g, std::size_t to);
+    void uploadCommitted(const Groom& g);  // starts the progressive upload of every hair
+    bool continueUpload(const Groom& g, double budgetMs);  // true when it finished
+    QRectF truncateCommitted(const Groom& g);  // the image area the removed hairs covered
     HairBuffer& newChunk(std::size_t vcap, std::size_t icap);
     void destroyBuffer(HairBuffer& b);
     void drawLive(int fromIndex = 0);
-    void buildSparse(const Groom& g);  // the committed hairs' reduced set
     void bufferData(QOpenGLBuffer& buffer, GLenum target, std::size_t bytes, const void* data);
     void setHairUniforms(float sx, float sy, float ox, float oy);  // binds the hair program
     // Appends the hairs from `count` on (every stride-th); returns their bounds (image pixels).
     QRectF append(HairBuffer& b, const Groom& g, std::size_t& count, int stride = 1);
     int previewStride(const Groom& g) const;
+    // Tiles.
+    double tileScale() const;
+    QRect visibleTiles(double s) const;  // tile indices (inclusive) the view shows at scale s
+    QRectF tileOnScreen(const FurTile& t) const;  // device pixels, top-down
+    FurTile& tileAt(double s, int ix, int iy);
+    void markStale(const QRectF& image);  // every tile over that image area (null: all)
+    std::size_t drawRun(const HairBuffer& c, const Run& r, const QRectF& image, double s);
+    void renderTile(FurTile& t, bool clear, const HairBuffer* onlyChunk = nullptr, const Run* onlyRun = nullptr);
+    int renderTiles(Frame& f, double budgetMs);  // returns visible tiles still pending
+    void composeTiles(const Frame& f);
+    void evictTiles();
     void uploadPhoto();
     void setHairAttributes();
     void drawHairs(HairBuffer& b, int fromIndex = 0, bool twoPass = true);  // twoPass: see drawHairs
+    void drawTileQuad(GLuint texture, const QRectF& device, const QSize& fb);
     void cleanup();
 
     PaintSession* session_;
     std::unique_ptr<QOpenGLShaderProgram> photoProgram_, hairProgram_, blitProgram_;
-    std::unique_ptr<QOpenGLFramebufferObject> fur_;      // the cached layer of committed fur
+    std::unique_ptr<QOpenGLFramebufferObject> fur_;      // a comb or erase stroke's groom as it makes it
     std::unique_ptr<QOpenGLFramebufferObject> liveFur_;  // the stroke being drawn (grow)
     QOpenGLVertexArrayObject blitVao_;
     QOpenGLBuffer blitVbo_{QOpenGLBuffer::VertexBuffer};
-    bool cacheValid_ = false;
+    std::vector<std::unique_ptr<FurTile>> tiles_;
+    double fallbackScale_ = 0, lastTileScale_ = 0;
+    std::uint64_t frameNo_ = 0;
+    int pendingTiles_ = 0, tileRenders_ = 0, tileRedraws_ = 0;
+    std::size_t lastTileHairs_ = 0;
+    bool lod_ = true, uploading_ = false;
+    bool holdScreenFur_ = false;  // fur_ still shows a comb's result until the tiles have it
+    double heldScale_ = 0;
+    QPointF heldOrigin_;
+    double lastViewScale_ = -1;
+    QPointF lastViewOrigin_;
+    QSize lastFb_;
     float zTop_ = 41.0f;     // above the highest surface point, for the hairs' depth test
     bool interacting_ = false;
     int reducedFrames_ = 0;
     QTimer settle_;
     QTimer liveWait_;        // a frame waiting for a growth about to finish
     QMetaObject::Connection contextGone_;
-    double cachedScale_ = 0;
-    QPointF cachedOrigin_;
     int liveCached_ = 0;     // live indices already drawn into the cache
     std::unique_ptr<QOpenGLTexture> photoTexture_, renderTexture_;
     QImage render_;
@@ -205,7 +285,7 @@ private:
     QOpenGLVertexArrayObject photoVao_;
     QOpenGLBuffer photoVbo_{QOpenGLBuffer::VertexBuffer};
     std::vector<std::unique_ptr<HairBuffer>> committed_;  // chunks, in the groom's order
-    int committedIndices_ = 0, sparseStride_ = 1, sparseTotal_ = 0;
+    int gridCols_ = 1, gridRows_ = 1;  // the image's cells (kCell px)
     HairBuffer live_;
     bool photoDirty_ = true, groomDirty_ = true, liveDirty_ = true, glReady_ = false;
     std::size_t drawnHairs_ = 0, drawnLive_ = 0;

@@ -137,7 +137,7 @@ private slots:
         session->brush().tip_colour = {0.1f, 0.3f, 0.9f};
         QEvent leave(QEvent::Leave);
         QApplication::sendEvent(canvas, &leave);  // no brush outline in the grabs
-        const QImage before = canvas->grabFramebuffer();
+        const QImage before = canvas->grabSettled();
 
         // A left-to-right stroke across the middle, as mouse events.
         const QPointF from(40, 80), to(200, 80);
@@ -160,7 +160,7 @@ private slots:
         }
 
         QApplication::sendEvent(canvas, &leave);
-        const QImage after = canvas->grabFramebuffer();
+        const QImage after = canvas->grabSettled();
         QCOMPARE(canvas->drawnHairs(), hairs);
         const double inside = changed(before, after, canvas, QRectF(60, 75, 120, 10));
         const double far = changed(before, after, canvas, QRectF(0, 0, kW, 40)) + changed(before, after, canvas, QRectF(0, 125, kW, 35));
@@ -172,12 +172,12 @@ private slots:
         session->undoStack()->undo();
         QCOMPARE(session->groom().size(), std::size_t(0));
         QVERIFY(session->document().layers[0].strokes.empty());
-        const QImage undone = canvas->grabFramebuffer();
+        const QImage undone = canvas->grabSettled();
         QVERIFY(changed(before, undone, canvas, QRectF(0, 0, kW, kH), 0) == 0.0);
         // Redo brings back the same hairs.
         session->undoStack()->redo();
         QVERIFY(session->groom() == painted);
-        QCOMPARE(canvas->grabFramebuffer(), after);
+        QCOMPARE(canvas->grabSettled(), after);
 
         // A second stroke right after the first adds to it.
         const QPointF a(60, 30), b(180, 40);
@@ -231,7 +231,7 @@ private slots:
                 session->brush().density = density;
             }
         } restore{canvas, session, density, committed};
-        const QImage before = canvas->grabFramebuffer();
+        const QImage before = canvas->grabSettled();
         const int partial0 = canvas->partialFrames();
         const QPointF from(40, 130), to(200, 130);
         QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(from).toPoint());
@@ -245,9 +245,9 @@ private slots:
         QTest::qWait(50);
         QVERIFY2(canvas->liveStride() > 1, qPrintable(QString::number(canvas->liveStride())));
         QVERIFY(canvas->partialFrames() > partial0);
-        const QImage kept = canvas->grabFramebuffer();
+        const QImage kept = canvas->grabSettled();
         canvas->redrawAll();
-        QCOMPARE(canvas->grabFramebuffer(), kept);
+        QCOMPARE(canvas->grabSettled(), kept);
         // The preview shows fur over the part drawn so far.
         const double covered = changed(before, kept, canvas, QRectF(60, 126, 100, 8));
         QVERIFY2(covered > 0.5, qPrintable(QString("the preview covers %1 of the footprint").arg(covered)));
@@ -260,9 +260,9 @@ private slots:
             QTest::mouseMove(canvas, canvas->toWidget(QPointF(60 + 15 * i, 120)).toPoint());
             QTest::qWait(10);
         }
-        const QImage hover = canvas->grabFramebuffer();
+        const QImage hover = canvas->grabSettled();
         canvas->redrawAll();
-        QCOMPARE(canvas->grabFramebuffer(), hover);
+        QCOMPARE(canvas->grabSettled(), hover);
         session->undoStack()->undo();
         QCOMPARE(session->groom().size(), committed);
         QEvent leave(QEvent::Leave);
@@ -534,10 +534,10 @@ private slots:
         canvas->setCanvasTool(pelt::app::CanvasTool::MatteBrush);
         QEvent leave(QEvent::Leave);
         QApplication::sendEvent(canvas, &leave);
-        const QImage tinted = canvas->grabFramebuffer();
+        const QImage tinted = canvas->grabSettled();
         QVERIFY(canvas->showingOverlay());
         canvas->setCanvasTool(pelt::app::CanvasTool::None);
-        const QImage plain = canvas->grabFramebuffer();
+        const QImage plain = canvas->grabSettled();
         QVERIFY(!canvas->showingOverlay());
         const QPoint in = canvas->toWidget(QPointF(120, 80)).toPoint(), outside = canvas->toWidget(QPointF(200, 80)).toPoint();
         const double dpr = tinted.devicePixelRatio();
@@ -570,7 +570,7 @@ private slots:
         for (int i = 1; i <= 8; ++i) QTest::mouseMove(canvas, canvas->toWidget(a + (b - a) * (double(i) / 8.0)).toPoint());
         QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(b).toPoint());
         QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
-        canvas->grabFramebuffer();
+        canvas->grabSettled();
         QVERIFY(canvas->showingOverlay());  // the holdout tinted while its tool is chosen
         canvas->setCanvasTool(pelt::app::CanvasTool::None);
         QVERIFY(session->document().layers[0].holdout.rfind("data:image/png;base64,", 0) == 0);
@@ -614,7 +614,7 @@ private slots:
         QTest::keyClick(button, Qt::Key_BracketLeft);
         QVERIFY(std::abs(session->brushRadius() - r) < 1e-3f);
         QTest::keyClick(button, Qt::Key_F);
-        canvas->grabFramebuffer();  // the fit is applied when the canvas paints
+        canvas->grabSettled();  // the fit is applied when the canvas paints
         QVERIFY(canvas->scale() != 1.0);
         // A spin box being typed into keeps its minus sign and digits.
         radius->setFocus();
@@ -647,7 +647,7 @@ private slots:
         QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(b).toPoint());
         QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !window_->session()->busy(), kTimeoutMs);
         canvas->setCanvasTool(pelt::app::CanvasTool::SmartMatte);
-        canvas->grabFramebuffer();
+        canvas->grabSettled();
         QVERIFY(canvas->showingOverlay());
         canvas->setCanvasTool(pelt::app::CanvasTool::None);
         window_->session()->undoStack()->undo();
@@ -656,10 +656,10 @@ private slots:
         canvas->setEyedropper(true);
         const QPoint at = canvas->toWidget(QPointF(120, 80)).toPoint();
         QTest::mouseMove(canvas, at);
-        const QImage with = canvas->grabFramebuffer();
+        const QImage with = canvas->grabSettled();
         QEvent leave(QEvent::Leave);
         QApplication::sendEvent(canvas, &leave);
-        const QImage without = canvas->grabFramebuffer();
+        const QImage without = canvas->grabSettled();
         canvas->setEyedropper(false);
         QCOMPARE(with, without);
     }

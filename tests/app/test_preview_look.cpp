@@ -112,9 +112,9 @@ private slots:
         QVERIFY(m.pixels > 5000);
         const pelt::Image& hold = window_->session()->growth()->scene.holdouts.at(0);
         QVERIFY(!hold.empty());
-        const QImage with = canvas->grabFramebuffer();
+        const QImage with = canvas->grabSettled();
         canvas->setShowFur(false);
-        const QImage photo = canvas->grabFramebuffer();
+        const QImage photo = canvas->grabSettled();
         canvas->setShowFur(true);
         long held = 0, held_same = 0, fur = 0, fur_changed = 0;
         const pelt::Image& matte = window_->session()->growth()->scene.mattes.at(0);
@@ -151,7 +151,7 @@ private slots:
         canvas->fitToWindow();
         QTest::qWait(200);
         session->setBrushRadius(18.0f);
-        const QImage before = canvas->grabFramebuffer();
+        const QImage before = canvas->grabSettled();
         // A long arc across the cat, an event every 3 image pixels.
         std::vector<QPointF> path;
         for (int i = 0; i <= 120; ++i) {
@@ -166,13 +166,13 @@ private slots:
         QTRY_VERIFY_WITH_TIMEOUT(!session->growing(), kTimeoutMs);
         QEvent leave(QEvent::Leave);
         QApplication::sendEvent(canvas, &leave);
-        const QImage live = canvas->grabFramebuffer();
+        const QImage live = canvas->grabSettled();
         const std::size_t liveHairs = session->liveHairs().size();
         const int stride = canvas->liveStride();
         QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(path.back()).toPoint());
         QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
         QApplication::sendEvent(canvas, &leave);
-        const QImage committed = canvas->grabFramebuffer();
+        const QImage committed = canvas->grabSettled();
         const std::size_t hairs = session->groom().size();
         if (const QByteArray dir = qgetenv("PELT_LOOK_DIR"); !dir.isEmpty()) {
             live.save(QString::fromLocal8Bit(dir) + "/long-stroke-live.png");
@@ -218,7 +218,7 @@ private:
         if (!QTest::qWaitFor([&] { return opened.count() >= 1 && !session->busy(); }, kTimeoutMs)) return {};
         canvas->fitToWindow();
         QTest::qWait(400);  // the view settles: every hair drawn, not the stand-in set of a moving view
-        const QImage grab = canvas->grabFramebuffer();
+        const QImage grab = canvas->grabSettled();
         // The render as the Render panel makes it (calibrated, dual scattering), at 4 samples.
         pelt::Groom groom = session->groom();
         pelt::LightRig rig = session->lights();
