@@ -270,6 +270,12 @@ void HairCanvas::cleanup() {
     committed_.clear();
     drawnHairs_ = 0;
     uploading_ = false;
+    dropTileJob();
+    for (CommitTarget& ct : commit_.targets) ct.fbo.reset();
+    commit_.targets.clear();
+    commit_.holdLive = false;
+    job_.fbo.reset();
+    spareFbos_.clear();
     tiles_.clear();
     pendingTiles_ = 0;
     destroyBuffer(live_);
@@ -557,10 +563,10 @@ inline std::uint32_t hair_rank(std::size_t h) {
     z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
     return std::uint32_t((z ^ (z >> 31)) >> 32);
 }
-constexpr float kCell = 64.0f;                // image px: the cells hairs are bucketed in
-constexpr std::size_t kUploadChunk = 1 << 19;  // hairs per chunk of a whole groom's upload
+constexpr float kCell = 32.0f;                // image px: the cells hairs are bucketed in
+constexpr std::size_t kUploadChunk = 1 << 17;  // hairs per chunk of a whole groom's upload
 constexpr std::size_t kUploadSlice = 1 << 15;  // hairs built per step of the upload
-constexpr std::size_t kMaxTiles = 288;         // 512 KB each: 144 MB
+constexpr std::size_t kMaxTiles = 96;          // 2 MB each: 192 MB
 }  // namespace
 
 void HairCanvas::indexRun(HairBuffer& c, const Groom& g, std::size_t to) {
@@ -599,9 +605,15 @@ void HairCanvas::indexRun(HairBuffer& c, const Groom& g, std::size_t to) {
         cr.first = int(idx.size());
         cr.hairs = int(b - a);
         float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+        float rx0 = 1e30f, ry0 = 1e30f, rx1 = -1e30f, ry1 = -1e30f;  // its roots
         double len = 0, width = 0;
         for (std::size_t k = a; k < b; ++k) {
             const std::size_t i = order[k].second, h = r.firstHair + i;
+            const P3 root = g.root(h);
+            rx0 = std::min(rx0, root.x);
+            rx1 = std::max(rx1, root.x);
+            ry0 = std::min(ry0, root.y);
+            ry1 = std::max(ry1, root.y);
             const GLuint base = GLuint(r.firstVertex + vstart[i]);
             const std::size_t nv = hair_vertices(g, h);
             for (std::size_t q = 0; q < nv; ++q) idx.push_back(base + GLuint(q));
@@ -622,6 +634,8 @@ void HairCanvas::indexRun(HairBuffer& c, const Groom& g, std::size_t to) {
                 if (m == (std::size_t(cr.hairs) + (std::size_t(1) << l) - 1) >> l) cr.count[l] = int(idx.size()) - cr.first;
         }
         cr.length = float(len / double(cr.hairs));
+        // The area its roots cover (a stroke may cross a corner of the cell), for their density.
+        cr.area = std::clamp((rx1 - rx0 + 1.0f) * (ry1 - ry0 + 1.0f), 16.0f, kCell * kCell);
         cr.width = float(width / double(cr.hairs));
         cr.bounds = QRectF(QPointF(x0, y0), QPointF(x1, y1)).adjusted(-1, -1, 1, 1);  // the shader's min width
         r.bounds = r.bounds.united(cr.bounds);
@@ -690,6 +704,8 @@ QRectF HairCanvas::appendCommitted(const Groom& g, std::size_t to, bool close) {
 void HairCanvas::uploadCommitted(const Groom& g) {
     // Every hair anew: built and uploaded a slice at a time over the next frames (continueUpload),
     // the tiles kept as they were until it is done.
+    dropTileJob();
+    finishCommit(false);
     for (auto& c : committed_) destroyBuffer(*c);
     committed_.clear();
     drawnHairs_ = 0;
@@ -720,6 +736,8 @@ QRectF HairCanvas::truncateCommitted(const Groom& g) {
     // again from its remaining hairs. Returns where the removed hairs were.
     const std::size_t n = g.size();
     QRectF gone;
+    dropTileJob();  // its draws name runs that change
+    finishCommit(false);
     while (!committed_.empty() && committed_.back()->firstHair >= n) {
         for (const Run& r : committed_.back()->runs) gone = gone.united(r.bounds);
         destroyBuffer(*committed_.back());
@@ -779,6 +797,13 @@ void HairCanvas::evictTiles() {
         for (auto it = tiles_.begin(); it != tiles_.end(); ++it)
             if ((*it)->used != frameNo_ && (oldest == tiles_.end() || (*it)->used < (*oldest)->used)) oldest = it;
         if (oldest == tiles_.end()) return;
+        if (job_.tile == oldest->get()) dropTileJob();
+        for (const CommitTarget& ct : commit_.targets)
+            if (ct.tile == oldest->get()) {
+                finishCommit(false);
+                break;
+            }
+        if ((*oldest)->fbo && spareFbos_.size() < 4) spareFbos_.push_back(std::move((*oldest)->fbo));
         tiles_.erase(oldest);
     }
 }
@@ -791,17 +816,28 @@ HairCanvas::FurTile& HairCanvas::tileAt(double s, int ix, int iy) {
     t->scale = s;
     t->ix = ix;
     t->iy = iy;
-    QOpenGLFramebufferObjectFormat ff;
-    ff.setAttachment(QOpenGLFramebufferObject::Depth);
-    ff.setInternalTextureFormat(GL_RGBA8);
-    t->fbo = std::make_unique<QOpenGLFramebufferObject>(kTile, kTile, ff);
-    tiles_.push_back(std::move(t));
+    tiles_.push_back(std::move(t));  // its framebuffer comes with its first picture
     return *tiles_.back();
 }
 
 void HairCanvas::markStale(const QRectF& image) {
-    for (auto& t : tiles_)
-        if (image.isNull() || t->image().intersects(image)) t->stale = true;
+    // A tile keeps the image area to draw again (whole when the change covers it, or several
+    // changes do); its redraw clears that area alone and draws the hairs reaching into it.
+    for (auto& t : tiles_) markStale(*t, image);
+}
+
+void HairCanvas::markStale(FurTile& t, const QRectF& image) {
+    const QRectF ti = t.image();
+    if (!image.isNull() && !ti.intersects(image)) return;
+    const bool whole = image.isNull() || image.contains(ti) || (t.stale && t.dirty.isNull());
+    t.dirty = whole ? QRectF() : t.stale ? t.dirty.united(image.intersected(ti)) : image.intersected(ti);
+    t.stale = true;
+    if (job_.tile == &t) dropTileJob();  // begun on what is now out of date
+    for (const CommitTarget& ct : commit_.targets)
+        if (ct.tile == &t) {
+            finishCommit(false);
+            break;
+        }
 }
 
 void HairCanvas::invalidateFurCache() {
@@ -809,29 +845,23 @@ void HairCanvas::invalidateFurCache() {
     update();
 }
 
-std::size_t HairCanvas::drawRun(const HairBuffer& c, const Run& r, const QRectF& image, double s) {
+void HairCanvas::planRun(const HairBuffer& c, const Run& r, const QRectF& image, double s, std::vector<TileDraw>& out) const {
     // The run's cells that reach into `image`, each at its level of detail: where the cell's hair
     // is more than kLayers deep in fragments, every 2^l-th hair (a prefix of its ranked hairs)
     // stands in, widened by b so that its expected opacity stays (opaque-equivalent layers
     // n w L / A, w the root width, go to n w L b / (2^l A)); b only as far as the widened hair
-    // stays under a screen pixel (where width is alpha) or 25 % over its width.
-    if (!r.bounds.intersects(image)) return 0;
+    // stays under a screen pixel (where width is alpha) or 25 % over its width. Its two passes
+    // (drawHairs): the opaque parts of all its cells, then the faint ones.
+    if (!r.bounds.intersects(image)) return;
     constexpr double kLayers = 24.0;
     const double px = s / devicePixelRatioF();  // screen px per image px, as the shader's pxPerImage
-    const double area = double(kCell) * double(kCell);
-    std::size_t drawn = 0;
-    struct Draw {
-        int first, count;
-        float boost;
-    };
-    std::vector<Draw> draws;
-    draws.reserve(r.cells.size());
+    const std::size_t start = out.size();
     for (const CellRange& cell : r.cells) {
         if (!cell.bounds.intersects(image)) continue;
         int level = 0;
         float boost = 1.0f;
         if (lod_) {
-            const double w = std::max(1e-3, double(cell.width));
+            const double w = std::max(1e-3, double(cell.width)), area = double(cell.area);
             const double opaque = double(cell.hairs) * w * double(cell.length) / area;
             const double frags = double(cell.hairs) * double(cell.length) * std::max(w * px, 1.0) / (area * px);
             for (int l = 1; l < kLods; ++l) {
@@ -843,36 +873,20 @@ std::size_t HairCanvas::drawRun(const HairBuffer& c, const Run& r, const QRectF&
                 boost = float(b);
             }
         }
-        draws.push_back({r.firstIndex + cell.first, cell.count[level], boost});
-        drawn += std::size_t((cell.hairs + (1 << level) - 1) >> level);
+        out.push_back({&c, r.firstIndex + cell.first, cell.count[level], boost, 0, std::size_t((cell.hairs + (1 << level) - 1) >> level)});
     }
-    if (draws.empty()) return 0;
-    const_cast<HairBuffer&>(c).vao.bind();
-    // The run's two passes (drawHairs): its opaque parts, then its faint ones.
-    for (int pass = 0; pass < 2; ++pass) {
-        hairProgram_->setUniformValue("alphaPass", pass);
-        if (pass == 1) glDepthMask(GL_FALSE);
-        float boost = -1;
-        for (const Draw& d : draws) {
-            if (d.boost != boost) hairProgram_->setUniformValue("widthBoost", boost = d.boost);
-            glDrawElements(GL_TRIANGLE_STRIP, d.count, GL_UNSIGNED_INT, reinterpret_cast<void*>(std::size_t(d.first) * sizeof(GLuint)));
-        }
+    const std::size_t end = out.size();
+    for (std::size_t i = start; i < end; ++i) {
+        TileDraw d = out[i];
+        d.pass = 1;
+        out.push_back(d);
     }
-    glDepthMask(GL_TRUE);
-    hairProgram_->setUniformValue("alphaPass", 2);
-    hairProgram_->setUniformValue("widthBoost", 1.0f);
-    const_cast<HairBuffer&>(c).vao.release();
-    return drawn;
 }
 
-void HairCanvas::renderTile(FurTile& t, bool clear, const HairBuffer* onlyChunk, const Run* onlyRun) {
-    t.fbo->bind();
+void HairCanvas::beginTileDraws(const FurTile& t) {
+    // The GL state and uniforms for drawing into tile t (its framebuffer bound by the caller).
     glViewport(0, 0, kTile, kTile);
     glDisable(GL_SCISSOR_TEST);
-    if (clear) {
-        glClearColor(0, 0, 0, 0);
-        glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-    }
     glEnable(GL_DEPTH_TEST);
     glDepthFunc(GL_LEQUAL);
     glEnable(GL_BLEND);
@@ -882,28 +896,109 @@ void HairCanvas::renderTile(FurTile& t, bool clear, const HairBuffer* onlyChunk,
     // Image pixels to the tile's clip space.
     const double s = t.scale;
     setHairUniforms(float(2.0 * s / kTile), float(-2.0 * s / kTile), float(-1.0 - 2.0 * t.ix), float(1.0 + 2.0 * t.iy));
-    const QRectF im = t.image();
+}
+
+std::size_t HairCanvas::runTileDraws(const std::vector<TileDraw>& draws, std::size_t from, std::size_t to) {
+    const HairBuffer* bound = nullptr;
+    int pass = -1;
+    float boost = -1;
     std::size_t hairs = 0;
-    if (onlyRun) hairs += drawRun(*onlyChunk, *onlyRun, im, s);
-    else
-        for (const auto& c : committed_)
-            for (const Run& r : c->runs) hairs += drawRun(*c, r, im, s);
+    for (std::size_t i = from; i < to; ++i) {
+        const TileDraw& d = draws[i];
+        if (d.chunk != bound) const_cast<HairBuffer*>(bound = d.chunk)->vao.bind();
+        if (d.pass != pass) {
+            hairProgram_->setUniformValue("alphaPass", pass = d.pass);
+            glDepthMask(pass == 0 ? GL_TRUE : GL_FALSE);
+        }
+        if (d.boost != boost) hairProgram_->setUniformValue("widthBoost", boost = d.boost);
+        glDrawElements(GL_TRIANGLE_STRIP, d.count, GL_UNSIGNED_INT, reinterpret_cast<void*>(std::size_t(d.first) * sizeof(GLuint)));
+        hairs += d.hairs;
+    }
+    glDepthMask(GL_TRUE);
+    hairProgram_->setUniformValue("alphaPass", 2);
+    hairProgram_->setUniformValue("widthBoost", 1.0f);
+    if (bound) const_cast<HairBuffer*>(bound)->vao.release();
+    return hairs;
+}
+
+void HairCanvas::endTileDraws() {
     hairProgram_->release();
     glDisable(GL_PRIMITIVE_RESTART);
     glDisable(GL_DEPTH_TEST);
     glDisable(GL_BLEND);
-    lastTileHairs_ += hairs;
-    t.drawn = true;
-    if (clear) {
-        t.stale = false;
-        tileRedraws_++;
-    }
+}
+
+void HairCanvas::drawRunInto(FurTile& t, const HairBuffer& c, const Run& r) {
+    // A committed stroke's run over a tile that is up to date: what a redraw of it would give.
+    std::vector<TileDraw> draws;
+    planRun(c, r, t.image(), t.scale, draws);
+    if (draws.empty()) return;
+    t.fbo->bind();
+    beginTileDraws(t);
+    lastTileHairs_ += runTileDraws(draws, 0, draws.size());
+    endTileDraws();
     tileRenders_++;
+}
+
+void HairCanvas::dropTileJob() {
+    job_.tile = nullptr;
+    job_.draws.clear();
+    job_.next = 0;
+}
+
+void HairCanvas::finishCommit(bool swap) {
+    // Ends a committed stroke's drawing: its copies take their tiles' places (swap), or, cut
+    // short (another change came first), the tiles are drawn again where the stroke is.
+    for (CommitTarget& ct : commit_.targets) {
+        if (swap) std::swap(ct.tile->fbo, ct.fbo);
+        else markStale(*ct.tile, commit_.bounds);
+        if (ct.fbo && spareFbos_.size() < 4) spareFbos_.push_back(std::move(ct.fbo));
+    }
+    commit_.targets.clear();
+    commit_.target = commit_.next = 0;
+    commit_.holdLive = false;
+}
+
+bool HairCanvas::advanceCommit(Frame& f, double budgetMs) {
+    // The committed stroke's draws over the tiles' copies, for what fits budgetMs; true when
+    // it is done (and the copies shown).
+    if (commit_.targets.empty()) return true;
+    QElapsedTimer clock;
+    clock.start();
+    while (commit_.target < commit_.targets.size()) {
+        CommitTarget& ct = commit_.targets[commit_.target];
+        ct.fbo->bind();
+        beginTileDraws(*ct.tile);
+        while (commit_.next < ct.draws.size()) {
+            const double left = budgetMs - double(clock.nsecsElapsed()) * 1e-6;
+            if (left <= 0) break;
+            std::size_t to = commit_.next, hairs = 0;
+            while (to < ct.draws.size() && (to == commit_.next || double(hairs + ct.draws[to].hairs) * hairMs_ <= left)) hairs += ct.draws[to++].hairs;
+            QElapsedTimer one;
+            one.start();
+            lastTileHairs_ += runTileDraws(ct.draws, commit_.next, to);
+            glFinish();
+            if (hairs > 200) hairMs_ = 0.5 * hairMs_ + 0.5 * double(one.nsecsElapsed()) * 1e-6 / double(hairs);
+            commit_.next = to;
+        }
+        endTileDraws();
+        if (commit_.next < ct.draws.size()) return false;
+        commit_.target++;
+        commit_.next = 0;
+        tileRenders_++;
+    }
+    f.changed = f.changed.united(commit_.bounds);
+    f.tiles = true;
+    finishCommit(true);
+    return true;
 }
 
 int HairCanvas::renderTiles(Frame& f, double budgetMs) {
     // The visible tiles at the view's scale that are missing or out of date: missing ones first,
-    // then those nearest the view's centre, for at most budgetMs (at least one a frame).
+    // then those nearest the view's centre, for at most budgetMs. A tile is drawn into a
+    // framebuffer of its own over as many frames as it takes (its draws planned at the start,
+    // run for what fits the budget, by the time its hairs took lately); the tile shows what it
+    // showed until its new picture is whole, then they swap.
     const double s = tileScale();
     if (s != lastTileScale_) {
         if (lastTileScale_ > 0) fallbackScale_ = lastTileScale_;
@@ -918,25 +1013,104 @@ int HairCanvas::renderTiles(Frame& f, double budgetMs) {
             t.used = frameNo_;
             if (!t.drawn || t.stale) todo.push_back(&t);
         }
-    if (uploading_ || todo.empty()) return int(todo.size());
+    // While the zoom changes frame to frame a tile begun would be of a scale gone by the next.
+    const bool zooming = interacting_ && s != lastFrameScale_;
+    lastFrameScale_ = s;
+    if (uploading_ || todo.empty() || zooming) return int(todo.size());
     const QPointF centre = toImage(QPointF(width() / 2.0, height() / 2.0));
     std::stable_sort(todo.begin(), todo.end(), [&](const FurTile* a, const FurTile* b) {
+        if ((a == job_.tile) != (b == job_.tile)) return a == job_.tile;  // the one begun first
         if (a->drawn != b->drawn) return !a->drawn;
         const QPointF da = a->image().center() - centre, db = b->image().center() - centre;
         return QPointF::dotProduct(da, da) < QPointF::dotProduct(db, db);
     });
+    if (job_.tile && job_.tile != todo.front()) dropTileJob();  // it went out of view, or is done
     QElapsedTimer clock;
     clock.start();
-    std::size_t done = 0;
     lastTileHairs_ = 0;
+    std::size_t done = 0;
     for (FurTile* t : todo) {
-        if (done > 0 && double(clock.nsecsElapsed()) * 1e-6 > budgetMs) break;
+        if (!job_.tile) {
+            job_.tile = t;
+            job_.draws.clear();
+            job_.next = 0;
+            // What to draw: the whole tile, or the area a change touched (the tile's picture
+            // kept around it): hairs reaching into it, clipped to it, give there exactly what a
+            // redraw of the whole tile would.
+            const bool part = t->drawn && !t->dirty.isNull();
+            job_.area = part ? t->dirty : t->image();
+            job_.scissor = QRect();
+            if (part) {
+                const QRectF im = t->image();
+                const double k = kTile / im.width();
+                const int x0 = std::clamp(int(std::floor((job_.area.left() - im.left()) * k)), 0, kTile);
+                const int x1 = std::clamp(int(std::ceil((job_.area.right() - im.left()) * k)), 0, kTile);
+                const int y0 = std::clamp(int(std::floor((job_.area.top() - im.top()) * k)), 0, kTile);
+                const int y1 = std::clamp(int(std::ceil((job_.area.bottom() - im.top()) * k)), 0, kTile);
+                job_.scissor = QRect(x0, kTile - y1, x1 - x0, y1 - y0);  // GL rows, bottom up
+                // The area in whole tile pixels, so the hairs chosen cover all it clears.
+                job_.area = QRectF(im.left() + x0 / k, im.top() + y0 / k, (x1 - x0) / k, (y1 - y0) / k);
+            }
+            for (const auto& c : committed_)
+                for (const Run& r : c->runs) planRun(*c, r, job_.area, s, job_.draws);
+            if (!job_.fbo && !spareFbos_.empty()) {
+                job_.fbo = std::move(spareFbos_.back());
+                spareFbos_.pop_back();
+            }
+            if (!job_.fbo) {
+                QOpenGLFramebufferObjectFormat ff;
+                ff.setAttachment(QOpenGLFramebufferObject::Depth);
+                ff.setInternalTextureFormat(GL_RGBA8);
+                job_.fbo = std::make_unique<QOpenGLFramebufferObject>(kTile, kTile, ff);
+            }
+            if (part)
+                QOpenGLFramebufferObject::blitFramebuffer(job_.fbo.get(), QRect(0, 0, kTile, kTile), t->fbo.get(), QRect(0, 0, kTile, kTile),
+                                                          GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT, GL_NEAREST);
+            job_.fbo->bind();
+            glDisable(GL_SCISSOR_TEST);
+            if (part) {
+                glEnable(GL_SCISSOR_TEST);
+                glScissor(job_.scissor.x(), job_.scissor.y(), job_.scissor.width(), job_.scissor.height());
+            }
+            glClearColor(0, 0, 0, 0);
+            glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+            glDisable(GL_SCISSOR_TEST);
+        }
+        job_.fbo->bind();
+        beginTileDraws(*t);
+        if (!job_.scissor.isNull()) {
+            glEnable(GL_SCISSOR_TEST);
+            glScissor(job_.scissor.x(), job_.scissor.y(), job_.scissor.width(), job_.scissor.height());
+        }
+        while (job_.next < job_.draws.size()) {
+            const double left = budgetMs - double(clock.nsecsElapsed()) * 1e-6;
+            if (left <= 0) break;
+            // The draws that fit what is left, by the time per hair lately (at least one).
+            std::size_t to = job_.next, hairs = 0;
+            while (to < job_.draws.size() && (to == job_.next || double(hairs + job_.draws[to].hairs) * hairMs_ <= left)) hairs += job_.draws[to++].hairs;
+            QElapsedTimer one;
+            one.start();
+            lastTileHairs_ += runTileDraws(job_.draws, job_.next, to);
+            glFinish();  // the time is the rasterizer's (llvmpipe draws on the CPU, at the finish)
+            if (hairs > 200) hairMs_ = 0.5 * hairMs_ + 0.5 * double(one.nsecsElapsed()) * 1e-6 / double(hairs);
+            job_.next = to;
+        }
+        glDisable(GL_SCISSOR_TEST);
+        endTileDraws();
+        if (job_.next < job_.draws.size()) break;  // the budget is spent: on with it next frame
+        // Whole: the new picture takes the tile's place.
         if (!t->drawn) f.newTiles = true;
-        renderTile(*t, true);
-        glFinish();  // the time is the rasterizer's (llvmpipe draws on the CPU, at the finish)
-        f.changed = f.changed.united(t->image());
+        std::swap(t->fbo, job_.fbo);
+        t->drawn = true;
+        t->stale = false;
+        t->dirty = QRectF();
+        tileRedraws_++;
+        tileRenders_++;
+        f.changed = f.changed.united(job_.area);
         f.tiles = true;
         ++done;
+        dropTileJob();
+        if (double(clock.nsecsElapsed()) * 1e-6 >= budgetMs) break;
     }
     return int(todo.size() - done);
 }
@@ -1236,18 +1410,40 @@ void HairCanvas::syncHairs(Frame& f, QElapsedTimer& clock) {
             if (double(groom.size()) > 1.25 * double(gainHairs_) && updateLayerGains(groom)) {
                 markStale({});
             } else {
+                // The stroke's run is drawn over copies of the visible tiles it reaches, over as
+                // many frames as it takes (advanceCommit); the live layer keeps showing the
+                // stroke until the copies take the tiles' places, all in one frame. Tiles out
+                // of view, of another scale or out of date are drawn again later.
+                finishCommit(false);
                 const double s = tileScale();
-                lastTileHairs_ = 0;
+                if (job_.tile) planRun(c, r, job_.area, job_.tile->scale, job_.draws);  // a tile being drawn has it last
+                const QRect vis = visibleTiles(s);
                 for (auto& t : tiles_) {
-                    if (!t->image().intersects(r.bounds)) continue;
-                    if (t->scale != s || !t->drawn || t->stale) {
-                        t->stale = true;
+                    if (!t->image().intersects(r.bounds) || t.get() == job_.tile) continue;
+                    const bool shown = t->scale == s && vis.contains(t->ix, t->iy);
+                    if (!shown || !t->drawn || t->stale) {
+                        markStale(*t, r.bounds);
                         continue;
                     }
-                    renderTile(*t, false, &c, &r);
-                    f.changed = f.changed.united(t->image().intersected(r.bounds));
-                    f.tiles = true;
+                    CommitTarget ct;
+                    ct.tile = t.get();
+                    planRun(c, r, t->image(), s, ct.draws);
+                    if (ct.draws.empty()) continue;
+                    if (!spareFbos_.empty()) {
+                        ct.fbo = std::move(spareFbos_.back());
+                        spareFbos_.pop_back();
+                    } else {
+                        QOpenGLFramebufferObjectFormat ff;
+                        ff.setAttachment(QOpenGLFramebufferObject::Depth);
+                        ff.setInternalTextureFormat(GL_RGBA8);
+                        ct.fbo = std::make_unique<QOpenGLFramebufferObject>(kTile, kTile, ff);
+                    }
+                    QOpenGLFramebufferObject::blitFramebuffer(ct.fbo.get(), QRect(0, 0, kTile, kTile), t->fbo.get(), QRect(0, 0, kTile, kTile),
+                                                              GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT, GL_NEAREST);
+                    commit_.targets.push_back(std::move(ct));
                 }
+                commit_.bounds = r.bounds;
+                commit_.holdLive = !commit_.targets.empty() && liveShown_;
             }
         } else if (same && groom.size() == drawnHairs_ && !committed_.empty()) {
             // The same hairs (a selection or a layer's look changed): drawn again as they are.
@@ -1337,14 +1533,21 @@ void HairCanvas::paintGL() {
              holdScreenFur_ || !mattePoints_.empty();
     if (syncTextures()) f.full = true;
     syncHairs(f, timer);
+    const double tSync = double(timer.nsecsElapsed()) * 1e-6;
     // The tiles: this frame's share of the drawing (a smaller one while the view moves).
     if (showFur_ && !renderTexture_ && photoTexture_ && !photo.empty()) {
-        const double spent = double(timer.nsecsElapsed()) * 1e-6;
-        pendingTiles_ = renderTiles(f, std::max(2.0, (interacting_ ? 10.0 : 30.0) - spent));
+        double spent = double(timer.nsecsElapsed()) * 1e-6;
+        // At rest most of a frame; while the view moves or a stroke is drawn, a small share.
+        const double share = interacting_ || session_->stroking() ? 10.0 : 45.0;
+        if (!commit_.targets.empty() && (f.viewChanged || session_->liveHairs().size() > 0)) finishCommit(false);  // overtaken
+        const bool committed = advanceCommit(f, std::max(2.0, share - spent));
+        spent = double(timer.nsecsElapsed()) * 1e-6;
+        pendingTiles_ = committed ? renderTiles(f, std::max(2.0, share - spent)) : 1;
         if (f.newTiles && live_.indices > 0 && !replaces) f.liveReset = true;  // its depth test against them
     } else {
         pendingTiles_ = 0;
     }
+    const double tTiles = double(timer.nsecsElapsed()) * 1e-6;
     if (holdScreenFur_ && (!replaces && (settled() || scale_ != heldScale_ || origin_ != heldOrigin_))) {
         holdScreenFur_ = false;
         f.full = true;
@@ -1392,6 +1595,12 @@ void HairCanvas::paintGL() {
     }
     glDisable(GL_SCISSOR_TEST);
     lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
+    static const bool trace = qEnvironmentVariableIsSet("PELT_CANVAS_TRACE");
+    if (trace) {
+        glFinish();
+        qInfo("frame %llu: sync %.1f ms, tiles %.1f ms (%s, %d pending, %zu hairs), all %.1f ms, full %d", (unsigned long long)frameNo_, tSync, tTiles - tSync,
+              f.tiles ? "drew" : "none", pendingTiles_, lastTileHairs_, double(timer.nsecsElapsed()) * 1e-6, int(f.full));
+    }
     drawDecorations(f);
     // More to draw: another frame once the events queued meanwhile are handled.
     if (!settled()) QTimer::singleShot(0, this, qOverload<>(&QWidget::update));
@@ -1485,7 +1694,8 @@ void HairCanvas::drawFur(const Frame& f) {
     const bool replaces = session_->liveReplacesGroom();
     if (replaces || holdScreenFur_) drawScreenFur(f);
     else composeTiles(f);
-    const bool liveLayer = !replaces && live_.indices > 0;
+    const bool liveLayer = !replaces && (live_.indices > 0 || commit_.holdLive);
+    liveShown_ = liveLayer;
     if (!replaces && (f.liveReset || f.viewChanged || live_.indices > liveCached_) && live_.indices > 0) {
         const bool liveAll = f.liveReset || f.viewChanged;
         liveFur_->bind();
@@ -1634,6 +1844,13 @@ void HairCanvas::viewMoved() {
     settle_.start();  // restarts: the full groom is drawn once the view has rested a moment
 }
 
+void HairCanvas::panBy(QPointF delta) {
+    viewMoved();
+    origin_ += delta;
+    fit_ = false;
+    update();
+}
+
 void HairCanvas::zoomBy(double factor, QPointF anchor) {
     viewMoved();
     const QPointF at = toImage(anchor);
@@ -1753,10 +1970,8 @@ void HairCanvas::mousePressEvent(QMouseEvent* e) {
 void HairCanvas::mouseMoveEvent(QMouseEvent* e) {
     cursor_ = e->position();
     if (panning_) {
-        viewMoved();
-        origin_ += e->position() - dragFrom_;
+        panBy(e->position() - dragFrom_);
         dragFrom_ = e->position();
-        fit_ = false;
     } else if (resizing_) {
         session_->setBrushRadius(resizeFrom_ + float((e->position().x() - dragFrom_.x()) / scale_));
     } else if (painting_) {

@@ -64,6 +64,7 @@ public:
     void fitToWindow();
     void zoomBy(double factor, QPointF anchorWidget);
     void zoomCentred(double factor);  // about the view's centre
+    void panBy(QPointF delta);        // widget pixels
     void actualPixels();              // one image pixel per screen pixel
     double scale() const { return scale_; }  // screen pixels per image pixel
 
@@ -96,7 +97,7 @@ public:
     // Draws one frame now into the widget's framebuffer and waits for the GL to finish it;
     // returns the milliseconds that took (for the preview benchmark).
     double drawFrameNow();
-    // The committed fur is kept in tiles of the image at the view's scale (kTile device pixels
+    // The committed fur is kept in tiles of the image at the view's scale (512 device pixels
     // square, each with its depth), drawn progressively: a frame draws the visible tiles that are
     // missing or out of date for at most a few milliseconds, shows what it has (the out-of-date
     // tile, or one of another scale, stretched) and asks for another frame. These mark every
@@ -105,7 +106,7 @@ public:
     // Visible tiles not yet drawn, or out of date, after the last frame; and whether nothing is
     // left to do (no tile pending, every hair uploaded).
     int pendingTiles() const { return pendingTiles_; }
-    bool settled() const { return pendingTiles_ == 0 && !uploading_; }
+    bool settled() const { return pendingTiles_ == 0 && !uploading_ && commit_.targets.empty(); }
     // The frame once every visible tile is drawn (frames are drawn until then).
     QImage grabSettled();
     // Tiles drawn (from scratch, or a committed stroke drawn into them) since the canvas was made.
@@ -179,7 +180,7 @@ private:
     void drawOverlay(const Frame& f);
     void drawDecorations(const Frame& f);
     // The committed hairs of one append (a stroke, or a piece of the groom's upload), bucketed
-    // by the image cell of their roots (kCell px): each cell a range of its chunk's indices, its
+    // by the image cell of their roots (32 px): each cell a range of its chunk's indices, its
     // hairs in a fixed pseudo-random order so that any prefix is an even sample of them (the
     // levels of detail). Drawn run by run, cell by cell: a stroke drawn into a tile over the
     // runs before it gives exactly a redraw of that tile.
@@ -189,6 +190,7 @@ private:
         int count[kLods] = {};       // indices of the first ceil(n / 2^l) hairs
         int hairs = 0;
         float length = 0, width = 0;  // its hairs' mean length and root width, image px
+        float area = 0;               // image px^2 its roots cover
         int cell = 0;
         QRectF bounds;               // image px its hairs reach
     };
@@ -211,13 +213,14 @@ private:
     };
     // One tile of the committed fur: image pixels [ix, ix + 1) x [iy, iy + 1) times kTile / scale,
     // premultiplied RGBA with its depth, at `scale` device pixels per image pixel.
-    static constexpr int kTile = 256;
+    static constexpr int kTile = 512;
     struct FurTile {
         double scale = 0;
         int ix = 0, iy = 0;
         std::unique_ptr<QOpenGLFramebufferObject> fbo;
         bool drawn = false;   // it holds fur (maybe out of date)
         bool stale = true;    // it must be drawn again
+        QRectF dirty;         // ... in this image area (null: all of it)
         std::uint64_t used = 0;
         QRectF image() const { return {ix * kTile / scale, iy * kTile / scale, kTile / scale, kTile / scale}; }
     };
@@ -243,8 +246,45 @@ private:
     QRectF tileOnScreen(const FurTile& t) const;  // device pixels, top-down
     FurTile& tileAt(double s, int ix, int iy);
     void markStale(const QRectF& image);  // every tile over that image area (null: all)
-    std::size_t drawRun(const HairBuffer& c, const Run& r, const QRectF& image, double s);
-    void renderTile(FurTile& t, bool clear, const HairBuffer* onlyChunk = nullptr, const Run* onlyRun = nullptr);
+    void markStale(FurTile& t, const QRectF& image);
+    // One draw call into a tile: a cell's hairs at its level of detail, in one of the two passes.
+    struct TileDraw {
+        const HairBuffer* chunk;
+        int first, count;
+        float boost;
+        int pass;
+        std::size_t hairs;
+    };
+    void planRun(const HairBuffer& c, const Run& r, const QRectF& image, double s, std::vector<TileDraw>& out) const;
+    void beginTileDraws(const FurTile& t);
+    std::size_t runTileDraws(const std::vector<TileDraw>& draws, std::size_t from, std::size_t to);  // hairs drawn
+    void endTileDraws();
+    void drawRunInto(FurTile& t, const HairBuffer& c, const Run& r);
+    // The tile being drawn, over as many frames as it takes, into a framebuffer of its own.
+    struct TileJob {
+        FurTile* tile = nullptr;
+        std::unique_ptr<QOpenGLFramebufferObject> fbo;
+        std::vector<TileDraw> draws;
+        std::size_t next = 0;
+        QRectF area;    // image px it draws (the tile, or the part a change touched)
+        QRect scissor;  // that part in the tile's pixels (null: the whole tile)
+    } job_;
+    void dropTileJob();
+    // A committed stroke being drawn over copies of the tiles it reaches.
+    struct CommitTarget {
+        FurTile* tile = nullptr;
+        std::unique_ptr<QOpenGLFramebufferObject> fbo;
+        std::vector<TileDraw> draws;
+    };
+    struct CommitJob {
+        std::vector<CommitTarget> targets;
+        std::size_t target = 0, next = 0;
+        QRectF bounds;
+        bool holdLive = false;  // the live layer still shows the stroke meanwhile
+    } commit_;
+    bool liveShown_ = false;    // the last frame showed the live layer
+    bool advanceCommit(Frame& f, double budgetMs);
+    void finishCommit(bool swap);
     int renderTiles(Frame& f, double budgetMs);  // returns visible tiles still pending
     void composeTiles(const Frame& f);
     void evictTiles();
@@ -261,10 +301,12 @@ private:
     QOpenGLVertexArrayObject blitVao_;
     QOpenGLBuffer blitVbo_{QOpenGLBuffer::VertexBuffer};
     std::vector<std::unique_ptr<FurTile>> tiles_;
-    double fallbackScale_ = 0, lastTileScale_ = 0;
+    double fallbackScale_ = 0, lastTileScale_ = 0, lastFrameScale_ = 0;
+    std::vector<std::unique_ptr<QOpenGLFramebufferObject>> spareFbos_;  // of evicted tiles, for new ones
     std::uint64_t frameNo_ = 0;
     int pendingTiles_ = 0, tileRenders_ = 0, tileRedraws_ = 0;
     std::size_t lastTileHairs_ = 0;
+    double hairMs_ = 0.002;  // what a hair took to draw into a tile, lately (a moving average)
     bool lod_ = true, uploading_ = false;
     bool holdScreenFur_ = false;  // fur_ still shows a comb's result until the tiles have it
     double heldScale_ = 0;

@@ -86,6 +86,16 @@ int main(int argc, char** argv) {
         if (auto* c = QOpenGLContext::currentContext()) gl = reinterpret_cast<const char*>(c->functions()->glGetString(GL_RENDERER));
     });
 
+    std::vector<double> sizes{1.0, 5.0, 20.0};
+    int runs = 5;
+    if (argc > 1) sizes = {std::atof(argv[1])};  // one size only
+    if (argc > 2) runs = std::max(1, std::atoi(argv[2]));
+    // min / median / max of a measure over the runs, as JSON.
+    auto stat = [](const char* name, std::vector<double> v) {
+        std::sort(v.begin(), v.end());
+        return QString("\"%1\": [%2, %3, %4]").arg(name).arg(v.front(), 0, 'f', 1).arg(percentile(v, 0.5), 0, 'f', 1).arg(v.back(), 0, 'f', 1);
+    };
+
     // 1. Latency.
     bool opened = false;
     QObject::connect(&session, &PaintSession::opened, [&] { opened = true; });
@@ -125,8 +135,11 @@ int main(int argc, char** argv) {
         drawn_from = shown_points;
         drawn_to = shown_points = n;
     });
-    // Two strokes: 300 px with a 40 px brush, and 150 px with a 20 px brush; 4 px per event.
-    for (auto [length, radius] : {std::pair{300.0, 40.0f}, std::pair{150.0, 20.0f}}) {
+    // Two strokes: 300 px with a 40 px brush, and 150 px with a 20 px brush; 4 px per event; each
+    // `runs` times (the medians' min / median / max in the summary line).
+    std::vector<double> screen40, screen20, p95_40, p95_20;
+    for (int run = 0; run < 2 * runs; ++run) {
+        const auto [length, radius] = run % 2 == 0 ? std::pair{300.0, 40.0f} : std::pair{150.0, 20.0f};
         event_time.clear();
         latency.clear();
         on_screen.clear();
@@ -154,11 +167,17 @@ int main(int argc, char** argv) {
                     percentile(latency, 0.95), percentile(latency, 1.0), percentile(on_screen, 0.5), percentile(on_screen, 0.95),
                     canvas.partialFrames(), stride);
         std::fflush(stdout);
+        (radius > 30 ? screen40 : screen20).push_back(percentile(on_screen, 0.5));
+        (radius > 30 ? p95_40 : p95_20).push_back(percentile(on_screen, 0.95));
         session.undoStack()->undo();
         wait_for([&] { return !session.busy(); });
         // The next stroke starts from an idle canvas: the undo's redraw is on screen.
-        until_on_screen([&] { canvas.update(); }, [&] { return canvas.drawnHairs() == session.groom().size(); });
+        until_on_screen([&] { canvas.update(); }, [&] { return canvas.settled() && canvas.drawnHairs() == session.groom().size(); });
     }
+    std::printf("{\"measure\": \"pointer_to_preview_on_screen_ms\", \"runs\": %d, %s, %s, %s, %s}\n", runs,
+                qPrintable(stat("radius_20_median", screen20)), qPrintable(stat("radius_20_p95", p95_20)),
+                qPrintable(stat("radius_40_median", screen40)), qPrintable(stat("radius_40_p95", p95_40)));
+    std::fflush(stdout);
 
     // 2. Frame time against the number of hairs.
     const std::string doc_path = (dir.path() + "/fill.json").toStdString();
@@ -176,42 +195,78 @@ int main(int argc, char** argv) {
         wait_for([&] { return opened; });
     };
     open_fill(0.01f);  // a probe: hairs per unit of density on this surface
+    wait_for([&] { return canvas.settled(); });
     const double per_density = double(session.groom().size()) / 0.01;
-    std::vector<double> sizes{0.1, 1.0, 5.0};
-    if (argc > 1) sizes = {std::atof(argv[1])};  // one size only
+    // Frames until every visible tile is drawn: (the time, the longest frame, the frames).
+    struct Settle {
+        double ms = 0, longest = 0;
+        int frames = 0;
+    };
+    auto settle = [&](const std::function<void()>& action) {
+        Settle r;
+        QElapsedTimer t, frame;
+        double last = 0;
+        bool done = false;
+        auto c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] {
+            const double now = double(t.nsecsElapsed()) * 1e-6;
+            r.longest = std::max(r.longest, now - last);  // the window's longest wait between two frames
+            last = now;
+            r.frames++;
+            if (!done && canvas.settled() && !session.busy()) {
+                done = true;
+                r.ms = now;
+            }
+        });
+        t.start();
+        action();
+        canvas.update();
+        wait_for([&] { return done; }, 600000);
+        QObject::disconnect(c);
+        return r;
+    };
     for (double millions : sizes) {
-        open_fill(float(millions * 1e6 / per_density));
-        canvas.drawFrameNow();  // the hairs built and uploaded
-        std::vector<double> ms, full;
-        for (int f = 0; f < 8; ++f) ms.push_back(canvas.drawFrameNow());
-        for (int f = 0; f < 3; ++f) {
-            canvas.invalidateFurCache();
-            full.push_back(canvas.drawFrameNow());
-        }
-        const double upload = percentile(full, 0.5);
-        std::vector<double> moving;  // frames while zooming or panning: the reduced set
-        for (int f = 0; f < 15; ++f) {
-            canvas.viewMoved();
-            canvas.zoomBy(f % 2 ? 1.02 : 1.0 / 1.02, QPointF(800, 500));
-            moving.push_back(canvas.drawFrameNow());
-        }
-        // The same, to the frame on screen: paintGL, then Qt composing the window and swapping.
-        std::vector<double> moving_screen;
-        for (int f = 0; f < 15; ++f) {
-            moving_screen.push_back(until_on_screen(
-                [&] {
-                    canvas.viewMoved();
-                    canvas.zoomBy(f % 2 ? 1.02 : 1.0 / 1.02, QPointF(800, 500));
-                },
-                [] { return true; }));
-        }
-        const double moving_ms = percentile(moving, 0.5);
-        const double moving_screen_ms = percentile(moving_screen, 0.5);
-        const double med = percentile(ms, 0.5);
-        // A stroke painted over this groom: from the release to the frame on screen that shows it
-        // committed (every one of its hairs).
-        double commit_ms = 0, undo_ms = 0;
+        // Opening: from the groom grown to the whole picture on screen (the upload a slice a frame).
+        Settle open;
         {
+            Document doc;
+            doc.photo = photo_path;
+            Layer fill;
+            fill.mode = LayerMode::Fill;
+            fill.defaults.length = 10.0f;
+            fill.defaults.density = float(millions * 1e6 / per_density);
+            doc.layers.push_back(fill);
+            save_document(doc, doc_path);
+            opened = false;
+            session.open(QString::fromStdString(doc_path));
+            wait_for([&] { return opened; });
+            open = settle([] {});
+        }
+        std::vector<double> rest, redraw, redrawLongest, zoomFrame, zoomSettle, panFrame, panSettle, commit, commitLongest, undo, undoLongest;
+        for (int run = 0; run < runs; ++run) {
+            canvas.fitToWindow();
+            settle([] {});
+            std::vector<double> ms;
+            for (int f = 0; f < 8; ++f) ms.push_back(canvas.drawFrameNow());
+            rest.push_back(percentile(ms, 0.5));
+            // Every tile out of date (a change of lights): drawn again, progressively.
+            const Settle all = settle([&] { canvas.invalidateFurCache(); });
+            redraw.push_back(all.ms);
+            redrawLongest.push_back(all.longest);
+            // Zooming in by wheel steps of 10 %, one every frame on screen, then resting.
+            std::vector<double> frames;
+            for (int f = 0; f < 12; ++f)
+                frames.push_back(until_on_screen([&] { canvas.zoomBy(1.1, QPointF(800, 500)); }, [] { return true; }));
+            zoomFrame.push_back(percentile(frames, 0.5));
+            zoomSettle.push_back(settle([] {}).ms);
+            // Panning by 24 px a frame.
+            frames.clear();
+            for (int f = 0; f < 12; ++f) frames.push_back(until_on_screen([&] { canvas.panBy(QPointF(-24, -10)); }, [] { return true; }));
+            panFrame.push_back(percentile(frames, 0.5));
+            panSettle.push_back(settle([] {}).ms);
+            canvas.fitToWindow();
+            settle([] {});
+            // A stroke painted over this groom: from the release to its hairs all on screen; and
+            // from its undo to the frame without it.
             session.setBrushRadius(20.0f);
             session.brush().density = 2.0f;
             session.beginStroke(QPointF(400, 400), 1.0f);
@@ -220,20 +275,30 @@ int main(int argc, char** argv) {
                 wait_for([&] { return !session.growing(); });
             }
             const std::size_t before = session.groom().size();
-            // The first frame on screen with the committed stroke drawn whole; and after its undo,
-            // the first without it.
-            commit_ms = until_on_screen([&] { session.endStroke(); }, [&] {
-                return session.groom().size() > before && canvas.drawnHairs() == session.groom().size();
-            });
-            undo_ms = until_on_screen([&] { session.undoStack()->undo(); },
-                                      [&] { return session.groom().size() == before && canvas.drawnHairs() == before; });
+            const Settle c = settle([&] { session.endStroke(); });
+            commit.push_back(c.ms);
+            commitLongest.push_back(c.longest);
+            if (session.groom().size() <= before) std::fprintf(stderr, "bench_preview: the stroke did not commit\n");
+            const Settle u = settle([&] { session.undoStack()->undo(); });
+            undo.push_back(u.ms);
+            undoLongest.push_back(u.longest);
+            if (session.groom().size() != before) std::fprintf(stderr, "bench_preview: the undo left %zu hairs\n", session.groom().size());
         }
-        std::printf("{\"measure\": \"frame_ms\", \"renderer\": \"%s\", \"hairs\": %zu, \"canvas\": \"1600x1000\", \"median\": %.1f,"
-                    " \"fps\": %.1f, \"full_redraw_ms\": %.0f, \"full_redraw_fps\": %.2f, \"moving_ms\": %.0f, \"moving_fps\": %.1f,"
-                    " \"moving_on_screen_ms\": %.0f, \"moving_on_screen_fps\": %.1f, \"stroke_commit_ms\": %.0f,"
-                    " \"stroke_undo_ms\": %.0f}\n",
-                    gl, session.groom().size(), med, 1000.0 / med, upload, 1000.0 / upload, moving_ms, 1000.0 / moving_ms,
-                    moving_screen_ms, 1000.0 / moving_screen_ms, commit_ms, undo_ms);
+        const QString line = QString("{\"measure\": \"frame_ms\", \"renderer\": \"%1\", \"hairs\": %2, \"canvas\": \"1600x1000\", \"runs\": %3,"
+                                     " \"tiles\": %4, \"open_to_picture_ms\": %5, \"open_longest_frame_ms\": %6, %7, %8, %9, %10, %11, %12, %13,"
+                                     " %14, %15, %16, %17}")
+                                 .arg(gl)
+                                 .arg(session.groom().size())
+                                 .arg(runs)
+                                 .arg(canvas.tileRedraws())
+                                 .arg(open.ms, 0, 'f', 0)
+                                 .arg(open.longest, 0, 'f', 0)
+                                 .arg(stat("at_rest_ms", rest), stat("redraw_all_ms", redraw), stat("redraw_all_longest_frame_ms", redrawLongest),
+                                      stat("zoom_frame_ms", zoomFrame), stat("zoom_rest_to_picture_ms", zoomSettle), stat("pan_frame_ms", panFrame),
+                                      stat("pan_rest_to_picture_ms", panSettle))
+                                 .arg(stat("stroke_commit_ms", commit), stat("stroke_commit_longest_frame_ms", commitLongest), stat("stroke_undo_ms", undo),
+                                      stat("stroke_undo_longest_frame_ms", undoLongest));
+        std::printf("%s\n", qPrintable(line));
         std::fflush(stdout);
     }
     return 0;
