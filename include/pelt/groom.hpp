@@ -58,6 +58,8 @@ struct Groom {
     void append(const Groom& other);
     // Keeps the hairs whose keep[h] is non-zero, in order.
     void filter(const std::vector<std::uint8_t>& keep);
+    // Keeps the first n hairs (what filter gives for a keep of n ones then zeros, without the copy).
+    void truncate(std::size_t n);
     friend bool operator==(const Groom&, const Groom&) = default;
 };
 

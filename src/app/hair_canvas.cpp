@@ -847,13 +847,15 @@ void HairCanvas::invalidateFurCache() {
 
 void HairCanvas::planRun(const HairBuffer& c, const Run& r, const QRectF& image, double s, std::vector<TileDraw>& out) const {
     // The run's cells that reach into `image`, each at its level of detail: where the cell's hair
-    // is more than kLayers deep in fragments, every 2^l-th hair (a prefix of its ranked hairs)
+    // is more than 2 kLayers deep in fragments, every 2^l-th hair (a prefix of its ranked hairs)
     // stands in, widened by b so that its expected opacity stays (opaque-equivalent layers
     // n w L / A, w the root width, go to n w L b / (2^l A)); b only as far as the widened hair
     // stays under a screen pixel (where width is alpha) or 25 % over its width. Its two passes
     // (drawHairs): the opaque parts of all its cells, then the faint ones.
     if (!r.bounds.intersects(image)) return;
-    constexpr double kLayers = 24.0;
+    // 96 keeps the picture within 1 % in brightness of every hair drawn on the tests' dense fill;
+    // 24 or 48 drew half the hairs again but shifted it by 4-5 % (tests/app/test_canvas_tiles).
+    constexpr double kLayers = 96.0;
     const double px = s / devicePixelRatioF();  // screen px per image px, as the shader's pxPerImage
     const std::size_t start = out.size();
     for (const CellRange& cell : r.cells) {

@@ -545,14 +545,22 @@ void PaintSession::removeLastStroke(int layer) {
     if (strokes.empty()) return;
     const std::uint32_t index = std::uint32_t(strokes.size() - 1);
     strokes.pop_back();
-    std::vector<std::uint8_t> keep(groom_.size());
-    for (std::size_t h = 0; h < groom_.size(); ++h) keep[h] = !(groom_.layer[h] == layer && groom_.source[h] == index);
+    const auto gone = [&](std::size_t h) { return groom_.layer[h] == layer && groom_.source[h] == index; };
     // Usually the stroke's hairs are the last ones (it was the last added): what is left is then
-    // a prefix of the groom, which keeps the serial (the canvas only shortens its buffers).
-    const auto first_gone = std::find(keep.begin(), keep.end(), std::uint8_t(0));
-    const bool prefix = std::find(first_gone, keep.end(), std::uint8_t(1)) == keep.end();
-    groom_.filter(keep);
-    if (!prefix) ++groomSerial_;
+    // a prefix of the groom, cut in place, which keeps the serial (the canvas only shortens its
+    // buffers); else the groom is filtered (a copy).
+    std::size_t tail = groom_.size();
+    while (tail > 0 && gone(tail - 1)) --tail;
+    bool prefix = true;
+    for (std::size_t h = 0; h < tail && prefix; ++h) prefix = !gone(h);
+    if (prefix) {
+        groom_.truncate(tail);
+    } else {
+        std::vector<std::uint8_t> keep(groom_.size());
+        for (std::size_t h = 0; h < groom_.size(); ++h) keep[h] = !gone(h);
+        groom_.filter(keep);
+        ++groomSerial_;
+    }
     emit groomChanged();
 }
 

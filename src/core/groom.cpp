@@ -77,6 +77,30 @@ void Groom::append(const Groom& o) {
     source.insert(source.end(), o.source.begin(), o.source.end());
 }
 
+void Groom::truncate(std::size_t n) {
+    if (n >= size()) return;
+    // The kept hairs' points must all lie before the removed ones' (as append and growth lay
+    // them out); if they do not, a filter keeps exactly them.
+    std::size_t kept_end = 0, gone_start = points.size();
+    for (std::size_t h = 0; h < n; ++h) kept_end = std::max<std::size_t>(kept_end, first[h] + 3u * segments[h] + 1u);
+    for (std::size_t h = n; h < size(); ++h) gone_start = std::min<std::size_t>(gone_start, first[h]);
+    if (kept_end > gone_start) {
+        std::vector<std::uint8_t> keep(size(), 0);
+        std::fill(keep.begin(), keep.begin() + std::ptrdiff_t(n), std::uint8_t(1));
+        filter(keep);
+        return;
+    }
+    points.resize(kept_end);
+    first.resize(n);
+    segments.resize(n);
+    normal.resize(n);
+    root_colour.resize(n);
+    tip_colour.resize(n);
+    seed.resize(n);
+    layer.resize(n);
+    source.resize(n);
+}
+
 void Groom::filter(const std::vector<std::uint8_t>& keep) {
     Groom out;
     std::size_t n = 0, np = 0;

@@ -38,3 +38,5 @@ endfunction()
 pelt_gl_test(app_paint_canvas test_paint_canvas)
 # The live preview against the final render on the example projects.
 pelt_gl_test(app_preview_look test_preview_look)
+# Issue 15: the canvas's tiles, levels of detail and progressive drawing.
+pelt_gl_test(app_canvas_tiles test_canvas_tiles)

@@ -682,3 +682,43 @@ TEST_CASE("With a counting surface, a fill grows its roots at the same places on
     Groom gd;
     CHECK_THROWS_AS(grow_fill(gd, l, 0, sb, {}, o), UsageError);
 }
+
+// Undoing the last stroke cuts the groom in place (PaintSession::removeLastStroke): the result must
+// be what filtering out the stroke's hairs gives, and a groom whose points are not laid out in hair
+// order is filtered instead of cut.
+TEST_CASE("Truncating a groom equals filtering out its last hairs", "[groom]") {
+    const Image d = dome(120, 80, 60.0f);
+    const Surface s(d);
+    Groom g;
+    apply_stroke(g, line_stroke(20, 40, 100, 40, 10, 7), 0, Layer{}, 0, s, {});
+    const std::size_t first = g.size();
+    apply_stroke(g, line_stroke(30, 20, 90, 60, 8, 9), 1, Layer{}, 0, s, {});
+    REQUIRE(first > 100);
+    REQUIRE(g.size() > first + 100);
+    Groom cut = g, filtered = g;
+    cut.truncate(first);
+    std::vector<std::uint8_t> keep(g.size(), 0);
+    std::fill(keep.begin(), keep.begin() + std::ptrdiff_t(first), std::uint8_t(1));
+    filtered.filter(keep);
+    CHECK(cut == filtered);
+    CHECK(cut.points.size() == filtered.points.size());
+    Groom same = g;
+    same.truncate(g.size());
+    CHECK(same == g);
+
+    // The first hair's points moved to the end (as no grower lays them out): still exact.
+    Groom odd = g;
+    const std::size_t np = 3u * odd.segments[0] + 1u;
+    const std::uint32_t at = std::uint32_t(odd.points.size());
+    for (std::size_t k = 0; k < np; ++k) odd.points.push_back(odd.points[odd.first[0] + k]);
+    odd.first[0] = at;
+    Groom odd_filtered = odd;
+    odd.truncate(first);
+    odd_filtered.filter(keep);
+    REQUIRE(odd.size() == first);
+    for (std::size_t h = 0; h < first; ++h) {
+        CHECK(odd.root(h).x == g.root(h).x);
+        CHECK(odd.length(h) == g.length(h));
+    }
+    CHECK(odd == odd_filtered);
+}
