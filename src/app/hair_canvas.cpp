@@ -885,16 +885,21 @@ void HairCanvas::planRun(const HairBuffer& c, const Run& r, const QRectF& image,
     }
 }
 
-void HairCanvas::beginTileDraws(const FurTile& t) {
-    // The GL state and uniforms for drawing into tile t (its framebuffer bound by the caller).
-    glViewport(0, 0, kTile, kTile);
-    glDisable(GL_SCISSOR_TEST);
+// Depth-tested, premultiplied "over", strips restarted: how hairs are drawn into any layer.
+void HairCanvas::hairState() {
     glEnable(GL_DEPTH_TEST);
     glDepthFunc(GL_LEQUAL);
     glEnable(GL_BLEND);
     glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
     glEnable(GL_PRIMITIVE_RESTART);
     glPrimitiveRestartIndex(kRestart);
+}
+
+void HairCanvas::beginTileDraws(const FurTile& t) {
+    // The GL state and uniforms for drawing into tile t (its framebuffer bound by the caller).
+    glViewport(0, 0, kTile, kTile);
+    glDisable(GL_SCISSOR_TEST);
+    hairState();
     // Image pixels to the tile's clip space.
     const double s = t.scale;
     setHairUniforms(float(2.0 * s / kTile), float(-2.0 * s / kTile), float(-1.0 - 2.0 * t.ix), float(1.0 + 2.0 * t.iy));
@@ -946,6 +951,19 @@ void HairCanvas::dropTileJob() {
     job_.tile = nullptr;
     job_.draws.clear();
     job_.next = 0;
+}
+
+// A tile's framebuffer (RGBA8 and depth): an evicted tile's if one is spare.
+std::unique_ptr<QOpenGLFramebufferObject> HairCanvas::newTileFbo() {
+    if (!spareFbos_.empty()) {
+        auto f = std::move(spareFbos_.back());
+        spareFbos_.pop_back();
+        return f;
+    }
+    QOpenGLFramebufferObjectFormat ff;
+    ff.setAttachment(QOpenGLFramebufferObject::Depth);
+    ff.setInternalTextureFormat(GL_RGBA8);
+    return std::make_unique<QOpenGLFramebufferObject>(kTile, kTile, ff);
 }
 
 void HairCanvas::finishCommit(bool swap) {
@@ -1055,16 +1073,7 @@ int HairCanvas::renderTiles(Frame& f, double budgetMs) {
             }
             for (const auto& c : committed_)
                 for (const Run& r : c->runs) planRun(*c, r, job_.area, s, job_.draws);
-            if (!job_.fbo && !spareFbos_.empty()) {
-                job_.fbo = std::move(spareFbos_.back());
-                spareFbos_.pop_back();
-            }
-            if (!job_.fbo) {
-                QOpenGLFramebufferObjectFormat ff;
-                ff.setAttachment(QOpenGLFramebufferObject::Depth);
-                ff.setInternalTextureFormat(GL_RGBA8);
-                job_.fbo = std::make_unique<QOpenGLFramebufferObject>(kTile, kTile, ff);
-            }
+            if (!job_.fbo) job_.fbo = newTileFbo();
             if (part)
                 QOpenGLFramebufferObject::blitFramebuffer(job_.fbo.get(), QRect(0, 0, kTile, kTile), t->fbo.get(), QRect(0, 0, kTile, kTile),
                                                           GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT, GL_NEAREST);
@@ -1431,15 +1440,7 @@ void HairCanvas::syncHairs(Frame& f, QElapsedTimer& clock) {
                     ct.tile = t.get();
                     planRun(c, r, t->image(), s, ct.draws);
                     if (ct.draws.empty()) continue;
-                    if (!spareFbos_.empty()) {
-                        ct.fbo = std::move(spareFbos_.back());
-                        spareFbos_.pop_back();
-                    } else {
-                        QOpenGLFramebufferObjectFormat ff;
-                        ff.setAttachment(QOpenGLFramebufferObject::Depth);
-                        ff.setInternalTextureFormat(GL_RGBA8);
-                        ct.fbo = std::make_unique<QOpenGLFramebufferObject>(kTile, kTile, ff);
-                    }
+                    ct.fbo = newTileFbo();
                     QOpenGLFramebufferObject::blitFramebuffer(ct.fbo.get(), QRect(0, 0, kTile, kTile), t->fbo.get(), QRect(0, 0, kTile, kTile),
                                                               GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT, GL_NEAREST);
                     commit_.targets.push_back(std::move(ct));
@@ -1643,12 +1644,7 @@ void HairCanvas::drawScreenFur(const Frame& f) {
         glDisable(GL_SCISSOR_TEST);
         glClearColor(0, 0, 0, 0);
         glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-        glEnable(GL_DEPTH_TEST);
-        glDepthFunc(GL_LEQUAL);
-        glEnable(GL_BLEND);
-        glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-        glEnable(GL_PRIMITIVE_RESTART);
-        glPrimitiveRestartIndex(kRestart);
+        hairState();
         setHairUniforms(f.sx, f.sy, f.ox, f.oy);
         if (live_.indices > 0) drawLive();
         hairProgram_->release();
@@ -1660,6 +1656,11 @@ void HairCanvas::drawScreenFur(const Frame& f) {
     }
     glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
     glViewport(0, 0, fbSize.width(), fbSize.height());
+    blitLayer(fur_->texture());
+}
+
+// A screen-sized layer (premultiplied) over the frame.
+void HairCanvas::blitLayer(GLuint texture) {
     glEnable(GL_BLEND);
     glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
     blitProgram_->bind();
@@ -1667,7 +1668,7 @@ void HairCanvas::drawScreenFur(const Frame& f) {
     blitProgram_->setUniformValue("rect", -1.0f, -1.0f, 1.0f, 1.0f);
     glActiveTexture(GL_TEXTURE0);
     blitVao_.bind();
-    glBindTexture(GL_TEXTURE_2D, fur_->texture());
+    glBindTexture(GL_TEXTURE_2D, texture);
     glDrawArrays(GL_TRIANGLES, 0, 6);
     blitVao_.release();
     glBindTexture(GL_TEXTURE_2D, 0);
@@ -1719,12 +1720,7 @@ void HairCanvas::drawFur(const Frame& f) {
             if (!f.full) glEnable(GL_SCISSOR_TEST);
             liveFur_->bind();
         }
-        glEnable(GL_DEPTH_TEST);
-        glDepthFunc(GL_LEQUAL);
-        glEnable(GL_BLEND);
-        glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-        glEnable(GL_PRIMITIVE_RESTART);
-        glPrimitiveRestartIndex(kRestart);
+        hairState();
         setHairUniforms(sx, sy, ox, oy);
         drawLive(liveAll ? 0 : liveCached_);
         hairProgram_->release();
@@ -1734,21 +1730,7 @@ void HairCanvas::drawFur(const Frame& f) {
     liveCached_ = live_.indices;
     glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
     glViewport(0, 0, fbSize.width(), fbSize.height());
-    if (liveLayer) {
-        glEnable(GL_BLEND);
-        glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
-        blitProgram_->bind();
-        blitProgram_->setUniformValue("fur", 0);
-        blitProgram_->setUniformValue("rect", -1.0f, -1.0f, 1.0f, 1.0f);
-        glActiveTexture(GL_TEXTURE0);
-        blitVao_.bind();
-        glBindTexture(GL_TEXTURE_2D, liveFur_->texture());
-        glDrawArrays(GL_TRIANGLES, 0, 6);
-        blitVao_.release();
-        glBindTexture(GL_TEXTURE_2D, 0);
-        blitProgram_->release();
-        glDisable(GL_BLEND);
-    }
+    if (liveLayer) blitLayer(liveFur_->texture());
 }
 
 // The tool's overlay (a matte's tint, a map's shades) over photo and fur.
@@ -1824,6 +1806,14 @@ double HairCanvas::drawFrameNow() {
     glFinish();
     doneCurrent();
     return double(t.nsecsElapsed()) * 1e-6;
+}
+
+std::size_t HairCanvas::memoryBytes() const {
+    std::size_t bytes = live_.vcap * sizeof(HairVertex) + live_.icap * sizeof(GLuint);
+    for (const auto& c : committed_) bytes += c->vcap * sizeof(HairVertex) + c->icap * sizeof(GLuint);
+    std::size_t fbos = spareFbos_.size() + (job_.fbo ? 1 : 0) + commit_.targets.size();
+    for (const auto& t : tiles_) fbos += t->fbo ? 1 : 0;
+    return bytes + fbos * std::size_t(kTile) * kTile * 8;  // RGBA8 and a 32-bit depth
 }
 
 QImage HairCanvas::grabSettled() {

@@ -118,6 +118,9 @@ public:
         lod_ = on;
         invalidateFurCache();
     }
+    // Bytes of the canvas's vertex and index buffers and tiles (GPU memory, or system memory
+    // under a software rasterizer), for the status bar.
+    std::size_t memoryBytes() const;
     // Hairs drawn into tiles in the last frame that drew any, and how many the groom had there.
     std::size_t lastTileHairs() const { return lastTileHairs_; }
     // Marks the view as moving (wheel, pan): tiles get a smaller share of each frame until it rests.
@@ -270,6 +273,9 @@ private:
         QRect scissor;  // that part in the tile's pixels (null: the whole tile)
     } job_;
     void dropTileJob();
+    std::unique_ptr<QOpenGLFramebufferObject> newTileFbo();
+    void hairState();
+    void blitLayer(GLuint texture);
     // A committed stroke being drawn over copies of the tiles it reaches.
     struct CommitTarget {
         FurTile* tile = nullptr;

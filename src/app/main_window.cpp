@@ -165,10 +165,25 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
 
     hairsLabel_ = new QLabel;
     statusBar()->addPermanentWidget(hairsLabel_);
+    // The hairs against the hair budget, and the memory they take (the groom and the canvas's
+    // buffers and tiles); the tooltip says what a stroke past the budget does.
     auto showHairs = [this] {
-        hairsLabel_->setText(session_->hasDocument() ? tr("%n hairs", nullptr, int(session_->groom().size())) : QString());
+        if (!session_->hasDocument()) {
+            hairsLabel_->setText(QString());
+            return;
+        }
+        const double bytes = double(session_->groom().bytes()) + (canvas_ ? double(canvas_->memoryBytes()) : 0.0);
+        const QLocale locale;
+        const QString text = tr("%1 of %2 hairs · %3 GB")
+                                 .arg(locale.toString(qulonglong(session_->groom().size())), locale.toString(qulonglong(session_->hairBudget())),
+                                      locale.toString(bytes / 1e9, 'f', 2));
+        if (hairsLabel_->text() != text) hairsLabel_->setText(text);
     };
+    hairsLabel_->setToolTip(tr("Hairs in the document against the hair budget (Preferences: painting/hairBudget), and the memory "
+                               "they take with the canvas's buffers. A stroke that would pass the budget, or the memory free, is "
+                               "refused before it grows, and says so."));
     connect(session_, &PaintSession::groomChanged, this, showHairs);
+    if (canvas_) connect(canvas_, &HairCanvas::frameDrawn, this, showHairs);  // the canvas's buffers fill a slice a frame
     connect(session_, &PaintSession::opened, this, [this, showHairs] {
         showDocument();
         showHairs();

@@ -406,7 +406,8 @@ void PaintSession::startLiveGrowth() {
     const double points = double(groom_.points.size()) + (incremental ? double(live_.points.size()) : 0.0);
     GroomOptions opt;
     opt.max_hairs = before < hairBudget_ ? hairBudget_ - before : 0;
-    opt.reserved_bytes = groom_.bytes() + (incremental ? live_.bytes() : 0) + std::uint64_t(points / 3.0 * kPreviewBytesPerSegment);
+    opt.reserved_bytes =
+        groom_.bytes() + (incremental ? live_.bytes() : 0) + std::uint64_t(points / 3.0 * kPreviewBytesPerSegment) + kPreviewTileBytes;
     opt.later_bytes_per_segment = kPreviewBytesPerSegment;
     opt.defer_end_cap = cells != nullptr;
     liveControl_ = std::make_shared<TaskControl>();

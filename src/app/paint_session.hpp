@@ -273,8 +273,11 @@ private:
     // A new press waits this long at most for the last stroke's final growth; past it the press
     // is refused with a notice.
     static constexpr int kWaitForFinishMs = 60;
-    // What the canvas keeps per cubic segment of hair (its vertex and index buffers), for the budget.
-    static constexpr double kPreviewBytesPerSegment = 200.0;
+    // What the canvas keeps per cubic segment of hair (its vertex and index buffers: 32 bytes per
+    // ribbon vertex and index, 6 vertices a segment, 192 bytes, and the tip's), for the budget; and
+    // its tiles of fur (at most 96 of 2 MB).
+    static constexpr double kPreviewBytesPerSegment = 204.0;
+    static constexpr std::uint64_t kPreviewTileBytes = 96ull << 21;
     QFutureWatcher<std::shared_ptr<Loaded>> rebuildWatcher_;
     std::shared_ptr<TaskControl> rebuildControl_;  // of the running rebuild, shared with its worker
     Image picture_;                                 // the opened project's merged picture

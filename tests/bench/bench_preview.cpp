@@ -5,11 +5,14 @@
 // 1. Latency from a pointer event to the frame that shows its hairs: a 300 px grow stroke of
 //    radius 40 at density 2 over the cat at 1 megapixel, one move event every 8 ms (a fast hand);
 //    for each event, the time until the first frame drawn from a growth that includes it.
-// 2. Frame time with 100 k, 1 M and 5 M hairs in the canvas (fill layers), the canvas 1600 x 1000,
-//    the photo fitted; each frame finished with glFinish (llvmpipe renders on the CPU). "median"
-//    is a frame of an unchanged view (the photo and the cached fur layer); "full_redraw" one after
-//    a zoom or pan, when every hair is drawn again; "moving" a frame while the view moves, when a
-//    big groom is drawn as its reduced set.
+// 2. With 1, 5 and 20 M hairs in the canvas (fill layers on the same photo; `bench_preview M
+//    RUNS` measures M million only, RUNS times, default 5), the canvas 1600 x 1000, the photo
+//    fitted, each measure as [min, median, max] over the runs: the time from the groom grown to
+//    the whole picture on screen (the upload a slice a frame, then the tiles); a frame of an
+//    unchanged view; every tile redrawn (as after a change of lights), to the picture and its
+//    longest frame; frames on screen while zooming by wheel steps of 10 % and while panning 24 px a
+//    frame, and from the view resting to the picture; a stroke's release to its hairs on screen,
+//    and its undo to the picture without it, each with the longest frame (what the window waits).
 // Prints one JSON object per measurement.
 #include <QApplication>
 #include <QElapsedTimer>
@@ -20,6 +23,8 @@
 #include <QTimer>
 
 #include <algorithm>
+#include <cmath>
+#include <string>
 #include <cstdio>
 #include <cstdlib>
 #include <functional>
@@ -55,10 +60,14 @@ double percentile(std::vector<double> v, double p) {
 int main(int argc, char** argv) {
     QApplication app(argc, argv);
     QTemporaryDir dir;
-    // The cat at 1 MP, as in bench_render.
+    // The cat at 1 MP, as in bench_render; or, with a third argument "24mp", at 6000 x 4000 with
+    // the hair length `pelt-cli new` gives that size (1.5 % of sqrt(W H): 73.5 px; else 10 px).
+    const bool big = argc > 3 && std::string(argv[3]) == "24mp";
+    const int W = big ? 6000 : 1155, H = big ? 4000 : 866;
+    const float length = big ? 0.015f * std::sqrt(float(W) * float(H)) : 10.0f;
     Image src = read_image(std::string(PELT_EXAMPLES) + "/cat_chelsea.png");
-    Image photo(1155, 866, 4);
-    cv::Mat s(src.height(), src.width(), CV_32FC4, src.data()), d(866, 1155, CV_32FC4, photo.data());
+    Image photo(W, H, 4);
+    cv::Mat s(src.height(), src.width(), CV_32FC4, src.data()), d(H, W, CV_32FC4, photo.data());
     cv::resize(s, d, d.size(), 0, 0, cv::INTER_CUBIC);
     const std::string photo_path = (dir.path() + "/cat_1mp.png").toStdString();
     write_png(photo_path, photo);
@@ -138,7 +147,7 @@ int main(int argc, char** argv) {
     // Two strokes: 300 px with a 40 px brush, and 150 px with a 20 px brush; 4 px per event; each
     // `runs` times (the medians' min / median / max in the summary line).
     std::vector<double> screen40, screen20, p95_40, p95_20;
-    for (int run = 0; run < 2 * runs; ++run) {
+    for (int run = 0; run < (big ? 0 : 2 * runs); ++run) {
         const auto [length, radius] = run % 2 == 0 ? std::pair{300.0, 40.0f} : std::pair{150.0, 20.0f};
         event_time.clear();
         latency.clear();
@@ -174,7 +183,8 @@ int main(int argc, char** argv) {
         // The next stroke starts from an idle canvas: the undo's redraw is on screen.
         until_on_screen([&] { canvas.update(); }, [&] { return canvas.settled() && canvas.drawnHairs() == session.groom().size(); });
     }
-    std::printf("{\"measure\": \"pointer_to_preview_on_screen_ms\", \"runs\": %d, %s, %s, %s, %s}\n", runs,
+    if (!big)
+        std::printf("{\"measure\": \"pointer_to_preview_on_screen_ms\", \"runs\": %d, %s, %s, %s, %s}\n", runs,
                 qPrintable(stat("radius_20_median", screen20)), qPrintable(stat("radius_20_p95", p95_20)),
                 qPrintable(stat("radius_40_median", screen40)), qPrintable(stat("radius_40_p95", p95_40)));
     std::fflush(stdout);
@@ -186,7 +196,7 @@ int main(int argc, char** argv) {
         doc.photo = photo_path;
         Layer fill;
         fill.mode = LayerMode::Fill;
-        fill.defaults.length = 10.0f;
+        fill.defaults.length = length;
         fill.defaults.density = density;
         doc.layers.push_back(fill);
         save_document(doc, doc_path);
@@ -232,7 +242,7 @@ int main(int argc, char** argv) {
             doc.photo = photo_path;
             Layer fill;
             fill.mode = LayerMode::Fill;
-            fill.defaults.length = 10.0f;
+            fill.defaults.length = length;
             fill.defaults.density = float(millions * 1e6 / per_density);
             doc.layers.push_back(fill);
             save_document(doc, doc_path);
@@ -284,7 +294,7 @@ int main(int argc, char** argv) {
             undoLongest.push_back(u.longest);
             if (session.groom().size() != before) std::fprintf(stderr, "bench_preview: the undo left %zu hairs\n", session.groom().size());
         }
-        const QString line = QString("{\"measure\": \"frame_ms\", \"renderer\": \"%1\", \"hairs\": %2, \"canvas\": \"1600x1000\", \"runs\": %3,"
+        const QString line = QString("{\"measure\": \"frame_ms\", \"renderer\": \"%1\", \"hairs\": %2, \"photo\": \"%18x%19\", \"canvas\": \"1600x1000\", \"runs\": %3,"
                                      " \"tiles\": %4, \"open_to_picture_ms\": %5, \"open_longest_frame_ms\": %6, %7, %8, %9, %10, %11, %12, %13,"
                                      " %14, %15, %16, %17}")
                                  .arg(gl)
@@ -297,7 +307,9 @@ int main(int argc, char** argv) {
                                       stat("zoom_frame_ms", zoomFrame), stat("zoom_rest_to_picture_ms", zoomSettle), stat("pan_frame_ms", panFrame),
                                       stat("pan_rest_to_picture_ms", panSettle))
                                  .arg(stat("stroke_commit_ms", commit), stat("stroke_commit_longest_frame_ms", commitLongest), stat("stroke_undo_ms", undo),
-                                      stat("stroke_undo_longest_frame_ms", undoLongest));
+                                      stat("stroke_undo_longest_frame_ms", undoLongest))
+                                 .arg(W)
+                                 .arg(H);
         std::printf("%s\n", qPrintable(line));
         std::fflush(stdout);
     }
