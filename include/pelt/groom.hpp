@@ -60,6 +60,9 @@ struct Groom {
     void filter(const std::vector<std::uint8_t>& keep);
     // Keeps the first n hairs (what filter gives for a keep of n ones then zeros, without the copy).
     void truncate(std::size_t n);
+    // Room for `hairs` more hairs of `points` more control points, so that appending them does
+    // not copy the arrays (the room is address space: the arrays are not zero-filled).
+    void reserve_more(std::size_t hairs, std::size_t points);
     friend bool operator==(const Groom&, const Groom&) = default;
 };
 

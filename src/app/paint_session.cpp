@@ -50,6 +50,15 @@ private:
     Groom hairs_;
 };
 
+void reserve_for_strokes(Groom& g) {
+    // Strokes append to the groom on the UI thread: room for a quarter more (at least a million
+    // hairs) taken here, on the worker, so that the first strokes after an open do not copy a
+    // big groom (1.8 GB and 3.9 s at 20 M hairs).
+    const std::size_t hairs = std::max<std::size_t>(1'000'000, g.size() / 4);
+    const std::size_t per = g.size() ? g.points.size() / g.size() : 4;
+    g.reserve_more(hairs, hairs * std::max<std::size_t>(per, 4));
+}
+
 }  // namespace
 
 // The parts of a Growth that follow from its scene: lights, shading, surface, maps.
@@ -240,6 +249,7 @@ void PaintSession::open(const QString& path) {
             g->scene = load_scene(std::move(doc), p);
             finish_growth(*g);
             l->groom = groom_layers(g->scene.doc, *g->surface, g->maps);
+            reserve_for_strokes(l->groom);
             l->doc = g->scene.doc;
             l->growth = std::move(g);
         } catch (const std::exception& e) {
@@ -610,6 +620,7 @@ void PaintSession::startRebuild() {
             GroomOptions opt;
             opt.control = control.get();
             l->groom = groom_layers(doc, *l->growth->surface, l->growth->maps, opt);
+            reserve_for_strokes(l->groom);
         } catch (const CancelledError&) {
             l->cancelled = true;
         } catch (const std::exception& e) {

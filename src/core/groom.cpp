@@ -77,6 +77,19 @@ void Groom::append(const Groom& o) {
     source.insert(source.end(), o.source.begin(), o.source.end());
 }
 
+void Groom::reserve_more(std::size_t hairs, std::size_t more_points) {
+    const std::size_t n = size() + hairs;
+    points.reserve(points.size() + more_points);
+    first.reserve(n);
+    segments.reserve(n);
+    normal.reserve(n);
+    root_colour.reserve(n);
+    tip_colour.reserve(n);
+    seed.reserve(n);
+    layer.reserve(n);
+    source.reserve(n);
+}
+
 void Groom::truncate(std::size_t n) {
     if (n >= size()) return;
     // The kept hairs' points must all lie before the removed ones' (as append and growth lay
