@@ -928,6 +928,23 @@ std::size_t HairCanvas::runTileDraws(const std::vector<TileDraw>& draws, std::si
     return hairs;
 }
 
+void HairCanvas::runBudgeted(const std::vector<TileDraw>& draws, std::size_t& next, const QElapsedTimer& clock, double budgetMs) {
+    // From `next` on, the draws that fit what is left of budgetMs since `clock` started, by the
+    // time a hair took lately (at least one a call), each slice measured to its glFinish.
+    while (next < draws.size()) {
+        const double left = budgetMs - double(clock.nsecsElapsed()) * 1e-6;
+        if (left <= 0) break;
+        std::size_t to = next, hairs = 0;
+        while (to < draws.size() && (to == next || double(hairs + draws[to].hairs) * hairMs_ <= left)) hairs += draws[to++].hairs;
+        QElapsedTimer one;
+        one.start();
+        lastTileHairs_ += runTileDraws(draws, next, to);
+        glFinish();  // the time is the rasterizer's (llvmpipe draws on the CPU, at the finish)
+        if (hairs > 200) hairMs_ = 0.5 * hairMs_ + 0.5 * double(one.nsecsElapsed()) * 1e-6 / double(hairs);
+        next = to;
+    }
+}
+
 void HairCanvas::endTileDraws() {
     hairProgram_->release();
     glDisable(GL_PRIMITIVE_RESTART);
@@ -989,18 +1006,7 @@ bool HairCanvas::advanceCommit(Frame& f, double budgetMs) {
         CommitTarget& ct = commit_.targets[commit_.target];
         ct.fbo->bind();
         beginTileDraws(*ct.tile);
-        while (commit_.next < ct.draws.size()) {
-            const double left = budgetMs - double(clock.nsecsElapsed()) * 1e-6;
-            if (left <= 0) break;
-            std::size_t to = commit_.next, hairs = 0;
-            while (to < ct.draws.size() && (to == commit_.next || double(hairs + ct.draws[to].hairs) * hairMs_ <= left)) hairs += ct.draws[to++].hairs;
-            QElapsedTimer one;
-            one.start();
-            lastTileHairs_ += runTileDraws(ct.draws, commit_.next, to);
-            glFinish();
-            if (hairs > 200) hairMs_ = 0.5 * hairMs_ + 0.5 * double(one.nsecsElapsed()) * 1e-6 / double(hairs);
-            commit_.next = to;
-        }
+        runBudgeted(ct.draws, commit_.next, clock, budgetMs);
         endTileDraws();
         if (commit_.next < ct.draws.size()) return false;
         commit_.target++;
@@ -1093,19 +1099,7 @@ int HairCanvas::renderTiles(Frame& f, double budgetMs) {
             glEnable(GL_SCISSOR_TEST);
             glScissor(job_.scissor.x(), job_.scissor.y(), job_.scissor.width(), job_.scissor.height());
         }
-        while (job_.next < job_.draws.size()) {
-            const double left = budgetMs - double(clock.nsecsElapsed()) * 1e-6;
-            if (left <= 0) break;
-            // The draws that fit what is left, by the time per hair lately (at least one).
-            std::size_t to = job_.next, hairs = 0;
-            while (to < job_.draws.size() && (to == job_.next || double(hairs + job_.draws[to].hairs) * hairMs_ <= left)) hairs += job_.draws[to++].hairs;
-            QElapsedTimer one;
-            one.start();
-            lastTileHairs_ += runTileDraws(job_.draws, job_.next, to);
-            glFinish();  // the time is the rasterizer's (llvmpipe draws on the CPU, at the finish)
-            if (hairs > 200) hairMs_ = 0.5 * hairMs_ + 0.5 * double(one.nsecsElapsed()) * 1e-6 / double(hairs);
-            job_.next = to;
-        }
+        runBudgeted(job_.draws, job_.next, clock, budgetMs);
         glDisable(GL_SCISSOR_TEST);
         endTileDraws();
         if (job_.next < job_.draws.size()) break;  // the budget is spent: on with it next frame

@@ -262,6 +262,7 @@ private:
     void beginTileDraws(const FurTile& t);
     std::size_t runTileDraws(const std::vector<TileDraw>& draws, std::size_t from, std::size_t to);  // hairs drawn
     void endTileDraws();
+    void runBudgeted(const std::vector<TileDraw>& draws, std::size_t& next, const QElapsedTimer& clock, double budgetMs);
     void drawRunInto(FurTile& t, const HairBuffer& c, const Run& r);
     // The tile being drawn, over as many frames as it takes, into a framebuffer of its own.
     struct TileJob {
