@@ -845,7 +845,7 @@ void HairCanvas::invalidateFurCache() {
     update();
 }
 
-void HairCanvas::planRun(const HairBuffer& c, const Run& r, const QRectF& image, double s, std::vector<TileDraw>& out) const {
+void HairCanvas::planRun(HairBuffer& c, const Run& r, const QRectF& image, double s, std::vector<TileDraw>& out) const {
     // The run's cells that reach into `image`, each at its level of detail: where the cell's hair
     // is more than 2 kLayers deep in fragments, every 2^l-th hair (a prefix of its ranked hairs)
     // stands in, widened by b so that its expected opacity stays (opaque-equivalent layers
@@ -906,13 +906,13 @@ void HairCanvas::beginTileDraws(const FurTile& t) {
 }
 
 std::size_t HairCanvas::runTileDraws(const std::vector<TileDraw>& draws, std::size_t from, std::size_t to) {
-    const HairBuffer* bound = nullptr;
+    HairBuffer* bound = nullptr;
     int pass = -1;
     float boost = -1;
     std::size_t hairs = 0;
     for (std::size_t i = from; i < to; ++i) {
         const TileDraw& d = draws[i];
-        if (d.chunk != bound) const_cast<HairBuffer*>(bound = d.chunk)->vao.bind();
+        if (d.chunk != bound) (bound = d.chunk)->vao.bind();
         if (d.pass != pass) {
             hairProgram_->setUniformValue("alphaPass", pass = d.pass);
             glDepthMask(pass == 0 ? GL_TRUE : GL_FALSE);
@@ -924,7 +924,7 @@ std::size_t HairCanvas::runTileDraws(const std::vector<TileDraw>& draws, std::si
     glDepthMask(GL_TRUE);
     hairProgram_->setUniformValue("alphaPass", 2);
     hairProgram_->setUniformValue("widthBoost", 1.0f);
-    if (bound) const_cast<HairBuffer*>(bound)->vao.release();
+    if (bound) bound->vao.release();
     return hairs;
 }
 
@@ -952,7 +952,7 @@ void HairCanvas::endTileDraws() {
     glDisable(GL_BLEND);
 }
 
-void HairCanvas::drawRunInto(FurTile& t, const HairBuffer& c, const Run& r) {
+void HairCanvas::drawRunInto(FurTile& t, HairBuffer& c, const Run& r) {
     // A committed stroke's run over a tile that is up to date: what a redraw of it would give.
     std::vector<TileDraw> draws;
     planRun(c, r, t.image(), t.scale, draws);
@@ -1309,7 +1309,7 @@ void HairCanvas::drawLive(int from) {
     // is drawn (see previewStride); all of them are drawn once it is committed. In the two passes
     // of the committed fur, so the stroke looks the same before and after the release.
     if (liveStride_ > 1) hairProgram_->setUniformValue("widthBoost", std::min(1.5f, std::sqrt(float(liveStride_))));
-    drawHairs(live_, from, true);
+    drawHairs(live_, from);
     hairProgram_->setUniformValue("widthBoost", 1.0f);
 }
 
@@ -1340,7 +1340,7 @@ int HairCanvas::previewStride(const Groom& g) const {
     return std::clamp(int(overdraw / 12.0), 1, 16);
 }
 
-void HairCanvas::drawHairs(HairBuffer& b, int from, bool twoPass) {
+void HairCanvas::drawHairs(HairBuffer& b, int from) {
     if (b.indices <= from) return;
     b.vao.bind();
     // Two passes: the hairs' opaque parts write depth, so hair in front hides hair behind; then
@@ -1348,11 +1348,6 @@ void HairCanvas::drawHairs(HairBuffer& b, int from, bool twoPass) {
     // it, as the renderer's rays pass a hair with the probability of its transparency: a faint
     // tip in front must not hide the dense fur behind it.
     const void* offset = reinterpret_cast<void*>(std::size_t(from) * sizeof(GLuint));
-    if (!twoPass) {  // the stroke being drawn: one pass, its hairs drawn again whole at the release
-        glDrawElements(GL_TRIANGLE_STRIP, b.indices - from, GL_UNSIGNED_INT, offset);
-        b.vao.release();
-        return;
-    }
     hairProgram_->setUniformValue("alphaPass", 0);
     glDrawElements(GL_TRIANGLE_STRIP, b.indices - from, GL_UNSIGNED_INT, offset);
     hairProgram_->setUniformValue("alphaPass", 1);
@@ -1408,7 +1403,7 @@ void HairCanvas::syncHairs(Frame& f, QElapsedTimer& clock) {
             // drawn over the tiles they reach; which is what a redraw of those tiles gives (runs
             // are drawn in order).
             appendCommitted(groom, groom.size(), true);
-            const HairBuffer& c = *committed_.back();
+            HairBuffer& c = *committed_.back();
             const Run& r = c.runs.back();
             // The colour gains follow a groom that has grown by a quarter (the first strokes):
             // the fur already drawn is drawn again with them.

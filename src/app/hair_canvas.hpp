@@ -252,18 +252,18 @@ private:
     void markStale(FurTile& t, const QRectF& image);
     // One draw call into a tile: a cell's hairs at its level of detail, in one of the two passes.
     struct TileDraw {
-        const HairBuffer* chunk;
+        HairBuffer* chunk;
         int first, count;
         float boost;
         int pass;
         std::size_t hairs;
     };
-    void planRun(const HairBuffer& c, const Run& r, const QRectF& image, double s, std::vector<TileDraw>& out) const;
+    void planRun(HairBuffer& c, const Run& r, const QRectF& image, double s, std::vector<TileDraw>& out) const;
     void beginTileDraws(const FurTile& t);
     std::size_t runTileDraws(const std::vector<TileDraw>& draws, std::size_t from, std::size_t to);  // hairs drawn
     void endTileDraws();
     void runBudgeted(const std::vector<TileDraw>& draws, std::size_t& next, const QElapsedTimer& clock, double budgetMs);
-    void drawRunInto(FurTile& t, const HairBuffer& c, const Run& r);
+    void drawRunInto(FurTile& t, HairBuffer& c, const Run& r);
     // The tile being drawn, over as many frames as it takes, into a framebuffer of its own.
     struct TileJob {
         FurTile* tile = nullptr;
@@ -297,7 +297,7 @@ private:
     void evictTiles();
     void uploadPhoto();
     void setHairAttributes();
-    void drawHairs(HairBuffer& b, int fromIndex = 0, bool twoPass = true);  // twoPass: see drawHairs
+    void drawHairs(HairBuffer& b, int fromIndex = 0);  // in the two passes (see drawHairs)
     void drawTileQuad(GLuint texture, const QRectF& device, const QSize& fb);
     void cleanup();
 
