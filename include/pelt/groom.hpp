@@ -58,6 +58,8 @@ struct Groom {
     void append(const Groom& other);
     // Keeps the hairs whose keep[h] is non-zero, in order.
     void filter(const std::vector<std::uint8_t>& keep);
+    // The hairs whose keep[h] is non-zero, in order, as a new groom (filter without a whole copy first).
+    Groom filtered(const std::vector<std::uint8_t>& keep) const;
     // Keeps the first n hairs (what filter gives for a keep of n ones then zeros, without the copy).
     void truncate(std::size_t n);
     // Room for `hairs` more hairs of `points` more control points, so that appending them does

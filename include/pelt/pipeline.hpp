@@ -145,8 +145,9 @@ RenderOptions document_render_options(const Document& doc, const std::string& mo
 // options of document_render_options need it for a scene whose layers have holdouts).
 void attach_holdouts(const Scene& scene, RenderOptions& options);
 
-// Each layer's fur rendered alone (the fur of render(), at `samples_per_pixel`), as the pictures
-// a project shows other programs. One RGBA image per document layer.
+// Each layer's fur rendered alone (the fur of render(), at `samples_per_pixel`, without the
+// calibration's dual factors: project_pictures gives them), as the pictures a project shows other
+// programs. One RGBA image per document layer.
 // `document`: the document the groom was grown from, when it is not scene.doc (the app's).
 std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int samples_per_pixel = 4,
                                   const Document* document = nullptr);
@@ -174,7 +175,15 @@ struct ProjectPictures {
     std::vector<Image> layers;
     Image merged;
 };
+// The layers' pictures and the merged one render with the calibration's multiple-scattering
+// factors; a document whose hairs all lie in one shown layer renders once (that layer's picture is
+// the merged render's fur). `control`: progress over the calibration, the layers and the merged
+// picture by their samples, and cancelling.
 ProjectPictures project_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int samples_per_pixel = 4,
+                                 const TaskControl* control = nullptr, const Document* document = nullptr);
+// The same from a groom the caller gives up: no copy of it (the calibration changes its colours,
+// each render borrows its points in place).
+ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightRig& lights, int samples_per_pixel = 4,
                                  const TaskControl* control = nullptr, const Document* document = nullptr);
 
 // The render's EXR as pelt-cli render writes it: composite R,G,B,A and fur.R/G/B/A (half),
@@ -187,6 +196,9 @@ void write_render_exr(AtomicFile& file, const RenderResult& result, const Image&
 // Saves the scene's document as a .pelt project (save_project) with layer_pictures of its groom
 // and, with `cache_depth`, the scene's depth in the depth cache.
 void save_scene_project(const Scene& scene, const Groom& groom, const LightRig& lights, const std::string& path,
+                        bool cache_depth = false, int picture_spp = 4, const TaskControl* control = nullptr);
+// The same from a groom the caller gives up (pelt-cli new and pack: no copy of the hairs).
+void save_scene_project(const Scene& scene, Groom&& groom, const LightRig& lights, const std::string& path,
                         bool cache_depth = false, int picture_spp = 4, const TaskControl* control = nullptr);
 
 }  // namespace pelt

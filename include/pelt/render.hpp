@@ -81,10 +81,11 @@ struct RenderOptions {
     // own seed, and what is fitted over the picture (the dual fit's probes, the undercoat, the
     // receivers) is still fitted over all of it. Empty: every pixel. Must lie inside the picture.
     PixelRegion region;
-    // The groom being rendered, when the caller needs its radii no more (pelt-cli render): its
-    // points are widened in place and traced from its own buffer instead of a copy, 16 bytes a
-    // control point less (2 GB at 32 M hairs). The pixels are the same. Ignored unless it is the
-    // groom passed to render().
+    // The groom being rendered, lent to the render: its points are widened in place and traced
+    // from its own buffer instead of a copy, 16 bytes a control point less (2 GB at 32 M hairs),
+    // and its radii as grown (kept, 4 bytes a control point) are put back when the render ends or
+    // throws. The pixels are the same; nothing may read the groom while it renders. Ignored unless
+    // it is the groom passed to render().
     Groom* scratch_groom = nullptr;
     const TaskControl* control = nullptr;
 };

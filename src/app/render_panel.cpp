@@ -175,6 +175,7 @@ void RenderPanel::start() {
     job->options.samples_per_pixel = samples_->value();
     job->options.all_lights = allLights_->isChecked();
     job->options.control = &job->control;
+    job->options.scratch_groom = &job->groom;  // the job's own copy, lent to the render: no second copy of its points
     Job* j = job.get();
     job->control.on_progress = [j](float f) { j->progress.store(f); };
     job_ = job;

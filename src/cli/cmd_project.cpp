@@ -44,11 +44,12 @@ std::size_t save_with_pictures(const Scene& scene, const std::string& out, bool 
     go.reserved_bytes = render_buffer_bytes(scene.photo.width(), scene.photo.height());
     go.later_bytes_per_segment = kRenderBytesPerSegment;
     task.stage("groom");
-    const Groom groom = grow_scene(scene, go, &rig);
+    Groom groom = grow_scene(scene, go, &rig);
+    const std::size_t hairs = groom.size();
     task.stage("pictures");
-    save_scene_project(scene, groom, rig, out, cache_depth, spp, &task.control());
+    save_scene_project(scene, std::move(groom), rig, out, cache_depth, spp, &task.control());  // no copy of the hairs
     task.done();
-    return groom.size();
+    return hairs;
 }
 
 // What `new` and `pack` share: where the project goes and how it is written.

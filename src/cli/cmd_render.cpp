@@ -151,7 +151,7 @@ int run_render(const RenderArgs* a) {
         if (a->no_dual_fit) opt.fit_dual = false;
         opt.control = &control;
         opt.region = region;
-        opt.scratch_groom = &groom;  // nothing reads the hairs' radii after the render
+        opt.scratch_groom = &groom;  // lent: traced in place, no copy of its points
         // Holdouts, the fur's shadow on its own surface only, the hairs' colours solved through
         // the model so the fur reproduces the photo (pelt/pipeline.hpp).
         CalibrationReport cal;

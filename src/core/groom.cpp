@@ -114,7 +114,9 @@ void Groom::truncate(std::size_t n) {
     source.resize(n);
 }
 
-void Groom::filter(const std::vector<std::uint8_t>& keep) {
+void Groom::filter(const std::vector<std::uint8_t>& keep) { *this = filtered(keep); }
+
+Groom Groom::filtered(const std::vector<std::uint8_t>& keep) const {
     Groom out;
     std::size_t n = 0, np = 0;
     for (std::size_t h = 0; h < size(); ++h)
@@ -138,7 +140,7 @@ void Groom::filter(const std::vector<std::uint8_t>& keep) {
         out.layer.push_back(layer[h]);
         out.source.push_back(source[h]);
     }
-    *this = std::move(out);
+    return out;
 }
 
 // Octahedral normal encoding (Cigolle et al. 2014, "A survey of efficient representations for

@@ -424,17 +424,16 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     cheap.all_lights = false;
     cheap.control = cal.control;
     cheap.region = {};  // the colours are solved over the whole picture, whatever region is rendered
-    cheap.scratch_groom = nullptr;  // every pass renders the radii as grown
 
     const int W = scene.photo.width(), H = scene.photo.height();
     // Only the calibrated hairs are rendered (other layers' fur would be counted as theirs).
     const bool some = rep.hairs < groom.size();
     Groom sub;
-    if (some) {
-        sub = groom;
-        sub.filter(chosen);
-    }
+    if (some) sub = groom.filtered(chosen);
     Groom& work = some ? sub : groom;
+    // Each pass borrows the groom's points, widened in place and put back after (no 16-byte copy
+    // of every control point a pass: 2 GB at 24 MP).
+    cheap.scratch_groom = &work;
     // Where the photo shows what the fur stands for: inside the calibrated layers' mattes (a layer
     // without one: everywhere). Hairs reaching past a matte lie over something else (a leaf, the
     // background): the gain there is filled in from inside, as their colours are.
@@ -614,14 +613,15 @@ RenderOptions document_render_options(const Document& doc, const std::string& mo
     return opt;
 }
 
-std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int samples_per_pixel,
-                                  const Document* document) {
-    const Document& doc = document ? *document : scene.doc;
+namespace {
+
+// Each layer's fur rendered alone with `opt` (its samples, the calibrated dual factors); the
+// layers that hold no hair get a clear picture. The groom is lent to each render (its radii
+// widened in place and put back), so nothing but a layer's own hairs is copied.
+std::vector<Image> render_layer_pictures(const Scene& scene, Groom& groom, const LightRig& lights, RenderOptions opt,
+                                         std::size_t layers) {
     std::vector<Image> out;
-    RenderOptions opt = document_render_options(doc);
-    attach_holdouts(scene, opt);
-    opt.samples_per_pixel = samples_per_pixel;
-    for (std::size_t l = 0; l < doc.layers.size(); ++l) {
+    for (std::size_t l = 0; l < layers; ++l) {
         std::vector<std::uint8_t> keep(groom.size());
         std::size_t n = 0;
         for (std::size_t h = 0; h < groom.size(); ++h) n += keep[h] = groom.layer[h] == l ? 1 : 0;
@@ -630,14 +630,27 @@ std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const 
             continue;
         }
         if (n == groom.size()) {
+            opt.scratch_groom = &groom;
             out.push_back(render(scene.photo, scene.depth.depth, groom, lights, opt).fur);
             continue;
         }
-        Groom one = groom;
-        one.filter(keep);
+        Groom one = groom.filtered(keep);
+        opt.scratch_groom = &one;
         out.push_back(render(scene.photo, scene.depth.depth, one, lights, opt).fur);
     }
     return out;
+}
+
+}  // namespace
+
+std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int samples_per_pixel,
+                                  const Document* document) {
+    const Document& doc = document ? *document : scene.doc;
+    RenderOptions opt = document_render_options(doc);
+    attach_holdouts(scene, opt);
+    opt.samples_per_pixel = samples_per_pixel;
+    Groom copy = groom;
+    return render_layer_pictures(scene, copy, lights, opt, doc.layers.size());
 }
 
 void write_render_exr(const std::string& path, const RenderResult& r, const Image& depth) {
@@ -703,27 +716,68 @@ Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* d
     return out;
 }
 
-ProjectPictures project_pictures(const Scene& scene, const Groom& groom_in, const LightRig& lights_in, int spp,
-                                 const TaskControl* control, const Document* document) {
+ProjectPictures project_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int spp, const TaskControl* control,
+                                 const Document* document) {
+    return project_pictures(scene, Groom(groom), lights, spp, control, document);
+}
+
+ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightRig& lights_in, int spp, const TaskControl* control,
+                                 const Document* document) {
     const Document& doc = document ? *document : scene.doc;
-    Groom groom = groom_in;
     LightRig lights = lights_in;
     RenderOptions opt = document_render_options(doc);
     attach_holdouts(scene, opt);
     opt.samples_per_pixel = spp;
-    opt.control = control;
-    if (doc.lights.calibrate) {
+    // The shares of the progress: the calibration's cheap passes, the layers drawn alone, the
+    // merged picture, by their samples.
+    const ColourCalibration defaults;
+    const bool calibrating = doc.lights.calibrate;
+    std::vector<std::uint8_t> visible(groom.size());
+    std::size_t shown = 0;
+    for (std::size_t h = 0; h < groom.size(); ++h)
+        shown += visible[h] = groom.layer[h] < doc.layers.size() && doc.layers[groom.layer[h]].visible;
+    // One layer holding every hair, and shown: its picture is the merged render's fur (the same
+    // hairs, options and samples), so it is not rendered twice.
+    std::size_t holding = doc.layers.size();
+    for (std::size_t l = 0; l < doc.layers.size(); ++l) {
+        std::size_t n = 0;
+        for (std::size_t h = 0; h < groom.size(); ++h) n += groom.layer[h] == l;
+        if (n > 0 && n == groom.size() && holding == doc.layers.size()) holding = l;
+    }
+    const bool one_layer = holding < doc.layers.size() && shown == groom.size();
+    const float cal_cost = calibrating ? float((defaults.passes + 1) * defaults.samples_per_pixel) : 0.0f;
+    const float layers_cost = one_layer ? 0.0f : float(spp * std::max<std::size_t>(1, doc.layers.size()));
+    const float total = cal_cost + layers_cost + float(spp);
+    std::optional<TaskControl> cal_part, layers_part, merged_part;
+    if (control) {
+        cal_part.emplace(*control, 0.0f, cal_cost / total);
+        layers_part.emplace(*control, cal_cost / total, (cal_cost + layers_cost) / total);
+        merged_part.emplace(*control, (cal_cost + layers_cost) / total, 1.0f);
+    }
+    if (calibrating) {
         ColourCalibration cc;
-        cc.control = control;
+        cc.control = control ? &*cal_part : nullptr;
         cc.document = &doc;
         opt.dual_scale = calibrate_colours(scene, groom, lights, opt, cc).dual_scale;
     }
+    // The layers' pictures and the merged one render with the calibration's dual factors, so a
+    // layer looks in other programs as it does in the merged picture and the render.
     ProjectPictures out;
-    out.layers = layer_pictures(scene, groom, lights, spp, &doc);
-    std::vector<std::uint8_t> keep(groom.size());
-    for (std::size_t h = 0; h < groom.size(); ++h) keep[h] = groom.layer[h] < doc.layers.size() && doc.layers[groom.layer[h]].visible;
-    groom.filter(keep);
-    out.merged = render_scene(scene, groom, lights, opt, false, &doc).composite;  // calibrated above
+    if (!one_layer) {
+        RenderOptions lo = opt;
+        lo.control = control ? &*layers_part : nullptr;
+        out.layers = render_layer_pictures(scene, groom, lights, lo, doc.layers.size());
+    }
+    if (shown < groom.size()) groom.filter(visible);
+    opt.control = control ? &*merged_part : nullptr;
+    opt.scratch_groom = &groom;
+    RenderResult merged = render_scene(scene, groom, lights, opt, false, &doc);  // calibrated above
+    if (one_layer) {
+        out.layers.assign(doc.layers.size(), Image());
+        for (std::size_t l = 0; l < doc.layers.size(); ++l)
+            out.layers[l] = l == holding ? std::move(merged.fur) : Image(scene.photo.width(), scene.photo.height(), 4, 0.0f);
+    }
+    out.merged = std::move(merged.composite);
     return out;
 }
 
@@ -755,7 +809,12 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
 
 void save_scene_project(const Scene& scene, const Groom& groom, const LightRig& lights, const std::string& path,
                         bool cache_depth, int picture_spp, const TaskControl* control) {
-    const ProjectPictures pictures = project_pictures(scene, groom, lights, picture_spp, control);
+    save_scene_project(scene, Groom(groom), lights, path, cache_depth, picture_spp, control);
+}
+
+void save_scene_project(const Scene& scene, Groom&& groom, const LightRig& lights, const std::string& path, bool cache_depth,
+                        int picture_spp, const TaskControl* control) {
+    const ProjectPictures pictures = project_pictures(scene, std::move(groom), lights, picture_spp, control);
     check_cancelled(control);  // nothing is written once cancelled
     ProjectSaveOptions o;
     o.layer_pictures = &pictures.layers;

@@ -90,8 +90,9 @@ inline Rgb unpack(std::uint32_t c) { return unpack_colour(c); }
 // Everything Embree needs, owned here: the device, the scene, and the buffers the geometries read.
 class RayScene {
 public:
-    // With `scratch` (the same groom, which the caller gives up), its points are widened in place
-    // and traced from its own buffer instead of a copy (16 bytes a control point less).
+    // With `scratch` (the same groom, lent for the render), its points are widened in place and
+    // traced from its own buffer instead of a copy (16 bytes a control point less); their radii as
+    // grown are kept (4 bytes a control point) and put back when the scene goes, thrown or not.
     RayScene(const Image& depth, const Groom& groom, const RenderOptions& opt, Groom* scratch = nullptr);
     ~RayScene() {
         if (scene_) rtcReleaseScene(scene_);
@@ -108,20 +109,20 @@ public:
     std::vector<std::uint32_t> seg_hair;
     std::vector<std::uint8_t> seg_index;
     // Render vertices (widened radii): a copy of the groom's points, or the scratch groom's own.
-    // Their opacity comes from the groom's radii (opacity_of) when they are a copy, so it costs
-    // no memory (4 bytes a control point: 0.5 GB at 32 M hairs); from `opacity` when widened in place.
+    // Their opacity comes from the radii as grown (opacity_of): the groom's when they are a copy,
+    // so it costs no memory; the lent groom's kept radii (4 bytes a control point: 0.5 GB at 32 M
+    // hairs) when widened in place.
     std::vector<HairPoint> verts;
-    std::vector<float> opacity;
     std::vector<std::uint32_t> index;
     const HairPoint& vertex(std::uint32_t v) const { return vertices_[v]; }
+    std::size_t lent_bytes() const { return lent_.radius.capacity() * sizeof(float); }
     unsigned hair_geom = RTC_INVALID_GEOMETRY_ID, surface_geom = RTC_INVALID_GEOMETRY_ID;
     float shadow_opacity = 1.0f;
 
     // A control point's opacity: a hair thinner than the minimum footprint is widened to it and
     // made as much more transparent (its coverage stays right).
     float opacity_of(std::uint32_t v) const {
-        if (!opacity.empty()) return opacity[v];
-        const float r = std::max(points_[v].radius, 1e-4f);
+        const float r = std::max(lent_.radius.empty() ? points_[v].radius : lent_.radius[v], 1e-4f);
         return r < rmin_ ? r / rmin_ : 1.0f;
     }
     float opacity_at(unsigned seg, float u) const {
@@ -132,6 +133,19 @@ public:
 
 private:
     const HairPoint* points_ = nullptr;    // the groom's
+    // A groom widened in place: its radii as grown, put back when the scene goes (a member, so
+    // that happens even when the constructor throws).
+    struct LentRadii {
+        Groom* groom = nullptr;
+        std::vector<float> radius;
+        LentRadii() = default;
+        LentRadii(const LentRadii&) = delete;
+        LentRadii& operator=(const LentRadii&) = delete;
+        ~LentRadii() {
+            if (groom)
+                for (std::size_t i = 0; i < radius.size(); ++i) groom->points[i].radius = radius[i];
+        }
+    } lent_;
     const HairPoint* vertices_ = nullptr;  // what Embree traces: verts, or the scratch groom's points
     float rmin_ = 0.0f;
     RTCDevice device_ = nullptr;
@@ -172,14 +186,15 @@ RayScene::RayScene(const Image& depth, const Groom& g, const RenderOptions& opt,
     top_ = 0;
     const std::size_t npts = g.points.size();
     if (scratch && scratch == &g && npts > 0) {
-        // In place: the opacities first (from the radii as grown), then the radii widened. Embree
-        // reads 16 bytes past the last vertex: the buffer keeps one more point's room.
+        // In place: the radii as grown kept (for the opacities and to put back), then widened.
+        // Embree reads 16 bytes past the last vertex: the buffer keeps one more point's room.
         if (g.points.capacity() <= npts) scratch->points.reserve(npts + 1);
-        opacity.resize(npts);
+        lent_.radius.resize(npts);
+        lent_.groom = scratch;
         for (std::size_t i = 0; i < npts; ++i) {
             HairPoint& p = scratch->points[i];
+            lent_.radius[i] = p.radius;
             const float r = std::max(p.radius, 1e-4f);
-            opacity[i] = r < rmin ? r / rmin : 1.0f;
             p.radius = std::max(r, rmin);
             top_ = std::max(top_, p.z + p.radius);
         }
@@ -1229,7 +1244,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         res.primary_rays += tile_primary[t];
         res.shadow_rays += tile_shadow[t];
     }
-    res.embree_bytes = rs.bytes() + rs.verts.capacity() * sizeof(HairPoint) + rs.opacity.capacity() * sizeof(float) +
+    res.embree_bytes = rs.bytes() + rs.verts.capacity() * sizeof(HairPoint) + rs.lent_bytes() +
                        rs.index.capacity() * 4 + rs.seg_hair.capacity() * 4 + rs.seg_index.capacity();
     res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return res;

@@ -297,6 +297,33 @@ TEST_CASE("A project's merged picture matches the final render", "[pipeline][ren
     CHECK(fidelity(scene.photo, pictures.merged, matte).luminance_ratio == Approx(1.0).margin(0.06));
 }
 
+// Issue 15: `new` at 24 MP gives its groom up to the project's pictures, which must not change
+// them: a lent groom gives the same pictures, bit for bit, as a copied one (and the caller's groom
+// is left as it was); a project whose hairs all lie in one layer renders once, and that layer's
+// picture is exactly the fur pelt-cli render makes at the pictures' samples (the calibration's
+// colours and dual factors included), not a second, differently lit render.
+TEST_CASE("A project's pictures are the same from a given-up groom, and one layer's picture is the render's fur", "[pipeline][render]") {
+    pelt::test::TempDir tmp;
+    save_document(fur_disk_doc(tmp, "kajiya-kay"), tmp.path("doc.json"));
+    Scene scene = load_scene(tmp.path("doc.json"));
+    const LightRig rig = scene_lights(scene);
+    const Groom groom = grow_scene(scene, {}, &rig);
+    const Groom before = groom;
+    const ProjectPictures copied = project_pictures(scene, groom, rig, 2);
+    CHECK(groom == before);
+    const ProjectPictures given = project_pictures(scene, Groom(groom), rig, 2);
+    REQUIRE(given.layers.size() == 1);
+    CHECK(given.layers[0] == copied.layers[0]);
+    CHECK(given.merged == copied.merged);
+    Groom g = groom;
+    LightRig r = rig;
+    RenderOptions opt = scene_render_options(scene);
+    opt.samples_per_pixel = 2;
+    const RenderResult rendered = render_scene(scene, g, r, opt);
+    CHECK(given.layers[0] == rendered.fur);
+    CHECK(given.merged == rendered.composite);
+}
+
 // Issue 12 section 5: the fur's shadow on the photo is smooth at the default 16 samples per pixel:
 // where the photo shows beside the fur and the shadow falls, the shadow factor differs from the
 // converged one (256 samples) by under 0.05 RMS (measured 0.035 where it darkens the photo by 46 %)

@@ -191,10 +191,21 @@ TEST_CASE("Rendering a groom in place gives the same pixels as rendering a copy"
     CHECK(in_place.fur == copied.fur);
     CHECK(in_place.shadow == copied.shadow);
     CHECK(in_place.dual_scale == copied.dual_scale);
-    // The scratch groom's thin hairs were widened; a groom that is not the one rendered is left alone.
-    std::size_t widened = 0;
-    for (std::size_t i = 0; i < g.points.size(); ++i) widened += scratch.points[i].radius > g.points[i].radius ? 1 : 0;
-    CHECK(widened > 0);
+    // Lent, not given up: the radii as grown are back once the render is done, and the groom
+    // renders in place again to the same pixels.
+    CHECK(scratch == g);
+    CHECK(render(photo, depth, scratch, rig, opt).composite == copied.composite);
+    CHECK(scratch == g);
+    // And when the render is cancelled part way (it throws from inside the tiles).
+    TaskControl control;
+    control.on_progress = [&](float f) {
+        if (f > 0.2f) control.cancel();
+    };
+    opt.control = &control;
+    CHECK_THROWS_AS(render(photo, depth, scratch, rig, opt), CancelledError);
+    CHECK(scratch == g);
+    opt.control = nullptr;
+    // A groom that is not the one rendered is left alone.
     Groom other = g;
     opt.scratch_groom = &other;
     CHECK(render(photo, depth, g, rig, opt).composite == copied.composite);
