@@ -55,6 +55,11 @@ Runner add_evaluate_command(CLI::App& app) {
     cmd->add_option("--light", a->light,
                     "The light's direction in image space, X,Y,Z (x right, y down, z toward the viewer; default -0.4,-0.5,0.77: "
                     "the upper left); the mesh's picture and both furs are lit by it");
+    cmd->add_option("--albedo", a->options.view.albedo, "The mesh's diffuse albedo (all three materials)")
+        ->default_val(a->options.view.albedo)->check(CLI::Range(0.0, 1.0));
+    cmd->add_option("--specular", a->options.view.specular,
+                    "The strength of Blinn's and Phong's highlight, times the light (exponents 40 and 10)")
+        ->default_val(a->options.view.specular)->check(CLI::Range(0.0, 4.0));
     cmd->add_flag("--suppress-highlights", a->options.suppress_highlights,
                   "Recover the depth with the depth stage's highlight suppression (both settings)");
     cmd->add_flag("!--no-floor", a->options.repeat_floor,
@@ -83,6 +88,9 @@ Runner add_evaluate_command(CLI::App& app) {
             j["samples_per_pixel"] = a->options.samples_per_pixel;
             j["pixels_per_degree"] = a->options.pixels_per_degree;
             j["light"] = a->options.view.light;
+            j["albedo"] = a->options.view.albedo;
+            j["specular"] = a->options.view.specular;
+            j["suppress_highlights"] = a->options.suppress_highlights;
             j["rows"] = nlohmann::json::array();
             j["noise_floor"] = nlohmann::json::array();
             for (const EvaluationRow& r : rows)

@@ -57,6 +57,18 @@ assert all(r["setting"] == "repeat" and r["depth_rmse"] == 0 and 0 < r["flip_mea
 for f in ("lambert_picture.png", "lambert_depth_truth.exr", "phong_best_long_flip.png", "lambert_short_fur_truth.png", "phong_repeat_short_flip.png"):
     assert os.path.getsize(os.path.join(sys.argv[2], f)) > 0, f
 PY
+# The mesh's material: with no highlight Phong's picture is Lambert's, so is its recovered depth.
+expect_rc 0 "evaluate with --specular 0" -- "$cli" evaluate "$data/mesh_bunny.off" --materials lambert,phong --size 96 --spp 1 --no-floor --albedo 0.5 --specular 0 --json
+python3 - "$tmp/out" <<'PY' && ok || bad "evaluate --specular 0: $(head -c 600 "$tmp/out")"
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["albedo"] == 0.5 and j["specular"] == 0 and j["noise_floor"] == [], j
+for s in ("same", "best"):
+    l, p = ([r for r in j["rows"] if r["material"] == m and r["setting"] == s and r["fur"] == "short"][0] for m in ("lambert", "phong"))
+    assert l["depth_rmse"] == p["depth_rmse"] and l["depth"] == p["depth"], (l, p)
+PY
+expect_rc 2 "a specular strength out of range" -- "$cli" evaluate "$data/mesh_bunny.off" --specular 9
+grep -q -- "--specular" "$tmp/err" && ok || bad "--specular: the message does not name the option: $(cat "$tmp/err")"
 expect_rc 2 "a light from behind" -- "$cli" evaluate "$data/mesh_bunny.off" --light 0,0,-1
 grep -q -- "--light" "$tmp/err" && ok || bad "--light: the message does not name the option: $(cat "$tmp/err")"
 expect_rc 2 "a light that is not a direction" -- "$cli" evaluate "$data/mesh_bunny.off" --light 1,2
