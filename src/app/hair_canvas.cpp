@@ -4,18 +4,21 @@
 #include <QKeyEvent>
 #include <QMouseEvent>
 #include <QOpenGLContext>
+#include <QOpenGLExtraFunctions>
 #include <QOpenGLFramebufferObject>
 #include <QPainter>
 #include <QPainterPath>
 #include <QSurfaceFormat>
 #include <QTabletEvent>
 #include <QWheelEvent>
+#include <QtConcurrent/QtConcurrentRun>
 
 #include <algorithm>
 #include <array>
 #include <cstdint>
 #include <cmath>
 #include <cstring>
+#include <utility>
 #include <vector>
 
 #include "paint_session.hpp"
@@ -256,7 +259,12 @@ HairCanvas::~HairCanvas() {
 
 void HairCanvas::cleanup() {
     if (!glReady_) return;
-    photoTexture_.reset();
+    dropPhotoTexture(photoTexture_);
+    dropPhotoTexture(photoNext_);
+    photoPyramid_.clear();
+    photoLevels_ = {};
+    photoPending_ = false;
+    photoDirty_ = true;
     renderTexture_.reset();
     overlayTexture_.reset();
     if (holdoutTexture_) glDeleteTextures(1, &holdoutTexture_);
@@ -427,8 +435,9 @@ void HairCanvas::uploadHoldouts() {
         holdoutSlice_.push_back(h.empty() ? -1 : int(planes.size()));
         if (!h.empty()) planes.push_back(&h);
     }
-    // Slice 0 always exists: the sampler of a layer without a holdout needs a texture bound.
-    const int W = std::max(1, s.photo.width()), H = std::max(1, s.photo.height());
+    // Slice 0 always exists: the sampler of a layer without a holdout needs a texture bound (one
+    // texel when no layer has a holdout: nothing samples it, and a 24 MP slice took 0.18 s).
+    const int W = planes.empty() ? 1 : std::max(1, s.photo.width()), H = planes.empty() ? 1 : std::max(1, s.photo.height());
     const std::size_t n = std::max<std::size_t>(1, planes.size());
     std::vector<unsigned char> bytes(std::size_t(W) * H * n, 0);
     for (std::size_t k = 0; k < planes.size(); ++k)
@@ -446,16 +455,54 @@ void HairCanvas::uploadHoldouts() {
     markStale({});  // the fur drawn before hid other pixels
 }
 
+namespace {
+
+// The photo as 8-bit RGBA and its mipmap chain (each level the 2 x 2 box average of the one above,
+// rounded, as glGenerateMipmap makes it), for a texture uploaded over frames.
+std::vector<QImage> photo_pyramid(const Image& photo) {
+    std::vector<QImage> levels;
+    levels.push_back(to_qimage(photo).convertToFormat(QImage::Format_RGBA8888));
+    while (levels.back().width() > 1 || levels.back().height() > 1) {
+        const QImage& a = levels.back();
+        const int w = std::max(1, a.width() / 2), h = std::max(1, a.height() / 2);
+        QImage b(w, h, QImage::Format_RGBA8888);
+        for (int y = 0; y < h; ++y) {
+            const uchar* r0 = a.constScanLine(std::min(2 * y, a.height() - 1));
+            const uchar* r1 = a.constScanLine(std::min(2 * y + 1, a.height() - 1));
+            uchar* o = b.scanLine(y);
+            for (int x = 0; x < w; ++x) {
+                const int x0 = 4 * std::min(2 * x, a.width() - 1), x1 = 4 * std::min(2 * x + 1, a.width() - 1);
+                for (int c = 0; c < 4; ++c) o[4 * x + c] = uchar((r0[x0 + c] + r0[x1 + c] + r1[x0 + c] + r1[x1 + c] + 2) / 4);
+            }
+        }
+        levels.push_back(std::move(b));
+    }
+    return levels;
+}
+
+// Bytes of the photo's levels uploaded a frame: 32 MB, about 2.5 ms under llvmpipe.
+constexpr std::size_t kPhotoUploadBytes = std::size_t(32) << 20;
+
+}  // namespace
+
+void HairCanvas::dropPhotoTexture(GLuint& texture) {
+    if (texture) glDeleteTextures(1, &texture);
+    texture = 0;
+}
+
 void HairCanvas::uploadPhoto() {
     photoDirty_ = false;
-    photoTexture_.reset();
+    dropPhotoTexture(photoTexture_);
+    dropPhotoTexture(photoNext_);
+    photoPyramid_.clear();
+    photoPending_ = false;
     const Image& photo = session_->photo();
     if (photo.empty()) return;
-    const QImage q = to_qimage(photo).convertToFormat(QImage::Format_RGBA8888);
-    photoTexture_ = std::make_unique<QOpenGLTexture>(q, QOpenGLTexture::GenerateMipMaps);
-    photoTexture_->setMinificationFilter(QOpenGLTexture::LinearMipMapLinear);
-    photoTexture_->setMagnificationFilter(QOpenGLTexture::Linear);
-    photoTexture_->setWrapMode(QOpenGLTexture::ClampToEdge);
+    // The conversion and the mipmaps on a worker (it keeps the growth, so the photo, alive); the
+    // frames go on meanwhile and upload the levels when they are ready.
+    const std::shared_ptr<const Growth> growth = session_->growth();
+    photoLevels_ = QtConcurrent::run([growth]() { return photo_pyramid(growth->scene.photo); });
+    photoPending_ = true;
     const float w = float(photo.width()), h = float(photo.height());
     const float quad[12] = {0, 0, w, 0, w, h, 0, 0, w, h, 0, h};
     photoVao_.bind();
@@ -464,6 +511,49 @@ void HairCanvas::uploadPhoto() {
     glEnableVertexAttribArray(0);
     glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, 2 * sizeof(float), nullptr);
     photoVao_.release();
+}
+
+bool HairCanvas::continuePhotoUpload() {
+    if (!photoPending_) return true;
+    if (photoPyramid_.empty()) {
+        if (!photoLevels_.isFinished()) return false;
+        photoPyramid_ = photoLevels_.result();
+        photoLevels_ = {};
+        photoLevel_ = photoRow_ = 0;
+        const QImage& top = photoPyramid_.front();
+        // Immutable storage for every level, then the rows a few megabytes a frame. (Reserving
+        // the storage is what is left of the photo's upload in one frame: llvmpipe touches all
+        // of it, 0.3 s for a 24 MP photo's 128 MB; the rows then take 0.6 ms an 8 MB slice.)
+        glGenTextures(1, &photoNext_);
+        glBindTexture(GL_TEXTURE_2D, photoNext_);
+        context()->extraFunctions()->glTexStorage2D(GL_TEXTURE_2D, GLsizei(photoPyramid_.size()), GL_RGBA8, top.width(), top.height());
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    }
+    glBindTexture(GL_TEXTURE_2D, photoNext_);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+    std::size_t budget = kPhotoUploadBytes;
+    while (photoLevel_ < int(photoPyramid_.size()) && budget > 0) {
+        const QImage& l = photoPyramid_[std::size_t(photoLevel_)];
+        const std::size_t row_bytes = std::size_t(l.bytesPerLine());
+        const int rows = int(std::clamp<std::size_t>(budget / row_bytes, 1, std::size_t(l.height() - photoRow_)));
+        glTexSubImage2D(GL_TEXTURE_2D, photoLevel_, 0, photoRow_, l.width(), rows, GL_RGBA, GL_UNSIGNED_BYTE, l.constScanLine(photoRow_));
+        budget -= std::min(budget, std::size_t(rows) * row_bytes);
+        photoRow_ += rows;
+        if (photoRow_ >= l.height()) {
+            ++photoLevel_;
+            photoRow_ = 0;
+        }
+    }
+    glBindTexture(GL_TEXTURE_2D, 0);
+    if (photoLevel_ < int(photoPyramid_.size())) return false;
+    dropPhotoTexture(photoTexture_);
+    photoTexture_ = std::exchange(photoNext_, 0u);
+    photoPyramid_.clear();
+    photoPending_ = false;
+    return true;
 }
 
 // Ribbon vertices (and, with idx, strip indices) for hairs [from, to), indices counted from `base`.
@@ -1363,6 +1453,7 @@ void HairCanvas::drawHairs(HairBuffer& b, int from) {
 bool HairCanvas::syncTextures() {
     bool full = false;
     if (photoDirty_) uploadPhoto();
+    if (photoPending_ && continuePhotoUpload()) full = true;  // the photo came in: draw it all
     if (session_->growth().get() != holdoutGrowth_) {
         uploadHoldouts();
         full = true;
@@ -1595,7 +1686,10 @@ void HairCanvas::paintGL() {
     }
     drawDecorations(f);
     // More to draw: another frame once the events queued meanwhile are handled.
-    if (!settled()) QTimer::singleShot(0, this, qOverload<>(&QWidget::update));
+    // More to do: the next frame at once, or, while only the photo's levels are being built on
+    // the worker, in a few milliseconds (no frames spinning on the UI thread meanwhile).
+    if (!settled())
+        QTimer::singleShot(photoPending_ && photoPyramid_.empty() && pendingTiles_ == 0 ? 15 : 0, this, qOverload<>(&QWidget::update));
     emit frameDrawn();
 }
 
@@ -1611,13 +1705,13 @@ void HairCanvas::drawPhoto(const Frame& f) {
     photoProgram_->setUniformValue("size", float(photo.width()), float(photo.height()));
     photoProgram_->setUniformValue("photo", 0);
     // The finished render replaces the preview (the photo alone still shows with B).
-    QOpenGLTexture* shown = showFur_ && renderTexture_ ? renderTexture_.get() : photoTexture_.get();
     glActiveTexture(GL_TEXTURE0);
-    shown->bind();
+    if (showFur_ && renderTexture_) renderTexture_->bind();
+    else glBindTexture(GL_TEXTURE_2D, photoTexture_);
     photoVao_.bind();
     glDrawArrays(GL_TRIANGLES, 0, 6);
     photoVao_.release();
-    shown->release();
+    glBindTexture(GL_TEXTURE_2D, 0);
     photoProgram_->release();
 
 }

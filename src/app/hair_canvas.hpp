@@ -12,6 +12,8 @@
 #include <QOpenGLTexture>
 #include <QOpenGLVertexArrayObject>
 #include <QElapsedTimer>
+#include <QFuture>
+#include <QImage>
 #include <QOpenGLWidget>
 #include <QTimer>
 #include <QVector3D>
@@ -106,7 +108,7 @@ public:
     // Visible tiles not yet drawn, or out of date, after the last frame; and whether nothing is
     // left to do (no tile pending, every hair uploaded).
     int pendingTiles() const { return pendingTiles_; }
-    bool settled() const { return pendingTiles_ == 0 && !uploading_ && commit_.targets.empty(); }
+    bool settled() const { return pendingTiles_ == 0 && !uploading_ && commit_.targets.empty() && !photoPending_; }
     // The frame once every visible tile is drawn (frames are drawn until then).
     QImage grabSettled();
     // Tiles drawn (from scratch, or a committed stroke drawn into them) since the canvas was made.
@@ -296,6 +298,9 @@ private:
     void composeTiles(const Frame& f);
     void evictTiles();
     void uploadPhoto();
+    void dropPhotoTexture(GLuint& texture);
+    // Uploads this frame's share of the photo's levels (built on a worker); true when whole.
+    bool continuePhotoUpload();
     void setHairAttributes();
     void drawHairs(HairBuffer& b, int fromIndex = 0);  // in the two passes (see drawHairs)
     void drawTileQuad(GLuint texture, const QRectF& device, const QSize& fb);
@@ -328,7 +333,16 @@ private:
     QTimer liveWait_;        // a frame waiting for a growth about to finish
     QMetaObject::Connection contextGone_;
     int liveCached_ = 0;     // live indices already drawn into the cache
-    std::unique_ptr<QOpenGLTexture> photoTexture_, renderTexture_;
+    std::unique_ptr<QOpenGLTexture> renderTexture_;
+    GLuint photoTexture_ = 0;  // the photo and its mipmaps (immutable storage)
+    // The photo's texture comes in over frames: its 8-bit levels (the photo and its mipmaps) are
+    // built on a worker, then uploaded a few rows a frame into `photoNext_`, which replaces
+    // `photoTexture_` when whole (a 24 MP photo was one 0.9 s frame).
+    QFuture<std::vector<QImage>> photoLevels_;
+    std::vector<QImage> photoPyramid_;
+    GLuint photoNext_ = 0;
+    int photoLevel_ = 0, photoRow_ = 0;
+    bool photoPending_ = false;
     QImage render_;
     bool renderDirty_ = false;
     QOpenGLVertexArrayObject photoVao_;

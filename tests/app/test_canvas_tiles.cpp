@@ -15,6 +15,7 @@
 #include "hair_canvas.hpp"
 #include "paint_session.hpp"
 #include "pelt/document_json.hpp"
+#include "qt_image.hpp"
 #include "qt_warnings.hpp"
 
 using pelt::app::HairCanvas;
@@ -217,6 +218,50 @@ private slots:
         QVERIFY2(std::abs(lb / la - 1.0) < 0.02, qPrintable(QString::number(lb / la)));
         canvas_->fitToWindow();
         canvas_->grabSettled();
+    }
+
+    // The photo's texture is built on a worker (its 8-bit levels and their mipmaps) and uploaded
+    // over frames: what shows, magnified and shrunk to a quarter (its mipmaps), is the photo.
+    // The mean of the screen pixels over the middle of the photo against the photo's 8-bit codes
+    // there: within 1.5 codes (bilinear filtering and the box-filtered levels).
+    void thePhotoShowsAtEveryScale() {
+        openFill(0.6f, 6.0f);
+        canvas_->setShowFur(false);
+        const QImage photo = pelt::app::to_qimage(session_->photo()).convertToFormat(QImage::Format_RGB32);
+        auto compare = [&](const char* what) {
+            const QImage shown = canvas_->grabSettled().convertToFormat(QImage::Format_RGB32);
+            const QRect ir(photo.width() / 4, photo.height() / 4, photo.width() / 2, photo.height() / 2);  // its middle
+            double sa[3] = {0, 0, 0}, sb[3] = {0, 0, 0};
+            // The screen pixels whose centres fall in the image region, against that region.
+            long na = 0, nb = 0;
+            for (int y = 0; y < shown.height(); ++y)
+                for (int x = 0; x < shown.width(); ++x) {
+                    const QPointF c = canvas_->toImage(QPointF(x + 0.5, y + 0.5));
+                    if (c.x() < ir.left() || c.y() < ir.top() || c.x() >= ir.right() + 1 || c.y() >= ir.bottom() + 1) continue;
+                    const QRgb p = shown.pixel(x, y);
+                    sa[0] += qRed(p), sa[1] += qGreen(p), sa[2] += qBlue(p);
+                    ++na;
+                }
+            for (int y = ir.top(); y <= ir.bottom(); ++y)
+                for (int x = ir.left(); x <= ir.right(); ++x) {
+                    const QRgb p = photo.pixel(x, y);
+                    sb[0] += qRed(p), sb[1] += qGreen(p), sb[2] += qBlue(p);
+                    ++nb;
+                }
+            QVERIFY(na > 100 && nb > 100);
+            for (int c = 0; c < 3; ++c)
+                QVERIFY2(std::abs(sa[c] / na - sb[c] / nb) < 1.5,
+                         qPrintable(QString("%1: channel %2 shows %3, the photo %4").arg(what).arg(c).arg(sa[c] / na).arg(sb[c] / nb)));
+        };
+        canvas_->fitToWindow();
+        compare("fitted (magnified)");
+        const double k = 0.25 / canvas_->scale();
+        canvas_->zoomBy(k, QPointF(450, 300));
+        QTRY_VERIFY_WITH_TIMEOUT(!canvas_->interacting(), 2000);
+        QVERIFY(std::abs(canvas_->scale() - 0.25) < 1e-6);
+        compare("a quarter (mipmaps)");
+        canvas_->setShowFur(true);
+        canvas_->fitToWindow();
     }
 
 private:
