@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <utility>
 #include <vector>
 
@@ -482,6 +483,8 @@ std::vector<QImage> photo_pyramid(const Image& photo) {
 
 // Bytes of the photo's levels uploaded a frame: 32 MB, about 2.5 ms under llvmpipe.
 constexpr std::size_t kPhotoUploadBytes = std::size_t(32) << 20;
+// Photos up to this many pixels are converted and uploaded at once, in the frame that needs them.
+constexpr std::size_t kPhotoAtOnce = std::size_t(2) << 20;
 
 }  // namespace
 
@@ -498,11 +501,20 @@ void HairCanvas::uploadPhoto() {
     photoPending_ = false;
     const Image& photo = session_->photo();
     if (photo.empty()) return;
-    // The conversion and the mipmaps on a worker (it keeps the growth, so the photo, alive); the
-    // frames go on meanwhile and upload the levels when they are ready.
-    const std::shared_ptr<const Growth> growth = session_->growth();
-    photoLevels_ = QtConcurrent::run([growth]() { return photo_pyramid(growth->scene.photo); });
     photoPending_ = true;
+    if (photo.pixel_count() <= kPhotoAtOnce) {
+        // A photo of a few megapixels is ready in a few milliseconds, before a stroke begun at once
+        // would wait for it (the fur is drawn over the photo).
+        photoPyramid_ = photo_pyramid(photo);
+        photoLevel_ = photoRow_ = 0;
+        allocatePhotoTexture();
+        continuePhotoUpload(std::numeric_limits<std::size_t>::max());
+    } else {
+        // The conversion and the mipmaps on a worker (it keeps the growth, so the photo, alive);
+        // the frames go on meanwhile and upload the levels when they are ready.
+        const std::shared_ptr<const Growth> growth = session_->growth();
+        photoLevels_ = QtConcurrent::run([growth]() { return photo_pyramid(growth->scene.photo); });
+    }
     const float w = float(photo.width()), h = float(photo.height());
     const float quad[12] = {0, 0, w, 0, w, h, 0, 0, w, h, 0, h};
     photoVao_.bind();
@@ -513,28 +525,31 @@ void HairCanvas::uploadPhoto() {
     photoVao_.release();
 }
 
-bool HairCanvas::continuePhotoUpload() {
+void HairCanvas::allocatePhotoTexture() {
+    const QImage& top = photoPyramid_.front();
+    // Immutable storage for every level, then the rows a few megabytes a frame. (Reserving
+    // the storage is what is left of the photo's upload in one frame: llvmpipe touches all
+    // of it, 0.3 s for a 24 MP photo's 128 MB; the rows then take 0.6 ms an 8 MB slice.)
+    glGenTextures(1, &photoNext_);
+    glBindTexture(GL_TEXTURE_2D, photoNext_);
+    context()->extraFunctions()->glTexStorage2D(GL_TEXTURE_2D, GLsizei(photoPyramid_.size()), GL_RGBA8, top.width(), top.height());
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+}
+
+bool HairCanvas::continuePhotoUpload(std::size_t budget) {
     if (!photoPending_) return true;
     if (photoPyramid_.empty()) {
         if (!photoLevels_.isFinished()) return false;
         photoPyramid_ = photoLevels_.result();
         photoLevels_ = {};
         photoLevel_ = photoRow_ = 0;
-        const QImage& top = photoPyramid_.front();
-        // Immutable storage for every level, then the rows a few megabytes a frame. (Reserving
-        // the storage is what is left of the photo's upload in one frame: llvmpipe touches all
-        // of it, 0.3 s for a 24 MP photo's 128 MB; the rows then take 0.6 ms an 8 MB slice.)
-        glGenTextures(1, &photoNext_);
-        glBindTexture(GL_TEXTURE_2D, photoNext_);
-        context()->extraFunctions()->glTexStorage2D(GL_TEXTURE_2D, GLsizei(photoPyramid_.size()), GL_RGBA8, top.width(), top.height());
-        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
-        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+        allocatePhotoTexture();
     }
     glBindTexture(GL_TEXTURE_2D, photoNext_);
     glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
-    std::size_t budget = kPhotoUploadBytes;
     while (photoLevel_ < int(photoPyramid_.size()) && budget > 0) {
         const QImage& l = photoPyramid_[std::size_t(photoLevel_)];
         const std::size_t row_bytes = std::size_t(l.bytesPerLine());
@@ -1453,7 +1468,7 @@ void HairCanvas::drawHairs(HairBuffer& b, int from) {
 bool HairCanvas::syncTextures() {
     bool full = false;
     if (photoDirty_) uploadPhoto();
-    if (photoPending_ && continuePhotoUpload()) full = true;  // the photo came in: draw it all
+    if (photoPending_ && continuePhotoUpload(kPhotoUploadBytes)) full = true;  // the photo came in: draw it all
     if (session_->growth().get() != holdoutGrowth_) {
         uploadHoldouts();
         full = true;

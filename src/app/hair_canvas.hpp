@@ -299,8 +299,10 @@ private:
     void evictTiles();
     void uploadPhoto();
     void dropPhotoTexture(GLuint& texture);
-    // Uploads this frame's share of the photo's levels (built on a worker); true when whole.
-    bool continuePhotoUpload();
+    // Uploads up to `budget` bytes of the photo's levels (built on a worker above a few
+    // megapixels); true when whole.
+    bool continuePhotoUpload(std::size_t budget);
+    void allocatePhotoTexture();  // immutable storage for photoPyramid_'s levels
     void setHairAttributes();
     void drawHairs(HairBuffer& b, int fromIndex = 0);  // in the two passes (see drawHairs)
     void drawTileQuad(GLuint texture, const QRectF& device, const QSize& fb);
