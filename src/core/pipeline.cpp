@@ -738,13 +738,8 @@ ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightR
         shown += visible[h] = groom.layer[h] < doc.layers.size() && doc.layers[groom.layer[h]].visible;
     // One layer holding every hair, and shown: its picture is the merged render's fur (the same
     // hairs, options and samples), so it is not rendered twice.
-    std::size_t holding = doc.layers.size();
-    for (std::size_t l = 0; l < doc.layers.size(); ++l) {
-        std::size_t n = 0;
-        for (std::size_t h = 0; h < groom.size(); ++h) n += groom.layer[h] == l;
-        if (n > 0 && n == groom.size() && holding == doc.layers.size()) holding = l;
-    }
-    const bool one_layer = holding < doc.layers.size() && shown == groom.size();
+    const bool one_layer = shown > 0 && shown == groom.size() &&
+                           std::all_of(groom.layer.begin(), groom.layer.end(), [&](std::uint16_t l) { return l == groom.layer[0]; });
     const float cal_cost = calibrating ? float((defaults.passes + 1) * defaults.samples_per_pixel) : 0.0f;
     const float layers_cost = one_layer ? 0.0f : float(spp * std::max<std::size_t>(1, doc.layers.size()));
     const float total = cal_cost + layers_cost + float(spp);
@@ -773,9 +768,9 @@ ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightR
     opt.scratch_groom = &groom;
     RenderResult merged = render_scene(scene, groom, lights, opt, false, &doc);  // calibrated above
     if (one_layer) {
-        out.layers.assign(doc.layers.size(), Image());
+        out.layers.resize(doc.layers.size());
         for (std::size_t l = 0; l < doc.layers.size(); ++l)
-            out.layers[l] = l == holding ? std::move(merged.fur) : Image(scene.photo.width(), scene.photo.height(), 4, 0.0f);
+            out.layers[l] = l == groom.layer[0] ? std::move(merged.fur) : Image(scene.photo.width(), scene.photo.height(), 4, 0.0f);
     }
     out.merged = std::move(merged.composite);
     return out;
