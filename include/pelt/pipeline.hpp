@@ -110,12 +110,20 @@ Image layer_albedo(const Image& photo, const Image& shading, const Image* matte,
 struct ColourCalibration {
     int passes = 6;
     int samples_per_pixel = 2;   // of each cheap pass
-    float blur_px = 4.0f;
+    float blur_px = 4.0f;        // in cells of the passes' pixel lattice
+    // The passes render every pixel_step-th pixel in x and y (RenderOptions::pixel_step); 0: the
+    // smallest step that leaves at most 2 M pixels (calibration_pixel_step), so pictures up to
+    // 2 MP render whole and a 24 MP one every 4th pixel.
+    int pixel_step = 0;
     const TaskControl* control = nullptr;
     const Document* document = nullptr;  // the groom's document when it is not scene.doc (the app's)
 };
+// The calibration's pixel step for a picture (ColourCalibration::pixel_step = 0): at most 2 M
+// pixels of its lattice.
+int calibration_pixel_step(int width, int height);
 struct CalibrationReport {
     int passes = 0;
+    int pixel_step = 1;                   // of the passes' lattice
     std::vector<double> luminance_ratio;  // rendered fur / photo under it, before each pass and after the last
     float light_scale = 1.0f;             // what the lights were multiplied by
     std::size_t hairs = 0;                // hairs calibrated
@@ -163,9 +171,11 @@ Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* d
 // (shadow_receivers), the hairs' colours solved through the model (calibrate_colours, which
 // changes `groom` and `rig`) when `calibrate` and the document's lights.calibrate are on, then
 // render(). `document`: the groom's document when it is not scene.doc (the app's); `report` receives
-// the calibration's. Throws CancelledError when options.control cancels.
+// the calibration's; `calibration_step` is its ColourCalibration::pixel_step (0: by the picture's
+// size). The calibration and the render share one scene (RenderReuse) unless options.reuse is
+// given. Throws CancelledError when options.control cancels.
 RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, RenderOptions options, bool calibrate = true,
-                          const Document* document = nullptr, CalibrationReport* report = nullptr);
+                          const Document* document = nullptr, CalibrationReport* report = nullptr, int calibration_step = 0);
 
 // The pictures a project holds, all the renderer's own output: each layer's fur (layer_pictures)
 // and the merged image, the composite of every visible layer as pelt-cli render makes it (the

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include "pelt/fibre_scattering.hpp"
@@ -15,6 +16,7 @@
 namespace pelt {
 
 enum class ShadingModel { KajiyaKay, Marschner, Chiang };
+class RenderReuse;
 ShadingModel shading_model_from_name(const std::string& name);  // throws UsageError
 
 // A rectangle of pixels of the whole picture (x, y its top-left corner); empty: all of them.
@@ -81,13 +83,47 @@ struct RenderOptions {
     // own seed, and what is fitted over the picture (the dual fit's probes, the undercoat, the
     // receivers) is still fitted over all of it. Empty: every pixel. Must lie inside the picture.
     PixelRegion region;
+    // Only every pixel_step-th pixel of the region in x and in y is rendered (those with
+    // x % pixel_step == 0 and y % pixel_step == 0), each bit for bit the whole render's; the others
+    // stay empty as outside the region. The colour calibration's cheap passes on big pictures
+    // (ColourCalibration::pixel_step). Must be >= 1.
+    int pixel_step = 1;
     // The groom being rendered, lent to the render: its points are widened in place and traced
     // from its own buffer instead of a copy, 16 bytes a control point less (2 GB at 32 M hairs),
     // and its radii as grown (kept, 4 bytes a control point) are put back when the render ends or
     // throws. The pixels are the same; nothing may read the groom while it renders. Ignored unless
     // it is the groom passed to render().
     Groom* scratch_groom = nullptr;
+    // Keeps what the render builds from the hairs' shapes for the next render of the same groom
+    // (RenderReuse): null, every render builds its own.
+    RenderReuse* reuse = nullptr;
     const TaskControl* control = nullptr;
+};
+
+// What a render builds from the hairs' shapes and the depth (Embree's scene and BVH, the fur's
+// density), kept between renders of the same groom whose colours, lights or samples change but
+// whose points do not: the colour calibration's passes and the render after them. The first render
+// given it (RenderOptions::reuse) builds into it; the next ones with the same groom, depth and
+// minimum width reuse it; another groom, depth or width builds again. The pixels are bit for bit
+// those of renders without it. A groom lent to it (RenderOptions::scratch_groom) stays widened in
+// place until clear() or the RenderReuse goes, and its points must not change meanwhile.
+class RenderReuse {
+public:
+    RenderReuse();
+    ~RenderReuse();
+    RenderReuse(const RenderReuse&) = delete;
+    RenderReuse& operator=(const RenderReuse&) = delete;
+    void clear();  // drops what is kept; a lent groom's radii are put back
+    bool holds(const Groom& groom) const noexcept;
+    int builds() const noexcept { return builds_; }  // the scenes built into it so far
+
+    struct State;  // internal to the renderer
+    State* state() const noexcept { return state_.get(); }
+    void keep(std::unique_ptr<State> state);
+
+private:
+    std::unique_ptr<State> state_;
+    int builds_ = 0;
 };
 
 struct RenderResult {
@@ -126,7 +162,8 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
 RenderResult crop_result(const RenderResult& result, const PixelRegion& region);
 
 // Raw Embree throughput on the render's own scene: primary rays only (rtcIntersect1, one per pixel
-// sample, no shading), for comparing with the renderer's rays per second.
+// sample, no shading), for comparing with the renderer's rays per second. A groom lent in
+// options.scratch_groom is traced in place as render() does.
 struct RayBenchmark {
     std::uint64_t rays = 0;
     double seconds = 0;

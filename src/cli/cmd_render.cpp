@@ -30,6 +30,7 @@ struct RenderArgs {
     int spp = 0, bounces = -1;
     std::uint64_t max_hairs = 50'000'000;
     bool progress = false, no_calibration = false, no_dual_fit = false;
+    int calibration_step = 0;
     CommonOptions common;
 };
 
@@ -90,6 +91,11 @@ Runner add_render_command(CLI::App& app) {
     cmd->add_flag("--no-calibration", a->no_calibration,
                   "Render the hairs with the colours taken from the photo as they are, without solving them through the "
                   "shading model first (the default calibrates when the document's lights.calibrate is on)");
+    cmd->add_option("--calibration-step", a->calibration_step,
+                    "The colour calibration's passes render every N-th pixel in x and y, its gains blurred over N times "
+                    "as many pixels (default 0: the smallest step that leaves at most 2 M pixels, so pictures up to "
+                    "2 MP are calibrated on every pixel and a 24 MP one on every 4th)")
+        ->check(CLI::Range(0, 64));
     cmd->add_flag("--no-dual-fit", a->no_dual_fit,
                   "Dual scattering: keep Zinke's fixed density factors instead of fitting each layer's multiple "
                   "scattering to path-traced bounces at a sparse grid of pixels (for comparisons)");
@@ -156,7 +162,7 @@ int run_render(const RenderArgs* a) {
         // the model so the fur reproduces the photo (pelt/pipeline.hpp).
         CalibrationReport cal;
         task.stage("render");
-        const RenderResult r = render_scene(scene, groom, rig, opt, !a->no_calibration, nullptr, &cal);
+        const RenderResult r = render_scene(scene, groom, rig, opt, !a->no_calibration, nullptr, &cal, a->calibration_step);
         task.done();
         // Both outputs complete before either is renamed into place (pelt/atomic_file.hpp).
         OutputFiles files;
@@ -186,7 +192,7 @@ int run_render(const RenderArgs* a) {
             j["spp"] = opt.samples_per_pixel;
             if (!region.empty()) j["region"] = {{"x", region.x}, {"y", region.y}, {"width", region.width}, {"height", region.height}};
             j["scattering"] = to_string(opt.scattering);
-            j["calibration"] = {{"passes", cal.passes}, {"hairs", cal.hairs}, {"light_scale", cal.light_scale},
+            j["calibration"] = {{"passes", cal.passes}, {"pixel_step", cal.pixel_step}, {"hairs", cal.hairs}, {"light_scale", cal.light_scale},
                                 {"luminance_ratio", cal.luminance_ratio}};
             j["hairs"] = groom.size();
             j["segments"] = groom.segment_count();

@@ -394,23 +394,31 @@ bool photo_coloured(const Document& doc, const Groom& g, std::size_t h) {
 // shows through the fur, shadowed.
 inline float covered(const RenderResult& r, std::size_t i) { return 1.0f - (1.0f - r.fur.data()[4 * i + 3]) * r.shadow.data()[i]; }
 
-// Sums over the fur in `region` of the photo's luminance the fur must add and of the fur's.
-void fur_luminance(const Image& photo, const RenderResult& res, const std::vector<std::uint8_t>& region, double* target,
+// Sums over the fur in `region`, at the pixels of a lattice of `step` (all of them at 1), of the
+// photo's luminance the fur must add and of the fur's.
+void fur_luminance(const Image& photo, const RenderResult& res, const std::vector<std::uint8_t>& region, int step, double* target,
                    double* rendered) {
     double t = 0, r = 0;
     const Image& fur = res.fur;
-    for (std::size_t i = 0; i < fur.pixel_count(); ++i) {
-        const float* f = fur.data() + 4 * i;
-        const float* p = photo.data() + 4 * i;
-        if (f[3] < 0.5f || !region[i]) continue;
-        t += luminance_of(p[0], p[1], p[2]) * covered(res, i);
-        r += luminance_of(f[0], f[1], f[2]);
-    }
+    const int W = fur.width(), H = fur.height();
+    for (int y = 0; y < H; y += step)
+        for (int x = 0; x < W; x += step) {
+            const std::size_t i = std::size_t(y) * W + x;
+            const float* f = fur.data() + 4 * i;
+            const float* p = photo.data() + 4 * i;
+            if (f[3] < 0.5f || !region[i]) continue;
+            t += luminance_of(p[0], p[1], p[2]) * covered(res, i);
+            r += luminance_of(f[0], f[1], f[2]);
+        }
     *target = t;
     *rendered = r;
 }
 
 }  // namespace
+
+int calibration_pixel_step(int width, int height) {
+    return std::max(1, int(std::ceil(std::sqrt(double(std::max(0, width)) * double(std::max(0, height)) / 2.0e6))));
+}
 
 CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& rig, const RenderOptions& options,
                                     const ColourCalibration& cal) {
@@ -426,14 +434,25 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     cheap.region = {};  // the colours are solved over the whole picture, whatever region is rendered
 
     const int W = scene.photo.width(), H = scene.photo.height();
+    // The passes render the pixels of a lattice (every step-th in x and y): its gain map is smooth
+    // at blur_px lattice cells, so big pictures need not be rendered whole seven times.
+    const int step = cal.pixel_step > 0 ? cal.pixel_step : calibration_pixel_step(W, H);
+    cheap.pixel_step = step;
+    const int LW = (W - 1) / step + 1, LH = (H - 1) / step + 1;
+    rep.pixel_step = step;
     // Only the calibrated hairs are rendered (other layers' fur would be counted as theirs).
     const bool some = rep.hairs < groom.size();
     Groom sub;
+    if (some && options.reuse) options.reuse->clear();  // the groom's radii as grown, before they are copied
     if (some) sub = groom.filtered(chosen);
     Groom& work = some ? sub : groom;
     // Each pass borrows the groom's points, widened in place and put back after (no 16-byte copy
-    // of every control point a pass: 2 GB at 24 MP).
+    // of every control point a pass: 2 GB at 24 MP), and the passes share one scene (BVH): only
+    // the colours and lights change between them. The caller's RenderReuse when the passes render
+    // its groom (the render after them shares it too), else one of the passes' own.
     cheap.scratch_groom = &work;
+    RenderReuse own_reuse;
+    if (some || !cheap.reuse) cheap.reuse = &own_reuse;
     // Where the photo shows what the fur stands for: inside the calibrated layers' mattes (a layer
     // without one: everywhere). Hairs reaching past a matte lie over something else (a leaf, the
     // background): the gain there is filled in from inside, as their colours are.
@@ -454,12 +473,13 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
             part.emplace(*cal.control, float(pass) / float(cal.passes + 1), float(pass + 1) / float(cal.passes + 1));
             cheap.control = &*part;
         }
-        const RenderResult r = render(scene.photo, scene.depth.depth, work, rig, cheap);
+        RenderResult r = render(scene.photo, scene.depth.depth, work, rig, cheap);
+        r.composite = Image();  // not needed here: its memory back before the gain map's
         // Dual: the later passes keep the first's multiple-scattering factors (fitted to the
         // path-traced bounces once), and so does the final render (CalibrationReport::dual_scale).
         if (cheap.dual_scale.empty()) cheap.dual_scale = r.dual_scale;
         double target = 0, rendered = 0;
-        fur_luminance(scene.photo, r, region, &target, &rendered);
+        fur_luminance(scene.photo, r, region, step, &target, &rendered);
         rep.luminance_ratio.push_back(target > 0 ? rendered / target : 1.0);
         if (pass == cal.passes || !(rendered > 0)) break;
         // Raised lights that made the fur too bright (they raise what the colours do not scale,
@@ -474,18 +494,20 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         }
         // The gain map: what the fur must add (covered) over the fur rendered, per channel, both
         // blurred over the region, filled in from it elsewhere.
-        cv::Mat want(H, W, CV_32FC3), got(H, W, CV_32FC3);
-        for (int y = 0; y < H; ++y)
-            for (int x = 0; x < W; ++x) {
+        // On the lattice: cell (i, j) is pixel (i step, j step).
+        cv::Mat want(LH, LW, CV_32FC3), got(LH, LW, CV_32FC3);
+        for (int j = 0; j < LH; ++j)
+            for (int i = 0; i < LW; ++i) {
+                const int x = i * step, y = j * step;
                 const float* f = r.fur.pixel(x, y);
                 const float* p = scene.photo.pixel(x, y);
-                float* w = want.ptr<float>(y) + 3 * x;
-                float* g = got.ptr<float>(y) + 3 * x;
-                const std::size_t i = std::size_t(y) * W + x;
-                const float k = region[i] ? covered(r, i) : 0.0f;
+                float* w = want.ptr<float>(j) + 3 * i;
+                float* g = got.ptr<float>(j) + 3 * i;
+                const std::size_t idx = std::size_t(y) * W + x;
+                const float k = region[idx] ? covered(r, idx) : 0.0f;
                 for (int c = 0; c < 3; ++c) {
                     w[c] = p[c] * k;
-                    g[c] = region[i] ? f[c] : 0.0f;
+                    g[c] = region[idx] ? f[c] : 0.0f;
                 }
             }
         // Brightness is corrected at blur_px, hue at 3 x blur_px: the cheap passes are noisy (a
@@ -498,9 +520,9 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         cv::GaussianBlur(got, got_hue, cv::Size(0, 0), hue_blur, hue_blur, cv::BORDER_REFLECT);
         cv::GaussianBlur(want, want, cv::Size(0, 0), cal.blur_px, cal.blur_px, cv::BORDER_REFLECT);
         cv::GaussianBlur(got, got, cv::Size(0, 0), cal.blur_px, cal.blur_px, cv::BORDER_REFLECT);
-        std::vector<double> gsum(std::size_t(W) * H * 3, 0.0), gweight(std::size_t(W) * H, 0.0);
-        for (int y = 0; y < H; ++y)
-            for (int x = 0; x < W; ++x) {
+        std::vector<double> gsum(std::size_t(LW) * LH * 3, 0.0), gweight(std::size_t(LW) * LH, 0.0);
+        for (int y = 0; y < LH; ++y)
+            for (int x = 0; x < LW; ++x) {
                 const float* g = got.ptr<float>(y) + 3 * x;
                 const float* w = want.ptr<float>(y) + 3 * x;
                 const float* gh = got_hue.ptr<float>(y) + 3 * x;
@@ -508,41 +530,61 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
                 const float yg = luminance_of(g[0], g[1], g[2]), yw = luminance_of(w[0], w[1], w[2]);
                 const float ygh = luminance_of(gh[0], gh[1], gh[2]), ywh = luminance_of(wh[0], wh[1], wh[2]);
                 if (!(yg > 1e-5f) || !(ygh > 1e-7f) || !(ywh > 1e-7f)) continue;
-                const std::size_t i = std::size_t(y) * W + x;
+                const std::size_t i = std::size_t(y) * LW + x;
                 for (int c = 0; c < 3; ++c) {
                     const float hue = gh[c] > 1e-9f ? (wh[c] / ywh) / (gh[c] / ygh) : 1.0f;
                     gsum[3 * i + c] = std::clamp(yw / yg * hue, 0.25f, 4.0f);
                 }
                 gweight[i] = 1.0;
             }
-        const std::vector<float> gains = push_pull_fill(W, H, std::move(gsum), std::move(gweight));
-        auto gain = [&](float px, float py, int c) {
-            const int x = std::clamp(int(px), 0, W - 1), y = std::clamp(int(py), 0, H - 1);
-            const float g = gains[3 * (std::size_t(y) * W + x) + std::size_t(c)];
+        const std::vector<float> gains = push_pull_fill(LW, LH, std::move(gsum), std::move(gweight));
+        auto cell = [&](int x, int y, int c) {
+            const float g = gains[3 * (std::size_t(y) * LW + x) + std::size_t(c)];
             return g > 0 ? g : 1.0f;
         };
-        // Each hair's root and tip colour times the gain where they lie.
-        std::vector<Rgb> nr(work.size()), nt(work.size());
-        std::vector<float> need(work.size());
-        for (std::size_t h = 0; h < work.size(); ++h) {
+        // The gain at an image position: its pixel's (step 1), or interpolated between the lattice's
+        // cells, whose centres lie at (i step + 0.5, j step + 0.5).
+        auto gain = [&](float px, float py, int c) {
+            if (step == 1) return cell(std::clamp(int(px), 0, W - 1), std::clamp(int(py), 0, H - 1), c);
+            const float u = std::clamp((px - 0.5f) / float(step), 0.0f, float(LW - 1));
+            const float v = std::clamp((py - 0.5f) / float(step), 0.0f, float(LH - 1));
+            const int i0 = std::min(int(u), LW - 1), j0 = std::min(int(v), LH - 1);
+            const int i1 = std::min(i0 + 1, LW - 1), j1 = std::min(j0 + 1, LH - 1);
+            const float fu = u - float(i0), fv = v - float(j0);
+            const float top = cell(i0, j0, c) + (cell(i1, j0, c) - cell(i0, j0, c)) * fu;
+            const float bottom = cell(i0, j1, c) + (cell(i1, j1, c) - cell(i0, j1, c)) * fu;
+            return top + (bottom - top) * fv;
+        };
+        // Each hair's root and tip colour times the gain where they lie (computed again where
+        // they are written: 4 bytes a hair kept here, not 28, while the scene is kept).
+        auto gained = [&](std::size_t h, Rgb* nr, Rgb* nt) {
             const HairPoint& a = work.points[work.first[h]];
             const HairPoint& b = work.points[work.first[h] + 3u * work.segments[h]];
             const Rgb rc = work.root_rgb(h), tc = work.tip_rgb(h);
-            nr[h] = {rc.r * gain(a.x, a.y, 0), rc.g * gain(a.x, a.y, 1), rc.b * gain(a.x, a.y, 2)};
-            nt[h] = {tc.r * gain(b.x, b.y, 0), tc.g * gain(b.x, b.y, 1), tc.b * gain(b.x, b.y, 2)};
-            need[h] = std::max({nr[h].r, nr[h].g, nr[h].b, nt[h].r, nt[h].g, nt[h].b});
+            *nr = {rc.r * gain(a.x, a.y, 0), rc.g * gain(a.x, a.y, 1), rc.b * gain(a.x, a.y, 2)};
+            *nt = {tc.r * gain(b.x, b.y, 0), tc.g * gain(b.x, b.y, 1), tc.b * gain(b.x, b.y, 2)};
+            return std::max({nr->r, nr->g, nr->b, nt->r, nt->g, nt->b});
+        };
+        std::vector<float> need(work.size());
+        for (std::size_t h = 0; h < work.size(); ++h) {
+            Rgb nr, nt;
+            need[h] = gained(h, &nr, &nt);
         }
         // Lights too dim for the photo (the fur is too dark and the brightest tenth of the hairs
         // would need an albedo above 1): they are raised by that much and the colours come down
         // with them.
-        std::vector<float> sorted = need;
-        auto nth = sorted.begin() + std::ptrdiff_t(0.9 * double(sorted.size() - 1));
-        std::nth_element(sorted.begin(), nth, sorted.end());
+        float tenth = 0;
+        {
+            std::vector<float> sorted = need;
+            auto nth = sorted.begin() + std::ptrdiff_t(0.9 * double(sorted.size() - 1));
+            std::nth_element(sorted.begin(), nth, sorted.end());
+            tenth = *nth;
+        }
         // (Not in the last pass: raising the lights also raises what the colours do not scale,
         // the highlights, which the passes after it correct.)
         // The raise is damped (its square root): part of the fur's brightness, the highlights,
         // grows with the lights but not with the colours.
-        float k = std::sqrt(std::min(*nth, 4.0f));
+        float k = std::sqrt(std::min(tenth, 4.0f));
         // Only in the first half of the passes and when too dark: the later passes correct
         // the colours alone (a model's response to its colour is not linear, Chiang's least).
         const bool too_dark = target > 0 && rendered < 0.97 * target;
@@ -554,9 +596,11 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
             k = 1.0f;
         }
         for (std::size_t h = 0; h < work.size(); ++h) {
+            Rgb nr, nt;
+            gained(h, &nr, &nt);
             const float m = std::max(1.0f, need[h] / k) * k;  // capped at 1 after the lights' share
-            work.root_colour[h] = pack_colour({nr[h].r / m, nr[h].g / m, nr[h].b / m});
-            work.tip_colour[h] = pack_colour({nt[h].r / m, nt[h].g / m, nt[h].b / m});
+            work.root_colour[h] = pack_colour({nr.r / m, nr.g / m, nr.b / m});
+            work.tip_colour[h] = pack_colour({nt.r / m, nt.g / m, nt.b / m});
         }
         ++rep.passes;
     }
@@ -749,6 +793,10 @@ ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightR
         layers_part.emplace(*control, cal_cost / total, (cal_cost + layers_cost) / total);
         merged_part.emplace(*control, (cal_cost + layers_cost) / total, 1.0f);
     }
+    // The calibration's passes and the merged picture share one scene (BVH) when nothing renders
+    // between them (one layer).
+    RenderReuse reuse;
+    opt.reuse = &reuse;
     if (calibrating) {
         ColourCalibration cc;
         cc.control = control ? &*cal_part : nullptr;
@@ -759,11 +807,16 @@ ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightR
     // layer looks in other programs as it does in the merged picture and the render.
     ProjectPictures out;
     if (!one_layer) {
+        reuse.clear();  // the layers render other grooms (their subsets)
         RenderOptions lo = opt;
+        lo.reuse = nullptr;
         lo.control = control ? &*layers_part : nullptr;
         out.layers = render_layer_pictures(scene, groom, lights, lo, doc.layers.size());
     }
-    if (shown < groom.size()) groom.filter(visible);
+    if (shown < groom.size()) {
+        reuse.clear();  // the hairs change
+        groom.filter(visible);
+    }
     opt.control = control ? &*merged_part : nullptr;
     opt.scratch_groom = &groom;
     RenderResult merged = render_scene(scene, groom, lights, opt, false, &doc);  // calibrated above
@@ -777,15 +830,20 @@ ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightR
 }
 
 RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, RenderOptions opt, bool calibrate,
-                          const Document* document, CalibrationReport* report) {
+                          const Document* document, CalibrationReport* report, int calibration_step) {
     const Document& doc = document ? *document : scene.doc;
     attach_holdouts(scene, opt);
+    // The calibration's passes and the render after them share one scene (BVH) when they render
+    // the same hairs.
+    RenderReuse reuse;
+    if (!opt.reuse) opt.reuse = &reuse;
     // With a control, the calibration's cheap passes and the final render share its progress by
     // their samples.
     std::optional<TaskControl> calibrating, final_part;
     if (calibrate && doc.lights.calibrate) {
         ColourCalibration cc;
         cc.document = &doc;
+        cc.pixel_step = calibration_step;
         if (opt.control) {
             const float c = float((cc.passes + 1) * cc.samples_per_pixel), share = c / (c + float(std::max(1, opt.samples_per_pixel)));
             calibrating.emplace(*opt.control, 0.0f, share);

@@ -121,8 +121,10 @@ public:
 
     // A control point's opacity: a hair thinner than the minimum footprint is widened to it and
     // made as much more transparent (its coverage stays right).
+    // A control point's radius as grown (before widening).
+    float grown_radius(std::uint32_t v) const { return lent_.radius.empty() ? points_[v].radius : lent_.radius[v]; }
     float opacity_of(std::uint32_t v) const {
-        const float r = std::max(lent_.radius.empty() ? points_[v].radius : lent_.radius[v], 1e-4f);
+        const float r = std::max(grown_radius(v), 1e-4f);
         return r < rmin_ ? r / rmin_ : 1.0f;
     }
     float opacity_at(unsigned seg, float u) const {
@@ -885,7 +887,9 @@ void box_blur(Image& img, int r) {
     }
 }
 
-Undercoat make_undercoat(const Groom& g, int W, int H, const std::vector<std::uint8_t>& wanted) {
+// `held`: a scene that holds the groom widened in place (RenderReuse), whose radii as grown are
+// read instead of the groom's.
+Undercoat make_undercoat(const Groom& g, int W, int H, const std::vector<std::uint8_t>& wanted, const RayScene* held) {
     Undercoat u;
     for (std::uint8_t w : wanted) u.any = u.any || w;
     if (!u.any) return u;
@@ -897,7 +901,9 @@ Undercoat make_undercoat(const Groom& g, int W, int H, const std::vector<std::ui
         const int x = int(std::floor(root.x)), y = int(std::floor(root.y));
         if (x < 0 || y < 0 || x >= W || y >= H) continue;
         const float projected = std::hypot(tip.x - root.x, tip.y - root.y);
-        const float area = (root.radius + tip.radius) * std::max(projected, 2.0f * root.radius);
+        const float r0 = held ? held->grown_radius(g.first[h]) : root.radius;
+        const float r1 = held ? held->grown_radius(g.first[h] + 3u * g.segments[h]) : tip.radius;
+        const float area = (r0 + r1) * std::max(projected, 2.0f * r0);
         const Rgb c = unpack(g.root_colour[h]) + unpack(g.tip_colour[h]);
         float* p = &u.colour.at(x, y, 0);
         p[0] += 0.5f * c.r * area;
@@ -939,6 +945,30 @@ Image fur_density(const Groom& g, int W, int H) {
 
 }  // namespace
 
+// What RenderReuse keeps: the scene built from a groom and depth at a minimum width, and the fur's
+// density from the radii as grown.
+struct RenderReuse::State {
+    const Groom* groom = nullptr;
+    const Image* depth = nullptr;
+    std::size_t points = 0, hairs = 0;
+    float min_width = 0;
+    bool lent = false;
+    std::unique_ptr<RayScene> scene;
+    Image density;
+    bool matches(const Groom& g, const Image& d, const RenderOptions& opt) const {
+        return groom == &g && depth == &d && points == g.points.size() && hairs == g.size() && min_width == opt.min_width &&
+               lent == (opt.scratch_groom == &g);
+    }
+};
+RenderReuse::RenderReuse() = default;
+RenderReuse::~RenderReuse() = default;
+void RenderReuse::clear() { state_.reset(); }
+bool RenderReuse::holds(const Groom& groom) const noexcept { return state_ && state_->groom == &groom; }
+void RenderReuse::keep(std::unique_ptr<State> state) {
+    state_ = std::move(state);
+    ++builds_;
+}
+
 RenderResult render(const Image& photo, const Image& depth, const Groom& groom, const LightRig& rig, const RenderOptions& opt) {
     if (photo.channels() != 4 || depth.channels() != 1 || !photo.same_size(depth) || photo.empty())
         throw UsageError("render: the photo (RGBA) and the depth (1 channel) must have the same size");
@@ -951,12 +981,43 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                          std::to_string(region.x) + "+" + std::to_string(region.y) + " does not lie inside the " + std::to_string(W) +
                          "x" + std::to_string(H) + " picture");
     if (opt.bounces < 0 || opt.bounces > 1024) throw UsageError("render: bounces must be in [0, 1024]");
-    // What reads the hairs' radii as grown comes before the scene, which may widen them in place
-    // (RenderOptions::scratch_groom).
-    const Undercoat under = make_undercoat(groom, W, H, opt.layer_undercoat);
+    if (opt.pixel_step < 1) throw UsageError("render: the pixel step must be >= 1");
+    const int step = opt.pixel_step;
+    // A scene kept from an earlier render of this groom (RenderOptions::reuse), or none: another
+    // groom's is dropped first (its lent radii put back) before anything reads this one's.
+    RenderReuse::State* kept = opt.reuse ? opt.reuse->state() : nullptr;
+    if (kept && !kept->matches(groom, depth, opt)) {
+        opt.reuse->clear();
+        kept = nullptr;
+    }
+    // What reads the hairs' radii as grown comes before a new scene, which may widen them in place
+    // (RenderOptions::scratch_groom); with a kept one, its radii as grown are read.
+    const Undercoat under = make_undercoat(groom, W, H, opt.layer_undercoat, kept ? kept->scene.get() : nullptr);
     const bool dual_fit = opt.scattering == Scattering::Dual && opt.shadows && opt.fit_dual && !groom.points.empty();
-    const Image density = dual_fit || !opt.dual_scale.empty() ? fur_density(groom, W, H) : Image();
-    RayScene rs(depth, groom, opt, opt.scratch_groom == &groom ? opt.scratch_groom : nullptr);
+    const bool wants_density = dual_fit || !opt.dual_scale.empty();
+    Image own_density;
+    std::unique_ptr<RayScene> own;
+    if (!kept) {
+        // Kept for the next render, the density too when asked for: it is of the radii as grown.
+        if (wants_density || opt.reuse) own_density = fur_density(groom, W, H);
+        own = std::make_unique<RayScene>(depth, groom, opt, opt.scratch_groom == &groom ? opt.scratch_groom : nullptr);
+        if (opt.reuse) {
+            auto st = std::make_unique<RenderReuse::State>();
+            st->groom = &groom;
+            st->depth = &depth;
+            st->points = groom.points.size();
+            st->hairs = groom.size();
+            st->min_width = opt.min_width;
+            st->lent = opt.scratch_groom == &groom;
+            st->scene = std::move(own);
+            st->density = std::move(own_density);
+            opt.reuse->keep(std::move(st));
+            kept = opt.reuse->state();
+        }
+    }
+    RayScene& rs = kept ? *kept->scene : *own;
+    const Image none;
+    const Image& density = !wants_density ? none : kept ? kept->density : own_density;
     // Single scattering stands in for the light scattered through fur by letting hairs pass some of
     // it; dual and path compute that light, so their shadow rays see the hairs' own opacity.
     rs.shadow_opacity = opt.scattering == Scattering::Single ? std::clamp(opt.shadow_opacity, 0.0f, 1.0f) : 1.0f;
@@ -1122,8 +1183,10 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         std::vector<float> lw(lights.size());
         Lighting lighting(rs, groom, rig, opt, surface, tables, opt.scattering, &res.dual_scale, density.empty() ? nullptr : &density);
         for (int y = y0; y < y1; ++y) {
+            if (y % step != 0) continue;
             check_cancelled(opt.control);
             for (int x = x0; x < x1; ++x) {
+                if (x % step != 0) continue;
                 Rgb fur{0, 0, 0};
                 double trans_sum = 0, visible_sum = 0;  // sum of trans, and of trans x shadow
                 const float light_rot = float(mix64(mix64(opt.seed ^ 0x6c69676874ull) ^ (std::uint64_t(y) * std::uint64_t(W) + std::uint64_t(x))) >> 40) *
@@ -1260,7 +1323,7 @@ RenderResult crop_result(const RenderResult& r, const PixelRegion& region) {
 }
 
 RayBenchmark trace_primary_only(const Image& depth, const Groom& groom, const RenderOptions& opt) {
-    RayScene rs(depth, groom, opt);
+    RayScene rs(depth, groom, opt, opt.scratch_groom == &groom ? opt.scratch_groom : nullptr);  // lent as by render()
     const int W = depth.width(), H = depth.height(), spp = opt.samples_per_pixel;
     const auto t0 = std::chrono::steady_clock::now();
     std::atomic<std::uint64_t> rays{0};

@@ -149,6 +149,49 @@ TEST_CASE("Calibrated fur reproduces the photo's luminance and chromaticity (Kaj
     }
 }
 
+// Issue 15 section 1: on big pictures the calibration's passes render a lattice of the pixels
+// (every 4th at 24 MP). Solved on every 2nd pixel the fur must reach the photo as well as when
+// solved on all of them; and the calibration inside a render leaves the groom as grown.
+TEST_CASE("The colour calibration solved on a pixel lattice reaches the photo as the whole one does", "[pipeline][render]") {
+    CHECK(calibration_pixel_step(1155, 866) == 1);
+    CHECK(calibration_pixel_step(2000, 1000) == 1);
+    CHECK(calibration_pixel_step(2001, 1000) == 2);
+    CHECK(calibration_pixel_step(3000, 2000) == 2);
+    CHECK(calibration_pixel_step(6000, 4000) == 4);
+    pelt::test::TempDir tmp;
+    save_document(fur_disk_doc(tmp, "kajiya-kay"), tmp.path("doc.json"));
+    const Scene scene = load_scene(tmp.path("doc.json"));
+    const Image matte = scene.mattes.at(0);
+    double ratio[3] = {0, 0, 0};
+    for (int step : {1, 2}) {
+        LightRig rig = scene_lights(scene);
+        Groom groom = grow_scene(scene, {}, &rig);
+        RenderOptions opt = scene_render_options(scene);
+        opt.samples_per_pixel = 8;
+        ColourCalibration cc;
+        cc.pixel_step = step;
+        const CalibrationReport rep = calibrate_colours(scene, groom, rig, opt, cc);
+        CHECK(rep.pixel_step == step);
+        const FidelityStats after = fidelity(scene.photo, render(scene.photo, scene.depth.depth, groom, rig, opt).composite, matte);
+        INFO("step " << step << ": luminance ratio " << after.luminance_ratio << ", chromaticity " << after.chromaticity_delta);
+        CHECK(after.luminance_ratio == Approx(1.0).margin(0.05));
+        CHECK(after.chromaticity_delta < 0.01);
+        CHECK(after.detail_ratio > 0.9);
+        ratio[step] = after.luminance_ratio;
+    }
+    CHECK(ratio[2] == Approx(ratio[1]).margin(0.02));
+    // pelt-cli render's path: the calibration and the render share one scene, lent in place; the
+    // caller's groom comes back with its radii as grown.
+    LightRig rig = scene_lights(scene);
+    Groom groom = grow_scene(scene, {}, &rig);
+    const Groom grown = groom;
+    RenderOptions opt = scene_render_options(scene);
+    opt.samples_per_pixel = 2;
+    opt.scratch_groom = &groom;
+    render_scene(scene, groom, rig, opt);
+    CHECK(groom.points == grown.points);
+}
+
 // Issue 12 section 5: the fur's shadow falls on its layer's matte grown by its longest hair; the
 // rest of the photo is untouched, bit for bit, even under a low light that throws long shadows.
 TEST_CASE("The fur's shadow stays within its band and leaves the rest of the photo exact", "[pipeline][render]") {

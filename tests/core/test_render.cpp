@@ -212,6 +212,81 @@ TEST_CASE("Rendering a groom in place gives the same pixels as rendering a copy"
     CHECK(other == g);
 }
 
+// Issue 15 section 1: the colour calibration's passes share one scene (RenderReuse) and render a
+// lattice of the pixels on big pictures (pixel_step); neither may change a pixel it renders.
+TEST_CASE("A kept scene renders the same pixels as a new one, and a lattice the whole render's pixels", "[render][memory]") {
+    const int w = 70, h = 50;
+    Image photo = textured_photo(w, h), depth(w, h, 1, 1.0f);
+    const Groom g = hair_grid();
+    LightRig rig = one_light({-1, -1, 1});
+    RenderOptions opt;
+    opt.samples_per_pixel = 4;
+    opt.min_width = 1.2f;
+    opt.layer_undercoat = {1};  // reads the radii as grown, which a kept lent scene has widened
+    Groom scratch = g;
+    RenderReuse reuse;
+    opt.scratch_groom = &scratch;
+    opt.reuse = &reuse;
+    const RenderResult first = render(photo, depth, scratch, rig, opt);
+    CHECK(reuse.builds() == 1);
+    CHECK(reuse.holds(scratch));
+    // The colours and lights change between renders (the calibration's passes); the scene stays.
+    for (std::size_t i = 0; i < scratch.size(); ++i) scratch.root_colour[i] = pack_colour({0.8f, 0.3f, 0.1f});
+    rig.lights[0].colour = {2.0f, 1.5f, 1.0f};
+    opt.dual_scale = first.dual_scale;
+    const RenderResult kept = render(photo, depth, scratch, rig, opt);
+    CHECK(reuse.builds() == 1);
+    {
+        // The same render with no reuse, from the groom as the caller has it (radii as grown).
+        RenderReuse none;
+        Groom fresh = g;
+        for (std::size_t i = 0; i < fresh.size(); ++i) fresh.root_colour[i] = pack_colour({0.8f, 0.3f, 0.1f});
+        RenderOptions o = opt;
+        o.reuse = nullptr;
+        o.scratch_groom = nullptr;
+        const RenderResult f = render(photo, depth, fresh, rig, o);
+        CHECK(kept.composite == f.composite);
+        CHECK(kept.fur == f.fur);
+        CHECK(kept.shadow == f.shadow);
+        CHECK(kept.composite != first.composite);  // the colours did change the picture
+    }
+    // Kept widened until the reuse lets go; then exactly as grown.
+    CHECK_FALSE(scratch.points == g.points);
+    reuse.clear();
+    CHECK(scratch.points == g.points);
+    // Another groom builds again.
+    Groom other = g;
+    opt.scratch_groom = &other;
+    render(photo, depth, other, rig, opt);
+    CHECK(reuse.builds() == 2);
+    CHECK(reuse.holds(other));
+    render(photo, depth, scratch, rig, opt);  // not lent this time: a copy, and a new build
+    CHECK(reuse.builds() == 3);
+    CHECK(other.points == g.points);  // given back when its scene was dropped
+
+    // A lattice: every 3rd pixel in x and y is the whole render's, the rest is empty.
+    RenderOptions lo;
+    lo.samples_per_pixel = 2;
+    const RenderResult whole = render(photo, depth, g, rig, lo);
+    lo.pixel_step = 3;
+    const RenderResult lat = render(photo, depth, g, rig, lo);
+    std::size_t fur_pixels = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const bool on = x % 3 == 0 && y % 3 == 0;
+            for (int c = 0; c < 4; ++c) {
+                REQUIRE(lat.fur.at(x, y, c) == (on ? whole.fur.at(x, y, c) : 0.0f));
+                REQUIRE(lat.composite.at(x, y, c) == (on ? whole.composite.at(x, y, c) : 0.0f));
+            }
+            REQUIRE(lat.shadow.at(x, y) == (on ? whole.shadow.at(x, y) : 1.0f));
+            fur_pixels += on && lat.fur.at(x, y, 3) > 0.5f;
+        }
+    CHECK(fur_pixels > 20);
+    CHECK(lat.primary_rays < whole.primary_rays / 5);
+    lo.pixel_step = 0;
+    CHECK_THROWS_WITH(render(photo, depth, g, rig, lo), Catch::Contains("pixel step"));
+}
+
 TEST_CASE("A stage of a task reports into its share of the task's progress and is cancelled with it", "[render]") {
     TaskControl task;
     std::vector<float> seen;
