@@ -54,6 +54,21 @@ expect_rc 3 "missing document" -- "$cli" render "$tmp/none.json" -o "$tmp/x.exr"
 expect_rc 2 "output not EXR" -- "$cli" render "$tmp/doc.json" -o "$tmp/x.png"
 expect_rc 2 "unknown model" -- "$cli" render "$tmp/doc.json" -o "$tmp/x.exr" --model phong
 expect_rc 2 "bad spp" -- "$cli" render "$tmp/doc.json" -o "$tmp/x.exr" --spp 0
+
+# The colour calibration's pixel lattice: every pixel on a picture this small unless asked, and
+# the step asked for reported; out of range refused, naming the option.
+sed -e 's/"version": "1.0"/"version": "1.2"/' -e 's/"density": 0.5}/"density": 0.5, "photo_colour": 1.0}/' "$tmp/doc.json" > "$tmp/cal.json"
+for step in 0 3; do
+  expect_rc 0 "calibrated render, --calibration-step $step" -- "$cli" render "$tmp/cal.json" -o "$tmp/c$step.exr" --spp 1 --calibration-step $step --json
+  python3 - "$tmp/out" $step <<'PY' && ok || bad "render --calibration-step $step: $(cat "$tmp/out")"
+import json, sys
+c = json.load(open(sys.argv[1]))["calibration"]
+assert c["passes"] > 0 and c["hairs"] > 100, c
+assert c["pixel_step"] == (1 if sys.argv[2] == "0" else 3), c
+PY
+done
+expect_rc 2 "calibration step out of range" -- "$cli" render "$tmp/cal.json" -o "$tmp/x.exr" --calibration-step 65
+grep -q -- "--calibration-step" "$tmp/err" && ok || bad "the refusal does not name --calibration-step: $(cat "$tmp/err")"
 expect_rc 0 "render help" -- "$cli" render --help
 for flag in --png --spp --model --lights --threads --seed --progress --json; do grep -q -- "$flag" "$tmp/out" && ok || bad "render --help lacks $flag"; done
 finish
