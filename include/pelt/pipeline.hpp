@@ -107,6 +107,9 @@ Image layer_albedo(const Image& photo, const Image& shading, const Image* matte,
 // lie. Colours stay albedos (at most 1, the hue kept); where the photo is brighter than the
 // lights can explain, the lights are raised instead (the last passes). No pixel of the final
 // render is corrected: the hairs' colours are, so highlights and shadows stay consistent.
+// The passes share one scene (RenderReuse). With options.reuse, and every hair calibrated, that
+// is the caller's, so a render after them reuses it too; the groom then stays lent (widened in
+// place) until the caller's RenderReuse is cleared or goes.
 struct ColourCalibration {
     int passes = 6;
     int samples_per_pixel = 2;   // of each cheap pass
@@ -172,8 +175,9 @@ Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* d
 // changes `groom` and `rig`) when `calibrate` and the document's lights.calibrate are on, then
 // render(). `document`: the groom's document when it is not scene.doc (the app's); `report` receives
 // the calibration's; `calibration_step` is its ColourCalibration::pixel_step (0: by the picture's
-// size). The calibration and the render share one scene (RenderReuse) unless options.reuse is
-// given. Throws CancelledError when options.control cancels.
+// size). The calibration's passes and the render share one scene (RenderReuse: options.reuse,
+// or one of its own) when every hair is calibrated and options.scratch_groom lends the groom (as
+// pelt-cli render does). Throws CancelledError when options.control cancels.
 RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, RenderOptions options, bool calibrate = true,
                           const Document* document = nullptr, CalibrationReport* report = nullptr, int calibration_step = 0);
 

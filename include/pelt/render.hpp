@@ -17,6 +17,7 @@ namespace pelt {
 
 enum class ShadingModel { KajiyaKay, Marschner, Chiang };
 class RenderReuse;
+struct RenderResult;
 ShadingModel shading_model_from_name(const std::string& name);  // throws UsageError
 
 // A rectangle of pixels of the whole picture (x, y its top-left corner); empty: all of them.
@@ -83,8 +84,8 @@ struct RenderOptions {
     // own seed, and what is fitted over the picture (the dual fit's probes, the undercoat, the
     // receivers) is still fitted over all of it. Empty: every pixel. Must lie inside the picture.
     PixelRegion region;
-    // Only every pixel_step-th pixel of the region in x and in y is rendered (those with
-    // x % pixel_step == 0 and y % pixel_step == 0), each bit for bit the whole render's; the others
+    // Only the pixels of the region with x % pixel_step == 0 and y % pixel_step == 0 (x and y in
+    // the whole picture) are rendered, each bit for bit the whole render's; the others
     // stay empty as outside the region. The colour calibration's cheap passes on big pictures
     // (ColourCalibration::pixel_step). Must be >= 1.
     int pixel_step = 1;
@@ -117,11 +118,9 @@ public:
     bool holds(const Groom& groom) const noexcept;
     int builds() const noexcept { return builds_; }  // the scenes built into it so far
 
-    struct State;  // internal to the renderer
-    State* state() const noexcept { return state_.get(); }
-    void keep(std::unique_ptr<State> state);
-
 private:
+    friend RenderResult render(const Image&, const Image&, const Groom&, const LightRig&, const RenderOptions&);
+    struct State;
     std::unique_ptr<State> state_;
     int builds_ = 0;
 };

@@ -119,10 +119,10 @@ public:
     unsigned hair_geom = RTC_INVALID_GEOMETRY_ID, surface_geom = RTC_INVALID_GEOMETRY_ID;
     float shadow_opacity = 1.0f;
 
-    // A control point's opacity: a hair thinner than the minimum footprint is widened to it and
-    // made as much more transparent (its coverage stays right).
     // A control point's radius as grown (before widening).
     float grown_radius(std::uint32_t v) const { return lent_.radius.empty() ? points_[v].radius : lent_.radius[v]; }
+    // A control point's opacity: a hair thinner than the minimum footprint is widened to it and
+    // made as much more transparent (its coverage stays right).
     float opacity_of(std::uint32_t v) const {
         const float r = std::max(grown_radius(v), 1e-4f);
         return r < rmin_ ? r / rmin_ : 1.0f;
@@ -139,12 +139,13 @@ private:
     // that happens even when the constructor throws).
     struct LentRadii {
         Groom* groom = nullptr;
+        const HairPoint* data = nullptr;  // its points' buffer when lent (not put back into another)
         std::vector<float> radius;
         LentRadii() = default;
         LentRadii(const LentRadii&) = delete;
         LentRadii& operator=(const LentRadii&) = delete;
         ~LentRadii() {
-            if (groom)
+            if (groom && groom->points.data() == data && groom->points.size() == radius.size())
                 for (std::size_t i = 0; i < radius.size(); ++i) groom->points[i].radius = radius[i];
         }
     } lent_;
@@ -193,6 +194,7 @@ RayScene::RayScene(const Image& depth, const Groom& g, const RenderOptions& opt,
         if (g.points.capacity() <= npts) scratch->points.reserve(npts + 1);
         lent_.radius.resize(npts);
         lent_.groom = scratch;
+        lent_.data = scratch->points.data();
         for (std::size_t i = 0; i < npts; ++i) {
             HairPoint& p = scratch->points[i];
             lent_.radius[i] = p.radius;
@@ -929,15 +931,18 @@ Undercoat make_undercoat(const Groom& g, int W, int H, const std::vector<std::ui
 // The number of hair layers over each pixel: each cubic segment's projected area (its two end
 // widths times its projected length) added at its midpoint's pixel, box-blurred three times over
 // 2 px. What the dual fit's factors follow (dense fur keeps more of its scattered light).
-Image fur_density(const Groom& g, int W, int H) {
+// `held` as for make_undercoat.
+Image fur_density(const Groom& g, int W, int H, const RayScene* held) {
     Image d(W, H, 1, 0.0f);
     for (std::size_t h = 0; h < g.size(); ++h)
         for (int s = 0; s < g.segments[h]; ++s) {
-            const HairPoint& a = g.points[g.first[h] + 3u * s];
-            const HairPoint& b = g.points[g.first[h] + 3u * (s + 1)];
+            const std::uint32_t ia = g.first[h] + 3u * s, ib = ia + 3u;
+            const HairPoint& a = g.points[ia];
+            const HairPoint& b = g.points[ib];
             const int x = int(std::floor(0.5f * (a.x + b.x))), y = int(std::floor(0.5f * (a.y + b.y)));
             if (x < 0 || y < 0 || x >= W || y >= H) continue;
-            d.at(x, y) += (a.radius + b.radius) * std::max(std::hypot(b.x - a.x, b.y - a.y), a.radius + b.radius);
+            const float ra = held ? held->grown_radius(ia) : a.radius, rb = held ? held->grown_radius(ib) : b.radius;
+            d.at(x, y) += (ra + rb) * std::max(std::hypot(b.x - a.x, b.y - a.y), ra + rb);
         }
     for (int k = 0; k < 3; ++k) box_blur(d, 2);
     return d;
@@ -950,13 +955,15 @@ Image fur_density(const Groom& g, int W, int H) {
 struct RenderReuse::State {
     const Groom* groom = nullptr;
     const Image* depth = nullptr;
+    const HairPoint* data = nullptr;  // the points' buffer, which Embree reads
     std::size_t points = 0, hairs = 0;
     float min_width = 0;
     bool lent = false;
     std::unique_ptr<RayScene> scene;
     Image density;
     bool matches(const Groom& g, const Image& d, const RenderOptions& opt) const {
-        return groom == &g && depth == &d && points == g.points.size() && hairs == g.size() && min_width == opt.min_width &&
+        return groom == &g && depth == &d && data == g.points.data() && points == g.points.size() && hairs == g.size() &&
+               min_width == opt.min_width &&
                lent == (opt.scratch_groom == &g);
     }
 };
@@ -964,10 +971,6 @@ RenderReuse::RenderReuse() = default;
 RenderReuse::~RenderReuse() = default;
 void RenderReuse::clear() { state_.reset(); }
 bool RenderReuse::holds(const Groom& groom) const noexcept { return state_ && state_->groom == &groom; }
-void RenderReuse::keep(std::unique_ptr<State> state) {
-    state_ = std::move(state);
-    ++builds_;
-}
 
 RenderResult render(const Image& photo, const Image& depth, const Groom& groom, const LightRig& rig, const RenderOptions& opt) {
     if (photo.channels() != 4 || depth.channels() != 1 || !photo.same_size(depth) || photo.empty())
@@ -985,7 +988,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     const int step = opt.pixel_step;
     // A scene kept from an earlier render of this groom (RenderOptions::reuse), or none: another
     // groom's is dropped first (its lent radii put back) before anything reads this one's.
-    RenderReuse::State* kept = opt.reuse ? opt.reuse->state() : nullptr;
+    RenderReuse::State* kept = opt.reuse ? opt.reuse->state_.get() : nullptr;
     if (kept && !kept->matches(groom, depth, opt)) {
         opt.reuse->clear();
         kept = nullptr;
@@ -998,22 +1001,26 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     Image own_density;
     std::unique_ptr<RayScene> own;
     if (!kept) {
-        // Kept for the next render, the density too when asked for: it is of the radii as grown.
-        if (wants_density || opt.reuse) own_density = fur_density(groom, W, H);
+        // The density reads the radii as grown: before the scene widens them.
+        if (wants_density) own_density = fur_density(groom, W, H, nullptr);
         own = std::make_unique<RayScene>(depth, groom, opt, opt.scratch_groom == &groom ? opt.scratch_groom : nullptr);
         if (opt.reuse) {
             auto st = std::make_unique<RenderReuse::State>();
             st->groom = &groom;
             st->depth = &depth;
+            st->data = groom.points.data();
             st->points = groom.points.size();
             st->hairs = groom.size();
             st->min_width = opt.min_width;
             st->lent = opt.scratch_groom == &groom;
             st->scene = std::move(own);
             st->density = std::move(own_density);
-            opt.reuse->keep(std::move(st));
-            kept = opt.reuse->state();
+            opt.reuse->state_ = std::move(st);  // empty before: cleared above, or never built
+            ++opt.reuse->builds_;
+            kept = opt.reuse->state_.get();
         }
+    } else if (wants_density && kept->density.empty()) {
+        kept->density = fur_density(groom, W, H, kept->scene.get());  // first wanted now: from the kept radii as grown
     }
     RayScene& rs = kept ? *kept->scene : *own;
     const Image none;
