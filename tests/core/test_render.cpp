@@ -142,13 +142,21 @@ TEST_CASE("The render is identical for 1 and N threads", "[render][determinism]"
     CHECK(a.shadow == b.shadow);
 }
 
+// The 70 x 50 textured photo on a flat depth, the hair grid on it lit from the upper left, 4 spp.
+struct GridScene {
+    Image photo = textured_photo(70, 50), depth = Image(70, 50, 1, 1.0f);
+    Groom g = hair_grid();
+    LightRig rig = one_light({-1, -1, 1});
+    RenderOptions opt = [] {
+        RenderOptions o;
+        o.samples_per_pixel = 4;
+        return o;
+    }();
+};
+
 TEST_CASE("A region renders exactly the whole render's pixels there, and nothing else", "[render][determinism]") {
     const int w = 70, h = 50;
-    Image photo = textured_photo(w, h), depth(w, h, 1, 1.0f);
-    const Groom g = hair_grid();
-    const LightRig rig = one_light({-1, -1, 1});
-    RenderOptions opt;
-    opt.samples_per_pixel = 4;
+    auto [photo, depth, g, rig, opt] = GridScene{};
     const RenderResult whole = render(photo, depth, g, rig, opt);
     // A region that cuts the render's tiles anywhere, and one that is the whole picture.
     opt.region = {13, 7, 37, 29};
@@ -176,12 +184,7 @@ TEST_CASE("A region renders exactly the whole render's pixels there, and nothing
 }
 
 TEST_CASE("Rendering a groom in place gives the same pixels as rendering a copy", "[render][memory]") {
-    const int w = 70, h = 50;
-    Image photo = textured_photo(w, h), depth(w, h, 1, 1.0f);
-    const Groom g = hair_grid();
-    LightRig rig = one_light({-1, -1, 1});
-    RenderOptions opt;
-    opt.samples_per_pixel = 4;
+    auto [photo, depth, g, rig, opt] = GridScene{};
     opt.min_width = 1.2f;  // most of the grid's hairs are thinner: widened, and made transparent
     const RenderResult copied = render(photo, depth, g, rig, opt);
     Groom scratch = g;
@@ -216,11 +219,7 @@ TEST_CASE("Rendering a groom in place gives the same pixels as rendering a copy"
 // lattice of the pixels on big pictures (pixel_step); neither may change a pixel it renders.
 TEST_CASE("A kept scene renders the same pixels as a new one, and a lattice the whole render's pixels", "[render][memory]") {
     const int w = 70, h = 50;
-    Image photo = textured_photo(w, h), depth(w, h, 1, 1.0f);
-    const Groom g = hair_grid();
-    LightRig rig = one_light({-1, -1, 1});
-    RenderOptions opt;
-    opt.samples_per_pixel = 4;
+    auto [photo, depth, g, rig, opt] = GridScene{};
     opt.min_width = 1.2f;
     opt.layer_undercoat = {1};  // reads the radii as grown, which a kept lent scene has widened
     Groom scratch = g;
