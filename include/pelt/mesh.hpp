@@ -38,6 +38,10 @@ struct MeshView {
     float blinn_exponent = 40.0f;         // (n . h)^e
     float phong_exponent = 10.0f;         // (r . v)^e: the same highlight size as Blinn's 40
     int samples = 4;                      // per pixel side: samples^2 rays per pixel
+    // The mesh's depth (toward the viewer) times this: below 1 a bas-relief of it, flatter in its
+    // depth and its shading alike, the kind of surface depth from luminance is meant for (the
+    // paper's section 3: reliefs of a photographed object). In (0, 4].
+    float relief = 1.0f;
 };
 
 struct MeshPicture {

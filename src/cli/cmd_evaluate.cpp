@@ -57,6 +57,10 @@ Runner add_evaluate_command(CLI::App& app) {
                     "the upper left); the mesh's picture and both furs are lit by it");
     cmd->add_option("--albedo", a->options.view.albedo, "The mesh's diffuse albedo (all three materials)")
         ->default_val(a->options.view.albedo)->check(CLI::Range(0.0, 1.0));
+    cmd->add_option("--relief", a->options.view.relief,
+                    "The mesh's depth times this before it is pictured (below 1: a bas-relief, its shading flatter too; "
+                    "the truth's depth is the relief's)")
+        ->default_val(a->options.view.relief)->check(CLI::Range(0.01, 4.0));
     cmd->add_option("--specular", a->options.view.specular,
                     "The strength of Blinn's and Phong's highlight, times the light (exponents 40 and 10)")
         ->default_val(a->options.view.specular)->check(CLI::Range(0.0, 4.0));
@@ -90,6 +94,7 @@ Runner add_evaluate_command(CLI::App& app) {
             j["light"] = a->options.view.light;
             j["albedo"] = a->options.view.albedo;
             j["specular"] = a->options.view.specular;
+            j["relief"] = a->options.view.relief;
             j["suppress_highlights"] = a->options.suppress_highlights;
             j["rows"] = nlohmann::json::array();
             j["noise_floor"] = nlohmann::json::array();

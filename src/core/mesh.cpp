@@ -159,6 +159,7 @@ const char* to_string(Material m) {
 MeshPicture render_mesh(const Mesh& mesh, Material material, const MeshView& view) {
     if (mesh.triangles.empty() || mesh.vertices.empty()) throw UsageError("render_mesh: an empty mesh");
     if (view.size < 8 || view.size > 16384) throw UsageError("render_mesh: the picture's size must be in [8, 16384]");
+    if (!(view.relief > 0.0f && view.relief <= 4.0f)) throw UsageError("render_mesh: the relief must be in (0, 4]");
     const int n = view.size;
     // Fit x and y into the picture (y up in the mesh, down in the picture); z in the same scale.
     P3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
@@ -172,7 +173,7 @@ MeshPicture render_mesh(const Mesh& mesh, Material material, const MeshView& vie
     std::vector<P3> pv(mesh.vertices.size());
     for (std::size_t i = 0; i < pv.size(); ++i) {
         const P3& v = mesh.vertices[i];
-        pv[i] = {0.5f * float(n) + (v.x - cx) * scale, 0.5f * float(n) - (v.y - cy) * scale, (v.z - lo.z) * scale};
+        pv[i] = {0.5f * float(n) + (v.x - cx) * scale, 0.5f * float(n) - (v.y - cy) * scale, (v.z - lo.z) * scale * view.relief};
     }
     // Smooth normals: area-weighted face normals summed at the vertices (in picture space, where
     // y is flipped: a face's winding flips with it).
@@ -202,7 +203,7 @@ MeshPicture render_mesh(const Mesh& mesh, Material material, const MeshView& vie
     rtcCommitScene(scene);
 
     const P3 L = normalize(vec(view.light)), V{0, 0, 1}, H = normalize(L + V);
-    const float top = (hi.z - lo.z) * scale + 10.0f;
+    const float top = (hi.z - lo.z) * scale * view.relief + 10.0f;
     const int s = std::max(1, view.samples);
     MeshPicture out{Image(n, n, 4, 0.0f), Image(n, n, 1, 0.0f), Image(n, n, 1, 0.0f)};
     parallel_ranges(std::size_t(n), 8, [&](std::size_t y0, std::size_t y1, std::size_t) {

@@ -92,6 +92,33 @@ TEST_CASE("A mesh renders with its silhouette and ground-truth depth, and highli
     CHECK(lambert.depth == render_mesh(bunny, Material::Lambert, view).depth);  // deterministic
 }
 
+// Issue 14: a bas-relief of a mesh (MeshView::relief, pelt-cli evaluate --relief) has the same
+// silhouette, its true depth scaled, and flatter shading.
+TEST_CASE("A mesh's bas-relief keeps its silhouette, scales its true depth and flattens its shading", "[mesh]") {
+    const Mesh bunny = bunny_mesh();
+    MeshView view = small_view(128, 2);
+    const MeshPicture full = render_mesh(bunny, Material::Lambert, view);
+    view.relief = 0.5f;
+    const MeshPicture half = render_mesh(bunny, Material::Lambert, view);
+    CHECK(half.matte == full.matte);
+    double worst = 0, sf = 0, sf2 = 0, sh = 0, sh2 = 0;
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < full.matte.pixel_count(); ++i) {
+        if (full.matte.data()[i] == 0) continue;
+        worst = std::max(worst, double(std::fabs(half.depth.data()[i] - 0.5f * full.depth.data()[i])));
+        const double f = full.colour.data()[4 * i], h = half.colour.data()[4 * i];
+        sf += f, sf2 += f * f, sh += h, sh2 += h * h;
+        ++n;
+    }
+    REQUIRE(n > 1000);
+    const double var_full = sf2 / n - (sf / n) * (sf / n), var_half = sh2 / n - (sh / n) * (sh / n);
+    CAPTURE(worst, var_full, var_half);
+    CHECK(worst < 0.25);                 // pixels: half the depth everywhere
+    CHECK(var_half < 0.8 * var_full);    // flatter normals: less variation of the shading
+    view.relief = 0.0f;
+    CHECK_THROWS_WITH(render_mesh(bunny, Material::Lambert, view), Catch::Contains("relief"));
+}
+
 TEST_CASE("The best depth settings fit the mesh's true depth at least as well as the paper's", "[mesh][evaluation]") {
     const MeshPicture pic = render_mesh(bunny_mesh(), Material::Lambert, small_view(96, 1));
     const DepthSettings same = paper_same_settings();
