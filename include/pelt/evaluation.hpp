@@ -48,8 +48,10 @@ DepthSettings paper_same_settings();
 // The depth settings that minimise the depth's aligned RMSE against `truth` over `matte`:
 // coordinate descent over the spatial and intensity sigmas, the multiplier, the reshaping and
 // the width of the fall-off at the silhouette, from `start`.
+// `multiplier_scale`: the multipliers tried are the grid's times this (a mesh's bas-relief,
+// MeshView::relief below 1, is that much shallower than the grid was made for).
 DepthSettings best_depth_settings(const Image& picture, const Image& matte, const Image& truth, DepthSettings start,
-                                  int rounds = 2, double* rmse = nullptr);
+                                  int rounds = 2, double* rmse = nullptr, float multiplier_scale = 1.0f);
 
 // RMS of (a - b) over the pixels where `matte` >= 0.5; `aligned`: of (a - b - their mean
 // difference), the error up to the constant offset an orthographic view cannot see (the depth

@@ -44,7 +44,7 @@ double masked_rmse(const Image& a, const Image& b, const Image& matte, bool alig
 }
 
 DepthSettings best_depth_settings(const Image& picture, const Image& matte, const Image& truth, DepthSettings start, int rounds,
-                                  double* rmse) {
+                                  double* rmse, float multiplier_scale) {
     auto error = [&](const DepthSettings& d) { return masked_rmse(estimate_depth(picture, &matte, d).depth, truth, matte, true); };
     DepthSettings best = start;
     double best_e = error(best);
@@ -53,7 +53,9 @@ DepthSettings best_depth_settings(const Image& picture, const Image& matte, cons
     // multiplier 0.21-0.27): a mesh can be much deeper than the paper's scene was.
     const std::vector<float> spatial{0.6f, 0.9f, 1.2f, 1.5f, 2.0f, 2.6f, 3.4f, 4.5f, 6.0f};
     const std::vector<float> intensity{6.0f, 10.0f, 16.8f, 25.0f, 35.0f, 50.0f, 70.0f, 100.0f};
-    const std::vector<float> multiplier{0.12f, 0.17f, 0.22f, 0.27f, 0.35f, 0.45f, 0.6f, 0.8f, 1.0f, 1.3f, 1.7f, 2.2f};
+    std::vector<float> multiplier{0.12f, 0.17f, 0.22f, 0.27f, 0.35f, 0.45f, 0.6f, 0.8f, 1.0f, 1.3f, 1.7f, 2.2f};
+    if (multiplier_scale != 1.0f)
+        for (float& m : multiplier) m *= multiplier_scale;
     const std::vector<int> reshape{0, 1, 2, 3};
     const std::vector<float> boundary{1.0f, 3.0f, 6.0f, 10.0f, 15.0f, 22.0f};
     // Tries each value of one parameter on top of the best so far, keeping any improvement.
@@ -147,7 +149,8 @@ std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptio
         if (!o.out_dir.empty()) write_exr_plane((std::filesystem::path(o.out_dir) / (mat + "_depth_truth.exr")).string(), pic.depth, "Z");
         DepthSettings same = paper_same_settings();
         same.suppress_highlights = o.suppress_highlights;
-        const DepthSettings best = best_depth_settings(pic.colour, pic.matte, pic.depth, same, o.search_rounds);
+        const DepthSettings best =
+            best_depth_settings(pic.colour, pic.matte, pic.depth, same, o.search_rounds, nullptr, std::min(1.0f, o.view.relief));
         const Surface truth_surface(pic.depth);
         // The fur on the truth, once per length; and again with other render samples: what two
         // renders of one and the same fur differ by (the floor no recovered depth can go under).

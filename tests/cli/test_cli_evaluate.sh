@@ -69,6 +69,17 @@ for s in ("same", "best"):
 PY
 expect_rc 2 "a specular strength out of range" -- "$cli" evaluate "$data/mesh_bunny.off" --specular 9
 grep -q -- "--specular" "$tmp/err" && ok || bad "--specular: the message does not name the option: $(cat "$tmp/err")"
+# A bas-relief: the JSON says so, and its truth is shallower than the whole mesh's (its depth
+# error with the same settings differs).
+expect_rc 0 "evaluate a bas-relief" -- "$cli" evaluate "$data/mesh_bunny.off" --materials lambert --size 96 --spp 1 --no-floor --relief 0.25 --json
+python3 - "$tmp/out" <<'PY' && ok || bad "evaluate --relief 0.25: $(head -c 600 "$tmp/out")"
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["relief"] == 0.25, j
+assert all(r["depth_rmse"] > 0 for r in j["rows"]), j
+PY
+expect_rc 2 "a relief out of range" -- "$cli" evaluate "$data/mesh_bunny.off" --relief 0
+grep -q -- "--relief" "$tmp/err" && ok || bad "--relief: the message does not name the option: $(cat "$tmp/err")"
 expect_rc 2 "a light from behind" -- "$cli" evaluate "$data/mesh_bunny.off" --light 0,0,-1
 grep -q -- "--light" "$tmp/err" && ok || bad "--light: the message does not name the option: $(cat "$tmp/err")"
 expect_rc 2 "a light that is not a direction" -- "$cli" evaluate "$data/mesh_bunny.off" --light 1,2
