@@ -889,8 +889,12 @@ void box_blur(Image& img, int r) {
     }
 }
 
-// `held`: a scene that holds the groom widened in place (RenderReuse), whose radii as grown are
-// read instead of the groom's.
+// Control point v's radius as grown: the groom's, or with `held` (a scene that holds the groom
+// widened in place, RenderReuse) the radius it kept.
+inline float grown_radius(const Groom& g, const RayScene* held, std::uint32_t v) {
+    return held ? held->grown_radius(v) : g.points[v].radius;
+}
+
 Undercoat make_undercoat(const Groom& g, int W, int H, const std::vector<std::uint8_t>& wanted, const RayScene* held) {
     Undercoat u;
     for (std::uint8_t w : wanted) u.any = u.any || w;
@@ -903,8 +907,7 @@ Undercoat make_undercoat(const Groom& g, int W, int H, const std::vector<std::ui
         const int x = int(std::floor(root.x)), y = int(std::floor(root.y));
         if (x < 0 || y < 0 || x >= W || y >= H) continue;
         const float projected = std::hypot(tip.x - root.x, tip.y - root.y);
-        const float r0 = held ? held->grown_radius(g.first[h]) : root.radius;
-        const float r1 = held ? held->grown_radius(g.first[h] + 3u * g.segments[h]) : tip.radius;
+        const float r0 = grown_radius(g, held, g.first[h]), r1 = grown_radius(g, held, g.first[h] + 3u * g.segments[h]);
         const float area = (r0 + r1) * std::max(projected, 2.0f * r0);
         const Rgb c = unpack(g.root_colour[h]) + unpack(g.tip_colour[h]);
         float* p = &u.colour.at(x, y, 0);
@@ -931,7 +934,6 @@ Undercoat make_undercoat(const Groom& g, int W, int H, const std::vector<std::ui
 // The number of hair layers over each pixel: each cubic segment's projected area (its two end
 // widths times its projected length) added at its midpoint's pixel, box-blurred three times over
 // 2 px. What the dual fit's factors follow (dense fur keeps more of its scattered light).
-// `held` as for make_undercoat.
 Image fur_density(const Groom& g, int W, int H, const RayScene* held) {
     Image d(W, H, 1, 0.0f);
     for (std::size_t h = 0; h < g.size(); ++h)
@@ -941,7 +943,7 @@ Image fur_density(const Groom& g, int W, int H, const RayScene* held) {
             const HairPoint& b = g.points[ib];
             const int x = int(std::floor(0.5f * (a.x + b.x))), y = int(std::floor(0.5f * (a.y + b.y)));
             if (x < 0 || y < 0 || x >= W || y >= H) continue;
-            const float ra = held ? held->grown_radius(ia) : a.radius, rb = held ? held->grown_radius(ib) : b.radius;
+            const float ra = grown_radius(g, held, ia), rb = grown_radius(g, held, ib);
             d.at(x, y) += (ra + rb) * std::max(std::hypot(b.x - a.x, b.y - a.y), ra + rb);
         }
     for (int k = 0; k < 3; ++k) box_blur(d, 2);
