@@ -15,10 +15,15 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
+#include <condition_variable>
 #include <cstdint>
 #include <cmath>
 #include <cstring>
+#include <deque>
 #include <limits>
+#include <mutex>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -200,6 +205,41 @@ constexpr float kPreviewDualAmbient = 0.35f;
 // Every stride-th hair (by index) from `from` on.
 void build_hairs(const Groom& g, std::size_t from, std::size_t to, GLuint base, std::vector<HairVertex>& verts, std::vector<GLuint>* idx, int stride = 1);
 
+struct HairCanvas::UploadWork {
+    // A chunk as the worker builds it: hairs [from, to), their vertices, and their run (indices
+    // counted from the chunk's first vertex).
+    struct Chunk {
+        std::size_t from = 0, to = 0;
+        std::vector<HairVertex> verts;
+        std::vector<GLuint> idx;
+        Run run;
+    };
+    std::mutex m;
+    std::condition_variable cv;
+    std::deque<Chunk> ready;  // built, not yet uploaded (at most kAhead)
+    bool cancel = false;
+    std::atomic<bool> cancelled{false};
+    std::thread thread;
+    static constexpr std::size_t kAhead = 2;
+
+    // Builds the chunks of hairs [from, end) in order (kUploadChunk hairs each, as the frames
+    // make them into GL chunks), at most kAhead ahead of the uploads; reads the groom only here.
+    void run(const Groom& g, std::size_t from, std::size_t end, int cols, int rows);
+    bool hasReady() {
+        std::lock_guard lock(m);
+        return !ready.empty();
+    }
+    void stop() {
+        {
+            std::lock_guard lock(m);
+            cancel = true;
+        }
+        cancelled = true;
+        cv.notify_all();
+        if (thread.joinable()) thread.join();
+    }
+};
+
 HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(parent), session_(session) {
     QSurfaceFormat f = format();
     f.setVersion(3, 3);
@@ -244,12 +284,21 @@ HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(p
             update();
         }
     });
+    // The upload's worker reads the groom: it stops before the groom changes.
+    connect(session_, &PaintSession::groomAboutToChange, this, &HairCanvas::stopUploadWorker);
+    uploadPoll_.setInterval(3);
+    connect(&uploadPoll_, &QTimer::timeout, this, [this] {
+        if (upload_ && !upload_->hasReady()) return;
+        uploadPoll_.stop();
+        update();
+    });
     liveWait_.setSingleShot(true);
     liveWait_.setInterval(12);
     connect(&liveWait_, &QTimer::timeout, this, qOverload<>(&QWidget::update));
 }
 
 HairCanvas::~HairCanvas() {
+    stopUploadWorker();
     // The context outlives this destructor (QOpenGLWidget's own destroys it): its
     // aboutToBeDestroyed must not call back into a HairCanvas that is gone.
     QObject::disconnect(contextGone_);
@@ -275,6 +324,7 @@ void HairCanvas::cleanup() {
     renderDirty_ = !render_.isNull();
     photoProgram_.reset();
     hairProgram_.reset();
+    stopUploadWorker();
     for (auto& c : committed_) destroyBuffer(*c);
     committed_.clear();
     drawnHairs_ = 0;
@@ -670,21 +720,39 @@ inline std::uint32_t hair_rank(std::size_t h) {
 }
 constexpr float kCell = 32.0f;                // image px: the cells hairs are bucketed in
 constexpr std::size_t kUploadChunk = 1 << 17;  // hairs per chunk of a whole groom's upload
-constexpr std::size_t kUploadSlice = 1 << 15;  // hairs built per step of the upload
+constexpr std::size_t kBuildSlice = 1 << 14;   // hairs the upload's worker builds between looks for a cancel
 constexpr std::size_t kMaxTiles = 96;          // 2 MB each: 192 MB
 }  // namespace
 
 void HairCanvas::indexRun(HairBuffer& c, const Groom& g, std::size_t to) {
-    // The chunk's hairs not yet in a run, from c.firstHair + c.indexedHairs to `to`, become one:
-    // their indices sorted by cell, then by rank within the cell.
-    Run r;
-    r.firstHair = c.firstHair + c.indexedHairs;
-    r.hairs = to - r.firstHair;
+    // The chunk's hairs not yet in a run, from c.firstHair + c.indexedHairs to `to`, become one.
+    std::size_t firstVertex = 0;
+    int firstIndex = 0;
     if (!c.runs.empty()) {
         const Run& p = c.runs.back();
-        r.firstVertex = p.firstVertex + std::size_t(p.indices) - p.hairs;
-        r.firstIndex = p.firstIndex + p.indices;
+        firstVertex = p.firstVertex + std::size_t(p.indices) - p.hairs;
+        firstIndex = p.firstIndex + p.indices;
     }
+    std::vector<GLuint> idx;
+    Run r = makeRun(g, c.firstHair + c.indexedHairs, to, firstVertex, firstIndex, gridCols_, gridRows_, idx);
+    c.vao.bind();
+    c.ibo.bind();
+    glBufferSubData(GL_ELEMENT_ARRAY_BUFFER, GLintptr(std::size_t(r.firstIndex) * sizeof(GLuint)), GLsizeiptr(idx.size() * sizeof(GLuint)),
+                    idx.data());
+    c.vao.release();
+    c.indices = r.firstIndex + r.indices;
+    c.indexedHairs = to - c.firstHair;
+    c.runs.push_back(std::move(r));
+}
+
+HairCanvas::Run HairCanvas::makeRun(const Groom& g, std::size_t firstHair, std::size_t to, std::size_t firstVertex, int firstIndex, int cols,
+                                    int rows, std::vector<GLuint>& idx) {
+    // Their indices sorted by cell, then by rank within the cell.
+    Run r;
+    r.firstHair = firstHair;
+    r.hairs = to - firstHair;
+    r.firstVertex = firstVertex;
+    r.firstIndex = firstIndex;
     const std::size_t n = r.hairs;
     std::vector<std::uint32_t> vstart(n);
     std::vector<std::pair<std::uint64_t, std::uint32_t>> order(n);
@@ -694,12 +762,12 @@ void HairCanvas::indexRun(HairBuffer& c, const Groom& g, std::size_t to) {
         vstart[i] = v;
         v += std::uint32_t(hair_vertices(g, h));
         const P3 p = g.root(h);
-        const int cx = std::clamp(int(std::floor(p.x / kCell)), 0, gridCols_ - 1);
-        const int cy = std::clamp(int(std::floor(p.y / kCell)), 0, gridRows_ - 1);
-        order[i] = {(std::uint64_t(std::uint32_t(cy * gridCols_ + cx)) << 32) | hair_rank(h), std::uint32_t(i)};
+        const int cx = std::clamp(int(std::floor(p.x / kCell)), 0, cols - 1);
+        const int cy = std::clamp(int(std::floor(p.y / kCell)), 0, rows - 1);
+        order[i] = {(std::uint64_t(std::uint32_t(cy * cols + cx)) << 32) | hair_rank(h), std::uint32_t(i)};
     }
     std::sort(order.begin(), order.end());
-    std::vector<GLuint> idx;
+    idx.clear();
     idx.reserve(std::size_t(v) + n);
     for (std::size_t a = 0; a < n;) {
         const std::uint32_t cell = std::uint32_t(order[a].first >> 32);
@@ -748,14 +816,7 @@ void HairCanvas::indexRun(HairBuffer& c, const Groom& g, std::size_t to) {
         a = b;
     }
     r.indices = int(idx.size());
-    c.vao.bind();
-    c.ibo.bind();
-    glBufferSubData(GL_ELEMENT_ARRAY_BUFFER, GLintptr(std::size_t(r.firstIndex) * sizeof(GLuint)), GLsizeiptr(idx.size() * sizeof(GLuint)),
-                    idx.data());
-    c.vao.release();
-    c.indices = r.firstIndex + r.indices;
-    c.indexedHairs = to - c.firstHair;
-    c.runs.push_back(std::move(r));
+    return r;
 }
 
 QRectF HairCanvas::appendCommitted(const Groom& g, std::size_t to, bool close) {
@@ -768,29 +829,12 @@ QRectF HairCanvas::appendCommitted(const Groom& g, std::size_t to, bool close) {
     HairBuffer* c = committed_.empty() ? nullptr : committed_.back().get();
     if (!c || c->vertices + needV > c->vcap || c->vertices + c->hairs + needI > c->icap) {
         if (c && c->indexedHairs < c->hairs) indexRun(*c, g, c->firstHair + c->hairs);
-        std::size_t vcap = needV, icap = needI;
-        if (uploading_) {
-            // A chunk of the groom's upload holds the next kUploadChunk hairs; the last one keeps
-            // an eighth of its size free, up to 2 M vertices, so that typical strokes fit.
-            const std::size_t end = std::min(g.size(), from + kUploadChunk);
-            vcap = 0;
-            for (std::size_t h = from; h < end; ++h) vcap += hair_vertices(g, h);
-            icap = vcap + (end - from);
-            if (end == g.size()) {
-                const std::size_t room = std::clamp<std::size_t>(icap / 8, 1 << 18, 1 << 21);
-                vcap += room;
-                icap += room + room / 6;
-            }
-        } else {
-            // A stroke's own chunk: room for a sixteenth of all so far, up to 1 M (a big buffer
-            // costs to allocate, under llvmpipe as elsewhere).
-            std::size_t all = 0;
-            for (const auto& k : committed_) all += std::size_t(k->indices);
-            const std::size_t room = std::clamp<std::size_t>(all / 16, 1 << 18, 1 << 20);
-            vcap += room;
-            icap += room + room / 6;
-        }
-        c = &newChunk(vcap, icap);
+        // A stroke's own chunk: room for a sixteenth of all so far, up to 1 M (a big buffer costs
+        // to allocate, under llvmpipe as elsewhere).
+        std::size_t all = 0;
+        for (const auto& k : committed_) all += std::size_t(k->indices);
+        const std::size_t room = std::clamp<std::size_t>(all / 16, 1 << 18, 1 << 20);
+        c = &newChunk(needV + room, needI + room + room / 6);
     }
     std::vector<HairVertex> verts;
     build_hairs(g, from, to, GLuint(c->vertices), verts, nullptr);
@@ -806,9 +850,36 @@ QRectF HairCanvas::appendCommitted(const Groom& g, std::size_t to, bool close) {
     return c->runs.back().bounds;
 }
 
+// The groom is read only here; stop() is called before it changes.
+void HairCanvas::UploadWork::run(const Groom& g, std::size_t from, std::size_t end, int cols, int rows) {
+    while (from < end) {
+        {
+            std::unique_lock lock(m);
+            cv.wait(lock, [&] { return cancel || ready.size() < kAhead; });
+            if (cancel) return;
+        }
+        Chunk c;
+        c.from = from;
+        c.to = std::min(end, from + kUploadChunk);
+        std::size_t nv = 0;
+        for (std::size_t h = c.from; h < c.to; ++h) nv += hair_vertices(g, h);
+        c.verts.reserve(nv);
+        for (std::size_t a = from; a < c.to; a += kBuildSlice) {
+            if (cancelled.load(std::memory_order_relaxed)) return;
+            build_hairs(g, a, std::min(c.to, a + kBuildSlice), 0, c.verts, nullptr);
+        }
+        if (cancelled.load(std::memory_order_relaxed)) return;
+        c.run = HairCanvas::makeRun(g, c.from, c.to, 0, 0, cols, rows, c.idx);
+        from = c.to;
+        std::lock_guard lock(m);
+        ready.push_back(std::move(c));
+    }
+}
+
 void HairCanvas::uploadCommitted(const Groom& g) {
-    // Every hair anew: built and uploaded a slice at a time over the next frames (continueUpload),
-    // the tiles kept as they were until it is done.
+    // Every hair anew: built on a worker and uploaded a chunk at a time over the next frames
+    // (continueUpload), the tiles kept as they were until it is done.
+    stopUploadWorker();
     dropTileJob();
     finishCommit(false);
     for (auto& c : committed_) destroyBuffer(*c);
@@ -818,19 +889,68 @@ void HairCanvas::uploadCommitted(const Groom& g) {
     gridCols_ = std::max(1, int(std::ceil(float(std::max(1, photo.width())) / kCell)));
     gridRows_ = std::max(1, int(std::ceil(float(std::max(1, photo.height())) / kCell)));
     uploading_ = g.size() > 0;
+    if (uploading_) startUploadWorker(g);
 }
+
+void HairCanvas::startUploadWorker(const Groom& g) {
+    stopUploadWorker();
+    upload_ = std::make_unique<UploadWork>();
+    UploadWork* w = upload_.get();
+    w->thread = std::thread([w, &g, from = drawnHairs_, end = g.size(), cols = gridCols_, rows = gridRows_] { w->run(g, from, end, cols, rows); });
+}
+
+void HairCanvas::stopUploadWorker() {
+    uploadPoll_.stop();
+    if (!upload_) return;
+    upload_->stop();
+    upload_.reset();
+}
+
+bool HairCanvas::waitingForWorker() const { return uploading_ && upload_ && !upload_->hasReady(); }
 
 bool HairCanvas::continueUpload(const Groom& g, double budgetMs) {
     QElapsedTimer t;
     t.start();
+    // Stopped by a change of the groom that did not start the upload again: on from here.
+    if (!upload_ && drawnHairs_ < g.size()) startUploadWorker(g);
     while (drawnHairs_ < g.size()) {
-        const std::size_t chunkEnd = committed_.empty() ? kUploadChunk : committed_.back()->firstHair + kUploadChunk;
-        std::size_t to = std::min(g.size(), drawnHairs_ + kUploadSlice);
-        if (drawnHairs_ < chunkEnd) to = std::min(to, chunkEnd);
-        appendCommitted(g, to, to == g.size());
+        UploadWork::Chunk c;
+        {
+            std::lock_guard lock(upload_->m);
+            if (upload_->ready.empty()) break;
+            c = std::move(upload_->ready.front());
+            upload_->ready.pop_front();
+        }
+        upload_->cv.notify_all();
+        Q_ASSERT(c.from == drawnHairs_);
+        // Its own GL chunk; the last one keeps an eighth of its size free, up to 2 M vertices,
+        // so that typical strokes fit.
+        std::size_t vcap = c.verts.size(), icap = c.idx.size();
+        if (c.to == g.size()) {
+            const std::size_t room = std::clamp<std::size_t>(icap / 8, 1 << 18, 1 << 21);
+            vcap += room;
+            icap += room + room / 6;
+        }
+        HairBuffer& b = newChunk(vcap, icap);
+        b.vao.bind();
+        b.vbo.bind();
+        glBufferSubData(GL_ARRAY_BUFFER, 0, GLsizeiptr(c.verts.size() * sizeof(HairVertex)), c.verts.data());
+        b.ibo.bind();
+        glBufferSubData(GL_ELEMENT_ARRAY_BUFFER, 0, GLsizeiptr(c.idx.size() * sizeof(GLuint)), c.idx.data());
+        b.vao.release();
+        b.vertices = c.verts.size();
+        b.hairs = b.indexedHairs = c.to - c.from;
+        b.indices = c.run.indices;
+        b.runs.push_back(std::move(c.run));
+        drawnHairs_ = c.to;
+        ++workerChunks_;
         if (double(t.nsecsElapsed()) * 1e-6 > budgetMs) break;
     }
-    if (drawnHairs_ < g.size()) return false;
+    if (drawnHairs_ < g.size()) {
+        if (!upload_->hasReady()) uploadPoll_.start();  // a frame once the next chunk is in
+        return false;
+    }
+    stopUploadWorker();
     uploading_ = false;
     markStale({});
     return true;
@@ -1504,7 +1624,13 @@ void HairCanvas::syncHairs(Frame& f, QElapsedTimer& clock) {
     if (groomDirty_) {
         groomDirty_ = false;
         const bool same = session_->groomSerial() == committedSerial_ && !uploading_;
-        if (same && groom.size() > drawnHairs_ && !committed_.empty()) {
+        if (uploading_ && session_->groomSerial() == committedSerial_ && groom.size() >= drawnHairs_) {
+            // Hairs added or removed past those uploaded so far (a stroke, or its undo, while a
+            // whole groom comes in): the upload goes on from there to the groom's new end, in
+            // the chunks a fresh upload would make, with the gains of the groom as it is now.
+            updateLayerGains(groom);
+            startUploadWorker(groom);
+        } else if (same && groom.size() > drawnHairs_ && !committed_.empty()) {
             // A stroke committed: its hairs appended at the end of the groom, a run of their own,
             // drawn over the tiles they reach; which is what a redraw of those tiles gives (runs
             // are drawn in order).
@@ -1624,6 +1750,9 @@ void HairCanvas::paintGL() {
     // new places) and the rest of the framebuffer is kept from the last frame (PartialUpdate).
     Frame f;
     f.fbSize = size() * devicePixelRatioF();
+    // All that is left is the upload's worker: the next frame is asked for when it has a chunk
+    // (uploadPoll_), not at once (a frame that does nothing still costs Qt's composition).
+    const auto onlyWorker = [this] { return waitingForWorker() && commit_.targets.empty() && !photoPending_; };
     const bool viewChanged = scale_ != lastViewScale_ || origin_ != lastViewOrigin_ || f.fbSize != lastFb_;
     f.viewChanged = viewChanged;
     const bool replaces = session_->liveReplacesGroom();
@@ -1662,7 +1791,7 @@ void HairCanvas::paintGL() {
         f.box = dirty.toAlignedRect().intersected(rect());
         if (f.box.isEmpty() && !f.liveReset) {  // nothing changed: the kept frame is current
             lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
-            if (!settled()) QTimer::singleShot(0, this, qOverload<>(&QWidget::update));
+            if (!settled() && !onlyWorker()) QTimer::singleShot(0, this, qOverload<>(&QWidget::update));
             emit frameDrawn();
             return;
         }
@@ -1703,7 +1832,7 @@ void HairCanvas::paintGL() {
     // More to draw: another frame once the events queued meanwhile are handled.
     // More to do: the next frame at once, or, while only the photo's levels are being built on
     // the worker, in a few milliseconds (no frames spinning on the UI thread meanwhile).
-    if (!settled())
+    if (!settled() && !onlyWorker())
         QTimer::singleShot(photoPending_ && photoPyramid_.empty() && pendingTiles_ == 0 ? 15 : 0, this, qOverload<>(&QWidget::update));
     emit frameDrawn();
 }
@@ -1911,6 +2040,10 @@ std::size_t HairCanvas::memoryBytes() const {
     for (const auto& c : committed_) bytes += c->vcap * sizeof(HairVertex) + c->icap * sizeof(GLuint);
     std::size_t fbos = spareFbos_.size() + (job_.fbo ? 1 : 0) + commit_.targets.size();
     for (const auto& t : tiles_) fbos += t->fbo ? 1 : 0;
+    if (upload_) {  // chunks the upload's worker built, waiting for a frame to upload them
+        std::lock_guard lock(upload_->m);
+        for (const UploadWork::Chunk& c : upload_->ready) bytes += c.verts.capacity() * sizeof(HairVertex) + c.idx.capacity() * sizeof(GLuint);
+    }
     return bytes + fbos * std::size_t(kTile) * kTile * 8;  // RGBA8 and a 32-bit depth
 }
 

@@ -111,6 +111,9 @@ public:
     bool settled() const { return pendingTiles_ == 0 && !uploading_ && commit_.targets.empty() && !photoPending_; }
     // The frame once every visible tile is drawn (frames are drawn until then).
     QImage grabSettled();
+    // Chunks of a whole groom's upload (131 072 hairs each) whose vertices and runs were built on
+    // the canvas's worker, since it was made.
+    std::size_t uploadedChunks() const { return workerChunks_; }
     // Tiles drawn (from scratch, or a committed stroke drawn into them) since the canvas was made.
     int tileRenders() const { return tileRenders_; }
     int tileRedraws() const { return tileRedraws_; }  // of those, from scratch
@@ -234,8 +237,23 @@ private:
     // bounds (image px), empty when none was made.
     QRectF appendCommitted(const Groom& g, std::size_t to, bool close);
     void indexRun(HairBuffer& c, const Groom& g, std::size_t to);
+    // The run of hairs [firstHair, to) (GL free, so the upload's worker makes them too): its
+    // indices into `idx`, counted from the chunk's vertex firstVertex, sorted by cell and rank.
+    static Run makeRun(const Groom& g, std::size_t firstHair, std::size_t to, std::size_t firstVertex, int firstIndex, int cols, int rows,
+                       std::vector<GLuint>& idx);
+    // The upload of a whole groom (opening, a depth change): a worker builds each chunk's
+    // vertices and its run (UploadWork, a chunk or two ahead); the frames only copy finished
+    // chunks into GL buffers, within their share of the frame. It reads the session's groom,
+    // so the session's groomAboutToChange stops it (stopUploadWorker) before the groom changes.
+    struct UploadWork;
+    std::unique_ptr<UploadWork> upload_;
+    QTimer uploadPoll_;             // while the frames wait for the worker: asks for one when a chunk is ready
+    std::size_t workerChunks_ = 0;  // chunks the worker built and the frames uploaded
     void uploadCommitted(const Groom& g);  // starts the progressive upload of every hair
+    void startUploadWorker(const Groom& g);  // from drawnHairs_ to the groom's end
+    void stopUploadWorker();        // cancels and joins it; what it built and was not uploaded goes
     bool continueUpload(const Groom& g, double budgetMs);  // true when it finished
+    bool waitingForWorker() const;  // the upload is all that is left, and no chunk is ready
     QRectF truncateCommitted(const Groom& g);  // the image area the removed hairs covered
     HairBuffer& newChunk(std::size_t vcap, std::size_t icap);
     void destroyBuffer(HairBuffer& b);

@@ -155,6 +155,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         doc_ = std::move(l->doc);
         growth_ = l->growth;
         picture_ = std::move(l->picture);
+        emit groomAboutToChange();
         groom_ = std::move(l->groom);
         ++groomSerial_;
         live_.clear();
@@ -187,6 +188,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
             emit openFailed(l->error);
         } else if (!l->cancelled && l->doc == doc_) {
             growth_ = l->growth;
+            emit groomAboutToChange();
             groom_ = std::move(l->groom);
             ++groomSerial_;
             rebuildPending_ = false;
@@ -200,6 +202,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
 }
 
 PaintSession::~PaintSession() {
+    emit groomAboutToChange();
     matteWatcher_.waitForFinished();
     rebuildWatcher_.waitForFinished();
     openWatcher_.waitForFinished();
@@ -538,6 +541,7 @@ void PaintSession::afterGrowth() {
 
 void PaintSession::addStrokeHairs(int layer, const Stroke& stroke, const Groom& hairs) {
     doc_.layers[std::size_t(layer)].strokes.push_back(stroke);
+    emit groomAboutToChange();
     groom_.append(hairs);
     emit groomChanged();
 }
@@ -546,6 +550,7 @@ void PaintSession::setStrokeGroom(int layer, const Stroke* stroke, const Groom& 
     auto& strokes = doc_.layers[std::size_t(layer)].strokes;
     if (stroke) strokes.push_back(*stroke);
     else if (!strokes.empty()) strokes.pop_back();
+    emit groomAboutToChange();
     groom_ = groom;
     ++groomSerial_;
     emit groomChanged();
@@ -564,6 +569,7 @@ void PaintSession::removeLastStroke(int layer) {
     while (tail > 0 && gone(tail - 1)) --tail;
     bool prefix = true;
     for (std::size_t h = 0; h < tail && prefix; ++h) prefix = !gone(h);
+    emit groomAboutToChange();
     if (prefix) {
         groom_.truncate(tail);
     } else {

@@ -211,6 +211,9 @@ signals:
     void opened();                          // a new document: photo, depth, hairs
     void openFailed(const QString& message);
     void groomChanged();                    // committed hairs changed
+    // Just before the committed hairs change (or the session goes), on the UI thread: a reader
+    // on another thread (the canvas's upload worker) stops reading groom() before it returns.
+    void groomAboutToChange();
     void liveHairsChanged();
     void strokeCommitted();
     void brushChanged();                    // the radius changed (keys, Shift-drag)

@@ -222,6 +222,48 @@ private slots:
 
     // The photo's texture is built on a worker (its 8-bit levels and their mipmaps) and uploaded
     // over frames: what shows, magnified and shrunk to a quarter (its mipmaps), is the photo.
+    // The upload of a whole groom is built on a worker, and a change of the groom in the middle
+    // of it stops that worker and starts again: a stroke committed while a million hairs come in,
+    // and its undo at once, while they come in again. The picture the canvas settles on is exactly
+    // what a new canvas shows of the groom as it is, every hair drawn. After the redo it is drawn
+    // as a stroke over the tiles, where a new canvas has the stroke in its last chunk (blended in
+    // another order) and samples its colour gains from other hairs: within a quarter of a code
+    // on average.
+    void aChangeOfTheGroomDuringTheUploadStartsItAgain() {
+        const std::size_t chunksBefore = canvas_->uploadedChunks();
+        openFill(2.5f, 10.0f, false);
+        const std::size_t fill = session_->groom().size();
+        QVERIFY(fill > 800000);
+        QVERIFY2(canvas_->drawnHairs() < fill, "the upload is still under way when the stroke begins");
+        bool committed = false, uploadingAtCommit = false;
+        const auto c = connect(session_.get(), &PaintSession::strokeCommitted, this, [&] {
+            committed = true;
+            uploadingAtCommit = canvas_->drawnHairs() < fill;
+        });
+        session_->setBrushRadius(12.0f);
+        session_->beginStroke(QPointF(120, 150), 1.0f);
+        for (int i = 1; i <= 8; ++i) session_->extendStroke(QPointF(120 + 6 * i, 150), 1.0f);
+        session_->endStroke();
+        QTRY_VERIFY_WITH_TIMEOUT(committed, kTimeoutMs);
+        disconnect(c);
+        QVERIFY(session_->groom().size() > fill);
+        QVERIFY2(uploadingAtCommit, "the stroke was committed after the upload had finished: this test needs it during");
+        QVERIFY2(canvas_->drawnHairs() < fill, "the undo comes while the upload runs again");
+        session_->undoStack()->undo();
+        QCOMPARE(session_->groom().size(), fill);
+        const QImage undone = canvas_->grabSettled();
+        QCOMPARE(canvas_->drawnHairs(), fill);
+        QVERIFY(canvas_->uploadedChunks() >= chunksBefore + fill / 131072);  // built on the worker
+        QCOMPARE(undone, freshCanvasPicture());
+        session_->undoStack()->redo();
+        const QImage redone = canvas_->grabSettled();
+        QCOMPARE(canvas_->drawnHairs(), session_->groom().size());
+        const Diff d = diff(redone, freshCanvasPicture());
+        qInfo("after the redo, against a new canvas: mean difference %.4f / 255, %.3f %% of pixels differ", d.mean, 100.0 * d.changed);
+        QVERIFY2(d.mean < 0.25, qPrintable(QString::number(d.mean)));
+        QVERIFY(diff(undone, redone).changed > 0.0005);
+    }
+
     // The mean of the screen pixels over the middle of the photo against the photo's 8-bit codes
     // there: within 1.5 codes (bilinear filtering and the box-filtered levels).
     void thePhotoShowsAtEveryScale() {
@@ -287,6 +329,15 @@ private:
             QTRY_VERIFY_WITH_TIMEOUT(opened, kTimeoutMs);
         }
         disconnect(c);
+    }
+
+    // What a new canvas of the same size, on the same session, shows once settled.
+    QImage freshCanvasPicture() {
+        HairCanvas other(session_.get());
+        other.resize(canvas_->size());
+        other.show();
+        if (!QTest::qWaitForWindowExposed(&other)) return {};
+        return other.grabSettled();
     }
 
     int visibleTiles() const {
