@@ -292,6 +292,9 @@ HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(p
         uploadPoll_.stop();
         update();
     });
+    tileWork_.setSingleShot(true);
+    tileWork_.setInterval(0);
+    connect(&tileWork_, &QTimer::timeout, this, &HairCanvas::workTiles);
     liveWait_.setSingleShot(true);
     liveWait_.setInterval(12);
     connect(&liveWait_, &QTimer::timeout, this, qOverload<>(&QWidget::update));
@@ -1057,6 +1060,7 @@ void HairCanvas::markStale(FurTile& t, const QRectF& image) {
     const bool whole = image.isNull() || image.contains(ti) || (t.stale && t.dirty.isNull());
     t.dirty = whole ? QRectF() : t.stale ? t.dirty.united(image.intersected(ti)) : image.intersected(ti);
     t.stale = true;
+    pendingTiles_ = std::max(pendingTiles_, 1);  // not settled until a frame has looked (renderTiles counts them)
     if (job_.tile == &t) dropTileJob();  // begun on what is now out of date
     for (const CommitTarget& ct : commit_.targets)
         if (ct.tile == &t) {
@@ -1343,6 +1347,33 @@ int HairCanvas::renderTiles(Frame& f, double budgetMs) {
         if (double(clock.nsecsElapsed()) * 1e-6 >= budgetMs) break;
     }
     return int(todo.size() - done);
+}
+
+bool HairCanvas::onlyTilesLeft() const {
+    return pendingTiles_ > 0 && !interacting_ && !session_->stroking() && !uploading_ && commit_.targets.empty() && !photoPending_ &&
+           showFur_ && !renderTexture_ && photoTexture_ && glReady_;
+}
+
+void HairCanvas::workTiles() {
+    if (!onlyTilesLeft() || !isVisible()) {
+        update();  // something else to do, or the view moved: frames again
+        return;
+    }
+    makeCurrent();
+    Frame f;
+    f.fbSize = size() * devicePixelRatioF();
+    pendingTiles_ = renderTiles(f, 45.0);
+    doneCurrent();
+    ++tileSteps_;
+    if (f.tiles) {
+        workChanged_ = workChanged_.united(f.changed);
+        workNewTiles_ = workNewTiles_ || f.newTiles;
+        update();
+    } else if (pendingTiles_ > 0) {
+        tileWork_.start();
+    } else {
+        update();
+    }
 }
 
 void HairCanvas::drawTileQuad(GLuint texture, const QRectF& d, const QSize& fb) {
@@ -1769,7 +1800,16 @@ void HairCanvas::paintGL() {
         if (!commit_.targets.empty() && (f.viewChanged || session_->liveHairs().size() > 0)) finishCommit(false);  // overtaken
         const bool committed = advanceCommit(f, std::max(2.0, share - spent));
         spent = double(timer.nsecsElapsed()) * 1e-6;
-        pendingTiles_ = committed ? renderTiles(f, std::max(2.0, share - spent)) : 1;
+        // Tiles finished between frames (workTiles) show in this one, which draws none itself
+        // (the work goes on after it, between frames: the window's events come first).
+        const bool shows = !workChanged_.isNull();
+        if (shows) {
+            f.changed = f.changed.united(workChanged_);
+            f.tiles = true;
+        }
+        f.newTiles = std::exchange(workNewTiles_, false);
+        workChanged_ = QRectF();
+        pendingTiles_ = committed ? renderTiles(f, shows ? 0.0 : std::max(2.0, share - spent)) : 1;
         if (f.newTiles && live_.indices > 0 && !replaces) f.liveReset = true;  // its depth test against them
     } else {
         pendingTiles_ = 0;
@@ -1791,7 +1831,8 @@ void HairCanvas::paintGL() {
         f.box = dirty.toAlignedRect().intersected(rect());
         if (f.box.isEmpty() && !f.liveReset) {  // nothing changed: the kept frame is current
             lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
-            if (!settled() && !onlyWorker()) QTimer::singleShot(0, this, qOverload<>(&QWidget::update));
+            if (onlyTilesLeft()) tileWork_.start();
+            else if (!settled() && !onlyWorker()) QTimer::singleShot(0, this, qOverload<>(&QWidget::update));
             emit frameDrawn();
             return;
         }
@@ -1832,7 +1873,8 @@ void HairCanvas::paintGL() {
     // More to draw: another frame once the events queued meanwhile are handled.
     // More to do: the next frame at once, or, while only the photo's levels are being built on
     // the worker, in a few milliseconds (no frames spinning on the UI thread meanwhile).
-    if (!settled() && !onlyWorker())
+    if (onlyTilesLeft()) tileWork_.start();
+    else if (!settled() && !onlyWorker())
         QTimer::singleShot(photoPending_ && photoPyramid_.empty() && pendingTiles_ == 0 ? 15 : 0, this, qOverload<>(&QWidget::update));
     emit frameDrawn();
 }

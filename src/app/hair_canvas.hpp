@@ -117,6 +117,8 @@ public:
     // Tiles drawn (from scratch, or a committed stroke drawn into them) since the canvas was made.
     int tileRenders() const { return tileRenders_; }
     int tileRedraws() const { return tileRedraws_; }  // of those, from scratch
+    // Steps of tile drawing done between frames (the view at rest), since the canvas was made.
+    int tileStepsBetweenFrames() const { return tileSteps_; }
     // Levels of detail: where a tile's hair is many layers deep, every k-th hair of a cell stands
     // in, widened so the fur keeps its opacity (on by default; off draws every hair).
     void setLevelOfDetail(bool on) {
@@ -294,6 +296,15 @@ private:
         QRect scissor;  // that part in the tile's pixels (null: the whole tile)
     } job_;
     void dropTileJob();
+    // Tile work between frames: while the view rests and tiles are being drawn, with nothing new
+    // to show yet, the work goes on without a repaint (a frame also costs Qt's composition of
+    // the window, 17 ms under llvmpipe); a frame is asked for once a tile is whole.
+    QTimer tileWork_;
+    QRectF workChanged_;      // image area of the tiles finished between frames, for the next one
+    bool workNewTiles_ = false;
+    int tileSteps_ = 0;
+    void workTiles();
+    bool onlyTilesLeft() const;  // the tiles are all that is left, and the view rests
     std::unique_ptr<QOpenGLFramebufferObject> newTileFbo();
     void hairState();
     void blitLayer(GLuint texture);

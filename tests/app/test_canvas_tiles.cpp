@@ -264,6 +264,40 @@ private slots:
         QVERIFY(diff(undone, redone).changed > 0.0005);
     }
 
+    // At rest the tiles are drawn between frames, with no repaint until one is whole: a change of
+    // everything (as of the lights) over a million hairs comes in through those steps, the
+    // window answering meanwhile, and ends on exactly the picture of a redraw frame by frame.
+    void atRestTilesAreDrawnBetweenFrames() {
+        openFill(2.5f, 10.0f);
+        canvas_->fitToWindow();
+        canvas_->redrawAll();
+        const QImage reference = canvas_->grabSettled();
+        const int steps = canvas_->tileStepsBetweenFrames();
+        QElapsedTimer clock;
+        clock.start();
+        double last = 0, longest = 0;
+        QTimer tick;
+        tick.setInterval(5);
+        connect(&tick, &QTimer::timeout, this, [&] {
+            const double now = double(clock.nsecsElapsed()) * 1e-6;
+            longest = std::max(longest, now - last);
+            last = now;
+        });
+        int frames = 0;
+        const auto c = connect(canvas_.get(), &HairCanvas::frameDrawn, this, [&] { ++frames; });
+        tick.start();
+        canvas_->invalidateFurCache();
+        QTRY_VERIFY_WITH_TIMEOUT(canvas_->settled(), kTimeoutMs);
+        tick.stop();
+        disconnect(c);
+        const int between = canvas_->tileStepsBetweenFrames() - steps;
+        qInfo("every tile redrawn: %d steps between frames, %d frames, the longest wait for the event loop %.0f ms", between, frames, longest);
+        QVERIFY(between >= 2);
+        QVERIFY2(frames < between + 8, qPrintable(QString("%1 frames for %2 steps").arg(frames).arg(between)));
+        QVERIFY2(longest < 1000.0, qPrintable(QString("%1 ms").arg(longest)));
+        QCOMPARE(canvas_->grabFramebuffer(), reference);
+    }
+
     // The mean of the screen pixels over the middle of the photo against the photo's 8-bit codes
     // there: within 1.5 codes (bilinear filtering and the box-filtered levels).
     void thePhotoShowsAtEveryScale() {

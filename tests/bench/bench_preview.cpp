@@ -8,11 +8,12 @@
 // 2. With 1, 5 and 20 M hairs in the canvas (fill layers on the same photo; `bench_preview M
 //    RUNS` measures M million only, RUNS times, default 5), the canvas 1600 x 1000, the photo
 //    fitted, each measure as [min, median, max] over the runs: the time from the groom grown to
-//    the whole picture on screen (the upload a slice a frame, then the tiles); a frame of an
-//    unchanged view; every tile redrawn (as after a change of lights), to the picture and its
-//    longest frame; frames on screen while zooming by wheel steps of 10 % and while panning 24 px a
-//    frame, and from the view resting to the picture; a stroke's release to its hairs on screen,
-//    and its undo to the picture without it, each with the longest frame (what the window waits).
+//    the whole picture on screen (the upload built on a worker, then the tiles); a frame of an
+//    unchanged view; every tile redrawn (as after a change of lights), to the picture and the
+//    window's longest wait meanwhile; frames on screen while zooming by wheel steps of 10 % and
+//    while panning 24 px a frame, and from the view resting to the picture; a stroke's release to
+//    its hairs on screen, and its undo to the picture without it, each with the window's longest
+//    wait (the longest gap between the ticks of a 5 ms timer: what an artist's input waits for).
 // Prints one JSON object per measurement.
 #include <QApplication>
 #include <QElapsedTimer>
@@ -207,7 +208,7 @@ int main(int argc, char** argv) {
     open_fill(0.01f);  // a probe: hairs per unit of density on this surface
     wait_for([&] { return canvas.settled(); });
     const double per_density = double(session.groom().size()) / 0.01;
-    // Frames until every visible tile is drawn: (the time, the longest frame, the frames).
+    // Frames until every visible tile is drawn: (the time, the window's longest wait, the frames).
     struct Settle {
         double ms = 0, longest = 0;
         int frames = 0;
@@ -217,10 +218,18 @@ int main(int argc, char** argv) {
         QElapsedTimer t, frame;
         double last = 0;
         bool done = false;
+        // The window's longest wait: the longest gap between the ticks of a 5 ms timer, which the
+        // event loop serves between frames and between the tiles' steps (what an artist's input
+        // would wait for). Frames alone no longer tell: at rest the tiles are drawn between frames.
+        QTimer tick;
+        tick.setInterval(5);
+        QObject::connect(&tick, &QTimer::timeout, [&] {
+            const double now = double(t.nsecsElapsed()) * 1e-6;
+            r.longest = std::max(r.longest, now - last);
+            last = now;
+        });
         auto c = QObject::connect(&canvas, &QOpenGLWidget::frameSwapped, [&] {
             const double now = double(t.nsecsElapsed()) * 1e-6;
-            r.longest = std::max(r.longest, now - last);  // the window's longest wait between two frames
-            last = now;
             r.frames++;
             if (!done && canvas.settled() && !session.busy()) {
                 done = true;
@@ -228,9 +237,11 @@ int main(int argc, char** argv) {
             }
         });
         t.start();
+        tick.start();
         action();
         canvas.update();
         wait_for([&] { return done; }, 600000);
+        tick.stop();
         QObject::disconnect(c);
         return r;
     };
@@ -295,7 +306,7 @@ int main(int argc, char** argv) {
             if (session.groom().size() != before) std::fprintf(stderr, "bench_preview: the undo left %zu hairs\n", session.groom().size());
         }
         const QString line = QString("{\"measure\": \"frame_ms\", \"renderer\": \"%1\", \"hairs\": %2, \"photo\": \"%18x%19\", \"canvas\": \"1600x1000\", \"runs\": %3,"
-                                     " \"tiles\": %4, \"open_to_picture_ms\": %5, \"open_longest_frame_ms\": %6, %7, %8, %9, %10, %11, %12, %13,"
+                                     " \"tiles\": %4, \"open_to_picture_ms\": %5, \"open_longest_wait_ms\": %6, %7, %8, %9, %10, %11, %12, %13,"
                                      " %14, %15, %16, %17}")
                                  .arg(gl)
                                  .arg(session.groom().size())
@@ -303,11 +314,11 @@ int main(int argc, char** argv) {
                                  .arg(canvas.tileRedraws())
                                  .arg(open.ms, 0, 'f', 0)
                                  .arg(open.longest, 0, 'f', 0)
-                                 .arg(stat("at_rest_ms", rest), stat("redraw_all_ms", redraw), stat("redraw_all_longest_frame_ms", redrawLongest),
+                                 .arg(stat("at_rest_ms", rest), stat("redraw_all_ms", redraw), stat("redraw_all_longest_wait_ms", redrawLongest),
                                       stat("zoom_frame_ms", zoomFrame), stat("zoom_rest_to_picture_ms", zoomSettle), stat("pan_frame_ms", panFrame),
                                       stat("pan_rest_to_picture_ms", panSettle))
-                                 .arg(stat("stroke_commit_ms", commit), stat("stroke_commit_longest_frame_ms", commitLongest), stat("stroke_undo_ms", undo),
-                                      stat("stroke_undo_longest_frame_ms", undoLongest))
+                                 .arg(stat("stroke_commit_ms", commit), stat("stroke_commit_longest_wait_ms", commitLongest), stat("stroke_undo_ms", undo),
+                                      stat("stroke_undo_longest_wait_ms", undoLongest))
                                  .arg(W)
                                  .arg(H);
         std::printf("%s\n", qPrintable(line));
