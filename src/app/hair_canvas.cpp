@@ -1354,15 +1354,31 @@ bool HairCanvas::onlyTilesLeft() const {
            showFur_ && !renderTexture_ && photoTexture_ && glReady_;
 }
 
+namespace {
+// A step of tile drawing between frames: short, since an event that arrives meanwhile (the press
+// that begins a stroke) waits for it; with no composition between steps, short steps cost little.
+constexpr double kTileStepMs = 25.0;
+}  // namespace
+
+void HairCanvas::applyFit() {
+    const Image& photo = session_->photo();
+    if (!fit_ || photo.empty()) return;
+    const double s = std::min(double(width()) / photo.width(), double(height()) / photo.height());
+    scale_ = s;
+    origin_ = QPointF((width() - photo.width() * s) / 2.0, (height() - photo.height() * s) / 2.0);
+}
+
 void HairCanvas::workTiles() {
-    if (!onlyTilesLeft() || !isVisible()) {
+    applyFit();
+    const bool moved = scale_ != lastViewScale_ || origin_ != lastViewOrigin_;  // not yet on screen: its tiles are others
+    if (!onlyTilesLeft() || !isVisible() || moved) {
         update();  // something else to do, or the view moved: frames again
         return;
     }
     makeCurrent();
     Frame f;
     f.fbSize = size() * devicePixelRatioF();
-    pendingTiles_ = renderTiles(f, 45.0);
+    pendingTiles_ = renderTiles(f, kTileStepMs);
     doneCurrent();
     ++tileSteps_;
     if (f.tiles) {
@@ -1771,11 +1787,7 @@ void HairCanvas::paintGL() {
     timer.start();
     ++frameNo_;
     const Image& photo = session_->photo();
-    if (fit_ && !photo.empty()) {
-        const double s = std::min(double(width()) / photo.width(), double(height()) / photo.height());
-        scale_ = s;
-        origin_ = QPointF((width() - photo.width() * s) / 2.0, (height() - photo.height() * s) / 2.0);
-    }
+    applyFit();
     // Whether this frame must redraw everything; else only what changed is redrawn (new hairs of
     // the stroke being drawn, a committed stroke's hairs, tiles drawn, the brush outline's old and
     // new places) and the rest of the framebuffer is kept from the last frame (PartialUpdate).

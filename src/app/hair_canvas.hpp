@@ -304,6 +304,7 @@ private:
     bool workNewTiles_ = false;
     int tileSteps_ = 0;
     void workTiles();
+    void applyFit();  // the fitted view's scale and origin, while the view is fitted
     bool onlyTilesLeft() const;  // the tiles are all that is left, and the view rests
     std::unique_ptr<QOpenGLFramebufferObject> newTileFbo();
     void hairState();
