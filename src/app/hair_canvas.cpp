@@ -1355,9 +1355,11 @@ bool HairCanvas::onlyTilesLeft() const {
 }
 
 namespace {
-// A step of tile drawing between frames: short, since an event that arrives meanwhile (the press
-// that begins a stroke) waits for it; with no composition between steps, short steps cost little.
-constexpr double kTileStepMs = 25.0;
+// A step of tile drawing between frames: an event that arrives meanwhile (the press that begins
+// a stroke) waits for it, and each step ends with a glFinish. 45 ms, a frame's share at rest: at
+// 25 ms the window's longest wait fell by 5-9 ms but a redraw of every tile took 16 % longer
+// (bench_preview 5 5: 16.5 s against 14.2 s).
+constexpr double kTileStepMs = 45.0;
 }  // namespace
 
 void HairCanvas::applyFit() {
