@@ -44,6 +44,31 @@ Diff diff(const QImage& a, const QImage& b, QRect where = QRect()) {
         }
     return {n ? sum / double(n) : 0.0, n ? double(changed) / double(n) : 0.0};
 }
+// From start() to stop(): the window's longest wait (the longest gap between the ticks of a 5 ms
+// timer, which the event loop serves) and the frames a canvas draws.
+struct WindowWatch {
+    explicit WindowWatch(HairCanvas* canvas) {
+        tick.setInterval(5);
+        QObject::connect(&tick, &QTimer::timeout, &tick, [this] {
+            const double now = ms();
+            longest = std::max(longest, now - last);
+            last = now;
+        });
+        QObject::connect(canvas, &HairCanvas::frameDrawn, &tick, [this] { ++frames; });
+    }
+    void start() {
+        clock.start();
+        last = longest = 0;
+        frames = 0;
+        tick.start();
+    }
+    void stop() { tick.stop(); }
+    double ms() const { return double(clock.nsecsElapsed()) * 1e-6; }
+    QElapsedTimer clock;
+    QTimer tick;
+    double last = 0, longest = 0;
+    int frames = 0;
+};
 }  // namespace
 
 class CanvasTilesTest : public QObject {
@@ -139,34 +164,21 @@ private slots:
         canvas_->grabSettled();
     }
 
-    // Opening a document whose fill grows about a million hairs: the growth runs on a worker
-    // and the upload and the tiles a slice a frame, so the window keeps handling events (a
-    // timer's ticks never wait long) and shows the picture over several frames.
+    // Opening a document whose fill grows about a million hairs: the growth and the upload's
+    // vertices are built on workers and the tiles in steps, so the window keeps handling events
+    // (a timer's ticks never wait long) and shows the picture over several frames.
     void bigGroomsDoNotBlockTheWindow() {
-        QElapsedTimer clock;
-        clock.start();
-        double last = 0, longest = 0;
-        QTimer tick;
-        tick.setInterval(5);
-        connect(&tick, &QTimer::timeout, this, [&] {
-            const double now = double(clock.nsecsElapsed()) * 1e-6;
-            longest = std::max(longest, now - last);
-            last = now;
-        });
-        int frames = 0;
-        const auto c = connect(canvas_.get(), &HairCanvas::frameDrawn, this, [&] { ++frames; });
-        tick.start();
+        WindowWatch watch(canvas_.get());
+        watch.start();
         openFill(2.5f, 10.0f, false);
-        last = double(clock.nsecsElapsed()) * 1e-6;
-        longest = 0;
-        frames = 0;
+        watch.start();  // from the groom grown
         QTRY_VERIFY_WITH_TIMEOUT(session_->groom().size() > 0 && canvas_->settled() && canvas_->drawnHairs() == session_->groom().size(), kTimeoutMs);
-        tick.stop();
-        disconnect(c);
-        qInfo("%zu hairs: on screen after %d frames, the longest wait for the event loop %.0f ms", session_->groom().size(), frames, longest);
+        watch.stop();
+        qInfo("%zu hairs: on screen after %d frames, the longest wait for the event loop %.0f ms", session_->groom().size(), watch.frames,
+              watch.longest);
         QVERIFY(session_->groom().size() > 800000);
-        QVERIFY2(frames >= 5, qPrintable(QString::number(frames)));
-        QVERIFY2(longest < 1000.0, qPrintable(QString("%1 ms").arg(longest)));
+        QVERIFY2(watch.frames >= 5, qPrintable(QString::number(watch.frames)));
+        QVERIFY2(watch.longest < 1000.0, qPrintable(QString("%1 ms").arg(watch.longest)));
     }
 
     // Dense fur (the million hairs above, about 250 fragments deep per pixel zoomed out to 0.3)
@@ -273,28 +285,17 @@ private slots:
         canvas_->redrawAll();
         const QImage reference = canvas_->grabSettled();
         const int steps = canvas_->tileStepsBetweenFrames();
-        QElapsedTimer clock;
-        clock.start();
-        double last = 0, longest = 0;
-        QTimer tick;
-        tick.setInterval(5);
-        connect(&tick, &QTimer::timeout, this, [&] {
-            const double now = double(clock.nsecsElapsed()) * 1e-6;
-            longest = std::max(longest, now - last);
-            last = now;
-        });
-        int frames = 0;
-        const auto c = connect(canvas_.get(), &HairCanvas::frameDrawn, this, [&] { ++frames; });
-        tick.start();
+        WindowWatch watch(canvas_.get());
+        watch.start();
         canvas_->invalidateFurCache();
         QTRY_VERIFY_WITH_TIMEOUT(canvas_->settled(), kTimeoutMs);
-        tick.stop();
-        disconnect(c);
+        watch.stop();
         const int between = canvas_->tileStepsBetweenFrames() - steps;
-        qInfo("every tile redrawn: %d steps between frames, %d frames, the longest wait for the event loop %.0f ms", between, frames, longest);
+        qInfo("every tile redrawn: %d steps between frames, %d frames, the longest wait for the event loop %.0f ms", between, watch.frames,
+              watch.longest);
         QVERIFY(between >= 2);
-        QVERIFY2(frames < between + 8, qPrintable(QString("%1 frames for %2 steps").arg(frames).arg(between)));
-        QVERIFY2(longest < 1000.0, qPrintable(QString("%1 ms").arg(longest)));
+        QVERIFY2(watch.frames < between + 8, qPrintable(QString("%1 frames for %2 steps").arg(watch.frames).arg(between)));
+        QVERIFY2(watch.longest < 1000.0, qPrintable(QString("%1 ms").arg(watch.longest)));
         QCOMPARE(canvas_->grabFramebuffer(), reference);
     }
 
