@@ -218,6 +218,8 @@ struct HairCanvas::UploadWork {
     std::condition_variable cv;
     std::deque<Chunk> ready;  // built, not yet uploaded (at most kAhead)
     bool cancel = false;
+    bool failed = false;      // out of memory on the worker: the frames build the rest
+    std::size_t built = 0, holdAfter = 0;  // HairCanvas::holdUpload
     std::atomic<bool> cancelled{false};
     std::thread thread;
     static constexpr std::size_t kAhead = 2;
@@ -225,9 +227,11 @@ struct HairCanvas::UploadWork {
     // Builds the chunks of hairs [from, end) in order (kUploadChunk hairs each, as the frames
     // make them into GL chunks), at most kAhead ahead of the uploads; reads the groom only here.
     void run(const Groom& g, std::size_t from, std::size_t end, int cols, int rows);
-    bool hasReady() {
+    // One chunk, hairs [from, min(end, from + kUploadChunk)); unfinished once `cancel` is set.
+    static Chunk build(const Groom& g, std::size_t from, std::size_t end, int cols, int rows, const std::atomic<bool>* cancel);
+    bool nothingToTake() {  // no chunk ready, and the worker still at work
         std::lock_guard lock(m);
-        return !ready.empty();
+        return ready.empty() && !failed;
     }
     void stop() {
         {
@@ -288,7 +292,7 @@ HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(p
     connect(session_, &PaintSession::groomAboutToChange, this, &HairCanvas::stopUploadWorker);
     uploadPoll_.setInterval(3);
     connect(&uploadPoll_, &QTimer::timeout, this, [this] {
-        if (upload_ && !upload_->hasReady()) return;
+        if (upload_ && upload_->nothingToTake()) return;
         uploadPoll_.stop();
         update();
     });
@@ -749,7 +753,8 @@ void HairCanvas::indexRun(HairBuffer& c, const Groom& g, std::size_t to) {
 }
 
 HairCanvas::Run HairCanvas::makeRun(const Groom& g, std::size_t firstHair, std::size_t to, std::size_t firstVertex, int firstIndex, int cols,
-                                    int rows, std::vector<GLuint>& idx) {
+                                    int rows, std::vector<GLuint>& idx, const std::atomic<bool>* cancel) {
+    const auto cancelled = [cancel] { return cancel && cancel->load(std::memory_order_relaxed); };
     // Their indices sorted by cell, then by rank within the cell.
     Run r;
     r.firstHair = firstHair;
@@ -761,6 +766,7 @@ HairCanvas::Run HairCanvas::makeRun(const Groom& g, std::size_t firstHair, std::
     std::vector<std::pair<std::uint64_t, std::uint32_t>> order(n);
     std::uint32_t v = 0;
     for (std::size_t i = 0; i < n; ++i) {
+        if (i % 8192 == 0 && cancelled()) return r;
         const std::size_t h = r.firstHair + i;
         vstart[i] = v;
         v += std::uint32_t(hair_vertices(g, h));
@@ -773,6 +779,7 @@ HairCanvas::Run HairCanvas::makeRun(const Groom& g, std::size_t firstHair, std::
     idx.clear();
     idx.reserve(std::size_t(v) + n);
     for (std::size_t a = 0; a < n;) {
+        if (cancelled()) return r;
         const std::uint32_t cell = std::uint32_t(order[a].first >> 32);
         std::size_t b = a;
         while (b < n && std::uint32_t(order[b].first >> 32) == cell) ++b;
@@ -853,29 +860,43 @@ QRectF HairCanvas::appendCommitted(const Groom& g, std::size_t to, bool close) {
     return c->runs.back().bounds;
 }
 
+HairCanvas::UploadWork::Chunk HairCanvas::UploadWork::build(const Groom& g, std::size_t from, std::size_t end, int cols, int rows,
+                                                            const std::atomic<bool>* cancel) {
+    Chunk c;
+    c.from = from;
+    c.to = std::min(end, from + kUploadChunk);
+    std::size_t nv = 0;
+    for (std::size_t h = c.from; h < c.to; ++h) nv += hair_vertices(g, h);
+    c.verts.reserve(nv);
+    for (std::size_t a = from; a < c.to; a += kBuildSlice) {
+        if (cancel && cancel->load(std::memory_order_relaxed)) return c;
+        build_hairs(g, a, std::min(c.to, a + kBuildSlice), 0, c.verts, nullptr);
+    }
+    c.run = HairCanvas::makeRun(g, c.from, c.to, 0, 0, cols, rows, c.idx, cancel);
+    return c;
+}
+
 // The groom is read only here; stop() is called before it changes.
 void HairCanvas::UploadWork::run(const Groom& g, std::size_t from, std::size_t end, int cols, int rows) {
-    while (from < end) {
-        {
-            std::unique_lock lock(m);
-            cv.wait(lock, [&] { return cancel || ready.size() < kAhead; });
-            if (cancel) return;
-        }
-        Chunk c;
-        c.from = from;
-        c.to = std::min(end, from + kUploadChunk);
-        std::size_t nv = 0;
-        for (std::size_t h = c.from; h < c.to; ++h) nv += hair_vertices(g, h);
-        c.verts.reserve(nv);
-        for (std::size_t a = from; a < c.to; a += kBuildSlice) {
+    try {
+        while (from < end) {
+            {
+                std::unique_lock lock(m);
+                cv.wait(lock, [&] { return cancel || (ready.size() < kAhead && (holdAfter == 0 || built < holdAfter)); });
+                if (cancel) return;
+            }
+            Chunk c = build(g, from, end, cols, rows, &cancelled);
             if (cancelled.load(std::memory_order_relaxed)) return;
-            build_hairs(g, a, std::min(c.to, a + kBuildSlice), 0, c.verts, nullptr);
+            from = c.to;
+            std::lock_guard lock(m);
+            ready.push_back(std::move(c));
+            ++built;
         }
-        if (cancelled.load(std::memory_order_relaxed)) return;
-        c.run = HairCanvas::makeRun(g, c.from, c.to, 0, 0, cols, rows, c.idx);
-        from = c.to;
+    } catch (const std::bad_alloc&) {
+        // The chunk being built is gone; what is ready stays, and the frames build the rest
+        // themselves, a chunk a frame, as before there was a worker.
         std::lock_guard lock(m);
-        ready.push_back(std::move(c));
+        failed = true;
     }
 }
 
@@ -899,6 +920,7 @@ void HairCanvas::startUploadWorker(const Groom& g) {
     stopUploadWorker();
     upload_ = std::make_unique<UploadWork>();
     UploadWork* w = upload_.get();
+    w->holdAfter = holdAfter_;
     w->thread = std::thread([w, &g, from = drawnHairs_, end = g.size(), cols = gridCols_, rows = gridRows_] { w->run(g, from, end, cols, rows); });
 }
 
@@ -909,7 +931,17 @@ void HairCanvas::stopUploadWorker() {
     upload_.reset();
 }
 
-bool HairCanvas::waitingForWorker() const { return uploading_ && upload_ && !upload_->hasReady(); }
+bool HairCanvas::waitingForWorker() const { return uploading_ && upload_ && upload_->nothingToTake(); }
+
+void HairCanvas::holdUpload(std::size_t chunks) {
+    holdAfter_ = chunks;
+    if (!upload_) return;
+    {
+        std::lock_guard lock(upload_->m);
+        upload_->holdAfter = chunks;
+    }
+    upload_->cv.notify_all();
+}
 
 bool HairCanvas::continueUpload(const Groom& g, double budgetMs) {
     QElapsedTimer t;
@@ -918,13 +950,19 @@ bool HairCanvas::continueUpload(const Groom& g, double budgetMs) {
     if (!upload_ && drawnHairs_ < g.size()) startUploadWorker(g);
     while (drawnHairs_ < g.size()) {
         UploadWork::Chunk c;
+        bool failed = false;
         {
             std::lock_guard lock(upload_->m);
-            if (upload_->ready.empty()) break;
-            c = std::move(upload_->ready.front());
-            upload_->ready.pop_front();
+            failed = upload_->failed;
+            if (!upload_->ready.empty()) {
+                c = std::move(upload_->ready.front());
+                upload_->ready.pop_front();
+            } else if (!failed) {
+                break;
+            }
         }
         upload_->cv.notify_all();
+        if (c.to == 0) c = UploadWork::build(g, drawnHairs_, g.size(), gridCols_, gridRows_, nullptr);  // the worker ran out of memory
         Q_ASSERT(c.from == drawnHairs_);
         // Its own GL chunk; the last one keeps an eighth of its size free, up to 2 M vertices,
         // so that typical strokes fit.
@@ -950,7 +988,7 @@ bool HairCanvas::continueUpload(const Groom& g, double budgetMs) {
         if (double(t.nsecsElapsed()) * 1e-6 > budgetMs) break;
     }
     if (drawnHairs_ < g.size()) {
-        if (!upload_->hasReady()) uploadPoll_.start();  // a frame once the next chunk is in
+        if (upload_->nothingToTake()) uploadPoll_.start();  // a frame once the next chunk is in
         return false;
     }
     stopUploadWorker();
@@ -1214,15 +1252,19 @@ std::unique_ptr<QOpenGLFramebufferObject> HairCanvas::newTileFbo() {
 
 void HairCanvas::finishCommit(bool swap) {
     // Ends a committed stroke's drawing: its copies take their tiles' places (swap), or, cut
-    // short (another change came first), the tiles are drawn again where the stroke is.
-    for (CommitTarget& ct : commit_.targets) {
+    // short (another change came first), the tiles are drawn again where the stroke is. The job
+    // is over before its tiles are marked: markStale ends the commit of a tile it marks, and
+    // finding its own targets still listed, this called itself without end (an undo right after
+    // a stroke, while the stroke was still being drawn into the tiles, overflowed the stack).
+    std::vector<CommitTarget> targets = std::move(commit_.targets);
+    commit_.targets.clear();
+    commit_.target = commit_.next = 0;
+    commit_.holdLive = false;
+    for (CommitTarget& ct : targets) {
         if (swap) std::swap(ct.tile->fbo, ct.fbo);
         else markStale(*ct.tile, commit_.bounds);
         if (ct.fbo && spareFbos_.size() < 4) spareFbos_.push_back(std::move(ct.fbo));
     }
-    commit_.targets.clear();
-    commit_.target = commit_.next = 0;
-    commit_.holdLive = false;
 }
 
 bool HairCanvas::advanceCommit(Frame& f, double budgetMs) {
@@ -1350,8 +1392,9 @@ int HairCanvas::renderTiles(Frame& f, double budgetMs) {
 }
 
 bool HairCanvas::onlyTilesLeft() const {
+    // And no change waiting for its frame (new hairs, photo or live hairs): it comes first.
     return pendingTiles_ > 0 && !interacting_ && !session_->stroking() && !uploading_ && commit_.targets.empty() && !photoPending_ &&
-           showFur_ && !renderTexture_ && photoTexture_ && glReady_;
+           showFur_ && !renderTexture_ && photoTexture_ && glReady_ && !groomDirty_ && !photoDirty_ && !liveDirty_;
 }
 
 namespace {

@@ -19,6 +19,7 @@
 #include <QVector3D>
 
 #include <array>
+#include <atomic>
 #include <memory>
 #include <vector>
 
@@ -114,6 +115,9 @@ public:
     // Chunks of a whole groom's upload (131 072 hairs each) whose vertices and runs were built on
     // the canvas's worker, since it was made.
     std::size_t uploadedChunks() const { return workerChunks_; }
+    // For tests: the upload's worker builds at most this many chunks of each upload and then waits
+    // (0: no limit), so that a change of the groom can be made while an upload is under way.
+    void holdUpload(std::size_t chunks);
     // Tiles drawn (from scratch, or a committed stroke drawn into them) since the canvas was made.
     int tileRenders() const { return tileRenders_; }
     int tileRedraws() const { return tileRedraws_; }  // of those, from scratch
@@ -241,8 +245,9 @@ private:
     void indexRun(HairBuffer& c, const Groom& g, std::size_t to);
     // The run of hairs [firstHair, to) (GL free, so the upload's worker makes them too): its
     // indices into `idx`, counted from the chunk's vertex firstVertex, sorted by cell and rank.
+    // Stops early (the run unfinished) once `cancel` is set.
     static Run makeRun(const Groom& g, std::size_t firstHair, std::size_t to, std::size_t firstVertex, int firstIndex, int cols, int rows,
-                       std::vector<GLuint>& idx);
+                       std::vector<GLuint>& idx, const std::atomic<bool>* cancel = nullptr);
     // The upload of a whole groom (opening, a depth change): a worker builds each chunk's
     // vertices and its run (UploadWork, a chunk or two ahead); the frames only copy finished
     // chunks into GL buffers, within their share of the frame. It reads the session's groom,
@@ -251,6 +256,7 @@ private:
     std::unique_ptr<UploadWork> upload_;
     QTimer uploadPoll_;             // while the frames wait for the worker: asks for one when a chunk is ready
     std::size_t workerChunks_ = 0;  // chunks the worker built and the frames uploaded
+    std::size_t holdAfter_ = 0;     // holdUpload
     void uploadCommitted(const Groom& g);  // starts the progressive upload of every hair
     void startUploadWorker(const Groom& g);  // from drawnHairs_ to the groom's end
     void stopUploadWorker();        // cancels and joins it; what it built and was not uploaded goes

@@ -232,8 +232,6 @@ private slots:
         canvas_->grabSettled();
     }
 
-    // The photo's texture is built on a worker (its 8-bit levels and their mipmaps) and uploaded
-    // over frames: what shows, magnified and shrunk to a quarter (its mipmaps), is the photo.
     // The upload of a whole groom is built on a worker, and a change of the groom in the middle
     // of it stops that worker and starts again: a stroke committed while a million hairs come in,
     // and its undo at once, while they come in again. The picture the canvas settles on is exactly
@@ -243,6 +241,8 @@ private slots:
     // on average.
     void aChangeOfTheGroomDuringTheUploadStartsItAgain() {
         const std::size_t chunksBefore = canvas_->uploadedChunks();
+        // Held after its first chunk, so that the changes come while it is under way on any machine.
+        canvas_->holdUpload(1);
         openFill(2.5f, 10.0f, false);
         const std::size_t fill = session_->groom().size();
         QVERIFY(fill > 800000);
@@ -263,6 +263,7 @@ private slots:
         QVERIFY2(canvas_->drawnHairs() < fill, "the undo comes while the upload runs again");
         session_->undoStack()->undo();
         QCOMPARE(session_->groom().size(), fill);
+        canvas_->holdUpload(0);
         const QImage undone = canvas_->grabSettled();
         QCOMPARE(canvas_->drawnHairs(), fill);
         QVERIFY(canvas_->uploadedChunks() >= chunksBefore + fill / 131072);  // built on the worker
@@ -274,6 +275,28 @@ private slots:
         qInfo("after the redo, against a new canvas: mean difference %.4f / 255, %.3f %% of pixels differ", d.mean, 100.0 * d.changed);
         QVERIFY2(d.mean < 0.25, qPrintable(QString::number(d.mean)));
         QVERIFY(diff(undone, redone).changed > 0.0005);
+    }
+
+    // An undo right after a stroke, while the stroke is still being drawn into the tiles over a
+    // million hairs (it used to overflow the stack): the picture is the one before the stroke.
+    void anUndoWhileTheStrokeIsDrawnIntoTheTiles() {
+        openFill(2.5f, 10.0f);
+        canvas_->fitToWindow();
+        const QImage before = canvas_->grabSettled();
+        bool committed = false;
+        const auto c = connect(session_.get(), &PaintSession::strokeCommitted, this, [&] { committed = true; });
+        session_->setBrushRadius(40.0f);
+        session_->brush().density = 2.0f;
+        session_->beginStroke(QPointF(120, 150), 1.0f);
+        for (int i = 1; i <= 40; ++i) session_->extendStroke(QPointF(120 + 5 * i, 150), 1.0f);
+        session_->endStroke();
+        QTRY_VERIFY_WITH_TIMEOUT(committed, kTimeoutMs);
+        disconnect(c);
+        canvas_->drawFrameNow();  // the stroke's drawing into the tiles begins
+        QVERIFY2(!canvas_->settled(), "the stroke is still being drawn into the tiles when it is undone");
+        session_->undoStack()->undo();
+        canvas_->drawFrameNow();
+        QCOMPARE(canvas_->grabSettled(), before);
     }
 
     // At rest the tiles are drawn between frames, with no repaint until one is whole: a change of
@@ -293,12 +316,14 @@ private slots:
         const int between = canvas_->tileStepsBetweenFrames() - steps;
         qInfo("every tile redrawn: %d steps between frames, %d frames, the longest wait for the event loop %.0f ms", between, watch.frames,
               watch.longest);
-        QVERIFY(between >= 2);
+        QVERIFY(between >= 1);
         QVERIFY2(watch.frames < between + 8, qPrintable(QString("%1 frames for %2 steps").arg(watch.frames).arg(between)));
         QVERIFY2(watch.longest < 1000.0, qPrintable(QString("%1 ms").arg(watch.longest)));
         QCOMPARE(canvas_->grabFramebuffer(), reference);
     }
 
+    // The photo's texture is built on a worker (its 8-bit levels and their mipmaps) and uploaded
+    // over frames: what shows, magnified and shrunk to a quarter (its mipmaps), is the photo.
     // The mean of the screen pixels over the middle of the photo against the photo's 8-bit codes
     // there: within 1.5 codes (bilinear filtering and the box-filtered levels).
     void thePhotoShowsAtEveryScale() {

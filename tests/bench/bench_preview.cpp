@@ -13,7 +13,8 @@
 //    window's longest wait meanwhile; frames on screen while zooming by wheel steps of 10 % and
 //    while panning 24 px a frame, and from the view resting to the picture; a stroke's release to
 //    its hairs on screen, and its undo to the picture without it, each with the window's longest
-//    wait (the longest gap between the ticks of a 5 ms timer: what an artist's input waits for).
+//    wait (the longest gap between the ticks of a 5 ms timer: what an artist's input waits for);
+//    and part 1's latency of the two strokes painted over that groom (each undone after).
 // Prints one JSON object per measurement.
 #include <QApplication>
 #include <QElapsedTimer>
@@ -147,9 +148,10 @@ int main(int argc, char** argv) {
     });
     // Two strokes: 300 px with a 40 px brush, and 150 px with a 20 px brush; 4 px per event; each
     // `runs` times (the medians' min / median / max in the summary line).
+    // One stroke of `length` px with a brush of `radius`, its pointer events every 8 ms; prints its
+    // figures and keeps its on-screen median and p95; then undoes it and waits for the canvas.
     std::vector<double> screen40, screen20, p95_40, p95_20;
-    for (int run = 0; run < (big ? 0 : 2 * runs); ++run) {
-        const auto [length, radius] = run % 2 == 0 ? std::pair{300.0, 40.0f} : std::pair{150.0, 20.0f};
+    auto latency_stroke = [&](double length, float radius) {
         event_time.clear();
         latency.clear();
         on_screen.clear();
@@ -183,12 +185,19 @@ int main(int argc, char** argv) {
         wait_for([&] { return !session.busy(); });
         // The next stroke starts from an idle canvas: the undo's redraw is on screen.
         until_on_screen([&] { canvas.update(); }, [&] { return canvas.settled() && canvas.drawnHairs() == session.groom().size(); });
+    };
+    auto latency_summary = [&](std::size_t hairs) {
+        std::printf("{\"measure\": \"pointer_to_preview_on_screen_ms\", \"hairs\": %zu, \"runs\": %d, %s, %s, %s, %s}\n", hairs, runs,
+                    qPrintable(stat("radius_20_median", screen20)), qPrintable(stat("radius_20_p95", p95_20)),
+                    qPrintable(stat("radius_40_median", screen40)), qPrintable(stat("radius_40_p95", p95_40)));
+        std::fflush(stdout);
+        screen40.clear(), screen20.clear(), p95_40.clear(), p95_20.clear();
+    };
+    for (int run = 0; run < (big ? 0 : 2 * runs); ++run) {
+        if (run % 2 == 0) latency_stroke(300.0, 40.0f);
+        else latency_stroke(150.0, 20.0f);
     }
-    if (!big)
-        std::printf("{\"measure\": \"pointer_to_preview_on_screen_ms\", \"runs\": %d, %s, %s, %s, %s}\n", runs,
-                qPrintable(stat("radius_20_median", screen20)), qPrintable(stat("radius_20_p95", p95_20)),
-                qPrintable(stat("radius_40_median", screen40)), qPrintable(stat("radius_40_p95", p95_40)));
-    std::fflush(stdout);
+    if (!big) latency_summary(0);
 
     // 2. Frame time against the number of hairs.
     const std::string doc_path = (dir.path() + "/fill.json").toStdString();
@@ -304,7 +313,11 @@ int main(int argc, char** argv) {
             undo.push_back(u.ms);
             undoLongest.push_back(u.longest);
             if (session.groom().size() != before) std::fprintf(stderr, "bench_preview: the undo left %zu hairs\n", session.groom().size());
+            // Pointer to preview while painting over this groom: part 1's two strokes, each undone.
+            latency_stroke(300.0, 40.0f);
+            latency_stroke(150.0, 20.0f);
         }
+        latency_summary(session.groom().size());
         const QString line = QString("{\"measure\": \"frame_ms\", \"renderer\": \"%1\", \"hairs\": %2, \"photo\": \"%18x%19\", \"canvas\": \"1600x1000\", \"runs\": %3,"
                                      " \"tiles\": %4, \"open_to_picture_ms\": %5, \"open_longest_wait_ms\": %6, %7, %8, %9, %10, %11, %12, %13,"
                                      " %14, %15, %16, %17}")
