@@ -217,7 +217,6 @@ struct HairCanvas::UploadWork {
     std::mutex m;
     std::condition_variable cv;
     std::deque<Chunk> ready;  // built, not yet uploaded (at most kAhead)
-    bool cancel = false;
     bool failed = false;      // out of memory on the worker: the frames build the rest
     std::size_t built = 0, holdAfter = 0;  // HairCanvas::holdUpload
     std::atomic<bool> cancelled{false};
@@ -235,10 +234,9 @@ struct HairCanvas::UploadWork {
     }
     void stop() {
         {
-            std::lock_guard lock(m);
-            cancel = true;
+            std::lock_guard lock(m);  // so that the worker cannot miss it between its check and its wait
+            cancelled = true;
         }
-        cancelled = true;
         cv.notify_all();
         if (thread.joinable()) thread.join();
     }
@@ -882,8 +880,8 @@ void HairCanvas::UploadWork::run(const Groom& g, std::size_t from, std::size_t e
         while (from < end) {
             {
                 std::unique_lock lock(m);
-                cv.wait(lock, [&] { return cancel || (ready.size() < kAhead && (holdAfter == 0 || built < holdAfter)); });
-                if (cancel) return;
+                cv.wait(lock, [&] { return cancelled || (ready.size() < kAhead && (holdAfter == 0 || built < holdAfter)); });
+                if (cancelled) return;
             }
             Chunk c = build(g, from, end, cols, rows, &cancelled);
             if (cancelled.load(std::memory_order_relaxed)) return;
