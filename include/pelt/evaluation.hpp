@@ -25,20 +25,32 @@ struct EvaluationOptions {
     int search_rounds = 2;              // coordinate-descent rounds of the best-settings search
     double pixels_per_degree = 67.0;    // FLIP's
     bool repeat_floor = true;           // also "repeat" rows: the truth's fur rendered again with other samples
+    // Also "ruler" rows: the fur on the truth's own depth made slightly wrong in known ways (10 % and
+    // 25 % shallower, smoothed over 1 % of the picture's side), rendered with the comparisons'
+    // samples: how large a depth error the measures count, beside the recovered depths' rows.
+    bool ruler = false;
+    // The interior: the fur's pixels at least this % of the picture's side inside the silhouette
+    // (10 px at 512), where the fur's outline against the background does not count.
+    float interior_pct = 2.0f;
     std::string out_dir;                // non-empty: every picture, depth and error map is written here
 };
 
 struct EvaluationRow {
     Material material = Material::Lambert;
-    // "same" (the paper's Table 2 settings), "best" (the search's), or "repeat": the fur on the
-    // truth rendered with another render seed against the truth's render (the noise floor).
+    // "same" (the paper's Table 2 settings), "best" (the search's), "repeat": the fur on the
+    // truth rendered with another render seed against the truth's render (the noise floor), or
+    // "ruler": the fur on the truth's depth made wrong as `ruler` says, with the same samples.
     std::string setting;
+    std::string ruler;                  // "ruler" rows: "depth x 0.9", "depth x 0.75" or "depth smoothed 1 %"
     std::string fur;                    // "short" or "long"
     DepthSettings depth;                // the settings the depth was recovered with
     double depth_rmse = 0;              // recovered against ground truth over the mesh, pixels, less the mean offset
     std::size_t fur_pixels = 0;         // where either render's fur covers half a pixel or more
     double flip_mean = 0, flip_over_0_05 = 0, flip_over_0_1 = 0, flip_over_0_25 = 0;
     double ssim = 0;
+    // The same over the interior's fur pixels (EvaluationOptions::interior_pct).
+    std::size_t interior_pixels = 0;
+    double interior_flip_mean = 0, interior_flip_over_0_1 = 0;
 };
 
 // The paper's "same settings for all" (its Table 2): sigma_s 1.2 % of the width, sigma_i 16.8 %,

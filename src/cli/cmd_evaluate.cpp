@@ -68,6 +68,12 @@ Runner add_evaluate_command(CLI::App& app) {
                   "Recover the depth with the depth stage's highlight suppression (both settings)");
     cmd->add_flag("!--no-floor", a->options.repeat_floor,
                   "Leave out the noise floor (the fur on the true depth rendered again with another seed)");
+    cmd->add_flag("--ruler", a->options.ruler,
+                  "Also the ruler: the fur on the true depth 10 % and 25 % shallower and smoothed over 1 % of the side, "
+                  "with the comparisons' samples (what a known depth error costs)");
+    cmd->add_option("--interior", a->options.interior_pct,
+                    "The interior's share is over the fur pixels at least this % of the side inside the silhouette")
+        ->default_val(a->options.interior_pct)->check(CLI::Range(0.1, 25.0));
     cmd->add_option("--out", a->options.out_dir, "Write every picture, depth (EXR) and FLIP error map here");
     add_common_options(*cmd, a->common);
     return [a]() -> int {
@@ -96,29 +102,44 @@ Runner add_evaluate_command(CLI::App& app) {
             j["specular"] = a->options.view.specular;
             j["relief"] = a->options.view.relief;
             j["suppress_highlights"] = a->options.suppress_highlights;
+            j["interior_pct"] = a->options.interior_pct;
             j["rows"] = nlohmann::json::array();
             j["noise_floor"] = nlohmann::json::array();
-            for (const EvaluationRow& r : rows)
-                j[r.setting == "repeat" ? "noise_floor" : "rows"].push_back({{"material", to_string(r.material)},
-                                     {"setting", r.setting},
-                                     {"fur", r.fur},
-                                     {"depth", depth_json(r.depth)},
-                                     {"depth_rmse", r.depth_rmse},
-                                     {"fur_pixels", r.fur_pixels},
-                                     {"flip_mean", r.flip_mean},
-                                     {"flip_over_0_05", r.flip_over_0_05},
-                                     {"flip_over_0_1", r.flip_over_0_1},
-                                     {"flip_over_0_25", r.flip_over_0_25},
-                                     {"ssim", r.ssim}});
+            if (a->options.ruler) j["ruler"] = nlohmann::json::array();
+            for (const EvaluationRow& r : rows) {
+                const char* list = r.setting == "repeat" ? "noise_floor" : r.setting == "ruler" ? "ruler" : "rows";
+                nlohmann::json row = {{"material", to_string(r.material)},
+                                       {"setting", r.setting},
+                                       {"fur", r.fur},
+                                       {"depth", depth_json(r.depth)},
+                                       {"depth_rmse", r.depth_rmse},
+                                       {"fur_pixels", r.fur_pixels},
+                                       {"flip_mean", r.flip_mean},
+                                       {"flip_over_0_05", r.flip_over_0_05},
+                                       {"flip_over_0_1", r.flip_over_0_1},
+                                       {"flip_over_0_25", r.flip_over_0_25},
+                                       {"ssim", r.ssim},
+                                       {"interior_pixels", r.interior_pixels},
+                                       {"interior_flip_mean", r.interior_flip_mean},
+                                       {"interior_flip_over_0_1", r.interior_flip_over_0_1}};
+                if (!r.ruler.empty()) row["ruler"] = r.ruler;
+                j[list].push_back(std::move(row));
+            }
             print_json(j);
             return 0;
         }
-        std::printf("%-8s %-5s %-5s %9s %9s %9s %9s %8s %7s  %s\n", "material", "set", "fur", "rmse_px", "flip", ">0.05", ">0.1", ">0.25",
-                    "ssim", "depth settings (sigma_s %, sigma_i %, multiplier, reshape, fall-off %)");
-        for (const EvaluationRow& r : rows)
-            std::printf("%-8s %-5s %-5s %9.2f %9.4f %8.2f%% %8.2f%% %7.2f%% %7.4f  %.1f, %.1f, %.2f, %d, %.0f\n", to_string(r.material), r.setting.c_str(),
-                        r.fur.c_str(), r.depth_rmse, r.flip_mean, 100 * r.flip_over_0_05, 100 * r.flip_over_0_1, 100 * r.flip_over_0_25, r.ssim,
-                        double(r.depth.sigma_spatial_pct), double(r.depth.sigma_intensity_pct), double(r.depth.multiplier), r.depth.reshape, double(r.depth.boundary_pct));
+        std::printf("%-8s %-6s %-5s %9s %9s %9s %9s %8s %7s %9s  %s\n", "material", "set", "fur", "rmse_px", "flip", ">0.05", ">0.1", ">0.25",
+                    "ssim", "inner>0.1", "depth settings (sigma_s %, sigma_i %, multiplier, reshape, fall-off %), or the ruler's");
+        for (const EvaluationRow& r : rows) {
+            std::printf("%-8s %-6s %-5s %9.2f %9.4f %8.2f%% %8.2f%% %7.2f%% %7.4f %8.2f%%  ", to_string(r.material), r.setting.c_str(), r.fur.c_str(),
+                        r.depth_rmse, r.flip_mean, 100 * r.flip_over_0_05, 100 * r.flip_over_0_1, 100 * r.flip_over_0_25, r.ssim,
+                        100 * r.interior_flip_over_0_1);
+            if (!r.ruler.empty()) std::printf("%s\n", r.ruler.c_str());
+            else if (r.setting == "repeat") std::printf("the truth, another render seed\n");
+            else
+                std::printf("%.1f, %.1f, %.2f, %d, %.0f\n", double(r.depth.sigma_spatial_pct), double(r.depth.sigma_intensity_pct),
+                            double(r.depth.multiplier), r.depth.reshape, double(r.depth.boundary_pct));
+        }
         return 0;
     };
 }

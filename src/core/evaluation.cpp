@@ -3,7 +3,11 @@
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
+#include <tuple>
 
+#include <opencv2/imgproc.hpp>
+
+#include "pelt/depth.hpp"
 #include "pelt/document.hpp"
 #include "pelt/error.hpp"
 #include "pelt/image_edit.hpp"
@@ -125,6 +129,26 @@ RenderResult render_fur(const Document& doc, const Image& depth, const Surface* 
     return render_scene(s, g, rig, ro, false);
 }
 
+// `depth` smoothed with a Gaussian of `sigma` pixels within the matte (normalised convolution:
+// the 0 outside does not pull the silhouette down), 0 outside as before.
+Image smoothed_within(const Image& depth, const Image& matte, float sigma) {
+    const int w = depth.width(), h = depth.height();
+    cv::Mat num(h, w, CV_32F), den(h, w, CV_32F);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const float m = matte.at(x, y) >= 0.5f ? 1.0f : 0.0f;
+            num.at<float>(y, x) = m * depth.at(x, y);
+            den.at<float>(y, x) = m;
+        }
+    cv::GaussianBlur(num, num, cv::Size(), sigma, sigma, cv::BORDER_CONSTANT);
+    cv::GaussianBlur(den, den, cv::Size(), sigma, sigma, cv::BORDER_CONSTANT);
+    Image out(w, h, 1, 0.0f);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+            if (matte.at(x, y) >= 0.5f && den.at<float>(y, x) > 0.0f) out.at(x, y) = num.at<float>(y, x) / den.at<float>(y, x);
+    return out;
+}
+
 void write_outputs(const std::string& dir, const std::string& name, const Image& png) {
     if (dir.empty()) return;
     write_png((std::filesystem::path(dir) / (name + ".png")).string(), png);
@@ -160,15 +184,22 @@ std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptio
             truth.push_back(render_fur(doc, pic.depth, nullptr));
             write_outputs(o.out_dir, mat + "_" + fur + "_fur_truth", truth.back().composite);
         }
+        // The interior: 1 from interior_pct of the side inside the silhouette (boundary_falloff is
+        // exactly 1 there and below 1 nearer the edge).
+        Image interior = boundary_falloff(pic.matte, std::max(1.0f, 0.01f * o.interior_pct * float(o.view.size)));
+        for (std::size_t i = 0; i < interior.pixel_count(); ++i) interior.data()[i] = interior.data()[i] >= 1.0f ? 1.0f : 0.0f;
         auto compare = [&](const std::string& setting, const std::string& fur, const RenderResult& ref, const RenderResult& test,
-                           const DepthSettings& depth_settings, double rmse) {
-            Image mask(ref.fur.width(), ref.fur.height(), 1, 0.0f);
-            for (std::size_t i = 0; i < mask.pixel_count(); ++i)
+                           const DepthSettings& depth_settings, double rmse, const std::string& ruler = {}, const std::string& tag = {}) {
+            Image mask(ref.fur.width(), ref.fur.height(), 1, 0.0f), inner = mask;
+            for (std::size_t i = 0; i < mask.pixel_count(); ++i) {
                 mask.data()[i] = ref.fur.data()[4 * i + 3] >= 0.5f || test.fur.data()[4 * i + 3] >= 0.5f ? 1.0f : 0.0f;
+                inner.data()[i] = mask.data()[i] * interior.data()[i];
+            }
             FlipOptions fo;
             fo.pixels_per_degree = o.pixels_per_degree;
             const Image flip = flip_map(ref.composite, test.composite, fo);
             const MapSummary f = summarize_map(flip, &mask), s = summarize_map(ssim_map(ref.composite, test.composite), &mask);
+            const MapSummary fi = summarize_map(flip, &inner);
             EvaluationRow row;
             row.material = m;
             row.setting = setting;
@@ -181,8 +212,12 @@ std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptio
             row.flip_over_0_1 = f.over_0_1;
             row.flip_over_0_25 = f.over_0_25;
             row.ssim = s.mean;
+            row.ruler = ruler;
+            row.interior_pixels = fi.pixels;
+            row.interior_flip_mean = fi.mean;
+            row.interior_flip_over_0_1 = fi.over_0_1;
             rows.push_back(row);
-            const std::string base = mat + "_" + setting + "_" + fur;
+            const std::string base = mat + "_" + setting + (tag.empty() ? "" : "_" + tag) + "_" + fur;
             write_outputs(o.out_dir, base + "_fur", test.composite);
             write_outputs(o.out_dir, base + "_flip", difference_picture(flip));
         };
@@ -198,6 +233,25 @@ std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptio
         if (o.repeat_floor)
             for (std::size_t k = 0; k < lengths.size(); ++k)
                 compare("repeat", lengths[k].first, truth[k], render_fur(fur_document(pic, o, lengths[k].second, 2), pic.depth, nullptr), {}, 0.0);
+        if (o.ruler) {
+            // The truth's depth made wrong by known amounts, grown and rendered as the recovered
+            // depths are (the truth's hair counts, the same render seed): what each amount costs.
+            Image x09 = pic.depth, x075 = pic.depth;
+            for (std::size_t i = 0; i < x09.pixel_count(); ++i) {
+                x09.data()[i] *= 0.9f;
+                x075.data()[i] *= 0.75f;
+            }
+            const std::vector<std::tuple<std::string, std::string, Image>> rulers{
+                {"depth x 0.9", "x0.9", std::move(x09)},
+                {"depth x 0.75", "x0.75", std::move(x075)},
+                {"depth smoothed 1 %", "smoothed", smoothed_within(pic.depth, pic.matte, 0.01f * float(o.view.size))}};
+            for (const auto& [what, tag, depth] : rulers) {
+                const double rmse = masked_rmse(depth, pic.depth, pic.matte, true);
+                for (std::size_t k = 0; k < lengths.size(); ++k)
+                    compare("ruler", lengths[k].first, truth[k], render_fur(fur_document(pic, o, lengths[k].second, 1), depth, &truth_surface), {},
+                            rmse, what, tag);
+            }
+        }
     }
     return rows;
 }

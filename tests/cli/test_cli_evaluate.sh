@@ -57,6 +57,34 @@ assert all(r["setting"] == "repeat" and r["depth_rmse"] == 0 and 0 < r["flip_mea
 for f in ("lambert_picture.png", "lambert_depth_truth.exr", "phong_best_long_flip.png", "lambert_short_fur_truth.png", "phong_repeat_short_flip.png"):
     assert os.path.getsize(os.path.join(sys.argv[2], f)) > 0, f
 PY
+# The ruler: the fur on the true depth made wrong by known amounts, with the comparisons' samples.
+# A larger error costs more; every row also has its interior's share (never more pixels than the fur's).
+expect_rc 0 "evaluate with the ruler" -- "$cli" evaluate "$data/mesh_bunny.off" --materials lambert --size 96 --spp 2 --no-floor --ruler --interior 5 --json --out "$tmp/evr"
+python3 - "$tmp/out" "$tmp/evr" <<'PY' && ok || bad "evaluate --ruler: $(head -c 900 "$tmp/out")"
+import json, os, sys
+j = json.load(open(sys.argv[1]))
+assert j["interior_pct"] == 5, j
+ruler = j["ruler"]
+assert {(r["ruler"], r["fur"]) for r in ruler} == {(w, f) for w in ("depth x 0.9", "depth x 0.75", "depth smoothed 1 %") for f in ("short", "long")}, ruler
+assert all(r["setting"] == "ruler" and r["material"] == "lambert" for r in ruler), ruler
+for r in j["rows"] + ruler:
+    assert 0 < r["interior_pixels"] < r["fur_pixels"], r
+    assert 0 <= r["interior_flip_mean"] <= 1 and 0 <= r["interior_flip_over_0_1"] <= 1, r
+by = {(r["ruler"], r["fur"]): r for r in ruler}
+for f in ("short", "long"):
+    a, b = by[("depth x 0.9", f)], by[("depth x 0.75", f)]
+    assert 0 < a["depth_rmse"] < b["depth_rmse"], (a, b)
+    assert a["flip_mean"] < b["flip_mean"] and a["ssim"] > b["ssim"], (a, b)
+    # and the recovered depths, further from the truth than a tenth of its relief, cost more
+    same = [r for r in j["rows"] if r["setting"] == "same" and r["fur"] == f][0]
+    assert same["flip_mean"] > a["flip_mean"], (same, a)
+for f in ("lambert_ruler_x0.9_short_flip.png", "lambert_ruler_smoothed_long_fur.png"):
+    assert os.path.getsize(os.path.join(sys.argv[2], f)) > 0, f
+PY
+expect_rc 0 "evaluate text output with the ruler" -- "$cli" evaluate "$data/mesh_bunny.off" --materials lambert --size 64 --spp 1 --ruler
+grep -q "ruler  short .*depth x 0.75" "$tmp/out" && grep -q "inner>0.1" "$tmp/out" && ok || bad "text output: $(cat "$tmp/out")"
+expect_rc 2 "an interior out of range" -- "$cli" evaluate "$data/mesh_bunny.off" --interior 60
+grep -q -- "--interior" "$tmp/err" && ok || bad "--interior: the message does not name the option: $(cat "$tmp/err")"
 # The mesh's material: with no highlight Phong's picture is Lambert's, so is its recovered depth.
 expect_rc 0 "evaluate with --specular 0" -- "$cli" evaluate "$data/mesh_bunny.off" --materials lambert,phong --size 96 --spp 1 --no-floor --albedo 0.5 --specular 0 --json
 python3 - "$tmp/out" <<'PY' && ok || bad "evaluate --specular 0: $(head -c 600 "$tmp/out")"
