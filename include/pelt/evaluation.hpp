@@ -70,7 +70,8 @@ DepthSettings best_depth_settings(const Image& picture, const Image& matte, cons
 // stage puts the silhouette at 0, a mesh's truth puts it at the body's height).
 double masked_rmse(const Image& a, const Image& b, const Image& matte, bool aligned = false);
 
-// Every row: per material, the same and the best settings, each with short and long fur.
+// Every row: per material, the same and the best settings, each with short and long fur; then
+// the noise floor's rows (repeat_floor) and the ruler's (ruler), per material and length.
 std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptions& options = {});
 
 }  // namespace pelt
