@@ -4,6 +4,8 @@
 // in order. Coordinates are pixels; depth is in pixels too (toward the viewer, 0 at the matte edge).
 #pragma once
 
+#include <array>
+
 #include <string>
 
 #include "pelt/highlights.hpp"
@@ -19,7 +21,7 @@ struct DepthSettings {
     float multiplier = 0.35f;            // depth relief as a fraction of the object's size (step 7)
     int reshape = 0;                     // times the reshaping curve f is applied (step 6)
     float boundary_pct = 3.0f;           // width of the fall-off to zero at the matte edge, % of width
-    bool suppress_highlights = false;    // detect specular highlights and give them no weight
+    bool suppress_highlights = false;    // detect specular highlights and leave them out (highlights.method says how)
     HighlightSettings highlights;
 
     // Throws UsageError naming the first bad value.
@@ -62,7 +64,13 @@ struct DepthResult {
     float semi_saturation = 0;   // sigma of step 2
     float reference = 0;         // D that maps to depth 1 before the multiplier (99.5th percentile)
     float extent = 0;            // object size in pixels (larger side of the matte's bounding box)
-    Image confidence;            // highlight confidence (times the matte) when suppression was on, else empty
+    Image confidence;            // highlight confidence (times the matte) when local suppression was on, else empty
+    // Colour suppression (HighlightMethod::Colour): whether the object's colour allowed the split,
+    // and the share of the region's light found to be highlight.
+    bool highlights_separated = false;
+    double specular_share = 0;
+    float highlight_residual = 0;           // DiffuseSplit::residual
+    std::array<float, 3> diffuse_colour{};  // DiffuseSplit::colour
     DepthTimings timings;
 };
 

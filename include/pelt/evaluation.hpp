@@ -22,6 +22,7 @@ struct EvaluationOptions {
     float density = 1.0f;               // hairs per square pixel of surface
     std::string model = "kajiya-kay";
     bool suppress_highlights = false;   // the depth stage's highlight suppression, for both settings
+    HighlightMethod highlight_method = HighlightMethod::Local;  // and how it finds them
     int search_rounds = 2;              // coordinate-descent rounds of the best-settings search
     double pixels_per_degree = 67.0;    // FLIP's
     bool repeat_floor = true;           // also "repeat" rows: the truth's fur rendered again with other samples

@@ -34,6 +34,7 @@ struct MeshView {
     std::array<float, 3> light{-0.4f, -0.5f, 0.77f};  // image space: x right, y down, z toward the viewer
     float ambient = 0.05f;
     float albedo = 0.75f;
+    std::array<float, 3> tint{1.0f, 1.0f, 1.0f};  // the diffuse colour: albedo times this, per channel (the highlight stays white)
     float specular = 0.35f;               // Blinn and Phong
     float blinn_exponent = 40.0f;         // (n . h)^e
     float phong_exponent = 10.0f;         // (r . v)^e: the same highlight size as Blinn's 40

@@ -1,8 +1,11 @@
 #include "depth_panel.hpp"
 
+#include "pelt/document.hpp"
+
 #include <cmath>
 
 #include <QCheckBox>
+#include <QComboBox>
 #include <QDoubleSpinBox>
 #include <QGridLayout>
 #include <QGroupBox>
@@ -38,7 +41,24 @@ DepthPanel::DepthPanel(QWidget* parent) : QWidget(parent) {
     highlights_->setObjectName("suppressHighlights");
     highlights_->setToolTip(tr("Detect specular highlights and give them no weight, so they do not bulge"));
     grid->addWidget(highlights_, grid->rowCount(), 0, 1, 3);
-    connect(highlights_, &QCheckBox::toggled, this, [this] {
+    // How they are found (HighlightSettings::method): the order of the items is the enum's.
+    highlightMethod_ = new QComboBox(box);
+    highlightMethod_->setObjectName("highlightMethod");
+    highlightMethod_->addItem(tr("Local: brighter than around them"));
+    highlightMethod_->addItem(tr("Colour: the light's white on a one-coloured object"));
+    highlightMethod_->setToolTip(tr("Local finds small, sharp highlights on any object. Colour separates the light's white from "
+                                    "the object's own colour, broad highlights too, where the matte holds one coloured "
+                                    "object (a grey one, or several colours, is left as it is)"));
+    auto* methodLabel = new QLabel(tr("Found by"), box);
+    methodLabel->setBuddy(highlightMethod_);
+    const int methodRow = grid->rowCount();
+    grid->addWidget(methodLabel, methodRow, 0);
+    grid->addWidget(highlightMethod_, methodRow, 1, 1, 2);
+    connect(highlights_, &QCheckBox::toggled, this, [this](bool on) {
+        highlightMethod_->setEnabled(on);
+        if (!quiet_) emit settingsChanged();
+    });
+    connect(highlightMethod_, &QComboBox::currentIndexChanged, this, [this] {
         if (!quiet_) emit settingsChanged();
     });
 
@@ -117,12 +137,13 @@ double DepthPanel::Param::fromSlider(int position) const {
 }
 
 pelt::DepthSettings DepthPanel::settings() const {
-    pelt::DepthSettings s;
+    pelt::DepthSettings s = base_;  // what the panel does not show is kept as it was given
     s.sigma_spatial_pct = float(spatial_.spin->value());
     s.sigma_intensity_pct = float(intensity_.spin->value());
     s.multiplier = float(multiplier_.spin->value());
     s.reshape = int(std::lround(reshape_.spin->value()));
     s.suppress_highlights = highlights_->isChecked();
+    s.highlights.method = highlightMethod_->currentIndex() == 1 ? pelt::HighlightMethod::Colour : pelt::HighlightMethod::Local;
     return s;
 }
 
@@ -130,17 +151,16 @@ void DepthPanel::setSettings(const pelt::DepthSettings& s) {
     const pelt::DepthSettings before = settings();
     const bool was_quiet = quiet_;
     quiet_ = true;
+    base_ = s;
     showValue(spatial_, s.sigma_spatial_pct);
     showValue(intensity_, s.sigma_intensity_pct);
     showValue(multiplier_, s.multiplier);
     showValue(reshape_, s.reshape);
     highlights_->setChecked(s.suppress_highlights);
+    highlightMethod_->setCurrentIndex(s.highlights.method == pelt::HighlightMethod::Colour ? 1 : 0);
+    highlightMethod_->setEnabled(s.suppress_highlights);
     quiet_ = was_quiet;
-    const pelt::DepthSettings after = settings();
-    const bool changed = before.sigma_spatial_pct != after.sigma_spatial_pct ||
-                         before.sigma_intensity_pct != after.sigma_intensity_pct ||
-                         before.multiplier != after.multiplier || before.reshape != after.reshape ||
-                         before.suppress_highlights != after.suppress_highlights;
+    const bool changed = !(before == settings());
     if (changed && !quiet_) emit settingsChanged();
 }
 

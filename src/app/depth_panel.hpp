@@ -9,6 +9,7 @@
 #include "pelt/depth.hpp"
 
 class QCheckBox;
+class QComboBox;
 class QDoubleSpinBox;
 class QGridLayout;
 class QSlider;
@@ -48,6 +49,8 @@ private:
 
     Param spatial_, intensity_, multiplier_, reshape_;
     QCheckBox* highlights_ = nullptr;
+    QComboBox* highlightMethod_ = nullptr;
+    pelt::DepthSettings base_;  // the settings last given: the fields the panel has no control for come from it
     bool quiet_ = false;  // set while setSettings fills the widgets, so it can emit only once
 };
 

@@ -16,7 +16,7 @@ namespace pelt::cli {
 
 namespace {
 struct DepthArgs {
-    std::string image, output, matte, shaded, skewed;
+    std::string image, output, matte, shaded, skewed, highlight_method;
     DepthSettings settings;
     CommonOptions common;
 };
@@ -43,6 +43,10 @@ Runner add_depth_command(CLI::App& app) {
         ->default_val(s.boundary_pct)->check(CLI::Range(0.0, 100.0));
     cmd->add_flag("--suppress-highlights", s.suppress_highlights,
                   "Detect specular highlights and give them no weight (default: off)");
+    cmd->add_option("--highlight-method", args->highlight_method,
+                    "How highlights are found: local (much brighter than around them) or colour (the dichromatic split of a "
+                    "one-coloured object's diffuse colour from the light's white; broad highlights too); turns suppression on")
+        ->check(CLI::IsMember({"local", "colour"}));
     cmd->add_option("--shaded", args->shaded, "Also write the depth as a lit grey surface (PNG)");
     cmd->add_option("--skewed", args->skewed, "Also write the depth surface seen from a skewed angle (PNG)");
     add_common_options(*cmd, args->common);
@@ -51,6 +55,10 @@ Runner add_depth_command(CLI::App& app) {
         require_extension(args->output, ".exr", "--output");
         if (!args->shaded.empty()) require_extension(args->shaded, ".png", "--shaded");
         if (!args->skewed.empty()) require_extension(args->skewed, ".png", "--skewed");
+        if (!args->highlight_method.empty()) {
+            args->settings.suppress_highlights = true;
+            args->settings.highlights.method = args->highlight_method == "colour" ? HighlightMethod::Colour : HighlightMethod::Local;
+        }
         args->settings.validate();
         check_outputs({args->image, args->matte},
                       {{args->output, "--output"}, {args->shaded, "--shaded"}, {args->skewed, "--skewed"}});
@@ -93,6 +101,12 @@ Runner add_depth_command(CLI::App& app) {
             j["depth_reference"] = r.reference;
             j["extent"] = r.extent;
             j["depth_max"] = dmax;
+            if (args->settings.suppress_highlights) {
+                j["highlights"] = {{"method", to_string(args->settings.highlights.method)}};
+                if (args->settings.highlights.method == HighlightMethod::Colour)
+                    j["highlights"].update({{"separated", r.highlights_separated}, {"specular_share", r.specular_share},
+                                            {"residual", r.highlight_residual}, {"colour", r.diffuse_colour}});
+            }
             j["input_format"] = info.format;
             j["input_type"] = info.pixel_type;
             j["input_transfer"] = info.transfer;

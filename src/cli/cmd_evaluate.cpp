@@ -1,4 +1,5 @@
 // pelt-cli evaluate: the paper's evaluation (its Table 1) on a mesh (docs/evaluation.md).
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -16,7 +17,7 @@ namespace {
 struct EvaluateArgs {
     std::string mesh;
     std::string materials = "lambert,blinn,phong";
-    std::string light;
+    std::string light, tint, highlight_method;
     EvaluationOptions options;
     CommonOptions common;
 };
@@ -35,9 +36,20 @@ std::vector<Material> parse_materials(const std::string& list) {
     return out;
 }
 
+// X,Y,Z: three finite numbers, or a UsageError naming the option.
+std::array<float, 3> parse_triple(const std::string& text, const char* option, const char* expected) {
+    float v[3];
+    int used = 0;
+    if (std::sscanf(text.c_str(), "%f,%f,%f%n", &v[0], &v[1], &v[2], &used) != 3 || used != int(text.size()) || !std::isfinite(v[0]) ||
+        !std::isfinite(v[1]) || !std::isfinite(v[2]))
+        throw UsageError(std::string(option) + ": expected " + expected + ", got '" + text.substr(0, 60) + "'");
+    return {v[0], v[1], v[2]};
+}
+
 nlohmann::json depth_json(const DepthSettings& d) {
     return {{"sigma_spatial_pct", d.sigma_spatial_pct}, {"sigma_intensity_pct", d.sigma_intensity_pct}, {"multiplier", d.multiplier},
-            {"reshape", d.reshape}, {"boundary_pct", d.boundary_pct}, {"suppress_highlights", d.suppress_highlights}};
+            {"reshape", d.reshape}, {"boundary_pct", d.boundary_pct}, {"suppress_highlights", d.suppress_highlights},
+            {"highlight_method", to_string(d.highlights.method)}};
 }
 }  // namespace
 
@@ -66,6 +78,11 @@ Runner add_evaluate_command(CLI::App& app) {
         ->default_val(a->options.view.specular)->check(CLI::Range(0.0, 4.0));
     cmd->add_flag("--suppress-highlights", a->options.suppress_highlights,
                   "Recover the depth with the depth stage's highlight suppression (both settings)");
+    cmd->add_option("--highlight-method", a->highlight_method,
+                    "How the suppression finds highlights: local or colour (the dichromatic split); turns suppression on")
+        ->check(CLI::IsMember({"local", "colour"}));
+    cmd->add_option("--tint", a->tint,
+                    "The mesh's diffuse colour, R,G,B in [0, 1], times --albedo (default 1,1,1: grey); its highlight stays white");
     cmd->add_flag("!--no-floor", a->options.repeat_floor,
                   "Leave out the noise floor (the fur on the true depth rendered again with another seed)");
     cmd->add_flag("--ruler", a->options.ruler,
@@ -80,13 +97,21 @@ Runner add_evaluate_command(CLI::App& app) {
         ThreadLimit limit(a->common.threads);
         a->options.materials = parse_materials(a->materials);
         if (!a->light.empty()) {
-            float v[3];
-            int used = 0;
-            if (std::sscanf(a->light.c_str(), "%f,%f,%f%n", &v[0], &v[1], &v[2], &used) != 3 || used != int(a->light.size()) ||
-                !std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]) || v[2] <= 0.0f)
-                throw UsageError("--light: expected X,Y,Z with Z > 0 (toward the viewer), got '" + a->light.substr(0, 60) + "'");
+            const char* expected = "X,Y,Z with Z > 0 (toward the viewer)";
+            const std::array<float, 3> v = parse_triple(a->light, "--light", expected);
+            if (v[2] <= 0.0f) throw UsageError(std::string("--light: expected ") + expected + ", got '" + a->light.substr(0, 60) + "'");
             const float n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
             a->options.view.light = {v[0] / n, v[1] / n, v[2] / n};
+        }
+        if (!a->tint.empty()) {
+            const char* expected = "R,G,B, each in [0, 1]";
+            a->options.view.tint = parse_triple(a->tint, "--tint", expected);
+            for (const float t : a->options.view.tint)
+                if (!(t >= 0.0f && t <= 1.0f)) throw UsageError(std::string("--tint: expected ") + expected + ", got '" + a->tint.substr(0, 60) + "'");
+        }
+        if (!a->highlight_method.empty()) {
+            a->options.suppress_highlights = true;
+            a->options.highlight_method = a->highlight_method == "colour" ? HighlightMethod::Colour : HighlightMethod::Local;
         }
         const Mesh mesh = read_mesh(a->mesh);
         const std::vector<EvaluationRow> rows = evaluate_mesh(mesh, a->options);
@@ -102,6 +127,8 @@ Runner add_evaluate_command(CLI::App& app) {
             j["specular"] = a->options.view.specular;
             j["relief"] = a->options.view.relief;
             j["suppress_highlights"] = a->options.suppress_highlights;
+            j["highlight_method"] = to_string(a->options.highlight_method);
+            j["tint"] = a->options.view.tint;
             j["interior_pct"] = a->options.interior_pct;
             j["rows"] = nlohmann::json::array();
             j["noise_floor"] = nlohmann::json::array();

@@ -46,6 +46,8 @@ void DepthSettings::validate() const {
     require(std::isfinite(highlights.ratio_start) && std::isfinite(highlights.ratio_full) &&
                 highlights.ratio_start > 0.0f && highlights.ratio_full > highlights.ratio_start,
             "highlight ratios must satisfy 0 < start < full");
+    require(highlights.method == HighlightMethod::Local || highlights.method == HighlightMethod::Colour,
+            "highlight method must be local or colour");
     require(std::isfinite(highlights.grow_pct) && highlights.grow_pct >= 0.0f && highlights.grow_pct <= 10.0f,
             "highlight growth must be in [0, 10] percent");
 }
@@ -281,7 +283,17 @@ DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSe
     // highlight confidence times the matte (one plane serves as weights and as confidence).
     t0 = Clock::now();
     const Image* weights = matte;
-    if (s.suppress_highlights) {
+    const bool local_highlights = s.suppress_highlights && s.highlights.method == HighlightMethod::Local;
+    if (s.suppress_highlights && s.highlights.method == HighlightMethod::Colour) {
+        // The diffuse part's luminance instead of the whole's: broad highlights too are gone.
+        DiffuseSplit split = diffuse_luminance(photo, matte);
+        result.highlights_separated = split.separated;
+        result.specular_share = split.specular_share;
+        result.highlight_residual = split.residual;
+        result.diffuse_colour = split.colour;
+        work = std::move(split.luminance);
+    }
+    if (local_highlights) {
         result.confidence = highlight_confidence(work, matte, s.highlights);
         if (matte)
             for (std::size_t i = 0; i < result.confidence.pixel_count(); ++i)
@@ -307,7 +319,7 @@ DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSe
     bp.sigma_range = s.sigma_intensity_pct * 0.01f;
     bp.range_min = 0.0f;
     bp.range_max = 1.0f;
-    bilateral_filter_in_place(work, weights, bp, s.suppress_highlights ? &result.confidence : nullptr, control);
+    bilateral_filter_in_place(work, weights, bp, local_highlights ? &result.confidence : nullptr, control);
     Image& filtered = work;
     result.timings.bilateral = since(t0);
     check_cancelled(control);

@@ -92,7 +92,7 @@ bool operator==(const DepthSettings& a, const DepthSettings& b) {
            a.reshape == b.reshape && a.boundary_pct == b.boundary_pct &&
            a.suppress_highlights == b.suppress_highlights && ha.ratio_start == hb.ratio_start &&
            ha.ratio_full == hb.ratio_full && ha.scale_pct == hb.scale_pct && ha.grow_pct == hb.grow_pct &&
-           ha.min_over_average == hb.min_over_average;
+           ha.min_over_average == hb.min_over_average && ha.method == hb.method;
 }
 
 bool operator==(const Document& a, const Document& b) {

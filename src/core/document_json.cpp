@@ -165,6 +165,7 @@ const EnumNames<PressureMapping> kPressures = {{"none", PressureMapping::None},
                                                {"both", PressureMapping::Both}};
 const EnumNames<LightMode> kLightModes = {{"auto", LightMode::Auto}, {"manual", LightMode::Manual}, {"both", LightMode::Both}};
 const EnumNames<Scattering> kScatterings = {{"single", Scattering::Single}, {"dual", Scattering::Dual}, {"path", Scattering::Path}};
+const EnumNames<HighlightMethod> kHighlightMethods = {{"local", HighlightMethod::Local}, {"colour", HighlightMethod::Colour}};
 
 template <class E>
 std::string enum_list(const EnumNames<E>& names) {
@@ -471,6 +472,7 @@ void read_depth(const Ctx& c, const json& j, const std::string& path, const Sink
     opt(o, "suppress_highlights", d.suppress_highlights);
     if (const json* v = o.get("highlights")) {
         Obj h(c, *v, o.at("highlights"), sink.key("highlights"), false);
+        opt(h, "method", d.highlights.method, "highlight method", kHighlightMethods);
         opt(h, "ratio_start", d.highlights.ratio_start);
         opt(h, "ratio_full", d.highlights.ratio_full);
         opt(h, "scale_pct", d.highlights.scale_pct);
@@ -719,6 +721,7 @@ std::string strip_prefix(std::string m) {
 // each one alone on top of the defaults.
 void check_depth(const Check& k, const DepthSettings& d) {
     k.range("depth.highlights.min_over_average", d.highlights.min_over_average, 0, 100);
+    k.enumeration("depth.highlights.method", d.highlights.method, kHighlightMethods);
     try {
         d.validate();
     } catch (const Error& e) {
@@ -1260,6 +1263,7 @@ ojson w_depth(const DepthSettings& d) {
     o["boundary_pct"] = w_num(d.boundary_pct);
     o["suppress_highlights"] = d.suppress_highlights;
     ojson h = ojson::object();
+    h["method"] = to_string(d.highlights.method);
     h["ratio_start"] = w_num(d.highlights.ratio_start);
     h["ratio_full"] = w_num(d.highlights.ratio_full);
     h["scale_pct"] = w_num(d.highlights.scale_pct);

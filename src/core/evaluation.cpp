@@ -173,6 +173,7 @@ std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptio
         if (!o.out_dir.empty()) write_exr_plane((std::filesystem::path(o.out_dir) / (mat + "_depth_truth.exr")).string(), pic.depth, "Z");
         DepthSettings same = paper_same_settings();
         same.suppress_highlights = o.suppress_highlights;
+        same.highlights.method = o.highlight_method;
         const DepthSettings best =
             best_depth_settings(pic.colour, pic.matte, pic.depth, same, o.search_rounds, nullptr, std::min(1.0f, o.view.relief));
         const Surface truth_surface(pic.depth);

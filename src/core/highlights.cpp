@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "fastmath.hpp"
+#include "pelt/depth.hpp"
 #include "pelt/error.hpp"
 #include "pelt/parallel.hpp"
 
@@ -144,6 +145,117 @@ Image highlight_confidence(const Image& lum, const Image* matte, const Highlight
     const int grow = int(std::lround(s.grow_pct * 0.01f * float(W)));
     if (grow > 0) erode_square(conf, grow);
     return conf;
+}
+
+const char* to_string(HighlightMethod m) { return m == HighlightMethod::Colour ? "colour" : "local"; }
+
+DiffuseSplit diffuse_luminance(const Image& rgba, const Image* matte) {
+    if (rgba.channels() < 3) throw UsageError("colour highlight separation needs an RGB(A) image");
+    if (matte && !matte->same_size(rgba)) throw UsageError("colour highlight separation: matte size differs");
+    const int W = rgba.width(), H = rgba.height();
+    const int C = rgba.channels();
+    DiffuseSplit out;
+    out.luminance = Image(W, H, 1, 0.0f);
+    auto inside = [&](int x, int y) { return !matte || matte->at(x, y) >= 0.5f; };
+    auto lum = [](float r, float g, float b) { return 0.2126f * r + 0.7152f * g + 0.0722f * b; };
+    // The object's colour. Under the dichromatic model every pixel's chromaticity lies between
+    // the diffuse colour's and the light's (white): the highlight only desaturates. So the
+    // diffuse colour is the most saturated end, taken robustly: the median chromaticity of the
+    // tenth of the region's pixels that are most saturated.
+    // (On a grid of at most about a million samples: the colour is a statistic of the region.)
+    const int step = std::max(1, int(std::ceil(std::sqrt(double(W) * double(H) / 1e6))));
+    std::array<std::vector<float>, 3> all;
+    std::vector<float> sat;
+    for (int y = 0; y < H; y += step)
+        for (int x = 0; x < W; x += step)
+            if (inside(x, y)) {
+                const float* p = rgba.row(y) + std::size_t(x) * C;
+                const float r = fastmath::finite_or_zero(p[0]), g = fastmath::finite_or_zero(p[1]), b = fastmath::finite_or_zero(p[2]);
+                const float sum = r + g + b;
+                if (!(sum > 1e-6f) || r < 0.0f || g < 0.0f || b < 0.0f) continue;
+                all[0].push_back(r / sum);
+                all[1].push_back(g / sum);
+                all[2].push_back(b / sum);
+                sat.push_back(1.0f - 3.0f * std::min({r, g, b}) / sum);
+            }
+    auto plain = [&]() {
+        out.luminance = luminance(rgba);
+        return out;
+    };
+    if (sat.empty()) return plain();
+    std::vector<float> sorted = sat;
+    const std::size_t at = std::min(sorted.size() - 1, sorted.size() * 9 / 10);
+    std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(at), sorted.end());
+    const float sat_cut = sorted[at];
+    std::array<std::vector<float>, 3> chroma;
+    for (std::size_t i = 0; i < sat.size(); ++i)
+        if (sat[i] >= sat_cut)
+            for (int k = 0; k < 3; ++k) chroma[std::size_t(k)].push_back(all[std::size_t(k)][i]);
+    float total = 0;
+    for (int k = 0; k < 3; ++k) {
+        std::vector<float>& v = chroma[std::size_t(k)];
+        std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
+        out.colour[std::size_t(k)] = std::max(0.0f, v[v.size() / 2]);
+        total += out.colour[std::size_t(k)];
+    }
+    if (!(total > 0.0f)) return plain();
+    for (float& c : out.colour) c /= total;
+    out.saturation = 1.0f - 3.0f * std::min({out.colour[0], out.colour[1], out.colour[2]});
+    if (out.saturation < kMinSaturation) return plain();
+    out.separated = true;
+    // Each pixel I = d A + s w, w = (1, 1, 1) / 3 (the light's colour, white balanced): least
+    // squares over the three channels, d and s not negative. Its diffuse luminance is d lum(A).
+    const float a0 = out.colour[0], a1 = out.colour[1], a2 = out.colour[2];
+    const float w = 1.0f / 3.0f;
+    const float aa = a0 * a0 + a1 * a1 + a2 * a2, aw = w * (a0 + a1 + a2), ww = 3.0f * w * w;
+    const float det = aa * ww - aw * aw;  // > 0: A is not grey
+    const float lum_a = lum(a0, a1, a2);
+    std::vector<double> spec_rows(std::size_t(H), 0.0), light_rows(std::size_t(H), 0.0), res_rows(std::size_t(H), 0.0),
+        norm_rows(std::size_t(H), 0.0);
+    parallel_ranges(std::size_t(H), 16, [&](std::size_t yb, std::size_t ye, std::size_t) {
+        for (int y = int(yb); y < int(ye); ++y) {
+            const float* p = rgba.row(y);
+            float* o = out.luminance.row(y);
+            double spec = 0, light = 0, res = 0, norm = 0;
+            for (int x = 0; x < W; ++x, p += C) {
+                const float r = fastmath::finite_or_zero(p[0]), g = fastmath::finite_or_zero(p[1]), b = fastmath::finite_or_zero(p[2]);
+                const float ai = a0 * r + a1 * g + a2 * b, wi = w * (r + g + b);
+                float d = (ww * ai - aw * wi) / det, sp = (aa * wi - aw * ai) / det;
+                if (sp < 0.0f) {
+                    sp = 0.0f;
+                    d = ai / aa;
+                }
+                d = std::max(0.0f, d);
+                o[x] = d * lum_a;
+                if (inside(x, y)) {
+                    spec += double(sp);
+                    light += double(r + g + b);
+                    const float er = r - d * a0 - sp * w, eg = g - d * a1 - sp * w, eb = b - d * a2 - sp * w;
+                    res += double(er * er + eg * eg + eb * eb);
+                    norm += double(r * r + g * g + b * b);
+                }
+            }
+            spec_rows[std::size_t(y)] = spec;
+            light_rows[std::size_t(y)] = light;
+            res_rows[std::size_t(y)] = res;
+            norm_rows[std::size_t(y)] = norm;
+        }
+    });
+    double spec = 0, light = 0, res = 0, norm = 0;
+    for (int y = 0; y < H; ++y) {
+        spec += spec_rows[std::size_t(y)];
+        light += light_rows[std::size_t(y)];
+        res += res_rows[std::size_t(y)];
+        norm += norm_rows[std::size_t(y)];
+    }
+    out.specular_share = light > 0 ? spec / light : 0.0;
+    out.residual = norm > 0 ? float(std::sqrt(res / norm)) : 0.0f;
+    if (out.residual > kMaxResidual) {  // not one colour and white: the model does not hold here
+        out.separated = false;
+        out.specular_share = 0;
+        out.luminance = luminance(rgba);
+    }
+    return out;
 }
 
 }  // namespace pelt

@@ -160,6 +160,8 @@ MeshPicture render_mesh(const Mesh& mesh, Material material, const MeshView& vie
     if (mesh.triangles.empty() || mesh.vertices.empty()) throw UsageError("render_mesh: an empty mesh");
     if (view.size < 8 || view.size > 16384) throw UsageError("render_mesh: the picture's size must be in [8, 16384]");
     if (!(view.relief > 0.0f && view.relief <= 4.0f)) throw UsageError("render_mesh: the relief must be in (0, 4]");
+    for (const float t : view.tint)
+        if (!(t >= 0.0f && t <= 1.0f)) throw UsageError("render_mesh: the tint's channels must be in [0, 1]");
     const int n = view.size;
     // Fit x and y into the picture (y up in the mesh, down in the picture); z in the same scale.
     P3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
@@ -209,7 +211,7 @@ MeshPicture render_mesh(const Mesh& mesh, Material material, const MeshView& vie
     parallel_ranges(std::size_t(n), 8, [&](std::size_t y0, std::size_t y1, std::size_t) {
         for (int y = int(y0); y < int(y1); ++y)
             for (int x = 0; x < n; ++x) {
-                double colour = 0, depth = 0;
+                double diffuse = 0, highlight = 0, depth = 0;
                 int hits = 0;
                 for (int sy = 0; sy < s; ++sy)
                     for (int sx = 0; sx < s; ++sx) {
@@ -236,20 +238,22 @@ MeshPicture render_mesh(const Mesh& mesh, Material material, const MeshView& vie
                         P3 nrm = normalize(vn[t[0]] * (1 - u - v) + vn[t[1]] * u + vn[t[2]] * v);
                         if (nrm.z < 0) nrm = nrm * -1.0f;  // seen from the camera
                         const float nl = std::max(0.0f, dot(nrm, L));
-                        double c = view.ambient + view.albedo * nl;
-                        if (material == Material::Blinn && nl > 0) c += view.specular * std::pow(std::max(0.0f, dot(nrm, H)), view.blinn_exponent);
+                        diffuse += view.ambient + view.albedo * nl;  // times the tint, below
+                        if (material == Material::Blinn && nl > 0)
+                            highlight += view.specular * std::pow(std::max(0.0f, dot(nrm, H)), view.blinn_exponent);
                         if (material == Material::Phong && nl > 0) {
                             const P3 r = nrm * (2.0f * dot(nrm, L)) - L;
-                            c += view.specular * std::pow(std::max(0.0f, dot(r, V)), view.phong_exponent);
+                            highlight += view.specular * std::pow(std::max(0.0f, dot(r, V)), view.phong_exponent);
                         }
-                        colour += c;
                         depth += top - rh.ray.tfar;
                         ++hits;
                     }
                 const float cover = float(hits) / float(s * s);
                 float* p = out.colour.pixel(x, y);
-                const float c = hits ? float(colour / (s * s)) : 0.0f;  // premultiplied by the coverage
-                p[0] = p[1] = p[2] = c;
+                // Premultiplied by the coverage; the diffuse light in the tint's colour, the highlight
+                // in the light's (white): a dielectric's two reflections.
+                for (int k = 0; k < 3; ++k)
+                    p[k] = hits ? float((diffuse * double(view.tint[std::size_t(k)]) + highlight) / (s * s)) : 0.0f;
                 p[3] = cover;
                 out.matte.at(x, y) = cover >= 0.5f ? 1.0f : 0.0f;
                 out.depth.at(x, y) = hits && cover >= 0.5f ? float(depth / hits) : 0.0f;

@@ -4,13 +4,14 @@
 #include <mutex>
 
 #include <QMimeData>
+#include <QComboBox>
+#include <QDoubleSpinBox>
 #include <QSignalSpy>
 #include <QSlider>
 #include <QTabWidget>
 #include <QTemporaryDir>
 #include <QUrl>
 #include <QtTest>
-#include <QDoubleSpinBox>
 #include <QPushButton>
 #include <algorithm>
 #include <fstream>
@@ -297,6 +298,9 @@ private slots:
         doc.base_dir = dir_.path().toStdString();
         doc.photo = "gradient_disk.png";
         doc.depth.multiplier = 0.31f;
+        doc.depth.boundary_pct = 6.0f;  // no control of its own in the panel
+        doc.depth.suppress_highlights = true;
+        doc.depth.highlights.method = pelt::HighlightMethod::Colour;
         pelt::Layer layer;
         layer.mode = pelt::LayerMode::Fill;
         layer.defaults.density = 0.2f;
@@ -308,6 +312,17 @@ private slots:
         QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
         QCOMPARE(window_->photoView()->image().size(), QSize(kW, kH));
         QCOMPARE(window_->depthPanel()->settings().multiplier, 0.31f);
+        auto* method = window_->depthPanel()->findChild<QComboBox*>("highlightMethod");
+        QVERIFY(method && method->isEnabled());
+        QCOMPARE(method->currentIndex(), 1);
+        // A slider moved in the panel changes its own field and keeps the ones it does not show.
+        window_->depthPanel()->findChild<QDoubleSpinBox*>("multiplierSpin")->setValue(0.4);
+        QCOMPARE(window_->session()->document().depth.multiplier, 0.4f);
+        QCOMPARE(window_->session()->document().depth.boundary_pct, 6.0f);
+        QVERIFY(window_->session()->document().depth.highlights.method == pelt::HighlightMethod::Colour);
+        method->setCurrentIndex(0);
+        QVERIFY(window_->session()->document().depth.highlights.method == pelt::HighlightMethod::Local);
+        QTRY_VERIFY_WITH_TIMEOUT(!window_->depthBusy(), kTimeoutMs);
         QCOMPARE(window_->depth().width(), kW);
         QVERIFY(window_->windowTitle().startsWith("work.pelt"));
 

@@ -82,7 +82,7 @@ Document full_document() {
     d.depth.reshape = 2;
     d.depth.boundary_pct = 4.0f;
     d.depth.suppress_highlights = true;
-    d.depth.highlights = {1.7f, 2.9f, 5.0f, 0.6f, 1.4f};
+    d.depth.highlights = {1.7f, 2.9f, 5.0f, 0.6f, 1.4f, HighlightMethod::Colour};
     Layer l;
     l.name = "Tabby \"stripes\" \xc3\xa9";
     l.visible = false;

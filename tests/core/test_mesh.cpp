@@ -139,3 +139,58 @@ TEST_CASE("The best depth settings fit the mesh's true depth at least as well as
     CHECK(masked_rmse(raised, pic.depth, pic.matte, true) == Approx(0.0).margin(1e-4));
     CHECK(masked_rmse(scaled, pic.depth, pic.matte, true) > 0.5);  // a 96 px bunny: relief about 60 px
 }
+
+// Issue 14 ("beat the paper"): colour highlight suppression splits a one-coloured dielectric's
+// picture into its diffuse colour and its white highlight (the dichromatic model), so Blinn's
+// and Phong's pictures give Lambertian's depth, broad highlights included; a grey object, or a
+// region of several colours, is left as it is.
+TEST_CASE("Colour highlight suppression recovers the diffuse shading of a one-coloured glossy mesh", "[mesh][highlights]") {
+    const Mesh bunny = bunny_mesh();
+    MeshView view = small_view(96, 2);
+    view.light = {0.0f, 0.0f, 1.0f};  // a frontal light: the highlight is broad, and local detection finds nothing
+    view.relief = 0.25f;
+    view.tint = {0.85f, 0.55f, 0.35f};
+    view.specular = 0.6f;
+    const MeshPicture lambert = render_mesh(bunny, Material::Lambert, view);
+    const MeshPicture blinn = render_mesh(bunny, Material::Blinn, view);
+    const DiffuseSplit split = diffuse_luminance(blinn.colour, &blinn.matte);
+    REQUIRE(split.separated);
+    CHECK(split.colour[0] == Approx(0.85 / 1.75).margin(1e-3));
+    CHECK(split.colour[2] == Approx(0.35 / 1.75).margin(1e-3));
+    CHECK(split.residual < 1e-3f);
+    CHECK(split.specular_share > 0.05);  // a glossy picture
+    const Image plain = luminance(lambert.colour);
+    double worst = 0;
+    for (std::size_t i = 0; i < plain.pixel_count(); ++i)
+        if (lambert.matte.data()[i] >= 0.5f) worst = std::max(worst, double(std::fabs(split.luminance.data()[i] - plain.data()[i])));
+    CHECK(worst < 2e-3);  // Lambertian's luminance, to rounding
+    CHECK(diffuse_luminance(lambert.colour, &lambert.matte).specular_share < 1e-3);
+
+    DepthSettings colour = paper_same_settings();
+    colour.suppress_highlights = true;
+    colour.highlights.method = HighlightMethod::Colour;
+    DepthSettings local = colour;
+    local.highlights.method = HighlightMethod::Local;
+    const double e_lambert = masked_rmse(estimate_depth(lambert.colour, &lambert.matte, paper_same_settings()).depth, lambert.depth, lambert.matte, true);
+    const double e_plain = masked_rmse(estimate_depth(blinn.colour, &blinn.matte, paper_same_settings()).depth, blinn.depth, blinn.matte, true);
+    const double e_local = masked_rmse(estimate_depth(blinn.colour, &blinn.matte, local).depth, blinn.depth, blinn.matte, true);
+    const double e_colour = masked_rmse(estimate_depth(blinn.colour, &blinn.matte, colour).depth, blinn.depth, blinn.matte, true);
+    CAPTURE(e_lambert, e_plain, e_local, e_colour);
+    CHECK(e_plain > e_lambert + 0.5);                   // the highlight costs depth
+    CHECK(e_local == Approx(e_plain).margin(0.05));      // a broad highlight is not local
+    CHECK(e_colour == Approx(e_lambert).margin(0.05));   // colour suppression gives it all back
+
+    // Grey: nothing to separate by. Two colours side by side: not one object's.
+    view.tint = {1.0f, 1.0f, 1.0f};
+    const MeshPicture grey = render_mesh(bunny, Material::Blinn, view);
+    const DiffuseSplit g = diffuse_luminance(grey.colour, &grey.matte);
+    CHECK_FALSE(g.separated);
+    CHECK(g.luminance == luminance(grey.colour));
+    Image two = blinn.colour;
+    for (int y = 0; y < two.height(); ++y)
+        for (int x = 0; x < two.width() / 2; ++x) std::swap(two.at(x, y, 0), two.at(x, y, 2));
+    const DiffuseSplit t = diffuse_luminance(two, &blinn.matte);
+    CHECK(t.residual > kMaxResidual);
+    CHECK_FALSE(t.separated);
+    CHECK(t.luminance == luminance(two));
+}
