@@ -85,6 +85,25 @@ expect_rc 0 "evaluate text output with the ruler" -- "$cli" evaluate "$data/mesh
 grep -q "ruler  short .*depth x 0.75" "$tmp/out" && grep -q "inner>0.1" "$tmp/out" && ok || bad "text output: $(cat "$tmp/out")"
 expect_rc 2 "an interior out of range" -- "$cli" evaluate "$data/mesh_bunny.off" --interior 60
 grep -q -- "--interior" "$tmp/err" && ok || bad "--interior: the message does not name the option: $(cat "$tmp/err")"
+# A coloured mesh with colour highlight suppression: Blinn's and Phong's pictures are split into
+# the diffuse colour and the white highlight, and give Lambertian's depth (issue 14: "beat the
+# paper"); without it their highlight costs depth.
+for hm in "" "--highlight-method colour"; do
+  expect_rc 0 "evaluate a tinted mesh ${hm:-without suppression}" -- "$cli" evaluate "$data/mesh_bunny.off" --size 96 --spp 1 --no-floor --relief 0.25 --light 0,0,1 --tint 0.85,0.55,0.35 $hm --json
+  python3 - "$tmp/out" "$hm" <<'PY' && ok || bad "evaluate --tint $hm: $(head -c 600 "$tmp/out")"
+import json, sys
+j = json.load(open(sys.argv[1]))
+colour = sys.argv[2] != ""
+assert all(abs(a - b) < 1e-6 for a, b in zip(j["tint"], (0.85, 0.55, 0.35))) and j["highlight_method"] == ("colour" if colour else "local") and j["suppress_highlights"] == colour, j
+e = {r["material"]: r["depth_rmse"] for r in j["rows"] if r["setting"] == "same" and r["fur"] == "short"}
+if colour:
+    assert abs(e["blinn"] - e["lambert"]) < 0.05 and abs(e["phong"] - e["lambert"]) < 0.05, e
+else:
+    assert e["blinn"] > e["lambert"] + 0.3 and e["phong"] > e["lambert"] + 0.3, e
+PY
+done
+expect_rc 2 "a tint out of range" -- "$cli" evaluate "$data/mesh_bunny.off" --tint 1.5,0,0
+grep -q -- "--tint" "$tmp/err" && ok || bad "--tint: the message does not name the option: $(cat "$tmp/err")"
 # The mesh's material: with no highlight Phong's picture is Lambert's, so is its recovered depth.
 expect_rc 0 "evaluate with --specular 0" -- "$cli" evaluate "$data/mesh_bunny.off" --materials lambert,phong --size 96 --spp 1 --no-floor --albedo 0.5 --specular 0 --json
 python3 - "$tmp/out" <<'PY' && ok || bad "evaluate --specular 0: $(head -c 600 "$tmp/out")"
