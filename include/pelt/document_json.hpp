@@ -17,9 +17,10 @@ namespace pelt {
 
 inline constexpr const char* kDocumentFormatName = "pelt-document";
 inline constexpr int kDocumentVersionMajor = 1;  // a file with a larger major version is refused
-// 1.1 added lights.calibrate and depth_edits, 1.2 render.scattering and render.bounces (an older
-// file reads with their defaults). Newer minor versions load; their new fields are kept.
-inline constexpr int kDocumentVersionMinor = 2;
+// 1.1 added lights.calibrate and depth_edits, 1.2 render.scattering and render.bounces, 1.3
+// depth.highlights.method (an older file reads with their defaults). Newer minor versions load;
+// their new fields are kept.
+inline constexpr int kDocumentVersionMinor = 3;
 
 // Sanity limits against hostile or broken files. Exceeding one is an InputError naming the field.
 struct DocumentLimits {
