@@ -2,7 +2,7 @@
 # The tables and figures of docs/evaluation.md: pelt-cli evaluate on the three bundled meshes.
 # Usage: docs/figures/make_evaluation.sh [PELT_CLI] [WORK_DIR] [SPP] [TAG] [EVALUATE OPTIONS...]
 #   docs/figures/make_evaluation.sh                                    the main tables (32 spp, upper-left light, the whole meshes)
-#   docs/figures/make_evaluation.sh "" /tmp/fr 64 frontal-relief --relief 0.25 --light 0,0,1 --ruler   (and a summary table)
+#   docs/figures/make_evaluation.sh "" WORK_DIR 64 frontal-relief --relief 0.25 --light 0,0,1 --ruler   (and a summary table)
 # Prints the Markdown tables on stdout; writes docs/images/evaluation/MESH[-TAG]-MATERIAL.png (the
 # picture, the fur on the true depth, on the same settings' depth, and FLIP's error map; with a
 # tag: the picture, the fur on the true depth, on the best settings' depth, and FLIP's error maps
