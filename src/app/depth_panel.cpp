@@ -48,7 +48,8 @@ DepthPanel::DepthPanel(QWidget* parent) : QWidget(parent) {
     highlightMethod_->addItem(tr("Colour: the light's white on a one-coloured object"));
     highlightMethod_->setToolTip(tr("Local finds small, sharp highlights on any object. Colour separates the light's white from "
                                     "the object's own colour, broad highlights too, where the matte holds one coloured "
-                                    "object (a grey one, or several colours, is left as it is)"));
+                                    "object (a grey one, or several colours, is left as it is). Not for fur with white in it: "
+                                    "white looks to it like a highlight"));
     auto* methodLabel = new QLabel(tr("Found by"), box);
     methodLabel->setBuddy(highlightMethod_);
     const int methodRow = grid->rowCount();
