@@ -4,7 +4,6 @@
 // in order. Coordinates are pixels; depth is in pixels too (toward the viewer, 0 at the matte edge).
 #pragma once
 
-#include <array>
 
 #include <string>
 
@@ -65,12 +64,9 @@ struct DepthResult {
     float reference = 0;         // D that maps to depth 1 before the multiplier (99.5th percentile)
     float extent = 0;            // object size in pixels (larger side of the matte's bounding box)
     Image confidence;            // highlight confidence (times the matte) when local suppression was on, else empty
-    // Colour suppression (HighlightMethod::Colour): whether the object's colour allowed the split,
-    // and the share of the region's light found to be highlight.
-    bool highlights_separated = false;
-    double specular_share = 0;
-    float highlight_residual = 0;           // DiffuseSplit::residual
-    std::array<float, 3> diffuse_colour{};  // DiffuseSplit::colour
+    // Colour suppression (HighlightMethod::Colour): what the split found (its luminance moved
+    // into the filter, so empty here).
+    DiffuseSplit colour_split;
     DepthTimings timings;
 };
 

@@ -104,8 +104,8 @@ Runner add_depth_command(CLI::App& app) {
             if (args->settings.suppress_highlights) {
                 j["highlights"] = {{"method", to_string(args->settings.highlights.method)}};
                 if (args->settings.highlights.method == HighlightMethod::Colour)
-                    j["highlights"].update({{"separated", r.highlights_separated}, {"specular_share", r.specular_share},
-                                            {"residual", r.highlight_residual}, {"colour", r.diffuse_colour}});
+                    j["highlights"].update({{"separated", r.colour_split.separated}, {"specular_share", r.colour_split.specular_share},
+                                            {"residual", r.colour_split.residual}, {"colour", r.colour_split.colour}});
             }
             j["input_format"] = info.format;
             j["input_type"] = info.pixel_type;

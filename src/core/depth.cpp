@@ -286,12 +286,9 @@ DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSe
     const bool local_highlights = s.suppress_highlights && s.highlights.method == HighlightMethod::Local;
     if (s.suppress_highlights && s.highlights.method == HighlightMethod::Colour) {
         // The diffuse part's luminance instead of the whole's: broad highlights too are gone.
-        DiffuseSplit split = diffuse_luminance(photo, matte);
-        result.highlights_separated = split.separated;
-        result.specular_share = split.specular_share;
-        result.highlight_residual = split.residual;
-        result.diffuse_colour = split.colour;
-        work = std::move(split.luminance);
+        result.colour_split = diffuse_luminance(photo, matte);
+        work = std::move(result.colour_split.luminance);
+        result.colour_split.luminance = Image();
     }
     if (local_highlights) {
         result.confidence = highlight_confidence(work, matte, s.highlights);
