@@ -22,6 +22,12 @@ struct Mesh {
 // more than `max_triangles` triangles.
 Mesh read_mesh(const std::string& path, std::size_t max_triangles = 20'000'000);
 
+// How much of the picture the mesh can cover seen from the front (along -z): the summed area of
+// its faces projected on the x-y plane over the square of its larger x-y extent, which the view
+// fits into the picture (overlapping faces count twice, so this bounds the coverage from above).
+// 0 for a mesh whose vertices all lie on one point or line, or a flat mesh seen edge-on.
+double front_coverage(const Mesh& mesh);
+
 enum class Material { Lambert, Blinn, Phong };
 const char* to_string(Material m);
 

@@ -1,4 +1,5 @@
 // pelt-cli evaluate: the paper's evaluation (its Table 1) on a mesh (docs/evaluation.md).
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -14,6 +15,9 @@
 namespace pelt::cli {
 
 namespace {
+// Below this share of the picture a mesh shows the camera too little surface to grow fur on.
+constexpr double kMinFrontCoverage = 0.005;
+
 struct EvaluateArgs {
     std::string mesh;
     std::string materials = "lambert,blinn,phong";
@@ -31,6 +35,8 @@ std::vector<Material> parse_materials(const std::string& list) {
         else if (m == "blinn") out.push_back(Material::Blinn);
         else if (m == "phong") out.push_back(Material::Phong);
         else throw UsageError("--materials: unknown material '" + m.substr(0, 40) + "' (lambert, blinn, phong)");
+        if (std::find(out.begin(), out.end() - 1, out.back()) != out.end() - 1)
+            throw UsageError("--materials: '" + m + "' is named twice");
     }
     if (out.empty()) throw UsageError("--materials: name at least one of lambert, blinn, phong");
     return out;
@@ -114,6 +120,14 @@ Runner add_evaluate_command(CLI::App& app) {
             a->options.highlight_method = a->highlight_method == "colour" ? HighlightMethod::Colour : HighlightMethod::Local;
         }
         const Mesh mesh = read_mesh(a->mesh);
+        // A mesh that shows the camera no surface would give rows of nothing, all zero.
+        if (const double cover = front_coverage(mesh); cover < kMinFrontCoverage) {
+            char pct[32];
+            std::snprintf(pct, sizeof pct, "%.3g %%", 100.0 * cover);
+            throw InputError(a->mesh, std::string("seen from the front (along -z) its faces cover ") + pct +
+                                          " of the picture, under the 0.5 % the evaluation needs: every vertex on one point "
+                                          "or line, or a flat mesh seen edge-on");
+        }
         const std::vector<EvaluationRow> rows = evaluate_mesh(mesh, a->options);
         if (a->common.json) {
             nlohmann::json j;

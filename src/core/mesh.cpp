@@ -147,6 +147,25 @@ Mesh read_mesh(const std::string& path, std::size_t max_triangles) {
     throw InputError(path, "is not an OFF or OBJ mesh (by its extension)");
 }
 
+double front_coverage(const Mesh& mesh) {
+    if (mesh.vertices.empty()) return 0.0;
+    double lx = 1e300, ly = 1e300, hx = -1e300, hy = -1e300;
+    for (const P3& v : mesh.vertices) {
+        lx = std::min(lx, double(v.x));
+        ly = std::min(ly, double(v.y));
+        hx = std::max(hx, double(v.x));
+        hy = std::max(hy, double(v.y));
+    }
+    const double extent = std::max(hx - lx, hy - ly);
+    if (!(extent > 0.0)) return 0.0;
+    double area = 0.0;
+    for (const auto& t : mesh.triangles) {
+        const P3 &a = mesh.vertices[t[0]], &b = mesh.vertices[t[1]], &c = mesh.vertices[t[2]];
+        area += 0.5 * std::fabs((double(b.x) - a.x) * (double(c.y) - a.y) - (double(c.x) - a.x) * (double(b.y) - a.y));
+    }
+    return area / (extent * extent);
+}
+
 const char* to_string(Material m) {
     switch (m) {
         case Material::Lambert: return "lambert";

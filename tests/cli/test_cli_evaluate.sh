@@ -131,9 +131,19 @@ expect_rc 2 "a light from behind" -- "$cli" evaluate "$data/mesh_bunny.off" --li
 grep -q -- "--light" "$tmp/err" && ok || bad "--light: the message does not name the option: $(cat "$tmp/err")"
 expect_rc 2 "a light that is not a direction" -- "$cli" evaluate "$data/mesh_bunny.off" --light 1,2
 expect_rc 2 "an unknown material" -- "$cli" evaluate "$data/mesh_bunny.off" --materials velvet
+expect_rc 2 "a material named twice" -- "$cli" evaluate "$data/mesh_bunny.off" --materials lambert,phong,lambert
+grep -q "'lambert' is named twice" "$tmp/err" && ok || bad "material named twice: $(cat "$tmp/err")"
 expect_rc 3 "a missing mesh" -- "$cli" evaluate "$tmp/none.off"
 grep -q "none.off" "$tmp/err" && ok || bad "missing mesh message: $(cat "$tmp/err")"
 printf 'OFF\n3 1 0\n0 0 0\n1 0 0\n' > "$tmp/short.off"
 expect_rc 3 "a truncated mesh" -- "$cli" evaluate "$tmp/short.off"
 grep -q "short.off" "$tmp/err" && ok || bad "truncated mesh message: $(cat "$tmp/err")"
+# A mesh that shows the camera no surface (every vertex at one point; a square seen edge-on)
+# would give rows of zeros: it is refused, naming the file.
+printf 'OFF\n3 1 0\n0 0 0\n0 0 0\n0 0 0\n3 0 1 2\n' > "$tmp/point.off"
+expect_rc 3 "a mesh of one point" -- "$cli" evaluate "$tmp/point.off" --size 64 --spp 1
+grep -q "point.off: seen from the front" "$tmp/err" && ok || bad "degenerate mesh message: $(cat "$tmp/err")"
+printf 'v 0 0 0\nv 1 0 0\nv 1 0 1\nv 0 0 1\nf 1 2 3 4\n' > "$tmp/edge_on.obj"
+expect_rc 3 "a square seen edge-on" -- "$cli" evaluate "$tmp/edge_on.obj" --size 64 --spp 1
+grep -q "edge_on.obj: seen from the front" "$tmp/err" && ok || bad "edge-on mesh message: $(cat "$tmp/err")"
 finish
