@@ -93,6 +93,15 @@ for n in names:
     assert a.read(n) == b.read(n), n
 PY
 done
+# The portrait's moustache is painted grey (photo_colour 0), and stays so: a document that says
+# version 1.2 or later without it takes its colour from the skin (R / B over 5, where the grey
+# hairs under the warm key light give 1.4).
+if command -v oiiotool >/dev/null; then
+  expect_rc 0 "render the moustache example" -- "$cli" render "$examples/portrait_moustache.pelt" -o "$tmp/moustache.exr" --spp 2
+  avg=$(oiiotool "$tmp/moustache.exr" --ch fur.R,fur.G,fur.B --printstats 2>/dev/null | sed -n 's/.*Stats Avg: \([0-9.e-]*\) [0-9.e-]* \([0-9.e-]*\).*/\1 \2/p')
+  python3 -c 'import sys; r, b = map(float, sys.argv[1:3]); assert r > 0 and b > 0 and r / b < 2.0, (r, b)' $avg \
+    && ok || bad "the moustache is not grey: mean fur R, B = $avg"
+fi
 # A holdout (issue 12 section 4): what lies in front of the fur (the squirrel's eye, the branch
 # stub) is a project entry; over it the render is the photo (no fur, no shadow); a holdout of the
 # wrong size is refused naming the field.
