@@ -6,9 +6,18 @@
 // redirect the write. Temporaries left by a process that was killed (its PID no longer runs) are
 // removed when the next file is written into that folder.
 //
+// What may be replaced (the output policy, docs/file-format.md "Outputs of pelt-cli"): a target
+// that exists must be a regular file. A device, FIFO, socket, folder or symbolic link at the
+// target's name is refused before anything is written and checked again just before the rename, so
+// `-o /dev/null` or a planted link never turns into a regular file where the system expects a
+// special one.
+//
 // A command with several outputs writes each into its own AtomicFile and then calls
-// publish_together(): every file is complete and on disk before the first is renamed, so a kill
-// never leaves a new EXR beside an old PNG from a half-finished command.
+// publish_together(): every file is complete and on disk before the first is renamed, and the
+// renames run under an exclusive lock on each output folder, so two Pelt processes publishing to
+// the same names never interleave (the last one's set wins whole). A kill between two renames can
+// still leave a new EXR beside an old PNG: the files of one set carry the same tag
+// (set_tag(): "pelt:output_set" in EXR and PNG metadata), by which a reader tells.
 #pragma once
 
 #include <cstdint>
@@ -30,29 +39,42 @@ public:
     void write(const std::string& text) { write(text.data(), text.size()); }
     std::FILE* stream() { return f_; }
     const std::string& target() const { return target_; }
+    // The tag of the set of outputs this file belongs to (written into its metadata by the image
+    // writers); empty: none.
+    const std::string& set_tag() const { return tag_; }
+    void set_set_tag(std::string tag) { tag_ = std::move(tag); }
     const std::string& temporary() const { return temp_; }
 
     void finish();   // flush, fsync and close the temporary (the target is untouched)
-    void publish();  // rename the finished temporary over the target
-    void commit() {  // both
-        finish();
-        publish();
-    }
+    void publish();  // rename the finished temporary over the target (checked again first)
+    void commit();   // both, the rename under its folder's lock (publish_together of this one)
 
 private:
-    std::string target_, temp_;
+    std::string target_, temp_, tag_;
     std::FILE* f_ = nullptr;
     bool finished_ = false, published_ = false;
 };
 
-// Finishes every file, then renames them into place in order.
+// Why `path` may not be replaced by an output, or "" when it may: it exists and is not a regular
+// file (names what it is: "is a character device", "is a symbolic link to '...'").
+std::string output_target_problem(const std::string& path);
+
+// Finishes every file, then renames them into place in order, holding an exclusive flock() on each
+// output folder (in a fixed order) for the renames.
 void publish_together(const std::vector<AtomicFile*>& files);
 
+// A tag for a set of outputs: 16 hex digits of a 64-bit digest of `what` (the bytes that decide
+// the outputs: the same work gives the same tag, so the same bytes).
+std::string output_set_tag(const void* what, std::size_t bytes);
+
 // The outputs of one command: each is added and written into, then all are published together.
+// Every file added carries the set's tag (set_tag) when one was given before it was added.
 class OutputFiles {
 public:
+    void set_tag(std::string tag) { tag_ = std::move(tag); }
     AtomicFile& add(const std::string& target) {
         files_.push_back(std::make_unique<AtomicFile>(target));
+        files_.back()->set_set_tag(tag_);
         return *files_.back();
     }
     void publish() {
@@ -63,6 +85,7 @@ public:
 
 private:
     std::vector<std::unique_ptr<AtomicFile>> files_;
+    std::string tag_;
 };
 
 // Removes the temporaries of AtomicFile and of project saves in `folder` whose process is gone

@@ -172,5 +172,8 @@ Groom groom_layers(const Document& doc, const Surface& surface, const std::vecto
 std::uint64_t groom_bytes_for(std::uint64_t hairs, std::uint64_t points);
 // The resident memory budget `options` allow: max_bytes, or 80 % of the physical memory.
 std::uint64_t memory_budget(const GroomOptions& options);
+// 80 % of the physical memory, or of the address-space limit (ulimit -v) when that is lower: the
+// budget every command checks its peak against before it allocates.
+std::uint64_t machine_memory_budget();
 
 }  // namespace pelt

@@ -63,6 +63,10 @@ Image read_matte(const ImageSource& source, int width, int height, const ReadOpt
 Image read_channel(const ImageSource& source, const std::string& name = "Z", const ReadOptions& options = {},
                    ImageInfo* info = nullptr);
 
+// The "pelt:output_set" tag in an image's metadata (pelt/atomic_file.hpp), from its header alone;
+// "" when it has none. Throws InputError when the file is not an image.
+std::string read_output_set_tag(const std::string& path);
+
 // Only the header: size, channels, type. Throws InputError like read_image.
 ImageInfo read_info(const ImageSource& source, const ReadOptions& options = {});
 

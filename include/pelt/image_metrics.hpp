@@ -2,6 +2,8 @@
 // and their summaries over a mask.
 #pragma once
 
+#include <cstdint>
+
 #include <cstddef>
 
 #include "pelt/image.hpp"
@@ -21,6 +23,11 @@ Image flip_map(const Image& reference, const Image& test, const FlipOptions& opt
 // an 11 x 11 Gaussian window of sigma 1.5), on the images' sRGB-encoded values: per pixel the mean
 // over the colour channels. 1 channel out, 1 where the images agree.
 Image ssim_map(const Image& reference, const Image& test);
+
+// The peak memory, in bytes, of flip_map and / or ssim_map (and their summaries) over two pictures
+// of `pixels` pixels, the pictures themselves included: what a command checks against its memory
+// budget before it reads them (measured: docs/file-format.md, "Outputs of pelt-cli").
+std::uint64_t metric_memory_bytes(std::uint64_t pixels, bool flip, bool ssim);
 
 // A per-pixel map summarised over the pixels where `mask` (1 channel, the map's size) is at least
 // 0.5, or every pixel without one.

@@ -17,10 +17,11 @@ struct Mesh {
     std::vector<std::array<std::uint32_t, 3>> triangles;
 };
 
-// Reads an OFF (".off") or Wavefront OBJ (".obj": v and f lines; polygons as fans; negative
-// indices count back) mesh. Throws InputError naming the file and the line at fault; refuses
-// more than `max_triangles` triangles.
-Mesh read_mesh(const std::string& path, std::size_t max_triangles = 20'000'000);
+// Reads an OFF (".off") or Wavefront OBJ (".obj": v and f lines; polygons of 3 to 1000 vertices as
+// fans; negative indices count back) mesh. Throws InputError naming the file and the line at
+// fault; refuses a file over `max_bytes` before reading it, and more than `max_triangles`
+// triangles as they are counted, before they are stored.
+Mesh read_mesh(const std::string& path, std::size_t max_triangles = 5'000'000, std::uint64_t max_bytes = 512'000'000);
 
 // How much of the picture the mesh can cover seen from the front (along -z): the summed area of
 // its faces projected on the x-y plane over the square of its larger x-y extent, which the view

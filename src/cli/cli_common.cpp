@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cctype>
+#include <cmath>
+#include <cstdlib>
 #include <csignal>
 #include <cerrno>
 #include <charconv>
@@ -17,18 +19,41 @@
 #include <iostream>
 #include <new>
 
+#include "pelt/atomic_file.hpp"
 #include "pelt/error.hpp"
 
 namespace pelt::cli {
 
+CLI::Validator finite_range(double lo, double hi) {
+    char desc[96];
+    std::snprintf(desc, sizeof desc, "NUMBER in [%g - %g]", lo, hi);
+    return CLI::Validator(
+        [lo, hi](std::string& text) -> std::string {
+            char* end = nullptr;
+            errno = 0;
+            const double v = std::strtod(text.c_str(), &end);
+            char why[160];
+            if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(v)) {
+                std::snprintf(why, sizeof why, "'%.40s' is not a finite number", text.c_str());
+                return why;
+            }
+            if (v < lo || v > hi) {
+                std::snprintf(why, sizeof why, "%.40s is outside [%g, %g]", text.c_str(), lo, hi);
+                return why;
+            }
+            return {};
+        },
+        desc);
+}
+
 void add_common_options(CLI::App& cmd, CommonOptions& o) {
     cmd.add_option("--threads", o.threads, "Worker threads; 0 uses every core")
         ->default_val(0)
-        ->check(CLI::Range(0, 1024));
+        ->check(finite_range(0, 1024));
     cmd.add_flag("--json", o.json, "Print one JSON object with the results on stdout");
     cmd.add_option("--max-megapixels", o.max_megapixels, "Refuse input images larger than this")
         ->default_val(100.0)
-        ->check(CLI::Range(0.0001, 100000.0));
+        ->check(finite_range(0.0001, 100000.0));
 }
 
 namespace {
@@ -109,6 +134,16 @@ std::string extension_of(const std::string& path) {
     return e;
 }
 
+void require_extension(const std::string& path, const std::vector<std::string>& exts, const char* option, const char* what) {
+    const std::string e = extension_of(path);
+    for (const std::string& x : exts)
+        if (e == x) return;
+    std::string list;
+    for (const std::string& x : exts) list += (list.empty() ? "" : " or ") + x;
+    throw UsageError(std::string(option) + " '" + path + "': writes " + what + ", so its name must end in " + list +
+                     " (the format follows the extension; got '" + (e.empty() ? std::string("no extension") : e) + "')");
+}
+
 void require_extension(const std::string& path, const std::string& ext, const char* flag) {
     if (extension_of(path) != ext) throw UsageError(std::string(flag) + " must name a " + ext + " file (got '" + path + "')");
 }
@@ -147,6 +182,8 @@ void check_outputs(const std::vector<std::string>& inputs, const std::vector<Out
         if (::access(dir.c_str(), W_OK | X_OK) != 0)
             throw UsageError(std::string(out.option) + " '" + out.path + "': folder '" + dir + "' is not writable (" +
                              std::strerror(errno) + ")");
+        if (const std::string why = output_target_problem(out.path); !why.empty())
+            throw UsageError(std::string(out.option) + " '" + out.path + "' " + why);
         FileId id{};
         if (!file_id(out.path, id)) continue;  // not there yet: nothing to destroy
         for (const auto& [rid, in] : read)
@@ -166,6 +203,10 @@ void check_outputs(const std::vector<std::string>& inputs, const std::vector<Out
                 std::filesystem::weakly_canonical(outputs[i].path) == std::filesystem::weakly_canonical(outputs[j].path))
                 throw UsageError(std::string(outputs[j].option) + " '" + outputs[j].path + "' and " + outputs[i].option + " '" +
                                  outputs[i].path + "' are the same file; give each output its own");
+}
+
+std::string image_set_tag(const Image& image) {
+    return output_set_tag(image.data(), image.pixel_count() * std::size_t(image.channels()) * sizeof(float));
 }
 
 std::uint64_t parse_seed(const std::string& text, const char* option) {

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "pelt/image.hpp"
 #include "pelt/parallel.hpp"
 
 namespace pelt::cli {
@@ -22,6 +23,11 @@ struct CommonOptions {
 };
 
 void add_common_options(CLI::App& cmd, CommonOptions& options);
+
+// The check of every number option: a finite number in [lo, hi]. (CLI::Range lets "nan" through,
+// since every comparison with NaN is false, and with it --max-megapixels nan switched its guard
+// off.) Whole-number options pass it too; their own conversion refuses a fraction.
+CLI::Validator finite_range(double lo, double hi);
 
 // Runs a subcommand body, turning pelt errors into a message on stderr and the documented exit
 // code: 0 success, 1 processing failure, 2 usage error, 3 bad input file.
@@ -45,8 +51,17 @@ struct Output {
 
 // Refuses (UsageError, exit 2), before any work, an output that is the same file as an input
 // (device and inode: through symbolic and hard links alike) or as another output, and an output
-// whose folder is missing or not writable. Empty paths are skipped.
+// whose folder is missing or not writable, and a name that holds anything but a regular file (a
+// device, FIFO, socket, folder or symbolic link: pelt/atomic_file.hpp's output policy). Empty
+// paths are skipped.
 void check_outputs(const std::vector<std::string>& inputs, const std::vector<Output>& outputs);
+
+// Throws UsageError unless `path` ends in one of `exts` (".png"), naming `option` and what it writes.
+void require_extension(const std::string& path, const std::vector<std::string>& exts, const char* option, const char* what);
+
+// The tag of a set of outputs made from `image` (pelt/atomic_file.hpp: output_set_tag of its
+// pixels), which every image output of the set carries as "pelt:output_set".
+std::string image_set_tag(const Image& image);
 
 // A seed given on the command line, read as the document reads one: a whole decimal number from 0
 // to 2^64 - 1, nothing else (no sign, exponent or clamping). Throws UsageError naming `option`.

@@ -8,6 +8,7 @@
 #include "commands.hpp"
 #include "pelt/error.hpp"
 #include "pelt/fidelity.hpp"
+#include "pelt/groom.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/image_metrics.hpp"
 #include "pelt/parallel.hpp"
@@ -78,26 +79,52 @@ Runner add_compare_command(CLI::App& app) {
     cmd->add_option("--mask", a->mask, "With --metric: only the pixels where this matte is 0.5 or more");
     cmd->add_option("--map", a->map, "With --metric flip or all: write FLIP's error picture (PNG)");
     cmd->add_option("--ppd", a->ppd, "With --metric: FLIP's pixels per degree of visual angle")
-        ->default_val(a->ppd)->check(CLI::Range(1.0, 1000.0));
+        ->default_val(a->ppd)->check(finite_range(1.0, 1000.0));
     cmd->add_option("--erode", a->options.erode_px, "Inside the fur: the matte eroded by this many pixels")
-        ->default_val(a->options.erode_px)->check(CLI::Range(0, 1000));
+        ->default_val(a->options.erode_px)->check(finite_range(0, 1000));
     cmd->add_option("--halo", a->options.halo_px, "The shadow halo: this many pixels outside the matte")
-        ->default_val(a->options.halo_px)->check(CLI::Range(1, 10000));
+        ->default_val(a->options.halo_px)->check(finite_range(1, 10000));
     cmd->add_option("--far", a->options.far_px, "Far from the fur: farther than this many pixels from the matte")
-        ->default_val(a->options.far_px)->check(CLI::Range(0, 100000));
+        ->default_val(a->options.far_px)->check(finite_range(0, 100000));
     add_common_options(*cmd, a->common);
     return [a]() -> int {
         ThreadLimit limit(a->common.threads);
+        // Options that would be ignored are refused, before anything is read.
+        if (a->metric.empty()) {
+            if (!a->mask.empty() || !a->map.empty()) throw UsageError("--mask and --map go with --metric");
+            if (a->mattes.empty()) throw UsageError("compare needs --matte (the fidelity rows) or --metric (flip, ssim, all)");
+        } else {
+            if (!a->mattes.empty())
+                throw UsageError("--matte gives the fidelity rows, which --metric replaces; to measure the metric over a matte, use --mask");
+            if (!a->map.empty() && a->metric == "ssim")
+                throw UsageError("--map writes FLIP's error picture: it goes with --metric flip or all, not ssim");
+        }
+        if (!a->map.empty()) require_extension(a->map, {".png"}, "--map", "a PNG picture");
+        std::vector<std::string> inputs{a->photo, a->render, a->mask};
+        inputs.insert(inputs.end(), a->mattes.begin(), a->mattes.end());
+        check_outputs(inputs, {{a->map, "--map"}});
         ReadOptions ro;
         ro.max_pixels = std::uint64_t(a->common.max_megapixels * 1e6);
+        // The memory budget, from the headers, before the pictures are read.
+        const ImageInfo info = read_info(a->photo, ro);
+        const std::uint64_t pixels = std::uint64_t(info.width) * std::uint64_t(info.height);
+        const bool flip = a->metric == "flip" || a->metric == "all", ssim = a->metric == "ssim" || a->metric == "all";
+        const std::uint64_t need = a->metric.empty() ? metric_memory_bytes(pixels, false, false) : metric_memory_bytes(pixels, flip, ssim);
+        const std::uint64_t have = machine_memory_budget();
+        if (need > have) {
+            char why[240];
+            std::snprintf(why, sizeof why, "%d x %d: comparing it%s would need about %.2f GB, over the memory budget of %.2f GB "
+                          "(80 %% of this machine's memory); compare crops of the pictures",
+                          info.width, info.height, a->metric.empty() ? "" : (" by " + a->metric).c_str(), double(need) / 1e9,
+                          double(have) / 1e9);
+            throw ProcessingError(a->photo + ": " + why);
+        }
         const Image photo = read_image(a->photo, ro);
         const Image render = read_image(a->render, ro);
         if (!render.same_size(photo))
             throw InputError(a->render, "is " + std::to_string(render.width()) + " x " + std::to_string(render.height()) +
                                             ", the photo is " + std::to_string(photo.width()) + " x " + std::to_string(photo.height()));
         if (!a->metric.empty()) return compare_metrics(*a, photo, render, ro);
-        if (!a->mask.empty() || !a->map.empty()) throw UsageError("--mask and --map go with --metric");
-        if (a->mattes.empty()) throw UsageError("compare needs --matte (the fidelity rows) or --metric (flip, ssim, all)");
         nlohmann::json rows = nlohmann::json::array();
         if (!a->common.json)
             std::printf("%-28s %8s %9s %8s %8s %10s %8s %8s %8s\n", "matte", "pixels", "lum", "chroma", "detail", "far_chg",

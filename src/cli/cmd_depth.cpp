@@ -31,16 +31,16 @@ Runner add_depth_command(CLI::App& app) {
     cmd->add_option("--matte", args->matte, "Greyscale (or alpha) matte of the photo's size; none = whole image");
     DepthSettings& s = args->settings;
     cmd->add_option("--sigma-spatial", s.sigma_spatial_pct, "Bilateral spatial sigma, percent of image width")
-        ->default_val(s.sigma_spatial_pct)->check(CLI::Range(0.001, 100.0));
+        ->default_val(s.sigma_spatial_pct)->check(finite_range(0.001, 100.0));
     cmd->add_option("--sigma-intensity", s.sigma_intensity_pct, "Bilateral intensity sigma, percent of the sigmoid range")
-        ->default_val(s.sigma_intensity_pct)->check(CLI::Range(0.5, 1000.0));
+        ->default_val(s.sigma_intensity_pct)->check(finite_range(0.5, 1000.0));
     cmd->add_option("--multiplier", s.multiplier, "Depth relief as a fraction of the object's size")
-        ->default_val(s.multiplier)->check(CLI::Range(0.0, 100.0));
+        ->default_val(s.multiplier)->check(finite_range(0.0, 100.0));
     cmd->add_option("--reshape", s.reshape, "Apply the reshaping curve f(x) = 4x^3 - 6x^2 + 3x this many times")
-        ->default_val(s.reshape)->check(CLI::Range(0, 32));
-    cmd->add_option("--sigmoid-n", s.sigmoid_n, "Sigmoid exponent n")->default_val(s.sigmoid_n)->check(CLI::Range(0.06, 10.0));
+        ->default_val(s.reshape)->check(finite_range(0, 32));
+    cmd->add_option("--sigmoid-n", s.sigmoid_n, "Sigmoid exponent n")->default_val(s.sigmoid_n)->check(finite_range(0.06, 10.0));
     cmd->add_option("--boundary", s.boundary_pct, "Width of the fall-off to zero at the matte edge, percent of width")
-        ->default_val(s.boundary_pct)->check(CLI::Range(0.0, 100.0));
+        ->default_val(s.boundary_pct)->check(finite_range(0.0, 100.0));
     cmd->add_flag("--suppress-highlights", s.suppress_highlights,
                   "Detect specular highlights and give them no weight (default: off)");
     cmd->add_option("--highlight-method", args->highlight_method,
@@ -76,6 +76,7 @@ Runner add_depth_command(CLI::App& app) {
         const double t_write = now_seconds();
         // Every output complete before any is renamed into place (pelt/atomic_file.hpp).
         OutputFiles files;
+        files.set_tag(image_set_tag(r.depth));
         const Image* m = matte.empty() ? nullptr : &matte;
         write_exr(files.add(args->output), {{"Z", &r.depth, 0, SampleType::Float}});
         if (!args->shaded.empty()) write_png(files.add(args->shaded), shaded_depth(r.depth, m));

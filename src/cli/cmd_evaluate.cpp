@@ -3,11 +3,14 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <unistd.h>
 #include <memory>
 #include <sstream>
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "pelt/atomic_file.hpp"
 #include "pelt/error.hpp"
 #include "pelt/evaluation.hpp"
 #include "pelt/parallel.hpp"
@@ -17,6 +20,12 @@ namespace pelt::cli {
 namespace {
 // Below this share of the picture a mesh shows the camera too little surface to grow fur on.
 constexpr double kMinFrontCoverage = 0.005;
+// Above this many layers of faces, summed over the picture, the mesh is stacked or repeated
+// faces: every ray would test every layer (a closed surface has two, a very folded one tens).
+constexpr double kMaxFrontLayers = 64.0;
+// The view fits x and y into the picture and keeps z in the same scale: a mesh far deeper than it
+// is wide would stand thousands of pixels toward the camera, past any fur's budget.
+constexpr double kMaxDepthToWidth = 16.0;
 
 struct EvaluateArgs {
     std::string mesh;
@@ -52,6 +61,40 @@ std::array<float, 3> parse_triple(const std::string& text, const char* option, c
     return {v[0], v[1], v[2]};
 }
 
+// The mesh's z extent over its larger x-y extent.
+double depth_to_width(const Mesh& mesh) {
+    P3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
+    for (const P3& v : mesh.vertices) {
+        lo = {std::min(lo.x, v.x), std::min(lo.y, v.y), std::min(lo.z, v.z)};
+        hi = {std::max(hi.x, v.x), std::max(hi.y, v.y), std::max(hi.z, v.z)};
+    }
+    const double wide = std::max(double(hi.x) - lo.x, double(hi.y) - lo.y);
+    return wide > 0 ? (double(hi.z) - lo.z) / wide : 0.0;
+}
+
+// --out: a folder (made if missing, in a folder that exists); an existing name that is not a
+// folder, or a picture name in it that is not a regular file, is refused before the work.
+void check_out_folder(const std::string& dir) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const fs::file_status st = fs::status(dir, ec);
+    if (fs::exists(st) && !fs::is_directory(st))
+        throw UsageError("--out '" + dir + "' is not a folder: evaluate writes its pictures into a folder");
+    if (!fs::exists(st)) {
+        const fs::path parent = fs::path(dir).parent_path();
+        if (!parent.empty() && !fs::is_directory(parent, ec))
+            throw UsageError("--out '" + dir + "': folder '" + parent.string() + "' does not exist");
+        return;
+    }
+    if (::access(dir.c_str(), W_OK | X_OK) != 0) throw UsageError("--out '" + dir + "': the folder is not writable");
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+        const std::string e = extension_of(it->path().string());
+        if (e != ".png" && e != ".exr") continue;
+        if (const std::string why = output_target_problem(it->path().string()); !why.empty())
+            throw UsageError("--out '" + dir + "': '" + it->path().filename().string() + "' " + why);
+    }
+}
+
 nlohmann::json depth_json(const DepthSettings& d) {
     return {{"sigma_spatial_pct", d.sigma_spatial_pct}, {"sigma_intensity_pct", d.sigma_intensity_pct}, {"multiplier", d.multiplier},
             {"reshape", d.reshape}, {"boundary_pct", d.boundary_pct}, {"suppress_highlights", d.suppress_highlights},
@@ -65,23 +108,23 @@ Runner add_evaluate_command(CLI::App& app) {
                                                    "recovered depth, FLIP and SSIM (docs/evaluation.md)");
     cmd->add_option("MESH", a->mesh, "A triangle mesh (.off or .obj)")->required();
     cmd->add_option("--materials", a->materials, "Comma-separated: lambert, blinn, phong")->default_val(a->materials);
-    cmd->add_option("--size", a->options.view.size, "The picture's side, pixels")->default_val(a->options.view.size)->check(CLI::Range(64, 4096));
+    cmd->add_option("--size", a->options.view.size, "The picture's side, pixels")->default_val(a->options.view.size)->check(finite_range(64, 4096));
     cmd->add_option("--spp", a->options.samples_per_pixel, "Samples per pixel of the fur renders")
-        ->default_val(a->options.samples_per_pixel)->check(CLI::Range(1, 4096));
+        ->default_val(a->options.samples_per_pixel)->check(finite_range(1, 4096));
     cmd->add_option("--ppd", a->options.pixels_per_degree, "FLIP's pixels per degree")
-        ->default_val(a->options.pixels_per_degree)->check(CLI::Range(1.0, 1000.0));
+        ->default_val(a->options.pixels_per_degree)->check(finite_range(1.0, 1000.0));
     cmd->add_option("--light", a->light,
                     "The light's direction in image space, X,Y,Z (x right, y down, z toward the viewer; default -0.4,-0.5,0.77: "
                     "the upper left); the mesh's picture and both furs are lit by it");
     cmd->add_option("--albedo", a->options.view.albedo, "The mesh's diffuse albedo (all three materials)")
-        ->default_val(a->options.view.albedo)->check(CLI::Range(0.0, 1.0));
+        ->default_val(a->options.view.albedo)->check(finite_range(0.0, 1.0));
     cmd->add_option("--relief", a->options.view.relief,
                     "The mesh's depth times this before it is pictured (below 1: a bas-relief, its shading flatter too; "
                     "the truth's depth is the relief's)")
-        ->default_val(a->options.view.relief)->check(CLI::Range(0.01, 4.0));
+        ->default_val(a->options.view.relief)->check(finite_range(0.01, 4.0));
     cmd->add_option("--specular", a->options.view.specular,
                     "The strength of Blinn's and Phong's highlight, times the light (exponents 40 and 10)")
-        ->default_val(a->options.view.specular)->check(CLI::Range(0.0, 4.0));
+        ->default_val(a->options.view.specular)->check(finite_range(0.0, 4.0));
     cmd->add_flag("--suppress-highlights", a->options.suppress_highlights,
                   "Recover the depth with the depth stage's highlight suppression (both settings)");
     cmd->add_option("--highlight-method", a->highlight_method,
@@ -96,7 +139,7 @@ Runner add_evaluate_command(CLI::App& app) {
                   "with the comparisons' samples (what a known depth error costs)");
     cmd->add_option("--interior", a->options.interior_pct,
                     "The interior's share is over the fur pixels at least this % of the side inside the silhouette")
-        ->default_val(a->options.interior_pct)->check(CLI::Range(0.1, 25.0));
+        ->default_val(a->options.interior_pct)->check(finite_range(0.1, 25.0));
     cmd->add_option("--out", a->options.out_dir, "Write every picture, depth (EXR) and FLIP error map here");
     add_common_options(*cmd, a->common);
     return [a]() -> int {
@@ -105,9 +148,11 @@ Runner add_evaluate_command(CLI::App& app) {
         if (!a->light.empty()) {
             const char* expected = "X,Y,Z with Z > 0 (toward the viewer)";
             const std::array<float, 3> v = parse_triple(a->light, "--light", expected);
-            if (v[2] <= 0.0f) throw UsageError(std::string("--light: expected ") + expected + ", got '" + a->light.substr(0, 60) + "'");
-            const float n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-            a->options.view.light = {v[0] / n, v[1] / n, v[2] / n};
+            // In double: components near 1e38 square past float's range, near 1e-40 under it.
+            const double n = std::sqrt(double(v[0]) * v[0] + double(v[1]) * v[1] + double(v[2]) * v[2]);
+            if (!(n > 1e-6) || !std::isfinite(n) || !(double(v[2]) / n > 1e-6))
+                throw UsageError(std::string("--light: expected ") + expected + " and a length above 1e-6, got '" + a->light.substr(0, 60) + "'");
+            a->options.view.light = {float(v[0] / n), float(v[1] / n), float(v[2] / n)};
         }
         if (!a->tint.empty()) {
             const char* expected = "R,G,B, each in [0, 1]";
@@ -119,16 +164,35 @@ Runner add_evaluate_command(CLI::App& app) {
             a->options.suppress_highlights = true;
             a->options.highlight_method = a->highlight_method == "colour" ? HighlightMethod::Colour : HighlightMethod::Local;
         }
+        if (!a->options.out_dir.empty()) check_out_folder(a->options.out_dir);
         const Mesh mesh = read_mesh(a->mesh);
         // A mesh that shows the camera no surface would give rows of nothing, all zero.
-        if (const double cover = front_coverage(mesh); cover < kMinFrontCoverage) {
+        const double cover = front_coverage(mesh);
+        if (cover < kMinFrontCoverage) {
             char pct[32];
             std::snprintf(pct, sizeof pct, "%.3g %%", 100.0 * cover);
             throw InputError(a->mesh, std::string("seen from the front (along -z) its faces cover ") + pct +
                                           " of the picture, under the 0.5 % the evaluation needs: every vertex on one point "
                                           "or line, or a flat mesh seen edge-on");
         }
-        const std::vector<EvaluationRow> rows = evaluate_mesh(mesh, a->options);
+        if (cover > kMaxFrontLayers) {
+            char why[200];
+            std::snprintf(why, sizeof why, "seen from the front its faces cover the picture %.0f times over, more than the %.0f layers "
+                          "a surface has: faces stacked or repeated (every ray would test each)", cover, kMaxFrontLayers);
+            throw InputError(a->mesh, why);
+        }
+        if (const double ratio = depth_to_width(mesh); ratio > kMaxDepthToWidth) {
+            char why[200];
+            std::snprintf(why, sizeof why, "is %.3g times deeper (z) than it is wide (x, y), over the %.0f the evaluation's view "
+                          "allows: its depth would stand thousands of pixels toward the camera", ratio, kMaxDepthToWidth);
+            throw InputError(a->mesh, why);
+        }
+        std::vector<EvaluationRow> rows;
+        try {
+            rows = evaluate_mesh(mesh, a->options);
+        } catch (const ProcessingError& e) {
+            throw ProcessingError(a->mesh + ": " + e.what());  // which mesh the work failed on
+        }
         if (a->common.json) {
             nlohmann::json j;
             j["command"] = "evaluate";

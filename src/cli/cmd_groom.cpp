@@ -34,9 +34,9 @@ Runner add_groom_command(CLI::App& app) {
     cmd->add_option("--format", a->format, "hair or pbrt (default: from the output's extension)")
         ->check(CLI::IsMember({"hair", "pbrt"}));
     cmd->add_option("--hair-samples", a->samples, "HAIR only: line pieces per cubic segment")
-        ->default_val(8)->check(CLI::Range(1, 64));
+        ->default_val(8)->check(finite_range(1, 64));
     cmd->add_option("--max-hairs", a->max_hairs, "Refuse documents that would grow more hairs")
-        ->default_val(std::uint64_t(50'000'000))->check(CLI::Range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
+        ->default_val(std::uint64_t(50'000'000))->check(finite_range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
     cmd->add_option("--preview", a->preview, "Also write a quick unlit look at the hairs over the photo (PNG)");
     cmd->add_flag("--progress", a->progress, "Show the stage (depth, groom, write) and the time left on stderr; Ctrl-C stops, writing nothing");
     add_common_options(*cmd, a->common);
@@ -48,7 +48,11 @@ Runner add_groom_command(CLI::App& app) {
             if (ext == ".hair") format = "hair";
             else if (ext == ".pbrt") format = "pbrt";
             else throw UsageError("--output must end in .hair or .pbrt, or --format must say which (got '" + a->output + "')");
+        } else if ((ext == ".hair" || ext == ".pbrt") && ext != "." + format) {
+            throw UsageError("--format " + format + " and --output '" + a->output + "' disagree: the name says " + ext.substr(1) +
+                             " (name the file ." + format + ", or leave --format out)");
         }
+        if (!a->preview.empty()) require_extension(a->preview, {".png"}, "--preview", "a PNG picture");
         ThreadLimit limit(a->common.threads);
         ReadOptions ro;
         ro.max_pixels = std::uint64_t(a->common.max_megapixels * 1e6);

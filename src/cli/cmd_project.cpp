@@ -68,9 +68,9 @@ void add_save_options(CLI::App& cmd, SaveArgs& a, const char* output_help) {
     cmd.add_flag("--force", a.force, "Replace an existing project");
     cmd.add_option("--picture-spp", a.picture_spp, "Samples per pixel of the layer pictures other programs show")
         ->default_val(4)
-        ->check(CLI::Range(1, 1024));
+        ->check(finite_range(1, 1024));
     cmd.add_option("--max-hairs", a.max_hairs, "Refuse documents that would grow more hairs")
-        ->default_val(std::uint64_t(50'000'000))->check(CLI::Range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
+        ->default_val(std::uint64_t(50'000'000))->check(finite_range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
     cmd.add_flag("--progress", a.progress,
                  "Show the stage (depth, groom, pictures) and the time left on stderr; Ctrl-C stops, writing nothing");
     add_common_options(cmd, a.common);

@@ -68,14 +68,14 @@ Runner add_render_command(CLI::App& app) {
     cmd->add_option("DOC", a->doc, "Document (JSON) or project (.pelt)")->required();
     cmd->add_option("-o,--output", a->output, "Output EXR: composite R,G,B,A, fur.R/G/B/A, depth.Z, shadow.Y")->required();
     cmd->add_option("--png", a->png, "Also write the composite as an sRGB PNG");
-    cmd->add_option("--spp", a->spp, "Samples per pixel (default: the document's, 16)")->check(CLI::Range(1, 4096));
+    cmd->add_option("--spp", a->spp, "Samples per pixel (default: the document's, 16)")->check(finite_range(1, 4096));
     cmd->add_option("--model", a->model, "Shading model for every layer (default: each layer's own)")
         ->check(CLI::IsMember({"kajiya-kay", "marschner", "chiang"}));
     cmd->add_option("--lights", a->lights, "Lights: auto (from the photo), manual (the document's), both (default: the document's)")
         ->check(CLI::IsMember({"auto", "manual", "both"}));
     cmd->add_option("--seed", a->seed, "Random seed, 0 to 18446744073709551615 (default: the document's)");
     cmd->add_option("--max-hairs", a->max_hairs, "Refuse documents that would grow more hairs")
-        ->default_val(std::uint64_t(50'000'000))->check(CLI::Range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
+        ->default_val(std::uint64_t(50'000'000))->check(finite_range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
     cmd->add_option("--light-sampling", a->light_sampling,
                     "At each hair hit: one (a light picked per sample, fast) or all (every light, less noise)")
         ->check(CLI::IsMember({"one", "all"}));
@@ -87,7 +87,7 @@ Runner add_render_command(CLI::App& app) {
                     "(path-traced bounces, the slow reference) (default: the document's, dual)")
         ->check(CLI::IsMember({"single", "dual", "path"}));
     cmd->add_option("--bounces", a->bounces, "Path scattering: the most bounces after the first hit (default: the document's, 8)")
-        ->check(CLI::Range(0, 1024));
+        ->check(finite_range(0, 1024));
     cmd->add_flag("--no-calibration", a->no_calibration,
                   "Render the hairs with the colours taken from the photo as they are, without solving them through the "
                   "shading model first (the default calibrates when the document's lights.calibrate is on)");
@@ -95,7 +95,7 @@ Runner add_render_command(CLI::App& app) {
                     "The colour calibration's passes render every N-th pixel in x and y, its gains blurred over N times "
                     "as many pixels (default 0: the smallest step that leaves at most 2 M pixels, so pictures up to "
                     "2 MP are calibrated on every pixel and a 24 MP one on every 4th)")
-        ->check(CLI::Range(0, 64));
+        ->check(finite_range(0, 64));
     cmd->add_flag("--no-dual-fit", a->no_dual_fit,
                   "Dual scattering: keep Zinke's fixed density factors instead of fitting each layer's multiple "
                   "scattering to path-traced bounces at a sparse grid of pixels (for comparisons)");
@@ -166,6 +166,7 @@ int run_render(const RenderArgs* a) {
         task.done();
         // Both outputs complete before either is renamed into place (pelt/atomic_file.hpp).
         OutputFiles files;
+        files.set_tag(image_set_tag(region.empty() ? r.composite : crop_result(r, region).composite));
         if (region.empty()) {
             write_render_exr(files.add(a->output), r, scene.depth.depth);
             if (!a->png.empty()) write_png(files.add(a->png), r.composite);

@@ -18,5 +18,6 @@ Runner add_pack_command(CLI::App& app);
 Runner add_unpack_command(CLI::App& app);
 Runner add_compare_command(CLI::App& app);
 Runner add_evaluate_command(CLI::App& app);
+Runner add_outputs_command(CLI::App& app);
 
 }  // namespace pelt::cli

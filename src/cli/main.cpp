@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
     add(pelt::cli::add_unpack_command(app));
     add(pelt::cli::add_compare_command(app));
     add(pelt::cli::add_evaluate_command(app));
+    add(pelt::cli::add_outputs_command(app));
 
     try {
         app.parse(argc, argv);

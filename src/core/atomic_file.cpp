@@ -2,10 +2,12 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <sys/statvfs.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <cstring>
@@ -50,7 +52,92 @@ std::string folder_of(const std::string& target) {
     return dir.empty() ? std::string(".") : dir.string();
 }
 
+// The output folders of a publish, each locked exclusively (flock) while the renames run; folders
+// are locked in the order of their device and inode, so two publishers never wait on each other
+// in a circle. A file system without flock on folders (some network ones) publishes unlocked.
+class FolderLocks {
+public:
+    explicit FolderLocks(const std::vector<AtomicFile*>& files) {
+        std::vector<std::pair<std::pair<dev_t, ino_t>, int>> held;
+        for (const AtomicFile* f : files) {
+            const int fd = ::open(folder_of(f->target()).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+            if (fd < 0) continue;  // the rename reports what is wrong with the folder
+            struct stat st {};
+            if (::fstat(fd, &st) != 0) {
+                ::close(fd);
+                continue;
+            }
+            const std::pair<dev_t, ino_t> id{st.st_dev, st.st_ino};
+            bool seen = false;
+            for (const auto& h : held) seen = seen || h.first == id;
+            if (seen) ::close(fd);
+            else held.emplace_back(id, fd);
+        }
+        std::sort(held.begin(), held.end());
+        for (const auto& h : held) {
+            fds_.push_back(h.second);
+            while (::flock(h.second, LOCK_EX) != 0 && errno == EINTR) {
+            }
+        }
+    }
+    ~FolderLocks() {
+        for (const int fd : fds_) ::close(fd);  // closing drops the lock
+    }
+    FolderLocks(const FolderLocks&) = delete;
+    FolderLocks& operator=(const FolderLocks&) = delete;
+
+private:
+    std::vector<int> fds_;
+};
+
 }  // namespace
+
+std::string output_target_problem(const std::string& path) {
+    struct stat st {};
+    if (::lstat(path.c_str(), &st) != 0) return "";  // not there (or unreadable: the write reports)
+    if (S_ISREG(st.st_mode)) return "";
+    const char* rule = ": an output replaces the file at its name, so that name must hold a regular file or nothing yet";
+    if (S_ISLNK(st.st_mode)) {
+        std::error_code ec;
+        const fs::path to = fs::read_symlink(path, ec);
+        return "is a symbolic link" + (ec ? std::string() : " (to '" + to.string() + "')") +
+               "; outputs are never written through or over a link: name the file itself";
+    }
+    const char* what = S_ISDIR(st.st_mode)    ? "is a folder"
+                       : S_ISCHR(st.st_mode)  ? "is a character device"
+                       : S_ISBLK(st.st_mode)  ? "is a block device"
+                       : S_ISFIFO(st.st_mode) ? "is a FIFO (named pipe)"
+                       : S_ISSOCK(st.st_mode) ? "is a socket"
+                                              : "is not a regular file";
+    return std::string(what) + rule;
+}
+
+std::string output_set_tag(const void* what, std::size_t bytes) {
+    // 64-bit words folded with a multiply-xorshift (wyhash-like), then the tail; not cryptographic,
+    // only a fingerprint that tells the outputs of different work apart.
+    const auto* p = static_cast<const unsigned char*>(what);
+    std::uint64_t h = 0x9e3779b97f4a7c15ull ^ std::uint64_t(bytes);
+    auto mix = [](std::uint64_t x) {
+        x ^= x >> 30;
+        x *= 0xbf58476d1ce4e5b9ull;
+        x ^= x >> 27;
+        x *= 0x94d049bb133111ebull;
+        return x ^ (x >> 31);
+    };
+    std::size_t i = 0;
+    for (; i + 8 <= bytes; i += 8) {
+        std::uint64_t w;
+        std::memcpy(&w, p + i, 8);
+        h = (h ^ w) * 0x100000001b3ull;
+        h ^= h >> 29;
+    }
+    std::uint64_t tail = 0;
+    for (std::size_t k = 0; i + k < bytes; ++k) tail |= std::uint64_t(p[i + k]) << (8 * k);
+    h = mix(h ^ mix(tail));
+    char buf[17];
+    std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+    return buf;
+}
 
 void remove_stale_temporaries(const std::string& folder) {
     std::error_code ec;
@@ -85,7 +172,7 @@ AtomicFile::AtomicFile(const std::string& target) : target_(target) {
     if (p.filename().empty()) fail(target, "names a folder, not a file");
     if (!p.parent_path().empty() && !fs::is_directory(p.parent_path(), ec))
         fail(target, "folder '" + p.parent_path().string() + "' does not exist");
-    if (fs::is_directory(p, ec)) fail(target, "is a folder");
+    if (const std::string why = output_target_problem(target); !why.empty()) fail(target, why);
     remove_stale_temporaries(folder_of(target));
     // The first try takes the next number of this process; names taken (by a link someone planted,
     // say) make the later tries random, so no number of planted names can block a write.
@@ -138,12 +225,17 @@ void AtomicFile::finish() {
 void AtomicFile::publish() {
     if (published_) return;
     if (!finished_) fail(target_, "published before it was finished");
+    // Again at the last moment: a special file put at the name while the work ran is not replaced.
+    if (const std::string why = output_target_problem(target_); !why.empty()) fail(target_, why);
     if (::rename(temp_.c_str(), target_.c_str()) != 0) fail(target_, std::strerror(errno));
     published_ = true;
 }
 
+void AtomicFile::commit() { publish_together({this}); }
+
 void publish_together(const std::vector<AtomicFile*>& files) {
     for (AtomicFile* f : files) f->finish();
+    const FolderLocks lock(files);
     for (AtomicFile* f : files) f->publish();
 }
 

@@ -1102,8 +1102,9 @@ std::uint64_t groom_bytes_for(std::uint64_t hairs, std::uint64_t points) {
     return points * sizeof(HairPoint) + hairs * per_hair;
 }
 
-std::uint64_t memory_budget(const GroomOptions& opt) {
-    if (opt.max_bytes) return opt.max_bytes;
+std::uint64_t memory_budget(const GroomOptions& opt) { return opt.max_bytes ? opt.max_bytes : machine_memory_budget(); }
+
+std::uint64_t machine_memory_budget() {
     double have = 1e18;
     const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
     if (pages > 0 && page > 0) have = double(pages) * double(page);

@@ -806,6 +806,7 @@ void write_exr_to(const Target& target, const std::vector<ExrChannel>& channels,
     // OpenImageIO stamps an EXR with the time of writing unless it already has a DateTime, so the
     // same document gave different bytes on every run; an empty one is kept out of the file.
     spec.attribute("DateTime", "");
+    if (target.file && !target.file->set_tag().empty()) spec.attribute("pelt:output_set", target.file->set_tag());
     const int w = first->width();
     write_to(target, "openexr", spec, TypeDesc::FLOAT, [&](int y0, int y1, unsigned char* raw) {
         float* buf = reinterpret_cast<float*>(raw);
@@ -867,6 +868,7 @@ void write_png_to(const Target& target, const Image& image, const PngWriteOption
     spec.attribute("oiio:ColorSpace", options.srgb || inch != 1 ? "sRGB" : "Linear");
     spec.attribute("oiio:UnassociatedAlpha", 1);  // we un-premultiply ourselves
     spec.attribute("Software", "Pelt " PELT_VERSION);
+    if (target.file && !target.file->set_tag().empty()) spec.attribute("pelt:output_set", target.file->set_tag());
     const float maxv = options.bits == 8 ? 255.0f : 65535.0f;
     const bool dither = options.dither && options.bits == 8;
     const int w = image.width();
@@ -926,6 +928,16 @@ std::vector<unsigned char> encode_png(const Image& image, const PngWriteOptions&
     std::vector<unsigned char> bytes;
     write_png_to({"(PNG in memory)", &bytes}, image, options);
     return bytes;
+}
+
+std::string read_output_set_tag(const std::string& path) {
+    std::error_code ec;
+    if (!fs::is_regular_file(path, ec)) throw InputError(path, "is not a file Pelt can read (missing, or not a regular file)");
+    auto in = ImageInput::open(path);
+    if (!in) throw InputError(path, "is not an image Pelt reads: " + tidy(OIIO::geterror()));
+    const std::string tag = in->spec().get_string_attribute("pelt:output_set");
+    in->close();
+    return tag;
 }
 
 void write_image(const std::string& path, const Image& image) {

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <new>
 #include <vector>
 
 #include "pelt/error.hpp"
@@ -14,6 +15,24 @@
 namespace pelt {
 
 namespace {
+
+// Working memory per pixel at the metrics' peak (measured with /usr/bin/time -v on 2000 x 2000
+// and 4000 x 4000 pairs, the pictures' own 40 bytes taken off).
+constexpr std::uint64_t kFlipBytesPerPixel = 96;
+constexpr std::uint64_t kSsimBytesPerPixel = 200;
+
+// Runs OpenCV work, turning its failure to allocate (an assertion "u != 0" in Mat::create, or
+// StsNoMem) into std::bad_alloc, which the commands report as "out of memory", and any other
+// OpenCV error into a ProcessingError naming the metric.
+template <class F>
+auto with_opencv(const char* metric, F&& work) {
+    try {
+        return work();
+    } catch (const cv::Exception& e) {
+        if (e.code == cv::Error::StsNoMem || e.err == "u != 0") throw std::bad_alloc();
+        throw ProcessingError(std::string(metric) + ": OpenCV failed: " + e.err);
+    }
+}
 
 constexpr double kPi = 3.14159265358979323846;
 
@@ -171,7 +190,18 @@ std::pair<cv::Mat, cv::Mat> features(const cv::Mat& lum, double ppd) {
 
 }  // namespace
 
+static Image flip_map_unguarded(const Image& reference, const Image& test, const FlipOptions& options);
+static Image ssim_map_unguarded(const Image& reference, const Image& test);
+
 Image flip_map(const Image& reference, const Image& test, const FlipOptions& options) {
+    return with_opencv("FLIP", [&] { return flip_map_unguarded(reference, test, options); });
+}
+
+Image ssim_map(const Image& reference, const Image& test) {
+    return with_opencv("SSIM", [&] { return ssim_map_unguarded(reference, test); });
+}
+
+static Image flip_map_unguarded(const Image& reference, const Image& test, const FlipOptions& options) {
     check_pair(reference, test, "FLIP");
     if (!(options.pixels_per_degree >= 1.0 && options.pixels_per_degree <= 1000.0))
         throw UsageError("FLIP: pixels per degree must be in [1, 1000]");
@@ -207,7 +237,15 @@ Image flip_map(const Image& reference, const Image& test, const FlipOptions& opt
     return out;
 }
 
-Image ssim_map(const Image& reference, const Image& test) {
+std::uint64_t metric_memory_bytes(std::uint64_t pixels, bool flip, bool ssim) {
+    // Per pixel: the two pictures as read (RGBA floats, 16 bytes each), the map and its summary,
+    // and each metric's working planes at their peak (FLIP: the Lab and YCxCz planes of both and
+    // the feature filters; SSIM: OpenCV's three-channel float means, variances and covariance).
+    const std::uint64_t per_pixel = 2 * 16 + 8 + (flip ? kFlipBytesPerPixel : 0) + (ssim ? kSsimBytesPerPixel : 0);
+    return pixels * per_pixel;
+}
+
+static Image ssim_map_unguarded(const Image& reference, const Image& test) {
     check_pair(reference, test, "SSIM");
     const int w = reference.width(), h = reference.height();
     // OpenCV's SSIM constants are those of 8-bit values: the sRGB codes, as floats.

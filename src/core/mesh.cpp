@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
+#include <string_view>
 #include <limits>
 #include <sstream>
 
@@ -55,7 +57,7 @@ void add_polygon(Mesh& m, const std::vector<std::uint32_t>& v, std::size_t max_t
     }
 }
 
-Mesh read_off(std::istream& in, const std::string& path, std::size_t max_triangles) {
+Mesh read_off(std::istream& in, const std::string& path, std::size_t max_triangles, std::uint64_t file_bytes) {
     std::string line;
     std::size_t number = 0;
     if (!next_line(in, line, number)) throw InputError(path, "is empty (an OFF file starts with OFF)");
@@ -71,6 +73,12 @@ Mesh read_off(std::istream& in, const std::string& path, std::size_t max_triangl
     }
     if (!(head >> nf) || nv < 3 || nf < 1 || nv > 100'000'000 || nf > 100'000'000)
         fail(path, number, "the counts of vertices and faces are missing or out of range");
+    // Every vertex line takes at least 6 bytes ("0 0 0\n") and every face 8: counts a file of its
+    // size cannot hold are refused before anything is reserved.
+    if (std::uint64_t(nv) * 6 + std::uint64_t(nf) * 8 > file_bytes + 64)
+        fail(path, number, "declares " + std::to_string(nv) + " vertices and " + std::to_string(nf) + " faces, more than its " +
+                               std::to_string(file_bytes) + " bytes can hold");
+    if (std::uint64_t(nf) > max_triangles) throw InputError(path, "has more than " + std::to_string(max_triangles) + " triangles");
     Mesh m;
     m.vertices.reserve(std::size_t(nv));
     for (long long i = 0; i < nv; ++i) {
@@ -97,38 +105,59 @@ Mesh read_off(std::istream& in, const std::string& path, std::size_t max_triangl
 Mesh read_obj(std::istream& in, const std::string& path, std::size_t max_triangles) {
     Mesh m;
     std::string line;
-    std::size_t number = 0;
-    std::vector<std::pair<std::vector<long long>, std::size_t>> faces;  // resolved once every vertex is read
+    std::size_t number = 0, triangles = 0;
+    // Faces are resolved once every vertex is read (an index may point forward); until then they
+    // are kept flat: each face's vertex count, its line, and its indices in one array. Triangles are
+    // counted as faces are read, so a file of too many is refused before it is stored.
+    std::vector<long long> indices;
+    std::vector<std::pair<std::uint32_t, std::size_t>> faces;  // (vertex count, line)
     while (next_line(in, line, number)) {
-        std::istringstream s(line);
-        std::string tag;
-        s >> tag;
-        if (tag == "v") {
+        const char* p = line.data();
+        const char* end = p + line.size();
+        while (p < end && (*p == ' ' || *p == '\t')) ++p;
+        const char* tag = p;
+        while (p < end && *p != ' ' && *p != '\t' && *p != '\r') ++p;
+        const std::string_view t(tag, std::size_t(p - tag));
+        if (t == "v") {
             if (m.vertices.size() >= 100'000'000) throw InputError(path, "has more than 100 000 000 vertices");
+            std::istringstream s(std::string(p, end));
             m.vertices.push_back(read_vertex(s, path, number));
-        } else if (tag == "f") {
-            std::vector<long long> idx;
-            std::string item;
-            while (s >> item) {
+        } else if (t == "f") {
+            std::uint32_t n = 0;
+            for (;;) {
+                while (p < end && (*p == ' ' || *p == '\t' || *p == '\r')) ++p;
+                if (p >= end) break;
+                if (++n > 1000) fail(path, number, "a face has more than 1000 vertices");
                 long long i = 0;
-                const char* end = item.data() + item.size();
-                const auto r = std::from_chars(item.data(), end, i);  // "7", "7/1", "7//3", "7/1/3"
-                if (r.ec != std::errc() || i == 0 || (r.ptr != end && *r.ptr != '/')) fail(path, number, "a face's vertex index is not a number");
-                idx.push_back(i);
+                const auto r = std::from_chars(p, end, i);  // "7", "7/1", "7//3", "7/1/3"
+                if (r.ec != std::errc() || i == 0) fail(path, number, "a face's vertex index is not a number");
+                p = r.ptr;
+                if (p < end && *p == '/')
+                    while (p < end && *p != ' ' && *p != '\t' && *p != '\r') ++p;
+                else if (p < end && *p != ' ' && *p != '\t' && *p != '\r')
+                    fail(path, number, "a face's vertex index is not a number");
+                indices.push_back(i);
             }
-            faces.push_back({std::move(idx), number});
+            if (n < 3) fail(path, number, "a face needs at least 3 vertices");
+            triangles += n - 2;
+            if (triangles > max_triangles) throw InputError(path, "has more than " + std::to_string(max_triangles) + " triangles");
+            faces.emplace_back(n, number);
         }
         // Other records (vt, vn, o, g, s, usemtl, mtllib) are not needed.
     }
     const long long nv = (long long)m.vertices.size();
-    for (const auto& [idx, at] : faces) {
-        std::vector<std::uint32_t> v;
-        for (long long i : idx) {
+    m.triangles.reserve(triangles);
+    std::vector<std::uint32_t> v;
+    std::size_t at = 0;
+    for (const auto& [n, line_number] : faces) {
+        v.clear();
+        for (std::uint32_t k = 0; k < n; ++k) {
+            const long long i = indices[at++];
             const long long r = i > 0 ? i - 1 : nv + i;  // negative: relative to the end
-            if (r < 0 || r >= nv) fail(path, at, "a face's vertex index is out of range");
+            if (r < 0 || r >= nv) fail(path, line_number, "a face's vertex index is out of range");
             v.push_back(std::uint32_t(r));
         }
-        add_polygon(m, v, max_triangles, path, at);
+        add_polygon(m, v, max_triangles, path, line_number);
     }
     if (m.triangles.empty()) throw InputError(path, "has no faces");
     return m;
@@ -138,11 +167,19 @@ P3 vec(const std::array<float, 3>& a) { return {a[0], a[1], a[2]}; }
 
 }  // namespace
 
-Mesh read_mesh(const std::string& path, std::size_t max_triangles) {
+Mesh read_mesh(const std::string& path, std::size_t max_triangles, std::uint64_t max_bytes) {
+    const std::string ext = lower_ext(path);
+    if (ext != ".off" && ext != ".obj") throw InputError(path, "is not an OFF or OBJ mesh (by its extension)");
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) throw InputError(path, "cannot be opened (not a regular file)");
+    const std::uint64_t bytes = std::filesystem::file_size(path, ec);
+    if (ec) throw InputError(path, "cannot be opened: " + ec.message());
+    if (bytes > max_bytes)
+        throw InputError(path, "is " + std::to_string(bytes / 1000000) + " MB, over the " + std::to_string(max_bytes / 1000000) +
+                                   " MB a mesh may be");
     std::ifstream in(path, std::ios::binary);
     if (!in) throw InputError(path, "cannot be opened");
-    const std::string ext = lower_ext(path);
-    if (ext == ".off") return read_off(in, path, max_triangles);
+    if (ext == ".off") return read_off(in, path, max_triangles, bytes);
     if (ext == ".obj") return read_obj(in, path, max_triangles);
     throw InputError(path, "is not an OFF or OBJ mesh (by its extension)");
 }
