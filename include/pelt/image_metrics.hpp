@@ -22,7 +22,9 @@ Image flip_map(const Image& reference, const Image& test, const FlipOptions& opt
 // SSIM (Wang, Bovik, Sheikh and Simoncelli 2004) by OpenCV's quality module (cv::quality::QualitySSIM,
 // an 11 x 11 Gaussian window of sigma 1.5), on the images' sRGB-encoded values: per pixel the mean
 // over the colour channels. 1 channel out, 1 where the images agree.
-Image ssim_map(const Image& reference, const Image& test);
+// Computed in bands of `band_rows` rows (each with its neighbours' rows around it), which give
+// exactly the map of the whole picture in a fraction of its memory.
+Image ssim_map(const Image& reference, const Image& test, int band_rows = 256);
 
 // The peak memory, in bytes, of flip_map and / or ssim_map (and their summaries) over two pictures
 // of `pixels` pixels, the pictures themselves included: what a command checks against its memory

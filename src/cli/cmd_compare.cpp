@@ -114,7 +114,7 @@ Runner add_compare_command(CLI::App& app) {
         if (need > have) {
             char why[240];
             std::snprintf(why, sizeof why, "%d x %d: comparing it%s would need about %.2f GB, over the memory budget of %.2f GB "
-                          "(80 %% of this machine's memory); compare crops of the pictures",
+                          "(80 %% of this machine's memory, or of its address-space limit); compare crops of the pictures",
                           info.width, info.height, a->metric.empty() ? "" : (" by " + a->metric).c_str(), double(need) / 1e9,
                           double(have) / 1e9);
             throw ProcessingError(a->photo + ": " + why);

@@ -16,10 +16,11 @@ namespace pelt {
 
 namespace {
 
-// Working memory per pixel at the metrics' peak (measured with /usr/bin/time -v on 2000 x 2000
-// and 4000 x 4000 pairs, the pictures' own 40 bytes taken off).
+// Working memory per pixel at each metric's peak, beyond the two pictures and the map (the growth
+// of the peak resident size from a 1 to a 4 megapixel pair: 122 bytes a pixel for FLIP, 73 for
+// SSIM in bands, 40 of each the pictures and the map), with a margin.
 constexpr std::uint64_t kFlipBytesPerPixel = 96;
-constexpr std::uint64_t kSsimBytesPerPixel = 200;
+constexpr std::uint64_t kSsimBytesPerPixel = 48;
 
 // Runs OpenCV work, turning its failure to allocate (an assertion "u != 0" in Mat::create, or
 // StsNoMem) into std::bad_alloc, which the commands report as "out of memory", and any other
@@ -191,14 +192,14 @@ std::pair<cv::Mat, cv::Mat> features(const cv::Mat& lum, double ppd) {
 }  // namespace
 
 static Image flip_map_unguarded(const Image& reference, const Image& test, const FlipOptions& options);
-static Image ssim_map_unguarded(const Image& reference, const Image& test);
+static Image ssim_map_unguarded(const Image& reference, const Image& test, int band_rows);
 
 Image flip_map(const Image& reference, const Image& test, const FlipOptions& options) {
     return with_opencv("FLIP", [&] { return flip_map_unguarded(reference, test, options); });
 }
 
-Image ssim_map(const Image& reference, const Image& test) {
-    return with_opencv("SSIM", [&] { return ssim_map_unguarded(reference, test); });
+Image ssim_map(const Image& reference, const Image& test, int band_rows) {
+    return with_opencv("SSIM", [&] { return ssim_map_unguarded(reference, test, band_rows); });
 }
 
 static Image flip_map_unguarded(const Image& reference, const Image& test, const FlipOptions& options) {
@@ -239,36 +240,47 @@ static Image flip_map_unguarded(const Image& reference, const Image& test, const
 
 std::uint64_t metric_memory_bytes(std::uint64_t pixels, bool flip, bool ssim) {
     // Per pixel: the two pictures as read (RGBA floats, 16 bytes each), the map and its summary,
-    // and each metric's working planes at their peak (FLIP: the Lab and YCxCz planes of both and
-    // the feature filters; SSIM: OpenCV's three-channel float means, variances and covariance).
-    const std::uint64_t per_pixel = 2 * 16 + 8 + (flip ? kFlipBytesPerPixel : 0) + (ssim ? kSsimBytesPerPixel : 0);
+    // and the metric's working planes at their peak (FLIP: the Lab and YCxCz planes of both and
+    // the feature filters; SSIM: a band's OpenCV means, variances and covariance, and the map).
+    // The metrics run one after the other, each freeing its planes: the larger one is the peak.
+    const std::uint64_t per_pixel = 2 * 16 + 8 + std::max(flip ? kFlipBytesPerPixel : 0, ssim ? kSsimBytesPerPixel : 0);
     return pixels * per_pixel;
 }
 
-static Image ssim_map_unguarded(const Image& reference, const Image& test) {
+static Image ssim_map_unguarded(const Image& reference, const Image& test, int band_rows) {
     check_pair(reference, test, "SSIM");
+    if (band_rows < 1) throw UsageError("SSIM: a band needs at least one row");
     const int w = reference.width(), h = reference.height();
+    // OpenCV's SSIM works on whole three-channel float planes (its means, variances and covariance:
+    // some 400 bytes a pixel). In bands of rows, each with kSsimApron rows of its neighbours above
+    // and below (more than the 11 x 11 Gaussian window's reach of 5), every row of the map is the
+    // one the whole picture gives, in a fraction of the memory.
+    constexpr int kSsimApron = 8;
     // OpenCV's SSIM constants are those of 8-bit values: the sRGB codes, as floats.
-    auto codes = [&](const Image& im) {
-        cv::Mat m(h, w, CV_32FC3);
-        for (int y = 0; y < h; ++y)
+    auto codes = [&](const Image& im, int y0, int y1) {
+        cv::Mat m(y1 - y0, w, CV_32FC3);
+        for (int y = y0; y < y1; ++y)
             for (int x = 0; x < w; ++x) {
                 const auto c = linear_rgb(im, std::size_t(y) * std::size_t(w) + std::size_t(x));
-                m.at<cv::Vec3f>(y, x) = {255.0f * linear_to_srgb(float(c[0])), 255.0f * linear_to_srgb(float(c[1])),
-                                         255.0f * linear_to_srgb(float(c[2]))};
+                m.at<cv::Vec3f>(y - y0, x) = {255.0f * linear_to_srgb(float(c[0])), 255.0f * linear_to_srgb(float(c[1])),
+                                              255.0f * linear_to_srgb(float(c[2]))};
             }
         return m;
     };
-    cv::Mat quality;
-    cv::quality::QualitySSIM::compute(codes(reference), codes(test), quality);
-    cv::Mat q32;
-    quality.convertTo(q32, CV_MAKETYPE(CV_32F, quality.channels()));
-    const int qc = q32.channels();
-    if (q32.rows != h || q32.cols != w || qc < 3) throw ProcessingError("SSIM: OpenCV's quality map is not the pictures' size");
     Image out(w, h, 1);
-    for (int y = 0; y < h; ++y) {
-        const float* row = q32.ptr<float>(y);
-        for (int x = 0; x < w; ++x) out.at(x, y) = (row[x * qc] + row[x * qc + 1] + row[x * qc + 2]) / 3.0f;  // the colour channels
+    for (int b0 = 0; b0 < h; b0 += band_rows) {
+        const int b1 = std::min(h, b0 + band_rows);
+        const int y0 = std::max(0, b0 - kSsimApron), y1 = std::min(h, b1 + kSsimApron);
+        cv::Mat quality;
+        cv::quality::QualitySSIM::compute(codes(reference, y0, y1), codes(test, y0, y1), quality);
+        cv::Mat q32;
+        quality.convertTo(q32, CV_MAKETYPE(CV_32F, quality.channels()));
+        const int qc = q32.channels();
+        if (q32.rows != y1 - y0 || q32.cols != w || qc < 3) throw ProcessingError("SSIM: OpenCV's quality map is not the pictures' size");
+        for (int y = b0; y < b1; ++y) {
+            const float* row = q32.ptr<float>(y - y0);
+            for (int x = 0; x < w; ++x) out.at(x, y) = (row[x * qc] + row[x * qc + 1] + row[x * qc + 2]) / 3.0f;  // the colour channels
+        }
     }
     return out;
 }

@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "pelt/error.hpp"
 #include "pelt/image_metrics.hpp"
 
 using namespace pelt;
@@ -128,4 +129,25 @@ TEST_CASE("Map summaries count the mask's pixels and the shares above each thres
     CHECK(in.mean == Approx(0.21));
     CHECK(in.over_0_1 == Approx(1.0));
     CHECK_THROWS(summarize_map(Image(3, 3, 1), &mask));  // a mask of another size
+}
+
+TEST_CASE("SSIM in bands of rows is exactly the whole picture's map, and its memory is known before reading", "[metrics]") {
+    const Image a = picture(), b = noisy(a, 0.2f);
+    REQUIRE(a.height() > 40);
+    const Image whole = ssim_map(a, b, a.height());
+    for (const int band : {1, 7, 16, 33}) {
+        const Image banded = ssim_map(a, b, band);
+        CAPTURE(band);
+        std::size_t differ = 0;
+        for (std::size_t i = 0; i < whole.pixel_count(); ++i) differ += banded.data()[i] != whole.data()[i];
+        CHECK(differ == 0);
+    }
+    CHECK_THROWS_AS(ssim_map(a, b, 0), UsageError);
+    // The budget a command checks before it reads: the metrics run one after the other, so both
+    // together cost what FLIP, the larger, costs; at 25 MP within the 5 GB a studio machine spares.
+    const std::uint64_t px = 25'000'000;
+    CHECK(metric_memory_bytes(px, true, true) == metric_memory_bytes(px, true, false));
+    CHECK(metric_memory_bytes(px, true, false) > metric_memory_bytes(px, false, true));
+    CHECK(metric_memory_bytes(px, false, false) >= px * 32);  // at least the two pictures as floats
+    CHECK(metric_memory_bytes(px, true, true) < 5'000'000'000ull);
 }
