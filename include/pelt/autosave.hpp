@@ -5,6 +5,12 @@
 //   DIR/.NAME.pelt.autosave.pelt  the latest autosave: a complete project file
 // A session that ends normally removes both. A lock file nobody holds means the session that
 // wrote it crashed; a newer autosave is then offered for recovery when the project is opened.
+//
+// The lock file is never followed: it is opened with O_NOFOLLOW, created with O_EXCL, must be a
+// regular file with one name (a planted symbolic or hard link to someone's .bashrc is refused, not
+// written through), and is removed only while it is still the file this session locked. Taking,
+// replacing and removing it run under an flock() of the project's folder, so two sessions (of any
+// users) never both take it, and a discard never removes a lock another session has just taken.
 #pragma once
 
 #include <chrono>
@@ -12,6 +18,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <sys/types.h>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -31,17 +38,23 @@ struct LockOwner {
     long pid = 0;
     std::string host;
     std::string started;  // ISO 8601, UTC
+    std::string user;     // the lock file's owner (the user whose session wrote it)
+    // "bob (process 123 on studio-4)", for messages.
+    std::string describe() const;
 };
 
 enum class LockState {
     Acquired,            // nobody had it
     AcquiredAfterCrash,  // a lock file was there but its session is gone: it crashed
-    HeldElsewhere,       // another running session (this process or another) has it open
+    HeldElsewhere,       // another running session (this process or another, this user or another) has it open
+    NotOurs,             // a crashed session of another user left it, and this user may not replace it
 };
 
 // The project's session lock. Taken on construction, released (and the lock file removed) on
 // destruction or release(). The kernel drops a flock() when its process dies, which is how a
-// crashed session is told from a running one.
+// crashed session is told from a running one. Throws ProcessingError naming the lock file when it
+// is a link or not a regular file, or cannot be made; HeldElsewhere and NotOurs are states, for
+// the caller to open the project read-only.
 class SessionLock {
 public:
     explicit SessionLock(const std::string& project_path);
@@ -58,6 +71,8 @@ public:
 private:
     std::string path_;
     int fd_ = -1;
+    dev_t dev_ = 0;
+    ino_t ino_ = 0;
     LockState state_ = LockState::Acquired;
     LockOwner previous_;
 };
@@ -123,8 +138,9 @@ RecoveryOffer find_recovery(const std::string& project_path);
 // The autosaved document (images resolved beside the project). Throws like load_project.
 Document recover_autosave(const RecoveryOffer& offer);
 // Removes the autosave (the user declined recovery, or saved), and a lock file its crashed session
-// left (never a lock a running session holds).
-void discard_autosave(const std::string& project_path);
+// left. It takes the project's lock first and removes nothing while another session holds it:
+// returns false then (the autosave is that session's).
+bool discard_autosave(const std::string& project_path);
 
 // A session an earlier run left behind with work to recover.
 struct RecoverableSession {

@@ -579,7 +579,15 @@ bool MainWindow::recoverSession(const pelt::RecoverableSession& s) {
     return true;
 }
 
-void MainWindow::discardSession(const pelt::RecoverableSession& s) { pelt::discard_autosave(s.project_path); }
+void MainWindow::discardSession(const pelt::RecoverableSession& s) {
+    try {
+        if (!pelt::discard_autosave(s.project_path))
+            statusBar()->showMessage(tr("Kept the autosave of %1: another session has the project open")
+                                         .arg(QDir::toNativeSeparators(QString::fromStdString(s.project_path))), 8000);
+    } catch (const std::exception& e) {
+        reportError(QString::fromStdString(e.what()), tr("The autosave was not discarded."));
+    }
+}
 
 void MainWindow::offerStartupRecovery() {
     const std::vector<pelt::RecoverableSession> sessions = recoverableSessions();
@@ -630,19 +638,39 @@ void MainWindow::offerStartupRecovery() {
 void MainWindow::startAutosave() {
     autosaver_.reset();
     lock_.reset();
-    if (!session_->hasDocument()) return;
+    readOnlyBy_.clear();
+    if (!session_->hasDocument()) {
+        updateTitle();
+        return;
+    }
     const std::string target = native(autosaveTarget());
     try {
         lock_ = std::make_unique<pelt::SessionLock>(target);
-        if (lock_->state() == pelt::LockState::HeldElsewhere)
-            statusBar()->showMessage(tr("This project is open in another Pelt (process %1): autosave is off here")
-                                         .arg(lock_->previous_owner().pid), 8000);
-    } catch (const std::exception&) {
-        lock_.reset();  // the data folder cannot be written either: no lock, still an autosave attempt below
+    } catch (const std::exception& e) {
+        // A lock that cannot be taken (a planted link, a folder nobody may write): no autosave,
+        // which would go unguarded beside it, and the artist is told why.
+        lock_.reset();
+        statusBar()->showMessage(tr("Autosave is off: %1").arg(QString::fromStdString(e.what())));
+        updateTitle();
+        return;
+    }
+    if (!lock_->held()) {
+        // Someone else's session has it (or left it where this user may not replace it): the
+        // project opens read-only here, Save asks for another name, and nothing autosaves.
+        const pelt::LockOwner& who = lock_->previous_owner();
+        const bool running = lock_->state() == pelt::LockState::HeldElsewhere;
+        readOnlyBy_ = QString::fromStdString(who.describe());
+        lock_.reset();
+        statusBar()->showMessage(
+            tr("Opened read-only: %1 %2. Save As keeps your changes under another name.")
+                .arg(readOnlyBy_, running ? tr("is editing it") : tr("left its lock after a crash, which only they can clear")));
+        updateTitle();
+        return;
     }
     const int seconds = QSettings().value("autosave/intervalSeconds", 60).toInt();
     autosaver_ = std::make_unique<pelt::Autosaver>(target, std::chrono::milliseconds(std::max(1, seconds) * 1000));
     if (session_->isModified()) autosaver_->update(session_->document());
+    updateTitle();
 }
 
 bool MainWindow::askToRecover(const QString& path, const pelt::RecoveryOffer& offer) {
@@ -660,7 +688,11 @@ bool MainWindow::offerRecovery(const QString& path) {
     const pelt::RecoveryOffer offer = pelt::find_recovery(native(path));
     if (!offer.available || (!errorDialogs_ && !recoverWithoutAsking_)) return false;
     if (!recoverWithoutAsking_ && !askToRecover(path, offer)) {
-        pelt::discard_autosave(native(path));
+        try {
+            pelt::discard_autosave(native(path));  // removes nothing another session holds
+        } catch (const std::exception& e) {
+            reportError(QString::fromStdString(e.what()), tr("The autosave was not discarded."));
+        }
         return false;
     }
     pendingRecovery_ = path;
@@ -744,6 +776,11 @@ bool MainWindow::saveProject(const QString& path) {
 void MainWindow::save(bool choosePath) {
     if (!session_->hasDocument()) return;
     QString path = session_->projectPath();
+    // Read-only (another session has the project): saving over it would destroy their work.
+    if (!readOnlyBy_.isEmpty() && !choosePath && !path.isEmpty()) {
+        statusBar()->showMessage(tr("%1 is editing %2: save your changes under another name").arg(readOnlyBy_, QFileInfo(path).fileName()), 8000);
+        choosePath = true;
+    }
     if (choosePath || path.isEmpty()) {
         const QString base = QFileInfo(photoPath_).completeBaseName() + ".pelt";
         path = QFileDialog::getSaveFileName(this, tr("Save Project"), QDir(lastDir_).filePath(base), tr("Pelt projects (*.pelt)"));
@@ -755,7 +792,8 @@ void MainWindow::save(bool choosePath) {
 
 void MainWindow::updateTitle() {
     const QString name = session_->projectPath().isEmpty() ? QFileInfo(photoPath_).fileName() : QFileInfo(session_->projectPath()).fileName();
-    setWindowTitle(name.isEmpty() ? tr("Pelt") : tr("%1[*] — Pelt").arg(name));
+    const QString shown = readOnlyBy_.isEmpty() ? name : tr("%1 (read-only)").arg(name);
+    setWindowTitle(name.isEmpty() ? tr("Pelt") : tr("%1[*] — Pelt").arg(shown));
     setWindowModified(session_->isModified());
 }
 

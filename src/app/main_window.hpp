@@ -75,6 +75,12 @@ public:
     // Saves the document as a project at `path` (File > Save As without the dialog). Reports a
     // failure as an error and returns false; the file on disk is then what it was.
     bool saveProject(const QString& path);
+    // Who holds the open project's lock when another session (another process or user) has it
+    // open: the window is then read-only (File > Save asks for another name, nothing autosaves).
+    // Empty when this window holds the lock.
+    QString readOnlyBy() const { return readOnlyBy_; }
+    // Whether this window autosaves (it holds the project's lock).
+    bool autosaving() const { return autosaver_ != nullptr; }
     // Whether this platform gives the canvas an OpenGL 3.3 core context.
     static bool openGlAvailable();
     QTabWidget* viewTabs() const { return tabs_; }
@@ -144,6 +150,7 @@ private:
     std::vector<QDockWidget*> docks_;
     std::unique_ptr<pelt::Autosaver> autosaver_;
     std::unique_ptr<pelt::SessionLock> lock_;
+    QString readOnlyBy_;  // who holds the project's lock when this window may not save over it
     QString pendingRecovery_;
 
     PaintSession* session_ = nullptr;

@@ -1,6 +1,8 @@
 #include "pelt/autosave.hpp"
 
 #include <fcntl.h>
+#include <pwd.h>
+#include <sys/stat.h>
 #include <set>
 #include <algorithm>
 #include <sys/file.h>
@@ -70,12 +72,111 @@ std::string host_name() {
 std::string autosave_path_for(const std::string& project_path) { return sidecar(project_path, ".autosave.pelt"); }
 std::string lock_path_for(const std::string& project_path) { return sidecar(project_path, ".lock"); }
 
+std::string LockOwner::describe() const {
+    std::string s = user.empty() ? std::string("another session") : user;
+    if (pid > 0 || !host.empty()) {
+        s += " (";
+        if (pid > 0) s += "process " + std::to_string(pid);
+        if (!host.empty()) s += std::string(pid > 0 ? " " : "") + "on " + host;
+        s += ")";
+    }
+    return s;
+}
+
+namespace {
+
+std::string user_name(uid_t uid) {
+    struct passwd pw {};
+    struct passwd* found = nullptr;
+    std::vector<char> buf(4096);
+    if (::getpwuid_r(uid, &pw, buf.data(), buf.size(), &found) == 0 && found && found->pw_name) return found->pw_name;
+    return "user " + std::to_string(uid);
+}
+
+// An exclusive flock() of a folder while it lives: the arbiter of every session that takes,
+// replaces or removes a lock file in it. A folder that cannot be opened or locked (no read
+// permission, a file system without flock on folders) is passed unlocked; the lock file's own
+// flock still tells a running session from a crashed one.
+class FolderLock {
+public:
+    explicit FolderLock(const std::string& file) {
+        const fs::path dir = fs::path(file).parent_path();
+        fd_ = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+        if (fd_ >= 0)
+            while (::flock(fd_, LOCK_EX) != 0 && errno == EINTR) {
+            }
+    }
+    ~FolderLock() {
+        if (fd_ >= 0) ::close(fd_);
+    }
+    FolderLock(const FolderLock&) = delete;
+    FolderLock& operator=(const FolderLock&) = delete;
+
+private:
+    int fd_ = -1;
+};
+
+[[noreturn]] void lock_failed(const std::string& path, const std::string& why) {
+    throw ProcessingError(path + ": cannot take the project's lock: " + why);
+}
+
+// The lock file at `path` as a regular file of one name, or a ProcessingError saying what it is.
+void check_plain(const std::string& path, const struct stat& st) {
+    if (S_ISLNK(st.st_mode)) lock_failed(path, "it is a symbolic link, which Pelt never follows (remove it)");
+    if (!S_ISREG(st.st_mode)) lock_failed(path, "it is not a regular file (remove it)");
+    if (st.st_nlink != 1) lock_failed(path, "it has " + std::to_string(st.st_nlink) + " names (a hard link to another file?), so writing it would change that file too (remove it)");
+}
+
+}  // namespace
+
 SessionLock::SessionLock(const std::string& project_path) : path_(lock_path_for(project_path)) {
-    const int fd = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (fd < 0) throw ProcessingError(path_ + ": cannot create the lock file: " + std::strerror(errno));
+    const FolderLock folder(path_);
+    struct stat st {};
+    int fd = -1;
+    if (::lstat(path_.c_str(), &st) == 0) {
+        check_plain(path_, st);
+        fd = ::open(path_.c_str(), O_RDWR | O_NOFOLLOW | O_CLOEXEC);
+        if (fd < 0 && (errno == EACCES || errno == EPERM)) {
+            // Another user's lock: theirs while it is held; when it is not, their session crashed,
+            // and the file is replaced by ours if this user may (a folder both may write).
+            const int ro = ::open(path_.c_str(), O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+            if (ro < 0) lock_failed(path_, std::strerror(errno));
+            previous_ = parse_owner(read_fd(ro));
+            previous_.user = user_name(st.st_uid);
+            const bool running = ::flock(ro, LOCK_SH | LOCK_NB) != 0;
+            ::close(ro);
+            if (running) {
+                state_ = LockState::HeldElsewhere;
+                return;
+            }
+            if (::unlink(path_.c_str()) != 0) {
+                state_ = LockState::NotOurs;
+                return;
+            }
+            state_ = LockState::AcquiredAfterCrash;
+        } else if (fd < 0) {
+            lock_failed(path_, std::strerror(errno));
+        }
+    }
+    if (fd < 0) {
+        fd = ::open(path_.c_str(), O_RDWR | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+        if (fd < 0) lock_failed(path_, std::strerror(errno));
+    }
+    if (::fstat(fd, &st) != 0) {
+        const std::string why = std::strerror(errno);
+        ::close(fd);
+        lock_failed(path_, why);
+    }
+    try {
+        check_plain(path_, st);  // what was opened, not what the name held a moment before
+    } catch (...) {
+        ::close(fd);
+        throw;
+    }
     if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
         state_ = LockState::HeldElsewhere;
         previous_ = parse_owner(read_fd(fd));
+        previous_.user = user_name(st.st_uid);
         ::close(fd);
         return;
     }
@@ -83,6 +184,7 @@ SessionLock::SessionLock(const std::string& project_path) : path_(lock_path_for(
     if (!old.empty()) {
         state_ = LockState::AcquiredAfterCrash;
         previous_ = parse_owner(old);
+        previous_.user = user_name(st.st_uid);
     }
     const std::string me = nlohmann::json{{"pid", long(::getpid())}, {"host", host_name()}, {"started", now_iso()}}.dump() + "\n";
     if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, me.data(), me.size(), 0) != ssize_t(me.size())) {
@@ -92,14 +194,22 @@ SessionLock::SessionLock(const std::string& project_path) : path_(lock_path_for(
     }
     ::fsync(fd);
     fd_ = fd;
+    dev_ = st.st_dev;
+    ino_ = st.st_ino;
 }
 
 SessionLock::~SessionLock() { release(); }
 
 void SessionLock::release() {
     if (fd_ < 0) return;
-    ::unlink(path_.c_str());  // before the lock goes, so nobody takes a file about to vanish
-    ::close(fd_);
+    {
+        // Removed only while the name is still the file this session locked, and before the lock
+        // goes, so nobody takes a file about to vanish.
+        const FolderLock folder(path_);
+        struct stat st {};
+        if (::lstat(path_.c_str(), &st) == 0 && st.st_dev == dev_ && st.st_ino == ino_) ::unlink(path_.c_str());
+        ::close(fd_);
+    }
     fd_ = -1;
 }
 
@@ -208,10 +318,13 @@ RecoveryOffer find_recovery(const std::string& project_path) {
     r.project_exists = fs::exists(project_path, ec);
     if (r.project_exists) r.project_time = fs::last_write_time(project_path, ec);
     const std::string lock = lock_path_for(project_path);
-    if (fs::exists(lock, ec)) {
-        const int fd = ::open(lock.c_str(), O_RDONLY | O_CLOEXEC);
+    struct stat st {};
+    if (::lstat(lock.c_str(), &st) == 0 && S_ISREG(st.st_mode)) {
+        // Read, never followed (a link) or waited on (a FIFO put there is not S_ISREG).
+        const int fd = ::open(lock.c_str(), O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
         if (fd >= 0) {
             r.owner = parse_owner(read_fd(fd));
+            r.owner.user = user_name(st.st_uid);
             if (::flock(fd, LOCK_SH | LOCK_NB) != 0) r.held_elsewhere = true;
             else r.crashed = true;
             ::close(fd);
@@ -224,12 +337,15 @@ RecoveryOffer find_recovery(const std::string& project_path) {
 
 Document recover_autosave(const RecoveryOffer& offer) { return load_project(offer.autosave_path); }
 
-void discard_autosave(const std::string& project_path) {
-    const RecoveryOffer r = find_recovery(project_path);
+bool discard_autosave(const std::string& project_path) {
+    // The lock first: while it is held here nobody can start autosaving this project, and a
+    // session that holds it keeps its autosave. Its release removes the stale lock file too.
+    SessionLock lock(project_path);
+    if (!lock.held()) return false;
     std::error_code ec;
     fs::remove(autosave_path_for(project_path), ec);
     fs::remove(backup_path_for(autosave_path_for(project_path)), ec);
-    if (r.crashed) fs::remove(lock_path_for(project_path), ec);  // nobody holds it: stale
+    return true;
 }
 
 std::vector<RecoverableSession> find_recoverable_sessions(const std::vector<std::string>& projects,

@@ -901,6 +901,49 @@ Bytes zip_entries(const std::vector<Entry>& entries, const std::string& source) 
     throw ProcessingError(path + ": cannot save: " + why + " (the previous version of the file is untouched)");
 }
 
+// Copies `from` to a new file `to` (created exclusively, never through a link); false with errno
+// set when it cannot.
+bool copy_exclusive(const std::string& from, const std::string& to) {
+    const int in = ::open(from.c_str(), O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+    if (in < 0) return false;
+    const int out = ::open(to.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+    if (out < 0) {
+        const int e = errno;
+        ::close(in);
+        errno = e;
+        return false;
+    }
+    char buf[1 << 16];
+    bool ok = true;
+    for (;;) {
+        const ssize_t k = ::read(in, buf, sizeof buf);
+        if (k < 0 && errno == EINTR) continue;
+        if (k <= 0) {
+            ok = k == 0;
+            break;
+        }
+        for (ssize_t done = 0; done < k;) {
+            const ssize_t w = ::write(out, buf + done, std::size_t(k - done));
+            if (w < 0 && errno == EINTR) continue;
+            if (w <= 0) {
+                ok = false;
+                break;
+            }
+            done += w;
+        }
+        if (!ok) break;
+    }
+    const int e = errno;
+    ok = ::fsync(out) == 0 && ok;
+    ::close(out);
+    ::close(in);
+    if (!ok) {
+        ::unlink(to.c_str());
+        errno = e ? e : EIO;
+    }
+    return ok;
+}
+
 void fsync_folder(const fs::path& dir) {
     const int fd = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY);
     if (fd >= 0) {
@@ -920,7 +963,7 @@ void save_project(const Document& doc, const std::string& path, const ProjectSav
     std::error_code ec;
     const fs::path dir = target.parent_path();
     if (!dir.empty() && !fs::is_directory(dir, ec)) save_failed(path, "folder '" + dir.string() + "' does not exist");
-    if (fs::is_directory(target, ec)) save_failed(path, "is a folder");
+    if (const std::string why = output_target_problem(path); !why.empty()) save_failed(path, why);
 
     Built built = build_project(doc, options, path);
     const Bytes bytes = zip_entries(built.entries, path);
@@ -940,7 +983,7 @@ void save_project(const Document& doc, const std::string& path, const ProjectSav
     } guard{temp};
 
     // 1. The whole file, flushed to disk.
-    const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+    const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
     if (fd < 0) save_failed(path, std::string("cannot create a temporary file in its folder: ") + std::strerror(errno));
     {
         struct Fd {
@@ -972,10 +1015,8 @@ void save_project(const Document& doc, const std::string& path, const ProjectSav
     const bool had_old = fs::exists(target, ec);
     if (had_old) {
         fs::remove(backup, ec);
-        if (::link(target.c_str(), backup.c_str()) != 0) {
-            fs::copy_file(target, backup, fs::copy_options::overwrite_existing, ec);
-            if (ec) save_failed(path, "cannot keep a backup of the previous version: " + ec.message());
-        }
+        if (::link(target.c_str(), backup.c_str()) != 0 && !copy_exclusive(target.string(), backup))
+            save_failed(path, "cannot keep a backup of the previous version: " + std::string(std::strerror(errno)));
     }
     // 3. Into place.
     if (::rename(temp.c_str(), target.c_str()) != 0) {

@@ -34,6 +34,8 @@
 #include "paint_session.hpp"
 #include "main_window.hpp"
 #include "start_page.hpp"
+#include <unistd.h>
+
 #include "pelt/autosave.hpp"
 #include "pelt/parameters.hpp"
 #include "pelt/depth.hpp"
@@ -562,6 +564,37 @@ private slots:
         QVERIFY(!fs::exists(pelt::lock_path_for(other)));
         if (oldXdg.isEmpty()) qunsetenv("XDG_DATA_HOME");
         else qputenv("XDG_DATA_HOME", oldXdg);
+    }
+
+    void projectOpenElsewhereOpensReadOnly() {
+        // Another session (here a lock this process holds, as a second Pelt would) has the project
+        // open: the window says who, autosaves nothing beside it, and marks itself read-only.
+        pelt::Document doc;
+        doc.base_dir = dir_.path().toStdString();
+        doc.photo = "gradient_disk.png";
+        pelt::Layer layer;
+        layer.mode = pelt::LayerMode::Fill;
+        layer.defaults.density = 0.2f;
+        doc.layers.push_back(layer);
+        const QString project = dir_.filePath("shared.pelt");
+        pelt::save_project(doc, project.toStdString());
+        auto theirs = std::make_unique<pelt::SessionLock>(project.toStdString());
+        QVERIFY(theirs->held());
+        QVERIFY(window_->openFile(project));
+        QTRY_VERIFY_WITH_TIMEOUT(window_->session()->projectPath() == project && !window_->session()->busy() &&
+                                     !window_->readOnlyBy().isEmpty(),
+                                 kTimeoutMs);
+        QVERIFY2(window_->readOnlyBy().contains(QString("process %1").arg(::getpid())), qPrintable(window_->readOnlyBy()));
+        QVERIFY(!window_->autosaving());
+        QVERIFY2(window_->windowTitle().contains("(read-only)"), qPrintable(window_->windowTitle()));
+        QVERIFY(std::filesystem::exists(pelt::lock_path_for(project.toStdString())));  // theirs, untouched
+        // Saved elsewhere, the copy is this window's own: it takes that lock and autosaves.
+        QVERIFY(window_->saveProject(dir_.filePath("mine.pelt")));
+        QVERIFY(window_->readOnlyBy().isEmpty());
+        QVERIFY(window_->autosaving());
+        QVERIFY(!window_->windowTitle().contains("(read-only)"));
+        theirs.reset();
+        QVERIFY(!std::filesystem::exists(pelt::lock_path_for(project.toStdString())));
     }
 
 private:

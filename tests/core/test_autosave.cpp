@@ -7,7 +7,12 @@
 #include <fstream>
 #include <thread>
 
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include "pelt/autosave.hpp"
+#include "pelt/error.hpp"
 #include "pelt/project.hpp"
 #include "project_fixture.hpp"
 
@@ -137,4 +142,146 @@ TEST_CASE("After a crash a newer autosave is offered for recovery") {
     CHECK(load_project(p).layers[1].strokes.size() == 2);  // the project itself is as saved
     discard_autosave(p);
     CHECK_FALSE(find_recovery(p).available);
+}
+
+TEST_CASE("A session lock is never followed through a planted link, FIFO or second name", "[autosave][hardening]") {
+    TempDir dir;
+    const std::string p = dir.path("cat.pelt");
+    const std::string victim = dir.path("bashrc");
+    std::ofstream(victim) << "export PATH=/usr/bin\n";
+    auto victim_text = [&] {
+        std::ifstream in(victim);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    auto refusal = [&] {
+        try {
+            SessionLock l(p);
+        } catch (const ProcessingError& e) {
+            return std::string(e.what());
+        }
+        return std::string();
+    };
+    // A symbolic link (as unpacked from a tarball): refused, the file it names untouched, the
+    // link left where it is for the artist to see.
+    fs::create_symlink(victim, lock_path_for(p));
+    std::string why = refusal();
+    CHECK(why.find(lock_path_for(p)) != std::string::npos);
+    CHECK(why.find("symbolic link") != std::string::npos);
+    CHECK(victim_text() == "export PATH=/usr/bin\n");
+    CHECK(fs::is_symlink(lock_path_for(p)));
+    // Neither does recovery read through it, nor discarding remove anything.
+    CHECK_FALSE(find_recovery(p).held_elsewhere);
+    CHECK_THROWS_AS(discard_autosave(p), ProcessingError);
+    CHECK(fs::is_symlink(lock_path_for(p)));
+    fs::remove(lock_path_for(p));
+    // A hard link: the same file under a second name.
+    fs::create_hard_link(victim, lock_path_for(p));
+    why = refusal();
+    CHECK(why.find("2 names") != std::string::npos);
+    CHECK(victim_text() == "export PATH=/usr/bin\n");
+    fs::remove(lock_path_for(p));
+    // A FIFO: refused at once, not waited on.
+    REQUIRE(::mkfifo(lock_path_for(p).c_str(), 0644) == 0);
+    CHECK(refusal().find("not a regular file") != std::string::npos);
+    fs::remove(lock_path_for(p));
+}
+
+TEST_CASE("A session removes only its own lock file, and discarding takes the lock first", "[autosave][hardening]") {
+    TempDir dir;
+    const std::string p = dir.path("work.pelt");
+    {
+        SessionLock a(p);
+        REQUIRE(a.held());
+        // The name replaced under the running session (by hand, or another tool): a's release
+        // must not remove the file that is there now.
+        const std::string other = dir.path("other");
+        std::ofstream(other) << "{}\n";
+        fs::rename(other, lock_path_for(p));
+    }
+    CHECK(fs::exists(lock_path_for(p)));
+    fs::remove(lock_path_for(p));
+
+    // A running session's autosave is not discarded, nor its lock removed.
+    const std::string autosave = autosave_path_for(p);
+    std::ofstream(autosave) << "autosave";
+    {
+        SessionLock running(p);
+        REQUIRE(running.held());
+        CHECK_FALSE(discard_autosave(p));
+        CHECK(fs::exists(autosave));
+        CHECK(fs::exists(lock_path_for(p)));
+    }
+    // Once it has ended (or crashed), discarding removes the autosave and the stale lock.
+    std::ofstream(lock_path_for(p)) << R"({"pid": 999999, "host": "studio-7"})" << "\n";
+    CHECK(discard_autosave(p));
+    CHECK_FALSE(fs::exists(autosave));
+    CHECK_FALSE(fs::exists(lock_path_for(p)));
+}
+
+TEST_CASE("Another user's lock is reported with their name, never ignored", "[autosave][hardening]") {
+    if (::geteuid() != 0) {
+        WARN("not root: another user's session cannot be made here");
+        return;
+    }
+    TempDir dir;
+    const uid_t nobody = 65534;
+    REQUIRE(::chmod(dir.path("").c_str(), 0777) == 0);
+    const std::string p = dir.path("shared.pelt");
+    // A session of user 65534 holds the lock while the parent (root) opens the project.
+    int ready[2], done[2];
+    REQUIRE(::pipe(ready) == 0);
+    REQUIRE(::pipe(done) == 0);
+    const pid_t child = ::fork();
+    REQUIRE(child >= 0);
+    if (child == 0) {
+        char c = 0;
+        if (::setgid(nobody) != 0 || ::setuid(nobody) != 0) ::_exit(2);
+        try {
+            SessionLock theirs(p);
+            if (!theirs.held()) ::_exit(3);
+            (void)!::write(ready[1], "r", 1);
+            (void)!::read(done[0], &c, 1);
+        } catch (...) {
+            ::_exit(4);
+        }
+        ::_exit(0);
+    }
+    char c = 0;
+    REQUIRE(::read(ready[0], &c, 1) == 1);
+    {
+        SessionLock mine(p);
+        CHECK(mine.state() == LockState::HeldElsewhere);
+        CHECK_FALSE(mine.held());
+        CHECK(mine.previous_owner().pid == long(child));
+        CHECK_FALSE(mine.previous_owner().user.empty());
+        CHECK(mine.previous_owner().describe().find("process " + std::to_string(child)) != std::string::npos);
+    }
+    (void)!::write(done[1], "d", 1);
+    int status = 0;
+    ::waitpid(child, &status, 0);
+    CHECK(WIFEXITED(status));
+    CHECK(WEXITSTATUS(status) == 0);
+    CHECK_FALSE(fs::exists(lock_path_for(p)));  // their clean end removed their lock
+
+    // A crashed root session's lock in a sticky shared folder: user 65534 may neither write nor
+    // replace it, so it stays theirs (NotOurs: the app opens read-only), and nothing is written.
+    REQUIRE(::chmod(dir.path("").c_str(), 01777) == 0);
+    std::ofstream(lock_path_for(p)) << R"({"pid": 999999, "host": "studio-7"})" << "\n";
+    ::chmod(lock_path_for(p).c_str(), 0644);
+    const pid_t second = ::fork();
+    REQUIRE(second >= 0);
+    if (second == 0) {
+        if (::setgid(nobody) != 0 || ::setuid(nobody) != 0) ::_exit(2);
+        try {
+            SessionLock l(p);
+            ::_exit(l.state() == LockState::NotOurs && !l.held() ? 0 : 5);
+        } catch (...) {
+            ::_exit(6);
+        }
+    }
+    ::waitpid(second, &status, 0);
+    CHECK(WIFEXITED(status));
+    CHECK(WEXITSTATUS(status) == 0);
+    std::ifstream in(lock_path_for(p));
+    CHECK(std::string(std::istreambuf_iterator<char>(in), {}).find("studio-7") != std::string::npos);
 }
