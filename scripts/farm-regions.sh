@@ -2,7 +2,7 @@
 # Splits a Pelt render into regions for a render farm (docs/rendering.md, "Rendering on a farm").
 #
 #   scripts/farm-regions.sh DOC COLUMNSxROWS OUTDIR [pelt-cli render options...]
-#       prints one `pelt-cli render DOC --region X,Y,W,H -o OUTDIR/region-R-C.exr ...` command a
+#       prints one `pelt-cli render --region=X,Y,W,H --output=OUTDIR/region-R-C.exr ... -- DOC` command a
 #       line, one line per region (job array task N runs line N: sed -n "${N}p")
 #   scripts/farm-regions.sh --assemble DOC COLUMNSxROWS OUTDIR WHOLE.exr
 #       prints the oiiotool command that puts the regions together into WHOLE.exr
@@ -15,18 +15,22 @@
 set -euo pipefail
 
 usage() {
-    echo "usage: $0 DOC COLUMNSxROWS OUTDIR [pelt-cli render options...]" >&2
-    echo "       $0 --assemble DOC COLUMNSxROWS OUTDIR WHOLE.exr" >&2
-    exit 2
+    echo "usage: $0 [--] DOC COLUMNSxROWS OUTDIR [pelt-cli render options...]"
+    echo "       $0 --assemble [--] DOC COLUMNSxROWS OUTDIR WHOLE.exr"
+    echo "A DOC or OUTDIR may start with '-' (after '--' here; the commands printed pass it safely)."
 }
 
 assemble=0
-if [[ "${1:-}" == "--assemble" ]]; then
-    assemble=1
-    shift
-fi
-[[ $# -ge 3 ]] || usage
+case "${1:-}" in
+    -h|--help) usage; exit 0 ;;
+    --assemble) assemble=1; shift ;;
+esac
+[[ "${1:-}" == "--" ]] && shift
+[[ $# -ge 3 ]] || { usage >&2; exit 2; }
 doc=$1 grid=$2 outdir=$3
+# oiiotool reads an argument that starts with '-' as one of its commands: such a relative folder
+# is written ./-NAME, the same folder.
+[[ "$outdir" == -* ]] && outdir=./$outdir
 shift 3
 cli=${PELT_CLI:-pelt-cli}
 
@@ -36,8 +40,8 @@ if ! [[ "$grid" =~ ^([1-9][0-9]{0,2})x([1-9][0-9]{0,2})$ ]]; then
 fi
 cols=${BASH_REMATCH[1]} rows=${BASH_REMATCH[2]}
 
-# The whole picture's size, from the document itself.
-info=$("$cli" info "$doc" --json) || { echo "$0: $doc: pelt-cli info failed" >&2; exit 3; }
+# The whole picture's size, from the document itself ('--': a name that starts with '-' is a name).
+info=$("$cli" info --json -- "$doc") || { echo "$0: $doc: pelt-cli info failed" >&2; exit 3; }
 width=$(grep -o '"width":[0-9]*' <<<"$info" | head -n 1 | cut -d: -f2)
 height=$(grep -o '"height":[0-9]*' <<<"$info" | head -n 1 | cut -d: -f2)
 if [[ -z "$width" || -z "$height" ]]; then
@@ -49,33 +53,39 @@ if ((cols > width || rows > height)); then
     exit 2
 fi
 
-q() { printf '%q' "$1"; }
+# Every name is quoted once for the shell (printf %q); the lines are then made in one pass of awk,
+# which reads the quoted names from its environment (awk -v would undo their backslashes).
+qcli=$(printf '%q' "$cli") qdoc=$(printf '%q' "$doc") qout=$(printf '%q' "$outdir")
 
 if ((assemble)); then
-    [[ $# -eq 1 ]] || usage
+    [[ $# -eq 1 ]] || { usage >&2; exit 2; }
     whole=$1
-    line="oiiotool"
-    n=0
-    for ((r = 0; r < rows; ++r)); do
-        for ((c = 0; c < cols; ++c)); do
-            line+=" $(q "$outdir/region-$r-$c.exr")"
-            if ((n > 0)); then line+=" --add"; fi
-            n=$((n + 1))
-        done
-    done
+    [[ "$whole" == -* ]] && whole=./$whole
     # The data window back to the whole picture; colour channels half, data (depth, shadow) float,
     # as pelt-cli render writes them.
-    line+=" --croptofull -d half -d depth.Z=float -d shadow.Y=float -o $(q "$whole")"
-    echo "$line"
+    QOUT=$qout QWHOLE=$(printf '%q' "$whole") awk -v cols="$cols" -v rows="$rows" 'BEGIN {
+        line = "oiiotool"
+        n = 0
+        for (r = 0; r < rows; ++r)
+            for (c = 0; c < cols; ++c) {
+                line = line " " ENVIRON["QOUT"] "/region-" r "-" c ".exr"
+                if (n++ > 0) line = line " --add"
+            }
+        print line " --croptofull -d half -d depth.Z=float -d shadow.Y=float -o " ENVIRON["QWHOLE"]
+    }'
     exit 0
 fi
 
 extra=""
-for a in "$@"; do extra+=" $(q "$a")"; done
-for ((r = 0; r < rows; ++r)); do
-    y0=$((r * height / rows)) y1=$(((r + 1) * height / rows))
-    for ((c = 0; c < cols; ++c)); do
-        x0=$((c * width / cols)) x1=$(((c + 1) * width / cols))
-        echo "$(q "$cli") render $(q "$doc") --region $x0,$y0,$((x1 - x0)),$((y1 - y0)) -o $(q "$outdir/region-$r-$c.exr")$extra"
-    done
-done
+for a in "$@"; do extra+=" $(printf '%q' "$a")"; done
+# Options first, the document after '--': nothing in a name is read as an option.
+QCLI=$qcli QDOC=$qdoc QOUT=$qout EXTRA=$extra awk -v cols="$cols" -v rows="$rows" -v W="$width" -v H="$height" 'BEGIN {
+    for (r = 0; r < rows; ++r) {
+        y0 = int(r * H / rows); y1 = int((r + 1) * H / rows)
+        for (c = 0; c < cols; ++c) {
+            x0 = int(c * W / cols); x1 = int((c + 1) * W / cols)
+            printf "%s render --region=%d,%d,%d,%d --output=%s/region-%d-%d.exr%s -- %s\n", ENVIRON["QCLI"], x0, y0, x1 - x0, y1 - y0,
+                   ENVIRON["QOUT"], r, c, ENVIRON["EXTRA"], ENVIRON["QDOC"]
+        }
+    }
+}'

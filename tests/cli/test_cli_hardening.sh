@@ -286,4 +286,125 @@ grep -q "bigwindow.exr: image data window is 1 x 200000000 (200 megapixels), ove
 expect_rc 3 "an EXR data window the file cannot hold" -- "$cli" depth bigwindow.exr -o bw.exr --max-megapixels 1000
 grep -q "needs 1600000000 bytes of line offsets" err && ok || bad "offset table: $(cat err)"
 
+# --- Issue 29: outputs that replaced devices and inputs, unbounded compare and evaluate, NaN, ---
+# --- outputs published together, exit codes, farm-regions.sh. ---
+scripts=$(cd "$examples/../scripts" && pwd)
+oiiotool --pattern noise:type=uniform:seed=1 48x32 3 -d uint8 -o na.png 2>/dev/null
+oiiotool --pattern noise:type=uniform:seed=2 48x32 3 -d uint8 -o nb.png 2>/dev/null
+oiiotool --pattern fill:color=1 48x32 1 -d uint8 -o nm.png 2>/dev/null
+
+# 1. compare --map naming one of its own inputs: refused (2), the input as it was.
+for victim in na.png nb.png nm.png; do
+  sum=$(md5sum < "$victim")
+  expect_rc 2 "compare --map $victim (an input)" -- "$cli" compare na.png nb.png --metric flip --mask nm.png --map "$victim"
+  grep -q "is the same file as" err && [ "$(md5sum < "$victim")" = "$sum" ] && ok || bad "--map $victim: $(cat err)"
+done
+
+# 2. Outputs at names that hold a FIFO, a device node or a symbolic link: refused (2), left as they are.
+mkfifo pipe.png pipe.exr
+ln -s na.png link.png
+specials="pipe.png link.png"
+if [ "$(id -u)" -eq 0 ] && mknod null.png c 1 3 2>/dev/null && mknod null.exr c 1 3 2>/dev/null; then specials="$specials null.png"; fi
+cat > tiny.json <<'JSON'
+{"format": "pelt-document", "version": "1.1", "photo": "na.png",
+ "layers": [{"name": "f", "mode": "fill", "defaults": {"density": 1.0, "length": 4}}]}
+JSON
+for name in $specials; do
+  expect_rc 2 "compare --map $name" -- "$cli" compare na.png nb.png --metric flip --map "$name"
+  grep -q -- "--map '$name' is a" err && ok || bad "--map $name: $(cat err)"
+  expect_rc 2 "render --png $name" -- "$cli" render tiny.json -o t.exr --png "$name" --spp 1
+  grep -q -- "--png '$name' is a" err && ok || bad "--png $name: $(cat err)"
+done
+[ -p pipe.png ] && [ -L link.png ] && ok || bad "a FIFO or link was replaced"
+if [ -e null.exr ]; then
+  expect_rc 2 "render -o a device" -- "$cli" render tiny.json -o null.exr --spp 1
+  expect_rc 2 "depth -o a device" -- "$cli" depth na.png -o null.exr
+  [ -c null.png ] && [ -c null.exr ] && ok || bad "a device node became a regular file"
+fi
+expect_rc 2 "depth -o a FIFO" -- "$cli" depth na.png -o pipe.exr
+grep -q "is a FIFO" err && [ -p pipe.exr ] && ok || bad "depth -o FIFO: $(cat err)"
+[ ! -e t.exr ] && ok || bad "a refused render wrote its EXR"
+
+# evaluate --out: a file is not a folder (2); a picture name in it that holds a FIFO (2), before any work.
+D=$examples/../tests/data
+touch outfile
+expect_rc 2 "evaluate --out FILE" -- "$cli" evaluate "$D/mesh_bunny.off" --out outfile
+grep -q "is not a folder" err && ok || bad "evaluate --out FILE: $(cat err)"
+mkdir -p evout && mkfifo evout/lambert_picture.png
+expect_rc 2 "evaluate --out with a FIFO in it" -- timeout 60 "$cli" evaluate "$D/mesh_bunny.off" --out evout
+grep -q "lambert_picture.png' is a FIFO" err && ok || bad "evaluate --out FIFO: $(cat err)"
+
+# 4. compare's memory budget, from the headers before the pictures are read: a 3000 x 3000 pair
+#    under a 1.2 GB address space is refused with the numbers (it ended in OpenCV's "u != 0").
+if [ "$asan" -eq 0 ]; then
+  oiiotool --pattern noise:type=uniform 3000x3000 3 -d uint8 -o huge.png 2>/dev/null
+  expect_rc 1 "compare over the memory budget" -- capped 1200000 "$cli" compare huge.png huge.png --metric all
+  grep -q "huge.png: 3000 x 3000: comparing it by all would need about 1.22 GB, over the memory budget" err && ok || bad "compare budget: $(cat err)"
+fi
+
+# 5. evaluate's meshes: stacked copies of one triangle, counts the file cannot hold, a polygon of
+#    millions of vertices, absurd depth: refused (3) at once, naming the mesh.
+python3 - <<'PY'
+open("stack.obj", "w").write("v 0 0 0\nv 1 0 0\nv 0 1 0\n" + "f 1 2 3\n" * 20000)
+open("counts.off", "w").write("OFF\n3 90000000 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+open("poly.obj", "w").write("v 0 0 0\nv 1 0 0\nv 0 1 0\nf " + " ".join(["1 2 3"] * 400000) + "\n")
+open("deep.obj", "w").write("v 0 0 -1e12\nv 1 0 1e12\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n")
+PY
+expect_rc 3 "stacked faces" -- timeout 60 "$cli" evaluate stack.obj
+grep -q "stack.obj: seen from the front its faces cover the picture 10000 times over" err && ok || bad "stacked: $(cat err)"
+expect_rc 3 "counts the file cannot hold" -- capped 1500000 "$cli" evaluate counts.off
+grep -q "counts.off: line 2: declares 3 vertices and 90000000 faces, more than its" err && ok || bad "counts: $(cat err)"
+expect_rc 3 "a polygon of a million vertices" -- capped 1500000 "$cli" evaluate poly.obj
+grep -q "poly.obj: line 4: a face has more than 1000 vertices" err && ok || bad "polygon: $(cat err)"
+expect_rc 3 "a mesh 1e12 deep" -- timeout 60 "$cli" evaluate deep.obj
+grep -q "deep.obj: is 2e+12 times deeper" err && ok || bad "deep: $(cat err)"
+
+# 6. NaN through every number option: usage errors (2), not a guard switched off.
+expect_rc 2 "--max-megapixels nan" -- "$cli" compare na.png nb.png --metric flip --max-megapixels nan
+grep -q "'nan' is not a finite number" err && ok || bad "max-megapixels nan: $(cat err)"
+expect_rc 2 "new --max-megapixels nan" -- "$cli" new na.png -o nan.pelt --max-megapixels nan
+for opt in --albedo --interior --relief --ppd; do
+  expect_rc 2 "evaluate $opt nan" -- "$cli" evaluate "$D/mesh_bunny.off" "$opt" nan
+done
+expect_rc 2 "depth --multiplier inf" -- "$cli" depth na.png -o d.exr --multiplier inf
+
+# 8. Exit codes and silent no-ops: all usage errors now, with what is wrong.
+expect_rc 2 "a light of no length" -- "$cli" evaluate "$D/mesh_bunny.off" --light 0,0,1e-40
+grep -q -- "--light: expected X,Y,Z with Z > 0" err && ! grep -q "lights.manual" err && ok || bad "light: $(cat err)"
+expect_rc 2 "--metric ssim --map" -- "$cli" compare na.png nb.png --metric ssim --map m.png
+grep -q "goes with --metric flip or all" err && [ ! -e m.png ] && ok || bad "ssim --map: $(cat err)"
+expect_rc 2 "--metric all --matte" -- "$cli" compare na.png nb.png --metric all --matte nm.png
+grep -q "use --mask" err && ok || bad "all --matte: $(cat err)"
+expect_rc 2 "--map x.exr" -- "$cli" compare na.png nb.png --metric flip --map x.exr
+grep -q "must end in .png" err && [ ! -e x.exr ] && ok || bad "--map x.exr: $(cat err)"
+expect_rc 2 "groom --format against the name" -- "$cli" groom tiny.json -o t.pbrt --format hair
+grep -q "disagree" err && ok || bad "groom format: $(cat err)"
+
+# 7. Outputs published together: two renders to the same names at once both finish, and every time
+#    the EXR and PNG are one set (their tags agree, 'pelt-cli outputs' says so); a set mixed by
+#    hand is told apart (3).
+for round in 1 2 3; do
+  "$cli" render tiny.json -o same.exr --png same.png --spp 2 --seed 1 >/dev/null 2>r1 & p1=$!
+  "$cli" render tiny.json -o same.exr --png same.png --spp 2 --seed 2 >/dev/null 2>r2 & p2=$!
+  wait $p1 && wait $p2 && ok || bad "round $round: a concurrent render failed: $(cat r1 r2)"
+  expect_rc 0 "round $round: one set" -- "$cli" outputs same.exr same.png
+done
+"$cli" render tiny.json -o other.exr --png other.png --spp 2 --seed 3 >/dev/null 2>&1
+cp other.exr same.exr
+expect_rc 3 "a half-published set" -- "$cli" outputs same.exr same.png
+grep -q "same.png: from another run than same.exr" err && ok || bad "mixed set: $(cat err)"
+ls -a | grep -q "^\.same\..*pelt-tmp" && bad "temporaries left: $(ls -a | grep "^\.same")" || ok
+
+# 9. farm-regions.sh: any name, and a large grid in one pass.
+cp tiny.json ./-tiny.json
+PELT_CLI=$cli bash "$scripts/farm-regions.sh" -- -tiny.json 2x2 "-parts" --spp 1 >jobs 2>err && ok || bad "farm-regions.sh on -tiny.json: $(cat err)"
+mkdir -p ./-parts
+job=$(sed -n 1p jobs)
+bash -c "$job" >out 2>err && [ -f ./-parts/region-0-0.exr ] && ok || bad "the job for -tiny.json ($job): $(cat err)"
+PELT_CLI=$cli bash "$scripts/farm-regions.sh" --help >out 2>&1 && grep -q "^usage:" out && ok || bad "farm-regions.sh --help: $(cat out)"
+oiiotool --pattern fill:color=0.5 999x999 3 -d uint8 -o wide.png 2>/dev/null
+sed 's/na.png/wide.png/' tiny.json > wide.json
+PELT_CLI=$cli timeout 60 bash "$scripts/farm-regions.sh" wide.json 999x999 parts >jobs 2>err && [ "$(wc -l <jobs)" -eq 998001 ] && ok ||
+  bad "farm-regions.sh 999x999: $(wc -l <jobs) lines, $(cat err)"
+
 finish
