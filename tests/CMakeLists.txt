@@ -69,6 +69,10 @@ add_executable(pelt_fuzz_replay_document fuzz/replay_main.cpp fuzz/fuzz_document
 target_link_libraries(pelt_fuzz_replay_document PRIVATE pelt_core)
 add_test(NAME "fuzz document corpus replays without a crash"
          COMMAND pelt_fuzz_replay_document ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus-document)
+add_executable(pelt_fuzz_replay_mesh fuzz/replay_main.cpp fuzz/fuzz_mesh.cpp)
+target_link_libraries(pelt_fuzz_replay_mesh PRIVATE pelt_core)
+add_test(NAME "fuzz mesh corpus replays without a crash"
+         COMMAND pelt_fuzz_replay_mesh ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus-mesh)
 add_executable(pelt_fuzz_replay_images fuzz/replay_main.cpp fuzz/fuzz_images.cpp)
 target_link_libraries(pelt_fuzz_replay_images PRIVATE pelt_core)
 add_test(NAME "fuzz image corpus replays without a crash"

@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <istream>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,14 @@ struct Mesh {
 // fault; refuses a file over `max_bytes` before reading it, and more than `max_triangles`
 // triangles as they are counted, before they are stored.
 Mesh read_mesh(const std::string& path, std::size_t max_triangles = 5'000'000, std::uint64_t max_bytes = 512'000'000);
+// The same from a stream of `bytes` bytes; `name` (its extension picks the format) is for messages.
+Mesh read_mesh(std::istream& in, std::uint64_t bytes, const std::string& name, std::size_t max_triangles = 5'000'000);
+
+// Throws InputError naming `path` unless the evaluation's front view can show the mesh: its faces
+// cover at least 0.5 % of the picture (not all on a point or line, not edge-on), at most 64 times
+// over (not stacked or repeated copies, which every ray would test), and it is at most 16 times
+// deeper than it is wide.
+void check_mesh_view(const Mesh& mesh, const std::string& path);
 
 // How much of the picture the mesh can cover seen from the front (along -z): the summed area of
 // its faces projected on the x-y plane over the square of its larger x-y extent, which the view

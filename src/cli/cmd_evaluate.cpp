@@ -18,15 +18,6 @@
 namespace pelt::cli {
 
 namespace {
-// Below this share of the picture a mesh shows the camera too little surface to grow fur on.
-constexpr double kMinFrontCoverage = 0.005;
-// Above this many layers of faces, summed over the picture, the mesh is stacked or repeated
-// faces: every ray would test every layer (a closed surface has two, a very folded one tens).
-constexpr double kMaxFrontLayers = 64.0;
-// The view fits x and y into the picture and keeps z in the same scale: a mesh far deeper than it
-// is wide would stand thousands of pixels toward the camera, past any fur's budget.
-constexpr double kMaxDepthToWidth = 16.0;
-
 struct EvaluateArgs {
     std::string mesh;
     std::string materials = "lambert,blinn,phong";
@@ -59,17 +50,6 @@ std::array<float, 3> parse_triple(const std::string& text, const char* option, c
         !std::isfinite(v[1]) || !std::isfinite(v[2]))
         throw UsageError(std::string(option) + ": expected " + expected + ", got '" + text.substr(0, 60) + "'");
     return {v[0], v[1], v[2]};
-}
-
-// The mesh's z extent over its larger x-y extent.
-double depth_to_width(const Mesh& mesh) {
-    P3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
-    for (const P3& v : mesh.vertices) {
-        lo = {std::min(lo.x, v.x), std::min(lo.y, v.y), std::min(lo.z, v.z)};
-        hi = {std::max(hi.x, v.x), std::max(hi.y, v.y), std::max(hi.z, v.z)};
-    }
-    const double wide = std::max(double(hi.x) - lo.x, double(hi.y) - lo.y);
-    return wide > 0 ? (double(hi.z) - lo.z) / wide : 0.0;
 }
 
 // --out: a folder (made if missing, in a folder that exists); an existing name that is not a
@@ -166,27 +146,7 @@ Runner add_evaluate_command(CLI::App& app) {
         }
         if (!a->options.out_dir.empty()) check_out_folder(a->options.out_dir);
         const Mesh mesh = read_mesh(a->mesh);
-        // A mesh that shows the camera no surface would give rows of nothing, all zero.
-        const double cover = front_coverage(mesh);
-        if (cover < kMinFrontCoverage) {
-            char pct[32];
-            std::snprintf(pct, sizeof pct, "%.3g %%", 100.0 * cover);
-            throw InputError(a->mesh, std::string("seen from the front (along -z) its faces cover ") + pct +
-                                          " of the picture, under the 0.5 % the evaluation needs: every vertex on one point "
-                                          "or line, or a flat mesh seen edge-on");
-        }
-        if (cover > kMaxFrontLayers) {
-            char why[200];
-            std::snprintf(why, sizeof why, "seen from the front its faces cover the picture %.0f times over, more than the %.0f layers "
-                          "a surface has: faces stacked or repeated (every ray would test each)", cover, kMaxFrontLayers);
-            throw InputError(a->mesh, why);
-        }
-        if (const double ratio = depth_to_width(mesh); ratio > kMaxDepthToWidth) {
-            char why[200];
-            std::snprintf(why, sizeof why, "is %.3g times deeper (z) than it is wide (x, y), over the %.0f the evaluation's view "
-                          "allows: its depth would stand thousands of pixels toward the camera", ratio, kMaxDepthToWidth);
-            throw InputError(a->mesh, why);
-        }
+        check_mesh_view(mesh, a->mesh);
         std::vector<EvaluationRow> rows;
         try {
             rows = evaluate_mesh(mesh, a->options);

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string_view>
@@ -167,6 +168,13 @@ P3 vec(const std::array<float, 3>& a) { return {a[0], a[1], a[2]}; }
 
 }  // namespace
 
+Mesh read_mesh(std::istream& in, std::uint64_t bytes, const std::string& name, std::size_t max_triangles) {
+    const std::string ext = lower_ext(name);
+    if (ext == ".off") return read_off(in, name, max_triangles, bytes);
+    if (ext == ".obj") return read_obj(in, name, max_triangles);
+    throw InputError(name, "is not an OFF or OBJ mesh (by its extension)");
+}
+
 Mesh read_mesh(const std::string& path, std::size_t max_triangles, std::uint64_t max_bytes) {
     const std::string ext = lower_ext(path);
     if (ext != ".off" && ext != ".obj") throw InputError(path, "is not an OFF or OBJ mesh (by its extension)");
@@ -179,9 +187,56 @@ Mesh read_mesh(const std::string& path, std::size_t max_triangles, std::uint64_t
                                    " MB a mesh may be");
     std::ifstream in(path, std::ios::binary);
     if (!in) throw InputError(path, "cannot be opened");
-    if (ext == ".off") return read_off(in, path, max_triangles, bytes);
-    if (ext == ".obj") return read_obj(in, path, max_triangles);
-    throw InputError(path, "is not an OFF or OBJ mesh (by its extension)");
+    return read_mesh(in, bytes, path, max_triangles);
+}
+
+namespace {
+// Below this share of the picture a mesh shows the camera too little surface to grow fur on.
+constexpr double kMinFrontCoverage = 0.005;
+// Above this many layers of faces, summed over the picture, the mesh is stacked or repeated
+// faces: every ray would test every layer (a closed surface has two, a very folded one tens).
+constexpr double kMaxFrontLayers = 64.0;
+// The view fits x and y into the picture and keeps z in the same scale: a mesh far deeper than it
+// is wide would stand thousands of pixels toward the camera, past any fur's budget.
+constexpr double kMaxDepthToWidth = 16.0;
+
+double depth_to_width(const Mesh& mesh) {
+    double lx = 1e300, ly = 1e300, lz = 1e300, hx = -1e300, hy = -1e300, hz = -1e300;
+    for (const P3& v : mesh.vertices) {
+        lx = std::min(lx, double(v.x)), hx = std::max(hx, double(v.x));
+        ly = std::min(ly, double(v.y)), hy = std::max(hy, double(v.y));
+        lz = std::min(lz, double(v.z)), hz = std::max(hz, double(v.z));
+    }
+    const double wide = std::max(hx - lx, hy - ly);
+    return wide > 0 ? (hz - lz) / wide : 0.0;
+}
+}  // namespace
+
+void check_mesh_view(const Mesh& mesh, const std::string& path) {
+    // A mesh that shows the camera no surface would give rows of nothing, all zero.
+    const double cover = front_coverage(mesh);
+    char why[256];
+    if (cover < kMinFrontCoverage) {
+        std::snprintf(why, sizeof why,
+                      "seen from the front (along -z) its faces cover %.3g %% of the picture, under the 0.5 %% the evaluation "
+                      "needs: every vertex on one point or line, or a flat mesh seen edge-on",
+                      100.0 * cover);
+        throw InputError(path, why);
+    }
+    if (cover > kMaxFrontLayers) {
+        std::snprintf(why, sizeof why,
+                      "seen from the front its faces cover the picture %.0f times over, more than the %.0f layers a surface has: "
+                      "faces stacked or repeated (every ray would test each)",
+                      cover, kMaxFrontLayers);
+        throw InputError(path, why);
+    }
+    if (const double ratio = depth_to_width(mesh); ratio > kMaxDepthToWidth) {
+        std::snprintf(why, sizeof why,
+                      "is %.3g times deeper (z) than it is wide (x, y), over the %.0f the evaluation's view allows: its depth "
+                      "would stand thousands of pixels toward the camera",
+                      ratio, kMaxDepthToWidth);
+        throw InputError(path, why);
+    }
 }
 
 double front_coverage(const Mesh& mesh) {
