@@ -212,8 +212,10 @@ static Image flip_map_unguarded(const Image& reference, const Image& test, const
     const std::array<cv::Mat, 3> lr = filtered_lab(reference, ppd, yr), lt = filtered_lab(test, ppd, yt);
     // Features on the unfiltered achromatic channel, as luminance in [0, 1].
     cv::Mat lum_r = (yr[0] + 16.0) / 116.0, lum_t = (yt[0] + 16.0) / 116.0;
-    const auto [edge_r, point_r] = features(lum_r, ppd);
-    const auto [edge_t, point_t] = features(lum_t, ppd);
+    // Plain names, not structured bindings: the rows' lambda below captures them (clang 14, which
+    // builds the fuzz targets, cannot capture a structured binding).
+    const std::pair<cv::Mat, cv::Mat> fr = features(lum_r, ppd), ft = features(lum_t, ppd);
+    const cv::Mat &edge_r = fr.first, &point_r = fr.second, &edge_t = ft.first, &point_t = ft.second;
     // The colour error's scale: the HyAB distance between (Hunt-adjusted) green and blue, the
     // largest two displayable colours are apart.
     const double cmax = std::pow(hyab(hunt_lab(mat3(kToXyz, {0, 1, 0})), hunt_lab(mat3(kToXyz, {0, 0, 1}))), kQc);
