@@ -17,6 +17,10 @@ struct FidelityOptions {
     int far_px = 80;        // "far from the fur": farther than this from the matte
     float detail_sigma = 2.0f;  // px: fine detail is luminance minus its Gaussian blur of this sigma
     float changed_threshold = 0.5f / 255.0f;  // sRGB: a pixel differing by more in any channel changed
+    float tensor_sigma = 4.0f;  // px: the structure tensor's window for coherence and direction
+    int strand_patch = 9;       // px: the side of the patch whose decorrelation along the strands gives their length
+    int strand_max_px = 96;     // px: the longest strand length measured (a patch still correlated there counts as this)
+    int strand_step = 3;        // px: the grid the strand length is sampled on
 };
 
 struct FidelityStats {
@@ -32,10 +36,36 @@ struct FidelityStats {
     double halo_speckle = 0;           // mean local (5 x 5) std of that ratio, per pixel, in the halo
     double halo_colour_shift = 0;      // mean CIEDE2000 between the render and the photo darkened to
                                        // the render's luminance, in the halo: 0 when only darkened
+    // The strands (issue 30), inside, on sRGB luma:
+    double photo_speckle = 0, render_speckle = 0;      // RMS of CIELAB a* and b* minus their blur (detail_sigma)
+    double speckle_ratio = 0;                          // render / photo
+    double photo_coherence = 0, render_coherence = 0;  // mean structure-tensor coherence (window tensor_sigma)
+    double coherence_ratio = 0;
+    double direction_error_deg = 0;                    // mean angle between the two axes, weighted by both coherences
+    double photo_strand_px = 0, render_strand_px = 0;  // median shift along the strands at which a patch of
+                                                       // high-passed luma decorrelates below 0.5
+    double strand_ratio = 0;
+    // With a second render that differs only in its render seed: the Monte Carlo noise, the std
+    // over the fur of the two renders' sRGB luma difference over sqrt 2, and that over photo_detail.
+    bool has_noise = false;
+    double noise = 0, noise_ratio = 0;
 };
 
-// `photo` and `render`: linear RGB(A) of the same size; `matte`: one channel, that size.
-FidelityStats fidelity(const Image& photo, const Image& render, const Image& matte, const FidelityOptions& options = {});
+// `photo` and `render`: linear RGB(A) of the same size; `matte`: one channel, that size; `second`
+// (optional): the render again with another render seed, for the noise.
+FidelityStats fidelity(const Image& photo, const Image& render, const Image& matte, const FidelityOptions& options = {},
+                       const Image* second = nullptr);
+
+// The strands' statistics of one picture over a mask (one channel, 1 inside): what fidelity()
+// reports for the photo and the render. `axis` and `coherence` as structure_tensor_axis gives them.
+struct StrandStats {
+    double speckle = 0, coherence = 0, strand_px = 0;
+};
+StrandStats strand_stats(const Image& rgb, const Image& mask, const FidelityOptions& options = {});
+
+// The median decorrelation length along the strands (see FidelityStats::photo_strand_px) of a
+// one-channel luma over `mask`, given the strands' axis (2 channels).
+double strand_length(const Image& luma, const Image& axis, const Image& mask, const FidelityOptions& options = {});
 
 // CIEDE2000 colour difference (Sharma, Wu, Dalal 2005) of two linear sRGB colours (D65 white = 1).
 double delta_e_2000(Rgb a, Rgb b);

@@ -21,7 +21,7 @@ struct CompareArgs {
     std::vector<std::string> mattes;
     FidelityOptions options;
     std::string metric;  // flip, ssim, all; empty: the fidelity rows of the mattes
-    std::string mask, map;
+    std::string mask, map, second;
     double ppd = FlipOptions{}.pixels_per_degree;
     CommonOptions common;
 };
@@ -76,6 +76,8 @@ Runner add_compare_command(CLI::App& app) {
     cmd->add_option("--matte", a->mattes, "A fur matte of the photo's size (repeat for one row per layer; needed without --metric)");
     cmd->add_option("--metric", a->metric, "Perceptual difference instead of the fidelity rows: FLIP (LDR, Andersson et al. 2020), SSIM, or both")
         ->check(CLI::IsMember({"flip", "ssim", "all"}));
+    cmd->add_option("--second", a->second,
+                    "With --matte: the render again with another render seed; adds the Monte Carlo noise (std of the difference / sqrt 2)");
     cmd->add_option("--mask", a->mask, "With --metric: only the pixels where this matte is 0.5 or more");
     cmd->add_option("--map", a->map, "With --metric flip or all: write FLIP's error picture (PNG)");
     cmd->add_option("--ppd", a->ppd, "With --metric: FLIP's pixels per degree of visual angle")
@@ -96,11 +98,12 @@ Runner add_compare_command(CLI::App& app) {
         } else {
             if (!a->mattes.empty())
                 throw UsageError("--matte gives the fidelity rows, which --metric replaces; to measure the metric over a matte, use --mask");
+            if (!a->second.empty()) throw UsageError("--second goes with the fidelity rows (--matte), not --metric");
             if (!a->map.empty() && a->metric == "ssim")
                 throw UsageError("--map writes FLIP's error picture: it goes with --metric flip or all, not ssim");
         }
         if (!a->map.empty()) require_extension(a->map, {".png"}, "--map", "a PNG picture");
-        std::vector<std::string> inputs{a->photo, a->render, a->mask};
+        std::vector<std::string> inputs{a->photo, a->render, a->mask, a->second};
         inputs.insert(inputs.end(), a->mattes.begin(), a->mattes.end());
         check_outputs(inputs, {{a->map, "--map"}});
         ReadOptions ro;
@@ -125,13 +128,20 @@ Runner add_compare_command(CLI::App& app) {
             throw InputError(a->render, "is " + std::to_string(render.width()) + " x " + std::to_string(render.height()) +
                                             ", the photo is " + std::to_string(photo.width()) + " x " + std::to_string(photo.height()));
         if (!a->metric.empty()) return compare_metrics(*a, photo, render, ro);
+        Image second;
+        if (!a->second.empty()) {
+            second = read_image(a->second, ro);
+            if (!second.same_size(photo))
+                throw InputError(a->second, "is " + std::to_string(second.width()) + " x " + std::to_string(second.height()) +
+                                                ", the photo is " + std::to_string(photo.width()) + " x " + std::to_string(photo.height()));
+        }
         nlohmann::json rows = nlohmann::json::array();
         if (!a->common.json)
-            std::printf("%-28s %8s %9s %8s %8s %10s %8s %8s %8s\n", "matte", "pixels", "lum", "chroma", "detail", "far_chg",
-                        "halo", "speckle", "shiftDE");
+            std::printf("%-24s %7s %6s %7s %6s %7s %6s %7s %6s %6s %6s %6s %6s%s\n", "matte", "pixels", "lum", "chroma", "detail",
+                        "far_chg", "halo", "hspeck", "shftDE", "speck", "coher", "dirdeg", "strand", a->second.empty() ? "" : "  noise");
         for (const std::string& m : a->mattes) {
             const Image matte = read_matte(m, photo.width(), photo.height(), ro);
-            const FidelityStats s = fidelity(photo, render, matte, a->options);
+            const FidelityStats s = fidelity(photo, render, matte, a->options, second.empty() ? nullptr : &second);
             if (s.inside_pixels == 0)
                 throw InputError(m, "has no pixel inside it once eroded by " + std::to_string(a->options.erode_px) + " px");
             if (a->common.json) {
@@ -149,11 +159,27 @@ Runner add_compare_command(CLI::App& app) {
                                 {"far_changed", s.far_changed},
                                 {"halo_luminance_ratio", s.halo_luminance_ratio},
                                 {"halo_speckle", s.halo_speckle},
-                                {"halo_colour_shift", s.halo_colour_shift}});
+                                {"halo_colour_shift", s.halo_colour_shift},
+                                {"photo_speckle", s.photo_speckle},
+                                {"render_speckle", s.render_speckle},
+                                {"speckle_ratio", s.speckle_ratio},
+                                {"photo_coherence", s.photo_coherence},
+                                {"render_coherence", s.render_coherence},
+                                {"coherence_ratio", s.coherence_ratio},
+                                {"direction_error_deg", s.direction_error_deg},
+                                {"photo_strand_px", s.photo_strand_px},
+                                {"render_strand_px", s.render_strand_px},
+                                {"strand_ratio", s.strand_ratio}});
+                if (s.has_noise) {
+                    rows.back()["noise"] = s.noise;
+                    rows.back()["noise_ratio"] = s.noise_ratio;
+                }
             } else {
-                std::printf("%-28.28s %8zu %9.3f %8.4f %8.3f %10.4f %8.3f %8.4f %8.3f\n", m.c_str(), s.inside_pixels, s.luminance_ratio,
-                            s.chromaticity_delta, s.detail_ratio, s.far_changed, s.halo_luminance_ratio, s.halo_speckle,
-                            s.halo_colour_shift);
+                std::printf("%-24.24s %7zu %6.3f %7.4f %6.3f %7.4f %6.3f %7.4f %6.3f %6.2f %6.2f %6.1f %6.2f", m.c_str(), s.inside_pixels,
+                            s.luminance_ratio, s.chromaticity_delta, s.detail_ratio, s.far_changed, s.halo_luminance_ratio, s.halo_speckle,
+                            s.halo_colour_shift, s.speckle_ratio, s.coherence_ratio, s.direction_error_deg, s.strand_ratio);
+                if (s.has_noise) std::printf("  %5.3f", s.noise_ratio);
+                std::printf("\n");
             }
         }
         if (a->common.json) {

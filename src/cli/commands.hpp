@@ -19,5 +19,6 @@ Runner add_unpack_command(CLI::App& app);
 Runner add_compare_command(CLI::App& app);
 Runner add_evaluate_command(CLI::App& app);
 Runner add_outputs_command(CLI::App& app);
+Runner add_orientation_command(CLI::App& app);
 
 }  // namespace pelt::cli

@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
     std::map<CLI::App*, pelt::cli::Runner> runners;
     auto add = [&](pelt::cli::Runner r) { runners[app.get_subcommands({}).back()] = std::move(r); };
     add(pelt::cli::add_depth_command(app));
+    add(pelt::cli::add_orientation_command(app));
     add(pelt::cli::add_groom_command(app));
     add(pelt::cli::add_render_command(app));
     add(pelt::cli::add_new_command(app));

@@ -7,6 +7,8 @@
 #include <vector>
 
 #include "pelt/error.hpp"
+#include "pelt/orientation.hpp"
+#include "pelt/parallel.hpp"
 
 namespace pelt {
 
@@ -104,11 +106,137 @@ double fine_detail(const cv::Mat& luma, const cv::Mat& mask, float sigma) {
     return std::sqrt(std::max(0.0, s2 / double(n) - m * m));
 }
 
+cv::Mat to_mat(const Image& plane) {
+    cv::Mat m(plane.height(), plane.width(), CV_32F);
+    for (int y = 0; y < plane.height(); ++y)
+        for (int x = 0; x < plane.width(); ++x) m.at<float>(y, x) = plane.at(x, y);
+    return m;
+}
+
+Image luma_plane(const Image& rgb) {
+    Image l(rgb.width(), rgb.height(), 1);
+    for (int y = 0; y < rgb.height(); ++y)
+        for (int x = 0; x < rgb.width(); ++x) l.at(x, y) = float(luma_srgb(rgb_at(rgb, x, y)));
+    return l;
+}
+
+// RMS over the mask of CIELAB a* and b* minus their blur: colour that changes from pixel to pixel.
+double colour_speckle(const Image& rgb, const cv::Mat& mask, float sigma) {
+    const int W = rgb.width(), H = rgb.height();
+    cv::Mat a(H, W, CV_32F), b(H, W, CV_32F);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const Rgb c = rgb_at(rgb, x, y);
+            const Lab l = to_lab({std::clamp(c.r, 0.0f, 1.0f), std::clamp(c.g, 0.0f, 1.0f), std::clamp(c.b, 0.0f, 1.0f)});
+            a.at<float>(y, x) = float(l.a);
+            b.at<float>(y, x) = float(l.b);
+        }
+    const double da = fine_detail(a, mask, sigma), db = fine_detail(b, mask, sigma);
+    return std::sqrt(0.5 * (da * da + db * db));
+}
+
+double masked_mean(const Image& v, const Image& mask) {
+    double s = 0;
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < v.pixel_count(); ++i)
+        if (mask.data()[i] > 0.5f) {
+            s += v.data()[i];
+            ++n;
+        }
+    return n ? s / double(n) : 0.0;
+}
+
+float bilinear(const cv::Mat& m, float x, float y) {
+    const int x0 = int(std::floor(x)), y0 = int(std::floor(y));
+    const float fx = x - float(x0), fy = y - float(y0);
+    const float* r0 = m.ptr<float>(y0);
+    const float* r1 = m.ptr<float>(y0 + 1);
+    return (r0[x0] * (1 - fx) + r0[x0 + 1] * fx) * (1 - fy) + (r1[x0] * (1 - fx) + r1[x0 + 1] * fx) * fy;
+}
+
 }  // namespace
+
+double strand_length(const Image& luma, const Image& axis, const Image& mask, const FidelityOptions& o) {
+    if (!luma.same_size(axis) || !luma.same_size(mask) || luma.channels() != 1 || axis.channels() != 2)
+        throw UsageError("strand length: the luma, the axis and the mask must have one size");
+    if (o.strand_patch < 3 || o.strand_max_px < 2 || o.strand_step < 1) throw UsageError("strand length: patch >= 3, max >= 2, step >= 1");
+    const int W = luma.width(), H = luma.height(), r = o.strand_patch / 2, maxs = o.strand_max_px;
+    cv::Mat l = to_mat(luma), blur;
+    cv::GaussianBlur(l, blur, cv::Size(0, 0), o.detail_sigma, o.detail_sigma, cv::BORDER_REFLECT);
+    const cv::Mat hp = l - blur;
+    // The samples: a grid over the mask, each patch and its shifted copies inside the picture.
+    std::vector<std::pair<int, int>> pts;
+    for (int y = r; y < H - r; y += o.strand_step)
+        for (int x = r; x < W - r; x += o.strand_step)
+            if (mask.at(x, y) > 0.5f) pts.emplace_back(x, y);
+    std::vector<float> len(pts.size(), -1.0f);
+    parallel_ranges(pts.size(), 64, [&](std::size_t i0, std::size_t i1, std::size_t) {
+        const int n = 2 * r + 1;
+        std::vector<float> a(std::size_t(n) * n), b(a.size());
+        for (std::size_t i = i0; i < i1; ++i) {
+            const auto [x, y] = pts[i];
+            const float dx = axis.at(x, y, 0), dy = axis.at(x, y, 1);
+            double ma = 0;
+            for (int v = -r, k = 0; v <= r; ++v)
+                for (int u = -r; u <= r; ++u, ++k) ma += a[std::size_t(k)] = hp.at<float>(y + v, x + u);
+            ma /= double(a.size());
+            double va = 0;
+            for (float& t : a) va += (t - ma) * (t - ma);
+            if (va < 1e-10) continue;  // a flat patch: nothing to follow
+            float prev = 1.0f, found = float(maxs);
+            for (int step = 1; step <= maxs; ++step) {
+                const float cx = float(x) + dx * float(step), cy = float(y) + dy * float(step);
+                if (cx - float(r) < 0 || cy - float(r) < 0 || cx + float(r) >= float(W - 1) || cy + float(r) >= float(H - 1)) {
+                    found = float(step - 1);  // ran off the picture still correlated: at least this long
+                    break;
+                }
+                double mb = 0;
+                for (int v = -r, k = 0; v <= r; ++v)
+                    for (int u = -r; u <= r; ++u, ++k) mb += b[std::size_t(k)] = bilinear(hp, cx + float(u), cy + float(v));
+                mb /= double(b.size());
+                double vb = 0, ab = 0;
+                for (std::size_t k = 0; k < b.size(); ++k) {
+                    vb += (b[k] - mb) * (b[k] - mb);
+                    ab += (a[k] - ma) * (b[k] - mb);
+                }
+                const float corr = vb > 1e-12 ? float(ab / std::sqrt(va * vb)) : 0.0f;
+                if (corr < 0.5f) {
+                    // Where the correlation crossed 0.5, between this shift and the last.
+                    found = float(step - 1) + (prev - 0.5f) / std::max(1e-6f, prev - corr);
+                    break;
+                }
+                prev = corr;
+            }
+            len[i] = found;
+        }
+    });
+    std::vector<float> kept;
+    for (float v : len)
+        if (v >= 0.0f) kept.push_back(v);
+    if (kept.empty()) return 0.0;
+    std::nth_element(kept.begin(), kept.begin() + std::ptrdiff_t(kept.size() / 2), kept.end());
+    return kept[kept.size() / 2];
+}
+
+StrandStats strand_stats(const Image& rgb, const Image& mask, const FidelityOptions& o) {
+    if (!rgb.same_size(mask) || mask.channels() != 1) throw UsageError("strand statistics: the picture and the mask must have one size");
+    StrandStats st;
+    const Image luma = luma_plane(rgb);
+    cv::Mat m(mask.height(), mask.width(), CV_8U);
+    for (int y = 0; y < mask.height(); ++y)
+        for (int x = 0; x < mask.width(); ++x) m.at<unsigned char>(y, x) = mask.at(x, y) > 0.5f ? 1 : 0;
+    st.speckle = colour_speckle(rgb, m, o.detail_sigma);
+    Image axis, coh;
+    structure_tensor_axis(luma, 0.0f, o.tensor_sigma, axis, coh, &mask);
+    st.coherence = masked_mean(coh, mask);
+    st.strand_px = strand_length(luma, axis, mask, o);
+    return st;
+}
 
 double delta_e_2000(Rgb a, Rgb b) { return ciede2000(to_lab(a), to_lab(b)); }
 
-FidelityStats fidelity(const Image& photo, const Image& render, const Image& matte, const FidelityOptions& o) {
+FidelityStats fidelity(const Image& photo, const Image& render, const Image& matte, const FidelityOptions& o, const Image* second) {
+    if (second && !second->same_size(render)) throw UsageError("compare: the second render must have the render's size");
     if (!photo.same_size(render) || !photo.same_size(matte) || matte.channels() != 1)
         throw UsageError("compare: the photo, the render and the matte must have the same size");
     const int W = photo.width(), H = photo.height();
@@ -184,6 +312,48 @@ FidelityStats fidelity(const Image& photo, const Image& render, const Image& mat
         st.photo_detail = fine_detail(luma_p, inside, o.detail_sigma);
         st.render_detail = fine_detail(luma_r, inside, o.detail_sigma);
         st.detail_ratio = st.photo_detail > 0 ? st.render_detail / st.photo_detail : 0;
+        // The strands: colour speckle, coherence, direction and length, each picture on its own axis.
+        Image mask(W, H, 1, 0.0f);
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) mask.at(x, y) = inside.at<unsigned char>(y, x) ? 1.0f : 0.0f;
+        const Image lp = luma_plane(photo), lr = luma_plane(render);
+        st.photo_speckle = colour_speckle(photo, inside, o.detail_sigma);
+        st.render_speckle = colour_speckle(render, inside, o.detail_sigma);
+        st.speckle_ratio = st.photo_speckle > 0 ? st.render_speckle / st.photo_speckle : 0;
+        Image axis_p, coh_p, axis_r, coh_r;
+        structure_tensor_axis(lp, 0.0f, o.tensor_sigma, axis_p, coh_p, &mask);
+        structure_tensor_axis(lr, 0.0f, o.tensor_sigma, axis_r, coh_r, &mask);
+        st.photo_coherence = masked_mean(coh_p, mask);
+        st.render_coherence = masked_mean(coh_r, mask);
+        st.coherence_ratio = st.photo_coherence > 0 ? st.render_coherence / st.photo_coherence : 0;
+        double wsum = 0, asum = 0;
+        for (std::size_t i = 0; i < mask.pixel_count(); ++i) {
+            if (mask.data()[i] <= 0.5f) continue;
+            const double w = double(coh_p.data()[i]) * coh_r.data()[i];
+            const double d = std::fabs(double(axis_p.data()[2 * i]) * axis_r.data()[2 * i] + double(axis_p.data()[2 * i + 1]) * axis_r.data()[2 * i + 1]);
+            asum += w * deg(std::acos(std::min(1.0, d)));
+            wsum += w;
+        }
+        st.direction_error_deg = wsum > 0 ? asum / wsum : 0;
+        st.photo_strand_px = strand_length(lp, axis_p, mask, o);
+        st.render_strand_px = strand_length(lr, axis_r, mask, o);
+        st.strand_ratio = st.photo_strand_px > 0 ? st.render_strand_px / st.photo_strand_px : 0;
+        if (second) {
+            double s1 = 0, s2 = 0;
+            std::size_t n = 0;
+            for (int y = 0; y < H; ++y)
+                for (int x = 0; x < W; ++x) {
+                    if (!inside.at<unsigned char>(y, x)) continue;
+                    const double d = double(lr.at(x, y)) - luma_srgb(rgb_at(*second, x, y));
+                    s1 += d;
+                    s2 += d * d;
+                    ++n;
+                }
+            const double m = s1 / double(n);
+            st.has_noise = true;
+            st.noise = std::sqrt(std::max(0.0, s2 / double(n) - m * m)) / std::sqrt(2.0);
+            st.noise_ratio = st.photo_detail > 0 ? st.noise / st.photo_detail : 0;
+        }
     }
     if (st.far_pixels > 0) st.far_changed = double(far_changed) / double(st.far_pixels);
     if (st.halo_pixels > 0) {

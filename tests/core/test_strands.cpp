@@ -1,0 +1,187 @@
+// The strands' statistics (pelt/fidelity.hpp) and the orientation field (pelt/orientation.hpp) on
+// synthetic pictures with known answers: stripes at a known angle, dashes of a known length, noise
+// of a known standard deviation.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdint>
+
+#include "pelt/error.hpp"
+#include "pelt/fidelity.hpp"
+#include "pelt/orientation.hpp"
+
+using namespace pelt;
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+// Grey stripes running at `deg` degrees (x right, y down), period `period` px, in linear light.
+Image stripes(int w, int h, double deg, double period, Rgb a = {0.1f, 0.1f, 0.1f}, Rgb b = {0.6f, 0.6f, 0.6f}) {
+    Image im(w, h, 3);
+    const double ux = std::cos(deg * kPi / 180), uy = std::sin(deg * kPi / 180);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const double across = -uy * x + ux * y;  // distance across the stripes
+            const float t = float(0.5 + 0.5 * std::sin(2 * kPi * across / period));
+            float* p = im.pixel(x, y);
+            p[0] = a.r + (b.r - a.r) * t, p[1] = a.g + (b.g - a.g) * t, p[2] = a.b + (b.b - a.b) * t;
+        }
+    return im;
+}
+
+// A swirl: strands on circles around the centre (the angle at each pixel is known).
+Image swirl(int n, double period) {
+    Image im(n, n, 3);
+    for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x) {
+            const double r = std::hypot(x - n / 2.0, y - n / 2.0);
+            const float t = float(0.5 + 0.5 * std::sin(2 * kPi * r / period));
+            for (int c = 0; c < 3; ++c) im.pixel(x, y)[c] = 0.05f + 0.5f * t;
+        }
+    return im;
+}
+
+// A small deterministic generator for the test pictures.
+struct Rng {
+    std::uint64_t s;
+    explicit Rng(std::uint64_t seed) : s(seed * 0x9e3779b97f4a7c15ull + 1) {}
+    float uniform() {
+        s = s * 6364136223846793005ull + 1442695040888963407ull;
+        return float(s >> 40) * (1.0f / 16777216.0f);
+    }
+};
+
+Image ones(int w, int h) { return Image(w, h, 1, 1.0f); }
+
+double angle_between_axes(double ax, double ay, double bx, double by) {
+    return std::acos(std::min(1.0, std::fabs(ax * bx + ay * by))) * 180 / kPi;
+}
+}  // namespace
+
+TEST_CASE("The orientation field follows stripes at a known angle, its sign toward gravity", "[strands]") {
+    for (const double deg : {0.0, 30.0, 75.0, 120.0}) {
+        const Image im = stripes(96, 96, deg, 6.0);
+        const OrientationField f = estimate_orientation(im);
+        double worst = 0, coh = 0;
+        int n = 0;
+        for (int y = 20; y < 76; y += 4)
+            for (int x = 20; x < 76; x += 4) {
+                const double dx = f.direction.at(x, y, 0), dy = f.direction.at(x, y, 1);
+                worst = std::max(worst, angle_between_axes(dx, dy, std::cos(deg * kPi / 180), std::sin(deg * kPi / 180)));
+                CHECK(dy >= -1e-6);  // root to tip: toward gravity (down the picture) when ambiguous
+                coh += f.coherence.at(x, y);
+                ++n;
+            }
+        CAPTURE(deg);
+        CHECK(worst < 2.0);
+        CHECK(coh / n > 0.9);
+    }
+    // Noise has no direction: low coherence.
+    Image noise(96, 96, 3);
+    Rng rng(7);
+    for (std::size_t i = 0; i < noise.pixel_count() * 3; ++i) noise.data()[i] = rng.uniform() * 0.5f;
+    const OrientationField fn = estimate_orientation(noise);
+    double coh = 0;
+    for (std::size_t i = 0; i < fn.coherence.pixel_count(); ++i) coh += fn.coherence.data()[i];
+    CHECK(coh / double(fn.coherence.pixel_count()) < 0.35);
+}
+
+TEST_CASE("Near a matte's edge the field points outward; outside it is empty", "[strands]") {
+    // Horizontal stripes (an axis along x) in a disc: on the disc's right edge the strands run off
+    // to the right, on its left edge to the left.
+    const int n = 128;
+    const Image im = stripes(n, n, 0.0, 5.0);
+    Image matte(n, n, 1, 0.0f);
+    for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x) matte.at(x, y) = std::hypot(x - 64.0, y - 64.0) < 50 ? 1.0f : 0.0f;
+    const OrientationField f = estimate_orientation(im, &matte);
+    CHECK(f.direction.at(110, 64, 0) > 0.9f);
+    CHECK(f.direction.at(18, 64, 0) < -0.9f);
+    CHECK(f.direction.at(2, 2, 0) == 0.0f);
+    CHECK(f.coherence.at(2, 2) == 0.0f);
+    // A swirl: the field is tangent to the circles within a few degrees.
+    const Image sw = swirl(n, 6.0);
+    const OrientationField g = estimate_orientation(sw);
+    double worst = 0;
+    for (int y = 8; y < n - 8; y += 6)
+        for (int x = 8; x < n - 8; x += 6) {
+            const double r = std::hypot(x - n / 2.0, y - n / 2.0);
+            if (r < 20 || r > 56) continue;
+            const double tx = -(y - n / 2.0) / r, ty = (x - n / 2.0) / r;  // tangent of the circle
+            worst = std::max(worst, angle_between_axes(g.direction.at(x, y, 0), g.direction.at(x, y, 1), tx, ty));
+        }
+    CHECK(worst < 5.0);
+}
+
+TEST_CASE("The strand statistics: coherence and direction of stripes, length of dashes, noise of known size", "[strands][fidelity]") {
+    const int n = 160;
+    const Image matte = ones(n, n);
+    FidelityOptions o;
+    o.erode_px = 12;  // away from the picture's border
+    const Image a = stripes(n, n, 20.0, 6.0);
+    // The same picture: every ratio 1, no direction error.
+    FidelityStats s = fidelity(a, a, matte, o);
+    CHECK(s.photo_coherence > 0.9);
+    CHECK(s.coherence_ratio == Approx(1.0));
+    CHECK(s.direction_error_deg < 0.5);
+    CHECK(s.strand_ratio == Approx(1.0));
+    CHECK(s.photo_strand_px > 30.0);  // stripes never decorrelate along themselves: only the picture's edge stops them
+    CHECK(s.speckle_ratio == Approx(1.0).epsilon(1e-6).margin(1e-9));
+    // Turned by 90 degrees: the direction error is 90.
+    s = fidelity(a, stripes(n, n, 110.0, 6.0), matte, o);
+    CHECK(s.direction_error_deg == Approx(90.0).margin(2.0));
+    // Turned by 30 degrees: 30.
+    s = fidelity(a, stripes(n, n, 50.0, 6.0), matte, o);
+    CHECK(s.direction_error_deg == Approx(30.0).margin(2.0));
+
+    // Dashes: horizontal strokes of length L at random places decorrelate after about L/2 (a
+    // patch shifted by half a dash overlaps the dash by half).
+    auto dashes = [&](int len) {
+        Image im(n, n, 3, 0.05f);
+        Rng rng(3);
+        for (int k = 0; k < n * n / (len * 2); ++k) {
+            const int x0 = int(rng.uniform() * float(n - len)), y0 = int(rng.uniform() * float(n));
+            for (int x = x0; x < x0 + len; ++x)
+                for (int c = 0; c < 3; ++c) im.pixel(x, y0)[c] = 0.6f;
+        }
+        return im;
+    };
+    const StrandStats d8 = strand_stats(dashes(8), matte, o), d24 = strand_stats(dashes(24), matte, o);
+    CAPTURE(d8.strand_px, d24.strand_px);
+    CHECK(d24.strand_px > 2.0 * d8.strand_px);
+    CHECK(d8.strand_px > 2.0);
+    CHECK(d8.strand_px < 8.0);
+
+    // Noise: a second render that differs by +-e in sRGB luma, half the pixels each way: its noise
+    // is e / sqrt(2) (the std of the difference, e, over sqrt 2).
+    const Image flat(n, n, 3, 0.2f);
+    Image second = flat;
+    const float code = linear_to_srgb(0.2f), e = 0.02f;
+    for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x) {
+            const float v = srgb_to_linear(code + ((x + y) % 2 ? e : -e));
+            for (int c = 0; c < 3; ++c) second.pixel(x, y)[c] = v;
+        }
+    s = fidelity(a, flat, matte, o, &second);
+    REQUIRE(s.has_noise);
+    CHECK(s.noise == Approx(e / std::sqrt(2.0)).epsilon(0.02));
+    const Image small(8, 8, 3, 0.2f);
+    CHECK_THROWS_AS(fidelity(a, flat, matte, o, &small), UsageError);
+
+    // Colour speckle: grey stripes have none; the same with colour noise on each pixel have some,
+    // growing with the noise.
+    CHECK(strand_stats(a, matte, o).speckle < 1e-3);
+    auto tinted = [&](float amount) {
+        Image im = a;
+        Rng rng(11);
+        for (std::size_t i = 0; i < im.pixel_count(); ++i) {
+            const float t = (rng.uniform() - 0.5f) * amount;
+            im.data()[3 * i] *= 1 + t, im.data()[3 * i + 2] *= 1 - t;
+        }
+        return im;
+    };
+    const double s1 = strand_stats(tinted(0.1f), matte, o).speckle, s2 = strand_stats(tinted(0.3f), matte, o).speckle;
+    CAPTURE(s1, s2);
+    CHECK(s1 > 0.1);
+    CHECK(s2 == Approx(3 * s1).epsilon(0.15));
+}
