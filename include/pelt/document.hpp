@@ -80,6 +80,11 @@ struct Stroke {
 
 enum class LayerMode { Fill, Strokes };
 
+// Which way a fill layer's hairs run before gravity and the comb bend them: down the layer's
+// gravity, or along the strands the photo shows (pelt/orientation.hpp: the orientation field of
+// the photo inside the layer's matte, blended toward gravity where its coherence is low).
+enum class LayerDirection { Gravity, Photo };
+
 // The shading model's parameters for a layer (pelt/shading.hpp): Kajiya-Kay uses the first five,
 // Marschner the shift and width, Chiang the shift (as its cuticle tilt, negated) and roughnesses.
 struct ShadingParams {
@@ -114,6 +119,7 @@ struct Layer {
     ModulationMaps modulation;
     HairParams defaults;                // fill mode grows these; new strokes start from them
     Vec3 gravity{0.0f, 1.0f, 0.0f};     // fill mode: direction of gravity (image y points down)
+    LayerDirection direction = LayerDirection::Gravity;  // fill mode: the hairs' direction (format 1.4)
     std::uint64_t seed = 1;             // randomness of the fill
     std::string shading_model = "kajiya-kay";  // kajiya-kay | marschner | chiang
     ShadingParams shading;
@@ -215,13 +221,15 @@ std::string encode_embedded_image(const std::vector<unsigned char>& bytes, const
 
 const char* to_string(Tool t);
 const char* to_string(LayerMode m);
+const char* to_string(LayerDirection d);
 const char* to_string(PressureMapping p);
 const char* to_string(LightMode m);
 const char* to_string(Scattering s);
 
 // A new layer on a photo of width x height pixels (pelt-cli new): hair length 1.5 % of
 // sqrt(width x height) (at least 4 px; 7.7 px on 512 x 512, 73 px on 6000 x 4000), clumps scaled
-// with it, colour taken from the photo (photo_colour 1).
+// with it, colour taken from the photo (photo_colour 1); a fill follows the photo's strands
+// (LayerDirection::Photo).
 Layer new_layer(int width, int height, LayerMode mode);
 // The app's brush radius on a photo of width x height pixels: 2 % of sqrt(width x height), at
 // least 4 px (20 px at 1 megapixel, 98 px on 6000 x 4000).

@@ -20,7 +20,7 @@ inline constexpr int kDocumentVersionMajor = 1;  // a file with a larger major v
 // 1.1 added lights.calibrate and depth_edits, 1.2 render.scattering and render.bounces, 1.3
 // depth.highlights.method (an older file reads with their defaults). Newer minor versions load;
 // their new fields are kept.
-inline constexpr int kDocumentVersionMinor = 3;
+inline constexpr int kDocumentVersionMinor = 4;
 
 // Sanity limits against hostile or broken files. Exceeding one is an InputError naming the field.
 struct DocumentLimits {

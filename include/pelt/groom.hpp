@@ -103,6 +103,10 @@ struct LayerMaps {
     // layer_albedo in pelt/pipeline.hpp), filled outside the layer's matte from inside it, so a
     // hair takes the colours of the pixels it lies over and never those of what borders the fur.
     const Image* albedo = nullptr;
+    // For a fill layer whose direction is LayerDirection::Photo: the photo's orientation field
+    // inside the layer's matte (3 channels: the strands' direction x, y, root to tip, and its
+    // coherence; photo_orientation_map in pelt/pipeline.hpp). Without it such a layer follows gravity.
+    const Image* orientation = nullptr;
 };
 
 // The white of a photo for photo_colour without lights: the 99.5th percentile of its luminance (at

@@ -29,10 +29,15 @@ struct Scene {
     // Per layer: its images (empty when the layer has none) and the views the groom reads.
     std::vector<Image> mattes, length_maps, density_maps;
     std::vector<Image> holdouts;         // Layer::holdout: where something in front hides the fur
+    std::vector<Image> orientations;     // LayerDirection::Photo: photo_orientation_map over the layer's matte
     std::vector<LayerMaps> maps;
     bool depth_from_cache = false;       // the depth came from a project's cache (its key matched)
     std::string depth_key;               // set when a project with a depth cache was checked
 };
+
+// The photo's orientation field inside `matte` (the whole photo when null) as the groom reads it
+// (LayerMaps::orientation): 3 channels, the strands' direction x, y (root to tip) and coherence.
+Image photo_orientation_map(const Image& photo, const Image* matte);
 
 // Loads a document (JSON or a .pelt project) with everything it refers to, checks it against the photo, and
 // estimates the depth. The depth's region is the union of the visible layers' mattes when every

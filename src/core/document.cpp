@@ -35,6 +35,14 @@ const char* to_string(LayerMode m) {
     return "?";
 }
 
+const char* to_string(LayerDirection d) {
+    switch (d) {
+        case LayerDirection::Gravity: return "gravity";
+        case LayerDirection::Photo: return "photo";
+    }
+    return "?";
+}
+
 const char* to_string(PressureMapping p) {
     switch (p) {
         case PressureMapping::None: return "none";
@@ -74,6 +82,8 @@ Layer new_layer(int width, int height, LayerMode mode) {
     l.defaults.length = std::max(4.0f, 0.015f * image_scale(width, height));
     l.defaults.clump_size = base.clump_size * l.defaults.length / base.length;
     l.defaults.photo_colour = 1.0f;
+    // A new fill follows the strands the photo shows (gravity where it shows none).
+    if (mode == LayerMode::Fill) l.direction = LayerDirection::Photo;
     return l;
 }
 

@@ -159,6 +159,7 @@ using EnumNames = std::vector<std::pair<const char*, E>>;
 
 const EnumNames<Tool> kTools = {{"grow", Tool::Grow}, {"comb", Tool::Comb}, {"erase", Tool::Erase}};
 const EnumNames<LayerMode> kLayerModes = {{"fill", LayerMode::Fill}, {"strokes", LayerMode::Strokes}};
+const EnumNames<LayerDirection> kLayerDirections = {{"gravity", LayerDirection::Gravity}, {"photo", LayerDirection::Photo}};
 const EnumNames<PressureMapping> kPressures = {{"none", PressureMapping::None},
                                                {"density", PressureMapping::Density},
                                                {"length", PressureMapping::Length},
@@ -583,6 +584,7 @@ void read_layer(const Ctx& c, const json& j, const std::string& path, Layer& l) 
         m.finish();
     }
     opt(o, "gravity", l.gravity);
+    opt(o, "direction", l.direction, "layer direction", kLayerDirections);
     opt(o, "seed", l.seed);
     opt(o, "shading_model", l.shading_model);
     if (const json* v = o.get("shading")) {
@@ -768,6 +770,7 @@ void check_values(const Check& k, const Document& doc) {
         const Layer& l = doc.layers[li];
         const std::string lp = child("layers", li);
         k.enumeration(child(lp, "mode"), l.mode, kLayerModes);
+        k.enumeration(child(lp, "direction"), l.direction, kLayerDirections);
         k.direction(child(lp, "gravity"), l.gravity, "it is the direction hairs fall in");
         k.model(child(lp, "shading_model"), l.shading_model);
         const std::string sp = child(lp, "shading");
@@ -1231,6 +1234,7 @@ ojson w_layer(const Layer& l, bool shallow) {
     if (!l.holdout.empty()) o["holdout"] = l.holdout;
     o["modulation"] = ojson{{"length", l.modulation.length}, {"density", l.modulation.density}};
     o["gravity"] = w_triple(l.gravity.x, l.gravity.y, l.gravity.z);
+    if (l.direction != LayerDirection::Gravity) o["direction"] = to_string(l.direction);
     o["seed"] = w_seed(l.seed);
     o["shading_model"] = l.shading_model;
     const ShadingParams& sp = l.shading;

@@ -653,6 +653,23 @@ Rng cell_draws(std::uint64_t count_base, int i, int j, int cw) {
 }
 }  // namespace
 
+// The direction a fill hair rooted at `root` runs in under LayerDirection::Photo: the photo's
+// strands there (the field's nearest pixel), blended toward gravity's image direction as the
+// field's coherence falls (an unsure field leaves gravity in charge), with gravity's pull toward
+// the viewer kept.
+P3 photo_direction(const Image& field, const P3& root, const P3& gravity) {
+    const int x = std::clamp(int(root.x), 0, field.width() - 1), y = std::clamp(int(root.y), 0, field.height() - 1);
+    const float* f = field.pixel(x, y);
+    const float c = std::clamp(f[2], 0.0f, 1.0f);
+    const float gl = std::hypot(gravity.x, gravity.y);
+    const float gx = gl > 1e-6f ? gravity.x / gl : 0.0f, gy = gl > 1e-6f ? gravity.y / gl : 1.0f;
+    P3 d{c * f[0] + (1.0f - c) * gx, c * f[1] + (1.0f - c) * gy, 0.0f};
+    const float dl = std::hypot(d.x, d.y);
+    if (!(dl > 1e-4f)) return gravity;
+    d = {d.x / dl * gl, d.y / dl * gl, gravity.z};
+    return normalize(d);
+}
+
 void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const Surface& surface, const LayerMaps& maps,
                const GroomOptions& opt) {
     const HairParams& p = layer.defaults;
@@ -666,6 +683,7 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
     P3 gdir{layer.gravity.x, layer.gravity.y, layer.gravity.z};
     const bool has_gravity = length(gdir) > 1e-9f;
     gdir = has_gravity ? normalize(gdir) : P3{0, 1, 0};
+    const Image* photo_dir = layer.direction == LayerDirection::Photo && maps.orientation ? maps.orientation : nullptr;
 
     const std::size_t chunks = std::size_t((ch + kRowsPerChunk - 1) / kRowsPerChunk);
     // Pass 1: exact counts (the same random draws pass 2 makes), so the budget is checked before
@@ -704,14 +722,15 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
                     for (std::uint64_t k = 0; k < n; ++k) {
                         HairSpec s;
                         sample_root(t, rng, s.root, s.normal);
+                        const P3 dir = photo_dir ? photo_direction(*photo_dir, s.root, gdir) : gdir;
                         // Gravity pulls along the surface, never into it.
-                        const float gn = dot(gdir, s.normal);
-                        s.accel_dir = gdir - s.normal * std::min(0.0f, gn);
-                        const P3 tang = gdir - s.normal * gn;
+                        const float gn = dot(dir, s.normal);
+                        s.accel_dir = dir - s.normal * std::min(0.0f, gn);
+                        const P3 tang = dir - s.normal * gn;
                         s.tangent = length(tang) > 1e-4f ? normalize(tang) : Surface::lift(s.normal, 0.0f, 1.0f);
                         if (!has_gravity) s.accel_dir = {0, 0, 0};
-                        s.dir_x = gdir.x;
-                        s.dir_y = length(P3{gdir.x, gdir.y, 0}) > 1e-6f ? gdir.y : 1.0f;
+                        s.dir_x = dir.x;
+                        s.dir_y = length(P3{dir.x, dir.y, 0}) > 1e-6f ? dir.y : 1.0f;
                         s.length = s.base_length = p.length * t.length;
                         s.width = p.thickness;
                         vary(s, p, rng);

@@ -16,6 +16,7 @@
 #include "pelt/atomic_file.hpp"
 #include "pelt/document_json.hpp"
 #include "pelt/error.hpp"
+#include "pelt/orientation.hpp"
 #include "pelt/render.hpp"
 #include "pelt/parallel.hpp"
 #include "pelt/project.hpp"
@@ -170,10 +171,25 @@ Scene build_scene(const Scene* old, Document doc, const std::string& path, const
             all_matted = all_matted && !layer.matte.empty();
         }
     }
+    // The photo's strands for layers that follow them, from the old scene when its layer had the
+    // same photo and matte.
+    s.orientations.resize(n);
+    for (std::size_t l = 0; l < n; ++l) {
+        const Layer& layer = s.doc.layers[l];
+        if (layer.direction != LayerDirection::Photo || layer.mode != LayerMode::Fill) continue;
+        if (old)
+            for (std::size_t k = 0; k < old->doc.layers.size() && k < old->orientations.size(); ++k)
+                if (!old->orientations[k].empty() && old->doc.layers[k].matte == layer.matte) {
+                    s.orientations[l] = old->orientations[k];
+                    break;
+                }
+        if (s.orientations[l].empty()) s.orientations[l] = photo_orientation_map(s.photo, s.mattes[l].empty() ? nullptr : &s.mattes[l]);
+    }
     for (std::size_t l = 0; l < n; ++l) {
         s.maps[l].matte = s.mattes[l].empty() ? nullptr : &s.mattes[l];
         s.maps[l].length = s.length_maps[l].empty() ? nullptr : &s.length_maps[l];
         s.maps[l].density = s.density_maps[l].empty() ? nullptr : &s.density_maps[l];
+        s.maps[l].orientation = s.orientations[l].empty() ? nullptr : &s.orientations[l];
     }
     if (any_visible && all_matted) {
         s.depth_matte = Image(w, h, 1, 0.0f);
@@ -354,6 +370,17 @@ Image layer_albedo(const Image& photo, const Image& shading, const Image* matte,
     const std::vector<float> filled = push_pull_fill(W, H, std::move(sum), std::move(weight));
     Image out = Image::uninitialized(W, H, 3);
     std::copy(filled.begin(), filled.end(), out.data());
+    return out;
+}
+
+Image photo_orientation_map(const Image& photo, const Image* matte) {
+    const OrientationField f = estimate_orientation(photo, matte);
+    Image out(photo.width(), photo.height(), 3, 0.0f);
+    for (std::size_t i = 0; i < out.pixel_count(); ++i) {
+        out.data()[3 * i] = f.direction.data()[2 * i];
+        out.data()[3 * i + 1] = f.direction.data()[2 * i + 1];
+        out.data()[3 * i + 2] = f.coherence.data()[i];
+    }
     return out;
 }
 

@@ -150,7 +150,7 @@ TEST_CASE("A document survives to_json and parse_document unchanged", "[document
     const Document d = full_document();
     const json j = to_json(d);
     CHECK(j["format"] == "pelt-document");
-    CHECK(j["version"] == "1.3");
+    CHECK(j["version"] == "1.4");
     CHECK(j["layers"][0]["strokes"][0]["seed"] == "18446744073709551615");  // above 2^53: a string
     CHECK(j["layers"][0]["strokes"][1]["seed"] == "9007199254740993");
     CHECK(j["layers"][0]["seed"] == 123456789);
@@ -381,7 +381,7 @@ TEST_CASE("Unknown fields survive a load and a save", "[document]") {
     CHECK(saved["depth"]["highlights"]["ratio_start"].is_number());
     CHECK(saved["lights"]["manual"][1]["x_name"] == "key light");
     CHECK(saved["render"]["x_denoise"] == false);
-    CHECK(saved["version"] == "1.3");
+    CHECK(saved["version"] == "1.4");
     const Document again = load_document(tmp.path("out.json"));
     CHECK(again == d);
     CHECK(json::parse(to_json_text(d)) == to_json(d));  // the text and the JSON value agree
