@@ -86,7 +86,7 @@ TEST_CASE("The orientation field follows stripes at a known angle, its sign towa
     CHECK(coh / double(fn.coherence.pixel_count()) < 0.35);
 }
 
-TEST_CASE("Near a matte's edge the field points outward; outside it is empty", "[strands]") {
+TEST_CASE("Near a matte's edge the field points outward, and outside it is empty", "[strands]") {
     // Horizontal stripes (an axis along x) in a disc: on the disc's right edge the strands run off
     // to the right, on its left edge to the left.
     const int n = 128;
