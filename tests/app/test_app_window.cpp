@@ -469,17 +469,7 @@ private slots:
         qputenv("XDG_DATA_HOME", xdg.toLocal8Bit());
         QVERIFY(MainWindow::autosaveFolder().startsWith(xdg));
         QVERIFY(QDir().mkpath(MainWindow::autosaveFolder()));
-        auto document = [&](const std::string& name) {
-            pelt::Document doc;
-            doc.base_dir = dir_.path().toStdString();
-            doc.photo = "gradient_disk.png";
-            pelt::Layer layer;
-            layer.name = name;
-            layer.mode = pelt::LayerMode::Fill;
-            layer.defaults.density = 0.2f;
-            doc.layers.push_back(layer);
-            return doc;
-        };
+        auto document = [&](const std::string& name) { return fillDocument(name); };
         namespace fs = std::filesystem;
         const auto now = fs::file_time_type::clock::now();
         // 1. A photo never saved as a project: its autosave in the app's folder, a stale lock beside it.
@@ -569,13 +559,7 @@ private slots:
     void projectOpenElsewhereOpensReadOnly() {
         // Another session (here a lock this process holds, as a second Pelt would) has the project
         // open: the window says who, autosaves nothing beside it, and marks itself read-only.
-        pelt::Document doc;
-        doc.base_dir = dir_.path().toStdString();
-        doc.photo = "gradient_disk.png";
-        pelt::Layer layer;
-        layer.mode = pelt::LayerMode::Fill;
-        layer.defaults.density = 0.2f;
-        doc.layers.push_back(layer);
+        const pelt::Document doc = fillDocument("Fur");
         const QString project = dir_.filePath("shared.pelt");
         pelt::save_project(doc, project.toStdString());
         auto theirs = std::make_unique<pelt::SessionLock>(project.toStdString());
@@ -598,6 +582,19 @@ private slots:
     }
 
 private:
+    // A document of one sparse fill layer over the test photo, in the test's folder.
+    pelt::Document fillDocument(const std::string& name) const {
+        pelt::Document doc;
+        doc.base_dir = dir_.path().toStdString();
+        doc.photo = "gradient_disk.png";
+        pelt::Layer layer;
+        layer.name = name;
+        layer.mode = pelt::LayerMode::Fill;
+        layer.defaults.density = 0.2f;
+        doc.layers.push_back(layer);
+        return doc;
+    }
+
     QTemporaryDir dir_;
     QString photoPath_;
     std::unique_ptr<MainWindow> window_;
