@@ -67,8 +67,14 @@ struct StrokePoint {
     friend bool operator==(const StrokePoint&, const StrokePoint&) = default;
 };
 
+// Which way a grow stroke's hairs run: along the stroke (a hair brush), or along the strands the
+// photo shows under it (pelt/orientation.hpp), each strand's root-to-tip sign taken along the
+// stroke and the stroke's direction kept where the photo shows no strands (format 1.4).
+enum class StrokeDirection { Stroke, Photo };
+
 struct Stroke {
     Tool tool = Tool::Grow;
+    StrokeDirection direction = StrokeDirection::Stroke;
     std::vector<StrokePoint> points;
     float radius = 20.0f;               // brush radius, px
     float smoothing = 0.5f;             // 0..1: how much the points are smoothed before use
@@ -222,6 +228,7 @@ std::string encode_embedded_image(const std::vector<unsigned char>& bytes, const
 const char* to_string(Tool t);
 const char* to_string(LayerMode m);
 const char* to_string(LayerDirection d);
+const char* to_string(StrokeDirection d);
 const char* to_string(PressureMapping p);
 const char* to_string(LightMode m);
 const char* to_string(Scattering s);

@@ -43,6 +43,14 @@ const char* to_string(LayerDirection d) {
     return "?";
 }
 
+const char* to_string(StrokeDirection d) {
+    switch (d) {
+        case StrokeDirection::Stroke: return "stroke";
+        case StrokeDirection::Photo: return "photo";
+    }
+    return "?";
+}
+
 const char* to_string(PressureMapping p) {
     switch (p) {
         case PressureMapping::None: return "none";

@@ -159,6 +159,7 @@ using EnumNames = std::vector<std::pair<const char*, E>>;
 
 const EnumNames<Tool> kTools = {{"grow", Tool::Grow}, {"comb", Tool::Comb}, {"erase", Tool::Erase}};
 const EnumNames<LayerMode> kLayerModes = {{"fill", LayerMode::Fill}, {"strokes", LayerMode::Strokes}};
+const EnumNames<StrokeDirection> kStrokeDirections = {{"stroke", StrokeDirection::Stroke}, {"photo", StrokeDirection::Photo}};
 const EnumNames<LayerDirection> kLayerDirections = {{"gravity", LayerDirection::Gravity}, {"photo", LayerDirection::Photo}};
 const EnumNames<PressureMapping> kPressures = {{"none", PressureMapping::None},
                                                {"density", PressureMapping::Density},
@@ -528,6 +529,7 @@ StrokePoint read_point(const Ctx& c, const json& v, const std::string& points_pa
 void read_stroke(const Ctx& c, const json& j, const std::string& path, const HairParams& layer_defaults, Stroke& s) {
     Obj o(c, j, path, Sink{&s.extra, {}}, true);
     opt(o, "tool", s.tool, "tool", kTools);
+    opt(o, "direction", s.direction, "stroke direction", kStrokeDirections);
     opt(o, "radius", s.radius);
     opt(o, "smoothing", s.smoothing);
     opt(o, "seed", s.seed);
@@ -788,6 +790,7 @@ void check_values(const Check& k, const Document& doc) {
             const Stroke& s = l.strokes[si];
             const std::string sp = child(child(lp, "strokes"), si);
             k.enumeration(child(sp, "tool"), s.tool, kTools);
+            k.enumeration(child(sp, "direction"), s.direction, kStrokeDirections);
             k.positive(child(sp, "radius"), s.radius, 100000);
             k.range(child(sp, "smoothing"), s.smoothing, 0, 1);
             check_hair(k, child(sp, "params"), s.params);
@@ -1197,6 +1200,7 @@ ojson w_point(const StrokePoint& p, bool as_object) {
 ojson w_stroke(const Stroke& s, const ojson& layer_defaults, bool shallow) {
     ojson o = ojson::object();
     o["tool"] = to_string(s.tool);
+    if (s.direction != StrokeDirection::Stroke) o["direction"] = to_string(s.direction);
     o["radius"] = w_num(s.radius);
     o["smoothing"] = w_num(s.smoothing);
     o["seed"] = w_seed(s.seed);

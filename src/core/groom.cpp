@@ -670,6 +670,18 @@ P3 photo_direction(const Image& field, const P3& root, const P3& gravity) {
     return normalize(d);
 }
 
+// A photo-mode stroke's direction at `root`: the field's axis there signed along the stroke's
+// direction (dx, dy), blended toward the stroke's direction as the field's coherence falls.
+void stroke_photo_direction(const Image& field, const P3& root, float& dx, float& dy) {
+    const int x = std::clamp(int(root.x), 0, field.width() - 1), y = std::clamp(int(root.y), 0, field.height() - 1);
+    const float* f = field.pixel(x, y);
+    const float c = std::clamp(f[2], 0.0f, 1.0f);
+    float ax = f[0], ay = f[1];
+    if (ax * dx + ay * dy < 0.0f) ax = -ax, ay = -ay;
+    const float nx = c * ax + (1.0f - c) * dx, ny = c * ay + (1.0f - c) * dy, l = std::hypot(nx, ny);
+    if (l > 1e-4f) dx = nx / l, dy = ny / l;
+}
+
 void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const Surface& surface, const LayerMaps& maps,
                const GroomOptions& opt) {
     const HairParams& p = layer.defaults;
@@ -928,6 +940,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
     const Footprint fp = make_footprint(prepare_stroke_points(stroke), stroke.radius, cw, ch);
     if (fp.rows.empty()) return;
     const std::uint64_t base = key(stroke.seed, 0x67726f77ull);  // "grow"
+    const Image* photo_dir = stroke.direction == StrokeDirection::Photo && maps.orientation ? maps.orientation : nullptr;
     const std::uint64_t hair_base = key(base, 0x68616972ull);
     const std::uint64_t clump_key = key(base, 0x636c756dull);
     const std::uint64_t count_base = key(base, 0x636f756eull);  // "coun"
@@ -999,11 +1012,14 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
             for (std::uint64_t k = 0; k < n; ++k) {
                 HairSpec s;
                 sample_root(t, rng, s.root, s.normal);
-                // The stroke direction replaces gravity, lifted into the tangent plane (the paper's d_i).
-                s.tangent = Surface::lift(s.normal, nr.dx, nr.dy);
+                // The stroke direction replaces gravity, lifted into the tangent plane (the paper's d_i);
+                // in photo mode the photo's strands under the stroke, signed along it.
+                float dx = nr.dx, dy = nr.dy;
+                if (photo_dir) stroke_photo_direction(*photo_dir, s.root, dx, dy);
+                s.tangent = Surface::lift(s.normal, dx, dy);
                 s.accel_dir = s.tangent;
-                s.dir_x = nr.dx;
-                s.dir_y = nr.dy;
+                s.dir_x = dx;
+                s.dir_y = dy;
                 s.length = s.base_length = p.length * t.length * pressure_length(p, nr.pressure);
                 s.width = p.thickness;
                 // A leaning pen lays the hair down: upright, the brush's flatness; laid at 60

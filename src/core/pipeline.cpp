@@ -176,7 +176,10 @@ Scene build_scene(const Scene* old, Document doc, const std::string& path, const
     s.orientations.resize(n);
     for (std::size_t l = 0; l < n; ++l) {
         const Layer& layer = s.doc.layers[l];
-        if (layer.direction != LayerDirection::Photo || layer.mode != LayerMode::Fill) continue;
+        const bool strokes_follow = std::any_of(layer.strokes.begin(), layer.strokes.end(), [](const Stroke& st) {
+            return st.tool == Tool::Grow && st.direction == StrokeDirection::Photo;
+        });
+        if (!strokes_follow && (layer.direction != LayerDirection::Photo || layer.mode != LayerMode::Fill)) continue;
         if (old)
             for (std::size_t k = 0; k < old->doc.layers.size() && k < old->orientations.size(); ++k)
                 if (!old->orientations[k].empty() && old->doc.layers[k].matte == layer.matte) {

@@ -8,7 +8,10 @@
 
 #include "pelt/error.hpp"
 #include "pelt/fidelity.hpp"
+#include "pelt/image_io.hpp"
 #include "pelt/orientation.hpp"
+#include "pelt/pipeline.hpp"
+#include "test_support.hpp"
 
 using namespace pelt;
 
@@ -41,15 +44,7 @@ Image swirl(int n, double period) {
     return im;
 }
 
-// A small deterministic generator for the test pictures.
-struct Rng {
-    std::uint64_t s;
-    explicit Rng(std::uint64_t seed) : s(seed * 0x9e3779b97f4a7c15ull + 1) {}
-    float uniform() {
-        s = s * 6364136223846793005ull + 1442695040888963407ull;
-        return float(s >> 40) * (1.0f / 16777216.0f);
-    }
-};
+using pelt::test::Rng;
 
 Image ones(int w, int h) { return Image(w, h, 1, 1.0f); }
 
@@ -79,7 +74,7 @@ TEST_CASE("The orientation field follows stripes at a known angle, its sign towa
     // Noise has no direction: low coherence.
     Image noise(96, 96, 3);
     Rng rng(7);
-    for (std::size_t i = 0; i < noise.pixel_count() * 3; ++i) noise.data()[i] = rng.uniform() * 0.5f;
+    for (std::size_t i = 0; i < noise.pixel_count() * 3; ++i) noise.data()[i] = float(rng.uniform()) * 0.5f;
     const OrientationField fn = estimate_orientation(noise);
     double coh = 0;
     for (std::size_t i = 0; i < fn.coherence.pixel_count(); ++i) coh += fn.coherence.data()[i];
@@ -140,7 +135,7 @@ TEST_CASE("The strand statistics: coherence and direction of stripes, length of 
         Image im(n, n, 3, 0.05f);
         Rng rng(3);
         for (int k = 0; k < n * n / (len * 2); ++k) {
-            const int x0 = int(rng.uniform() * float(n - len)), y0 = int(rng.uniform() * float(n));
+            const int x0 = int(rng.uniform() * double(n - len)), y0 = int(rng.uniform() * double(n));
             for (int x = x0; x < x0 + len; ++x)
                 for (int c = 0; c < 3; ++c) im.pixel(x, y0)[c] = 0.6f;
         }
@@ -175,7 +170,7 @@ TEST_CASE("The strand statistics: coherence and direction of stripes, length of 
         Image im = a;
         Rng rng(11);
         for (std::size_t i = 0; i < im.pixel_count(); ++i) {
-            const float t = (rng.uniform() - 0.5f) * amount;
+            const float t = float(rng.uniform() - 0.5) * amount;
             im.data()[3 * i] *= 1 + t, im.data()[3 * i + 2] *= 1 - t;
         }
         return im;
@@ -184,4 +179,56 @@ TEST_CASE("The strand statistics: coherence and direction of stripes, length of 
     CAPTURE(s1, s2);
     CHECK(s1 > 0.1);
     CHECK(s2 == Approx(3 * s1).epsilon(0.15));
+}
+
+TEST_CASE("A grow stroke in photo mode follows a swirl of known angles", "[strands][groom]") {
+    // A swirl photo, a flat surface (no relief), one stroke across the swirl's ring: in photo mode
+    // each hair leaves its root along the circle through it (within 5 degrees on average, signed
+    // along the stroke); along the stroke (the default) it does not.
+    pelt::test::TempDir tmp;
+    const int n = 160;
+    write_png(tmp.path("swirl.png"), [&] {
+        Image rgba(n, n, 4, 1.0f);
+        const Image sw = swirl(n, 6.0);
+        for (std::size_t i = 0; i < sw.pixel_count(); ++i)
+            for (int c = 0; c < 3; ++c) rgba.data()[4 * i + std::size_t(c)] = sw.data()[3 * i + std::size_t(c)];
+        return rgba;
+    }());
+    auto mean_error = [&](const char* direction) {
+        Document doc;
+        doc.base_dir = tmp.dir().string();
+        doc.photo = "swirl.png";
+        doc.depth.multiplier = 0.0f;
+        Layer layer;
+        layer.mode = LayerMode::Strokes;
+        Stroke st;
+        st.radius = 14.0f;
+        st.params.randomness = 0.0f;
+        st.params.flatness = 1.0f;
+        st.params.density = 1.0f;
+        st.params.length = 6.0f;
+        st.params.curl = 0.0f;
+        st.params.clumping = 0.0f;
+        st.direction = std::string(direction) == "photo" ? StrokeDirection::Photo : StrokeDirection::Stroke;
+        for (int x = 40; x <= 120; x += 4) st.points.push_back({float(x), 40.0f});
+        layer.strokes.push_back(st);
+        doc.layers.push_back(layer);
+        const Scene scene = load_scene(doc, "swirl.json");
+        const Groom g = grow_scene(scene);
+        REQUIRE(g.size() > 200);
+        double sum = 0;
+        for (std::size_t h = 0; h < g.size(); ++h) {
+            const P3 r = g.root(h);
+            const HairPoint& q = g.points[g.first[h] + 1];
+            const double dx = q.x - r.x, dy = q.y - r.y, l = std::hypot(dx, dy);
+            const double cr = std::hypot(r.x - n / 2.0, r.y - n / 2.0);
+            const double tx = -(r.y - n / 2.0) / cr, ty = (r.x - n / 2.0) / cr;
+            sum += angle_between_axes(dx / l, dy / l, tx, ty);
+        }
+        return sum / double(g.size());
+    };
+    const double photo = mean_error("photo"), stroke = mean_error("stroke");
+    CAPTURE(photo, stroke);
+    CHECK(photo <= 5.0);
+    CHECK(stroke > 15.0);
 }
