@@ -236,7 +236,7 @@ const char* to_string(Scattering s);
 // A new layer on a photo of width x height pixels (pelt-cli new): hair length 1.5 % of
 // sqrt(width x height) (at least 4 px; 7.7 px on 512 x 512, 73 px on 6000 x 4000), clumps scaled
 // with it, colour taken from the photo (photo_colour 1); a fill follows the photo's strands
-// (LayerDirection::Photo).
+// (LayerDirection::Photo) and lies close along the surface (flatness 0.9).
 Layer new_layer(int width, int height, LayerMode mode);
 // The app's brush radius on a photo of width x height pixels: 2 % of sqrt(width x height), at
 // least 4 px (20 px at 1 megapixel, 98 px on 6000 x 4000).

@@ -21,6 +21,7 @@ struct FidelityOptions {
     int strand_patch = 9;       // px: the side of the patch whose decorrelation along the strands gives their length
     int strand_max_px = 96;     // px: the longest strand length measured (a patch still correlated there counts as this)
     int strand_step = 3;        // px: the grid the strand length is sampled on
+    float strand_grain_sigma = 1.0f;  // px: the luma's grain smoothed away before the strands are followed
 };
 
 struct FidelityStats {
@@ -43,7 +44,8 @@ struct FidelityStats {
     double coherence_ratio = 0;
     double direction_error_deg = 0;                    // mean angle between the two axes, weighted by both coherences
     double photo_strand_px = 0, render_strand_px = 0;  // median shift along the strands at which a patch of
-                                                       // high-passed luma decorrelates below 0.5
+                                                       // band-passed luma (strand_grain_sigma to detail_sigma)
+                                                       // decorrelates below 0.5
     double strand_ratio = 0;
     // With a second render that differs only in its render seed: the Monte Carlo noise, the std
     // over the fur of the two renders' sRGB luma difference over sqrt 2, and that over photo_detail.

@@ -90,8 +90,13 @@ Layer new_layer(int width, int height, LayerMode mode) {
     l.defaults.length = std::max(4.0f, 0.015f * image_scale(width, height));
     l.defaults.clump_size = base.clump_size * l.defaults.length / base.length;
     l.defaults.photo_colour = 1.0f;
-    // A new fill follows the strands the photo shows (gravity where it shows none).
-    if (mode == LayerMode::Fill) l.direction = LayerDirection::Photo;
+    // A new fill follows the strands the photo shows (gravity where it shows none), lying close
+    // along the surface as a pelt's hairs do, so that they show the photo's direction (standing
+    // at the default 0.6 they are seen end-on and show little).
+    if (mode == LayerMode::Fill) {
+        l.direction = LayerDirection::Photo;
+        l.defaults.flatness = 0.9f;
+    }
     return l;
 }
 

@@ -161,9 +161,12 @@ double strand_length(const Image& luma, const Image& axis, const Image& mask, co
         throw UsageError("strand length: the luma, the axis and the mask must have one size");
     if (o.strand_patch < 3 || o.strand_max_px < 2 || o.strand_step < 1) throw UsageError("strand length: patch >= 3, max >= 2, step >= 1");
     const int W = luma.width(), H = luma.height(), r = o.strand_patch / 2, maxs = o.strand_max_px;
-    cv::Mat l = to_mat(luma), blur;
+    // The strands' band: the luma smoothed over a pixel (the grain and the sensor's noise, which
+    // decorrelate at once, out) less its blur of detail_sigma (the shading out).
+    cv::Mat l = to_mat(luma), fine, blur;
+    cv::GaussianBlur(l, fine, cv::Size(0, 0), o.strand_grain_sigma, o.strand_grain_sigma, cv::BORDER_REFLECT);
     cv::GaussianBlur(l, blur, cv::Size(0, 0), o.detail_sigma, o.detail_sigma, cv::BORDER_REFLECT);
-    const cv::Mat hp = l - blur;
+    const cv::Mat hp = fine - blur;
     // The samples: a grid over the mask, each patch and its shifted copies inside the picture.
     std::vector<std::pair<int, int>> pts;
     for (int y = r; y < H - r; y += o.strand_step)
