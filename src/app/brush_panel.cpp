@@ -122,6 +122,22 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
             session_->editSelectedStroke(st->params, st->radius, float(v), tr("Stroke smoothing"));
         else session_->setSmoothing(float(v));
     });
+    // Which way a grow stroke's hairs run: along the stroke (a hair brush), or along the strands
+    // the photo shows under it (paint where fur grows and how long; the photo says which way).
+    direction_ = new QComboBox(box);
+    direction_->setObjectName("strokeDirection");
+    direction_->addItem(tr("Along the stroke"));
+    direction_->addItem(tr("Along the photo's strands"));
+    direction_->setToolTip(tr("Grow: the hairs follow the stroke, or the strands the photo shows under it (where it shows none, the stroke)"));
+    {
+        const int row = grid->rowCount();
+        grid->addWidget(new QLabel(tr("Direction"), box), row, 0);
+        grid->addWidget(direction_, row, 1, 1, 2);
+    }
+    connect(direction_, &QComboBox::activated, this, [this](int i) {
+        if (quiet_) return;
+        session_->setStrokeDirection(i == 1 ? StrokeDirection::Photo : StrokeDirection::Stroke);
+    });
     // The hair parameters' sliders, from the one table of them (pelt/parameters.hpp); the less
     // used ones under "More", folded away until asked for.
     for (const Param<HairParams>& p : hair_parameters())
@@ -282,6 +298,9 @@ void BrushPanel::refresh() {
     for (const Row& row : rows_) row.box->setValue(double(p.*(row.field)));
     radius_->setValue(st ? st->radius : session_->brushRadius());
     smoothing_->setValue(st ? st->smoothing : session_->smoothing());
+    const StrokeDirection d = st ? st->direction : session_->strokeDirection();
+    direction_->setCurrentIndex(d == StrokeDirection::Photo ? 1 : 0);
+    direction_->setEnabled(!st && tool == Tool::Grow);  // a selected stroke shows its own
     mapValue_->setValue(session_->mapValue());
     for (auto [button, c] : {std::pair{rootColour_, p.root_colour}, std::pair{tipColour_, p.tip_colour}}) {
         QPixmap swatch(18, 12);

@@ -60,6 +60,7 @@ private:
     std::vector<Row> rows_;
     QDoubleSpinBox* radius_ = nullptr;
     QDoubleSpinBox* smoothing_ = nullptr;
+    QComboBox* direction_ = nullptr;
     QDoubleSpinBox* mapValue_ = nullptr;
     QPushButton* rootColour_ = nullptr;
     QPushButton* tipColour_ = nullptr;

@@ -344,6 +344,7 @@ void PaintSession::beginStroke(QPointF image, float pressure, std::optional<Tool
     const Layer& layer = doc_.layers[std::size_t(layer_)];
     stroke_ = Stroke{};
     stroke_.tool = tool.value_or(tool_);
+    if (stroke_.tool == Tool::Grow) stroke_.direction = direction_;
     stroke_.radius = radius_;
     stroke_.smoothing = smoothing_;
     stroke_.params = brush_;
@@ -427,11 +428,23 @@ void PaintSession::startLiveGrowth() {
     liveProgress_->store(0.0f);
     liveControl_->on_progress = [progress = liveProgress_](float f) { progress->store(f); };
     growthClock_.start();
-    liveWatcher_.setFuture(QtConcurrent::run([g, s, li, layer, index, base, cells, opt, control = liveControl_]() mutable {
+    liveWatcher_.setFuture(QtConcurrent::run([g, s, li, layer, index, base, cells, opt, control = liveControl_,
+                                              cache = orientation_]() mutable {
         auto out = std::make_shared<LiveGrowth>();
         if (base) out->hairs = *base;
         try {
-            const LayerMaps maps = std::size_t(li) < g->maps.size() ? g->maps[std::size_t(li)] : LayerMaps{};
+            LayerMaps maps = std::size_t(li) < g->maps.size() ? g->maps[std::size_t(li)] : LayerMaps{};
+            std::shared_ptr<const Image> field;
+            if (s.tool == Tool::Grow && s.direction == StrokeDirection::Photo && !maps.orientation) {
+                const std::lock_guard<std::mutex> lock(cache->m);
+                if (cache->growth.lock() != g || cache->layer != li || !cache->field) {
+                    cache->field = std::make_shared<const Image>(photo_orientation_map(g->scene.photo, maps.matte));
+                    cache->growth = g;
+                    cache->layer = li;
+                }
+                field = cache->field;
+                maps.orientation = field.get();
+            }
             opt.grown_cells = cells.get();
             opt.control = control.get();
             apply_stroke(out->hairs, s, index, layer, std::uint16_t(li), *g->surface, maps, opt);

@@ -16,6 +16,7 @@
 
 #include <atomic>
 #include <memory>
+#include <mutex>
 #include <optional>
 
 #include "pelt/document.hpp"
@@ -112,6 +113,14 @@ public:
         emit toolChanged();
     }
     Tool tool() const { return tool_; }
+    // Which way the next grow stroke's hairs run: along the stroke, or along the strands the photo
+    // shows under it (Stroke::direction). A tool setting like the radius.
+    void setStrokeDirection(StrokeDirection d) {
+        if (d == direction_) return;
+        direction_ = d;
+        emit brushChanged();
+    }
+    StrokeDirection strokeDirection() const { return direction_; }
     // While a comb or erase stroke is drawn, liveHairs() holds the whole groom as it will be
     // (drawn instead of groom()); for grow it holds the stroke's new hairs only.
     bool liveReplacesGroom() const { return (stroking_ || finishing_) && stroke_.tool != Tool::Grow; }
@@ -239,6 +248,17 @@ private:
     QUndoStack undo_;
     HairParams brush_;
     Tool tool_ = Tool::Grow;
+    StrokeDirection direction_ = StrokeDirection::Stroke;
+    // The photo's orientation field of one layer's matte, for a photo-direction stroke grown live
+    // before the scene has it (the scene computes the same field once the stroke is in the
+    // document): computed on the growth's worker the first time, kept for the growth it belongs to.
+    struct OrientationCache {
+        std::mutex m;
+        std::weak_ptr<const Growth> growth;
+        int layer = -1;
+        std::shared_ptr<const Image> field;
+    };
+    std::shared_ptr<OrientationCache> orientation_ = std::make_shared<OrientationCache>();
     float radius_ = 16.0f;
     float smoothing_ = Stroke{}.smoothing;
     int layer_ = 0;

@@ -391,6 +391,43 @@ private slots:
         QVERIFY(std::abs(smoothing->value() - double(before)) < 0.006);
     }
 
+    void photoDirectionBrushFollowsTheStrandsAsTheDocumentWill() {
+        // The brush's Direction set to the photo's strands: the stroke records it, and the hairs
+        // grown live (the field computed on the growth's worker before the scene has it) are the
+        // ones the document grows when it is loaded again: nothing jumps after the stroke.
+        auto* canvas = window_->canvas();
+        auto* session = window_->session();
+        auto* direction = window_->findChild<QComboBox*>("strokeDirection");
+        QVERIFY(direction && direction->isEnabled());
+        QCOMPARE(direction->currentIndex(), 0);
+        emit direction->activated(1);
+        QVERIFY(session->strokeDirection() == pelt::StrokeDirection::Photo);
+        const std::size_t before = session->groom().size();
+        QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(QPointF(50, 60)).toPoint());
+        for (int i = 1; i <= 10; ++i) QTest::mouseMove(canvas, canvas->toWidget(QPointF(50 + 12 * i, 60 + 3 * i)).toPoint());
+        QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(QPointF(170, 90)).toPoint());
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        const pelt::Layer& layer = session->document().layers[0];
+        QVERIFY(layer.strokes.back().direction == pelt::StrokeDirection::Photo);
+        QVERIFY(session->groom().size() > before + 200);
+        const pelt::Scene scene = pelt::load_scene(session->document(), "painted");
+        QVERIFY(scene.maps[0].orientation);
+        const pelt::Groom again = pelt::grow_scene(scene, {}, &session->lights());
+        QCOMPARE(again.size(), session->groom().size());
+        QVERIFY(again.points.size() == session->groom().points.size());
+        bool same = true;
+        for (std::size_t i = 0; i < again.points.size() && same; ++i) {
+            const pelt::HairPoint &a = again.points[i], &b = session->groom().points[i];
+            same = a.x == b.x && a.y == b.y && a.z == b.z;
+        }
+        QVERIFY2(same, "the hairs grown live differ from the document's");
+        // Along the stroke again, for the tests after this one.
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        emit direction->activated(0);
+        QVERIFY(session->strokeDirection() == pelt::StrokeDirection::Stroke);
+    }
+
     // A pen: pressure and tilt reach the stroke's points (a leaning pen lays the hair flatter,
     // tested in core); the eraser end erases whatever tool is chosen.
     void tabletPressureAndTiltReachTheStroke() {
