@@ -409,6 +409,8 @@ private slots:
         QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
         const pelt::Layer& layer = session->document().layers[0];
         QVERIFY(layer.strokes.back().direction == pelt::StrokeDirection::Photo);
+        if (!qEnvironmentVariableIsEmpty("PELT_LOOK_DIR"))  // a picture of the window, to look at
+            window_->grab().save(qEnvironmentVariable("PELT_LOOK_DIR") + "/photo-direction-brush.png");
         QVERIFY(session->groom().size() > before + 200);
         const pelt::Scene scene = pelt::load_scene(session->document(), "painted");
         QVERIFY(scene.maps[0].orientation);
