@@ -36,6 +36,10 @@ struct OrientationField {
 // the fur, and its edge gives the outward direction. Outside the matte the field is 0.
 OrientationField estimate_orientation(const Image& photo, const Image* matte = nullptr, const OrientationOptions& options = {});
 
+// The field as a picture (linear RGBA, opaque): hue the direction (red points right, yellow-green
+// down, cyan left, blue-violet up), brightness the coherence; black where the field is empty.
+Image orientation_picture(const OrientationField& field);
+
 // The structure tensor's axis and coherence of a one-channel image (no sign resolution): for the
 // statistics of docs/fidelity.md. `axis` gets 2 channels (cos, sin of the strands' angle, the
 // angle in [0, 180) degrees), `coherence` 1. Gradients by 3 x 3 Sobel after `gradient_sigma`.

@@ -55,7 +55,10 @@
 #include "pelt/document_json.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/pipeline.hpp"
+#include <QtConcurrent/QtConcurrentRun>
+
 #include "pelt/autosave.hpp"
+#include "pelt/orientation.hpp"
 #include "pelt/project.hpp"
 #include "qt_image.hpp"
 
@@ -112,6 +115,17 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     tabs_->addTab(photoView_, tr("Photo"));
     tabs_->addTab(shadedView_, tr("Shaded depth"));
     tabs_->addTab(skewedView_, tr("Skewed 3D"));
+    strandsView_ = new ImageView;
+    strandsView_->setObjectName("strandsView");
+    strandsView_->setPlaceholderText(tr("The photo's strands appear here once a photo is open"));
+    strandsView_->setToolTip(tr("Which way the photo's strands run (hue: red right, green down, cyan left, violet up) and how clearly "
+                                "(brightness): what the brush's Along the photo's strands and a new fill follow"));
+    tabs_->addTab(strandsView_, tr("Photo strands"));
+    connect(tabs_, &QTabWidget::currentChanged, this, [this] { updateStrands(); });
+    connect(&strandsWatcher_, &QFutureWatcher<QImage>::finished, this, [this] {
+        strandsView_->setImage(strandsWatcher_.result());
+        updateStrands();  // the photo may have changed while it ran
+    });
     // Until a file is opened, the start page: Open, the recent files, the examples.
     startPage_ = new StartPage;
     central_ = new QStackedWidget;
@@ -200,7 +214,10 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     connect(session_->undoStack(), &QUndoStack::indexChanged, this, [this] {
         if (autosaver_) autosaver_->update(session_->document());
     });
-    connect(session_, &PaintSession::opened, this, [this] { startAutosave(); });
+    connect(session_, &PaintSession::opened, this, [this] {
+        startAutosave();
+        updateStrands();
+    });
 
     // The depth tabs show the session's depth (the one the hairs grow on) after every change.
     views_ = new DepthViews(this);
@@ -788,6 +805,21 @@ void MainWindow::save(bool choosePath) {
         if (QFileInfo(path).suffix().compare("pelt", Qt::CaseInsensitive) != 0) path += ".pelt";
     }
     saveProject(path);
+}
+
+void MainWindow::updateStrands() {
+    if (tabs_->currentWidget() != strandsView_ || !session_->hasDocument() || strandsWatcher_.isRunning()) return;
+    const pelt::Image& photo = session_->photo();
+    const std::string key = session_->document().photo + "#" + std::to_string(photo.width()) + "x" + std::to_string(photo.height());
+    if (key == strandsKey_ || photo.empty()) return;
+    strandsKey_ = key;
+    strandsWatcher_.setFuture(QtConcurrent::run([photo = photo]() {
+        try {
+            return pelt::app::to_qimage(pelt::orientation_picture(pelt::estimate_orientation(photo)));
+        } catch (const std::exception&) {
+            return QImage();  // out of memory on a huge photo: the tab stays empty
+        }
+    }));
 }
 
 void MainWindow::updateTitle() {

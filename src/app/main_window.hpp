@@ -4,6 +4,8 @@
 #include <memory>
 #include <vector>
 
+#include <QFutureWatcher>
+#include <QImage>
 #include <QMainWindow>
 #include <QTimer>
 
@@ -120,6 +122,7 @@ private:
     void chooseAndOpen();
     void chooseAndExport(bool depth);
     void showDocument();                 // a document was opened
+    void updateStrands();                // the Photo strands tab, when shown, for the photo open now
     void requestDepthViews();            // the session's depth changed (or a document came in)
     void showDepth(const DepthViewsOutput& out);
     void showDepthLabel();
@@ -150,7 +153,12 @@ private:
     std::vector<QDockWidget*> docks_;
     std::unique_ptr<pelt::Autosaver> autosaver_;
     std::unique_ptr<pelt::SessionLock> lock_;
-    QString readOnlyBy_;  // who holds the project's lock when this window may not save over it
+    QString readOnlyBy_;
+    // The Photo strands tab: the photo's orientation field (pelt-cli orientation's picture), made
+    // on a worker when the tab is shown, once per photo.
+    ImageView* strandsView_ = nullptr;
+    QFutureWatcher<QImage> strandsWatcher_;
+    std::string strandsKey_;  // who holds the project's lock when this window may not save over it
     QString pendingRecovery_;
 
     PaintSession* session_ = nullptr;

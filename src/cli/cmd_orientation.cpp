@@ -21,26 +21,6 @@ struct OrientationArgs {
     CommonOptions common;
 };
 
-// The field as a picture: hue the direction (root to tip; red points right, then yellow down,
-// green left, blue up... around the wheel), brightness the coherence; black outside the matte.
-Image field_picture(const OrientationField& f) {
-    const int W = f.direction.width(), H = f.direction.height();
-    Image out(W, H, 4, 0.0f);
-    for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) {
-            const float dx = f.direction.at(x, y, 0), dy = f.direction.at(x, y, 1), c = f.coherence.at(x, y);
-            float* p = out.pixel(x, y);
-            p[3] = 1.0f;
-            if (dx == 0.0f && dy == 0.0f) continue;
-            const float h = float(std::atan2(dy, dx) / (2.0 * 3.14159265358979323846));
-            const float hue = (h < 0 ? h + 1.0f : h) * 6.0f;
-            const int sector = int(hue) % 6;
-            const float t = hue - std::floor(hue);
-            const float rgb[6][3] = {{1, t, 0}, {1 - t, 1, 0}, {0, 1, t}, {0, 1 - t, 1}, {t, 0, 1}, {1, 0, 1 - t}};
-            for (int k = 0; k < 3; ++k) p[k] = srgb_to_linear(rgb[sector][k] * std::clamp(c, 0.0f, 1.0f));
-        }
-    return out;
-}
 }  // namespace
 
 Runner add_orientation_command(CLI::App& app) {
@@ -78,7 +58,7 @@ Runner add_orientation_command(CLI::App& app) {
         write_exr(files.add(a->output), {{"coherence.Y", &f.coherence, 0, SampleType::Float},
                                          {"direction.X", &f.direction, 0, SampleType::Float},
                                          {"direction.Y", &f.direction, 1, SampleType::Float}});
-        if (!a->picture.empty()) write_png(files.add(a->picture), field_picture(f));
+        if (!a->picture.empty()) write_png(files.add(a->picture), orientation_picture(f));
         files.publish();
         // The field's summary: mean coherence, and the coherence-weighted mean direction.
         double c = 0, sx = 0, sy = 0;

@@ -132,4 +132,23 @@ OrientationField estimate_orientation(const Image& photo, const Image* matte, co
     return f;
 }
 
+Image orientation_picture(const OrientationField& f) {
+    const int W = f.direction.width(), H = f.direction.height();
+    Image out(W, H, 4, 0.0f);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const float dx = f.direction.at(x, y, 0), dy = f.direction.at(x, y, 1), c = f.coherence.at(x, y);
+            float* p = out.pixel(x, y);
+            p[3] = 1.0f;
+            if (dx == 0.0f && dy == 0.0f) continue;
+            const float h = float(std::atan2(dy, dx) / (2.0 * 3.14159265358979323846));
+            const float hue = (h < 0 ? h + 1.0f : h) * 6.0f;
+            const int sector = int(hue) % 6;
+            const float t = hue - std::floor(hue);
+            const float rgb[6][3] = {{1, t, 0}, {1 - t, 1, 0}, {0, 1, t}, {0, 1 - t, 1}, {t, 0, 1}, {1, 0, 1 - t}};
+            for (int k = 0; k < 3; ++k) p[k] = srgb_to_linear(rgb[sector][k] * std::clamp(c, 0.0f, 1.0f));
+        }
+    return out;
+}
+
 }  // namespace pelt

@@ -6,6 +6,7 @@
 #include <QMimeData>
 #include <QComboBox>
 #include <QDoubleSpinBox>
+#include <QSet>
 #include <QSignalSpy>
 #include <QSlider>
 #include <QTabWidget>
@@ -291,6 +292,33 @@ private slots:
         QCOMPARE(window_->photoView()->image().size(), QSize(80, 40));
         QCOMPARE(window_->shadedView()->image().size(), QSize(80, 40));
         QCOMPARE(window_->depth().width(), 80);
+    }
+
+    void showsThePhotosStrands() {
+        // The Photo strands tab: the photo's orientation field, made when the tab is shown. The
+        // test photo is a bright disk on a gradient: round its rim the strands run along the
+        // circle, so the picture is bright there (coherent) and its hue turns with the angle.
+        auto* strands = window_->findChild<pelt::app::ImageView*>("strandsView");
+        QVERIFY(strands);
+        window_->viewTabs()->setCurrentWidget(strands);
+        QVERIFY(window_->openFile(photoPath_));  // the disk photo (a test before opened another)
+        QTRY_VERIFY_WITH_TIMEOUT(window_->session()->photo().width() == kW && !strands->image().isNull() &&
+                                     strands->image().size() == QSize(kW, kH),
+                                 kTimeoutMs);
+        const QImage im = strands->image();
+        int bright = 0;
+        QSet<int> hues;
+        for (int y = 0; y < kH; ++y)
+            for (int x = 0; x < kW; ++x) {
+                const QColor c = im.pixelColor(x, y);
+                if (c.value() > 128) {
+                    ++bright;
+                    hues.insert(c.hsvHue() / 30);
+                }
+            }
+        QVERIFY2(bright > kW * kH / 50, qPrintable(QString::number(bright)));
+        QVERIFY2(hues.size() >= 5, qPrintable(QString::number(hues.size())));  // many directions round the rim
+        window_->viewTabs()->setCurrentWidget(window_->photoView());
     }
 
     void opensProjectWithItsDepthSettings() {
