@@ -90,6 +90,9 @@ add_test(NAME "cli: render regions on a farm, assembled with oiiotool (issue 15)
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_farm.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples
                  ${PROJECT_SOURCE_DIR}/scripts)
 
+add_test(NAME "cli: the fur's strands against the photo's (issue 30)"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_strands.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
+
 add_test(NAME "cli: hostile input (issue 11)"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_hardening.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
 

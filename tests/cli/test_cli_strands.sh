@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# The fur's strands against the photo's (issue 30; docs/fidelity.md): pelt-cli orientation on a
+# real photo, and an untouched `pelt-cli new` on the squirrel, whose direction, coherence, colour
+# and brightness are held to margins a regression trips (measured 2026-12-24: direction error 9.7
+# degrees, coherence ratio 0.94, luminance 0.967, chromaticity 0.0031 at 16 spp; before the
+# photo's direction, 15.3 degrees and 0.77).
+# Usage: test_cli_strands.sh PELT_CLI EXAMPLES_DIR
+cli=$1 examples=$2
+source "$(dirname "$0")/lib.sh"
+photo=$examples/animal_squirrel.jpg matte=$examples/squirrel_body.png
+
+# The field: three float channels, coherence in [0, 1] and a unit direction inside the matte, zero
+# outside; its picture; the summary.
+expect_rc 0 "orientation of the squirrel" -- "$cli" orientation "$photo" --matte "$matte" -o "$tmp/field.exr" --picture "$tmp/field.png" --json
+python3 - "$tmp/out" <<'PY' && ok || bad "orientation --json: $(cat "$tmp/out")"
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["width"] == 535 and j["height"] == 426, j
+assert 15000 < j["pixels"] < 30000, j
+assert 0.3 < j["mean_coherence"] < 0.8, j
+PY
+iinfo -v "$tmp/field.exr" | grep -q "channel list: coherence.Y, direction.X, direction.Y" && ok || bad "field channels: $(iinfo -v "$tmp/field.exr" | grep channel)"
+# Channels in order coherence, direction x, y: coherence in [0, 1], the direction's components in [-1, 1].
+oiiotool --stats "$tmp/field.exr" 2>&1 | python3 -c '
+import re, sys
+t = sys.stdin.read()
+lo = [float(v) for v in re.search(r"Stats Min: ([-\d. ]+)", t).group(1).split()]
+hi = [float(v) for v in re.search(r"Stats Max: ([-\d. ]+)", t).group(1).split()]
+assert lo[0] >= 0 and hi[0] <= 1 and min(lo[1:]) >= -1.0001 and max(hi[1:]) <= 1.0001, (lo, hi)
+' && ok || bad "the field's values out of range: $(oiiotool --stats "$tmp/field.exr" 2>&1 | grep -E "Min|Max")"
+[ -s "$tmp/field.png" ] && ok || bad "no field picture"
+expect_rc 2 "orientation to a PNG name" -- "$cli" orientation "$photo" -o "$tmp/field.png2.png"
+
+# An untouched `new`: it follows the photo's strands, and the render keeps the photo's colour.
+expect_rc 0 "new on the squirrel" -- "$cli" new "$photo" --matte "$matte" --holdout "$examples/squirrel_holdout.png" -o "$tmp/sq.pelt"
+expect_rc 0 "render it" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq.exr" --spp 16
+expect_rc 0 "compare it" -- "$cli" compare "$photo" "$tmp/sq.exr" --matte "$matte" --json
+python3 - "$tmp/out" <<'PY' && ok || bad "the squirrel's strands: $(cat "$tmp/out")"
+import json, sys
+r = json.load(open(sys.argv[1]))["rows"][0]
+checks = {
+    "direction_error_deg <= 12": r["direction_error_deg"] <= 12.0,
+    "coherence_ratio >= 0.85": r["coherence_ratio"] >= 0.85,
+    "strand_ratio 0.8-1.25": 0.8 <= r["strand_ratio"] <= 1.25,
+    "luminance 0.93-1.07": 0.93 <= r["luminance_ratio"] <= 1.07,
+    "chromaticity <= 0.01": r["chromaticity_delta"] <= 0.01,
+    "far pixels unchanged": r["far_changed"] == 0.0,
+}
+bad = [k + " (" + str({x: round(r[x], 4) for x in r if isinstance(r[x], float)}) + ")" for k, ok in checks.items() if not ok]
+assert not bad, bad
+PY
+finish
