@@ -18,7 +18,11 @@ namespace pelt {
 
 struct OrientationOptions {
     float gradient_sigma = 1.0f;  // px: the luma smoothed by this before its gradients (0: none)
-    float window_sigma = 4.0f;    // px: the tensor averaged over a Gaussian window of this sigma
+    // px: the tensor averaged over a Gaussian window of this sigma; 0: 0.5 % of the photo's shorter
+    // side, at least 2.5 px (2.56 px on 512 x 512: the strands' scale in a photo of a whole
+    // animal; a window of 4 px or more smooths over the strands' own turns, 1.5 px follows their
+    // noise: docs/fidelity.md).
+    float window_sigma = 0.0f;
     // The sign's preference: gravity in image space (x right, y down) ...
     float gravity_x = 0.0f, gravity_y = 1.0f;
     // ... turned toward the matte's outward direction within this share of the picture's shorter

@@ -36,8 +36,9 @@ Runner add_orientation_command(CLI::App& app) {
                                          "direction outward");
     cmd->add_option("--picture", a->picture, "Also write the field as a picture (PNG): hue the direction, brightness the coherence");
     OrientationOptions& o = a->options;
-    cmd->add_option("--window-sigma", o.window_sigma, "The tensor's window, px (the strands' scale)")
-        ->default_val(o.window_sigma)->check(finite_range(0.5, 200.0));
+    cmd->add_option("--window-sigma", o.window_sigma,
+                    "The tensor's window, px (the strands' scale; 0: 0.5 % of the shorter side, at least 2.5 px)")
+        ->default_val(o.window_sigma)->check(finite_range(0.0, 200.0));
     cmd->add_option("--gradient-sigma", o.gradient_sigma, "The luma smoothed by this before its gradients, px (0: none)")
         ->default_val(o.gradient_sigma)->check(finite_range(0.0, 50.0));
     add_common_options(*cmd, a->common);

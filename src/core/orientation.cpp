@@ -78,6 +78,7 @@ OrientationField estimate_orientation(const Image& photo, const Image* matte, co
     if (photo.empty() || photo.channels() < 1) throw UsageError("orientation: no photo");
     if (matte && (!matte->same_size(photo) || matte->channels() != 1)) throw UsageError("orientation: the matte must be the photo's size");
     if (!(o.edge_share >= 0.0f)) throw UsageError("orientation: edge_share must be >= 0");
+    if (!(o.window_sigma >= 0.0f)) throw UsageError("orientation: window_sigma must be >= 0 (0: automatic)");
     const int W = photo.width(), H = photo.height();
     Image luma(W, H, 1);
     for (int y = 0; y < H; ++y)
@@ -89,7 +90,8 @@ OrientationField estimate_orientation(const Image& photo, const Image* matte, co
         }
     OrientationField f;
     Image axis;
-    structure_tensor_axis(luma, o.gradient_sigma, o.window_sigma, axis, f.coherence, matte);
+    const float window = o.window_sigma > 0.0f ? o.window_sigma : std::max(2.5f, 0.005f * float(std::min(W, H)));
+    structure_tensor_axis(luma, o.gradient_sigma, window, axis, f.coherence, matte);
 
     // The preferred direction: gravity, turned outward near the matte's edge.
     cv::Mat dist, ox, oy;

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # The fur's strands against the photo's (issue 30; docs/fidelity.md): pelt-cli orientation on a
 # real photo, and an untouched `pelt-cli new` on the squirrel, whose direction, coherence, colour
-# and brightness are held to margins a regression trips (measured 2026-12-24: direction error 9.7
-# degrees, coherence ratio 0.94, luminance 0.967, chromaticity 0.0031 at 16 spp; before the
-# photo's direction, 15.3 degrees and 0.77).
+# and brightness are held to margins a regression trips (measured 2026-12-24: direction error 8.4
+# degrees, coherence ratio 0.93, strand ratio 1.02, luminance 0.963, chromaticity 0.0026 at 16
+# spp; before the photo's direction, 15.3 degrees and 0.77).
 # Usage: test_cli_strands.sh PELT_CLI EXAMPLES_DIR
 cli=$1 examples=$2
 source "$(dirname "$0")/lib.sh"
