@@ -106,6 +106,10 @@ Document fur_disk_doc(pelt::test::TempDir& tmp, const std::string& model) {
     l.defaults.density = 1.5f;
     l.defaults.length = 8.0f;
     l.defaults.flatness = 0.7f;
+    // Written for hairs that fall with gravity; a new fill follows the photo's strands, which on
+    // this checkerboard run along its blocks' edges (Chiang's chromaticity after calibration then
+    // 0.012 against 0.01: docs/fidelity.md is measured on photos).
+    l.direction = LayerDirection::Gravity;
     l.shading_model = model;
     d.layers.push_back(l);
     d.lights.mode = LightMode::Manual;
