@@ -59,8 +59,25 @@ private:
 // file (names what it is: "is a character device", "is a symbolic link to '...'").
 std::string output_target_problem(const std::string& path);
 
-// Finishes every file, then renames them into place in order, holding an exclusive flock() on each
-// output folder (in a fixed order) for the renames.
+// An exclusive flock() of the folders holding `files` while it lives, each folder once, taken in
+// the order of their device and inode so two holders never wait on each other in a circle: what
+// Pelt processes take before they rename outputs or take, replace or remove a project's lock
+// file. A folder that cannot be opened or locked (no read permission, a file system without flock
+// on folders) is passed unlocked. Never taken twice on one folder by one thread (flock would wait
+// for itself).
+class FolderLocks {
+public:
+    explicit FolderLocks(const std::vector<std::string>& files);
+    ~FolderLocks();
+    FolderLocks(const FolderLocks&) = delete;
+    FolderLocks& operator=(const FolderLocks&) = delete;
+
+private:
+    std::vector<int> fds_;
+};
+
+// Finishes every file, then renames them into place in order, holding FolderLocks on the output
+// folders for the renames.
 void publish_together(const std::vector<AtomicFile*>& files);
 
 // A tag for a set of outputs: 16 hex digits of a 64-bit digest of `what` (the bytes that decide

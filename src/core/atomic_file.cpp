@@ -52,45 +52,35 @@ std::string folder_of(const std::string& target) {
     return dir.empty() ? std::string(".") : dir.string();
 }
 
-// The output folders of a publish, each locked exclusively (flock) while the renames run; folders
-// are locked in the order of their device and inode, so two publishers never wait on each other
-// in a circle. A file system without flock on folders (some network ones) publishes unlocked.
-class FolderLocks {
-public:
-    explicit FolderLocks(const std::vector<AtomicFile*>& files) {
-        std::vector<std::pair<std::pair<dev_t, ino_t>, int>> held;
-        for (const AtomicFile* f : files) {
-            const int fd = ::open(folder_of(f->target()).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-            if (fd < 0) continue;  // the rename reports what is wrong with the folder
-            struct stat st {};
-            if (::fstat(fd, &st) != 0) {
-                ::close(fd);
-                continue;
-            }
-            const std::pair<dev_t, ino_t> id{st.st_dev, st.st_ino};
-            bool seen = false;
-            for (const auto& h : held) seen = seen || h.first == id;
-            if (seen) ::close(fd);
-            else held.emplace_back(id, fd);
-        }
-        std::sort(held.begin(), held.end());
-        for (const auto& h : held) {
-            fds_.push_back(h.second);
-            while (::flock(h.second, LOCK_EX) != 0 && errno == EINTR) {
-            }
-        }
-    }
-    ~FolderLocks() {
-        for (const int fd : fds_) ::close(fd);  // closing drops the lock
-    }
-    FolderLocks(const FolderLocks&) = delete;
-    FolderLocks& operator=(const FolderLocks&) = delete;
-
-private:
-    std::vector<int> fds_;
-};
-
 }  // namespace
+
+FolderLocks::FolderLocks(const std::vector<std::string>& files) {
+    std::vector<std::pair<std::pair<dev_t, ino_t>, int>> held;
+    for (const std::string& f : files) {
+        const int fd = ::open(folder_of(f).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+        if (fd < 0) continue;  // what is wrong with the folder is reported by the work itself
+        struct stat st {};
+        if (::fstat(fd, &st) != 0) {
+            ::close(fd);
+            continue;
+        }
+        const std::pair<dev_t, ino_t> id{st.st_dev, st.st_ino};
+        bool seen = false;
+        for (const auto& h : held) seen = seen || h.first == id;
+        if (seen) ::close(fd);
+        else held.emplace_back(id, fd);
+    }
+    std::sort(held.begin(), held.end());
+    for (const auto& h : held) {
+        fds_.push_back(h.second);
+        while (::flock(h.second, LOCK_EX) != 0 && errno == EINTR) {
+        }
+    }
+}
+
+FolderLocks::~FolderLocks() {
+    for (const int fd : fds_) ::close(fd);  // closing drops the lock
+}
 
 std::string output_target_problem(const std::string& path) {
     struct stat st {};
@@ -235,7 +225,9 @@ void AtomicFile::commit() { publish_together({this}); }
 
 void publish_together(const std::vector<AtomicFile*>& files) {
     for (AtomicFile* f : files) f->finish();
-    const FolderLocks lock(files);
+    std::vector<std::string> targets;
+    for (const AtomicFile* f : files) targets.push_back(f->target());
+    const FolderLocks lock(targets);
     for (AtomicFile* f : files) f->publish();
 }
 

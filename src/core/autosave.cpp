@@ -13,6 +13,7 @@
 #include <ctime>
 #include <nlohmann/json.hpp>
 
+#include "pelt/atomic_file.hpp"
 #include "pelt/error.hpp"
 #include "pelt/project.hpp"
 
@@ -93,29 +94,6 @@ std::string user_name(uid_t uid) {
     return "user " + std::to_string(uid);
 }
 
-// An exclusive flock() of a folder while it lives: the arbiter of every session that takes,
-// replaces or removes a lock file in it. A folder that cannot be opened or locked (no read
-// permission, a file system without flock on folders) is passed unlocked; the lock file's own
-// flock still tells a running session from a crashed one.
-class FolderLock {
-public:
-    explicit FolderLock(const std::string& file) {
-        const fs::path dir = fs::path(file).parent_path();
-        fd_ = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-        if (fd_ >= 0)
-            while (::flock(fd_, LOCK_EX) != 0 && errno == EINTR) {
-            }
-    }
-    ~FolderLock() {
-        if (fd_ >= 0) ::close(fd_);
-    }
-    FolderLock(const FolderLock&) = delete;
-    FolderLock& operator=(const FolderLock&) = delete;
-
-private:
-    int fd_ = -1;
-};
-
 [[noreturn]] void lock_failed(const std::string& path, const std::string& why) {
     throw ProcessingError(path + ": cannot take the project's lock: " + why);
 }
@@ -130,7 +108,7 @@ void check_plain(const std::string& path, const struct stat& st) {
 }  // namespace
 
 SessionLock::SessionLock(const std::string& project_path) : path_(lock_path_for(project_path)) {
-    const FolderLock folder(path_);
+    const FolderLocks folder({path_});
     struct stat st {};
     int fd = -1;
     if (::lstat(path_.c_str(), &st) == 0) {
@@ -205,7 +183,7 @@ void SessionLock::release() {
     {
         // Removed only while the name is still the file this session locked, and before the lock
         // goes, so nobody takes a file about to vanish.
-        const FolderLock folder(path_);
+        const FolderLocks folder({path_});
         struct stat st {};
         if (::lstat(path_.c_str(), &st) == 0 && st.st_dev == dev_ && st.st_ino == ino_) ::unlink(path_.c_str());
         ::close(fd_);

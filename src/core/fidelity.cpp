@@ -221,19 +221,33 @@ double strand_length(const Image& luma, const Image& axis, const Image& mask, co
     return kept[kept.size() / 2];
 }
 
+namespace {
+
+// One picture's strands over a mask: its luma, the tensor's axis and coherence, and the
+// statistics fidelity() and strand_stats() report.
+struct PictureStrands {
+    Image luma, axis, coherence;
+    StrandStats stats;
+};
+
+PictureStrands picture_strands(const Image& rgb, const Image& mask, const cv::Mat& mask8, const FidelityOptions& o) {
+    PictureStrands p;
+    p.luma = luma_plane(rgb);
+    p.stats.speckle = colour_speckle(rgb, mask8, o.detail_sigma);
+    structure_tensor_axis(p.luma, 0.0f, o.tensor_sigma, p.axis, p.coherence, &mask);
+    p.stats.coherence = masked_mean(p.coherence, mask);
+    p.stats.strand_px = strand_length(p.luma, p.axis, mask, o);
+    return p;
+}
+
+}  // namespace
+
 StrandStats strand_stats(const Image& rgb, const Image& mask, const FidelityOptions& o) {
     if (!rgb.same_size(mask) || mask.channels() != 1) throw UsageError("strand statistics: the picture and the mask must have one size");
-    StrandStats st;
-    const Image luma = luma_plane(rgb);
     cv::Mat m(mask.height(), mask.width(), CV_8U);
     for (int y = 0; y < mask.height(); ++y)
         for (int x = 0; x < mask.width(); ++x) m.at<unsigned char>(y, x) = mask.at(x, y) > 0.5f ? 1 : 0;
-    st.speckle = colour_speckle(rgb, m, o.detail_sigma);
-    Image axis, coh;
-    structure_tensor_axis(luma, 0.0f, o.tensor_sigma, axis, coh, &mask);
-    st.coherence = masked_mean(coh, mask);
-    st.strand_px = strand_length(luma, axis, mask, o);
-    return st;
+    return picture_strands(rgb, mask, m, o).stats;
 }
 
 double delta_e_2000(Rgb a, Rgb b) { return ciede2000(to_lab(a), to_lab(b)); }
@@ -319,15 +333,13 @@ FidelityStats fidelity(const Image& photo, const Image& render, const Image& mat
         Image mask(W, H, 1, 0.0f);
         for (int y = 0; y < H; ++y)
             for (int x = 0; x < W; ++x) mask.at(x, y) = inside.at<unsigned char>(y, x) ? 1.0f : 0.0f;
-        const Image lp = luma_plane(photo), lr = luma_plane(render);
-        st.photo_speckle = colour_speckle(photo, inside, o.detail_sigma);
-        st.render_speckle = colour_speckle(render, inside, o.detail_sigma);
+        const PictureStrands ps = picture_strands(photo, mask, inside, o), rs = picture_strands(render, mask, inside, o);
+        const Image &lr = rs.luma, &axis_p = ps.axis, &coh_p = ps.coherence, &axis_r = rs.axis, &coh_r = rs.coherence;
+        st.photo_speckle = ps.stats.speckle;
+        st.render_speckle = rs.stats.speckle;
         st.speckle_ratio = st.photo_speckle > 0 ? st.render_speckle / st.photo_speckle : 0;
-        Image axis_p, coh_p, axis_r, coh_r;
-        structure_tensor_axis(lp, 0.0f, o.tensor_sigma, axis_p, coh_p, &mask);
-        structure_tensor_axis(lr, 0.0f, o.tensor_sigma, axis_r, coh_r, &mask);
-        st.photo_coherence = masked_mean(coh_p, mask);
-        st.render_coherence = masked_mean(coh_r, mask);
+        st.photo_coherence = ps.stats.coherence;
+        st.render_coherence = rs.stats.coherence;
         st.coherence_ratio = st.photo_coherence > 0 ? st.render_coherence / st.photo_coherence : 0;
         double wsum = 0, asum = 0;
         for (std::size_t i = 0; i < mask.pixel_count(); ++i) {
@@ -338,8 +350,8 @@ FidelityStats fidelity(const Image& photo, const Image& render, const Image& mat
             wsum += w;
         }
         st.direction_error_deg = wsum > 0 ? asum / wsum : 0;
-        st.photo_strand_px = strand_length(lp, axis_p, mask, o);
-        st.render_strand_px = strand_length(lr, axis_r, mask, o);
+        st.photo_strand_px = ps.stats.strand_px;
+        st.render_strand_px = rs.stats.strand_px;
         st.strand_ratio = st.photo_strand_px > 0 ? st.render_strand_px / st.photo_strand_px : 0;
         if (second) {
             double s1 = 0, s2 = 0;

@@ -653,17 +653,27 @@ Rng cell_draws(std::uint64_t count_base, int i, int j, int cw) {
 }
 }  // namespace
 
+// The photo's orientation field (LayerMaps::orientation) at its pixel nearest `root`: the strands'
+// direction x, y and the coherence in [0, 1].
+struct FieldSample {
+    float x, y, coherence;
+};
+FieldSample field_at(const Image& field, const P3& root) {
+    const int x = std::clamp(int(root.x), 0, field.width() - 1), y = std::clamp(int(root.y), 0, field.height() - 1);
+    const float* f = field.pixel(x, y);
+    return {f[0], f[1], std::clamp(f[2], 0.0f, 1.0f)};
+}
+
 // The direction a fill hair rooted at `root` runs in under LayerDirection::Photo: the photo's
 // strands there (the field's nearest pixel), blended toward gravity's image direction as the
 // field's coherence falls (an unsure field leaves gravity in charge), with gravity's pull toward
 // the viewer kept.
 P3 photo_direction(const Image& field, const P3& root, const P3& gravity) {
-    const int x = std::clamp(int(root.x), 0, field.width() - 1), y = std::clamp(int(root.y), 0, field.height() - 1);
-    const float* f = field.pixel(x, y);
-    const float c = std::clamp(f[2], 0.0f, 1.0f);
+    const FieldSample f = field_at(field, root);
+    const float c = f.coherence;
     const float gl = std::hypot(gravity.x, gravity.y);
     const float gx = gl > 1e-6f ? gravity.x / gl : 0.0f, gy = gl > 1e-6f ? gravity.y / gl : 1.0f;
-    P3 d{c * f[0] + (1.0f - c) * gx, c * f[1] + (1.0f - c) * gy, 0.0f};
+    P3 d{c * f.x + (1.0f - c) * gx, c * f.y + (1.0f - c) * gy, 0.0f};
     const float dl = std::hypot(d.x, d.y);
     if (!(dl > 1e-4f)) return gravity;
     d = {d.x / dl * gl, d.y / dl * gl, gravity.z};
@@ -673,12 +683,10 @@ P3 photo_direction(const Image& field, const P3& root, const P3& gravity) {
 // A photo-mode stroke's direction at `root`: the field's axis there signed along the stroke's
 // direction (dx, dy), blended toward the stroke's direction as the field's coherence falls.
 void stroke_photo_direction(const Image& field, const P3& root, float& dx, float& dy) {
-    const int x = std::clamp(int(root.x), 0, field.width() - 1), y = std::clamp(int(root.y), 0, field.height() - 1);
-    const float* f = field.pixel(x, y);
-    const float c = std::clamp(f[2], 0.0f, 1.0f);
-    float ax = f[0], ay = f[1];
-    if (ax * dx + ay * dy < 0.0f) ax = -ax, ay = -ay;
-    const float nx = c * ax + (1.0f - c) * dx, ny = c * ay + (1.0f - c) * dy, l = std::hypot(nx, ny);
+    FieldSample f = field_at(field, root);
+    if (f.x * dx + f.y * dy < 0.0f) f.x = -f.x, f.y = -f.y;
+    const float c = f.coherence;
+    const float nx = c * f.x + (1.0f - c) * dx, ny = c * f.y + (1.0f - c) * dy, l = std::hypot(nx, ny);
     if (l > 1e-4f) dx = nx / l, dy = ny / l;
 }
 
