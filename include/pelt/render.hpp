@@ -69,6 +69,11 @@ struct RenderOptions {
     // At each hair hit: true shades every light with its own shadow ray; false (default) picks one
     // light per sample in proportion to its expected contribution (faster, noisier at low spp).
     bool all_lights = false;
+    // Dual and single scattering with smooth shadows: true (default) traces each hair segment's
+    // walk toward every light at three points once and interpolates it along the fibre for every
+    // camera hit (smooth self-shadowing, every light at every sample, no shadow ray per sample);
+    // false traces the shadow rays of every sample (the reference it approximates).
+    bool fibre_shadows = true;
     // One shading model per document layer (index = Groom::layer); missing entries use the first,
     // an empty list Kajiya-Kay.
     std::vector<ShadingModel> layer_models;

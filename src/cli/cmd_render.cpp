@@ -29,7 +29,7 @@ struct RenderArgs {
     std::string doc, output, png, model, lights, light_sampling, shadow_rays, seed, scattering, region;
     int spp = 0, bounces = -1;
     std::uint64_t max_hairs = 50'000'000;
-    bool progress = false, no_calibration = false, no_dual_fit = false;
+    bool progress = false, no_calibration = false, no_dual_fit = false, traced_shadows = false;
     int calibration_step = 0;
     CommonOptions common;
 };
@@ -96,6 +96,9 @@ Runner add_render_command(CLI::App& app) {
                     "as many pixels (default 0: the smallest step that leaves at most 2 M pixels, so pictures up to "
                     "2 MP are calibrated on every pixel and a 24 MP one on every 4th)")
         ->check(finite_range(0, 64));
+    cmd->add_flag("--traced-shadows", a->traced_shadows,
+                  "Trace every sample's own shadow rays, toward one light (--light-sampling) or all, instead of each hair's "
+                  "shadows traced once along it and shading every light (the default; docs/rendering.md): the slower, noisier reference");
     cmd->add_flag("--no-dual-fit", a->no_dual_fit,
                   "Dual scattering: keep Zinke's fixed density factors instead of fitting each layer's multiple "
                   "scattering to path-traced bounces at a sparse grid of pixels (for comparisons)");
@@ -155,6 +158,7 @@ int run_render(const RenderArgs* a) {
         if (!a->scattering.empty()) opt.scattering = scattering_from_name(a->scattering);
         if (a->bounces >= 0) opt.bounces = a->bounces;
         if (a->no_dual_fit) opt.fit_dual = false;
+        if (a->traced_shadows) opt.fibre_shadows = false;
         opt.control = &control;
         opt.region = region;
         opt.scratch_groom = &groom;  // lent: traced in place, no copy of its points

@@ -870,6 +870,10 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
     // With a control, the calibration's cheap passes and the final render share its progress by
     // their samples.
     std::optional<TaskControl> calibrating, final_part;
+    // The fur's shadow falls on the receivers only, in the calibration's passes as in the render
+    // (so the colours are solved for the shadows the render draws, and both share them).
+    const Image receivers = shadow_receivers(scene, groom, &doc);
+    if (!receivers.empty()) opt.shadow_receivers = &receivers;
     if (calibrate && doc.lights.calibrate) {
         ColourCalibration cc;
         cc.document = &doc;
@@ -885,8 +889,6 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
         if (report) *report = r;
         if (final_part) opt.control = &*final_part;
     }
-    const Image receivers = shadow_receivers(scene, groom, &doc);
-    if (!receivers.empty()) opt.shadow_receivers = &receivers;
     return render(scene.photo, scene.depth.depth, groom, rig, opt);
 }
 

@@ -430,6 +430,107 @@ float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, 
     return ray.tfar == -std::numeric_limits<float>::infinity() ? 0.0f : 1.0f;
 }
 
+// What lies between a point of the fur and a light: the share of the light arriving unscattered,
+// the fibres it passes on the way (dual: for forward scattering) and how much of it the body does
+// not block (0 or 1 traced; in between where fibre_shadows interpolates).
+struct Occlusion {
+    float direct = 1.0f;
+    float fibres = 0.0f;
+    float lit = 1.0f;
+};
+
+// Shadow walk or smooth transmittance (single scattering) from `o` toward a light.
+Occlusion trace_occlusion(const RayScene& rs, P3 o, P3 d, bool counting, float tnear) {
+    if (!counting) {
+        const float tr = transmittance(rs, o, d, kHairMask | kSurfaceMask, tnear, 0, false);
+        return {tr, 0.0f, 1.0f};
+    }
+    const ShadowWalk w = shadow_walk(rs, o, d, kHairMask | kSurfaceMask, tnear);
+    return {w.opaque ? 0.0f : w.direct, w.fibres, w.opaque ? 0.0f : 1.0f};
+}
+
+// Per-fibre light visibility: for every hair segment, at its two ends, what the
+// walk toward each light finds (Occlusion), traced once per render (and kept with the scene for
+// the calibration's passes, whose lights only change brightness). A hit anywhere on the segment
+// interpolates it along the fibre, so every sample shades every light with no shadow ray of its
+// own: the self-shadowing is smooth along each strand, as the fibre's own optical depth is, and
+// the samples of a pixel no longer disagree about which light they saw. This is the per-vertex
+// form of the deep shadow maps film renderers give hair (Lokovic and Veach, "Deep shadow maps",
+// SIGGRAPH 2000), sampled where the fibres are instead of on a light-space grid. Stored in 8
+// bits each (direct light in 1/255, fibres in 1/254 of kMaxFibresCounted, 255 = the body blocks
+// it). Deterministic: each value is a pure function of its segment and light.
+class FibreShadows {
+public:
+    FibreShadows(const RayScene& rs, const std::vector<Light>& lights, bool counting, const PixelRegion& region)
+        : lights_(lights.size()), counting_(counting), shadow_opacity_(rs.shadow_opacity) {
+        for (const Light& l : lights) directions_.push_back(l.direction);
+        const std::size_t nseg = rs.index.size();
+        data_.assign(nseg * kPoints * lights_ * 2, 0);
+        built_.assign(nseg, 0);
+        // Only the segments that can be seen from the region's pixels (their control points'
+        // box, widened by their radius and the pixel filter's reach); others are never looked up.
+        const float x0 = float(region.x) - 2.0f, y0 = float(region.y) - 2.0f;
+        const float x1 = float(region.x + region.width) + 2.0f, y1 = float(region.y + region.height) + 2.0f;
+        parallel_ranges(nseg, 1024, [&](std::size_t b, std::size_t e, std::size_t) {
+            for (std::size_t seg = b; seg < e; ++seg) {
+                Cubic cu;
+                float lx = 1e30f, ly = 1e30f, hx = -1e30f, hy = -1e30f, r = 0;
+                for (int k = 0; k < 4; ++k) {
+                    const HairPoint& q = rs.vertex(rs.index[seg] + std::uint32_t(k));
+                    cu.b[k] = {q.x, q.y, q.z};
+                    lx = std::min(lx, q.x), hx = std::max(hx, q.x), ly = std::min(ly, q.y), hy = std::max(hy, q.y);
+                    r = std::max(r, q.radius);
+                }
+                if (hx + r < x0 || lx - r > x1 || hy + r < y0 || ly - r > y1) continue;
+                built_[seg] = 1;
+                for (int k = 0; k < kPoints; ++k) {
+                    const P3 o = cu.eval(float(k) / float(kPoints - 1));
+                    for (std::size_t l = 0; l < lights_; ++l) {
+                        const Occlusion oc = trace_occlusion(rs, o, directions_[l], counting_, 0.3f);
+                        std::uint8_t* v = &data_[((seg * kPoints + std::size_t(k)) * lights_ + l) * 2];
+                        v[0] = std::uint8_t(std::lround(std::clamp(oc.direct, 0.0f, 1.0f) * 255.0f));
+                        v[1] = oc.lit <= 0.0f ? 255 : std::uint8_t(std::lround(std::clamp(oc.fibres / kMaxFibresCounted, 0.0f, 1.0f) * 254.0f));
+                    }
+                }
+                traced_.fetch_add(kPoints * lights_, std::memory_order_relaxed);
+            }
+        });
+    }
+
+    // Whether it holds these lights' directions, for this kind of walk.
+    bool matches(const std::vector<Light>& lights, bool counting, float shadow_opacity) const {
+        if (lights.size() != lights_ || counting != counting_ || shadow_opacity != shadow_opacity_) return false;
+        for (std::size_t l = 0; l < lights_; ++l)
+            if (!(lights[l].direction == directions_[l])) return false;
+        return true;
+    }
+    bool has(unsigned seg) const { return seg < built_.size() && built_[seg]; }
+
+    // Light l at parameter u of segment seg: linear between its ends.
+    Occlusion at(unsigned seg, float u, std::size_t l) const {
+        const float f = std::clamp(u, 0.0f, 1.0f);
+        const Occlusion a = decode(seg, 0, l), b = decode(seg, 1, l);
+        return {a.direct + (b.direct - a.direct) * f, a.fibres + (b.fibres - a.fibres) * f, a.lit + (b.lit - a.lit) * f};
+    }
+
+    std::size_t bytes() const { return data_.capacity() + built_.capacity(); }
+    std::uint64_t traced() const { return traced_.load(); }
+
+private:
+    Occlusion decode(unsigned seg, int k, std::size_t l) const {
+        const std::uint8_t* v = &data_[((std::size_t(seg) * kPoints + std::size_t(k)) * lights_ + l) * 2];
+        if (v[1] == 255) return {0.0f, kMaxFibresCounted, 0.0f};
+        return {float(v[0]) * (1.0f / 255.0f), float(v[1]) * (kMaxFibresCounted / 254.0f), 1.0f};
+    }
+    static constexpr int kPoints = 2;  // a segment's ends
+    std::size_t lights_;
+    bool counting_;
+    float shadow_opacity_;
+    std::vector<P3> directions_;
+    std::vector<std::uint8_t> data_, built_;
+    std::atomic<std::uint64_t> traced_{0};
+};
+
 Rgb shade(ShadingModel model, const ShadingParams& sp, P3 T, P3 L, P3 V, P3 N, float h, Rgb colour) {
     constexpr float kInvPi = 0.318309886f;
     switch (model) {
@@ -461,14 +562,15 @@ Rgb shade(ShadingModel model, const ShadingParams& sp, P3 T, P3 L, P3 V, P3 N, f
 struct HairHit {
     P3 T, P, N;
     float h = 0;
+    unsigned seg = 0;  // the segment hit, and where along it (0 to 1)
+    float u = 0;
     Rgb colour;
     std::uint16_t layer = 0;
 };
 
-HairHit hair_hit(const RayScene& rs, const Groom& groom, const RTCRayHit& rh) {
-    const unsigned seg = rh.hit.primID;
+// The point at parameter u of segment seg, offset h across its ribbon.
+HairHit hair_point(const RayScene& rs, const Groom& groom, unsigned seg, float u, float h_offset) {
     const std::uint32_t h = rs.seg_hair[seg];
-    const float u = rh.hit.u;
     Cubic cu;
     for (int k = 0; k < 4; ++k) {
         const HairPoint& q = rs.vertex(rs.index[seg] + std::uint32_t(k));
@@ -478,12 +580,18 @@ HairHit hair_hit(const RayScene& rs, const Groom& groom, const RTCRayHit& rh) {
     hit.T = normalize(cu.derivative(u));
     hit.P = cu.eval(u);
     hit.N = groom.root_normal(h);
-    hit.h = rh.hit.v;
+    hit.h = h_offset;
+    hit.seg = seg;
+    hit.u = u;
     const float along = (float(rs.seg_index[seg]) + u) / float(groom.segments[h]);
     const Rgb rc = unpack(groom.root_colour[h]), tc = unpack(groom.tip_colour[h]);
     hit.colour = rc + (tc + rc * -1.0f) * along;
     hit.layer = groom.layer[h];
     return hit;
+}
+
+HairHit hair_hit(const RayScene& rs, const Groom& groom, const RTCRayHit& rh) {
+    return hair_point(rs, groom, rh.hit.primID, rh.hit.u, rh.hit.v);
 }
 
 // The dual scattering tables of a layer's model and parameters (pelt/fibre_scattering.hpp), built
@@ -557,9 +665,9 @@ class Lighting {
 public:
     Lighting(const RayScene& rs, const Groom& g, const LightRig& rig, const RenderOptions& opt, const Surface& surface,
              const std::vector<std::shared_ptr<const FibreTable>>& tables, Scattering mode,
-             const std::vector<float>* dual_scale = nullptr, const Image* density = nullptr)
+             const std::vector<float>* dual_scale = nullptr, const Image* density = nullptr, const FibreShadows* shadows = nullptr)
         : rs_(rs), g_(g), rig_(rig), opt_(opt), surface_(surface), tables_(tables), mode_(mode), dual_scale_(dual_scale),
-          lw_(rig.lights.size()), density_(density) {}
+          lw_(rig.lights.size()), f_(rig.lights.size()), d_(rig.lights.size()), density_(density), shadows_(shadows) {}
 
     ShadingModel model(std::uint16_t layer) const {
         if (opt_.layer_models.empty()) return ShadingModel::KajiyaKay;
@@ -573,39 +681,59 @@ public:
         return tables_[std::min<std::size_t>(layer, tables_.size() - 1)].get();
     }
 
-    // Light arriving at the hit from the lights, toward V: every light, or one picked with `ul` in
-    // proportion to its brightness times Banks' factor (cheap, and close to its contribution),
-    // weighted by 1 / p: unbiased, one shading evaluation and one shadow ray.
+    // Light arriving at the hit from the lights, toward V: every light with its own shadow ray, or
+    // (one-light sampling) the ratio estimator of Heitz, Hill and McGuire, "Combining analytic
+    // direct illumination and stochastic shadows" (I3D 2018): every light's unshadowed response
+    // is evaluated (a shading evaluation each, no ray), one light is picked with `ul` in
+    // proportion to it, and that light's shadow ray gives the share of the unshadowed sum that
+    // arrives. Where the lights' shadows agree it is exact, so the lights' different lobes and
+    // colours no longer show as noise; it leans toward the picked lights' shadows where they
+    // differ (a colour bias of the order of their difference, none in brightness on average).
     // `bounced`: the hit is a vertex of a path after its first hit, where Kajiya-Kay is replaced
     // by the energy-plausible fibre of its multiple scattering (as in sample_fibre).
     Rgb direct(const HairHit& hit, P3 V, float ul, Rng& rng, std::uint64_t& nshadow, bool bounced = false) {
         const std::vector<Light>& lights = rig_.lights;
         if (lights.empty()) return {0, 0, 0};
-        // The ambient's openness (dual) is the lights' openness weighted by their brightness:
-        // summed over every light, or estimated from the one picked, weighted by 1 / p, over the
-        // same total (so both ways agree in expectation).
-        pick_weight_ = 1.0f;
         dual_part_ = {0, 0, 0};
-        if (mode_ == Scattering::Dual && opt_.shadows)
-            for (const Light& li : lights) open_weight_ += luminance(li.colour);
-        if (!opt_.shadows || opt_.all_lights) {
+        const bool dual = mode_ == Scattering::Dual;
+        if (!opt_.shadows || opt_.all_lights || (shadows_ && shadows_->has(hit.seg))) {
+            // The ambient's openness (dual) is the lights' openness weighted by their brightness.
+            if (dual && opt_.shadows)
+                for (const Light& li : lights) open_weight_ += luminance(li.colour);
             Rgb sum{0, 0, 0};
-            for (const Light& li : lights) sum = sum + light(hit, V, li, rng, nshadow, bounced);
+            for (std::size_t l = 0; l < lights.size(); ++l) sum = sum + light(hit, V, l, rng, nshadow, bounced);
             return sum + scaled_dual(hit);
         }
+        // Unshadowed: each light's single scattering and (dual) its local multiple scattering.
+        Rgb single{0, 0, 0}, local{0, 0, 0};
         float total = 0;
         for (std::size_t l = 0; l < lights.size(); ++l) {
-            lw_[l] = luminance(lights[l].colour) * (0.05f + banks_factor(dot(hit.N, lights[l].direction), 0.1f));
+            const Light& li = lights[l];
+            f_[l] = response(hit, V, li.direction, bounced) * li.colour;
+            d_[l] = dual ? dual_scattering(*table(hit.layer), hit.T, li.direction, V, hit.colour, 0.0f, 1.0f) * li.colour : Rgb{0, 0, 0};
+            single = single + f_[l];
+            local = local + d_[l];
+            lw_[l] = luminance(f_[l]) + luminance(d_[l]);
             total += lw_[l];
         }
         if (!(total > 0)) return {0, 0, 0};
         float pick = std::min(ul, 0.99999994f) * total;
         std::size_t l = 0;
-        while (l + 1 < lights.size() && pick >= lw_[l]) pick -= lw_[l++];
-        pick_weight_ = total / lw_[l];
-        const Rgb single = light(hit, V, lights[l], rng, nshadow, bounced) * pick_weight_;
-        dual_part_ = dual_part_ * pick_weight_;
-        return single + scaled_dual(hit);
+        while (l + 1 < lights.size() && (pick >= lw_[l] || lw_[l] <= 0.0f)) pick -= lw_[l++];
+        const Occlusion o = occlusion(hit, l, rng, nshadow);
+        if (dual) {
+            // The ambient's openness: the picked light's (weighted as it was picked).
+            open_weight_ += 1.0f;
+            open_ = open_ + openness(hit, o);
+        }
+        if (!(o.lit > 0.0f)) return {0, 0, 0};
+        if (dual) {
+            const Rgb shadowed = dual_scattering(*table(hit.layer), hit.T, lights[l].direction, V, hit.colour, o.fibres, o.direct) *
+                                 lights[l].colour;
+            auto share = [](float s, float u) { return u > 0.0f ? std::clamp(s / u, 0.0f, 4.0f) : 0.0f; };
+            dual_part_ = Rgb{local.r * share(shadowed.r, d_[l].r), local.g * share(shadowed.g, d_[l].g), local.b * share(shadowed.b, d_[l].b)} * o.lit;
+        }
+        return single * (o.direct * o.lit) + scaled_dual(hit);
     }
 
     // Path mode: the light reaching the hit along paths that bounce between hairs (and off the
@@ -705,45 +833,49 @@ public:
     Rgb dual_part() const { return dual_part_; }
 
 private:
-    // One light's contribution at a hair: single scattering times the share of light arriving
-    // unscattered, plus (dual) the light scattered on the way and back from the neighbours.
-    Rgb light(const HairHit& hit, P3 V, const Light& li, Rng& rng, std::uint64_t& nshadow, bool bounced) {
+    // The fibre's single scattering at the hit from direction L toward V, per unit light.
+    Rgb response(const HairHit& hit, P3 V, P3 L, bool bounced) const {
         const ShadingModel m = model(hit.layer);
-        Rgb f;
-        if (bounced && m == ShadingModel::KajiyaKay) {
-            f = diffuse_fibre(hit, li.direction, params(hit.layer)) * banks_factor(dot(hit.N, li.direction), 0.1f);
-        } else {
-            f = shade(m, params(hit.layer), hit.T, li.direction, V, hit.N, hit.h, hit.colour);
-        }
+        if (bounced && m == ShadingModel::KajiyaKay) return diffuse_fibre(hit, L, params(hit.layer)) * banks_factor(dot(hit.N, L), 0.1f);
+        return shade(m, params(hit.layer), hit.T, L, V, hit.N, hit.h, hit.colour);
+    }
+
+    // What lies between the hit and light l: looked up along the fibre (FibreShadows), or traced.
+    Occlusion occlusion(const HairHit& hit, std::size_t l, Rng& rng, std::uint64_t& nshadow) const {
+        if (shadows_ && shadows_->has(hit.seg)) return shadows_->at(hit.seg, hit.u, l);
+        ++nshadow;
+        const P3 d = rig_.lights[l].direction;
+        if (mode_ == Scattering::Single && opt_.stochastic_shadows)
+            return {transmittance(rs_, hit.P, d, kHairMask | kSurfaceMask, 0.3f, rng.s, true), 0.0f, 1.0f};
+        return trace_occlusion(rs_, hit.P, d, mode_ != Scattering::Single, 0.3f);
+    }
+
+    // Dual: how open the fur is above the hit toward a light, unscattered or forward-scattered
+    // through the fibres in the way, per colour channel (for the ambient); 0 where the body blocks it.
+    Rgb openness(const HairHit& hit, const Occlusion& o) const {
+        const FibreTable& t = *table(hit.layer);
+        auto vis = [&](float c) { return o.direct + (1.0f - o.direct) * kForwardDensity * std::pow(std::max(0.0f, t.at(0.0f, c).a_f), o.fibres); };
+        return Rgb{vis(hit.colour.r), vis(hit.colour.g), vis(hit.colour.b)} * o.lit;
+    }
+
+    // Light l's contribution at a hair (every-light sampling): single scattering times the share
+    // of light arriving unscattered, plus (dual) the light scattered on the way and back from the
+    // neighbours.
+    Rgb light(const HairHit& hit, P3 V, std::size_t l, Rng& rng, std::uint64_t& nshadow, bool bounced) {
+        const Light& li = rig_.lights[l];
+        const Rgb f = response(hit, V, li.direction, bounced);
         const bool dual = mode_ == Scattering::Dual;
         if (!opt_.shadows) {
-            Rgb r = f * li.colour;
             if (dual) dual_part_ = dual_part_ + dual_scattering(*table(hit.layer), hit.T, li.direction, V, hit.colour, 0.0f, 1.0f) * li.colour;
-            return r;
+            return f * li.colour;
         }
-        if (mode_ == Scattering::Single) {
-            if (luminance(f) <= 0.0f) return {0, 0, 0};
-            const float tr = transmittance(rs_, hit.P, li.direction, kHairMask | kSurfaceMask, 0.3f, rng.s, opt_.stochastic_shadows);
-            ++nshadow;
-            return f * tr * li.colour;
-        }
-        const ShadowWalk w = shadow_walk(rs_, hit.P, li.direction, kHairMask | kSurfaceMask, 0.3f);
-        ++nshadow;
-        if (dual) {
-            // How open the fur is above the hit, seen along this light's shadow ray, for the ambient
-            // (direct() counts the weights).
-            const float k = luminance(li.colour) * pick_weight_;
-            if (!w.opaque) {
-                const FibreTable& t = *table(hit.layer);
-                const float n = w.fibres, d = w.direct;
-                auto vis = [&](float c) { return d + (1.0f - d) * kForwardDensity * std::pow(std::max(0.0f, t.at(0.0f, c).a_f), n); };
-                open_ = open_ + Rgb{vis(hit.colour.r), vis(hit.colour.g), vis(hit.colour.b)} * k;
-            }
-        }
-        if (w.opaque) return {0, 0, 0};
-        Rgb r = f * (w.direct) * li.colour;
-        if (dual) dual_part_ = dual_part_ + dual_scattering(*table(hit.layer), hit.T, li.direction, V, hit.colour, w.fibres, w.direct) * li.colour;
-        return r;
+        if (mode_ == Scattering::Single && luminance(f) <= 0.0f) return {0, 0, 0};
+        const Occlusion o = occlusion(hit, l, rng, nshadow);
+        if (dual) open_ = open_ + openness(hit, o) * luminance(li.colour);
+        if (!(o.lit > 0.0f)) return {0, 0, 0};
+        if (dual)
+            dual_part_ = dual_part_ + dual_scattering(*table(hit.layer), hit.T, li.direction, V, hit.colour, o.fibres, o.direct) * (li.colour * o.lit);
+        return f * (o.direct * o.lit) * li.colour;
     }
 
     // The hit's dual scattering terms times its layer's factor at the fur's density where it lies
@@ -849,14 +981,83 @@ private:
     const std::vector<std::shared_ptr<const FibreTable>>& tables_;
     const Scattering mode_;                 // opt.scattering, or Path for the dual fit's reference
     const std::vector<float>* dual_scale_;  // per layer and transmittance bin (null or empty: 1)
-    std::vector<float> lw_;
+    std::vector<float> lw_;   // per light: its pick weight
+    std::vector<Rgb> f_, d_;  // per light: its unshadowed single and (dual) local multiple scattering
     const Image* density_;    // the fur's layers per pixel (fur_density)
+    const FibreShadows* shadows_;  // per-fibre light visibility (null: every shadow is traced)
     Rgb dual_part_{0, 0, 0};  // dual: the last hit's dual scattering terms, before the factor
     float scale_ = 1;         // its factor (the ambient term takes it too)
     Rgb open_{0, 0, 0};      // dual: the lights' openness at the last hit, weighted (ambient_openness)
     float open_weight_ = 0;
-    float pick_weight_ = 1;  // 1 / the probability of the light being shaded (1 with every light)
 };
+
+// The fur's shadow on the photo, per pixel: what share of the light the photo's surface receives
+// there still arrives past the fur, every light's walk from the pixel's centre on the surface
+// weighted by its diffuse irradiance (colour luminance x cos / pi), with the ambient's share
+// unshadowed (the photo's sky light is soft: the fur hides it only where it covers the photo,
+// which its coverage already does). Smoothed by a Gaussian of kPhotoShadowBlur px: the lights
+// stand for the photo's broad illumination, whose shadows are soft, and a hair's sharp shadow
+// line would alias at the pixels' centres. Pure per pixel and its neighbours, so a region gets
+// the whole picture's values, and so does the calibration's lattice; outside the receivers, 1
+// (the photo as it is).
+constexpr float kPhotoShadowBlur = 1.0f;
+Image photo_shadow(const RayScene& rs, const Surface& surface, const LightRig& rig, const Image* receivers, const PixelRegion& region,
+                   bool counting, const TaskControl* control) {
+    const int W = surface.width(), H = surface.height();
+    Image out(W, H, 1, 1.0f);
+    const int apron = int(std::ceil(3.0f * kPhotoShadowBlur));
+    const int x0 = std::max(0, region.x - apron), y0 = std::max(0, region.y - apron);
+    const int x1 = std::min(W, region.x + region.width + apron), y1 = std::min(H, region.y + region.height + apron);
+    const float ambient = luminance(rig.ambient);
+    parallel_ranges(std::size_t(y1 - y0), 4, [&](std::size_t b, std::size_t e, std::size_t) {
+        _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
+        _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
+        for (std::size_t row = b; row < e; ++row) {
+            const int y = y0 + int(row);
+            check_cancelled(control);
+            for (int x = x0; x < x1; ++x) {
+                if (receivers && !(receivers->at(x, y) > 0.0f)) continue;
+                const float px = float(x) + 0.5f, py = float(y) + 0.5f;
+                const P3 n = surface.vertex_normal(x, y);
+                const P3 o{px, py, surface.height_at(px, py) + 0.01f};
+                double lit = ambient, all = ambient;
+                for (const Light& l : rig.lights) {
+                    const float w = luminance(l.colour) * std::max(0.0f, dot(n, l.direction)) * 0.318309886f;
+                    if (!(w > 0.0f)) continue;
+                    all += w;
+                    if (!counting) {
+                        lit += w * transmittance(rs, o, l.direction, kHairMask, 0.0f, 0, false);
+                        continue;
+                    }
+                    const ShadowWalk sw = shadow_walk(rs, o, l.direction, kHairMask, 0.0f);
+                    // Unscattered, and what the hairs in the way scatter on (a grey fibre: the
+                    // shadow darkens, its hue is the photo's).
+                    lit += w * (sw.direct + (1.0f - sw.direct) * kForwardDensity * std::pow(kPhotoForwardAlbedo, sw.fibres));
+                }
+                out.at(x, y) = all > 0 ? float(lit / all) : 1.0f;
+            }
+        }
+    });
+    // Separable Gaussian over the window, weights renormalised at the picture's edges.
+    float k[16];
+    for (int i = -apron; i <= apron; ++i) k[i + apron] = std::exp(-0.5f * float(i * i) / (kPhotoShadowBlur * kPhotoShadowBlur));
+    Image tmp = out;
+    for (int y = y0; y < y1; ++y)
+        for (int x = region.x; x < region.x + region.width; ++x) {
+            float s = 0, ws = 0;
+            for (int i = -apron; i <= apron; ++i)
+                if (x + i >= 0 && x + i < W) s += k[i + apron] * out.at(x + i, y), ws += k[i + apron];
+            tmp.at(x, y) = s / ws;
+        }
+    for (int y = region.y; y < region.y + region.height; ++y)
+        for (int x = region.x; x < region.x + region.width; ++x) {
+            float s = 0, ws = 0;
+            for (int i = -apron; i <= apron; ++i)
+                if (y + i >= 0 && y + i < H) s += k[i + apron] * tmp.at(x, y + i), ws += k[i + apron];
+            out.at(x, y) = s / ws;
+        }
+    return out;
+}
 
 // The undercoat: a mostly diffuse surface in the local fur colour under the fur of the layers that
 // ask for one, so sparse fur still reads as fur. Each hair adds its projected area (width x length)
@@ -963,6 +1164,9 @@ struct RenderReuse::State {
     bool lent = false;
     std::unique_ptr<RayScene> scene;
     Image density;
+    std::unique_ptr<FibreShadows> shadows;  // of the last render's lights
+    Image photo_shadow;                     // the last whole render's, and what it was made for
+    std::vector<float> photo_shadow_key;
     bool matches(const Groom& g, const Image& d, const RenderOptions& opt) const {
         return groom == &g && depth == &d && data == g.points.data() && points == g.points.size() && hairs == g.size() &&
                min_width == opt.min_width &&
@@ -1100,6 +1304,26 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         return false;
     };
 
+    // Per-fibre light visibility (FibreShadows) for the camera's hits: dual and single scattering
+    // with smooth shadows. Kept with a reused scene while the lights' directions stay (the
+    // calibration's passes).
+    const FibreShadows* fibre_shadows = nullptr;
+    std::unique_ptr<FibreShadows> own_shadows;
+    if (opt.fibre_shadows && opt.shadows && !lights.empty() && !groom.points.empty() && opt.scattering != Scattering::Path &&
+        !(opt.scattering == Scattering::Single && opt.stochastic_shadows)) {
+        const bool counting = opt.scattering != Scattering::Single;
+        if (kept && kept->shadows && kept->shadows->matches(lights, counting, rs.shadow_opacity)) {
+            fibre_shadows = kept->shadows.get();
+        } else {
+            check_cancelled(opt.control);
+            // Over the whole picture, whatever the region: the dual fit's probes look it up too.
+            own_shadows = std::make_unique<FibreShadows>(rs, lights, counting, PixelRegion{0, 0, W, H});
+            res.shadow_rays += own_shadows->traced();
+            fibre_shadows = own_shadows.get();
+            if (kept) kept->shadows = std::move(own_shadows);
+        }
+    }
+
     // Dual: each layer's multiple-scattering factor, fitted to the path-traced reference as a
     // function of the fur's density (docs/shading.md). At about kDualProbes camera samples over the
     // pixels the hairs pass over (every k-th in raster order, or several samples each when there
@@ -1141,7 +1365,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
             _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
             _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
             check_cancelled(opt.control);
-            Lighting dual(rs, groom, rig, opt, surface, tables, Scattering::Dual);
+            Lighting dual(rs, groom, rig, opt, surface, tables, Scattering::Dual, nullptr, nullptr, fibre_shadows);
             Lighting path(rs, groom, rig, opt, surface, tables, Scattering::Path);
             std::uint64_t nrays = 0;
             for (std::size_t j = chunk * per_chunk; j < std::min(count, (chunk + 1) * per_chunk); ++j)
@@ -1181,6 +1405,82 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         }
     }
 
+    // With per-fibre shadows, the light each fibre sends toward the camera is shaded once, at
+    // the same three points of each segment, and every camera hit interpolates it along the fibre
+    // (Cook, Carpenter and Catmull, "The Reyes image rendering architecture", SIGGRAPH 1987:
+    // shading at the vertices of the geometry, the samples only finding what they see). The
+    // camera is orthographic, so a fibre point's light toward it does not depend on the sample.
+    // Kajiya-Kay fibres only: their light does not depend on where across the ribbon a sample
+    // lands. Marschner's and Chiang's azimuthal lobes do (a narrow transmission peak at the
+    // centre), so their samples are shaded where they land, with the shadows looked up.
+    std::vector<float> radiance;
+    // Every render with per-fibre shadows, the calibration's passes too: they solve the colours
+    // for the fur as the render shades it.
+    const bool shade_fibres = fibre_shadows != nullptr;
+    if (shade_fibres) {
+        const std::size_t nseg = rs.index.size();
+        radiance.assign(nseg * 9, 0.0f);
+        const std::size_t per_chunk = 4096, chunks = (nseg + per_chunk - 1) / per_chunk;
+        for_each_chunk(chunks, [&](std::size_t chunk) {
+            _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
+            _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
+            check_cancelled(opt.control);
+            Lighting lighting(rs, groom, rig, opt, surface, tables, opt.scattering, &res.dual_scale, density.empty() ? nullptr : &density,
+                              fibre_shadows);
+            Rng rng(0);  // unused: every shadow is looked up
+            std::uint64_t none = 0;
+            for (std::size_t seg = chunk * per_chunk; seg < std::min(nseg, (chunk + 1) * per_chunk); ++seg) {
+                if (!fibre_shadows->has(unsigned(seg)) || lighting.model(groom.layer[rs.seg_hair[seg]]) != ShadingModel::KajiyaKay) continue;
+                for (int k = 0; k < 3; ++k) {
+                    const HairHit hit = hair_point(rs, groom, unsigned(seg), 0.5f * float(k), 0.0f);
+                    Rgb c = lighting.direct(hit, V, 0.5f, rng, none);
+                    c = c + (opt.scattering == Scattering::Dual ? lighting.dual_ambient(hit) : hit.colour * rig.ambient);
+                    float* r = &radiance[seg * 9 + std::size_t(k) * 3];
+                    r[0] = c.r, r[1] = c.g, r[2] = c.b;
+                }
+            }
+        });
+    }
+    // The fur's shadow on the photo, per pixel (photo_shadow), with per-fibre shadows; else traced
+    // per sample below.
+    Image photo_shadows;
+    if (fibre_shadows && opt.shadow_on_photo) {
+        // Kept with a reused scene for the same light directions, relative brightness, receivers
+        // (the calibration's passes scale every light alike).
+        std::vector<float> key{float(opt.scattering), float(reinterpret_cast<std::uintptr_t>(opt.shadow_receivers) & 0xffffff)};
+        const float norm = std::max(1e-20f, luminance(rig.ambient) + [&] {
+            float t = 0;
+            for (const Light& l : lights) t += luminance(l.colour);
+            return t;
+        }());
+        key.push_back(luminance(rig.ambient) / norm);
+        for (const Light& l : lights) key.insert(key.end(), {l.direction.x, l.direction.y, l.direction.z, luminance(l.colour) / norm});
+        const bool whole = region.x == 0 && region.y == 0 && region.width == W && region.height == H;
+        if (kept && whole && kept->photo_shadow_key == key && !kept->photo_shadow.empty()) {
+            photo_shadows = kept->photo_shadow;
+        } else {
+            photo_shadows = photo_shadow(rs, surface, rig, opt.shadow_receivers, region, opt.scattering != Scattering::Single, opt.control);
+            if (kept && whole) {
+                kept->photo_shadow = photo_shadows;
+                kept->photo_shadow_key = key;
+            }
+        }
+    }
+    // Whether a segment's light was shaded along it, and the interpolated light of a camera hit there.
+    auto fibre_shaded = [&](unsigned seg) {
+        const std::uint16_t l = groom.layer[rs.seg_hair[seg]];
+        const ShadingModel m = opt.layer_models.empty() ? ShadingModel::KajiyaKay
+                               : l < opt.layer_models.size() ? opt.layer_models[l] : opt.layer_models.front();
+        return fibre_shadows->has(seg) && m == ShadingModel::KajiyaKay;
+    };
+    auto fibre_radiance = [&](const RTCRayHit& rh) {
+        const float t = std::clamp(rh.hit.u, 0.0f, 1.0f) * 2.0f;
+        const int k = std::min(1, int(t));
+        const float f = t - float(k);
+        const float* a = &radiance[std::size_t(rh.hit.primID) * 9 + std::size_t(k) * 3];
+        return Rgb{a[0] + (a[3] - a[0]) * f, a[1] + (a[4] - a[1]) * f, a[2] + (a[5] - a[2]) * f};
+    };
+
     for_each_chunk(tiles, [&](std::size_t tile) {
         _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
         _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
@@ -1190,7 +1490,8 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         const int x1 = std::min({W, tx * kTile + kTile, region.x + region.width}), y1 = std::min({H, ty * kTile + kTile, region.y + region.height});
         std::uint64_t nprimary = 0, nshadow = 0;
         std::vector<float> lw(lights.size());
-        Lighting lighting(rs, groom, rig, opt, surface, tables, opt.scattering, &res.dual_scale, density.empty() ? nullptr : &density);
+        Lighting lighting(rs, groom, rig, opt, surface, tables, opt.scattering, &res.dual_scale, density.empty() ? nullptr : &density,
+                          fibre_shadows);
         for (int y = y0; y < y1; ++y) {
             if (y % step != 0) continue;
             check_cancelled(opt.control);
@@ -1214,7 +1515,11 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     Rgb c{0, 0, 0};
                     float trans = 1.0f;
                     RTCRayHit rh;
-                    if (camera_hit(px, py, x, y, rng, nprimary, rh)) {
+                    const bool seen = camera_hit(px, py, x, y, rng, nprimary, rh);
+                    if (seen && shade_fibres && fibre_shaded(rh.hit.primID)) {
+                        c = fibre_radiance(rh);
+                        trans = 0.0f;
+                    } else if (seen) {
                         const HairHit hit = hair_hit(rs, groom, rh);
                         // The light pick is stratified over the pixel's samples (a rotated,
                         // permuted stratum per sample), so they share out the lights instead of
@@ -1239,7 +1544,9 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     // Per output pixel (a sample may land in the neighbour's square): a pixel
                     // outside the receivers stays exactly the photo.
                     const float receives = opt.shadow_receivers ? std::clamp(opt.shadow_receivers->at(x, y), 0.0f, 1.0f) : 1.0f;
-                    if (opt.shadows && opt.shadow_on_photo && receives > 0.0f && trans > 0.0f && !lights.empty() && !groom.points.empty() &&
+                    if (!photo_shadows.empty()) {
+                        if (receives > 0.0f) shadow = 1.0f + (photo_shadows.at(x, y) - 1.0f) * receives;
+                    } else if (opt.shadows && opt.shadow_on_photo && receives > 0.0f && trans > 0.0f && !lights.empty() && !groom.points.empty() &&
                         (p_photo >= 1.0f || rng.uniform() < p_photo)) {
                         const int ix = rx, iy = ry;
                         const P3 n = surface.vertex_normal(ix, iy);
@@ -1317,6 +1624,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         res.shadow_rays += tile_shadow[t];
     }
     res.embree_bytes = rs.bytes() + rs.verts.capacity() * sizeof(HairPoint) + rs.lent_bytes() +
+                       (fibre_shadows ? fibre_shadows->bytes() : 0) +
                        rs.index.capacity() * 4 + rs.seg_hair.capacity() * 4 + rs.seg_index.capacity();
     res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return res;

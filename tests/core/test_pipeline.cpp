@@ -137,6 +137,7 @@ TEST_CASE("Calibrated fur reproduces the photo's luminance and chromaticity (Kaj
         const Image matte = scene.mattes.at(0);
         const FidelityStats before = fidelity(scene.photo, render(scene.photo, scene.depth.depth, groom, rig, opt).composite, matte);
         const CalibrationReport rep = calibrate_colours(scene, groom, rig, opt);
+        opt.dual_scale = rep.dual_scale;  // as render_scene does: the fur the passes solved the colours for
         const FidelityStats after = fidelity(scene.photo, render(scene.photo, scene.depth.depth, groom, rig, opt).composite, matte);
         INFO(model << ": luminance ratio " << before.luminance_ratio << " -> " << after.luminance_ratio << ", chromaticity "
                    << before.chromaticity_delta << " -> " << after.chromaticity_delta << ", detail " << after.detail_ratio
@@ -176,6 +177,7 @@ TEST_CASE("The colour calibration solved on a pixel lattice reaches the photo as
         cc.pixel_step = step;
         const CalibrationReport rep = calibrate_colours(scene, groom, rig, opt, cc);
         CHECK(rep.pixel_step == step);
+        opt.dual_scale = rep.dual_scale;
         const FidelityStats after = fidelity(scene.photo, render(scene.photo, scene.depth.depth, groom, rig, opt).composite, matte);
         INFO("step " << step << ": luminance ratio " << after.luminance_ratio << ", chromaticity " << after.chromaticity_delta);
         CHECK(after.luminance_ratio == Approx(1.0).margin(0.05));
