@@ -77,7 +77,7 @@ Runner add_render_command(CLI::App& app) {
     cmd->add_option("--max-hairs", a->max_hairs, "Refuse documents that would grow more hairs")
         ->default_val(std::uint64_t(50'000'000))->check(finite_range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
     cmd->add_option("--light-sampling", a->light_sampling,
-                    "At each hair hit: one (a light picked per sample, fast) or all (every light, less noise)")
+                    "With --traced-shadows, at each hair hit: one (a light picked per sample, fast) or all (every light, less noise); the default per-fibre shadows shade every light")
         ->check(CLI::IsMember({"one", "all"}));
     cmd->add_option("--shadow-rays", a->shadow_rays,
                     "Shadows through hair: smooth (the transmittance of every hair in the way) or stochastic (0/1 samples, faster)")
