@@ -92,6 +92,9 @@ float srgb8_to_linear(unsigned char code) noexcept;
 // The w x h pixels of `image` from (x, y), every channel; throws UsageError when they do not lie
 // inside it. An empty image stays empty.
 Image crop(const Image& image, int x, int y, int w, int h);
+// A 64-bit hash of an image's size, channels and values (their bits), continuing from `h`: what a
+// cached result was made from (the project's depth cache key, a render's kept photo shadow).
+std::uint64_t image_hash(const Image& image, std::uint64_t h);
 
 // Rec. 709 / sRGB primaries luminance of linear RGB.
 inline float luminance_of(float r, float g, float b) noexcept {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <new>
 #include <string>
 
@@ -11,6 +12,7 @@
 #endif
 
 #include "pelt/error.hpp"
+#include "random.hpp"
 
 namespace pelt {
 
@@ -130,5 +132,28 @@ unsigned char linear_to_srgb8(float v) noexcept {
 }
 
 float srgb8_to_linear(unsigned char code) noexcept { return srgb8_tables().linear[code]; }
+
+std::uint64_t image_hash(const Image& im, std::uint64_t h) {
+    h = mix64(h ^ std::uint64_t(im.width()) << 32 ^ std::uint64_t(im.height()) << 8 ^ std::uint64_t(im.channels()));
+    const float* p = im.data();
+    const std::size_t n = im.value_count();
+    // Four lanes: the values' mixing runs four at a time.
+    std::uint64_t lanes[4] = {h, h ^ 1, h ^ 2, h ^ 3};
+    std::size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        for (int k = 0; k < 4; ++k) {
+            std::uint32_t a, b;
+            std::memcpy(&a, p + i + 2 * k, 4);
+            std::memcpy(&b, p + i + 2 * k + 1, 4);
+            lanes[k] = mix64(lanes[k] ^ (std::uint64_t(a) << 32 | b));
+        }
+    }
+    for (; i < n; ++i) {
+        std::uint32_t a;
+        std::memcpy(&a, p + i, 4);
+        lanes[0] = mix64(lanes[0] ^ a);
+    }
+    return mix64(lanes[0] ^ mix64(lanes[1] ^ mix64(lanes[2] ^ mix64(lanes[3]))));
+}
 
 }  // namespace pelt

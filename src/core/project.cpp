@@ -1057,29 +1057,8 @@ std::string depth_key(const DepthSettings& settings, const Image& photo, const I
     const std::string s = to_json(d)["depth"].dump();
     std::uint64_t h = 0x243f6a8885a308d3ull;
     for (unsigned char c : s) h = mix64(h ^ c);
-    auto add_image = [&](const Image& im) {
-        h = mix64(h ^ std::uint64_t(im.width()) << 32 ^ std::uint64_t(im.height()) << 8 ^ std::uint64_t(im.channels()));
-        const float* p = im.data();
-        const std::size_t n = im.value_count();
-        std::uint64_t lanes[4] = {h, h ^ 1, h ^ 2, h ^ 3};
-        std::size_t i = 0;
-        for (; i + 8 <= n; i += 8) {
-            for (int k = 0; k < 4; ++k) {
-                std::uint32_t a, b;
-                std::memcpy(&a, p + i + 2 * k, 4);
-                std::memcpy(&b, p + i + 2 * k + 1, 4);
-                lanes[k] = mix64(lanes[k] ^ (std::uint64_t(a) << 32 | b));
-            }
-        }
-        for (; i < n; ++i) {
-            std::uint32_t a;
-            std::memcpy(&a, p + i, 4);
-            lanes[0] = mix64(lanes[0] ^ a);
-        }
-        h = mix64(lanes[0] ^ mix64(lanes[1] ^ mix64(lanes[2] ^ mix64(lanes[3]))));
-    };
-    add_image(photo);
-    if (matte) add_image(*matte);
+    h = image_hash(photo, h);
+    if (matte) h = image_hash(*matte, h);
     char buf[32];
     std::snprintf(buf, sizeof buf, "1-%016llx", static_cast<unsigned long long>(h));
     return buf;

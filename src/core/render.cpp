@@ -531,6 +531,12 @@ private:
     std::atomic<std::uint64_t> traced_{0};
 };
 
+// A layer's shading model: its own, the first layer's where the list is short, Kajiya-Kay with none.
+ShadingModel layer_model(const RenderOptions& opt, std::size_t layer) {
+    if (opt.layer_models.empty()) return ShadingModel::KajiyaKay;
+    return layer < opt.layer_models.size() ? opt.layer_models[layer] : opt.layer_models.front();
+}
+
 Rgb shade(ShadingModel model, const ShadingParams& sp, P3 T, P3 L, P3 V, P3 N, float h, Rgb colour) {
     constexpr float kInvPi = 0.318309886f;
     switch (model) {
@@ -669,10 +675,7 @@ public:
         : rs_(rs), g_(g), rig_(rig), opt_(opt), surface_(surface), tables_(tables), mode_(mode), dual_scale_(dual_scale),
           lw_(rig.lights.size()), f_(rig.lights.size()), d_(rig.lights.size()), density_(density), shadows_(shadows) {}
 
-    ShadingModel model(std::uint16_t layer) const {
-        if (opt_.layer_models.empty()) return ShadingModel::KajiyaKay;
-        return layer < opt_.layer_models.size() ? opt_.layer_models[layer] : opt_.layer_models.front();
-    }
+    ShadingModel model(std::uint16_t layer) const { return layer_model(opt_, layer); }
     const ShadingParams& params(std::uint16_t layer) const {
         return layer < opt_.layer_shading.size() ? opt_.layer_shading[layer] : kDefaultShading;
     }
@@ -991,6 +994,16 @@ private:
     float open_weight_ = 0;
 };
 
+// The share of a light that reaches the photo's surface at `o` past the fur: the transmittance
+// (single scattering; `seed` and `stochastic` as transmittance()), or (dual and path) what
+// arrives unscattered plus what the hairs in the way scatter on (a grey fibre: the shadow
+// darkens, its hue is the photo's).
+float photo_light_share(const RayScene& rs, P3 o, P3 d, bool counting, std::uint64_t seed, bool stochastic) {
+    if (!counting) return transmittance(rs, o, d, kHairMask, 0.0f, seed, stochastic);
+    const ShadowWalk w = shadow_walk(rs, o, d, kHairMask, 0.0f);
+    return w.direct + (1.0f - w.direct) * kForwardDensity * std::pow(kPhotoForwardAlbedo, w.fibres);
+}
+
 // The fur's shadow on the photo, per pixel: what share of the light the photo's surface receives
 // there still arrives past the fur, every light's walk from the pixel's centre on the surface
 // weighted by its diffuse irradiance (colour luminance x cos / pi), with the ambient's share
@@ -1025,14 +1038,7 @@ Image photo_shadow(const RayScene& rs, const Surface& surface, const LightRig& r
                     const float w = luminance(l.colour) * std::max(0.0f, dot(n, l.direction)) * 0.318309886f;
                     if (!(w > 0.0f)) continue;
                     all += w;
-                    if (!counting) {
-                        lit += w * transmittance(rs, o, l.direction, kHairMask, 0.0f, 0, false);
-                        continue;
-                    }
-                    const ShadowWalk sw = shadow_walk(rs, o, l.direction, kHairMask, 0.0f);
-                    // Unscattered, and what the hairs in the way scatter on (a grey fibre: the
-                    // shadow darkens, its hue is the photo's).
-                    lit += w * (sw.direct + (1.0f - sw.direct) * kForwardDensity * std::pow(kPhotoForwardAlbedo, sw.fibres));
+                    lit += w * photo_light_share(rs, o, l.direction, counting, 0, false);
                 }
                 out.at(x, y) = all > 0 ? float(lit / all) : 1.0f;
             }
@@ -1167,6 +1173,7 @@ struct RenderReuse::State {
     std::unique_ptr<FibreShadows> shadows;  // of the last render's lights
     Image photo_shadow;                     // the last whole render's, and what it was made for
     std::vector<float> photo_shadow_key;
+    std::uint64_t photo_shadow_receivers = 0;  // image_hash of the receivers it was made for
     bool matches(const Groom& g, const Image& d, const RenderOptions& opt) const {
         return groom == &g && depth == &d && data == g.points.data() && points == g.points.size() && hairs == g.size() &&
                min_width == opt.min_width &&
@@ -1240,9 +1247,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         std::size_t layers = std::max<std::size_t>(1, opt.layer_models.size());
         for (std::uint16_t l : groom.layer) layers = std::max<std::size_t>(layers, std::size_t(l) + 1);
         for (std::size_t l = 0; l < layers; ++l) {
-            const ShadingModel m = opt.layer_models.empty() ? ShadingModel::KajiyaKay
-                                   : l < opt.layer_models.size() ? opt.layer_models[l] : opt.layer_models.front();
-            tables.push_back(fibre_table(m, l < opt.layer_shading.size() ? opt.layer_shading[l] : kDefaultShading));
+            tables.push_back(fibre_table(layer_model(opt, l), l < opt.layer_shading.size() ? opt.layer_shading[l] : kDefaultShading));
         }
     }
 
@@ -1443,11 +1448,12 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     }
     // The fur's shadow on the photo, per pixel (photo_shadow), with per-fibre shadows; else traced
     // per sample below.
-    Image photo_shadows;
+    Image own_photo_shadow;
+    const Image* photo_shadows = nullptr;
     if (fibre_shadows && opt.shadow_on_photo) {
         // Kept with a reused scene for the same light directions, relative brightness, receivers
         // (the calibration's passes scale every light alike).
-        std::vector<float> key{float(opt.scattering), float(reinterpret_cast<std::uintptr_t>(opt.shadow_receivers) & 0xffffff)};
+        std::vector<float> key{float(opt.scattering)};
         const float norm = std::max(1e-20f, luminance(rig.ambient) + [&] {
             float t = 0;
             for (const Light& l : lights) t += luminance(l.colour);
@@ -1456,22 +1462,23 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         key.push_back(luminance(rig.ambient) / norm);
         for (const Light& l : lights) key.insert(key.end(), {l.direction.x, l.direction.y, l.direction.z, luminance(l.colour) / norm});
         const bool whole = region.x == 0 && region.y == 0 && region.width == W && region.height == H;
-        if (kept && whole && kept->photo_shadow_key == key && !kept->photo_shadow.empty()) {
-            photo_shadows = kept->photo_shadow;
+        const std::uint64_t receivers = opt.shadow_receivers ? image_hash(*opt.shadow_receivers, 0x7068736875ull) : 0;
+        if (kept && whole && kept->photo_shadow_key == key && kept->photo_shadow_receivers == receivers && !kept->photo_shadow.empty()) {
+            photo_shadows = &kept->photo_shadow;
         } else {
-            photo_shadows = photo_shadow(rs, surface, rig, opt.shadow_receivers, region, opt.scattering != Scattering::Single, opt.control);
+            own_photo_shadow = photo_shadow(rs, surface, rig, opt.shadow_receivers, region, opt.scattering != Scattering::Single, opt.control);
+            photo_shadows = &own_photo_shadow;
             if (kept && whole) {
-                kept->photo_shadow = photo_shadows;
+                kept->photo_shadow = std::move(own_photo_shadow);
                 kept->photo_shadow_key = key;
+                kept->photo_shadow_receivers = receivers;
+                photo_shadows = &kept->photo_shadow;
             }
         }
     }
     // Whether a segment's light was shaded along it, and the interpolated light of a camera hit there.
     auto fibre_shaded = [&](unsigned seg) {
-        const std::uint16_t l = groom.layer[rs.seg_hair[seg]];
-        const ShadingModel m = opt.layer_models.empty() ? ShadingModel::KajiyaKay
-                               : l < opt.layer_models.size() ? opt.layer_models[l] : opt.layer_models.front();
-        return fibre_shadows->has(seg) && m == ShadingModel::KajiyaKay;
+        return fibre_shadows->has(seg) && layer_model(opt, groom.layer[rs.seg_hair[seg]]) == ShadingModel::KajiyaKay;
     };
     auto fibre_radiance = [&](const RTCRayHit& rh) {
         const float t = std::clamp(rh.hit.u, 0.0f, 1.0f) * 2.0f;
@@ -1544,8 +1551,8 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     // Per output pixel (a sample may land in the neighbour's square): a pixel
                     // outside the receivers stays exactly the photo.
                     const float receives = opt.shadow_receivers ? std::clamp(opt.shadow_receivers->at(x, y), 0.0f, 1.0f) : 1.0f;
-                    if (!photo_shadows.empty()) {
-                        if (receives > 0.0f) shadow = 1.0f + (photo_shadows.at(x, y) - 1.0f) * receives;
+                    if (photo_shadows) {
+                        if (receives > 0.0f) shadow = 1.0f + (photo_shadows->at(x, y) - 1.0f) * receives;
                     } else if (opt.shadows && opt.shadow_on_photo && receives > 0.0f && trans > 0.0f && !lights.empty() && !groom.points.empty() &&
                         (p_photo >= 1.0f || rng.uniform() < p_photo)) {
                         const int ix = rx, iy = ry;
@@ -1564,15 +1571,8 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                             float pick = std::min(us, 0.99999994f) * total;
                             std::size_t l = 0;
                             while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
-                            if (opt.scattering == Scattering::Single) {
-                                shadow = transmittance(rs, {px, py, ground + 0.01f}, lights[l].direction, kHairMask, 0.0f, rng.s,
-                                                       opt.stochastic_shadows);
-                            } else {
-                                // What arrives unscattered and what the hairs in the way scatter
-                                // on (a grey fibre: the shadow darkens, its hue is the photo's).
-                                const ShadowWalk w = shadow_walk(rs, {px, py, ground + 0.01f}, lights[l].direction, kHairMask, 0.0f);
-                                shadow = w.direct + (1.0f - w.direct) * kForwardDensity * std::pow(kPhotoForwardAlbedo, w.fibres);
-                            }
+                            shadow = photo_light_share(rs, {px, py, ground + 0.01f}, lights[l].direction,
+                                                       opt.scattering != Scattering::Single, rng.s, opt.stochastic_shadows);
                             ++nshadow;
                             if (p_photo < 1.0f) shadow = 1.0f + (shadow - 1.0f) / p_photo;  // E[shadow] unchanged
                             if (receives < 1.0f) shadow = 1.0f + (shadow - 1.0f) * receives;  // a soft receiver edge
