@@ -450,8 +450,8 @@ Occlusion trace_occlusion(const RayScene& rs, P3 o, P3 d, bool counting, float t
 }
 
 // Per-fibre light visibility: for every hair segment, at its two ends, what the
-// walk toward each light finds (Occlusion), traced once per render (and kept with the scene for
-// the calibration's passes, whose lights only change brightness). A hit anywhere on the segment
+// walk toward each light finds (Occlusion), traced once, when the segment is first looked up
+// (and kept with the scene for the calibration's passes, whose lights only change brightness). A hit anywhere on the segment
 // interpolates it along the fibre, so every sample shades every light with no shadow ray of its
 // own: the self-shadowing is smooth along each strand, as the fibre's own optical depth is, and
 // the samples of a pixel no longer disagree about which light they saw. This is the per-vertex
@@ -461,40 +461,10 @@ Occlusion trace_occlusion(const RayScene& rs, P3 o, P3 d, bool counting, float t
 // it). Deterministic: each value is a pure function of its segment and light.
 class FibreShadows {
 public:
-    FibreShadows(const RayScene& rs, const std::vector<Light>& lights, bool counting, const PixelRegion& region)
-        : lights_(lights.size()), counting_(counting), shadow_opacity_(rs.shadow_opacity) {
+    FibreShadows(const RayScene& rs, const std::vector<Light>& lights, bool counting)
+        : rs_(rs), lights_(lights.size()), counting_(counting), shadow_opacity_(rs.shadow_opacity),
+          data_(rs.index.size() * kPoints * lights.size() * 2, 0), state_(rs.index.size()) {
         for (const Light& l : lights) directions_.push_back(l.direction);
-        const std::size_t nseg = rs.index.size();
-        data_.assign(nseg * kPoints * lights_ * 2, 0);
-        built_.assign(nseg, 0);
-        // Only the segments that can be seen from the region's pixels (their control points'
-        // box, widened by their radius and the pixel filter's reach); others are never looked up.
-        const float x0 = float(region.x) - 2.0f, y0 = float(region.y) - 2.0f;
-        const float x1 = float(region.x + region.width) + 2.0f, y1 = float(region.y + region.height) + 2.0f;
-        parallel_ranges(nseg, 1024, [&](std::size_t b, std::size_t e, std::size_t) {
-            for (std::size_t seg = b; seg < e; ++seg) {
-                Cubic cu;
-                float lx = 1e30f, ly = 1e30f, hx = -1e30f, hy = -1e30f, r = 0;
-                for (int k = 0; k < 4; ++k) {
-                    const HairPoint& q = rs.vertex(rs.index[seg] + std::uint32_t(k));
-                    cu.b[k] = {q.x, q.y, q.z};
-                    lx = std::min(lx, q.x), hx = std::max(hx, q.x), ly = std::min(ly, q.y), hy = std::max(hy, q.y);
-                    r = std::max(r, q.radius);
-                }
-                if (hx + r < x0 || lx - r > x1 || hy + r < y0 || ly - r > y1) continue;
-                built_[seg] = 1;
-                for (int k = 0; k < kPoints; ++k) {
-                    const P3 o = cu.eval(float(k) / float(kPoints - 1));
-                    for (std::size_t l = 0; l < lights_; ++l) {
-                        const Occlusion oc = trace_occlusion(rs, o, directions_[l], counting_, 0.3f);
-                        std::uint8_t* v = &data_[((seg * kPoints + std::size_t(k)) * lights_ + l) * 2];
-                        v[0] = std::uint8_t(std::lround(std::clamp(oc.direct, 0.0f, 1.0f) * 255.0f));
-                        v[1] = oc.lit <= 0.0f ? 255 : std::uint8_t(std::lround(std::clamp(oc.fibres / kMaxFibresCounted, 0.0f, 1.0f) * 254.0f));
-                    }
-                }
-                traced_.fetch_add(kPoints * lights_, std::memory_order_relaxed);
-            }
-        });
     }
 
     // Whether it holds these lights' directions, for this kind of walk.
@@ -504,31 +474,70 @@ public:
             if (!(lights[l].direction == directions_[l])) return false;
         return true;
     }
-    bool has(unsigned seg) const { return seg < built_.size() && built_[seg]; }
 
-    // Light l at parameter u of segment seg: linear between its ends.
+    // Light l at parameter u of segment seg: linear between its ends. A segment's walks are traced
+    // when it is first looked up (most of a dense pelt's segments lie under others and are never
+    // seen): each value is a pure function of its segment and light, so whichever thread traces
+    // it stores the same bytes, and a thread that finds another one tracing it traces its own
+    // copy of what it needs instead of waiting.
     Occlusion at(unsigned seg, float u, std::size_t l) const {
-        const float f = std::clamp(u, 0.0f, 1.0f);
-        const Occlusion a = decode(seg, 0, l), b = decode(seg, 1, l);
-        return {a.direct + (b.direct - a.direct) * f, a.fibres + (b.fibres - a.fibres) * f, a.lit + (b.lit - a.lit) * f};
+        const std::uint8_t* v = &data_[std::size_t(seg) * kPoints * lights_ * 2];
+        std::uint8_t local[kPoints * 2];
+        if (state_[seg].load(std::memory_order_acquire) != 2) {
+            std::uint8_t expected = 0;
+            if (state_[seg].compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) {
+                trace(seg, const_cast<std::uint8_t*>(v), 0, lights_);
+                state_[seg].store(2, std::memory_order_release);
+            } else if (expected == 1) {
+                trace(seg, local, l, 1);
+                return interpolate(local, 1, 0, u);
+            }
+        }
+        return interpolate(v, lights_, l, u);
     }
 
-    std::size_t bytes() const { return data_.capacity() + built_.capacity(); }
+    std::size_t bytes() const { return data_.capacity() + state_.size(); }
     std::uint64_t traced() const { return traced_.load(); }
 
 private:
-    Occlusion decode(unsigned seg, int k, std::size_t l) const {
-        const std::uint8_t* v = &data_[((std::size_t(seg) * kPoints + std::size_t(k)) * lights_ + l) * 2];
+    static constexpr int kPoints = 2;  // a segment's ends
+
+    // Lights [first, first + count) at both ends of seg, into out (kPoints x count x 2 bytes).
+    void trace(unsigned seg, std::uint8_t* out, std::size_t first, std::size_t count) const {
+        Cubic cu;
+        for (int k = 0; k < 4; ++k) {
+            const HairPoint& q = rs_.vertex(rs_.index[seg] + std::uint32_t(k));
+            cu.b[k] = {q.x, q.y, q.z};
+        }
+        for (int k = 0; k < kPoints; ++k) {
+            const P3 o = cu.eval(float(k) / float(kPoints - 1));
+            for (std::size_t i = 0; i < count; ++i) {
+                const Occlusion oc = trace_occlusion(rs_, o, directions_[first + i], counting_, 0.3f);
+                std::uint8_t* v = out + (std::size_t(k) * count + i) * 2;
+                v[0] = std::uint8_t(std::lround(std::clamp(oc.direct, 0.0f, 1.0f) * 255.0f));
+                v[1] = oc.lit <= 0.0f ? 255 : std::uint8_t(std::lround(std::clamp(oc.fibres / kMaxFibresCounted, 0.0f, 1.0f) * 254.0f));
+            }
+        }
+        traced_.fetch_add(kPoints * count, std::memory_order_relaxed);
+    }
+    static Occlusion decode(const std::uint8_t* v) {
         if (v[1] == 255) return {0.0f, kMaxFibresCounted, 0.0f};
         return {float(v[0]) * (1.0f / 255.0f), float(v[1]) * (kMaxFibresCounted / 254.0f), 1.0f};
     }
-    static constexpr int kPoints = 2;  // a segment's ends
+    static Occlusion interpolate(const std::uint8_t* v, std::size_t lights, std::size_t l, float u) {
+        const float f = std::clamp(u, 0.0f, 1.0f);
+        const Occlusion a = decode(v + l * 2), b = decode(v + (lights + l) * 2);
+        return {a.direct + (b.direct - a.direct) * f, a.fibres + (b.fibres - a.fibres) * f, a.lit + (b.lit - a.lit) * f};
+    }
+
+    const RayScene& rs_;
     std::size_t lights_;
     bool counting_;
     float shadow_opacity_;
     std::vector<P3> directions_;
-    std::vector<std::uint8_t> data_, built_;
-    std::atomic<std::uint64_t> traced_{0};
+    std::vector<std::uint8_t> data_;                   // per segment, end and light: direct, fibres
+    mutable std::vector<std::atomic<std::uint8_t>> state_;  // per segment: 0 not traced, 1 tracing, 2 done
+    mutable std::atomic<std::uint64_t> traced_{0};
 };
 
 // A layer's shading model: its own, the first layer's where the list is short, Kajiya-Kay with none.
@@ -699,7 +708,12 @@ public:
         if (lights.empty()) return {0, 0, 0};
         dual_part_ = {0, 0, 0};
         const bool dual = mode_ == Scattering::Dual;
-        if (!opt_.shadows || opt_.all_lights || (shadows_ && shadows_->has(hit.seg))) {
+        if (dual && opt_.shadows) {  // the hit's forward albedo per channel, for openness()
+            const FibreTable& t = *table(hit.layer);
+            forward_ = {std::max(0.0f, t.at(0.0f, hit.colour.r).a_f), std::max(0.0f, t.at(0.0f, hit.colour.g).a_f),
+                        std::max(0.0f, t.at(0.0f, hit.colour.b).a_f)};
+        }
+        if (!opt_.shadows || opt_.all_lights || shadows_) {
             // The ambient's openness (dual) is the lights' openness weighted by their brightness.
             if (dual && opt_.shadows)
                 for (const Light& li : lights) open_weight_ += luminance(li.colour);
@@ -727,7 +741,7 @@ public:
         if (dual) {
             // The ambient's openness: the picked light's (weighted as it was picked).
             open_weight_ += 1.0f;
-            open_ = open_ + openness(hit, o);
+            open_ = open_ + openness(o);
         }
         if (!(o.lit > 0.0f)) return {0, 0, 0};
         if (dual) {
@@ -845,7 +859,7 @@ private:
 
     // What lies between the hit and light l: looked up along the fibre (FibreShadows), or traced.
     Occlusion occlusion(const HairHit& hit, std::size_t l, Rng& rng, std::uint64_t& nshadow) const {
-        if (shadows_ && shadows_->has(hit.seg)) return shadows_->at(hit.seg, hit.u, l);
+        if (shadows_) return shadows_->at(hit.seg, hit.u, l);
         ++nshadow;
         const P3 d = rig_.lights[l].direction;
         if (mode_ == Scattering::Single && opt_.stochastic_shadows)
@@ -855,10 +869,10 @@ private:
 
     // Dual: how open the fur is above the hit toward a light, unscattered or forward-scattered
     // through the fibres in the way, per colour channel (for the ambient); 0 where the body blocks it.
-    Rgb openness(const HairHit& hit, const Occlusion& o) const {
-        const FibreTable& t = *table(hit.layer);
-        auto vis = [&](float c) { return o.direct + (1.0f - o.direct) * kForwardDensity * std::pow(std::max(0.0f, t.at(0.0f, c).a_f), o.fibres); };
-        return Rgb{vis(hit.colour.r), vis(hit.colour.g), vis(hit.colour.b)} * o.lit;
+    // (direct() looks up the hit's forward albedo first.)
+    Rgb openness(const Occlusion& o) const {
+        auto vis = [&](float a_f) { return o.direct + (1.0f - o.direct) * kForwardDensity * std::pow(a_f, o.fibres); };
+        return Rgb{vis(forward_.r), vis(forward_.g), vis(forward_.b)} * o.lit;
     }
 
     // Light l's contribution at a hair (every-light sampling): single scattering times the share
@@ -874,7 +888,7 @@ private:
         }
         if (mode_ == Scattering::Single && luminance(f) <= 0.0f) return {0, 0, 0};
         const Occlusion o = occlusion(hit, l, rng, nshadow);
-        if (dual) open_ = open_ + openness(hit, o) * luminance(li.colour);
+        if (dual) open_ = open_ + openness(o) * luminance(li.colour);
         if (!(o.lit > 0.0f)) return {0, 0, 0};
         if (dual)
             dual_part_ = dual_part_ + dual_scattering(*table(hit.layer), hit.T, li.direction, V, hit.colour, o.fibres, o.direct) * (li.colour * o.lit);
@@ -991,6 +1005,7 @@ private:
     Rgb dual_part_{0, 0, 0};  // dual: the last hit's dual scattering terms, before the factor
     float scale_ = 1;         // its factor (the ambient term takes it too)
     Rgb open_{0, 0, 0};      // dual: the lights' openness at the last hit, weighted (ambient_openness)
+    Rgb forward_{0, 0, 0};   // dual: the last hit's forward albedo a_f per channel
     float open_weight_ = 0;
 };
 
@@ -1006,22 +1021,22 @@ float photo_light_share(const RayScene& rs, P3 o, P3 d, bool counting, std::uint
 
 // The fur's shadow on the photo, per pixel: what share of the light the photo's surface receives
 // there still arrives past the fur, every light's walk from the pixel's centre on the surface
-// weighted by its diffuse irradiance (colour luminance x cos / pi), with the ambient's share
-// unshadowed (the photo's sky light is soft: the fur hides it only where it covers the photo,
+// weighted by its diffuse irradiance (`share`, its share of the lights' and the ambient's summed
+// luminance, x cos / pi), with the ambient's share (`ambient`) unshadowed (the photo's sky light is soft: the fur hides it only where it covers the photo,
 // which its coverage already does). Smoothed by a Gaussian of kPhotoShadowBlur px: the lights
 // stand for the photo's broad illumination, whose shadows are soft, and a hair's sharp shadow
 // line would alias at the pixels' centres. Pure per pixel and its neighbours, so a region gets
 // the whole picture's values, and so does the calibration's lattice; outside the receivers, 1
 // (the photo as it is).
 constexpr float kPhotoShadowBlur = 1.0f;
-Image photo_shadow(const RayScene& rs, const Surface& surface, const LightRig& rig, const Image* receivers, const PixelRegion& region,
+Image photo_shadow(const RayScene& rs, const Surface& surface, const std::vector<Light>& lights, const std::vector<float>& share,
+                   float ambient, const Image* receivers, const PixelRegion& region,
                    bool counting, const TaskControl* control) {
     const int W = surface.width(), H = surface.height();
     Image out(W, H, 1, 1.0f);
     const int apron = int(std::ceil(3.0f * kPhotoShadowBlur));
     const int x0 = std::max(0, region.x - apron), y0 = std::max(0, region.y - apron);
     const int x1 = std::min(W, region.x + region.width + apron), y1 = std::min(H, region.y + region.height + apron);
-    const float ambient = luminance(rig.ambient);
     parallel_ranges(std::size_t(y1 - y0), 4, [&](std::size_t b, std::size_t e, std::size_t) {
         _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
         _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
@@ -1034,8 +1049,9 @@ Image photo_shadow(const RayScene& rs, const Surface& surface, const LightRig& r
                 const P3 n = surface.vertex_normal(x, y);
                 const P3 o{px, py, surface.height_at(px, py) + 0.01f};
                 double lit = ambient, all = ambient;
-                for (const Light& l : rig.lights) {
-                    const float w = luminance(l.colour) * std::max(0.0f, dot(n, l.direction)) * 0.318309886f;
+                for (std::size_t i = 0; i < lights.size(); ++i) {
+                    const Light& l = lights[i];
+                    const float w = share[i] * std::max(0.0f, dot(n, l.direction)) * 0.318309886f;
                     if (!(w > 0.0f)) continue;
                     all += w;
                     lit += w * photo_light_share(rs, o, l.direction, counting, 0, false);
@@ -1044,24 +1060,37 @@ Image photo_shadow(const RayScene& rs, const Surface& surface, const LightRig& r
             }
         }
     });
-    // Separable Gaussian over the window, weights renormalised at the picture's edges.
-    float k[16];
-    for (int i = -apron; i <= apron; ++i) k[i + apron] = std::exp(-0.5f * float(i * i) / (kPhotoShadowBlur * kPhotoShadowBlur));
-    Image tmp = out;
+    // Separable Gaussian over the window, weights renormalised at the picture's edges, in fixed
+    // point (values in 2^-24, weights in 2^-16, integer sums): the same bits whatever the window,
+    // as a region needs (float sums can round differently where a loop's vector body and its
+    // remainder fall differently).
+    std::int64_t k[16];
+    for (int i = -apron; i <= apron; ++i)
+        k[i + apron] = std::llround(65536.0 * std::exp(-0.5 * double(i * i) / double(kPhotoShadowBlur * kPhotoShadowBlur)));
+    constexpr double kOne = 16777216.0;
+    std::vector<std::int64_t> q(std::size_t(x1 - x0) * std::size_t(y1 - y0)), h(q.size());
+    const int ww = x1 - x0;
     for (int y = y0; y < y1; ++y)
-        for (int x = region.x; x < region.x + region.width; ++x) {
-            float s = 0, ws = 0;
-            for (int i = -apron; i <= apron; ++i)
-                if (x + i >= 0 && x + i < W) s += k[i + apron] * out.at(x + i, y), ws += k[i + apron];
-            tmp.at(x, y) = s / ws;
-        }
+        for (int x = x0; x < x1; ++x) q[std::size_t(y - y0) * ww + (x - x0)] = std::llround(double(out.at(x, y)) * kOne);
+    // Only pixels whose whole kernel lies in the window or past the picture's edge are blurred:
+    // the region's (the apron covers their kernel).
+    auto blur = [&](const std::vector<std::int64_t>& src, std::vector<std::int64_t>& dst, bool vertical, int ya, int yb) {
+        for (int y = ya; y < yb; ++y)
+            for (int x = region.x; x < region.x + region.width; ++x) {
+                std::int64_t sum = 0, wsum = 0;
+                for (int i = -apron; i <= apron; ++i) {
+                    const int xx = vertical ? x : x + i, yy = vertical ? y + i : y;
+                    if (xx < 0 || xx >= W || yy < 0 || yy >= H) continue;
+                    sum += k[i + apron] * src[std::size_t(yy - y0) * ww + (xx - x0)];
+                    wsum += k[i + apron];
+                }
+                dst[std::size_t(y - y0) * ww + (x - x0)] = (sum + wsum / 2) / wsum;
+            }
+    };
+    blur(q, h, false, y0, y1);
+    blur(h, q, true, region.y, region.y + region.height);
     for (int y = region.y; y < region.y + region.height; ++y)
-        for (int x = region.x; x < region.x + region.width; ++x) {
-            float s = 0, ws = 0;
-            for (int i = -apron; i <= apron; ++i)
-                if (y + i >= 0 && y + i < H) s += k[i + apron] * tmp.at(x, y + i), ws += k[i + apron];
-            out.at(x, y) = s / ws;
-        }
+        for (int x = region.x; x < region.x + region.width; ++x) out.at(x, y) = float(double(q[std::size_t(y - y0) * ww + (x - x0)]) / kOne);
     return out;
 }
 
@@ -1321,13 +1350,13 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
             fibre_shadows = kept->shadows.get();
         } else {
             check_cancelled(opt.control);
-            // Over the whole picture, whatever the region: the dual fit's probes look it up too.
-            own_shadows = std::make_unique<FibreShadows>(rs, lights, counting, PixelRegion{0, 0, W, H});
-            res.shadow_rays += own_shadows->traced();
+            own_shadows = std::make_unique<FibreShadows>(rs, lights, counting);
             fibre_shadows = own_shadows.get();
             if (kept) kept->shadows = std::move(own_shadows);
         }
     }
+
+    const std::uint64_t traced_before = fibre_shadows ? fibre_shadows->traced() : 0;  // walks of earlier renders
 
     // Dual: each layer's multiple-scattering factor, fitted to the path-traced reference as a
     // function of the fur's density (docs/shading.md). At about kDualProbes camera samples over the
@@ -1418,34 +1447,29 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     // Kajiya-Kay fibres only: their light does not depend on where across the ribbon a sample
     // lands. Marschner's and Chiang's azimuthal lobes do (a narrow transmission peak at the
     // centre), so their samples are shaded where they land, with the shadows looked up.
-    std::vector<float> radiance;
     // Every render with per-fibre shadows, the calibration's passes too: they solve the colours
-    // for the fur as the render shades it.
+    // for the fur as the render shades it. A segment is shaded when a camera sample first finds
+    // it (most of a dense pelt's segments lie under others and are never seen): its three points'
+    // light is a pure function of the segment, so whichever thread shades it writes the same
+    // values, and a thread that finds another one shading it shades its own copy instead of
+    // waiting.
     const bool shade_fibres = fibre_shadows != nullptr;
+    std::vector<float> radiance;
+    std::vector<std::atomic<std::uint8_t>> shaded;  // per segment: 0 not yet, 1 being shaded, 2 done
     if (shade_fibres) {
-        const std::size_t nseg = rs.index.size();
-        radiance.assign(nseg * 9, 0.0f);
-        const std::size_t per_chunk = 4096, chunks = (nseg + per_chunk - 1) / per_chunk;
-        for_each_chunk(chunks, [&](std::size_t chunk) {
-            _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
-            _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
-            check_cancelled(opt.control);
-            Lighting lighting(rs, groom, rig, opt, surface, tables, opt.scattering, &res.dual_scale, density.empty() ? nullptr : &density,
-                              fibre_shadows);
-            Rng rng(0);  // unused: every shadow is looked up
-            std::uint64_t none = 0;
-            for (std::size_t seg = chunk * per_chunk; seg < std::min(nseg, (chunk + 1) * per_chunk); ++seg) {
-                if (!fibre_shadows->has(unsigned(seg)) || lighting.model(groom.layer[rs.seg_hair[seg]]) != ShadingModel::KajiyaKay) continue;
-                for (int k = 0; k < 3; ++k) {
-                    const HairHit hit = hair_point(rs, groom, unsigned(seg), 0.5f * float(k), 0.0f);
-                    Rgb c = lighting.direct(hit, V, 0.5f, rng, none);
-                    c = c + (opt.scattering == Scattering::Dual ? lighting.dual_ambient(hit) : hit.colour * rig.ambient);
-                    float* r = &radiance[seg * 9 + std::size_t(k) * 3];
-                    r[0] = c.r, r[1] = c.g, r[2] = c.b;
-                }
-            }
-        });
+        radiance.assign(rs.index.size() * 9, 0.0f);
+        shaded = std::vector<std::atomic<std::uint8_t>>(rs.index.size());
     }
+    auto shade_segment = [&](Lighting& lighting, unsigned seg, float* out) {
+        Rng rng(0);  // unused: every shadow is looked up
+        std::uint64_t none = 0;
+        for (int k = 0; k < 3; ++k) {
+            const HairHit hit = hair_point(rs, groom, seg, 0.5f * float(k), 0.0f);
+            Rgb c = lighting.direct(hit, V, 0.5f, rng, none);
+            c = c + (opt.scattering == Scattering::Dual ? lighting.dual_ambient(hit) : hit.colour * rig.ambient);
+            out[3 * k] = c.r, out[3 * k + 1] = c.g, out[3 * k + 2] = c.b;
+        }
+    };
     // The fur's shadow on the photo, per pixel (photo_shadow), with per-fibre shadows; else traced
     // per sample below.
     Image own_photo_shadow;
@@ -1453,20 +1477,26 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     if (fibre_shadows && opt.shadow_on_photo) {
         // Kept with a reused scene for the same light directions, relative brightness, receivers
         // (the calibration's passes scale every light alike).
-        std::vector<float> key{float(opt.scattering)};
-        const float norm = std::max(1e-20f, luminance(rig.ambient) + [&] {
-            float t = 0;
-            for (const Light& l : lights) t += luminance(l.colour);
-            return t;
-        }());
-        key.push_back(luminance(rig.ambient) / norm);
-        for (const Light& l : lights) key.insert(key.end(), {l.direction.x, l.direction.y, l.direction.z, luminance(l.colour) / norm});
+        // Each light's and the ambient's share of their summed luminance, rounded to 2^-20: the
+        // calibration's passes scale every light alike, and the rounded shares (what the map is
+        // made from) stay the same bits, so a whole render reuses the passes' map and a region,
+        // making its own, gets the same values.
+        double norm = luminance(rig.ambient);
+        for (const Light& l : lights) norm += luminance(l.colour);
+        auto rounded = [&](float v) { return norm > 0 ? float(std::round(double(v) / norm * 1048576.0) / 1048576.0) : 0.0f; };
+        std::vector<float> share;
+        for (const Light& l : lights) share.push_back(rounded(luminance(l.colour)));
+        const float ambient_share = rounded(luminance(rig.ambient));
+        std::vector<float> key{float(opt.scattering), ambient_share};
+        for (std::size_t i = 0; i < lights.size(); ++i)
+            key.insert(key.end(), {lights[i].direction.x, lights[i].direction.y, lights[i].direction.z, share[i]});
         const bool whole = region.x == 0 && region.y == 0 && region.width == W && region.height == H;
         const std::uint64_t receivers = opt.shadow_receivers ? image_hash(*opt.shadow_receivers, 0x7068736875ull) : 0;
         if (kept && whole && kept->photo_shadow_key == key && kept->photo_shadow_receivers == receivers && !kept->photo_shadow.empty()) {
             photo_shadows = &kept->photo_shadow;
         } else {
-            own_photo_shadow = photo_shadow(rs, surface, rig, opt.shadow_receivers, region, opt.scattering != Scattering::Single, opt.control);
+            own_photo_shadow = photo_shadow(rs, surface, lights, share, ambient_share, opt.shadow_receivers, region,
+                                            opt.scattering != Scattering::Single, opt.control);
             photo_shadows = &own_photo_shadow;
             if (kept && whole) {
                 kept->photo_shadow = std::move(own_photo_shadow);
@@ -1476,15 +1506,30 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
             }
         }
     }
-    // Whether a segment's light was shaded along it, and the interpolated light of a camera hit there.
+    // Whether a segment's light is shaded along it, and the interpolated light of a camera hit
+    // there (shading the segment first if no sample has yet).
     auto fibre_shaded = [&](unsigned seg) {
-        return fibre_shadows->has(seg) && layer_model(opt, groom.layer[rs.seg_hair[seg]]) == ShadingModel::KajiyaKay;
+        return layer_model(opt, groom.layer[rs.seg_hair[seg]]) == ShadingModel::KajiyaKay;
     };
-    auto fibre_radiance = [&](const RTCRayHit& rh) {
+    auto fibre_radiance = [&](Lighting& lighting, const RTCRayHit& rh) {
+        const unsigned seg = rh.hit.primID;
+        float* stored = &radiance[std::size_t(seg) * 9];
+        float local[9];
+        const float* r = stored;
+        if (shaded[seg].load(std::memory_order_acquire) != 2) {
+            std::uint8_t expected = 0;
+            if (shaded[seg].compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) {
+                shade_segment(lighting, seg, stored);
+                shaded[seg].store(2, std::memory_order_release);
+            } else if (expected == 1) {
+                shade_segment(lighting, seg, local);
+                r = local;
+            }
+        }
         const float t = std::clamp(rh.hit.u, 0.0f, 1.0f) * 2.0f;
         const int k = std::min(1, int(t));
         const float f = t - float(k);
-        const float* a = &radiance[std::size_t(rh.hit.primID) * 9 + std::size_t(k) * 3];
+        const float* a = r + std::size_t(k) * 3;
         return Rgb{a[0] + (a[3] - a[0]) * f, a[1] + (a[4] - a[1]) * f, a[2] + (a[5] - a[2]) * f};
     };
 
@@ -1524,7 +1569,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     RTCRayHit rh;
                     const bool seen = camera_hit(px, py, x, y, rng, nprimary, rh);
                     if (seen && shade_fibres && fibre_shaded(rh.hit.primID)) {
-                        c = fibre_radiance(rh);
+                        c = fibre_radiance(lighting, rh);
                         trans = 0.0f;
                     } else if (seen) {
                         const HairHit hit = hair_hit(rs, groom, rh);
@@ -1619,6 +1664,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         const std::size_t d = done.fetch_add(1) + 1;
         if (opt.control) opt.control->report(float(d) / float(tiles));
     });
+    if (fibre_shadows) res.shadow_rays += fibre_shadows->traced() - traced_before;
     for (std::size_t t = 0; t < tiles; ++t) {
         res.primary_rays += tile_primary[t];
         res.shadow_rays += tile_shadow[t];
