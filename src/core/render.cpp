@@ -1188,6 +1188,13 @@ Image fur_density(const Groom& g, int W, int H, const RayScene* held) {
 
 }  // namespace
 
+// What a camera sample found (render's camera_hit): the segment, where along it and across.
+struct CameraHit {
+    unsigned prim = 0;
+    float u = 0, v = 0;
+    bool seen = false;
+};
+
 // What RenderReuse keeps: the scene built from a groom and depth at a minimum width, and the fur's
 // density from the radii as grown.
 struct RenderReuse::State {
@@ -1203,6 +1210,10 @@ struct RenderReuse::State {
     Image photo_shadow;                     // the last whole render's, and what it was made for
     std::vector<float> photo_shadow_key;
     std::uint64_t photo_shadow_receivers = 0;  // image_hash of the receivers it was made for
+    // The last whole render's camera hits per lattice pixel and sample, and what they were traced
+    // for (samples, seed, lattice, holdouts): the calibration's passes trace the same rays.
+    std::vector<CameraHit> camera_hits;
+    std::vector<std::uint64_t> camera_key;
     bool matches(const Groom& g, const Image& d, const RenderOptions& opt) const {
         return groom == &g && depth == &d && data == g.points.data() && points == g.points.size() && hairs == g.size() &&
                min_width == opt.min_width &&
@@ -1506,6 +1517,25 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
             }
         }
     }
+    // With per-fibre shadows nothing after a sample's camera ray draws on its random numbers, so
+    // the calibration's passes, which trace the same rays (same seed, samples and lattice), keep
+    // their hits with the scene: the first pass traces them, the later ones look them up.
+    const int lattice_w = (W - 1) / step + 1, lattice_h = (H - 1) / step + 1;
+    std::vector<CameraHit>* hits_out = nullptr;
+    const std::vector<CameraHit>* hits_in = nullptr;
+    std::vector<std::uint64_t> camera_key;
+    const bool whole_picture = region.x == 0 && region.y == 0 && region.width == W && region.height == H;
+    if (fibre_shadows && kept && whole_picture) {
+        camera_key = {opt.seed, std::uint64_t(spp), std::uint64_t(step), std::uint64_t(opt.max_layers)};
+        for (const Image* ho : opt.layer_holdout) camera_key.push_back(ho && !ho->empty() ? image_hash(*ho, 0x686f6c64ull) : 0);
+        if (kept->camera_key == camera_key) {
+            hits_in = &kept->camera_hits;
+        } else {
+            kept->camera_key.clear();
+            kept->camera_hits.assign(std::size_t(lattice_w) * lattice_h * std::size_t(spp), CameraHit{});
+            hits_out = &kept->camera_hits;
+        }
+    }
     // Whether a segment's light is shaded along it, and the interpolated light of a camera hit
     // there (shading the segment first if no sample has yet).
     auto fibre_shaded = [&](unsigned seg) {
@@ -1567,7 +1597,19 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     Rgb c{0, 0, 0};
                     float trans = 1.0f;
                     RTCRayHit rh;
-                    const bool seen = camera_hit(px, py, x, y, rng, nprimary, rh);
+                    const std::size_t hit_index = (std::size_t(y / step) * lattice_w + std::size_t(x / step)) * std::size_t(spp) + std::size_t(s);
+                    bool seen;
+                    if (hits_in) {
+                        const CameraHit& ch = (*hits_in)[hit_index];
+                        seen = ch.seen;
+                        rh.hit.primID = ch.prim;
+                        rh.hit.u = ch.u;
+                        rh.hit.v = ch.v;
+                        rh.hit.geomID = rs.hair_geom;
+                    } else {
+                        seen = camera_hit(px, py, x, y, rng, nprimary, rh);
+                        if (hits_out) (*hits_out)[hit_index] = {rh.hit.primID, rh.hit.u, rh.hit.v, seen};
+                    }
                     if (seen && shade_fibres && fibre_shaded(rh.hit.primID)) {
                         c = fibre_radiance(lighting, rh);
                         trans = 0.0f;
@@ -1665,6 +1707,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         if (opt.control) opt.control->report(float(d) / float(tiles));
     });
     if (fibre_shadows) res.shadow_rays += fibre_shadows->traced() - traced_before;
+    if (hits_out) kept->camera_key = camera_key;  // whole: every hit written
     for (std::size_t t = 0; t < tiles; ++t) {
         res.primary_rays += tile_primary[t];
         res.shadow_rays += tile_shadow[t];
