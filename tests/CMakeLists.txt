@@ -30,6 +30,7 @@ add_executable(pelt_core_tests
   core/test_autosave.cpp
   core/test_hardening.cpp
   core/test_strands.cpp
+  core/test_plate.cpp
   core/project_fixture.cpp
 )
 target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO PkgConfig::LIBZIP pugixml::pugixml)

@@ -170,6 +170,9 @@ struct RenderSettings {
     float min_width = 0.5f;             // px: thinner hairs are widened and made more transparent
     bool shadows = true;
     bool shadow_on_photo = true;        // darken the photo under the fur by the fur's shadow
+    // Give the fur the photo's sharpness, colour resolution and grain (pelt/plate.hpp; format
+    // 1.5: a file of an older version reads false, so its renders keep their pixels).
+    bool match_plate = true;
     friend bool operator==(const RenderSettings&, const RenderSettings&) = default;
 };
 

@@ -12,6 +12,7 @@
 #include "pelt/image.hpp"
 #include "pelt/lighting.hpp"
 #include "pelt/parallel.hpp"
+#include "pelt/plate.hpp"
 
 namespace pelt {
 
@@ -89,6 +90,12 @@ struct RenderOptions {
     // own seed, and what is fitted over the picture (the dual fit's probes, the undercoat, the
     // receivers) is still fitted over all of it. Empty: every pixel. Must lie inside the picture.
     PixelRegion region;
+    // Match the plate (pelt/plate.hpp): the fur gets `plate`'s sharpness, colour resolution and
+    // grain, over the region (the pixels around it are rendered for the blur and dropped). Only
+    // with pixel_step 1: the colour calibration's passes compare means, which it leaves alone.
+    // render_scene measures `plate` from the photo when it is not given (PlateOptics::measured).
+    bool match_plate = false;
+    PlateOptics plate;
     // Only the pixels of the region with x % pixel_step == 0 and y % pixel_step == 0 (x and y in
     // the whole picture) are rendered, each bit for bit the whole render's; the others
     // stay empty as outside the region. The colour calibration's cheap passes on big pictures
@@ -139,6 +146,8 @@ struct RenderResult {
     // probe's share of the rays.
     std::vector<float> dual_scale;
     std::uint64_t probe_rays = 0;
+    bool plate_matched = false;  // the fur was given `plate`'s optics (RenderOptions::match_plate)
+    PlateOptics plate;
     double seconds = 0;
     std::size_t embree_bytes = 0;  // BVH and render buffers, measured by Embree's memory callback
 };

@@ -750,6 +750,8 @@ void PaintSession::setRenderSamples(int samples) {
     if (samples >= spp.min && samples <= spp.max) doc_.render.samples_per_pixel = samples;
 }
 
+void PaintSession::setRenderMatchPlate(bool on) { doc_.render.match_plate = on; }
+
 void PaintSession::setActiveLayer(int layer) {
     if (layer < 0 || layer >= int(doc_.layers.size()) || layer == layer_) return;
     layer_ = layer;

@@ -161,6 +161,7 @@ public:
     // The render samples per pixel the document keeps (the Render panel's), saved with it; not a
     // step in the history.
     void setRenderSamples(int samples);
+    void setRenderMatchPlate(bool on);  // the document's render.match_plate (pelt/plate.hpp)
     // Eyedropper: the brush's colours from the photo at `image` (averaged over 3 x 3 pixels): its
     // tip colour becomes the photo's albedo there (the photo under the scene's lights), the root
     // keeps its darkening, and the brush stops taking colour from the photo. False off the photo.

@@ -60,9 +60,16 @@ RenderPanel::RenderPanel(PaintSession* session, QWidget* parent) : QWidget(paren
     samples_->setToolTip(QCoreApplication::translate("pelt::RenderSettings", spp.tooltip));
     allLights_ = new QCheckBox(tr("Every light per hit (less noise, slower)"), this);
     allLights_->setObjectName("renderAllLights");
+    // Its words are the document's (pelt/parameters.hpp); its value is the document's.
+    const Param<RenderSettings>& plate = *find_render_parameter("match_plate");
+    matchPlate_ = new QCheckBox(QCoreApplication::translate("pelt::RenderSettings", plate.label), this);
+    matchPlate_->setObjectName("renderMatchPlate");
+    matchPlate_->setToolTip(QCoreApplication::translate("pelt::RenderSettings", plate.tooltip));
+    matchPlate_->setChecked(RenderSettings{}.match_plate);
     form->addRow(tr("Shading"), model_);
     form->addRow(QCoreApplication::translate("pelt::RenderSettings", spp.label), samples_);
     form->addRow(allLights_);
+    form->addRow(matchPlate_);
 
     renderButton_ = new QPushButton(tr("Render"), this);
     renderButton_->setObjectName("renderButton");
@@ -144,10 +151,12 @@ RenderPanel::RenderPanel(PaintSession* session, QWidget* parent) : QWidget(paren
     // An edit makes the last render stale: it is no longer shown over the painting.
     // The samples are the document's: shown when it opens, kept in it when changed.
     connect(session_, &PaintSession::opened, this, [this] {
-        const QSignalBlocker block(samples_);
+        const QSignalBlocker block(samples_), block_plate(matchPlate_);
         samples_->setValue(session_->document().render.samples_per_pixel);
+        matchPlate_->setChecked(session_->document().render.match_plate);
     });
     connect(samples_, qOverload<int>(&QSpinBox::valueChanged), session_, &PaintSession::setRenderSamples);
+    connect(matchPlate_, &QCheckBox::toggled, session_, &PaintSession::setRenderMatchPlate);
     connect(session_, &PaintSession::groomChanged, this, [this] {
         if (result_.composite.empty()) return;
         result_ = {};

@@ -59,6 +59,7 @@ private:
     QComboBox* model_ = nullptr;
     QSpinBox* samples_ = nullptr;
     QCheckBox* allLights_ = nullptr;
+    QCheckBox* matchPlate_ = nullptr;  // the document's render.match_plate
     QPushButton* renderButton_ = nullptr;
     QPushButton* cancelButton_ = nullptr;
     QPushButton* exrButton_ = nullptr;

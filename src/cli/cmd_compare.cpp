@@ -12,6 +12,7 @@
 #include "pelt/image_io.hpp"
 #include "pelt/image_metrics.hpp"
 #include "pelt/parallel.hpp"
+#include "pelt/plate.hpp"
 
 namespace pelt::cli {
 
@@ -142,6 +143,8 @@ Runner add_compare_command(CLI::App& app) {
         for (const std::string& m : a->mattes) {
             const Image matte = read_matte(m, photo.width(), photo.height(), ro);
             const FidelityStats s = fidelity(photo, render, matte, a->options, second.empty() ? nullptr : &second);
+            // The sharpness of the photo's and the render's edges inside the matte (pelt/plate.hpp).
+            const PlateOptics pp = measure_plate(photo, &matte), rp = measure_plate(render, &matte);
             if (s.inside_pixels == 0)
                 throw InputError(m, "has no pixel inside it once eroded by " + std::to_string(a->options.erode_px) + " px");
             if (a->common.json) {
@@ -169,7 +172,11 @@ Runner add_compare_command(CLI::App& app) {
                                 {"direction_error_deg", s.direction_error_deg},
                                 {"photo_strand_px", s.photo_strand_px},
                                 {"render_strand_px", s.render_strand_px},
-                                {"strand_ratio", s.strand_ratio}});
+                                {"strand_ratio", s.strand_ratio},
+                                {"photo_blur_px", pp.blur_px},
+                                {"render_blur_px", rp.blur_px},
+                                {"photo_chroma_blur_px", pp.chroma_blur_px},
+                                {"render_chroma_blur_px", rp.chroma_blur_px}});
                 if (s.has_noise) {
                     rows.back()["noise"] = s.noise;
                     rows.back()["noise_ratio"] = s.noise_ratio;
@@ -179,8 +186,14 @@ Runner add_compare_command(CLI::App& app) {
                             s.luminance_ratio, s.chromaticity_delta, s.detail_ratio, s.far_changed, s.halo_luminance_ratio, s.halo_speckle,
                             s.halo_colour_shift, s.speckle_ratio, s.coherence_ratio, s.direction_error_deg, s.strand_ratio);
                 if (s.has_noise) std::printf("  %5.3f", s.noise_ratio);
-                std::printf("\n");
+                std::printf("\n%-24s edges' sigma: photo %.2f px (colour +%.2f), render %.2f px (colour +%.2f)\n", "", pp.blur_px,
+                            pp.chroma_blur_px, rp.blur_px, rp.chroma_blur_px);
             }
+        }
+        if (!a->common.json) {
+            const PlateOptics plate = measure_plate(photo);
+            std::printf("the photo's grain: %.4f luma, %.4f chroma (sRGB-encoded std over its flattest pixels)\n", plate.grain,
+                        plate.chroma_grain);
         }
         if (a->common.json) {
             nlohmann::json j;
@@ -191,6 +204,9 @@ Runner add_compare_command(CLI::App& app) {
             j["halo_px"] = a->options.halo_px;
             j["far_px"] = a->options.far_px;
             j["rows"] = rows;
+            const PlateOptics plate = measure_plate(photo);
+            j["photo_grain"] = plate.grain;
+            j["photo_chroma_grain"] = plate.chroma_grain;
             print_json(j);
         }
         return 0;

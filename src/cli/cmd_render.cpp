@@ -26,7 +26,7 @@ namespace pelt::cli {
 namespace {
 
 struct RenderArgs {
-    std::string doc, output, png, model, lights, light_sampling, shadow_rays, seed, scattering, region;
+    std::string doc, output, png, model, lights, light_sampling, shadow_rays, seed, scattering, region, match_plate;
     int spp = 0, bounces = -1;
     std::uint64_t max_hairs = 50'000'000;
     bool progress = false, no_calibration = false, no_dual_fit = false, traced_shadows = false;
@@ -99,6 +99,10 @@ Runner add_render_command(CLI::App& app) {
     cmd->add_flag("--traced-shadows", a->traced_shadows,
                   "Trace every sample's own shadow rays, toward one light (--light-sampling) or all, instead of each hair's "
                   "shadows traced once along it and shading every light (the default; docs/rendering.md): the slower, noisier reference");
+    cmd->add_option("--match-plate", a->match_plate,
+                    "Give the fur the photo's own sharpness, colour resolution and grain, measured from the photo "
+                    "(default: the document's render.match_plate; docs/rendering.md, matching the plate)")
+        ->check(CLI::IsMember({"on", "off"}));
     cmd->add_flag("--no-dual-fit", a->no_dual_fit,
                   "Dual scattering: keep Zinke's fixed density factors instead of fitting each layer's multiple "
                   "scattering to path-traced bounces at a sparse grid of pixels (for comparisons)");
@@ -159,6 +163,7 @@ int run_render(const RenderArgs* a) {
         if (a->bounces >= 0) opt.bounces = a->bounces;
         if (a->no_dual_fit) opt.fit_dual = false;
         if (a->traced_shadows) opt.fibre_shadows = false;
+        if (!a->match_plate.empty()) opt.match_plate = a->match_plate == "on";
         opt.control = &control;
         opt.region = region;
         opt.scratch_groom = &groom;  // lent: traced in place, no copy of its points
@@ -214,6 +219,10 @@ int run_render(const RenderArgs* a) {
                 ds.push_back(std::vector<float>(r.dual_scale.begin() + std::ptrdiff_t(i), r.dual_scale.begin() + std::ptrdiff_t(i + kDualScaleBins)));
             j["dual_scale"] = ds;
             j["dual_probe_rays"] = r.probe_rays;
+            if (r.plate_matched) {
+                const PlateOptics& p = r.plate;
+                j["plate"] = {{"blur_px", p.blur_px}, {"chroma_blur_px", p.chroma_blur_px}, {"grain", p.grain}, {"chroma_grain", p.chroma_grain}};
+            }
             j["rays_per_second"] = r.seconds > 0 ? double(rays) / r.seconds : 0.0;
             j["peak_memory_bytes"] = std::uint64_t(ru.ru_maxrss) * 1024u;
             j["render_memory_bytes"] = r.embree_bytes;

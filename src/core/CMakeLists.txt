@@ -20,6 +20,7 @@ add_library(pelt_core
   shading.cpp
   fibre_scattering.cpp
   fidelity.cpp
+  plate.cpp
   orientation.cpp
   lighting.cpp
   project.cpp

@@ -1527,6 +1527,7 @@ Document parse_document_impl(const nlohmann::json& j, const std::string& source_
     c.legacy_hair = v.minor < 2;
 
     Document d;
+    if (v.minor < 5) d.render.match_plate = false;  // older than 1.5: its renders keep their pixels
     Obj o(c, j, "", Sink{&d.extra, {}}, true);
     o.get("format");
     o.get("version");

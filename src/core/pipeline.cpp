@@ -462,6 +462,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     cheap.all_lights = false;
     cheap.control = cal.control;
     cheap.region = {};  // the colours are solved over the whole picture, whatever region is rendered
+    cheap.match_plate = false;  // the passes compare means, which the plate's optics leave as they are
 
     const int W = scene.photo.width(), H = scene.photo.height();
     // The passes render the pixels of a lattice (every step-th in x and y): its gain map is smooth
@@ -677,6 +678,7 @@ RenderOptions document_render_options(const Document& doc, const std::string& mo
     opt.min_width = rsd.min_width;
     opt.shadows = rsd.shadows;
     opt.shadow_on_photo = rsd.shadow_on_photo;
+    opt.match_plate = rsd.match_plate;
     opt.scattering = rsd.scattering;
     opt.bounces = rsd.bounces;
     for (const Layer& l : doc.layers) {
@@ -859,6 +861,22 @@ ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightR
     return out;
 }
 
+namespace {
+// Where the plate's sharpness is measured: the fur's own pixels in the photo (the plane the camera
+// focused on), which are the union of the layers' mattes where they have them, else where the fur
+// reaches.
+Image plate_focus(const Scene& scene, const Image& receivers) {
+    Image u;
+    for (const Image& m : scene.mattes) {
+        if (m.empty() || !m.same_size(scene.photo)) continue;
+        if (u.empty()) u = Image(m.width(), m.height(), 1, 0.0f);
+        for (int y = 0; y < m.height(); ++y)
+            for (int x = 0; x < m.width(); ++x) u.at(x, y) = std::max(u.at(x, y), m.at(x, y));
+    }
+    return u.empty() ? receivers : u;
+}
+}  // namespace
+
 RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, RenderOptions opt, bool calibrate,
                           const Document* document, CalibrationReport* report, int calibration_step) {
     const Document& doc = document ? *document : scene.doc;
@@ -874,6 +892,12 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
     // (so the colours are solved for the shadows the render draws, and both share them).
     const Image receivers = shadow_receivers(scene, groom, &doc);
     if (!receivers.empty()) opt.shadow_receivers = &receivers;
+    // The plate's sharpness where the fur is (the plane the camera focused on), its grain over
+    // the whole photo: from the photo alone, so a region measures what the whole render does.
+    if (opt.match_plate && !opt.plate.measured()) {
+        const Image focus = plate_focus(scene, receivers);
+        opt.plate = measure_plate(scene.photo, focus.empty() ? nullptr : &focus);
+    }
     if (calibrate && doc.lights.calibrate) {
         ColourCalibration cc;
         cc.document = &doc;

@@ -1231,14 +1231,22 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     if (opt.samples_per_pixel < 1 || opt.samples_per_pixel > 4096) throw UsageError("render: samples per pixel must be in [1, 4096]");
     const auto t0 = std::chrono::steady_clock::now();
     const int W = photo.width(), H = photo.height();
-    const PixelRegion region = opt.region.empty() ? PixelRegion{0, 0, W, H} : opt.region;
-    if (region.x < 0 || region.y < 0 || region.width > W - region.x || region.height > H - region.y)
-        throw UsageError("render: the region " + std::to_string(region.width) + "x" + std::to_string(region.height) + "+" +
-                         std::to_string(region.x) + "+" + std::to_string(region.y) + " does not lie inside the " + std::to_string(W) +
+    const PixelRegion asked = opt.region.empty() ? PixelRegion{0, 0, W, H} : opt.region;
+    if (asked.x < 0 || asked.y < 0 || asked.width > W - asked.x || asked.height > H - asked.y)
+        throw UsageError("render: the region " + std::to_string(asked.width) + "x" + std::to_string(asked.height) + "+" +
+                         std::to_string(asked.x) + "+" + std::to_string(asked.y) + " does not lie inside the " + std::to_string(W) +
                          "x" + std::to_string(H) + " picture");
     if (opt.bounces < 0 || opt.bounces > 1024) throw UsageError("render: bounces must be in [0, 1024]");
     if (opt.pixel_step < 1) throw UsageError("render: the pixel step must be >= 1");
     const int step = opt.pixel_step;
+    // Matching the plate blurs the fur: the pixels its kernel reaches around the region are
+    // rendered too, then dropped.
+    const bool plate = opt.match_plate && step == 1;
+    const int margin = plate ? plate_margin(opt.plate) : 0;
+    const PixelRegion region = margin == 0 ? asked : [&] {
+        const int x0 = std::max(0, asked.x - margin), y0 = std::max(0, asked.y - margin);
+        return PixelRegion{x0, y0, std::min(W, asked.x + asked.width + margin) - x0, std::min(H, asked.y + asked.height + margin) - y0};
+    }();
     // A scene kept from an earlier render of this groom (RenderOptions::reuse), or none: another
     // groom's is dropped first (its lent radii put back) before anything reads this one's.
     RenderReuse::State* kept = opt.reuse ? opt.reuse->state_.get() : nullptr;
@@ -1706,6 +1714,19 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         const std::size_t d = done.fetch_add(1) + 1;
         if (opt.control) opt.control->report(float(d) / float(tiles));
     });
+    if (plate) {
+        match_plate(res.fur, res.composite, asked, opt.plate);
+        res.plate_matched = true;
+        res.plate = opt.plate;
+        // The margin's pixels were rendered for the blur only: outside the region, empty.
+        for (int y = region.y; y < region.y + region.height; ++y)
+            for (int x = region.x; x < region.x + region.width; ++x) {
+                if (asked.contains(x, y)) continue;
+                std::fill_n(res.fur.pixel(x, y), 4, 0.0f);
+                std::fill_n(res.composite.pixel(x, y), 4, 0.0f);
+                res.shadow.at(x, y) = 1.0f;
+            }
+    }
     if (fibre_shadows) res.shadow_rays += fibre_shadows->traced() - traced_before;
     if (hits_out) kept->camera_key = camera_key;  // whole: every hit written
     for (std::size_t t = 0; t < tiles; ++t) {

@@ -33,7 +33,17 @@ expect_rc 2 "orientation to a PNG name" -- "$cli" orientation "$photo" -o "$tmp/
 
 # An untouched `new`: it follows the photo's strands, and the render keeps the photo's colour.
 expect_rc 0 "new on the squirrel" -- "$cli" new "$photo" --matte "$matte" --holdout "$examples/squirrel_holdout.png" -o "$tmp/sq.pelt"
-expect_rc 0 "render it" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq.exr" --spp 16
+expect_rc 0 "render it" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq.exr" --spp 16 --json
+# A new document matches the plate (docs/rendering.md): the squirrel's JPEG measures edges of
+# 0.61 px, no colour blur beyond them and little grain (0.001 in sRGB values).
+python3 - "$tmp/out" <<'PY' && ok || bad "the squirrel's plate: $(cat "$tmp/out")"
+import json, sys
+p = json.load(open(sys.argv[1]))["plate"]
+assert 0.45 <= p["blur_px"] <= 0.8 and p["chroma_blur_px"] < 0.4 and p["grain"] < 0.005 and p["chroma_grain"] < 0.005, p
+PY
+expect_rc 0 "render it without the plate's optics" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq_raw.exr" --spp 16 --match-plate off --json
+python3 -c 'import json, sys; assert "plate" not in json.load(open(sys.argv[1]))' "$tmp/out" && ok || bad "--match-plate off still matched: $(cat "$tmp/out")"
+expect_rc 2 "--match-plate takes on or off" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq_raw.exr" --match-plate maybe
 expect_rc 0 "compare it" -- "$cli" compare "$photo" "$tmp/sq.exr" --matte "$matte" --json
 python3 - "$tmp/out" <<'PY' && ok || bad "the squirrel's strands: $(cat "$tmp/out")"
 import json, sys

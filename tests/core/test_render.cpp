@@ -154,6 +154,25 @@ struct GridScene {
     }();
 };
 
+namespace {
+// A region's render: the whole render's pixels there, bit for bit, and outside it nothing
+// rendered (the fur and composite 0, the shadow 1).
+void check_region_of(const RenderResult& whole, const RenderResult& part, const PixelRegion& rg) {
+    const RenderResult cut = crop_result(part, rg);
+    CHECK(cut.composite == crop(whole.composite, rg.x, rg.y, rg.width, rg.height));
+    CHECK(cut.fur == crop(whole.fur, rg.x, rg.y, rg.width, rg.height));
+    CHECK(cut.shadow == crop(whole.shadow, rg.x, rg.y, rg.width, rg.height));
+    CHECK(cut.composite.width() == rg.width);
+    CHECK(cut.composite.height() == rg.height);
+    std::size_t outside_nonzero = 0;
+    for (int y = 0; y < part.fur.height(); ++y)
+        for (int x = 0; x < part.fur.width(); ++x)
+            if (!rg.contains(x, y) && (part.fur.at(x, y, 3) != 0.0f || part.composite.at(x, y, 0) != 0.0f || part.shadow.at(x, y) != 1.0f))
+                ++outside_nonzero;
+    CHECK(outside_nonzero == 0);
+}
+}  // namespace
+
 TEST_CASE("A region renders exactly the whole render's pixels there, and nothing else", "[render][determinism]") {
     const int w = 70, h = 50;
     auto [photo, depth, g, rig, opt] = GridScene{};
@@ -161,19 +180,7 @@ TEST_CASE("A region renders exactly the whole render's pixels there, and nothing
     // A region that cuts the render's tiles anywhere, and one that is the whole picture.
     opt.region = {13, 7, 37, 29};
     const RenderResult part = render(photo, depth, g, rig, opt);
-    const RenderResult cut = crop_result(part, opt.region);
-    CHECK(cut.composite == crop(whole.composite, 13, 7, 37, 29));
-    CHECK(cut.fur == crop(whole.fur, 13, 7, 37, 29));
-    CHECK(cut.shadow == crop(whole.shadow, 13, 7, 37, 29));
-    CHECK(cut.composite.width() == 37);
-    CHECK(cut.composite.height() == 29);
-    // Outside the region nothing was rendered: the fur and composite are 0, the shadow 1.
-    std::size_t outside_nonzero = 0;
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x)
-            if (!opt.region.contains(x, y) && (part.fur.at(x, y, 3) != 0.0f || part.composite.at(x, y, 0) != 0.0f || part.shadow.at(x, y) != 1.0f))
-                ++outside_nonzero;
-    CHECK(outside_nonzero == 0);
+    check_region_of(whole, part, opt.region);
     CHECK(part.primary_rays < whole.primary_rays);
     opt.region = {0, 0, w, h};
     CHECK(render(photo, depth, g, rig, opt).composite == whole.composite);
@@ -181,6 +188,34 @@ TEST_CASE("A region renders exactly the whole render's pixels there, and nothing
     opt.region = {60, 0, 11, 10};
     CHECK_THROWS_WITH(render(photo, depth, g, rig, opt), Catch::Contains("does not lie inside the 70x50 picture"));
     CHECK_THROWS_AS(crop(whole.fur, 0, 0, 71, 1), UsageError);
+}
+
+TEST_CASE("A render matched to the plate changes only the fur, and a region is the whole render's", "[render][determinism][plate]") {
+    const int w = 70, h = 50;
+    auto [photo, depth, g, rig, opt] = GridScene{};
+    const RenderResult plain = render(photo, depth, g, rig, opt);
+    opt.match_plate = true;
+    opt.plate.blur_px = 1.5f, opt.plate.chroma_blur_px = 1.0f, opt.plate.grain = 0.01f, opt.plate.chroma_grain = 0.004f;
+    const RenderResult whole = render(photo, depth, g, rig, opt);
+    CHECK(whole.plate_matched);
+    // The fur's colour changed, its coverage and shadow did not; a pixel without fur is the same.
+    std::size_t changed = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            REQUIRE(whole.fur.at(x, y, 3) == plain.fur.at(x, y, 3));
+            REQUIRE(whole.shadow.at(x, y) == plain.shadow.at(x, y));
+            changed += whole.fur.at(x, y, 0) != plain.fur.at(x, y, 0);
+            if (plain.fur.at(x, y, 3) == 0.0f)
+                for (int c = 0; c < 4; ++c) REQUIRE(whole.composite.at(x, y, c) == plain.composite.at(x, y, c));
+        }
+    CHECK(changed > std::size_t(w * h / 4));
+    // A region cutting the tiles anywhere gets the whole render's bits, and nothing outside it.
+    opt.region = {13, 7, 37, 29};
+    check_region_of(whole, render(photo, depth, g, rig, opt), opt.region);
+    // The colour calibration's lattice passes (pixel_step > 1) are left as rendered.
+    opt.region = {};
+    opt.pixel_step = 2;
+    CHECK_FALSE(render(photo, depth, g, rig, opt).plate_matched);
 }
 
 TEST_CASE("Rendering a groom in place gives the same pixels as rendering a copy", "[render][memory]") {
