@@ -31,6 +31,11 @@ struct PixelRegion {
 
 struct RenderOptions {
     int samples_per_pixel = 16;   // stratified, tent pixel filter (radius 1 px)
+    // true (default): each pixel's samples are stratified over the pixel and shared, by the tent's
+    // weights, with the neighbours it reaches (about 2.25 times the samples behind each pixel for
+    // the same rays); false, or on a lattice (pixel_step > 1), or with the photo's shadow traced
+    // per sample: each pixel draws its own samples through its tent. The same filter either way.
+    bool share_samples = true;
     std::uint64_t seed = 1;
     float min_width = 0.5f;       // px: thinner hairs are widened to this and made more transparent
     bool shadows = true;          // hair onto hair and onto the surface under it
@@ -97,7 +102,8 @@ struct RenderOptions {
     bool match_plate = false;
     PlateOptics plate;
     // Only the pixels of the region with x % pixel_step == 0 and y % pixel_step == 0 (x and y in
-    // the whole picture) are rendered, each bit for bit the whole render's; the others
+    // the whole picture) are rendered, each bit for bit the whole render's without share_samples
+    // (with it, the whole render's estimate of the same filter); the others
     // stay empty as outside the region. The colour calibration's cheap passes on big pictures
     // (ColourCalibration::pixel_step). Must be >= 1.
     int pixel_step = 1;

@@ -16,6 +16,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <memory>
@@ -45,7 +46,9 @@ constexpr float kMaxOutputSample = 65504.0f;  // the largest half float
 // Dual: the share of the uniform environment a hair on a body sees at most (the upper half).
 constexpr float kAmbientSky = 0.5f;
 const ShadingParams kDefaultShading{};
-constexpr int kTile = 16;
+// The pixels a worker renders at a time: big enough that the ring of pixels a splatting tile
+// samples around itself costs few rays (about 6 %), small enough to share the work out.
+constexpr int kTile = 32;
 // The dual fit's probes: about this many camera samples per render (on a grid), and the fewest
 // hits of a layer its factor is fitted from (fewer: 1).
 constexpr double kDualProbes = 32768.0;
@@ -1533,8 +1536,32 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     const std::vector<CameraHit>* hits_in = nullptr;
     std::vector<std::uint64_t> camera_key;
     const bool whole_picture = region.x == 0 && region.y == 0 && region.width == W && region.height == H;
+    // Splatting: each sample is stratified over its own pixel and shared, by the tent filter's
+    // weights, with the neighbours the tent reaches (up to four), instead of each pixel drawing
+    // its own samples through its tent: the same filter, about 2.25 times the samples behind
+    // every pixel for the same rays. Where the photo's shadow is traced per sample (toward the
+    // sample's own pixel's lights) and on the calibration's lattice, each pixel keeps its own.
+    const bool per_sample_shadow = !photo_shadows && opt.shadows && opt.shadow_on_photo && !lights.empty() && !groom.points.empty();
+    const bool splat = opt.share_samples && step == 1 && !per_sample_shadow;
+    // Per pixel, what its holdouts say (a hash of every layer's value there): a sample is shared
+    // only with pixels that say the same, so a pixel a holdout covers stays the photo.
+    std::vector<std::uint64_t> holdout_key;
+    if (splat && std::any_of(opt.layer_holdout.begin(), opt.layer_holdout.end(), [](const Image* h) { return h && !h->empty(); })) {
+        holdout_key.assign(std::size_t(W) * std::size_t(H), 0);
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                std::uint64_t k = 0x686f6c64ull;
+                for (const Image* h : opt.layer_holdout) {
+                    float v = h && !h->empty() ? h->at(x, y) : 0.0f;
+                    std::uint32_t bits;
+                    std::memcpy(&bits, &v, 4);
+                    k = mix64(k ^ bits);
+                }
+                holdout_key[std::size_t(y) * W + x] = k;
+            }
+    }
     if (fibre_shadows && kept && whole_picture) {
-        camera_key = {opt.seed, std::uint64_t(spp), std::uint64_t(step), std::uint64_t(opt.max_layers)};
+        camera_key = {opt.seed, std::uint64_t(spp), std::uint64_t(step), std::uint64_t(opt.max_layers), std::uint64_t(splat)};
         for (const Image* ho : opt.layer_holdout) camera_key.push_back(ho && !ho->empty() ? image_hash(*ho, 0x686f6c64ull) : 0);
         if (kept->camera_key == camera_key) {
             hits_in = &kept->camera_hits;
@@ -1571,6 +1598,97 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         return Rgb{a[0] + (a[3] - a[0]) * f, a[1] + (a[4] - a[1]) * f, a[2] + (a[5] - a[2]) * f};
     };
 
+    // One camera sample of pixel (x, y) at (px, py): the colour it sees and the light it lets
+    // through to the photo. Its random numbers and its hit depend on the pixel and the sample's
+    // number alone; `store` says whether this tile owns the pixel's hits (RenderReuse's camera
+    // hits are written by their owner only: a neighbour's splatting tile traces its own copy).
+    auto trace_sample = [&](Lighting& lighting, int x, int y, int s, float px, float py, float light_rot, Rng& rng, bool store,
+                            std::uint64_t& nprimary, std::uint64_t& nshadow, float& trans) -> Rgb {
+        Rgb c{0, 0, 0};
+        trans = 1.0f;
+        RTCRayHit rh;
+        const std::size_t hit_index = (std::size_t(y / step) * lattice_w + std::size_t(x / step)) * std::size_t(spp) + std::size_t(s);
+        bool seen;
+        if (hits_in) {
+            const CameraHit& ch = (*hits_in)[hit_index];
+            seen = ch.seen;
+            rh.hit.primID = ch.prim;
+            rh.hit.u = ch.u;
+            rh.hit.v = ch.v;
+            rh.hit.geomID = rs.hair_geom;
+        } else {
+            seen = camera_hit(px, py, x, y, rng, nprimary, rh);
+            if (hits_out && store) (*hits_out)[hit_index] = {rh.hit.primID, rh.hit.u, rh.hit.v, seen};
+        }
+        if (seen && shade_fibres && fibre_shaded(rh.hit.primID)) {
+            c = fibre_radiance(lighting, rh);
+            trans = 0.0f;
+        } else if (seen) {
+            const HairHit hit = hair_hit(rs, groom, rh);
+            // The light pick is stratified over the pixel's samples (a rotated, permuted stratum
+            // per sample), so they share out the lights instead of clumping on one.
+            float ul = (float((std::uint64_t(s) * light_perm) % std::uint64_t(spp)) + rng.uniform()) / float(spp) + light_rot;
+            ul -= std::floor(ul);
+            const Rgb direct = lighting.direct(hit, V, ul, rng, nshadow);
+            if (opt.scattering == Scattering::Path) {
+                c = direct + lighting.bounces(hit, V, rng, nprimary, nshadow);
+            } else if (opt.scattering == Scattering::Dual && opt.shadows) {
+                c = direct + lighting.dual_ambient(hit);
+            } else {
+                c = direct + hit.colour * rig.ambient;
+            }
+            trans = 0.0f;
+        }
+        return c;
+    };
+    auto pixel_rotation = [&](int x, int y) {
+        return float(mix64(mix64(opt.seed ^ 0x6c69676874ull) ^ (std::uint64_t(y) * std::uint64_t(W) + std::uint64_t(x))) >> 40) *
+               (1.0f / 16777216.0f);
+    };
+    auto sample_rng = [&](int x, int y, int s) {
+        return Rng(mix64(opt.seed) ^ mix64((std::uint64_t(y) * std::uint64_t(W) + std::uint64_t(x)) * 4096u + std::uint64_t(s)));
+    };
+    // A pixel's result from its samples' sums over n (the sample count, or the splatted weight):
+    // the fur (premultiplied), the light it lets through, that times the fur's shadow on the
+    // photo, and the composite.
+    auto finish_pixel = [&](int x, int y, Rgb fur, double trans_sum, double visible_sum, double n) {
+        const float inv = float(1.0 / n);
+        float* f = &res.fur.at(x, y, 0);
+        f[0] = fur.r * inv;
+        f[1] = fur.g * inv;
+        f[2] = fur.b * inv;
+        f[3] = float(1.0 - trans_sum / n);
+        const float visible = float(visible_sum / n);  // exactly 1 with no fur and no shadow
+        res.shadow.at(x, y) = trans_sum > 0 ? float(visible_sum / trans_sum) : 1.0f;
+        const float* p = photo.pixel(x, y);
+        float* o = &res.composite.at(x, y, 0);
+        float base[3] = {p[0], p[1], p[2]};
+        if (under.any) {
+            // The undercoat, lit diffusely (unshadowed here: the fur's shadow is `visible`).
+            const float* uc = under.colour.pixel(x, y);
+            if (uc[3] > 0.0f) {
+                const P3 n = surface.vertex_normal(x, y);
+                Rgb e = rig.ambient;
+                for (const Light& l : lights) e = e + l.colour * (std::max(0.0f, dot(n, l.direction)) * 0.318309886f);
+                const float lit[3] = {uc[0] * e.r, uc[1] * e.g, uc[2] * e.b};
+                for (int ch = 0; ch < 3; ++ch) base[ch] += (lit[ch] * p[3] - base[ch]) * uc[3];
+            }
+        }
+        for (int ch = 0; ch < 3; ++ch) o[ch] = f[ch] + base[ch] * visible;
+        // Within what a half-float EXR channel holds (a photo at the sample limit, lit brightly,
+        // would otherwise be written as infinity).
+        for (int ch = 0; ch < 3; ++ch) {
+            f[ch] = std::min(f[ch], kMaxOutputSample);
+            o[ch] = std::min(o[ch], kMaxOutputSample);
+        }
+        o[3] = f[3] + p[3] * float(trans_sum / n);
+    };
+    // The fur's shadow on the photo at an output pixel when it is one value per pixel.
+    auto pixel_shadow = [&](int x, int y) {
+        const float receives = opt.shadow_receivers ? std::clamp(opt.shadow_receivers->at(x, y), 0.0f, 1.0f) : 1.0f;
+        return photo_shadows && receives > 0.0f ? 1.0f + (photo_shadows->at(x, y) - 1.0f) * receives : 1.0f;
+    };
+
     for_each_chunk(tiles, [&](std::size_t tile) {
         _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
         _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
@@ -1582,6 +1700,66 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         std::vector<float> lw(lights.size());
         Lighting lighting(rs, groom, rig, opt, surface, tables, opt.scattering, &res.dual_scale, density.empty() ? nullptr : &density,
                           fibre_shadows);
+        if (splat && x0 < x1 && y0 < y1) {
+            // Every sample of the tile's pixels and of the ring around them, stratified over its
+            // own pixel, weighted by the tent of radius 1 around each output pixel it reaches:
+            // the tent filter, its samples shared by the up to four pixels under it. The sums of
+            // an output pixel come in the same order whatever the tile (its neighbours in raster
+            // order, each one's samples in turn), so a region gets the whole picture's bits.
+            const int ow = x1 - x0;
+            std::vector<double> acc(std::size_t(ow) * std::size_t(y1 - y0) * 5, 0.0);  // r, g, b, w x trans, w
+            const int sx0 = std::max(0, x0 - 1), sx1 = std::min(W, x1 + 1), sy0 = std::max(0, y0 - 1), sy1 = std::min(H, y1 + 1);
+            for (int y = sy0; y < sy1; ++y) {
+                check_cancelled(opt.control);
+                for (int x = sx0; x < sx1; ++x) {
+                    const bool own = x >= x0 && x < x1 && y >= y0 && y < y1;
+                    const std::uint64_t key = holdout_key.empty() ? 0 : holdout_key[std::size_t(y) * W + x];
+                    const float light_rot = pixel_rotation(x, y);
+                    for (int s = 0; s < spp; ++s) {
+                        Rng rng = sample_rng(x, y, s);
+                        float ux = rng.uniform(), uy = rng.uniform();
+                        if (s < strata * strata) {
+                            ux = (float(s % strata) + ux) / float(strata);
+                            uy = (float(s / strata) + uy) / float(strata);
+                        }
+                        // The output pixels it reaches (a pixel's own always), and their weights;
+                        // across a change of holdout a sample stays with its own pixel.
+                        int reach[9];
+                        double weight[9];
+                        int nreach = 0;
+                        for (int oy = std::max(y - 1, y0); oy <= std::min(y + 1, y1 - 1); ++oy) {
+                            const float wy = 1.0f - std::abs(float(y - oy) + uy - 0.5f);
+                            if (!(wy > 0.0f)) continue;
+                            for (int ox = std::max(x - 1, x0); ox <= std::min(x + 1, x1 - 1); ++ox) {
+                                const float wx = 1.0f - std::abs(float(x - ox) + ux - 0.5f);
+                                if (!(wx > 0.0f)) continue;
+                                if (!holdout_key.empty() && (ox != x || oy != y) && holdout_key[std::size_t(oy) * W + ox] != key) continue;
+                                reach[nreach] = (oy - y0) * ow + (ox - x0);
+                                weight[nreach++] = double(wx) * double(wy);
+                            }
+                        }
+                        if (nreach == 0) continue;
+                        float trans;
+                        const Rgb c = trace_sample(lighting, x, y, s, float(x) + ux, float(y) + uy, light_rot, rng, own, nprimary, nshadow, trans);
+                        for (int i = 0; i < nreach; ++i) {
+                            double* a = &acc[std::size_t(reach[i]) * 5];
+                            const double w = weight[i];
+                            a[0] += w * c.r;
+                            a[1] += w * c.g;
+                            a[2] += w * c.b;
+                            a[3] += w * trans;
+                            a[4] += w;
+                        }
+                    }
+                }
+            }
+            for (int y = y0; y < y1; ++y)
+                for (int x = x0; x < x1; ++x) {
+                    const double* a = &acc[(std::size_t(y - y0) * std::size_t(ow) + std::size_t(x - x0)) * 5];
+                    const Rgb fur{float(a[0]), float(a[1]), float(a[2])};
+                    finish_pixel(x, y, fur, a[3], a[3] * double(pixel_shadow(x, y)), a[4]);
+                }
+        } else {
         for (int y = y0; y < y1; ++y) {
             if (y % step != 0) continue;
             check_cancelled(opt.control);
@@ -1589,10 +1767,9 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                 if (x % step != 0) continue;
                 Rgb fur{0, 0, 0};
                 double trans_sum = 0, visible_sum = 0;  // sum of trans, and of trans x shadow
-                const float light_rot = float(mix64(mix64(opt.seed ^ 0x6c69676874ull) ^ (std::uint64_t(y) * std::uint64_t(W) + std::uint64_t(x))) >> 40) *
-                                        (1.0f / 16777216.0f);
+                const float light_rot = pixel_rotation(x, y);
                 for (int s = 0; s < spp; ++s) {
-                    Rng rng(mix64(opt.seed) ^ mix64((std::uint64_t(y) * std::uint64_t(W) + std::uint64_t(x)) * 4096u + std::uint64_t(s)));
+                    Rng rng = sample_rng(x, y, s);
                     // Stratified in a strata x strata grid (extra samples random), through the tent filter.
                     float ux = rng.uniform(), uy = rng.uniform();
                     if (s < strata * strata) {
@@ -1602,42 +1779,8 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     const float px = float(x) + 0.5f + tent(ux), py = float(y) + 0.5f + tent(uy);
                     const float ground = surface.height_at(px, py);
                     const int rx = std::clamp(int(px), 0, W - 1), ry = std::clamp(int(py), 0, H - 1);
-                    Rgb c{0, 0, 0};
-                    float trans = 1.0f;
-                    RTCRayHit rh;
-                    const std::size_t hit_index = (std::size_t(y / step) * lattice_w + std::size_t(x / step)) * std::size_t(spp) + std::size_t(s);
-                    bool seen;
-                    if (hits_in) {
-                        const CameraHit& ch = (*hits_in)[hit_index];
-                        seen = ch.seen;
-                        rh.hit.primID = ch.prim;
-                        rh.hit.u = ch.u;
-                        rh.hit.v = ch.v;
-                        rh.hit.geomID = rs.hair_geom;
-                    } else {
-                        seen = camera_hit(px, py, x, y, rng, nprimary, rh);
-                        if (hits_out) (*hits_out)[hit_index] = {rh.hit.primID, rh.hit.u, rh.hit.v, seen};
-                    }
-                    if (seen && shade_fibres && fibre_shaded(rh.hit.primID)) {
-                        c = fibre_radiance(lighting, rh);
-                        trans = 0.0f;
-                    } else if (seen) {
-                        const HairHit hit = hair_hit(rs, groom, rh);
-                        // The light pick is stratified over the pixel's samples (a rotated,
-                        // permuted stratum per sample), so they share out the lights instead of
-                        // clumping on one.
-                        float ul = (float((std::uint64_t(s) * light_perm) % std::uint64_t(spp)) + rng.uniform()) / float(spp) + light_rot;
-                        ul -= std::floor(ul);
-                        const Rgb direct = lighting.direct(hit, V, ul, rng, nshadow);
-                        if (opt.scattering == Scattering::Path) {
-                            c = direct + lighting.bounces(hit, V, rng, nprimary, nshadow);
-                        } else if (opt.scattering == Scattering::Dual && opt.shadows) {
-                            c = direct + lighting.dual_ambient(hit);
-                        } else {
-                            c = direct + hit.colour * rig.ambient;
-                        }
-                        trans = 0.0f;
-                    }
+                    float trans;
+                    const Rgb c = trace_sample(lighting, x, y, s, px, py, light_rot, rng, true, nprimary, nshadow, trans);
                     // The photo under the fur, darkened by the fur's shadow.
                     // Seen through dense fur the photo matters little: its shadow ray is cast with
                     // probability min(1, 2 trans) and weighted by 1 / p (unbiased).
@@ -1677,37 +1820,9 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     trans_sum += trans;
                     visible_sum += double(trans) * shadow;
                 }
-                const float inv = 1.0f / float(spp);
-                float* f = &res.fur.at(x, y, 0);
-                f[0] = fur.r * inv;
-                f[1] = fur.g * inv;
-                f[2] = fur.b * inv;
-                f[3] = float(1.0 - trans_sum / spp);
-                const float visible = float(visible_sum / spp);  // exactly 1 with no fur and no shadow
-                res.shadow.at(x, y) = trans_sum > 0 ? float(visible_sum / trans_sum) : 1.0f;
-                const float* p = photo.pixel(x, y);
-                float* o = &res.composite.at(x, y, 0);
-                float base[3] = {p[0], p[1], p[2]};
-                if (under.any) {
-                    // The undercoat, lit diffusely (unshadowed here: the fur's shadow is `visible`).
-                    const float* uc = under.colour.pixel(x, y);
-                    if (uc[3] > 0.0f) {
-                        const P3 n = surface.vertex_normal(x, y);
-                        Rgb e = rig.ambient;
-                        for (const Light& l : lights) e = e + l.colour * (std::max(0.0f, dot(n, l.direction)) * 0.318309886f);
-                        const float lit[3] = {uc[0] * e.r, uc[1] * e.g, uc[2] * e.b};
-                        for (int ch = 0; ch < 3; ++ch) base[ch] += (lit[ch] * p[3] - base[ch]) * uc[3];
-                    }
-                }
-                for (int ch = 0; ch < 3; ++ch) o[ch] = f[ch] + base[ch] * visible;
-                // Within what a half-float EXR channel holds (a photo at the sample limit, lit
-                // brightly, would otherwise be written as infinity).
-                for (int ch = 0; ch < 3; ++ch) {
-                    f[ch] = std::min(f[ch], kMaxOutputSample);
-                    o[ch] = std::min(o[ch], kMaxOutputSample);
-                }
-                o[3] = f[3] + p[3] * float(trans_sum / spp);
+                finish_pixel(x, y, fur, trans_sum, visible_sum, double(spp));
             }
+        }
         }
         tile_primary[tile] = nprimary;
         tile_shadow[tile] = nshadow;

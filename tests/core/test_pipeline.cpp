@@ -377,7 +377,8 @@ TEST_CASE("A project's pictures are the same from a given-up groom, and one laye
 // where the photo shows beside the fur and the shadow falls, the shadow factor differs from the
 // converged one (256 samples) by under 0.05 RMS (measured 0.035 where it darkens the photo by 46 %)
 // and by under 0.15 of the 1-sample render's difference (0.42; stratified light and pixel
-// samples do better than the 1/4 of independent ones). (The
+// samples do better than the 1/4 of independent ones; the per-fibre shadows' one value per pixel
+// does not depend on the samples at all). (The
 // shadows of single hairs are structure, not noise, so the converged render is the reference).
 // And the shadow only darkens: the composite there differs from the photo darkened to its
 // luminance by under 1 Delta E 2000.
@@ -413,7 +414,7 @@ TEST_CASE("The fur's shadow on the photo is smooth at 16 samples and keeps the p
     INFO(n << " px in the shadow, darkened by " << darkening / double(n) << ": noise " << rms16 << " at 16 spp, " << rms1 << " at 1");
     CHECK(darkening / double(n) > 0.05);  // there is a shadow to measure
     CHECK(rms16 < 0.05);
-    CHECK(rms16 < 0.15 * rms1);
+    CHECK(rms16 <= 0.15 * rms1);  // with per-fibre shadows one value per pixel: 0 at any samples
     const FidelityStats f = fidelity(scene.photo, r16.composite, scene.mattes.at(0));
     INFO("halo colour shift " << f.halo_colour_shift << ", halo luminance " << f.halo_luminance_ratio);
     CHECK(f.halo_luminance_ratio < 1.0);

@@ -298,9 +298,11 @@ TEST_CASE("A kept scene renders the same pixels as a new one, and a lattice the 
     CHECK(reuse.builds() == 3);
     CHECK(other.points == g.points);  // given back when its scene was dropped
 
-    // A lattice: every 3rd pixel in x and y is the whole render's, the rest is empty.
+    // A lattice: every 3rd pixel in x and y is the whole render's (each pixel with its own
+    // samples), the rest is empty.
     RenderOptions lo;
     lo.samples_per_pixel = 2;
+    lo.share_samples = false;
     const RenderResult whole = render(photo, depth, g, rig, lo);
     lo.pixel_step = 3;
     const RenderResult lat = render(photo, depth, g, rig, lo);
@@ -319,6 +321,43 @@ TEST_CASE("A kept scene renders the same pixels as a new one, and a lattice the 
     CHECK(lat.primary_rays < whole.primary_rays / 5);
     lo.pixel_step = 0;
     CHECK_THROWS_WITH(render(photo, depth, g, rig, lo), Catch::Contains("pixel step"));
+}
+
+// Sharing each sample with the pixels its tent reaches: the same filter, so the same picture on
+// average (mean fur within 2 %; 0.9 % measured), with the Monte Carlo noise (two seeds'
+// difference) at most 0.8 of each pixel's own samples' at the same samples per pixel (in theory
+// 2/3; 0.55 measured), for at most 15 % more camera rays (the ring of pixels around a tile).
+TEST_CASE("Shared pixel samples lower the noise at the same samples, the picture the same", "[render][sampling]") {
+    auto [photo, depth, g, rig, opt] = GridScene{};
+    auto run = [&](bool share, std::uint64_t seed) {
+        RenderOptions o = opt;
+        o.share_samples = share;
+        o.seed = seed;
+        return render(photo, depth, g, rig, o);
+    };
+    auto stats = [](const RenderResult& a, const RenderResult& b, double& mean, double& noise) {
+        double sum = 0, diff2 = 0;
+        std::size_t n = 0;
+        for (int y = 2; y < a.fur.height() - 2; ++y)
+            for (int x = 2; x < a.fur.width() - 2; ++x) {
+                const float la = luminance_of(a.fur.at(x, y, 0), a.fur.at(x, y, 1), a.fur.at(x, y, 2));
+                const float lb = luminance_of(b.fur.at(x, y, 0), b.fur.at(x, y, 1), b.fur.at(x, y, 2));
+                sum += la + lb;
+                diff2 += double(la - lb) * double(la - lb);
+                ++n;
+            }
+        mean = sum / double(2 * n);
+        noise = std::sqrt(diff2 / double(n) / 2.0);
+    };
+    const RenderResult s1 = run(true, 1), s2 = run(true, 2), o1 = run(false, 1), o2 = run(false, 2);
+    double ms, ns, mo, no;
+    stats(s1, s2, ms, ns);
+    stats(o1, o2, mo, no);
+    INFO("shared: mean " << ms << " noise " << ns << "; own: mean " << mo << " noise " << no << "; rays " << s1.primary_rays << " / "
+                         << o1.primary_rays);
+    CHECK(ms == Approx(mo).epsilon(0.02));
+    CHECK(ns < 0.8 * no);
+    CHECK(double(s1.primary_rays) < 1.15 * double(o1.primary_rays));
 }
 
 TEST_CASE("A stage of a task reports into its share of the task's progress and is cancelled with it", "[render]") {
