@@ -1648,6 +1648,14 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     auto sample_rng = [&](int x, int y, int s) {
         return Rng(mix64(opt.seed) ^ mix64((std::uint64_t(y) * std::uint64_t(W) + std::uint64_t(x)) * 4096u + std::uint64_t(s)));
     };
+    // Sample s's place in [0, 1)^2: stratified in a strata x strata grid (extra samples random).
+    auto stratified = [&](Rng& rng, int s, float& ux, float& uy) {
+        ux = rng.uniform(), uy = rng.uniform();
+        if (s < strata * strata) {
+            ux = (float(s % strata) + ux) / float(strata);
+            uy = (float(s / strata) + uy) / float(strata);
+        }
+    };
     // A pixel's result from its samples' sums over n (the sample count, or the splatted weight):
     // the fur (premultiplied), the light it lets through, that times the fur's shadow on the
     // photo, and the composite.
@@ -1717,11 +1725,8 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     const float light_rot = pixel_rotation(x, y);
                     for (int s = 0; s < spp; ++s) {
                         Rng rng = sample_rng(x, y, s);
-                        float ux = rng.uniform(), uy = rng.uniform();
-                        if (s < strata * strata) {
-                            ux = (float(s % strata) + ux) / float(strata);
-                            uy = (float(s / strata) + uy) / float(strata);
-                        }
+                        float ux, uy;
+                        stratified(rng, s, ux, uy);
                         // The output pixels it reaches (a pixel's own always), and their weights;
                         // across a change of holdout a sample stays with its own pixel.
                         int reach[9];
@@ -1770,12 +1775,8 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                 const float light_rot = pixel_rotation(x, y);
                 for (int s = 0; s < spp; ++s) {
                     Rng rng = sample_rng(x, y, s);
-                    // Stratified in a strata x strata grid (extra samples random), through the tent filter.
-                    float ux = rng.uniform(), uy = rng.uniform();
-                    if (s < strata * strata) {
-                        ux = (float(s % strata) + ux) / float(strata);
-                        uy = (float(s / strata) + uy) / float(strata);
-                    }
+                    float ux, uy;  // through the tent filter
+                    stratified(rng, s, ux, uy);
                     const float px = float(x) + 0.5f + tent(ux), py = float(y) + 0.5f + tent(uy);
                     const float ground = surface.height_at(px, py);
                     const int rx = std::clamp(int(px), 0, W - 1), ry = std::clamp(int(py), 0, H - 1);
