@@ -463,6 +463,9 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     cheap.control = cal.control;
     cheap.region = {};  // the colours are solved over the whole picture, whatever region is rendered
     cheap.match_plate = false;  // the passes compare means, which the plate's optics leave as they are
+    // Each pixel with its own samples: with shared ones the passes' gains settled 1.5 % darker on
+    // the baboon and the squirrel (docs/fidelity.md), and the passes trace no ring around tiles.
+    cheap.share_samples = false;
 
     const int W = scene.photo.width(), H = scene.photo.height();
     // The passes render the pixels of a lattice (every step-th in x and y): its gain map is smooth
