@@ -45,6 +45,12 @@ struct RenderOptions {
     // (shadow_receivers in pelt/pipeline.hpp), so leaves in front of an animal and the ground far
     // from it stay exactly the photo.
     const Image* shadow_receivers = nullptr;
+    // Where the photo already shows the animal (1 channel, the photo's size; >= 0.5 inside): the
+    // pipeline passes the union of the layers' mattes. Outside it, the photo takes the shadow only
+    // of the hairs that reach past it: what the hairs over the old outline would cast, the
+    // animal's own fur cast in the photo already. Null: every hair shadows. (Smooth shadow walks
+    // only: single scattering with stochastic_shadows counts every hair.)
+    const Image* shadow_outline = nullptr;
     int max_layers = 24;          // hair hits composited per sample before giving up
     // Light scattered from hair to hair (pelt/fibre_scattering.hpp): Dual (default) adds the dual
     // scattering approximation to single scattering; Path traces the bounces (the reference: slow,

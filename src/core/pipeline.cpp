@@ -800,6 +800,32 @@ ProjectPictures project_pictures(const Scene& scene, const Groom& groom, const L
     return project_pictures(scene, Groom(groom), lights, spp, control, document);
 }
 
+namespace {
+// The union of the layers' mattes (empty without any): where the photo shows the animal.
+Image matte_union(const Scene& scene) {
+    Image u;
+    for (const Image& m : scene.mattes) {
+        if (m.empty() || !m.same_size(scene.photo)) continue;
+        if (u.empty()) u = Image(m.width(), m.height(), 1, 0.0f);
+        for (int y = 0; y < m.height(); ++y)
+            for (int x = 0; x < m.width(); ++x) u.at(x, y) = std::max(u.at(x, y), m.at(x, y));
+    }
+    return u;
+}
+
+// Where the photo takes the fur's shadow (shadow_receivers) and the photo's own animal, whose
+// fur's shadow is in the photo already (RenderOptions::shadow_outline): `receivers` and `outline`
+// hold them for `opt`.
+void attach_shadow_limits(const Scene& scene, const Groom& groom, const Document& doc, RenderOptions& opt, Image& receivers,
+                          Image& outline) {
+    receivers = shadow_receivers(scene, groom, &doc);
+    if (!receivers.empty()) opt.shadow_receivers = &receivers;
+    outline = matte_union(scene);
+    if (!outline.empty()) opt.shadow_outline = &outline;
+}
+
+}  // namespace
+
 ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightRig& lights_in, int spp, const TaskControl* control,
                                  const Document* document) {
     const Document& doc = document ? *document : scene.doc;
@@ -836,7 +862,11 @@ ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightR
         ColourCalibration cc;
         cc.control = control ? &*cal_part : nullptr;
         cc.document = &doc;
-        opt.dual_scale = calibrate_colours(scene, groom, lights, opt, cc).dual_scale;
+        // Its passes see the shadows the merged render draws (render_scene's own, below).
+        RenderOptions co = opt;
+        Image receivers, outline;
+        attach_shadow_limits(scene, groom, doc, co, receivers, outline);
+        opt.dual_scale = calibrate_colours(scene, groom, lights, co, cc).dual_scale;
     }
     // The layers' pictures and the merged one render with the calibration's dual factors, so a
     // layer looks in other programs as it does in the merged picture and the render.
@@ -864,21 +894,6 @@ ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightR
     return out;
 }
 
-namespace {
-// Where the plate's sharpness is measured: the fur's own pixels in the photo (the plane the camera
-// focused on), which are the union of the layers' mattes where they have them, else where the fur
-// reaches.
-Image plate_focus(const Scene& scene, const Image& receivers) {
-    Image u;
-    for (const Image& m : scene.mattes) {
-        if (m.empty() || !m.same_size(scene.photo)) continue;
-        if (u.empty()) u = Image(m.width(), m.height(), 1, 0.0f);
-        for (int y = 0; y < m.height(); ++y)
-            for (int x = 0; x < m.width(); ++x) u.at(x, y) = std::max(u.at(x, y), m.at(x, y));
-    }
-    return u.empty() ? receivers : u;
-}
-}  // namespace
 
 RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, RenderOptions opt, bool calibrate,
                           const Document* document, CalibrationReport* report, int calibration_step) {
@@ -893,12 +908,13 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
     std::optional<TaskControl> calibrating, final_part;
     // The fur's shadow falls on the receivers only, in the calibration's passes as in the render
     // (so the colours are solved for the shadows the render draws, and both share them).
-    const Image receivers = shadow_receivers(scene, groom, &doc);
-    if (!receivers.empty()) opt.shadow_receivers = &receivers;
-    // The plate's sharpness where the fur is (the plane the camera focused on), its grain over
-    // the whole photo: from the photo alone, so a region measures what the whole render does.
+    Image receivers, outline;
+    attach_shadow_limits(scene, groom, doc, opt, receivers, outline);
+    // The plate's sharpness where the fur is in the photo (the plane the camera focused on: the
+    // mattes, else where the fur reaches), its grain over the whole photo: from the photo alone,
+    // so a region measures what the whole render does.
     if (opt.match_plate && !opt.plate.measured()) {
-        const Image focus = plate_focus(scene, receivers);
+        const Image& focus = outline.empty() ? receivers : outline;
         opt.plate = measure_plate(scene.photo, focus.empty() ? nullptr : &focus);
     }
     if (calibrate && doc.lights.calibrate) {

@@ -322,6 +322,9 @@ struct SmoothShadowContext {
     bool count = false;
     bool blocked = false;     // by the surface, or (not counting) by hair
     bool saturated = false;   // counting: kMaxFibresCounted reached
+    // Hairs whose hit lies where this is at least 0.5 (the photo's own outline of the animal) are
+    // not in the way: the photo already shows what its animal's own fur shadows. Null: all are.
+    const Image* outline = nullptr;
     int nseen = 0;
     unsigned seen[48];
 };
@@ -335,6 +338,16 @@ void smooth_shadow_filter(const RTCFilterFunctionNArguments* args) {
         return;
     }
     const unsigned seg = RTCHitN_primID(args->hit, args->N, 0);
+    if (const Image* m = sc->outline) {
+        const float t = RTCRayN_tfar(args->ray, args->N, 0);
+        const float hx = RTCRayN_org_x(args->ray, args->N, 0) + t * RTCRayN_dir_x(args->ray, args->N, 0);
+        const float hy = RTCRayN_org_y(args->ray, args->N, 0) + t * RTCRayN_dir_y(args->ray, args->N, 0);
+        const int ix = std::clamp(int(std::floor(hx)), 0, m->width() - 1), iy = std::clamp(int(std::floor(hy)), 0, m->height() - 1);
+        if (m->at(ix, iy) >= 0.5f) {
+            args->valid[0] = 0;  // over the photo's own animal: its shadow is in the photo already
+            return;
+        }
+    }
     for (int i = 0; i < sc->nseen; ++i)
         if (sc->seen[i] == seg) {
             args->valid[0] = 0;  // met before (a curved ribbon crossed twice): counted once
@@ -395,19 +408,21 @@ struct ShadowWalk {
     bool opaque = false;
 };
 // The smooth walk (smooth_shadow_filter) from `o` toward `d`, counting the fibres with `count`.
-SmoothShadowContext smooth_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, bool count) {
+SmoothShadowContext smooth_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, bool count,
+                                const Image* outline = nullptr) {
     SmoothShadowContext sc;
     rtcInitIntersectContext(&sc.ctx);
     sc.ctx.filter = smooth_shadow_filter;
     sc.scene = &rs;
     sc.count = count;
+    sc.outline = outline;
     RTCRay ray = make_ray(o, d, tnear, std::numeric_limits<float>::infinity(), mask);
     rtcOccluded1(rs.scene(), &sc.ctx, &ray);
     return sc;
 }
 
-ShadowWalk shadow_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear) {
-    const SmoothShadowContext sc = smooth_walk(rs, o, d, mask, tnear, true);
+ShadowWalk shadow_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, const Image* outline = nullptr) {
+    const SmoothShadowContext sc = smooth_walk(rs, o, d, mask, tnear, true, outline);
     ShadowWalk w;
     w.fibres = float(double(std::min(sc.fibres, kFibreCap)) * kDepthUnit);
     w.opaque = sc.blocked;
@@ -417,10 +432,11 @@ ShadowWalk shadow_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnea
 
 // Transmittance from `o` toward `d` through the geometry in `mask`: smooth (smooth_shadow_filter),
 // or with `stochastic` a 0/1 visibility whose expectation is the transmittance (shadow_filter).
-float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, std::uint64_t seed, bool stochastic) {
+float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, std::uint64_t seed, bool stochastic,
+                    const Image* outline = nullptr) {
     if (!stochastic) {
         // Not counting, the walk stops (blocked) at the surface or once the hairs are opaque.
-        const SmoothShadowContext sc = smooth_walk(rs, o, d, mask, tnear, false);
+        const SmoothShadowContext sc = smooth_walk(rs, o, d, mask, tnear, false, outline);
         return sc.blocked ? 0.0f : float(std::exp(-double(sc.depth) * kDepthUnit));
     }
     ShadowContext sc;
@@ -1015,10 +1031,12 @@ private:
 // The share of a light that reaches the photo's surface at `o` past the fur: the transmittance
 // (single scattering; `seed` and `stochastic` as transmittance()), or (dual and path) what
 // arrives unscattered plus what the hairs in the way scatter on (a grey fibre: the shadow
-// darkens, its hue is the photo's).
-float photo_light_share(const RayScene& rs, P3 o, P3 d, bool counting, std::uint64_t seed, bool stochastic) {
-    if (!counting) return transmittance(rs, o, d, kHairMask, 0.0f, seed, stochastic);
-    const ShadowWalk w = shadow_walk(rs, o, d, kHairMask, 0.0f);
+// darkens, its hue is the photo's). With `outline` (the smooth walks only), the hairs over the
+// photo's own animal are not in the way (SmoothShadowContext::outline).
+float photo_light_share(const RayScene& rs, P3 o, P3 d, bool counting, std::uint64_t seed, bool stochastic,
+                        const Image* outline = nullptr) {
+    if (!counting) return transmittance(rs, o, d, kHairMask, 0.0f, seed, stochastic, outline);
+    const ShadowWalk w = shadow_walk(rs, o, d, kHairMask, 0.0f, outline);
     return w.direct + (1.0f - w.direct) * kForwardDensity * std::pow(kPhotoForwardAlbedo, w.fibres);
 }
 
@@ -1030,10 +1048,11 @@ float photo_light_share(const RayScene& rs, P3 o, P3 d, bool counting, std::uint
 // stand for the photo's broad illumination, whose shadows are soft, and a hair's sharp shadow
 // line would alias at the pixels' centres. Pure per pixel and its neighbours, so a region gets
 // the whole picture's values, and so does the calibration's lattice; outside the receivers, 1
-// (the photo as it is).
+// (the photo as it is). Outside `outline` (RenderOptions::shadow_outline), only the hairs past it
+// shadow the photo.
 constexpr float kPhotoShadowBlur = 1.0f;
 Image photo_shadow(const RayScene& rs, const Surface& surface, const std::vector<Light>& lights, const std::vector<float>& share,
-                   float ambient, const Image* receivers, const PixelRegion& region,
+                   float ambient, const Image* receivers, const Image* outline, const PixelRegion& region,
                    bool counting, const TaskControl* control) {
     const int W = surface.width(), H = surface.height();
     Image out(W, H, 1, 1.0f);
@@ -1051,13 +1070,14 @@ Image photo_shadow(const RayScene& rs, const Surface& surface, const std::vector
                 const float px = float(x) + 0.5f, py = float(y) + 0.5f;
                 const P3 n = surface.vertex_normal(x, y);
                 const P3 o{px, py, surface.height_at(px, py) + 0.01f};
+                const Image* past = outline && outline->at(x, y) < 0.5f ? outline : nullptr;
                 double lit = ambient, all = ambient;
                 for (std::size_t i = 0; i < lights.size(); ++i) {
                     const Light& l = lights[i];
                     const float w = share[i] * std::max(0.0f, dot(n, l.direction)) * 0.318309886f;
                     if (!(w > 0.0f)) continue;
                     all += w;
-                    lit += w * photo_light_share(rs, o, l.direction, counting, 0, false);
+                    lit += w * photo_light_share(rs, o, l.direction, counting, 0, false, past);
                 }
                 out.at(x, y) = all > 0 ? float(lit / all) : 1.0f;
             }
@@ -1513,11 +1533,12 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         for (std::size_t i = 0; i < lights.size(); ++i)
             key.insert(key.end(), {lights[i].direction.x, lights[i].direction.y, lights[i].direction.z, share[i]});
         const bool whole = region.x == 0 && region.y == 0 && region.width == W && region.height == H;
-        const std::uint64_t receivers = opt.shadow_receivers ? image_hash(*opt.shadow_receivers, 0x7068736875ull) : 0;
+        std::uint64_t receivers = opt.shadow_receivers ? image_hash(*opt.shadow_receivers, 0x7068736875ull) : 0;
+        if (opt.shadow_outline) receivers = image_hash(*opt.shadow_outline, receivers ^ 0x6f75746c696e65ull);
         if (kept && whole && kept->photo_shadow_key == key && kept->photo_shadow_receivers == receivers && !kept->photo_shadow.empty()) {
             photo_shadows = &kept->photo_shadow;
         } else {
-            own_photo_shadow = photo_shadow(rs, surface, lights, share, ambient_share, opt.shadow_receivers, region,
+            own_photo_shadow = photo_shadow(rs, surface, lights, share, ambient_share, opt.shadow_receivers, opt.shadow_outline, region,
                                             opt.scattering != Scattering::Single, opt.control);
             photo_shadows = &own_photo_shadow;
             if (kept && whole) {
@@ -1810,8 +1831,9 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                             float pick = std::min(us, 0.99999994f) * total;
                             std::size_t l = 0;
                             while (l + 1 < lights.size() && pick >= lw[l]) pick -= lw[l++];
+                            const Image* past = opt.shadow_outline && opt.shadow_outline->at(x, y) < 0.5f ? opt.shadow_outline : nullptr;
                             shadow = photo_light_share(rs, {px, py, ground + 0.01f}, lights[l].direction,
-                                                       opt.scattering != Scattering::Single, rng.s, opt.stochastic_shadows);
+                                                       opt.scattering != Scattering::Single, rng.s, opt.stochastic_shadows, past);
                             ++nshadow;
                             if (p_photo < 1.0f) shadow = 1.0f + (shadow - 1.0f) / p_photo;  // E[shadow] unchanged
                             if (receives < 1.0f) shadow = 1.0f + (shadow - 1.0f) * receives;  // a soft receiver edge

@@ -39,6 +39,17 @@ Groom hair_grid() {
     return g;
 }
 
+// A dense patch of hairs standing up 12 px in the middle of a 96 x 96 picture, x and y in [36, 60].
+Groom standing_patch() {
+    Groom g;
+    for (int j = 0; j < 24; ++j)
+        for (int i = 0; i < 24; ++i) {
+            const float x = 36.5f + float(i), y = 36.5f + float(j);
+            add_hair(g, {x, y, 0.0f}, {x + 0.2f, y + 0.1f, 12.0f}, 0.5f);
+        }
+    return g;
+}
+
 LightRig one_light(P3 dir) {
     LightRig r;
     r.lights.push_back({normalize(dir), {1.0f, 1.0f, 1.0f}});
@@ -107,19 +118,43 @@ TEST_CASE("Thin hair neither vanishes nor aliases: coverage follows its true wid
 TEST_CASE("Fur casts its shadow on the photo away from the light", "[render]") {
     const int w = 96, h = 96;
     Image photo = textured_photo(w, h), depth(w, h, 1, 0.0f);
-    Groom g;
-    // A dense patch of hairs standing up 12 px in the middle.
-    for (int j = 0; j < 24; ++j)
-        for (int i = 0; i < 24; ++i) {
-            const float x = 36.5f + float(i), y = 36.5f + float(j);
-            add_hair(g, {x, y, 0.0f}, {x + 0.2f, y + 0.1f, 12.0f}, 0.5f);
-        }
+    const Groom g = standing_patch();
     // Light from the upper left, low: the shadow falls to the lower right.
     const RenderResult r = render(photo, depth, g, one_light({-1, -1, 0.6f}), RenderOptions{});
     CHECK(r.shadow.at(70, 70) < 0.5f);   // in the shadow, beside the patch
     CHECK(r.shadow.at(30, 30) == 1.0f);  // on the lit side
     CHECK(r.shadow.at(5, 90) == 1.0f);   // far away
     CHECK(r.composite.at(70, 70, 0) < photo.at(70, 70, 0));
+}
+
+// Issue 30 section 5: where the photo already shows the animal (the outline, its matte), what its
+// fur shadows is in the photo; outside the outline the photo takes the shadow only of the hairs
+// that reach past it.
+TEST_CASE("Outside the photo's outline only the fur past it shadows the photo", "[render][shadow]") {
+    const int w = 96, h = 96;
+    Image photo = textured_photo(w, h), depth(w, h, 1, 0.0f);
+    const Groom g = standing_patch();  // its outline covers it (or only a quarter of it)
+    const LightRig rig = one_light({-1, -1, 0.6f});
+    RenderOptions opt;
+    const RenderResult all = render(photo, depth, g, rig, opt);
+    Image outline(w, h, 1, 0.0f);
+    for (int y = 36; y < 61; ++y)
+        for (int x = 36; x < 61; ++x) outline.at(x, y) = 1.0f;
+    opt.shadow_outline = &outline;
+    const RenderResult past = render(photo, depth, g, rig, opt);
+    // Beside the patch, outside its outline: the shadow its hairs cast there is the photo's own.
+    CHECK(all.shadow.at(70, 70) < 0.5f);
+    CHECK(past.shadow.at(70, 70) == 1.0f);
+    CHECK(past.composite.at(70, 70, 0) == photo.at(70, 70, 0));
+    // Inside the outline (under the fur) the shadow is as before; the fur itself is unchanged.
+    CHECK(past.shadow.at(48, 48) == all.shadow.at(48, 48));
+    CHECK(past.fur == all.fur);
+    // A patch whose outline is smaller than its fur: the hairs past the outline still shadow.
+    Image small(w, h, 1, 0.0f);
+    for (int y = 36; y < 48; ++y)
+        for (int x = 36; x < 48; ++x) small.at(x, y) = 1.0f;
+    opt.shadow_outline = &small;
+    CHECK(render(photo, depth, g, rig, opt).shadow.at(70, 70) < 0.5f);
 }
 
 TEST_CASE("The render is identical for 1 and N threads", "[render][determinism]") {
