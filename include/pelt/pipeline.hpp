@@ -123,6 +123,11 @@ struct ColourCalibration {
     // smallest step that leaves at most 2 M pixels (calibration_pixel_step), so pictures up to
     // 2 MP render whole and a 24 MP one every 4th pixel.
     int pixel_step = 0;
+    // The passes' own random seed (their samples and the dual fit's probes), not the render's: the
+    // colours solved are the document's whatever seed the render after them uses, so renders
+    // that differ only in their seed differ only in their own samples (and a prepared calibration
+    // can be shared by all of them).
+    std::uint64_t seed = 0x63616c6962726174ull;
     const TaskControl* control = nullptr;
     const Document* document = nullptr;  // the groom's document when it is not scene.doc (the app's)
 };

@@ -73,7 +73,9 @@ Runner add_render_command(CLI::App& app) {
         ->check(CLI::IsMember({"kajiya-kay", "marschner", "chiang"}));
     cmd->add_option("--lights", a->lights, "Lights: auto (from the photo), manual (the document's), both (default: the document's)")
         ->check(CLI::IsMember({"auto", "manual", "both"}));
-    cmd->add_option("--seed", a->seed, "Random seed, 0 to 18446744073709551615 (default: the document's)");
+    cmd->add_option("--seed", a->seed,
+                    "Random seed of the render's samples, 0 to 18446744073709551615 (default: the document's; the colour "
+                    "calibration's passes keep their own)");
     cmd->add_option("--max-hairs", a->max_hairs, "Refuse documents that would grow more hairs")
         ->default_val(std::uint64_t(50'000'000))->check(finite_range(std::uint64_t(1), std::uint64_t(4'000'000'000)));
     cmd->add_option("--light-sampling", a->light_sampling,

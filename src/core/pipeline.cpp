@@ -462,6 +462,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     cheap.all_lights = false;
     cheap.control = cal.control;
     cheap.region = {};  // the colours are solved over the whole picture, whatever region is rendered
+    cheap.seed = cal.seed;
     cheap.match_plate = false;  // the passes compare means, which the plate's optics leave as they are
     // Each pixel with its own samples: with shared ones the passes' gains settled 1.5 % darker on
     // the baboon and the squirrel (docs/fidelity.md), and the passes trace no ring around tiles.

@@ -157,6 +157,34 @@ TEST_CASE("Calibrated fur reproduces the photo's luminance and chromaticity (Kaj
 // Issue 15 section 1: on big pictures the calibration's passes render a lattice of the pixels
 // (every 4th at 24 MP). Solved on every 2nd pixel the fur must reach the photo as well as when
 // solved on all of them; and the calibration inside a render leaves the groom as grown.
+// The calibration solves the document's colours, whatever seed the render after it draws its
+// samples from: two renders that differ only in their seed get the same hair colours, lights and
+// multiple-scattering factors, and differ only in their own samples.
+TEST_CASE("The colour calibration's colours do not depend on the render's seed", "[pipeline][render]") {
+    pelt::test::TempDir tmp;
+    save_document(fur_disk_doc(tmp, "kajiya-kay"), tmp.path("doc.json"));
+    const Scene scene = load_scene(tmp.path("doc.json"));
+    const LightRig rig0 = scene_lights(scene);
+    const Groom groom0 = grow_scene(scene, {}, &rig0);
+    auto solve = [&](std::uint64_t seed, Groom& groom, LightRig& rig) {
+        groom = groom0;
+        rig = rig0;
+        RenderOptions opt = scene_render_options(scene);
+        opt.seed = seed;
+        return calibrate_colours(scene, groom, rig, opt);
+    };
+    Groom a, b;
+    LightRig ra, rb;
+    const CalibrationReport pa = solve(1, a, ra), pb = solve(777, b, rb);
+    REQUIRE(pa.hairs > 0);
+    CHECK(a.root_colour == b.root_colour);
+    CHECK(a.tip_colour == b.tip_colour);
+    CHECK(pa.dual_scale == pb.dual_scale);
+    CHECK(pa.luminance_ratio == pb.luminance_ratio);
+    // And they are solved: not the colours the hairs grew with.
+    CHECK_FALSE(a.root_colour == groom0.root_colour);
+}
+
 TEST_CASE("The colour calibration solved on a pixel lattice reaches the photo as the whole one does", "[pipeline][render]") {
     CHECK(calibration_pixel_step(1155, 866) == 1);
     CHECK(calibration_pixel_step(2000, 1000) == 1);
