@@ -4,8 +4,8 @@
 # and brightness are held to margins a regression trips (measured 2026-12-24 with shared pixel
 # samples and the plate matched: direction error 8.8 degrees, coherence ratio 1.23, strand ratio
 # 1.28 (its strands read longer than the photo's 2.1 px now that the noise no longer breaks them),
-# speckle ratio 1.41, luminance 0.950, chromaticity 0.0031 at 16 spp; before the photo's
-# direction, 15.3 degrees and 0.77).
+# speckle ratio 1.42, noise ratio 0.217, shadow band 0.986, luminance 0.957, chromaticity 0.003
+# at 16 spp; before the photo's direction, 15.3 degrees and 0.77).
 # Usage: test_cli_strands.sh PELT_CLI EXAMPLES_DIR
 cli=$1 examples=$2
 source "$(dirname "$0")/lib.sh"
@@ -46,7 +46,10 @@ PY
 expect_rc 0 "render it without the plate's optics" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq_raw.exr" --spp 16 --match-plate off --json
 python3 -c 'import json, sys; assert "plate" not in json.load(open(sys.argv[1]))' "$tmp/out" && ok || bad "--match-plate off still matched: $(cat "$tmp/out")"
 expect_rc 2 "--match-plate takes on or off" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq_raw.exr" --match-plate maybe
-expect_rc 0 "compare it" -- "$cli" compare "$photo" "$tmp/sq.exr" --matte "$matte" --json
+# The same render at another seed, for the Monte Carlo noise (issue 30 section 4: at most 0.3 of
+# the photo's fine detail at the default 16 spp; measured 0.217).
+expect_rc 0 "render it at another seed" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq_777.exr" --spp 16 --seed 777
+expect_rc 0 "compare it" -- "$cli" compare "$photo" "$tmp/sq.exr" --matte "$matte" --second "$tmp/sq_777.exr" --json
 python3 - "$tmp/out" <<'PY' && ok || bad "the squirrel's strands: $(cat "$tmp/out")"
 import json, sys
 r = json.load(open(sys.argv[1]))["rows"][0]
@@ -55,6 +58,8 @@ checks = {
     "coherence_ratio >= 0.85": r["coherence_ratio"] >= 0.85,
     "strand_ratio 0.8-1.35": 0.8 <= r["strand_ratio"] <= 1.35,
     "speckle_ratio <= 1.6": r["speckle_ratio"] <= 1.6,
+    "noise_ratio <= 0.3": r["noise_ratio"] <= 0.3,
+    "shadow band >= 0.9": r["halo_luminance_ratio"] >= 0.9,
     "luminance 0.93-1.07": 0.93 <= r["luminance_ratio"] <= 1.07,
     "chromaticity <= 0.01": r["chromaticity_delta"] <= 0.01,
     "far pixels unchanged": r["far_changed"] == 0.0,
