@@ -14,6 +14,7 @@
 #include <QSlider>
 #include <QListWidget>
 #include <QProcess>
+#include <QCheckBox>
 #include <QSpinBox>
 #include <QSignalSpy>
 #include <QTemporaryDir>
@@ -928,9 +929,17 @@ private slots:
         QVERIFY(samples);
         samples->setValue(7);
         QCOMPARE(session->document().render.samples_per_pixel, 7);
+        // Match the plate (issue 30): on in a new document, the document's, kept with it.
+        auto* plate = window_->renderPanel()->findChild<QCheckBox*>("renderMatchPlate");
+        QVERIFY(plate);
+        QVERIFY(plate->isChecked());
+        QVERIFY(session->document().render.match_plate);
+        plate->setChecked(false);
+        QVERIFY(!session->document().render.match_plate);
         const QString project = dir_.filePath("active.pelt");
         QVERIFY(window_->saveProject(project));
         samples->setValue(16);
+        plate->setChecked(true);
         session->setActiveLayer(0);
         QSignalSpy opened(session, &pelt::app::PaintSession::opened);
         QVERIFY(window_->openFile(project));
@@ -938,6 +947,8 @@ private slots:
         QCOMPARE(session->layer(), 1);
         QCOMPARE(session->document().active_layer, 1);
         QCOMPARE(samples->value(), 7);
+        QVERIFY(!plate->isChecked());
+        QVERIFY(!session->document().render.match_plate);
         QCOMPARE(window_->layersPanel()->list()->currentRow(), 0);  // the list is top first: row 0 is layer 1
     }
 
