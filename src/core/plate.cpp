@@ -85,12 +85,12 @@ inline float gradient(const Plane& p, int x, int y, float& gx, float& gy) {
     return std::sqrt(gx * gx + gy * gy);
 }
 
-// The Gaussian sigma of a plane's sharpest edges by re-blurring (Crete-Roffet, Dolmiere, Ladret and
+// How blurred a plane's sharpest edges are, by re-blurring (Crete-Roffet, Dolmiere, Ladret and
 // Nicolas, "The blur effect: perception and estimation with a new no-reference perceptual blur
 // metric", SPIE 2007, made quantitative): the more an edge is blurred already, the less the same
-// 1 px blur lowers the peak of its gradient. The ratio rho of the two peaks at the gradient's ridge
-// (non-maximum suppressed, its strongest 5 % above `least`, steps only), its median, gives sigma
-// through the ratio a sampled edge of that sigma has (model_rho). 0 with fewer than 64 ridge pixels.
+// 1 px blur lowers the peak of its gradient. The median ratio rho of the two peaks on the
+// gradient's ridge (non-maximum suppressed, its strongest 5 % above `least`, steps only), which
+// sigma_for_rho turns into a sigma; 0 with fewer than `least_count` ridge pixels.
 double ridge_rho(const Plane& p, const std::vector<std::uint8_t>& where, float least, std::size_t& count, std::size_t least_count = 64) {
     count = 0;
     const int W = p.w, H = p.h, b = 5;
