@@ -25,6 +25,11 @@ namespace pelt {
 
 namespace {
 
+// u = max(u, m), per value (two one-channel mattes of one size): a union of mattes.
+void max_into(Image& u, const Image& m) {
+    for (std::size_t i = 0; i < u.value_count(); ++i) u.data()[i] = std::max(u.data()[i], m.data()[i]);
+}
+
 // Runs read(source) on the image a document field refers to: the resolved file, or the bytes of a
 // project entry or of an embedded data: URI, decoded straight from memory (no temporary file that
 // another user could plant a link for). Errors name the document and the field.
@@ -196,11 +201,8 @@ Scene build_scene(const Scene* old, Document doc, const std::string& path, const
     }
     if (any_visible && all_matted) {
         s.depth_matte = Image(w, h, 1, 0.0f);
-        for (std::size_t l = 0; l < n; ++l) {
-            if (!shapes_depth(s.doc.layers[l])) continue;
-            for (std::size_t i = 0; i < s.depth_matte.pixel_count(); ++i)
-                s.depth_matte.data()[i] = std::max(s.depth_matte.data()[i], s.mattes[l].data()[i]);
-        }
+        for (std::size_t l = 0; l < n; ++l)
+            if (shapes_depth(s.doc.layers[l])) max_into(s.depth_matte, s.mattes[l]);
     }
     const Image* region = s.depth_matte.empty() ? nullptr : &s.depth_matte;
     // The old estimate holds when it was made from these settings over this region.
@@ -808,8 +810,7 @@ Image matte_union(const Scene& scene) {
     for (const Image& m : scene.mattes) {
         if (m.empty() || !m.same_size(scene.photo)) continue;
         if (u.empty()) u = Image(m.width(), m.height(), 1, 0.0f);
-        for (int y = 0; y < m.height(); ++y)
-            for (int x = 0; x < m.width(); ++x) u.at(x, y) = std::max(u.at(x, y), m.at(x, y));
+        max_into(u, m);
     }
     return u;
 }

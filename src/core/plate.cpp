@@ -42,33 +42,54 @@ std::vector<float> gaussian_kernel(float sigma) {
     return out;
 }
 
-// Separable Gaussian, the taps outside the picture left out and the rest renormalised.
-Plane blurred(const Plane& p, float sigma) {
-    const std::vector<float> k = gaussian_kernel(sigma);
+// A rectangle of pixels, [x0, x1) x [y0, y1).
+struct Rect {
+    int x0, y0, x1, y1;
+    int w() const { return x1 - x0; }
+    int h() const { return y1 - y0; }
+    Rect grown(int m, int W, int H) const { return {std::max(0, x0 - m), std::max(0, y0 - m), std::min(W, x1 + m), std::min(H, y1 + m)}; }
+};
+
+// A separable Gaussian of `n` planes per pixel (`in` over `from`), for the pixels of `to`: along
+// rows, then columns, each output summed in the same order whatever the rectangles (taps outside
+// the W x H picture are left out; those inside it must lie in `from`), so a region gets the
+// whole picture's bits.
+std::vector<float> separable(const std::vector<float>& in, const Rect& from, int n, const std::vector<float>& k, const Rect& to,
+                             int W, int H) {
     const int r = int(k.size() / 2);
-    Plane t(p.w, p.h), o(p.w, p.h);
-    parallel_ranges(std::size_t(p.h), 64, [&](std::size_t y0, std::size_t y1, std::size_t) {
-        for (int y = int(y0); y < int(y1); ++y)
-            for (int x = 0; x < p.w; ++x) {
-                float s = 0, n = 0;
-                for (int i = std::max(-r, -x); i <= std::min(r, p.w - 1 - x); ++i) {
-                    s += k[std::size_t(i + r)] * p.at(x + i, y);
-                    n += k[std::size_t(i + r)];
+    // One pass along x (down = false) or y: `dst` over `dst_rect` from `src` over `src_rect`.
+    auto pass = [&](const std::vector<float>& src, const Rect& src_rect, const Rect& dst_rect, bool down) {
+        std::vector<float> dst(std::size_t(dst_rect.w()) * std::size_t(dst_rect.h()) * std::size_t(n), 0.0f);
+        const int extent = down ? H : W;
+        parallel_ranges(std::size_t(dst_rect.h()), 32, [&](std::size_t j0, std::size_t j1, std::size_t) {
+            flush_denormals();
+            for (int y = dst_rect.y0 + int(j0); y < dst_rect.y0 + int(j1); ++y)
+                for (int x = dst_rect.x0; x < dst_rect.x1; ++x) {
+                    float* o = &dst[(std::size_t(y - dst_rect.y0) * std::size_t(dst_rect.w()) + std::size_t(x - dst_rect.x0)) * n];
+                    const int at = down ? y : x;
+                    for (int t = std::max(-r, -at); t <= std::min(r, extent - 1 - at); ++t) {
+                        const int sx = down ? x : x + t, sy = down ? y + t : y;
+                        const float* q = &src[(std::size_t(sy - src_rect.y0) * std::size_t(src_rect.w()) + std::size_t(sx - src_rect.x0)) * n];
+                        const float kt = k[std::size_t(t + r)];
+                        for (int c = 0; c < n; ++c) o[c] += kt * q[c];
+                    }
                 }
-                t.at(x, y) = s / n;
-            }
-    });
-    parallel_ranges(std::size_t(p.h), 64, [&](std::size_t y0, std::size_t y1, std::size_t) {
-        for (int y = int(y0); y < int(y1); ++y)
-            for (int x = 0; x < p.w; ++x) {
-                float s = 0, n = 0;
-                for (int i = std::max(-r, -y); i <= std::min(r, p.h - 1 - y); ++i) {
-                    s += k[std::size_t(i + r)] * t.at(x, y + i);
-                    n += k[std::size_t(i + r)];
-                }
-                o.at(x, y) = s / n;
-            }
-    });
+        });
+        return dst;
+    };
+    const Rect rows_rect{to.x0, std::max(0, to.y0 - r), to.x1, std::min(H, to.y1 + r)};
+    return pass(pass(in, from, rows_rect, false), rows_rect, to, true);
+}
+
+// A Gaussian blur of a plane, the taps outside it left out and the rest renormalised: the
+// separable pass above over (1, value), divided.
+Plane blurred(const Plane& p, float sigma) {
+    const Rect all{0, 0, p.w, p.h};
+    std::vector<float> in(p.v.size() * 2);
+    for (std::size_t i = 0; i < p.v.size(); ++i) in[2 * i] = 1.0f, in[2 * i + 1] = p.v[i];
+    const std::vector<float> s = separable(in, all, 2, gaussian_kernel(sigma), all, p.w, p.h);
+    Plane o(p.w, p.h);
+    for (std::size_t i = 0; i < o.v.size(); ++i) o.v[i] = s[2 * i + 1] / s[2 * i];
     return o;
 }
 
@@ -274,49 +295,6 @@ float plate_luma_sigma(const PlateOptics& p) {
 int plate_margin(const PlateOptics& p) {
     return int(gaussian_kernel(plate_luma_sigma(p)).size() / 2 + gaussian_kernel(p.chroma_blur_px).size() / 2);
 }
-
-namespace {
-
-// A rectangle of pixels, [x0, x1) x [y0, y1).
-struct Rect {
-    int x0, y0, x1, y1;
-    int w() const { return x1 - x0; }
-    int h() const { return y1 - y0; }
-    Rect grown(int m, int W, int H) const { return {std::max(0, x0 - m), std::max(0, y0 - m), std::min(W, x1 + m), std::min(H, y1 + m)}; }
-};
-
-// A separable Gaussian of `n` planes per pixel (`in` over `from`), for the pixels of `to`: along
-// rows, then columns, each output summed in the same order whatever the rectangles (taps outside
-// the W x H picture are left out; those inside it must lie in `from`), so a region gets the
-// whole picture's bits.
-std::vector<float> separable(const std::vector<float>& in, const Rect& from, int n, const std::vector<float>& k, const Rect& to,
-                             int W, int H) {
-    const int r = int(k.size() / 2);
-    // One pass along x (down = false) or y: `dst` over `dst_rect` from `src` over `src_rect`.
-    auto pass = [&](const std::vector<float>& src, const Rect& src_rect, const Rect& dst_rect, bool down) {
-        std::vector<float> dst(std::size_t(dst_rect.w()) * std::size_t(dst_rect.h()) * std::size_t(n), 0.0f);
-        const int extent = down ? H : W;
-        parallel_ranges(std::size_t(dst_rect.h()), 32, [&](std::size_t j0, std::size_t j1, std::size_t) {
-            flush_denormals();
-            for (int y = dst_rect.y0 + int(j0); y < dst_rect.y0 + int(j1); ++y)
-                for (int x = dst_rect.x0; x < dst_rect.x1; ++x) {
-                    float* o = &dst[(std::size_t(y - dst_rect.y0) * std::size_t(dst_rect.w()) + std::size_t(x - dst_rect.x0)) * n];
-                    const int at = down ? y : x;
-                    for (int t = std::max(-r, -at); t <= std::min(r, extent - 1 - at); ++t) {
-                        const int sx = down ? x : x + t, sy = down ? y + t : y;
-                        const float* q = &src[(std::size_t(sy - src_rect.y0) * std::size_t(src_rect.w()) + std::size_t(sx - src_rect.x0)) * n];
-                        const float kt = k[std::size_t(t + r)];
-                        for (int c = 0; c < n; ++c) o[c] += kt * q[c];
-                    }
-                }
-        });
-        return dst;
-    };
-    const Rect rows_rect{to.x0, std::max(0, to.y0 - r), to.x1, std::min(H, to.y1 + r)};
-    return pass(pass(in, from, rows_rect, false), rows_rect, to, true);
-}
-
-}  // namespace
 
 void match_plate(Image& fur, Image& composite, const PixelRegion& region, const PlateOptics& plate) {
     const int W = fur.width(), H = fur.height();

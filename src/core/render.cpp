@@ -1812,7 +1812,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                     // outside the receivers stays exactly the photo.
                     const float receives = opt.shadow_receivers ? std::clamp(opt.shadow_receivers->at(x, y), 0.0f, 1.0f) : 1.0f;
                     if (photo_shadows) {
-                        if (receives > 0.0f) shadow = 1.0f + (photo_shadows->at(x, y) - 1.0f) * receives;
+                        shadow = pixel_shadow(x, y);
                     } else if (opt.shadows && opt.shadow_on_photo && receives > 0.0f && trans > 0.0f && !lights.empty() && !groom.points.empty() &&
                         (p_photo >= 1.0f || rng.uniform() < p_photo)) {
                         const int ix = rx, iy = ry;
