@@ -88,7 +88,7 @@ enum class LayerMode { Fill, Strokes };
 
 // Which way a fill layer's hairs run before gravity and the comb bend them: down the layer's
 // gravity, or along the strands the photo shows (pelt/orientation.hpp: the orientation field of
-// the photo inside the layer's matte, blended toward gravity where its coherence is low).
+// the photo inside the layer's matte, gravity taking over where its coherence is low).
 enum class LayerDirection { Gravity, Photo };
 
 // The shading model's parameters for a layer (pelt/shading.hpp): Kajiya-Kay uses the first five,

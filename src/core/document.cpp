@@ -90,12 +90,13 @@ Layer new_layer(int width, int height, LayerMode mode) {
     l.defaults.length = std::max(4.0f, 0.015f * image_scale(width, height));
     l.defaults.clump_size = base.clump_size * l.defaults.length / base.length;
     l.defaults.photo_colour = 1.0f;
-    // A new fill follows the strands the photo shows (gravity where it shows none), lying close
-    // along the surface as a pelt's hairs do, so that they show the photo's direction (standing
-    // at the default 0.6 they are seen end-on and show little).
+    // A new fill follows the strands the photo shows (gravity where it shows none), lying along
+    // the surface as a pelt's hairs do, so that they show the photo's direction: standing at the
+    // default 0.6 they are seen end-on and show little, and even a tenth of the normal in them
+    // fans them out from every bump the luminance gives the depth, into tufts that cross.
     if (mode == LayerMode::Fill) {
         l.direction = LayerDirection::Photo;
-        l.defaults.flatness = 0.9f;
+        l.defaults.flatness = 1.0f;
     }
     return l;
 }

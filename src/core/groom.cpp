@@ -664,13 +664,23 @@ FieldSample field_at(const Image& field, const P3& root) {
     return {f[0], f[1], std::clamp(f[2], 0.0f, 1.0f)};
 }
 
+// How far the photo's strands are trusted over the fallback direction, from the field's coherence:
+// none below what the structure tensor of unstructured noise reaches over its window (about 0.1
+// to 0.2 at the field's window), all from 0.35 up. A linear blend by the coherence itself would
+// leave a typical fur field (median coherence about 0.5) half way to the fallback, 30-45 degrees
+// off the strands where they run across it.
+float field_trust(float coherence) {
+    const float t = std::clamp((coherence - 0.12f) / (0.35f - 0.12f), 0.0f, 1.0f);
+    return t * t * (3.0f - 2.0f * t);
+}
+
 // The direction a fill hair rooted at `root` runs in under LayerDirection::Photo: the photo's
 // strands there (the field's nearest pixel), blended toward gravity's image direction as the
 // field's coherence falls (an unsure field leaves gravity in charge), with gravity's pull toward
 // the viewer kept.
 P3 photo_direction(const Image& field, const P3& root, const P3& gravity) {
     const FieldSample f = field_at(field, root);
-    const float c = f.coherence;
+    const float c = field_trust(f.coherence);
     const float gl = std::hypot(gravity.x, gravity.y);
     const float gx = gl > 1e-6f ? gravity.x / gl : 0.0f, gy = gl > 1e-6f ? gravity.y / gl : 1.0f;
     P3 d{c * f.x + (1.0f - c) * gx, c * f.y + (1.0f - c) * gy, 0.0f};
@@ -685,7 +695,7 @@ P3 photo_direction(const Image& field, const P3& root, const P3& gravity) {
 void stroke_photo_direction(const Image& field, const P3& root, float& dx, float& dy) {
     FieldSample f = field_at(field, root);
     if (f.x * dx + f.y * dy < 0.0f) f.x = -f.x, f.y = -f.y;
-    const float c = f.coherence;
+    const float c = field_trust(f.coherence);
     const float nx = c * f.x + (1.0f - c) * dx, ny = c * f.y + (1.0f - c) * dy, l = std::hypot(nx, ny);
     if (l > 1e-4f) dx = nx / l, dy = ny / l;
 }
@@ -747,7 +757,8 @@ void grow_fill(Groom& groom, const Layer& layer, std::uint16_t layer_id, const S
                         const float gn = dot(dir, s.normal);
                         s.accel_dir = dir - s.normal * std::min(0.0f, gn);
                         const P3 tang = dir - s.normal * gn;
-                        s.tangent = length(tang) > 1e-4f ? normalize(tang) : Surface::lift(s.normal, 0.0f, 1.0f);
+                        s.tangent = photo_dir ? Surface::lift(s.normal, dir.x, dir.y)
+                                    : length(tang) > 1e-4f ? normalize(tang) : Surface::lift(s.normal, 0.0f, 1.0f);
                         if (!has_gravity) s.accel_dir = {0, 0, 0};
                         s.dir_x = dir.x;
                         s.dir_y = length(P3{dir.x, dir.y, 0}) > 1e-6f ? dir.y : 1.0f;

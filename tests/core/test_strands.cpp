@@ -232,3 +232,46 @@ TEST_CASE("A grow stroke in photo mode follows a swirl of known angles", "[stran
     CHECK(photo <= 5.0);
     CHECK(stroke > 15.0);
 }
+
+TEST_CASE("A photo-mode fill shows the field's direction in the picture, on a slope and where the field is half sure", "[strands][groom]") {
+    // A plane rising steeply to the right (normal 45 degrees off the view) and a field of strands
+    // at 20 degrees, 0.45 sure (a typical fur photo's median coherence is about 0.5). The hairs lie
+    // in the surface; seen in the picture each must run along the field, within 3 degrees on
+    // average: neither bent toward the slope's normal nor half way to gravity (down the picture).
+    const int n = 64;
+    Image depth(n, n, 1);
+    for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x) depth.at(x, y) = float(x);
+    const Surface surface(depth);
+    const double deg = 20.0, ux = std::cos(deg * kPi / 180), uy = std::sin(deg * kPi / 180);
+    Image field(n, n, 3);
+    for (std::size_t i = 0; i < field.pixel_count(); ++i) {
+        field.data()[3 * i] = float(ux);
+        field.data()[3 * i + 1] = float(uy);
+        field.data()[3 * i + 2] = 0.45f;
+    }
+    Layer layer = new_layer(n, n, LayerMode::Fill);
+    layer.defaults.length = 6.0f;
+    layer.defaults.randomness = 0.0f;
+    layer.defaults.gravity = 0.0f;
+    layer.defaults.photo_colour = 0.0f;
+    layer.defaults.density = 0.5f;
+    REQUIRE(layer.direction == LayerDirection::Photo);
+    const Image matte = ones(n, n);
+    LayerMaps maps;
+    maps.matte = &matte;
+    maps.orientation = &field;
+    Groom g;
+    grow_fill(g, layer, 0, surface, maps);
+    REQUIRE(g.size() > 500);
+    double sum = 0;
+    for (std::size_t h = 0; h < g.size(); ++h) {
+        const P3 r = g.root(h);
+        const HairPoint& q = g.points[g.first[h] + 3];
+        const double dx = q.x - r.x, dy = q.y - r.y, l = std::hypot(dx, dy);
+        sum += angle_between_axes(dx / l, dy / l, ux, uy);
+    }
+    const double err = sum / double(g.size());
+    CAPTURE(err);
+    CHECK(err <= 3.0);
+}
