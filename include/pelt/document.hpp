@@ -241,6 +241,15 @@ const char* to_string(Scattering s);
 // with it, colour taken from the photo (photo_colour 1); a fill follows the photo's strands
 // (LayerDirection::Photo) and lies close along the surface (flatness 0.9).
 Layer new_layer(int width, int height, LayerMode mode);
+
+// The hair length that shows strands of the photo's visible length (issue 30, section 2): a
+// rendered hair of length L measures as dashes of about L / kHairPerDash (docs/fidelity.md), so
+// `dash_px` (estimate_strand_scale in pelt/fidelity.hpp) asks for kHairPerDash x dash_px, kept
+// within [0.35, 3] x the size-based length of new_layer, and that length where dash_px is 0.
+constexpr float kHairPerDash = 1.3f;
+float strand_hair_length(double dash_px, int width, int height);
+// Gives a new layer that length (the clump size follows it, as in new_layer).
+void apply_strand_length(Layer& layer, double dash_px, int width, int height);
 // The app's brush radius on a photo of width x height pixels: 2 % of sqrt(width x height), at
 // least 4 px (20 px at 1 megapixel, 98 px on 6000 x 4000).
 float new_brush_radius(int width, int height);

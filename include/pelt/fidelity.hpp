@@ -69,6 +69,22 @@ StrandStats strand_stats(const Image& rgb, const Image& mask, const FidelityOpti
 // one-channel luma over `mask`, given the strands' axis (2 channels).
 double strand_length(const Image& luma, const Image& axis, const Image& mask, const FidelityOptions& options = {});
 
+// The visible length of the strands a photo shows over a mask (issue 30, section 2): its strand
+// length (strand_length, the photo_strand_px of compare) turned into the length of the dashes that
+// measure the same, through a table built by the same code on pictures of random dashes of known
+// lengths (overlapping, one pixel wide, of random brightness, near one direction). `dash_px` is 0
+// where the mask holds too few pixels to say (under 400). Sampled on a grid coarse enough for
+// at most about 20 000 patches, so a large photo costs what a small one does.
+struct StrandScale {
+    double strand_px = 0;  // the photo's strand length as compare measures it
+    double dash_px = 0;    // the length of dashes that measure the same
+};
+StrandScale estimate_strand_scale(const Image& rgb, const Image* mask = nullptr);
+
+// The strand length (as strand_length measures it) of random dashes of `length_px` on a picture
+// of `size` x `size`: the table estimate_strand_scale inverts.
+double dash_strand_length(double length_px, int size = 192);
+
 // CIEDE2000 colour difference (Sharma, Wu, Dalal 2005) of two linear sRGB colours (D65 white = 1).
 double delta_e_2000(Rgb a, Rgb b);
 

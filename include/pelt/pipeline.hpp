@@ -102,6 +102,8 @@ Image diffuse_shading(const Image& depth, const LightRig& rig);
 // pixels inside it (>= 0.5) count and the rest is filled from them by push-pull interpolation, so
 // hairs at the matte's edge never take the colour of what lies beside the fur.
 // A holdout (Layer::holdout) is left out the same way: what lies in front is not the fur.
+// Each pixel keeps its luminance and takes the chromaticity of its neighbourhood (a 2 px
+// Gaussian): the colour pattern's hue, not the pixel noise's.
 Image layer_albedo(const Image& photo, const Image& shading, const Image* matte, const Image* holdout = nullptr);
 
 // The colour calibration of fur that takes its colour from the photo (issue 12 section 2): the

@@ -12,6 +12,7 @@
 
 #include "pelt/document_json.hpp"
 #include "pelt/error.hpp"
+#include "pelt/fidelity.hpp"
 #include "pelt/hair_preview.hpp"
 #include "pelt/image_edit.hpp"
 #include "pelt/image_io.hpp"
@@ -231,10 +232,12 @@ void PaintSession::open(const QString& path) {
                 if (!fs::exists(abs, ec)) throw InputError(p, "file not found");
                 doc.base_dir = abs.parent_path();
                 doc.photo = abs.string();
-                // As pelt-cli new: hair length relative to the photo, colour from what the fur
-                // covers, a calm relief (pelt/document.hpp).
+                // As pelt-cli new: hairs as long as the strands the photo shows (over the whole
+                // photo: no matte yet), colour from what the fur covers, a calm relief
+                // (pelt/document.hpp).
                 const ImageInfo info = read_info(p);
                 Layer fur = new_layer(info.width, info.height, LayerMode::Strokes);
+                apply_strand_length(fur, estimate_strand_scale(read_image(p)).dash_px, info.width, info.height);
                 fur.name = "Fur";
                 doc.layers.push_back(fur);
                 doc.depth = new_document_depth();

@@ -7,7 +7,9 @@
 #include "cli_common.hpp"
 #include "commands.hpp"
 #include "pelt/atomic_file.hpp"
+#include "pelt/document.hpp"
 #include "pelt/error.hpp"
+#include "pelt/fidelity.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/orientation.hpp"
 #include "pelt/parallel.hpp"
@@ -75,13 +77,18 @@ Runner add_orientation_command(CLI::App& app) {
             }
         const double mean = n ? c / double(n) : 0.0;
         const double angle = std::atan2(sy, sx) * 180.0 / 3.14159265358979323846;
+        // The strands' visible length and the hair length pelt-cli new gives a layer for it.
+        const StrandScale scale = estimate_strand_scale(photo, matte.empty() ? nullptr : &matte);
+        const float hair = strand_hair_length(scale.dash_px, photo.width(), photo.height());
         if (a->common.json) {
             print_json({{"command", "orientation"}, {"image", a->image}, {"output", a->output}, {"width", photo.width()},
                         {"height", photo.height()}, {"pixels", n}, {"mean_coherence", mean}, {"mean_direction_deg", angle},
+                        {"strand_px", scale.strand_px}, {"dash_px", scale.dash_px}, {"hair_length", hair},
                         {"seconds", now_seconds() - t0}});
         } else {
-            std::printf("orientation: %dx%d, %zu px, mean coherence %.3f, mean direction %.0f deg (0 right, 90 down) -> %s\n",
-                        photo.width(), photo.height(), n, mean, angle, a->output.c_str());
+            std::printf("orientation: %dx%d, %zu px, mean coherence %.3f, mean direction %.0f deg (0 right, 90 down), strands %.1f px long "
+                        "(hair length %.1f px) -> %s\n",
+                        photo.width(), photo.height(), n, mean, angle, scale.dash_px, hair, a->output.c_str());
         }
         return 0;
     };

@@ -7,7 +7,9 @@
 #include "commands.hpp"
 #include "pelt/document_json.hpp"
 #include "pelt/error.hpp"
+#include "pelt/fidelity.hpp"
 #include "pelt/groom.hpp"
+#include "pelt/image_io.hpp"
 #include "pelt/parallel.hpp"
 #include "pelt/pipeline.hpp"
 #include "pelt/project.hpp"
@@ -110,18 +112,27 @@ Runner add_new(CLI::App& app) {
         doc.depth = new_document_depth();
         layer.matte = input(a->matte);
         layer.holdout = input(a->holdout);
-        doc.layers.push_back(layer);
         check_outputs({a->image, a->matte, a->holdout}, {{a->output, "--output"}});
         LongTask task("new", a->progress);
         task.stage("depth");
+        // The hairs as long as the strands the photo shows inside the matte (all of it without one).
+        const StrandScale strands = [&] {
+            const Image photo = read_image(a->image, read_options(a->common));
+            Image matte;
+            if (!layer.matte.empty()) matte = read_matte(layer.matte, photo.width(), photo.height(), read_options(a->common));
+            return estimate_strand_scale(photo, matte.empty() ? nullptr : &matte);
+        }();
+        apply_strand_length(layer, strands.dash_px, info.width, info.height);
+        doc.layers.push_back(layer);
         const Scene scene = load_scene(std::move(doc), a->image, read_options(a->common), &task.control());
         const std::size_t hairs = save_with_pictures(scene, a->output, a->depth_cache, a->picture_spp, a->max_hairs, task);
         if (a->common.json)
             print_json({{"command", "new"}, {"output", a->output}, {"width", scene.photo.width()}, {"height", scene.photo.height()},
-                        {"layers", 1}, {"hairs", hairs}});
+                        {"layers", 1}, {"hairs", hairs}, {"strand_px", strands.dash_px},
+                        {"length", scene.doc.layers.front().defaults.length}});
         else
             std::cout << "new: " << a->output << " (" << scene.photo.width() << " x " << scene.photo.height() << ", one fill layer, "
-                      << hairs << " hairs)\n";
+                      << hairs << " hairs " << scene.doc.layers.front().defaults.length << " px long)\n";
         return 0;
     };
 }

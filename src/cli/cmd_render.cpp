@@ -209,6 +209,11 @@ int run_render(const RenderArgs* a) {
             j["hairs"] = groom.size();
             j["segments"] = groom.segment_count();
             j["lights"] = rig.lights.size();
+            // The rig the render was lit by (estimated or manual, after the calibration's scale).
+            nlohmann::json rl = nlohmann::json::array();
+            for (const Light& l : rig.lights)
+                rl.push_back({{"direction", {l.direction.x, l.direction.y, l.direction.z}}, {"colour", {l.colour.r, l.colour.g, l.colour.b}}});
+            j["light_rig"] = {{"lights", rl}, {"ambient", {rig.ambient.r, rig.ambient.g, rig.ambient.b}}};
             j["seconds"] = r.seconds;
             j["groom_seconds"] = secs(t1 - t0);
             j["total_seconds"] = secs(t2 - t0);

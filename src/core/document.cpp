@@ -101,6 +101,18 @@ Layer new_layer(int width, int height, LayerMode mode) {
     return l;
 }
 
+float strand_hair_length(double dash_px, int width, int height) {
+    const float base = new_layer(width, height, LayerMode::Strokes).defaults.length;
+    if (!(dash_px > 0.0) || !std::isfinite(dash_px)) return base;
+    return std::clamp(kHairPerDash * float(dash_px), 0.35f * base, 3.0f * base);
+}
+
+void apply_strand_length(Layer& layer, double dash_px, int width, int height) {
+    const HairParams base;
+    layer.defaults.length = strand_hair_length(dash_px, width, height);
+    layer.defaults.clump_size = base.clump_size * layer.defaults.length / base.length;
+}
+
 float new_brush_radius(int width, int height) { return std::max(4.0f, 0.02f * image_scale(width, height)); }
 
 DepthSettings new_document_depth() {

@@ -9,6 +9,7 @@
 #include "pelt/error.hpp"
 #include "pelt/orientation.hpp"
 #include "pelt/parallel.hpp"
+#include "random.hpp"
 
 namespace pelt {
 
@@ -251,6 +252,77 @@ StrandStats strand_stats(const Image& rgb, const Image& mask, const FidelityOpti
 }
 
 double delta_e_2000(Rgb a, Rgb b) { return ciede2000(to_lab(a), to_lab(b)); }
+
+double dash_strand_length(double length_px, int size) {
+    // Dashes of one pixel's width, their brightness uniform in [0.1, 0.7] (sRGB luma), about 30
+    // degrees off the x axis with a spread of 0.1 rad, drawn over each other (each covering what
+    // lies below by its own coverage) until the picture holds about two layers of them.
+    const int n = std::max(32, size);
+    Image luma(n, n, 1, 0.3f);
+    Rng rng(0x6461736865ull);  // "dashe": a fixed picture per length
+    const double L = std::max(0.5, length_px);
+    const std::size_t count = std::size_t(2.0 * double(n) * double(n) / L);
+    auto normal = [&] {  // Box-Muller
+        const double u1 = std::max(1e-12, double(rng.uniform())), u2 = rng.uniform();
+        return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * kPi * u2);
+    };
+    for (std::size_t k = 0; k < count; ++k) {
+        const double x0 = -L + (n + 2 * L) * rng.uniform(), y0 = -L + (n + 2 * L) * rng.uniform();
+        const float b = 0.1f + 0.6f * rng.uniform();
+        const double a = rad(30.0) + 0.1 * normal();
+        const double ux = std::cos(a), uy = std::sin(a);
+        const int xa = std::max(0, int(std::floor(std::min(x0, x0 + L * ux) - 1))), xb = std::min(n - 1, int(std::ceil(std::max(x0, x0 + L * ux) + 1)));
+        const int ya = std::max(0, int(std::floor(std::min(y0, y0 + L * uy) - 1))), yb = std::min(n - 1, int(std::ceil(std::max(y0, y0 + L * uy) + 1)));
+        for (int y = ya; y <= yb; ++y)
+            for (int x = xa; x <= xb; ++x) {
+                // Distance from the pixel's centre to the segment; coverage of a 1 px wide line.
+                const double px = x + 0.5 - x0, py = y + 0.5 - y0;
+                const double t = std::clamp(px * ux + py * uy, 0.0, L);
+                const double d = std::hypot(px - t * ux, py - t * uy);
+                const float c = float(std::clamp(1.0 - d, 0.0, 1.0));
+                if (c > 0) luma.at(x, y) += (b - luma.at(x, y)) * c;
+            }
+    }
+    const Image mask(n, n, 1, 1.0f);
+    Image axis, coherence;
+    const FidelityOptions o;
+    structure_tensor_axis(luma, 0.0f, o.tensor_sigma, axis, coherence, &mask);
+    return strand_length(luma, axis, mask, o);
+}
+
+StrandScale estimate_strand_scale(const Image& rgb, const Image* mask) {
+    if (mask && (!rgb.same_size(*mask) || mask->channels() != 1)) throw UsageError("strand scale: the photo and the mask must have one size");
+    StrandScale out;
+    const Image all = mask ? Image() : Image(rgb.width(), rgb.height(), 1, 1.0f);
+    const Image& m = mask ? *mask : all;
+    std::size_t inside = 0;
+    for (std::size_t i = 0; i < m.pixel_count(); ++i) inside += m.data()[i] > 0.5f;
+    if (inside < 400) return out;
+    FidelityOptions o;
+    o.strand_step = std::max(o.strand_step, int(std::ceil(std::sqrt(double(inside) / 20000.0))));
+    const Image luma = luma_plane(rgb);
+    Image axis, coherence;
+    structure_tensor_axis(luma, 0.0f, o.tensor_sigma, axis, coherence, &m);
+    out.strand_px = strand_length(luma, axis, m, o);
+    // The table: dashes of these lengths, measured once per process.
+    static const std::vector<std::pair<double, double>> table = [] {
+        std::vector<std::pair<double, double>> t;
+        for (double L : {1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 11.0, 16.0, 24.0, 32.0, 48.0}) t.emplace_back(dash_strand_length(L), L);
+        for (std::size_t i = 1; i < t.size(); ++i) t[i].first = std::max(t[i].first, t[i - 1].first + 1e-6);
+        return t;
+    }();
+    const double s = out.strand_px;
+    if (s <= table.front().first) out.dash_px = table.front().second;
+    else if (s >= table.back().first) out.dash_px = table.back().second;
+    else
+        for (std::size_t i = 1; i < table.size(); ++i)
+            if (s <= table[i].first) {
+                const double f = (s - table[i - 1].first) / (table[i].first - table[i - 1].first);
+                out.dash_px = table[i - 1].second + f * (table[i].second - table[i - 1].second);
+                break;
+            }
+    return out;
+}
 
 FidelityStats fidelity(const Image& photo, const Image& render, const Image& matte, const FidelityOptions& o, const Image* second) {
     if (second && !second->same_size(render)) throw UsageError("compare: the second render must have the render's size");

@@ -349,6 +349,46 @@ Image diffuse_shading(const Image& depth, const LightRig& rig) {
     return out;
 }
 
+namespace {
+// The hue and saturation of an albedo at the scale of the fur's colour pattern, its brightness
+// per pixel: each pixel keeps its luminance and takes the chromaticity of the colours around it
+// (the ratio of the Gaussian-blurred colour to the blurred luminance). A hair copies the pixels
+// under its root and tip, so without this the photo's own pixel noise, its sensor's and its
+// JPEG's colour noise, comes back as every hair's own colour: the coloured speckle of issue 30
+// (section 3, "no per-hair chroma jitter beyond the photo's own"). Stripes, masks and patches are
+// wider than the blur and keep their colours; the light and dark strands keep their brightness.
+constexpr float kChromaSigma = 2.0f;  // px: the speckle's scale (fidelity.hpp: detail_sigma)
+
+void chroma_at_pattern_scale(Image& albedo) {
+    const int W = albedo.width(), H = albedo.height();
+    if (W < 2 || H < 2) return;
+    cv::Mat rgb(H, W, CV_32FC3, albedo.data());
+    cv::Mat lum(H, W, CV_32F);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const float* a = albedo.pixel(x, y);
+            lum.at<float>(y, x) = luminance_of(a[0], a[1], a[2]);
+        }
+    cv::Mat blur_rgb, blur_lum;
+    cv::GaussianBlur(rgb, blur_rgb, cv::Size(0, 0), kChromaSigma, kChromaSigma, cv::BORDER_REFLECT);
+    cv::GaussianBlur(lum, blur_lum, cv::Size(0, 0), kChromaSigma, kChromaSigma, cv::BORDER_REFLECT);
+    parallel_ranges(std::size_t(H), 16, [&](std::size_t yb, std::size_t ye, std::size_t) {
+        for (int y = int(yb); y < int(ye); ++y)
+            for (int x = 0; x < W; ++x) {
+                const float bl = blur_lum.at<float>(y, x);
+                if (!(bl > 1e-6f)) continue;
+                const cv::Vec3f& b = blur_rgb.at<cv::Vec3f>(y, x);
+                const float k = lum.at<float>(y, x) / bl;
+                float c[3] = {b[0] * k, b[1] * k, b[2] * k};
+                if (const float m = std::max({c[0], c[1], c[2]}); m > 1.0f)
+                    for (float& v : c) v /= m;
+                float* a = albedo.pixel(x, y);
+                for (int i = 0; i < 3; ++i) a[i] = std::max(0.0f, c[i]);
+            }
+    });
+}
+}  // namespace
+
 Image layer_albedo(const Image& photo, const Image& shading, const Image* matte, const Image* holdout) {
     const int W = photo.width(), H = photo.height();
     const float white = shading.empty() ? photo_white_level(photo) : 1.0f;
@@ -375,6 +415,7 @@ Image layer_albedo(const Image& photo, const Image& shading, const Image* matte,
     const std::vector<float> filled = push_pull_fill(W, H, std::move(sum), std::move(weight));
     Image out = Image::uninitialized(W, H, 3);
     std::copy(filled.begin(), filled.end(), out.data());
+    chroma_at_pattern_scale(out);
     return out;
 }
 

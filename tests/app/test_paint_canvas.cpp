@@ -33,6 +33,7 @@
 #include "paint_session.hpp"
 #include "render_panel.hpp"
 #include "pelt/document_json.hpp"
+#include "pelt/fidelity.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/pipeline.hpp"
 
@@ -104,12 +105,15 @@ private slots:
         QCOMPARE(window_->session()->photo().width(), kW);
         QCOMPARE(window_->session()->document().layers.size(), std::size_t(1));
         QCOMPARE(window_->session()->groom().size(), std::size_t(0));
-        // A new document's brush and layer follow the photo's size (issue 12 section 6): radius
-        // and hair length relative to it, colour from the photo, a calm relief.
+        // A new document's brush and layer follow the photo (issue 12 section 6, issue 30
+        // section 2): the radius its size, the hair length the strands it shows (within a third
+        // and three times the size's), colour from the photo, a calm relief.
         auto* session = window_->session();
         QCOMPARE(session->brushRadius(), pelt::new_brush_radius(kW, kH));
-        const pelt::Layer fresh = pelt::new_layer(kW, kH, pelt::LayerMode::Strokes);
+        pelt::Layer fresh = pelt::new_layer(kW, kH, pelt::LayerMode::Strokes);
+        pelt::apply_strand_length(fresh, pelt::estimate_strand_scale(pelt::read_image(photoPath_.toStdString())).dash_px, kW, kH);
         QCOMPARE(session->document().layers[0].defaults.length, fresh.defaults.length);
+        QCOMPARE(session->document().layers[0].defaults.clump_size, fresh.defaults.clump_size);
         QCOMPARE(session->brush().photo_colour, 1.0f);
         QVERIFY(session->document().depth == pelt::new_document_depth());
         // The tests below were written for a larger brush, longer hair and the default relief on

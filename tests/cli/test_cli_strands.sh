@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # The fur's strands against the photo's (issue 30; docs/fidelity.md): pelt-cli orientation on a
 # real photo, and an untouched `pelt-cli new` on the squirrel, whose direction, coherence, colour
-# and brightness are held to margins a regression trips (measured 2026-12-24 with shared pixel
-# samples and the plate matched: direction error 8.8 degrees, coherence ratio 1.23, strand ratio
-# 1.28 (its strands read longer than the photo's 2.1 px now that the noise no longer breaks them),
-# speckle ratio 1.42, noise ratio 0.217, shadow band 0.986, luminance 0.957, chromaticity 0.003
-# at 16 spp; before the photo's direction, 15.3 degrees and 0.77).
+# and brightness are held to margins a regression trips (measured 2026-12-24 with the field
+# trusted from coherence 0.35, hairs lying in the surface and their length from the photo's
+# strands (4.9 px here, 7.2 before): direction error 4.9 degrees, coherence ratio 1.14, strand
+# ratio 1.17, detail 0.82, speckle ratio 1.67 (1.42 with the old longer, standing hairs: the
+# highlights of the flat hairs take the estimated lights' colours), noise ratio 0.17, shadow band
+# 0.989, luminance 0.967, chromaticity 0.002 at 16 spp; before the photo's direction, 15.3 degrees
+# and 0.77).
 # Usage: test_cli_strands.sh PELT_CLI EXAMPLES_DIR
 cli=$1 examples=$2
 source "$(dirname "$0")/lib.sh"
@@ -20,6 +22,8 @@ j = json.load(open(sys.argv[1]))
 assert j["width"] == 535 and j["height"] == 426, j
 assert 15000 < j["pixels"] < 30000, j
 assert 0.3 < j["mean_coherence"] < 0.8, j
+# The strands' visible length (docs/fidelity.md): a squirrel small in its frame, short fur.
+assert 3.0 <= j["dash_px"] <= 5.0 and 3.5 <= j["hair_length"] <= 6.5, j
 PY
 iinfo -v "$tmp/field.exr" | grep -q "channel list: coherence.Y, direction.X, direction.Y" && ok || bad "field channels: $(iinfo -v "$tmp/field.exr" | grep channel)"
 # Channels in order coherence, direction x, y: coherence in [0, 1], the direction's components in [-1, 1].
@@ -34,7 +38,8 @@ assert lo[0] >= 0 and hi[0] <= 1 and min(lo[1:]) >= -1.0001 and max(hi[1:]) <= 1
 expect_rc 2 "orientation to a PNG name" -- "$cli" orientation "$photo" -o "$tmp/field.png2.png"
 
 # An untouched `new`: it follows the photo's strands, and the render keeps the photo's colour.
-expect_rc 0 "new on the squirrel" -- "$cli" new "$photo" --matte "$matte" --holdout "$examples/squirrel_holdout.png" -o "$tmp/sq.pelt"
+expect_rc 0 "new on the squirrel" -- "$cli" new "$photo" --matte "$matte" --holdout "$examples/squirrel_holdout.png" -o "$tmp/sq.pelt" --json
+python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); assert 3.5 <= j["length"] <= 6.5, j' "$tmp/out" && ok || bad "new's hair length: $(cat "$tmp/out")"
 expect_rc 0 "render it" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq.exr" --spp 16 --json
 # A new document matches the plate (docs/rendering.md): the squirrel's JPEG measures edges of
 # 0.61 px, no colour blur beyond them and little grain (0.001 in sRGB values).
@@ -54,10 +59,11 @@ python3 - "$tmp/out" <<'PY' && ok || bad "the squirrel's strands: $(cat "$tmp/ou
 import json, sys
 r = json.load(open(sys.argv[1]))["rows"][0]
 checks = {
-    "direction_error_deg <= 12": r["direction_error_deg"] <= 12.0,
-    "coherence_ratio >= 0.85": r["coherence_ratio"] >= 0.85,
-    "strand_ratio 0.8-1.35": 0.8 <= r["strand_ratio"] <= 1.35,
-    "speckle_ratio <= 1.6": r["speckle_ratio"] <= 1.6,
+    "direction_error_deg <= 8": r["direction_error_deg"] <= 8.0,
+    "coherence_ratio >= 0.9": r["coherence_ratio"] >= 0.9,
+    "strand_ratio 0.8-1.25": 0.8 <= r["strand_ratio"] <= 1.25,
+    "detail_ratio 0.75-1.2": 0.75 <= r["detail_ratio"] <= 1.2,
+    "speckle_ratio <= 1.8": r["speckle_ratio"] <= 1.8,
     "noise_ratio <= 0.3": r["noise_ratio"] <= 0.3,
     "shadow band >= 0.9": r["halo_luminance_ratio"] >= 0.9,
     "luminance 0.93-1.07": 0.93 <= r["luminance_ratio"] <= 1.07,

@@ -600,7 +600,7 @@ TEST_CASE("photo_colour takes each hair's colours from the photo along its lengt
     l.defaults.photo_colour = 1.0f;
     l.defaults.luminance_variation = 0.0f;
     l.defaults.length_variation = 0.0f;
-    l.defaults.length = 8.0f;
+    l.defaults.length = 16.0f;
     l.defaults.flatness = 1.0f;
     l.defaults.randomness = 0.0f;
     l.gravity = {1.0f, 0.0f, 0.0f};  // hairs lie toward +x: some root left of x = 30 and end right of it
@@ -619,7 +619,9 @@ TEST_CASE("photo_colour takes each hair's colours from the photo along its lengt
         int crossing = 0;
         for (std::size_t h = 0; h < g.size(); ++h) {
             const float rx = g.root(h).x, tx = g.points[g.first[h] + 3u * g.segments[h]].x;
-            if (std::fabs(rx - 30.0f) < 1.0f || std::fabs(tx - 30.0f) < 1.0f) continue;
+            // The albedo's hue is the photo's at the scale of its pattern (a 2 px Gaussian): 6 px
+            // from the edge it is the side's own.
+            if (std::fabs(rx - 30.0f) < 6.0f || std::fabs(tx - 30.0f) < 6.0f) continue;
             crossing += rx < 30.0f && tx > 30.0f;
             const Rgb tip = g.tip_rgb(h), root = g.root_rgb(h);
             // The albedo is the photo over its white level, capped at 1 keeping the hue; the root
@@ -721,4 +723,46 @@ TEST_CASE("Truncating a groom equals filtering out its last hairs", "[groom]") {
         CHECK(odd.length(h) == g.length(h));
     }
     CHECK(odd == odd_filtered);
+}
+
+TEST_CASE("The photo's albedo keeps each pixel's brightness and takes its hue at the pattern's scale, not the pixel noise's", "[groom]") {
+    // A photo with light and dark strands (the brightness alternates per pixel column), a red left
+    // half and a green right half, and colour noise on every pixel (hue jitter at equal luminance).
+    const int w = 80, h = 40;
+    Image photo(w, h, 4);
+    test::Rng rng(5);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const float bright = x % 2 ? 0.5f : 0.25f;
+            const Rgb base = x < w / 2 ? Rgb{0.8f, 0.4f, 0.3f} : Rgb{0.35f, 0.6f, 0.3f};
+            const float j = 0.3f * float(rng.uniform() - 0.5);
+            Rgb c{base.r * (1 + j), base.g, base.b * (1 - j)};
+            const float k = bright / luminance_of(c.r, c.g, c.b);
+            float* p = photo.pixel(x, y);
+            p[0] = c.r * k, p[1] = c.g * k, p[2] = c.b * k, p[3] = 1.0f;
+        }
+    // Under a white light of 1 the albedo is the photo itself.
+    const Image a = layer_albedo(photo, Image(w, h, 3, 1.0f), nullptr);
+    auto red_share = [](const float* c) { return c[0] / (c[0] + c[1] + c[2]); };
+    double noise_photo = 0, noise_albedo = 0, worst_lum = 0;
+    int n = 0;
+    for (int y = 8; y < h - 8; ++y)
+        for (int x = 8; x < w - 8; ++x) {
+            if (std::abs(x - w / 2) < 8) continue;
+            const float* p = photo.pixel(x, y);
+            const float* q = a.pixel(x, y);
+            // Brightness per pixel, as the photo's.
+            worst_lum = std::max(worst_lum, std::fabs(double(luminance_of(q[0], q[1], q[2])) - luminance_of(p[0], p[1], p[2])));
+            const double side = x < w / 2 ? 0.8 / 1.5 : 0.35 / 1.25;  // the base's red share
+            noise_photo += std::pow(red_share(p) - side, 2);
+            noise_albedo += std::pow(red_share(q) - side, 2);
+            ++n;
+        }
+    const double rp = std::sqrt(noise_photo / n), ra = std::sqrt(noise_albedo / n);
+    CAPTURE(rp, ra, worst_lum);
+    CHECK(worst_lum < 0.01);     // light and dark strands stay as the photo shows them
+    CHECK(ra < rp / 3.0);        // the pixels' hue jitter mostly gone
+    // Each half keeps its own hue.
+    CHECK(red_share(a.pixel(12, 20)) > 0.45f);
+    CHECK(red_share(a.pixel(w - 12, 20)) < 0.32f);
 }

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <utility>
 
 #include "pelt/error.hpp"
 #include "pelt/fidelity.hpp"
@@ -50,6 +51,21 @@ Image ones(int w, int h) { return Image(w, h, 1, 1.0f); }
 
 double angle_between_axes(double ax, double ay, double bx, double by) {
     return std::acos(std::min(1.0, std::fabs(ax * bx + ay * by))) * 180 / kPi;
+}
+
+// The mean angle, over the hairs of `g`, between each hair's course in the picture (its root to
+// its control point `k`) and the axis `along(root)` (a unit x, y) wants there.
+template <class Along>
+double mean_hair_axis_error(const Groom& g, unsigned k, Along along) {
+    double sum = 0;
+    for (std::size_t h = 0; h < g.size(); ++h) {
+        const P3 r = g.root(h);
+        const HairPoint& q = g.points[g.first[h] + k];
+        const double dx = q.x - r.x, dy = q.y - r.y, l = std::hypot(dx, dy);
+        const auto [tx, ty] = along(r);
+        sum += angle_between_axes(dx / l, dy / l, tx, ty);
+    }
+    return g.size() ? sum / double(g.size()) : 0.0;
 }
 }  // namespace
 
@@ -216,16 +232,10 @@ TEST_CASE("A grow stroke in photo mode follows a swirl of known angles", "[stran
         const Scene scene = load_scene(doc, "swirl.json");
         const Groom g = grow_scene(scene);
         REQUIRE(g.size() > 200);
-        double sum = 0;
-        for (std::size_t h = 0; h < g.size(); ++h) {
-            const P3 r = g.root(h);
-            const HairPoint& q = g.points[g.first[h] + 1];
-            const double dx = q.x - r.x, dy = q.y - r.y, l = std::hypot(dx, dy);
+        return mean_hair_axis_error(g, 1, [&](const P3& r) {
             const double cr = std::hypot(r.x - n / 2.0, r.y - n / 2.0);
-            const double tx = -(r.y - n / 2.0) / cr, ty = (r.x - n / 2.0) / cr;
-            sum += angle_between_axes(dx / l, dy / l, tx, ty);
-        }
-        return sum / double(g.size());
+            return std::pair<double, double>{-(r.y - n / 2.0) / cr, (r.x - n / 2.0) / cr};
+        });
     };
     const double photo = mean_error("photo"), stroke = mean_error("stroke");
     CAPTURE(photo, stroke);
@@ -264,14 +274,58 @@ TEST_CASE("A photo-mode fill shows the field's direction in the picture, on a sl
     Groom g;
     grow_fill(g, layer, 0, surface, maps);
     REQUIRE(g.size() > 500);
-    double sum = 0;
-    for (std::size_t h = 0; h < g.size(); ++h) {
-        const P3 r = g.root(h);
-        const HairPoint& q = g.points[g.first[h] + 3];
-        const double dx = q.x - r.x, dy = q.y - r.y, l = std::hypot(dx, dy);
-        sum += angle_between_axes(dx / l, dy / l, ux, uy);
-    }
-    const double err = sum / double(g.size());
+    const double err = mean_hair_axis_error(g, 3, [&](const P3&) { return std::pair<double, double>{ux, uy}; });
     CAPTURE(err);
     CHECK(err <= 3.0);
+}
+
+TEST_CASE("The strands' visible length is read back from dashes of known length, and sets a new layer's hair length", "[strands][fidelity]") {
+    // Dashes unlike the table's own: 1.5 px wide, at 110 degrees, brightness from two levels (a
+    // dark undercoat, light guard hairs), on a 160 px picture; their length is read back within 25 %.
+    auto dashes = [](double length) {
+        const int n = 160;
+        Image im(n, n, 3, 0.05f);
+        Rng rng(17);
+        const double a = 110.0 * kPi / 180, ux = std::cos(a), uy = std::sin(a);
+        const int count = int(2.5 * n * n / length);
+        for (int k = 0; k < count; ++k) {
+            const double x0 = -length + (n + 2 * length) * rng.uniform(), y0 = -length + (n + 2 * length) * rng.uniform();
+            const float b = rng.uniform() < 0.5 ? 0.04f : 0.35f;
+            for (int y = 0; y < n; ++y) {
+                if (std::fabs(y - y0) > length + 2) continue;
+                for (int x = 0; x < n; ++x) {
+                    if (std::fabs(x - x0) > length + 2) continue;
+                    const double px = x + 0.5 - x0, py = y + 0.5 - y0;
+                    const double t = std::clamp(px * ux + py * uy, 0.0, length);
+                    const double d = std::hypot(px - t * ux, py - t * uy);
+                    const float c = float(std::clamp(1.25 - d, 0.0, 1.0));
+                    float* p = im.pixel(x, y);
+                    for (int ch = 0; ch < 3; ++ch) p[ch] += (b - p[ch]) * c;
+                }
+            }
+        }
+        return im;
+    };
+    for (double length : {4.0, 8.0, 14.0}) {
+        const StrandScale s = estimate_strand_scale(dashes(length));
+        CAPTURE(length, s.strand_px, s.dash_px);
+        CHECK(s.dash_px == Approx(length).epsilon(0.25));
+    }
+    // Longer strands, longer hairs; a matte of too few pixels says nothing, and the layer keeps
+    // the length of its photo's size.
+    const StrandScale short_s = estimate_strand_scale(dashes(4.0)), long_s = estimate_strand_scale(dashes(14.0));
+    CHECK(strand_hair_length(long_s.dash_px, 512, 512) > 2.0f * strand_hair_length(short_s.dash_px, 512, 512));
+    Image few(160, 160, 1, 0.0f);
+    for (int y = 0; y < 10; ++y)
+        for (int x = 0; x < 10; ++x) few.at(x, y) = 1.0f;
+    const StrandScale none = estimate_strand_scale(dashes(8.0), &few);
+    CHECK(none.dash_px == 0.0);
+    Layer l = new_layer(512, 512, LayerMode::Fill);
+    const float base = l.defaults.length;
+    apply_strand_length(l, none.dash_px, 512, 512);
+    CHECK(l.defaults.length == base);
+    apply_strand_length(l, 1000.0, 512, 512);  // absurd: held at 3 x
+    CHECK(l.defaults.length == Approx(3.0f * base));
+    const Image small = ones(8, 8);
+    CHECK_THROWS_AS(estimate_strand_scale(dashes(8.0), &small), UsageError);
 }
