@@ -152,6 +152,9 @@ struct LightSettings {
     // until the photo's brightest surfaces are explained by an albedo of at most 1 (docs/lighting.md).
     bool calibrate = true;
     float ambient = 1.0f;               // scale of the ambient term
+    // The estimated lights share the background's overall colour (AutoLightOptions::shared_colour;
+    // format 1.6: an older file reads false, so its renders keep their pixels).
+    bool auto_shared_colour = true;
     std::string background_matte;       // optional image path: where the background is
     std::vector<DirectionalLight> manual;
     friend bool operator==(const LightSettings&, const LightSettings&) = default;

@@ -140,6 +140,10 @@ struct AutoLightOptions {
                                     // clipped LDR photos, whose skies and lamps saturate at 1)
     float ambient_fraction = 0.25f; // [0, 1]: share of the energy moved from the lights to ambient
     CutRule cut = CutRule::Variance;  // keeps compact bright sources whole (docs/lighting.md)
+    // Every light takes the environment's own colour (its integral's chromaticity) at its own
+    // luminance: the directions and strengths come from the background, the colour from all of it
+    // (docs/lighting.md, "One colour").
+    bool shared_colour = false;
     EnvironmentOptions environment;
 
     // Throws UsageError naming the first bad value.
@@ -149,7 +153,8 @@ struct AutoLightOptions {
 // background_environment, then median_cut into opt.count lights; then every light's colour is
 // scaled by (1 - ambient_fraction) x gain and ambient = ambient_fraction x gain x integral / (4 pi),
 // so rig_energy = gain x environment_integral. Lights whose scaled colour is exactly zero are dropped
-// (an all-black background, gain 0 or ambient fraction 1 give no lights).
+// (an all-black background, gain 0 or ambient fraction 1 give no lights). With shared_colour each
+// light's colour is then the integral's chromaticity at the light's luminance.
 LightRig estimate_lights(const Image& photo, const Image* background, const AutoLightOptions& opt = {});
 
 // The lights a document asks for.

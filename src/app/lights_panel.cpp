@@ -2,6 +2,7 @@
 
 #include <QColorDialog>
 #include <QComboBox>
+#include <QCheckBox>
 #include <QDoubleSpinBox>
 #include <QFormLayout>
 #include <QHBoxLayout>
@@ -143,11 +144,16 @@ LightsPanel::LightsPanel(PaintSession* session, QWidget* parent) : QWidget(paren
     ambient_->setObjectName("lightAmbient");
     ambient_->setRange(0, 100);
     ambient_->setSingleStep(0.1);
+    shared_ = new QCheckBox(tr("One colour"), this);
+    shared_->setObjectName("lightSharedColour");
+    shared_->setToolTip(tr("The lights from the photo all take its background's overall colour, each at its own strength: "
+                           "a green hedge on one side and a blue wall on the other do not tint the fur's hairs by the way each turns"));
     auto* form = new QFormLayout;
     form->addRow(tr("Lights"), mode_);
     form->addRow(tr("From the photo"), count_);
     form->addRow(tr("Gain"), gain_);
     form->addRow(tr("Ambient"), ambient_);
+    form->addRow(QString(), shared_);
 
     auto* add = new QPushButton(tr("Add light"), this);
     add->setObjectName("addLight");
@@ -190,6 +196,9 @@ LightsPanel::LightsPanel(PaintSession* session, QWidget* parent) : QWidget(paren
     });
     connect(ambient_, &QDoubleSpinBox::editingFinished, this, [this, settingsEdit] {
         settingsEdit(tr("Ambient light"), [this](LightSettings& s) { s.ambient = float(ambient_->value()); });
+    });
+    connect(shared_, &QCheckBox::toggled, this, [this, settingsEdit](bool on) {
+        settingsEdit(tr("Lights of one colour"), [on](LightSettings& s) { s.auto_shared_colour = on; });
     });
     connect(intensity_, &QDoubleSpinBox::editingFinished, this, [this, settingsEdit] {
         settingsEdit(tr("Light intensity"), [this](LightSettings& s) {
@@ -248,6 +257,7 @@ void LightsPanel::refresh() {
     count_->setValue(s.auto_count);
     gain_->setValue(s.auto_gain);
     ambient_->setValue(s.ambient);
+    shared_->setChecked(s.auto_shared_colour);
     if (selected_ >= int(s.manual.size())) selected_ = int(s.manual.size()) - 1;
     const bool has = selected_ >= 0;
     remove_->setEnabled(has);

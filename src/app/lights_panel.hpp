@@ -10,6 +10,7 @@
 #include "pelt/lighting.hpp"
 
 class QComboBox;
+class QCheckBox;
 class QDoubleSpinBox;
 class QPushButton;
 class QSpinBox;
@@ -67,6 +68,7 @@ private:
     QSpinBox* count_ = nullptr;
     QDoubleSpinBox* gain_ = nullptr;
     QDoubleSpinBox* ambient_ = nullptr;
+    QCheckBox* shared_ = nullptr;
     QDoubleSpinBox* intensity_ = nullptr;
     QPushButton* colour_ = nullptr;
     QPushButton* remove_ = nullptr;

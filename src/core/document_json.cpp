@@ -620,6 +620,7 @@ void read_lights(const Ctx& c, const json& j, const std::string& path, const Sin
     opt(o, "auto_gain", L.auto_gain);
     opt(o, "calibrate", L.calibrate);
     opt(o, "ambient", L.ambient);
+    opt(o, "auto_shared_colour", L.auto_shared_colour);
     opt(o, "background_matte", L.background_matte);
     if (const json* v = opt_array(o, "manual", c.limits.max_manual_lights, "lights")) {
         L.manual.resize(v->size());
@@ -1288,6 +1289,7 @@ ojson w_lights(const LightSettings& L) {
     o["auto_gain"] = w_num(L.auto_gain);
     o["calibrate"] = L.calibrate;
     o["ambient"] = w_num(L.ambient);
+    o["auto_shared_colour"] = L.auto_shared_colour;
     o["background_matte"] = L.background_matte;
     ojson manual = ojson::array();
     for (const DirectionalLight& d : L.manual) {
@@ -1528,6 +1530,7 @@ Document parse_document_impl(const nlohmann::json& j, const std::string& source_
 
     Document d;
     if (v.minor < 5) d.render.match_plate = false;  // older than 1.5: its renders keep their pixels
+    if (v.minor < 6) d.lights.auto_shared_colour = false;  // older than 1.6: the same
     Obj o(c, j, "", Sink{&d.extra, {}}, true);
     o.get("format");
     o.get("version");

@@ -593,6 +593,17 @@ LightRig estimate_lights(const Image& photo, const Image* background, const Auto
         rig.lights.push_back(s);
     }
     rig.ambient = {float(total.r * amb), float(total.g * amb), float(total.b * amb)};
+    // One colour: what differs between the background's directions is mostly its surfaces'
+    // colours (a green hedge left, a blue wall right), not its light's; the environment as a
+    // whole is the best estimate of the light's colour (the grey-world assumption, Buchsbaum
+    // 1980). Lights of different hues would tint each hair by the way it turns to them: a speckle
+    // of hues over the fur that its photo does not show.
+    const double lt = luminance_of(total.r, total.g, total.b);
+    if (opt.shared_colour && lt > 0.0)
+        for (Light& l : rig.lights) {
+            const double k = double(luminance_of(l.colour.r, l.colour.g, l.colour.b)) / lt;
+            l.colour = {float(total.r * k), float(total.g * k), float(total.b * k)};
+        }
     return rig;
 }
 
@@ -604,6 +615,7 @@ LightRig document_lights(const LightSettings& settings, const Image& photo, cons
         AutoLightOptions opt;
         opt.count = settings.auto_count;
         opt.gain = settings.auto_gain;
+        opt.shared_colour = settings.auto_shared_colour;
         rig = estimate_lights(photo, background, opt);
         rig.ambient = {rig.ambient.r * settings.ambient, rig.ambient.g * settings.ambient,
                        rig.ambient.b * settings.ambient};

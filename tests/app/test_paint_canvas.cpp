@@ -940,10 +940,19 @@ private slots:
         QVERIFY(session->document().render.match_plate);
         plate->setChecked(false);
         QVERIFY(!session->document().render.match_plate);
+        // The lights of one colour (issue 30): the same, in the Lights dock, one undo step.
+        auto* shared = window_->lightsPanel()->findChild<QCheckBox*>("lightSharedColour");
+        QVERIFY(shared);
+        QVERIFY(shared->isChecked());
+        QVERIFY(session->document().lights.auto_shared_colour);
+        shared->setChecked(false);
+        QVERIFY(!session->document().lights.auto_shared_colour);
+        QCOMPARE(session->undoStack()->undoText(), QString("Lights of one colour"));
         const QString project = dir_.filePath("active.pelt");
         QVERIFY(window_->saveProject(project));
         samples->setValue(16);
         plate->setChecked(true);
+        shared->setChecked(true);
         session->setActiveLayer(0);
         QSignalSpy opened(session, &pelt::app::PaintSession::opened);
         QVERIFY(window_->openFile(project));
@@ -953,6 +962,8 @@ private slots:
         QCOMPARE(samples->value(), 7);
         QVERIFY(!plate->isChecked());
         QVERIFY(!session->document().render.match_plate);
+        QVERIFY(!shared->isChecked());
+        QVERIFY(!session->document().lights.auto_shared_colour);
         QCOMPARE(window_->layersPanel()->list()->currentRow(), 0);  // the list is top first: row 0 is layer 1
     }
 

@@ -4,10 +4,10 @@
 # and brightness are held to margins a regression trips (measured 2026-12-24 with the field
 # trusted from coherence 0.35, hairs lying in the surface and their length from the photo's
 # strands (4.9 px here, 7.2 before): direction error 4.9 degrees, coherence ratio 1.14, strand
-# ratio 1.17, detail 0.82, speckle ratio 1.67 (1.42 with the old longer, standing hairs: the
-# highlights of the flat hairs take the estimated lights' colours), noise ratio 0.17, shadow band
-# 0.989, luminance 0.967, chromaticity 0.002 at 16 spp; before the photo's direction, 15.3 degrees
-# and 0.77).
+# ratio 1.17, detail 0.82, speckle ratio 1.22 (with the estimated lights of one colour; 1.67
+# with each its own), noise ratio 0.17, shadow band 0.989 (its colour shift 0.16 Delta E),
+# luminance 0.970, chromaticity 0.002 at 16 spp; before the photo's direction, 15.3 degrees and
+# 0.77).
 # Usage: test_cli_strands.sh PELT_CLI EXAMPLES_DIR
 cli=$1 examples=$2
 source "$(dirname "$0")/lib.sh"
@@ -63,7 +63,8 @@ checks = {
     "coherence_ratio >= 0.9": r["coherence_ratio"] >= 0.9,
     "strand_ratio 0.8-1.25": 0.8 <= r["strand_ratio"] <= 1.25,
     "detail_ratio 0.75-1.2": 0.75 <= r["detail_ratio"] <= 1.2,
-    "speckle_ratio <= 1.8": r["speckle_ratio"] <= 1.8,
+    "speckle_ratio <= 1.5": r["speckle_ratio"] <= 1.5,
+    "shadow band colour shift <= 1": r["halo_colour_shift"] <= 1.0,
     "noise_ratio <= 0.3": r["noise_ratio"] <= 0.3,
     "shadow band >= 0.9": r["halo_luminance_ratio"] >= 0.9,
     "luminance 0.93-1.07": 0.93 <= r["luminance_ratio"] <= 1.07,

@@ -150,7 +150,7 @@ TEST_CASE("A document survives to_json and parse_document unchanged", "[document
     const Document d = full_document();
     const json j = to_json(d);
     CHECK(j["format"] == "pelt-document");
-    CHECK(j["version"] == "1.5");
+    CHECK(j["version"] == "1.6");
     CHECK(j["layers"][0]["strokes"][0]["seed"] == "18446744073709551615");  // above 2^53: a string
     CHECK(j["layers"][0]["strokes"][1]["seed"] == "9007199254740993");
     CHECK(j["layers"][0]["seed"] == 123456789);
@@ -207,7 +207,9 @@ TEST_CASE("A minimal document takes the struct defaults", "[document]") {
     CHECK(d.photo == "cat.png");
     CHECK(d.layers.empty());
     CHECK(d.depth == DepthSettings{});
-    CHECK(d.lights == LightSettings{});
+    LightSettings lights_then;  // nor lights of one colour
+    lights_then.auto_shared_colour = false;
+    CHECK(d.lights == lights_then);
     RenderSettings then;  // a 1.0 file: its renders keep their pixels, without the plate's optics
     then.match_plate = false;
     CHECK(d.render == then);
@@ -222,6 +224,16 @@ TEST_CASE("A minimal document takes the struct defaults", "[document]") {
     j["render"] = {{"match_plate", true}};
     CHECK(parse_document(j, "memory").render.match_plate);
     j.erase("render");
+    // lights.auto_shared_colour came in 1.6, the same way.
+    j["version"] = "1.6";
+    CHECK(parse_document(j, "memory").lights.auto_shared_colour);
+    j["version"] = "1.5";
+    CHECK_FALSE(parse_document(j, "memory").lights.auto_shared_colour);
+    j["lights"] = {{"auto_shared_colour", true}};
+    CHECK(parse_document(j, "memory").lights.auto_shared_colour);
+    j["lights"] = {{"auto_shared_colour", "yes"}};
+    CHECK_THROWS_AS(parse_document(j, "memory"), InputError);
+    j.erase("lights");
 
     j["version"] = "1.2";
     j["layers"][0] = {{"strokes", {{{"points", {{5, 6, 1}}}}}}};
@@ -392,7 +404,7 @@ TEST_CASE("Unknown fields survive a load and a save", "[document]") {
     CHECK(saved["depth"]["highlights"]["ratio_start"].is_number());
     CHECK(saved["lights"]["manual"][1]["x_name"] == "key light");
     CHECK(saved["render"]["x_denoise"] == false);
-    CHECK(saved["version"] == "1.5");
+    CHECK(saved["version"] == "1.6");
     const Document again = load_document(tmp.path("out.json"));
     CHECK(again == d);
     CHECK(json::parse(to_json_text(d)) == to_json(d));  // the text and the JSON value agree

@@ -324,6 +324,7 @@ TEST_CASE("Document lights combine automatic and manual lights", "[lighting]") {
     AutoLightOptions opt;
     opt.count = 4;
     opt.gain = 1.5f;
+    opt.shared_colour = true;
     CHECK(aut == estimate_lights(photo, nullptr, opt));
     CHECK(aut.lights.size() == 4);
     CHECK(aut.ambient.g > 0.0f);
@@ -492,4 +493,41 @@ TEST_CASE("A 3 MP photo gives its full set of lights", "[lighting]") {
     CHECK(rig.lights.size() == 8);
     const Rgb e = rig_energy(rig);
     CHECK(e.r > 0.0f);
+}
+
+TEST_CASE("Lights of one colour: each keeps its direction and strength and takes the background's overall colour", "[lighting]") {
+    // A background green on the left, blue on the right, a bright warm patch at the top: the
+    // lights of each side take that side's colour unless they share the whole's.
+    Image photo(128, 96, 3);
+    for (int y = 0; y < 96; ++y)
+        for (int x = 0; x < 128; ++x) {
+            float* p = photo.pixel(x, y);
+            const bool left = x < 64;
+            p[0] = left ? 0.05f : 0.06f, p[1] = left ? 0.30f : 0.10f, p[2] = left ? 0.05f : 0.40f;
+            if (std::abs(x - 64) < 6 && std::abs(y - 12) < 6) p[0] = 4.0f, p[1] = 3.0f, p[2] = 2.0f;
+        }
+    AutoLightOptions opt;
+    opt.count = 8;
+    const LightRig own = estimate_lights(photo, nullptr, opt);
+    opt.shared_colour = true;
+    const LightRig one = estimate_lights(photo, nullptr, opt);
+    REQUIRE(one.lights.size() == own.lights.size());
+    REQUIRE(own.lights.size() >= 4);
+    auto chroma = [](Rgb c) {
+        const double s = double(c.r) + c.g + c.b;
+        return std::pair<double, double>{c.r / s, c.g / s};
+    };
+    double own_spread = 0;
+    const auto first = chroma(one.lights[0].colour);
+    for (std::size_t i = 0; i < one.lights.size(); ++i) {
+        const Light &a = own.lights[i], &b = one.lights[i];
+        CHECK(length(a.direction - b.direction) < 1e-6f);
+        CHECK(luminance_of(b.colour.r, b.colour.g, b.colour.b) == Approx(luminance_of(a.colour.r, a.colour.g, a.colour.b)).epsilon(1e-4));
+        const auto c = chroma(b.colour), o = chroma(a.colour), o0 = chroma(own.lights[0].colour);
+        CHECK(c.first == Approx(first.first).margin(1e-5));
+        CHECK(c.second == Approx(first.second).margin(1e-5));
+        own_spread = std::max(own_spread, std::hypot(o.first - o0.first, o.second - o0.second));
+    }
+    CHECK(own_spread > 0.1);  // the lights had colours of their own before
+    CHECK(one.ambient == own.ambient);
 }
