@@ -151,6 +151,11 @@ private slots:
         canvas->fitToWindow();
         QTest::qWait(200);
         session->setBrushRadius(18.0f);
+        // The brush of the photo's size (1.5 % of it: 5.5 px here), not of its strands (7.8 px), so
+        // the live and committed pictures are compared at the hair length this test was made for.
+        pelt::HairParams brush = session->brush();
+        brush.length = pelt::new_layer(session->photo().width(), session->photo().height(), pelt::LayerMode::Strokes).defaults.length;
+        session->setBrush(brush, "test brush");
         const QImage before = canvas->grabSettled();
         // A long arc across the cat, an event every 3 image pixels.
         std::vector<QPointF> path;
