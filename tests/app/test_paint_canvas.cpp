@@ -948,6 +948,8 @@ private slots:
         shared->setChecked(false);
         QVERIFY(!session->document().lights.auto_shared_colour);
         QCOMPARE(session->undoStack()->undoText(), QString("Lights of one colour"));
+        if (!qEnvironmentVariableIsEmpty("PELT_LOOK_DIR"))  // a picture of the dock, to look at
+            window_->lightsPanel()->grab().save(qEnvironmentVariable("PELT_LOOK_DIR") + "/lights-dock.png");
         const QString project = dir_.filePath("active.pelt");
         QVERIFY(window_->saveProject(project));
         samples->setValue(16);
