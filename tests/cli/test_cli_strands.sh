@@ -74,4 +74,33 @@ checks = {
 bad = [k + " (" + str({x: round(r[x], 4) for x in r if isinstance(r[x], float)}) + ")" for k, ok in checks.items() if not ok]
 assert not bad, bad
 PY
+
+# The long-haired photo (the baboon, fur over most of the frame): an untouched `new` at 16 spp,
+# measured 2026-12-24: direction error 5.3 degrees, coherence ratio 0.93, strand ratio 1.06, detail
+# 1.05, speckle 0.55, noise 0.19, shadow band 0.95 (colour shift 0.81 Delta E), luminance 0.982,
+# chromaticity 0.0003; before issue 30's sections 1-3, 15.5 degrees, 0.71, 0.96, 0.74, 0.63, 0.20.
+bphoto=$examples/animal_baboon.png bmatte=$examples/baboon_fur.png
+expect_rc 0 "new on the baboon" -- "$cli" new "$bphoto" --matte "$bmatte" -o "$tmp/bab.pelt" --json
+python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); assert 4.5 <= j["length"] <= 7.0, j' "$tmp/out" && ok || bad "new's hair length on the baboon: $(cat "$tmp/out")"
+expect_rc 0 "render the baboon" -- "$cli" render "$tmp/bab.pelt" -o "$tmp/bab.exr" --spp 16
+expect_rc 0 "render the baboon at another seed" -- "$cli" render "$tmp/bab.pelt" -o "$tmp/bab_777.exr" --spp 16 --seed 777
+expect_rc 0 "compare the baboon" -- "$cli" compare "$bphoto" "$tmp/bab.exr" --matte "$bmatte" --second "$tmp/bab_777.exr" --json
+python3 - "$tmp/out" <<'PY' && ok || bad "the baboon's strands: $(cat "$tmp/out")"
+import json, sys
+r = json.load(open(sys.argv[1]))["rows"][0]
+checks = {
+    "direction_error_deg <= 8": r["direction_error_deg"] <= 8.0,
+    "coherence_ratio >= 0.88": r["coherence_ratio"] >= 0.88,
+    "strand_ratio 0.8-1.25": 0.8 <= r["strand_ratio"] <= 1.25,
+    "detail_ratio 0.85-1.2": 0.85 <= r["detail_ratio"] <= 1.2,
+    "speckle_ratio <= 1.0": r["speckle_ratio"] <= 1.0,
+    "noise_ratio <= 0.3": r["noise_ratio"] <= 0.3,
+    "shadow band >= 0.9": r["halo_luminance_ratio"] >= 0.9,
+    "shadow band colour shift <= 1": r["halo_colour_shift"] <= 1.0,
+    "luminance 0.95-1.05": 0.95 <= r["luminance_ratio"] <= 1.05,
+    "chromaticity <= 0.01": r["chromaticity_delta"] <= 0.01,
+}
+bad = [k + " (" + str({x: round(r[x], 4) for x in r if isinstance(r[x], float)}) + ")" for k, ok in checks.items() if not ok]
+assert not bad, bad
+PY
 finish
