@@ -11,6 +11,19 @@
 # Usage: test_cli_strands.sh PELT_CLI EXAMPLES_DIR
 cli=$1 examples=$2
 source "$(dirname "$0")/lib.sh"
+
+# strand_checks LABEL CHECKS: the compare row in $tmp/out held to CHECKS, a Python dict of
+# description -> condition on the row r; a failure names every check missed and the row.
+strand_checks() {
+  python3 - "$tmp/out" "$2" <<'PY' && ok || bad "$1: $(cat "$tmp/out")"
+import json, sys
+r = json.load(open(sys.argv[1]))["rows"][0]
+checks = eval(sys.argv[2], {"r": r})
+bad = [k + " (" + str({x: round(r[x], 4) for x in r if isinstance(r[x], float)}) + ")" for k, ok in checks.items() if not ok]
+assert not bad, bad
+PY
+}
+
 photo=$examples/animal_squirrel.jpg matte=$examples/squirrel_body.png
 
 # The field: three float channels, coherence in [0, 1] and a unit direction inside the matte, zero
@@ -55,10 +68,7 @@ expect_rc 2 "--match-plate takes on or off" -- "$cli" render "$tmp/sq.pelt" -o "
 # the photo's fine detail at the default 16 spp; measured 0.217).
 expect_rc 0 "render it at another seed" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq_777.exr" --spp 16 --seed 777
 expect_rc 0 "compare it" -- "$cli" compare "$photo" "$tmp/sq.exr" --matte "$matte" --second "$tmp/sq_777.exr" --json
-python3 - "$tmp/out" <<'PY' && ok || bad "the squirrel's strands: $(cat "$tmp/out")"
-import json, sys
-r = json.load(open(sys.argv[1]))["rows"][0]
-checks = {
+strand_checks "the squirrel's strands" '{
     "direction_error_deg <= 8": r["direction_error_deg"] <= 8.0,
     "coherence_ratio >= 0.9": r["coherence_ratio"] >= 0.9,
     "strand_ratio 0.8-1.25": 0.8 <= r["strand_ratio"] <= 1.25,
@@ -70,10 +80,7 @@ checks = {
     "luminance 0.93-1.07": 0.93 <= r["luminance_ratio"] <= 1.07,
     "chromaticity <= 0.01": r["chromaticity_delta"] <= 0.01,
     "far pixels unchanged": r["far_changed"] == 0.0,
-}
-bad = [k + " (" + str({x: round(r[x], 4) for x in r if isinstance(r[x], float)}) + ")" for k, ok in checks.items() if not ok]
-assert not bad, bad
-PY
+}'
 
 # The long-haired photo (the baboon, fur over most of the frame): an untouched `new` at 16 spp,
 # measured 2026-12-24: direction error 5.3 degrees, coherence ratio 0.93, strand ratio 1.06, detail
@@ -85,10 +92,7 @@ python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); assert 4.5 <= j[
 expect_rc 0 "render the baboon" -- "$cli" render "$tmp/bab.pelt" -o "$tmp/bab.exr" --spp 16
 expect_rc 0 "render the baboon at another seed" -- "$cli" render "$tmp/bab.pelt" -o "$tmp/bab_777.exr" --spp 16 --seed 777
 expect_rc 0 "compare the baboon" -- "$cli" compare "$bphoto" "$tmp/bab.exr" --matte "$bmatte" --second "$tmp/bab_777.exr" --json
-python3 - "$tmp/out" <<'PY' && ok || bad "the baboon's strands: $(cat "$tmp/out")"
-import json, sys
-r = json.load(open(sys.argv[1]))["rows"][0]
-checks = {
+strand_checks "the baboon's strands" '{
     "direction_error_deg <= 8": r["direction_error_deg"] <= 8.0,
     "coherence_ratio >= 0.88": r["coherence_ratio"] >= 0.88,
     "strand_ratio 0.8-1.25": 0.8 <= r["strand_ratio"] <= 1.25,
@@ -99,8 +103,5 @@ checks = {
     "shadow band colour shift <= 1": r["halo_colour_shift"] <= 1.0,
     "luminance 0.95-1.05": 0.95 <= r["luminance_ratio"] <= 1.05,
     "chromaticity <= 0.01": r["chromaticity_delta"] <= 0.01,
-}
-bad = [k + " (" + str({x: round(r[x], 4) for x in r if isinstance(r[x], float)}) + ")" for k, ok in checks.items() if not ok]
-assert not bad, bad
-PY
+}'
 finish
