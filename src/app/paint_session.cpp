@@ -219,6 +219,7 @@ void PaintSession::open(const QString& path) {
         const std::string p = native(path);
         try {
             Document doc;
+            bool from_photo = false;
             const bool json = QFileInfo(path).suffix().compare("json", Qt::CaseInsensitive) == 0;
             if (is_project_path(p)) {
                 doc = load_project(p);
@@ -232,12 +233,11 @@ void PaintSession::open(const QString& path) {
                 if (!fs::exists(abs, ec)) throw InputError(p, "file not found");
                 doc.base_dir = abs.parent_path();
                 doc.photo = abs.string();
-                // As pelt-cli new: hairs as long as the strands the photo shows (over the whole
-                // photo: no matte yet), colour from what the fur covers, a calm relief
-                // (pelt/document.hpp).
+                // As pelt-cli new: hair length relative to the photo (then to its strands, below),
+                // colour from what the fur covers, a calm relief (pelt/document.hpp).
                 const ImageInfo info = read_info(p);
                 Layer fur = new_layer(info.width, info.height, LayerMode::Strokes);
-                apply_strand_length(fur, estimate_strand_scale(read_image(p)).dash_px, info.width, info.height);
+                from_photo = true;
                 fur.name = "Fur";
                 doc.layers.push_back(fur);
                 doc.depth = new_document_depth();
@@ -253,6 +253,11 @@ void PaintSession::open(const QString& path) {
             }
             auto g = std::make_shared<Growth>();
             g->scene = load_scene(std::move(doc), p);
+            if (from_photo) {
+                // The hairs as long as the strands the photo shows, over all of it (no matte yet).
+                Scene& s = g->scene;
+                apply_strand_length(s.doc.layers.front(), estimate_strand_scale(s.photo).dash_px, s.photo.width(), s.photo.height());
+            }
             finish_growth(*g);
             l->groom = groom_layers(g->scene.doc, *g->surface, g->maps);
             reserve_for_strokes(l->groom);

@@ -115,16 +115,13 @@ Runner add_new(CLI::App& app) {
         check_outputs({a->image, a->matte, a->holdout}, {{a->output, "--output"}});
         LongTask task("new", a->progress);
         task.stage("depth");
-        // The hairs as long as the strands the photo shows inside the matte (all of it without one).
-        const StrandScale strands = [&] {
-            const Image photo = read_image(a->image, read_options(a->common));
-            Image matte;
-            if (!layer.matte.empty()) matte = read_matte(layer.matte, photo.width(), photo.height(), read_options(a->common));
-            return estimate_strand_scale(photo, matte.empty() ? nullptr : &matte);
-        }();
-        apply_strand_length(layer, strands.dash_px, info.width, info.height);
         doc.layers.push_back(layer);
-        const Scene scene = load_scene(std::move(doc), a->image, read_options(a->common), &task.control());
+        Scene scene = load_scene(std::move(doc), a->image, read_options(a->common), &task.control());
+        // The hairs as long as the strands the photo shows inside the matte (all of it without
+        // one); the length reaches nothing load_scene made, only the groom that follows.
+        const Image* matte = scene.mattes.empty() || scene.mattes[0].empty() ? nullptr : &scene.mattes[0];
+        const StrandScale strands = estimate_strand_scale(scene.photo, matte);
+        apply_strand_length(scene.doc.layers[0], strands.dash_px, info.width, info.height);
         const std::size_t hairs = save_with_pictures(scene, a->output, a->depth_cache, a->picture_spp, a->max_hairs, task);
         if (a->common.json)
             print_json({{"command", "new"}, {"output", a->output}, {"width", scene.photo.width()}, {"height", scene.photo.height()},
