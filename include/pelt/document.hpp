@@ -176,6 +176,11 @@ struct RenderSettings {
     // Give the fur the photo's sharpness, colour resolution and grain (pelt/plate.hpp; format
     // 1.5: a file of an older version reads false, so its renders keep their pixels).
     bool match_plate = true;
+    // Adaptive sampling: a pixel takes samples_per_pixel / 2 first and as many more, up to 4 times
+    // samples_per_pixel, as bring the standard error of its mean down to this share of the
+    // photo's fine detail; 0: a fixed samples_per_pixel (format 1.7: a file of an older version
+    // reads 0).
+    float noise_threshold = 0.45f;
     friend bool operator==(const RenderSettings&, const RenderSettings&) = default;
 };
 

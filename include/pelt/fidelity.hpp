@@ -85,6 +85,12 @@ StrandScale estimate_strand_scale(const Image& rgb, const Image* mask = nullptr)
 // of `size` x `size`: the table estimate_strand_scale inverts.
 double dash_strand_length(double length_px, int size = 192);
 
+// The fine detail compare reports (FidelityStats::photo_detail): the standard deviation of a
+// picture's sRGB luma minus its Gaussian blur of `sigma`, over where `mask` is at least 0.5 (null:
+// everywhere); 0 over fewer than 2 pixels. What the renderer's adaptive sampling measures its
+// noise against (RenderOptions::noise_share).
+double photo_fine_detail(const Image& rgb, const Image* mask = nullptr, float sigma = 2.0f);
+
 // CIEDE2000 colour difference (Sharma, Wu, Dalal 2005) of two linear sRGB colours (D65 white = 1).
 double delta_e_2000(Rgb a, Rgb b);
 

@@ -118,7 +118,10 @@ Image layer_albedo(const Image& photo, const Image& shading, const Image* matte,
 // is the caller's, so a render after them reuses it too; the groom then stays lent (widened in
 // place) until the caller's RenderReuse is cleared or goes.
 struct ColourCalibration {
-    int passes = 6;
+    int passes = 6;              // at most: they stop once converged
+    // Converged: a pass that corrected the colours alone changed the fur's mean luminance by less
+    // than this share.
+    double converged = 0.01;
     int samples_per_pixel = 2;   // of each cheap pass
     float blur_px = 4.0f;        // in cells of the passes' pixel lattice
     // The passes render every pixel_step-th pixel in x and y (RenderOptions::pixel_step); 0: the

@@ -58,6 +58,15 @@ struct RenderOptions {
     Scattering scattering = Scattering::Dual;
     // Path: the most scattering events after the first hit (Russian roulette after the third).
     int bounces = 8;
+    // Adaptive sampling (the shared-sample render): above 0, a pixel takes spp / 2 samples first
+    // and from their spread as many more, up to 4 spp, as bring the standard error of its mean
+    // down to this, in sRGB luma (0-1); 0: every pixel takes spp.
+    float noise_threshold = 0.0f;
+    // The same as a share of the photo's fine detail (photo_fine_detail over the fur's mattes, or
+    // where the fur reaches): render_scene sets noise_threshold from it where that is 0 (the
+    // document's render.noise_threshold), so the fur is rendered to the noise its plate's own
+    // texture hides.
+    float noise_share = 0.0f;
     // Dual: each layer's multiple-scattering terms (the dual scattering terms and the ambient's)
     // scaled by factors fitted to path-traced bounces at a sparse set of the render's own first
     // hits, as a function of the fur's density (fit_dual; docs/shading.md):
@@ -154,6 +163,9 @@ struct RenderResult {
     Image fur;        // RGBA: the fur alone (premultiplied)
     Image shadow;     // 1 channel: the factor applied to the photo (1: no fur shadow)
     std::uint64_t primary_rays = 0, shadow_rays = 0;
+    // The camera samples the region's pixels took (adaptive sampling: their mean over spp says
+    // how much of the budget it spent).
+    std::uint64_t camera_samples = 0;
     // Dual: the multiple-scattering factor each layer was rendered with (fitted or given), and the
     // probe's share of the rays.
     std::vector<float> dual_scale;

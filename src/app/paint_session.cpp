@@ -760,6 +760,11 @@ void PaintSession::setRenderSamples(int samples) {
 
 void PaintSession::setRenderMatchPlate(bool on) { doc_.render.match_plate = on; }
 
+void PaintSession::setRenderNoiseThreshold(double share) {
+    const Param<RenderSettings>& noise = *find_render_parameter("noise_threshold");
+    if (share >= noise.min && share <= noise.max) doc_.render.noise_threshold = float(share);
+}
+
 void PaintSession::setActiveLayer(int layer) {
     if (layer < 0 || layer >= int(doc_.layers.size()) || layer == layer_) return;
     layer_ = layer;

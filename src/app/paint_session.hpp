@@ -162,6 +162,7 @@ public:
     // step in the history.
     void setRenderSamples(int samples);
     void setRenderMatchPlate(bool on);  // the document's render.match_plate (pelt/plate.hpp)
+    void setRenderNoiseThreshold(double share);  // the document's render.noise_threshold (adaptive sampling)
     // Eyedropper: the brush's colours from the photo at `image` (averaged over 3 x 3 pixels): its
     // tip colour becomes the photo's albedo there (the photo under the scene's lights), the root
     // keeps its darkening, and the brush stops taking colour from the photo. False off the photo.

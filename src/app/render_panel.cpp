@@ -12,6 +12,7 @@
 #include <QProgressBar>
 #include <QPushButton>
 #include <QSpinBox>
+#include <QDoubleSpinBox>
 #include <QSignalBlocker>
 #include <QVBoxLayout>
 #include <QtConcurrent/QtConcurrent>
@@ -66,8 +67,19 @@ RenderPanel::RenderPanel(PaintSession* session, QWidget* parent) : QWidget(paren
     matchPlate_->setObjectName("renderMatchPlate");
     matchPlate_->setToolTip(QCoreApplication::translate("pelt::RenderSettings", plate.tooltip));
     matchPlate_->setChecked(RenderSettings{}.match_plate);
+    // Adaptive sampling: its range, words and default are the document's (pelt/parameters.hpp).
+    const Param<RenderSettings>& noise = *find_render_parameter("noise_threshold");
+    noise_ = new QDoubleSpinBox(this);
+    noise_->setObjectName("renderNoiseThreshold");
+    noise_->setRange(noise.min, noise.max);
+    noise_->setDecimals(noise.decimals);
+    noise_->setSingleStep(0.05);
+    noise_->setSpecialValueText(tr("Off: every pixel takes the samples"));
+    noise_->setValue(RenderSettings{}.noise_threshold);
+    noise_->setToolTip(QCoreApplication::translate("pelt::RenderSettings", noise.tooltip));
     form->addRow(tr("Shading"), model_);
     form->addRow(QCoreApplication::translate("pelt::RenderSettings", spp.label), samples_);
+    form->addRow(QCoreApplication::translate("pelt::RenderSettings", noise.label), noise_);
     form->addRow(allLights_);
     form->addRow(matchPlate_);
 
@@ -151,10 +163,12 @@ RenderPanel::RenderPanel(PaintSession* session, QWidget* parent) : QWidget(paren
     // An edit makes the last render stale: it is no longer shown over the painting.
     // The samples are the document's: shown when it opens, kept in it when changed.
     connect(session_, &PaintSession::opened, this, [this] {
-        const QSignalBlocker block(samples_), block_plate(matchPlate_);
+        const QSignalBlocker block(samples_), block_plate(matchPlate_), block_noise(noise_);
         samples_->setValue(session_->document().render.samples_per_pixel);
         matchPlate_->setChecked(session_->document().render.match_plate);
+        noise_->setValue(session_->document().render.noise_threshold);
     });
+    connect(noise_, qOverload<double>(&QDoubleSpinBox::valueChanged), session_, &PaintSession::setRenderNoiseThreshold);
     connect(samples_, qOverload<int>(&QSpinBox::valueChanged), session_, &PaintSession::setRenderSamples);
     connect(matchPlate_, &QCheckBox::toggled, session_, &PaintSession::setRenderMatchPlate);
     connect(session_, &PaintSession::groomChanged, this, [this] {
@@ -182,6 +196,7 @@ void RenderPanel::start() {
     job->doc = session_->document();
     job->options = document_render_options(job->doc, model_->currentData().toString().toStdString());
     job->options.samples_per_pixel = samples_->value();
+    job->options.noise_share = float(noise_->value());
     job->options.all_lights = allLights_->isChecked();
     job->options.control = &job->control;
     job->options.scratch_groom = &job->groom;  // the job's own copy, lent to the render: no second copy of its points

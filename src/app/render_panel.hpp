@@ -16,6 +16,7 @@
 #include "pelt/render.hpp"
 
 class QCheckBox;
+class QDoubleSpinBox;
 class QComboBox;
 class QLabel;
 class QProgressBar;
@@ -60,6 +61,7 @@ private:
     QSpinBox* samples_ = nullptr;
     QCheckBox* allLights_ = nullptr;
     QCheckBox* matchPlate_ = nullptr;  // the document's render.match_plate
+    QDoubleSpinBox* noise_ = nullptr;  // the document's render.noise_threshold
     QPushButton* renderButton_ = nullptr;
     QPushButton* cancelButton_ = nullptr;
     QPushButton* exrButton_ = nullptr;

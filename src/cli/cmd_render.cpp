@@ -28,6 +28,7 @@ namespace {
 struct RenderArgs {
     std::string doc, output, png, model, lights, light_sampling, shadow_rays, seed, scattering, region, match_plate;
     int spp = 0, bounces = -1;
+    double noise_threshold = -1;
     std::uint64_t max_hairs = 50'000'000;
     bool progress = false, no_calibration = false, no_dual_fit = false, traced_shadows = false;
     int calibration_step = 0;
@@ -69,6 +70,11 @@ Runner add_render_command(CLI::App& app) {
     cmd->add_option("-o,--output", a->output, "Output EXR: composite R,G,B,A, fur.R/G/B/A, depth.Z, shadow.Y")->required();
     cmd->add_option("--png", a->png, "Also write the composite as an sRGB PNG");
     cmd->add_option("--spp", a->spp, "Samples per pixel (default: the document's, 16)")->check(finite_range(1, 4096));
+    cmd->add_option("--noise-threshold", a->noise_threshold,
+                    "Adaptive sampling: pixels whose mean is noisier than this share of the photo's fine detail (the standard error "
+                    "of their sRGB luma against compare's photo detail) take more samples, up to 4 x --spp, quiet ones --spp / 2; "
+                    "0 gives every pixel --spp (default: the document's render.noise_threshold; 0.45 in new documents)")
+        ->check(finite_range(0, 10));
     cmd->add_option("--model", a->model, "Shading model for every layer (default: each layer's own)")
         ->check(CLI::IsMember({"kajiya-kay", "marschner", "chiang"}));
     cmd->add_option("--lights", a->lights, "Lights: auto (from the photo), manual (the document's), both (default: the document's)")
@@ -158,6 +164,7 @@ int run_render(const RenderArgs* a) {
 
         RenderOptions opt = scene_render_options(scene, a->model);
         if (a->spp > 0) opt.samples_per_pixel = a->spp;
+        if (a->noise_threshold >= 0) opt.noise_share = float(a->noise_threshold);
         if (!a->light_sampling.empty()) opt.all_lights = a->light_sampling == "all";
         if (!a->shadow_rays.empty()) opt.stochastic_shadows = a->shadow_rays == "stochastic";
         if (seed_given) opt.seed = seed;
@@ -202,6 +209,12 @@ int run_render(const RenderArgs* a) {
             j["width"] = scene.photo.width();
             j["height"] = scene.photo.height();
             j["spp"] = opt.samples_per_pixel;
+            j["noise_threshold"] = std::round(double(opt.noise_share) * 1e6) / 1e6;  // as the document says it
+            // What the adaptive sampling spent: the mean samples per rendered pixel.
+            {
+                const double px = region.empty() ? double(W) * H : double(region.width) * region.height;
+                j["mean_spp"] = px > 0 ? double(r.camera_samples) / px : 0.0;
+            }
             if (!region.empty()) j["region"] = {{"x", region.x}, {"y", region.y}, {"width", region.width}, {"height", region.height}};
             j["scattering"] = to_string(opt.scattering);
             j["calibration"] = {{"passes", cal.passes}, {"pixel_step", cal.pixel_step}, {"hairs", cal.hairs}, {"light_scale", cal.light_scale},

@@ -251,6 +251,16 @@ StrandStats strand_stats(const Image& rgb, const Image& mask, const FidelityOpti
     return picture_strands(rgb, mask, m, o).stats;
 }
 
+double photo_fine_detail(const Image& rgb, const Image* mask, float sigma) {
+    if (rgb.empty()) return 0;
+    if (mask && (mask->width() != rgb.width() || mask->height() != rgb.height()))
+        throw UsageError("photo_fine_detail: the mask must be the picture's size");
+    cv::Mat m(rgb.height(), rgb.width(), CV_8U);
+    for (int y = 0; y < rgb.height(); ++y)
+        for (int x = 0; x < rgb.width(); ++x) m.at<unsigned char>(y, x) = !mask || mask->at(x, y) >= 0.5f ? 1 : 0;
+    return fine_detail(to_mat(luma_plane(rgb)), m, sigma);
+}
+
 double delta_e_2000(Rgb a, Rgb b) { return ciede2000(to_lab(a), to_lab(b)); }
 
 double dash_strand_length(double length_px, int size) {

@@ -49,6 +49,7 @@ const std::vector<Param<RenderSettings>>& render_parameters() {
         {"min_width", &R::min_width, 0, 100, false, 0, 0, 2, "Least width", "Thinner hairs are widened to this and made more transparent", "px"},
         {"shadows", &R::shadows, 0, 0, false, 0, 0, 0, "Shadows", "Hairs shadow each other"},
         {"shadow_on_photo", &R::shadow_on_photo, 0, 0, false, 0, 0, 0, "Shadow on the photo", "Darken the photo under the fur by its shadow"},
+        {"noise_threshold", &R::noise_threshold, 0, 10, false, 0, 2, 2, "Noise threshold", "Pixels noisier than this share of the photo's own fine detail take more samples (up to 4 times Samples), quiet ones half; 0 gives every pixel Samples", ""},
         {"match_plate", &R::match_plate, 0, 0, false, 0, 0, 0, "Match the plate", "Give the fur the photo's own sharpness, colour resolution and grain"},
     };
     return table;

@@ -1,5 +1,7 @@
 #include "pelt/pipeline.hpp"
 
+#include "pelt/fidelity.hpp"
+
 #include <unistd.h>
 
 #include <opencv2/imgproc.hpp>
@@ -544,6 +546,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         for (std::size_t i = 0; i < region.size(); ++i)
             region[i] |= (!m || m->data()[i] >= 0.5f) && (!ho || ho->data()[i] < 0.5f);  // not what is in front
     }
+    bool colours_only = false;  // the last pass changed the colours and not the lights
     for (int pass = 0; pass <= cal.passes; ++pass) {
         // Each pass its share of the calibration's progress.
         std::optional<TaskControl> part;
@@ -560,6 +563,12 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         fur_luminance(scene.photo, r, region, step, &target, &rendered);
         rep.luminance_ratio.push_back(target > 0 ? rendered / target : 1.0);
         if (pass == cal.passes || !(rendered > 0)) break;
+        // Converged: the last pass corrected the colours alone and moved the fur's brightness by
+        // under cal.converged (the passes' own noise is a few tenths of a percent); the passes
+        // after it would render the same fur again.
+        const std::size_t nr = rep.luminance_ratio.size();
+        if (colours_only && nr >= 2 && std::abs(rep.luminance_ratio[nr - 1] / rep.luminance_ratio[nr - 2] - 1.0) < cal.converged) break;
+        colours_only = false;
         // Raised lights that made the fur too bright (they raise what the colours do not scale,
         // the highlights): lowered again, at most back to where they were.
         if (rep.light_scale > 1.0f && rendered > 1.05 * target) {
@@ -568,7 +577,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
             rig.ambient = {rig.ambient.r * k, rig.ambient.g * k, rig.ambient.b * k};
             rep.light_scale *= k;
             ++rep.passes;
-            continue;
+            continue;  // (not colours_only)
         }
         // The gain map: what the fur must add (covered) over the fur rendered, per channel, both
         // blurred over the region, filled in from it elsewhere.
@@ -672,6 +681,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
             rep.light_scale *= k;
         } else {
             k = 1.0f;
+            colours_only = true;
         }
         for (std::size_t h = 0; h < work.size(); ++h) {
             Rgb nr, nt;
@@ -726,6 +736,7 @@ RenderOptions document_render_options(const Document& doc, const std::string& mo
     opt.shadows = rsd.shadows;
     opt.shadow_on_photo = rsd.shadow_on_photo;
     opt.match_plate = rsd.match_plate;
+    opt.noise_share = rsd.noise_threshold;
     opt.scattering = rsd.scattering;
     opt.bounces = rsd.bounces;
     for (const Layer& l : doc.layers) {
@@ -938,6 +949,10 @@ ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightR
 }
 
 
+// The least fine detail (sRGB luma, photo_fine_detail) adaptive sampling measures its threshold
+// against: the photos Pelt is tuned on show 0.036-0.10 inside their fur.
+constexpr double kNoiseDetailFloor = 0.02;
+
 RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, RenderOptions opt, bool calibrate,
                           const Document* document, CalibrationReport* report, int calibration_step) {
     const Document& doc = document ? *document : scene.doc;
@@ -959,6 +974,15 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
     if (opt.match_plate && !opt.plate.measured()) {
         const Image& focus = outline.empty() ? receivers : outline;
         opt.plate = measure_plate(scene.photo, focus.empty() ? nullptr : &focus);
+    }
+    // Adaptive sampling to a share of the photo's own fine detail where the fur is (as the plate's
+    // sharpness), from the photo alone so a region samples as the whole render does. A plate
+    // smoother than a soft photo (a CG plate, a matcap) hides less: its detail counts as
+    // kNoiseDetailFloor, or the threshold would ask every pixel for the most samples.
+    if (opt.noise_share > 0.0f && !(opt.noise_threshold > 0.0f)) {
+        const Image& focus = outline.empty() ? receivers : outline;
+        const double detail = std::max(kNoiseDetailFloor, photo_fine_detail(scene.photo, focus.empty() ? nullptr : &focus));
+        opt.noise_threshold = float(double(opt.noise_share) * detail);
     }
     if (calibrate && doc.lights.calibrate) {
         ColourCalibration cc;

@@ -49,6 +49,8 @@ const ShadingParams kDefaultShading{};
 // The pixels a worker renders at a time: big enough that the ring of pixels a splatting tile
 // samples around itself costs few rays (about 6 %), small enough to share the work out.
 constexpr int kTile = 32;
+// The per-sample random streams of a pixel are numbered below this (sample_rng).
+constexpr int kMaxSamplesPerPixel = 4096;
 // The dual fit's probes: about this many camera samples per render (on a grid), and the fewest
 // hits of a layer its factor is fitted from (fewer: 1).
 constexpr double kDualProbes = 32768.0;
@@ -372,6 +374,61 @@ void smooth_shadow_filter(const RTCFilterFunctionNArguments* args) {
     }
     args->valid[0] = 0;
 }
+
+// Cell c of a strata x strata grid (strata a power of two) in progressive order: c's base-4
+// digits, least significant first, pick the 2 x 2 quadrant at each level from the coarsest down,
+// each in the order (0,0), (1,1), (0,1), (1,0). So the first 4 samples fall one in each quadrant,
+// the first 8 cover every row and column of a 4 x 4 grid, and every prefix of 4^k is a full
+// stratification at that level: a pixel that stops early still has spread-out samples.
+void progressive_cell(int c, int strata, int& cx, int& cy) {
+    static constexpr int dx[4] = {0, 1, 0, 1}, dy[4] = {0, 1, 1, 0};
+    cx = cy = 0;
+    for (int half = strata / 2; half >= 1; half /= 2, c /= 4) {
+        cx += dx[c % 4] * half;
+        cy += dy[c % 4] * half;
+    }
+}
+
+// How many camera samples a pixel takes (RenderOptions::noise_threshold). Fixed: spp. Adaptive:
+// a first batch of spp / 2 where their order is progressive (else spp), and from its variance as
+// many more, up to 4 spp, as bring the standard error of the pixel's mean luminance, in display
+// terms (times the sRGB curve's slope at that mean, so a dark pixel's error counts as the eye
+// sees it), down to the threshold: samples go where the fur's sub-pixel strands, glints and edges are, not into the
+// photo around it or smooth fur. The decision is the pixel's own samples' alone, so it is the same
+// whatever the tile, region or thread. (The adaptive sampling of production renderers, as
+// Cycles' noise threshold and Arnold's adaptive AA do it.)
+class SampleBudget {
+public:
+    SampleBudget(int spp, float threshold, bool progressive)
+        : spp_(std::max(1, spp)), threshold_(threshold), adaptive_(threshold > 0.0f && spp >= 4) {
+        first_ = adaptive_ && progressive ? spp_ / 2 : spp_;
+        most_ = adaptive_ ? std::min(4 * spp_, kMaxSamplesPerPixel) : spp_;
+    }
+    bool adaptive() const { return adaptive_; }
+    int first() const { return first_; }
+    int most() const { return most_; }
+    // After the first batch (n samples whose composite luminances sum to `sum`, their squares to
+    // `sq`): the pixel's count, as many as bring the standard error of its mean down to the
+    // threshold (in steps of the first batch, at least that batch, at most most()).
+    int count(int n, double sum, double sq) const {
+        if (!adaptive_ || n < 2) return n;
+        const double mean = sum / n;
+        const double var = std::max(0.0, (sq - sum * mean) / double(n - 1));
+        // d/dY of 1.055 Y^(1/2.4): the sRGB curve's slope (not below 1 % luminance).
+        const double slope = 0.4396 * std::pow(std::max(mean, 0.01), 1.0 / 2.4 - 1.0);
+        const double t = double(threshold_) / slope;
+        const double want = var / (t * t);
+        if (!(want > double(n))) return n;
+        if (!(want < double(most_))) return most_;
+        return std::min(most_, int(std::ceil(want / double(first_))) * first_);
+    }
+
+private:
+    int spp_;
+    float threshold_;
+    bool adaptive_;
+    int first_ = 1, most_ = 1;
+};
 
 // A ray from `o` along `d` over (tnear, tfar), seeing the geometry in `mask`.
 RTCRay make_ray(P3 o, P3 d, float tnear, float tfar, unsigned mask) {
@@ -1251,7 +1308,7 @@ bool RenderReuse::holds(const Groom& groom) const noexcept { return state_ && st
 RenderResult render(const Image& photo, const Image& depth, const Groom& groom, const LightRig& rig, const RenderOptions& opt) {
     if (photo.channels() != 4 || depth.channels() != 1 || !photo.same_size(depth) || photo.empty())
         throw UsageError("render: the photo (RGBA) and the depth (1 channel) must have the same size");
-    if (opt.samples_per_pixel < 1 || opt.samples_per_pixel > 4096) throw UsageError("render: samples per pixel must be in [1, 4096]");
+    if (opt.samples_per_pixel < 1 || opt.samples_per_pixel > kMaxSamplesPerPixel) throw UsageError("render: samples per pixel must be in [1, 4096]");
     const auto t0 = std::chrono::steady_clock::now();
     const int W = photo.width(), H = photo.height();
     const PixelRegion asked = opt.region.empty() ? PixelRegion{0, 0, W, H} : opt.region;
@@ -1343,13 +1400,17 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     };
     const int spp = opt.samples_per_pixel;
     const int strata = std::max(1, int(std::floor(std::sqrt(double(spp)))));
+    // Adaptive sampling in the shared-sample (splatting) render only: the calibration's lattice
+    // and the per-sample shadows keep spp.
+    const SampleBudget budget(spp, opt.share_samples && opt.pixel_step == 1 ? opt.noise_threshold : 0.0f,
+                              (strata & (strata - 1)) == 0 && strata * strata == spp);
     // A multiplier coprime with spp: s -> s * light_perm mod spp permutes the light strata, so they
     // do not line up with the rows of the pixel strata.
     std::uint64_t light_perm = std::uint64_t(std::max(1, int(0.618 * spp))) | 1u;
     while (std::gcd(light_perm, std::uint64_t(spp)) != 1) light_perm += 2;
     const int tiles_x = (W + kTile - 1) / kTile, tiles_y = (H + kTile - 1) / kTile;
     const std::size_t tiles = std::size_t(tiles_x) * tiles_y;
-    std::vector<std::uint64_t> tile_primary(tiles, 0), tile_shadow(tiles, 0);
+    std::vector<std::uint64_t> tile_primary(tiles, 0), tile_shadow(tiles, 0), tile_samples(tiles, 0);
     std::atomic<std::size_t> done{0};
     const P3 V{0, 0, 1};
     const P3 down{0, 0, -1};
@@ -1581,7 +1642,8 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                 holdout_key[std::size_t(y) * W + x] = k;
             }
     }
-    if (fibre_shadows && kept && whole_picture) {
+    // (Not adaptive: which samples a pixel takes follows its colours, which the next render changes.)
+    if (fibre_shadows && kept && whole_picture && !budget.adaptive()) {
         camera_key = {opt.seed, std::uint64_t(spp), std::uint64_t(step), std::uint64_t(opt.max_layers), std::uint64_t(splat)};
         for (const Image* ho : opt.layer_holdout) camera_key.push_back(ho && !ho->empty() ? image_hash(*ho, 0x686f6c64ull) : 0);
         if (kept->camera_key == camera_key) {
@@ -1667,14 +1729,22 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                (1.0f / 16777216.0f);
     };
     auto sample_rng = [&](int x, int y, int s) {
-        return Rng(mix64(opt.seed) ^ mix64((std::uint64_t(y) * std::uint64_t(W) + std::uint64_t(x)) * 4096u + std::uint64_t(s)));
+        return Rng(mix64(opt.seed) ^ mix64((std::uint64_t(y) * std::uint64_t(W) + std::uint64_t(x)) * std::uint64_t(kMaxSamplesPerPixel) + std::uint64_t(s)));
     };
     // Sample s's place in [0, 1)^2: stratified in a strata x strata grid (extra samples random).
+    // Adaptive, in the order of progressive_cell (every prefix of a power-of-two grid spread over
+    // the pixel), and the samples past spp stratified again, spp at a time.
+    const bool progressive = budget.adaptive() && (strata & (strata - 1)) == 0;
     auto stratified = [&](Rng& rng, int s, float& ux, float& uy) {
         ux = rng.uniform(), uy = rng.uniform();
-        if (s < strata * strata) {
-            ux = (float(s % strata) + ux) / float(strata);
-            uy = (float(s / strata) + uy) / float(strata);
+        const int cells = strata * strata;
+        int c = s < cells ? s : budget.adaptive() && s >= spp ? (s - spp) % spp : -1;
+        if (c >= cells) c = -1;
+        if (c >= 0) {
+            int cx = c % strata, cy = c / strata;
+            if (progressive) progressive_cell(c, strata, cx, cy);
+            ux = (float(cx) + ux) / float(strata);
+            uy = (float(cy) + uy) / float(strata);
         }
     };
     // A pixel's result from its samples' sums over n (the sample count, or the splatted weight):
@@ -1725,7 +1795,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         // The tile's pixels inside the region (a tile outside it renders nothing).
         const int x0 = std::max(tx * kTile, region.x), y0 = std::max(ty * kTile, region.y);
         const int x1 = std::min({W, tx * kTile + kTile, region.x + region.width}), y1 = std::min({H, ty * kTile + kTile, region.y + region.height});
-        std::uint64_t nprimary = 0, nshadow = 0;
+        std::uint64_t nprimary = 0, nshadow = 0, nsamples = 0;
         std::vector<float> lw(lights.size());
         Lighting lighting(rs, groom, rig, opt, surface, tables, opt.scattering, &res.dual_scale, density.empty() ? nullptr : &density,
                           fibre_shadows);
@@ -1738,20 +1808,24 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
             const int ow = x1 - x0;
             std::vector<double> acc(std::size_t(ow) * std::size_t(y1 - y0) * 5, 0.0);  // r, g, b, w x trans, w
             const int sx0 = std::max(0, x0 - 1), sx1 = std::min(W, x1 + 1), sy0 = std::max(0, y0 - 1), sy1 = std::min(H, y1 + 1);
+            struct Taken {
+                Rgb c;
+                float trans, ux, uy;
+            };
+            std::vector<Taken> taken;
+            taken.reserve(std::size_t(budget.most()));
             for (int y = sy0; y < sy1; ++y) {
                 check_cancelled(opt.control);
                 for (int x = sx0; x < sx1; ++x) {
                     const bool own = x >= x0 && x < x1 && y >= y0 && y < y1;
                     const std::uint64_t key = holdout_key.empty() ? 0 : holdout_key[std::size_t(y) * W + x];
                     const float light_rot = pixel_rotation(x, y);
-                    for (int s = 0; s < spp; ++s) {
-                        Rng rng = sample_rng(x, y, s);
-                        float ux, uy;
-                        stratified(rng, s, ux, uy);
-                        // The output pixels it reaches (a pixel's own always), and their weights;
-                        // across a change of holdout a sample stays with its own pixel.
-                        int reach[9];
-                        double weight[9];
+                    // The output pixels a sample at (ux, uy) in this pixel reaches (its own always)
+                    // and their tent weights; across a change of holdout a sample stays with its
+                    // own pixel.
+                    int reach[9];
+                    double weight[9];
+                    auto reach_of = [&](float ux, float uy, double share) {
                         int nreach = 0;
                         for (int oy = std::max(y - 1, y0); oy <= std::min(y + 1, y1 - 1); ++oy) {
                             const float wy = 1.0f - std::abs(float(y - oy) + uy - 0.5f);
@@ -1761,19 +1835,48 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                                 if (!(wx > 0.0f)) continue;
                                 if (!holdout_key.empty() && (ox != x || oy != y) && holdout_key[std::size_t(oy) * W + ox] != key) continue;
                                 reach[nreach] = (oy - y0) * ow + (ox - x0);
-                                weight[nreach++] = double(wx) * double(wy);
+                                weight[nreach++] = double(wx) * double(wy) * share;
                             }
                         }
-                        if (nreach == 0) continue;
+                        return nreach;
+                    };
+                    // The pixel's samples: spp, or with adaptive sampling the count its first
+                    // batch asks for (SampleBudget: a decision of the pixel's own, whatever the
+                    // tile, so the first batch is traced whole). Samples reaching no pixel of the
+                    // tile are not traced. Each is weighted by spp / the pixel's count, so every
+                    // pixel lends its neighbours the same filter weight however many it took.
+                    const float* pp = photo.pixel(x, y);
+                    const double photo_y = luminance_of(pp[0], pp[1], pp[2]);
+                    taken.clear();
+                    double ysum = 0, ysq = 0;
+                    int count = budget.first();
+                    for (int s = 0; s < count; ++s) {
+                        Rng rng = sample_rng(x, y, s);
+                        float ux, uy;
+                        stratified(rng, s, ux, uy);
+                        const bool batch = budget.adaptive() && s < budget.first();
+                        if (!batch && reach_of(ux, uy, 1.0) == 0) continue;
                         float trans;
                         const Rgb c = trace_sample(lighting, x, y, s, float(x) + ux, float(y) + uy, light_rot, rng, own, nprimary, nshadow, trans);
+                        taken.push_back({c, trans, ux, uy});
+                        if (batch) {
+                            const double yv = double(luminance_of(c.r, c.g, c.b)) + double(trans) * photo_y;
+                            ysum += yv;
+                            ysq += yv * yv;
+                            if (s + 1 == budget.first()) count = budget.count(s + 1, ysum, ysq);
+                        }
+                    }
+                    if (own) nsamples += std::uint64_t(count);
+                    const double share = budget.adaptive() ? double(spp) / double(count) : 1.0;
+                    for (const Taken& t : taken) {
+                        const int nreach = reach_of(t.ux, t.uy, share);
                         for (int i = 0; i < nreach; ++i) {
                             double* a = &acc[std::size_t(reach[i]) * 5];
                             const double w = weight[i];
-                            a[0] += w * c.r;
-                            a[1] += w * c.g;
-                            a[2] += w * c.b;
-                            a[3] += w * trans;
+                            a[0] += w * t.c.r;
+                            a[1] += w * t.c.g;
+                            a[2] += w * t.c.b;
+                            a[3] += w * t.trans;
                             a[4] += w;
                         }
                     }
@@ -1794,6 +1897,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                 Rgb fur{0, 0, 0};
                 double trans_sum = 0, visible_sum = 0;  // sum of trans, and of trans x shadow
                 const float light_rot = pixel_rotation(x, y);
+                nsamples += std::uint64_t(spp);
                 for (int s = 0; s < spp; ++s) {
                     Rng rng = sample_rng(x, y, s);
                     float ux, uy;  // through the tent filter
@@ -1848,6 +1952,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
         }
         }
         tile_primary[tile] = nprimary;
+        tile_samples[tile] = nsamples;
         tile_shadow[tile] = nshadow;
         const std::size_t d = done.fetch_add(1) + 1;
         if (opt.control) opt.control->report(float(d) / float(tiles));
@@ -1869,6 +1974,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     if (hits_out) kept->camera_key = camera_key;  // whole: every hit written
     for (std::size_t t = 0; t < tiles; ++t) {
         res.primary_rays += tile_primary[t];
+        res.camera_samples += tile_samples[t];
         res.shadow_rays += tile_shadow[t];
     }
     res.embree_bytes = rs.bytes() + rs.verts.capacity() * sizeof(HairPoint) + rs.lent_bytes() +

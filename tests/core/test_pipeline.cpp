@@ -154,6 +154,36 @@ TEST_CASE("Calibrated fur reproduces the photo's luminance and chromaticity (Kaj
     }
 }
 
+// The passes stop once one that corrected the colours alone moved the fur's mean by under 1 %:
+// the passes after it rendered the same fur again (a third of a new document's render time).
+TEST_CASE("The colour calibration stops once converged, with the fur of running every pass", "[pipeline][render]") {
+    pelt::test::TempDir tmp;
+    save_document(fur_disk_doc(tmp, "kajiya-kay"), tmp.path("doc.json"));
+    Scene scene = load_scene(tmp.path("doc.json"));
+    const LightRig lights = scene_lights(scene);
+    const Groom grown = grow_scene(scene, {}, &lights);
+    RenderOptions opt = scene_render_options(scene);
+    opt.samples_per_pixel = 8;
+    auto solve = [&](double converged, CalibrationReport& rep) {
+        Groom groom = grown;
+        LightRig rig = lights;
+        ColourCalibration cc;
+        cc.converged = converged;
+        rep = calibrate_colours(scene, groom, rig, opt, cc);
+        RenderOptions o = opt;
+        o.dual_scale = rep.dual_scale;
+        return fidelity(scene.photo, render(scene.photo, scene.depth.depth, groom, rig, o).composite, scene.mattes.at(0));
+    };
+    CalibrationReport early, every;
+    const FidelityStats a = solve(ColourCalibration{}.converged, early), b = solve(0.0, every);
+    INFO("passes " << early.passes << " against " << every.passes << ", luminance " << a.luminance_ratio << " against " << b.luminance_ratio);
+    CHECK(every.passes == ColourCalibration{}.passes);
+    CHECK(early.passes < every.passes);
+    CHECK(a.luminance_ratio == Approx(b.luminance_ratio).margin(0.01));
+    CHECK(a.chromaticity_delta < 0.01);
+    CHECK(a.detail_ratio == Approx(b.detail_ratio).margin(0.02));
+}
+
 // Issue 15 section 1: on big pictures the calibration's passes render a lattice of the pixels
 // (every 4th at 24 MP). Solved on every 2nd pixel the fur must reach the photo as well as when
 // solved on all of them; and the calibration inside a render leaves the groom as grown.
@@ -213,7 +243,8 @@ TEST_CASE("The colour calibration solved on a pixel lattice reaches the photo as
         CHECK(after.detail_ratio > 0.9);
         ratio[step] = after.luminance_ratio;
     }
-    CHECK(ratio[2] == Approx(ratio[1]).margin(0.02));
+    // As close to the photo as the whole picture's (or closer), within a point.
+    CHECK(std::fabs(ratio[2] - 1.0) <= std::fabs(ratio[1] - 1.0) + 0.01);
     // pelt-cli render's path: the calibration and the render share one scene, lent in place; the
     // caller's groom comes back with its radii as grown.
     LightRig rig = scene_lights(scene);

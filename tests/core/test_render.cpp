@@ -50,6 +50,25 @@ Groom standing_patch() {
     return g;
 }
 
+// The mean luminance of two renders a and b (RGB or RGBA) and their Monte Carlo noise, the std
+// of their difference over sqrt 2, 2 px in from the border, where `where`'s alpha (null:
+// everywhere) is over a twentieth.
+void mean_and_noise(const Image& a, const Image& b, const Image* where, double& mean, double& noise) {
+    double sum = 0, diff2 = 0;
+    std::size_t n = 0;
+    for (int y = 2; y < a.height() - 2; ++y)
+        for (int x = 2; x < a.width() - 2; ++x) {
+            if (where && !(where->at(x, y, 3) > 0.05f)) continue;
+            const float la = luminance_of(a.at(x, y, 0), a.at(x, y, 1), a.at(x, y, 2));
+            const float lb = luminance_of(b.at(x, y, 0), b.at(x, y, 1), b.at(x, y, 2));
+            sum += la + lb;
+            diff2 += double(la - lb) * double(la - lb);
+            ++n;
+        }
+    mean = n ? sum / double(2 * n) : 0.0;
+    noise = n ? std::sqrt(diff2 / double(n) / 2.0) : 0.0;
+}
+
 LightRig one_light(P3 dir) {
     LightRig r;
     r.lights.push_back({normalize(dir), {1.0f, 1.0f, 1.0f}});
@@ -370,29 +389,62 @@ TEST_CASE("Shared pixel samples lower the noise at the same samples, the picture
         o.seed = seed;
         return render(photo, depth, g, rig, o);
     };
-    auto stats = [](const RenderResult& a, const RenderResult& b, double& mean, double& noise) {
-        double sum = 0, diff2 = 0;
-        std::size_t n = 0;
-        for (int y = 2; y < a.fur.height() - 2; ++y)
-            for (int x = 2; x < a.fur.width() - 2; ++x) {
-                const float la = luminance_of(a.fur.at(x, y, 0), a.fur.at(x, y, 1), a.fur.at(x, y, 2));
-                const float lb = luminance_of(b.fur.at(x, y, 0), b.fur.at(x, y, 1), b.fur.at(x, y, 2));
-                sum += la + lb;
-                diff2 += double(la - lb) * double(la - lb);
-                ++n;
-            }
-        mean = sum / double(2 * n);
-        noise = std::sqrt(diff2 / double(n) / 2.0);
-    };
     const RenderResult s1 = run(true, 1), s2 = run(true, 2), o1 = run(false, 1), o2 = run(false, 2);
     double ms, ns, mo, no;
-    stats(s1, s2, ms, ns);
-    stats(o1, o2, mo, no);
+    mean_and_noise(s1.fur, s2.fur, nullptr, ms, ns);
+    mean_and_noise(o1.fur, o2.fur, nullptr, mo, no);
     INFO("shared: mean " << ms << " noise " << ns << "; own: mean " << mo << " noise " << no << "; rays " << s1.primary_rays << " / "
                          << o1.primary_rays);
     CHECK(ms == Approx(mo).epsilon(0.02));
     CHECK(ns < 0.8 * no);
     CHECK(double(s1.primary_rays) < 1.15 * double(o1.primary_rays));
+}
+
+TEST_CASE("Adaptive sampling puts the samples where the fur is noisy, the picture the same and bit for bit per region", "[render][sampling]") {
+    auto [photo, depth, g, rig, opt] = GridScene{};
+    opt.samples_per_pixel = 16;
+    auto run = [&](float threshold, std::uint64_t seed) {
+        RenderOptions o = opt;
+        o.noise_threshold = threshold;
+        o.seed = seed;
+        return render(photo, depth, g, rig, o);
+    };
+    const float threshold = 0.05f;
+    const RenderResult f1 = run(0.0f, 1), f2 = run(0.0f, 2), a1 = run(threshold, 1), a2 = run(threshold, 2);
+    const double pixels = double(photo.width()) * photo.height();
+    CHECK(double(f1.camera_samples) == pixels * 16);
+    const double spp_a = double(a1.camera_samples + a2.camera_samples) / (2 * pixels);
+    double mf, nf, ma, na;
+    // Over the fur (where the fixed render's covers at least a twentieth).
+    mean_and_noise(f1.composite, f2.composite, &f1.fur, mf, nf);
+    mean_and_noise(a1.composite, a2.composite, &f1.fur, ma, na);
+    INFO("fixed 16: mean " << mf << " noise " << nf << "; adaptive: " << spp_a << " samples a pixel, mean " << ma << " noise " << na);
+    // The same picture, within its noise.
+    CHECK(ma == Approx(mf).epsilon(0.01));
+    // Fewer samples in all than a fixed 16 (measured 10.9), and less noise in the fur for the
+    // samples taken (noise x sqrt(samples): measured 6 % lower).
+    CHECK(spp_a > 8.0);
+    CHECK(spp_a < 12.5);
+    CHECK(na * std::sqrt(spp_a) < 0.97 * nf * std::sqrt(16.0));
+    // Off the fur the picture is the photo exactly, however few samples a pixel took.
+    CHECK(a1.composite.at(1, 1, 0) == photo.at(1, 1, 0));
+    CHECK(a1.composite.at(68, 48, 2) == photo.at(68, 48, 2));
+    // Each pixel's count is its own samples' decision: a region is the whole render's, bit for
+    // bit, and so is a render on one thread.
+    RenderOptions o = opt;
+    o.noise_threshold = threshold;
+    o.seed = 1;
+    o.region = {13, 7, 37, 29};
+    check_region_of(a1, render(photo, depth, g, rig, o), o.region);
+    // The bare photo (the corner the hairs do not reach) takes the first half, exactly; the fur
+    // more.
+    o.region = {0, 0, 8, 8};
+    CHECK(render(photo, depth, g, rig, o).camera_samples == 64u * 8u);
+    o.region = {20, 15, 24, 16};
+    CHECK(render(photo, depth, g, rig, o).camera_samples > 24u * 16u * 10u);
+    o.region = {};
+    ThreadLimit one(1);
+    CHECK(render(photo, depth, g, rig, o).composite == a1.composite);
 }
 
 TEST_CASE("A stage of a task reports into its share of the task's progress and is cancelled with it", "[render]") {
