@@ -243,6 +243,16 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     // Growth never blocks the window: a stroke that takes a while says how far it is, Esc cancels
     // it, and one over the hair budget says why it was not grown.
     connect(session_, &PaintSession::notice, this, [this](const QString& m) { statusBar()->showMessage(m, 8000); });
+    // Saving runs on a worker: its progress in the status bar, its outcome when it ends.
+    connect(session_, &PaintSession::saveProgress, this, [this](float f) {
+        statusBar()->showMessage(tr("Saving %1\u2026 %2 %").arg(QFileInfo(session_->savingPath()).fileName()).arg(int(f * 100.0f)));
+    });
+    connect(session_, &PaintSession::saved, this, &MainWindow::saveFinished);
+    connect(session_, &PaintSession::saveFailed, this, [this](const QString&, const QString& message) {
+        lastSaveFailed_ = true;
+        closeAfterSave_ = false;
+        reportError(message, tr("The project could not be saved; the file on disk is unchanged."));
+    });
     connect(session_, &PaintSession::growthRefused, this,
             [this](const QString& m) { reportError(m, tr("The stroke would pass the hair budget.")); });
     growthTimer_.setInterval(250);
@@ -725,6 +735,13 @@ bool MainWindow::offerRecovery(const QString& path) {
 }
 
 void MainWindow::closeEvent(QCloseEvent* event) {
+    // A save under way: the window closes when it has ended (its file whole on disk).
+    if (session_->saving()) {
+        closeAfterSave_ = true;
+        statusBar()->showMessage(tr("Saving\u2026 Pelt closes when the project is saved"));
+        event->ignore();
+        return;
+    }
     if (session_->isModified() && errorDialogs_) {
         const auto answer = QMessageBox::question(this, tr("Pelt"), tr("Save the changes to %1 before closing?")
                                                                      .arg(QFileInfo(autosaveTarget()).fileName()),
@@ -735,6 +752,12 @@ void MainWindow::closeEvent(QCloseEvent* event) {
         }
         if (answer == QMessageBox::Save) {
             save(false);
+            if (session_->saving()) {  // closes once saved (saveFinished)
+                closeAfterSave_ = true;
+                statusBar()->showMessage(tr("Saving\u2026 Pelt closes when the project is saved"));
+                event->ignore();
+                return;
+            }
             if (session_->isModified()) {  // the save failed or was cancelled: keep the window
                 event->ignore();
                 return;
@@ -774,20 +797,34 @@ bool MainWindow::openGlAvailable() {
 }
 
 bool MainWindow::saveProject(const QString& path) {
+    session_->waitForSave();
+    startSaving(path);
+    session_->waitForSave();
+    return !lastSaveFailed_;
+}
+
+void MainWindow::startSaving(const QString& path) {
     try {
-        const WaitCursor wait;
-        session_->saveAs(path);
+        session_->startSave(path);
     } catch (const std::exception& e) {
+        lastSaveFailed_ = true;
         reportError(QString::fromStdString(e.what()), tr("The project could not be saved; the file on disk is unchanged."));
-        return false;
     }
+}
+
+void MainWindow::saveFinished(const QString& path) {
+    lastSaveFailed_ = false;
     statusBar()->showMessage(tr("Saved %1").arg(QDir::toNativeSeparators(path)), 5000);
     addRecent(path);
     // Saved: the autosave is stale; it follows the project to its (maybe new) place.
     if (autosaver_) autosaver_->discard();
     startAutosave();
     updateTitle();
-    return true;
+    if (closeAfterSave_ && !session_->saving()) {
+        closeAfterSave_ = false;
+        if (!session_->isModified()) close();
+        else statusBar()->showMessage(tr("Saved %1, but it changed while saving: save again or close").arg(QFileInfo(path).fileName()), 8000);
+    }
 }
 
 void MainWindow::save(bool choosePath) {
@@ -804,7 +841,7 @@ void MainWindow::save(bool choosePath) {
         if (path.isEmpty()) return;
         if (QFileInfo(path).suffix().compare("pelt", Qt::CaseInsensitive) != 0) path += ".pelt";
     }
-    saveProject(path);
+    startSaving(path);
 }
 
 void MainWindow::updateStrands() {

@@ -74,9 +74,13 @@ public:
     RenderPanel* renderPanel() const { return renderPanel_; }
     PaintSession* session() const { return session_; }
     HairCanvas* canvas() const { return canvas_; }
-    // Saves the document as a project at `path` (File > Save As without the dialog). Reports a
-    // failure as an error and returns false; the file on disk is then what it was.
+    // Saves the document as a project at `path` (File > Save As without the dialog) and waits for
+    // it (tests). Reports a failure as an error and returns false; the file on disk is then what
+    // it was.
     bool saveProject(const QString& path);
+    // Starts saving to `path` on a worker (PaintSession::startSave): the window goes on, the
+    // status bar shows the progress, and saved() or a failure's message follows.
+    void startSaving(const QString& path);
     // Who holds the open project's lock when another session (another process or user) has it
     // open: the window is then read-only (File > Save asks for another name, nothing autosaves).
     // Empty when this window holds the lock.
@@ -131,6 +135,7 @@ private:
     void updateActions();
 
     void save(bool choosePath);
+    void saveFinished(const QString& path);  // a save ended well: status, recent files, autosave, title
     void updateTitle();
     QString shortcutsHelp() const;
     // A dock on the right holding `panel`, named NAMEDock (its panel NAMEPanel).
@@ -189,6 +194,8 @@ private:
     float maxDepth_ = 0;  // of depth_, pixels
     QString lastDir_;     // where the file dialogs start
     bool errorDialogs_ = true;
+    bool closeAfterSave_ = false;  // the window was asked to close while a save ran
+    bool lastSaveFailed_ = false;
 };
 
 }  // namespace pelt::app

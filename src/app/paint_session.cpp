@@ -3,6 +3,7 @@
 #include <QFile>
 #include <QFileInfo>
 #include <QLocale>
+#include <QPointer>
 #include <QThread>
 #include <QUndoCommand>
 #include <QtConcurrent/QtConcurrent>
@@ -143,6 +144,10 @@ struct PaintSession::Loaded {
 };
 
 PaintSession::PaintSession(QObject* parent) : QObject(parent) {
+    connect(&saveWatcher_, &QFutureWatcherBase::finished, this, [this] {
+        // (waitForSave may have finished it already, and started a coalesced one since.)
+        if (saving_ && saveWatcher_.isFinished()) finishSave();
+    });
     connect(&openWatcher_, &QFutureWatcherBase::finished, this, [this] {
         const std::shared_ptr<Loaded> l = openWatcher_.result();
         loading_ = false;
@@ -150,6 +155,8 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
             emit openFailed(l->error);
             return;
         }
+        if (saveJob_) saveJob_->detached = true;  // the old document's save still ends well
+        pendingSave_.clear();
         undo_.clear();
         rebuildPending_ = false;
         recovered_ = false;
@@ -203,6 +210,8 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
 }
 
 PaintSession::~PaintSession() {
+    // A save under way finishes: its file is published whole or not at all.
+    saveWatcher_.waitForFinished();
     emit groomAboutToChange();
     matteWatcher_.waitForFinished();
     rebuildWatcher_.waitForFinished();
@@ -876,20 +885,84 @@ void PaintSession::deleteSelectedStroke() {
     editLayers(std::move(layers), layer_, tr("Delete stroke"));
 }
 
-void PaintSession::saveAs(const QString& path) {
+void PaintSession::startSave(const QString& path) {
     if (!growth_) throw UsageError("nothing to save: no photo is open");
-    const Image& photo = growth_->scene.photo;
-    // The project's pictures are the renderer's (as pelt-cli pack makes them), so other programs
-    // show the fur as it renders.
-    const ProjectPictures pictures = project_pictures(growth_->scene, groom_, growth_->lights, 4, nullptr, &doc_);
-    ProjectSaveOptions o;
-    o.layer_pictures = &pictures.layers;
-    o.merged = &pictures.merged;
-    o.photo = &photo;
-    save_project(doc_, native(path), o);
-    projectPath_ = path;
-    recovered_ = false;
-    undo_.setClean();
+    if (saving_) {
+        pendingSave_ = path;  // after the running one, with the document as it is then
+        return;
+    }
+    // The snapshot: the document and its hairs copied, the scene (photo, depth, mattes) and the
+    // lights shared (a growth is never changed, only replaced).
+    auto job = std::make_shared<SaveJob>();
+    job->path = path;
+    job->undoIndex = undo_.index();
+    saveJob_ = job;
+    saving_ = true;
+    emit saveProgress(0.0f);
+    saveWatcher_.setFuture(QtConcurrent::run([job, doc = doc_, growth = growth_, groom = groom_, self = QPointer<PaintSession>(this)]() mutable {
+        try {
+            TaskControl control;
+            control.on_progress = [job, self](float f) {
+                // At most a hundred reports: the status bar's percent.
+                const float old = job->progress.exchange(f);
+                if (int(old * 100.0f) != int(f * 100.0f) && self)
+                    QMetaObject::invokeMethod(self, [self, f] { if (self) emit self->saveProgress(f); }, Qt::QueuedConnection);
+            };
+            // The project's pictures are the renderer's (as pelt-cli pack makes them), so other
+            // programs show the fur as it renders.
+            const ProjectPictures pictures = project_pictures(growth->scene, std::move(groom), growth->lights, 4, &control, &doc);
+            ProjectSaveOptions o;
+            o.layer_pictures = &pictures.layers;
+            o.merged = &pictures.merged;
+            o.photo = &growth->scene.photo;
+            save_project(doc, native(job->path), o);
+        } catch (const std::exception& e) {
+            job->failure = std::current_exception();
+            job->error = QString::fromStdString(e.what());
+            if (job->error.isEmpty()) job->error = QStringLiteral("the project could not be written");
+        }
+    }));
+}
+
+void PaintSession::finishSave() {
+    const std::shared_ptr<SaveJob> job = saveJob_;
+    saving_ = false;
+    if (!job) return;
+    saveJob_.reset();
+    lastSaveFailure_ = job->failure;
+    if (job->detached) {
+        if (!job->error.isEmpty()) emit saveFailed(job->path, job->error);
+        else emit notice(tr("Saved %1").arg(QFileInfo(job->path).fileName()));
+        return;
+    }
+    if (job->error.isEmpty()) {
+        projectPath_ = job->path;
+        recovered_ = false;
+        // Clean only if the document is still the one saved; else the file holds an older state.
+        if (undo_.index() == job->undoIndex) undo_.setClean();
+        emit saved(job->path);
+    } else {
+        emit saveFailed(job->path, job->error);
+    }
+    if (!pendingSave_.isEmpty()) {
+        const QString next = std::exchange(pendingSave_, QString());
+        if (job->error.isEmpty() && next == job->path && undo_.isClean()) return;  // nothing new to save
+        startSave(next);
+    }
+}
+
+void PaintSession::waitForSave() {
+    while (saving_) {
+        saveWatcher_.waitForFinished();
+        finishSave();  // may start the coalesced one
+    }
+}
+
+void PaintSession::saveAs(const QString& path) {
+    waitForSave();
+    startSave(path);
+    waitForSave();
+    if (lastSaveFailure_) std::rethrow_exception(std::exchange(lastSaveFailure_, nullptr));
 }
 
 }  // namespace pelt::app

@@ -50,9 +50,20 @@ public:
     void open(const QString& path);
     bool loading() const { return loading_; }
 
-    // Saves the document as a project (pelt::save_project: temporary file, backup, verify); the
-    // layer pictures are the quick preview of each layer's hairs. Throws pelt errors; on failure
-    // the file on disk is what it was.
+    // Saves the document as a project (pelt::save_project: temporary file, backup, verify) with
+    // the renderer's pictures of its layers. On a worker, from a snapshot of the document, its
+    // scene and its hairs taken now: the window and the editing go on meanwhile, saveProgress()
+    // reports and saved() or saveFailed() follows (on failure the file on disk is what it was). A
+    // save asked for while one runs is coalesced: it starts when that one ends, with the document
+    // as it is then (the last path asked for wins). The document counts as saved (clean) only if
+    // nothing changed since its snapshot.
+    void startSave(const QString& path);
+    bool saving() const { return saving_; }
+    QString savingPath() const { return saveJob_ ? saveJob_->path : QString(); }
+    // Waits for the running save and any coalesced one (quitting, tests).
+    void waitForSave();
+    // startSave and waitForSave; throws the save's error. For callers that must know the outcome
+    // before going on.
     void saveAs(const QString& path);
     const QString& projectPath() const { return projectPath_; }
 
@@ -236,6 +247,9 @@ signals:
     void toolChanged();                     // grow, comb or erase
     void notice(const QString& message);    // something the status bar should say
     void growthRefused(const QString& message);  // a stroke over the hair budget was dropped
+    void saveProgress(float fraction);      // of the running save, 0-1
+    void saved(const QString& path);        // a save finished: the project is on disk
+    void saveFailed(const QString& path, const QString& message);  // the file on disk is as it was
 
 private:
     struct Loaded;
@@ -282,6 +296,21 @@ private:
     // the one running growth at a time touches it.
     std::shared_ptr<std::vector<std::uint8_t>> liveCells_;
     QFutureWatcher<std::shared_ptr<Loaded>> openWatcher_;
+    // The running save: its error message (empty when it succeeded), its progress, the undo index
+    // its snapshot was taken at, and a save asked for meanwhile.
+    struct SaveJob {
+        QString path, error;
+        std::exception_ptr failure;
+        std::atomic<float> progress{0.0f};
+        int undoIndex = 0;
+        bool detached = false;  // another document was opened since: the file is written, nothing else
+    };
+    void finishSave();
+    QFutureWatcher<void> saveWatcher_;
+    std::shared_ptr<SaveJob> saveJob_;
+    bool saving_ = false;
+    QString pendingSave_;
+    std::exception_ptr lastSaveFailure_;  // of the last save that finished, for saveAs
     // A live growth's result: the hairs, or why none grew (over the budget), or cancelled.
     struct LiveGrowth {
         Groom hairs;

@@ -609,6 +609,78 @@ private slots:
         QVERIFY(!std::filesystem::exists(pelt::lock_path_for(project.toStdString())));
     }
 
+    void saveRunsBesideTheWindow() {
+        // Issue 31: saving a big project (here ~350 k hairs: its pictures are rendered, then the
+        // zip written) never blocks the window. The event loop's longest wait (the gap between
+        // the ticks of a 5 ms timer, what an artist's input waits for) stays short, an edit made
+        // while it saves is kept (and leaves the document modified), a second save asked for
+        // meanwhile runs after it with the edit, and the file reopens whole.
+        const QString photo = dir_.filePath("big_disk.png");
+        pelt::write_png(photo.toStdString(), syntheticPhoto(256, 192));
+        pelt::Document doc;
+        doc.base_dir = dir_.path().toStdString();
+        doc.photo = "big_disk.png";
+        pelt::Layer layer;
+        layer.mode = pelt::LayerMode::Fill;
+        layer.defaults.density = 1.5f;
+        doc.layers.push_back(layer);
+        const QString source = dir_.filePath("big.pelt"), target = dir_.filePath("big-saved.pelt");
+        pelt::save_project(doc, source.toStdString());
+        QVERIFY(window_->openFile(source));
+        QTRY_VERIFY_WITH_TIMEOUT(window_->session()->projectPath() == source && !window_->session()->busy(), kTimeoutMs);
+        pelt::app::PaintSession* s = window_->session();
+        QVERIFY2(s->groom().size() > 60000, qPrintable(QString::number(s->groom().size())));
+
+        QElapsedTimer clock;
+        qint64 last = 0, longest = 0, longestAt = 0;
+        QTimer tick;
+        tick.setInterval(5);
+        connect(&tick, &QTimer::timeout, [&] {
+            const qint64 now = clock.elapsed();
+            if (now - last > longest) {
+                longest = now - last;
+                longestAt = now;
+            }
+            last = now;
+        });
+        float progress = -1.0f;
+        const auto watch = connect(s, &pelt::app::PaintSession::saveProgress, [&](float f) { progress = f; });
+        clock.start();
+        tick.start();
+        QElapsedTimer call;
+        call.start();
+        window_->startSaving(target);
+        const qint64 startMs = call.elapsed();
+        QVERIFY(s->saving());
+        // An edit while it saves, and a second save of it.
+        std::vector<pelt::Layer> layers = s->document().layers;
+        layers[0].name = "Renamed while saving";
+        s->editLayers(layers, 0, "Rename");
+        // (The rename's own work, its hairs grown again and taken in, is not the save's: the
+        // watch restarts once it is done.)
+        QTRY_VERIFY_WITH_TIMEOUT(!s->busy(), kTimeoutMs);
+        QVERIFY(s->saving());
+        last = clock.elapsed();
+        longest = 0;
+        window_->startSaving(target);
+        QVERIFY(s->saving());
+        QTRY_VERIFY_WITH_TIMEOUT(!s->saving(), 4 * kTimeoutMs);
+        tick.stop();
+        disconnect(watch);
+        const qint64 total = clock.elapsed();
+        qInfo("save of %zu hairs: %lld ms in all, the call %lld ms, the window's longest wait %lld ms (ending at %lld ms)", s->groom().size(), total,
+              startMs, longest, longestAt);
+        QVERIFY2(total > 500, "the save must take long enough to show a freeze");
+        QVERIFY2(startMs < 100, qPrintable(QString::number(startMs)));
+        QVERIFY2(longest < 100, qPrintable(QString("longest wait %1 ms").arg(longest)));
+        QVERIFY(progress > 0.5f);  // the status bar was told
+        // The coalesced save held the edit: the document is clean and the file has the new name.
+        QVERIFY(!s->isModified());
+        QCOMPARE(s->projectPath(), target);
+        const pelt::Document back = pelt::load_project(target.toStdString());
+        QCOMPARE(QString::fromStdString(back.layers.at(0).name), QString("Renamed while saving"));
+    }
+
 private:
     // A document of one sparse fill layer over the test photo, in the test's folder.
     pelt::Document fillDocument(const std::string& name) const {
