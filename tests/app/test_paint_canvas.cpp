@@ -940,6 +940,18 @@ private slots:
         QVERIFY(session->document().render.match_plate);
         plate->setChecked(false);
         QVERIFY(!session->document().render.match_plate);
+        // Adaptive sampling's noise threshold (issue 30): 0.45 in a new document, the document's,
+        // kept with it; at 0 the box says every pixel takes the samples.
+        auto* noise = window_->renderPanel()->findChild<QDoubleSpinBox*>("renderNoiseThreshold");
+        QVERIFY(noise);
+        QCOMPARE(noise->value(), 0.45);
+        QCOMPARE(session->document().render.noise_threshold, 0.45f);
+        noise->setValue(0.0);
+        QVERIFY(noise->text().startsWith("Off"));
+        noise->setValue(0.3);
+        QCOMPARE(session->document().render.noise_threshold, 0.3f);
+        if (!qEnvironmentVariableIsEmpty("PELT_LOOK_DIR"))
+            window_->renderPanel()->grab().save(qEnvironmentVariable("PELT_LOOK_DIR") + "/render-panel.png");
         // The lights of one colour (issue 30): the same, in the Lights dock, one undo step.
         auto* shared = window_->lightsPanel()->findChild<QCheckBox*>("lightSharedColour");
         QVERIFY(shared);
@@ -954,6 +966,7 @@ private slots:
         QVERIFY(window_->saveProject(project));
         samples->setValue(16);
         plate->setChecked(true);
+        noise->setValue(0.45);
         shared->setChecked(true);
         session->setActiveLayer(0);
         QSignalSpy opened(session, &pelt::app::PaintSession::opened);
@@ -964,6 +977,8 @@ private slots:
         QCOMPARE(samples->value(), 7);
         QVERIFY(!plate->isChecked());
         QVERIFY(!session->document().render.match_plate);
+        QCOMPARE(noise->value(), 0.3);
+        QCOMPARE(session->document().render.noise_threshold, 0.3f);
         QVERIFY(!shared->isChecked());
         QVERIFY(!session->document().lights.auto_shared_colour);
         QCOMPARE(window_->layersPanel()->list()->currentRow(), 0);  // the list is top first: row 0 is layer 1
