@@ -62,6 +62,12 @@ struct RenderOptions {
     // and from their spread as many more, up to 4 spp, as bring the standard error of its mean
     // down to this, in sRGB luma (0-1); 0: every pixel takes spp.
     float noise_threshold = 0.0f;
+    // The rig whose lights' relative brightness the fur's shadow on the photo is weighted by, when
+    // it has the render's light directions (else the render's own rig): the colour calibration's
+    // passes scale every light alike, and the unscaled rig keeps their shares the same bits, so
+    // the map made in the first pass serves every pass and the render after them (a region, making
+    // its own, gets the same values).
+    const LightRig* share_rig = nullptr;
     // The same as a share of the photo's fine detail (photo_fine_detail over the fur's mattes, or
     // where the fur reaches): render_scene sets noise_threshold from it where that is 0 (the
     // document's render.noise_threshold), so the fur is rendered to the noise its plate's own

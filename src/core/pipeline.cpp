@@ -503,6 +503,10 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     for (std::size_t h = 0; h < groom.size(); ++h) rep.hairs += chosen[h] = photo_coloured(doc, groom, h) ? 1 : 0;
     if (rep.hairs == 0 || cal.passes <= 0) return rep;
     RenderOptions cheap = options;
+    // The passes scale the lights alike: the fur's shadow on the photo is weighted by the rig as
+    // it came (RenderOptions::share_rig), so one map serves them all.
+    const LightRig unscaled = rig;
+    if (!cheap.share_rig) cheap.share_rig = &unscaled;
     cheap.samples_per_pixel = std::max(1, cal.samples_per_pixel);
     cheap.all_lights = false;
     cheap.control = cal.control;
@@ -912,10 +916,12 @@ ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightR
     // between them (one layer).
     RenderReuse reuse;
     opt.reuse = &reuse;
+    const LightRig unscaled = lights;  // the shadow on the photo's weights (RenderOptions::share_rig)
     if (calibrating) {
         ColourCalibration cc;
         cc.control = control ? &*cal_part : nullptr;
         cc.document = &doc;
+        opt.share_rig = &unscaled;
         // Its passes see the shadows the merged render draws (render_scene's own, below).
         RenderOptions co = opt;
         Image receivers, outline;
@@ -994,10 +1000,16 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
             final_part.emplace(*opt.control, share, 1.0f);
             cc.control = &*calibrating;
         }
-        const CalibrationReport r = calibrate_colours(scene, groom, rig, opt, cc);
+        const LightRig unscaled = rig;
+        RenderOptions co = opt;
+        co.share_rig = &unscaled;
+        const CalibrationReport r = calibrate_colours(scene, groom, rig, co, cc);
         if (opt.dual_scale.empty()) opt.dual_scale = r.dual_scale;
         if (report) *report = r;
         if (final_part) opt.control = &*final_part;
+        // The render after the passes: its shadow on the photo weighted as theirs was.
+        opt.share_rig = &unscaled;
+        return render(scene.photo, scene.depth.depth, groom, rig, opt);
     }
     return render(scene.photo, scene.depth.depth, groom, rig, opt);
 }

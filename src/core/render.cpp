@@ -1580,16 +1580,21 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     if (fibre_shadows && opt.shadow_on_photo) {
         // Kept with a reused scene for the same light directions, relative brightness, receivers
         // (the calibration's passes scale every light alike).
-        // Each light's and the ambient's share of their summed luminance, rounded to 2^-20: the
-        // calibration's passes scale every light alike, and the rounded shares (what the map is
-        // made from) stay the same bits, so a whole render reuses the passes' map and a region,
-        // making its own, gets the same values.
-        double norm = luminance(rig.ambient);
-        for (const Light& l : lights) norm += luminance(l.colour);
+        // Each light's and the ambient's share of their summed luminance, rounded to 2^-20, from
+        // the unscaled rig where the caller has one (RenderOptions::share_rig): the calibration's
+        // passes scale every light alike, but a float product rounds per component, and the
+        // shares of the scaled lights could flip a rounding step (the map was then made again, up
+        // to three times on the dog cushion).
+        const bool same = opt.share_rig && opt.share_rig->lights.size() == lights.size() &&
+                          std::equal(lights.begin(), lights.end(), opt.share_rig->lights.begin(),
+                                     [](const Light& a, const Light& b) { return a.direction == b.direction; });
+        const LightRig& by = same ? *opt.share_rig : rig;
+        double norm = luminance(by.ambient);
+        for (const Light& l : by.lights) norm += luminance(l.colour);
         auto rounded = [&](float v) { return norm > 0 ? float(std::round(double(v) / norm * 1048576.0) / 1048576.0) : 0.0f; };
         std::vector<float> share;
-        for (const Light& l : lights) share.push_back(rounded(luminance(l.colour)));
-        const float ambient_share = rounded(luminance(rig.ambient));
+        for (const Light& l : by.lights) share.push_back(rounded(luminance(l.colour)));
+        const float ambient_share = rounded(luminance(by.ambient));
         std::vector<float> key{float(opt.scattering), ambient_share};
         for (std::size_t i = 0; i < lights.size(); ++i)
             key.insert(key.end(), {lights[i].direction.x, lights[i].direction.y, lights[i].direction.z, share[i]});

@@ -447,6 +447,32 @@ TEST_CASE("Adaptive sampling puts the samples where the fur is noisy, the pictur
     CHECK(render(photo, depth, g, rig, o).composite == a1.composite);
 }
 
+TEST_CASE("Lights scaled alike cast the same shadow on the photo, bit for bit, weighted by the rig they came from", "[render][shadow]") {
+    auto [photo, depth, g, rig, opt] = GridScene{};
+    rig.lights.push_back({normalize(P3{1, 0.3f, 1}), {0.37f, 0.29f, 0.21f}});
+    const RenderResult base = render(photo, depth, g, rig, opt);
+    // The colour calibration's way: every light and the ambient times one factor, the rig as it
+    // came kept for the shadow's weights. (At this factor the scaled lights' own shares round
+    // differently: without the rig they came from the shadow changes in its last bits.)
+    LightRig scaled = rig;
+    const float k = 1.1384f;
+    for (Light& l : scaled.lights) l.colour = {l.colour.r * k, l.colour.g * k, l.colour.b * k};
+    scaled.ambient = {scaled.ambient.r * k, scaled.ambient.g * k, scaled.ambient.b * k};
+    RenderOptions o = opt;
+    o.share_rig = &rig;
+    const RenderResult r = render(photo, depth, g, scaled, o);
+    CHECK(r.shadow == base.shadow);
+    std::size_t shadowed = 0;
+    for (int y = 0; y < base.shadow.height(); ++y)
+        for (int x = 0; x < base.shadow.width(); ++x) shadowed += base.shadow.at(x, y) < 0.999f;
+    CHECK(shadowed > 100);  // there is a shadow to compare
+    // A share rig of other directions is not this render's: its own lights weigh the shadow.
+    LightRig other = rig;
+    other.lights[0].direction = normalize(P3{0, 1, 1});
+    o.share_rig = &other;
+    CHECK(render(photo, depth, g, rig, o).shadow == base.shadow);
+}
+
 TEST_CASE("A stage of a task reports into its share of the task's progress and is cancelled with it", "[render]") {
     TaskControl task;
     std::vector<float> seen;
