@@ -1402,8 +1402,9 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     const int strata = std::max(1, int(std::floor(std::sqrt(double(spp)))));
     // Adaptive sampling in the shared-sample (splatting) render only: the calibration's lattice
     // and the per-sample shadows keep spp.
+    const bool pow2_grid = (strata & (strata - 1)) == 0;  // progressive_cell's grids
     const SampleBudget budget(spp, opt.share_samples && opt.pixel_step == 1 ? opt.noise_threshold : 0.0f,
-                              (strata & (strata - 1)) == 0 && strata * strata == spp);
+                              pow2_grid && strata * strata == spp);
     // A multiplier coprime with spp: s -> s * light_perm mod spp permutes the light strata, so they
     // do not line up with the rows of the pixel strata.
     std::uint64_t light_perm = std::uint64_t(std::max(1, int(0.618 * spp))) | 1u;
@@ -1739,7 +1740,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
     // Sample s's place in [0, 1)^2: stratified in a strata x strata grid (extra samples random).
     // Adaptive, in the order of progressive_cell (every prefix of a power-of-two grid spread over
     // the pixel), and the samples past spp stratified again, spp at a time.
-    const bool progressive = budget.adaptive() && (strata & (strata - 1)) == 0;
+    const bool progressive = budget.adaptive() && pow2_grid;
     auto stratified = [&](Rng& rng, int s, float& ux, float& uy) {
         ux = rng.uniform(), uy = rng.uniform();
         const int cells = strata * strata;

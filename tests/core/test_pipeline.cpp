@@ -117,6 +117,12 @@ Document fur_disk_doc(pelt::test::TempDir& tmp, const std::string& model) {
     return d;
 }
 
+// The Kajiya-Kay fur disk's document saved in `tmp` and its scene loaded from there.
+Scene fur_disk_scene(pelt::test::TempDir& tmp) {
+    save_document(fur_disk_doc(tmp, "kajiya-kay"), tmp.path("doc.json"));
+    return load_scene(tmp.path("doc.json"));
+}
+
 }  // namespace
 
 // Issue 12 section 2: the hairs' colours are solved through each model (its self-shadowing and
@@ -158,8 +164,7 @@ TEST_CASE("Calibrated fur reproduces the photo's luminance and chromaticity (Kaj
 // the passes after it rendered the same fur again (a third of a new document's render time).
 TEST_CASE("The colour calibration stops once converged, with the fur of running every pass", "[pipeline][render]") {
     pelt::test::TempDir tmp;
-    save_document(fur_disk_doc(tmp, "kajiya-kay"), tmp.path("doc.json"));
-    Scene scene = load_scene(tmp.path("doc.json"));
+    Scene scene = fur_disk_scene(tmp);
     const LightRig lights = scene_lights(scene);
     const Groom grown = grow_scene(scene, {}, &lights);
     RenderOptions opt = scene_render_options(scene);
@@ -192,8 +197,7 @@ TEST_CASE("The colour calibration stops once converged, with the fur of running 
 // multiple-scattering factors, and differ only in their own samples.
 TEST_CASE("The colour calibration's colours do not depend on the render's seed", "[pipeline][render]") {
     pelt::test::TempDir tmp;
-    save_document(fur_disk_doc(tmp, "kajiya-kay"), tmp.path("doc.json"));
-    const Scene scene = load_scene(tmp.path("doc.json"));
+    const Scene scene = fur_disk_scene(tmp);
     const LightRig rig0 = scene_lights(scene);
     const Groom groom0 = grow_scene(scene, {}, &rig0);
     auto solve = [&](std::uint64_t seed, Groom& groom, LightRig& rig) {
@@ -222,8 +226,7 @@ TEST_CASE("The colour calibration solved on a pixel lattice reaches the photo as
     CHECK(calibration_pixel_step(3000, 2000) == 2);
     CHECK(calibration_pixel_step(6000, 4000) == 4);
     pelt::test::TempDir tmp;
-    save_document(fur_disk_doc(tmp, "kajiya-kay"), tmp.path("doc.json"));
-    const Scene scene = load_scene(tmp.path("doc.json"));
+    const Scene scene = fur_disk_scene(tmp);
     const Image matte = scene.mattes.at(0);
     double ratio[3] = {0, 0, 0};
     for (int step : {1, 2}) {
@@ -376,8 +379,7 @@ TEST_CASE("A holdout keeps the object in front of the fur exactly the photo", "[
 // the same mean colour over the fur within 3 Delta E 2000 (they differ only by sample noise).
 TEST_CASE("A project's merged picture matches the final render", "[pipeline][render]") {
     pelt::test::TempDir tmp;
-    save_document(fur_disk_doc(tmp, "kajiya-kay"), tmp.path("doc.json"));
-    Scene scene = load_scene(tmp.path("doc.json"));
+    Scene scene = fur_disk_scene(tmp);
     LightRig rig = scene_lights(scene);
     Groom groom = grow_scene(scene, {}, &rig);
     const ProjectPictures pictures = project_pictures(scene, groom, rig, 4);
@@ -412,8 +414,7 @@ TEST_CASE("A project's merged picture matches the final render", "[pipeline][ren
 // colours and dual factors included), not a second, differently lit render.
 TEST_CASE("A project's pictures are the same from a given-up groom, and one layer's picture is the render's fur", "[pipeline][render]") {
     pelt::test::TempDir tmp;
-    save_document(fur_disk_doc(tmp, "kajiya-kay"), tmp.path("doc.json"));
-    Scene scene = load_scene(tmp.path("doc.json"));
+    Scene scene = fur_disk_scene(tmp);
     const LightRig rig = scene_lights(scene);
     const Groom groom = grow_scene(scene, {}, &rig);
     const Groom before = groom;
