@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cstddef>
 #include <functional>
+#include <string_view>
 #include <memory>
 
 namespace pelt {
@@ -50,6 +51,14 @@ public:
     void report(float fraction) const {
         if (on_progress) on_progress(fraction);
         if (parent_) parent_->report(from_ + (to_ - from_) * fraction);
+    }
+    // Which stage of a longer task runs now, passed up to the parents: a name the caller knows
+    // ("calibrate", "render"), and step of steps where it counts them (0 of 0: it does not). A
+    // progress bar says what the wait is for and times each stage by its own pace.
+    std::function<void(std::string_view stage, int step, int steps)> on_stage;
+    void stage(std::string_view name, int step = 0, int steps = 0) const {
+        if (on_stage) on_stage(name, step, steps);
+        if (parent_) parent_->stage(name, step, steps);
     }
 
 private:

@@ -178,7 +178,11 @@ struct RenderResult {
     std::uint64_t probe_rays = 0;
     bool plate_matched = false;  // the fur was given `plate`'s optics (RenderOptions::match_plate)
     PlateOptics plate;
-    double seconds = 0;
+    double seconds = 0;  // the render itself
+    // render_scene's colour calibration before it (0 and 0: none): what a caller timing the whole
+    // wait adds to `seconds`.
+    double calibration_seconds = 0;
+    int calibration_passes = 0;
     std::size_t embree_bytes = 0;  // BVH and render buffers, measured by Embree's memory callback
 };
 

@@ -22,9 +22,11 @@
 #include <QStandardPaths>
 #include <QVBoxLayout>
 
+#include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "hair_canvas.hpp"
 #include "paint_session.hpp"
 #include "pelt/document_json.hpp"
 #include "pelt/error.hpp"
@@ -108,6 +110,7 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     radius_->setToolTip(tr("Brush radius in photo pixels ([ and ], or Shift-drag on the canvas)"));
     grid->addWidget(new QLabel(tr("Radius"), box), 0, 0);
     grid->addWidget(radius_, 0, 2);
+    tagRow(grid, 0, Radius);
     connect(radius_, &QDoubleSpinBox::valueChanged, this, [this](double v) {
         if (quiet_) return;
         if (const Stroke* st = session_->selectedStrokeData())
@@ -116,6 +119,7 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     });
     smoothing_ = addFraction(grid, "smoothing", tr("Smoothing"),
                              tr("How much the stroke's path is smoothed: 0 keeps it as drawn, 1 evens out a shaky hand"));
+    tagRow(grid, grid->rowCount() - 1, Smoothing);
     connect(smoothing_, &QDoubleSpinBox::valueChanged, this, [this](double v) {
         if (quiet_) return;
         if (const Stroke* st = session_->selectedStrokeData())
@@ -133,6 +137,7 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
         const int row = grid->rowCount();
         grid->addWidget(new QLabel(tr("Direction"), box), row, 0);
         grid->addWidget(direction_, row, 1, 1, 2);
+        tagRow(grid, row, Direction);
     }
     connect(direction_, &QComboBox::activated, this, [this](int i) {
         if (quiet_) return;
@@ -141,9 +146,13 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     // The hair parameters' sliders, from the one table of them (pelt/parameters.hpp); the less
     // used ones under "More", folded away until asked for.
     for (const Param<HairParams>& p : hair_parameters())
-        if (p.on_slider() && !p.advanced && std::holds_alternative<float HairParams::*>(p.member)) addRow(grid, p);
+        if (p.on_slider() && !p.advanced && std::holds_alternative<float HairParams::*>(p.member)) {
+            addRow(grid, p);
+            tagRow(grid, grid->rowCount() - 1, Hair);
+        }
     mapValue_ = addFraction(grid, "mapValue", tr("Map value"),
                             tr("What the length and density map brushes paint: the share of the layer's length or density (1: all of it)"));
+    tagRow(grid, grid->rowCount() - 1, MapValue);
     connect(mapValue_, &QDoubleSpinBox::valueChanged, this, [this](double v) {
         if (!quiet_) session_->setMapValue(float(v));
     });
@@ -152,6 +161,7 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     tilt->setToolTip(tr("With a tablet: the more the pen leans, the flatter the hair lies (upright: the flatness above)"));
     tilt->setChecked(session_->useTilt());
     grid->addWidget(tilt, grid->rowCount(), 0, 1, 3);
+    parts_.push_back({Tilt, tilt});
     connect(tilt, &QCheckBox::toggled, this, [this](bool on) { session_->setUseTilt(on); });
     rootColour_ = new QPushButton(tr("Root colour"), box);
     rootColour_->setObjectName("rootColour");
@@ -160,6 +170,7 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     const int r = grid->rowCount();
     grid->addWidget(rootColour_, r, 0, 1, 2);
     grid->addWidget(tipColour_, r, 2);
+    tagRow(grid, r, Colours);
     connect(rootColour_, &QPushButton::clicked, this, [this] { pickColour(false); });
     connect(tipColour_, &QPushButton::clicked, this, [this] { pickColour(true); });
     auto* more = new QToolButton(box);
@@ -170,6 +181,8 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     more->setArrowType(Qt::RightArrow);
     more->setAutoRaise(true);
     grid->addWidget(more, grid->rowCount(), 0, 1, 3);
+    parts_.push_back({Hair, more});
+    moreButton_ = more;
     auto* moreBox = new QWidget(box);
     moreBox->setObjectName("moreBox");
     auto* moreGrid = new QGridLayout(moreBox);
@@ -178,6 +191,7 @@ BrushPanel::BrushPanel(PaintSession* session, QWidget* parent) : QWidget(parent)
     for (const Param<HairParams>& p : hair_parameters())
         if (p.on_slider() && p.advanced && std::holds_alternative<float HairParams::*>(p.member)) addRow(moreGrid, p);
     moreBox->setVisible(false);
+    moreBox_ = moreBox;
     grid->addWidget(moreBox, grid->rowCount(), 0, 1, 3);
     connect(more, &QToolButton::toggled, this, [more, moreBox](bool on) {
         more->setArrowType(on ? Qt::DownArrow : Qt::RightArrow);
@@ -286,15 +300,75 @@ void BrushPanel::addRow(QGridLayout* grid, const Param<HairParams>& param) {
     rows_.push_back(row);
 }
 
+void BrushPanel::tagRow(QGridLayout* grid, int row, Part part) {
+    for (int c = 0; c < grid->columnCount(); ++c)
+        if (QLayoutItem* item = grid->itemAtPosition(row, c))
+            if (QWidget* w = item->widget(); w && std::none_of(parts_.begin(), parts_.end(), [w](const auto& p) { return p.second == w; }))
+                parts_.push_back({part, w});
+}
+
+void BrushPanel::setCanvasTool(CanvasTool tool, bool eyedropper) {
+    canvasTool_ = int(tool);
+    eyedropper_ = eyedropper;
+    refresh();
+}
+
+unsigned BrushPanel::shownParts() const {
+    if (eyedropper_) return Colours;
+    switch (CanvasTool(canvasTool_)) {
+        case CanvasTool::MatteBrush:
+        case CanvasTool::MatteEraser:
+        case CanvasTool::HoldoutBrush:
+        case CanvasTool::HoldoutEraser:
+        case CanvasTool::PullDepth:
+        case CanvasTool::PushDepth:
+        case CanvasTool::SmoothDepth: return Radius;
+        case CanvasTool::LengthMap:
+        case CanvasTool::DensityMap: return Radius | MapValue;
+        case CanvasTool::SmartMatte:
+        case CanvasTool::SmartHoldout: return 0;
+        case CanvasTool::Select:  // a selected stroke's parameters, else the brush's (below)
+        case CanvasTool::None: break;
+    }
+    if (session_->selectedStrokeData()) return Radius | Smoothing | Hair | Colours;
+    switch (session_->tool()) {
+        case Tool::Erase: return Radius | Smoothing;
+        case Tool::Comb: return Radius | Smoothing | Tilt;
+        default: return Radius | Smoothing | Direction | Hair | Tilt | Colours;
+    }
+}
+
 void BrushPanel::refresh() {
     quiet_ = true;
     const HairParams p = shown();
     const Stroke* st = session_->selectedStrokeData();
     const Tool tool = session_->tool();
-    box_->setTitle(st                   ? tr("Selected stroke %1: its hairs change as you edit").arg(session_->selectedStroke() + 1)
-                   : tool == Tool::Comb  ? tr("Comb brush: the next stroke")
-                   : tool == Tool::Erase ? tr("Erase brush: the next stroke")
-                                         : tr("Grow brush: the next stroke"));
+    QString title;
+    switch (eyedropper_ ? CanvasTool::None : CanvasTool(canvasTool_)) {
+        case CanvasTool::MatteBrush: title = tr("Matte brush: where the layer's fur may grow"); break;
+        case CanvasTool::MatteEraser: title = tr("Matte eraser: where the layer's fur may not grow"); break;
+        case CanvasTool::HoldoutBrush: title = tr("Holdout brush: what lies in front of the fur"); break;
+        case CanvasTool::HoldoutEraser: title = tr("Holdout eraser: where the fur shows again"); break;
+        case CanvasTool::SmartMatte: title = tr("Smart matte: drag a box around the object"); break;
+        case CanvasTool::SmartHoldout: title = tr("Smart holdout: drag a box around what lies in front of the fur"); break;
+        case CanvasTool::LengthMap: title = tr("Length map brush: paints toward the map value"); break;
+        case CanvasTool::DensityMap: title = tr("Density map brush: paints toward the map value"); break;
+        case CanvasTool::PullDepth: title = tr("Pull depth: raises the surface under the brush"); break;
+        case CanvasTool::PushDepth: title = tr("Push depth: lowers the surface under the brush"); break;
+        case CanvasTool::SmoothDepth: title = tr("Smooth depth: evens out the surface under the brush"); break;
+        case CanvasTool::Select:
+        case CanvasTool::None: break;
+    }
+    if (eyedropper_) title = tr("Pick colour: click the photo for the brush's colour");
+    if (title.isEmpty())
+        title = st                   ? tr("Selected stroke %1: its hairs change as you edit").arg(session_->selectedStroke() + 1)
+                : tool == Tool::Comb  ? tr("Comb brush: the next stroke")
+                : tool == Tool::Erase ? tr("Erase brush: the next stroke")
+                                      : tr("Grow brush: the next stroke");
+    box_->setTitle(title);
+    const unsigned parts = shownParts();
+    for (const auto& [part, w] : parts_) w->setVisible((parts & part) != 0);
+    moreBox_->setVisible((parts & Hair) && moreButton_->isChecked());
     for (const Row& row : rows_) row.box->setValue(double(p.*(row.field)));
     radius_->setValue(st ? st->radius : session_->brushRadius());
     smoothing_->setValue(st ? st->smoothing : session_->smoothing());

@@ -16,10 +16,12 @@ class QGridLayout;
 class QGroupBox;
 class QPushButton;
 class QSlider;
+class QToolButton;
 
 namespace pelt::app {
 
 class PaintSession;
+enum class CanvasTool;  // hair_canvas.hpp
 
 // A brush preset: a name, a radius and the hair parameters.
 struct BrushPreset {
@@ -37,6 +39,10 @@ public:
     explicit BrushPanel(PaintSession* session, QWidget* parent = nullptr);
     // Shows the session's brush (after a document opened, a preset, [ and ]).
     void refresh();
+    // The canvas's tool (a matte, holdout, map or depth brush, a smart box, the stroke picker, the
+    // eyedropper; None: the session's grow, comb or erase): the dock names it and shows only the
+    // controls that tool uses.
+    void setCanvasTool(CanvasTool tool, bool eyedropper);
     void applyPreset(const BrushPreset& preset);
     QComboBox* presets() const { return presets_; }
 
@@ -55,6 +61,10 @@ private:
     void setShown(const HairParams& params, const QString& what);
     void savePreset();
     void loadPresets();
+    // Which controls a tool uses: each widget of the dock belongs to one part.
+    enum Part : unsigned { Radius = 1, Smoothing = 2, Direction = 4, Hair = 8, MapValue = 16, Tilt = 32, Colours = 64 };
+    void tagRow(QGridLayout* grid, int row, Part part);  // the widgets of a grid row
+    unsigned shownParts() const;
 
     PaintSession* session_;
     std::vector<Row> rows_;
@@ -67,6 +77,11 @@ private:
     QComboBox* presets_ = nullptr;
     QGroupBox* box_ = nullptr;
     std::vector<BrushPreset> presetList_;
+    std::vector<std::pair<Part, QWidget*>> parts_;
+    QWidget* moreBox_ = nullptr;  // the Hair part's folded rows, open when moreButton_ is checked
+    QToolButton* moreButton_ = nullptr;
+    int canvasTool_ = 0;  // CanvasTool::None
+    bool eyedropper_ = false;
     bool quiet_ = false;
 };
 

@@ -271,6 +271,8 @@ HairCanvas::HairCanvas(PaintSession* session, QWidget* parent) : QOpenGLWidget(p
         update();
     });
     connect(session_, &PaintSession::selectionChanged, this, &HairCanvas::redrawAll);
+    // [ and ] resize the brush: its outline follows at once, not when the pointer next moves.
+    connect(session_, &PaintSession::brushChanged, this, qOverload<>(&QWidget::update));
     connect(session_, &PaintSession::layersChanged, this, [this] {
         overlayDirty_ = true;
         update();

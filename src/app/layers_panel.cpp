@@ -86,13 +86,24 @@ int LayersPanel::layerOfRow(int row) const { return int(session_->document().lay
 
 void LayersPanel::refresh() {
     quiet_ = true;
-    list_->clear();
+    // The rows are updated where they stand when the layers are as many as before: a rename
+    // arrives while the list's editor is still closing, and must not delete the item it edits.
     const auto& layers = session_->document().layers;
-    for (std::size_t k = layers.size(); k-- > 0;) {
-        auto* item = new QListWidgetItem(QString::fromStdString(layers[k].name), list_);
-        item->setFlags(item->flags() | Qt::ItemIsEditable | Qt::ItemIsUserCheckable);
-        item->setCheckState(layers[k].visible ? Qt::Checked : Qt::Unchecked);
-        item->setToolTip(tr("%n strokes", nullptr, int(layers[k].strokes.size())));
+    if (list_->count() != int(layers.size())) {
+        list_->clear();
+        for (std::size_t k = layers.size(); k-- > 0;) {
+            auto* item = new QListWidgetItem(list_);
+            item->setFlags(item->flags() | Qt::ItemIsEditable | Qt::ItemIsUserCheckable);
+        }
+    }
+    for (std::size_t k = 0; k < layers.size(); ++k) {
+        QListWidgetItem* item = list_->item(rowOfLayer(int(k)));
+        const QString name = QString::fromStdString(layers[k].name);
+        const Qt::CheckState check = layers[k].visible ? Qt::Checked : Qt::Unchecked;
+        const QString tip = tr("%n strokes", nullptr, int(layers[k].strokes.size()));
+        if (item->text() != name) item->setText(name);
+        if (item->checkState() != check) item->setCheckState(check);
+        if (item->toolTip() != tip) item->setToolTip(tip);
     }
     if (!layers.empty()) {
         const int l = std::clamp(session_->layer(), 0, int(layers.size()) - 1);

@@ -174,6 +174,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
 
     sizeLabel_ = new QLabel;
     depthLabel_ = new QLabel;
+    depthLabel_->setObjectName("depthLabel");
     statusBar()->addPermanentWidget(sizeLabel_);
     statusBar()->addPermanentWidget(depthLabel_);
 
@@ -212,7 +213,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     connect(session_->undoStack(), &QUndoStack::cleanChanged, this, [this] { updateTitle(); });
     // Every edit hands the autosaver a snapshot; it writes the newest at its interval, off this thread.
     connect(session_->undoStack(), &QUndoStack::indexChanged, this, [this] {
-        if (autosaver_) autosaver_->update(session_->document());
+        if (autosaver_) autosaver_->update(session_->documentToSave());
     });
     connect(session_, &PaintSession::opened, this, [this] {
         startAutosave();
@@ -309,6 +310,7 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     QToolBar* toolbar = addToolBar(tr("Tools"));
     toolbar->setObjectName("toolBar");
     auto* group = new QActionGroup(this);
+    toolGroup_ = group;
     struct ToolDef {
         QString text, name, key, tip;
         std::function<void()> select;
@@ -321,6 +323,7 @@ void MainWindow::buildMenus(QDockWidget* dock) {
                 canvas_->setEyedropper(false);
                 canvas_->setCanvasTool(CanvasTool::None);
             }
+            brushPanel_->setCanvasTool(CanvasTool::None, false);
         };
     };
     auto canvasMode = [this](CanvasTool tool, bool eyedropper) {
@@ -329,10 +332,11 @@ void MainWindow::buildMenus(QDockWidget* dock) {
             if (tool != CanvasTool::Select) session_->selectStroke(-1);
             canvas_->setCanvasTool(tool);
             canvas_->setEyedropper(eyedropper);
+            brushPanel_->setCanvasTool(tool, eyedropper);
         };
     };
     const std::vector<ToolDef> defs = {
-        {tr("&Grow"), "toolGrow", "G", tr("Grow fur along the stroke"), stroke(pelt::Tool::Grow)},
+        {tr("&Grow"), "toolGrow", "B", tr("Grow fur along the stroke (B, as a painting program's brush, or G)"), stroke(pelt::Tool::Grow)},
         {tr("&Comb"), "toolComb", "C", tr("Comb the layer's fur along the stroke"), stroke(pelt::Tool::Comb)},
         {tr("&Erase"), "toolErase", "E", tr("Erase the layer's fur under the brush"), stroke(pelt::Tool::Erase)},
         {tr("&Matte brush"), "toolMatte", "M", tr("Paint where the layer's fur may grow (its matte)"), canvasMode(CanvasTool::MatteBrush, false)},
@@ -361,7 +365,8 @@ void MainWindow::buildMenus(QDockWidget* dock) {
         QAction* a = tools->addAction(t.text);
         a->setObjectName(t.name);
         a->setCheckable(true);
-        a->setShortcut(QKeySequence(t.key));
+        if (t.name == "toolGrow") a->setShortcuts({QKeySequence(t.key), QKeySequence(tr("G"))});
+        else a->setShortcut(QKeySequence(t.key));
         a->setToolTip(t.tip);
         a->setChecked(t.name == "toolGrow");
         group->addAction(a);
@@ -392,10 +397,18 @@ void MainWindow::buildMenus(QDockWidget* dock) {
 
     QMenu* view = menuBar()->addMenu(tr("&View"));
     if (canvas_) {
+        // Before/after on a key no painting program gives a tool (B is the brush in Krita and
+        // Photoshop): the photo alone while it is off, and the status bar says so.
         QAction* fur = view->addAction(tr("Show &fur (before/after)"));
+        fur->setObjectName("showFur");
         fur->setCheckable(true);
         fur->setChecked(true);
-        fur->setShortcut(QKeySequence(tr("B")));
+        fur->setShortcut(QKeySequence(Qt::Key_Backslash));
+        connect(fur, &QAction::toggled, this, [this](bool on) {
+            if (!on) statusBar()->showMessage(tr("Before: the photo alone, the fur hidden (\\ shows it again)"));
+            else statusBar()->clearMessage();
+        });
+        documentActions_ << fur;
         connect(fur, &QAction::toggled, canvas_, &HairCanvas::setShowFur);
         view->addSeparator();
     }
@@ -420,10 +433,14 @@ void MainWindow::buildMenus(QDockWidget* dock) {
                 if (tabs_->currentWidget() == canvas_) f(canvas_);
             };
         };
+        // As Krita: = and + (either shift), the keypad's + and -.
         QAction* in = view->addAction(tr("Zoom &in"), this, onCanvas([](HairCanvas* c) { c->zoomCentred(1.25); }));
-        in->setShortcuts({QKeySequence(tr("+")), QKeySequence(tr("="))});
+        in->setObjectName("zoomIn");
+        in->setShortcuts({QKeySequence(Qt::Key_Equal), QKeySequence(Qt::Key_Plus), QKeySequence(Qt::SHIFT | Qt::Key_Plus),
+                          QKeySequence(Qt::KeypadModifier | Qt::Key_Plus)});
         QAction* out = view->addAction(tr("Zoom &out"), this, onCanvas([](HairCanvas* c) { c->zoomCentred(0.8); }));
-        out->setShortcut(QKeySequence(tr("-")));
+        out->setObjectName("zoomOut");
+        out->setShortcuts({QKeySequence(Qt::Key_Minus), QKeySequence(Qt::KeypadModifier | Qt::Key_Minus)});
         QAction* actual = view->addAction(tr("&Actual pixels"), this, onCanvas([](HairCanvas* c) { c->actualPixels(); }));
         actual->setShortcut(QKeySequence(tr("1")));
         view->addSeparator();
@@ -431,7 +448,9 @@ void MainWindow::buildMenus(QDockWidget* dock) {
         smaller->setShortcut(QKeySequence(tr("[")));
         QAction* larger = view->addAction(tr("&Larger brush"), this, [this] { session_->setBrushRadius(session_->brushRadius() * 1.15f); });
         larger->setShortcut(QKeySequence(tr("]")));
+        documentActions_ << in << out << actual << smaller << larger;
     }
+    documentActions_ << fit;
     view->addSeparator();
     view->addAction(dock->toggleViewAction());
 
@@ -480,6 +499,7 @@ void MainWindow::showDocument() {
     photoView_->setImage(to_qimage(session_->picture()));
     // The old depth belongs to the old document: neither shown nor exported any more.
     depth_.reset();
+    depthSeconds_ = 0;
     shaded_ = {};
     for (ImageView* v : std::initializer_list<ImageView*>{shadedView_, skewedView_}) {
         v->setImage({});
@@ -513,7 +533,7 @@ QString MainWindow::shortcutsHelp() const {
               "<tr><td><b>Ctrl+O</b></td><td>Open a photo or project</td></tr>"
               "<tr><td><b>Ctrl+S</b>, <b>Ctrl+Shift+S</b></td><td>Save, Save As (.pelt)</td></tr>"
               "<tr><td><b>Ctrl+Z</b>, <b>Ctrl+Shift+Z</b></td><td>Undo, Redo</td></tr>"
-              "<tr><td><b>G</b>, <b>C</b>, <b>E</b></td><td>Grow, comb, erase (a pen's eraser end erases)</td></tr>"
+              "<tr><td><b>B</b> (or <b>G</b>), <b>C</b>, <b>E</b></td><td>Grow brush, comb, erase (a pen's eraser end erases)</td></tr>"
               "<tr><td><b>I</b></td><td>Eyedropper: the brush's colour from the photo</td></tr>"
               "<tr><td><b>V</b></td><td>Select a stroke to edit its parameters; <b>Esc</b> deselects, <b>Delete</b> deletes it</td></tr>"
               "<tr><td><b>Esc</b></td><td>While a stroke grows: cancel it</td></tr>"
@@ -523,9 +543,9 @@ QString MainWindow::shortcutsHelp() const {
               "<tr><td><b>Shift+S</b></td><td>Smart holdout: drag a box around the object in front of the fur</td></tr>"
               "<tr><td><b>L</b>, <b>D</b></td><td>Length map, density map: paint toward the brush's map value</td></tr>"
               "<tr><td><b>P</b>, <b>Shift+P</b>, <b>O</b></td><td>Pull, push, smooth the depth</td></tr>"
-              "<tr><td><b>B</b></td><td>Before/after: the photo alone</td></tr>"
+              "<tr><td><b>\\</b></td><td>Before/after: the photo alone, and back</td></tr>"
               "<tr><td><b>[</b>, <b>]</b>, <b>Shift-drag</b></td><td>Brush smaller, larger</td></tr>"
-              "<tr><td><b>Wheel</b>, <b>+</b>, <b>-</b></td><td>Zoom</td></tr>"
+              "<tr><td><b>Wheel</b>, <b>=</b> or <b>+</b>, <b>-</b> (keypad too)</td><td>Zoom in, out</td></tr>"
               "<tr><td><b>Space-drag</b>, <b>middle button</b></td><td>Pan</td></tr>"
               "<tr><td><b>F</b>, <b>Ctrl+0</b></td><td>Fit to window</td></tr>"
               "<tr><td><b>1</b></td><td>100 %</td></tr>"
@@ -696,7 +716,7 @@ void MainWindow::startAutosave() {
     }
     const int seconds = QSettings().value("autosave/intervalSeconds", 60).toInt();
     autosaver_ = std::make_unique<pelt::Autosaver>(target, std::chrono::milliseconds(std::max(1, seconds) * 1000));
-    if (session_->isModified()) autosaver_->update(session_->document());
+    if (session_->isModified()) autosaver_->update(session_->documentToSave());
     updateTitle();
 }
 
@@ -878,7 +898,9 @@ void MainWindow::showDepth(const DepthViewsOutput& out) {
 }
 
 void MainWindow::showDepthLabel() {
-    const double seconds = session_->depthSeconds();
+    // The time of the estimate shown: an edit that keeps the depth reuses it (0 s of its own).
+    if (session_->depthSeconds() > 0) depthSeconds_ = session_->depthSeconds();
+    const double seconds = depthSeconds_;
     const QString relief = tr("relief 0–%1 px").arg(double(maxDepth_), 0, 'f', 1);
     depthLabel_->setText(seconds > 0 ? tr("Depth %1 s · %2").arg(seconds, 0, 'f', seconds < 10 ? 2 : 1).arg(relief) : tr("Depth · %1").arg(relief));
 }
@@ -938,10 +960,16 @@ void MainWindow::reportError(const QString& message, const QString& headline) {
 }
 
 void MainWindow::updateActions() {
+    // Without a document (the start page) there is nothing to paint, render or view.
+    const bool doc = session_->hasDocument();
     if (saveAction_) {
-        saveAction_->setEnabled(session_->hasDocument());
-        saveAsAction_->setEnabled(session_->hasDocument());
+        saveAction_->setEnabled(doc);
+        saveAsAction_->setEnabled(doc);
     }
+    if (toolGroup_) toolGroup_->setEnabled(doc);
+    for (QAction* a : documentActions_) a->setEnabled(doc);
+    for (QWidget* w : std::initializer_list<QWidget*>{brushPanel_, layersPanel_, lightsPanel_, renderPanel_, panel_})
+        if (w) w->setEnabled(doc);
     exportDepthAction_->setEnabled(depth_ != nullptr);
     exportShadedAction_->setEnabled(!shaded_.empty());
 }

@@ -18,6 +18,7 @@
 
 class QAction;
 class QDockWidget;
+class QActionGroup;
 class QLabel;
 class QMenu;
 class QTabWidget;
@@ -184,6 +185,8 @@ private:
     QAction* exportDepthAction_ = nullptr;
     QAction* exportShadedAction_ = nullptr;
     QAction* cancelStrokeAction_ = nullptr;  // Esc while a stroke grows
+    QActionGroup* toolGroup_ = nullptr;      // the tools: nothing to paint on without a document
+    QList<QAction*> documentActions_;        // view actions that act on a document
     QTimer growthTimer_;                     // the status bar's word on a stroke that takes a while
     bool showingGrowth_ = false;
 
@@ -192,6 +195,7 @@ private:
     std::shared_ptr<const pelt::Image> depth_;  // what the depth views show (the session's depth)
     pelt::Image shaded_;  // linear, what Export shaded PNG writes
     float maxDepth_ = 0;  // of depth_, pixels
+    double depthSeconds_ = 0;  // the last estimate of this document's depth took (0: from its cache)
     QString lastDir_;     // where the file dialogs start
     bool errorDialogs_ = true;
     bool closeAfterSave_ = false;  // the window was asked to close while a save ran

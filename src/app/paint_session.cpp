@@ -28,6 +28,21 @@ namespace {
 
 std::string native(const QString& path) { return QFile::encodeName(path).toStdString(); }
 
+// The brush radius's range, photo pixels.
+constexpr float kMinBrushRadius = 1.0f, kMaxBrushRadius = 2000.0f;
+
+// The app's brush radius kept in a document (extra["app"]["brush_radius"], the documented place
+// for application data); 0 when there is none, or it is no number in the brush's range (a file
+// edited by hand is read, never refused, for what is only a convenience).
+float stored_brush_radius(const Document& d) {
+    const auto app = d.extra.find("app");
+    if (app == d.extra.end() || !app->is_object()) return 0.0f;
+    const auto r = app->find("brush_radius");
+    if (r == app->end() || !r->is_number()) return 0.0f;
+    const double v = r->get<double>();
+    return std::isfinite(v) && v >= kMinBrushRadius && v <= kMaxBrushRadius ? float(v) : 0.0f;
+}
+
 std::vector<Point2> image_points(const std::vector<QPointF>& points) {
     std::vector<Point2> out;
     out.reserve(points.size());
@@ -168,6 +183,7 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         ++groomSerial_;
         live_.clear();
         projectPath_ = l->project ? l->path : QString();
+        openedPath_ = l->path;
         // The layer painted on when it was saved; else the first visible strokes layer, else the
         // top visible one.
         layer_ = doc_.active_layer >= 0 && std::size_t(doc_.active_layer) < doc_.layers.size() ? doc_.active_layer : -1;
@@ -178,7 +194,9 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         if (layer_ < 0) layer_ = 0;
         doc_.active_layer = layer_;
         brush_ = doc_.layers[std::size_t(layer_)].defaults;
-        radius_ = new_brush_radius(growth_->scene.photo.width(), growth_->scene.photo.height());  // photo pixels
+        // The radius the document was saved with; else one for the photo's size (photo pixels).
+        radius_ = stored_brush_radius(doc_);
+        if (radius_ <= 0.0f) radius_ = new_brush_radius(growth_->scene.photo.width(), growth_->scene.photo.height());
         selected_ = selectedLayer_ = -1;
         emit opened();
         emit selectionChanged();
@@ -312,10 +330,17 @@ void PaintSession::setSmoothing(float s) {
 }
 
 void PaintSession::setBrushRadius(float r) {
-    const float v = std::clamp(r, 1.0f, 2000.0f);
+    const float v = std::clamp(r, kMinBrushRadius, kMaxBrushRadius);
     if (v == radius_) return;
     radius_ = v;
     emit brushChanged();
+}
+
+Document PaintSession::documentToSave() const {
+    Document d = doc_;
+    if (!d.extra.contains("app") || !d.extra["app"].is_object()) d.extra["app"] = nlohmann::json::object();
+    d.extra["app"]["brush_radius"] = radius_;
+    return d;
 }
 
 void PaintSession::adoptRecovered(const QString& projectPath) {
@@ -673,13 +698,22 @@ void PaintSession::editLayers(std::vector<Layer> layers, int active, const QStri
 }
 
 void PaintSession::applyLayers(const std::vector<Layer>& layers, int active) {
+    // A rename (or its undo) changes no hair: nothing is grown again. The names are swapped in
+    // to compare the rest, so no layer (with its strokes) is copied for it.
+    bool names_only = layers.size() == doc_.layers.size();
+    for (std::size_t i = 0; i < layers.size() && names_only; ++i) {
+        std::string was = std::exchange(doc_.layers[i].name, layers[i].name);
+        names_only = doc_.layers[i] == layers[i];
+        doc_.layers[i].name = std::move(was);
+    }
     doc_.layers = layers;
     layer_ = std::clamp(active, 0, int(layers.size()) - 1);
     doc_.active_layer = layers.empty() ? -1 : layer_;
     brush_ = doc_.layers[std::size_t(layer_)].defaults;
     emit layersChanged();
     emit brushChanged();
-    startRebuild();
+    // A rebuild under way is for the document before: it starts again once it sees the new one.
+    if (!names_only || rebuildPending_) startRebuild();
 }
 
 void PaintSession::setLightSettings(const LightSettings& settings, const QString& what) {
@@ -899,7 +933,7 @@ void PaintSession::startSave(const QString& path) {
     saveJob_ = job;
     saving_ = true;
     emit saveProgress(0.0f);
-    saveWatcher_.setFuture(QtConcurrent::run([job, doc = doc_, growth = growth_, groom = groom_, self = QPointer<PaintSession>(this)]() mutable {
+    saveWatcher_.setFuture(QtConcurrent::run([job, doc = documentToSave(), growth = growth_, groom = groom_, self = QPointer<PaintSession>(this)]() mutable {
         try {
             TaskControl control;
             control.on_progress = [job, self](float f) {

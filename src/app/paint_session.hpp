@@ -66,9 +66,15 @@ public:
     // before going on.
     void saveAs(const QString& path);
     const QString& projectPath() const { return projectPath_; }
+    // The file the document stands for: its project once saved, else the photo or document it was
+    // opened from (where export dialogs start, and the name they offer).
+    QString sourcePath() const { return projectPath_.isEmpty() ? openedPath_ : projectPath_; }
 
     bool hasDocument() const { return growth_ != nullptr; }
     const Document& document() const { return doc_; }
+    // The document as a save writes it: with the app's state that is no step in the history (the
+    // brush radius, under extra["app"], read back when the project opens).
+    Document documentToSave() const;
     const Image& photo() const;
     // What the Photo tab shows: a project's merged picture as saved (the photo with its fur), or
     // the photo.
@@ -259,6 +265,7 @@ private:
     void afterGrowth();   // grow again if points came in meanwhile, or commit a finished stroke
 
     Document doc_;
+    QString openedPath_;  // the file the document was opened from
     std::shared_ptr<const Growth> growth_;
     Groom groom_, live_;
     QUndoStack undo_;

@@ -6,6 +6,7 @@
 #include <QCoreApplication>
 #include <QFile>
 #include <QFileDialog>
+#include <QFileInfo>
 #include <QFormLayout>
 #include <QHBoxLayout>
 #include <QLabel>
@@ -39,6 +40,10 @@ struct RenderPanel::Job {
     RenderOptions options;
     TaskControl control;
     std::atomic<float> progress{0.0f};
+    // The stage running (TaskControl::stage): none yet, the colour calibration's pass `step` of
+    // at most `steps`, or the render.
+    enum Stage { Starting, Calibrating, Rendering };
+    std::atomic<int> stage{Starting}, step{0}, steps{0};
     RenderResult result;
     QString error;
     bool cancelled = false;
@@ -120,11 +125,11 @@ RenderPanel::RenderPanel(PaintSession* session, QWidget* parent) : QWidget(paren
     connect(renderButton_, &QPushButton::clicked, this, &RenderPanel::start);
     connect(cancelButton_, &QPushButton::clicked, this, &RenderPanel::cancel);
     connect(exrButton_, &QPushButton::clicked, this, [this] {
-        const QString p = QFileDialog::getSaveFileName(this, tr("Export Render"), QString(), tr("OpenEXR (*.exr)"));
+        const QString p = QFileDialog::getSaveFileName(this, tr("Export Render"), exportSuggestion("exr"), tr("OpenEXR (*.exr)"));
         if (!p.isEmpty()) exportExr(p.endsWith(".exr", Qt::CaseInsensitive) ? p : p + ".exr");
     });
     connect(pngButton_, &QPushButton::clicked, this, [this] {
-        const QString p = QFileDialog::getSaveFileName(this, tr("Export Render"), QString(), tr("PNG (*.png)"));
+        const QString p = QFileDialog::getSaveFileName(this, tr("Export Render"), exportSuggestion("png"), tr("PNG (*.png)"));
         if (!p.isEmpty()) exportPng(p.endsWith(".png", Qt::CaseInsensitive) ? p : p + ".png");
     });
     timer_.setInterval(100);
@@ -149,12 +154,7 @@ RenderPanel::RenderPanel(PaintSession* session, QWidget* parent) : QWidget(paren
         result_ = std::move(job->result);
         depth_ = std::move(job->depth);
         progress_->setValue(1000);
-        status_->setText(tr("%1 x %2, %3 hairs, %4 spp in %5 s")
-                             .arg(result_.composite.width())
-                             .arg(result_.composite.height())
-                             .arg(qulonglong(job->groom.size()))
-                             .arg(job->options.samples_per_pixel)
-                             .arg(result_.seconds, 0, 'f', 1));
+        status_->setText(finishedText(*job, double(clock_.elapsed()) / 1000.0));
         exrButton_->setEnabled(true);
         pngButton_->setEnabled(true);
         emit resultChanged();
@@ -176,6 +176,7 @@ RenderPanel::RenderPanel(PaintSession* session, QWidget* parent) : QWidget(paren
         result_ = {};
         exrButton_->setEnabled(false);
         pngButton_->setEnabled(false);
+        progress_->setValue(0);  // the bar is the next render's
         status_->setText(tr("The document changed since the last render"));
         emit resultChanged();
     });
@@ -202,6 +203,12 @@ void RenderPanel::start() {
     job->options.scratch_groom = &job->groom;  // the job's own copy, lent to the render: no second copy of its points
     Job* j = job.get();
     job->control.on_progress = [j](float f) { j->progress.store(f); };
+    job->control.on_stage = [j](std::string_view name, int step, int steps) {
+        j->step.store(step);
+        j->steps.store(steps);
+        j->stage.store(name == "calibrate" ? Job::Calibrating : name == "render" ? Job::Rendering : Job::Starting);
+    };
+    stageShown_ = -1;
     job_ = job;
     renderButton_->setEnabled(false);
     cancelButton_->setEnabled(true);
@@ -231,7 +238,47 @@ void RenderPanel::poll() {
     const float f = job_->progress.load();
     progress_->setValue(int(f * 1000));
     const double el = double(clock_.elapsed()) / 1000.0;
-    if (f > 0.02f) status_->setText(tr("Rendering: %1 % \u00b7 %2 s left").arg(int(f * 100)).arg(el * (1.0 - f) / f, 0, 'f', 0));
+    // Each stage timed by its own pace: the calibration's passes (how many it takes is known only
+    // when it converges) say how far they are, the render how long it has left at the rate it
+    // goes since it began, not at the whole wait's.
+    const int stage = job_->stage.load();
+    if (stage != stageShown_) {
+        stageShown_ = stage;
+        stageClock_.start();
+        stageFrom_ = f;
+    }
+    const double stageEl = double(stageClock_.elapsed()) / 1000.0;
+    const float done = stageFrom_ < 1.0f ? (f - stageFrom_) / (1.0f - stageFrom_) : 0.0f;
+    if (stage == Job::Calibrating)
+        status_->setText(tr("Matching the photo's colours: pass %1 of at most %2 \u00b7 %3 s").arg(job_->step.load()).arg(job_->steps.load()).arg(el, 0, 'f', 0));
+    else if (stage == Job::Rendering && done > 0.02f && stageEl > 0.5)
+        status_->setText(tr("Rendering: %1 % \u00b7 %2 s left").arg(int(done * 100)).arg(stageEl * (1.0 - done) / done, 0, 'f', 0));
+    else if (stage == Job::Rendering)
+        status_->setText(tr("Rendering\u2026 %1 s").arg(el, 0, 'f', 0));
+}
+
+QString RenderPanel::finishedText(const Job& job, double waited) const {
+    // Everything the artist waited for, from the click: the calibration's passes and the render.
+    const RenderResult& r = result_;
+    const double pixels = double(r.composite.width()) * double(r.composite.height());
+    const double mean = pixels > 0 && r.camera_samples ? double(r.camera_samples) / pixels : 0.0;
+    const QString spp = job.options.noise_threshold > 0.0f || job.options.noise_share > 0.0f
+                            ? tr("%1 spp (adaptive, %2 on average)").arg(job.options.samples_per_pixel).arg(mean, 0, 'f', 1)
+                            : tr("%1 spp").arg(job.options.samples_per_pixel);
+    QString text = tr("%1 x %2, %3 hairs, %4 in %5 s").arg(r.composite.width()).arg(r.composite.height()).arg(qulonglong(job.groom.size())).arg(spp).arg(waited, 0, 'f', 1);
+    if (r.calibration_passes > 0)
+        text += tr(": the colours matched to the photo in %1, %2 s, the render %3 s")
+                    .arg(r.calibration_passes == 1 ? tr("1 pass") : tr("%1 passes").arg(r.calibration_passes))
+                    .arg(r.calibration_seconds, 0, 'f', 1)
+                    .arg(r.seconds, 0, 'f', 1);
+    return text;
+}
+
+QString RenderPanel::exportSuggestion(const QString& suffix) const {
+    // Beside the project (or the photo it was opened from), named after it.
+    const QFileInfo source(session_->sourcePath());
+    if (session_->sourcePath().isEmpty()) return QString();
+    return source.absoluteDir().filePath(source.completeBaseName() + "_render." + suffix);
 }
 
 bool RenderPanel::exportExr(const QString& path) {

@@ -43,6 +43,9 @@ public:
     bool exportExr(const QString& path);
     bool exportPng(const QString& path);
 
+    // Where the export dialogs start: beside the project (or the photo it was opened from), named
+    // after it, "NAME_render.SUFFIX"; empty without a document.
+    QString exportSuggestion(const QString& suffix) const;
     QSpinBox* samples() const { return samples_; }
     QComboBox* model() const { return model_; }
 
@@ -55,6 +58,7 @@ signals:
 private:
     struct Job;
     void poll();
+    QString finishedText(const Job& job, double waited) const;
 
     PaintSession* session_;
     QComboBox* model_ = nullptr;
@@ -71,7 +75,10 @@ private:
     std::shared_ptr<Job> job_;
     QFutureWatcher<void> watcher_;
     QTimer timer_;
-    QElapsedTimer clock_;
+    QElapsedTimer clock_;       // since Render was pressed
+    QElapsedTimer stageClock_;  // since the stage shown began
+    int stageShown_ = -1;
+    float stageFrom_ = 0.0f;    // the progress the stage began at
     RenderResult result_;
     Image depth_;
 };

@@ -228,6 +228,8 @@ int run_render(const RenderArgs* a) {
                 rl.push_back({{"direction", {l.direction.x, l.direction.y, l.direction.z}}, {"colour", {l.colour.r, l.colour.g, l.colour.b}}});
             j["light_rig"] = {{"lights", rl}, {"ambient", {rig.ambient.r, rig.ambient.g, rig.ambient.b}}};
             j["seconds"] = r.seconds;
+            j["calibration_seconds"] = r.calibration_seconds;
+            j["calibration_passes"] = r.calibration_passes;
             j["groom_seconds"] = secs(t1 - t0);
             j["total_seconds"] = secs(t2 - t0);
             j["rays"] = rays;

@@ -555,6 +555,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         // Each pass its share of the calibration's progress.
         std::optional<TaskControl> part;
         if (cal.control) {
+            cal.control->stage("calibrate", pass + 1, cal.passes + 1);
             part.emplace(*cal.control, float(pass) / float(cal.passes + 1), float(pass + 1) / float(cal.passes + 1));
             cheap.control = &*part;
         }
@@ -1003,14 +1004,21 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
         const LightRig unscaled = rig;
         RenderOptions co = opt;
         co.share_rig = &unscaled;
+        const auto t0 = std::chrono::steady_clock::now();
         const CalibrationReport r = calibrate_colours(scene, groom, rig, co, cc);
+        const double calibration_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         if (opt.dual_scale.empty()) opt.dual_scale = r.dual_scale;
         if (report) *report = r;
         if (final_part) opt.control = &*final_part;
         // The render after the passes: its shadow on the photo weighted as theirs was.
         opt.share_rig = &unscaled;
-        return render(scene.photo, scene.depth.depth, groom, rig, opt);
+        if (opt.control) opt.control->stage("render");
+        RenderResult out = render(scene.photo, scene.depth.depth, groom, rig, opt);
+        out.calibration_seconds = calibration_seconds;
+        out.calibration_passes = int(r.luminance_ratio.size());
+        return out;
     }
+    if (opt.control) opt.control->stage("render");
     return render(scene.photo, scene.depth.depth, groom, rig, opt);
 }
 

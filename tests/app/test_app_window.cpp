@@ -25,10 +25,17 @@
 #include <QStatusBar>
 #include <QElapsedTimer>
 #include <QAction>
+#include <QLabel>
+#include <QLineEdit>
+#include <QRegularExpression>
+#include <nlohmann/json.hpp>
 
 #include "qt_warnings.hpp"
 
 #include "brush_panel.hpp"
+#include "layers_panel.hpp"
+#include "lights_panel.hpp"
+#include "render_panel.hpp"
 #include "depth_panel.hpp"
 #include "image_view.hpp"
 #include "orbit_view.hpp"
@@ -137,6 +144,15 @@ private slots:
             QVERIFY(!examples->item(i)->icon().isNull());  // the project's thumbnail
         }
         QVERIFY(cat);
+        // Issue 31: nothing to paint on yet, so nothing to paint, render or view with: the docks,
+        // the Render button, the tools and the view keys are off until a file opens.
+        for (QWidget* w : std::initializer_list<QWidget*>{window_->brushPanel(), window_->layersPanel(), window_->lightsPanel(),
+                                                           window_->renderPanel(), window_->depthPanel()})
+            QVERIFY2(!w->isEnabled(), qPrintable(w->metaObject()->className()));
+        auto* render = window_->findChild<QPushButton*>("renderButton");
+        QVERIFY(render && !render->isEnabled());
+        auto* grow = window_->findChild<QAction*>("toolGrow");
+        QVERIFY(grow && !grow->isEnabled());
         if (!qEnvironmentVariableIsEmpty("PELT_LOOK_DIR"))  // a picture of it, to look at
             window_->grab().save(qEnvironmentVariable("PELT_LOOK_DIR") + "/start-page.png");
     }
@@ -146,6 +162,8 @@ private slots:
         QVERIFY(window_->openFile(photoPath_));
         QTRY_VERIFY_WITH_TIMEOUT(depthSpy.count() >= 1 && !window_->depthBusy(), kTimeoutMs);
         QCOMPARE(window_->centralView(), static_cast<QWidget*>(window_->viewTabs()));  // the start page gives way
+        QVERIFY(window_->brushPanel()->isEnabled() && window_->renderPanel()->isEnabled());
+        QVERIFY(window_->findChild<QAction*>("toolGrow")->isEnabled());
         QCOMPARE(window_->photoView()->image().size(), QSize(kW, kH));
         // One owner: the views show the depth the hairs grow on, estimated once, by the session.
         QVERIFY(window_->depth() == window_->session()->depth());
@@ -679,6 +697,97 @@ private slots:
         QCOMPARE(s->projectPath(), target);
         const pelt::Document back = pelt::load_project(target.toStdString());
         QCOMPARE(QString::fromStdString(back.layers.at(0).name), QString("Renamed while saving"));
+    }
+
+    void depthLabelKeepsTheEstimatesTime() {
+        // Issue 31: the status bar's "Depth 0.06 s" says how long the depth shown took; an edit
+        // that keeps the depth (here the fur's density) does not lose it.
+        QVERIFY(window_->openFile(photoPath_));
+        QTRY_VERIFY_WITH_TIMEOUT(!window_->session()->busy() && !window_->depthBusy() && window_->depth().width() == kW, kTimeoutMs);
+        auto* label = window_->findChild<QLabel*>("depthLabel");
+        QVERIFY(label);
+        const QRegularExpression timed("^Depth \\d+\\.\\d+ s");
+        QVERIFY2(timed.match(label->text()).hasMatch(), qPrintable(label->text()));
+        pelt::app::PaintSession* s = window_->session();
+        QSignalSpy rebuilt(s, &pelt::app::PaintSession::rebuilt);
+        std::vector<pelt::Layer> layers = s->document().layers;
+        layers[0].defaults.density *= 0.5f;
+        s->editLayers(layers, 0, "Density");
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !s->busy() && !window_->depthBusy(), kTimeoutMs);
+        QVERIFY2(timed.match(label->text()).hasMatch(), qPrintable(label->text()));
+    }
+
+    void brushRadiusIsKeptWithTheProject() {
+        // Issue 31: the brush radius is the document's: saved with the project (no step in its
+        // history), back when it opens; a value in the file that is no radius is passed over.
+        const QString project = dir_.filePath("radius.pelt"), saved = dir_.filePath("radius-saved.pelt");
+        pelt::save_project(fillDocument("fur"), project.toStdString());
+        QVERIFY(window_->openFile(project));
+        pelt::app::PaintSession* s = window_->session();
+        QTRY_VERIFY_WITH_TIMEOUT(s->projectPath() == project && !s->busy(), kTimeoutMs);
+        const float fresh = s->brushRadius();
+        QVERIFY(fresh != 37.0f);
+        s->setBrushRadius(37.0f);
+        QVERIFY(!s->isModified());
+        QVERIFY(window_->saveProject(saved));
+        QVERIFY(window_->openFile(project));
+        QTRY_VERIFY_WITH_TIMEOUT(s->projectPath() == project && !s->busy(), kTimeoutMs);
+        QCOMPARE(s->brushRadius(), fresh);
+        QVERIFY(window_->openFile(saved));
+        QTRY_VERIFY_WITH_TIMEOUT(s->projectPath() == saved && !s->busy(), kTimeoutMs);
+        QCOMPARE(s->brushRadius(), 37.0f);
+        QCOMPARE(window_->brushPanel()->findChild<QDoubleSpinBox*>("brushRadius")->value(), 37.0);
+        for (const nlohmann::json bad : {nlohmann::json("huge"), nlohmann::json(-4.0), nlohmann::json(1e9), nlohmann::json::array()}) {
+            pelt::Document d = fillDocument("fur");
+            d.extra["app"] = {{"brush_radius", bad}};
+            const QString odd = dir_.filePath("radius-odd.pelt");
+            pelt::save_project(d, odd.toStdString());
+            QSignalSpy errors(window_.get(), &MainWindow::errorOccurred);
+            QVERIFY(window_->openFile(odd));
+            QTRY_VERIFY_WITH_TIMEOUT(s->projectPath() == odd && !s->busy(), kTimeoutMs);
+            QCOMPARE(s->brushRadius(), fresh);
+            QCOMPARE(errors.count(), 0);
+        }
+    }
+
+    void renamingALayerChangesNoHair() {
+        // Issue 31: a layer renamed in the list (its editor, Enter) is one step in the history;
+        // no hair is grown again, and the list's editor closes cleanly (no Qt warning).
+        const QString project = dir_.filePath("rename.pelt");
+        pelt::save_project(fillDocument("Fur"), project.toStdString());
+        QVERIFY(window_->openFile(project));
+        pelt::app::PaintSession* s = window_->session();
+        QTRY_VERIFY_WITH_TIMEOUT(s->projectPath() == project && !s->busy(), kTimeoutMs);
+        QVERIFY(s->groom().size() > 0);
+        QSignalSpy groom(s, &pelt::app::PaintSession::groomChanged);
+        auto* list = window_->layersPanel()->findChild<QListWidget*>("layerList");
+        QVERIFY(list && list->count() == 1);
+        list->editItem(list->item(0));
+        QLineEdit* editor = nullptr;
+        QTRY_VERIFY((editor = list->findChild<QLineEdit*>()) != nullptr && editor->isVisible());
+        editor->selectAll();
+        QTest::keyClicks(editor, "Cheek fur");
+        QTest::keyClick(editor, Qt::Key_Return);
+        QTRY_COMPARE(QString::fromStdString(s->document().layers.at(0).name), QString("Cheek fur"));
+        QCOMPARE(list->item(0)->text(), QString("Cheek fur"));
+        QVERIFY(!s->rebuilding());
+        s->undoStack()->undo();
+        QCOMPARE(QString::fromStdString(s->document().layers.at(0).name), QString("Fur"));
+        QCOMPARE(list->item(0)->text(), QString("Fur"));
+        QTest::qWait(50);
+        QVERIFY(!s->rebuilding());
+        QCOMPARE(groom.count(), 0);
+    }
+
+    void exportsStartBesideTheDocument() {
+        // Issue 31: the render's export dialog starts beside the photo (or, once saved, the
+        // project), named after it, not in whatever folder the app was started from.
+        QVERIFY(window_->openFile(photoPath_));
+        pelt::app::PaintSession* s = window_->session();
+        QTRY_VERIFY_WITH_TIMEOUT(!s->busy() && s->projectPath().isEmpty() && s->sourcePath() == photoPath_, kTimeoutMs);
+        QCOMPARE(window_->renderPanel()->exportSuggestion("png"), dir_.filePath("gradient_disk_render.png"));
+        QVERIFY(window_->saveProject(dir_.filePath("export-here.pelt")));
+        QCOMPARE(window_->renderPanel()->exportSuggestion("exr"), dir_.filePath("export-here_render.exr"));
     }
 
 private:

@@ -16,6 +16,9 @@
 #include <QProcess>
 #include <QCheckBox>
 #include <QSpinBox>
+#include <QLabel>
+#include <QProgressBar>
+#include <QRegularExpression>
 #include <QSignalSpy>
 #include <QTemporaryDir>
 #include <QUndoStack>
@@ -25,6 +28,7 @@
 
 #include <mutex>
 
+#include "brush_panel.hpp"
 #include "depth_panel.hpp"
 #include "hair_canvas.hpp"
 #include "layers_panel.hpp"
@@ -679,6 +683,61 @@ private slots:
         canvas->fitToWindow();
     }
 
+    // Issue 31: the keys of a painting program (Krita's defaults): B the brush, E the eraser, = and
+    // the keypad's + and - zoom, before/after on \ (a key no painter's tool has); the brush dock
+    // names the tool chosen and shows only what it uses; the brush outline follows [ and ] at once.
+    void toolsAndKeysAsAPainterExpects() {
+        auto* canvas = window_->canvas();
+        auto* session = window_->session();
+        window_->activateWindow();
+        QVERIFY(QTest::qWaitForWindowActive(window_.get()));
+        canvas->setFocus();
+        auto* box = window_->brushPanel()->findChild<QGroupBox*>("brushBox");
+        auto* length = window_->brushPanel()->findChild<QSlider*>("lengthSlider");
+        auto* radius = window_->brushPanel()->findChild<QDoubleSpinBox*>("brushRadius");
+        QVERIFY(box && length && radius);
+        QTest::keyClick(canvas, Qt::Key_H);  // the holdout brush: its words, its radius, no fur sliders
+        QVERIFY2(box->title().startsWith("Holdout brush"), qPrintable(box->title()));
+        QVERIFY(radius->isVisible() && !length->isVisible());
+        QTest::keyClick(canvas, Qt::Key_S);  // the smart matte's box has no radius either
+        QVERIFY(box->title().startsWith("Smart matte") && !radius->isVisible());
+        QTest::keyClick(canvas, Qt::Key_E);
+        QVERIFY(session->tool() == pelt::Tool::Erase && box->title().startsWith("Erase brush"));
+        QVERIFY(!length->isVisible());
+        QTest::keyClick(canvas, Qt::Key_B);
+        QVERIFY(session->tool() == pelt::Tool::Grow && canvas->canvasTool() == pelt::app::CanvasTool::None);
+        QVERIFY(box->title().startsWith("Grow brush") && length->isVisible());
+        // Before/after on \, and back.
+        auto* fur = window_->findChild<QAction*>("showFur");
+        QVERIFY(fur && fur->isChecked());
+        QTest::keyClick(canvas, Qt::Key_Backslash);
+        QVERIFY(!fur->isChecked());
+        QTest::keyClick(canvas, Qt::Key_Backslash);
+        QVERIFY(fur->isChecked());
+        // Zoom: =, the keypad's + and -.
+        double z = canvas->scale();
+        QTest::keyClick(canvas, Qt::Key_Equal);
+        QVERIFY2(canvas->scale() > 1.2 * z, qPrintable(QString("%1 -> %2").arg(z).arg(canvas->scale())));
+        z = canvas->scale();
+        QTest::keyClick(canvas, Qt::Key_Plus, Qt::KeypadModifier);
+        QVERIFY(canvas->scale() > 1.2 * z);
+        z = canvas->scale();
+        QTest::keyClick(canvas, Qt::Key_Minus, Qt::KeypadModifier);
+        QVERIFY(canvas->scale() < 0.9 * z);
+        canvas->fitToWindow();
+        // The outline grows with ] while the pointer stands still.
+        QTest::mouseMove(canvas, canvas->rect().center());
+        const QImage small = canvas->grabSettled();
+        QTest::keyClick(canvas, Qt::Key_BracketRight);
+        QTest::keyClick(canvas, Qt::Key_BracketRight);
+        const QImage large = canvas->grabSettled();
+        QVERIFY(small != large);
+        QTest::keyClick(canvas, Qt::Key_BracketLeft);
+        QTest::keyClick(canvas, Qt::Key_BracketLeft);
+        QEvent leave(QEvent::Leave);
+        QApplication::sendEvent(canvas, &leave);
+    }
+
     // Issue 13 section 5: the smart matte and smart holdout tint their image while chosen; the
     // eyedropper draws no brush circle.
     void smartToolsTintAndTheEyedropperHasNoRing() {
@@ -828,6 +887,17 @@ private slots:
         QVERIFY(panel->running());
         QTRY_VERIFY_WITH_TIMEOUT(finished.count() == 1, kTimeoutMs);
         QVERIFY(window_->canvas()->showingRender());
+        // Issue 31: the time it says is all the artist waited, the colour calibration included.
+        {
+            auto* status = panel->findChild<QLabel*>("renderStatus");
+            QVERIFY(status);
+            const QRegularExpressionMatch m = QRegularExpression(" in (\\d+\\.\\d) s").match(status->text());
+            QVERIFY2(m.hasMatch(), qPrintable(status->text()));
+            const pelt::RenderResult& r = panel->result();
+            QVERIFY2(m.captured(1).toDouble() >= r.seconds + r.calibration_seconds - 0.06, qPrintable(status->text()));
+            // (Here the strokes' colours are their own: nothing to calibrate, and it says none.)
+            QCOMPARE(status->text().contains("colours matched to the photo"), r.calibration_passes > 0);
+        }
         const QString mine = dir_.filePath("panel.exr"), theirs = dir_.filePath("cli.exr");
         QVERIFY(panel->exportExr(mine));
         QCOMPARE(QProcess::execute(PELT_CLI, {"render", project, "-o", theirs, "--spp", "2"}), 0);
@@ -840,6 +910,7 @@ private slots:
         auto* session = window_->session();
         session->undoStack()->redo();
         QTRY_VERIFY_WITH_TIMEOUT(!session->busy() && !window_->canvas()->showingRender(), kTimeoutMs);
+        QCOMPARE(panel->findChild<QProgressBar*>("renderProgress")->value(), 0);  // not full beside "changed"
         session->undoStack()->undo();
         QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
 

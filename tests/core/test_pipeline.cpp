@@ -1,5 +1,8 @@
 // From a document file to hairs: photos by path or embedded, and their errors.
 #include <catch2/catch.hpp>
+#include <algorithm>
+#include <mutex>
+#include <chrono>
 #include <fstream>
 #include <iterator>
 
@@ -187,6 +190,55 @@ TEST_CASE("The colour calibration stops once converged, with the fur of running 
     CHECK(a.luminance_ratio == Approx(b.luminance_ratio).margin(0.01));
     CHECK(a.chromaticity_delta < 0.01);
     CHECK(a.detail_ratio == Approx(b.detail_ratio).margin(0.02));
+}
+
+// Issue 31: a progress bar tells what the artist waits for. render_scene names its stages (each
+// calibration pass, then the render) as they begin, its progress only goes forward, and the
+// result says how long the calibration before the render took: the whole wait is its seconds
+// and the render's.
+TEST_CASE("render_scene names its stages and times its calibration", "[pipeline][render]") {
+    pelt::test::TempDir tmp;
+    const Scene scene = fur_disk_scene(tmp);
+    LightRig rig = scene_lights(scene);
+    Groom groom = grow_scene(scene, {}, &rig);
+    RenderOptions opt = scene_render_options(scene);
+    opt.samples_per_pixel = 4;
+    TaskControl control;
+    std::vector<std::pair<std::string, int>> stages;
+    std::vector<float> progress;
+    std::mutex m;
+    control.on_stage = [&](std::string_view name, int step, int steps) {
+        const std::lock_guard lock(m);
+        stages.emplace_back(std::string(name), step);
+        CHECK(step <= steps);
+    };
+    control.on_progress = [&](float f) {
+        const std::lock_guard lock(m);
+        progress.push_back(f);
+    };
+    opt.control = &control;
+    const auto t0 = std::chrono::steady_clock::now();
+    const RenderResult r = render_scene(scene, groom, rig, opt);
+    const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    REQUIRE(stages.size() >= 2);
+    CHECK(stages.back() == std::pair<std::string, int>("render", 0));
+    CHECK(r.calibration_passes == int(stages.size()) - 1);
+    for (std::size_t i = 0; i + 1 < stages.size(); ++i) CHECK(stages[i] == std::pair<std::string, int>("calibrate", int(i) + 1));
+    CHECK(r.calibration_seconds > 0.0);
+    CHECK(r.calibration_seconds + r.seconds <= waited + 1e-3);
+    CHECK(r.calibration_seconds + r.seconds > 0.8 * waited);  // the two are the wait
+    REQUIRE(!progress.empty());
+    // (Reports come from several threads; each one's own stage is forward, the last is the end.)
+    CHECK(*std::max_element(progress.begin(), progress.end()) == Approx(1.0f));
+    // Without a calibration: the render alone, no calibration seconds.
+    Document d = scene.doc;
+    d.lights.calibrate = false;
+    stages.clear();
+    const RenderResult plain = render_scene(scene, groom, rig, opt, true, &d);
+    CHECK(plain.calibration_passes == 0);
+    CHECK(plain.calibration_seconds == 0.0);
+    REQUIRE(stages.size() == 1);
+    CHECK(stages[0].first == "render");
 }
 
 // Issue 15 section 1: on big pictures the calibration's passes render a lattice of the pixels
