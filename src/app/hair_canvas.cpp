@@ -1846,6 +1846,30 @@ void HairCanvas::paintGL() {
     const bool replaces = session_->liveReplacesGroom();
     f.full = fullNext_ || photoDirty_ || overlayDirty_ || renderDirty_ || showFur_ != lastShowFur_ || viewChanged || replaces ||
              holdScreenFur_ || !mattePoints_.empty();
+    target_ = defaultFramebufferObject();
+    // An edit that replaces fur on screen: the picture as it stands (nothing of the change synced
+    // yet) is kept, and shown until the new one is whole. Painting or moving the view lets go.
+    const bool mayHold = showFur_ && !renderTexture_ && photoTexture_ && !photo.empty() && !photoDirty_ && !photoPending_ &&
+                         !viewChanged && f.fbSize == lastFb_ && showFur_ == lastShowFur_ && !session_->stroking() && !replaces &&
+                         session_->liveHairs().size() == 0;
+    if (holding_ && !mayHold) {
+        holding_ = false;
+        f.full = true;
+    } else if (!holding_ && mayHold && replacingFur()) {
+        if (!held_ || held_->size() != f.fbSize) {
+            QOpenGLFramebufferObjectFormat ff;
+            ff.setInternalTextureFormat(GL_RGBA8);
+            held_ = std::make_unique<QOpenGLFramebufferObject>(f.fbSize, ff);
+        }
+        Frame old = f;
+        old.full = true;
+        old.box = rect();
+        target_ = held_->handle();
+        drawPicture(old);
+        target_ = defaultFramebufferObject();
+        holding_ = true;
+    }
+    if (holding_) f.full = true;
     if (syncTextures()) f.full = true;
     syncHairs(f, timer);
     const double tSync = double(timer.nsecsElapsed()) * 1e-6;
@@ -1872,6 +1896,7 @@ void HairCanvas::paintGL() {
         pendingTiles_ = 0;
     }
     const double tTiles = double(timer.nsecsElapsed()) * 1e-6;
+    if (holding_ && newPictureWhole()) holding_ = false;  // this frame shows the new picture, whole
     if (holdScreenFur_ && (!replaces && (settled() || scale_ != heldScale_ || origin_ != heldOrigin_))) {
         holdScreenFur_ = false;
         f.full = true;
@@ -1905,18 +1930,13 @@ void HairCanvas::paintGL() {
     lastViewScale_ = scale_;
     lastViewOrigin_ = origin_;
     lastFb_ = f.fbSize;
-    glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
-    glViewport(0, 0, f.fbSize.width(), f.fbSize.height());
-    glClearColor(0.145f, 0.145f, 0.15f, 1.0f);
-    glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-    if (photoTexture_ && !photo.empty()) {
-        f.sx = float(2.0 * scale_ / width());
-        f.sy = float(-2.0 * scale_ / height());
-        f.ox = float(2.0 * origin_.x() / width() - 1.0);
-        f.oy = float(1.0 - 2.0 * origin_.y() / height());
-        drawPhoto(f);
-        if (showFur_ && !renderTexture_) drawFur(f);
-        if (overlayTexture_) drawOverlay(f);
+    if (holding_) {
+        ++heldFrames_;
+        glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
+        glViewport(0, 0, f.fbSize.width(), f.fbSize.height());
+        blitLayer(held_->texture(), true);  // the picture as it was
+    } else {
+        drawPicture(f);
     }
     glDisable(GL_SCISSOR_TEST);
     lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
@@ -1934,6 +1954,38 @@ void HairCanvas::paintGL() {
     else if (!settled() && !onlyWorker())
         QTimer::singleShot(photoPending_ && photoPyramid_.empty() && pendingTiles_ == 0 ? 15 : 0, this, qOverload<>(&QWidget::update));
     emit frameDrawn();
+}
+
+void HairCanvas::drawPicture(const Frame& frame) {
+    const Image& photo = session_->photo();
+    glBindFramebuffer(GL_FRAMEBUFFER, target_);
+    glViewport(0, 0, frame.fbSize.width(), frame.fbSize.height());
+    glClearColor(0.145f, 0.145f, 0.15f, 1.0f);
+    glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+    if (!photoTexture_ || photo.empty()) return;
+    Frame f = frame;
+    f.sx = float(2.0 * scale_ / width());
+    f.sy = float(-2.0 * scale_ / height());
+    f.ox = float(2.0 * origin_.x() / width() - 1.0);
+    f.oy = float(1.0 - 2.0 * origin_.y() / height());
+    drawPhoto(f);
+    if (showFur_ && !renderTexture_) drawFur(f);
+    if (overlayTexture_) drawOverlay(f);
+}
+
+bool HairCanvas::replacingFur() const {
+    // The document changed and its hairs are being grown again (a holdout, a matte, a layer's
+    // look or list, the depth, the lights), or they came in and replace the hairs drawn; a
+    // stroke's hairs appended at the end are drawn over the tiles in one step already.
+    if (session_->rebuilding()) return true;
+    if (session_->growth().get() != holdoutGrowth_ && holdoutGrowth_) return true;
+    if (!groomDirty_) return false;
+    const bool appended = session_->groomSerial() == committedSerial_ && !uploading_ && session_->groom().size() > drawnHairs_;
+    return !appended && drawnHairs_ > 0;
+}
+
+bool HairCanvas::newPictureWhole() const {
+    return !session_->rebuilding() && !groomDirty_ && !overlayDirty_ && session_->growth().get() == holdoutGrowth_ && settled();
 }
 
 // The photo (or the finished render, which replaces the preview) filling the view.
@@ -1980,14 +2032,15 @@ void HairCanvas::drawScreenFur(const Frame& f) {
         heldScale_ = scale_;
         heldOrigin_ = origin_;
     }
-    glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
+    glBindFramebuffer(GL_FRAMEBUFFER, target_);
     glViewport(0, 0, fbSize.width(), fbSize.height());
     blitLayer(fur_->texture());
 }
 
 // A screen-sized layer (premultiplied) over the frame.
-void HairCanvas::blitLayer(GLuint texture) {
-    glEnable(GL_BLEND);
+void HairCanvas::blitLayer(GLuint texture, bool replace) {
+    if (replace) glDisable(GL_BLEND);
+    else glEnable(GL_BLEND);
     glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
     blitProgram_->bind();
     blitProgram_->setUniformValue("fur", 0);
@@ -2054,7 +2107,7 @@ void HairCanvas::drawFur(const Frame& f) {
         glDisable(GL_DEPTH_TEST);
     }
     liveCached_ = live_.indices;
-    glBindFramebuffer(GL_FRAMEBUFFER, defaultFramebufferObject());
+    glBindFramebuffer(GL_FRAMEBUFFER, target_);
     glViewport(0, 0, fbSize.width(), fbSize.height());
     if (liveLayer) blitLayer(liveFur_->texture());
 }

@@ -109,6 +109,9 @@ public:
     // Visible tiles not yet drawn, or out of date, after the last frame; and whether nothing is
     // left to do (no tile pending, every hair uploaded).
     int pendingTiles() const { return pendingTiles_; }
+    // Whether the canvas shows the picture from before a change while the new one is made.
+    bool holdingPicture() const { return holding_; }
+    std::size_t heldFrames() const { return heldFrames_; }
     bool settled() const { return pendingTiles_ == 0 && !uploading_ && commit_.targets.empty() && !photoPending_; }
     // The frame once every visible tile is drawn (frames are drawn until then).
     QImage grabSettled();
@@ -193,6 +196,15 @@ private:
     void drawScreenFur(const Frame& f);  // a comb or erase stroke: the groom as it makes it
     void drawOverlay(const Frame& f);
     void drawDecorations(const Frame& f);
+    // The picture under the decorations: the photo (or the render), the fur, the overlay, into
+    // the framebuffer bound (target_).
+    void drawPicture(const Frame& f);
+    // Undo, redo and every edit that replaces fur already drawn (a holdout, a layer's look, the
+    // depth): the picture as it was is kept on screen (held_) until the new one is whole (grown,
+    // uploaded, every visible tile drawn), then shown in one frame, never a mixture of the two.
+    // Painting, a view change or the render end the hold at once.
+    bool replacingFur() const;
+    bool newPictureWhole() const;
     // The committed hairs of one append (a stroke, or a piece of the groom's upload), bucketed
     // by the image cell of their roots (32 px): each cell a range of its chunk's indices, its
     // hairs in a fixed pseudo-random order so that any prefix is an even sample of them (the
@@ -314,7 +326,7 @@ private:
     bool onlyTilesLeft() const;  // the tiles are all that is left, and the view rests
     std::unique_ptr<QOpenGLFramebufferObject> newTileFbo();
     void hairState();
-    void blitLayer(GLuint texture);
+    void blitLayer(GLuint texture, bool replace = false);  // replace: copied as it is, alpha too
     // A committed stroke being drawn over copies of the tiles it reaches.
     struct CommitTarget {
         FurTile* tile = nullptr;
@@ -359,6 +371,10 @@ private:
     double hairMs_ = 0.002;  // what a hair took to draw into a tile, lately (a moving average)
     bool lod_ = true, uploading_ = false;
     bool holdScreenFur_ = false;  // fur_ still shows a comb's result until the tiles have it
+    std::unique_ptr<QOpenGLFramebufferObject> held_;  // the picture shown while holding_
+    bool holding_ = false;
+    std::size_t heldFrames_ = 0;  // frames that showed a held picture (tests)
+    GLuint target_ = 0;           // where drawPicture draws: the widget's framebuffer, or held_
     double heldScale_ = 0;
     QPointF heldOrigin_;
     double lastViewScale_ = -1;

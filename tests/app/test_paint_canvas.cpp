@@ -636,6 +636,102 @@ private slots:
         QVERIFY(session->groom() == before);
     }
 
+    // Issue 31: undo and redo of a holdout (its tint, and the fur it hides) show the new state in
+    // one step: every frame drawn meanwhile is the picture before or the picture after, never the
+    // tint without the fur's change or part of the tiles redrawn.
+    void undoAndRedoShowNoHalfState() {
+        auto* session = window_->session();
+        auto* canvas = window_->canvas();
+        session->setBrushRadius(10.0f);
+        canvas->setCanvasTool(pelt::app::CanvasTool::HoldoutBrush);
+        QEvent leave(QEvent::Leave);
+        QApplication::sendEvent(canvas, &leave);  // no brush outline in the pictures compared
+        const QImage plain = canvas->grabSettled();
+        QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
+        const QPointF a(90, 40), b(150, 120);
+        QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(a).toPoint());
+        for (int i = 1; i <= 10; ++i) QTest::mouseMove(canvas, canvas->toWidget(a + (b - a) * (double(i) / 10.0)).toPoint());
+        QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(b).toPoint());
+        QApplication::sendEvent(canvas, &leave);
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
+        const QImage held = canvas->grabSettled();
+        QVERIFY(held != plain);
+        // Frames as the artist sees them while the change comes in: each one the old picture or
+        // the new one.
+        auto watch = [&](const QImage& from) {
+            std::vector<QImage> frames;
+            QElapsedTimer t;
+            t.start();
+            while (t.elapsed() < kTimeoutMs) {
+                frames.push_back(canvas->grabFramebuffer());
+                if (!session->busy() && canvas->settled() && !canvas->holdingPicture()) break;
+                QTest::qWait(5);
+            }
+            const QImage to = canvas->grabSettled();
+            int mixed = 0, old = 0;
+            for (const QImage& f : frames) {
+                old += f == from;
+                mixed += f != from && f != to;
+            }
+            qInfo("%zu frames: %d the old picture, %d neither", frames.size(), old, mixed);
+            if (const QByteArray dir = qgetenv("PELT_LOOK_DIR"); !dir.isEmpty()) {
+                static int call = 0;
+                ++call;
+                from.save(QString("%1/hold-%2-from.png").arg(QString::fromLocal8Bit(dir)).arg(call));
+                to.save(QString("%1/hold-%2-to.png").arg(QString::fromLocal8Bit(dir)).arg(call));
+                for (std::size_t i = 0; i < frames.size(); ++i)
+                    frames[i].save(QString("%1/hold-%2-frame%3.png").arg(QString::fromLocal8Bit(dir)).arg(call).arg(i));
+            }
+            return std::pair{mixed, to};
+        };
+        const std::size_t heldBefore = canvas->heldFrames();
+        session->undoStack()->undo();
+        const auto [mixedUndo, undone] = watch(held);
+        QCOMPARE(mixedUndo, 0);
+        QVERIFY(undone != held);
+        session->undoStack()->redo();
+        const auto [mixedRedo, redone] = watch(undone);
+        QCOMPARE(mixedRedo, 0);
+        QCOMPARE(redone, held);  // the same picture as when it was painted
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        canvas->setCanvasTool(pelt::app::CanvasTool::None);
+        const QImage was = canvas->grabSettled();
+
+        // A change whose hairs take a while to come in (here the canvas's upload of them held
+        // after its first chunk, as a big document's would take seconds): the old picture stays,
+        // whole, until the new one is; then the new one at once.
+        std::vector<pelt::Layer> layers = session->document().layers;
+        pelt::Layer dense;
+        dense.name = "Dense";
+        dense.mode = pelt::LayerMode::Fill;
+        dense.defaults.density = 8.0f;
+        dense.defaults.length = 5.0f;
+        layers.push_back(dense);
+        canvas->holdUpload(1);
+        session->editLayers(layers, int(layers.size()) - 1, "Dense fill");
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QVERIFY2(session->groom().size() > 2 * 131072, qPrintable(QString::number(session->groom().size())));
+        int changed = 0;
+        for (int i = 0; i < 10; ++i) {
+            changed += canvas->grabFramebuffer() != was;
+            QTest::qWait(10);
+        }
+        QCOMPARE(changed, 0);
+        QVERIFY(canvas->holdingPicture());
+        canvas->holdUpload(0);
+        // The upload, then every tile drawn anew (without the hold one frame here shows some of
+        // the tiles new and some old).
+        const auto [mixedFill, filled] = watch(was);
+        QCOMPARE(mixedFill, 0);
+        QVERIFY(!canvas->holdingPicture());
+        QVERIFY(filled != was);
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        canvas->grabSettled();
+        QVERIFY(canvas->heldFrames() > heldBefore);
+    }
+
     // Issue 13 section 5: the zoom and brush-size keys work while a dock control has the focus
     // (they are window-wide View actions), and a text field still takes the keys it types.
     void zoomKeysWorkWhileADockControlHasFocus() {

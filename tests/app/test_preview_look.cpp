@@ -148,7 +148,8 @@ private slots:
         QVERIFY(window_->openFile(QString(PELT_EXAMPLES) + "/cat_chelsea.png"));
         QTRY_VERIFY_WITH_TIMEOUT(opened.count() >= 1 && !session->busy(), kTimeoutMs);
         window_->viewTabs()->setCurrentWidget(canvas);
-        canvas->fitToWindow();
+        // At 100 %, whatever room the docks leave the canvas: the pixels compared are the same.
+        canvas->actualPixels();
         QTest::qWait(200);
         session->setBrushRadius(18.0f);
         // The brush of the photo's size (1.5 % of it: 5.5 px here), not of its strands (7.8 px), so
