@@ -40,6 +40,11 @@ namespace pelt {
 struct Light {
     P3 direction{0, 0, 1};  // unit, toward the light (image space)
     Rgb colour;             // irradiance on a surface facing the light: sum of radiance x solid angle
+    // A light the artist added on top of the photo's own (LightMode::Both's manual lights): it
+    // brightens what it lights. What is solved from the photo (the albedo fur takes from it, the
+    // lights' calibration, the colour calibration's passes) leaves it out: the photo was not lit
+    // by it (photo_lights).
+    bool added = false;
     friend bool operator==(const Light&, const Light&) = default;
 };
 
@@ -51,6 +56,9 @@ struct LightRig {
 
 // Sum of the lights' colours plus 4 pi x ambient (per channel): the rig's total energy.
 Rgb rig_energy(const LightRig& rig);
+// The lights the photo was lit by: `rig` without its added lights (Light::added).
+LightRig photo_lights(const LightRig& rig);
+bool has_added_lights(const LightRig& rig);
 
 // ---------------------------------------------------------------------------------------------
 // The photo's background as an environment map.
@@ -164,7 +172,8 @@ LightRig estimate_lights(const Image& photo, const Image* background, const Auto
 //    direction is a UsageError), colour = pi x colour x intensity: intensity 1 and colour white make
 //    a white Lambertian surface facing the light reflect radiance 1 (as white as the photo's white).
 //    No ambient: the artist's lights are exactly what is lit. The photo is not read.
-//  - Both: the automatic rig (with its ambient), the manual lights appended after its lights.
+//  - Both: the automatic rig (with its ambient), the manual lights appended after its lights,
+//    marked Light::added: they light the fur on top of the photo's own light.
 // `background`: as for background_environment (the caller builds it from settings.background_matte
 // or from the fur mattes with background_from_mattes). Throws UsageError for bad settings.
 LightRig document_lights(const LightSettings& settings, const Image& photo, const Image* background);

@@ -457,6 +457,7 @@ bool HairCanvas::updateLayerGains(const Groom& committed, const Groom* live) {
         const KajiyaKayParams kk = kajiya_kay_params(doc.layers[l].shading);
         double got[3] = {albedo.r * rig.ambient.r * ambient, albedo.g * rig.ambient.g * ambient, albedo.b * rig.ambient.b * ambient};
         for (const Light& li : rig.lights) {
+            if (li.added) continue;  // an added light brightens the fur on top of the photo's look
             const Rgb k = kajiya_kay(T, li.direction, {0, 0, 1}, g.root_normal(h), albedo, kk);
             got[0] += li.colour.r * k.r * 0.318309886;
             got[1] += li.colour.g * k.g * 0.318309886;

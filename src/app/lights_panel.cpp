@@ -14,7 +14,10 @@
 #include <QSpinBox>
 #include <QVBoxLayout>
 
+#include <algorithm>
 #include <cmath>
+
+#include <QLineF>
 
 #include "paint_session.hpp"
 
@@ -30,7 +33,9 @@ QColor display(const Rgb& c, float scale) {
 
 LightSphere::LightSphere(QWidget* parent) : QWidget(parent) {
     setMinimumSize(160, 160);
-    setToolTip(tr("Lights seen from the camera: filled markers in front, hollow ones behind. Drag a square (a manual light) to turn it"));
+    setToolTip(tr("Every direction a light can come from, seen from the camera: the centre is toward the camera, the dashed circle "
+                  "the horizon, the rim straight behind. Circles are the lights the render uses (filled in front, hollow behind), "
+                  "squares your own lights: drag one to turn it. Dragging a light from the photo makes the lights yours."));
 }
 
 void LightSphere::setLights(const LightRig& rig, const std::vector<DirectionalLight>& manual, int selected) {
@@ -41,27 +46,37 @@ void LightSphere::setLights(const LightRig& rig, const std::vector<DirectionalLi
 }
 
 QRectF LightSphere::disc() const {
-    const double s = std::min(width(), height()) - 16.0;
+    const double s = std::min(width(), height()) - 24.0;  // room for the markers on the rim (straight behind)
     return {(width() - s) / 2.0, (height() - s) / 2.0, s, s};
 }
 
+// The whole sphere of directions in one disc, by Lambert's azimuthal equal-area projection about
+// the view direction: a direction at angle t from the camera's axis lies at radius sin(t / 2) of
+// the disc's (the centre: toward the camera; the circle at sin 45 degrees: the horizon, where
+// the light grazes the picture; the rim: straight behind). Lights in front and behind at the same
+// image-plane direction, which a view of the front alone would draw on one spot, stay apart.
 Vec3 LightSphere::directionAt(QPointF p) const {
     const QRectF d = disc();
-    float x = float((p.x() - d.center().x()) / (d.width() / 2)), y = float((p.y() - d.center().y()) / (d.height() / 2));
-    const float r2 = x * x + y * y;
-    if (r2 > 1.0f) {
-        const float r = std::sqrt(r2);
+    double x = (p.x() - d.center().x()) / (d.width() / 2), y = (p.y() - d.center().y()) / (d.height() / 2);
+    double r = std::sqrt(x * x + y * y);
+    if (r > 1.0) {
         x /= r;
         y /= r;
+        r = 1.0;
     }
-    return {x, y, std::sqrt(std::max(0.0f, 1.0f - x * x - y * y))};
+    if (r < 1e-9) return {0.0f, 0.0f, 1.0f};
+    const double t = 2.0 * std::asin(std::min(1.0, r)), k = std::sin(t) / r;
+    return {float(x * k), float(y * k), float(std::cos(t))};
 }
 
 QPointF LightSphere::pointOf(const Vec3& v) const {
-    const float l = std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
-    const float x = l > 0 ? v.x / l : 0, y = l > 0 ? v.y / l : 0;
+    const double l = std::sqrt(double(v.x) * v.x + double(v.y) * v.y + double(v.z) * v.z);
     const QRectF d = disc();
-    return {d.center().x() + x * d.width() / 2, d.center().y() + y * d.height() / 2};
+    if (!(l > 0)) return d.center();
+    const double z = std::clamp(double(v.z) / l, -1.0, 1.0), xy = std::sqrt(double(v.x) * v.x + double(v.y) * v.y) / l;
+    const double r = std::sin(std::acos(z) / 2.0);
+    const double kx = xy > 1e-9 ? double(v.x) / l / xy : 0.0, ky = xy > 1e-9 ? double(v.y) / l / xy : 0.0;
+    return {d.center().x() + r * kx * d.width() / 2, d.center().y() + r * ky * d.height() / 2};
 }
 
 void LightSphere::paintEvent(QPaintEvent*) {
@@ -74,6 +89,11 @@ void LightSphere::paintEvent(QPaintEvent*) {
     p.setBrush(g);
     p.setPen(QPen(QColor(90, 90, 96), 1));
     p.drawEllipse(d);
+    // The horizon: inside it the lights in front of the picture, outside those behind it.
+    const double h = std::sin(std::acos(0.0) / 2.0);
+    p.setBrush(Qt::NoBrush);
+    p.setPen(QPen(QColor(150, 150, 156), 1, Qt::DashLine));
+    p.drawEllipse(d.center(), h * d.width() / 2, h * d.height() / 2);
     float brightest = 1e-6f;
     for (const Light& l : rig_.lights) brightest = std::max({brightest, l.colour.r, l.colour.g, l.colour.b});
     for (const Light& l : rig_.lights) {
@@ -108,6 +128,22 @@ void LightSphere::mousePressEvent(QMouseEvent* e) {
             return;
         }
     }
+    // A light from the photo (a circle that is no square's): the panel makes it the artist's.
+    for (std::size_t i = 0; i < rig_.lights.size(); ++i) {
+        const Light& l = rig_.lights[i];
+        if (l.added) continue;
+        const QPointF at = pointOf({l.direction.x, l.direction.y, l.direction.z});
+        if (QLineF(at, e->position()).length() <= 8.0) {
+            emit estimatedPressed(int(i));
+            return;
+        }
+    }
+}
+
+void LightSphere::continueDragWith(int index) {
+    if (index < 0 || index >= int(manual_.size())) return;
+    dragging_ = selected_ = index;
+    update();
 }
 
 void LightSphere::mouseMoveEvent(QMouseEvent* e) {
@@ -173,8 +209,12 @@ LightsPanel::LightsPanel(PaintSession* session, QWidget* parent) : QWidget(paren
     selRow->addWidget(new QLabel(tr("Intensity"), this));
     selRow->addWidget(intensity_);
 
+    note_ = new QLabel(this);
+    note_->setObjectName("lightsNote");
+    note_->setWordWrap(true);
     auto* layout = new QVBoxLayout(this);
     layout->addWidget(sphere_, 1);
+    layout->addWidget(note_);
     layout->addLayout(form);
     layout->addLayout(manualRow);
     layout->addLayout(selRow);
@@ -226,7 +266,16 @@ LightsPanel::LightsPanel(PaintSession* session, QWidget* parent) : QWidget(paren
             if (i < int(s.manual.size())) s.manual[std::size_t(i)].direction = d;
         });
     });
-    connect(session_, &PaintSession::opened, this, &LightsPanel::refresh);
+    connect(sphere_, &LightSphere::estimatedPressed, this, [this](int i) {
+        const int manual = makeLightsManual(i);
+        if (manual < 0) return;
+        emit sphere_->manualSelected(manual);
+        sphere_->continueDragWith(manual);
+    });
+    connect(session_, &PaintSession::opened, this, [this] {
+        converted_ = false;
+        refresh();
+    });
     connect(session_, &PaintSession::rebuilt, this, &LightsPanel::refresh);
     refresh();
 }
@@ -236,10 +285,69 @@ void LightsPanel::edit(const LightSettings& s, const QString& what) { session_->
 void LightsPanel::addManualLight() {
     if (!session_->hasDocument()) return;
     LightSettings s = session_->document().lights;
-    s.manual.push_back(DirectionalLight{});
+    // On top of the photo's lights: half as strong as the brightest of them, white, from the upper
+    // left, so it brightens what it reaches without burning it out (the photo's lights all
+    // together are the photo's own brightness); alone (Manual only), the unit light.
+    DirectionalLight light;
+    if (s.mode != LightMode::Manual) {
+        float peak = 0.0f;
+        for (const Light& l : session_->lights().lights)
+            if (!l.added) peak = std::max({peak, l.colour.r, l.colour.g, l.colour.b});
+        if (peak > 0.0f) light.intensity = std::max(0.01f, float(0.5 * peak / 3.14159265358979));
+    }
+    s.manual.push_back(light);
     if (s.mode == LightMode::Auto) s.mode = LightMode::Both;  // a new light must light something
     selected_ = int(s.manual.size()) - 1;
     edit(s, tr("Add light"));
+}
+
+int LightsPanel::makeLightsManual(int rigIndex) {
+    if (!session_->hasDocument() || session_->document().lights.mode == LightMode::Manual) return -1;
+    // Each light as the render has it (the calibration's scale in): colour x pi x intensity, the
+    // intensity its brightest channel's share.
+    LightSettings s = session_->document().lights;
+    const LightRig& rig = session_->lights();
+    std::vector<DirectionalLight> manual;
+    int chosen = -1;
+    for (std::size_t i = 0; i < rig.lights.size(); ++i) {
+        const Light& l = rig.lights[i];
+        if (l.added) continue;  // the artist's own follow, as they are
+        const float peak = std::max({l.colour.r, l.colour.g, l.colour.b});
+        if (!(peak > 0.0f)) continue;
+        DirectionalLight m;
+        m.direction = {l.direction.x, l.direction.y, l.direction.z};
+        m.intensity = float(peak / 3.14159265358979);
+        m.colour = {l.colour.r / peak, l.colour.g / peak, l.colour.b / peak};
+        if (int(i) == rigIndex) chosen = int(manual.size());
+        manual.push_back(m);
+    }
+    if (chosen < 0) return -1;
+    if (s.mode == LightMode::Both) manual.insert(manual.end(), s.manual.begin(), s.manual.end());
+    s.manual = std::move(manual);
+    s.mode = LightMode::Manual;
+    selected_ = chosen;
+    edit(s, tr("Make the lights manual"));
+    converted_ = true;
+    refresh();
+    return chosen;
+}
+
+QString LightsPanel::noteText() const {
+    if (!session_->hasDocument()) return QString();
+    const LightSettings& s = session_->document().lights;
+    const LightRig& rig = session_->lights();
+    const int added = int(std::count_if(rig.lights.begin(), rig.lights.end(), [](const Light& l) { return l.added; }));
+    const int photo = int(rig.lights.size()) - added;
+    auto lights = [this](int n) { return n == 1 ? tr("1 light") : tr("%1 lights").arg(n); };
+    if (s.mode == LightMode::Manual)
+        return (converted_ ? tr("The photo's lights are yours now: drag, colour and weigh them. ") : QString()) +
+               tr("%1 of yours light the scene; the fur's colours from the photo are solved for them.").arg(lights(int(s.manual.size())));
+    QString text = tr("%1 estimated from the photo's background (circles): the fur's colours are solved for them. "
+                      "Drag one to make the lights yours.")
+                       .arg(lights(photo));
+    if (s.mode == LightMode::Both && !s.manual.empty())
+        text += QLatin1Char(' ') + tr("Yours (squares: %1) add light on top: they brighten the fur they reach.").arg(int(s.manual.size()));
+    return text;
 }
 
 void LightsPanel::removeManualLight() {
@@ -265,6 +373,7 @@ void LightsPanel::refresh() {
     intensity_->setEnabled(has);
     if (has) intensity_->setValue(s.manual[std::size_t(selected_)].intensity);
     sphere_->setLights(session_->lights(), s.manual, selected_);
+    note_->setText(noteText());
     setEnabled(session_->hasDocument());
     quiet_ = false;
 }

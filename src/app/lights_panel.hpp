@@ -12,6 +12,7 @@
 class QComboBox;
 class QCheckBox;
 class QDoubleSpinBox;
+class QLabel;
 class QPushButton;
 class QSpinBox;
 
@@ -28,6 +29,8 @@ public:
     explicit LightSphere(QWidget* parent = nullptr);
     void setLights(const LightRig& rig, const std::vector<DirectionalLight>& manual, int selected);
     QSize sizeHint() const override { return {220, 220}; }
+    // The drag under way goes on with manual light `index` (after estimatedPressed made it one).
+    void continueDragWith(int index);
     // The direction for a widget point (on the front hemisphere), and back.
     Vec3 directionAt(QPointF p) const;
     QPointF pointOf(const Vec3& d) const;
@@ -36,6 +39,9 @@ signals:
     void manualSelected(int index);
     void manualMoved(int index, pelt::Vec3 direction);   // while dragging
     void manualDropped(int index, pelt::Vec3 direction); // at the release: the undoable edit
+    // A light of the rig that is no manual light (one estimated from the photo) was pressed: the
+    // panel makes the lights the artist's own, and the drag goes on with that one.
+    void estimatedPressed(int rigIndex);
 
 protected:
     void paintEvent(QPaintEvent*) override;
@@ -57,6 +63,11 @@ public:
     LightSphere* sphere() const { return sphere_; }
     void addManualLight();
     void removeManualLight();
+    // The lights estimated from the photo become manual lights (Manual only, one undoable step),
+    // the artist's own to turn, colour and weigh; the one at rigIndex is selected. Returns its
+    // index among the manual lights (-1: nothing changed).
+    int makeLightsManual(int rigIndex);
+    QString noteText() const;
 
 private:
     void refresh();
@@ -72,6 +83,8 @@ private:
     QDoubleSpinBox* intensity_ = nullptr;
     QPushButton* colour_ = nullptr;
     QPushButton* remove_ = nullptr;
+    QLabel* note_ = nullptr;  // what the lights are, in words
+    bool converted_ = false;  // the lights were made manual from the photo's by a drag
     int selected_ = -1;
     bool quiet_ = false;
 };

@@ -81,7 +81,7 @@ void reserve_for_strokes(Groom& g) {
 // The parts of a Growth that follow from its scene: lights, shading, surface, maps.
 static void finish_growth(Growth& g) {
     g.lights = scene_lights(g.scene);
-    g.shading = diffuse_shading(g.scene.depth.depth, g.lights);
+    g.shading = diffuse_shading(g.scene.depth.depth, photo_lights(g.lights));  // what the photo was lit by (pickColour)
     g.surface = std::make_unique<Surface>(g.scene.depth.depth);
     // The scene's maps point into its own images (it may be a copy): point them again.
     Scene& s = g.scene;

@@ -607,6 +607,18 @@ LightRig estimate_lights(const Image& photo, const Image* background, const Auto
     return rig;
 }
 
+LightRig photo_lights(const LightRig& rig) {
+    LightRig out;
+    out.ambient = rig.ambient;
+    for (const Light& l : rig.lights)
+        if (!l.added) out.lights.push_back(l);
+    return out;
+}
+
+bool has_added_lights(const LightRig& rig) {
+    return std::any_of(rig.lights.begin(), rig.lights.end(), [](const Light& l) { return l.added; });
+}
+
 LightRig document_lights(const LightSettings& settings, const Image& photo, const Image* background) {
     LightRig rig;
     if (settings.mode == LightMode::Auto || settings.mode == LightMode::Both) {
@@ -636,6 +648,7 @@ LightRig document_lights(const LightSettings& settings, const Image& photo, cons
             l.direction = P3{float(d.x / len), float(d.y / len), float(d.z / len)};
             const float k = float(kPi) * m.intensity;
             l.colour = {m.colour.r * k, m.colour.g * k, m.colour.b * k};
+            l.added = settings.mode == LightMode::Both;
             rig.lights.push_back(l);
         }
     }

@@ -301,7 +301,7 @@ float calibrate_lights(LightRig& rig, const Scene& scene) {
     // channel is the brightest surface. A channel whose brightest surface needs more than 1 means
     // the lights are too dim there (an LDR photo, a background darker than the light on the
     // object, a tinted background): the channel is scaled up by that much.
-    const Image shading = diffuse_shading(scene.depth.depth, rig);
+    const Image shading = diffuse_shading(scene.depth.depth, photo_lights(rig));  // the photo was not lit by added lights
     const Image* region = scene.depth_matte.empty() ? nullptr : &scene.depth_matte;
     const int W = scene.photo.width(), H = scene.photo.height();
     const int step = std::max(1, int(std::sqrt(double(W) * double(H) / 1e6)));
@@ -321,7 +321,8 @@ float calibrate_lights(LightRig& rig, const Scene& scene) {
         std::nth_element(a[c].begin(), nth, a[c].end());
         scale[c] = std::clamp(*nth, 1.0f, 100.0f);
     }
-    for (Light& l : rig.lights) l.colour = {l.colour.r * scale[0], l.colour.g * scale[1], l.colour.b * scale[2]};
+    for (Light& l : rig.lights)
+        if (!l.added) l.colour = {l.colour.r * scale[0], l.colour.g * scale[1], l.colour.b * scale[2]};
     rig.ambient = {rig.ambient.r * scale[0], rig.ambient.g * scale[1], rig.ambient.b * scale[2]};
     return std::max({scale[0], scale[1], scale[2]});
 }
@@ -448,7 +449,7 @@ void attach_albedo(const Scene& scene, const LightRig* lights, std::vector<Layer
         const Image* holdout = l < scene.holdouts.size() && !scene.holdouts[l].empty() ? &scene.holdouts[l] : nullptr;
         auto it = std::find_if(done.begin(), done.end(), [&](const Made& d) { return d.matte == maps[l].matte && d.holdout == holdout; });
         if (it == done.end()) {
-            if (lights && shading.empty()) shading = diffuse_shading(scene.depth.depth, *lights);
+            if (lights && shading.empty()) shading = diffuse_shading(scene.depth.depth, photo_lights(*lights));
             storage.push_back(layer_albedo(scene.photo, shading, maps[l].matte, holdout));
             done.push_back({maps[l].matte, holdout, storage.size() - 1});
             it = done.end() - 1;
@@ -497,6 +498,20 @@ int calibration_pixel_step(int width, int height) {
 
 CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& rig, const RenderOptions& options,
                                     const ColourCalibration& cal) {
+    // Lights the artist added on top of the photo's (Light::added) are no part of what the photo
+    // shows: the colours are solved under the photo's own lights, and the added ones then light
+    // the fur on top of that, as they stand.
+    if (has_added_lights(rig)) {
+        LightRig solve = photo_lights(rig);
+        RenderOptions o = options;
+        if (o.share_rig && has_added_lights(*o.share_rig)) o.share_rig = nullptr;
+        const CalibrationReport r = calibrate_colours(scene, groom, solve, o, cal);
+        std::size_t i = 0;
+        for (Light& l : rig.lights)
+            if (!l.added) l = solve.lights[i++];
+        rig.ambient = solve.ambient;
+        return r;
+    }
     CalibrationReport rep;
     const Document& doc = cal.document ? *cal.document : scene.doc;
     std::vector<std::uint8_t> chosen(groom.size());

@@ -1590,11 +1590,12 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                           std::equal(lights.begin(), lights.end(), opt.share_rig->lights.begin(),
                                      [](const Light& a, const Light& b) { return a.direction == b.direction; });
         const LightRig& by = same ? *opt.share_rig : rig;
+        // A light the artist added did not light the photo: the fur casts no shadow of it there.
         double norm = luminance(by.ambient);
-        for (const Light& l : by.lights) norm += luminance(l.colour);
+        for (const Light& l : by.lights) norm += l.added ? 0.0 : luminance(l.colour);
         auto rounded = [&](float v) { return norm > 0 ? float(std::round(double(v) / norm * 1048576.0) / 1048576.0) : 0.0f; };
         std::vector<float> share;
-        for (const Light& l : by.lights) share.push_back(rounded(luminance(l.colour)));
+        for (const Light& l : by.lights) share.push_back(l.added ? 0.0f : rounded(luminance(l.colour)));
         const float ambient_share = rounded(luminance(by.ambient));
         std::vector<float> key{float(opt.scattering), ambient_share};
         for (std::size_t i = 0; i < lights.size(); ++i)
@@ -1929,7 +1930,7 @@ RenderResult render(const Image& photo, const Image& depth, const Groom& groom, 
                         const P3 n = surface.vertex_normal(ix, iy);
                         float total = 0;
                         for (std::size_t l = 0; l < lights.size(); ++l) {
-                            lw[l] = luminance(lights[l].colour) * std::max(0.0f, dot(n, lights[l].direction));
+                            lw[l] = lights[l].added ? 0.0f : luminance(lights[l].colour) * std::max(0.0f, dot(n, lights[l].direction));
                             total += lw[l];
                         }
                         if (total > 0) {

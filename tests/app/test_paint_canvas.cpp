@@ -924,11 +924,20 @@ private slots:
         auto* session = window_->session();
         auto* lights = window_->lightsPanel();
         const std::size_t auto_lights = session->lights().lights.size();
+        const pelt::Groom grown = session->groom();
         QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
         lights->addManualLight();
         QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
         QCOMPARE(session->document().lights.manual.size(), std::size_t(1));
         QCOMPARE(session->lights().lights.size(), auto_lights + 1);  // "both": the photo's and the new one
+        // Issue 31: the new light adds light on top of the photo's; the colours the fur takes
+        // from the photo stay solved for the photo's lights (they do not darken), and the dock
+        // says so.
+        QVERIFY(session->lights().lights.back().added);
+        QVERIFY(session->groom().root_colour == grown.root_colour && session->groom().tip_colour == grown.tip_colour);
+        auto* note = lights->findChild<QLabel*>("lightsNote");
+        QVERIFY(note);
+        QVERIFY2(note->text().contains("add light on top"), qPrintable(note->text()));
         // Drag its handle on the sphere to the upper right: the light turns there.
         auto* sphere = lights->sphere();
         lights->show();
@@ -947,6 +956,40 @@ private slots:
         QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
         QVERIFY(session->document().lights.manual.empty());
         QCOMPARE(session->lights().lights.size(), auto_lights);
+
+        // Every estimated light has a marker of its own (lights in front and behind at the same
+        // image-plane direction do not fall on one spot), and the dock counts them.
+        const pelt::LightRig rig = session->lights();
+        for (std::size_t i = 0; i < rig.lights.size(); ++i)
+            for (std::size_t j = i + 1; j < rig.lights.size(); ++j) {
+                const auto& a = rig.lights[i].direction;
+                const auto& b = rig.lights[j].direction;
+                const QPointF pa = sphere->pointOf({a.x, a.y, a.z}), pb = sphere->pointOf({b.x, b.y, b.z});
+                QVERIFY2(QLineF(pa, pb).length() > 4.0, qPrintable(QString("lights %1 and %2 share a marker").arg(i).arg(j)));
+            }
+        QVERIFY2(note->text().startsWith(QString("%1 lights estimated").arg(rig.lights.size())), qPrintable(note->text()));
+        // Dragging an estimated light makes the lights the artist's own (Manual only, one step in
+        // the history), and that one turns where it is dragged.
+        const auto& first = rig.lights[0].direction;
+        const QPointF grab = sphere->pointOf({first.x, first.y, first.z});
+        const QPointF there = sphere->pointOf({-0.5f, 0.5f, 0.7f});
+        const int steps = session->undoStack()->index();
+        QTest::mousePress(sphere, Qt::LeftButton, {}, grab.toPoint());
+        QTest::mouseMove(sphere, ((grab + there) / 2).toPoint());
+        QTest::mouseMove(sphere, there.toPoint());
+        QTest::mouseRelease(sphere, Qt::LeftButton, {}, there.toPoint());
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QVERIFY(session->document().lights.mode == pelt::LightMode::Manual);
+        QCOMPARE(session->document().lights.manual.size(), rig.lights.size());
+        QCOMPARE(session->undoStack()->index(), steps + 2);  // made manual, then moved
+        const pelt::Vec3 moved = session->document().lights.manual[0].direction;
+        QVERIFY2(moved.x < -0.35f && moved.y > 0.35f, qPrintable(QString("%1 %2 %3").arg(moved.x).arg(moved.y).arg(moved.z)));
+        QVERIFY2(note->text().contains("yours now"), qPrintable(note->text()));
+        session->undoStack()->undo();
+        session->undoStack()->undo();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        QVERIFY(session->document().lights.mode == pelt::LightMode::Auto);
+        QVERIFY(session->lights() == rig);
     }
 
     void depthChangesRegrowAndAreUndoable() {

@@ -192,6 +192,61 @@ TEST_CASE("The colour calibration stops once converged, with the fur of running 
     CHECK(a.detail_ratio == Approx(b.detail_ratio).margin(0.02));
 }
 
+// Issue 31: a light the artist adds on top of the photo's lights brightens the fur it lights. The
+// colours are still solved against the photo's own lights (the photo was not lit by the new one):
+// the hairs' colours come out exactly as without it, the fur brighter, and the photo beside the
+// fur gets no shadow of the added light.
+TEST_CASE("A light added on top of the photo's brightens the fur and leaves its colours as solved", "[pipeline][render][lighting]") {
+    pelt::test::TempDir tmp;
+    Scene scene = fur_disk_scene(tmp);
+    RenderOptions opt = scene_render_options(scene);
+    opt.samples_per_pixel = 4;
+    auto rendered = [&](const Scene& s, Groom& groom) {
+        LightRig rig = scene_lights(s);
+        groom = grow_scene(s, {}, &rig);
+        return render_scene(s, groom, rig, opt);
+    };
+    // The lights estimated from the photo (the test document's own are manual), then the same
+    // with one of the artist's on top.
+    scene.doc.lights.mode = LightMode::Auto;
+    scene.doc.lights.manual.clear();
+    Groom plain_groom, lit_groom;
+    const RenderResult plain = rendered(scene, plain_groom);
+    DirectionalLight front;
+    front.direction = {0.0f, 0.0f, 1.0f};
+    front.intensity = 1.0f;
+    scene.doc.lights.mode = LightMode::Both;
+    scene.doc.lights.manual = {front};
+    const LightRig both = scene_lights(scene);
+    REQUIRE(has_added_lights(both));
+    CHECK(photo_lights(both).lights.size() + 1 == both.lights.size());
+    const RenderResult lit = rendered(scene, lit_groom);
+    REQUIRE(lit_groom.size() == plain_groom.size());
+    CHECK(lit_groom.root_colour == plain_groom.root_colour);
+    CHECK(lit_groom.tip_colour == plain_groom.tip_colour);
+    const Image& matte = scene.mattes.at(0);
+    double lp = 0, ll = 0;
+    std::size_t n = 0, outside = 0, same = 0;
+    for (int y = 0; y < matte.height(); ++y)
+        for (int x = 0; x < matte.width(); ++x) {
+            const float* a = plain.composite.pixel(x, y);
+            const float* b = lit.composite.pixel(x, y);
+            if (matte.at(x, y) > 0.9f) {
+                lp += luminance_of(a[0], a[1], a[2]);
+                ll += luminance_of(b[0], b[1], b[2]);
+                ++n;
+            } else if (plain.fur.pixel(x, y)[3] == 0.0f && lit.fur.pixel(x, y)[3] == 0.0f) {
+                ++outside;  // no fur over it: the photo and the fur's shadow on it only
+                same += std::abs(a[0] - b[0]) + std::abs(a[1] - b[1]) + std::abs(a[2] - b[2]) < 1e-5f;
+            }
+        }
+    REQUIRE(n > 100);
+    INFO("fur luminance " << lp / n << " -> " << ll / n << "; " << same << " of " << outside << " pixels beside the fur unchanged");
+    CHECK(ll > 1.15 * lp);
+    REQUIRE(outside > 100);
+    CHECK(same == outside);
+}
+
 // Issue 31: a progress bar tells what the artist waits for. render_scene names its stages (each
 // calibration pass, then the render) as they begin, its progress only goes forward, and the
 // result says how long the calibration before the render took: the whole wait is its seconds
