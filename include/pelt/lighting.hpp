@@ -51,6 +51,8 @@ struct Light {
 struct LightRig {
     std::vector<Light> lights;  // brightest (luminance) first for estimated lights
     Rgb ambient;                // radiance of a uniform environment added to the lights
+    // The photo showed (almost) no background to estimate lights from: the rig is neutral_lights.
+    bool neutral = false;
     friend bool operator==(const LightRig&, const LightRig&) = default;
 };
 
@@ -165,6 +167,15 @@ struct AutoLightOptions {
 // light's colour is then the integral's chromaticity at the light's luminance.
 LightRig estimate_lights(const Image& photo, const Image* background, const AutoLightOptions& opt = {});
 
+// Below this share of the photo's pixels a background says too little about the lights (a
+// subject that fills the frame): document_lights uses neutral_lights instead.
+inline constexpr double kMinBackgroundShare = 0.05;
+// A photo without background: a studio's three white lights (a key from the upper left in front,
+// a fill from the right, a rim from above behind) and the ambient, sharing the energy the whole
+// photo would give as environment (estimate_lights's: gain x integral, the same ambient fraction),
+// at its luminance and without its hue (what the subject's own colours would give the light).
+LightRig neutral_lights(const Image& photo, const AutoLightOptions& opt = {});
+
 // The lights a document asks for.
 //  - Auto: estimate_lights with count = settings.auto_count, gain = settings.auto_gain, the
 //    default ambient fraction, then the ambient multiplied by settings.ambient (0: none).
@@ -174,6 +185,8 @@ LightRig estimate_lights(const Image& photo, const Image* background, const Auto
 //    No ambient: the artist's lights are exactly what is lit. The photo is not read.
 //  - Both: the automatic rig (with its ambient), the manual lights appended after its lights,
 //    marked Light::added: they light the fur on top of the photo's own light.
+//  Auto and Both with a `background` that covers under kMinBackgroundShare of the photo (>= 0.5):
+//  neutral_lights in place of the estimate.
 // `background`: as for background_environment (the caller builds it from settings.background_matte
 // or from the fur mattes with background_from_mattes). Throws UsageError for bad settings.
 LightRig document_lights(const LightSettings& settings, const Image& photo, const Image* background);

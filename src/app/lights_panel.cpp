@@ -342,9 +342,12 @@ QString LightsPanel::noteText() const {
     if (s.mode == LightMode::Manual)
         return (converted_ ? tr("The photo's lights are yours now: drag, colour and weigh them. ") : QString()) +
                tr("%1 of yours light the scene; the fur's colours from the photo are solved for them.").arg(lights(int(s.manual.size())));
-    QString text = tr("%1 estimated from the photo's background (circles): the fur's colours are solved for them. "
-                      "Drag one to make the lights yours.")
-                       .arg(lights(photo));
+    QString text = rig.neutral ? tr("The photo shows almost no background to tell its lights: %1 of a studio stand in (circles: a key, "
+                                    "a fill, a rim, white). Drag one to make the lights yours.")
+                                     .arg(lights(photo))
+                               : tr("%1 estimated from the photo's background (circles): the fur's colours are solved for them. "
+                                    "Drag one to make the lights yours.")
+                                     .arg(lights(photo));
     if (s.mode == LightMode::Both && !s.manual.empty())
         text += QLatin1Char(' ') + tr("Yours (squares: %1) add light on top: they brighten the fur they reach.").arg(int(s.manual.size()));
     return text;

@@ -607,9 +607,35 @@ LightRig estimate_lights(const Image& photo, const Image* background, const Auto
     return rig;
 }
 
+LightRig neutral_lights(const Image& photo, const AutoLightOptions& opt) {
+    opt.validate();
+    const Rgb total = environment_integral(background_environment(photo, nullptr, opt.environment));
+    const double y = double(luminance_of(total.r, total.g, total.b)) * double(opt.gain);
+    LightRig rig;
+    rig.neutral = true;
+    struct Part {
+        P3 d;
+        double share;
+    };
+    const Part parts[] = {{{-0.45f, -0.6f, 0.66f}, 0.6}, {{0.6f, -0.15f, 0.78f}, 0.25}, {{0.2f, -0.7f, -0.68f}, 0.15}};
+    const double keep = (1.0 - double(opt.ambient_fraction)) * y;
+    for (const Part& p : parts) {
+        const float len = std::sqrt(dot(p.d, p.d));
+        Light l;
+        l.direction = {p.d.x / len, p.d.y / len, p.d.z / len};
+        const float c = float(keep * p.share);
+        l.colour = {c, c, c};
+        if (c > 0.0f) rig.lights.push_back(l);
+    }
+    const float a = float(double(opt.ambient_fraction) * y / (4.0 * kPi));
+    rig.ambient = {a, a, a};
+    return rig;
+}
+
 LightRig photo_lights(const LightRig& rig) {
     LightRig out;
     out.ambient = rig.ambient;
+    out.neutral = rig.neutral;
     for (const Light& l : rig.lights)
         if (!l.added) out.lights.push_back(l);
     return out;
@@ -628,7 +654,11 @@ LightRig document_lights(const LightSettings& settings, const Image& photo, cons
         opt.count = settings.auto_count;
         opt.gain = settings.auto_gain;
         opt.shared_colour = settings.auto_shared_colour;
-        rig = estimate_lights(photo, background, opt);
+        std::size_t seen = 0;
+        if (background)
+            for (std::size_t i = 0; i < background->pixel_count(); ++i) seen += background->data()[i * std::size_t(background->channels())] >= 0.5f;
+        const bool none = background && double(seen) < kMinBackgroundShare * double(background->pixel_count());
+        rig = none ? neutral_lights(photo, opt) : estimate_lights(photo, background, opt);
         rig.ambient = {rig.ambient.r * settings.ambient, rig.ambient.g * settings.ambient,
                        rig.ambient.b * settings.ambient};
     }

@@ -333,9 +333,36 @@ TEST_CASE("Document lights combine automatic and manual lights", "[lighting]") {
     const LightRig both = document_lights(s, photo, nullptr);
     REQUIRE(both.lights.size() == 6);
     for (std::size_t i = 0; i < 4; ++i) CHECK(both.lights[i] == aut.lights[i]);
-    CHECK(both.lights[4] == manual.lights[0]);
-    CHECK(both.lights[5] == manual.lights[1]);
+    // The manual lights of "both" are the artist's, on top of the photo's (Light::added).
+    for (std::size_t i = 0; i < 2; ++i) {
+        CHECK(both.lights[4 + i].added);
+        CHECK_FALSE(manual.lights[i].added);
+        CHECK(both.lights[4 + i].direction == manual.lights[i].direction);
+        CHECK(both.lights[4 + i].colour == manual.lights[i].colour);
+    }
+    CHECK(photo_lights(both) == aut);
     CHECK(both.ambient == aut.ambient);
+
+    // A background that covers almost nothing of the photo (a subject filling the frame) tells
+    // nothing of the lights: neutral ones stand in, white, with the energy the photo would give.
+    {
+        Image bg(photo.width(), photo.height(), 1, 0.0f);
+        for (int x = 0; x < photo.width() / 50; ++x) bg.at(x, 0) = 1.0f;  // a sliver
+        LightSettings a = s;
+        a.mode = LightMode::Auto;
+        const LightRig n = document_lights(a, photo, &bg);
+        CHECK(n.neutral);
+        REQUIRE(n.lights.size() == 3);
+        for (const Light& l : n.lights) CHECK(l.colour.r == l.colour.g);
+        CHECK(n.lights[0].direction.z > 0.0f);  // the key in front
+        CHECK(n.lights[2].direction.z < 0.0f);  // the rim behind
+        const Rgb ne = rig_energy(n), ae = rig_energy(aut);
+        CHECK(luminance_of(ne.r, ne.g, ne.b) == Approx(luminance_of(ae.r, ae.g, ae.b)).epsilon(0.02));
+        // Half the photo as background: estimated as before.
+        for (int y = 0; y < photo.height(); ++y)
+            for (int x = 0; x < photo.width() / 2; ++x) bg.at(x, y) = 1.0f;
+        CHECK_FALSE(document_lights(a, photo, &bg).neutral);
+    }
 
     // The ambient scale.
     s.ambient = 0.0f;
