@@ -180,8 +180,10 @@ std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const 
 
 // Where the photo takes the fur's shadow (RenderOptions::shadow_receivers): the union, over the
 // visible layers with hairs, of the layer's matte (where not 0) grown by its longest hair's reach on the
-// image (root to tip), less the layer's holdout (fur casts no shadow on what is in front of it);
-// empty (everywhere) when a layer with hairs has neither matte nor holdout. Values in [0, 1].
+// image (root to tip), less the layer's holdout (fur casts no shadow on what is in front of it).
+// A layer without a matte (strokes alone) stands in with its hairs' roots: its shadow falls
+// within its reach (and the roots' spacing) of where its hairs root, not over the whole photo.
+// Values in [0, 1].
 Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* document = nullptr);
 
 // The final render as pelt-cli render, the app's Render panel and a project's merged picture all

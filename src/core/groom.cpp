@@ -446,7 +446,10 @@ void vary(HairSpec& s, const HairParams& p, Rng& rng) {
 // the colour from root to tip), so the dark and light strands of the photo survive a re-groom.
 // The parameters' root darkening (root / tip luminance) and the hair's brightness variation stay
 // on top; photo_colour < 1 mixes with the parameters' colours.
-void photo_colour_along(HairSpec& s, const HairParams& p, const std::vector<HairPoint>& pts, const LayerMaps& maps) {
+// A stroke's hair on a layer without a matte (from_root) takes both colours where it roots: its
+// tip may lie over something else (a beard stroke's tips over the lip), and no matte says where
+// the fur's colours end.
+void photo_colour_along(HairSpec& s, const HairParams& p, const std::vector<HairPoint>& pts, const LayerMaps& maps, bool from_root = false) {
     if (!(p.photo_colour > 0.0f) || !maps.albedo || pts.empty()) return;
     const Image& a = *maps.albedo;
     auto at = [&](const HairPoint& q) {
@@ -457,7 +460,7 @@ void photo_colour_along(HairSpec& s, const HairParams& p, const std::vector<Hair
     const float lt = std::max(1e-4f, luminance_of(p.tip_colour.r, p.tip_colour.g, p.tip_colour.b));
     const float dark = std::clamp(luminance_of(p.root_colour.r, p.root_colour.g, p.root_colour.b) / lt, 0.0f, 1.0f);
     const float k = std::clamp(p.photo_colour, 0.0f, 1.0f);
-    const Rgb root = at(pts.front()) * dark, tip = at(pts.back());
+    const Rgb root = at(pts.front()) * dark, tip = at(from_root ? pts.front() : pts.back());
     auto mix = [&](Rgb a0, Rgb b0) { return Rgb{a0.r + (b0.r - a0.r) * k, a0.g + (b0.g - a0.g) * k, a0.b + (b0.b - a0.b) * k}; };
     s.root_colour = mix(p.root_colour, root) * s.luminance;
     s.tip_colour = mix(p.tip_colour, tip) * s.luminance;
@@ -1048,7 +1051,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
                 s.seed = rng.u32();
                 pts.clear();
                 const int segs = grow_hair(s, p, surface, clump_key, opt, scratch, pts);
-                photo_colour_along(s, p, pts, maps);
+                photo_colour_along(s, p, pts, maps, maps.matte == nullptr);
                 sink.emit(s, pts, segs, layer_id, stroke_index);
             }
           }

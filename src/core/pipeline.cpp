@@ -831,6 +831,17 @@ Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* d
     const Document& doc = document ? *document : scene.doc;
     const int W = scene.photo.width(), H = scene.photo.height();
     std::vector<float> reach(doc.layers.size(), -1.0f);
+    // A layer without a matte roots where its strokes put hairs: its roots stand for the matte
+    // (each root pixel a matte pixel), so its shadow falls near its fur, not over the whole photo.
+    std::vector<cv::Mat> roots(doc.layers.size());
+    for (std::size_t h = 0; h < groom.size(); ++h) {
+        const std::uint16_t l = groom.layer[h];
+        if (l >= reach.size() || (l < scene.mattes.size() && !scene.mattes[l].empty())) continue;
+        if (roots[l].empty()) roots[l] = cv::Mat(H, W, CV_8U, cv::Scalar(255));
+        const HairPoint& a = groom.points[groom.first[h]];
+        const int x = std::clamp(int(a.x), 0, W - 1), y = std::clamp(int(a.y), 0, H - 1);
+        roots[l].at<unsigned char>(y, x) = 0;
+    }
     for (std::size_t h = 0; h < groom.size(); ++h) {
         const std::uint16_t l = groom.layer[h];
         if (l >= reach.size()) continue;
@@ -849,7 +860,6 @@ Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* d
         if (reach[l] < 0) continue;  // no hairs
         const bool matted = l < scene.mattes.size() && !scene.mattes[l].empty();
         const Image* holdout = l < scene.holdouts.size() && !scene.holdouts[l].empty() ? &scene.holdouts[l] : nullptr;
-        if (!matted && !holdout) return Image();  // the whole photo
         cv::Mat d;
         if (matted) {
             const Image& m = scene.mattes[l];
@@ -857,11 +867,15 @@ Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* d
             for (int y = 0; y < H; ++y)
                 for (int x = 0; x < W; ++x) in.at<unsigned char>(y, x) = m.at(x, y) > 0.0f ? 0 : 255;  // hairs root wherever the matte is not 0
             cv::distanceTransform(in, d, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+        } else {
+            cv::distanceTransform(roots[l], d, cv::DIST_L2, cv::DIST_MASK_PRECISE);
         }
-        const float r = reach[l] + 1.5f;  // the shadow ray's footprint: a pixel beyond the tips
+        // The shadow ray's footprint: a pixel beyond the tips; a rooted layer's roots are samples
+        // of where it grows, a few pixels apart: that spacing too.
+        const float r = reach[l] + (matted ? 1.5f : 4.0f);
         for (int y = 0; y < H; ++y)
             for (int x = 0; x < W; ++x) {
-                if (matted && d.at<float>(y, x) > r) continue;
+                if (d.at<float>(y, x) > r) continue;
                 // What lies in front of the fur takes none of its shadow (a soft holdout edge: some).
                 const float v = holdout ? 1.0f - std::clamp(holdout->at(x, y), 0.0f, 1.0f) : 1.0f;
                 out.at(x, y) = std::max(out.at(x, y), v);
