@@ -925,15 +925,22 @@ void PaintSession::startSave(const QString& path) {
         pendingSave_ = path;  // after the running one, with the document as it is then
         return;
     }
-    // The snapshot: the document and its hairs copied, the scene (photo, depth, mattes) and the
-    // lights shared (a growth is never changed, only replaced).
+    // The snapshot: the document copied, the scene (photo, depth, mattes) and the lights shared
+    // (a growth is never changed, only replaced). Its hairs are grown again from it on the worker
+    // (the same hairs the groom holds and a reopen grows): a copy of millions of hairs here would
+    // hold the window (150 ms at 2 M). While a rebuild is still coming in, the growth is of the
+    // document before it: the groom that goes with it is copied instead.
     auto job = std::make_shared<SaveJob>();
     job->path = path;
     job->undoIndex = undo_.index();
     saveJob_ = job;
     saving_ = true;
     emit saveProgress(0.0f);
-    saveWatcher_.setFuture(QtConcurrent::run([job, doc = documentToSave(), growth = growth_, groom = groom_, self = QPointer<PaintSession>(this)]() mutable {
+    const bool regrow = !rebuildPending_ && !rebuildWatcher_.isRunning();
+    Groom held;
+    if (!regrow) held = groom_;
+    saveWatcher_.setFuture(QtConcurrent::run([job, doc = documentToSave(), growth = growth_, groom = std::move(held), regrow,
+                                              self = QPointer<PaintSession>(this)]() mutable {
         try {
             TaskControl control;
             control.on_progress = [job, self](float f) {
@@ -942,9 +949,17 @@ void PaintSession::startSave(const QString& path) {
                 if (int(old * 100.0f) != int(f * 100.0f) && self)
                     QMetaObject::invokeMethod(self, [self, f] { if (self) emit self->saveProgress(f); }, Qt::QueuedConnection);
             };
+            const float grown = regrow ? 0.1f : 0.0f;  // the growth's share of the progress
+            if (regrow) {
+                TaskControl growing(control, 0.0f, grown);
+                GroomOptions opt;
+                opt.control = &growing;
+                groom = groom_layers(doc, *growth->surface, growth->maps, opt);
+            }
             // The project's pictures are the renderer's (as pelt-cli pack makes them), so other
             // programs show the fur as it renders.
-            const ProjectPictures pictures = project_pictures(growth->scene, std::move(groom), growth->lights, 4, &control, &doc);
+            TaskControl drawing(control, grown, 1.0f);
+            const ProjectPictures pictures = project_pictures(growth->scene, std::move(groom), growth->lights, 4, &drawing, &doc);
             ProjectSaveOptions o;
             o.layer_pictures = &pictures.layers;
             o.merged = &pictures.merged;

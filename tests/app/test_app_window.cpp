@@ -699,6 +699,58 @@ private slots:
         QCOMPARE(QString::fromStdString(back.layers.at(0).name), QString("Renamed while saving"));
     }
 
+    void saveOfTwoMillionHairsRunsBesideTheWindow() {
+        // Issue 31: a save of a 2 M-hair project (the bench's watch): the window's longest wait
+        // stays under 100 ms from the Ctrl+S to the file on disk; nothing of the hairs is copied on
+        // the window's thread (they are grown again from the document on the save's worker).
+        const QString photo = dir_.filePath("huge_disk.png");
+        pelt::write_png(photo.toStdString(), syntheticPhoto(1024, 768));
+        pelt::Document doc;
+        doc.base_dir = dir_.path().toStdString();
+        doc.photo = "huge_disk.png";
+        pelt::Layer layer;
+        layer.mode = pelt::LayerMode::Fill;
+        layer.defaults.density = 2.5f;
+        layer.defaults.length = 4.0f;
+        doc.layers.push_back(layer);
+        const QString source = dir_.filePath("huge.pelt"), target = dir_.filePath("huge-saved.pelt");
+        pelt::save_project(doc, source.toStdString(), {});
+        QElapsedTimer clock;
+        clock.start();
+        QVERIFY(window_->openFile(source));
+        pelt::app::PaintSession* s = window_->session();
+        QTRY_VERIFY_WITH_TIMEOUT(s->projectPath() == source && !s->busy(), 10 * kTimeoutMs);
+        const qint64 opened = clock.elapsed();
+        // The open's own work after the hairs (the depth views) is not the save's.
+        QTRY_VERIFY_WITH_TIMEOUT(!window_->depthBusy(), kTimeoutMs);
+        QTest::qWait(300);
+        QVERIFY2(s->groom().size() > 2000000, qPrintable(QString::number(s->groom().size())));
+        qint64 last = clock.elapsed(), longest = 0, longestAt = 0;
+        QTimer tick;
+        tick.setInterval(5);
+        connect(&tick, &QTimer::timeout, [&] {
+            const qint64 now = clock.elapsed();
+            if (now - last > longest) {
+                longest = now - last;
+                longestAt = now;
+            }
+            last = now;
+        });
+        tick.start();
+        QElapsedTimer call;
+        call.start();
+        window_->startSaving(target);
+        const qint64 startMs = call.elapsed();
+        QTRY_VERIFY_WITH_TIMEOUT(!s->saving(), 20 * kTimeoutMs);
+        tick.stop();
+        qInfo("%zu hairs: opened in %lld ms; saved in %lld ms, the call %lld ms, the window's longest wait %lld ms, %lld ms after the call",
+              s->groom().size(), opened, call.elapsed(), startMs, longest, longestAt - (clock.elapsed() - call.elapsed()));
+        QVERIFY2(startMs < 50, qPrintable(QString::number(startMs)));
+        QVERIFY2(longest < 100, qPrintable(QString("longest wait %1 ms").arg(longest)));
+        QVERIFY(!s->isModified());
+        QVERIFY(QFileInfo(target).size() > 0);
+    }
+
     void depthLabelKeepsTheEstimatesTime() {
         // Issue 31: the status bar's "Depth 0.06 s" says how long the depth shown took; an edit
         // that keeps the depth (here the fur's density) does not lose it.
