@@ -106,16 +106,17 @@ strand_checks "the baboon's strands" '{
 }'
 
 # Issue 31: strokes on a layer without a matte (two cheeks and the beard below the lip, as an
-# artist paints them): their shadow stays near their fur (the pixels far from it exactly the photo;
-# 2.3 % of them changed before, the shadow cast over the whole face), and the fur keeps the
-# photo's brightness and colour over where it covers (measured 2026-12-25 at 16 spp: luminance
-# 0.971, chromaticity 0.011, far 0; the beard's tips over the lip take their roots' colour).
+# artist paints them in the app, whose new photo has the calm relief of `new`): their shadow stays
+# near their fur (the pixels far from it exactly the photo; 2.3 % of them changed before, the
+# shadow cast over the whole face), and the fur keeps the photo's brightness and colour over where
+# it covers (measured 2026-12-25 at 16 spp: luminance 0.964, chromaticity 0.004, shadow band
+# 0.878, far 0; the beard's tips over the lip take their roots' colour).
 python3 - "$tmp/strokes.json" "$bphoto" <<'PY'
 import json, sys
 def stroke(a, b, seed, n=12):
     pts = [[a[0] + (b[0] - a[0]) * i / n, a[1] + (b[1] - a[1]) * i / n, 1.0] for i in range(n + 1)]
     return {"tool": "grow", "radius": 18, "seed": seed, "points": pts, "params": {"length": 25, "density": 3, "photo_colour": 1.0}}
-json.dump({"format": "pelt-document", "version": "1.7", "photo": sys.argv[2],
+json.dump({"format": "pelt-document", "version": "1.7", "photo": sys.argv[2], "depth": {"multiplier": 0.15},
            "layers": [{"mode": "strokes", "defaults": {"length": 25, "density": 3, "photo_colour": 1.0},
                        "strokes": [stroke((95, 250), (95, 410), 11), stroke((425, 250), (425, 410), 12), stroke((200, 468), (312, 468), 13)]}]},
           open(sys.argv[1], "w"))
@@ -126,6 +127,7 @@ expect_rc 0 "compare the strokes" -- "$cli" compare "$bphoto" "$tmp/strokes.exr"
 strand_checks "the baboon's strokes without a matte" '{
     "nothing changed far from the fur": r["far_changed"] == 0.0,
     "luminance 0.94-1.05": 0.94 <= r["luminance_ratio"] <= 1.05,
-    "chromaticity <= 0.015": r["chromaticity_delta"] <= 0.015,
+    "chromaticity <= 0.01": r["chromaticity_delta"] <= 0.01,
+    "shadow band >= 0.84": r["halo_luminance_ratio"] >= 0.84,
 }'
 finish
