@@ -154,6 +154,7 @@ struct PaintSession::Loaded {
     QString path;
     bool project = false;
     bool cancelled = false;  // a rebuild made stale by a later edit
+    bool keepGroom = false;  // a relight: the hairs as they are
     Image picture;           // a project's merged picture (the photo with the fur, as saved)
     QString error;
 };
@@ -212,6 +213,12 @@ PaintSession::PaintSession(QObject* parent) : QObject(parent) {
         const std::shared_ptr<Loaded> l = rebuildWatcher_.result();
         if (!l->error.isEmpty()) {
             emit openFailed(l->error);
+        } else if (!l->cancelled && l->doc == doc_ && l->keepGroom) {
+            // New lights over the same hairs: the preview draws them again in the new light.
+            growth_ = l->growth;
+            rebuildPending_ = false;
+            emit groomChanged();
+            emit rebuilt();
         } else if (!l->cancelled && l->doc == doc_) {
             growth_ = l->growth;
             emit groomAboutToChange();
@@ -648,7 +655,7 @@ void PaintSession::applyDepth(const DepthSettings& settings) {
     startRebuild();
 }
 
-void PaintSession::startRebuild() {
+void PaintSession::startRebuild(bool relight) {
     rebuildPending_ = true;  // until a result for the document as it is now is in
     if (!growth_) return;
     if (rebuildWatcher_.isRunning()) {
@@ -659,11 +666,20 @@ void PaintSession::startRebuild() {
     const std::shared_ptr<const Growth> old = growth_;
     const Document doc = doc_;
     rebuildControl_ = std::make_shared<TaskControl>();
-    rebuildWatcher_.setFuture(QtConcurrent::run([old, doc, control = rebuildControl_]() {
+    rebuildWatcher_.setFuture(QtConcurrent::run([old, doc, relight, control = rebuildControl_]() {
         auto l = std::make_shared<Loaded>();
         l->doc = doc;
         try {
             const Document& was = old->scene.doc;
+            if (relight) {
+                auto g = std::make_shared<Growth>();
+                g->scene = old->scene;
+                g->scene.doc = doc;
+                finish_growth(*g);
+                l->growth = std::move(g);
+                l->keepGroom = true;
+                return l;
+            }
             if (!(was.depth == doc.depth) || was.depth_edits != doc.depth_edits || !(was.lights == doc.lights) ||
                 (doc.lights.calibrate && uses_photo_colour(was) != uses_photo_colour(doc)) || was.layers.size() != doc.layers.size() ||
                 !std::equal(was.layers.begin(), was.layers.end(), doc.layers.begin(), [](const Layer& a, const Layer& b) {
@@ -722,8 +738,18 @@ void PaintSession::setLightSettings(const LightSettings& settings, const QString
 }
 
 void PaintSession::applyLights(const LightSettings& settings) {
+    // The lights the photo was lit by as they were (the estimate's settings, the mode but for the
+    // artist's lights on top): only added lights changed, which light the fur and change no
+    // colour taken from the photo (pelt::photo_lights). With the hairs current, they stay.
+    auto photo_part = [](LightSettings s) {
+        if (s.mode == LightMode::Both) s.mode = LightMode::Auto;
+        if (s.mode == LightMode::Auto) s.manual.clear();
+        return s;
+    };
+    const bool relight = !rebuildPending_ && !rebuildWatcher_.isRunning() && doc_.lights.mode != LightMode::Manual &&
+                         settings.mode != LightMode::Manual && photo_part(doc_.lights) == photo_part(settings);
     doc_.lights = settings;
-    startRebuild();  // the lights change the preview's shading and the colours taken from the photo
+    startRebuild(relight);  // the lights change the preview's shading (and else the colours taken from the photo)
 }
 
 bool PaintSession::pickColour(QPointF image) {

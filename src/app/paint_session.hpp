@@ -260,7 +260,10 @@ signals:
 private:
     struct Loaded;
     void startLiveGrowth();
-    void startRebuild();
+    // relight: only the artist's added lights changed (LightMode::Both's manual lights), and the
+    // hairs were current: the growth takes the new lights and the hairs stay as they are (an
+    // added light changes no colour taken from the photo), instead of growing every hair again.
+    void startRebuild(bool relight = false);
     void liveGrown();     // a live growth finished: take its hairs
     void afterGrowth();   // grow again if points came in meanwhile, or commit a finished stroke
 

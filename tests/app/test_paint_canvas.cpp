@@ -925,6 +925,7 @@ private slots:
         auto* lights = window_->lightsPanel();
         const std::size_t auto_lights = session->lights().lights.size();
         const pelt::Groom grown = session->groom();
+        const auto serial = session->groomSerial();
         QSignalSpy rebuilt(session, &pelt::app::PaintSession::rebuilt);
         lights->addManualLight();
         QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 1 && !session->busy(), kTimeoutMs);
@@ -935,6 +936,7 @@ private slots:
         // says so.
         QVERIFY(session->lights().lights.back().added);
         QVERIFY(session->groom().root_colour == grown.root_colour && session->groom().tip_colour == grown.tip_colour);
+        QCOMPARE(session->groomSerial(), serial);  // and no hair was grown again for it (the preview relit)
         auto* note = lights->findChild<QLabel*>("lightsNote");
         QVERIFY(note);
         QVERIFY2(note->text().contains("add light on top"), qPrintable(note->text()));
@@ -950,6 +952,8 @@ private slots:
         QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() >= 2 && !session->busy(), kTimeoutMs);
         const pelt::Vec3 d = session->document().lights.manual[0].direction;
         QVERIFY2(d.x > 0.45f && d.y < -0.45f && d.z > 0.3f, qPrintable(QString("%1 %2 %3").arg(d.x).arg(d.y).arg(d.z)));
+        QCOMPARE(session->groomSerial(), serial);
+        QVERIFY(session->lights().lights.back().direction.x > 0.45f);  // the preview's lights are the new ones
         // Both steps undo.
         session->undoStack()->undo();
         session->undoStack()->undo();
