@@ -751,6 +751,44 @@ private slots:
         QVERIFY(QFileInfo(target).size() > 0);
     }
 
+    void aLightAddedOnTopGrowsNoHairAgain() {
+        // Issue 31: a light the artist adds over the photo's lights changes no colour the fur took
+        // from the photo: the document takes it without growing its ~400 k hairs again (the redraw
+        // took 3-6 s on the baboon when it did).
+        const QString photo = dir_.filePath("light_disk.png");
+        pelt::write_png(photo.toStdString(), syntheticPhoto(512, 384));
+        pelt::Document doc;
+        doc.base_dir = dir_.path().toStdString();
+        doc.photo = "light_disk.png";
+        pelt::Layer layer;
+        layer.mode = pelt::LayerMode::Fill;
+        layer.defaults.density = 2.5f;
+        doc.layers.push_back(layer);
+        const QString project = dir_.filePath("light.pelt");
+        pelt::save_project(doc, project.toStdString(), {});
+        QVERIFY(window_->openFile(project));
+        pelt::app::PaintSession* s = window_->session();
+        QTRY_VERIFY_WITH_TIMEOUT(s->projectPath() == project && !s->busy(), kTimeoutMs);
+        QVERIFY(s->groom().size() > 300000);
+        const auto serial = s->groomSerial();
+        QSignalSpy rebuilt(s, &pelt::app::PaintSession::rebuilt);
+        QElapsedTimer t;
+        t.start();
+        window_->lightsPanel()->addManualLight();
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() == 1 && !s->busy(), kTimeoutMs);
+        const qint64 relit = t.elapsed();
+        QCOMPARE(s->groomSerial(), serial);
+        QVERIFY(s->lights().lights.back().added);
+        // A change of the photo's own lights (their number) colours the fur anew: grown again.
+        pelt::LightSettings l = s->document().lights;
+        l.auto_count = 4;
+        t.restart();
+        s->setLightSettings(l, "Number of lights");
+        QTRY_VERIFY_WITH_TIMEOUT(rebuilt.count() == 2 && !s->busy(), kTimeoutMs);
+        qInfo("%zu hairs: a light added in %lld ms (no hair grown), the photo's lights changed in %lld ms", s->groom().size(), relit, t.elapsed());
+        QVERIFY(s->groomSerial() != serial);
+    }
+
     void depthLabelKeepsTheEstimatesTime() {
         // Issue 31: the status bar's "Depth 0.06 s" says how long the depth shown took; an edit
         // that keeps the depth (here the fur's density) does not lose it.
