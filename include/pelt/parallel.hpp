@@ -27,6 +27,12 @@ private:
 // Number of worker threads pelt_core will use now.
 int thread_count();
 
+// Runs f with pelt_core's parallel work (and Embree's) on at most n threads, the calling one
+// included (n <= 0: no limit), without limiting other threads' work meanwhile: a background task
+// (the app's save) leaves the other cores to the window. The results are those of any thread
+// count (pelt_core's work is deterministic whatever it is). Exceptions from f propagate.
+void with_threads(int n, const std::function<void()>& f);
+
 // Calls body(chunk) for chunk in [0, chunks), in parallel, each exactly once.
 void for_each_chunk(std::size_t chunks, const std::function<void(std::size_t)>& body);
 

@@ -965,9 +965,12 @@ void PaintSession::startSave(const QString& path) {
     const bool regrow = !rebuildPending_ && !rebuildWatcher_.isRunning();
     Groom held;
     if (!regrow) held = groom_;
-    saveWatcher_.setFuture(QtConcurrent::run([job, doc = documentToSave(), growth = growth_, groom = std::move(held), regrow,
+    // A core is left to the window (and the artist's strokes): the save is background work.
+    const int threads = std::max(1, QThread::idealThreadCount() - 1);
+    saveWatcher_.setFuture(QtConcurrent::run([job, doc = documentToSave(), growth = growth_, groom = std::move(held), regrow, threads,
                                               self = QPointer<PaintSession>(this)]() mutable {
         try {
+          with_threads(threads, [&] {
             TaskControl control;
             control.on_progress = [job, self](float f) {
                 // At most a hundred reports: the status bar's percent.
@@ -991,6 +994,7 @@ void PaintSession::startSave(const QString& path) {
             o.merged = &pictures.merged;
             o.photo = &growth->scene.photo;
             save_project(doc, native(job->path), o);
+          });
         } catch (const std::exception& e) {
             job->failure = std::current_exception();
             job->error = QString::fromStdString(e.what());

@@ -29,6 +29,15 @@ int thread_count() {
         std::size_t(tbb::this_task_arena::max_concurrency())));
 }
 
+void with_threads(int n, const std::function<void()>& f) {
+    if (n <= 0) {
+        f();
+        return;
+    }
+    tbb::task_arena arena(n);
+    arena.execute(f);
+}
+
 void for_each_chunk(std::size_t chunks, const std::function<void(std::size_t)>& body) {
     if (chunks == 0) return;
     if (chunks == 1) {

@@ -12,7 +12,9 @@ add_executable(test_app_window test_app_window.cpp)
 target_link_libraries(test_app_window PRIVATE pelt_app_lib Qt6::Test)
 set_target_properties(test_app_window PROPERTIES AUTOMOC ON)
 add_test(NAME app_window COMMAND test_app_window)
-set_tests_properties(app_window PROPERTIES ENVIRONMENT "${PELT_APP_TEST_ENV}" TIMEOUT 120)
+# Alone (RUN_SERIAL): its watch of the window's longest wait while a 2 M-hair project saves
+# measures the app, not another test sharing the two cores.
+set_tests_properties(app_window PROPERTIES ENVIRONMENT "${PELT_APP_TEST_ENV}" TIMEOUT 400 RUN_SERIAL TRUE)
 
 # The executable itself starts and parses its command line.
 add_test(NAME app_version COMMAND pelt --version)
