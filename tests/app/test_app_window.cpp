@@ -720,10 +720,9 @@ private slots:
         QVERIFY(window_->openFile(source));
         pelt::app::PaintSession* s = window_->session();
         QTRY_VERIFY_WITH_TIMEOUT(s->projectPath() == source && !s->busy(), 10 * kTimeoutMs);
+        // Saved at once, as an artist's Ctrl+S right after the open, with its depth views still on
+        // their worker.
         const qint64 opened = clock.elapsed();
-        // The open's own work after the hairs (the depth views) is not the save's.
-        QTRY_VERIFY_WITH_TIMEOUT(!window_->depthBusy(), kTimeoutMs);
-        QTest::qWait(300);
         QVERIFY2(s->groom().size() > 2000000, qPrintable(QString::number(s->groom().size())));
         qint64 last = clock.elapsed(), longest = 0, longestAt = 0;
         QTimer tick;
