@@ -80,6 +80,34 @@ pelt::Image syntheticPhoto(int w, int h) {
 }
 
 int grey(const QImage& img, int x, int y) { return qGray(img.pixel(x, y)); }
+
+// The event loop's longest wait while it runs: the longest gap between the ticks of a 5 ms timer
+// (what an artist's input waits for), and when it ended (ms on `clock`, started with it).
+struct LoopWatch {
+    QElapsedTimer clock;
+    QTimer tick;
+    qint64 last = 0, longest = 0, longestAt = 0;
+    LoopWatch() {
+        tick.setInterval(5);
+        QObject::connect(&tick, &QTimer::timeout, [this] {
+            const qint64 now = clock.elapsed();
+            if (now - last > longest) {
+                longest = now - last;
+                longestAt = now;
+            }
+            last = now;
+        });
+    }
+    void start() {
+        clock.start();
+        last = 0;
+        tick.start();
+    }
+    void restart() {  // from now on
+        last = clock.elapsed();
+        longest = 0;
+    }
+};
 }  // namespace
 
 class AppWindowTest : public QObject {
@@ -633,38 +661,16 @@ private slots:
         // the ticks of a 5 ms timer, what an artist's input waits for) stays short, an edit made
         // while it saves is kept (and leaves the document modified), a second save asked for
         // meanwhile runs after it with the edit, and the file reopens whole.
-        const QString photo = dir_.filePath("big_disk.png");
-        pelt::write_png(photo.toStdString(), syntheticPhoto(256, 192));
-        pelt::Document doc;
-        doc.base_dir = dir_.path().toStdString();
-        doc.photo = "big_disk.png";
-        pelt::Layer layer;
-        layer.mode = pelt::LayerMode::Fill;
-        layer.defaults.density = 1.5f;
-        doc.layers.push_back(layer);
-        const QString source = dir_.filePath("big.pelt"), target = dir_.filePath("big-saved.pelt");
-        pelt::save_project(doc, source.toStdString());
+        const QString source = fillProject("big", 256, 192, 1.5f), target = dir_.filePath("big-saved.pelt");
         QVERIFY(window_->openFile(source));
         QTRY_VERIFY_WITH_TIMEOUT(window_->session()->projectPath() == source && !window_->session()->busy(), kTimeoutMs);
         pelt::app::PaintSession* s = window_->session();
         QVERIFY2(s->groom().size() > 60000, qPrintable(QString::number(s->groom().size())));
 
-        QElapsedTimer clock;
-        qint64 last = 0, longest = 0, longestAt = 0;
-        QTimer tick;
-        tick.setInterval(5);
-        connect(&tick, &QTimer::timeout, [&] {
-            const qint64 now = clock.elapsed();
-            if (now - last > longest) {
-                longest = now - last;
-                longestAt = now;
-            }
-            last = now;
-        });
+        LoopWatch loop;
         float progress = -1.0f;
         const auto watch = connect(s, &pelt::app::PaintSession::saveProgress, [&](float f) { progress = f; });
-        clock.start();
-        tick.start();
+        loop.start();
         QElapsedTimer call;
         call.start();
         window_->startSaving(target);
@@ -678,19 +684,18 @@ private slots:
         // watch restarts once it is done.)
         QTRY_VERIFY_WITH_TIMEOUT(!s->busy(), kTimeoutMs);
         QVERIFY(s->saving());
-        last = clock.elapsed();
-        longest = 0;
+        loop.restart();
         window_->startSaving(target);
         QVERIFY(s->saving());
         QTRY_VERIFY_WITH_TIMEOUT(!s->saving(), 4 * kTimeoutMs);
-        tick.stop();
+        loop.tick.stop();
         disconnect(watch);
-        const qint64 total = clock.elapsed();
+        const qint64 total = loop.clock.elapsed();
         qInfo("save of %zu hairs: %lld ms in all, the call %lld ms, the window's longest wait %lld ms (ending at %lld ms)", s->groom().size(), total,
-              startMs, longest, longestAt);
+              startMs, loop.longest, loop.longestAt);
         QVERIFY2(total > 500, "the save must take long enough to show a freeze");
         QVERIFY2(startMs < 100, qPrintable(QString::number(startMs)));
-        QVERIFY2(longest < 100, qPrintable(QString("longest wait %1 ms").arg(longest)));
+        QVERIFY2(loop.longest < 100, qPrintable(QString("longest wait %1 ms").arg(loop.longest)));
         QVERIFY(progress > 0.5f);  // the status bar was told
         // The coalesced save held the edit: the document is clean and the file has the new name.
         QVERIFY(!s->isModified());
@@ -703,18 +708,7 @@ private slots:
         // Issue 31: a save of a 2 M-hair project (the bench's watch): the window's longest wait
         // stays under 100 ms from the Ctrl+S to the file on disk; nothing of the hairs is copied on
         // the window's thread (they are grown again from the document on the save's worker).
-        const QString photo = dir_.filePath("huge_disk.png");
-        pelt::write_png(photo.toStdString(), syntheticPhoto(1024, 768));
-        pelt::Document doc;
-        doc.base_dir = dir_.path().toStdString();
-        doc.photo = "huge_disk.png";
-        pelt::Layer layer;
-        layer.mode = pelt::LayerMode::Fill;
-        layer.defaults.density = 2.5f;
-        layer.defaults.length = 4.0f;
-        doc.layers.push_back(layer);
-        const QString source = dir_.filePath("huge.pelt"), target = dir_.filePath("huge-saved.pelt");
-        pelt::save_project(doc, source.toStdString(), {});
+        const QString source = fillProject("huge", 1024, 768, 2.5f, 4.0f), target = dir_.filePath("huge-saved.pelt");
         QElapsedTimer clock;
         clock.start();
         QVERIFY(window_->openFile(source));
@@ -724,28 +718,16 @@ private slots:
         // their worker.
         const qint64 opened = clock.elapsed();
         QVERIFY2(s->groom().size() > 2000000, qPrintable(QString::number(s->groom().size())));
-        qint64 last = clock.elapsed(), longest = 0, longestAt = 0;
-        QTimer tick;
-        tick.setInterval(5);
-        connect(&tick, &QTimer::timeout, [&] {
-            const qint64 now = clock.elapsed();
-            if (now - last > longest) {
-                longest = now - last;
-                longestAt = now;
-            }
-            last = now;
-        });
-        tick.start();
-        QElapsedTimer call;
-        call.start();
+        LoopWatch loop;
+        loop.start();
         window_->startSaving(target);
-        const qint64 startMs = call.elapsed();
+        const qint64 startMs = loop.clock.elapsed();
         QTRY_VERIFY_WITH_TIMEOUT(!s->saving(), 20 * kTimeoutMs);
-        tick.stop();
-        qInfo("%zu hairs: opened in %lld ms; saved in %lld ms, the call %lld ms, the window's longest wait %lld ms, %lld ms after the call",
-              s->groom().size(), opened, call.elapsed(), startMs, longest, longestAt - (clock.elapsed() - call.elapsed()));
+        loop.tick.stop();
+        qInfo("%zu hairs: opened in %lld ms; saved in %lld ms, the call %lld ms, the window's longest wait %lld ms, ending %lld ms after the call",
+              s->groom().size(), opened, loop.clock.elapsed(), startMs, loop.longest, loop.longestAt);
         QVERIFY2(startMs < 50, qPrintable(QString::number(startMs)));
-        QVERIFY2(longest < 100, qPrintable(QString("longest wait %1 ms").arg(longest)));
+        QVERIFY2(loop.longest < 100, qPrintable(QString("longest wait %1 ms").arg(loop.longest)));
         QVERIFY(!s->isModified());
         QVERIFY(QFileInfo(target).size() > 0);
     }
@@ -754,17 +736,7 @@ private slots:
         // Issue 31: a light the artist adds over the photo's lights changes no colour the fur took
         // from the photo: the document takes it without growing its ~400 k hairs again (the redraw
         // took 3-6 s on the baboon when it did).
-        const QString photo = dir_.filePath("light_disk.png");
-        pelt::write_png(photo.toStdString(), syntheticPhoto(512, 384));
-        pelt::Document doc;
-        doc.base_dir = dir_.path().toStdString();
-        doc.photo = "light_disk.png";
-        pelt::Layer layer;
-        layer.mode = pelt::LayerMode::Fill;
-        layer.defaults.density = 2.5f;
-        doc.layers.push_back(layer);
-        const QString project = dir_.filePath("light.pelt");
-        pelt::save_project(doc, project.toStdString(), {});
+        const QString project = fillProject("light", 512, 384, 2.5f);
         QVERIFY(window_->openFile(project));
         pelt::app::PaintSession* s = window_->session();
         QTRY_VERIFY_WITH_TIMEOUT(s->projectPath() == project && !s->busy(), kTimeoutMs);
@@ -826,7 +798,7 @@ private slots:
         QTRY_VERIFY_WITH_TIMEOUT(s->projectPath() == saved && !s->busy(), kTimeoutMs);
         QCOMPARE(s->brushRadius(), 37.0f);
         QCOMPARE(window_->brushPanel()->findChild<QDoubleSpinBox*>("brushRadius")->value(), 37.0);
-        for (const nlohmann::json bad : {nlohmann::json("huge"), nlohmann::json(-4.0), nlohmann::json(1e9), nlohmann::json::array()}) {
+        for (const nlohmann::json& bad : {nlohmann::json("huge"), nlohmann::json(-4.0), nlohmann::json(1e9), nlohmann::json::array()}) {
             pelt::Document d = fillDocument("fur");
             d.extra["app"] = {{"brush_radius", bad}};
             const QString odd = dir_.filePath("radius-odd.pelt");
@@ -880,6 +852,23 @@ private slots:
     }
 
 private:
+    // NAME.pelt in the test's folder: one fill layer of `density` (and `length`, 0: the default)
+    // over a W x H picture of the test photo's kind (NAME_disk.png); its path.
+    QString fillProject(const QString& name, int w, int h, float density, float length = 0.0f) const {
+        pelt::write_png(dir_.filePath(name + "_disk.png").toStdString(), syntheticPhoto(w, h));
+        pelt::Document doc;
+        doc.base_dir = dir_.path().toStdString();
+        doc.photo = (name + "_disk.png").toStdString();
+        pelt::Layer layer;
+        layer.mode = pelt::LayerMode::Fill;
+        layer.defaults.density = density;
+        if (length > 0.0f) layer.defaults.length = length;
+        doc.layers.push_back(layer);
+        const QString path = dir_.filePath(name + ".pelt");
+        pelt::save_project(doc, path.toStdString());
+        return path;
+    }
+
     // A document of one sparse fill layer over the test photo, in the test's folder.
     pelt::Document fillDocument(const std::string& name) const {
         pelt::Document doc;
