@@ -836,16 +836,12 @@ Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* d
     std::vector<cv::Mat> roots(doc.layers.size());
     for (std::size_t h = 0; h < groom.size(); ++h) {
         const std::uint16_t l = groom.layer[h];
-        if (l >= reach.size() || (l < scene.mattes.size() && !scene.mattes[l].empty())) continue;
-        if (roots[l].empty()) roots[l] = cv::Mat(H, W, CV_8U, cv::Scalar(255));
-        const HairPoint& a = groom.points[groom.first[h]];
-        const int x = std::clamp(int(a.x), 0, W - 1), y = std::clamp(int(a.y), 0, H - 1);
-        roots[l].at<unsigned char>(y, x) = 0;
-    }
-    for (std::size_t h = 0; h < groom.size(); ++h) {
-        const std::uint16_t l = groom.layer[h];
         if (l >= reach.size()) continue;
         const HairPoint& a = groom.points[groom.first[h]];
+        if (l >= scene.mattes.size() || scene.mattes[l].empty()) {
+            if (roots[l].empty()) roots[l] = cv::Mat(H, W, CV_8U, cv::Scalar(255));
+            roots[l].at<unsigned char>(std::clamp(int(a.y), 0, H - 1), std::clamp(int(a.x), 0, W - 1)) = 0;
+        }
         const HairPoint& b = groom.points[groom.first[h] + 3u * groom.segments[h]];
         // The hair's reach: its farthest control point from the root (a curl may pass the tip).
         float r = std::hypot(b.x - a.x, b.y - a.y);
