@@ -186,6 +186,18 @@ std::vector<Image> layer_pictures(const Scene& scene, const Groom& groom, const 
 // Values in [0, 1].
 Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* document = nullptr);
 
+// The fur's shadow's limits on the photo: `receivers` as shadow_receivers gives them, and
+// `outline` (RenderOptions::shadow_outline) where the photo shows the animal already: the union of
+// the layers' mattes and, for a layer without a matte, of where its hairs root (within a few
+// pixels of a root): the artist painted fur there, so the photo's own shading there is that fur's
+// (issue 30 section 5), and the shadow falls only from the hairs that reach past. Empty outline:
+// no layer says where the animal is.
+struct ShadowLimits {
+    Image receivers;
+    Image outline;
+};
+ShadowLimits shadow_limits(const Scene& scene, const Groom& groom, const Document* document = nullptr);
+
 // The final render as pelt-cli render, the app's Render panel and a project's merged picture all
 // make it: the layers' holdouts (attach_holdouts), the fur's shadow on its own surface only
 // (shadow_receivers), the hairs' colours solved through the model (calibrate_colours, which

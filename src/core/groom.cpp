@@ -853,6 +853,9 @@ struct Nearest {
     // Beyond the stroke's last point (its round end, or anywhere around a single point): a part
     // of the footprint the stroke's next points will reach again.
     bool end_cap = false;
+    // The cell's signed distance across the stroke (px): + to the right of its direction (x
+    // right, y down: the side (-dy, dx) points to).
+    float side = 0;
 };
 
 // How far a pen leans, from its tilt (degrees from upright toward x and y): 0 upright, 1 at 60
@@ -890,6 +893,7 @@ struct Footprint {
                     best.dx = ux / l;
                     best.dy = uy / l;
                 }
+                best.side = -px * -best.dy + -py * best.dx;
                 best.pressure = a.pressure + t * (b.pressure - a.pressure);
                 best.lean = pen_lean(a) + t * (pen_lean(b) - pen_lean(a));
             }
@@ -938,6 +942,19 @@ Footprint make_footprint(std::vector<StrokePoint> pts, float radius, int cw, int
 }
 
 inline float brush_falloff(float d, float radius) { return 1.0f - smoothstep(0.7f * radius, radius, d); }
+
+// A brush's bristles fan out at its sides: a hair rooted at the stroke's edge turns outward by up
+// to kEdgeSplay radians (quadratic in its offset `u` across the stroke, -1 to 1), so the fur's side
+// is a feathered fringe of tips crossing the stroke's edge, not a straight wall of parallel hairs.
+// Pelt's own shaping, not the paper's.
+constexpr float kEdgeSplay = 0.35f;
+inline void splay(float& dx, float& dy, float u) {
+    const float a = kEdgeSplay * std::clamp(u, -1.0f, 1.0f) * std::fabs(std::clamp(u, -1.0f, 1.0f));
+    const float c = std::cos(a), s = std::sin(a);
+    const float x = c * dx - s * dy, y = c * dy + s * dx;  // toward (-dy, dx) for a > 0
+    dx = x;
+    dy = y;
+}
 
 inline float pressure_density(const HairParams& p, float pressure) {
     return (p.pressure == PressureMapping::Density || p.pressure == PressureMapping::Both) ? std::clamp(pressure, 0.0f, 1.0f) : 1.0f;
@@ -1038,6 +1055,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
                 // in photo mode the photo's strands under the stroke, signed along it.
                 float dx = nr.dx, dy = nr.dy;
                 if (photo_dir) stroke_photo_direction(*photo_dir, s.root, dx, dy);
+                else splay(dx, dy, nr.side / fp.radius);
                 s.tangent = Surface::lift(s.normal, dx, dy);
                 s.accel_dir = s.tangent;
                 s.dir_x = dx;

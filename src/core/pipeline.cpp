@@ -471,10 +471,20 @@ bool photo_coloured(const Document& doc, const Groom& g, std::size_t h) {
 inline float covered(const RenderResult& r, std::size_t i) { return 1.0f - (1.0f - r.fur.data()[4 * i + 3]) * r.shadow.data()[i]; }
 
 // Sums over the fur in `region`, at the pixels of a lattice of `step` (all of them at 1), of the
-// photo's luminance the fur must add and of the fur's.
-void fur_luminance(const Image& photo, const RenderResult& res, const std::vector<std::uint8_t>& region, int step, double* target,
-                   double* rendered) {
-    double t = 0, r = 0;
+// photo's linear colour the fur must add and of the fur's, per channel.
+struct FurSums {
+    double target[3] = {0, 0, 0}, rendered[3] = {0, 0, 0};
+    double target_luminance() const { return luminance_of(float(target[0]), float(target[1]), float(target[2])); }
+    double rendered_luminance() const { return luminance_of(float(rendered[0]), float(rendered[1]), float(rendered[2])); }
+    // The distance of the two means' rg chromaticities (as FidelityStats::chromaticity_delta).
+    double chromaticity_delta() const {
+        const double t = target[0] + target[1] + target[2], r = rendered[0] + rendered[1] + rendered[2];
+        if (!(t > 0) || !(r > 0)) return 0;
+        return std::hypot(rendered[0] / r - target[0] / t, rendered[1] / r - target[1] / t);
+    }
+};
+FurSums fur_sums(const Image& photo, const RenderResult& res, const std::vector<std::uint8_t>& region, int step) {
+    FurSums s;
     const Image& fur = res.fur;
     const int W = fur.width(), H = fur.height();
     for (int y = 0; y < H; y += step)
@@ -483,11 +493,13 @@ void fur_luminance(const Image& photo, const RenderResult& res, const std::vecto
             const float* f = fur.data() + 4 * i;
             const float* p = photo.data() + 4 * i;
             if (f[3] < 0.5f || !region[i]) continue;
-            t += luminance_of(p[0], p[1], p[2]) * covered(res, i);
-            r += luminance_of(f[0], f[1], f[2]);
+            const float k = covered(res, i);
+            for (int c = 0; c < 3; ++c) {
+                s.target[c] += double(p[c]) * k;
+                s.rendered[c] += f[c];
+            }
         }
-    *target = t;
-    *rendered = r;
+    return s;
 }
 
 }  // namespace
@@ -566,6 +578,8 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
             region[i] |= (!m || m->data()[i] >= 0.5f) && (!ho || ho->data()[i] < 0.5f);  // not what is in front
     }
     bool colours_only = false;  // the last pass changed the colours and not the lights
+    std::vector<std::uint32_t> before_root, before_tip;  // the colours before it
+    double chroma_before = 1.0;                         // and their fur's chromaticity delta
     for (int pass = 0; pass <= cal.passes; ++pass) {
         // Each pass its share of the calibration's progress.
         std::optional<TaskControl> part;
@@ -579,14 +593,30 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         // Dual: the later passes keep the first's multiple-scattering factors (fitted to the
         // path-traced bounces once), and so does the final render (CalibrationReport::dual_scale).
         if (cheap.dual_scale.empty()) cheap.dual_scale = r.dual_scale;
-        double target = 0, rendered = 0;
-        fur_luminance(scene.photo, r, region, step, &target, &rendered);
+        const FurSums sums = fur_sums(scene.photo, r, region, step);
+        const double target = sums.target_luminance(), rendered = sums.rendered_luminance();
         rep.luminance_ratio.push_back(target > 0 ? rendered / target : 1.0);
+        const double chroma = sums.chromaticity_delta();
+        const std::size_t nr = rep.luminance_ratio.size();
+        // A correction of the colours alone that took the fur's brightness farther from the
+        // photo's than the pass before it (by more than the passes' noise), and its colour no
+        // nearer, is undone, and the passes stop: the fur's response to
+        // its colours is not proportional (its highlights do not scale with them), and each such
+        // pass would take it farther (a stroke layer without a matte drifted 0.98, 0.97, 0.96,
+        // 0.95 over its last passes).
+        if (colours_only && nr >= 2 && !(chroma < chroma_before) &&
+            std::abs(rep.luminance_ratio[nr - 1] - 1.0) > std::abs(rep.luminance_ratio[nr - 2] - 1.0) + 0.5 * cal.converged) {
+            std::copy(before_root.begin(), before_root.end(), work.root_colour.begin());
+            std::copy(before_tip.begin(), before_tip.end(), work.tip_colour.begin());
+            rep.luminance_ratio.pop_back();  // the fur is as the pass before measured it
+            --rep.passes;
+            break;
+        }
+        chroma_before = chroma;
         if (pass == cal.passes || !(rendered > 0)) break;
         // Converged: the last pass corrected the colours alone and moved the fur's brightness by
         // under cal.converged (the passes' own noise is a few tenths of a percent); the passes
         // after it would render the same fur again.
-        const std::size_t nr = rep.luminance_ratio.size();
         if (colours_only && nr >= 2 && std::abs(rep.luminance_ratio[nr - 1] / rep.luminance_ratio[nr - 2] - 1.0) < cal.converged) break;
         colours_only = false;
         // Raised lights that made the fur too bright (they raise what the colours do not scale,
@@ -702,6 +732,10 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         } else {
             k = 1.0f;
             colours_only = true;
+        }
+        if (colours_only) {  // what this pass changes, kept until the next pass has measured it
+            before_root.assign(work.root_colour.begin(), work.root_colour.end());
+            before_tip.assign(work.tip_colour.begin(), work.tip_colour.end());
         }
         for (std::size_t h = 0; h < work.size(); ++h) {
             Rgb nr, nt;
@@ -827,7 +861,7 @@ void write_render_exr(AtomicFile& file, const RenderResult& r, const Image& dept
               options);
 }
 
-Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* document) {
+ShadowLimits shadow_limits(const Scene& scene, const Groom& groom, const Document* document) {
     const Document& doc = document ? *document : scene.doc;
     const int W = scene.photo.width(), H = scene.photo.height();
     std::vector<float> reach(doc.layers.size(), -1.0f);
@@ -851,10 +885,17 @@ Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* d
         }
         reach[l] = std::max(reach[l], r);
     }
-    Image out(W, H, 1, 0.0f);
+    // A rooted layer's roots are samples of where it grows, a few pixels apart at its sparse edge.
+    constexpr float kRootSpacing = 4.0f;
+    ShadowLimits out;
+    out.receivers = Image(W, H, 1, 0.0f);
     for (std::size_t l = 0; l < doc.layers.size(); ++l) {
-        if (reach[l] < 0) continue;  // no hairs
         const bool matted = l < scene.mattes.size() && !scene.mattes[l].empty();
+        if (matted && scene.mattes[l].same_size(scene.photo)) {
+            if (out.outline.empty()) out.outline = Image(W, H, 1, 0.0f);
+            max_into(out.outline, scene.mattes[l]);
+        }
+        if (reach[l] < 0) continue;  // no hairs
         const Image* holdout = l < scene.holdouts.size() && !scene.holdouts[l].empty() ? &scene.holdouts[l] : nullptr;
         cv::Mat d;
         if (matted) {
@@ -865,19 +906,28 @@ Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* d
             cv::distanceTransform(in, d, cv::DIST_L2, cv::DIST_MASK_PRECISE);
         } else {
             cv::distanceTransform(roots[l], d, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+            // Where a matte-less layer roots is the artist's outline of the animal there: the
+            // photo under it already shows that fur's own shading, as under a matte.
+            if (out.outline.empty()) out.outline = Image(W, H, 1, 0.0f);
+            for (int y = 0; y < H; ++y)
+                for (int x = 0; x < W; ++x)
+                    if (d.at<float>(y, x) <= kRootSpacing) out.outline.at(x, y) = 1.0f;
         }
-        // The shadow ray's footprint: a pixel beyond the tips; a rooted layer's roots are samples
-        // of where it grows, a few pixels apart: that spacing too.
-        const float r = reach[l] + (matted ? 1.5f : 4.0f);
+        // The shadow ray's footprint: a pixel beyond the tips; a rooted layer's: the roots' spacing.
+        const float r = reach[l] + (matted ? 1.5f : kRootSpacing);
         for (int y = 0; y < H; ++y)
             for (int x = 0; x < W; ++x) {
                 if (d.at<float>(y, x) > r) continue;
                 // What lies in front of the fur takes none of its shadow (a soft holdout edge: some).
                 const float v = holdout ? 1.0f - std::clamp(holdout->at(x, y), 0.0f, 1.0f) : 1.0f;
-                out.at(x, y) = std::max(out.at(x, y), v);
+                out.receivers.at(x, y) = std::max(out.receivers.at(x, y), v);
             }
     }
     return out;
+}
+
+Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* document) {
+    return shadow_limits(scene, groom, document).receivers;
 }
 
 ProjectPictures project_pictures(const Scene& scene, const Groom& groom, const LightRig& lights, int spp, const TaskControl* control,
@@ -886,26 +936,12 @@ ProjectPictures project_pictures(const Scene& scene, const Groom& groom, const L
 }
 
 namespace {
-// The union of the layers' mattes (empty without any): where the photo shows the animal.
-Image matte_union(const Scene& scene) {
-    Image u;
-    for (const Image& m : scene.mattes) {
-        if (m.empty() || !m.same_size(scene.photo)) continue;
-        if (u.empty()) u = Image(m.width(), m.height(), 1, 0.0f);
-        max_into(u, m);
-    }
-    return u;
-}
-
-// Where the photo takes the fur's shadow (shadow_receivers) and the photo's own animal, whose
-// fur's shadow is in the photo already (RenderOptions::shadow_outline): `receivers` and `outline`
-// hold them for `opt`.
-void attach_shadow_limits(const Scene& scene, const Groom& groom, const Document& doc, RenderOptions& opt, Image& receivers,
-                          Image& outline) {
-    receivers = shadow_receivers(scene, groom, &doc);
-    if (!receivers.empty()) opt.shadow_receivers = &receivers;
-    outline = matte_union(scene);
-    if (!outline.empty()) opt.shadow_outline = &outline;
+// Where the photo takes the fur's shadow and where it shows the animal already (shadow_limits):
+// `limits` holds them for `opt`.
+void attach_shadow_limits(const Scene& scene, const Groom& groom, const Document& doc, RenderOptions& opt, ShadowLimits& limits) {
+    limits = shadow_limits(scene, groom, &doc);
+    if (!limits.receivers.empty()) opt.shadow_receivers = &limits.receivers;
+    if (!limits.outline.empty()) opt.shadow_outline = &limits.outline;
 }
 
 }  // namespace
@@ -950,8 +986,8 @@ ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightR
         opt.share_rig = &unscaled;
         // Its passes see the shadows the merged render draws (render_scene's own, below).
         RenderOptions co = opt;
-        Image receivers, outline;
-        attach_shadow_limits(scene, groom, doc, co, receivers, outline);
+        ShadowLimits limits;
+        attach_shadow_limits(scene, groom, doc, co, limits);
         opt.dual_scale = calibrate_colours(scene, groom, lights, co, cc).dual_scale;
     }
     // The layers' pictures and the merged one render with the calibration's dual factors, so a
@@ -998,13 +1034,13 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
     std::optional<TaskControl> calibrating, final_part;
     // The fur's shadow falls on the receivers only, in the calibration's passes as in the render
     // (so the colours are solved for the shadows the render draws, and both share them).
-    Image receivers, outline;
-    attach_shadow_limits(scene, groom, doc, opt, receivers, outline);
+    ShadowLimits limits;
+    attach_shadow_limits(scene, groom, doc, opt, limits);
     // The plate's sharpness where the fur is in the photo (the plane the camera focused on: the
-    // mattes, else where the fur reaches), its grain over the whole photo: from the photo alone,
+    // mattes and where matte-less layers root, else where the fur reaches), its grain over the whole photo: from the photo alone,
     // so a region measures what the whole render does.
     if (opt.match_plate && !opt.plate.measured()) {
-        const Image& focus = outline.empty() ? receivers : outline;
+        const Image& focus = limits.outline.empty() ? limits.receivers : limits.outline;
         opt.plate = measure_plate(scene.photo, focus.empty() ? nullptr : &focus);
     }
     // Adaptive sampling to a share of the photo's own fine detail where the fur is (as the plate's
@@ -1012,7 +1048,7 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
     // smoother than a soft photo (a CG plate, a matcap) hides less: its detail counts as
     // kNoiseDetailFloor, or the threshold would ask every pixel for the most samples.
     if (opt.noise_share > 0.0f && !(opt.noise_threshold > 0.0f)) {
-        const Image& focus = outline.empty() ? receivers : outline;
+        const Image& focus = limits.outline.empty() ? limits.receivers : limits.outline;
         const double detail = std::max(kNoiseDetailFloor, photo_fine_detail(scene.photo, focus.empty() ? nullptr : &focus));
         opt.noise_threshold = float(double(opt.noise_share) * detail);
     }

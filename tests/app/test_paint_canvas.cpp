@@ -1198,6 +1198,73 @@ private slots:
         QCOMPARE(window_->layersPanel()->list()->currentRow(), 0);  // the list is top first: row 0 is layer 1
     }
 
+    void photoColouredStrokesWithoutAMatteMatchThePhoto() {
+        // Issue 31 section 2: strokes painted on a photo with the app's defaults (the photo's
+        // colour, no matte, the calm relief of a new photo) render with the figures of matte
+        // layers: the baboon's two cheeks and the beard below its lip, painted with the mouse,
+        // rendered from the panel, measured over the fur the render covers (its alpha > 0.9) as
+        // test_cli_strands measures the same strokes from pelt-cli.
+        auto* session = window_->session();
+        auto* canvas = window_->canvas();
+        const QString photo = QString(PELT_EXAMPLES) + "/animal_baboon.png";
+        QSignalSpy opened(session, &pelt::app::PaintSession::opened);
+        QVERIFY(window_->openFile(photo));
+        QTRY_VERIFY_WITH_TIMEOUT(opened.count() == 1 && !session->busy(), kTimeoutMs);
+        QVERIFY(session->document().depth == pelt::new_document_depth());
+        QCOMPARE(session->brush().photo_colour, 1.0f);
+        QVERIFY(session->document().layers[0].matte.empty());
+        window_->viewTabs()->setCurrentWidget(canvas);
+        canvas->fitToWindow();
+        QApplication::processEvents();
+        session->setBrushRadius(18.0f);
+        pelt::HairParams brush = session->brush();
+        brush.length = 25.0f;
+        brush.density = 3.0f;
+        session->setBrush(brush, "test brush");
+        auto paint = [&](QPointF from, QPointF to) {
+            QTest::mousePress(canvas, Qt::LeftButton, {}, canvas->toWidget(from).toPoint());
+            for (int i = 1; i <= 16; ++i) {
+                QTest::mouseMove(canvas, canvas->toWidget(from + (to - from) * (double(i) / 16.0)).toPoint());
+                QTest::qWait(4);
+            }
+            QTest::mouseRelease(canvas, Qt::LeftButton, {}, canvas->toWidget(to).toPoint());
+            QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        };
+        paint({95, 250}, {95, 410});
+        paint({425, 250}, {425, 410});
+        paint({200, 468}, {312, 468});
+        QVERIFY(session->groom().size() > 50000);
+        auto* panel = window_->renderPanel();
+        panel->samples()->setValue(8);
+        QSignalSpy finished(panel, &pelt::app::RenderPanel::finished);
+        panel->start();
+        QTRY_VERIFY_WITH_TIMEOUT(finished.count() == 1, kTimeoutMs);
+        const QString exr = dir_.filePath("baboon_strokes.exr");
+        QVERIFY(panel->exportExr(exr));
+        const pelt::Image composite = pelt::read_image(exr.toStdString());
+        const pelt::Image alpha = pelt::read_channel(exr.toStdString(), "fur.A");
+        pelt::Image fur(alpha.width(), alpha.height(), 1, 0.0f);
+        for (int y = 0; y < alpha.height(); ++y)
+            for (int x = 0; x < alpha.width(); ++x) fur.at(x, y) = alpha.at(x, y) > 0.9f ? 1.0f : 0.0f;
+        pelt::FidelityOptions o;
+        o.erode_px = 0;
+        const pelt::FidelityStats st = pelt::fidelity(pelt::read_image(photo.toStdString()), composite, fur, o);
+        const QString figures = QString("luminance %1, chromaticity %2, band %3, band colour shift %4, far changed %5, inside %6 px")
+                                    .arg(st.luminance_ratio)
+                                    .arg(st.chromaticity_delta)
+                                    .arg(st.halo_luminance_ratio)
+                                    .arg(st.halo_colour_shift)
+                                    .arg(st.far_changed)
+                                    .arg(st.inside_pixels);
+        QVERIFY2(st.inside_pixels > 10000, qPrintable(figures));
+        QVERIFY2(st.far_changed == 0.0, qPrintable(figures));
+        QVERIFY2(st.luminance_ratio >= 0.95 && st.luminance_ratio <= 1.05, qPrintable(figures));
+        QVERIFY2(st.chromaticity_delta <= 0.01, qPrintable(figures));
+        QVERIFY2(st.halo_luminance_ratio >= 0.9, qPrintable(figures));
+        QVERIFY2(st.halo_colour_shift <= 1.0, qPrintable(figures));
+        qInfo("%s", qPrintable(figures));
+    }
+
 private:
     QTemporaryDir dir_;
     QString photoPath_;

@@ -106,11 +106,13 @@ strand_checks "the baboon's strands" '{
 }'
 
 # Issue 31: strokes on a layer without a matte (two cheeks and the beard below the lip, as an
-# artist paints them in the app, whose new photo has the calm relief of `new`): their shadow stays
-# near their fur (the pixels far from it exactly the photo; 2.3 % of them changed before, the
-# shadow cast over the whole face), and the fur keeps the photo's brightness and colour over where
-# it covers (measured 2026-12-25 at 16 spp: luminance 0.964, chromaticity 0.004, shadow band
-# 0.878, far 0; the beard's tips over the lip take their roots' colour).
+# artist paints them in the app, whose new photo has the calm relief of `new`) hold the figures of
+# matte layers (the untouched `new` above): their shadow stays near their fur (the pixels far from
+# it exactly the photo; 2.3 % of them changed before, the shadow cast over the whole face), falls
+# only from the hairs past where they root (the photo shows that fur's shading already: the band
+# 0.878 before, 0.958 after), and the fur keeps the photo's brightness and colour over where it
+# covers (measured 2026-12-25 at 8 spp: luminance 0.971, chromaticity 0.003, band colour shift
+# 0.88 Delta E, far 0; the beard's tips over the lip take their roots' colour).
 python3 - "$tmp/strokes.json" "$bphoto" <<'PY'
 import json, sys
 def stroke(a, b, seed, n=12):
@@ -124,10 +126,21 @@ PY
 expect_rc 0 "render the baboon's strokes" -- "$cli" render "$tmp/strokes.json" -o "$tmp/strokes.exr" --spp 8
 oiiotool "$tmp/strokes.exr" --ch fur.A --cadd -0.9 --cmul 1000 --clamp:min=0:max=1 -o "$tmp/strokes_fur.png" && ok || bad "the strokes' fur matte"
 expect_rc 0 "compare the strokes" -- "$cli" compare "$bphoto" "$tmp/strokes.exr" --matte "$tmp/strokes_fur.png" --erode 0 --json
-strand_checks "the baboon's strokes without a matte" '{
+strokes_checks() {
+    strand_checks "$1" '{
     "nothing changed far from the fur": r["far_changed"] == 0.0,
-    "luminance 0.94-1.05": 0.94 <= r["luminance_ratio"] <= 1.05,
+    "luminance 0.95-1.05": 0.95 <= r["luminance_ratio"] <= 1.05,
     "chromaticity <= 0.01": r["chromaticity_delta"] <= 0.01,
-    "shadow band >= 0.84": r["halo_luminance_ratio"] >= 0.84,
+    "shadow band >= 0.9": r["halo_luminance_ratio"] >= 0.9,
+    "shadow band colour shift <= 1": r["halo_colour_shift"] <= 1.0,
 }'
+}
+strokes_checks "the baboon's strokes without a matte"
+# The same on the cat: the bundled re-groomed face (eight strokes, no matte, a holdout over the
+# eyes; measured 2026-12-25 at 8 spp: luminance 1.018, chromaticity 0.001, band 0.98, colour shift
+# 0.25 Delta E, far 0).
+expect_rc 0 "render the cat's strokes" -- "$cli" render "$examples/cat_regroomed.json" -o "$tmp/cat_strokes.exr" --spp 8
+oiiotool "$tmp/cat_strokes.exr" --ch fur.A --cadd -0.9 --cmul 1000 --clamp:min=0:max=1 -o "$tmp/cat_strokes_fur.png" && ok || bad "the cat strokes' fur matte"
+expect_rc 0 "compare the cat's strokes" -- "$cli" compare "$examples/cat_chelsea.png" "$tmp/cat_strokes.exr" --matte "$tmp/cat_strokes_fur.png" --erode 0 --json
+strokes_checks "the cat's strokes without a matte"
 finish

@@ -194,6 +194,46 @@ TEST_CASE("Painted hairs follow the stroke", "[groom]") {
     }
 }
 
+// Issue 31 section 2: a stroke's sides are a fringe, not a wall of parallel hairs: the hairs rooted
+// at its edge turn outward (up to 20 degrees at the radius), those along its middle follow it.
+TEST_CASE("A stroke's sides fan out into a fringe and its middle follows the stroke", "[groom]") {
+    Image depth = dome(200, 120, 400);  // nearly flat
+    Surface s(depth);
+    Layer l;
+    Stroke st = line_stroke(30, 60, 170, 60, 16.0f, 5);
+    st.params.flatness = 1.0f;
+    st.params.randomness = 0.0f;
+    st.params.gravity = 0.0f;
+    Groom g;
+    apply_stroke(g, st, 0, l, 0, s, {});
+    REQUIRE(g.size() > 500);
+    double middle = 0, edge = 0;
+    int n_middle = 0, n_edge = 0, outward = 0;
+    for (std::size_t h = 0; h < g.size(); ++h) {
+        const P3 r = g.root(h), d = tip(g, h) - r;
+        if (r.x < 50 || r.x > 150) continue;  // clear of the round ends
+        const float side = r.y - 60.0f;       // the stroke runs along +x: + is to its right (y down)
+        const double a = angle_deg(d.x, d.y, 1.0f, 0.0f);
+        if (std::fabs(side) < 0.3f * st.radius) {
+            middle += a;
+            ++n_middle;
+        } else if (std::fabs(side) > 0.8f * st.radius) {
+            edge += a;
+            ++n_edge;
+            outward += (d.y > 0) == (side > 0);
+        }
+    }
+    REQUIRE(n_middle > 100);
+    REQUIRE(n_edge > 50);
+    middle /= n_middle;
+    edge /= n_edge;
+    CAPTURE(middle, edge, outward, n_edge);
+    CHECK(middle < 3.0);
+    CHECK(edge > 10.0);
+    CHECK(edge < 21.0);
+    CHECK(outward == n_edge);  // every edge hair turns away from the stroke, none across it
+}
+
 namespace {
 // The stroke grown as the app's live preview grows it, an event of `step` points at a time: each
 // piece from the last point grown before, its round end deferred, the cells grown marked.
