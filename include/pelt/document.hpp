@@ -179,8 +179,8 @@ struct RenderSettings {
     // Adaptive sampling: a pixel takes samples_per_pixel / 2 first and as many more, up to 4 times
     // samples_per_pixel, as bring the standard error of its mean down to this share of the
     // photo's fine detail; 0: a fixed samples_per_pixel (format 1.7: a file of an older version
-    // reads 0).
-    float noise_threshold = 0.45f;
+    // reads 0; a 1.7 file without it reads 0.45, the default then).
+    float noise_threshold = 0.35f;
     friend bool operator==(const RenderSettings&, const RenderSettings&) = default;
 };
 
@@ -247,7 +247,7 @@ const char* to_string(Scattering s);
 // A new layer on a photo of width x height pixels (pelt-cli new): hair length 1.5 % of
 // sqrt(width x height) (at least 4 px; 7.7 px on 512 x 512, 73 px on 6000 x 4000), clumps scaled
 // with it, colour taken from the photo (photo_colour 1); a fill follows the photo's strands
-// (LayerDirection::Photo) and lies close along the surface (flatness 0.9).
+// (LayerDirection::Photo), lies along the surface (flatness 1), kNewFillDensity hairs a pixel.
 Layer new_layer(int width, int height, LayerMode mode);
 
 // The hair length that shows strands of the photo's visible length (issue 30, section 2): a
@@ -255,6 +255,11 @@ Layer new_layer(int width, int height, LayerMode mode);
 // `dash_px` (estimate_strand_scale in pelt/fidelity.hpp) asks for kHairPerDash x dash_px, kept
 // within [0.35, 3] x the size-based length of new_layer, and that length where dash_px is 0.
 constexpr float kHairPerDash = 1.3f;
+// A new fill's density (hairs per square pixel): the visible top coat, three to four hairs deep
+// at the lengths the photos ask for. Denser fur averages its hairs' colours into a smoother,
+// less coherent picture than the photo's (the squirrel's fine detail 0.83 of its photo's at 1,
+// 0.86 at 0.6; the cat's coherence 0.88 and 0.90, docs/fidelity.md "Top coat").
+constexpr float kNewFillDensity = 0.6f;
 float strand_hair_length(double dash_px, int width, int height);
 // Gives a new layer that length (the clump size follows it, as in new_layer).
 void apply_strand_length(Layer& layer, double dash_px, int width, int height);

@@ -20,9 +20,10 @@ inline constexpr int kDocumentVersionMajor = 1;  // a file with a larger major v
 // 1.1 added lights.calibrate and depth_edits, 1.2 render.scattering and render.bounces, 1.3
 // depth.highlights.method (an older file reads with their defaults), 1.4 the layers' and strokes'
 // direction, 1.5 render.match_plate and 1.6 lights.auto_shared_colour (an older file reads them
-// false: its renders keep their pixels), 1.7 render.noise_threshold (an older file reads 0).
+// false: its renders keep their pixels), 1.7 render.noise_threshold (an older file reads 0), 1.8 its default 0.35 (a 1.7 file without
+// it reads 1.7's 0.45).
 // Newer minor versions load; their new fields are kept.
-inline constexpr int kDocumentVersionMinor = 7;
+inline constexpr int kDocumentVersionMinor = 8;
 
 // Sanity limits against hostile or broken files. Exceeding one is an InputError naming the field.
 struct DocumentLimits {

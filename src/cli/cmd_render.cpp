@@ -73,7 +73,7 @@ Runner add_render_command(CLI::App& app) {
     cmd->add_option("--noise-threshold", a->noise_threshold,
                     "Adaptive sampling: pixels whose mean is noisier than this share of the photo's fine detail (the standard error "
                     "of their sRGB luma against compare's photo detail) take more samples, up to 4 x --spp, quiet ones --spp / 2; "
-                    "0 gives every pixel --spp (default: the document's render.noise_threshold; 0.45 in new documents)")
+                    "0 gives every pixel --spp (default: the document's render.noise_threshold; 0.35 in new documents)")
         ->check(finite_range(0, 10));
     cmd->add_option("--model", a->model, "Shading model for every layer (default: each layer's own)")
         ->check(CLI::IsMember({"kajiya-kay", "marschner", "chiang"}));

@@ -97,6 +97,7 @@ Layer new_layer(int width, int height, LayerMode mode) {
     if (mode == LayerMode::Fill) {
         l.direction = LayerDirection::Photo;
         l.defaults.flatness = 1.0f;
+        l.defaults.density = kNewFillDensity;
     }
     return l;
 }

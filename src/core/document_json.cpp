@@ -1532,6 +1532,7 @@ Document parse_document_impl(const nlohmann::json& j, const std::string& source_
     if (v.minor < 5) d.render.match_plate = false;  // older than 1.5: its renders keep their pixels
     if (v.minor < 6) d.lights.auto_shared_colour = false;  // older than 1.6: the same
     if (v.minor < 7) d.render.noise_threshold = 0.0f;  // older than 1.7: the same
+    if (v.minor == 7) d.render.noise_threshold = 0.45f;  // 1.7's default (1.8: 0.35)
     Obj o(c, j, "", Sink{&d.extra, {}}, true);
     o.get("format");
     o.get("version");

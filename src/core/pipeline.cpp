@@ -724,7 +724,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         float k = std::sqrt(std::min(tenth, 4.0f));
         // Only in the first half of the passes and when too dark: the later passes correct
         // the colours alone (a model's response to its colour is not linear, Chiang's least).
-        const bool too_dark = target > 0 && rendered < 0.97 * target;
+        const bool too_dark = target > 0 && rendered < 0.98 * target;
         if (k > 1.02f && too_dark && pass + 1 < cal.passes) {
             for (Light& l : rig.lights) l.colour = {l.colour.r * k, l.colour.g * k, l.colour.b * k};
             rig.ambient = {rig.ambient.r * k, rig.ambient.g * k, rig.ambient.b * k};

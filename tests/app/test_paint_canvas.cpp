@@ -1154,12 +1154,12 @@ private slots:
         QVERIFY(session->document().render.match_plate);
         plate->setChecked(false);
         QVERIFY(!session->document().render.match_plate);
-        // Adaptive sampling's noise threshold (issue 30): 0.45 in a new document, the document's,
+        // Adaptive sampling's noise threshold (issue 30): 0.35 in a new document, the document's,
         // kept with it; at 0 the box says every pixel takes the samples.
         auto* noise = window_->renderPanel()->findChild<QDoubleSpinBox*>("renderNoiseThreshold");
         QVERIFY(noise);
-        QCOMPARE(noise->value(), 0.45);
-        QCOMPARE(session->document().render.noise_threshold, 0.45f);
+        QCOMPARE(noise->value(), 0.35);
+        QCOMPARE(session->document().render.noise_threshold, 0.35f);
         noise->setValue(0.0);
         QVERIFY(noise->text().startsWith("Off"));
         noise->setValue(0.3);
@@ -1180,7 +1180,7 @@ private slots:
         QVERIFY(window_->saveProject(project));
         samples->setValue(16);
         plate->setChecked(true);
-        noise->setValue(0.45);
+        noise->setValue(0.35);
         shared->setChecked(true);
         session->setActiveLayer(0);
         QSignalSpy opened(session, &pelt::app::PaintSession::opened);

@@ -65,14 +65,15 @@ expect_rc 0 "render it without the plate's optics" -- "$cli" render "$tmp/sq.pel
 python3 -c 'import json, sys; assert "plate" not in json.load(open(sys.argv[1]))' "$tmp/out" && ok || bad "--match-plate off still matched: $(cat "$tmp/out")"
 expect_rc 2 "--match-plate takes on or off" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq_raw.exr" --match-plate maybe
 # The same render at another seed, for the Monte Carlo noise (issue 30 section 4: at most 0.3 of
-# the photo's fine detail at the default 16 spp; measured 0.217).
+# the photo's fine detail at the default 16 spp; measured 0.217; 0.175 with the top coat and the
+# threshold of 0.35, 2026-12-25, when its detail came to 0.855 from 0.827).
 expect_rc 0 "render it at another seed" -- "$cli" render "$tmp/sq.pelt" -o "$tmp/sq_777.exr" --spp 16 --seed 777
 expect_rc 0 "compare it" -- "$cli" compare "$photo" "$tmp/sq.exr" --matte "$matte" --second "$tmp/sq_777.exr" --json
 strand_checks "the squirrel's strands" '{
     "direction_error_deg <= 8": r["direction_error_deg"] <= 8.0,
     "coherence_ratio >= 0.9": r["coherence_ratio"] >= 0.9,
     "strand_ratio 0.8-1.25": 0.8 <= r["strand_ratio"] <= 1.25,
-    "detail_ratio 0.75-1.2": 0.75 <= r["detail_ratio"] <= 1.2,
+    "detail_ratio 0.85-1.2": 0.85 <= r["detail_ratio"] <= 1.2,
     "speckle_ratio <= 1.5": r["speckle_ratio"] <= 1.5,
     "shadow band colour shift <= 1": r["halo_colour_shift"] <= 1.0,
     "noise_ratio <= 0.3": r["noise_ratio"] <= 0.3,
@@ -85,7 +86,9 @@ strand_checks "the squirrel's strands" '{
 # The long-haired photo (the baboon, fur over most of the frame): an untouched `new` at 16 spp,
 # measured 2026-12-24: direction error 5.3 degrees, coherence ratio 0.93, strand ratio 1.06, detail
 # 1.05, speckle 0.55, noise 0.19, shadow band 0.95 (colour shift 0.81 Delta E), luminance 0.982,
-# chromaticity 0.0003; before issue 30's sections 1-3, 15.5 degrees, 0.71, 0.96, 0.74, 0.63, 0.20.
+# chromaticity 0.0003; before issue 30's sections 1-3, 15.5 degrees, 0.71, 0.96, 0.74, 0.63, 0.20;
+# with the top coat (density 0.6) and the noise threshold 0.35, 2026-12-25: 5.1 degrees, 0.928,
+# 1.05, 1.03, 0.54, 0.18, 0.962 (0.67), 0.981, 0.0007.
 bphoto=$examples/animal_baboon.png bmatte=$examples/baboon_fur.png
 expect_rc 0 "new on the baboon" -- "$cli" new "$bphoto" --matte "$bmatte" -o "$tmp/bab.pelt" --json
 python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); assert 4.5 <= j["length"] <= 7.0, j' "$tmp/out" && ok || bad "new's hair length on the baboon: $(cat "$tmp/out")"
@@ -94,7 +97,7 @@ expect_rc 0 "render the baboon at another seed" -- "$cli" render "$tmp/bab.pelt"
 expect_rc 0 "compare the baboon" -- "$cli" compare "$bphoto" "$tmp/bab.exr" --matte "$bmatte" --second "$tmp/bab_777.exr" --json
 strand_checks "the baboon's strands" '{
     "direction_error_deg <= 8": r["direction_error_deg"] <= 8.0,
-    "coherence_ratio >= 0.88": r["coherence_ratio"] >= 0.88,
+    "coherence_ratio >= 0.9": r["coherence_ratio"] >= 0.9,
     "strand_ratio 0.8-1.25": 0.8 <= r["strand_ratio"] <= 1.25,
     "detail_ratio 0.85-1.2": 0.85 <= r["detail_ratio"] <= 1.2,
     "speckle_ratio <= 1.0": r["speckle_ratio"] <= 1.0,

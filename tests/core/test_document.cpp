@@ -150,7 +150,7 @@ TEST_CASE("A document survives to_json and parse_document unchanged", "[document
     const Document d = full_document();
     const json j = to_json(d);
     CHECK(j["format"] == "pelt-document");
-    CHECK(j["version"] == "1.7");
+    CHECK(j["version"] == "1.8");
     CHECK(j["layers"][0]["strokes"][0]["seed"] == "18446744073709551615");  // above 2^53: a string
     CHECK(j["layers"][0]["strokes"][1]["seed"] == "9007199254740993");
     CHECK(j["layers"][0]["seed"] == 123456789);
@@ -235,8 +235,11 @@ TEST_CASE("A minimal document takes the struct defaults", "[document]") {
     j["lights"] = {{"auto_shared_colour", "yes"}};
     CHECK_THROWS_AS(parse_document(j, "memory"), InputError);
     j.erase("lights");
-    // render.noise_threshold (adaptive sampling) came in 1.7: 0.45 there, 0 (every pixel its
-    // samples) in an older file unless it says otherwise; out of [0, 10] it is refused by name.
+    // render.noise_threshold (adaptive sampling) came in 1.7: 0.45 there, 0.35 from 1.8, 0
+    // (every pixel its samples) in an older file unless it says otherwise; out of [0, 10] it is
+    // refused by name.
+    j["version"] = "1.8";
+    CHECK(parse_document(j, "memory").render.noise_threshold == Approx(0.35f));
     j["version"] = "1.7";
     CHECK(parse_document(j, "memory").render.noise_threshold == Approx(0.45f));
     j["version"] = "1.6";
@@ -416,7 +419,7 @@ TEST_CASE("Unknown fields survive a load and a save", "[document]") {
     CHECK(saved["depth"]["highlights"]["ratio_start"].is_number());
     CHECK(saved["lights"]["manual"][1]["x_name"] == "key light");
     CHECK(saved["render"]["x_denoise"] == false);
-    CHECK(saved["version"] == "1.7");
+    CHECK(saved["version"] == "1.8");
     const Document again = load_document(tmp.path("out.json"));
     CHECK(again == d);
     CHECK(json::parse(to_json_text(d)) == to_json(d));  // the text and the JSON value agree
@@ -454,7 +457,7 @@ TEST_CASE("Unknown fields in objects of fixed shape are refused as typos in a 1.
 
 TEST_CASE("A newer minor version loads and keeps its new fields and its version", "[document]") {
     json j = base_doc();
-    j["version"] = "1.8";
+    j["version"] = "1.9";
     j["layers"][0]["defaults"]["wave"] = 3;
     j["layers"][0]["strokes"][1]["points"][0] = {{"x", 30}, {"y", 30}, {"force", 1}};
     j["lights"] = {{"sky_model", "hosek"}};
@@ -462,9 +465,9 @@ TEST_CASE("A newer minor version loads and keeps its new fields and its version"
     CHECK(d.layers[0].extra["defaults"]["wave"] == 3);
     CHECK(d.layers[0].strokes[1].extra["points"][0]["force"] == 1);
     CHECK(d.extra["lights"]["sky_model"] == "hosek");
-    CHECK(d.extra["version"] == "1.8");
+    CHECK(d.extra["version"] == "1.9");
     const json out = to_json(d);
-    CHECK(out["version"] == "1.8");  // so that its new fields are acceptable when it is read again
+    CHECK(out["version"] == "1.9");  // so that its new fields are acceptable when it is read again
     CHECK(out["layers"][0]["defaults"]["wave"] == 3);
     CHECK(parse_document_text(to_json_text(d), "again.json") == d);
     // The same new fields in a file that says 1.0 are typos.
