@@ -13,8 +13,17 @@
 
 namespace pelt {
 
+// The fur's colours in an evaluation: Fixed, the paper's (one brown for every hair, whatever the
+// picture, no calibration: the depth's effect alone); Photo, as the product colours it (pelt-cli
+// new: each hair its colour from the picture, solved through the shading model by the colour
+// calibration), for the fur on the true depth and on each recovered depth alike, each
+// calibrated against the picture on its own depth.
+enum class EvaluationColours { Fixed, Photo };
+const char* to_string(EvaluationColours c);
+
 struct EvaluationOptions {
     std::vector<Material> materials{Material::Lambert, Material::Blinn, Material::Phong};
+    std::vector<EvaluationColours> colours{EvaluationColours::Photo};  // each mode its own rows
     MeshView view;                      // the picture (512 x 512 by default) and its light
     int samples_per_pixel = 16;         // of the fur renders (the noise floor rows show what it costs)
     float short_length_pct = 1.0f;      // short fur: this % of the picture's side (5 px at 512)
@@ -38,6 +47,7 @@ struct EvaluationOptions {
 
 struct EvaluationRow {
     Material material = Material::Lambert;
+    EvaluationColours colours = EvaluationColours::Photo;
     // "same" (the paper's Table 2 settings), "best" (the search's), "repeat": the fur on the
     // truth rendered with another render seed against the truth's render (the noise floor), or
     // "ruler": the fur on the truth's depth made wrong as `ruler` says, with the same samples.
@@ -71,8 +81,9 @@ DepthSettings best_depth_settings(const Image& picture, const Image& matte, cons
 // stage puts the silhouette at 0, a mesh's truth puts it at the body's height).
 double masked_rmse(const Image& a, const Image& b, const Image& matte, bool aligned = false);
 
-// Every row: per material, the same and the best settings, each with short and long fur; then
-// the noise floor's rows (repeat_floor) and the ruler's (ruler), per material and length.
+// Every row: per material and colour mode, the same and the best settings, each with short and
+// long fur; then the noise floor's rows (repeat_floor) and the ruler's (ruler), per material,
+// colour mode and length.
 std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptions& options = {});
 
 }  // namespace pelt

@@ -21,6 +21,7 @@ namespace {
 struct EvaluateArgs {
     std::string mesh;
     std::string materials = "lambert,blinn,phong";
+    std::string colours = "photo";
     std::string light, tint, highlight_method;
     EvaluationOptions options;
     CommonOptions common;
@@ -88,6 +89,11 @@ Runner add_evaluate_command(CLI::App& app) {
                                                    "recovered depth, FLIP and SSIM (docs/evaluation.md)");
     cmd->add_option("MESH", a->mesh, "A triangle mesh (.off or .obj)")->required();
     cmd->add_option("--materials", a->materials, "Comma-separated: lambert, blinn, phong")->default_val(a->materials);
+    cmd->add_option("--colours", a->colours,
+                    "The fur's colours: photo (from the picture, calibrated, as pelt-cli new colours it), fixed (the paper's "
+                    "one brown, no calibration) or both (each its own rows)")
+        ->default_val(a->colours)
+        ->check(CLI::IsMember({"photo", "fixed", "both"}));
     cmd->add_option("--size", a->options.view.size, "The picture's side, pixels")->default_val(a->options.view.size)->check(finite_range(64, 4096));
     cmd->add_option("--spp", a->options.samples_per_pixel, "Samples per pixel of the fur renders")
         ->default_val(a->options.samples_per_pixel)->check(finite_range(1, 4096));
@@ -125,6 +131,9 @@ Runner add_evaluate_command(CLI::App& app) {
     return [a]() -> int {
         ThreadLimit limit(a->common.threads);
         a->options.materials = parse_materials(a->materials);
+        a->options.colours.clear();
+        if (a->colours != "fixed") a->options.colours.push_back(EvaluationColours::Photo);
+        if (a->colours != "photo") a->options.colours.push_back(EvaluationColours::Fixed);
         if (!a->light.empty()) {
             const char* expected = "X,Y,Z with Z > 0 (toward the viewer)";
             const std::array<float, 3> v = parse_triple(a->light, "--light", expected);
@@ -168,12 +177,14 @@ Runner add_evaluate_command(CLI::App& app) {
             j["highlight_method"] = to_string(a->options.highlight_method);
             j["tint"] = a->options.view.tint;
             j["interior_pct"] = a->options.interior_pct;
+            j["colours"] = a->colours;
             j["rows"] = nlohmann::json::array();
             j["noise_floor"] = nlohmann::json::array();
             if (a->options.ruler) j["ruler"] = nlohmann::json::array();
             for (const EvaluationRow& r : rows) {
                 const char* list = r.setting == "repeat" ? "noise_floor" : r.setting == "ruler" ? "ruler" : "rows";
                 nlohmann::json row = {{"material", to_string(r.material)},
+                                       {"colours", to_string(r.colours)},
                                        {"setting", r.setting},
                                        {"fur", r.fur},
                                        {"depth", depth_json(r.depth)},
@@ -193,10 +204,11 @@ Runner add_evaluate_command(CLI::App& app) {
             print_json(j);
             return 0;
         }
-        std::printf("%-8s %-6s %-5s %9s %9s %9s %9s %8s %7s %9s  %s\n", "material", "set", "fur", "rmse_px", "flip", ">0.05", ">0.1", ">0.25",
+        std::printf("%-8s %-7s %-6s %-5s %9s %9s %9s %9s %8s %7s %9s  %s\n", "material", "colours", "set", "fur", "rmse_px", "flip", ">0.05", ">0.1", ">0.25",
                     "ssim", "inner>0.1", "depth settings (sigma_s %, sigma_i %, multiplier, reshape, fall-off %), or the ruler's");
         for (const EvaluationRow& r : rows) {
-            std::printf("%-8s %-6s %-5s %9.2f %9.4f %8.2f%% %8.2f%% %7.2f%% %7.4f %8.2f%%  ", to_string(r.material), r.setting.c_str(), r.fur.c_str(),
+            std::printf("%-8s %-7s %-6s %-5s %9.2f %9.4f %8.2f%% %8.2f%% %7.2f%% %7.4f %8.2f%%  ", to_string(r.material), to_string(r.colours),
+                        r.setting.c_str(), r.fur.c_str(),
                         r.depth_rmse, r.flip_mean, 100 * r.flip_over_0_05, 100 * r.flip_over_0_1, 100 * r.flip_over_0_25, r.ssim,
                         100 * r.interior_flip_over_0_1);
             if (!r.ruler.empty()) std::printf("%s\n", r.ruler.c_str());

@@ -89,9 +89,10 @@ DepthSettings best_depth_settings(const Image& picture, const Image& matte, cons
 
 namespace {
 
-// The document of the fur grown on the mesh's picture: one fill layer over the mesh's matte,
-// fixed colours (the picture's own colours would differ between the materials), the view's light.
-Document fur_document(const MeshPicture& pic, const EvaluationOptions& o, float length, std::uint64_t render_seed) {
+// The document of the fur grown on the mesh's picture: one fill layer over the mesh's matte, the
+// view's light; fixed colours (the paper's: the same for every material) or the picture's,
+// calibrated (EvaluationColours).
+Document fur_document(const MeshPicture& pic, const EvaluationOptions& o, float length, std::uint64_t render_seed, EvaluationColours colours) {
     Document doc;
     doc.photo = encode_embedded_image(encode_exr({{"R", &pic.colour, 0, SampleType::Float}, {"G", &pic.colour, 1, SampleType::Float},
                                                   {"B", &pic.colour, 2, SampleType::Float}, {"A", &pic.colour, 3, SampleType::Float}}),
@@ -101,12 +102,12 @@ Document fur_document(const MeshPicture& pic, const EvaluationOptions& o, float 
     l.matte = embed_plane(pic.matte, PlaneFormat::Png16);
     l.defaults.length = length;
     l.defaults.density = o.density;
-    l.defaults.photo_colour = 0.0f;
+    l.defaults.photo_colour = colours == EvaluationColours::Photo ? 1.0f : 0.0f;
     l.defaults.clump_size = std::max(2.0f, 0.5f * length);
     l.shading_model = o.model;
     doc.layers.push_back(l);
     doc.lights.mode = LightMode::Manual;
-    doc.lights.calibrate = false;
+    doc.lights.calibrate = colours == EvaluationColours::Photo;
     DirectionalLight light;
     light.direction = {o.view.light[0], o.view.light[1], o.view.light[2]};
     doc.lights.manual.push_back(light);
@@ -126,7 +127,7 @@ RenderResult render_fur(const Document& doc, const Image& depth, const Surface* 
     go.count_surface = counts;
     Groom g = grow_scene(s, go, &rig);
     RenderOptions ro = scene_render_options(s);
-    return render_scene(s, g, rig, ro, false);
+    return render_scene(s, g, rig, ro, doc.lights.calibrate);
 }
 
 // `depth` smoothed with a Gaussian of `sigma` pixels within the matte (normalised convolution:
@@ -156,8 +157,11 @@ void write_outputs(const std::string& dir, const std::string& name, const Image&
 
 }  // namespace
 
+const char* to_string(EvaluationColours c) { return c == EvaluationColours::Fixed ? "fixed" : "photo"; }
+
 std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptions& o) {
     if (o.materials.empty()) throw UsageError("evaluate: no materials");
+    if (o.colours.empty()) throw UsageError("evaluate: no colour mode");
     if (!o.out_dir.empty()) {
         std::error_code ec;
         std::filesystem::create_directories(o.out_dir, ec);
@@ -168,89 +172,104 @@ std::vector<EvaluationRow> evaluate_mesh(const Mesh& mesh, const EvaluationOptio
     std::vector<EvaluationRow> rows;
     for (const Material m : o.materials) {
         const MeshPicture pic = render_mesh(mesh, m, o.view);
-        const std::string mat = to_string(m);
-        write_outputs(o.out_dir, mat + "_picture", pic.colour);
-        if (!o.out_dir.empty()) write_exr_plane((std::filesystem::path(o.out_dir) / (mat + "_depth_truth.exr")).string(), pic.depth, "Z");
+        const std::string material = to_string(m);
+        write_outputs(o.out_dir, material + "_picture", pic.colour);
+        if (!o.out_dir.empty()) write_exr_plane((std::filesystem::path(o.out_dir) / (material + "_depth_truth.exr")).string(), pic.depth, "Z");
         DepthSettings same = paper_same_settings();
         same.suppress_highlights = o.suppress_highlights;
         same.highlights.method = o.highlight_method;
         const DepthSettings best =
             best_depth_settings(pic.colour, pic.matte, pic.depth, same, o.search_rounds, nullptr, std::min(1.0f, o.view.relief));
         const Surface truth_surface(pic.depth);
-        // The fur on the truth, once per length; and again with other render samples: what two
-        // renders of one and the same fur differ by (the floor no recovered depth can go under).
-        std::vector<RenderResult> truth;
-        for (const auto& [fur, length] : lengths) {
-            const Document doc = fur_document(pic, o, length, 1);
-            truth.push_back(render_fur(doc, pic.depth, nullptr));
-            write_outputs(o.out_dir, mat + "_" + fur + "_fur_truth", truth.back().composite);
-        }
         // The interior: 1 from interior_pct of the side inside the silhouette (boundary_falloff is
         // exactly 1 there and below 1 nearer the edge).
         Image interior = boundary_falloff(pic.matte, std::max(1.0f, 0.01f * o.interior_pct * float(o.view.size)));
         for (std::size_t i = 0; i < interior.pixel_count(); ++i) interior.data()[i] = interior.data()[i] >= 1.0f ? 1.0f : 0.0f;
-        auto compare = [&](const std::string& setting, const std::string& fur, const RenderResult& ref, const RenderResult& test,
-                           const DepthSettings& depth_settings, double rmse, const std::string& ruler = {}, const std::string& tag = {}) {
-            Image mask(ref.fur.width(), ref.fur.height(), 1, 0.0f), inner = mask;
-            for (std::size_t i = 0; i < mask.pixel_count(); ++i) {
-                mask.data()[i] = ref.fur.data()[4 * i + 3] >= 0.5f || test.fur.data()[4 * i + 3] >= 0.5f ? 1.0f : 0.0f;
-                inner.data()[i] = mask.data()[i] * interior.data()[i];
-            }
-            FlipOptions fo;
-            fo.pixels_per_degree = o.pixels_per_degree;
-            const Image flip = flip_map(ref.composite, test.composite, fo);
-            const MapSummary f = summarize_map(flip, &mask), s = summarize_map(ssim_map(ref.composite, test.composite), &mask);
-            const MapSummary fi = summarize_map(flip, &inner);
-            EvaluationRow row;
-            row.material = m;
-            row.setting = setting;
-            row.fur = fur;
-            row.depth = depth_settings;
-            row.depth_rmse = rmse;
-            row.fur_pixels = f.pixels;
-            row.flip_mean = f.mean;
-            row.flip_over_0_05 = f.over_0_05;
-            row.flip_over_0_1 = f.over_0_1;
-            row.flip_over_0_25 = f.over_0_25;
-            row.ssim = s.mean;
-            row.ruler = ruler;
-            row.interior_pixels = fi.pixels;
-            row.interior_flip_mean = fi.mean;
-            row.interior_flip_over_0_1 = fi.over_0_1;
-            rows.push_back(row);
-            const std::string base = mat + "_" + setting + (tag.empty() ? "" : "_" + tag) + "_" + fur;
-            write_outputs(o.out_dir, base + "_fur", test.composite);
-            write_outputs(o.out_dir, base + "_flip", difference_picture(flip));
+        // The depths recovered with the same and the best settings (the colour modes share them).
+        struct Recovered {
+            std::string setting;
+            DepthSettings settings;
+            Image depth;
+            double rmse;
         };
+        std::vector<Recovered> recovered;
         for (const auto& [setting, depth_settings] : {std::pair{std::string("same"), same}, std::pair{std::string("best"), best}}) {
-            const Image recovered = estimate_depth(pic.colour, &pic.matte, depth_settings).depth;
+            Image d = estimate_depth(pic.colour, &pic.matte, depth_settings).depth;
             if (!o.out_dir.empty())
-                write_exr_plane((std::filesystem::path(o.out_dir) / (mat + "_depth_" + setting + ".exr")).string(), recovered, "Z");
-            const double rmse = masked_rmse(recovered, pic.depth, pic.matte, true);
-            for (std::size_t k = 0; k < lengths.size(); ++k)
-                compare(setting, lengths[k].first, truth[k], render_fur(fur_document(pic, o, lengths[k].second, 1), recovered, &truth_surface),
-                        depth_settings, rmse);
+                write_exr_plane((std::filesystem::path(o.out_dir) / (material + "_depth_" + setting + ".exr")).string(), d, "Z");
+            const double rmse = masked_rmse(d, pic.depth, pic.matte, true);
+            recovered.push_back({setting, depth_settings, std::move(d), rmse});
         }
-        if (o.repeat_floor)
-            for (std::size_t k = 0; k < lengths.size(); ++k)
-                compare("repeat", lengths[k].first, truth[k], render_fur(fur_document(pic, o, lengths[k].second, 2), pic.depth, nullptr), {}, 0.0);
-        if (o.ruler) {
-            // The truth's depth made wrong by known amounts, grown and rendered as the recovered
-            // depths are (the truth's hair counts, the same render seed): what each amount costs.
-            Image x09 = pic.depth, x075 = pic.depth;
-            for (std::size_t i = 0; i < x09.pixel_count(); ++i) {
-                x09.data()[i] *= 0.9f;
-                x075.data()[i] *= 0.75f;
+        for (const EvaluationColours cm : o.colours) {
+            // The pictures' names: the material's, and the colour mode's when there are two.
+            const std::string mat = o.colours.size() > 1 ? material + "_" + to_string(cm) : material;
+            // The fur on the truth, once per length; and again with other render samples: what two
+            // renders of one and the same fur differ by (the floor no recovered depth can go under).
+            std::vector<RenderResult> truth;
+            for (const auto& [fur, length] : lengths) {
+                const Document doc = fur_document(pic, o, length, 1, cm);
+                truth.push_back(render_fur(doc, pic.depth, nullptr));
+                write_outputs(o.out_dir, mat + "_" + fur + "_fur_truth", truth.back().composite);
             }
-            const std::vector<std::tuple<std::string, std::string, Image>> rulers{
-                {"depth x 0.9", "x0.9", std::move(x09)},
-                {"depth x 0.75", "x0.75", std::move(x075)},
-                {"depth smoothed 1 %", "smoothed", smoothed_within(pic.depth, pic.matte, 0.01f * float(o.view.size))}};
-            for (const auto& [what, tag, depth] : rulers) {
-                const double rmse = masked_rmse(depth, pic.depth, pic.matte, true);
+            auto compare = [&](const std::string& setting, const std::string& fur, const RenderResult& ref, const RenderResult& test,
+                               const DepthSettings& depth_settings, double rmse, const std::string& ruler = {}, const std::string& tag = {}) {
+                Image mask(ref.fur.width(), ref.fur.height(), 1, 0.0f), inner = mask;
+                for (std::size_t i = 0; i < mask.pixel_count(); ++i) {
+                    mask.data()[i] = ref.fur.data()[4 * i + 3] >= 0.5f || test.fur.data()[4 * i + 3] >= 0.5f ? 1.0f : 0.0f;
+                    inner.data()[i] = mask.data()[i] * interior.data()[i];
+                }
+                FlipOptions fo;
+                fo.pixels_per_degree = o.pixels_per_degree;
+                const Image flip = flip_map(ref.composite, test.composite, fo);
+                const MapSummary f = summarize_map(flip, &mask), s = summarize_map(ssim_map(ref.composite, test.composite), &mask);
+                const MapSummary fi = summarize_map(flip, &inner);
+                EvaluationRow row;
+                row.material = m;
+                row.colours = cm;
+                row.setting = setting;
+                row.fur = fur;
+                row.depth = depth_settings;
+                row.depth_rmse = rmse;
+                row.fur_pixels = f.pixels;
+                row.flip_mean = f.mean;
+                row.flip_over_0_05 = f.over_0_05;
+                row.flip_over_0_1 = f.over_0_1;
+                row.flip_over_0_25 = f.over_0_25;
+                row.ssim = s.mean;
+                row.ruler = ruler;
+                row.interior_pixels = fi.pixels;
+                row.interior_flip_mean = fi.mean;
+                row.interior_flip_over_0_1 = fi.over_0_1;
+                rows.push_back(row);
+                const std::string base = mat + "_" + setting + (tag.empty() ? "" : "_" + tag) + "_" + fur;
+                write_outputs(o.out_dir, base + "_fur", test.composite);
+                write_outputs(o.out_dir, base + "_flip", difference_picture(flip));
+            };
+            for (const Recovered& rec : recovered)
                 for (std::size_t k = 0; k < lengths.size(); ++k)
-                    compare("ruler", lengths[k].first, truth[k], render_fur(fur_document(pic, o, lengths[k].second, 1), depth, &truth_surface), {},
-                            rmse, what, tag);
+                    compare(rec.setting, lengths[k].first, truth[k],
+                            render_fur(fur_document(pic, o, lengths[k].second, 1, cm), rec.depth, &truth_surface), rec.settings, rec.rmse);
+            if (o.repeat_floor)
+                for (std::size_t k = 0; k < lengths.size(); ++k)
+                    compare("repeat", lengths[k].first, truth[k], render_fur(fur_document(pic, o, lengths[k].second, 2, cm), pic.depth, nullptr), {}, 0.0);
+            if (o.ruler) {
+                // The truth's depth made wrong by known amounts, grown and rendered as the recovered
+                // depths are (the truth's hair counts, the same render seed): what each amount costs.
+                Image x09 = pic.depth, x075 = pic.depth;
+                for (std::size_t i = 0; i < x09.pixel_count(); ++i) {
+                    x09.data()[i] *= 0.9f;
+                    x075.data()[i] *= 0.75f;
+                }
+                const std::vector<std::tuple<std::string, std::string, Image>> rulers{
+                    {"depth x 0.9", "x0.9", std::move(x09)},
+                    {"depth x 0.75", "x0.75", std::move(x075)},
+                    {"depth smoothed 1 %", "smoothed", smoothed_within(pic.depth, pic.matte, 0.01f * float(o.view.size))}};
+                for (const auto& [what, tag, depth] : rulers) {
+                    const double rmse = masked_rmse(depth, pic.depth, pic.matte, true);
+                    for (std::size_t k = 0; k < lengths.size(); ++k)
+                        compare("ruler", lengths[k].first, truth[k], render_fur(fur_document(pic, o, lengths[k].second, 1, cm), depth, &truth_surface), {},
+                                rmse, what, tag);
+                }
             }
         }
     }

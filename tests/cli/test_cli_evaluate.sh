@@ -39,6 +39,7 @@ import json, os, sys
 j = json.load(open(sys.argv[1]))
 rows = j["rows"]
 assert len(rows) == 8, len(rows)
+assert j["colours"] == "photo" and all(r["colours"] == "photo" for r in rows + j["noise_floor"]), j["colours"]
 assert abs(sum(x * x for x in j["light"]) - 1) < 1e-2 and j["light"][2] > 0, j["light"]  # the default, the upper left
 keys = {"material", "setting", "fur", "flip_mean", "flip_over_0_05", "flip_over_0_1", "flip_over_0_25", "ssim", "depth_rmse", "depth", "fur_pixels"}
 for r in rows:
@@ -57,6 +58,29 @@ assert all(r["setting"] == "repeat" and r["depth_rmse"] == 0 and 0 < r["flip_mea
 for f in ("lambert_picture.png", "lambert_depth_truth.exr", "phong_best_long_flip.png", "lambert_short_fur_truth.png", "phong_repeat_short_flip.png"):
     assert os.path.getsize(os.path.join(sys.argv[2], f)) > 0, f
 PY
+# Issue 32: the fur coloured as the product colours it (from the picture, calibrated: the default)
+# and the paper's fixed colours, each with its own rows and floor; the fixed rows are what
+# --colours fixed alone gives, bit for bit.
+expect_rc 0 "evaluate in both colour modes" -- "$cli" evaluate "$data/mesh_bunny.off" --materials lambert --size 96 --spp 1 --colours both --json --out "$tmp/evc"
+cp "$tmp/out" "$tmp/both.json"
+expect_rc 0 "evaluate with fixed colours" -- "$cli" evaluate "$data/mesh_bunny.off" --materials lambert --size 96 --spp 1 --colours fixed --json
+python3 - "$tmp/both.json" "$tmp/out" "$tmp/evc" <<'PY' && ok || bad "evaluate --colours: $(head -c 600 "$tmp/both.json")"
+import json, os, sys
+both, fixed = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
+assert both["colours"] == "both" and fixed["colours"] == "fixed", (both["colours"], fixed["colours"])
+key = lambda r: (r["material"], r["setting"], r["fur"])
+for part in ("rows", "noise_floor"):
+    modes = {r["colours"] for r in both[part]}
+    assert modes == {"photo", "fixed"}, (part, modes)
+    f = {key(r): r for r in both[part] if r["colours"] == "fixed"}
+    assert f == {key(r): r for r in fixed[part]}, part
+    p = {key(r): r for r in both[part] if r["colours"] == "photo"}
+    assert set(p) == set(f) and any(p[k]["flip_mean"] != f[k]["flip_mean"] for k in p), part
+for f in ("lambert_photo_short_fur_truth.png", "lambert_fixed_same_long_fur.png", "lambert_photo_repeat_short_flip.png"):
+    assert os.path.getsize(os.path.join(sys.argv[3], f)) > 0, f
+PY
+expect_rc 2 "an unknown colour mode" -- "$cli" evaluate "$data/mesh_bunny.off" --colours sepia
+grep -q -- "--colours" "$tmp/err" && ok || bad "--colours: the message does not name the option: $(cat "$tmp/err")"
 # The ruler: the fur on the true depth made wrong by known amounts, with the comparisons' samples.
 # A larger error costs more; every row also has its interior's share (never more pixels than the fur's).
 expect_rc 0 "evaluate with the ruler" -- "$cli" evaluate "$data/mesh_bunny.off" --materials lambert --size 96 --spp 2 --no-floor --ruler --interior 5 --json --out "$tmp/evr"
