@@ -600,10 +600,10 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         const std::size_t nr = rep.luminance_ratio.size();
         // A correction of the colours alone that took the fur's brightness farther from the
         // photo's than the pass before it (by more than the passes' noise), and its colour no
-        // nearer, is undone, and the passes stop: the fur's response to
-        // its colours is not proportional (its highlights do not scale with them), and each such
-        // pass would take it farther (a stroke layer without a matte drifted 0.98, 0.97, 0.96,
-        // 0.95 over its last passes).
+        // nearer, is undone, and the passes stop: the fur's response to its colours is not
+        // proportional (its highlights do not scale with them), and each such pass would take it
+        // farther (a stroke layer without a matte drifted 0.98, 0.97, 0.96, 0.95 over its last
+        // passes).
         if (colours_only && nr >= 2 && !(chroma < chroma_before) &&
             std::abs(rep.luminance_ratio[nr - 1] - 1.0) > std::abs(rep.luminance_ratio[nr - 2] - 1.0) + 0.5 * cal.converged) {
             std::copy(before_root.begin(), before_root.end(), work.root_colour.begin());
