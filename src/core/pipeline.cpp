@@ -725,6 +725,10 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         // Only in the first half of the passes and when too dark: the later passes correct
         // the colours alone (a model's response to its colour is not linear, Chiang's least).
         const bool too_dark = target > 0 && rendered < 0.98 * target;
+        // At least half the fur's own deficit (in log terms): fur too dark for its lights whose
+        // brightest tenth needs little more (a dark cushion under dim lights) otherwise crept up
+        // a pass at a time (0.908, 0.945, 0.959, 0.965 over six passes; now four).
+        if (too_dark && rendered > 0) k = std::max(k, std::sqrt(std::min(4.0f, float(target / rendered))));
         if (k > 1.02f && too_dark && pass + 1 < cal.passes) {
             for (Light& l : rig.lights) l.colour = {l.colour.r * k, l.colour.g * k, l.colour.b * k};
             rig.ambient = {rig.ambient.r * k, rig.ambient.g * k, rig.ambient.b * k};
