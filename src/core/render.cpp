@@ -182,7 +182,9 @@ RayScene::RayScene(const Image& depth, const Groom& g, const RenderOptions& opt,
     rtcSetDeviceErrorFunction(device_, embree_error, nullptr);
     rtcSetDeviceMemoryMonitorFunction(device_, embree_memory, &bytes_);
     scene_ = rtcNewScene(device_);
-    rtcSetSceneFlags(scene_, RTCSceneFlags(RTC_SCENE_FLAG_COMPACT | RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION));
+    // Not RTC_SCENE_FLAG_COMPACT: its smaller nodes slow the long shadow walks through the fur
+    // (docs/performance.md) for little memory beside the hairs' own.
+    rtcSetSceneFlags(scene_, RTCSceneFlags(RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION));
     rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_MEDIUM);
 
     // Hairs: flat (camera-facing) cubic Bezier ribbons, one primitive per segment. Sub-pixel
@@ -316,63 +318,79 @@ constexpr std::uint32_t kOpaqueDepth = std::uint32_t(4.1588830833596715 / kDepth
 // expected number of fibres the light crosses, for forward scattering) and goes on past the point
 // where its transmittance is negligible, until it has counted kMaxFibresCounted fibres (then it
 // stops, saturated) or meets the surface. Both sums are order-independent.
-struct SmoothShadowContext {
-    RTCIntersectContext ctx;  // first: Embree hands this pointer back to the filter
-    const RayScene* scene;
+// One smooth walk's sums and how it ended.
+struct SmoothWalkState {
     std::uint32_t depth = 0;  // optical depth, in kDepthUnit
     std::uint32_t fibres = 0; // sum of opacities, in kDepthUnit
-    bool count = false;
     bool blocked = false;     // by the surface, or (not counting) by hair
     bool saturated = false;   // counting: kMaxFibresCounted reached
-    // Hairs whose hit lies where this is at least 0.5 (the photo's own outline of the animal) are
-    // not in the way: the photo already shows what its animal's own fur shadows. Null: all are.
-    const Image* outline = nullptr;
+    bool dark = false;        // counting: past dark_depth and dark_fibres
     int nseen = 0;
     unsigned seen[48];
 };
+// What the walks of one rtcOccluded call share; each ray's id indexes its own state in `walks`.
+struct SmoothShadowContext {
+    RTCIntersectContext ctx;  // first: Embree hands this pointer back to the filter
+    const RayScene* scene = nullptr;
+    bool count = false;
+    // Counting, with `dark_depth` > 0: the walk also ends (dark) once the optical depth has passed
+    // dark_depth and the fibres dark_fibres, where the caller's light share can no longer be told
+    // from none. Both sums only grow, so whether a walk ends dark does not depend on the order of
+    // its hits either.
+    std::uint32_t dark_depth = 0, dark_fibres = 0;
+    // Hairs whose hit lies where this is at least 0.5 (the photo's own outline of the animal) are
+    // not in the way: the photo already shows what its animal's own fur shadows. Null: all are.
+    const Image* outline = nullptr;
+    SmoothWalkState* walks = nullptr;
+};
 constexpr std::uint32_t kFibreCap = std::uint32_t(kMaxFibresCounted / kDepthUnit);
 
-void smooth_shadow_filter(const RTCFilterFunctionNArguments* args) {
-    if (!args->valid[0]) return;
-    auto* sc = reinterpret_cast<SmoothShadowContext*>(args->context);
-    if (RTCHitN_geomID(args->hit, args->N, 0) != sc->scene->hair_geom) {  // the surface: opaque, stop
-        sc->blocked = true;
-        return;
+// Hit i of a filter call, on walk w: whether the walk ends there (the hit is accepted).
+bool smooth_step(const SmoothShadowContext& sc, SmoothWalkState& w, const RTCFilterFunctionNArguments* args, unsigned i) {
+    const unsigned N = args->N;
+    if (RTCHitN_geomID(args->hit, N, i) != sc.scene->hair_geom) {  // the surface: opaque, stop
+        w.blocked = true;
+        return true;
     }
-    const unsigned seg = RTCHitN_primID(args->hit, args->N, 0);
-    if (const Image* m = sc->outline) {
-        const float t = RTCRayN_tfar(args->ray, args->N, 0);
-        const float hx = RTCRayN_org_x(args->ray, args->N, 0) + t * RTCRayN_dir_x(args->ray, args->N, 0);
-        const float hy = RTCRayN_org_y(args->ray, args->N, 0) + t * RTCRayN_dir_y(args->ray, args->N, 0);
+    const unsigned seg = RTCHitN_primID(args->hit, N, i);
+    if (const Image* m = sc.outline) {
+        const float t = RTCRayN_tfar(args->ray, N, i);
+        const float hx = RTCRayN_org_x(args->ray, N, i) + t * RTCRayN_dir_x(args->ray, N, i);
+        const float hy = RTCRayN_org_y(args->ray, N, i) + t * RTCRayN_dir_y(args->ray, N, i);
         const int ix = std::clamp(int(std::floor(hx)), 0, m->width() - 1), iy = std::clamp(int(std::floor(hy)), 0, m->height() - 1);
-        if (m->at(ix, iy) >= 0.5f) {
-            args->valid[0] = 0;  // over the photo's own animal: its shadow is in the photo already
-            return;
-        }
+        if (m->at(ix, iy) >= 0.5f) return false;  // over the photo's own animal: its shadow is in the photo already
     }
-    for (int i = 0; i < sc->nseen; ++i)
-        if (sc->seen[i] == seg) {
-            args->valid[0] = 0;  // met before (a curved ribbon crossed twice): counted once
-            return;
+    for (int k = 0; k < w.nseen; ++k)
+        if (w.seen[k] == seg) return false;  // met before (a curved ribbon crossed twice): counted once
+    if (w.nseen < int(std::size(w.seen))) w.seen[w.nseen++] = seg;
+    const float full = sc.scene->opacity_at(seg, RTCHitN_u(args->hit, N, i));
+    const float a = std::min(0.999f, sc.scene->shadow_opacity * full);
+    w.depth += std::uint32_t(-std::log1p(-a) * float(1.0 / kDepthUnit) + 0.5f);
+    if (sc.count) {
+        w.fibres += std::uint32_t(double(full) / kDepthUnit + 0.5);
+        if (w.fibres >= kFibreCap) {
+            w.saturated = true;
+            return true;
         }
-    if (sc->nseen < int(std::size(sc->seen))) sc->seen[sc->nseen++] = seg;
-    const float full = sc->scene->opacity_at(seg, RTCHitN_u(args->hit, args->N, 0));
-    const float a = std::min(0.999f, sc->scene->shadow_opacity * full);
-    sc->depth += std::uint32_t(-std::log1p(-double(a)) / kDepthUnit + 0.5);
-    if (sc->count) {
-        sc->fibres += std::uint32_t(double(full) / kDepthUnit + 0.5);
-        if (sc->fibres >= kFibreCap) {
-            sc->saturated = true;
-            return;  // accept the hit: the ray ends
+        if (sc.dark_depth > 0 && w.depth >= sc.dark_depth && w.fibres >= sc.dark_fibres) {
+            w.dark = true;
+            return true;
         }
-        args->valid[0] = 0;
-        return;
+        return false;
     }
-    if (sc->depth >= kOpaqueDepth) {
-        sc->blocked = true;
-        return;  // accept the hit: the ray ends
+    if (w.depth >= kOpaqueDepth) {
+        w.blocked = true;
+        return true;
     }
-    args->valid[0] = 0;
+    return false;
+}
+
+void smooth_shadow_filter(const RTCFilterFunctionNArguments* args) {
+    auto* sc = reinterpret_cast<SmoothShadowContext*>(args->context);
+    for (unsigned i = 0; i < args->N; ++i) {
+        if (!args->valid[i]) continue;
+        if (!smooth_step(*sc, sc->walks[RTCRayN_id(args->ray, args->N, i)], args, i)) args->valid[i] = 0;  // goes on
+    }
 }
 
 // Cell c of a strata x strata grid (strata a power of two) in progressive order: c's base-4
@@ -464,27 +482,39 @@ struct ShadowWalk {
     float fibres = 0.0f;
     bool opaque = false;
 };
-// The smooth walk (smooth_shadow_filter) from `o` toward `d`, counting the fibres with `count`.
-SmoothShadowContext smooth_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, bool count,
-                                const Image* outline = nullptr) {
+// The context of smooth walks (smooth_shadow_filter) whose states are `walks`.
+SmoothShadowContext smooth_context(const RayScene& rs, bool count, const Image* outline, std::uint32_t dark_depth,
+                                   std::uint32_t dark_fibres, SmoothWalkState* walks) {
     SmoothShadowContext sc;
     rtcInitIntersectContext(&sc.ctx);
     sc.ctx.filter = smooth_shadow_filter;
     sc.scene = &rs;
     sc.count = count;
     sc.outline = outline;
-    RTCRay ray = make_ray(o, d, tnear, std::numeric_limits<float>::infinity(), mask);
-    rtcOccluded1(rs.scene(), &sc.ctx, &ray);
+    sc.dark_depth = dark_depth;
+    sc.dark_fibres = dark_fibres;
+    sc.walks = walks;
     return sc;
 }
+// The smooth walk from `o` toward `d`, counting the fibres with `count`.
+SmoothWalkState smooth_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, bool count,
+                            const Image* outline = nullptr, std::uint32_t dark_depth = 0, std::uint32_t dark_fibres = 0) {
+    SmoothWalkState w;
+    SmoothShadowContext sc = smooth_context(rs, count, outline, dark_depth, dark_fibres, &w);
+    RTCRay ray = make_ray(o, d, tnear, std::numeric_limits<float>::infinity(), mask);
+    rtcOccluded1(rs.scene(), &sc.ctx, &ray);
+    return w;
+}
 
-ShadowWalk shadow_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, const Image* outline = nullptr) {
-    const SmoothShadowContext sc = smooth_walk(rs, o, d, mask, tnear, true, outline);
+ShadowWalk walk_of(const SmoothWalkState& sc) {
     ShadowWalk w;
     w.fibres = float(double(std::min(sc.fibres, kFibreCap)) * kDepthUnit);
     w.opaque = sc.blocked;
     w.direct = sc.blocked ? 0.0f : float(std::exp(-double(sc.depth) * kDepthUnit));
     return w;
+}
+ShadowWalk shadow_walk(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, const Image* outline = nullptr) {
+    return walk_of(smooth_walk(rs, o, d, mask, tnear, true, outline));
 }
 
 // Transmittance from `o` toward `d` through the geometry in `mask`: smooth (smooth_shadow_filter),
@@ -493,8 +523,8 @@ float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, 
                     const Image* outline = nullptr) {
     if (!stochastic) {
         // Not counting, the walk stops (blocked) at the surface or once the hairs are opaque.
-        const SmoothShadowContext sc = smooth_walk(rs, o, d, mask, tnear, false, outline);
-        return sc.blocked ? 0.0f : float(std::exp(-double(sc.depth) * kDepthUnit));
+        const SmoothWalkState w = smooth_walk(rs, o, d, mask, tnear, false, outline);
+        return w.blocked ? 0.0f : float(std::exp(-double(w.depth) * kDepthUnit));
     }
     ShadowContext sc;
     rtcInitIntersectContext(&sc.ctx);
@@ -1089,11 +1119,18 @@ private:
 // (single scattering; `seed` and `stochastic` as transmittance()), or (dual and path) what
 // arrives unscattered plus what the hairs in the way scatter on (a grey fibre: the shadow
 // darkens, its hue is the photo's). With `outline` (the smooth walks only), the hairs over the
-// photo's own animal are not in the way (SmoothShadowContext::outline).
+// photo's own animal are not in the way (SmoothShadowContext::outline). Counting, the walk ends
+// dark, a share of 0, where both terms are under 1/2048 and so the share under 1/1024: past an
+// optical depth of ln 2048 and past 6.05 fibres (0.7 x 0.3^6.05 < 1/2048); under a dense pelt
+// that is a third of the way to kMaxFibresCounted, where a walk would otherwise end.
+constexpr std::uint32_t kPhotoDarkDepth = std::uint32_t(7.6246189861593985 / kDepthUnit);  // ln 2048
+constexpr std::uint32_t kPhotoDarkFibres = std::uint32_t(6.05 / kDepthUnit);
 float photo_light_share(const RayScene& rs, P3 o, P3 d, bool counting, std::uint64_t seed, bool stochastic,
                         const Image* outline = nullptr) {
     if (!counting) return transmittance(rs, o, d, kHairMask, 0.0f, seed, stochastic, outline);
-    const ShadowWalk w = shadow_walk(rs, o, d, kHairMask, 0.0f, outline);
+    const SmoothWalkState walk = smooth_walk(rs, o, d, kHairMask, 0.0f, true, outline, kPhotoDarkDepth, kPhotoDarkFibres);
+    if (walk.dark) return 0.0f;
+    const ShadowWalk w = walk_of(walk);
     return w.direct + (1.0f - w.direct) * kForwardDensity * std::pow(kPhotoForwardAlbedo, w.fibres);
 }
 
