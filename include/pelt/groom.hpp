@@ -36,7 +36,9 @@ struct Groom {
     HairArray<std::uint32_t> first;        // index of the hair's root point
     HairArray<std::uint8_t> segments;      // cubic segments
     HairArray<std::uint32_t> normal;       // root surface normal, octahedral 2 x 16 bit
-    HairArray<std::uint32_t> root_colour;  // linear colour as packed sRGB 8-bit (R | G << 8 | B << 16)
+    // Linear colour as packed sRGB 8-bit (R | G << 8 | B << 16); root_colour's top byte is the
+    // hair's sheen (sheen()), 0 for a hair as grown.
+    HairArray<std::uint32_t> root_colour;
     HairArray<std::uint32_t> tip_colour;
     HairArray<std::uint32_t> seed;         // the hair's own random stream; random() derives from it
     HairArray<std::uint16_t> layer;        // index of the document layer
@@ -51,6 +53,11 @@ struct Groom {
     P3 root_normal(std::size_t h) const;
     float random(std::size_t h) const { return float(seed[h] >> 8) * (1.0f / 16777216.0f); }
     Rgb root_rgb(std::size_t h) const;
+    // The share of its layer's white highlight (Kajiya-Kay's primary) the hair keeps, in
+    // 1/255 steps: 1 as grown; the colour calibration dims it with the hair's colour where the
+    // fur would be brighter than the photo (calibrate_colours), as it raises it back, to 1 at most.
+    float sheen(std::size_t h) const { return 1.0f - float(root_colour[h] >> 24) * (1.0f / 255.0f); }
+    void set_sheen(std::size_t h, float s);
     Rgb tip_rgb(std::size_t h) const;
     float length(std::size_t h) const;       // arc length
     Cubic segment(std::size_t h, int s) const;

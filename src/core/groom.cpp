@@ -43,6 +43,10 @@ std::size_t Groom::bytes() const {
 
 P3 Groom::root_normal(std::size_t h) const { return decode_normal(normal[h]); }
 Rgb Groom::root_rgb(std::size_t h) const { return unpack_colour(root_colour[h]); }
+void Groom::set_sheen(std::size_t h, float s) {
+    const std::uint32_t dim = std::uint32_t(std::lround(255.0f * (1.0f - std::clamp(s, 0.0f, 1.0f))));
+    root_colour[h] = (root_colour[h] & 0x00ffffffu) | (dim << 24);
+}
 Rgb Groom::tip_rgb(std::size_t h) const { return unpack_colour(tip_colour[h]); }
 
 Cubic Groom::segment(std::size_t h, int s) const {

@@ -305,6 +305,22 @@ float calibrate_lights(LightRig& rig, const Scene& scene) {
     const Image* region = scene.depth_matte.empty() ? nullptr : &scene.depth_matte;
     const int W = scene.photo.width(), H = scene.photo.height();
     const int step = std::max(1, int(std::sqrt(double(W) * double(H) / 1e6)));
+    // Only where the depth says the lights reach well (diffuse shading at least half its 90th
+    // percentile): where it says shadow, a picture bright there more likely shows a slope the
+    // depth got wrong than lights too dim, and one such patch (a recovered slope turned from the
+    // light, lit by the ambient alone) asked for lights many times too bright for the rest.
+    std::vector<float> lit;
+    for (int y = 0; y < H; y += step)
+        for (int x = 0; x < W; x += step) {
+            if (region && region->at(x, y) < 0.5f) continue;
+            if (scene.photo.pixel(x, y)[3] < 0.5f) continue;
+            const float* e = shading.pixel(x, y);
+            lit.push_back(luminance_of(e[0], e[1], e[2]));
+        }
+    if (lit.size() < 16) return 1.0f;
+    const auto p90 = lit.begin() + std::ptrdiff_t(0.9 * double(lit.size() - 1));
+    std::nth_element(lit.begin(), p90, lit.end());
+    const float well_lit = 0.5f * *p90;
     std::vector<float> a[3];
     for (int y = 0; y < H; y += step)
         for (int x = 0; x < W; x += step) {
@@ -312,6 +328,7 @@ float calibrate_lights(LightRig& rig, const Scene& scene) {
             const float* p = scene.photo.pixel(x, y);
             if (p[3] < 0.5f) continue;
             const float* e = shading.pixel(x, y);
+            if (luminance_of(e[0], e[1], e[2]) < well_lit) continue;
             for (int c = 0; c < 3; ++c) a[c].push_back(p[c] / (p[3] * std::max(1e-4f, e[c])));
         }
     if (a[0].size() < 16) return 1.0f;
@@ -745,8 +762,17 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
             Rgb nr, nt;
             gained(h, &nr, &nt);
             const float m = std::max(1.0f, need[h] / k) * k;  // capped at 1 after the lights' share
+            // The hair's white highlight follows its colour (its whole response scales with the
+            // gain): where the fur's highlights make it brighter than the photo, the colours
+            // alone could not bring it down (a matte surface's picture has none to match).
+            auto brightness = [&] {
+                const Rgb r = work.root_rgb(h), t = work.tip_rgb(h);
+                return luminance_of(r.r + t.r, r.g + t.g, r.b + t.b);
+            };
+            const float was = brightness(), sheen = work.sheen(h);
             work.root_colour[h] = pack_colour({nr.r / m, nr.g / m, nr.b / m});
             work.tip_colour[h] = pack_colour({nt.r / m, nt.g / m, nt.b / m});
+            if (was > 1e-6f) work.set_sheen(h, sheen * brightness() / was);
         }
         ++rep.passes;
     }

@@ -652,7 +652,7 @@ ShadingModel layer_model(const RenderOptions& opt, std::size_t layer) {
     return layer < opt.layer_models.size() ? opt.layer_models[layer] : opt.layer_models.front();
 }
 
-Rgb shade(ShadingModel model, const ShadingParams& sp, P3 T, P3 L, P3 V, P3 N, float h, Rgb colour) {
+Rgb shade(ShadingModel model, const ShadingParams& sp, P3 T, P3 L, P3 V, P3 N, float h, Rgb colour, float sheen = 1.0f) {
     constexpr float kInvPi = 0.318309886f;
     switch (model) {
         case ShadingModel::Marschner: {
@@ -673,7 +673,9 @@ Rgb shade(ShadingModel model, const ShadingParams& sp, P3 T, P3 L, P3 V, P3 N, f
             // The document's default kd is 1: a hair lying across a light then reflects like a
             // Lambertian surface of its colour (no multiple scattering is traced, so a smaller kd
             // only darkens fur further).
-            return kajiya_kay(T, L, V, N, colour, kajiya_kay_params(sp)) * kInvPi;
+            KajiyaKayParams kk = kajiya_kay_params(sp);
+            kk.specular *= sheen;
+            return kajiya_kay(T, L, V, N, colour, kk) * kInvPi;
         }
     }
 }
@@ -686,6 +688,7 @@ struct HairHit {
     unsigned seg = 0;  // the segment hit, and where along it (0 to 1)
     float u = 0;
     Rgb colour;
+    float sheen = 1.0f;  // Groom::sheen
     std::uint16_t layer = 0;
 };
 
@@ -707,6 +710,7 @@ HairHit hair_point(const RayScene& rs, const Groom& groom, unsigned seg, float u
     const float along = (float(rs.seg_index[seg]) + u) / float(groom.segments[h]);
     const Rgb rc = unpack(groom.root_colour[h]), tc = unpack(groom.tip_colour[h]);
     hit.colour = rc + (tc + rc * -1.0f) * along;
+    hit.sheen = groom.sheen(h);
     hit.layer = groom.layer[h];
     return hit;
 }
@@ -960,7 +964,7 @@ private:
     Rgb response(const HairHit& hit, P3 V, P3 L, bool bounced) const {
         const ShadingModel m = model(hit.layer);
         if (bounced && m == ShadingModel::KajiyaKay) return diffuse_fibre(hit, L, params(hit.layer)) * banks_factor(dot(hit.N, L), 0.1f);
-        return shade(m, params(hit.layer), hit.T, L, V, hit.N, hit.h, hit.colour);
+        return shade(m, params(hit.layer), hit.T, L, V, hit.N, hit.h, hit.colour, hit.sheen);
     }
 
     // What lies between the hit and light l: looked up along the fibre (FibreShadows), or traced.

@@ -163,6 +163,114 @@ TEST_CASE("Calibrated fur reproduces the photo's luminance and chromaticity (Kaj
     }
 }
 
+// Issue 32: a matte surface's picture (a grey sphere, lit as Lambert lights it, as evaluate
+// renders its meshes) has no highlights, and Kajiya-Kay fur on it does; the colours alone cannot
+// take a white highlight down, so it showed as white patches wherever the hairs lay on the mirror
+// cone. The calibration dims each hair's highlight with its colour (Groom::sheen): the fur then
+// nowhere outshines the picture by much. Measured: the 95th percentile of the fur's local
+// (7 x 7) luminance over the picture's 1.04 with the sheen solved, 1.18 with it put back to 1.
+TEST_CASE("The calibration dims the highlights a matte picture does not have", "[pipeline][render]") {
+    pelt::test::TempDir tmp;
+    const int w = 96, h = 96;
+    const float r = 34.0f;
+    const P3 light = normalize(P3{-0.4f, -0.5f, 0.77f});
+    Image photo(w, h, 4), matte(w, h, 1, 0.0f);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const float dx = (float(x) + 0.5f - 48.0f) / r, dy = (float(y) + 0.5f - 48.0f) / r, q = dx * dx + dy * dy;
+            float* p = &photo.at(x, y, 0);
+            const float v = q < 1.0f ? 0.75f * (0.05f + std::max(0.0f, dot(P3{dx, dy, std::sqrt(1.0f - q)}, light))) : 0.02f;
+            p[0] = p[1] = p[2] = v;
+            p[3] = 1.0f;
+            if (q < 0.85f) matte.at(x, y) = 1.0f;
+        }
+    write_png(tmp.path("photo.png"), photo);
+    write_png(tmp.path("matte.png"), matte);
+    Document d;
+    d.photo = "photo.png";
+    d.base_dir = tmp.dir();
+    d.depth = new_document_depth();
+    Layer l = new_layer(w, h, LayerMode::Fill);
+    l.matte = "matte.png";
+    l.defaults.density = 1.0f;
+    l.defaults.length = 6.0f;
+    d.layers.push_back(l);  // a new fill: along the picture's strands, here its isophotes
+    d.lights.mode = LightMode::Manual;
+    d.lights.manual.push_back({{light.x, light.y, light.z}, {1.0f, 1.0f, 1.0f}, 1.0f});
+    save_document(d, tmp.path("doc.json"));
+    Scene scene = load_scene(tmp.path("doc.json"));
+    LightRig rig = scene_lights(scene);
+    Groom groom = grow_scene(scene, {}, &rig);
+    REQUIRE(groom.size() > 2000);
+    RenderOptions opt = scene_render_options(scene);
+    opt.samples_per_pixel = 8;
+    const CalibrationReport rep = calibrate_colours(scene, groom, rig, opt);
+    opt.dual_scale = rep.dual_scale;
+    std::size_t dimmed = 0;
+    for (std::size_t i = 0; i < groom.size(); ++i) dimmed += groom.sheen(i) < 0.9f;
+    // The 95th percentile over the matte (eroded 4 px) of the fur's 7 x 7 mean luminance over
+    // the picture's.
+    auto outshine = [&](const Image& composite) {
+        std::vector<float> ratio;
+        for (int y = 8; y < h - 8; ++y)
+            for (int x = 8; x < w - 8; ++x) {
+                bool inside = true;
+                double a = 0, b = 0;
+                for (int j = -4; j <= 4 && inside; ++j)
+                    for (int i = -4; i <= 4; ++i) inside = inside && matte.at(x + i, y + j) >= 0.5f;
+                if (!inside) continue;
+                for (int j = -3; j <= 3; ++j)
+                    for (int i = -3; i <= 3; ++i) {
+                        const float* c = composite.pixel(x + i, y + j);
+                        const float* p = photo.pixel(x + i, y + j);
+                        a += luminance_of(c[0], c[1], c[2]);
+                        b += luminance_of(p[0], p[1], p[2]);
+                    }
+                ratio.push_back(float(a / b));
+            }
+        std::sort(ratio.begin(), ratio.end());
+        return ratio.empty() ? 0.0f : ratio[ratio.size() * 95 / 100];
+    };
+    const Image solved = render(scene.photo, scene.depth.depth, groom, rig, opt).composite;
+    Groom full = groom;
+    for (std::size_t i = 0; i < full.size(); ++i) full.set_sheen(i, 1.0f);
+    const Image undimmed = render(scene.photo, scene.depth.depth, full, rig, opt).composite;
+    const FidelityStats st = fidelity(scene.photo, solved, matte);
+    INFO("hairs " << groom.size() << ", dimmed " << dimmed << ", outshine " << outshine(solved) << " (sheen 1: " << outshine(undimmed)
+                  << "), luminance " << st.luminance_ratio << ", lights x" << rep.light_scale);
+    CHECK(dimmed > groom.size() / 20);
+    CHECK(outshine(solved) < 1.2f);
+    CHECK(outshine(undimmed) > outshine(solved) + 0.08f);
+    CHECK(st.luminance_ratio == Approx(1.0).margin(0.05));
+}
+
+// Issue 32: where the depth says the light cannot reach (a slope recovered from luminance turned
+// away from it) but the picture is lit, the depth is what is wrong: the lights are scaled for the
+// pixels the depth says are lit. A patch of a tenth of the fur tilted from the light once asked
+// for lights 100 times brighter (the albedo it needs under the ambient alone).
+TEST_CASE("A slope turned from the light does not brighten the lights for the whole fur", "[pipeline][lighting]") {
+    pelt::test::TempDir tmp;
+    Scene scene = fur_disk_scene(tmp);
+    // A light grey picture: brighter than the document's light makes an albedo of 1.
+    for (int y = 0; y < scene.photo.height(); ++y)
+        for (int x = 0; x < scene.photo.width(); ++x)
+            for (int c = 0; c < 3; ++c) scene.photo.at(x, y, c) = 0.8f;
+    scene.doc.lights.calibrate = false;  // the rig as the document gives it; calibrated below
+    LightRig rig = scene_lights(scene);
+    LightRig flat_rig = rig;
+    const float flat = calibrate_lights(flat_rig, scene);
+    // The same picture on a depth with a steep ramp facing away from the light (the light comes
+    // from the upper left; the ramp rises toward it) over a patch of the disk.
+    Image& depth = scene.depth.depth;
+    for (int y = 30; y < 48; ++y)
+        for (int x = 30; x < 48; ++x) depth.at(x, y) += 6.0f * float((48 - x) + (48 - y));
+    LightRig tilted_rig = rig;
+    const float tilted = calibrate_lights(tilted_rig, scene);
+    INFO("lights x" << flat << " on the flat depth, x" << tilted << " with the turned patch");
+    CHECK(flat > 1.5f);  // the lights are raised on the flat depth
+    CHECK(tilted < 1.25f * flat);
+}
+
 // The passes stop once one that corrected the colours alone moved the fur's mean by under 1 %:
 // the passes after it rendered the same fur again (a third of a new document's render time).
 TEST_CASE("The colour calibration stops once converged, with the fur of running every pass", "[pipeline][render]") {
