@@ -83,6 +83,21 @@ TEST_CASE("Broken embedded photos and missing files are refused with the field's
 
 namespace {
 
+// `photo` and `matte` written into `tmp`, and a document of them with a new fill layer over the
+// matte (its colour from the photo, as `pelt-cli new` makes it).
+Document matted_fill_doc(pelt::test::TempDir& tmp, const Image& photo, const Image& matte) {
+    write_png(tmp.path("photo.png"), photo);
+    write_png(tmp.path("matte.png"), matte);
+    Document d;
+    d.photo = "photo.png";
+    d.base_dir = tmp.dir();
+    d.depth = new_document_depth();
+    Layer l = new_layer(photo.width(), photo.height(), LayerMode::Fill);
+    l.matte = "matte.png";
+    d.layers.push_back(l);
+    return d;
+}
+
 // A textured brown photo with a disk matte, and a fill layer over the disk whose colour comes from
 // the photo (the default), in `dir`.
 Document fur_disk_doc(pelt::test::TempDir& tmp, const std::string& model) {
@@ -98,14 +113,8 @@ Document fur_disk_doc(pelt::test::TempDir& tmp, const std::string& model) {
             p[3] = 1.0f;
             if (std::hypot(x - 48.0f, y - 48.0f) < 30.0f) matte.at(x, y) = 1.0f;
         }
-    write_png(tmp.path("photo.png"), photo);
-    write_png(tmp.path("matte.png"), matte);
-    Document d;
-    d.photo = "photo.png";
-    d.base_dir = tmp.dir();
-    d.depth = new_document_depth();
-    Layer l = new_layer(w, h, LayerMode::Fill);
-    l.matte = "matte.png";
+    Document d = matted_fill_doc(tmp, photo, matte);
+    Layer& l = d.layers.front();
     l.defaults.density = 1.5f;
     l.defaults.length = 8.0f;
     l.defaults.flatness = 0.7f;
@@ -114,11 +123,25 @@ Document fur_disk_doc(pelt::test::TempDir& tmp, const std::string& model) {
     // 0.012 against 0.01: docs/fidelity.md is measured on photos).
     l.direction = LayerDirection::Gravity;
     l.shading_model = model;
-    d.layers.push_back(l);
     d.lights.mode = LightMode::Manual;
     d.lights.manual.push_back({{-0.4f, -0.5f, 0.75f}, {1.0f, 0.95f, 0.9f}, 1.0f});
     return d;
 }
+
+// A document saved in `tmp`, its scene loaded from there, its lights, its fur grown under them, and
+// the render options it asks for at 8 samples a pixel.
+struct GrownDoc {
+    Scene scene;
+    LightRig rig;
+    Groom groom;
+    RenderOptions opt;
+    GrownDoc(pelt::test::TempDir& tmp, const Document& d) : scene((save_document(d, tmp.path("doc.json")), load_scene(tmp.path("doc.json")))) {
+        rig = scene_lights(scene);
+        groom = grow_scene(scene, {}, &rig);
+        opt = scene_render_options(scene);
+        opt.samples_per_pixel = 8;
+    }
+};
 
 // The Kajiya-Kay fur disk's document saved in `tmp` and its scene loaded from there.
 Scene fur_disk_scene(pelt::test::TempDir& tmp) {
@@ -136,13 +159,12 @@ Scene fur_disk_scene(pelt::test::TempDir& tmp) {
 TEST_CASE("Calibrated fur reproduces the photo's luminance and chromaticity (Kajiya-Kay and Chiang)", "[pipeline][render]") {
     for (const char* model : {"kajiya-kay", "chiang"}) {
         pelt::test::TempDir tmp;
-        save_document(fur_disk_doc(tmp, model), tmp.path("doc.json"));
-        Scene scene = load_scene(tmp.path("doc.json"));
-        LightRig rig = scene_lights(scene);
-        Groom groom = grow_scene(scene, {}, &rig);
+        GrownDoc g(tmp, fur_disk_doc(tmp, model));
+        Scene& scene = g.scene;
+        LightRig& rig = g.rig;
+        Groom& groom = g.groom;
+        RenderOptions& opt = g.opt;
         REQUIRE(groom.size() > 2000);
-        RenderOptions opt = scene_render_options(scene);
-        opt.samples_per_pixel = 8;
         const Image matte = scene.mattes.at(0);
         const FidelityStats before = fidelity(scene.photo, render(scene.photo, scene.depth.depth, groom, rig, opt).composite, matte);
         const CalibrationReport rep = calibrate_colours(scene, groom, rig, opt);
@@ -184,26 +206,17 @@ TEST_CASE("The calibration dims the highlights a matte picture does not have", "
             p[3] = 1.0f;
             if (q < 0.85f) matte.at(x, y) = 1.0f;
         }
-    write_png(tmp.path("photo.png"), photo);
-    write_png(tmp.path("matte.png"), matte);
-    Document d;
-    d.photo = "photo.png";
-    d.base_dir = tmp.dir();
-    d.depth = new_document_depth();
-    Layer l = new_layer(w, h, LayerMode::Fill);
-    l.matte = "matte.png";
-    l.defaults.density = 1.0f;
-    l.defaults.length = 6.0f;
-    d.layers.push_back(l);  // a new fill: along the picture's strands, here its isophotes
+    Document d = matted_fill_doc(tmp, photo, matte);  // a new fill: along the picture's strands, here its isophotes
+    d.layers.front().defaults.density = 1.0f;
+    d.layers.front().defaults.length = 6.0f;
     d.lights.mode = LightMode::Manual;
     d.lights.manual.push_back({{light.x, light.y, light.z}, {1.0f, 1.0f, 1.0f}, 1.0f});
-    save_document(d, tmp.path("doc.json"));
-    Scene scene = load_scene(tmp.path("doc.json"));
-    LightRig rig = scene_lights(scene);
-    Groom groom = grow_scene(scene, {}, &rig);
+    GrownDoc g(tmp, d);
+    Scene& scene = g.scene;
+    LightRig& rig = g.rig;
+    Groom& groom = g.groom;
+    RenderOptions& opt = g.opt;
     REQUIRE(groom.size() > 2000);
-    RenderOptions opt = scene_render_options(scene);
-    opt.samples_per_pixel = 8;
     const CalibrationReport rep = calibrate_colours(scene, groom, rig, opt);
     opt.dual_scale = rep.dual_scale;
     std::size_t dimmed = 0;
