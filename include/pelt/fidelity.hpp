@@ -47,6 +47,8 @@ struct FidelityStats {
                                                        // band-passed luma (strand_grain_sigma to detail_sigma)
                                                        // decorrelates below 0.5
     double strand_ratio = 0;
+    double photo_width_px = 0, render_width_px = 0;    // the same across the strands (strand_width)
+    double width_ratio = 0;
     // With a second render that differs only in its render seed: the Monte Carlo noise, the std
     // over the fur of the two renders' sRGB luma difference over sqrt 2, and that over photo_detail.
     bool has_noise = false;
@@ -61,13 +63,16 @@ FidelityStats fidelity(const Image& photo, const Image& render, const Image& mat
 // The strands' statistics of one picture over a mask (one channel, 1 inside): what fidelity()
 // reports for the photo and the render. `axis` and `coherence` as structure_tensor_axis gives them.
 struct StrandStats {
-    double speckle = 0, coherence = 0, strand_px = 0;
+    double speckle = 0, coherence = 0, strand_px = 0, width_px = 0;
 };
 StrandStats strand_stats(const Image& rgb, const Image& mask, const FidelityOptions& options = {});
 
 // The median decorrelation length along the strands (see FidelityStats::photo_strand_px) of a
 // one-channel luma over `mask`, given the strands' axis (2 channels).
 double strand_length(const Image& luma, const Image& axis, const Image& mask, const FidelityOptions& options = {});
+// The same across the strands, in quarter-pixel steps up to 8 px: the strands' visible width
+// (FidelityStats::photo_width_px).
+double strand_width(const Image& luma, const Image& axis, const Image& mask, const FidelityOptions& options = {});
 
 // The visible length of the strands a photo shows over a mask (issue 30, section 2): its strand
 // length (strand_length, the photo_strand_px of compare) turned into the length of the dashes that
@@ -78,6 +83,7 @@ double strand_length(const Image& luma, const Image& axis, const Image& mask, co
 struct StrandScale {
     double strand_px = 0;  // the photo's strand length as compare measures it
     double dash_px = 0;    // the length of dashes that measure the same
+    double width_px = 0;   // the photo's strand width as compare measures it (strand_width)
 };
 StrandScale estimate_strand_scale(const Image& rgb, const Image* mask = nullptr);
 

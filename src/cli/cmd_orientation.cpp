@@ -84,6 +84,7 @@ Runner add_orientation_command(CLI::App& app) {
             print_json({{"command", "orientation"}, {"image", a->image}, {"output", a->output}, {"width", photo.width()},
                         {"height", photo.height()}, {"pixels", n}, {"mean_coherence", mean}, {"mean_direction_deg", angle},
                         {"strand_px", scale.strand_px}, {"dash_px", scale.dash_px}, {"hair_length", hair},
+                        {"width_px", scale.width_px},
                         {"seconds", now_seconds() - t0}});
         } else {
             std::printf("orientation: %dx%d, %zu px, mean coherence %.3f, mean direction %.0f deg (0 right, 90 down), strands %.1f px long "

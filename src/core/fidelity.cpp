@@ -157,18 +157,21 @@ float bilinear(const cv::Mat& m, float x, float y) {
 
 }  // namespace
 
-double strand_length(const Image& luma, const Image& axis, const Image& mask, const FidelityOptions& o) {
-    if (!luma.same_size(axis) || !luma.same_size(mask) || luma.channels() != 1 || axis.channels() != 2)
-        throw UsageError("strand length: the luma, the axis and the mask must have one size");
-    if (o.strand_patch < 3 || o.strand_max_px < 2 || o.strand_step < 1) throw UsageError("strand length: patch >= 3, max >= 2, step >= 1");
-    const int W = luma.width(), H = luma.height(), r = o.strand_patch / 2, maxs = o.strand_max_px;
-    // The strands' band: the luma smoothed over a pixel (the grain and the sensor's noise, which
-    // decorrelate at once, out) less its blur of detail_sigma (the shading out).
+namespace {
+
+// The median over a grid of patches inside `mask` of the shift at which a patch of the strands'
+// band (the luma smoothed over strand_grain_sigma less its blur of detail_sigma: the grain and the
+// shading out) decorrelates below 0.5 from itself, shifted along the strands' axis or across it,
+// in steps of `step` px up to `max_px` (a patch still correlated there, or running off the
+// picture, counts as what it reached).
+double median_decorrelation(const Image& luma, const Image& axis, const Image& mask, const FidelityOptions& o, bool across,
+                            float step_px, float max_px) {
+    const int W = luma.width(), H = luma.height(), r = o.strand_patch / 2;
+    const int steps = std::max(1, int(std::lround(max_px / step_px)));
     cv::Mat l = to_mat(luma), fine, blur;
     cv::GaussianBlur(l, fine, cv::Size(0, 0), o.strand_grain_sigma, o.strand_grain_sigma, cv::BORDER_REFLECT);
     cv::GaussianBlur(l, blur, cv::Size(0, 0), o.detail_sigma, o.detail_sigma, cv::BORDER_REFLECT);
     const cv::Mat hp = fine - blur;
-    // The samples: a grid over the mask, each patch and its shifted copies inside the picture.
     std::vector<std::pair<int, int>> pts;
     for (int y = r; y < H - r; y += o.strand_step)
         for (int x = r; x < W - r; x += o.strand_step)
@@ -179,7 +182,8 @@ double strand_length(const Image& luma, const Image& axis, const Image& mask, co
         std::vector<float> a(std::size_t(n) * n), b(a.size());
         for (std::size_t i = i0; i < i1; ++i) {
             const auto [x, y] = pts[i];
-            const float dx = axis.at(x, y, 0), dy = axis.at(x, y, 1);
+            float dx = axis.at(x, y, 0), dy = axis.at(x, y, 1);
+            if (across) std::swap(dx, dy), dx = -dx;
             double ma = 0;
             for (int v = -r, k = 0; v <= r; ++v)
                 for (int u = -r; u <= r; ++u, ++k) ma += a[std::size_t(k)] = hp.at<float>(y + v, x + u);
@@ -187,26 +191,27 @@ double strand_length(const Image& luma, const Image& axis, const Image& mask, co
             double va = 0;
             for (float& t : a) va += (t - ma) * (t - ma);
             if (va < 1e-10) continue;  // a flat patch: nothing to follow
-            float prev = 1.0f, found = float(maxs);
-            for (int step = 1; step <= maxs; ++step) {
-                const float cx = float(x) + dx * float(step), cy = float(y) + dy * float(step);
+            float prev = 1.0f, found = float(steps) * step_px;
+            for (int k = 1; k <= steps; ++k) {
+                const float d = float(k) * step_px;
+                const float cx = float(x) + dx * d, cy = float(y) + dy * d;
                 if (cx - float(r) < 0 || cy - float(r) < 0 || cx + float(r) >= float(W - 1) || cy + float(r) >= float(H - 1)) {
-                    found = float(step - 1);  // ran off the picture still correlated: at least this long
+                    found = float(k - 1) * step_px;  // ran off the picture still correlated: at least this long
                     break;
                 }
                 double mb = 0;
-                for (int v = -r, k = 0; v <= r; ++v)
-                    for (int u = -r; u <= r; ++u, ++k) mb += b[std::size_t(k)] = bilinear(hp, cx + float(u), cy + float(v));
+                for (int v = -r, q = 0; v <= r; ++v)
+                    for (int u = -r; u <= r; ++u, ++q) mb += b[std::size_t(q)] = bilinear(hp, cx + float(u), cy + float(v));
                 mb /= double(b.size());
                 double vb = 0, ab = 0;
-                for (std::size_t k = 0; k < b.size(); ++k) {
-                    vb += (b[k] - mb) * (b[k] - mb);
-                    ab += (a[k] - ma) * (b[k] - mb);
+                for (std::size_t q = 0; q < b.size(); ++q) {
+                    vb += (b[q] - mb) * (b[q] - mb);
+                    ab += (a[q] - ma) * (b[q] - mb);
                 }
                 const float corr = vb > 1e-12 ? float(ab / std::sqrt(va * vb)) : 0.0f;
                 if (corr < 0.5f) {
                     // Where the correlation crossed 0.5, between this shift and the last.
-                    found = float(step - 1) + (prev - 0.5f) / std::max(1e-6f, prev - corr);
+                    found = (float(k - 1) + (prev - 0.5f) / std::max(1e-6f, prev - corr)) * step_px;
                     break;
                 }
                 prev = corr;
@@ -220,6 +225,24 @@ double strand_length(const Image& luma, const Image& axis, const Image& mask, co
     if (kept.empty()) return 0.0;
     std::nth_element(kept.begin(), kept.begin() + std::ptrdiff_t(kept.size() / 2), kept.end());
     return kept[kept.size() / 2];
+}
+
+void check_strand_inputs(const Image& luma, const Image& axis, const Image& mask, const FidelityOptions& o, const char* what) {
+    if (!luma.same_size(axis) || !luma.same_size(mask) || luma.channels() != 1 || axis.channels() != 2)
+        throw UsageError(std::string(what) + ": the luma, the axis and the mask must have one size");
+    if (o.strand_patch < 3 || o.strand_max_px < 2 || o.strand_step < 1) throw UsageError(std::string(what) + ": patch >= 3, max >= 2, step >= 1");
+}
+
+}  // namespace
+
+double strand_length(const Image& luma, const Image& axis, const Image& mask, const FidelityOptions& o) {
+    check_strand_inputs(luma, axis, mask, o, "strand length");
+    return median_decorrelation(luma, axis, mask, o, false, 1.0f, float(o.strand_max_px));
+}
+
+double strand_width(const Image& luma, const Image& axis, const Image& mask, const FidelityOptions& o) {
+    check_strand_inputs(luma, axis, mask, o, "strand width");
+    return median_decorrelation(luma, axis, mask, o, true, 0.25f, 8.0f);
 }
 
 namespace {
@@ -238,6 +261,7 @@ PictureStrands picture_strands(const Image& rgb, const Image& mask, const cv::Ma
     structure_tensor_axis(p.luma, 0.0f, o.tensor_sigma, p.axis, p.coherence, &mask);
     p.stats.coherence = masked_mean(p.coherence, mask);
     p.stats.strand_px = strand_length(p.luma, p.axis, mask, o);
+    p.stats.width_px = strand_width(p.luma, p.axis, mask, o);
     return p;
 }
 
@@ -314,6 +338,7 @@ StrandScale estimate_strand_scale(const Image& rgb, const Image* mask) {
     Image axis, coherence;
     structure_tensor_axis(luma, 0.0f, o.tensor_sigma, axis, coherence, &m);
     out.strand_px = strand_length(luma, axis, m, o);
+    out.width_px = strand_width(luma, axis, m, o);
     // The table: dashes of these lengths, measured once per process.
     static const std::vector<std::pair<double, double>> table = [] {
         std::vector<std::pair<double, double>> t;
@@ -435,6 +460,9 @@ FidelityStats fidelity(const Image& photo, const Image& render, const Image& mat
         st.photo_strand_px = ps.stats.strand_px;
         st.render_strand_px = rs.stats.strand_px;
         st.strand_ratio = st.photo_strand_px > 0 ? st.render_strand_px / st.photo_strand_px : 0;
+        st.photo_width_px = ps.stats.width_px;
+        st.render_width_px = rs.stats.width_px;
+        st.width_ratio = st.photo_width_px > 0 ? st.render_width_px / st.photo_width_px : 0;
         if (second) {
             double s1 = 0, s2 = 0;
             std::size_t n = 0;

@@ -329,3 +329,48 @@ TEST_CASE("The strands' visible length is read back from dashes of known length,
     const Image small = ones(8, 8);
     CHECK_THROWS_AS(estimate_strand_scale(dashes(8.0), &small), UsageError);
 }
+
+TEST_CASE("The strands' width across grows with the width of dashes", "[strands][fidelity]") {
+    // Dashes 12 px long, at 110 degrees, of two brightness levels, on a 160 px picture, w wide
+    // (coverage of a w px band, antialiased over a pixel).
+    auto dashes = [](double w) {
+        const int n = 160;
+        const double length = 12.0;
+        Image im(n, n, 3, 0.05f);
+        Rng rng(23);
+        const double a = 110.0 * kPi / 180, ux = std::cos(a), uy = std::sin(a);
+        const int count = int(2.5 * n * n / (length * std::max(1.0, w)));
+        for (int k = 0; k < count; ++k) {
+            const double x0 = -length + (n + 2 * length) * rng.uniform(), y0 = -length + (n + 2 * length) * rng.uniform();
+            const float b = rng.uniform() < 0.5 ? 0.04f : 0.35f;
+            for (int y = 0; y < n; ++y) {
+                if (std::fabs(y - y0) > length + w + 2) continue;
+                for (int x = 0; x < n; ++x) {
+                    if (std::fabs(x - x0) > length + w + 2) continue;
+                    const double px = x + 0.5 - x0, py = y + 0.5 - y0;
+                    const double t = std::clamp(px * ux + py * uy, 0.0, length);
+                    const double d = std::hypot(px - t * ux, py - t * uy);
+                    const float c = float(std::clamp(0.5 * w + 0.5 - d, 0.0, 1.0));
+                    float* p = im.pixel(x, y);
+                    for (int ch = 0; ch < 3; ++ch) p[ch] += (b - p[ch]) * c;
+                }
+            }
+        }
+        return im;
+    };
+    // strand_width on its band (grain 1 px to detail 2 px): a sharp 1.5 px dash reads as about
+    // 1.04 px, 5 px as about 1.39, and it saturates past the band (docs/fidelity.md).
+    std::vector<double> read;
+    for (double w : {1.5, 3.0, 5.0}) {
+        const StrandScale s = estimate_strand_scale(dashes(w));
+        CAPTURE(w, s.width_px);
+        read.push_back(s.width_px);
+    }
+    CHECK(read[0] == Approx(1.04).margin(0.1));
+    CHECK(read[1] > read[0] + 0.1);
+    CHECK(read[2] > read[1] + 0.1);
+    const Image wide = dashes(3.0), mask(160, 160, 1, 1.0f);
+    FidelityStats st = fidelity(wide, wide, mask);
+    CHECK(st.width_ratio == Approx(1.0));  // compare reports it
+    CHECK(st.photo_width_px == Approx(read[1]).epsilon(0.05));
+}
