@@ -1,7 +1,7 @@
 // Hair shading models for the renderer: Kajiya-Kay with Banks' self-shadowing (what the fur paper
 // used), Marschner et al. 2003 (human hair), and Chiang et al. 2016 (energy conserving, with
-// importance sampling, for path tracing). Formulas: ../shared/docs/reference.md section 3 and the
-// papers cited at each function; docs/shading.md describes the models, parameters and tests.
+// importance sampling, for path tracing). Formulas: the papers cited at each function;
+// docs/shading.md describes the models, parameters and tests.
 //
 // Conventions for every function here (world space = Pelt's image space: x right, y down, z toward
 // the viewer; any right-handed space works):
@@ -82,11 +82,11 @@ Rgb marschner(P3 T, P3 L, P3 V, float h, Rgb colour, const MarschnerParams& p = 
 // for p >= 3. Energy conserving: with sigma_a = 0 the integral of f |cos theta_i| is 1.
 
 // Absorption per unit fibre radius giving roughly `colour` as the multiple-scattering albedo of
-// the fur (Chiang 2016 section 4.2, the fit in reference.md section 3); colour is clamped to
+// the fur (Chiang 2016 section 4.2, its fit); colour is clamped to
 // [1e-4, 1], beta_n to [0, 1].
 Rgb chiang_sigma_a_from_colour(Rgb colour, float beta_n);
-// Absorption from melanin concentrations (the per-unit coefficients of reference.md section 3, as
-// pbrt-v4 uses them): eumelanin * (0.419, 0.697, 1.37) + pheomelanin * (0.187, 0.4, 1.05).
+// Absorption from melanin concentrations (the per-unit coefficients of d'Eon et al. 2011, as
+// Chiang 2016 quotes them): eumelanin * (0.419, 0.697, 1.37) + pheomelanin * (0.187, 0.4, 1.05).
 // Eumelanin ~0.3 blonde, ~1.3 brown, ~8 black; pheomelanin makes hair red. Negative -> 0.
 Rgb chiang_sigma_a_from_pigment(float eumelanin, float pheomelanin);
 

@@ -62,7 +62,7 @@ void main() { colour = texture(photo, uv); }
 // Lit per vertex (a hair's tangent turns slowly along it): the fragments, many times the
 // vertices for dense fur, then only write the colour, which is what makes a brush of dense hair
 // fast under a software rasterizer.
-// The lighting is the renderer's Kajiya-Kay (reference.md section 3; Kajiya and Kay 1989;
+// The lighting is the renderer's Kajiya-Kay (Kajiya and Kay 1989;
 // pelt/shading.hpp: kd sin(T, L), the
 // highlight ks max(0, -cos(a + b))^p in the layer's highlight colour, the hair-coloured second
 // highlight shifted 0.1 rad with exponent 15, Banks' soft self-shadowing, / pi) with each layer's
@@ -1913,7 +1913,6 @@ void HairCanvas::paintGL() {
         if (!f.changed.isNull()) dirty = dirty.united(QRectF(toWidget(f.changed.topLeft()), toWidget(f.changed.bottomRight())).adjusted(-3, -3, 3, 3));
         f.box = dirty.toAlignedRect().intersected(rect());
         if (f.box.isEmpty() && !f.liveReset) {  // nothing changed: the kept frame is current
-            lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
             if (onlyTilesLeft()) tileWork_.start();
             else if (!settled() && !onlyWorker()) QTimer::singleShot(0, this, qOverload<>(&QWidget::update));
             emit frameDrawn();
@@ -1940,7 +1939,6 @@ void HairCanvas::paintGL() {
         drawPicture(f);
     }
     glDisable(GL_SCISSOR_TEST);
-    lastFrameMs_ = double(timer.nsecsElapsed()) * 1e-6;
     static const bool trace = qEnvironmentVariableIsSet("PELT_CANVAS_TRACE");
     if (trace) {
         glFinish();

@@ -93,7 +93,6 @@ public:
 
     // Before/after: false shows the photo alone.
     void setShowFur(bool show);
-    bool showFur() const { return showFur_; }
 
     // Hairs now in the GPU buffers (committed and live), for tests and the status bar.
     std::size_t drawnHairs() const { return drawnHairs_ + drawnLive_; }
@@ -142,8 +141,6 @@ public:
     bool interacting() const { return interacting_; }
     // Frames that showed a tile of another scale (or nothing) where the view's own was not drawn yet.
     int reducedFrames() const { return reducedFrames_; }
-    // Milliseconds the last frame took on the CPU side (GL calls issued).
-    double lastFrameMs() const { return lastFrameMs_; }
     // Frames that redrew only the rectangle that changed (new hairs, the brush outline).
     int partialFrames() const { return partialFrames_; }
     // While a stroke of dense fur is drawn, every k-th of its new hairs stands in for the rest
@@ -407,7 +404,6 @@ private:
     bool photoDirty_ = true, groomDirty_ = true, liveDirty_ = true, glReady_ = false;
     std::size_t drawnHairs_ = 0, drawnLive_ = 0;
     std::uint64_t liveSerial_ = ~std::uint64_t(0);
-    double lastFrameMs_ = 0;
     bool fullNext_ = true, lastShowFur_ = true;
     QRectF lastRing_;        // the brush outline the kept frame shows (widget pixels)
     int partialFrames_ = 0;

@@ -14,7 +14,6 @@
 #include "pelt/document_json.hpp"
 #include "pelt/error.hpp"
 #include "pelt/fidelity.hpp"
-#include "pelt/hair_preview.hpp"
 #include "pelt/image_edit.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/parameters.hpp"

@@ -206,7 +206,6 @@ public:
     // the depth settings later keeps them; one undoable step; depth and hairs regrown.
     using Sculpt = SculptMode;  // pelt/image_edit.hpp
     void sculptDepth(const std::vector<QPointF>& points, float radius, Sculpt mode);
-    bool smartMatteRunning() const { return matteWatcher_.isRunning(); }
     LayerImage smartMatteTarget() const { return smartTarget_; }  // of the last smartMatte()
     // The light settings, as one undoable edit; lights and hairs are recomputed on a worker.
     void setLightSettings(const LightSettings& settings, const QString& what);

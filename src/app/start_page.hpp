@@ -22,7 +22,6 @@ public:
     // share/pelt/examples beside the executable's bin folder, else the source tree's examples/
     // (a build tree); empty when there is none.
     static QString examplesFolder();
-    QListWidget* recentList() const { return recent_; }
     QListWidget* examplesList() const { return examples_; }
 
 signals:

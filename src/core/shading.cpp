@@ -69,7 +69,7 @@ double log_i0(double x) {
 }
 
 // d'Eon, Francois, Hill, Letteri, Aubry 2011 ("An energy-conserving hair reflectance model",
-// EGSR), the longitudinal lobe of reference.md section 3:
+// EGSR), its longitudinal lobe:
 //   M(v) = csch(1/v) / (2v) * exp(-sin(th_i) sin(th_o) / v) * I0(cos(th_i) cos(th_o) / v),
 // normalised so that its integral against cos(th_i) d(th_i) is 1. Evaluated as a log with
 // csch(1/v) / (2v) = exp(-1/v) / (v (1 - exp(-2/v))), exact for every v (no sinh overflow):
@@ -123,7 +123,7 @@ Rgb kajiya_kay(P3 T, P3 L, P3 V, P3 N_surface, Rgb colour, const KajiyaKayParams
     L = unit_or(L, {0, 0, 1});
     V = unit_or(V, {0, 0, 1});
     const P3 N = unit_or(N_surface, {0, 0, 1});
-    // Kajiya & Kay 1989 section 4.3, in the form of reference.md section 3 with L and V both
+    // Kajiya & Kay 1989 section 4.3, written with L and V both
     // pointing away from the hair: with a, b the angles of L and V from T,
     // sin(a) sin(b) - cos(a) cos(b) = -cos(a + b), which is 1 on the mirror cone a + b = pi.
     const double tl = clampd(dot(T, L), -1.0, 1.0), tv = clampd(dot(T, V), -1.0, 1.0);
@@ -251,7 +251,7 @@ MarschnerLobes marschner_lobes(P3 T, P3 L, P3 V, float h_in, Rgb colour, const M
     const Rgb sa = chiang_sigma_a_from_colour(colour, p.colour_beta_n);
     const double tr[3] = {std::exp(-sa.r * path), std::exp(-sa.g * path), std::exp(-sa.b * path)};
 
-    // Longitudinal lobes M_p (Marschner 2003, reference.md section 3): unit-area Gaussians in theta_h
+    // Longitudinal lobes M_p (Marschner 2003, section 4.2): unit-area Gaussians in theta_h
     // with alpha_TT = -alpha_R / 2, alpha_TRT = -3 alpha_R / 2, beta_TT = beta_R / 2,
     // beta_TRT = 2 beta_R.
     const double a_r = double(p.alpha_r_deg) * kDeg;
@@ -300,7 +300,7 @@ struct ChiangHair::Geometry {
 
 ChiangHair::ChiangHair(const ChiangParams& p, float h) {
     eta_ = std::max(1.0001, std::isfinite(p.eta) ? double(p.eta) : 1.55);
-    // Chiang 2016 section 4.1: roughness mapping (reference.md section 3)
+    // Chiang 2016 section 4.1: roughness mapping
     //   v = (0.726 bm + 0.812 bm^2 + 3.7 bm^20)^2, v_TT = v / 4, v_TRT = v_residual = 4 v,
     //   s = sqrt(pi / 8) (0.265 bn + 1.194 bn^2 + 5.372 bn^22).
     const double bm = clampd(p.beta_m, 0.01, 1.0), bn = clampd(p.beta_n, 0.01, 1.0);

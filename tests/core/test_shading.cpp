@@ -1,5 +1,5 @@
 // Hair shading models: Kajiya-Kay + Banks, Marschner 2003 and Chiang 2016 (pelt/shading.hpp).
-// Tolerances from ../shared/docs/reference.md section 3. Set PELT_TEST_VERBOSE=1 to print the
+// Tolerances: docs/shading.md says what each bounds. Set PELT_TEST_VERBOSE=1 to print the
 // measured integrals (docs/shading.md quotes them).
 #include <catch2/catch.hpp>
 
