@@ -328,7 +328,7 @@ struct SmoothWalkState {
     int nseen = 0;
     unsigned seen[48];
 };
-// What the walks of one rtcOccluded call share; each ray's id indexes its own state in `walks`.
+// What a smooth walk's filter reads: the walk's settings and its state.
 struct SmoothShadowContext {
     RTCIntersectContext ctx;  // first: Embree hands this pointer back to the filter
     const RayScene* scene = nullptr;
@@ -341,7 +341,7 @@ struct SmoothShadowContext {
     // Hairs whose hit lies where this is at least 0.5 (the photo's own outline of the animal) are
     // not in the way: the photo already shows what its animal's own fur shadows. Null: all are.
     const Image* outline = nullptr;
-    SmoothWalkState* walks = nullptr;
+    SmoothWalkState* walk = nullptr;
 };
 constexpr std::uint32_t kFibreCap = std::uint32_t(kMaxFibresCounted / kDepthUnit);
 
@@ -389,7 +389,7 @@ void smooth_shadow_filter(const RTCFilterFunctionNArguments* args) {
     auto* sc = reinterpret_cast<SmoothShadowContext*>(args->context);
     for (unsigned i = 0; i < args->N; ++i) {
         if (!args->valid[i]) continue;
-        if (!smooth_step(*sc, sc->walks[RTCRayN_id(args->ray, args->N, i)], args, i)) args->valid[i] = 0;  // goes on
+        if (!smooth_step(*sc, *sc->walk, args, i)) args->valid[i] = 0;  // goes on
     }
 }
 
@@ -482,9 +482,9 @@ struct ShadowWalk {
     float fibres = 0.0f;
     bool opaque = false;
 };
-// The context of smooth walks (smooth_shadow_filter) whose states are `walks`.
+// The context of a smooth walk (smooth_shadow_filter) whose state is `walk`.
 SmoothShadowContext smooth_context(const RayScene& rs, bool count, const Image* outline, std::uint32_t dark_depth,
-                                   std::uint32_t dark_fibres, SmoothWalkState* walks) {
+                                   std::uint32_t dark_fibres, SmoothWalkState* walk) {
     SmoothShadowContext sc;
     rtcInitIntersectContext(&sc.ctx);
     sc.ctx.filter = smooth_shadow_filter;
@@ -493,7 +493,7 @@ SmoothShadowContext smooth_context(const RayScene& rs, bool count, const Image* 
     sc.outline = outline;
     sc.dark_depth = dark_depth;
     sc.dark_fibres = dark_fibres;
-    sc.walks = walks;
+    sc.walk = walk;
     return sc;
 }
 // The smooth walk from `o` toward `d`, counting the fibres with `count`.
