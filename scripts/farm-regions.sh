@@ -5,7 +5,8 @@
 #       prints one `pelt-cli render --region=X,Y,W,H --output=OUTDIR/region-R-C.exr ... -- DOC` command a
 #       line, one line per region (job array task N runs line N: sed -n "${N}p")
 #   scripts/farm-regions.sh --assemble DOC COLUMNSxROWS OUTDIR WHOLE.exr
-#       prints the oiiotool command that puts the regions together into WHOLE.exr
+#       prints a script (#!/usr/bin/env bash, set -euo pipefail, then the oiiotool command) that
+#       puts the regions together into WHOLE.exr: run it with bash, bash -c or hand it to sbatch
 #
 # The regions tile the picture exactly (no overlap, no gap): column c spans
 # floor(c W / COLUMNS) .. floor((c + 1) W / COLUMNS), rows alike. Each region's EXR holds its pixels
@@ -63,6 +64,8 @@ if ((assemble)); then
     [[ "$whole" == -* ]] && whole=./$whole
     # The data window back to the whole picture; colour channels half, data (depth, shadow) float,
     # as pelt-cli render writes them.
+    # A whole script, so that a farm can run it as a job (sbatch wants a #! line).
+    printf '#!/usr/bin/env bash\nset -euo pipefail\n'
     QOUT=$qout QWHOLE=$(printf '%q' "$whole") awk -v cols="$cols" -v rows="$rows" 'BEGIN {
         line = "oiiotool"
         n = 0

@@ -17,6 +17,9 @@ PACKAGES=(
   catch2 libbenchmark-dev python3
   # headless GUI / OpenGL tests (Xvfb + Mesa llvmpipe)
   xvfb xauth libgl1-mesa-dri libglx-mesa0 mesa-utils
+  # farm test: a one-node Slurm cluster on localhost (scripts/slurm-local.sh starts private
+  # daemons; the packages' own services and /etc/slurm are not used)
+  slurmctld slurmd slurm-client munge
 )
 
 missing=()
@@ -40,7 +43,16 @@ fi
 
 echo "pelt: installing ${#missing[@]} package(s): ${missing[*]}"
 log=$(mktemp)
-trap 'rm -f "$log"' EXIT
+# The packages' own services (slurmctld, slurmd, munge) are not started while installing: they
+# have no configuration yet, and the farm test starts private ones (scripts/slurm-local.sh). A
+# policy-rc.d that refuses every start is put in place for the install when there is none.
+policy=/usr/sbin/policy-rc.d own_policy=0
+if [ ! -e "$policy" ]; then
+  printf '#!/bin/sh\n# pelt install-deps.sh: no service starts while installing\nexit 101\n' | $SUDO tee "$policy" >/dev/null
+  $SUDO chmod 755 "$policy"
+  own_policy=1
+fi
+trap 'rm -f "$log"; [ "$own_policy" -eq 1 ] && $SUDO rm -f "$policy"' EXIT
 export DEBIAN_FRONTEND=noninteractive
 if ! { $SUDO apt-get update -q && \
        $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "${missing[@]}"; } >"$log" 2>&1; then

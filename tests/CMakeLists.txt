@@ -31,6 +31,7 @@ add_executable(pelt_core_tests
   core/test_hardening.cpp
   core/test_strands.cpp
   core/test_plate.cpp
+  core/test_scene_fit.cpp
   core/project_fixture.cpp
 )
 target_link_libraries(pelt_core_tests PRIVATE pelt_test_main OpenImageIO::OpenImageIO PkgConfig::LIBZIP pugixml::pugixml)
@@ -87,9 +88,19 @@ add_test(NAME "cli: compare metrics and evaluate (issue 14)"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_evaluate.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples
                  ${CMAKE_CURRENT_SOURCE_DIR}/data)
 
-add_test(NAME "cli: render regions on a farm, assembled with oiiotool (issue 15)"
+add_test(NAME "cli: render regions on a farm, assembled with oiiotool, and prepared once (issues 15, 34)"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_farm.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples
                  ${PROJECT_SOURCE_DIR}/scripts)
+
+# The same on a Slurm cluster: prepare, the regions' job array, assemble (scripts/farm-slurm.sh), on
+# a private one-node cluster on localhost that the test starts and stops (scripts/slurm-local.sh).
+# Skipped (77) only when not root and no cluster can be started; serial: it starts daemons and
+# renders on every core.
+add_test(NAME "cli: render regions on a Slurm cluster, prepared once, assembled with oiiotool (issue 34)"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_farm_slurm.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples
+                 ${PROJECT_SOURCE_DIR}/scripts)
+set_tests_properties("cli: render regions on a Slurm cluster, prepared once, assembled with oiiotool (issue 34)" PROPERTIES
+                     SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
 
 add_test(NAME "cli: the fur's strands against the photo's (issue 30)"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_strands.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)

@@ -191,6 +191,7 @@ struct ProjectArchive {
     std::map<std::string, std::vector<unsigned char>> entries;
     std::map<std::string, std::string> unknown_attributes;  // of stack.xml's <image>, kept on re-save
     std::string depth_key;              // what the cached depth (data/cache/depth.exr) was computed from
+    std::string fit_key;                // what the whole picture's fit (data/cache/fit.bin) was made from
     std::string format_version;         // the project format the file was written in, e.g. "2.0"
     int migrated_from_major = 0;        // non-zero: the file was migrated from that major version
     int width = 0, height = 0;          // the image size stack.xml declares

@@ -149,6 +149,7 @@ struct CalibrationReport {
     // when every hair was calibrated; the final render keeps them, so it is the fur the passes
     // solved the colours for.
     std::vector<float> dual_scale;
+    friend bool operator==(const CalibrationReport&, const CalibrationReport&) = default;
 };
 CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& rig, const RenderOptions& options,
                                     const ColourCalibration& calibration = {});
@@ -207,8 +208,21 @@ ShadowLimits shadow_limits(const Scene& scene, const Groom& groom, const Documen
 // size). The calibration's passes and the render share one scene (RenderReuse: options.reuse,
 // or one of its own) when every hair is calibrated and options.scratch_groom lends the groom (as
 // pelt-cli render does). Throws CancelledError when options.control cancels.
+//
+// `fit` (pelt/scene_fit.hpp): with `prepared`, what it holds is used instead of fitting again (the
+// caller has checked its key and taken `rig` from its rig_before; a groom that differs from the one
+// it was made for throws ProcessingError), the pixels bit for bit those of fitting again; with
+// `fit_only`, render_scene stops once fitted and returns an empty result; `made` receives what
+// the render used (its key left to the caller).
+struct SceneFit;
+struct FitUse {
+    const SceneFit* prepared = nullptr;
+    bool fit_only = false;
+    SceneFit* made = nullptr;
+};
 RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, RenderOptions options, bool calibrate = true,
-                          const Document* document = nullptr, CalibrationReport* report = nullptr, int calibration_step = 0);
+                          const Document* document = nullptr, CalibrationReport* report = nullptr, int calibration_step = 0,
+                          const FitUse* fit = nullptr);
 
 // The pictures a project holds, all the renderer's own output: each layer's fur (layer_pictures)
 // and the merged image, the composite of every visible layer as pelt-cli render makes it (the

@@ -15,6 +15,7 @@
 //   data/lights/background.png the background matte, 16-bit grey
 //   data/depth/edits.exr       the document's depth edits (float Z), bytes kept
 //   data/cache/depth.exr       optional: the estimated depth, with the key it was computed from
+//   data/cache/fit.bin         optional: the whole picture's fit (pelt/scene_fit.hpp), with its key
 //
 // Reading is defensive: every entry name, size and count is checked before anything is
 // decompressed, the total decompressed size is capped, and each error names the file and entry.
@@ -101,6 +102,10 @@ struct ProjectSaveOptions {
     // A depth map to cache in data/cache/depth.exr, with the key it was computed from (depth_key).
     const Image* depth = nullptr;
     std::string depth_key;
+    // The whole picture's fit to keep in data/cache/fit.bin (encode_scene_fit), with its key
+    // (pelt/scene_fit.hpp); null: the archive's, when the document came from a project with one.
+    const std::vector<unsigned char>* fit = nullptr;
+    std::string fit_key;
     bool verify = true;            // re-open the file after the rename; restore the backup if it fails
     const SaveHooks* hooks = nullptr;
 };

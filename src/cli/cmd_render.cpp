@@ -12,6 +12,7 @@
 
 #include "cli_common.hpp"
 #include "commands.hpp"
+#include "render_job.hpp"
 #include "pelt/atomic_file.hpp"
 #include "pelt/error.hpp"
 #include "pelt/project.hpp"
@@ -25,15 +26,6 @@ namespace pelt::cli {
 
 namespace {
 
-struct RenderArgs {
-    std::string doc, output, png, model, lights, light_sampling, shadow_rays, seed, scattering, region, match_plate;
-    int spp = 0, bounces = -1;
-    double noise_threshold = -1;
-    std::uint64_t max_hairs = 50'000'000;
-    bool progress = false, no_calibration = false, no_dual_fit = false, traced_shadows = false;
-    int calibration_step = 0;
-    CommonOptions common;
-};
 
 // --region X,Y,W,H: four whole numbers, W and H at least 1 (checked against the photo later).
 PixelRegion parse_region(const std::string& text) {
@@ -63,12 +55,9 @@ namespace {
 int run_render(const RenderArgs* a);
 }  // namespace
 
-Runner add_render_command(CLI::App& app) {
-    auto a = std::make_shared<RenderArgs>();
-    CLI::App* cmd = app.add_subcommand("render", "Render a document's fur into its photo (EXR, optionally PNG)");
-    cmd->add_option("DOC", a->doc, "Document (JSON) or project (.pelt)")->required();
-    cmd->add_option("-o,--output", a->output, "Output EXR: composite R,G,B,A, fur.R/G/B/A, depth.Z, shadow.Y")->required();
-    cmd->add_option("--png", a->png, "Also write the composite as an sRGB PNG");
+void add_render_options(CLI::App& app, RenderArgs& args) {
+    CLI::App* cmd = &app;
+    RenderArgs* a = &args;
     cmd->add_option("--spp", a->spp, "Samples per pixel (default: the document's, 16)")->check(finite_range(1, 4096));
     cmd->add_option("--noise-threshold", a->noise_threshold,
                     "Adaptive sampling: pixels whose mean is noisier than this share of the photo's fine detail (the standard error "
@@ -114,14 +103,82 @@ Runner add_render_command(CLI::App& app) {
     cmd->add_flag("--no-dual-fit", a->no_dual_fit,
                   "Dual scattering: keep Zinke's fixed density factors instead of fitting each layer's multiple "
                   "scattering to path-traced bounces at a sparse grid of pixels (for comparisons)");
+    cmd->add_flag("--progress", a->progress, "Show the stage (depth, groom, render) and the time left on stderr; Ctrl-C stops, writing nothing");
+    add_common_options(*cmd, a->common);
+}
+
+Runner add_render_command(CLI::App& app) {
+    auto a = std::make_shared<RenderArgs>();
+    CLI::App* cmd = app.add_subcommand("render", "Render a document's fur into its photo (EXR, optionally PNG)");
+    cmd->add_option("DOC", a->doc, "Document (JSON) or project (.pelt)")->required();
+    cmd->add_option("-o,--output", a->output, "Output EXR: composite R,G,B,A, fur.R/G/B/A, depth.Z, shadow.Y")->required();
+    cmd->add_option("--png", a->png, "Also write the composite as an sRGB PNG");
     cmd->add_option("--region", a->region,
                     "Render only these pixels of the whole render, X,Y,W,H (top-left pixel, size), bit for bit the "
                     "whole render's; the EXR's data window is the region inside the whole picture (docs/rendering.md, "
                     "rendering on a farm); --png gets the region's pixels");
-    cmd->add_flag("--progress", a->progress, "Show the stage (depth, groom, render) and the time left on stderr; Ctrl-C stops, writing nothing");
-    add_common_options(*cmd, a->common);
-
+    cmd->add_flag("--require-prepared", a->require_prepared,
+                  "Fail unless the project holds a fit made by pelt-cli prepare for these options (a farm's region "
+                  "tasks: none of them fits the whole picture again)");
+    cmd->add_flag("--ignore-prepared", a->ignore_prepared, "Fit the whole picture again even when the project holds a prepared fit")
+        ->excludes("--require-prepared");
+    add_render_options(*cmd, *a);
     return [a]() -> int { return run_render(a.get()); };
+}
+
+void start_render_job(const RenderArgs& a, Scene&& scene_in, TaskControl& control, bool want_key, RenderJob& job) {
+    job.scene = std::move(scene_in);
+    const Scene& scene = job.scene;
+    const auto t0 = std::chrono::steady_clock::now();
+    RenderOptions& opt = job.options;
+    opt = scene_render_options(scene, a.model);
+    if (a.spp > 0) opt.samples_per_pixel = a.spp;
+    if (a.noise_threshold >= 0) opt.noise_share = float(a.noise_threshold);
+    if (!a.light_sampling.empty()) opt.all_lights = a.light_sampling == "all";
+    if (!a.shadow_rays.empty()) opt.stochastic_shadows = a.shadow_rays == "stochastic";
+    if (!a.seed.empty()) opt.seed = parse_seed(a.seed, "--seed");
+    if (!a.scattering.empty()) opt.scattering = scattering_from_name(a.scattering);
+    if (a.bounces >= 0) opt.bounces = a.bounces;
+    if (a.no_dual_fit) opt.fit_dual = false;
+    if (a.traced_shadows) opt.fibre_shadows = false;
+    if (!a.match_plate.empty()) opt.match_plate = a.match_plate == "on";
+
+    // The whole picture's fit the project holds, if it is the one these options ask for.
+    job.has_fit = stored_scene_fit(scene.doc, scene.source, job.stored);
+    if (job.has_fit || want_key || a.require_prepared) {
+        FitInputs in;
+        in.options = &opt;
+        in.light_mode = a.lights;
+        in.calibrate = !a.no_calibration;
+        in.calibration_step = a.calibration_step;
+        job.key = fit_key(scene, in);
+    }
+    job.use_fit = job.has_fit && !a.ignore_prepared && job.stored.key == job.key;
+    if (a.require_prepared && !job.use_fit)
+        throw InputError(scene.source, job.has_fit ? "its prepared fit (data/cache/fit.bin) was made for other render options or "
+                                                     "another version of the document: run pelt-cli prepare again with the "
+                                                     "options the renders use"
+                                                   : "holds no prepared fit (data/cache/fit.bin): run pelt-cli prepare first");
+    if (job.has_fit && !job.use_fit && !a.ignore_prepared)
+        std::cerr << "pelt-cli: " << scene.source
+                  << ": its prepared fit was made for other render options or another version of the document; fitting the "
+                     "whole picture again\n";
+
+    const LightMode mode = light_mode(a.lights);
+    job.rig = job.use_fit ? job.stored.rig_before : scene_lights(scene, a.lights.empty() ? nullptr : &mode, [&] {
+        ReadOptions ro;
+        ro.max_pixels = std::uint64_t(a.common.max_megapixels * 1e6);
+        return ro;
+    }());
+    GroomOptions go;
+    go.max_hairs = a.max_hairs;
+    go.control = &control;
+    // The render's buffers and its BVH are budgeted with the hairs (pelt/render.hpp).
+    go.reserved_bytes = render_buffer_bytes(scene.photo.width(), scene.photo.height());
+    go.later_bytes_per_segment = kRenderBytesPerSegment;
+    control.stage("groom");
+    job.groom = grow_scene(scene, go, &job.rig);
+    job.groom_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 namespace {
@@ -130,9 +187,8 @@ int run_render(const RenderArgs* a) {
     {
         require_extension(a->output, ".exr", "--output");
         if (!a->png.empty()) require_extension(a->png, ".png", "--png");
-        const bool seed_given = !a->seed.empty();
         const PixelRegion region = a->region.empty() ? PixelRegion{} : parse_region(a->region);
-        const std::uint64_t seed = seed_given ? parse_seed(a->seed, "--seed") : 0;
+        if (!a->seed.empty()) parse_seed(a->seed, "--seed");  // refused before anything is read
         ThreadLimit limit(a->common.threads);
         ReadOptions ro;
         ro.max_pixels = std::uint64_t(a->common.max_megapixels * 1e6);
@@ -145,42 +201,29 @@ int run_render(const RenderArgs* a) {
         Document doc = open_document(a->doc);
         check_outputs(document_inputs(doc, a->doc), {{a->output, "--output"}, {a->png, "--png"}});
         task.stage("depth");
-        Scene scene = load_scene(std::move(doc), a->doc, ro, &control);
-        const int W = scene.photo.width(), H = scene.photo.height();
+        Scene loaded = load_scene(std::move(doc), a->doc, ro, &control);
+        const int W = loaded.photo.width(), H = loaded.photo.height();
         if (!region.empty() && (region.width > W - region.x || region.height > H - region.y))
             throw UsageError(a->doc + ": --region " + a->region + " does not lie inside the photo, which is " + std::to_string(W) + "x" +
                              std::to_string(H) + " (x + width <= " + std::to_string(W) + ", y + height <= " + std::to_string(H) + ")");
-        const LightMode mode = light_mode(a->lights);
-        LightRig rig = scene_lights(scene, a->lights.empty() ? nullptr : &mode, ro);
-        GroomOptions go;
-        go.max_hairs = a->max_hairs;
-        go.control = &control;
-        // The render's buffers and its BVH are budgeted with the hairs (pelt/render.hpp).
-        go.reserved_bytes = render_buffer_bytes(scene.photo.width(), scene.photo.height());
-        go.later_bytes_per_segment = kRenderBytesPerSegment;
-        task.stage("groom");
-        Groom groom = grow_scene(scene, go, &rig);
+        RenderJob job;
+        start_render_job(*a, std::move(loaded), control, false, job);
+        const Scene& scene = job.scene;
+        Groom& groom = job.groom;
+        LightRig& rig = job.rig;
+        RenderOptions& opt = job.options;
         const auto t1 = std::chrono::steady_clock::now();
-
-        RenderOptions opt = scene_render_options(scene, a->model);
-        if (a->spp > 0) opt.samples_per_pixel = a->spp;
-        if (a->noise_threshold >= 0) opt.noise_share = float(a->noise_threshold);
-        if (!a->light_sampling.empty()) opt.all_lights = a->light_sampling == "all";
-        if (!a->shadow_rays.empty()) opt.stochastic_shadows = a->shadow_rays == "stochastic";
-        if (seed_given) opt.seed = seed;
-        if (!a->scattering.empty()) opt.scattering = scattering_from_name(a->scattering);
-        if (a->bounces >= 0) opt.bounces = a->bounces;
-        if (a->no_dual_fit) opt.fit_dual = false;
-        if (a->traced_shadows) opt.fibre_shadows = false;
-        if (!a->match_plate.empty()) opt.match_plate = a->match_plate == "on";
         opt.control = &control;
         opt.region = region;
         opt.scratch_groom = &groom;  // lent: traced in place, no copy of its points
         // Holdouts, the fur's shadow on its own surface only, the hairs' colours solved through
-        // the model so the fur reproduces the photo (pelt/pipeline.hpp).
+        // the model so the fur reproduces the photo (pelt/pipeline.hpp), or as the prepared fit
+        // solved them.
         CalibrationReport cal;
+        FitUse fit;
+        if (job.use_fit) fit.prepared = &job.stored;
         task.stage("render");
-        const RenderResult r = render_scene(scene, groom, rig, opt, !a->no_calibration, nullptr, &cal, a->calibration_step);
+        const RenderResult r = render_scene(scene, groom, rig, opt, !a->no_calibration, nullptr, &cal, a->calibration_step, &fit);
         task.done();
         // Both outputs complete before either is renamed into place (pelt/atomic_file.hpp).
         OutputFiles files;
@@ -230,6 +273,8 @@ int run_render(const RenderArgs* a) {
             j["seconds"] = r.seconds;
             j["calibration_seconds"] = r.calibration_seconds;
             j["calibration_passes"] = r.calibration_passes;
+            // Where the whole picture's fit came from: made by this render, or a prepared one.
+            j["fit"] = job.use_fit ? "prepared" : "fitted";
             j["groom_seconds"] = secs(t1 - t0);
             j["total_seconds"] = secs(t2 - t0);
             j["rays"] = rays;

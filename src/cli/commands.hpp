@@ -11,6 +11,7 @@ using Runner = std::function<int()>;
 Runner add_depth_command(CLI::App& app);
 Runner add_groom_command(CLI::App& app);
 Runner add_render_command(CLI::App& app);
+Runner add_prepare_command(CLI::App& app);
 Runner add_new_command(CLI::App& app);
 Runner add_info_command(CLI::App& app);
 Runner add_validate_command(CLI::App& app);

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
     add(pelt::cli::add_orientation_command(app));
     add(pelt::cli::add_groom_command(app));
     add(pelt::cli::add_render_command(app));
+    add(pelt::cli::add_prepare_command(app));
     add(pelt::cli::add_new_command(app));
     add(pelt::cli::add_info_command(app));
     add(pelt::cli::add_validate_command(app));

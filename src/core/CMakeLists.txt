@@ -17,6 +17,7 @@ add_library(pelt_core
   pipeline.cpp
   hair_preview.cpp
   render.cpp
+  scene_fit.cpp
   shading.cpp
   fibre_scattering.cpp
   fidelity.cpp

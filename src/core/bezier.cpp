@@ -36,19 +36,81 @@ Cubic cubic_from_polynomial(P3 a0, P3 a1, P3 a2, P3 a3) {
 
 namespace {
 
-// Closest distance from p to the cubic, starting from parameter t0 (Newton on (B - p) . B').
+// Closest distance from p to the cubic, starting from parameter t0 (Newton on (B - p) . B', at
+// most four steps). A step that leaves t where it is ends the search: the steps after it would
+// compute the same values again, so the result is that of all four.
 float distance_near(const Cubic& c, P3 p, float& t) {
+    const P3 e0 = c.b[2] - c.b[1] * 2.0f + c.b[0], e1 = c.b[3] - c.b[2] * 2.0f + c.b[1];
     for (int it = 0; it < 4; ++it) {
         const P3 d = c.eval(t) - p;
         const P3 d1 = c.derivative(t);
         // Second derivative.
         const float u = 1.0f - t;
-        const P3 d2 = (c.b[2] - c.b[1] * 2.0f + c.b[0]) * (6 * u) + (c.b[3] - c.b[2] * 2.0f + c.b[1]) * (6 * t);
+        const P3 d2 = e0 * (6 * u) + e1 * (6 * t);
         const float num = dot(d, d1), den = dot(d1, d1) + dot(d, d2);
-        if (!(std::fabs(den) > 1e-12f)) break;
-        t = std::clamp(t - num / den, 0.0f, 1.0f);
+        if (!(std::fabs(den) > 1e-12f)) return length(d);
+        const float next = std::clamp(t - num / den, 0.0f, 1.0f);
+        if (next == t) return length(d);
+        t = next;
     }
     return length(c.eval(t) - p);
+}
+
+// distance_near for four points at once, one per lane of a 4-wide float vector, each lane the
+// same operations in the same order as distance_near (IEEE single precision, no contraction: the
+// build is ISO C++), so every distance and parameter is the scalar one bit for bit. The groom's
+// fits spend most of their time here.
+typedef float F4 __attribute__((vector_size(16)));
+typedef int I4 __attribute__((vector_size(16)));
+
+struct V3 {
+    F4 x, y, z;
+};
+inline F4 dot4(const V3& a, const V3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline V3 scaled(P3 b, F4 s) { return {b.x * s, b.y * s, b.z * s}; }
+inline V3 add(const V3& a, const V3& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+inline F4 sqrt4(F4 v) {
+    F4 r = v;
+    for (int k = 0; k < 4; ++k) r[k] = std::sqrt(v[k]);
+    return r;
+}
+
+void distance_near4(const Cubic& c, const P3* p, float* t_io, float* dist) {
+    const P3 e0 = c.b[2] - c.b[1] * 2.0f + c.b[0], e1 = c.b[3] - c.b[2] * 2.0f + c.b[1];
+    const P3 g0 = c.b[1] - c.b[0], g1 = c.b[2] - c.b[1], g2 = c.b[3] - c.b[2];
+    const V3 P{{p[0].x, p[1].x, p[2].x, p[3].x}, {p[0].y, p[1].y, p[2].y, p[3].y}, {p[0].z, p[1].z, p[2].z, p[3].z}};
+    F4 t = {t_io[0], t_io[1], t_io[2], t_io[3]};
+    F4 out = {0, 0, 0, 0};
+    I4 open = {-1, -1, -1, -1};  // lanes still searching
+    auto eval_minus_p = [&](F4 tt) {
+        const F4 u = 1.0f - tt;
+        const V3 e = add(add(add(scaled(c.b[0], u * u * u), scaled(c.b[1], 3 * u * u * tt)), scaled(c.b[2], 3 * u * tt * tt)),
+                         scaled(c.b[3], tt * tt * tt));
+        return V3{e.x - P.x, e.y - P.y, e.z - P.z};
+    };
+    for (int it = 0; it < 4; ++it) {
+        const V3 d = eval_minus_p(t);
+        const F4 u = 1.0f - t;
+        const V3 d1 = add(add(scaled(g0, 3 * u * u), scaled(g1, 6 * u * t)), scaled(g2, 3 * t * t));
+        const V3 d2 = add(scaled(e0, 6 * u), scaled(e1, 6 * t));
+        const F4 num = dot4(d, d1), den = dot4(d1, d1) + dot4(d, d2);
+        const F4 here = sqrt4(dot4(d, d));
+        const F4 aden = den < 0 ? -den : den;
+        const I4 flat = ~(aden > 1e-12f);  // also NaN
+        const F4 step = t - num / den;
+        const F4 next = step < 0.0f ? F4{0, 0, 0, 0} : (1.0f < step ? F4{1, 1, 1, 1} : step);
+        const I4 stop = open & (flat | (next == t));
+        out = stop ? here : out;
+        open &= ~stop;
+        t = open ? next : t;
+        if (!(open[0] | open[1] | open[2] | open[3])) break;
+    }
+    if (open[0] | open[1] | open[2] | open[3]) {
+        const V3 d = eval_minus_p(t);
+        const F4 last = sqrt4(dot4(d, d));
+        out = open ? last : out;
+    }
+    for (int k = 0; k < 4; ++k) t_io[k] = t[k], dist[k] = out[k];
 }
 
 // Chord-length parameters of points[first..last].
@@ -115,14 +177,22 @@ void fit_range(const std::vector<P3>& pts, int first, int last, P3 t0, P3 t1, fl
     auto worst = [&](const Cubic& cc, std::vector<float>& uu, int& at) {
         float e = 0;
         at = (first + last) / 2;
-        for (int i = first; i <= last; ++i) {
-            float t = uu[std::size_t(i - first)];
-            const float d = distance_near(cc, pts[std::size_t(i)], t);
-            uu[std::size_t(i - first)] = t;  // reparameterised for the next iteration
+        auto keep = [&](int i, float d) {
             if (d > e) {
                 e = d;
                 at = i;
             }
+        };
+        int i = first;
+        for (; i + 3 <= last; i += 4) {  // reparameterised for the next iteration
+            float d[4];
+            distance_near4(cc, &pts[std::size_t(i)], &uu[std::size_t(i - first)], d);
+            for (int k = 0; k < 4; ++k) keep(i + k, d[k]);
+        }
+        for (; i <= last; ++i) {
+            float t = uu[std::size_t(i - first)];
+            keep(i, distance_near(cc, pts[std::size_t(i)], t));
+            uu[std::size_t(i - first)] = t;
         }
         return e;
     };

@@ -618,11 +618,14 @@ Image read_image(const ImageSource& src, const ReadOptions& options, ImageInfo* 
 
 namespace {
 
-// Reads channel `ch` (raw, normalised to [0, 1] for integer data) into a 1-channel image.
+// Reads channel `ch` (raw, normalised to [0, 1] for integer data) into a 1-channel image. Integer
+// codes are divided (correctly rounded), not multiplied by a reciprocal: an 8-bit code v and the
+// 16-bit code 257 v a project stores it as (save_project's 16-bit mattes) give the same float, so a
+// document packed into a project grows the same hairs.
 Image read_raw_channel(const std::string& path, OpenedImage& img, int ch) {
     const ImageSpec& spec = img.spec;
     const TypeDesc type = read_type_for(spec);
-    const float scale = type == TypeDesc::UINT8 ? 1.0f / 255.0f : type == TypeDesc::UINT16 ? 1.0f / 65535.0f : 1.0f;
+    const float divisor = type == TypeDesc::UINT8 ? 255.0f : type == TypeDesc::UINT16 ? 65535.0f : 1.0f;
     const int o = std::clamp(spec.get_int_attribute("Orientation", 1), 1, 8);
     const Orient orient{o, spec.full_width, spec.full_height};
     Image out(orient.out_w(), orient.out_h(), 1, 0.0f);
@@ -630,7 +633,7 @@ Image read_raw_channel(const std::string& path, OpenedImage& img, int ch) {
         if (x < 0 || y < 0 || x >= spec.full_width || y >= spec.full_height) return;
         int X, Y;
         orient.map(x, y, X, Y);
-        out.at(X, Y) = v[0] * scale;
+        out.at(X, Y) = v[0] / divisor;
     });
     return out;
 }

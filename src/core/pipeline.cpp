@@ -20,6 +20,7 @@
 #include "pelt/error.hpp"
 #include "pelt/orientation.hpp"
 #include "pelt/render.hpp"
+#include "pelt/scene_fit.hpp"
 #include "pelt/parallel.hpp"
 #include "pelt/project.hpp"
 
@@ -1052,8 +1053,23 @@ ProjectPictures project_pictures(const Scene& scene, Groom&& groom, const LightR
 constexpr double kNoiseDetailFloor = 0.02;
 
 RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, RenderOptions opt, bool calibrate,
-                          const Document* document, CalibrationReport* report, int calibration_step) {
+                          const Document* document, CalibrationReport* report, int calibration_step, const FitUse* fit) {
     const Document& doc = document ? *document : scene.doc;
+    const SceneFit* prepared = fit ? fit->prepared : nullptr;
+    SceneFit* made = fit ? fit->made : nullptr;
+    if (prepared && (prepared->hairs != groom.size() || groom_digest(groom) != prepared->groom_digest))
+        throw ProcessingError(scene.source + ": the hairs grown (" + std::to_string(groom.size()) +
+                              ") are not those its prepared fit was made for (" + std::to_string(prepared->hairs) +
+                              "): prepare the document again with this version of Pelt");
+    if (made) {
+        *made = SceneFit();
+        made->rig_before = rig;
+        made->hairs = groom.size();
+        made->groom_digest = groom_digest(groom);
+    }
+    // What the fit measured from the photo, as this render would measure it.
+    if (prepared && prepared->plate_measured) opt.plate = prepared->plate;
+    if (prepared && prepared->noise_threshold > 0.0f && !(opt.noise_threshold > 0.0f)) opt.noise_threshold = prepared->noise_threshold;
     attach_holdouts(scene, opt);
     // The calibration's passes and the render after them share one scene (BVH) when they render
     // the same hairs.
@@ -1082,6 +1098,30 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
         const double detail = std::max(kNoiseDetailFloor, photo_fine_detail(scene.photo, focus.empty() ? nullptr : &focus));
         opt.noise_threshold = float(double(opt.noise_share) * detail);
     }
+    if (made) {
+        made->plate_measured = opt.plate.measured();
+        if (made->plate_measured) made->plate = opt.plate;
+        made->noise_threshold = opt.noise_threshold;
+    }
+    if (calibrate && doc.lights.calibrate && prepared && prepared->calibrated) {
+        // The calibration's outcome as it was: the hairs' colours, the lights, the dual factors.
+        const LightRig unscaled = rig;
+        std::copy(prepared->root_colour.begin(), prepared->root_colour.end(), groom.root_colour.begin());
+        std::copy(prepared->tip_colour.begin(), prepared->tip_colour.end(), groom.tip_colour.begin());
+        rig = prepared->rig_after;
+        if (opt.dual_scale.empty()) opt.dual_scale = prepared->dual_scale;
+        if (report) *report = prepared->report;
+        if (made) {
+            *made = *prepared;
+            made->key.clear();
+        }
+        if (fit->fit_only) return {};
+        opt.share_rig = &unscaled;
+        if (opt.control) opt.control->stage("render");
+        RenderResult out = render(scene.photo, scene.depth.depth, groom, rig, opt);
+        out.calibration_passes = int(prepared->report.luminance_ratio.size());
+        return out;
+    }
     if (calibrate && doc.lights.calibrate) {
         ColourCalibration cc;
         cc.document = &doc;
@@ -1100,6 +1140,15 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
         const double calibration_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         if (opt.dual_scale.empty()) opt.dual_scale = r.dual_scale;
         if (report) *report = r;
+        if (made) {
+            made->calibrated = true;
+            made->rig_after = rig;
+            made->root_colour.assign(groom.root_colour.begin(), groom.root_colour.end());
+            made->tip_colour.assign(groom.tip_colour.begin(), groom.tip_colour.end());
+            made->dual_scale = opt.dual_scale;
+            made->report = r;
+        }
+        if (fit && fit->fit_only) return {};
         if (final_part) opt.control = &*final_part;
         // The render after the passes: its shadow on the photo weighted as theirs was.
         opt.share_rig = &unscaled;
@@ -1109,6 +1158,8 @@ RenderResult render_scene(const Scene& scene, Groom& groom, LightRig& rig, Rende
         out.calibration_passes = int(r.luminance_ratio.size());
         return out;
     }
+    if (made) made->rig_after = rig;
+    if (fit && fit->fit_only) return {};
     if (opt.control) opt.control->stage("render");
     return render(scene.photo, scene.depth.depth, groom, rig, opt);
 }

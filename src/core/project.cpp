@@ -41,6 +41,7 @@ constexpr const char* kThumbnailEntry = "Thumbnails/thumbnail.png";
 constexpr const char* kDocumentEntry = "data/document.json";
 constexpr const char* kDocumentEntryV1 = "data/pelt.json";
 constexpr const char* kDepthEntry = "data/cache/depth.exr";
+constexpr const char* kFitEntry = "data/cache/fit.bin";  // pelt/scene_fit.hpp
 constexpr const char* kBackgroundEntry = "data/lights/background.png";
 constexpr const char* kDepthEditsEntry = "data/depth/edits.exr";
 constexpr const char* kPhotoPicture = "layers/photo.png";
@@ -73,7 +74,7 @@ bool all_digits(std::string_view s) {
 // Entry names this version of the format writes itself; everything else is kept as found.
 bool is_known_entry(const std::string& n) {
     if (n == kMimetypeEntry || n == kStackEntry || n == kMergedEntry || n == kThumbnailEntry || n == kDocumentEntry ||
-        n == kDocumentEntryV1 || n == kDepthEntry || n == kBackgroundEntry || n == kPhotoPicture || n == kDepthEditsEntry)
+        n == kDocumentEntryV1 || n == kDepthEntry || n == kFitEntry || n == kBackgroundEntry || n == kPhotoPicture || n == kDepthEditsEntry)
         return true;
     if (n.rfind("data/photo.", 0) == 0 && n.find('/', 5) == std::string::npos) return true;
     if (n.rfind("layers/fur-", 0) == 0 && n.size() > 15 && n.compare(n.size() - 4, 4, ".png") == 0)
@@ -512,11 +513,13 @@ Document read_project(zip_source_t* src, const std::string& file, const ProjectL
     archive->height = stack.height;
     archive->stack_sources = stack.sources;
     for (const auto& [k, v] : raw.image_attributes) {
-        if (k == "version" || k == "document" || k == "depth-cache") continue;
+        if (k == "version" || k == "document" || k == "depth-cache" || k == "fit-cache") continue;
         if (k == "depth-key") archive->depth_key = v;
+        else if (k == "fit-key") archive->fit_key = v;
         else archive->unknown_attributes[k] = v;
     }
     if (!archive->depth_key.empty() && !archive->find(kDepthEntry)) archive->depth_key.clear();
+    if (!archive->fit_key.empty() && !archive->find(kFitEntry)) archive->fit_key.clear();
     doc.archive = std::move(archive);
     return doc;
 }
@@ -779,6 +782,18 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
         depth_bytes = *doc_in.archive->find(kDepthEntry);
         depth_attr = doc_in.archive->depth_key;
     }
+    // The whole picture's fit (pelt/scene_fit.hpp): given, or kept as found; its key says what
+    // it holds for, so a fit kept past an edit is only never used.
+    std::string fit_attr;
+    Bytes fit_bytes;
+    if (opt.fit) {
+        if (opt.fit_key.empty()) throw UsageError(source + ": a fit to store needs its key");
+        fit_bytes = *opt.fit;
+        fit_attr = opt.fit_key;
+    } else if (doc_in.archive && doc_in.archive->find(kFitEntry) && !doc_in.archive->fit_key.empty()) {
+        fit_bytes = *doc_in.archive->find(kFitEntry);
+        fit_attr = doc_in.archive->fit_key;
+    }
 
     // stack.xml (OpenRaster): topmost first, so the last document layer leads and the photo closes.
     pugi::xml_document xml;
@@ -797,6 +812,10 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
     if (!depth_bytes.empty()) {
         image.append_attribute("pelt:depth-cache") = kDepthEntry;
         image.append_attribute("pelt:depth-key") = depth_attr.c_str();
+    }
+    if (!fit_bytes.empty()) {
+        image.append_attribute("pelt:fit-cache") = kFitEntry;
+        image.append_attribute("pelt:fit-key") = fit_attr.c_str();
     }
     if (doc_in.archive)
         for (const auto& [k, v] : doc_in.archive->unknown_attributes) {
@@ -839,6 +858,7 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
     for (Entry& e : strokes) out.entries.push_back(std::move(e));
     for (Entry& e : data) out.entries.push_back(std::move(e));
     if (!depth_bytes.empty()) out.entries.push_back({kDepthEntry, std::move(depth_bytes), false});
+    if (!fit_bytes.empty()) out.entries.push_back({kFitEntry, std::move(fit_bytes), true});
     if (doc_in.archive)
         for (const auto& [name, bytes] : doc_in.archive->entries)
             if (!is_known_entry(name)) out.entries.push_back({name, bytes, true});

@@ -26,6 +26,55 @@ idiff -fail 0 -warn 0 "$tmp/whole.exr" "$tmp/assembled.exr" >"$tmp/out" 2>&1 && 
 # Same channels, same types, one window.
 [ "$(iinfo -v "$tmp/whole.exr" | sed -n 2p)" = "$(iinfo -v "$tmp/assembled.exr" | sed -n 2p)" ] && ok || bad "channels differ: $(iinfo -v "$tmp/assembled.exr" | sed -n 2p)"
 
+# Fit once, render anywhere: prepare fits the whole picture once into a project, and every region
+# task uses that fit (--require-prepared: none fits again), bit for bit the whole render.
+expect_rc 0 "prepare" -- "$cli" prepare "$doc" --spp 2 -o "$tmp/prepared.pelt" --json
+grep -q '"calibrated":true' "$tmp/out" && ok || bad "prepare did not calibrate: $(head -c 300 "$tmp/out")"
+mkdir -p "$tmp/pparts"
+bash "$scripts/farm-regions.sh" "$tmp/prepared.pelt" 2x2 "$tmp/pparts" --spp 2 --require-prepared --json >"$tmp/pjobs" 2>"$tmp/err" ||
+    bad "farm-regions.sh (prepared): $(cat "$tmp/err")"
+n=0
+while IFS= read -r job; do
+    n=$((n + 1))
+    bash -c "$job" >"$tmp/out" 2>"$tmp/err" && ok || bad "prepared job $n ($job): $(cat "$tmp/err")"
+    grep -q '"fit":"prepared"' "$tmp/out" && grep -q '"calibration_seconds":0.0' "$tmp/out" && ok ||
+        bad "prepared job $n fitted again: $(head -c 400 "$tmp/out")"
+done <"$tmp/pjobs"
+assemble=$(bash "$scripts/farm-regions.sh" --assemble "$tmp/prepared.pelt" 2x2 "$tmp/pparts" "$tmp/passembled.exr") || bad "farm-regions.sh --assemble (prepared)"
+bash -c "$assemble" >"$tmp/out" 2>&1 && ok || bad "assemble (prepared): $(cat "$tmp/out")"
+idiff -fail 0 -warn 0 "$tmp/whole.exr" "$tmp/passembled.exr" >"$tmp/out" 2>&1 && ok ||
+    bad "regions rendered from the prepared fit differ from the whole render: $(tail -n 12 "$tmp/out")"
+# Without a fit, --require-prepared refuses (3, naming the document) and writes nothing.
+expect_rc 3 "--require-prepared without a fit" -- "$cli" render "$doc" --spp 1 --require-prepared -o "$tmp/nofit.exr"
+grep -q "dog_cushion.json" "$tmp/err" && grep -q "holds no prepared fit" "$tmp/err" && ok || bad "no fit: $(cat "$tmp/err")"
+[ ! -e "$tmp/nofit.exr" ] && ok || bad "--require-prepared without a fit wrote an output"
+# Other options than the fit's: refused with --require-prepared; without it, said on stderr and
+# fitted again, the pixels those of the document rendered with the same options.
+expect_rc 3 "--require-prepared with another model" -- "$cli" render "$tmp/prepared.pelt" --spp 1 --model chiang --require-prepared -o "$tmp/x.exr"
+grep -q "made for other render options" "$tmp/err" && ok || bad "stale fit: $(cat "$tmp/err")"
+expect_rc 0 "another model, fitted again" -- "$cli" render "$tmp/prepared.pelt" --spp 1 --model chiang -o "$tmp/chiang_p.exr" --json
+grep -q "fitting the whole picture again" "$tmp/err" && ok || bad "a stale fit is not reported: $(cat "$tmp/err")"
+grep -q '"fit":"fitted"' "$tmp/out" && ok || bad "a stale fit was used: $(head -c 300 "$tmp/out")"
+expect_rc 0 "another model, the document" -- "$cli" render "$doc" --spp 1 --model chiang -o "$tmp/chiang.exr"
+idiff -fail 0 -warn 0 "$tmp/chiang.exr" "$tmp/chiang_p.exr" >"$tmp/out" 2>&1 && ok || bad "refitted render differs: $(tail -n 5 "$tmp/out")"
+# A damaged fit entry: refused, naming the project and the entry; the project is left as it was.
+python3 - "$tmp/prepared.pelt" "$tmp/damaged.pelt" <<'PY'
+import sys, zipfile
+src, dst = sys.argv[1], sys.argv[2]
+with zipfile.ZipFile(src) as a, zipfile.ZipFile(dst, "w") as b:
+    for info in a.infolist():
+        data = a.read(info.filename)
+        if info.filename == "data/cache/fit.bin":
+            data = data[: len(data) // 2]
+        b.writestr(info, data)
+PY
+cp "$tmp/damaged.pelt" "$tmp/damaged_before.pelt"
+expect_rc 3 "a damaged fit" -- "$cli" render "$tmp/damaged.pelt" --spp 1 -o "$tmp/damaged.exr"
+grep -q "damaged.pelt" "$tmp/err" && grep -q "data/cache/fit.bin: " "$tmp/err" && ok || bad "damaged fit: $(cat "$tmp/err")"
+cmp -s "$tmp/damaged.pelt" "$tmp/damaged_before.pelt" && ok || bad "rendering a damaged project changed it"
+expect_rc 2 "prepare to a non-project" -- "$cli" prepare "$doc" -o "$tmp/prepared.json"
+grep -q -- "--output" "$tmp/err" && ok || bad "prepare -o .json: $(cat "$tmp/err")"
+
 # A region that cuts the render's tiles anywhere: its data window is where it lies, its display
 # window the whole picture, its pixels the whole render's.
 expect_rc 0 "an odd region" -- "$cli" render "$doc" --spp 2 --region 37,51,101,77 -o "$tmp/odd.exr" --png "$tmp/odd.png" --json
