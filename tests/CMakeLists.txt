@@ -61,6 +61,9 @@ add_test(NAME "cli: groom end to end"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_groom.sh $<TARGET_FILE:pelt-cli>
                  ${PROJECT_SOURCE_DIR}/examples ${CMAKE_CURRENT_SOURCE_DIR}/data)
 
+add_test(NAME "cli: a groom as USD BasisCurves, read back, its camera on the plate (issue 34)"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_usd.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
+
 add_test(NAME "cli: render end to end"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_render.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
 

@@ -187,4 +187,9 @@ std::uint64_t memory_budget(const GroomOptions& options);
 // budget every command checks its peak against before it allocates.
 std::uint64_t machine_memory_budget();
 
+// The clump a hair was drawn toward: an id of its clump's guide, the same for every hair of the
+// clump and distinct between a layer's clumps (ids of different layers or strokes may repeat),
+// or -1 for a hair grown without clumping. The USD export's primvars:pelt:clumpId.
+std::int32_t hair_clump_id(const Document& doc, const Groom& groom, std::size_t hair);
+
 }  // namespace pelt

@@ -55,6 +55,7 @@
 #include "pelt/document_json.hpp"
 #include "pelt/image_io.hpp"
 #include "pelt/pipeline.hpp"
+#include "pelt/usd_export.hpp"
 #include <QtConcurrent/QtConcurrentRun>
 
 #include "pelt/autosave.hpp"
@@ -300,6 +301,8 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     exportDepthAction_->setShortcut(QKeySequence(tr("Ctrl+E")));
     exportShadedAction_ = file->addAction(tr("Export &shaded PNG\u2026"), this, [this] { chooseAndExport(false); });
     exportShadedAction_->setShortcut(QKeySequence(tr("Ctrl+Shift+E")));
+    exportUsdAction_ = file->addAction(tr("Export groom as &USD…"), this, &MainWindow::chooseAndExportUsd);
+    exportUsdAction_->setShortcut(QKeySequence(tr("Ctrl+Alt+E")));
     file->addSeparator();
     QAction* quit = file->addAction(tr("&Quit"), this, &QWidget::close);
     quit->setShortcut(QKeySequence::Quit);
@@ -929,6 +932,36 @@ bool MainWindow::exportShadedPng(const QString& path) {
     return true;
 }
 
+bool MainWindow::exportGroomUsd(const QString& path) {
+    if (!session_->hasDocument()) return false;
+    if (session_->groom().size() == 0) {
+        reportError(tr("There are no hairs to export yet: paint some fur first."), tr("The groom could not be exported."));
+        return false;
+    }
+    try {
+        pelt::UsdExportOptions o;
+        const QString source = session_->sourcePath();
+        o.photo_name = QFileInfo(source).fileName().toStdString();
+        if (!session_->projectPath().isEmpty()) o.photo_name += ":" + session_->document().photo;
+        const pelt::Image& photo = session_->photo();
+        pelt::write_usd_file(native(path), session_->groom(), session_->document(), photo.width(), photo.height(), o);
+    } catch (const std::exception& e) {
+        reportError(QString::fromStdString(e.what()), tr("The groom could not be exported."));
+        return false;
+    }
+    statusBar()->showMessage(tr("Exported %1 hairs to %2").arg(qulonglong(session_->groom().size())).arg(QDir::toNativeSeparators(path)), 5000);
+    return true;
+}
+
+void MainWindow::chooseAndExportUsd() {
+    const QString base = QFileInfo(session_->sourcePath()).completeBaseName() + "_groom.usda";
+    QString path = QFileDialog::getSaveFileName(this, tr("Export Groom as USD"), QDir(lastDir_).filePath(base), tr("USD text (*.usda)"));
+    if (path.isEmpty()) return;
+    if (QFileInfo(path).suffix().compare("usda", Qt::CaseInsensitive) != 0) path += ".usda";
+    lastDir_ = QFileInfo(path).absolutePath();
+    exportGroomUsd(path);
+}
+
 void MainWindow::chooseAndOpen() {
     const QString path = QFileDialog::getOpenFileName(this, tr("Open Photo or Project"), lastDir_, tr(kImageFilter));
     if (!path.isEmpty()) openFile(path);
@@ -972,6 +1005,7 @@ void MainWindow::updateActions() {
         if (w) w->setEnabled(doc);
     exportDepthAction_->setEnabled(depth_ != nullptr);
     exportShadedAction_->setEnabled(!shaded_.empty());
+    exportUsdAction_->setEnabled(doc);
 }
 
 void MainWindow::dragEnterEvent(QDragEnterEvent* event) {

@@ -60,6 +60,8 @@ public:
     // Write the depth shown now (EXR, one float channel Z) or its shaded view (PNG).
     bool exportDepthExr(const QString& path);
     bool exportShadedPng(const QString& path);
+    // The committed hairs as USD text (.usda; pelt/usd_export.hpp), as pelt-cli groom --usd.
+    bool exportGroomUsd(const QString& path);
 
     // Errors are always emitted as errorOccurred; with dialogs on (the default) they are also
     // shown in a message box. Tests turn dialogs off so nothing waits for a click.
@@ -126,6 +128,7 @@ private:
     void buildMenus(QDockWidget* dock);
     void chooseAndOpen();
     void chooseAndExport(bool depth);
+    void chooseAndExportUsd();
     void showDocument();                 // a document was opened
     void updateStrands();                // the Photo strands tab, when shown, for the photo open now
     void requestDepthViews();            // the session's depth changed (or a document came in)
@@ -184,6 +187,7 @@ private:
     QLabel* depthLabel_ = nullptr;
     QAction* exportDepthAction_ = nullptr;
     QAction* exportShadedAction_ = nullptr;
+    QAction* exportUsdAction_ = nullptr;
     QAction* cancelStrokeAction_ = nullptr;  // Esc while a stroke grows
     QActionGroup* toolGroup_ = nullptr;      // the tools: nothing to paint on without a document
     QList<QAction*> documentActions_;        // view actions that act on a document

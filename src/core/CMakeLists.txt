@@ -13,6 +13,7 @@ add_library(pelt_core
   bezier.cpp
   groom.cpp
   hair_export.cpp
+  usd_export.cpp
   atomic_file.cpp
   pipeline.cpp
   hair_preview.cpp

@@ -278,19 +278,22 @@ void parabola(const HairSpec& s, const HairParams& p, P3 r, float dt, P3& b, P3&
     }
 }
 
-// The clump guide nearest to (x, y): a jittered point of a grid of spacing `size`.
-P3 clump_guide_root(float x, float y, float size, std::uint64_t clump_key) {
+// The clump guide nearest to (x, y): a jittered point of a grid of spacing `size`; `cell`, when
+// given, receives the key of the grid cell it belongs to.
+P3 clump_guide_root(float x, float y, float size, std::uint64_t clump_key, std::uint64_t* cell = nullptr) {
     const int gx = int(std::floor(x / size)), gy = int(std::floor(y / size));
     float best = std::numeric_limits<float>::max();
     P3 out{x, y, 0};
     for (int j = gy - 1; j <= gy + 1; ++j)
         for (int i = gx - 1; i <= gx + 1; ++i) {
-            Rng rng(key(clump_key, (std::uint64_t(std::uint32_t(j)) << 32) | std::uint32_t(i)));
+            const std::uint64_t k = key(clump_key, (std::uint64_t(std::uint32_t(j)) << 32) | std::uint32_t(i));
+            Rng rng(k);
             const float px = (float(i) + rng.uniform()) * size, py = (float(j) + rng.uniform()) * size;
             const float d = (px - x) * (px - x) + (py - y) * (py - y);
             if (d < best) {
                 best = d;
                 out = {px, py, 0};
+                if (cell) *cell = k;
             }
         }
     return out;
@@ -1248,6 +1251,27 @@ Groom groom_layers(const Document& doc, const Surface& surface, const std::vecto
             apply_stroke(g, layer.strokes[s], std::uint32_t(s), layer, std::uint16_t(l), surface, maps[l], opt);
     }
     return g;
+}
+
+std::int32_t hair_clump_id(const Document& doc, const Groom& g, std::size_t h) {
+    const std::uint16_t l = g.layer[h];
+    if (l >= doc.layers.size()) return -1;
+    const Layer& layer = doc.layers[l];
+    const HairParams* p = &layer.defaults;
+    std::uint64_t base = 0;
+    if (g.source[h] == Groom::kFill) {
+        base = key(layer.seed, 0x66696c6cull + l);  // as grow_fill
+    } else {
+        if (g.source[h] >= layer.strokes.size()) return -1;
+        const Stroke& stroke = layer.strokes[g.source[h]];
+        p = &stroke.params;
+        base = key(stroke.seed, 0x67726f77ull);  // as grow_stroke
+    }
+    if (!(p->clumping > 0.0f)) return -1;
+    const HairPoint& root = g.points[g.first[h]];
+    std::uint64_t cell = 0;
+    clump_guide_root(root.x, root.y, std::max(1.0f, p->clump_size), key(base, 0x636c756dull), &cell);
+    return std::int32_t(cell >> 33);
 }
 
 }  // namespace pelt

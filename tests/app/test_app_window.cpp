@@ -285,6 +285,44 @@ private slots:
         QVERIFY(!window_->depthBusy());
     }
 
+    // Issue 34: File > Export groom as USD writes the committed hairs as pelt-cli groom --usd does;
+    // with nothing painted it says so and writes nothing.
+    void exportsTheGroomAsUsd() {
+        auto* session = window_->session();
+        QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        const QString usd = dir_.filePath("out_groom.usda");
+        QSignalSpy errorSpy(window_.get(), &MainWindow::errorOccurred);
+        if (session->groom().size() == 0) {
+            QVERIFY(!window_->exportGroomUsd(usd));
+            QCOMPARE(errorSpy.count(), 1);
+            QVERIFY(errorSpy.last().at(0).toString().contains("no hairs"));
+            QVERIFY(!QFileInfo::exists(usd));
+            const QPointF c(session->photo().width() / 2.0, session->photo().height() / 2.0);
+            session->beginStroke(c, 1.0f);
+            session->extendStroke(c + QPointF(20, 5), 1.0f);
+            session->endStroke();
+            QTRY_VERIFY_WITH_TIMEOUT(!session->busy(), kTimeoutMs);
+        }
+        const std::size_t hairs = session->groom().size();
+        QVERIFY(hairs > 0);
+        QVERIFY(window_->exportGroomUsd(usd));
+        QFile f(usd);
+        QVERIFY(f.open(QIODevice::ReadOnly));
+        const QByteArray text = f.readAll();
+        QVERIFY(text.startsWith("#usda 1.0"));
+        QVERIFY(text.contains("def BasisCurves"));
+        QVERIFY(text.contains("def Camera \"PhotoCamera\""));
+        // One curve a hair: as many rootPixel entries as hairs (each an "(x, y)" pair).
+        const int at = text.indexOf("primvars:pelt:rootPixel = [");
+        QVERIFY(at > 0);
+        const QByteArray roots = text.mid(at, text.indexOf(']', at) - at);
+        QCOMPARE(std::size_t(roots.count('(')), hairs);
+        const int before = errorSpy.count();
+        QVERIFY(!window_->exportGroomUsd(dir_.filePath("no_such_dir/groom.usda")));
+        QCOMPARE(errorSpy.count(), before + 1);
+        QVERIFY(errorSpy.last().at(0).toString().contains("no_such_dir"));
+    }
+
     void exportsDepthAndShaded() {
         const QString exr = dir_.filePath("out_depth.exr"), png = dir_.filePath("out_shaded.png");
         QVERIFY(window_->exportDepthExr(exr));
