@@ -56,6 +56,14 @@ if(PELT_BUILD_FUZZ)
   target_link_options(pelt_fuzz_mesh PRIVATE -fsanitize=fuzzer,address,undefined)
 endif()
 
+# The farm scripts (docs/rendering.md, "Rendering on a farm") beside the examples.
+install(PROGRAMS scripts/farm-regions.sh scripts/farm-slurm.sh scripts/slurm-local.sh DESTINATION ${CMAKE_INSTALL_DATADIR}/pelt/scripts)
+install(FILES README.md LICENSE DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/pelt)
+install(FILES LICENSE DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/pelt RENAME copyright)
+
+# A Debian package of the installed files (cpack -G DEB; README.md, "Installing the package").
+include(cmake/Packaging.cmake)
+
 if(PELT_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -17,6 +17,8 @@ PACKAGES=(
   catch2 libbenchmark-dev python3
   # headless GUI / OpenGL tests (Xvfb + Mesa llvmpipe)
   xvfb xauth libgl1-mesa-dri libglx-mesa0 mesa-utils
+  # the Debian package and its test: cpack's dependency list, the desktop/AppStream/MIME validators
+  dpkg-dev desktop-file-utils appstream shared-mime-info
   # farm test: a one-node Slurm cluster on localhost (scripts/slurm-local.sh starts private
   # daemons; the packages' own services and /etc/slurm are not used)
   slurmctld slurmd slurm-client munge

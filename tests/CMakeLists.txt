@@ -64,6 +64,15 @@ add_test(NAME "cli: groom end to end"
 add_test(NAME "cli: a groom as USD BasisCurves, read back, its camera on the plate (issue 34)"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_usd.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
 
+add_test(NAME "cli: an OpenRaster file from another program opens as a new document (issue 34)"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_openraster.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
+
+# The Debian package: built with cpack from this build tree, validated, installed into a scratch
+# root and rendering from there. Serial: cpack installs the whole project into its own folder.
+add_test(NAME "package: the .deb builds, validates, installs and renders (issue 34)"
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/test_package.sh ${PROJECT_BINARY_DIR} $<TARGET_FILE:pelt-cli>)
+set_tests_properties("package: the .deb builds, validates, installs and renders (issue 34)" PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+
 add_test(NAME "cli: render end to end"
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_render.sh $<TARGET_FILE:pelt-cli> ${PROJECT_SOURCE_DIR}/examples)
 

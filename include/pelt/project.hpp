@@ -31,6 +31,7 @@
 #include "pelt/document.hpp"
 #include "pelt/document_json.hpp"
 #include "pelt/image.hpp"
+#include "pelt/image_io.hpp"
 
 namespace pelt {
 
@@ -62,6 +63,18 @@ Document load_project(const std::string& path, const ProjectLimits& limits = {})
 // in messages; base_dir is left empty.
 Document load_project_bytes(const std::vector<unsigned char>& bytes, const std::string& source_name,
                             const ProjectLimits& limits = {});
+
+// True when `path` ends in ".ora" (any case): an OpenRaster image from another program (Krita,
+// GIMP, MyPaint), which Pelt opens as a new document on its merged image.
+bool is_openraster_path(const std::string& path);
+// The PNG bytes of an OpenRaster file's merged image (mergedimage.png), read with the project
+// reader's checks (sizes, names, zip bombs). Throws InputError naming the file and what is wrong.
+std::vector<unsigned char> openraster_merged_image(const std::string& path, const ProjectLimits& limits = {});
+
+// The photo of a new document made from the image at `path`: its absolute path, or for an
+// OpenRaster file its merged image embedded (a data: URI, so the project keeps its bytes).
+// `info` receives the image's size. Throws InputError naming the file.
+std::string new_document_photo(const std::string& path, ImageInfo* info, const ReadOptions& read = {});
 
 // A document from a .pelt (load_project) or a JSON file (load_document), by extension.
 Document open_document(const std::string& path, const ProjectLimits& limits = {});

@@ -28,10 +28,15 @@ target_link_libraries(pelt PRIVATE pelt_app_lib)
 set_target_properties(pelt PROPERTIES AUTOMOC ON)
 install(TARGETS pelt RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
-# Desktop integration: the launcher entry and the icon.
-install(FILES ${PROJECT_SOURCE_DIR}/resources/pelt.desktop DESTINATION ${CMAKE_INSTALL_DATADIR}/applications)
+# Desktop integration under the application's reverse-DNS id: the launcher entry, the icon, the
+# MIME type of .pelt projects (a sub-class of image/openraster) and the AppStream metadata.
+set(PELT_APP_ID io.github.pelt.Pelt)
+install(FILES ${PROJECT_SOURCE_DIR}/resources/${PELT_APP_ID}.desktop DESTINATION ${CMAKE_INSTALL_DATADIR}/applications)
 install(FILES ${PROJECT_SOURCE_DIR}/resources/icons/pelt.svg
-        DESTINATION ${CMAKE_INSTALL_DATADIR}/icons/hicolor/scalable/apps)
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/icons/hicolor/scalable/apps RENAME ${PELT_APP_ID}.svg)
+install(FILES ${PROJECT_SOURCE_DIR}/resources/${PELT_APP_ID}.mime.xml
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/mime/packages RENAME ${PELT_APP_ID}.xml)
+install(FILES ${PROJECT_SOURCE_DIR}/resources/${PELT_APP_ID}.metainfo.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/metainfo)
 
 # The example projects, for the start page of an installed pelt.
 file(GLOB PELT_EXAMPLE_PROJECTS ${PROJECT_SOURCE_DIR}/examples/*.pelt)

@@ -10,6 +10,9 @@ int main(int argc, char** argv) {
     QApplication::setOrganizationName(QStringLiteral("Pelt"));  // settings under Pelt/Pelt, not "Unknown Organization"
     QApplication::setApplicationName(QStringLiteral("Pelt"));
     QApplication::setApplicationVersion(QStringLiteral(PELT_VERSION));
+    // The installed desktop entry and AppStream id (resources/io.github.pelt.Pelt.desktop): the
+    // window manager and Wayland compositors match the window to it.
+    QGuiApplication::setDesktopFileName(QStringLiteral("io.github.pelt.Pelt"));
     pelt::app::useDarkTheme(app);
 
     QCommandLineParser parser;

@@ -67,7 +67,7 @@ namespace pelt::app {
 
 namespace {
 const char* kImageFilter =
-    QT_TRANSLATE_NOOP("MainWindow", "Photos and projects (*.pelt *.json *.png *.jpg *.jpeg *.tif *.tiff *.exr *.hdr *.pfm *.bmp *.tga *.webp);;"
+    QT_TRANSLATE_NOOP("MainWindow", "Photos and projects (*.pelt *.json *.png *.jpg *.jpeg *.tif *.tiff *.exr *.hdr *.pfm *.bmp *.tga *.webp *.ora);;"
                                     "Pelt projects (*.pelt);;All files (*)");
 
 // pelt_core takes paths as std::string in the local 8-bit encoding.

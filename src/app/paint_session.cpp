@@ -263,12 +263,12 @@ void PaintSession::open(const QString& path) {
             } else {
                 std::error_code ec;
                 const fs::path abs = fs::absolute(p, ec).lexically_normal();
-                if (!fs::exists(abs, ec)) throw InputError(p, "file not found");
                 doc.base_dir = abs.parent_path();
-                doc.photo = abs.string();
+                // A photo, or an OpenRaster image from another program: its merged image.
+                ImageInfo info;
+                doc.photo = new_document_photo(p, &info);
                 // As pelt-cli new: hair length relative to the photo (then to its strands, below),
                 // colour from what the fur covers, a calm relief (pelt/document.hpp).
-                const ImageInfo info = read_info(p);
                 Layer fur = new_layer(info.width, info.height, LayerMode::Strokes);
                 from_photo = true;
                 fur.name = "Fur";

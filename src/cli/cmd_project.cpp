@@ -85,7 +85,7 @@ struct NewArgs : SaveArgs {
 Runner add_new(CLI::App& app) {
     auto a = std::make_shared<NewArgs>();
     CLI::App* cmd = app.add_subcommand("new", "Create a project from a photo, with one fill layer");
-    cmd->add_option("IMAGE", a->image, "The photo (PNG, JPEG, TIFF, EXR, ...)")->required();
+    cmd->add_option("IMAGE", a->image, "The photo (PNG, JPEG, TIFF, EXR, ...), or an OpenRaster file (.ora) whose merged image becomes the photo")->required();
     cmd->add_option("--matte", a->matte, "Where the fill layer grows (greyscale image, photo size)");
     cmd->add_option("--holdout", a->holdout,
                     "What lies in front of the fur (greyscale image, photo size): no fur is drawn over it and it takes no fur shadow");
@@ -104,9 +104,10 @@ Runner add_new(CLI::App& app) {
                 throw InputError(file, ec && ec != std::errc::no_such_file_or_directory ? "cannot be opened: " + ec.message() : "file not found");
             return fs::absolute(file, ec).lexically_normal().string();
         };
-        doc.photo = input(a->image);
-        // Hair lengths follow the photo's size; the relief is calm (pelt/document.hpp).
-        const ImageInfo info = read_info(a->image, read_options(a->common));
+        // A photo, or an OpenRaster file's merged image (Krita, GIMP). Hair lengths follow the
+        // photo's size; the relief is calm (pelt/document.hpp).
+        ImageInfo info;
+        doc.photo = new_document_photo(a->image, &info, read_options(a->common));
         Layer layer = new_layer(info.width, info.height, LayerMode::Fill);
         layer.name = a->name;
         doc.depth = new_document_depth();

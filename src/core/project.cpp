@@ -543,16 +543,15 @@ bool is_project_path(const std::string& path) { return lower(fs::path(path).exte
 
 std::string backup_path_for(const std::string& path) { return path + ".bak"; }
 
-Document load_project(const std::string& path, const ProjectLimits& limits) {
+namespace {
+// A zip source over the file at `path` after the checks every project file gets (it exists, is a
+// regular non-empty file within the size limit).
+zip_source_t* open_zip_file(const std::string& path, const ProjectLimits& limits) {
     std::error_code ec;
     const fs::file_status st = fs::status(path, ec);
     if (ec && ec != std::errc::no_such_file_or_directory) throw InputError(path, "cannot be opened: " + ec.message());
-    if (ec || !fs::exists(st)) {
-        if (fs::exists(backup_path_for(path), ec))
-            throw InputError(path, "file not found; a backup of it is at " + backup_path_for(path));
-        throw InputError(path, "file not found");
-    }
-    if (fs::is_directory(st)) throw InputError(path, "is a folder, not a project file");
+    if (ec || !fs::exists(st)) throw InputError(path, "file not found");
+    if (fs::is_directory(st)) throw InputError(path, "is a folder, not a file");
     if (!fs::is_regular_file(st)) throw InputError(path, "is not a regular file");
     const std::uintmax_t size = fs::file_size(path, ec);
     if (ec) throw InputError(path, "cannot read the file size: " + ec.message());
@@ -567,6 +566,45 @@ Document load_project(const std::string& path, const ProjectLimits& limits) {
         throw InputError(path, "cannot be opened: " + why);
     }
     zip_error_fini(&err);
+    return src;
+}
+}  // namespace
+
+bool is_openraster_path(const std::string& path) { return lower(fs::path(path).extension().string()) == ".ora"; }
+
+Bytes openraster_merged_image(const std::string& path, const ProjectLimits& limits) {
+    zip_source_t* src = open_zip_file(path, limits);
+    std::string first;
+    zip_uint16_t first_method = ZIP_CM_STORE;
+    std::map<std::string, Bytes> entries = read_zip(src, path, limits, first, first_method);
+    auto mt = entries.find(kMimetypeEntry);
+    if (mt == entries.end()) fail(path, "", "has no 'mimetype' entry: not an OpenRaster file");
+    const std::string mime(mt->second.begin(), mt->second.end());
+    if (mime != kProjectMimetype) fail(path, kMimetypeEntry, "holds '" + mime.substr(0, 64) + "', expected '" + kProjectMimetype + "'");
+    auto merged = entries.find(kMergedEntry);
+    if (merged == entries.end())
+        fail(path, kMergedEntry, "is missing: the OpenRaster file holds no merged image to paint on (save it again from its program)");
+    return std::move(merged->second);
+}
+
+std::string new_document_photo(const std::string& path, ImageInfo* info, const ReadOptions& read) {
+    std::error_code ec;
+    if (!fs::exists(path, ec))
+        throw InputError(path, ec && ec != std::errc::no_such_file_or_directory ? "cannot be opened: " + ec.message() : "file not found");
+    if (is_openraster_path(path)) {
+        const Bytes merged = openraster_merged_image(path);
+        if (info) *info = read_info(ImageSource(merged, path + ": mergedimage.png"), read);
+        return encode_embedded_image(merged, ".png");
+    }
+    if (info) *info = read_info(path, read);
+    return fs::absolute(path, ec).lexically_normal().string();
+}
+
+Document load_project(const std::string& path, const ProjectLimits& limits) {
+    std::error_code ec;
+    if (!fs::exists(path, ec) && !ec && fs::exists(backup_path_for(path), ec))
+        throw InputError(path, "file not found; a backup of it is at " + backup_path_for(path));
+    zip_source_t* src = open_zip_file(path, limits);
     Document d;
     try {
         d = read_project(src, path, limits);

@@ -405,6 +405,33 @@ private slots:
         window_->viewTabs()->setCurrentWidget(window_->photoView());
     }
 
+    // Issue 34: an OpenRaster file from another program (here a project under an .ora name, which
+    // is one) opens as a new document on its merged image: one strokes layer, the photo embedded.
+    void opensAnOpenRasterFileAsANewDocument() {
+        pelt::Document doc;
+        doc.base_dir = dir_.path().toStdString();
+        doc.photo = "gradient_disk.png";
+        pelt::Layer layer;
+        layer.mode = pelt::LayerMode::Fill;
+        layer.defaults.density = 0.2f;
+        doc.layers.push_back(layer);
+        const QString ora = dir_.filePath("from_krita.ora");
+        pelt::save_project(doc, dir_.filePath("for_ora.pelt").toStdString());
+        QFile::remove(ora);
+        QVERIFY(QFile::copy(dir_.filePath("for_ora.pelt"), ora));
+        QSignalSpy opened(window_->session(), &pelt::app::PaintSession::opened);
+        QVERIFY(window_->openFile(ora));
+        QTRY_VERIFY_WITH_TIMEOUT(opened.count() == 1 && !window_->session()->busy(), kTimeoutMs);
+        QVERIFY(pelt::is_embedded_image(window_->session()->document().photo));
+        const pelt::Document& opened_doc = window_->session()->document();
+        QCOMPARE(opened_doc.layers.size(), std::size_t(1));
+        QVERIFY(opened_doc.layers[0].mode == pelt::LayerMode::Strokes);
+        QCOMPARE(window_->session()->photo().width(), kW);
+        QCOMPARE(window_->session()->photo().height(), kH);
+        QCOMPARE(window_->photoView()->image().size(), QSize(kW, kH));
+        QTRY_VERIFY_WITH_TIMEOUT(!window_->depthBusy(), kTimeoutMs);
+    }
+
     void opensProjectWithItsDepthSettings() {
         // A project: the Photo tab shows its merged picture (the photo with the fur), the depth
         // panel takes the project's depth settings and the depth is computed from its photo.
