@@ -188,6 +188,8 @@ Runner add_info(CLI::App& app) {
             if (doc.archive->migrated_from_major) j["migrated_from"] = doc.archive->migrated_from_major;
             j["entries"] = doc.archive->entries.size();
             j["depth_cache"] = !doc.archive->depth_key.empty();
+            // pelt-cli prepare's fit (pelt/scene_fit.hpp): its key, or null.
+            j["prepared_fit"] = doc.archive->fit_key.empty() ? nlohmann::json() : nlohmann::json(doc.archive->fit_key);
         }
         j["width"] = w;
         j["height"] = h;

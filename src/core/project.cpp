@@ -24,6 +24,7 @@
 #include "pelt/depth.hpp"
 #include "pelt/error.hpp"
 #include "pelt/image_io.hpp"
+#include "pelt/scene_fit.hpp"
 #include "random.hpp"
 
 namespace fs = std::filesystem;
@@ -1176,6 +1177,14 @@ std::vector<std::string> validate_project(const std::string& path, const Project
         matte(l.modulation.density);
     }
     matte(doc.lights.background_matte);
+    if (!a.fit_key.empty()) {  // the prepared fit decodes (its key matching the groom is the render's to check)
+        try {
+            SceneFit fit;
+            stored_scene_fit(doc, path, fit);
+        } catch (const InputError& e) {
+            problems.push_back(e.reason());
+        }
+    }
     if (a.find(kDepthEntry))
         decode(kDepthEntry, [&](const ImageSource& f) {
             const Image d = read_channel(f, "Z");

@@ -72,6 +72,11 @@ cp "$tmp/damaged.pelt" "$tmp/damaged_before.pelt"
 expect_rc 3 "a damaged fit" -- "$cli" render "$tmp/damaged.pelt" --spp 1 -o "$tmp/damaged.exr"
 grep -q "damaged.pelt" "$tmp/err" && grep -q "data/cache/fit.bin: " "$tmp/err" && ok || bad "damaged fit: $(cat "$tmp/err")"
 cmp -s "$tmp/damaged.pelt" "$tmp/damaged_before.pelt" && ok || bad "rendering a damaged project changed it"
+expect_rc 3 "validate a damaged fit" -- "$cli" validate "$tmp/damaged.pelt"
+grep -q "data/cache/fit.bin" "$tmp/out" "$tmp/err" && ok || bad "validate does not name the damaged fit: $(cat "$tmp/out" "$tmp/err")"
+expect_rc 0 "validate the prepared project" -- "$cli" validate "$tmp/prepared.pelt"
+expect_rc 0 "info on the prepared project" -- "$cli" info "$tmp/prepared.pelt" --json
+grep -q '"prepared_fit":"1-[0-9a-f]*"' "$tmp/out" && ok || bad "info does not show the fit: $(head -c 400 "$tmp/out")"
 expect_rc 2 "prepare to a non-project" -- "$cli" prepare "$doc" -o "$tmp/prepared.json"
 grep -q -- "--output" "$tmp/err" && ok || bad "prepare -o .json: $(cat "$tmp/err")"
 
