@@ -62,24 +62,16 @@ class Parser:
 
     def value(self):
         kind, text = self.peek()
-        if text == "[":
-            self.take("[")
+        if text in ("[", "("):  # a list, or a tuple
+            close = "]" if text == "[" else ")"
+            self.take(text)
             items = []
-            while self.peek()[1] != "]":
+            while self.peek()[1] != close:
                 items.append(self.value())
                 if self.peek()[1] == ",":
                     self.take(",")
-            self.take("]")
-            return items
-        if text == "(":
-            self.take("(")
-            items = []
-            while self.peek()[1] != ")":
-                items.append(self.value())
-                if self.peek()[1] == ",":
-                    self.take(",")
-            self.take(")")
-            return tuple(items)
+            self.take(close)
+            return items if close == "]" else tuple(items)
         if text == "{":  # a dictionary: kept as text
             depth = 0
             while True:

@@ -58,16 +58,9 @@ grep -q '"fit":"fitted"' "$tmp/out" && ok || bad "a stale fit was used: $(head -
 expect_rc 0 "another model, the document" -- "$cli" render "$doc" --spp 1 --model chiang -o "$tmp/chiang.exr"
 idiff -fail 0 -warn 0 "$tmp/chiang.exr" "$tmp/chiang_p.exr" >"$tmp/out" 2>&1 && ok || bad "refitted render differs: $(tail -n 5 "$tmp/out")"
 # A damaged fit entry: refused, naming the project and the entry; the project is left as it was.
-python3 - "$tmp/prepared.pelt" "$tmp/damaged.pelt" <<'PY'
-import sys, zipfile
-src, dst = sys.argv[1], sys.argv[2]
-with zipfile.ZipFile(src) as a, zipfile.ZipFile(dst, "w") as b:
-    for info in a.infolist():
-        data = a.read(info.filename)
-        if info.filename == "data/cache/fit.bin":
-            data = data[: len(data) // 2]
-        b.writestr(info, data)
-PY
+unzip -p "$tmp/prepared.pelt" data/cache/fit.bin >"$tmp/fit.bin"
+head -c $(($(wc -c <"$tmp/fit.bin") / 2)) "$tmp/fit.bin" >"$tmp/half.bin"
+replace_entry "$tmp/prepared.pelt" "$tmp/damaged.pelt" data/cache/fit.bin "$tmp/half.bin"
 cp "$tmp/damaged.pelt" "$tmp/damaged_before.pelt"
 expect_rc 3 "a damaged fit" -- "$cli" render "$tmp/damaged.pelt" --spp 1 -o "$tmp/damaged.exr"
 grep -q "damaged.pelt" "$tmp/err" && grep -q "data/cache/fit.bin: " "$tmp/err" && ok || bad "damaged fit: $(cat "$tmp/err")"

@@ -44,16 +44,8 @@ expect_rc 0 "validate a good project" -- "$cli" validate "$tmp/p.pelt"
 grep -q "valid" "$tmp/out" && ok || bad "validate output: $(cat "$tmp/out")"
 
 # A broken project: validate exits 3 with the reasons; nothing crashes.
-python3 - "$tmp/p.pelt" "$tmp/bad.pelt" <<'PY'
-import sys, zipfile
-src, dst = sys.argv[1], sys.argv[2]
-with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-    for info in zin.infolist():
-        data = zin.read(info.filename)
-        if info.filename == "layers/fur-0.png":
-            data = zin.read("Thumbnails/thumbnail.png")  # a picture of the wrong size
-        zout.writestr(info, data)
-PY
+unzip -p "$tmp/p.pelt" Thumbnails/thumbnail.png >"$tmp/thumb.png"  # a picture of the wrong size
+replace_entry "$tmp/p.pelt" "$tmp/bad.pelt" layers/fur-0.png "$tmp/thumb.png"
 expect_rc 3 "validate a project with a wrong-size layer picture" -- "$cli" validate "$tmp/bad.pelt"
 grep -q "layers/fur-0.png: is 256 x 170, the project is 451 x 300" "$tmp/err" && ok || bad "validate reasons: $(cat "$tmp/err")"
 head -c 3000 "$tmp/p.pelt" > "$tmp/trunc.pelt"
