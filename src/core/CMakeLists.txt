@@ -18,6 +18,13 @@ add_library(pelt_core
   pipeline.cpp
   hair_preview.cpp
   render.cpp
+  render/fibre_shadows.cpp
+  render/fur_maps.cpp
+  render/hair_bsdf.cpp
+  render/lighting.cpp
+  render/photo_shadow.cpp
+  render/ray_scene.cpp
+  render/shadow_walks.cpp
   scene_fit.cpp
   shading.cpp
   fibre_scattering.cpp
@@ -37,6 +44,9 @@ add_library(pelt::core ALIAS pelt_core)
 target_include_directories(pelt_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# The renderer's parts (src/core/render/) include each other and the core's private headers by
+# their paths under src/core.
+target_include_directories(pelt_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pelt_core
   PUBLIC Threads::Threads nlohmann_json::nlohmann_json
   PRIVATE OpenImageIO::OpenImageIO ZLIB::ZLIB TBB::tbb embree PkgConfig::LIBZIP pugixml::pugixml ${OpenCV_LIBS})
