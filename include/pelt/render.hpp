@@ -19,6 +19,9 @@ namespace pelt {
 enum class ShadingModel { KajiyaKay, Marschner, Chiang };
 class RenderReuse;
 struct RenderResult;
+namespace rendering {
+class SceneSource;
+}
 ShadingModel shading_model_from_name(const std::string& name);  // throws UsageError
 
 // A rectangle of pixels of the whole picture (x, y its top-left corner); empty: all of them.
@@ -158,7 +161,7 @@ public:
     int builds() const noexcept { return builds_; }  // the scenes built into it so far
 
 private:
-    friend RenderResult render(const Image&, const Image&, const Groom&, const LightRig&, const RenderOptions&);
+    friend class rendering::SceneSource;  // src/core/render/reuse.hpp: what is kept, and how it is found
     struct State;
     std::unique_ptr<State> state_;
     int builds_ = 0;

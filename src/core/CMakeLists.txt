@@ -18,13 +18,20 @@ add_library(pelt_core
   pipeline.cpp
   hair_preview.cpp
   render.cpp
+  render/camera.cpp
+  render/compositor.cpp
+  render/dual_fit.cpp
+  render/fibre_radiance.cpp
   render/fibre_shadows.cpp
+  render/frame.cpp
   render/fur_maps.cpp
   render/hair_bsdf.cpp
   render/lighting.cpp
   render/photo_shadow.cpp
   render/ray_scene.cpp
+  render/reuse.cpp
   render/shadow_walks.cpp
+  render/tiles.cpp
   scene_fit.cpp
   shading.cpp
   fibre_scattering.cpp

@@ -79,4 +79,47 @@ Image photo_shadow(const RayScene& rs, const Surface& surface, const std::vector
     return out;
 }
 
+
+PhotoShadowMap::PhotoShadowMap(const Frame& f, const RayScene& rs, const Surface& surface, KeptScene* kept) {
+    const RenderOptions& opt = f.opt;
+    const LightRig& rig = f.rig;
+    const std::vector<Light>& lights = rig.lights;
+    // Kept with a reused scene for the same light directions, relative brightness, receivers
+    // (the calibration's passes scale every light alike).
+    // Each light's and the ambient's share of their summed luminance, rounded to 2^-20, from
+    // the unscaled rig where the caller has one (RenderOptions::share_rig): the calibration's
+    // passes scale every light alike, but a float product rounds per component, and the
+    // shares of the scaled lights could flip a rounding step (the map was then made again, up
+    // to three times on the dog cushion).
+    const bool same = opt.share_rig && opt.share_rig->lights.size() == lights.size() &&
+                      std::equal(lights.begin(), lights.end(), opt.share_rig->lights.begin(),
+                                 [](const Light& a, const Light& b) { return a.direction == b.direction; });
+    const LightRig& by = same ? *opt.share_rig : rig;
+    // A light the artist added did not light the photo: the fur casts no shadow of it there.
+    double norm = luminance(by.ambient);
+    for (const Light& l : by.lights) norm += l.added ? 0.0 : luminance(l.colour);
+    auto rounded = [&](float v) { return norm > 0 ? float(std::round(double(v) / norm * 1048576.0) / 1048576.0) : 0.0f; };
+    std::vector<float> share;
+    for (const Light& l : by.lights) share.push_back(l.added ? 0.0f : rounded(luminance(l.colour)));
+    const float ambient_share = rounded(luminance(by.ambient));
+    std::vector<float> key{float(opt.scattering), ambient_share};
+    for (std::size_t i = 0; i < lights.size(); ++i)
+        key.insert(key.end(), {lights[i].direction.x, lights[i].direction.y, lights[i].direction.z, share[i]});
+        std::uint64_t receivers = opt.shadow_receivers ? image_hash(*opt.shadow_receivers, 0x7068736875ull) : 0;
+    if (opt.shadow_outline) receivers = image_hash(*opt.shadow_outline, receivers ^ 0x6f75746c696e65ull);
+    if (kept && f.whole && kept->photo_shadow_key == key && kept->photo_shadow_receivers == receivers && !kept->photo_shadow.empty()) {
+        map_ = &kept->photo_shadow;
+    } else {
+        own_ = photo_shadow(rs, surface, lights, share, ambient_share, opt.shadow_receivers, opt.shadow_outline, f.region,
+                                        opt.scattering != Scattering::Single, opt.control);
+        map_ = &own_;
+        if (kept && f.whole) {
+            kept->photo_shadow = std::move(own_);
+            kept->photo_shadow_key = key;
+            kept->photo_shadow_receivers = receivers;
+            map_ = &kept->photo_shadow;
+        }
+    }
+}
+
 }  // namespace pelt::rendering

@@ -9,7 +9,9 @@
 #include "pelt/lighting.hpp"
 #include "pelt/parallel.hpp"
 #include "pelt/render.hpp"
+#include "render/frame.hpp"
 #include "render/ray_scene.hpp"
+#include "render/reuse.hpp"
 
 namespace pelt::rendering {
 
@@ -27,5 +29,19 @@ constexpr float kPhotoShadowBlur = 1.0f;
 Image photo_shadow(const RayScene& rs, const Surface& surface, const std::vector<Light>& lights, const std::vector<float>& share,
                    float ambient, const Image* receivers, const Image* outline, const PixelRegion& region,
                    bool counting, const TaskControl* control);
+
+
+// The fur's shadow on the photo as one map, for a render with per-fibre shadows: the map a kept
+// scene holds where it was made for the same light directions, relative brightness and receivers
+// (the calibration's passes scale every light alike), else made, and kept by a whole render.
+class PhotoShadowMap {
+public:
+    PhotoShadowMap(const Frame& frame, const RayScene& rs, const Surface& surface, KeptScene* kept);
+    const Image& map() const { return *map_; }
+
+private:
+    Image own_;
+    const Image* map_ = nullptr;
+};
 
 }  // namespace pelt::rendering

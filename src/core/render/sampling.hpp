@@ -1,9 +1,15 @@
 // Where a pixel's camera samples go and how many it takes: the tent filter's importance sampling,
-// the progressive order of a stratified grid, and the adaptive budget (RenderOptions::noise_threshold).
+// the progressive order of a stratified grid, the adaptive budget (RenderOptions::noise_threshold),
+// and PixelSampler, which puts them together for a render.
 #pragma once
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <numeric>
+
+#include "pelt/render.hpp"
+#include "random.hpp"
 
 namespace pelt::rendering {
 
@@ -66,6 +72,71 @@ private:
     float threshold_;
     bool adaptive_;
     int first_ = 1, most_ = 1;
+};
+
+
+// A render's camera samples: how many a pixel takes (its budget), each sample's random stream
+// (a pure function of the seed, the pixel and the sample's number, so a region draws what the
+// whole picture draws), its place in the pixel, and where its stratified light pick falls.
+class PixelSampler {
+public:
+    PixelSampler(const RenderOptions& opt, int width)
+        : spp_(opt.samples_per_pixel), strata_(std::max(1, int(std::floor(std::sqrt(double(spp_)))))),
+          pow2_grid_((strata_ & (strata_ - 1)) == 0),
+          // Adaptive sampling in the shared-sample (splatting) render only: the calibration's
+          // lattice and the per-sample shadows keep spp.
+          budget_(spp_, opt.share_samples && opt.pixel_step == 1 ? opt.noise_threshold : 0.0f, pow2_grid_ && strata_ * strata_ == spp_),
+          progressive_(budget_.adaptive() && pow2_grid_), seed_(opt.seed), width_(width) {
+        // A multiplier coprime with spp: s -> s * light_perm mod spp permutes the light strata, so
+        // they do not line up with the rows of the pixel strata.
+        light_perm_ = std::uint64_t(std::max(1, int(0.618 * spp_))) | 1u;
+        while (std::gcd(light_perm_, std::uint64_t(spp_)) != 1) light_perm_ += 2;
+    }
+
+    int spp() const { return spp_; }
+    const SampleBudget& budget() const { return budget_; }
+
+    // Pixel (x, y)'s rotation of its samples' light strata.
+    float rotation(int x, int y) const {
+        return float(mix64(mix64(seed_ ^ 0x6c69676874ull) ^ (std::uint64_t(y) * std::uint64_t(width_) + std::uint64_t(x))) >> 40) *
+               (1.0f / 16777216.0f);
+    }
+    // Sample s of pixel (x, y)'s random numbers.
+    Rng rng(int x, int y, int s) const {
+        return Rng(mix64(seed_) ^ mix64((std::uint64_t(y) * std::uint64_t(width_) + std::uint64_t(x)) * std::uint64_t(kMaxSamplesPerPixel) + std::uint64_t(s)));
+    }
+    // Sample s's place in [0, 1)^2: stratified in a strata x strata grid (extra samples random).
+    // Adaptive, in the order of progressive_cell (every prefix of a power-of-two grid spread over
+    // the pixel), and the samples past spp stratified again, spp at a time.
+    void place(Rng& rng, int s, float& ux, float& uy) const {
+        ux = rng.uniform(), uy = rng.uniform();
+        const int cells = strata_ * strata_;
+        int c = s < cells ? s : budget_.adaptive() && s >= spp_ ? (s - spp_) % spp_ : -1;
+        if (c >= cells) c = -1;
+        if (c >= 0) {
+            int cx = c % strata_, cy = c / strata_;
+            if (progressive_) progressive_cell(c, strata_, cx, cy);
+            ux = (float(cx) + ux) / float(strata_);
+            uy = (float(cy) + uy) / float(strata_);
+        }
+    }
+    // Sample s's light pick in [0, 1): stratified over the pixel's samples (a permuted stratum per
+    // sample, jittered by u, turned by the pixel's rotation and, with `half`, by half a turn more),
+    // so the samples share the lights out instead of clumping on one.
+    float light_pick(int s, float u, float rotation, bool half = false) const {
+        float v = (float((std::uint64_t(s) * light_perm_) % std::uint64_t(spp_)) + u) / float(spp_) + rotation;
+        if (half) v += 0.5f;
+        return v - std::floor(v);
+    }
+
+private:
+    int spp_, strata_;
+    bool pow2_grid_;  // progressive_cell's grids
+    SampleBudget budget_;
+    bool progressive_;
+    std::uint64_t seed_;
+    int width_;
+    std::uint64_t light_perm_ = 1;
 };
 
 }  // namespace pelt::rendering
