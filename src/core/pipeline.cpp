@@ -520,6 +520,176 @@ FurSums fur_sums(const Image& photo, const RenderResult& res, const std::vector<
     return s;
 }
 
+// The options of the calibration's passes: their own samples and seed, the whole picture on a
+// lattice of `step`, the lights picked per sample, no plate, each pixel its own samples.
+RenderOptions pass_options(const RenderOptions& options, const ColourCalibration& cal, const LightRig& unscaled, int step) {
+    RenderOptions cheap = options;
+    // The passes scale the lights alike: the fur's shadow on the photo is weighted by the rig as
+    // it came (RenderOptions::share_rig), so one map serves them all.
+    if (!cheap.share_rig) cheap.share_rig = &unscaled;
+    cheap.samples_per_pixel = std::max(1, cal.samples_per_pixel);
+    cheap.all_lights = false;
+    cheap.control = cal.control;
+    cheap.region = {};  // the colours are solved over the whole picture, whatever region is rendered
+    cheap.seed = cal.seed;
+    cheap.match_plate = false;  // the passes compare means, which the plate's optics leave as they are
+    // Each pixel with its own samples: with shared ones the passes' gains settled 1.5 % darker on
+    // the baboon and the squirrel (docs/fidelity.md), and the passes trace no ring around tiles.
+    cheap.share_samples = false;
+    cheap.pixel_step = step;
+    return cheap;
+}
+
+// Where the photo shows what the fur stands for: inside the calibrated layers' mattes (a layer
+// without one: everywhere). Hairs reaching past a matte lie over something else (a leaf, the
+// background): the gain there is filled in from inside, as their colours are.
+std::vector<std::uint8_t> solve_region(const Scene& scene, const Document& doc, const Groom& work) {
+    const int W = scene.photo.width(), H = scene.photo.height();
+    std::vector<std::uint8_t> region(std::size_t(W) * H, 0);
+    for (std::size_t l = 0; l < doc.layers.size(); ++l) {
+        bool used = false;
+        for (std::size_t h = 0; h < work.size() && !used; ++h) used = work.layer[h] == l;
+        if (!used) continue;
+        const Image* m = l < scene.mattes.size() && !scene.mattes[l].empty() ? &scene.mattes[l] : nullptr;
+        const Image* ho = l < scene.holdouts.size() && !scene.holdouts[l].empty() ? &scene.holdouts[l] : nullptr;
+        for (std::size_t i = 0; i < region.size(); ++i)
+            region[i] |= (!m || m->data()[i] >= 0.5f) && (!ho || ho->data()[i] < 0.5f);  // not what is in front
+    }
+    return region;
+}
+
+void scale_lights(LightRig& rig, float k) {
+    for (Light& l : rig.lights) l.colour = {l.colour.r * k, l.colour.g * k, l.colour.b * k};
+    rig.ambient = {rig.ambient.r * k, rig.ambient.g * k, rig.ambient.b * k};
+}
+
+// A pass's gain per lattice cell and channel: what the fur must add (covered) over the fur
+// rendered, both blurred over the region, filled in from it elsewhere. On the lattice: cell (i, j)
+// is pixel (i step, j step).
+class GainMap {
+public:
+    GainMap(const RenderResult& r, const Image& photo, const std::vector<std::uint8_t>& region, int step, double blur_px)
+        : W_(photo.width()), H_(photo.height()), step_(step), LW_((W_ - 1) / step + 1), LH_((H_ - 1) / step + 1) {
+        const int W = W_, LW = LW_, LH = LH_;
+        cv::Mat want(LH, LW, CV_32FC3), got(LH, LW, CV_32FC3);
+        for (int j = 0; j < LH; ++j)
+            for (int i = 0; i < LW; ++i) {
+                const int x = i * step, y = j * step;
+                const float* f = r.fur.pixel(x, y);
+                const float* p = photo.pixel(x, y);
+                float* w = want.ptr<float>(j) + 3 * i;
+                float* g = got.ptr<float>(j) + 3 * i;
+                const std::size_t idx = std::size_t(y) * W + x;
+                const float k = region[idx] ? covered(r, idx) : 0.0f;
+                for (int c = 0; c < 3; ++c) {
+                    w[c] = p[c] * k;
+                    g[c] = region[idx] ? f[c] : 0.0f;
+                }
+            }
+        // Brightness is corrected at blur_px, hue at 3 x blur_px: the cheap passes are noisy (a
+        // glint is a few bright samples), and a per-channel gain at the fine scale turned that
+        // noise into coloured speckle (yellow and grey flecks on Marschner's cat); the photo's fur
+        // colour varies slowly, its brightness does not.
+        cv::Mat want_hue, got_hue;
+        const double hue_blur = 3.0 * blur_px;
+        cv::GaussianBlur(want, want_hue, cv::Size(0, 0), hue_blur, hue_blur, cv::BORDER_REFLECT);
+        cv::GaussianBlur(got, got_hue, cv::Size(0, 0), hue_blur, hue_blur, cv::BORDER_REFLECT);
+        cv::GaussianBlur(want, want, cv::Size(0, 0), blur_px, blur_px, cv::BORDER_REFLECT);
+        cv::GaussianBlur(got, got, cv::Size(0, 0), blur_px, blur_px, cv::BORDER_REFLECT);
+        std::vector<double> gsum(std::size_t(LW) * LH * 3, 0.0), gweight(std::size_t(LW) * LH, 0.0);
+        for (int y = 0; y < LH; ++y)
+            for (int x = 0; x < LW; ++x) {
+                const float* g = got.ptr<float>(y) + 3 * x;
+                const float* w = want.ptr<float>(y) + 3 * x;
+                const float* gh = got_hue.ptr<float>(y) + 3 * x;
+                const float* wh = want_hue.ptr<float>(y) + 3 * x;
+                const float yg = luminance_of(g[0], g[1], g[2]), yw = luminance_of(w[0], w[1], w[2]);
+                const float ygh = luminance_of(gh[0], gh[1], gh[2]), ywh = luminance_of(wh[0], wh[1], wh[2]);
+                if (!(yg > 1e-5f) || !(ygh > 1e-7f) || !(ywh > 1e-7f)) continue;
+                const std::size_t i = std::size_t(y) * LW + x;
+                for (int c = 0; c < 3; ++c) {
+                    const float hue = gh[c] > 1e-9f ? (wh[c] / ywh) / (gh[c] / ygh) : 1.0f;
+                    gsum[3 * i + c] = std::clamp(yw / yg * hue, 0.25f, 4.0f);
+                }
+                gweight[i] = 1.0;
+            }
+        gains_ = push_pull_fill(LW, LH, std::move(gsum), std::move(gweight));
+    }
+
+    // The gain at an image position: its pixel's (step 1), or interpolated between the lattice's
+    // cells, whose centres lie at (i step + 0.5, j step + 0.5).
+    float at(float px, float py, int c) const {
+        const int step = step_, LW = LW_, LH = LH_;
+        if (step == 1) return cell(std::clamp(int(px), 0, W_ - 1), std::clamp(int(py), 0, H_ - 1), c);
+        const float u = std::clamp((px - 0.5f) / float(step), 0.0f, float(LW - 1));
+        const float v = std::clamp((py - 0.5f) / float(step), 0.0f, float(LH - 1));
+        const int i0 = std::min(int(u), LW - 1), j0 = std::min(int(v), LH - 1);
+        const int i1 = std::min(i0 + 1, LW - 1), j1 = std::min(j0 + 1, LH - 1);
+        const float fu = u - float(i0), fv = v - float(j0);
+        const float top = cell(i0, j0, c) + (cell(i1, j0, c) - cell(i0, j0, c)) * fu;
+        const float bottom = cell(i0, j1, c) + (cell(i1, j1, c) - cell(i0, j1, c)) * fu;
+        return top + (bottom - top) * fv;
+    }
+
+    // Hair h's root and tip colour times the gain where they lie (computed again where they are
+    // written: 4 bytes a hair kept meanwhile, not 28, while the scene is kept), and the largest of
+    // their channels.
+    float gained(const Groom& work, std::size_t h, Rgb* nr, Rgb* nt) const {
+        const HairPoint& a = work.points[work.first[h]];
+        const HairPoint& b = work.points[work.first[h] + 3u * work.segments[h]];
+        const Rgb rc = work.root_rgb(h), tc = work.tip_rgb(h);
+        *nr = {rc.r * at(a.x, a.y, 0), rc.g * at(a.x, a.y, 1), rc.b * at(a.x, a.y, 2)};
+        *nt = {tc.r * at(b.x, b.y, 0), tc.g * at(b.x, b.y, 1), tc.b * at(b.x, b.y, 2)};
+        return std::max({nr->r, nr->g, nr->b, nt->r, nt->g, nt->b});
+    }
+
+private:
+    float cell(int x, int y, int c) const {
+        const float g = gains_[3 * (std::size_t(y) * LW_ + x) + std::size_t(c)];
+        return g > 0 ? g : 1.0f;
+    }
+
+    int W_, H_, step_, LW_, LH_;
+    std::vector<float> gains_;
+};
+
+// How much a pass raises the lights (1: not at all) for fur too dark for them: by what the
+// brightest tenth of the hairs would need above an albedo of 1 (`need`: GainMap::gained's largest
+// channels), damped (its square root: part of the fur's brightness, the highlights, grows with the
+// lights but not with the colours), and at least half the fur's own deficit in log terms (fur
+// too dark for its lights whose brightest tenth needs little more, a dark cushion under dim
+// lights, otherwise crept up a pass at a time: 0.908, 0.945, 0.959, 0.965 over six passes; now
+// four). Only when the fur is darker than 0.98 of the photo's.
+float light_raise(const std::vector<float>& need, double target, double rendered) {
+    std::vector<float> sorted = need;
+    auto nth = sorted.begin() + std::ptrdiff_t(0.9 * double(sorted.size() - 1));
+    std::nth_element(sorted.begin(), nth, sorted.end());
+    float k = std::sqrt(std::min(*nth, 4.0f));
+    const bool too_dark = target > 0 && rendered < 0.98 * target;
+    if (too_dark && rendered > 0) k = std::max(k, std::sqrt(std::min(4.0f, float(target / rendered))));
+    return k > 1.02f && too_dark ? k : 1.0f;
+}
+
+// Each hair's colours times its gain, under lights raised by k: capped at an albedo of 1 after the
+// lights' share (`need`, as light_raise took it). The hair's white highlight follows its colour
+// (its whole response scales with the gain): where the fur's highlights make it brighter than the
+// photo, the colours alone could not bring it down (a matte surface's picture has none to match).
+void apply_gains(Groom& work, const GainMap& gains, const std::vector<float>& need, float k) {
+    for (std::size_t h = 0; h < work.size(); ++h) {
+        Rgb nr, nt;
+        gains.gained(work, h, &nr, &nt);
+        const float m = std::max(1.0f, need[h] / k) * k;
+        auto brightness = [&] {
+            const Rgb r = work.root_rgb(h), t = work.tip_rgb(h);
+            return luminance_of(r.r + t.r, r.g + t.g, r.b + t.b);
+        };
+        const float was = brightness(), sheen = work.sheen(h);
+        work.root_colour[h] = pack_colour({nr.r / m, nr.g / m, nr.b / m});
+        work.tip_colour[h] = pack_colour({nt.r / m, nt.g / m, nt.b / m});
+        if (was > 1e-6f) work.set_sheen(h, sheen * brightness() / was);
+    }
+}
+
 }  // namespace
 
 int calibration_pixel_step(int width, int height) {
@@ -547,27 +717,14 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     std::vector<std::uint8_t> chosen(groom.size());
     for (std::size_t h = 0; h < groom.size(); ++h) rep.hairs += chosen[h] = photo_coloured(doc, groom, h) ? 1 : 0;
     if (rep.hairs == 0 || cal.passes <= 0) return rep;
-    RenderOptions cheap = options;
     // The passes scale the lights alike: the fur's shadow on the photo is weighted by the rig as
     // it came (RenderOptions::share_rig), so one map serves them all.
     const LightRig unscaled = rig;
-    if (!cheap.share_rig) cheap.share_rig = &unscaled;
-    cheap.samples_per_pixel = std::max(1, cal.samples_per_pixel);
-    cheap.all_lights = false;
-    cheap.control = cal.control;
-    cheap.region = {};  // the colours are solved over the whole picture, whatever region is rendered
-    cheap.seed = cal.seed;
-    cheap.match_plate = false;  // the passes compare means, which the plate's optics leave as they are
-    // Each pixel with its own samples: with shared ones the passes' gains settled 1.5 % darker on
-    // the baboon and the squirrel (docs/fidelity.md), and the passes trace no ring around tiles.
-    cheap.share_samples = false;
-
     const int W = scene.photo.width(), H = scene.photo.height();
     // The passes render the pixels of a lattice (every step-th in x and y): its gain map is smooth
     // at blur_px lattice cells, so big pictures need not be rendered whole seven times.
     const int step = cal.pixel_step > 0 ? cal.pixel_step : calibration_pixel_step(W, H);
-    cheap.pixel_step = step;
-    const int LW = (W - 1) / step + 1, LH = (H - 1) / step + 1;
+    RenderOptions cheap = pass_options(options, cal, unscaled, step);
     rep.pixel_step = step;
     // Only the calibrated hairs are rendered (other layers' fur would be counted as theirs).
     const bool some = rep.hairs < groom.size();
@@ -582,19 +739,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
     cheap.scratch_groom = &work;
     RenderReuse own_reuse;
     if (some || !cheap.reuse) cheap.reuse = &own_reuse;
-    // Where the photo shows what the fur stands for: inside the calibrated layers' mattes (a layer
-    // without one: everywhere). Hairs reaching past a matte lie over something else (a leaf, the
-    // background): the gain there is filled in from inside, as their colours are.
-    std::vector<std::uint8_t> region(std::size_t(W) * H, 0);
-    for (std::size_t l = 0; l < doc.layers.size(); ++l) {
-        bool used = false;
-        for (std::size_t h = 0; h < work.size() && !used; ++h) used = work.layer[h] == l;
-        if (!used) continue;
-        const Image* m = l < scene.mattes.size() && !scene.mattes[l].empty() ? &scene.mattes[l] : nullptr;
-        const Image* ho = l < scene.holdouts.size() && !scene.holdouts[l].empty() ? &scene.holdouts[l] : nullptr;
-        for (std::size_t i = 0; i < region.size(); ++i)
-            region[i] |= (!m || m->data()[i] >= 0.5f) && (!ho || ho->data()[i] < 0.5f);  // not what is in front
-    }
+    const std::vector<std::uint8_t> region = solve_region(scene, doc, work);
     bool colours_only = false;  // the last pass changed the colours and not the lights
     std::vector<std::uint32_t> before_root, before_tip;  // the colours before it
     double chroma_before = 1.0;                         // and their fur's chromaticity delta
@@ -641,115 +786,25 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         // the highlights): lowered again, at most back to where they were.
         if (rep.light_scale > 1.0f && rendered > 1.05 * target) {
             const float k = std::max(1.0f / rep.light_scale, float(target / rendered));
-            for (Light& l : rig.lights) l.colour = {l.colour.r * k, l.colour.g * k, l.colour.b * k};
-            rig.ambient = {rig.ambient.r * k, rig.ambient.g * k, rig.ambient.b * k};
+            scale_lights(rig, k);
             rep.light_scale *= k;
             ++rep.passes;
             continue;  // (not colours_only)
         }
-        // The gain map: what the fur must add (covered) over the fur rendered, per channel, both
-        // blurred over the region, filled in from it elsewhere.
-        // On the lattice: cell (i, j) is pixel (i step, j step).
-        cv::Mat want(LH, LW, CV_32FC3), got(LH, LW, CV_32FC3);
-        for (int j = 0; j < LH; ++j)
-            for (int i = 0; i < LW; ++i) {
-                const int x = i * step, y = j * step;
-                const float* f = r.fur.pixel(x, y);
-                const float* p = scene.photo.pixel(x, y);
-                float* w = want.ptr<float>(j) + 3 * i;
-                float* g = got.ptr<float>(j) + 3 * i;
-                const std::size_t idx = std::size_t(y) * W + x;
-                const float k = region[idx] ? covered(r, idx) : 0.0f;
-                for (int c = 0; c < 3; ++c) {
-                    w[c] = p[c] * k;
-                    g[c] = region[idx] ? f[c] : 0.0f;
-                }
-            }
-        // Brightness is corrected at blur_px, hue at 3 x blur_px: the cheap passes are noisy (a
-        // glint is a few bright samples), and a per-channel gain at the fine scale turned that
-        // noise into coloured speckle (yellow and grey flecks on Marschner's cat); the photo's fur
-        // colour varies slowly, its brightness does not.
-        cv::Mat want_hue, got_hue;
-        const double hue_blur = 3.0 * cal.blur_px;
-        cv::GaussianBlur(want, want_hue, cv::Size(0, 0), hue_blur, hue_blur, cv::BORDER_REFLECT);
-        cv::GaussianBlur(got, got_hue, cv::Size(0, 0), hue_blur, hue_blur, cv::BORDER_REFLECT);
-        cv::GaussianBlur(want, want, cv::Size(0, 0), cal.blur_px, cal.blur_px, cv::BORDER_REFLECT);
-        cv::GaussianBlur(got, got, cv::Size(0, 0), cal.blur_px, cal.blur_px, cv::BORDER_REFLECT);
-        std::vector<double> gsum(std::size_t(LW) * LH * 3, 0.0), gweight(std::size_t(LW) * LH, 0.0);
-        for (int y = 0; y < LH; ++y)
-            for (int x = 0; x < LW; ++x) {
-                const float* g = got.ptr<float>(y) + 3 * x;
-                const float* w = want.ptr<float>(y) + 3 * x;
-                const float* gh = got_hue.ptr<float>(y) + 3 * x;
-                const float* wh = want_hue.ptr<float>(y) + 3 * x;
-                const float yg = luminance_of(g[0], g[1], g[2]), yw = luminance_of(w[0], w[1], w[2]);
-                const float ygh = luminance_of(gh[0], gh[1], gh[2]), ywh = luminance_of(wh[0], wh[1], wh[2]);
-                if (!(yg > 1e-5f) || !(ygh > 1e-7f) || !(ywh > 1e-7f)) continue;
-                const std::size_t i = std::size_t(y) * LW + x;
-                for (int c = 0; c < 3; ++c) {
-                    const float hue = gh[c] > 1e-9f ? (wh[c] / ywh) / (gh[c] / ygh) : 1.0f;
-                    gsum[3 * i + c] = std::clamp(yw / yg * hue, 0.25f, 4.0f);
-                }
-                gweight[i] = 1.0;
-            }
-        const std::vector<float> gains = push_pull_fill(LW, LH, std::move(gsum), std::move(gweight));
-        auto cell = [&](int x, int y, int c) {
-            const float g = gains[3 * (std::size_t(y) * LW + x) + std::size_t(c)];
-            return g > 0 ? g : 1.0f;
-        };
-        // The gain at an image position: its pixel's (step 1), or interpolated between the lattice's
-        // cells, whose centres lie at (i step + 0.5, j step + 0.5).
-        auto gain = [&](float px, float py, int c) {
-            if (step == 1) return cell(std::clamp(int(px), 0, W - 1), std::clamp(int(py), 0, H - 1), c);
-            const float u = std::clamp((px - 0.5f) / float(step), 0.0f, float(LW - 1));
-            const float v = std::clamp((py - 0.5f) / float(step), 0.0f, float(LH - 1));
-            const int i0 = std::min(int(u), LW - 1), j0 = std::min(int(v), LH - 1);
-            const int i1 = std::min(i0 + 1, LW - 1), j1 = std::min(j0 + 1, LH - 1);
-            const float fu = u - float(i0), fv = v - float(j0);
-            const float top = cell(i0, j0, c) + (cell(i1, j0, c) - cell(i0, j0, c)) * fu;
-            const float bottom = cell(i0, j1, c) + (cell(i1, j1, c) - cell(i0, j1, c)) * fu;
-            return top + (bottom - top) * fv;
-        };
-        // Each hair's root and tip colour times the gain where they lie (computed again where
-        // they are written: 4 bytes a hair kept here, not 28, while the scene is kept).
-        auto gained = [&](std::size_t h, Rgb* nr, Rgb* nt) {
-            const HairPoint& a = work.points[work.first[h]];
-            const HairPoint& b = work.points[work.first[h] + 3u * work.segments[h]];
-            const Rgb rc = work.root_rgb(h), tc = work.tip_rgb(h);
-            *nr = {rc.r * gain(a.x, a.y, 0), rc.g * gain(a.x, a.y, 1), rc.b * gain(a.x, a.y, 2)};
-            *nt = {tc.r * gain(b.x, b.y, 0), tc.g * gain(b.x, b.y, 1), tc.b * gain(b.x, b.y, 2)};
-            return std::max({nr->r, nr->g, nr->b, nt->r, nt->g, nt->b});
-        };
+        const GainMap gains(r, scene.photo, region, step, cal.blur_px);
         std::vector<float> need(work.size());
         for (std::size_t h = 0; h < work.size(); ++h) {
             Rgb nr, nt;
-            need[h] = gained(h, &nr, &nt);
+            need[h] = gains.gained(work, h, &nr, &nt);
         }
-        // Lights too dim for the photo (the fur is too dark and the brightest tenth of the hairs
-        // would need an albedo above 1): they are raised by that much and the colours come down
-        // with them.
-        float tenth = 0;
-        {
-            std::vector<float> sorted = need;
-            auto nth = sorted.begin() + std::ptrdiff_t(0.9 * double(sorted.size() - 1));
-            std::nth_element(sorted.begin(), nth, sorted.end());
-            tenth = *nth;
-        }
-        // (Not in the last pass: raising the lights also raises what the colours do not scale,
-        // the highlights, which the passes after it correct.)
-        // The raise is damped (its square root): part of the fur's brightness, the highlights,
-        // grows with the lights but not with the colours.
-        float k = std::sqrt(std::min(tenth, 4.0f));
-        // Only in the first half of the passes and when too dark: the later passes correct
-        // the colours alone (a model's response to its colour is not linear, Chiang's least).
-        const bool too_dark = target > 0 && rendered < 0.98 * target;
-        // At least half the fur's own deficit (in log terms): fur too dark for its lights whose
-        // brightest tenth needs little more (a dark cushion under dim lights) otherwise crept up
-        // a pass at a time (0.908, 0.945, 0.959, 0.965 over six passes; now four).
-        if (too_dark && rendered > 0) k = std::max(k, std::sqrt(std::min(4.0f, float(target / rendered))));
-        if (k > 1.02f && too_dark && pass + 1 < cal.passes) {
-            for (Light& l : rig.lights) l.colour = {l.colour.r * k, l.colour.g * k, l.colour.b * k};
-            rig.ambient = {rig.ambient.r * k, rig.ambient.g * k, rig.ambient.b * k};
+        // Lights too dim for the photo are raised (light_raise) and the colours come down with
+        // them; only in the first half of the passes (raising the lights also raises what the
+        // colours do not scale, the highlights, which the passes after it correct), and the later
+        // passes correct the colours alone (a model's response to its colour is not linear,
+        // Chiang's least).
+        float k = light_raise(need, target, rendered);
+        if (k > 1.0f && pass + 1 < cal.passes) {
+            scale_lights(rig, k);
             rep.light_scale *= k;
         } else {
             k = 1.0f;
@@ -759,22 +814,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
             before_root.assign(work.root_colour.begin(), work.root_colour.end());
             before_tip.assign(work.tip_colour.begin(), work.tip_colour.end());
         }
-        for (std::size_t h = 0; h < work.size(); ++h) {
-            Rgb nr, nt;
-            gained(h, &nr, &nt);
-            const float m = std::max(1.0f, need[h] / k) * k;  // capped at 1 after the lights' share
-            // The hair's white highlight follows its colour (its whole response scales with the
-            // gain): where the fur's highlights make it brighter than the photo, the colours
-            // alone could not bring it down (a matte surface's picture has none to match).
-            auto brightness = [&] {
-                const Rgb r = work.root_rgb(h), t = work.tip_rgb(h);
-                return luminance_of(r.r + t.r, r.g + t.g, r.b + t.b);
-            };
-            const float was = brightness(), sheen = work.sheen(h);
-            work.root_colour[h] = pack_colour({nr.r / m, nr.g / m, nr.b / m});
-            work.tip_colour[h] = pack_colour({nt.r / m, nt.g / m, nt.b / m});
-            if (was > 1e-6f) work.set_sheen(h, sheen * brightness() / was);
-        }
+        apply_gains(work, gains, need, k);
         ++rep.passes;
     }
     if (!some) rep.dual_scale = cheap.dual_scale;
