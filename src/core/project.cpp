@@ -683,33 +683,38 @@ struct Built {
     nlohmann::json document;  // the document JSON as written, strokes assembled (for verification)
 };
 
-Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const std::string& source) {
-    check_document(doc_in, source);
-    const std::uintmax_t limit = std::uintmax_t(1) << 31;
-    Document doc = doc_in;
-    doc.archive.reset();
-    std::vector<Entry> data;  // data/ entries, in a fixed order
 
-    // The photo: its bytes unchanged.
-    std::string ext;
+// The project's data/ entries, in a fixed order: the photo's bytes as they are, the mattes and maps
+// as 16-bit grey PNG (archive entries already PNG copied as they are), the depth edits as the EXR
+// bytes they are; `doc`'s references become their entry names.
+struct DataEntries {
+    std::vector<Entry> entries;
+    std::string photo_entry, ext;  // the photo's entry and its file extension
+    Image decoded;                 // the photo decoded, when the caller gave no pixels
+    const Image* given = nullptr;  // the caller's pixels (ProjectSaveOptions::photo)
+    const Image& photo() const { return given ? *given : decoded; }
+};
+
+DataEntries data_entries(const Document& doc_in, Document& doc, const ProjectSaveOptions& opt, const std::string& source,
+                         std::uintmax_t limit) {
+    DataEntries d;
+    std::vector<Entry>& data = d.entries;
+    std::string& ext = d.ext;
     const Bytes photo_bytes = image_bytes(doc_in, doc_in.photo, "photo", ext, source, limit);
     if (ext.empty() || ext.size() > 6) ext = ".img";
-    const std::string photo_entry = "data/photo" + ext;
-    Image photo_decoded;
-    const Image* photo = opt.photo;
-    if (!photo) {
+    const std::string photo_entry = d.photo_entry = "data/photo" + ext;
+    d.given = opt.photo;
+    if (!d.given) {
         try {
-            photo_decoded = read_image(ImageSource(photo_bytes, "photo" + ext));
+            d.decoded = read_image(ImageSource(photo_bytes, "photo" + ext));
         } catch (const InputError& e) {
             throw InputError(source, "photo ('" + doc_in.photo.substr(0, 200) + "'): " + e.reason());
         }
-        photo = &photo_decoded;
     }
-    const int W = photo->width(), H = photo->height();
+    const int W = d.photo().width(), H = d.photo().height();
     doc.photo = photo_entry;
     data.push_back({photo_entry, photo_bytes, false});
 
-    // Mattes and maps as 16-bit grey PNG (archive entries are copied as they are).
     auto grey = [&](const std::string& ref, const std::string& field, const std::string& entry) -> std::string {
         if (ref.empty()) return {};
         std::string e2;
@@ -748,31 +753,37 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
         data.push_back({kDepthEditsEntry, std::move(b), false});
         doc.depth_edits = kDepthEditsEntry;
     }
+    return d;
+}
 
-    // The document, strokes in their own entries.
-    nlohmann::json dj = to_json(doc);
-    const nlohmann::json assembled = dj;
+// Each layer's strokes as an entry of their own, one stroke a line (`dj`: the document's JSON).
+std::vector<Entry> stroke_entries(const nlohmann::json& dj, std::size_t layers) {
     std::vector<Entry> strokes;
-    for (std::size_t i = 0; i < doc.layers.size(); ++i) {
-        nlohmann::json& s = dj["layers"][i]["strokes"];
+    for (std::size_t i = 0; i < layers; ++i) {
+        const nlohmann::json& s = dj["layers"][i]["strokes"];
         std::string text = "[";
         for (std::size_t k = 0; k < s.size(); ++k) text += (k ? ",\n" : "\n") + s[k].dump();
         text += s.empty() ? "]\n" : "\n]\n";
         strokes.push_back({strokes_entry(i), Bytes(text.begin(), text.end()), true});
-        s = strokes_entry(i);
     }
-    // The document's text in the spec's key order (to_json_text), each layer's strokes given as
-    // the name of its strokes entry.
-    std::vector<std::string> strokes_names;
-    for (std::size_t i = 0; i < doc.layers.size(); ++i) strokes_names.push_back(strokes_entry(i));
-    const std::string doc_text = to_json_text(doc, strokes_names);
+    return strokes;
+}
 
-    // Pictures for other programs: each fur layer, the photo, the merged image, a thumbnail.
-    std::vector<Entry> pictures;
-    Image merged = *photo;
+// The pictures for other programs: each fur layer's (given, kept from the archive, or empty), and
+// the merged image and its thumbnail (given, kept while nothing under them changed, or composed).
+struct Pictures {
+    std::vector<Bytes> fur;
+    Bytes merged_png, thumb_png;
+};
+
+Pictures pictures(const Document& doc_in, const Document& doc, const ProjectSaveOptions& opt, const Image& photo, const std::string& source) {
+    const int W = photo.width(), H = photo.height();
+    Pictures out;
+    Image merged = photo;
     const bool have_archive_merged = doc_in.archive && doc_in.archive->find(kMergedEntry) && doc_in.archive->find(kThumbnailEntry);
     bool fresh = false;
-    std::vector<Bytes> fur(doc.layers.size());
+    std::vector<Bytes>& fur = out.fur;
+    fur.resize(doc.layers.size());
     for (std::size_t i = 0; i < doc.layers.size(); ++i) {
         const Image* given = opt.layer_pictures && i < opt.layer_pictures->size() && !(*opt.layer_pictures)[i].empty()
                                  ? &(*opt.layer_pictures)[i]
@@ -794,8 +805,8 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
             fur[i] = encode_png(Image(W, H, 4, 0.0f));
         }
     }
-    const bool photo_is_png = ext == ".png";
-    Bytes merged_png, thumb_png;
+    Bytes& merged_png = out.merged_png;
+    Bytes& thumb_png = out.thumb_png;
     if (opt.merged) {
         if (opt.merged->width() != W || opt.merged->height() != H || opt.merged->channels() != 4)
             throw UsageError(source + ": the merged image must be a " + std::to_string(W) + " x " + std::to_string(H) + " RGBA image");
@@ -808,33 +819,48 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
         merged_png = encode_png(merged);
         thumb_png = encode_png(thumbnail_of(merged, kThumbnailSize));
     }
-    const std::string photo_src = photo_is_png ? photo_entry : kPhotoPicture;
+    return out;
+}
 
-    std::string depth_attr;
-    Bytes depth_bytes;
+// A cache entry and the key it was made for (empty: none).
+struct Cache {
+    Bytes bytes;
+    std::string key;
+};
+
+// The depth estimate: given (ProjectSaveOptions::depth), or kept as found.
+Cache depth_cache(const Document& doc_in, const ProjectSaveOptions& opt, int W, int H, const std::string& source) {
+    Cache c;
     if (opt.depth) {
         if (opt.depth->width() != W || opt.depth->height() != H)
             throw UsageError(source + ": the depth to cache must have the photo's size");
-        depth_bytes = encode_exr({{"Z", opt.depth, 0, SampleType::Float}});
-        depth_attr = opt.depth_key;
+        c.bytes = encode_exr({{"Z", opt.depth, 0, SampleType::Float}});
+        c.key = opt.depth_key;
     } else if (doc_in.archive && doc_in.archive->find(kDepthEntry) && !doc_in.archive->depth_key.empty()) {
-        depth_bytes = *doc_in.archive->find(kDepthEntry);
-        depth_attr = doc_in.archive->depth_key;
+        c.bytes = *doc_in.archive->find(kDepthEntry);
+        c.key = doc_in.archive->depth_key;
     }
-    // The whole picture's fit (pelt/scene_fit.hpp): given, or kept as found; its key says what
-    // it holds for, so a fit kept past an edit is only never used.
-    std::string fit_attr;
-    Bytes fit_bytes;
+    return c;
+}
+
+// The whole picture's fit (pelt/scene_fit.hpp): given, or kept as found; its key says what it holds
+// for, so a fit kept past an edit is only never used.
+Cache fit_cache(const Document& doc_in, const ProjectSaveOptions& opt, const std::string& source) {
+    Cache c;
     if (opt.fit) {
         if (opt.fit_key.empty()) throw UsageError(source + ": a fit to store needs its key");
-        fit_bytes = *opt.fit;
-        fit_attr = opt.fit_key;
+        c.bytes = *opt.fit;
+        c.key = opt.fit_key;
     } else if (doc_in.archive && doc_in.archive->find(kFitEntry) && !doc_in.archive->fit_key.empty()) {
-        fit_bytes = *doc_in.archive->find(kFitEntry);
-        fit_attr = doc_in.archive->fit_key;
+        c.bytes = *doc_in.archive->find(kFitEntry);
+        c.key = doc_in.archive->fit_key;
     }
+    return c;
+}
 
-    // stack.xml (OpenRaster): topmost first, so the last document layer leads and the photo closes.
+// stack.xml (OpenRaster): topmost first, so the last document layer leads and the photo closes.
+std::string stack_xml(const Document& doc_in, const Document& doc, int W, int H, const std::string& photo_src, const Cache& depth,
+                      const Cache& fit) {
     pugi::xml_document xml;
     pugi::xml_node decl = xml.append_child(pugi::node_declaration);
     decl.append_attribute("version") = "1.0";
@@ -848,13 +874,13 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
     image.append_attribute("xmlns:pelt") = kProjectNamespace;
     image.append_attribute("pelt:version") = (std::to_string(kProjectFormatMajor) + "." + std::to_string(kProjectFormatMinor)).c_str();
     image.append_attribute("pelt:document") = kDocumentEntry;
-    if (!depth_bytes.empty()) {
+    if (!depth.bytes.empty()) {
         image.append_attribute("pelt:depth-cache") = kDepthEntry;
-        image.append_attribute("pelt:depth-key") = depth_attr.c_str();
+        image.append_attribute("pelt:depth-key") = depth.key.c_str();
     }
-    if (!fit_bytes.empty()) {
+    if (!fit.bytes.empty()) {
         image.append_attribute("pelt:fit-cache") = kFitEntry;
-        image.append_attribute("pelt:fit-key") = fit_attr.c_str();
+        image.append_attribute("pelt:fit-key") = fit.key.c_str();
     }
     if (doc_in.archive)
         for (const auto& [k, v] : doc_in.archive->unknown_attributes) {
@@ -883,21 +909,46 @@ Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const
     add_layer("Photo", photo_src, true).append_attribute("pelt:role") = "photo";
     std::ostringstream xs;
     xml.save(xs, "  ", pugi::format_default, pugi::encoding_utf8);
-    const std::string x = xs.str();
+    return xs.str();
+}
+
+Built build_project(const Document& doc_in, const ProjectSaveOptions& opt, const std::string& source) {
+    check_document(doc_in, source);
+    const std::uintmax_t limit = std::uintmax_t(1) << 31;
+    Document doc = doc_in;
+    doc.archive.reset();
+    DataEntries data = data_entries(doc_in, doc, opt, source, limit);
+    const Image& photo = data.photo();
+    const int W = photo.width(), H = photo.height();
+
+    // The document, strokes in their own entries; its text in the spec's key order (to_json_text),
+    // each layer's strokes given as the name of its strokes entry.
+    const nlohmann::json assembled = to_json(doc);
+    std::vector<Entry> strokes = stroke_entries(assembled, doc.layers.size());
+    std::vector<std::string> strokes_names;
+    for (std::size_t i = 0; i < doc.layers.size(); ++i) strokes_names.push_back(strokes_entry(i));
+    const std::string doc_text = to_json_text(doc, strokes_names);
+
+    Pictures pics = pictures(doc_in, doc, opt, photo, source);
+    const bool photo_is_png = data.ext == ".png";
+    const std::string photo_src = photo_is_png ? data.photo_entry : kPhotoPicture;
+    Cache depth = depth_cache(doc_in, opt, W, H, source);
+    Cache fit = fit_cache(doc_in, opt, source);
+    const std::string x = stack_xml(doc_in, doc, W, H, photo_src, depth, fit);
 
     Built out;
     const std::string mime = kProjectMimetype;
     out.entries.push_back({kMimetypeEntry, Bytes(mime.begin(), mime.end()), false});
     out.entries.push_back({kStackEntry, Bytes(x.begin(), x.end()), true});
-    out.entries.push_back({kMergedEntry, std::move(merged_png), false});
-    out.entries.push_back({kThumbnailEntry, std::move(thumb_png), false});
-    if (!photo_is_png) out.entries.push_back({kPhotoPicture, encode_png(*photo), false});
-    for (std::size_t i = 0; i < fur.size(); ++i) out.entries.push_back({fur_picture_entry(i), std::move(fur[i]), false});
+    out.entries.push_back({kMergedEntry, std::move(pics.merged_png), false});
+    out.entries.push_back({kThumbnailEntry, std::move(pics.thumb_png), false});
+    if (!photo_is_png) out.entries.push_back({kPhotoPicture, encode_png(photo), false});
+    for (std::size_t i = 0; i < pics.fur.size(); ++i) out.entries.push_back({fur_picture_entry(i), std::move(pics.fur[i]), false});
     out.entries.push_back({kDocumentEntry, Bytes(doc_text.begin(), doc_text.end()), true});
     for (Entry& e : strokes) out.entries.push_back(std::move(e));
-    for (Entry& e : data) out.entries.push_back(std::move(e));
-    if (!depth_bytes.empty()) out.entries.push_back({kDepthEntry, std::move(depth_bytes), false});
-    if (!fit_bytes.empty()) out.entries.push_back({kFitEntry, std::move(fit_bytes), true});
+    for (Entry& e : data.entries) out.entries.push_back(std::move(e));
+    if (!depth.bytes.empty()) out.entries.push_back({kDepthEntry, std::move(depth.bytes), false});
+    if (!fit.bytes.empty()) out.entries.push_back({kFitEntry, std::move(fit.bytes), true});
     if (doc_in.archive)
         for (const auto& [name, bytes] : doc_in.archive->entries)
             if (!is_known_entry(name)) out.entries.push_back({name, bytes, true});
