@@ -251,7 +251,7 @@ const char* to_string(Scattering s);
 // (LayerDirection::Photo), lies along the surface (flatness 1), kNewFillDensity hairs a pixel.
 Layer new_layer(int width, int height, LayerMode mode);
 
-// The hair length that shows strands of the photo's visible length (issue 30, section 2): a
+// The hair length that shows strands of the photo's visible length: a
 // rendered hair of length L measures as dashes of about L / kHairPerDash (docs/fidelity.md), so
 // `dash_px` (estimate_strand_scale in pelt/fidelity.hpp) asks for kHairPerDash x dash_px, kept
 // within [0.35, 3] x the size-based length of new_layer, and that length where dash_px is 0.

@@ -1,5 +1,5 @@
-// How closely a render of fur painted into a photo reproduces the photo (pelt-cli compare, issue 12's
-// numbers): brightness and colour inside the fur, fine detail, what changed outside it, and the fur's
+// How closely a render of fur painted into a photo reproduces the photo (pelt-cli compare,
+// docs/fidelity.md): brightness and colour inside the fur, fine detail, what changed outside it, and the fur's
 // shadow on the photo around it. Every statistic is computed in a fixed, documented way so renders
 // can be compared across versions (docs/fidelity.md).
 #pragma once
@@ -37,7 +37,7 @@ struct FidelityStats {
     double halo_speckle = 0;           // mean local (5 x 5) std of that ratio, per pixel, in the halo
     double halo_colour_shift = 0;      // mean CIEDE2000 between the render and the photo darkened to
                                        // the render's luminance, in the halo: 0 when only darkened
-    // The strands (issue 30), inside, on sRGB luma:
+    // The strands, inside, on sRGB luma:
     double photo_speckle = 0, render_speckle = 0;      // RMS of CIELAB a* and b* minus their blur (detail_sigma)
     double speckle_ratio = 0;                          // render / photo
     double photo_coherence = 0, render_coherence = 0;  // mean structure-tensor coherence (window tensor_sigma)
@@ -74,7 +74,7 @@ double strand_length(const Image& luma, const Image& axis, const Image& mask, co
 // (FidelityStats::photo_width_px).
 double strand_width(const Image& luma, const Image& axis, const Image& mask, const FidelityOptions& options = {});
 
-// The visible length of the strands a photo shows over a mask (issue 30, section 2): its strand
+// The visible length of the strands a photo shows over a mask: its strand
 // length (strand_length, the photo_strand_px of compare) turned into the length of the dashes that
 // measure the same, through a table built by the same code on pictures of random dashes of known
 // lengths (overlapping, one pixel wide, of random brightness, near one direction). `dash_px` is 0

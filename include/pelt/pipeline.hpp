@@ -106,7 +106,7 @@ Image diffuse_shading(const Image& depth, const LightRig& rig);
 // Gaussian): the colour pattern's hue, not the pixel noise's.
 Image layer_albedo(const Image& photo, const Image& shading, const Image* matte, const Image* holdout = nullptr);
 
-// The colour calibration of fur that takes its colour from the photo (issue 12 section 2): the
+// The colour calibration of fur that takes its colour from the photo (docs/rendering.md, "Colours from the photo"): the
 // hairs' colours are solved so that the rendered fur reproduces the photo, through the shading
 // model, its self-shadowing and its multiple scattering, by re-rendering a cheap pass: each pass
 // compares the photo under the fur (times the fur's coverage) with the fur rendered, both blurred
@@ -190,8 +190,8 @@ Image shadow_receivers(const Scene& scene, const Groom& groom, const Document* d
 // The fur's shadow's limits on the photo: `receivers` as shadow_receivers gives them, and
 // `outline` (RenderOptions::shadow_outline) where the photo shows the animal already: the union of
 // the layers' mattes and, for a layer without a matte, of where its hairs root (within a few
-// pixels of a root): the artist painted fur there, so the photo's own shading there is that fur's
-// (issue 30 section 5), and the shadow falls only from the hairs that reach past. Empty outline:
+// pixels of a root): the artist painted fur there, so the photo's own shading there is that fur's,
+// and the shadow falls only from the hairs that reach past. Empty outline:
 // no layer says where the animal is.
 struct ShadowLimits {
     Image receivers;

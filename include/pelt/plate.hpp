@@ -1,4 +1,4 @@
-// The plate's optics (issue 30, "match the plate"): what the camera and the encoding did to the
+// The plate's optics ("matching the plate", docs/rendering.md): what the camera and the encoding did to the
 // photo, measured from the photo itself, and the same given to the rendered fur, so that it is no
 // sharper, no cleaner and no more colourful in its fine detail than the picture it sits in. What a
 // compositor does to CG before it passes (docs/rendering.md, "Matching the plate").

@@ -1,5 +1,5 @@
-// The first screen: what Pelt is for, Open, the recent files and the bundled examples (issue 13
-// section 5). Shown until a photo or project is opened.
+// The first screen: what Pelt is for, Open, the recent files and the bundled examples.
+// Shown until a photo or project is opened.
 #pragma once
 
 #include <QString>

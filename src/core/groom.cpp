@@ -1026,7 +1026,7 @@ void grow_stroke(Groom& groom, const Stroke& stroke, std::uint32_t stroke_index,
                 // The count draws are the cell's own (keyed by the cell, not a stream along its
                 // row): a cell grows the same hairs whether the stroke is grown whole or piece by
                 // piece (the app's live preview), and pieces that start a row at the same place do
-                // not repeat one pattern of draws (issue 13 section 2: the stamp pattern).
+                // not repeat one pattern of draws (a stamp pattern).
                 Rng draws = cell_draws(count_base, i, j, cw);
                 for (int tri = 0; tri < 2; ++tri)
                     cell.n[tri] = hair_count(p.density * tri_weight(count_surface, maps, i, j, tri) * fall, draws);

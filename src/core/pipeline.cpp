@@ -113,7 +113,7 @@ Image read_document_matte(const Document& doc, const std::string& source, const 
 namespace {
 // Whether a layer takes part in the depth's region: visible, and with fur or a place for it (a
 // fill layer, strokes or a matte). A layer just added, with neither strokes nor matte, changes
-// nothing: every other layer's hairs stay as they were (issue 13 section 2).
+// nothing: every other layer's hairs stay as they were.
 bool shapes_depth(const Layer& layer) {
     return layer.visible && (layer.mode == LayerMode::Fill || !layer.strokes.empty() || !layer.matte.empty());
 }
@@ -375,8 +375,8 @@ namespace {
 // per pixel: each pixel keeps its luminance and takes the chromaticity of the colours around it
 // (the ratio of the Gaussian-blurred colour to the blurred luminance). A hair copies the pixels
 // under its root and tip, so without this the photo's own pixel noise, its sensor's and its
-// JPEG's colour noise, comes back as every hair's own colour: the coloured speckle of issue 30
-// (section 3, "no per-hair chroma jitter beyond the photo's own"). Stripes, masks and patches are
+// JPEG's colour noise, comes back as every hair's own colour: coloured speckle, per-hair chroma
+// jitter beyond the photo's own (docs/fidelity.md). Stripes, masks and patches are
 // wider than the blur and keep their colours; the light and dark strands keep their brightness.
 constexpr float kChromaSigma = 2.0f;  // px: the speckle's scale (fidelity.hpp: detail_sigma)
 
@@ -658,8 +658,8 @@ private:
 // channels), damped (its square root: part of the fur's brightness, the highlights, grows with the
 // lights but not with the colours), and at least half the fur's own deficit in log terms (fur
 // too dark for its lights whose brightest tenth needs little more, a dark cushion under dim
-// lights, otherwise crept up a pass at a time: 0.908, 0.945, 0.959, 0.965 over six passes; now
-// four). Only when the fur is darker than 0.98 of the photo's.
+// lights, would otherwise creep up a pass at a time). Only when the fur is darker than 0.98 of
+// the photo's.
 float light_raise(const std::vector<float>& need, double target, double rendered) {
     std::vector<float> sorted = need;
     auto nth = sorted.begin() + std::ptrdiff_t(0.9 * double(sorted.size() - 1));
@@ -765,8 +765,7 @@ CalibrationReport calibrate_colours(const Scene& scene, Groom& groom, LightRig& 
         // photo's than the pass before it (by more than the passes' noise), and its colour no
         // nearer, is undone, and the passes stop: the fur's response to its colours is not
         // proportional (its highlights do not scale with them), and each such pass would take it
-        // farther (a stroke layer without a matte drifted 0.98, 0.97, 0.96, 0.95 over its last
-        // passes).
+        // farther.
         if (colours_only && nr >= 2 && !(chroma < chroma_before) &&
             std::abs(rep.luminance_ratio[nr - 1] - 1.0) > std::abs(rep.luminance_ratio[nr - 2] - 1.0) + 0.5 * cal.converged) {
             std::copy(before_root.begin(), before_root.end(), work.root_colour.begin());

@@ -89,8 +89,7 @@ PhotoShadowMap::PhotoShadowMap(const Frame& f, const RayScene& rs, const Surface
     // Each light's and the ambient's share of their summed luminance, rounded to 2^-20, from
     // the unscaled rig where the caller has one (RenderOptions::share_rig): the calibration's
     // passes scale every light alike, but a float product rounds per component, and the
-    // shares of the scaled lights could flip a rounding step (the map was then made again, up
-    // to three times on the dog cushion).
+    // shares of the scaled lights could flip a rounding step and the map be made again.
     const bool same = opt.share_rig && opt.share_rig->lights.size() == lights.size() &&
                       std::equal(lights.begin(), lights.end(), opt.share_rig->lights.begin(),
                                  [](const Light& a, const Light& b) { return a.direction == b.direction; });
