@@ -104,13 +104,13 @@ PhotoShadowMap::PhotoShadowMap(const Frame& f, const RayScene& rs, const Surface
     std::vector<float> key{float(opt.scattering), ambient_share};
     for (std::size_t i = 0; i < lights.size(); ++i)
         key.insert(key.end(), {lights[i].direction.x, lights[i].direction.y, lights[i].direction.z, share[i]});
-        std::uint64_t receivers = opt.shadow_receivers ? image_hash(*opt.shadow_receivers, 0x7068736875ull) : 0;
+    std::uint64_t receivers = opt.shadow_receivers ? image_hash(*opt.shadow_receivers, 0x7068736875ull) : 0;
     if (opt.shadow_outline) receivers = image_hash(*opt.shadow_outline, receivers ^ 0x6f75746c696e65ull);
     if (kept && f.whole && kept->photo_shadow_key == key && kept->photo_shadow_receivers == receivers && !kept->photo_shadow.empty()) {
         map_ = &kept->photo_shadow;
     } else {
         own_ = photo_shadow(rs, surface, lights, share, ambient_share, opt.shadow_receivers, opt.shadow_outline, f.region,
-                                        opt.scattering != Scattering::Single, opt.control);
+                            opt.scattering != Scattering::Single, opt.control);
         map_ = &own_;
         if (kept && f.whole) {
             kept->photo_shadow = std::move(own_);
