@@ -263,6 +263,130 @@ Image boundary_falloff(const Image& matte, float width_px) {
     return out;
 }
 
+namespace {
+
+// The bounding box of the matte's pixels (>= 0.5), or of the whole picture without one; x1 < 0:
+// the matte holds none.
+struct PixelBox {
+    int x0, y0, x1, y1;
+};
+PixelBox matte_box(const Image* matte, int W, int H) {
+    int x0 = W, y0 = H, x1 = -1, y1 = -1;
+    if (matte) {
+        for (int y = 0; y < H; ++y) {
+            const float* m = matte->row(y);
+            int first = 0, last = W - 1;
+            while (first < W && !(m[first] >= 0.5f)) ++first;
+            if (first == W) continue;
+            while (!(m[last] >= 0.5f)) --last;
+            x0 = std::min(x0, first);
+            x1 = std::max(x1, last);
+            y0 = std::min(y0, y);
+            y1 = y;
+        }
+    } else {
+        x0 = y0 = 0;
+        x1 = W - 1;
+        y1 = H - 1;
+    }
+    return {x0, y0, x1, y1};
+}
+
+// The largest value of d inside the matte (everywhere without one), in fixed chunks of rows.
+float masked_max(const Image& filtered, const Image* matte) {
+    const int W = filtered.width();
+    const std::size_t H_ = std::size_t(filtered.height());
+    const std::size_t chunks = (H_ + kRowsPerChunk - 1) / kRowsPerChunk;
+    std::vector<float> chunk_max(chunks, 0.0f);
+    parallel_ranges(H_, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t c) {
+        float lane[8] = {};
+        for (int y = int(yb); y < int(ye); ++y) {
+            const float* d = filtered.row(y);
+            const float* m = matte ? matte->row(y) : nullptr;
+            int x = 0;
+            for (; x + 8 <= W; x += 8)
+                for (int k = 0; k < 8; ++k) {
+                    const float v = (!m || m[x + k] >= 0.5f) ? d[x + k] : 0.0f;
+                    lane[k] = lane[k] > v ? lane[k] : v;
+                }
+            for (; x < W; ++x)
+                if (!m || m[x] >= 0.5f) lane[0] = std::max(lane[0], d[x]);
+        }
+        chunk_max[c] = *std::max_element(lane, lane + 8);
+    });
+    return *std::max_element(chunk_max.begin(), chunk_max.end());
+}
+
+// The reference depth: the 99.5th percentile of d inside the matte, from a histogram over
+// [0, dmax] (integer counts: exact and order-independent).
+float reference_depth(const Image& filtered, const Image* matte, float dmax) {
+    const int W = filtered.width();
+    const std::size_t H_ = std::size_t(filtered.height());
+    const std::size_t chunks = (H_ + kRowsPerChunk - 1) / kRowsPerChunk;
+    constexpr int kBins = 4096;
+    std::vector<std::array<std::uint32_t, kBins>> hist(chunks);
+    const float to_bin = float(kBins) / dmax;
+    parallel_ranges(H_, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t c) {
+        auto& h = hist[c];
+        h.fill(0);
+        for (int y = int(yb); y < int(ye); ++y) {
+            const float* d = filtered.row(y);
+            const float* m = matte ? matte->row(y) : nullptr;
+            for (int x = 0; x < W; ++x) {
+                if (m && !(m[x] >= 0.5f)) continue;
+                h[std::size_t(std::min(int(d[x] * to_bin), kBins - 1))]++;
+            }
+        }
+    });
+    std::vector<std::uint64_t> total(kBins, 0);
+    std::uint64_t count = 0;
+    for (const auto& h : hist)
+        for (int b = 0; b < kBins; ++b) {
+            total[std::size_t(b)] += h[std::size_t(b)];
+            count += h[std::size_t(b)];
+        }
+    const double target = 0.995 * double(count);
+    double acc = 0;
+    float reference = dmax;
+    for (int b = 0; b < kBins; ++b) {
+        const double next = acc + double(total[std::size_t(b)]);
+        if (next >= target) {
+            const double frac = total[std::size_t(b)] ? (target - acc) / double(total[std::size_t(b)]) : 1.0;
+            reference = float((double(b) + frac) / to_bin);
+            break;
+        }
+        acc = next;
+    }
+    reference = std::max(reference, dmax * 1e-6f);
+    return reference;
+}
+
+// Steps 6-7: normalised by the reference, reshaped, scaled by the multiplier times the object's
+// extent, falling off at the matte's boundary; in place.
+void normalise_and_shape(Image& filtered, const Image* matte, const DepthSettings& s, float extent, float reference) {
+    const int W = filtered.width();
+    const std::size_t H_ = std::size_t(filtered.height());
+    Image falloff;
+    if (matte) falloff = boundary_falloff(*matte, s.boundary_pct * 0.01f * float(W));
+    const float scale = s.multiplier * extent;
+    const float inv_ref = 1.0f / reference;
+    const int reshapes = s.reshape;
+    parallel_ranges(H_, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t) {
+        for (int y = int(yb); y < int(ye); ++y) {
+            float* d = filtered.row(y);
+            const float* f = matte ? falloff.row(y) : nullptr;
+            for (int x = 0; x < W; ++x) {
+                float v = d[x] * inv_ref;              // >= 0
+                v = 0.5f * (v + 1.0f - std::fabs(v - 1.0f));  // min(v, 1) without a select
+                for (int k = 0; k < reshapes; ++k) v = reshape_curve(v);
+                d[x] = f ? v * scale * f[x] : v * scale;
+            }
+        }
+    });
+}
+
+}  // namespace
+
 DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSettings& s, const TaskControl* control) {
     s.validate();
     if (photo.empty()) throw UsageError("depth: the photo is empty");
@@ -327,109 +451,22 @@ DepthResult estimate_depth(const Image& photo, const Image* matte, const DepthSe
     apply_inverse_sigmoid(filtered, sigma, s.sigmoid_n);
 
     // The region: its bounding box (the object's extent) and the maximum of D inside it.
-    const std::size_t H_ = std::size_t(H);
-    int x0 = W, y0 = H, x1 = -1, y1 = -1;
-    if (matte) {
-        for (int y = 0; y < H; ++y) {
-            const float* m = matte->row(y);
-            int first = 0, last = W - 1;
-            while (first < W && !(m[first] >= 0.5f)) ++first;
-            if (first == W) continue;
-            while (!(m[last] >= 0.5f)) --last;
-            x0 = std::min(x0, first);
-            x1 = std::max(x1, last);
-            y0 = std::min(y0, y);
-            y1 = y;
-        }
-    } else {
-        x0 = y0 = 0;
-        x1 = W - 1;
-        y1 = H - 1;
-    }
-    const std::size_t chunks = (H_ + kRowsPerChunk - 1) / kRowsPerChunk;
-    std::vector<float> chunk_max(chunks, 0.0f);
-    parallel_ranges(H_, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t c) {
-        float lane[8] = {};
-        for (int y = int(yb); y < int(ye); ++y) {
-            const float* d = filtered.row(y);
-            const float* m = matte ? matte->row(y) : nullptr;
-            int x = 0;
-            for (; x + 8 <= W; x += 8)
-                for (int k = 0; k < 8; ++k) {
-                    const float v = (!m || m[x + k] >= 0.5f) ? d[x + k] : 0.0f;
-                    lane[k] = lane[k] > v ? lane[k] : v;
-                }
-            for (; x < W; ++x)
-                if (!m || m[x] >= 0.5f) lane[0] = std::max(lane[0], d[x]);
-        }
-        chunk_max[c] = *std::max_element(lane, lane + 8);
-    });
-    const float dmax = *std::max_element(chunk_max.begin(), chunk_max.end());
-    if (x1 < 0 || !(dmax > 0.0f)) {  // empty region or black: flat zero depth
+    const PixelBox box = matte_box(matte, W, H);
+    const float dmax = masked_max(filtered, matte);
+    if (box.x1 < 0 || !(dmax > 0.0f)) {  // empty region or black: flat zero depth
         result.depth = Image(W, H, 1, 0.0f);
         result.timings.finish = since(t0);
         result.timings.total = since(t_start);
         return result;
     }
-    result.extent = float(std::max(x1 - x0 + 1, y1 - y0 + 1));
+    result.extent = float(std::max(box.x1 - box.x0 + 1, box.y1 - box.y0 + 1));
 
-    // The reference depth: the 99.5th percentile of D inside the region, from a histogram
-    // (integer counts: exact and order-independent).
-    constexpr int kBins = 4096;
-    std::vector<std::array<std::uint32_t, kBins>> hist(chunks);
-    const float to_bin = float(kBins) / dmax;
-    parallel_ranges(H_, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t c) {
-        auto& h = hist[c];
-        h.fill(0);
-        for (int y = int(yb); y < int(ye); ++y) {
-            const float* d = filtered.row(y);
-            const float* m = matte ? matte->row(y) : nullptr;
-            for (int x = 0; x < W; ++x) {
-                if (m && !(m[x] >= 0.5f)) continue;
-                h[std::size_t(std::min(int(d[x] * to_bin), kBins - 1))]++;
-            }
-        }
-    });
-    std::vector<std::uint64_t> total(kBins, 0);
-    std::uint64_t count = 0;
-    for (const auto& h : hist)
-        for (int b = 0; b < kBins; ++b) {
-            total[std::size_t(b)] += h[std::size_t(b)];
-            count += h[std::size_t(b)];
-        }
-    const double target = 0.995 * double(count);
-    double acc = 0;
-    float reference = dmax;
-    for (int b = 0; b < kBins; ++b) {
-        const double next = acc + double(total[std::size_t(b)]);
-        if (next >= target) {
-            const double frac = total[std::size_t(b)] ? (target - acc) / double(total[std::size_t(b)]) : 1.0;
-            reference = float((double(b) + frac) / to_bin);
-            break;
-        }
-        acc = next;
-    }
-    reference = std::max(reference, dmax * 1e-6f);
+    // The reference depth: the 99.5th percentile of D inside the region.
+    const float reference = reference_depth(filtered, matte, dmax);
     result.reference = reference;
 
     // 6-7. Normalise, reshape, scale, fall off at the boundary; in place, then hand over.
-    Image falloff;
-    if (matte) falloff = boundary_falloff(*matte, s.boundary_pct * 0.01f * float(W));
-    const float scale = s.multiplier * result.extent;
-    const float inv_ref = 1.0f / reference;
-    const int reshapes = s.reshape;
-    parallel_ranges(H_, kRowsPerChunk, [&](std::size_t yb, std::size_t ye, std::size_t) {
-        for (int y = int(yb); y < int(ye); ++y) {
-            float* d = filtered.row(y);
-            const float* f = matte ? falloff.row(y) : nullptr;
-            for (int x = 0; x < W; ++x) {
-                float v = d[x] * inv_ref;              // >= 0
-                v = 0.5f * (v + 1.0f - std::fabs(v - 1.0f));  // min(v, 1) without a select
-                for (int k = 0; k < reshapes; ++k) v = reshape_curve(v);
-                d[x] = f ? v * scale * f[x] : v * scale;
-            }
-        }
-    });
+    normalise_and_shape(filtered, matte, s, result.extent, reference);
     result.depth = std::move(filtered);
     result.timings.finish = since(t0);
     result.timings.total = since(t_start);

@@ -359,6 +359,82 @@ StrandScale estimate_strand_scale(const Image& rgb, const Image* mask) {
     return out;
 }
 
+namespace {
+
+// The strands inside (mask: 1 there): colour speckle, coherence, direction and length, each
+// picture on its own axis, and the render's luma (for the Monte Carlo noise).
+Image strand_statistics(FidelityStats& st, const Image& photo, const Image& render, const cv::Mat& inside, const FidelityOptions& o) {
+    const int W = photo.width(), H = photo.height();
+    Image mask(W, H, 1, 0.0f);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) mask.at(x, y) = inside.at<unsigned char>(y, x) ? 1.0f : 0.0f;
+    const PictureStrands ps = picture_strands(photo, mask, inside, o), rs = picture_strands(render, mask, inside, o);
+    const Image &lr = rs.luma, &axis_p = ps.axis, &coh_p = ps.coherence, &axis_r = rs.axis, &coh_r = rs.coherence;
+    st.photo_speckle = ps.stats.speckle;
+    st.render_speckle = rs.stats.speckle;
+    st.speckle_ratio = st.photo_speckle > 0 ? st.render_speckle / st.photo_speckle : 0;
+    st.photo_coherence = ps.stats.coherence;
+    st.render_coherence = rs.stats.coherence;
+    st.coherence_ratio = st.photo_coherence > 0 ? st.render_coherence / st.photo_coherence : 0;
+    double wsum = 0, asum = 0;
+    for (std::size_t i = 0; i < mask.pixel_count(); ++i) {
+        if (mask.data()[i] <= 0.5f) continue;
+        const double w = double(coh_p.data()[i]) * coh_r.data()[i];
+        const double d = std::fabs(double(axis_p.data()[2 * i]) * axis_r.data()[2 * i] + double(axis_p.data()[2 * i + 1]) * axis_r.data()[2 * i + 1]);
+        asum += w * deg(std::acos(std::min(1.0, d)));
+        wsum += w;
+    }
+    st.direction_error_deg = wsum > 0 ? asum / wsum : 0;
+    st.photo_strand_px = ps.stats.strand_px;
+    st.render_strand_px = rs.stats.strand_px;
+    st.strand_ratio = st.photo_strand_px > 0 ? st.render_strand_px / st.photo_strand_px : 0;
+    st.photo_width_px = ps.stats.width_px;
+    st.render_width_px = rs.stats.width_px;
+    st.width_ratio = st.photo_width_px > 0 ? st.render_width_px / st.photo_width_px : 0;
+    return lr;
+}
+
+// The Monte Carlo noise inside: the std of the render's luma minus the second render's, over sqrt 2.
+void monte_carlo_noise(FidelityStats& st, const Image& lr, const Image& second, const cv::Mat& inside) {
+    const int W = lr.width(), H = lr.height();
+    double s1 = 0, s2 = 0;
+    std::size_t n = 0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            if (!inside.at<unsigned char>(y, x)) continue;
+            const double d = double(lr.at(x, y)) - luma_srgb(rgb_at(second, x, y));
+            s1 += d;
+            s2 += d * d;
+            ++n;
+        }
+    const double m = s1 / double(n);
+    st.has_noise = true;
+    st.noise = std::sqrt(std::max(0.0, s2 / double(n) - m * m)) / std::sqrt(2.0);
+    st.noise_ratio = st.photo_detail > 0 ? st.noise / st.photo_detail : 0;
+}
+
+// The local standard deviation of the luminance ratio over the halo's own pixels (5 x 5), averaged.
+double halo_speckle(const cv::Mat& halo, const cv::Mat& ratio, std::size_t halo_pixels) {
+    const int W = halo.cols, H = halo.rows;
+    cv::Mat m, q, q2;
+    halo.convertTo(m, CV_32F);
+    cv::Mat rq = ratio.mul(m), rq2 = ratio.mul(ratio).mul(m);
+    cv::boxFilter(m, m, -1, cv::Size(5, 5), cv::Point(-1, -1), false);
+    cv::boxFilter(rq, q, -1, cv::Size(5, 5), cv::Point(-1, -1), false);
+    cv::boxFilter(rq2, q2, -1, cv::Size(5, 5), cv::Point(-1, -1), false);
+    double sum = 0;
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            if (!halo.at<unsigned char>(y, x)) continue;
+            const double n = m.at<float>(y, x);
+            const double mean = q.at<float>(y, x) / n, var = q2.at<float>(y, x) / n - mean * mean;
+            sum += std::sqrt(std::max(0.0, var));
+        }
+    return sum / double(halo_pixels);
+}
+
+}  // namespace
+
 FidelityStats fidelity(const Image& photo, const Image& render, const Image& matte, const FidelityOptions& o, const Image* second) {
     if (second && !second->same_size(render)) throw UsageError("compare: the second render must have the render's size");
     if (!photo.same_size(render) || !photo.same_size(matte) || matte.channels() != 1)
@@ -436,70 +512,15 @@ FidelityStats fidelity(const Image& photo, const Image& render, const Image& mat
         st.photo_detail = fine_detail(luma_p, inside, o.detail_sigma);
         st.render_detail = fine_detail(luma_r, inside, o.detail_sigma);
         st.detail_ratio = st.photo_detail > 0 ? st.render_detail / st.photo_detail : 0;
-        // The strands: colour speckle, coherence, direction and length, each picture on its own axis.
-        Image mask(W, H, 1, 0.0f);
-        for (int y = 0; y < H; ++y)
-            for (int x = 0; x < W; ++x) mask.at(x, y) = inside.at<unsigned char>(y, x) ? 1.0f : 0.0f;
-        const PictureStrands ps = picture_strands(photo, mask, inside, o), rs = picture_strands(render, mask, inside, o);
-        const Image &lr = rs.luma, &axis_p = ps.axis, &coh_p = ps.coherence, &axis_r = rs.axis, &coh_r = rs.coherence;
-        st.photo_speckle = ps.stats.speckle;
-        st.render_speckle = rs.stats.speckle;
-        st.speckle_ratio = st.photo_speckle > 0 ? st.render_speckle / st.photo_speckle : 0;
-        st.photo_coherence = ps.stats.coherence;
-        st.render_coherence = rs.stats.coherence;
-        st.coherence_ratio = st.photo_coherence > 0 ? st.render_coherence / st.photo_coherence : 0;
-        double wsum = 0, asum = 0;
-        for (std::size_t i = 0; i < mask.pixel_count(); ++i) {
-            if (mask.data()[i] <= 0.5f) continue;
-            const double w = double(coh_p.data()[i]) * coh_r.data()[i];
-            const double d = std::fabs(double(axis_p.data()[2 * i]) * axis_r.data()[2 * i] + double(axis_p.data()[2 * i + 1]) * axis_r.data()[2 * i + 1]);
-            asum += w * deg(std::acos(std::min(1.0, d)));
-            wsum += w;
-        }
-        st.direction_error_deg = wsum > 0 ? asum / wsum : 0;
-        st.photo_strand_px = ps.stats.strand_px;
-        st.render_strand_px = rs.stats.strand_px;
-        st.strand_ratio = st.photo_strand_px > 0 ? st.render_strand_px / st.photo_strand_px : 0;
-        st.photo_width_px = ps.stats.width_px;
-        st.render_width_px = rs.stats.width_px;
-        st.width_ratio = st.photo_width_px > 0 ? st.render_width_px / st.photo_width_px : 0;
-        if (second) {
-            double s1 = 0, s2 = 0;
-            std::size_t n = 0;
-            for (int y = 0; y < H; ++y)
-                for (int x = 0; x < W; ++x) {
-                    if (!inside.at<unsigned char>(y, x)) continue;
-                    const double d = double(lr.at(x, y)) - luma_srgb(rgb_at(*second, x, y));
-                    s1 += d;
-                    s2 += d * d;
-                    ++n;
-                }
-            const double m = s1 / double(n);
-            st.has_noise = true;
-            st.noise = std::sqrt(std::max(0.0, s2 / double(n) - m * m)) / std::sqrt(2.0);
-            st.noise_ratio = st.photo_detail > 0 ? st.noise / st.photo_detail : 0;
-        }
+        const Image lr = strand_statistics(st, photo, render, inside, o);
+        if (second) monte_carlo_noise(st, lr, *second, inside);
     }
+
     if (st.far_pixels > 0) st.far_changed = double(far_changed) / double(st.far_pixels);
     if (st.halo_pixels > 0) {
         st.halo_luminance_ratio = halo_p > 0 ? halo_r / halo_p : 1.0;
         st.halo_colour_shift = shift / double(st.halo_pixels);
-        // Local standard deviation of the luminance ratio over the halo's own pixels (5 x 5).
-        cv::Mat m, q, q2;
-        halo.convertTo(m, CV_32F);
-        cv::Mat rq = ratio.mul(m), rq2 = ratio.mul(ratio).mul(m);
-        cv::boxFilter(m, m, -1, cv::Size(5, 5), cv::Point(-1, -1), false);
-        cv::boxFilter(rq, q, -1, cv::Size(5, 5), cv::Point(-1, -1), false);
-        cv::boxFilter(rq2, q2, -1, cv::Size(5, 5), cv::Point(-1, -1), false);
-        double sum = 0;
-        for (int y = 0; y < H; ++y)
-            for (int x = 0; x < W; ++x) {
-                if (!halo.at<unsigned char>(y, x)) continue;
-                const double n = m.at<float>(y, x);
-                const double mean = q.at<float>(y, x) / n, var = q2.at<float>(y, x) / n - mean * mean;
-                sum += std::sqrt(std::max(0.0, var));
-            }
-        st.halo_speckle = sum / double(st.halo_pixels);
+        st.halo_speckle = halo_speckle(halo, ratio, st.halo_pixels);
     }
     return st;
 }

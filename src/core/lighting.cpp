@@ -428,6 +428,132 @@ Rgb environment_integral(const Image& environment) {
     return {float(tr), float(tg), float(tb)};
 }
 
+namespace {
+
+// Median: level by level, every splittable region is cut while the count allows; in the last,
+// partial level the most energetic regions go first.
+std::vector<Region> median_regions(const Cutter& cut, int W, int H, int count) {
+    std::vector<Region> regions{{0, 0, W, H}};
+    while (int(regions.size()) < count) {
+        std::vector<std::size_t> can;
+        for (std::size_t i = 0; i < regions.size(); ++i)
+            if (Cutter::splittable(regions[i])) can.push_back(i);
+        if (can.empty()) break;
+        const std::size_t need = std::size_t(count) - regions.size();
+        std::vector<bool> chosen(regions.size(), false);
+        if (need >= can.size()) {
+            for (std::size_t i : can) chosen[i] = true;
+        } else {
+            std::vector<double> en(regions.size());
+            for (std::size_t i : can) en[i] = cut.energy(regions[i]);
+            std::stable_sort(can.begin(), can.end(), [&](std::size_t a, std::size_t b) { return en[a] > en[b]; });
+            for (std::size_t k = 0; k < need; ++k) chosen[can[k]] = true;
+        }
+        std::vector<Region> next;
+        next.reserve(regions.size() * 2);
+        for (std::size_t i = 0; i < regions.size(); ++i) {
+            if (!chosen[i]) {
+                next.push_back(regions[i]);
+                continue;
+            }
+            const auto [a, b] = cut.split(regions[i]);
+            next.push_back(a);
+            next.push_back(b);
+        }
+        regions = std::move(next);
+    }
+    return regions;
+}
+
+// Greedy: always split the region whose best cut lowers the summed variance most (the first such
+// region on ties), one cut at a time.
+std::vector<Region> greedy_regions(const Cutter& cut, int W, int H, int count) {
+    std::vector<Region> regions{{0, 0, W, H}};
+    struct Candidate {
+        Region a, b;
+        double gain;
+        bool ok;
+    };
+    auto candidate = [&](const Region& g) {
+        Candidate c{g, g, 0.0, Cutter::splittable(g)};
+        if (c.ok) {
+            const auto [a, b] = cut.split(g);
+            c.a = a;
+            c.b = b;
+            c.gain = cut.variance_gain(g, a, b);
+        }
+        return c;
+    };
+    std::vector<Candidate> cand{candidate(regions.front())};
+    while (int(regions.size()) < count) {
+        std::size_t best = regions.size();
+        for (std::size_t i = 0; i < regions.size(); ++i)
+            if (cand[i].ok && (best == regions.size() || cand[i].gain > cand[best].gain)) best = i;
+        if (best == regions.size()) break;
+        const Region a = cand[best].a, b = cand[best].b;
+        regions[best] = a;
+        cand[best] = candidate(a);
+        regions.insert(regions.begin() + std::ptrdiff_t(best) + 1, b);
+        cand.insert(cand.begin() + std::ptrdiff_t(best) + 1, candidate(b));
+    }
+    return regions;
+}
+
+// A region's light: its colours summed (the regions partition the map, so the colours add up to
+// the integral), placed at the luminance-weighted mean of its pixels' directions (normalised; the
+// lat-long centroid where that mean is near zero, the solid-angle centroid where the region is
+// black). sin_phi, cos_phi: per column. *y: the summed colour's luminance, in double.
+Light region_light(const Image& environment, const Region& g, const std::vector<double>& sin_phi, const std::vector<double>& cos_phi,
+                   double* y) {
+    const int W = environment.width(), H = environment.height();
+    double cr = 0, cg = 0, cb = 0;               // colour x solid angle
+    double wsum = 0, wphi = 0, wth = 0;          // luminance x solid angle, its phi and theta moments
+    double vx = 0, vy = 0, vz = 0;               // luminance x solid angle x direction
+    double asum = 0, ath = 0;                    // solid angle and its theta moment
+    for (int y = g.y0; y < g.y1; ++y) {
+        const double dw = pixel_solid_angle(y, W, H), theta = kPi * (y + 0.5) / H;
+        double rr = 0, rg = 0, rb = 0, rw = 0, rphi = 0, rs = 0, rc = 0;
+        for (int x = g.x0; x < g.x1; ++x) {
+            double r, gg, b;
+            env_rgb(environment, x, y, r, gg, b);
+            rr += r;
+            rg += gg;
+            rb += b;
+            const double l = lum(r, gg, b);
+            rw += l;
+            rphi += l * (2.0 * kPi * (x + 0.5) / W - kPi);
+            rs += l * sin_phi[std::size_t(x)];
+            rc += l * cos_phi[std::size_t(x)];
+        }
+        cr += rr * dw;
+        cg += rg * dw;
+        cb += rb * dw;
+        wsum += rw * dw;
+        wphi += rphi * dw;
+        wth += rw * dw * theta;
+        const double st = std::sin(theta), ct = std::cos(theta);
+        vx += rs * dw * st;
+        vy -= rw * dw * ct;
+        vz -= rc * dw * st;
+        asum += double(g.x1 - g.x0) * dw;
+        ath += double(g.x1 - g.x0) * dw * theta;
+    }
+    Light light;
+    const double vlen = std::sqrt(vx * vx + vy * vy + vz * vz);
+    if (wsum > 0 && vlen > 1e-3 * wsum) {
+        light.direction = normalize(P3{float(vx / vlen), float(vy / vlen), float(vz / vlen)});
+    } else if (wsum > 0) {
+        light.direction = direction_of(wth / wsum, wphi / wsum);
+    } else {
+        light.direction = direction_of(ath / asum, 2.0 * kPi * (0.5 * (g.x0 + g.x1)) / W - kPi);
+    }
+    light.colour = {float(cr), float(cg), float(cb)};
+    *y = lum(cr, cg, cb);
+    return light;
+}
+
+}  // namespace
+
 LightRig median_cut(const Image& environment, int count, CutRule rule) {
     check_environment(environment, "median cut");
     check_count(count, "median cut");
@@ -445,74 +571,9 @@ LightRig median_cut(const Image& environment, int count, CutRule rule) {
     }
     const Cutter cut(W, H, rule, energy);
 
-    std::vector<Region> regions{{0, 0, W, H}};
-    if (rule == CutRule::Median) {
-        // Level by level: every splittable region is cut while the count allows; in the last,
-        // partial level the most energetic regions go first.
-        while (int(regions.size()) < count) {
-            std::vector<std::size_t> can;
-            for (std::size_t i = 0; i < regions.size(); ++i)
-                if (Cutter::splittable(regions[i])) can.push_back(i);
-            if (can.empty()) break;
-            const std::size_t need = std::size_t(count) - regions.size();
-            std::vector<bool> chosen(regions.size(), false);
-            if (need >= can.size()) {
-                for (std::size_t i : can) chosen[i] = true;
-            } else {
-                std::vector<double> en(regions.size());
-                for (std::size_t i : can) en[i] = cut.energy(regions[i]);
-                std::stable_sort(can.begin(), can.end(), [&](std::size_t a, std::size_t b) { return en[a] > en[b]; });
-                for (std::size_t k = 0; k < need; ++k) chosen[can[k]] = true;
-            }
-            std::vector<Region> next;
-            next.reserve(regions.size() * 2);
-            for (std::size_t i = 0; i < regions.size(); ++i) {
-                if (!chosen[i]) {
-                    next.push_back(regions[i]);
-                    continue;
-                }
-                const auto [a, b] = cut.split(regions[i]);
-                next.push_back(a);
-                next.push_back(b);
-            }
-            regions = std::move(next);
-        }
-    } else {
-        // Greedy: always split the region whose best cut lowers the summed variance most (the
-        // first such region on ties), one cut at a time.
-        struct Candidate {
-            Region a, b;
-            double gain;
-            bool ok;
-        };
-        auto candidate = [&](const Region& g) {
-            Candidate c{g, g, 0.0, Cutter::splittable(g)};
-            if (c.ok) {
-                const auto [a, b] = cut.split(g);
-                c.a = a;
-                c.b = b;
-                c.gain = cut.variance_gain(g, a, b);
-            }
-            return c;
-        };
-        std::vector<Candidate> cand{candidate(regions.front())};
-        while (int(regions.size()) < count) {
-            std::size_t best = regions.size();
-            for (std::size_t i = 0; i < regions.size(); ++i)
-                if (cand[i].ok && (best == regions.size() || cand[i].gain > cand[best].gain)) best = i;
-            if (best == regions.size()) break;
-            const Region a = cand[best].a, b = cand[best].b;
-            regions[best] = a;
-            cand[best] = candidate(a);
-            regions.insert(regions.begin() + std::ptrdiff_t(best) + 1, b);
-            cand.insert(cand.begin() + std::ptrdiff_t(best) + 1, candidate(b));
-        }
-    }
+    const std::vector<Region> regions = rule == CutRule::Median ? median_regions(cut, W, H, count) : greedy_regions(cut, W, H, count);
 
-    // One light per region: colours summed directly (the regions partition the map, so the colours
-    // add up to the integral), placed at the luminance-weighted mean of its pixels' directions
-    // (normalised; the lat-long centroid where that mean is near zero, the solid-angle centroid where
-    // the region is black).
+    // One light per region (region_light), the brightest first.
     struct Lit {
         Light light;
         double y;
@@ -526,49 +587,8 @@ LightRig median_cut(const Image& environment, int count, CutRule rule) {
     std::vector<Lit> lit;
     lit.reserve(regions.size());
     for (const Region& g : regions) {
-        double cr = 0, cg = 0, cb = 0;               // colour x solid angle
-        double wsum = 0, wphi = 0, wth = 0;          // luminance x solid angle, its phi and theta moments
-        double vx = 0, vy = 0, vz = 0;               // luminance x solid angle x direction
-        double asum = 0, ath = 0;                    // solid angle and its theta moment
-        for (int y = g.y0; y < g.y1; ++y) {
-            const double dw = pixel_solid_angle(y, W, H), theta = kPi * (y + 0.5) / H;
-            double rr = 0, rg = 0, rb = 0, rw = 0, rphi = 0, rs = 0, rc = 0;
-            for (int x = g.x0; x < g.x1; ++x) {
-                double r, gg, b;
-                env_rgb(environment, x, y, r, gg, b);
-                rr += r;
-                rg += gg;
-                rb += b;
-                const double l = lum(r, gg, b);
-                rw += l;
-                rphi += l * (2.0 * kPi * (x + 0.5) / W - kPi);
-                rs += l * sin_phi[std::size_t(x)];
-                rc += l * cos_phi[std::size_t(x)];
-            }
-            cr += rr * dw;
-            cg += rg * dw;
-            cb += rb * dw;
-            wsum += rw * dw;
-            wphi += rphi * dw;
-            wth += rw * dw * theta;
-            const double st = std::sin(theta), ct = std::cos(theta);
-            vx += rs * dw * st;
-            vy -= rw * dw * ct;
-            vz -= rc * dw * st;
-            asum += double(g.x1 - g.x0) * dw;
-            ath += double(g.x1 - g.x0) * dw * theta;
-        }
         Lit l;
-        const double vlen = std::sqrt(vx * vx + vy * vy + vz * vz);
-        if (wsum > 0 && vlen > 1e-3 * wsum) {
-            l.light.direction = normalize(P3{float(vx / vlen), float(vy / vlen), float(vz / vlen)});
-        } else if (wsum > 0) {
-            l.light.direction = direction_of(wth / wsum, wphi / wsum);
-        } else {
-            l.light.direction = direction_of(ath / asum, 2.0 * kPi * (0.5 * (g.x0 + g.x1)) / W - kPi);
-        }
-        l.light.colour = {float(cr), float(cg), float(cb)};
-        l.y = lum(cr, cg, cb);
+        l.light = region_light(environment, g, sin_phi, cos_phi, &l.y);
         lit.push_back(l);
     }
     std::stable_sort(lit.begin(), lit.end(), [](const Lit& a, const Lit& b) { return a.y > b.y; });
