@@ -93,6 +93,21 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     setAcceptDrops(true);
     resize(1200, 800);
 
+    buildViews();
+    QDockWidget* dock = buildDocks();
+    buildStatusBar();
+    connectDepth();
+    connectSession();
+    buildMenus(dock);
+    updateActions();
+    QSettings settings;
+    restoreGeometry(settings.value("window/geometry").toByteArray());
+    restoreState(settings.value("window/state").toByteArray());
+}
+
+// The central views: the canvas (with OpenGL), the photo, the depth views and the photo's
+// strands in tabs, behind the start page until a file is opened; and the session they show.
+void MainWindow::buildViews() {
     photoView_ = new ImageView;
     photoView_->setObjectName("photoView");
     photoView_->setPlaceholderText(tr("Open a photo (File \u203a Open\u2026) or drop one here"));
@@ -135,7 +150,10 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     setCentralWidget(central_);
     connect(startPage_, &StartPage::openRequested, this, &MainWindow::chooseAndOpen);
     connect(startPage_, &StartPage::fileChosen, this, [this](const QString& path) { openFile(path); });
+}
 
+// The docks: depth, brush, layers, lights, history and render; returns the depth dock.
+QDockWidget* MainWindow::buildDocks() {
     panel_ = new DepthPanel;
     panel_->setObjectName("depthPanel");
     auto* dock = new QDockWidget(tr("Depth"), this);
@@ -172,7 +190,11 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     tabifyDockWidget(layersDock, historyDock);
     layersDock->raise();
     docks_ = {brushDock, dock, layersDock, historyDock, renderDock, lightsDock};
+    return dock;
+}
 
+// The status bar: the picture's size, the depth's state, the hairs against the budget.
+void MainWindow::buildStatusBar() {
     sizeLabel_ = new QLabel;
     depthLabel_ = new QLabel;
     depthLabel_->setObjectName("depthLabel");
@@ -206,21 +228,10 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
         updateActions();
         updateTitle();
     });
-    connect(session_, &PaintSession::openFailed, this, [this](const QString& message) {
-        const bool opening = !openingPath_.isEmpty();
-        openingPath_.clear();
-        reportError(message, opening ? tr("The file could not be opened.") : tr("The document could not be updated."));
-    });
-    connect(session_->undoStack(), &QUndoStack::cleanChanged, this, [this] { updateTitle(); });
-    // Every edit hands the autosaver a snapshot; it writes the newest at its interval, off this thread.
-    connect(session_->undoStack(), &QUndoStack::indexChanged, this, [this] {
-        if (autosaver_) autosaver_->update(session_->documentToSave());
-    });
-    connect(session_, &PaintSession::opened, this, [this] {
-        startAutosave();
-        updateStrands();
-    });
+}
 
+// The depth tabs and the depth panel, following the session.
+void MainWindow::connectDepth() {
     // The depth tabs show the session's depth (the one the hairs grow on) after every change.
     views_ = new DepthViews(this);
     connect(views_, &DepthViews::finished, this, &MainWindow::showDepth);
@@ -240,6 +251,24 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
         if (panel_->settings() == d) return;
         const QSignalBlocker block(panel_);
         panel_->setSettings(d);
+    });
+}
+
+// What the window does as the session opens, fails, edits, saves and grows.
+void MainWindow::connectSession() {
+    connect(session_, &PaintSession::openFailed, this, [this](const QString& message) {
+        const bool opening = !openingPath_.isEmpty();
+        openingPath_.clear();
+        reportError(message, opening ? tr("The file could not be opened.") : tr("The document could not be updated."));
+    });
+    connect(session_->undoStack(), &QUndoStack::cleanChanged, this, [this] { updateTitle(); });
+    // Every edit hands the autosaver a snapshot; it writes the newest at its interval, off this thread.
+    connect(session_->undoStack(), &QUndoStack::indexChanged, this, [this] {
+        if (autosaver_) autosaver_->update(session_->documentToSave());
+    });
+    connect(session_, &PaintSession::opened, this, [this] {
+        startAutosave();
+        updateStrands();
     });
 
     // Growth never blocks the window: a stroke that takes a while says how far it is, Esc cancels
@@ -270,12 +299,6 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
         }
     });
     growthTimer_.start();
-
-    buildMenus(dock);
-    updateActions();
-    QSettings settings;
-    restoreGeometry(settings.value("window/geometry").toByteArray());
-    restoreState(settings.value("window/state").toByteArray());
 }
 
 // Defined here, where DepthViews is complete; it (a child) waits for its worker.
@@ -286,7 +309,16 @@ MainWindow::~MainWindow() {
     session_->disconnect(this);
 }
 
+// The menu bar, in its order: File, Tools (and the tool bar), Edit, View, Help.
 void MainWindow::buildMenus(QDockWidget* dock) {
+    buildFileMenu();
+    buildToolsMenu();
+    buildEditMenu();
+    buildViewMenu(dock);
+    buildHelpMenu();
+}
+
+void MainWindow::buildFileMenu() {
     QMenu* file = menuBar()->addMenu(tr("&File"));
     QAction* open = file->addAction(tr("&Open\u2026"), this, &MainWindow::chooseAndOpen);
     open->setShortcut(QKeySequence::Open);
@@ -306,7 +338,9 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     file->addSeparator();
     QAction* quit = file->addAction(tr("&Quit"), this, &QWidget::close);
     quit->setShortcut(QKeySequence::Quit);
+}
 
+void MainWindow::buildToolsMenu() {
     // Tools: one checked at a time, on a toolbar and in the Tools menu. A brush tool is a stroke
     // tool of the session; the canvas's own modes (matte tools, eyedropper) are off for it.
     QMenu* tools = menuBar()->addMenu(tr("&Tools"));
@@ -383,7 +417,9 @@ void MainWindow::buildMenus(QDockWidget* dock) {
                                            : tr("Smart matte: the object's matte is set; refine it with the matte brush (M)"),
                                  6000);
     });
+}
 
+void MainWindow::buildEditMenu() {
     QMenu* edit = menuBar()->addMenu(tr("&Edit"));
     QAction* undo = session_->undoStack()->createUndoAction(this, tr("&Undo"));
     undo->setShortcut(QKeySequence::Undo);
@@ -397,7 +433,10 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     cancelStrokeAction_->setObjectName("cancelStroke");
     cancelStrokeAction_->setShortcut(QKeySequence(Qt::Key_Escape));
     cancelStrokeAction_->setEnabled(false);
+}
 
+// The view: before/after, the tabs, fit, zoom and the brush's size (with the canvas), the dock.
+void MainWindow::buildViewMenu(QDockWidget* dock) {
     QMenu* view = menuBar()->addMenu(tr("&View"));
     if (canvas_) {
         // Before/after on a key no painting program gives a tool (B is the brush in Krita and
@@ -456,7 +495,9 @@ void MainWindow::buildMenus(QDockWidget* dock) {
     documentActions_ << fit;
     view->addSeparator();
     view->addAction(dock->toggleViewAction());
+}
 
+void MainWindow::buildHelpMenu() {
     QMenu* help = menuBar()->addMenu(tr("&Help"));
     help->addAction(tr("&Keyboard shortcuts"), this, [this] {
         QMessageBox::information(this, tr("Keyboard shortcuts"), shortcutsHelp());

@@ -125,7 +125,17 @@ protected:
     void closeEvent(QCloseEvent* event) override;
 
 private:
+    void buildViews();
+    QDockWidget* buildDocks();
+    void buildStatusBar();
+    void connectDepth();
+    void connectSession();
     void buildMenus(QDockWidget* dock);
+    void buildFileMenu();
+    void buildToolsMenu();
+    void buildEditMenu();
+    void buildViewMenu(QDockWidget* dock);
+    void buildHelpMenu();
     void chooseAndOpen();
     void chooseAndExport(bool depth);
     void chooseAndExportUsd();
