@@ -183,6 +183,92 @@ void start_render_job(const RenderArgs& a, Scene&& scene_in, TaskControl& contro
 
 namespace {
 
+// The render's outputs (the EXR, and the PNG if asked), both complete before either is renamed
+// into place (pelt/atomic_file.hpp); a region's in the EXR's windows of the whole picture.
+void write_render_outputs(const RenderArgs& args, const RenderResult& r, const Scene& scene, const PixelRegion& region) {
+    const RenderArgs* a = &args;
+    const int W = scene.photo.width(), H = scene.photo.height();
+    OutputFiles files;
+    files.set_tag(image_set_tag(region.empty() ? r.composite : crop_result(r, region).composite));
+    if (region.empty()) {
+        write_render_exr(files.add(a->output), r, scene.depth.depth);
+        if (!a->png.empty()) write_png(files.add(a->png), r.composite);
+    } else {
+        // The region's pixels, its place in the whole picture in the EXR's windows.
+        const RenderResult part = crop_result(r, region);
+        ExrWriteOptions eo;
+        eo.x = region.x, eo.y = region.y, eo.full_width = W, eo.full_height = H;
+        write_render_exr(files.add(a->output), part, crop(scene.depth.depth, region.x, region.y, region.width, region.height), eo);
+        if (!a->png.empty()) write_png(files.add(a->png), part.composite);
+    }
+    files.publish();
+}
+
+// What --json prints of a render.
+nlohmann::json render_json(const RenderArgs& args, const RenderJob& job, const RenderResult& r, const CalibrationReport& cal,
+                           const PixelRegion& region, double groom_seconds, double total_seconds) {
+    const RenderArgs* a = &args;
+    const Scene& scene = job.scene;
+    const Groom& groom = job.groom;
+    const LightRig& rig = job.rig;
+    const RenderOptions& opt = job.options;
+    const int W = scene.photo.width(), H = scene.photo.height();
+    const std::uint64_t rays = r.primary_rays + r.shadow_rays;
+    struct rusage ru {};
+    getrusage(RUSAGE_SELF, &ru);
+    nlohmann::json j;
+    j["command"] = "render";
+    j["document"] = a->doc;
+    j["width"] = scene.photo.width();
+    j["height"] = scene.photo.height();
+    j["spp"] = opt.samples_per_pixel;
+    j["noise_threshold"] = std::round(double(opt.noise_share) * 1e6) / 1e6;  // as the document says it
+    // What the adaptive sampling spent: the mean samples per rendered pixel.
+    {
+        const double px = region.empty() ? double(W) * H : double(region.width) * region.height;
+        j["mean_spp"] = px > 0 ? double(r.camera_samples) / px : 0.0;
+    }
+    if (!region.empty()) j["region"] = {{"x", region.x}, {"y", region.y}, {"width", region.width}, {"height", region.height}};
+    j["scattering"] = to_string(opt.scattering);
+    j["calibration"] = {{"passes", cal.passes}, {"pixel_step", cal.pixel_step}, {"hairs", cal.hairs}, {"light_scale", cal.light_scale},
+                        {"luminance_ratio", cal.luminance_ratio}};
+    j["hairs"] = groom.size();
+    j["segments"] = groom.segment_count();
+    j["lights"] = rig.lights.size();
+    // The rig the render was lit by (estimated or manual, after the calibration's scale).
+    nlohmann::json rl = nlohmann::json::array();
+    for (const Light& l : rig.lights)
+        rl.push_back({{"direction", {l.direction.x, l.direction.y, l.direction.z}}, {"colour", {l.colour.r, l.colour.g, l.colour.b}}});
+    j["light_rig"] = {{"lights", rl}, {"ambient", {rig.ambient.r, rig.ambient.g, rig.ambient.b}}};
+    j["seconds"] = r.seconds;
+    j["calibration_seconds"] = r.calibration_seconds;
+    j["calibration_passes"] = r.calibration_passes;
+    // Where the whole picture's fit came from: made by this render, or a prepared one.
+    j["fit"] = job.use_fit ? "prepared" : "fitted";
+    j["groom_seconds"] = groom_seconds;
+    j["total_seconds"] = total_seconds;
+    j["rays"] = rays;
+    j["primary_rays"] = r.primary_rays;
+    j["shadow_rays"] = r.shadow_rays;
+    // Per layer: the multiple-scattering factor at each transmittance bin (pelt/render.hpp).
+    nlohmann::json ds = nlohmann::json::array();
+    for (std::size_t i = 0; i + kDualScaleBins <= r.dual_scale.size(); i += kDualScaleBins)
+        ds.push_back(std::vector<float>(r.dual_scale.begin() + std::ptrdiff_t(i), r.dual_scale.begin() + std::ptrdiff_t(i + kDualScaleBins)));
+    j["dual_scale"] = ds;
+    j["dual_probe_rays"] = r.probe_rays;
+    if (r.plate_matched) {
+        const PlateOptics& p = r.plate;
+        j["plate"] = {{"blur_px", p.blur_px}, {"chroma_blur_px", p.chroma_blur_px}, {"grain", p.grain}, {"chroma_grain", p.chroma_grain}};
+    }
+    j["rays_per_second"] = r.seconds > 0 ? double(rays) / r.seconds : 0.0;
+    j["peak_memory_bytes"] = std::uint64_t(ru.ru_maxrss) * 1024u;
+    j["render_memory_bytes"] = r.embree_bytes;
+    j["threads"] = thread_count();
+    j["outputs"] = {{"exr", a->output}};
+    if (!a->png.empty()) j["outputs"]["png"] = a->png;
+    return j;
+}
+
 int run_render(const RenderArgs* a) {
     {
         require_extension(a->output, ".exr", "--output");
@@ -225,78 +311,11 @@ int run_render(const RenderArgs* a) {
         task.stage("render");
         const RenderResult r = render_scene(scene, groom, rig, opt, !a->no_calibration, nullptr, &cal, a->calibration_step, &fit);
         task.done();
-        // Both outputs complete before either is renamed into place (pelt/atomic_file.hpp).
-        OutputFiles files;
-        files.set_tag(image_set_tag(region.empty() ? r.composite : crop_result(r, region).composite));
-        if (region.empty()) {
-            write_render_exr(files.add(a->output), r, scene.depth.depth);
-            if (!a->png.empty()) write_png(files.add(a->png), r.composite);
-        } else {
-            // The region's pixels, its place in the whole picture in the EXR's windows.
-            const RenderResult part = crop_result(r, region);
-            ExrWriteOptions eo;
-            eo.x = region.x, eo.y = region.y, eo.full_width = W, eo.full_height = H;
-            write_render_exr(files.add(a->output), part, crop(scene.depth.depth, region.x, region.y, region.width, region.height), eo);
-            if (!a->png.empty()) write_png(files.add(a->png), part.composite);
-        }
-        files.publish();
+        write_render_outputs(*a, r, scene, region);
         const auto t2 = std::chrono::steady_clock::now();
         auto secs = [](auto d) { return std::chrono::duration<double>(d).count(); };
-        const std::uint64_t rays = r.primary_rays + r.shadow_rays;
         if (a->common.json) {
-            struct rusage ru {};
-            getrusage(RUSAGE_SELF, &ru);
-            nlohmann::json j;
-            j["command"] = "render";
-            j["document"] = a->doc;
-            j["width"] = scene.photo.width();
-            j["height"] = scene.photo.height();
-            j["spp"] = opt.samples_per_pixel;
-            j["noise_threshold"] = std::round(double(opt.noise_share) * 1e6) / 1e6;  // as the document says it
-            // What the adaptive sampling spent: the mean samples per rendered pixel.
-            {
-                const double px = region.empty() ? double(W) * H : double(region.width) * region.height;
-                j["mean_spp"] = px > 0 ? double(r.camera_samples) / px : 0.0;
-            }
-            if (!region.empty()) j["region"] = {{"x", region.x}, {"y", region.y}, {"width", region.width}, {"height", region.height}};
-            j["scattering"] = to_string(opt.scattering);
-            j["calibration"] = {{"passes", cal.passes}, {"pixel_step", cal.pixel_step}, {"hairs", cal.hairs}, {"light_scale", cal.light_scale},
-                                {"luminance_ratio", cal.luminance_ratio}};
-            j["hairs"] = groom.size();
-            j["segments"] = groom.segment_count();
-            j["lights"] = rig.lights.size();
-            // The rig the render was lit by (estimated or manual, after the calibration's scale).
-            nlohmann::json rl = nlohmann::json::array();
-            for (const Light& l : rig.lights)
-                rl.push_back({{"direction", {l.direction.x, l.direction.y, l.direction.z}}, {"colour", {l.colour.r, l.colour.g, l.colour.b}}});
-            j["light_rig"] = {{"lights", rl}, {"ambient", {rig.ambient.r, rig.ambient.g, rig.ambient.b}}};
-            j["seconds"] = r.seconds;
-            j["calibration_seconds"] = r.calibration_seconds;
-            j["calibration_passes"] = r.calibration_passes;
-            // Where the whole picture's fit came from: made by this render, or a prepared one.
-            j["fit"] = job.use_fit ? "prepared" : "fitted";
-            j["groom_seconds"] = secs(t1 - t0);
-            j["total_seconds"] = secs(t2 - t0);
-            j["rays"] = rays;
-            j["primary_rays"] = r.primary_rays;
-            j["shadow_rays"] = r.shadow_rays;
-            // Per layer: the multiple-scattering factor at each transmittance bin (pelt/render.hpp).
-            nlohmann::json ds = nlohmann::json::array();
-            for (std::size_t i = 0; i + kDualScaleBins <= r.dual_scale.size(); i += kDualScaleBins)
-                ds.push_back(std::vector<float>(r.dual_scale.begin() + std::ptrdiff_t(i), r.dual_scale.begin() + std::ptrdiff_t(i + kDualScaleBins)));
-            j["dual_scale"] = ds;
-            j["dual_probe_rays"] = r.probe_rays;
-            if (r.plate_matched) {
-                const PlateOptics& p = r.plate;
-                j["plate"] = {{"blur_px", p.blur_px}, {"chroma_blur_px", p.chroma_blur_px}, {"grain", p.grain}, {"chroma_grain", p.chroma_grain}};
-            }
-            j["rays_per_second"] = r.seconds > 0 ? double(rays) / r.seconds : 0.0;
-            j["peak_memory_bytes"] = std::uint64_t(ru.ru_maxrss) * 1024u;
-            j["render_memory_bytes"] = r.embree_bytes;
-            j["threads"] = thread_count();
-            j["outputs"] = {{"exr", a->output}};
-            if (!a->png.empty()) j["outputs"]["png"] = a->png;
-            print_json(j);
+            print_json(render_json(*a, job, r, cal, region, secs(t1 - t0), secs(t2 - t0)));
         } else {
             std::cout << "render: " << scene.photo.width() << "x" << scene.photo.height() << ", " << groom.size() << " hairs, "
                       << opt.samples_per_pixel << " spp, " << rig.lights.size() << " lights in " << r.seconds << " s -> " << a->output;

@@ -38,7 +38,6 @@ struct Undercoat {
     bool any = false;
 };
 
-
 Undercoat make_undercoat(const Groom& g, int W, int H, const std::vector<std::uint8_t>& wanted, const RayScene* held);
 
 // The number of hair layers over each pixel: each cubic segment's projected area (its two end

@@ -49,7 +49,6 @@ ShadingModel layer_model(const RenderOptions& opt, std::size_t layer) {
     return layer < opt.layer_models.size() ? opt.layer_models[layer] : opt.layer_models.front();
 }
 
-
 Rgb shade(ShadingModel model, const ShadingParams& sp, P3 T, P3 L, P3 V, P3 N, float h, Rgb colour, float sheen) {
     constexpr float kInvPi = 0.318309886f;
     switch (model) {

@@ -99,11 +99,9 @@ private:
     // (kept for its ambient term, dual_ambient).
     Rgb scaled_dual(const HairHit& hit);
 
-
     // The irradiance / pi a point of the skin with normal n receives from one light picked in
     // proportion to its contribution, through the hair (path mode).
     Rgb skin_direct(P3 p, P3 n, Rng& rng, std::uint64_t& nshadow);
-
 
     const RayScene& rs_;
     const Groom& g_;

@@ -79,7 +79,6 @@ Image photo_shadow(const RayScene& rs, const Surface& surface, const std::vector
     return out;
 }
 
-
 PhotoShadowMap::PhotoShadowMap(const Frame& f, const RayScene& rs, const Surface& surface, KeptScene* kept) {
     const RenderOptions& opt = f.opt;
     const LightRig& rig = f.rig;

@@ -30,7 +30,6 @@ Image photo_shadow(const RayScene& rs, const Surface& surface, const std::vector
                    float ambient, const Image* receivers, const Image* outline, const PixelRegion& region,
                    bool counting, const TaskControl* control);
 
-
 // The fur's shadow on the photo as one map, for a render with per-fibre shadows: the map a kept
 // scene holds where it was made for the same light directions, relative brightness and receivers
 // (the calibration's passes scale every light alike), else made, and kept by a whole render.

@@ -74,7 +74,6 @@ private:
     int first_ = 1, most_ = 1;
 };
 
-
 // A render's camera samples: how many a pixel takes (its budget), each sample's random stream
 // (a pure function of the seed, the pixel and the sample's number, so a region draws what the
 // whole picture draws), its place in the pixel, and where its stratified light pick falls.

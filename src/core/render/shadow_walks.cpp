@@ -187,7 +187,6 @@ float transmittance(const RayScene& rs, P3 o, P3 d, unsigned mask, float tnear, 
     return ray.tfar == -std::numeric_limits<float>::infinity() ? 0.0f : 1.0f;
 }
 
-
 // Shadow walk or smooth transmittance (single scattering) from `o` toward a light.
 Occlusion trace_occlusion(const RayScene& rs, P3 o, P3 d, bool counting, float tnear) {
     if (!counting) {
