@@ -370,12 +370,14 @@ Image strand_statistics(FidelityStats& st, const Image& photo, const Image& rend
         for (int x = 0; x < W; ++x) mask.at(x, y) = inside.at<unsigned char>(y, x) ? 1.0f : 0.0f;
     const PictureStrands ps = picture_strands(photo, mask, inside, o), rs = picture_strands(render, mask, inside, o);
     const Image &lr = rs.luma, &axis_p = ps.axis, &coh_p = ps.coherence, &axis_r = rs.axis, &coh_r = rs.coherence;
-    st.photo_speckle = ps.stats.speckle;
-    st.render_speckle = rs.stats.speckle;
-    st.speckle_ratio = st.photo_speckle > 0 ? st.render_speckle / st.photo_speckle : 0;
-    st.photo_coherence = ps.stats.coherence;
-    st.render_coherence = rs.stats.coherence;
-    st.coherence_ratio = st.photo_coherence > 0 ? st.render_coherence / st.photo_coherence : 0;
+    // A statistic of the photo and of the render, and their ratio (0 where the photo's is 0).
+    auto both = [](double p, double r, double& photo_v, double& render_v, double& ratio) {
+        photo_v = p;
+        render_v = r;
+        ratio = photo_v > 0 ? render_v / photo_v : 0;
+    };
+    both(ps.stats.speckle, rs.stats.speckle, st.photo_speckle, st.render_speckle, st.speckle_ratio);
+    both(ps.stats.coherence, rs.stats.coherence, st.photo_coherence, st.render_coherence, st.coherence_ratio);
     double wsum = 0, asum = 0;
     for (std::size_t i = 0; i < mask.pixel_count(); ++i) {
         if (mask.data()[i] <= 0.5f) continue;
@@ -385,12 +387,8 @@ Image strand_statistics(FidelityStats& st, const Image& photo, const Image& rend
         wsum += w;
     }
     st.direction_error_deg = wsum > 0 ? asum / wsum : 0;
-    st.photo_strand_px = ps.stats.strand_px;
-    st.render_strand_px = rs.stats.strand_px;
-    st.strand_ratio = st.photo_strand_px > 0 ? st.render_strand_px / st.photo_strand_px : 0;
-    st.photo_width_px = ps.stats.width_px;
-    st.render_width_px = rs.stats.width_px;
-    st.width_ratio = st.photo_width_px > 0 ? st.render_width_px / st.photo_width_px : 0;
+    both(ps.stats.strand_px, rs.stats.strand_px, st.photo_strand_px, st.render_strand_px, st.strand_ratio);
+    both(ps.stats.width_px, rs.stats.width_px, st.photo_width_px, st.render_width_px, st.width_ratio);
     return lr;
 }
 
