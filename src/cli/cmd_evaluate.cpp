@@ -81,6 +81,118 @@ nlohmann::json depth_json(const DepthSettings& d) {
             {"reshape", d.reshape}, {"boundary_pct", d.boundary_pct}, {"suppress_highlights", d.suppress_highlights},
             {"highlight_method", to_string(d.highlights.method)}};
 }
+
+// The options the arguments give beyond CLI11's: the materials, the colour modes, the light, the
+// tint and the highlight method (UsageError naming the option).
+void apply_evaluate_args(EvaluateArgs& args) {
+    EvaluateArgs* a = &args;
+    a->options.materials = parse_materials(a->materials);
+    a->options.colours.clear();
+    if (a->colours != "fixed") a->options.colours.push_back(EvaluationColours::Photo);
+    if (a->colours != "photo") a->options.colours.push_back(EvaluationColours::Fixed);
+    if (!a->light.empty()) {
+        const char* expected = "X,Y,Z with Z > 0 (toward the viewer)";
+        const std::array<float, 3> v = parse_triple(a->light, "--light", expected);
+        // In double: components near 1e38 square past float's range, near 1e-40 under it.
+        const double n = std::sqrt(double(v[0]) * v[0] + double(v[1]) * v[1] + double(v[2]) * v[2]);
+        if (!(n > 1e-6) || !std::isfinite(n) || !(double(v[2]) / n > 1e-6))
+            throw UsageError(std::string("--light: expected ") + expected + " and a length above 1e-6, got '" + a->light.substr(0, 60) + "'");
+        a->options.view.light = {float(v[0] / n), float(v[1] / n), float(v[2] / n)};
+    }
+    if (!a->tint.empty()) {
+        const char* expected = "R,G,B, each in [0, 1]";
+        a->options.view.tint = parse_triple(a->tint, "--tint", expected);
+        for (const float t : a->options.view.tint)
+            if (!(t >= 0.0f && t <= 1.0f)) throw UsageError(std::string("--tint: expected ") + expected + ", got '" + a->tint.substr(0, 60) + "'");
+    }
+    if (!a->highlight_method.empty()) {
+        a->options.suppress_highlights = true;
+        a->options.highlight_method = a->highlight_method == "colour" ? HighlightMethod::Colour : HighlightMethod::Local;
+    }
+}
+
+// What --json prints: the settings, then the rows, the noise floor and (with --ruler) the ruler.
+nlohmann::json evaluate_json(const EvaluateArgs& args, const std::vector<EvaluationRow>& rows) {
+    const EvaluateArgs* a = &args;
+    nlohmann::json j;
+    j["command"] = "evaluate";
+    j["mesh"] = a->mesh;
+    j["size"] = a->options.view.size;
+    j["samples_per_pixel"] = a->options.samples_per_pixel;
+    j["pixels_per_degree"] = a->options.pixels_per_degree;
+    j["light"] = a->options.view.light;
+    j["albedo"] = a->options.view.albedo;
+    j["specular"] = a->options.view.specular;
+    j["relief"] = a->options.view.relief;
+    j["suppress_highlights"] = a->options.suppress_highlights;
+    j["highlight_method"] = to_string(a->options.highlight_method);
+    j["tint"] = a->options.view.tint;
+    j["interior_pct"] = a->options.interior_pct;
+    j["colours"] = a->colours;
+    j["rows"] = nlohmann::json::array();
+    j["noise_floor"] = nlohmann::json::array();
+    if (a->options.ruler) j["ruler"] = nlohmann::json::array();
+    for (const EvaluationRow& r : rows) {
+        const char* list = r.setting == "repeat" ? "noise_floor" : r.setting == "ruler" ? "ruler" : "rows";
+        nlohmann::json row = {{"material", to_string(r.material)},
+                               {"colours", to_string(r.colours)},
+                               {"setting", r.setting},
+                               {"fur", r.fur},
+                               {"depth", depth_json(r.depth)},
+                               {"depth_rmse", r.depth_rmse},
+                               {"fur_pixels", r.fur_pixels},
+                               {"flip_mean", r.flip_mean},
+                               {"flip_over_0_05", r.flip_over_0_05},
+                               {"flip_over_0_1", r.flip_over_0_1},
+                               {"flip_over_0_25", r.flip_over_0_25},
+                               {"ssim", r.ssim},
+                               {"interior_pixels", r.interior_pixels},
+                               {"interior_flip_mean", r.interior_flip_mean},
+                               {"interior_flip_over_0_1", r.interior_flip_over_0_1}};
+        if (!r.ruler.empty()) row["ruler"] = r.ruler;
+        j[list].push_back(std::move(row));
+    }
+    return j;
+}
+
+// The rows as a table.
+void print_evaluate_rows(const std::vector<EvaluationRow>& rows) {
+    std::printf("%-8s %-7s %-6s %-5s %9s %9s %9s %9s %8s %7s %9s  %s\n", "material", "colours", "set", "fur", "rmse_px", "flip", ">0.05", ">0.1", ">0.25",
+                "ssim", "inner>0.1", "depth settings (sigma_s %, sigma_i %, multiplier, reshape, fall-off %), or the ruler's");
+    for (const EvaluationRow& r : rows) {
+        std::printf("%-8s %-7s %-6s %-5s %9.2f %9.4f %8.2f%% %8.2f%% %7.2f%% %7.4f %8.2f%%  ", to_string(r.material), to_string(r.colours),
+                    r.setting.c_str(), r.fur.c_str(),
+                    r.depth_rmse, r.flip_mean, 100 * r.flip_over_0_05, 100 * r.flip_over_0_1, 100 * r.flip_over_0_25, r.ssim,
+                    100 * r.interior_flip_over_0_1);
+        if (!r.ruler.empty()) std::printf("%s\n", r.ruler.c_str());
+        else if (r.setting == "repeat") std::printf("the truth, another render seed\n");
+        else
+            std::printf("%.1f, %.1f, %.2f, %d, %.0f\n", double(r.depth.sigma_spatial_pct), double(r.depth.sigma_intensity_pct),
+                        double(r.depth.multiplier), r.depth.reshape, double(r.depth.boundary_pct));
+    }
+}
+
+// The evaluate command, its arguments parsed.
+int run_evaluate(const std::shared_ptr<EvaluateArgs>& a) {
+    ThreadLimit limit(a->common.threads);
+    apply_evaluate_args(*a);
+    if (!a->options.out_dir.empty()) check_out_folder(a->options.out_dir);
+    const Mesh mesh = read_mesh(a->mesh);
+    check_mesh_view(mesh, a->mesh);
+    std::vector<EvaluationRow> rows;
+    try {
+        rows = evaluate_mesh(mesh, a->options);
+    } catch (const ProcessingError& e) {
+        throw ProcessingError(a->mesh + ": " + e.what());  // which mesh the work failed on
+    }
+    if (a->common.json) {
+        print_json(evaluate_json(*a, rows));
+        return 0;
+    }
+    print_evaluate_rows(rows);
+    return 0;
+}
+
 }  // namespace
 
 Runner add_evaluate_command(CLI::App& app) {
@@ -128,97 +240,7 @@ Runner add_evaluate_command(CLI::App& app) {
         ->default_val(a->options.interior_pct)->check(finite_range(0.1, 25.0));
     cmd->add_option("--out", a->options.out_dir, "Write every picture, depth (EXR) and FLIP error map here");
     add_common_options(*cmd, a->common);
-    return [a]() -> int {
-        ThreadLimit limit(a->common.threads);
-        a->options.materials = parse_materials(a->materials);
-        a->options.colours.clear();
-        if (a->colours != "fixed") a->options.colours.push_back(EvaluationColours::Photo);
-        if (a->colours != "photo") a->options.colours.push_back(EvaluationColours::Fixed);
-        if (!a->light.empty()) {
-            const char* expected = "X,Y,Z with Z > 0 (toward the viewer)";
-            const std::array<float, 3> v = parse_triple(a->light, "--light", expected);
-            // In double: components near 1e38 square past float's range, near 1e-40 under it.
-            const double n = std::sqrt(double(v[0]) * v[0] + double(v[1]) * v[1] + double(v[2]) * v[2]);
-            if (!(n > 1e-6) || !std::isfinite(n) || !(double(v[2]) / n > 1e-6))
-                throw UsageError(std::string("--light: expected ") + expected + " and a length above 1e-6, got '" + a->light.substr(0, 60) + "'");
-            a->options.view.light = {float(v[0] / n), float(v[1] / n), float(v[2] / n)};
-        }
-        if (!a->tint.empty()) {
-            const char* expected = "R,G,B, each in [0, 1]";
-            a->options.view.tint = parse_triple(a->tint, "--tint", expected);
-            for (const float t : a->options.view.tint)
-                if (!(t >= 0.0f && t <= 1.0f)) throw UsageError(std::string("--tint: expected ") + expected + ", got '" + a->tint.substr(0, 60) + "'");
-        }
-        if (!a->highlight_method.empty()) {
-            a->options.suppress_highlights = true;
-            a->options.highlight_method = a->highlight_method == "colour" ? HighlightMethod::Colour : HighlightMethod::Local;
-        }
-        if (!a->options.out_dir.empty()) check_out_folder(a->options.out_dir);
-        const Mesh mesh = read_mesh(a->mesh);
-        check_mesh_view(mesh, a->mesh);
-        std::vector<EvaluationRow> rows;
-        try {
-            rows = evaluate_mesh(mesh, a->options);
-        } catch (const ProcessingError& e) {
-            throw ProcessingError(a->mesh + ": " + e.what());  // which mesh the work failed on
-        }
-        if (a->common.json) {
-            nlohmann::json j;
-            j["command"] = "evaluate";
-            j["mesh"] = a->mesh;
-            j["size"] = a->options.view.size;
-            j["samples_per_pixel"] = a->options.samples_per_pixel;
-            j["pixels_per_degree"] = a->options.pixels_per_degree;
-            j["light"] = a->options.view.light;
-            j["albedo"] = a->options.view.albedo;
-            j["specular"] = a->options.view.specular;
-            j["relief"] = a->options.view.relief;
-            j["suppress_highlights"] = a->options.suppress_highlights;
-            j["highlight_method"] = to_string(a->options.highlight_method);
-            j["tint"] = a->options.view.tint;
-            j["interior_pct"] = a->options.interior_pct;
-            j["colours"] = a->colours;
-            j["rows"] = nlohmann::json::array();
-            j["noise_floor"] = nlohmann::json::array();
-            if (a->options.ruler) j["ruler"] = nlohmann::json::array();
-            for (const EvaluationRow& r : rows) {
-                const char* list = r.setting == "repeat" ? "noise_floor" : r.setting == "ruler" ? "ruler" : "rows";
-                nlohmann::json row = {{"material", to_string(r.material)},
-                                       {"colours", to_string(r.colours)},
-                                       {"setting", r.setting},
-                                       {"fur", r.fur},
-                                       {"depth", depth_json(r.depth)},
-                                       {"depth_rmse", r.depth_rmse},
-                                       {"fur_pixels", r.fur_pixels},
-                                       {"flip_mean", r.flip_mean},
-                                       {"flip_over_0_05", r.flip_over_0_05},
-                                       {"flip_over_0_1", r.flip_over_0_1},
-                                       {"flip_over_0_25", r.flip_over_0_25},
-                                       {"ssim", r.ssim},
-                                       {"interior_pixels", r.interior_pixels},
-                                       {"interior_flip_mean", r.interior_flip_mean},
-                                       {"interior_flip_over_0_1", r.interior_flip_over_0_1}};
-                if (!r.ruler.empty()) row["ruler"] = r.ruler;
-                j[list].push_back(std::move(row));
-            }
-            print_json(j);
-            return 0;
-        }
-        std::printf("%-8s %-7s %-6s %-5s %9s %9s %9s %9s %8s %7s %9s  %s\n", "material", "colours", "set", "fur", "rmse_px", "flip", ">0.05", ">0.1", ">0.25",
-                    "ssim", "inner>0.1", "depth settings (sigma_s %, sigma_i %, multiplier, reshape, fall-off %), or the ruler's");
-        for (const EvaluationRow& r : rows) {
-            std::printf("%-8s %-7s %-6s %-5s %9.2f %9.4f %8.2f%% %8.2f%% %7.2f%% %7.4f %8.2f%%  ", to_string(r.material), to_string(r.colours),
-                        r.setting.c_str(), r.fur.c_str(),
-                        r.depth_rmse, r.flip_mean, 100 * r.flip_over_0_05, 100 * r.flip_over_0_1, 100 * r.flip_over_0_25, r.ssim,
-                        100 * r.interior_flip_over_0_1);
-            if (!r.ruler.empty()) std::printf("%s\n", r.ruler.c_str());
-            else if (r.setting == "repeat") std::printf("the truth, another render seed\n");
-            else
-                std::printf("%.1f, %.1f, %.2f, %d, %.0f\n", double(r.depth.sigma_spatial_pct), double(r.depth.sigma_intensity_pct),
-                            double(r.depth.multiplier), r.depth.reshape, double(r.depth.boundary_pct));
-        }
-        return 0;
-    };
+    return [a]() -> int { return run_evaluate(a); };
 }
 
 }  // namespace pelt::cli
